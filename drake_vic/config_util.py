@@ -1,0 +1,138 @@
+"""Typed configuration helpers: YAML loading with Drake's ``yaml_load_typed`` and checks.
+
+Every module's configuration is a dataclass whose defaults are the paper's values. A
+dataclass that can be checked defines ``validate(self) -> None`` raising
+:class:`ConfigError` (a ``ValueError``) that names the field, the value and what is
+allowed. :func:`load_config` loads YAML into such a dataclass and validates it, adding
+the file name to any error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any, Sequence, TypeVar
+
+T = TypeVar("T")
+
+__all__ = [
+    "ConfigError",
+    "load_config",
+    "validate_config",
+    "require_finite",
+    "require_positive",
+    "require_nonnegative",
+    "require_in_range",
+    "require_length",
+    "require_elementwise_le",
+]
+
+
+class ConfigError(ValueError):
+    """A configuration value outside what is allowed; the message names the field."""
+
+
+def _where(name: str, source: str | None) -> str:
+    return f"{source}: {name}" if source else name
+
+
+def require_finite(name: str, value: Any) -> None:
+    values = value if isinstance(value, (list, tuple)) else [value]
+    for v in values:
+        if not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+            raise ConfigError(f"{name} = {value!r}: expected finite number(s)")
+
+
+def require_positive(name: str, value: Any) -> None:
+    """``value`` (a number or a list of numbers) must be > 0."""
+    require_finite(name, value)
+    values = value if isinstance(value, (list, tuple)) else [value]
+    if any(float(v) <= 0.0 for v in values):
+        raise ConfigError(f"{name} = {value!r}: expected > 0")
+
+
+def require_nonnegative(name: str, value: Any) -> None:
+    """``value`` (a number or a list of numbers) must be >= 0."""
+    require_finite(name, value)
+    values = value if isinstance(value, (list, tuple)) else [value]
+    if any(float(v) < 0.0 for v in values):
+        raise ConfigError(f"{name} = {value!r}: expected >= 0")
+
+
+def require_in_range(
+    name: str,
+    value: Any,
+    low: float,
+    high: float,
+    *,
+    low_open: bool = False,
+    high_open: bool = False,
+) -> None:
+    """``value`` must lie in the interval given; brackets in the message show openness."""
+    require_finite(name, value)
+    values = value if isinstance(value, (list, tuple)) else [value]
+    for v in values:
+        v = float(v)
+        ok_low = v > low if low_open else v >= low
+        ok_high = v < high if high_open else v <= high
+        if not (ok_low and ok_high):
+            lb = "(" if low_open else "["
+            hb = ")" if high_open else "]"
+            raise ConfigError(f"{name} = {value!r}: expected in {lb}{low}, {high}{hb}")
+
+
+def require_length(name: str, value: Sequence, n: int) -> None:
+    if len(value) != n:
+        raise ConfigError(f"{name}: expected {n} elements, got {len(value)}")
+
+
+def require_elementwise_le(name_low: str, low: Sequence, name_high: str, high: Sequence) -> None:
+    """``low[i] <= high[i]`` for every i (e.g. ``K_min <= K_max``)."""
+    for i, (a, b) in enumerate(zip(low, high)):
+        if float(a) > float(b):
+            raise ConfigError(
+                f"{name_low}[{i}] = {a} > {name_high}[{i}] = {b}: expected {name_low} <= {name_high}"
+            )
+
+
+def validate_config(config: Any, source: str | None = None) -> None:
+    """Call ``config.validate()`` (and that of nested dataclasses without one)."""
+    try:
+        if hasattr(config, "validate"):
+            config.validate()
+        elif dataclasses.is_dataclass(config):
+            for f in dataclasses.fields(config):
+                sub = getattr(config, f.name)
+                if dataclasses.is_dataclass(sub):
+                    validate_config(sub)
+    except ConfigError as e:
+        if source:
+            raise ConfigError(f"{source}: {e}") from None
+        raise
+
+
+def load_config(schema: type[T], filename: str | Path | None = None, *, data: str | None = None,
+                child_name: str | None = None) -> T:
+    """Load YAML (a file or a string) into the dataclass ``schema`` and validate it.
+
+    Unknown fields, wrong types and missing files raise :class:`ConfigError` naming the
+    file; values out of range raise it naming the file and the field.
+    """
+    from pydrake.common.yaml import yaml_load_typed
+
+    source = str(filename) if filename is not None else "<string>"
+    if filename is not None:
+        path = Path(filename)
+        if not path.is_file():
+            raise ConfigError(f"{source}: no such configuration file")
+        data = path.read_text()
+    if data is None:
+        raise ConfigError("load_config: give a filename or data")
+    try:
+        kwargs = {"child_name": child_name} if child_name else {}
+        config = yaml_load_typed(schema=schema, data=data, **kwargs)
+    except (RuntimeError, ValueError, TypeError) as e:
+        raise ConfigError(f"{source}: {e}") from None
+    validate_config(config, source)
+    return config

@@ -1,0 +1,165 @@
+"""Quaternion and pose-error maths shared by the controller modules (Drake-free).
+
+Conventions (``../shared/design.md``, the contract between modules):
+
+* a pose is a 7-vector ``(p_x, p_y, p_z, q_w, q_x, q_y, q_z)``: position in metres in
+  the robot base frame B, unit quaternion scalar-first (Drake's order);
+* 6-vectors are translation first: twist ``(v, w)``, wrench ``(f, tau)``;
+* ``Log(q) = atan2(|v|, w) * v / |v|`` is the half-angle logarithmic map of S^3, so
+  ``2 Log(q)`` is the rotation vector; ``Exp`` is its inverse;
+* the pose error of the paper (after ``eq:impedancemodel``) is
+  ``x_tilde = (p_des - p, Log(q_des * conj(q)))``, shortest rotation (``w >= 0``).
+
+The controller's compliance frame is the TCP T, so :func:`pose_error_tcp` and
+:func:`twist_error_tcp` express the error in T (``R_BT^T`` applied to the base-frame
+error). The time derivative of the rotational error is taken to first order,
+``d/dt Log(q_des * conj(q)) ~= (w_des - w) / 2`` (exact as the error goes to zero), so
+that ``x_tilde . d(x_tilde)/dt`` is the power the tank of ``eq:tank_dynamics`` books.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = [
+    "quat_multiply",
+    "quat_conjugate",
+    "quat_log",
+    "quat_exp",
+    "quat_to_rotation",
+    "quat_normalize",
+    "quat_same_hemisphere",
+    "pose_error",
+    "pose_error_tcp",
+    "twist_error_tcp",
+    "check_unit_quaternion",
+]
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a * b`` of two quaternions, shape (4,), scalar first."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
+
+
+def quat_conjugate(q: np.ndarray) -> np.ndarray:
+    """Conjugate ``(w, -x, -y, -z)``, shape (4,)."""
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+def quat_normalize(q: np.ndarray) -> np.ndarray:
+    """Unit quaternion in the direction of ``q``; raises ``ValueError`` for a zero vector."""
+    n = math.sqrt(float(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]))
+    if not n > 1e-12:
+        raise ValueError(f"expected a non-zero quaternion, got {q}")
+    return np.asarray(q, dtype=float) / n
+
+
+def quat_log(q: np.ndarray) -> np.ndarray:
+    """Half-angle logarithmic map ``Log(q) = atan2(|v|, w) v/|v|``, shape (3,).
+
+    ``q`` is a unit quaternion ``(w, x, y, z)``. The sign of ``q`` is *not* changed here:
+    call :func:`quat_same_hemisphere` or use :func:`pose_error` for the shortest rotation.
+    """
+    w = float(q[0])
+    vx, vy, vz = float(q[1]), float(q[2]), float(q[3])
+    nv = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if nv < 1e-12:
+        # atan2(n, w)/n -> 1/w as n -> 0 (w = +-1 for a unit quaternion).
+        s = 1.0 / w if abs(w) > 1e-12 else 0.0
+    else:
+        s = math.atan2(nv, w) / nv
+    return np.array([s * vx, s * vy, s * vz])
+
+
+def quat_exp(r: np.ndarray) -> np.ndarray:
+    """Exponential map, inverse of :func:`quat_log`: ``(cos|r|, sin|r| r/|r|)``, shape (4,)."""
+    rx, ry, rz = float(r[0]), float(r[1]), float(r[2])
+    n = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if n < 1e-12:
+        return quat_normalize(np.array([1.0, rx, ry, rz]))
+    s = math.sin(n) / n
+    return np.array([math.cos(n), s * rx, s * ry, s * rz])
+
+
+def quat_to_rotation(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix, shape (3, 3), of the unit quaternion ``q = (w, x, y, z)``."""
+    w, x, y, z = (float(c) for c in q)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def quat_same_hemisphere(q: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """``q`` or ``-q``, whichever lies in the hemisphere of ``reference`` (dot >= 0).
+
+    Keeps a measured quaternion's sign continuous from sample to sample, so that
+    per-component learners (AFO, DMP) do not see fake jumps when ``q_w ~ 0``.
+    """
+    if float(np.dot(q, reference)) < 0.0:
+        return -np.asarray(q, dtype=float)
+    return np.asarray(q, dtype=float)
+
+
+def pose_error(pose_desired: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """Paper error ``x_tilde = (p_des - p, Log(q_des * conj(q)))`` in the base frame, shape (6,).
+
+    The quaternion product is flipped to ``w >= 0`` before the Log so that the shortest
+    rotation is used.
+    """
+    q_err = quat_multiply(pose_desired[3:7], quat_conjugate(pose[3:7]))
+    if q_err[0] < 0.0:
+        q_err = -q_err
+    out = np.empty(6)
+    out[:3] = pose_desired[:3] - pose[:3]
+    out[3:] = quat_log(q_err)
+    return out
+
+
+def pose_error_tcp(pose_desired: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """``x_tilde`` of :func:`pose_error` expressed in the measured TCP frame, shape (6,)."""
+    R_BT = quat_to_rotation(pose[3:7])
+    e = pose_error(pose_desired, pose)
+    out = np.empty(6)
+    out[:3] = R_BT.T @ e[:3]
+    out[3:] = R_BT.T @ e[3:]
+    return out
+
+
+def twist_error_tcp(
+    twist_desired: np.ndarray, twist: np.ndarray, pose: np.ndarray
+) -> np.ndarray:
+    """``d(x_tilde)/dt`` in the TCP frame, shape (6,), from base-frame twists ``(v, w)``.
+
+    Translation: ``R_BT^T (v_des - v)``; rotation: ``R_BT^T (w_des - w) / 2``, the
+    first-order derivative of the half-angle Log (module docstring).
+    """
+    R_BT = quat_to_rotation(pose[3:7])
+    out = np.empty(6)
+    out[:3] = R_BT.T @ (twist_desired[:3] - twist[:3])
+    out[3:] = 0.5 * (R_BT.T @ (twist_desired[3:6] - twist[3:6]))
+    return out
+
+
+def check_unit_quaternion(q, name: str, tol: float = 1e-6) -> None:
+    """Raise ``ValueError`` naming ``name`` unless ``q`` is a finite unit quaternion."""
+    q = np.asarray(q, dtype=float)
+    if q.shape != (4,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"{name}: expected a finite quaternion (w, x, y, z), got {q.tolist()}")
+    n = float(np.linalg.norm(q))
+    if abs(n - 1.0) > tol:
+        raise ValueError(f"{name}: expected a unit quaternion (|q| = 1 within {tol}), got |q| = {n}")
