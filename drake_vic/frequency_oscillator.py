@@ -1,0 +1,375 @@
+"""Online period estimation: one adaptive frequency oscillator (AFO) per pose channel.
+
+Paper Sec. II-C (``eq:oscillator``, ``eq:period``, ``eq:periodselector``,
+``eq:sigmoid``), after Petrič et al. 2011 (DOI 10.1177/0278364910396002), with the
+learning factor ``zeta`` gating every adaptation, and the corrections of
+``../shared/design.md``:
+
+* the signal model is the first-order Fourier series
+  ``l_hat = alpha0 + alpha cos(phi) + beta sin(phi)`` (the paper prints
+  ``alpha phi omega + beta cos(phi)``); with ``e = l - l_hat``::
+
+      dphi/dt    = omega - zeta a e_c sin(phi)
+      domega/dt  =       - zeta a e_c sin(phi)
+      dalpha0/dt = zeta eta e
+      dalpha/dt  = zeta eta e cos(phi)
+      dbeta/dt   = zeta eta e sin(phi)
+
+  where ``e_c = e`` (the paper's law, the default) or, with
+  ``AFOConfig.normalize_coupling``, ``e_c = e / A`` with ``A`` the channel's running
+  amplitude (see :class:`AFOConfig`);
+* ``omega`` is clipped to ``[omega_min, omega_max]``, ``|alpha|, |beta|`` to
+  ``amplitude_bound``; the DC term ``alpha0`` is never clipped and starts at the first
+  sample;
+* the 7 channels are ``(p_x, p_y, p_z, q_w, q_x, q_y, q_z)`` of ``pose_measured``; the
+  quaternion's sign is kept continuous (the hemisphere of the previous sample) so that
+  the component signals have no fake jumps.
+
+Discretisation: explicit Euler at the control period ``dt`` (all right-hand sides
+evaluated at the old state), then the clips; ``phi`` is wrapped to ``[0, 2 pi)``. With
+``a = 50``, ``|e| <= ~0.3`` and ``dt = 2 ms`` the largest per-step coupling
+``a |e| dt`` is 0.03 rad, so no sub-steps are needed.
+
+Period selector (``eq:periodselector``): ``T_d = T_k`` with
+``k = argmax_i T_i lbar_i / max_j lbar_j`` and ``lbar_i = S(Var{l_i})``
+(``eq:sigmoid``). ``Var{l_i}`` is the exact variance over a sliding window held as a
+decimated ring buffer in the discrete state (default 25 Hz x 10 s = 250 samples per
+channel): the window covers one full period of the slowest allowed motion
+(``2 pi / omega_min = 9.0 s``), the variance is recomputed exactly (no running-sum drift,
+which matters for ``q_w ~ 1``), and decimation keeps white sensor noise at its full
+variance while the cost is paid once every 20 control cycles.
+
+``zeta`` gates all adaptation: with ``zeta = 0`` the phase keeps turning at ``omega``
+but ``omega, alpha0, alpha, beta``, the variance window and the residual statistic are
+frozen, so ``T_i`` and ``T_d`` are constant (the first sample still sets ``alpha0``: that
+is initialisation, not adaptation). ``zeta`` is clipped to ``[0, 1]``. A non-finite input
+holds the whole state.
+
+Measured on this machine (the paper's law, ``a = 50``): a 5 cm, T = 4 s demonstration
+settles within 2 % in about 9 s; at 1-2 cm and T = 2.5 s it does not settle in 60 s. The
+option ``normalize_coupling`` settles every case of 1-5 cm x 2.5-7 s tried within 6-24 s.
+"""
+
+# No ``from __future__ import annotations``: yaml_load_typed needs the dataclass field
+# types as real types, not strings.
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from drake_vic.config_util import (
+    ConfigError,
+    require_in_range,
+    require_positive,
+)
+
+__all__ = ["AFO", "AFOConfig", "AFOCore", "select_period", "variance_sigmoid"]
+
+N_CHANNELS = 7
+TWO_PI = 2.0 * math.pi
+
+
+@dataclasses.dataclass
+class AFOConfig:
+    """Parameters of the AFO bank and the period selector (defaults: paper Sec. III-A).
+
+    ``initial_omega`` defaults to the geometric mean of the bounds,
+    ``sqrt(0.7 pi) = 1.483 rad/s`` (``T = 4.24 s``): whatever the true period in the
+    allowed range, the start is off by at most the same ratio (x2.1) either way.
+
+    The sigmoid defaults (``a_l = 1e6 1/m^2``, ``sigma0^2 = 5e-6 m^2``) sit between a
+    1 cm amplitude sinusoid (variance ``A^2/2 = 5e-5 m^2``, ``S = 1 - 3e-20``) and
+    0.5 mm sensor noise (variance ``2.5e-7 m^2``, ``S = 0.0086``); ``S(0) = 0.0067``. The
+    threshold is the variance of a 3.2 mm amplitude sinusoid.
+    """
+
+    a: float = 50.0  # a, coupling of eq:oscillator [rad/s^2 per unit of l (m or 1)]
+    eta: float = 1.0  # eta, learning coefficient of alpha0, alpha, beta [1/s]
+    omega_min: float = 0.7  # lower bound on omega [rad/s] (Sec. III-A)
+    omega_max: float = math.pi  # upper bound on omega [rad/s] (Sec. III-A)
+    amplitude_bound: float = 0.3  # bound on |alpha|, |beta| [m or 1] (Sec. III-A)
+    initial_omega: float = math.sqrt(0.7 * math.pi)  # omega(0) [rad/s], see docstring
+    sigmoid_steepness: float = 1.0e6  # a_l of eq:sigmoid [1/m^2]
+    sigmoid_threshold: float = 5.0e-6  # sigma0^2 of eq:sigmoid [m^2]
+    variance_window: float = 10.0  # length of the Var{l_i} window [s]
+    variance_sample_rate: float = 25.0  # decimated sample rate of that window [Hz]
+    # Option (off = the paper's law): divide the error in the phase/frequency coupling by
+    # the channel's amplitude sqrt(2 Var{l_i}), floored at normalize_min_amplitude, so
+    # that the frequency adapts at the same rate whatever the unit and size of the motion.
+    normalize_coupling: bool = False
+    normalize_reference_amplitude: float = 0.05  # amplitude with the paper's gain [m or 1]
+    normalize_min_amplitude: float = 0.005  # floor of that amplitude [m or 1]
+    # Option (off = the paper's rule): in eq:periodselector ignore channels whose
+    # oscillator does not yet fit its signal, i.e. whose mean squared AFO error exceeds
+    # guard_max_residual_ratio x Var{l_i}. If no channel passes, the paper's rule is used.
+    selector_guard: bool = False
+    guard_max_residual_ratio: float = 0.25  # [1]
+    guard_time_constant: float = 2.0  # time constant of the mean squared AFO error [s]
+
+    def validate(self) -> None:
+        """Raise ConfigError naming the first bad field."""
+        require_positive("a", self.a)
+        require_positive("eta", self.eta)
+        require_positive("omega_min", self.omega_min)
+        require_positive("omega_max", self.omega_max)
+        if not self.omega_min < self.omega_max:
+            raise ConfigError(
+                f"omega_min = {self.omega_min} >= omega_max = {self.omega_max}: "
+                "expected omega_min < omega_max"
+            )
+        require_positive("amplitude_bound", self.amplitude_bound)
+        require_in_range("initial_omega", self.initial_omega, self.omega_min, self.omega_max)
+        require_positive("sigmoid_steepness", self.sigmoid_steepness)
+        require_positive("sigmoid_threshold", self.sigmoid_threshold)
+        require_positive("variance_window", self.variance_window)
+        require_positive("variance_sample_rate", self.variance_sample_rate)
+        if self.variance_window * self.variance_sample_rate < 2.0:
+            raise ConfigError(
+                f"variance_window * variance_sample_rate = "
+                f"{self.variance_window * self.variance_sample_rate}: expected >= 2 samples"
+            )
+        for name in ("normalize_coupling", "selector_guard"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} = {getattr(self, name)!r}: expected true or false")
+        require_positive("normalize_min_amplitude", self.normalize_min_amplitude)
+        require_positive("guard_max_residual_ratio", self.guard_max_residual_ratio)
+        require_positive("guard_time_constant", self.guard_time_constant)
+
+
+def variance_sigmoid(variance: np.ndarray, steepness: float, threshold: float) -> np.ndarray:
+    """``S(x) = 1 / (1 + exp(-a_l (x - sigma0^2)))`` of ``eq:sigmoid``, elementwise."""
+    z = np.clip(-steepness * (np.asarray(variance, dtype=float) - threshold), -700.0, 700.0)
+    return 1.0 / (1.0 + np.exp(z))
+
+
+def select_period(
+    periods: np.ndarray,
+    variances: np.ndarray,
+    residuals: np.ndarray,
+    config: AFOConfig,
+) -> tuple[float, int, np.ndarray]:
+    """``eq:periodselector``: return ``(T_d, winning channel, lbar_i / max_j lbar_j)``.
+
+    periods, variances, residuals : arrays, shape (7,) (``T_i`` [s], ``Var{l_i}``, mean
+    squared AFO error). With ``config.selector_guard`` the channels whose residual exceeds
+    ``guard_max_residual_ratio * Var{l_i}`` are left out (unless all would be).
+    """
+    lbar = variance_sigmoid(variances, config.sigmoid_steepness, config.sigmoid_threshold)
+    weights = lbar / lbar.max()
+    score = periods * weights
+    if config.selector_guard:
+        fits = residuals <= config.guard_max_residual_ratio * variances
+        if fits.any():
+            score = np.where(fits, score, -np.inf)
+    k = int(np.argmax(score))
+    return float(periods[k]), k, weights
+
+
+class AFOCore:
+    """Drake-free AFO bank over a flat state vector (the LeafSystem's discrete state).
+
+    The state is a numpy vector, shape ``(state_size,)``, laid out as the slices below;
+    :meth:`update` advances it by one control period in place. Scratch arrays are the only
+    Python attributes.
+    """
+
+    def __init__(self, config: AFOConfig | None = None, time_step: float = 0.002):
+        config = AFOConfig() if config is None else config
+        config.validate()
+        if not (math.isfinite(time_step) and time_step > 0.0):
+            raise ConfigError(f"time_step = {time_step!r}: expected > 0")
+        self.config = config
+        self.time_step = float(time_step)
+        n = N_CHANNELS
+        self.decimation = max(1, round(1.0 / (config.variance_sample_rate * time_step)))
+        self.window_length = max(
+            2, round(config.variance_window / (self.decimation * time_step))
+        )
+        self.residual_gain = 1.0 - math.exp(-time_step / config.guard_time_constant)
+        # state layout
+        self.phi = slice(0, n)
+        self.omega = slice(n, 2 * n)
+        self.alpha0 = slice(2 * n, 3 * n)
+        self.alpha = slice(3 * n, 4 * n)
+        self.beta = slice(4 * n, 5 * n)
+        self.residual = slice(5 * n, 6 * n)  # mean squared AFO error
+        self.variance = slice(6 * n, 7 * n)  # Var{l_i} over the window
+        self.q_ref = slice(7 * n, 7 * n + 4)  # previous quaternion sample (hemisphere)
+        i = 7 * n + 4
+        self.i_started, self.i_count, self.i_write, self.i_filled = i, i + 1, i + 2, i + 3
+        self.buffer = slice(i + 4, i + 4 + n * self.window_length)
+        self.state_size = i + 4 + n * self.window_length
+        self._l = np.empty(n)
+        self._buf_view_shape = (self.window_length, n)
+
+    def initial_state(self) -> np.ndarray:
+        """State before the first sample: ``omega = initial_omega``, all else zero."""
+        x = np.zeros(self.state_size)
+        x[self.omega] = self.config.initial_omega
+        x[self.q_ref] = (1.0, 0.0, 0.0, 0.0)
+        return x
+
+    def update(self, x: np.ndarray, pose_measured: np.ndarray, zeta: float) -> None:
+        """Advance state ``x`` in place by one period with the sample ``pose_measured`` (7,)."""
+        zeta = float(zeta)
+        if not (math.isfinite(zeta) and np.isfinite(pose_measured).all()):
+            return  # hold
+        zeta = min(max(zeta, 0.0), 1.0)
+        cfg = self.config
+        dt = self.time_step
+        l = self._l
+        l[:] = pose_measured
+        qr = x[self.q_ref]
+        if l[3] * qr[0] + l[4] * qr[1] + l[5] * qr[2] + l[6] * qr[3] < 0.0:
+            l[3:7] *= -1.0
+        x[self.q_ref] = l[3:7]
+        if x[self.i_started] == 0.0:
+            x[self.alpha0] = l
+            x[self.i_started] = 1.0
+
+        phi = x[self.phi]
+        omega = x[self.omega]
+        alpha0 = x[self.alpha0]
+        cos_phi = np.cos(phi)
+        sin_phi = np.sin(phi)
+        e = l - alpha0 - x[self.alpha] * cos_phi - x[self.beta] * sin_phi
+        if cfg.normalize_coupling:
+            amp = np.sqrt(2.0 * x[self.variance])
+            np.maximum(amp, cfg.normalize_min_amplitude, out=amp)
+            coupling = (zeta * cfg.a * cfg.normalize_reference_amplitude * dt) * (e / amp) * sin_phi
+        else:
+            coupling = (zeta * cfg.a * dt) * e * sin_phi
+        learn = (zeta * cfg.eta * dt) * e
+        # eq:oscillator, explicit Euler, right-hand sides at the old state
+        x[self.phi] = np.mod(phi + omega * dt - coupling, TWO_PI)
+        x[self.omega] = np.clip(omega - coupling, cfg.omega_min, cfg.omega_max)
+        x[self.alpha0] = alpha0 + learn
+        b = cfg.amplitude_bound
+        x[self.alpha] = np.clip(x[self.alpha] + learn * cos_phi, -b, b)
+        x[self.beta] = np.clip(x[self.beta] + learn * sin_phi, -b, b)
+
+        if zeta > 0.0:
+            r = x[self.residual]
+            x[self.residual] = r + self.residual_gain * (e * e - r)
+            count = int(x[self.i_count])
+            if count % self.decimation == 0:
+                self._push_sample(x, l)
+            x[self.i_count] = (count + 1) % self.decimation
+
+    def _push_sample(self, x: np.ndarray, l: np.ndarray) -> None:
+        """Write ``l`` into the variance ring buffer and recompute ``Var{l_i}``."""
+        n = N_CHANNELS
+        w = int(x[self.i_write])
+        filled = min(int(x[self.i_filled]) + 1, self.window_length)
+        start = self.buffer.start + w * n
+        x[start : start + n] = l
+        x[self.i_write] = (w + 1) % self.window_length
+        x[self.i_filled] = filled
+        buf = x[self.buffer].reshape(self._buf_view_shape)
+        # before the first wrap-around the samples are rows 0 .. filled - 1
+        x[self.variance] = buf[:filled].var(axis=0)
+
+    # outputs, from the state only
+    def periods(self, x: np.ndarray) -> np.ndarray:
+        """``T_i = 2 pi / omega_i`` (``eq:period``) [s], shape (7,)."""
+        return TWO_PI / x[self.omega]
+
+    def select(self, x: np.ndarray) -> tuple[float, int, np.ndarray]:
+        """``(T_d, winning channel, channel weights)`` of ``eq:periodselector``."""
+        return select_period(self.periods(x), x[self.variance], x[self.residual], self.config)
+
+
+
+class AFO(LeafSystem):
+    """Online estimate of the demonstration period ``T_d`` from the measured TCP pose.
+
+    .. pydrake_system::
+
+        name: AFO
+        input_ports:
+        - pose_measured
+        - learning_factor
+        output_ports:
+        - period
+        - periods
+        - omegas
+        - channel_weights
+        - selected_channel
+
+    Input ``pose_measured`` (7): TCP pose ``(p_xyz [m], q_wxyz)`` in the robot base
+    frame. Input ``learning_factor`` (1): ``zeta`` in ``[0, 1]`` (clipped), gating every
+    adaptation. Output ``period`` (1): ``T_d`` [s] of ``eq:periodselector``. Output
+    ``periods`` (7): each channel's ``T_i = 2 pi / omega_i`` [s] (``eq:period``), channel
+    order ``(p_x, p_y, p_z, q_w, q_x, q_y, q_z)``. Output ``omegas`` (7): ``omega_i``
+    [rad/s]. Output ``channel_weights`` (7): ``lbar_i / max_j lbar_j`` [1]. Output
+    ``selected_channel`` (1): index of the channel whose period is ``T_d``.
+
+    The state (oscillators, variance ring buffer, hemisphere reference) is one discrete
+    state vector laid out by :class:`AFOCore`, updated every ``time_step``; all outputs
+    are computed from it. The core's scratch arrays are the only Python attributes.
+    """
+
+    def __init__(self, *, config: AFOConfig | None = None, time_step: float = 0.002):
+        super().__init__()
+        config = AFOConfig() if config is None else config
+        config.validate()
+        self._core = AFOCore(config, time_step)
+        self._pose_input = self.DeclareVectorInputPort("pose_measured", 7)
+        self._zeta_input = self.DeclareVectorInputPort("learning_factor", 1)
+        self._state_index = self.DeclareDiscreteState(self._core.initial_state())
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=time_step, offset_sec=0.0, update=self._update
+        )
+        ticket = {self.xd_ticket()}
+        self._period_output = self.DeclareVectorOutputPort(
+            "period", 1, self._calc_period, prerequisites_of_calc=ticket
+        )
+        self._periods_output = self.DeclareVectorOutputPort(
+            "periods", 7, self._calc_periods, prerequisites_of_calc=ticket
+        )
+        self._omegas_output = self.DeclareVectorOutputPort(
+            "omegas", 7, self._calc_omegas, prerequisites_of_calc=ticket
+        )
+        self._weights_output = self.DeclareVectorOutputPort(
+            "channel_weights", 7, self._calc_weights, prerequisites_of_calc=ticket
+        )
+        self._selected_output = self.DeclareVectorOutputPort(
+            "selected_channel", 1, self._calc_selected, prerequisites_of_calc=ticket
+        )
+
+    @property
+    def core(self) -> AFOCore:
+        """The numpy core (state layout and maths)."""
+        return self._core
+
+    def _state(self, context):
+        return context.get_discrete_state(self._state_index).value()
+
+    def _update(self, context, discrete_state):
+        """Advance the oscillators by one period (eq:oscillator)."""
+        x = discrete_state.get_mutable_vector(self._state_index).get_mutable_value()
+        self._core.update(
+            x, self._pose_input.Eval(context), self._zeta_input.Eval(context)[0]
+        )
+
+    def _calc_period(self, context, output):
+        """T_d of eq:periodselector."""
+        output.SetAtIndex(0, self._core.select(self._state(context))[0])
+
+    def _calc_periods(self, context, output):
+        """T_i of eq:period."""
+        output.SetFromVector(self._core.periods(self._state(context)))
+
+    def _calc_omegas(self, context, output):
+        """omega_i."""
+        output.SetFromVector(self._state(context)[self._core.omega])
+
+    def _calc_weights(self, context, output):
+        """lbar_i / max_j lbar_j."""
+        output.SetFromVector(self._core.select(self._state(context))[2])
+
+    def _calc_selected(self, context, output):
+        """Winning channel of eq:periodselector."""
+        output.SetAtIndex(0, float(self._core.select(self._state(context))[1]))

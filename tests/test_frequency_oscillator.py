@@ -1,0 +1,268 @@
+"""Properties of the AFO bank and period selector (paper eq:oscillator, eq:period,
+eq:periodselector, eq:sigmoid), each checked against a value worked out by hand."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_vic.config_util import ConfigError, load_config
+from drake_vic.frequency_oscillator import (
+    AFO,
+    AFOConfig,
+    AFOCore,
+    select_period,
+    variance_sigmoid,
+)
+
+DT = 0.002
+
+
+def _demonstration(duration, period, amplitude, offset=0.4, noise=5e-4, seed=0,
+                   moving_channel=0):
+    """Poses, shape (n, 7): one position channel ``offset + A sin(2 pi t / T)``, the other
+    two constant, all three with white noise of std ``noise`` [m]; a constant orientation
+    (tool pointing down, q_w ~ 0) with a little noise, renormalised."""
+    rng = np.random.default_rng(seed)
+    n = round(duration / DT)
+    t = np.arange(n) * DT
+    poses = np.empty((n, 7))
+    poses[:, :3] = (0.5, 0.1, 0.3)
+    poses[:, moving_channel] = offset + amplitude * np.sin(2 * math.pi * t / period)
+    poses[:, :3] += noise * rng.normal(size=(n, 3))
+    q = np.array([0.0, 1.0, 0.0, 0.0]) + 1e-4 * rng.normal(size=(n, 4))
+    poses[:, 3:] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return t, poses
+
+
+def _run(core, poses, zeta=1.0, every=50):
+    """Step the core over ``poses``; return T_d and the winning channel every ``every``."""
+    x = core.initial_state()
+    t_d, winner = [], []
+    for k in range(len(poses)):
+        core.update(x, poses[k], zeta)
+        if k % every == every - 1:
+            td, i, _ = core.select(x)
+            t_d.append(td)
+            winner.append(i)
+    return x, np.array(t_d), np.array(winner)
+
+
+def _settling_time(t_d, true_period, every, tol=0.02):
+    """First sample time after which T_d stays within ``tol`` of the true period."""
+    ok = np.abs(t_d - true_period) <= tol * true_period
+    bad = np.flatnonzero(~ok)
+    first = 0 if bad.size == 0 else bad[-1] + 1
+    return None if first >= len(t_d) else (first + 1) * every * DT
+
+
+@pytest.mark.parametrize(
+    "normalize, period, amplitude, settle_by",
+    [
+        # the paper's law: 5 cm, T = 4 s settles within 2 % in about 9 s (measured)
+        (False, 4.0, 0.05, 15.0),
+        # amplitude-normalised coupling: 1 cm at T = 2.5 s (the paper's law does not
+        # settle in 60 s there) settles in about 6 s (measured)
+        (True, 2.5, 0.01, 15.0),
+    ],
+)
+def test_period_converges_on_offset_noisy_sinusoid(normalize, period, amplitude, settle_by):
+    core = AFOCore(AFOConfig(normalize_coupling=normalize), DT)
+    _, poses = _demonstration(30.0, period, amplitude)
+    every = 50
+    _, t_d, winner = _run(core, poses, every=every)
+    settle = _settling_time(t_d, period, every)
+    assert settle is not None and settle <= settle_by, settle
+    # from then on T_d is within 2 % and comes from the moving channel p_x
+    tail = t_d[int(settle_by / (every * DT)) :]
+    assert np.max(np.abs(tail - period)) <= 0.02 * period
+    assert np.all(winner[int(settle_by / (every * DT)) :] == 0)
+
+
+def test_zeta_zero_freezes_everything_but_the_phase():
+    core = AFOCore(AFOConfig(), DT)
+    _, poses = _demonstration(8.0, 4.0, 0.05)
+    x = core.initial_state()
+    for k in range(1000):  # 2 s of learning first, so the state is not trivial
+        core.update(x, poses[k], 1.0)
+    before = x.copy()
+    steps = len(poses) - 1000
+    for k in range(1000, len(poses)):
+        core.update(x, poses[k], 0.0)
+    frozen = np.ones(core.state_size, dtype=bool)
+    frozen[core.phi] = False
+    frozen[core.q_ref] = False
+    np.testing.assert_array_equal(x[frozen], before[frozen])
+    assert not np.array_equal(x[core.q_ref], before[core.q_ref])  # the input did change
+    # the phase runs free at the frozen omega: phi = phi0 + n omega dt (mod 2 pi)
+    expected_phi = np.mod(before[core.phi] + steps * DT * before[core.omega], 2 * math.pi)
+    np.testing.assert_allclose(x[core.phi], expected_phi, atol=1e-9)
+    assert core.select(x)[0] == core.select(before)[0]
+
+
+def test_noise_only_channel_does_not_win():
+    # p_x moves (T = 2.5 s, 5 cm); p_z carries only 0.5 mm noise, p_y is still (noise too).
+    period, noise = 2.5, 5e-4
+    core = AFOCore(AFOConfig(), DT)
+    _, poses = _demonstration(20.0, period, 0.05, noise=noise)
+    x, t_d, winner = _run(core, poses)
+    periods = core.periods(x)
+    # the noise channels' oscillators sit at longer periods than the motion's, so the raw
+    # argmax of T_i would pick one of them: the weighting is what must reject it
+    assert max(periods[1], periods[2]) > 1.2 * period
+    assert winner[-1] == 0
+    assert abs(t_d[-1] - period) <= 0.02 * period
+    # weight by hand: lbar_z = S(noise^2) with S of eq:sigmoid, lbar_x = S(A^2/2) = 1
+    cfg = AFOConfig()
+    expected = 1.0 / (1.0 + math.exp(-cfg.sigmoid_steepness * (noise**2 - cfg.sigmoid_threshold)))
+    weights = core.select(x)[2]
+    assert weights[0] == 1.0
+    np.testing.assert_allclose(weights[2], expected, rtol=0.15)
+    assert weights[2] < 0.02
+
+
+def test_bounds_hold_and_are_reached():
+    # x: 0.5 m amplitude at T = 1 s (omega 6.3 > pi) around 0.8 m; y: fast small motion.
+    cfg = AFOConfig()
+    core = AFOCore(cfg, DT)
+    n = 5000
+    t = np.arange(n) * DT
+    poses = np.zeros((n, 7))
+    poses[:, 0] = 0.8 + 0.5 * np.sin(2 * math.pi * t / 1.0)
+    poses[:, 1] = 0.1 * np.sin(2 * math.pi * t / 0.5)
+    poses[:, 3] = 1.0
+    x = core.initial_state()
+    omega_max_seen, amp_seen = 0.0, 0.0
+    for k in range(n):
+        core.update(x, poses[k], 1.0)
+        omega = x[core.omega]
+        assert np.all(omega >= cfg.omega_min) and np.all(omega <= cfg.omega_max)
+        assert np.all(np.abs(x[core.alpha]) <= cfg.amplitude_bound)
+        assert np.all(np.abs(x[core.beta]) <= cfg.amplitude_bound)
+        omega_max_seen = max(omega_max_seen, omega.max())
+        amp_seen = max(amp_seen, np.abs(x[core.alpha]).max(), np.abs(x[core.beta]).max())
+    assert omega_max_seen == cfg.omega_max  # the clip was active
+    assert amp_seen == cfg.amplitude_bound
+    assert x[core.alpha0][0] > 0.6  # the DC term is not clipped to 0.3
+
+
+def test_quaternion_sign_flips_are_invisible():
+    core = AFOCore(AFOConfig(), DT)
+    _, poses = _demonstration(2.0, 4.0, 0.05)
+    flipped = poses.copy()
+    flipped[1::2, 3:] *= -1.0  # the same rotations, every other sample with the other sign
+    x_a, x_b = core.initial_state(), core.initial_state()
+    for k in range(len(poses)):
+        core.update(x_a, poses[k], 1.0)
+        core.update(x_b, flipped[k], 1.0)
+    np.testing.assert_array_equal(x_a, x_b)
+
+
+def test_nan_input_holds_state():
+    core = AFOCore(AFOConfig(), DT)
+    _, poses = _demonstration(1.0, 4.0, 0.05)
+    x = core.initial_state()
+    for k in range(len(poses)):
+        core.update(x, poses[k], 1.0)
+    before = x.copy()
+    bad = poses[-1].copy()
+    bad[4] = math.nan
+    core.update(x, bad, 1.0)
+    core.update(x, poses[-1], math.nan)
+    np.testing.assert_array_equal(x, before)
+
+
+def test_selector_guard_skips_unfitted_channel():
+    cfg = AFOConfig()
+    periods = np.array([4.0, 8.0, 3.0, 2.0, 2.0, 2.0, 2.0])
+    variances = np.array([1e-3, 1e-3, 1e-3, 0.0, 0.0, 0.0, 0.0])
+    # channel 1 still has a mean squared AFO error of half its variance: not fitted
+    residuals = np.array([1e-5, 5e-4, 1e-5, 0.0, 0.0, 0.0, 0.0])
+    # paper rule: weights are S(1e-3) = 1 for 0..2, S(0) / S(1e-3) = 1/(1 + e^5) for 3..6
+    t_d, k, w = select_period(periods, variances, residuals, cfg)
+    assert (t_d, k) == (8.0, 1)
+    np.testing.assert_allclose(w[3:], 1.0 / (1.0 + math.exp(5.0)), rtol=1e-12)
+    cfg.selector_guard = True
+    t_d, k, _ = select_period(periods, variances, residuals, cfg)
+    assert (t_d, k) == (4.0, 0)
+    # if no channel fits, the guard falls back to the paper's rule
+    t_d, k, _ = select_period(periods, variances, np.ones(7), cfg)
+    assert (t_d, k) == (8.0, 1)
+
+
+def test_sigmoid_defaults_separate_motion_from_noise():
+    cfg = AFOConfig()
+    s = variance_sigmoid(np.array([0.01**2 / 2, 5e-4**2]), cfg.sigmoid_steepness,
+                         cfg.sigmoid_threshold)
+    assert s[0] > 0.999  # 1 cm amplitude: variance A^2 / 2
+    assert s[1] < 0.01  # 0.5 mm noise std
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("a", -1.0),
+        ("eta", 0.0),
+        ("omega_min", 0.0),
+        ("omega_max", 0.5),
+        ("amplitude_bound", -0.3),
+        ("initial_omega", 5.0),
+        ("sigmoid_steepness", 0.0),
+        ("sigmoid_threshold", -1.0),
+        ("variance_window", 0.0),
+        ("variance_sample_rate", math.inf),
+        ("normalize_min_amplitude", 0.0),
+        ("guard_max_residual_ratio", -1.0),
+    ],
+)
+def test_config_errors_name_the_field(field, value):
+    cfg = AFOConfig()
+    setattr(cfg, field, value)
+    with pytest.raises(ConfigError, match=rf"\b{field}\b"):
+        cfg.validate()
+    with pytest.raises(ValueError, match=rf"\b{field}\b"):
+        AFO(config=cfg)
+
+
+def test_config_loads_from_yaml():
+    cfg = load_config(AFOConfig, data="a: 20.0\nnormalize_coupling: true\n")
+    assert cfg.a == 20.0 and cfg.normalize_coupling and cfg.eta == 1.0
+    with pytest.raises(ConfigError, match=r"\beta\b"):
+        load_config(AFOConfig, data="eta: -2.0\n")
+
+
+def test_leaf_system_matches_core_stepped_by_hand():
+    from pydrake.systems.analysis import Simulator
+
+    dut = AFO(time_step=DT)
+    assert dut.get_input_port(0).get_name() == "pose_measured"
+    sizes = {"pose_measured": 7, "learning_factor": 1}
+    for name, size in sizes.items():
+        assert dut.GetInputPort(name).size() == size
+    outputs = {"period": 1, "periods": 7, "omegas": 7, "channel_weights": 7,
+               "selected_channel": 1}
+    for name, size in outputs.items():
+        assert dut.GetOutputPort(name).size() == size
+    context = dut.CreateDefaultContext()
+    simulator = Simulator(dut, context)
+    core = AFOCore(AFOConfig(), DT)
+    x = core.initial_state()
+    _, poses = _demonstration(1.2, 1.0, 0.05)
+    poses[100, 2] = math.nan  # a dropped sample: held
+    poses[200:, 3:] *= -1.0  # a sign flip of the measured quaternion
+    zetas = np.clip(1.0 - np.arange(len(poses)) / 400.0, 0.0, 1.0)  # reaches 0 at 0.8 s
+    pose_port = dut.GetInputPort("pose_measured")
+    zeta_port = dut.GetInputPort("learning_factor")
+    for k in range(len(poses)):
+        pose_port.FixValue(context, poses[k])
+        zeta_port.FixValue(context, [zetas[k]])
+        simulator.AdvanceTo((k + 1) * DT)
+        core.update(x, poses[k], zetas[k])
+    np.testing.assert_array_equal(context.get_discrete_state_vector().value(), x)
+    t_d, k, w = core.select(x)
+    assert dut.GetOutputPort("period").Eval(context)[0] == t_d
+    assert dut.GetOutputPort("selected_channel").Eval(context)[0] == k
+    np.testing.assert_array_equal(dut.GetOutputPort("channel_weights").Eval(context), w)
+    np.testing.assert_array_equal(dut.GetOutputPort("periods").Eval(context),
+                                  2 * math.pi / x[core.omega])
+    np.testing.assert_array_equal(dut.GetOutputPort("omegas").Eval(context), x[core.omega])
