@@ -1,0 +1,315 @@
+"""The simulated human operator who teaches the robot by hand (part of the simulated world).
+
+The operator grasps the tool's handle at scheduled times, pulls it through a hand
+spring-damper (human-like stiffness and damping, force and torque limits, smooth onset and
+release) toward its own periodic hand path, and lets go. The controller never sees the
+operator directly: only through the wrist F/T sensor, as on the real cell.
+
+The hand path is given for the TCP (where the sponge touches the surface) and converted to a
+handle target with the tool's fixed geometry ``X_TH`` (TCP to handle).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RotationMatrix
+from pydrake.systems.framework import LeafSystem
+
+from drake_vic.config_util import ConfigError, require_nonnegative, require_positive
+
+__all__ = [
+    "SHAPES",
+    "HandSegment",
+    "OperatorConfig",
+    "SimulatedOperator",
+    "hand_path_pose",
+]
+
+SHAPES = ("line", "circle", "figure8", "tilt")
+
+
+@dataclass
+class OperatorConfig:
+    """The hand of the simulated person."""
+
+    stiffness: float = 400.0  # N/m, hand translational stiffness (arm of a relaxed person)
+    damping: float = 40.0  # N s/m
+    rotational_stiffness: float = 6.0  # N m/rad
+    rotational_damping: float = 0.3  # N m s/rad
+    force_limit: float = 40.0  # N, the most a person applies comfortably while wiping
+    torque_limit: float = 3.0  # N m
+    ramp_time: float = 0.5  # s, smooth onset of the grasp and of the release
+    approach_time: float = 3.0  # s, hand moves from the grasp pose onto the path
+
+    def validate(self) -> None:
+        for name in ("stiffness", "rotational_stiffness", "force_limit", "torque_limit"):
+            require_positive(f"operator.{name}", getattr(self, name))
+        for name in ("damping", "rotational_damping", "ramp_time", "approach_time"):
+            require_nonnegative(f"operator.{name}", getattr(self, name))
+
+
+@dataclass
+class HandSegment:
+    """One grasp: approach from wherever the tool is, then ``cycles`` periods of a path.
+
+    Times in seconds from the start of the run; poses in the world frame.
+    """
+
+    grasp_time: float = 0.0
+    release_time: float = 0.0
+    path_start_time: float = 0.0  # end of the approach, start of the periodic path
+    shape: str = "line"
+    # surface frame S: origin on the surface at the path centre, z out of the surface
+    surface_xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    surface_rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    size: list[float] = field(default_factory=lambda: [0.15, 0.0])  # m, see hand_path_pose
+    direction_deg: float = 0.0  # in-plane direction of the path (about S z)
+    period: float = 4.0  # s
+    press_depth: float = 0.015  # m, hand target below the surface (the person presses)
+    tilt_deg: float = 0.0  # tilt amplitude of the tool about the path direction
+    yaw_deg: float = 0.0  # tool yaw about the surface normal (TCP x vs path frame x)
+
+
+def _rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _rpy_to_matrix(rpy) -> np.ndarray:
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = (math.cos(r), math.sin(r), math.cos(p), math.sin(p),
+                              math.cos(y), math.sin(y))
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def hand_path_pose(seg: HandSegment, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """TCP target ``(p_W, R_W)`` at time ``tau`` (s) into the periodic path of ``seg``.
+
+    In the path frame P (the surface frame S turned by ``direction_deg`` about its z):
+    * ``line``: ``x = (size[0]/2) sin(w tau)`` (back and forth, full length ``size[0]``);
+    * ``circle``: radius ``size[0]``: ``(r sin(w tau), r (1 - cos(w tau)))``, starts at the centre;
+    * ``figure8``: ``(a sin(w tau), (b/2) sin(2 w tau))`` with ``a, b = size``;
+    * ``tilt``: a line like ``line`` with the tool rocking ``tilt_deg sin(w tau)`` about P x.
+    The TCP z points into the surface (``-S z``), pressed ``press_depth`` below it.
+    """
+    w = 2.0 * math.pi / seg.period
+    s, c = math.sin(w * tau), math.cos(w * tau)
+    a = float(seg.size[0])
+    b = float(seg.size[1]) if len(seg.size) > 1 else 0.0
+    tilt = 0.0
+    if seg.shape == "line":
+        xy = (0.5 * a * s, 0.0)
+    elif seg.shape == "circle":
+        xy = (a * s, a * (1.0 - c))
+    elif seg.shape == "figure8":
+        xy = (a * s, 0.5 * b * math.sin(2.0 * w * tau))
+    elif seg.shape == "tilt":
+        xy = (0.5 * a * s, 0.0)
+        tilt = math.radians(seg.tilt_deg) * s
+    else:
+        raise ValueError(f"shape: expected one of {SHAPES}, got {seg.shape!r}")
+    R_WS = _rpy_to_matrix(seg.surface_rpy)
+    R_SP = _rot_z(math.radians(seg.direction_deg))
+    R_WP = R_WS @ R_SP
+    p_W = np.asarray(seg.surface_xyz, float) + R_WP @ np.array([xy[0], xy[1], -seg.press_depth])
+    # TCP z = -P z (into the surface); rock about the path direction; yaw about the normal.
+    R_PT = _rot_x(tilt) @ _rot_x(math.pi) @ _rot_z(math.radians(seg.yaw_deg))
+    return p_W, R_WP @ R_PT
+
+
+def _quat_to_matrix(q) -> np.ndarray:
+    from drake_vic.pose_math import quat_to_rotation
+
+    return quat_to_rotation(np.asarray(q, float))
+
+
+def _rotation_vector(R: np.ndarray) -> np.ndarray:
+    """Rotation vector (axis * angle) of a rotation matrix, robust near 0 and pi."""
+    aa = RotationMatrix(R).ToAngleAxis()
+    return aa.axis() * aa.angle()
+
+
+def _min_jerk(s: float) -> float:
+    s = min(max(s, 0.0), 1.0)
+    return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+
+
+
+class SimulatedOperator(LeafSystem):
+    """A person's hand that grasps the tool's handle and demonstrates periodic paths.
+
+    .. pydrake_system::
+
+        name: SimulatedOperator
+        input_ports:
+        - handle_pose
+        - handle_twist
+        output_ports:
+        - operator_wrench
+        - grasping
+        - hand_target
+        - segment
+
+    Inputs: ``handle_pose`` [7] (world frame, p in m, q_wxyz) and ``handle_twist`` [6]
+    (world frame, (v, w)) of the tool's handle, ground truth from the simulated world.
+    Outputs: ``operator_wrench`` [6] ((f, tau) in N, N m, world frame, applied at the handle
+    origin), ``grasping`` [1] (the grasp weight in [0, 1]: 0 free, 1 full grasp, ramps
+    between), ``hand_target`` [7] (the TCP target of the hand, world frame), ``segment``
+    [1] (index of the active grasp segment, -1 when none).
+
+    State: the handle pose at the moment of each grasp (the approach starts from it),
+    discrete state updated at ``time_step``.
+    """
+
+    def __init__(self, segments: list[HandSegment], *, config: OperatorConfig | None = None,
+                 X_TH: np.ndarray | None = None, time_step: float = 0.002):
+        super().__init__()
+        self._config = config or OperatorConfig()
+        self._config.validate()
+        for i, seg in enumerate(segments):
+            if seg.shape not in SHAPES:
+                raise ConfigError(f"segment {i}: shape = {seg.shape!r}: expected one of {SHAPES}")
+            if not seg.grasp_time <= seg.path_start_time <= seg.release_time:
+                raise ConfigError(f"segment {i}: expected grasp <= path start <= release")
+            require_positive(f"segment {i}: period", seg.period)
+        self._segments = list(segments)
+        # X_TH: pose of the handle in the TCP frame, 4x4.
+        self._X_TH = np.eye(4) if X_TH is None else np.asarray(X_TH, float)
+        self._dt = time_step
+        self._pose_in = self.DeclareVectorInputPort("handle_pose", 7)
+        self._twist_in = self.DeclareVectorInputPort("handle_twist", 6)
+        # per segment: grasp-time TCP position (3) and rotation (9)
+        n = max(len(self._segments), 1)
+        self._grasp_state = self.DeclareDiscreteState(12 * n + n)
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=time_step, offset_sec=0.0, update=self._update)
+        self.DeclareVectorOutputPort("operator_wrench", 6, self._calc_wrench)
+        self.DeclareVectorOutputPort("grasping", 1, self._calc_grasping,
+                                     prerequisites_of_calc={self.time_ticket()})
+        self.DeclareVectorOutputPort("hand_target", 7, self._calc_target)
+        self.DeclareVectorOutputPort("segment", 1, self._calc_segment,
+                                     prerequisites_of_calc={self.time_ticket()})
+
+    # --- schedule -------------------------------------------------------------------
+    def _active(self, t: float) -> int:
+        r = self._config.ramp_time
+        for i, seg in enumerate(self._segments):
+            if seg.grasp_time <= t < seg.release_time + r:
+                return i
+        return -1
+
+    def _weight(self, i: int, t: float) -> float:
+        """Grasp weight: smooth 0 -> 1 after the grasp, 1 -> 0 after the release."""
+        if i < 0:
+            return 0.0
+        seg, r = self._segments[i], self._config.ramp_time
+        if r <= 0.0:
+            return 1.0 if seg.grasp_time <= t < seg.release_time else 0.0
+        w_on = _min_jerk((t - seg.grasp_time) / r)
+        w_off = 1.0 - _min_jerk((t - seg.release_time) / r)
+        return min(w_on, w_off)
+
+    def _tcp_from_handle(self, X_WH: np.ndarray) -> np.ndarray:
+        return X_WH @ np.linalg.inv(self._X_TH)
+
+    def _target_tcp(self, context, i: int, t: float) -> np.ndarray:
+        """4x4 TCP target of the hand."""
+        seg = self._segments[i]
+        x = context.get_discrete_state(self._grasp_state).value()
+        valid = x[12 * len(self._segments) + i] > 0.5
+        p_path, R_path = hand_path_pose(seg, max(t - seg.path_start_time, 0.0))
+        X = np.eye(4)
+        if t >= seg.path_start_time or not valid:
+            X[:3, :3], X[:3, 3] = R_path, p_path
+            return X
+        # approach: min-jerk blend from the grasp pose onto the path start
+        p0 = x[12 * i: 12 * i + 3]
+        R0 = x[12 * i + 3: 12 * i + 12].reshape(3, 3)
+        span = max(seg.path_start_time - seg.grasp_time, 1e-9)
+        s = _min_jerk((t - seg.grasp_time) / span)
+        X[:3, 3] = (1.0 - s) * p0 + s * p_path
+        rv = _rotation_vector(R_path @ R0.T)
+        ang = float(np.linalg.norm(rv))
+        if ang > 1e-12:
+            R_step = RotationMatrix(AngleAxis(s * ang, rv / ang)).matrix()
+        else:
+            R_step = np.eye(3)
+        X[:3, :3] = R_step @ R0
+        return X
+
+    # --- callbacks -----------------------------------------------------------------
+    def _update(self, context, discrete_state):
+        """Record the handle pose at the first sample of each grasp."""
+        t = context.get_time()
+        x = discrete_state.get_mutable_vector(self._grasp_state).get_mutable_value()
+        n = len(self._segments)
+        for i, seg in enumerate(self._segments):
+            if x[12 * n + i] < 0.5 and t >= seg.grasp_time - 1e-9:
+                pose = self._pose_in.Eval(context)
+                X_WH = np.eye(4)
+                X_WH[:3, :3] = _quat_to_matrix(pose[3:7])
+                X_WH[:3, 3] = pose[:3]
+                X_WT = self._tcp_from_handle(X_WH)
+                x[12 * i: 12 * i + 3] = X_WT[:3, 3]
+                x[12 * i + 3: 12 * i + 12] = X_WT[:3, :3].ravel()
+                x[12 * n + i] = 1.0
+
+    def _calc_wrench(self, context, output):
+        t = context.get_time()
+        i = self._active(t)
+        w = self._weight(i, t)
+        out = output.get_mutable_value()
+        if w <= 0.0:
+            out[:] = 0.0
+            return
+        cfg = self._config
+        X_WTt = self._target_tcp(context, i, t)
+        X_WHt = X_WTt @ self._X_TH  # handle target
+        pose = self._pose_in.Eval(context)
+        V = self._twist_in.Eval(context)
+        R_WH = _quat_to_matrix(pose[3:7])
+        f = cfg.stiffness * (X_WHt[:3, 3] - pose[:3]) - cfg.damping * V[:3]
+        tau = (cfg.rotational_stiffness * _rotation_vector(X_WHt[:3, :3] @ R_WH.T)
+               - cfg.rotational_damping * V[3:6])
+        fn, tn = float(np.linalg.norm(f)), float(np.linalg.norm(tau))
+        if fn > cfg.force_limit:
+            f *= cfg.force_limit / fn
+        if tn > cfg.torque_limit:
+            tau *= cfg.torque_limit / tn
+        out[:3] = w * f
+        out[3:] = w * tau
+
+    def _calc_grasping(self, context, output):
+        t = context.get_time()
+        output.SetAtIndex(0, self._weight(self._active(t), t))
+
+    def _calc_segment(self, context, output):
+        output.SetAtIndex(0, float(self._active(context.get_time())))
+
+    def _calc_target(self, context, output):
+        t = context.get_time()
+        i = self._active(t)
+        out = output.get_mutable_value()
+        if i < 0:
+            out[:] = np.nan
+            return
+        X = self._target_tcp(context, i, t)
+        out[:3] = X[:3, 3]
+        out[3:] = RotationMatrix(X[:3, :3]).ToQuaternion().wxyz()
+
+
+def segment_replace(seg: HandSegment, **changes) -> HandSegment:
+    return dataclasses.replace(seg, **changes)

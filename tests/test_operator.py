@@ -1,0 +1,128 @@
+"""The simulated operator: its hand paths, its spring-damper wrench and its grasp schedule,
+each against values worked out by hand."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.math import RollPitchYaw, RotationMatrix
+
+from drake_vic.config_util import ConfigError
+from drake_vic.operator import HandSegment, OperatorConfig, SimulatedOperator, hand_path_pose
+
+
+def _segment(**kw):
+    base = dict(grasp_time=1.0, path_start_time=2.0, release_time=10.0, shape="line",
+                surface_xyz=[0.5, 0.1, 0.3], surface_rpy=[0.0, 0.0, 0.0], size=[0.2, 0.0],
+                period=4.0, press_depth=0.01)
+    base.update(kw)
+    return HandSegment(**base)
+
+
+def test_line_path_by_hand():
+    seg = _segment(direction_deg=90.0)
+    # a quarter period in: sin = 1, so half the length along the path direction (base +y)
+    p, R = hand_path_pose(seg, 1.0)
+    np.testing.assert_allclose(p, [0.5, 0.1 + 0.1, 0.3 - 0.01], atol=1e-12)
+    # TCP z points into the surface (world -z for a horizontal surface)
+    np.testing.assert_allclose(R[:, 2], [0, 0, -1], atol=1e-12)
+    # periodic with the given period
+    p2, _ = hand_path_pose(seg, 1.0 + 4.0)
+    np.testing.assert_allclose(p, p2, atol=1e-12)
+
+
+def test_circle_and_figure8_by_hand():
+    p, _ = hand_path_pose(_segment(shape="circle", size=[0.05]), 2.0)  # half a period
+    np.testing.assert_allclose(p, [0.5, 0.1 + 0.1, 0.29], atol=1e-12)  # (r sin pi, r(1-cos pi))
+    p, _ = hand_path_pose(_segment(shape="figure8", size=[0.1, 0.06]), 0.5)  # w t = pi/4
+    np.testing.assert_allclose(p, [0.5 + 0.1 * math.sin(math.pi / 4), 0.1 + 0.03, 0.29],
+                               atol=1e-12)
+
+
+def test_tilt_rocks_about_path_direction():
+    seg = _segment(shape="tilt", tilt_deg=20.0)
+    _, R0 = hand_path_pose(seg, 0.0)
+    _, R1 = hand_path_pose(seg, 1.0)  # sin = 1: full tilt
+    rel = RotationMatrix(R0.T @ R1).ToAngleAxis()
+    assert rel.angle() == pytest.approx(math.radians(20.0), abs=1e-9)
+    # the axis is the path direction (world x here), seen in either frame
+    np.testing.assert_allclose(np.abs(R0 @ rel.axis()), [1, 0, 0], atol=1e-9)
+
+
+def test_tilted_surface_normal():
+    # a surface tilted 30 deg about x: TCP z = -(surface normal)
+    seg = _segment(surface_rpy=[math.radians(30), 0, 0])
+    _, R = hand_path_pose(seg, 0.3)
+    n = RotationMatrix(RollPitchYaw(math.radians(30), 0, 0)).matrix()[:, 2]
+    np.testing.assert_allclose(R[:, 2], -n, atol=1e-12)
+
+
+def _pose(p, R):
+    return np.r_[p, RotationMatrix(R).ToQuaternion().wxyz()]
+
+
+def test_wrench_is_the_hand_spring_with_limits():
+    cfg = OperatorConfig(stiffness=400.0, damping=40.0, force_limit=40.0, ramp_time=0.5)
+    seg = _segment()
+    op = SimulatedOperator([seg], config=cfg)  # X_TH = identity: handle at the TCP
+    t = 3.0  # on the path, grasp fully on
+    p_t, R_t = hand_path_pose(seg, t - seg.path_start_time)
+    ctx = op.CreateDefaultContext()
+    ctx.SetTime(t)
+    op.GetInputPort("handle_twist").FixValue(ctx, np.zeros(6))
+    # handle 5 cm short of the target along x: f = 400 * 0.05 = 20 N along +x
+    op.GetInputPort("handle_pose").FixValue(ctx, _pose(p_t - [0.05, 0, 0], R_t))
+    w = op.GetOutputPort("operator_wrench").Eval(ctx)
+    np.testing.assert_allclose(w, [20.0, 0, 0, 0, 0, 0], atol=1e-9)
+    # and moving at 0.1 m/s along +x: damping takes 40 * 0.1 = 4 N off
+    op.GetInputPort("handle_twist").FixValue(ctx, [0.1, 0, 0, 0, 0, 0])
+    w = op.GetOutputPort("operator_wrench").Eval(ctx)
+    np.testing.assert_allclose(w[:3], [16.0, 0, 0], atol=1e-9)
+    # 30 cm away: capped at the 40 N limit, same direction
+    op.GetInputPort("handle_twist").FixValue(ctx, np.zeros(6))
+    op.GetInputPort("handle_pose").FixValue(ctx, _pose(p_t - [0.0, 0.3, 0], R_t))
+    w = op.GetOutputPort("operator_wrench").Eval(ctx)
+    np.testing.assert_allclose(w[:3], [0, 40.0, 0], atol=1e-9)
+
+
+def test_grasp_schedule_ramps_and_releases():
+    cfg = OperatorConfig(ramp_time=0.5)
+    op = SimulatedOperator([_segment()], config=cfg)
+    ctx = op.CreateDefaultContext()
+    port = op.GetOutputPort("grasping")
+    # min-jerk ramp: 0 before the grasp, 0.5 at mid-ramp, 1 after; mirrored at release
+    for t, expected in [(0.9, 0.0), (1.25, 0.5), (1.6, 1.0), (10.25, 0.5), (10.6, 0.0)]:
+        ctx.SetTime(t)
+        assert port.Eval(ctx)[0] == pytest.approx(expected, abs=1e-12), t
+    ctx.SetTime(20.0)
+    op.GetInputPort("handle_pose").FixValue(ctx, _pose([0, 0, 0], np.eye(3)))
+    op.GetInputPort("handle_twist").FixValue(ctx, np.zeros(6))
+    np.testing.assert_array_equal(op.GetOutputPort("operator_wrench").Eval(ctx), np.zeros(6))
+
+
+def test_approach_starts_where_the_tool_was_grasped():
+    from pydrake.systems.analysis import Simulator
+
+    seg = _segment()
+    op = SimulatedOperator([seg], config=OperatorConfig())
+    sim = Simulator(op)
+    ctx = sim.get_mutable_context()
+    start_pose = _pose([0.4, 0.0, 0.5], RotationMatrix.MakeXRotation(math.pi).matrix())
+    op.GetInputPort("handle_pose").FixValue(ctx, start_pose)
+    op.GetInputPort("handle_twist").FixValue(ctx, np.zeros(6))
+    sim.AdvanceTo(1.004)  # just after the grasp: the hand target is still the grasp pose
+    target = op.GetOutputPort("hand_target").Eval(ctx)
+    # min-jerk after 4 ms of a 1 s approach moves 10 (0.004)^3 of the way: < 1e-8 m here
+    np.testing.assert_allclose(target[:3], [0.4, 0.0, 0.5], atol=1e-7)
+    sim.AdvanceTo(2.5)  # on the path
+    p_t, _ = hand_path_pose(seg, 0.5)
+    np.testing.assert_allclose(op.GetOutputPort("hand_target").Eval(ctx)[:3], p_t, atol=1e-12)
+
+
+def test_bad_schedule_is_rejected():
+    with pytest.raises(ConfigError, match="shape"):
+        SimulatedOperator([_segment(shape="spiral")])
+    with pytest.raises(ConfigError, match="period"):
+        SimulatedOperator([_segment(period=0.0)])
+    with pytest.raises(ConfigError, match="operator.force_limit"):
+        SimulatedOperator([_segment()], config=OperatorConfig(force_limit=-1.0))
