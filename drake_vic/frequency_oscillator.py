@@ -1,8 +1,8 @@
 """Online period estimation: one adaptive frequency oscillator (AFO) per pose channel.
 
 Paper Sec. II-C (``eq:oscillator``, ``eq:period``, ``eq:periodselector``,
-``eq:sigmoid``), after Petrič et al. 2011 (DOI 10.1177/0278364910396002), with the
-learning factor ``zeta`` gating every adaptation, and the corrections of
+``eq:sigmoid``), after Petrič et al. 2011 (the paper's reference ``petrivc2011line``),
+with the learning factor ``zeta`` gating every adaptation, and the corrections of
 ``../shared/design.md``:
 
 * the signal model is the first-order Fourier series
