@@ -46,7 +46,6 @@ from drake_vic.config_util import (
     require_nonnegative,
     require_positive,
 )
-from drake_vic.pose_math import pose_error, quat_to_rotation
 
 __all__ = ["AutonomyConfig", "AutonomyCore", "AutonomyRegulator", "motion_sigmoid"]
 
@@ -120,11 +119,8 @@ class AutonomyCore:
         self.config = config
         self.time_step = float(time_step)
         self.xi_gain = 1.0 - math.exp(-time_step / config.tau_xi)  # exact eq:lowpass
-        self._L = np.array(config.L, dtype=float)
-        self._G = np.array(config.G, dtype=float)
-        self._pose_m = np.empty(7)
-        self._pose_d = np.empty(7)
-        self._tcp = np.empty(6)
+        self._L_list = [float(v) for v in config.L]
+        self._G_list = [float(v) for v in config.G]
 
     def initial_state(self) -> np.ndarray:
         """``(gamma(0), xi(0))``."""
@@ -140,20 +136,57 @@ class AutonomyCore:
 
     def weighted_norms(
         self, pose_measured: np.ndarray, pose_desired: np.ndarray, twist_measured: np.ndarray
-    ) -> tuple[float, float]:
+    ) -> tuple[float, float] | None:
         """``(||x_tilde||_L^2, ||xdot||_G^2)``, both in the measured TCP frame.
 
-        The poses' quaternions must be unit (the update normalises them).
+        ``x_tilde`` is :func:`drake_vic.pose_math.pose_error_tcp` and the twist is rotated by
+        ``R_BT^T``, written out in scalars (a third of the cost of the array version; the
+        test checks the two agree). The quaternions are normalised here; ``None`` is
+        returned for a zero quaternion.
         """
-        R_BT = quat_to_rotation(pose_measured[3:7])
-        e = pose_error(pose_desired, pose_measured)
-        tcp = self._tcp
-        tcp[:3] = R_BT.T @ e[:3]
-        tcp[3:] = R_BT.T @ e[3:]
-        error_sq = float(self._L @ (tcp * tcp))
-        tcp[:3] = R_BT.T @ twist_measured[:3]
-        tcp[3:] = R_BT.T @ twist_measured[3:6]
-        speed_sq = float(self._G @ (tcp * tcp))
+        px, py, pz, w, x, y, z = pose_measured.tolist()
+        dx, dy, dz, dw, ddx, ddy, ddz = pose_desired.tolist()
+        vx, vy, vz, ox, oy, oz = twist_measured.tolist()
+        n = math.sqrt(w * w + x * x + y * y + z * z)
+        nd = math.sqrt(dw * dw + ddx * ddx + ddy * ddy + ddz * ddz)
+        if not (n > 1e-9 and nd > 1e-9):
+            return None
+        w, x, y, z = w / n, x / n, y / n, z / n
+        dw, ddx, ddy, ddz = dw / nd, ddx / nd, ddy / nd, ddz / nd
+        # R_BT of the measured quaternion (pose_math.quat_to_rotation)
+        r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+        r10, r11, r12 = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+        r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+        # q_err = q_des * conj(q), shortest rotation (w >= 0), then the half-angle Log
+        ew = dw * w + ddx * x + ddy * y + ddz * z
+        ex = -dw * x + ddx * w - ddy * z + ddz * y
+        ey = -dw * y + ddx * z + ddy * w - ddz * x
+        ez = -dw * z - ddx * y + ddy * x + ddz * w
+        if ew < 0.0:
+            ew, ex, ey, ez = -ew, -ex, -ey, -ez
+        nv = math.sqrt(ex * ex + ey * ey + ez * ez)
+        k = math.atan2(nv, ew) / nv if nv > 1e-12 else 1.0 / ew
+        ex, ey, ez = k * ex, k * ey, k * ez
+        ex_, ey_, ez_ = dx - px, dy - py, dz - pz
+        L = self._L_list
+        G = self._G_list
+        # R_BT^T applied to each base-frame vector: component i is column i . vector
+        a = r00 * ex_ + r10 * ey_ + r20 * ez_
+        b = r01 * ex_ + r11 * ey_ + r21 * ez_
+        c = r02 * ex_ + r12 * ey_ + r22 * ez_
+        error_sq = L[0] * a * a + L[1] * b * b + L[2] * c * c
+        a = r00 * ex + r10 * ey + r20 * ez
+        b = r01 * ex + r11 * ey + r21 * ez
+        c = r02 * ex + r12 * ey + r22 * ez
+        error_sq += L[3] * a * a + L[4] * b * b + L[5] * c * c
+        a = r00 * vx + r10 * vy + r20 * vz
+        b = r01 * vx + r11 * vy + r21 * vz
+        c = r02 * vx + r12 * vy + r22 * vz
+        speed_sq = G[0] * a * a + G[1] * b * b + G[2] * c * c
+        a = r00 * ox + r10 * oy + r20 * oz
+        b = r01 * ox + r11 * oy + r21 * oz
+        c = r02 * ox + r12 * oy + r22 * oz
+        speed_sq += G[3] * a * a + G[4] * b * b + G[5] * c * c
         return error_sq, speed_sq
 
     def update(
@@ -166,23 +199,13 @@ class AutonomyCore:
     ) -> None:
         """Advance ``x = (gamma, xi)`` in place by one control period."""
         tank_power = float(tank_power)
-        if not (
-            math.isfinite(tank_power)
-            and np.isfinite(pose_measured).all()
-            and np.isfinite(pose_desired).all()
-            and np.isfinite(twist_measured).all()
-        ):
-            return  # hold
-        pm = self._pose_m
-        pd = self._pose_d
-        pm[:] = pose_measured
-        pd[:] = pose_desired
-        for p in (pm, pd):
-            n = math.sqrt(float(p[3] * p[3] + p[4] * p[4] + p[5] * p[5] + p[6] * p[6]))
-            if not n > 1e-9:
-                return  # hold: no orientation
-            p[3:7] /= n
-        error_sq, speed_sq = self.weighted_norms(pm, pd, twist_measured)
+        norms = self.weighted_norms(pose_measured, pose_desired, twist_measured)
+        if norms is None:
+            return  # hold: no orientation
+        error_sq, speed_sq = norms
+        if not (math.isfinite(error_sq) and math.isfinite(speed_sq)
+                and math.isfinite(tank_power)):
+            return  # hold: a non-finite input (it reaches the sums or the power)
         gamma = float(x[0])
         xi = float(x[1])
         gamma_next = gamma + self.time_step * self.rate(gamma, xi, error_sq, speed_sq)
@@ -219,7 +242,7 @@ class AutonomyRegulator(LeafSystem):
     ``zeta = (1 - gamma)^2``. Output ``tank_power_filtered`` (1): xi [W] (``eq:lowpass``).
 
     The discrete state is ``(gamma, xi)``, updated every ``time_step``; the outputs are
-    computed from it only. The core's scratch arrays are the only Python attributes.
+    computed from it only. The core holds no state of its own.
     """
 
     def __init__(self, *, config: AutonomyConfig | None = None, time_step: float = 0.002):

@@ -82,7 +82,9 @@ class AFOConfig:
     The sigmoid defaults (``a_l = 1e6 1/m^2``, ``sigma0^2 = 5e-6 m^2``) sit between a
     1 cm amplitude sinusoid (variance ``A^2/2 = 5e-5 m^2``, ``S = 1 - 3e-20``) and
     0.5 mm sensor noise (variance ``2.5e-7 m^2``, ``S = 0.0086``); ``S(0) = 0.0067``. The
-    threshold is the variance of a 3.2 mm amplitude sinusoid.
+    threshold is the variance of a 3.2 mm amplitude sinusoid. The same sigmoid serves the
+    (unitless) quaternion components: a +-10 deg tilt moves a component by ~0.09
+    (variance ~4e-3, counts), 0.1 deg of orientation noise by ~1e-3 (does not).
     """
 
     a: float = 50.0  # a, coupling of eq:oscillator [rad/s^2 per unit of l (m or 1)]

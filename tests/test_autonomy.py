@@ -231,3 +231,23 @@ def test_leaf_system_matches_core_stepped_by_hand():
     assert dut.GetOutputPort("autonomy").Eval(context)[0] == x[0]
     assert dut.GetOutputPort("tank_power_filtered").Eval(context)[0] == x[1]
     assert dut.GetOutputPort("learning_factor").Eval(context)[0] == (1.0 - x[0]) ** 2
+
+
+def test_weighted_norms_match_pose_math():
+    # second method: the array functions of pose_math and an explicit R_BT^T
+    from drake_vic.pose_math import pose_error_tcp, quat_to_rotation
+
+    cfg = AutonomyConfig(L=[1.0, 2.0, 0.2, 0.1, 0.3, 0.5], G=[1.0, 0.5, 2.0, 0.1, 0.2, 0.4])
+    core = AutonomyCore(cfg, DT)
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        qm, qd = rng.normal(size=4), rng.normal(size=4)
+        pose = np.r_[rng.normal(size=3), qm / np.linalg.norm(qm)]
+        desired = np.r_[rng.normal(size=3), qd / np.linalg.norm(qd)]
+        twist = rng.normal(size=6)
+        e = pose_error_tcp(desired, pose)
+        R_BT = quat_to_rotation(pose[3:])
+        v = np.r_[R_BT.T @ twist[:3], R_BT.T @ twist[3:]]
+        error_sq, speed_sq = core.weighted_norms(pose, desired, twist)
+        np.testing.assert_allclose(error_sq, np.dot(cfg.L, e * e), rtol=1e-10)
+        np.testing.assert_allclose(speed_sq, np.dot(cfg.G, v * v), rtol=1e-10)
