@@ -108,9 +108,6 @@ def motion_sigmoid(speed_squared: float, steepness: float, threshold: float) -> 
 class AutonomyCore:
     """Drake-free gamma / xi dynamics over a state vector ``(gamma, xi)``, shape (2,)."""
 
-    GAMMA = 0
-    XI = 1
-
     def __init__(self, config: AutonomyConfig | None = None, time_step: float = 0.002):
         config = AutonomyConfig() if config is None else config
         config.validate()
