@@ -1,0 +1,660 @@
+"""Forward Dynamics Compliance Control (FDCC) for the position-controlled UR5e.
+
+The UR5e takes joint position commands, so the paper (Sec. III-A) renders its impedance
+law ``eq:impedancemodel`` through FDCC (Scherzinger, Roennau, Dillmann, "Forward Dynamics
+Compliance Control (FDCC): A new approach to Cartesian compliance for robotic
+manipulators", IROS 2017, doi:10.1109/IROS.2017.8206325): a *virtual* copy of the arm
+with almost massless links is driven by the net wrench at the TCP,
+
+    f_net = s (K x_tilde + D dx_tilde/dt + h_measured)          (all in the TCP frame T)
+    q_ddot = H_v(q)^-1 J(q)^T [R_BT f_net]                      (J, R_BT in the base B)
+
+and its integrated joint positions are the command. ``x_tilde`` and ``dx_tilde/dt`` are
+the paper's error (position difference and quaternion Log, ``pose_math.pose_error_tcp``
+and ``twist_error_tcp``) of the TCP pose and twist computed by forward kinematics at the
+*measured* joints; nothing else of the robot is read (no simulator ground truth).
+
+What is taken from FZI's public reference implementation ``cartesian_controllers``
+(``cartesian_controller_base/src/ForwardDynamicsSolver.cpp``,
+``cartesian_controller_base/src/cartesian_controller_base.cpp``,
+``cartesian_compliance_controller/src/cartesian_compliance_controller.cpp``):
+
+* the virtual model: every moving link ``link_mass`` = 0.1 kg with a tiny rotational
+  inertia (``ip_min`` = 1e-6 kg m^2, centre of mass at the link frame), fixed segments
+  massless, and only the last segment (here ``tool0``) a generic 1 kg, 1 kg m^2 (their
+  motivation: arXiv:1908.06252). We put the end mass at the TCP instead of the tool0
+  origin, so the Cartesian inertia the virtual arm renders at the compliance frame is
+  close to ``Lambda = diag(1 kg, 1 kg m^2)``, the value ``energy_tank`` uses to pick
+  ``D = 2 d_r sqrt(K Lambda)`` (design notes);
+* ``q_ddot = H^-1 J^T f_net`` (their class comment) and a global velocity damping
+  ``v *= 0.9`` per step "against unwanted null space motion". The design notes measured
+  ~10 mm lag at 0.12 m/s with 0.9 per 2 ms cycle (a virtual damper of
+  ``-ln(0.9)/2 ms = 53 N s/m`` on the 1 kg end mass) and small lag with 0.99
+  (5 N s/m): 0.99 per cycle is our default;
+* ``solver.error_scale`` (a scalar gain on the net wrench, default 1) and
+  ``solver.iterations`` (internal steps per control cycle, default 1);
+* position limits clamped after integration (their ``applyJointLimits``); the virtual
+  arm starts at the measured joints with zero velocity (their ``setStartState``).
+
+Where we differ, and why:
+
+* FZI integrates with a fixed internal period of 0.02 s "deliberately independent of the
+  outer control cycle". We integrate in real time (``time_step / substeps`` per
+  sub-step), so that ``Lambda``, ``D`` and ``K`` keep their physical units and the
+  impedance the tank books (``eq:tank_dynamics``) is the one rendered.
+* FZI's ROS 2 compliance controller re-synchronises the virtual joint positions with the
+  measured ones every cycle. With a position servo that needs a tracking offset to hold a
+  contact force, that makes the steady contact force depend on the servo gains; we let
+  the virtual arm run free (the measured pose closes the loop through ``x_tilde``) and
+  bound how far it may run ahead of the measured joints (``max_tracking_error``), which
+  stops wind-up when the real arm is blocked by something the F/T sensor does not see.
+* Semi-implicit Euler (velocity first, then position with the new velocity) instead of
+  explicit Euler: it is stable for the undamped spring at any ``K`` this cell uses.
+* Joint velocity limits and a bounded command step per cycle, and non-finite input
+  handling (hold the last command, flag, recover), as FZI's ``test_nans.py`` expects.
+* Wrench conditioning (below), which FZI leaves to the sensor driver.
+
+Wrench conditioning (a real cell needs it; design notes, prototype: a 0.3 N bias moved a
+``K_min`` = 1 N/m robot 0.66 m in 12 s):
+
+1. *tare*: for the first ``tare_duration`` seconds the command is held at the measured
+   start configuration and the F/T readings are averaged; that mean is the bias
+   subtracted from then on (the robot must be still and untouched at start, as when a
+   real sensor is zeroed);
+2. *low-pass*: first-order filter ``y += alpha (u - y)``, ``alpha = 1 - exp(-2 pi f_c dt)``,
+   cutoff ``wrench_lowpass_cutoff`` (0.2 N white noise at 500 Hz -> ~0.09 N at 30 Hz);
+3. *deadband* on the norms of the force and of the torque, in a continuous form that
+   fades out quickly: ``|out| = 0`` for ``|u| <= d``, else ``|u| - d^2/|u|`` (a 5 N
+   contact reads 4.95 N with ``d`` = 0.5 N, a 10 N push 9.975 N).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import (
+    BodyIndex,
+    JacobianWrtVariable,
+    JointIndex,
+    RotationalInertia,
+    SpatialInertia,
+)
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from drake_vic.config_util import (
+    ConfigError,
+    require_finite,
+    require_in_range,
+    require_length,
+    require_nonnegative,
+    require_positive,
+)
+from drake_vic.pose_math import pose_error
+
+__all__ = [
+    "FDCC",
+    "FDCCConfig",
+    "FDCCCore",
+    "VirtualArm",
+    "WrenchConditioner",
+    "deadband_wrench",
+    "rotation_to_quat",
+]
+
+_TWO_PI = 2.0 * math.pi
+
+
+@dataclass
+class FDCCConfig:
+    """FDCC parameters (FZI ``cartesian_controllers`` defaults where they have one)."""
+
+    # Virtual model (FZI ForwardDynamicsSolver: link_mass 0.1 kg, ip_min 1e-6, end 1 kg/1).
+    link_mass: float = 0.1  # kg, every moving link but the end
+    link_rotational_inertia: float = 1e-6  # kg m^2, about each axis, at the link frame
+    end_mass: float = 1.0  # kg, on tool0, centre of mass at the TCP
+    end_rotational_inertia: float = 1.0  # kg m^2, about each axis through the TCP
+    substeps: int = 1  # internal integration steps per control cycle (FZI iterations)
+    error_scale: float = 1.0  # gain s on the net wrench (FZI solver.error_scale)
+    velocity_damping: float = 0.99  # fraction of virtual joint velocity kept per cycle
+    # UR5e limits (rad, rad/s); the elbow is +-pi, the others +-2 pi.
+    joint_position_lower: list[float] = field(
+        default_factory=lambda: [-_TWO_PI, -_TWO_PI, -math.pi, -_TWO_PI, -_TWO_PI, -_TWO_PI]
+    )
+    joint_position_upper: list[float] = field(
+        default_factory=lambda: [_TWO_PI, _TWO_PI, math.pi, _TWO_PI, _TWO_PI, _TWO_PI]
+    )
+    joint_velocity_limit: list[float] = field(default_factory=lambda: [math.pi] * 6)  # rad/s
+    max_command_step: float = 0.01  # rad, largest change of any joint command per cycle
+    max_tracking_error: float = 0.1  # rad, how far the virtual arm may lead the measured
+    # TCP T relative to tool0 (station contract: 0.16 m along the flange z, no rotation).
+    tcp_offset_xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.16])  # m
+    tcp_offset_rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # rad
+    # Wrench conditioning (module docstring).
+    tare_duration: float = 0.2  # s, averaging window at start, command held
+    wrench_lowpass_cutoff: float = 30.0  # Hz; 0 disables the filter
+    deadband_force: float = 0.5  # N, on |f|
+    deadband_torque: float = 0.05  # N m, on |tau|
+
+    def validate(self) -> None:
+        """Raise :class:`ConfigError` naming the first field out of range."""
+        require_positive("link_mass", self.link_mass)
+        require_positive("link_rotational_inertia", self.link_rotational_inertia)
+        require_positive("end_mass", self.end_mass)
+        require_positive("end_rotational_inertia", self.end_rotational_inertia)
+        if not isinstance(self.substeps, int) or self.substeps < 1:
+            raise ConfigError(f"substeps = {self.substeps!r}: expected an integer >= 1")
+        require_positive("error_scale", self.error_scale)
+        require_in_range("velocity_damping", self.velocity_damping, 0.0, 1.0, low_open=True)
+        for name in ("joint_position_lower", "joint_position_upper", "joint_velocity_limit"):
+            require_length(name, getattr(self, name), 6)
+            require_finite(name, list(getattr(self, name)))
+        require_positive("joint_velocity_limit", list(self.joint_velocity_limit))
+        for i, (lo, hi) in enumerate(zip(self.joint_position_lower, self.joint_position_upper)):
+            if not float(lo) < float(hi):
+                raise ConfigError(
+                    f"joint_position_lower[{i}] = {lo} >= joint_position_upper[{i}] = {hi}:"
+                    " expected lower < upper"
+                )
+        require_positive("max_command_step", self.max_command_step)
+        require_positive("max_tracking_error", self.max_tracking_error)
+        require_length("tcp_offset_xyz", self.tcp_offset_xyz, 3)
+        require_finite("tcp_offset_xyz", list(self.tcp_offset_xyz))
+        require_length("tcp_offset_rpy", self.tcp_offset_rpy, 3)
+        require_finite("tcp_offset_rpy", list(self.tcp_offset_rpy))
+        require_nonnegative("tare_duration", self.tare_duration)
+        require_nonnegative("wrench_lowpass_cutoff", self.wrench_lowpass_cutoff)
+        require_nonnegative("deadband_force", self.deadband_force)
+        require_nonnegative("deadband_torque", self.deadband_torque)
+
+
+# --------------------------------------------------------------------------------------
+# Drake-free pieces
+# --------------------------------------------------------------------------------------
+
+
+def rotation_to_quat(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion ``(w, x, y, z)``, shape (4,), of a rotation matrix, shape (3, 3).
+
+    Shepperd's method (largest of ``w, x, y, z`` first), so it is accurate near
+    ``w = 0`` (the tool pointing down). The sign is chosen with ``w >= 0``.
+    """
+    m00, m01, m02 = float(R[0, 0]), float(R[0, 1]), float(R[0, 2])
+    m10, m11, m12 = float(R[1, 0]), float(R[1, 1]), float(R[1, 2])
+    m20, m21, m22 = float(R[2, 0]), float(R[2, 1]), float(R[2, 2])
+    tr = m00 + m11 + m22
+    if tr >= m00 and tr >= m11 and tr >= m22:
+        s = 2.0 * math.sqrt(max(1.0 + tr, 0.0))
+        w, x, y, z = 0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s
+    elif m00 >= m11 and m00 >= m22:
+        s = 2.0 * math.sqrt(max(1.0 + m00 - m11 - m22, 0.0))
+        w, x, y, z = (m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s
+    elif m11 >= m22:
+        s = 2.0 * math.sqrt(max(1.0 + m11 - m00 - m22, 0.0))
+        w, x, y, z = (m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s
+    else:
+        s = 2.0 * math.sqrt(max(1.0 + m22 - m00 - m11, 0.0))
+        w, x, y, z = (m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if w < 0.0:
+        n = -n
+    return np.array([w / n, x / n, y / n, z / n])
+
+
+def _deadband_norm(r: float, d: float) -> float:
+    """Gain ``|out| / |u|`` of the continuous deadband: 0 below ``d``, ``1 - d^2/r^2`` above."""
+    if r <= d:
+        return 0.0
+    return 1.0 - (d * d) / (r * r)
+
+
+def deadband_wrench(w: np.ndarray, d_force: float, d_torque: float) -> np.ndarray:
+    """Deadband on ``|f|`` and ``|tau|`` of a wrench ``(f, tau)``, shape (6,) -> (6,).
+
+    ``|out| = 0`` for ``|u| <= d`` else ``|u| - d^2/|u|`` (continuous, direction kept).
+    """
+    out = np.empty(6)
+    rf = math.sqrt(float(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]))
+    rt = math.sqrt(float(w[3] * w[3] + w[4] * w[4] + w[5] * w[5]))
+    out[:3] = w[:3] * _deadband_norm(rf, d_force)
+    out[3:] = w[3:] * _deadband_norm(rt, d_torque)
+    return out
+
+
+class WrenchConditioner:
+    """Tare, low-pass and deadband of the F/T wrench (module docstring), Drake-free.
+
+    Stateless over explicit state arrays so the LeafSystem can keep them in its discrete
+    state: ``bias`` (6,), ``n_tare`` (samples averaged so far), ``filtered`` (6,).
+    """
+
+    def __init__(self, config: FDCCConfig, time_step: float):
+        self.tare_samples = round(config.tare_duration / time_step)
+        fc = config.wrench_lowpass_cutoff
+        self.alpha = 1.0 if fc <= 0.0 else 1.0 - math.exp(-_TWO_PI * fc * time_step)
+        self.d_force = config.deadband_force
+        self.d_torque = config.deadband_torque
+
+    def tare(self, bias: np.ndarray, n_tare: float, w: np.ndarray) -> tuple[np.ndarray, float]:
+        """Running mean: the bias after one more sample ``w`` and the new count."""
+        n = n_tare + 1.0
+        return bias + (w - bias) / n, n
+
+    def condition(self, filtered: np.ndarray, bias: np.ndarray, w: np.ndarray):
+        """One filter step: ``(new filtered state, conditioned wrench)``, shapes (6,)."""
+        filtered = filtered + self.alpha * ((w - bias) - filtered)
+        return filtered, deadband_wrench(filtered, self.d_force, self.d_torque)
+
+
+# --------------------------------------------------------------------------------------
+# The virtual arm (compiled pydrake kinematics)
+# --------------------------------------------------------------------------------------
+
+
+class VirtualArm:
+    """Controller-side UR5e model: TCP kinematics at the measured joints and the virtual
+    dynamics ``H_v(q)``, ``J(q)`` with the FDCC link inertias.
+
+    The plant is our own (built from the model file) or the caller's (used read-only:
+    the virtual inertias live in our own context's parameters). It must have exactly six
+    positions/velocities and frames ``base_link`` and ``tool0``.
+    """
+
+    def __init__(self, model_file_or_plant=None, config: FDCCConfig | None = None):
+        config = config or FDCCConfig()
+        if model_file_or_plant is None:
+            from drake_vic.paths import model_path
+
+            model_file_or_plant = model_path("ur5e.urdf")
+        if isinstance(model_file_or_plant, (str, Path)):
+            plant = MultibodyPlant(0.0)
+            Parser(plant).AddModels(str(model_file_or_plant))
+            plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link"))
+            plant.Finalize()
+        else:
+            plant = model_file_or_plant
+            if not plant.is_finalized():
+                raise ValueError("FDCC: expected a finalized MultibodyPlant")
+        if plant.num_positions() != 6 or plant.num_velocities() != 6:
+            raise ValueError(
+                "FDCC: expected a plant of the arm alone with 6 positions and velocities, got "
+                f"{plant.num_positions()} and {plant.num_velocities()}"
+            )
+        self.plant = plant
+        self.context = plant.CreateDefaultContext()
+        self._base = plant.GetFrameByName("base_link")
+        self._tool0 = plant.GetFrameByName("tool0")
+        self._kV = JacobianWrtVariable.kV
+        X_tool0_tcp = RigidTransform(RollPitchYaw(list(config.tcp_offset_rpy)),
+                                     list(config.tcp_offset_xyz))
+        self._R_tool0_tcp = X_tool0_tcp.rotation().matrix().copy()
+        self._p_tool0_tcp = X_tool0_tcp.translation().copy()
+        self._p_tool0_tcp_col = self._p_tool0_tcp.reshape(3, 1)
+
+        # FZI buildGenericModel: moving links link_mass with ip_min, fixed segments
+        # massless, the last (tool0) a generic end mass (here centred at the TCP).
+        tool0_body = self._tool0.body()
+        world = plant.world_body()
+        for i in range(plant.num_bodies()):
+            body = plant.get_body(BodyIndex(i))
+            if body.index() == world.index() or body.index() == self._base.body().index():
+                continue
+            if body.index() == tool0_body.index():
+                p_BoTcp_B = self._tool0.GetFixedPoseInBodyFrame().multiply(self._p_tool0_tcp)
+                I = config.end_rotational_inertia
+                M = SpatialInertia.MakeFromCentralInertia(
+                    config.end_mass, p_BoTcp_B, RotationalInertia(I, I, I))
+            elif _has_moving_inboard_joint(plant, body):
+                i_min = config.link_rotational_inertia
+                M = SpatialInertia.MakeFromCentralInertia(
+                    config.link_mass, np.zeros(3), RotationalInertia(i_min, i_min, i_min))
+            else:
+                M = SpatialInertia.Zero()
+            body.SetSpatialInertiaInBodyFrame(self.context, M)
+
+        self._J = np.empty((6, 6))
+
+    def set_positions(self, q: np.ndarray) -> None:
+        """Set the model's joint positions, rad, (6,); the calls below use them."""
+        self.plant.SetPositions(self.context, q)
+
+    def tcp_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(p_BT (3,), R_BT (3, 3))`` of the TCP in base_link."""
+        X = self.plant.CalcRelativeTransform(self.context, self._base, self._tool0)
+        R_B0 = X.rotation().matrix()
+        return X.translation() + R_B0 @ self._p_tool0_tcp, R_B0 @ self._R_tool0_tcp
+
+    def jacobian(self) -> np.ndarray:
+        """TCP spatial-velocity Jacobian in base_link, translation rows first, (6, 6).
+
+        The returned array is reused by the next call.
+        """
+        Jw = self.plant.CalcJacobianSpatialVelocity(
+            self.context, self._kV, self._tool0, self._p_tool0_tcp_col,
+            self._base, self._base)
+        J = self._J
+        J[:3] = Jw[3:]  # Drake's rows are angular first
+        J[3:] = Jw[:3]
+        return J
+
+    def mass_matrix(self) -> np.ndarray:
+        """Virtual joint-space inertia ``H_v(q)``, kg m^2, (6, 6)."""
+        return self.plant.CalcMassMatrix(self.context)
+
+
+def _has_moving_inboard_joint(plant, body) -> bool:
+    for j in range(plant.num_joints()):
+        joint = plant.get_joint(JointIndex(j))
+        if joint.child_body().index() == body.index():
+            return joint.num_velocities() > 0
+    return False
+
+
+# --------------------------------------------------------------------------------------
+# The FDCC core: one control cycle over an explicit state vector
+# --------------------------------------------------------------------------------------
+
+# State layout (one vector, so the LeafSystem keeps it as discrete state).
+Q_V = slice(0, 6)  # virtual joint positions, rad
+V_V = slice(6, 12)  # virtual joint velocities, rad/s
+Q_CMD = slice(12, 18)  # last joint position command, rad
+W_CMD = slice(18, 24)  # impedance wrench K x~ + D dx~ at T in T, (f, tau)
+W_COND = slice(24, 30)  # conditioned F/T wrench at T in T
+W_FILT = slice(30, 36)  # low-pass state (tared, before the deadband)
+W_BIAS = slice(36, 42)  # tare bias
+W_NET = slice(42, 48)  # net wrench s (K x~ + D dx~ + h) at T in T
+I_INIT = 48  # 1 once the virtual arm has been set to the measured joints
+I_NTARE = 49  # tare samples averaged
+I_FAULT = 50  # 1 while holding because of non-finite input
+I_FAULTS = 51  # number of cycles held because of non-finite input
+STATE_SIZE = 52
+
+
+class FDCCCore:
+    """The FDCC control law over an explicit state vector (layout: module constants).
+
+    ``step`` is one control cycle: condition the wrench, form ``f_net`` from the
+    measured TCP pose/twist (forward kinematics of ``arm`` at the measured joints),
+    integrate the virtual arm ``q_ddot = H_v^-1 J^T f_net`` and limit the command.
+    """
+
+    def __init__(self, arm: VirtualArm, config: FDCCConfig, time_step: float):
+        config.validate()
+        if not time_step > 0.0:
+            raise ConfigError(f"time_step = {time_step!r}: expected > 0")
+        self.arm = arm
+        self.config = config
+        self.time_step = float(time_step)
+        self.conditioner = WrenchConditioner(config, time_step)
+        n = config.substeps
+        self._h = time_step / n
+        self._n = n
+        self._damp = config.velocity_damping ** (1.0 / n)  # per sub-step
+        self._lower = np.array(config.joint_position_lower, dtype=float)
+        self._upper = np.array(config.joint_position_upper, dtype=float)
+        self._vmax = np.array(config.joint_velocity_limit, dtype=float)
+        self._step = float(config.max_command_step)
+        self._track = float(config.max_tracking_error)
+        self._scale = float(config.error_scale)
+        self._f_B = np.empty(6)
+        self._pose = np.empty(7)
+        self._pd = np.empty(7)
+        self._e = np.empty(6)
+        self._de = np.empty(6)
+
+    def initial_state(self, q_measured: np.ndarray | None = None) -> np.ndarray:
+        """A state vector; initialised at ``q_measured`` (virtual arm there, still)."""
+        x = np.zeros(STATE_SIZE)
+        if q_measured is not None:
+            self.initialize(x, q_measured)
+        return x
+
+    def initialize(self, x: np.ndarray, q_measured: np.ndarray) -> bool:
+        """Set the virtual arm and the command to ``q_measured`` if finite (in place)."""
+        q = np.asarray(q_measured, dtype=float)
+        if q.shape != (6,) or not np.all(np.isfinite(q)):
+            return False
+        q = np.clip(q, self._lower, self._upper)
+        x[Q_V] = q
+        x[V_V] = 0.0
+        x[Q_CMD] = q
+        x[I_INIT] = 1.0
+        return True
+
+    def step(self, x: np.ndarray, pose_desired, twist_desired, stiffness, damping,
+             wrench_measured, q_measured, v_measured) -> np.ndarray:
+        """One control cycle: the next state vector (a new array) from state ``x``.
+
+        Inputs as the LeafSystem's ports (shapes (7,), (6,) x 6). A non-finite input (or a
+        zero quaternion) holds the last command and sets the fault flag; values so large
+        that their sum overflows count as non-finite.
+        """
+        xn = x.copy()
+        isfinite = math.isfinite
+        qn = float(pose_desired[3] * pose_desired[3] + pose_desired[4] * pose_desired[4]
+                   + pose_desired[5] * pose_desired[5] + pose_desired[6] * pose_desired[6])
+        if not (
+            isfinite(pose_desired.sum()) and isfinite(twist_desired.sum())
+            and isfinite(stiffness.sum()) and isfinite(damping.sum())
+            and isfinite(wrench_measured.sum()) and isfinite(q_measured.sum())
+            and isfinite(v_measured.sum()) and qn > 1e-12
+        ):
+            # Hold the last command; the virtual arm stops so recovery starts from rest.
+            xn[I_FAULT] = 1.0
+            xn[I_FAULTS] += 1.0
+            xn[V_V] = 0.0
+            return xn
+        xn[I_FAULT] = 0.0
+        if xn[I_INIT] < 0.5:
+            self.initialize(xn, q_measured)
+
+        # Measured TCP pose and twist: forward kinematics at the measured joints.
+        arm = self.arm
+        arm.set_positions(q_measured)
+        p_BT, R_BT = arm.tcp_pose()
+        twist = arm.jacobian() @ v_measured
+        pose = self._pose
+        pose[:3] = p_BT
+        pose[3:] = rotation_to_quat(R_BT)
+        pd = self._pd
+        pd[:] = pose_desired
+        pd[3:] /= math.sqrt(qn)
+        # x~ and dx~/dt in the TCP frame, as pose_math.pose_error_tcp / twist_error_tcp
+        # (eq:impedancemodel's error), reusing R_BT instead of rebuilding it twice.
+        e_B = pose_error(pd, pose)
+        R_TB = R_BT.T
+        e = self._e
+        e[:3] = R_TB @ e_B[:3]
+        e[3:] = R_TB @ e_B[3:]
+        de = self._de
+        de[:3] = R_TB @ (twist_desired[:3] - twist[:3])
+        de[3:] = 0.5 * (R_TB @ (twist_desired[3:] - twist[3:]))
+        w_imp = np.maximum(stiffness, 0.0) * e + np.maximum(damping, 0.0) * de
+        xn[W_CMD] = w_imp
+
+        cond = self.conditioner
+        if xn[I_NTARE] < cond.tare_samples:
+            # Tare window: the robot is held still at the start command.
+            bias, n = cond.tare(xn[W_BIAS], xn[I_NTARE], wrench_measured)
+            xn[W_BIAS] = bias
+            xn[I_NTARE] = n
+            xn[W_COND] = 0.0
+            xn[W_NET] = 0.0
+            xn[V_V] = 0.0
+            return xn
+        filt, h = cond.condition(xn[W_FILT], xn[W_BIAS], wrench_measured)
+        xn[W_FILT] = filt
+        xn[W_COND] = h
+        f_T = w_imp + h
+        if self._scale != 1.0:
+            f_T *= self._scale
+        xn[W_NET] = f_T
+        f_B = self._f_B
+        f_B[:3] = R_BT @ f_T[:3]
+        f_B[3:] = R_BT @ f_T[3:]
+
+        # Virtual forward dynamics, semi-implicit Euler over the sub-steps.
+        q = xn[Q_V]
+        v = xn[V_V]
+        h_sub = self._h
+        lower, upper, vmax = self._lower, self._upper, self._vmax
+        for _ in range(self._n):
+            arm.set_positions(q)
+            J = arm.jacobian()
+            qdd = np.linalg.solve(arm.mass_matrix(), J.T @ f_B)  # q_ddot = H_v^-1 J^T f
+            v = np.minimum(np.maximum(self._damp * (v + h_sub * qdd), -vmax), vmax)
+            q = q + h_sub * v
+            # Position limits (FZI applyJointLimits): stop the joint at its limit.
+            if (q < lower).any() or (q > upper).any():
+                low = q < lower
+                high = q > upper
+                q[low] = lower[low]
+                q[high] = upper[high]
+                v[low] = np.maximum(v[low], 0.0)
+                v[high] = np.minimum(v[high], 0.0)
+
+        # The virtual arm may not run away from the measured one (wind-up guard).
+        lead = q - q_measured
+        if np.abs(lead).max() > self._track:
+            over = np.abs(lead) > self._track
+            q[over] = q_measured[over] + np.sign(lead[over]) * self._track
+            v[over] = 0.0
+        # Bounded command step per cycle; the virtual arm follows the bounded command.
+        q_prev = x[Q_CMD]
+        dq = q - q_prev
+        if np.abs(dq).max() > self._step:
+            big = np.abs(dq) > self._step
+            q[big] = q_prev[big] + np.sign(dq[big]) * self._step
+            v[big] = (q[big] - q_prev[big]) / self.time_step
+            q = np.minimum(np.maximum(q, lower), upper)
+        xn[Q_V] = q
+        xn[V_V] = v
+        xn[Q_CMD] = q
+        return xn
+
+
+# --------------------------------------------------------------------------------------
+# The LeafSystem
+# --------------------------------------------------------------------------------------
+
+
+class FDCC(LeafSystem):
+    """Forward Dynamics Compliance Control: impedance at the TCP to joint commands.
+
+    .. pydrake_system::
+
+        name: FDCC
+        input_ports:
+        - pose_desired
+        - twist_desired
+        - stiffness
+        - damping
+        - wrench_measured
+        - joint_position_measured
+        - joint_velocity_measured
+        output_ports:
+        - joint_position_command
+        - wrench_commanded
+        - input_fault
+        - wrench_conditioned
+        - wrench_net
+        - virtual_joint_velocity
+        - taring
+
+    Inputs: ``pose_desired`` [7] TCP pose in base_link (p m, q wxyz);
+    ``twist_desired`` [6] TCP twist in base_link (v m/s, w rad/s); ``stiffness`` [6]
+    and ``damping`` [6] diagonals in the TCP frame (N/m, N m/rad; N s/m, N m s/rad);
+    ``wrench_measured`` [6] F/T at the TCP in the TCP frame (f N, tau N m);
+    ``joint_position_measured`` [6] rad, ``joint_velocity_measured`` [6] rad/s.
+
+    Outputs (all from discrete state, updated every ``time_step``):
+    ``joint_position_command`` [6] rad; ``wrench_commanded`` [6] the impedance
+    wrench ``K x~ + D dx~/dt`` at the TCP in the TCP frame; ``input_fault`` [1] 1
+    while holding because of a non-finite input; ``wrench_conditioned`` [6] the
+    tared, filtered, deadbanded F/T wrench used (TCP frame); ``wrench_net`` [6]
+    ``s (K x~ + D dx~/dt + h)`` (TCP frame); ``virtual_joint_velocity`` [6] rad/s;
+    ``taring`` [1] 1 during the tare window at start (command held).
+
+    The virtual arm is set to the measured joints by an initialization event (and on
+    the first cycle with finite joints). Non-semantic caches: the controller-side
+    MultibodyPlant and its context (:class:`VirtualArm`) are Python attributes.
+    """
+
+    def __init__(self, model_file_or_plant=None, *, config: FDCCConfig = None,
+                 time_step: float = 0.002):
+        super().__init__()
+        config = dataclasses.replace(config) if config is not None else FDCCConfig()
+        config.validate()
+        self.config = config
+        self.time_step = float(time_step)
+        self.arm = VirtualArm(model_file_or_plant, config)
+        self.core = FDCCCore(self.arm, config, time_step)
+
+        self._pose_desired = self.DeclareVectorInputPort("pose_desired", 7)
+        self._twist_desired = self.DeclareVectorInputPort("twist_desired", 6)
+        self._stiffness = self.DeclareVectorInputPort("stiffness", 6)
+        self._damping = self.DeclareVectorInputPort("damping", 6)
+        self._wrench = self.DeclareVectorInputPort("wrench_measured", 6)
+        self._q_meas = self.DeclareVectorInputPort("joint_position_measured", 6)
+        self._v_meas = self.DeclareVectorInputPort("joint_velocity_measured", 6)
+
+        self._state = self.DeclareDiscreteState(STATE_SIZE)
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=self.time_step, offset_sec=0.0, update=self._update)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+
+        deps = {self.xd_ticket()}
+
+        def output(name, sl):
+            n = sl.stop - sl.start if isinstance(sl, slice) else 1
+
+            def calc(context, out):
+                out.SetFromVector(context.get_discrete_state(self._state).value()[sl])
+
+            return self.DeclareVectorOutputPort(
+                name, BasicVector(n), calc, prerequisites_of_calc=deps)
+
+        self._q_cmd_out = output("joint_position_command", Q_CMD)
+        self._w_cmd_out = output("wrench_commanded", W_CMD)
+        self._fault_out = output("input_fault", slice(I_FAULT, I_FAULT + 1))
+        self._w_cond_out = output("wrench_conditioned", W_COND)
+        self._w_net_out = output("wrench_net", W_NET)
+        self._v_virtual_out = output("virtual_joint_velocity", V_V)
+
+        taring_samples = self.core.conditioner.tare_samples
+
+        def calc_taring(context, out):
+            x = context.get_discrete_state(self._state).value()
+            out.SetAtIndex(0, 1.0 if x[I_NTARE] < taring_samples else 0.0)
+
+        self._taring_out = self.DeclareVectorOutputPort(
+            "taring", BasicVector(1), calc_taring, prerequisites_of_calc=deps)
+
+    def _initialize(self, context, discrete_state):
+        """Start the virtual arm at the measured joints, still."""
+        x = context.get_discrete_state(self._state).value().copy()
+        if self._q_meas.HasValue(context):
+            self.core.initialize(x, self._q_meas.Eval(context))
+        discrete_state.set_value(self._state, x)
+
+    def _update(self, context, discrete_state):
+        """One FDCC control cycle (:meth:`FDCCCore.step`)."""
+        x = context.get_discrete_state(self._state).value()
+        xn = self.core.step(
+            x,
+            self._pose_desired.Eval(context),
+            self._twist_desired.Eval(context),
+            self._stiffness.Eval(context),
+            self._damping.Eval(context),
+            self._wrench.Eval(context),
+            self._q_meas.Eval(context),
+            self._v_meas.Eval(context),
+        )
+        discrete_state.set_value(self._state, xn)
+

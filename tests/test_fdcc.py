@@ -1,0 +1,503 @@
+"""Tests of drake_vic.fdcc: the Drake-free pieces, the virtual arm, the core, the
+LeafSystem against the core, and closed loops (bare UR5e harness, wiping station)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from fdcc_harness import (
+    DT,
+    K_AM,
+    K_MIN,
+    Q_START,
+    BareArmHarness,
+    damping_for,
+    tcp_pose_from,
+)
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.analysis import Simulator
+
+from drake_vic.config_util import ConfigError
+from drake_vic.fdcc import (
+    FDCC,
+    I_FAULT,
+    Q_CMD,
+    V_V,
+    FDCCConfig,
+    FDCCCore,
+    VirtualArm,
+    WrenchConditioner,
+    deadband_wrench,
+    rotation_to_quat,
+)
+from drake_vic.pose_math import quat_multiply, quat_to_rotation
+
+CFG = FDCCConfig()
+LOWER = np.array(CFG.joint_position_lower)
+UPPER = np.array(CFG.joint_position_upper)
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return VirtualArm()
+
+
+def assert_commands_safe(q_cmd: np.ndarray, config: FDCCConfig = CFG) -> None:
+    """Every cycle's command finite, within the joint limits, steps bounded."""
+    assert np.all(np.isfinite(q_cmd))
+    assert np.all(q_cmd >= np.array(config.joint_position_lower) - 1e-12)
+    assert np.all(q_cmd <= np.array(config.joint_position_upper) + 1e-12)
+    steps = np.abs(np.diff(q_cmd, axis=0))
+    assert steps.max() <= config.max_command_step + 1e-12
+    # The virtual velocity limit bounds the step too: |dq| <= v_max dt.
+    assert steps.max() <= max(config.joint_velocity_limit) * DT + 1e-9
+
+
+# ---------------------------------------------------------------- configuration
+
+
+def test_default_config_is_valid_and_fzi_like():
+    CFG.validate()
+    assert CFG.link_mass == 0.1 and CFG.end_mass == 1.0  # FZI's virtual model
+    assert CFG.joint_position_upper[2] == pytest.approx(math.pi)
+    assert CFG.joint_position_upper[0] == pytest.approx(2 * math.pi)
+    assert CFG.tcp_offset_xyz == [0.0, 0.0, 0.16]
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("link_mass", 0.0),
+        ("substeps", 0),
+        ("velocity_damping", 0.0),
+        ("velocity_damping", 1.5),
+        ("joint_velocity_limit", [1.0] * 5),
+        ("joint_position_lower", [7.0] * 6),
+        ("max_command_step", -1.0),
+        ("tcp_offset_xyz", [0.0, float("nan"), 0.0]),
+        ("deadband_force", -0.1),
+    ],
+)
+def test_config_rejects_out_of_range(field, value):
+    cfg = FDCCConfig(**{field: value})
+    with pytest.raises(ConfigError, match=field.split("_")[0]):
+        cfg.validate()
+    with pytest.raises(ConfigError):
+        FDCC(config=cfg)
+
+
+# ---------------------------------------------------------------- Drake-free pieces
+
+
+def test_rotation_to_quat_matches_drake():
+    rng = np.random.default_rng(1)
+    cases = [RotationMatrix(RollPitchYaw(rng.uniform(-3, 3, 3))) for _ in range(50)]
+    cases += [RotationMatrix.MakeXRotation(math.pi), RotationMatrix.MakeZRotation(math.pi),
+              RotationMatrix(quat_to_rotation(np.array([0.0, -1, -1, 0]) / math.sqrt(2)))]
+    for R in cases:
+        q = rotation_to_quat(R.matrix())
+        q_ref = R.ToQuaternion().wxyz()
+        assert abs(abs(np.dot(q, q_ref)) - 1.0) < 1e-12
+        np.testing.assert_allclose(quat_to_rotation(q), R.matrix(), atol=1e-12)
+        assert q[0] >= 0.0
+
+
+def test_deadband_by_hand():
+    # |f| = 5 N with d = 0.5 N: |out| = 5 - 0.25/5 = 4.95 N, same direction.
+    out = deadband_wrench(np.array([3.0, 4.0, 0.0, 0.0, 0.0, 0.0]), 0.5, 0.05)
+    np.testing.assert_allclose(out[:3], np.array([3.0, 4.0, 0.0]) * 4.95 / 5.0)
+    # Below the deadband: zero; the torque part on its own norm.
+    out = deadband_wrench(np.array([0.3, 0.0, -0.3, 0.0, 0.1, 0.0]), 0.5, 0.05)
+    np.testing.assert_allclose(out[:3], 0.0)
+    assert out[4] == pytest.approx(0.1 - 0.05**2 / 0.1)
+    # Continuous at the threshold.
+    assert np.linalg.norm(deadband_wrench(np.array([0.5 + 1e-9, 0, 0, 0, 0, 0]), 0.5, 0.05)) < 1e-8
+
+
+def test_conditioner_tare_lowpass_and_noise():
+    cfg = FDCCConfig(wrench_lowpass_cutoff=30.0, deadband_force=0.0, deadband_torque=0.0)
+    c = WrenchConditioner(cfg, DT)
+    assert c.tare_samples == 100
+    rng = np.random.default_rng(0)
+    bias, n = np.zeros(6), 0.0
+    samples = 0.3 + 0.2 * rng.standard_normal((100, 6))
+    for w in samples:
+        bias, n = c.tare(bias, n, w)
+    np.testing.assert_allclose(bias, samples.mean(axis=0), atol=1e-12)
+    # Step response of the first-order filter: 1 - (1 - alpha)^k, alpha = 1 - e^(-2 pi fc dt).
+    alpha = 1.0 - math.exp(-2 * math.pi * 30.0 * DT)
+    filt = np.zeros(6)
+    step = np.array([1.0, 0, 0, 0, 0, 0])
+    for _ in range(10):
+        filt, h = c.condition(filt, np.zeros(6), step)
+    assert h[0] == pytest.approx(1.0 - (1.0 - alpha) ** 10)
+    # White noise std is reduced by sqrt(alpha / (2 - alpha)).
+    filt = np.zeros(6)
+    out = []
+    for w in 0.2 * rng.standard_normal((20000, 6)):
+        filt, h = c.condition(filt, np.zeros(6), w)
+        out.append(h)
+    std = np.std(np.array(out)[1000:], axis=0)
+    np.testing.assert_allclose(std, 0.2 * math.sqrt(alpha / (2 - alpha)), rtol=0.08)
+
+
+# ---------------------------------------------------------------- virtual arm
+
+
+def test_tcp_pose_and_jacobian_match_drake_frames(arm):
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import FixedOffsetFrame
+
+    from drake_vic.paths import model_path
+
+    plant = MultibodyPlant(0.0)
+    Parser(plant).AddModels(str(model_path("ur5e.urdf")))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link"))
+    tcp = plant.AddFrame(FixedOffsetFrame("tcp", plant.GetFrameByName("tool0"),
+                                          RigidTransform([0.0, 0.0, 0.16])))
+    plant.Finalize()
+    ctx = plant.CreateDefaultContext()
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        q = rng.uniform(-2, 2, 6)
+        plant.SetPositions(ctx, q)
+        X = tcp.CalcPoseInWorld(ctx)
+        arm.set_positions(q)
+        p, R = arm.tcp_pose()
+        np.testing.assert_allclose(p, X.translation(), atol=1e-12)
+        np.testing.assert_allclose(R, X.rotation().matrix(), atol=1e-12)
+        # Jacobian, translation rows first, against central differences of the pose.
+        J = arm.jacobian().copy()
+        eps = 1e-6
+        for i in range(6):
+            dq = np.zeros(6)
+            dq[i] = eps
+            arm.set_positions(q + dq)
+            p1, R1 = arm.tcp_pose()
+            arm.set_positions(q - dq)
+            p0, R0 = arm.tcp_pose()
+            np.testing.assert_allclose(J[:3, i], (p1 - p0) / (2 * eps), atol=1e-7)
+            W = (R1 - R0) / (2 * eps) @ R.T  # skew(omega)
+            np.testing.assert_allclose(J[3:, i], [W[2, 1], W[0, 2], W[1, 0]], atol=1e-7)
+
+
+def test_virtual_mass_matrix_is_the_fzi_model(arm):
+    """Kinetic energy 1/2 v^T H_v v equals that of 0.1 kg link points (+1e-6 inertia)
+    and a 1 kg, 1 kg m^2 body at the TCP, computed from each body's own Jacobian."""
+    plant, ctx = arm.plant, arm.context
+    W = plant.world_frame()
+    rng = np.random.default_rng(3)
+    q = rng.uniform(-2, 2, 6)
+    v = rng.normal(size=6)
+    arm.set_positions(q)
+    H = arm.mass_matrix()
+    ke = 0.0
+    for name in ("shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link",
+                 "wrist_2_link", "wrist_3_link"):
+        frame = plant.GetFrameByName(name)
+        Jl = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, frame,
+                                               np.zeros(3), W, W)
+        V = Jl @ v
+        ke += 0.5 * 0.1 * V[3:] @ V[3:] + 0.5 * 1e-6 * V[:3] @ V[:3]
+    J = arm.jacobian()
+    V = J @ v
+    ke += 0.5 * 1.0 * V[:3] @ V[:3] + 0.5 * 1.0 * V[3:] @ V[3:]
+    assert 0.5 * v @ H @ v == pytest.approx(ke, rel=1e-9)
+
+
+# ---------------------------------------------------------------- core
+
+
+def _inputs(arm, q, dp=(0.0, 0.0, 0.0), K=K_AM, D=None, wrench=None):
+    arm.set_positions(q)
+    p, R = arm.tcp_pose()
+    pose = np.empty(7)
+    pose[:3] = p + np.asarray(dp)
+    pose[3:] = rotation_to_quat(R)
+    return {
+        "pose_desired": pose, "twist_desired": np.zeros(6), "stiffness": np.asarray(K, float),
+        "damping": damping_for(K) if D is None else np.asarray(D, float),
+        "wrench_measured": np.zeros(6) if wrench is None else np.asarray(wrench, float),
+        "q_measured": np.array(q, float), "v_measured": np.zeros(6)}
+
+
+def _run(core, x, n, **inp):
+    for _ in range(n):
+        x = core.step(x, **inp)
+    return x
+
+
+def test_core_at_rest_nothing_moves(arm):
+    core = FDCCCore(arm, FDCCConfig(), DT)
+    x = core.initial_state(Q_START)
+    x = _run(core, x, 300, **_inputs(arm, Q_START))
+    np.testing.assert_allclose(x[Q_CMD], Q_START, rtol=0, atol=1e-12)  # round-off only
+
+
+def test_core_one_step_by_hand(arm):
+    """After the tare window, one cycle from rest: v1 = d (h H^-1 J^T f_B), q1 = q0 + h v1
+    (semi-implicit Euler), f = K x~ for a pure x-offset of the desired pose."""
+    cfg = FDCCConfig(tare_duration=0.0, deadband_force=0.0, deadband_torque=0.0)
+    core = FDCCCore(arm, cfg, DT)
+    x = core.initial_state(Q_START)
+    inp = _inputs(arm, Q_START, dp=(0.01, 0.0, 0.0), D=np.zeros(6))
+    x1 = core.step(x, **inp)
+    arm.set_positions(Q_START)
+    _, R = arm.tcp_pose()
+    f_B = np.zeros(6)
+    f_B[:3] = R @ (K_AM[:3] * (R.T @ np.array([0.01, 0, 0])))  # = 600 N/m * 1 cm along x
+    np.testing.assert_allclose(f_B[:3], [6.0, 0.0, 0.0], atol=1e-9)
+    J = arm.jacobian()
+    qdd = np.linalg.solve(arm.mass_matrix(), J.T @ f_B)
+    v1 = 0.99 * DT * qdd
+    np.testing.assert_allclose(x1[V_V], v1, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(x1[Q_CMD], Q_START + DT * v1, rtol=1e-12, atol=1e-15)
+    # The TCP starts moving along +x (the direction of the force).
+    dp = J[:3] @ (x1[Q_CMD] - Q_START)
+    assert dp[0] > 0 and abs(dp[1]) < 0.1 * dp[0] and abs(dp[2]) < 0.1 * dp[0]
+
+
+def test_core_tare_holds_then_removes_bias(arm):
+    core = FDCCCore(arm, FDCCConfig(), DT)
+    x = core.initial_state(Q_START)
+    bias = np.array([0.3, -0.3, 0.3, 0.02, -0.02, 0.02])
+    inp = _inputs(arm, Q_START, K=K_MIN, wrench=bias)
+    x = _run(core, x, 100, **inp)  # the tare window: 0.2 s
+    np.testing.assert_array_equal(x[Q_CMD], Q_START)
+    np.testing.assert_allclose(x[36:42], bias, atol=1e-12)
+    x = _run(core, x, 500, **inp)
+    np.testing.assert_allclose(x[Q_CMD], Q_START, atol=1e-12)
+    # Without the tare (window 0) the same bias is an uncompensated force ...
+    core0 = FDCCCore(arm, FDCCConfig(tare_duration=0.0, deadband_force=0.0,
+                                     deadband_torque=0.0), DT)
+    x0 = _run(core0, core0.initial_state(Q_START), 500, **inp)
+    assert np.abs(x0[Q_CMD] - Q_START).max() > 1e-3  # ... that makes K_min drift
+
+
+def test_core_nan_holds_flags_recovers(arm):
+    core = FDCCCore(arm, FDCCConfig(tare_duration=0.0), DT)
+    inp = _inputs(arm, Q_START, dp=(0.02, 0, 0))
+    x = _run(core, core.initial_state(Q_START), 20, **inp)
+    q_held = x[Q_CMD].copy()
+    for key, idx in (("stiffness", 0), ("wrench_measured", 3), ("q_measured", 1),
+                     ("pose_desired", 4), ("v_measured", 5)):
+        for bad in (np.nan, np.inf):
+            b = dict(inp)
+            b[key] = np.array(inp[key], float)
+            b[key][idx] = bad
+            x = core.step(x, **b)
+            assert x[I_FAULT] == 1.0
+            np.testing.assert_array_equal(x[Q_CMD], q_held)
+    x = core.step(x, **inp)
+    assert x[I_FAULT] == 0.0
+    assert np.all(np.isfinite(x))
+    assert 0 < np.abs(x[Q_CMD] - q_held).max() <= CFG.max_command_step
+
+
+def test_core_limits(arm):
+    # A huge wrench: joint velocities saturate at v_max, steps at v_max dt.
+    cfg = FDCCConfig(tare_duration=0.0)
+    core = FDCCCore(arm, cfg, DT)
+    inp = _inputs(arm, Q_START, wrench=[1e5, 0, 0, 0, 0, 0])
+    x = core.initial_state(Q_START)
+    q = [x[Q_CMD].copy()]
+    for _ in range(40):
+        x = core.step(x, **inp)
+        q.append(x[Q_CMD].copy())
+        inp["q_measured"] = x[Q_CMD].copy()  # an ideal servo
+    q = np.array(q)
+    assert_commands_safe(q)
+    assert np.abs(x[V_V]).max() == pytest.approx(math.pi)
+    # At a position limit: wrist 3 (axis = TCP z) at 2 pi - 1 mrad, twisted further
+    # by a torque about the TCP z axis, stops at 2 pi.
+    q0 = Q_START.copy()
+    q0[5] = 2 * math.pi - 1e-3
+    inp = _inputs(arm, q0, K=np.zeros(6), D=np.zeros(6), wrench=[0, 0, 0, 0, 0, 2.0])
+    x = core.initial_state(q0)
+    for _ in range(30):
+        x = core.step(x, **inp)
+        inp["q_measured"] = x[Q_CMD].copy()
+        assert x[Q_CMD][5] <= 2 * math.pi
+    assert x[Q_CMD][5] == 2 * math.pi
+    assert x[V_V][5] == 0.0
+    # The wind-up guard: a blocked arm (measured joints frozen) is led by <= 0.1 rad.
+    inp = _inputs(arm, Q_START, wrench=[20.0, 0, 0, 0, 0, 0])
+    x = core.initial_state(Q_START)
+    x = _run(core, x, 400, **inp)
+    assert np.abs(x[Q_CMD] - Q_START).max() == pytest.approx(cfg.max_tracking_error)
+
+
+# ---------------------------------------------------------------- LeafSystem
+
+
+def _fixed_system(arm, **over):
+    dut = FDCC(config=FDCCConfig(**over), time_step=DT)
+    ctx = dut.CreateDefaultContext()
+    inp = _inputs(arm, Q_START, dp=(0.01, -0.02, 0.005), wrench=[1.0, 2.0, 0.5, 0.1, 0, 0])
+    inp["v_measured"] = np.full(6, 0.01)
+    names = {"q_measured": "joint_position_measured", "v_measured": "joint_velocity_measured"}
+    for k, v in inp.items():
+        dut.GetInputPort(names.get(k, k)).FixValue(ctx, v)
+    return dut, ctx, inp
+
+
+def test_ports_exact():
+    dut = FDCC()
+    ins = {dut.get_input_port(i).get_name(): dut.get_input_port(i).size()
+           for i in range(dut.num_input_ports())}
+    assert ins == {"pose_desired": 7, "twist_desired": 6, "stiffness": 6, "damping": 6,
+                   "wrench_measured": 6, "joint_position_measured": 6,
+                   "joint_velocity_measured": 6}
+    outs = {dut.get_output_port(i).get_name(): dut.get_output_port(i).size()
+            for i in range(dut.num_output_ports())}
+    assert outs["joint_position_command"] == 6 and outs["wrench_commanded"] == 6
+    assert outs["input_fault"] == 1 and outs["wrench_conditioned"] == 6
+
+
+def test_system_matches_core_stepped_by_hand(arm):
+    dut, ctx, inp = _fixed_system(arm, tare_duration=0.02)
+    sim = Simulator(dut, ctx)
+    sim.Initialize()
+    # The initialization event starts the virtual arm at the measured joints.
+    np.testing.assert_array_equal(dut.GetOutputPort("joint_position_command").Eval(ctx),
+                                  Q_START)
+    n = 60
+    sim.AdvanceTo((n - 0.5) * DT)  # n periodic updates at 0, DT, ..., (n-1) DT
+    core = FDCCCore(VirtualArm(), FDCCConfig(tare_duration=0.02), DT)
+    x = _run(core, core.initial_state(Q_START), n, **inp)
+    np.testing.assert_allclose(ctx.get_discrete_state_vector().value(), x, rtol=0,
+                               atol=1e-14)
+    np.testing.assert_allclose(dut.GetOutputPort("joint_position_command").Eval(ctx),
+                               x[Q_CMD], atol=1e-14)
+    np.testing.assert_allclose(dut.GetOutputPort("wrench_commanded").Eval(ctx),
+                               x[18:24], atol=1e-14)
+    assert not np.allclose(x[Q_CMD], Q_START)
+
+
+def test_system_wrench_commanded_is_k_xtilde(arm):
+    """Desired 1 cm along the TCP z axis, still robot: wrench_commanded = (0, 0, K_z 0.01)."""
+    dut = FDCC(config=FDCCConfig(), time_step=DT)
+    ctx = dut.CreateDefaultContext()
+    arm.set_positions(Q_START)
+    _, R = arm.tcp_pose()
+    inp = _inputs(arm, Q_START, dp=R @ np.array([0.0, 0.0, 0.01]))
+    names = {"q_measured": "joint_position_measured", "v_measured": "joint_velocity_measured"}
+    for k, v in inp.items():
+        dut.GetInputPort(names.get(k, k)).FixValue(ctx, v)
+    sim = Simulator(dut, ctx)
+    sim.AdvanceTo(0.5 * DT)
+    np.testing.assert_allclose(dut.GetOutputPort("wrench_commanded").Eval(ctx),
+                               [0, 0, 6.0, 0, 0, 0], atol=1e-9)
+
+
+# ---------------------------------------------------------------- closed loop, bare arm
+
+
+def test_free_space_step_converges():
+    h = BareArmHarness()
+    p0 = h.start_pose
+    h.advance(0.3)
+    h.set(pose_desired=tcp_pose_from(p0, (0.05, 0.0, 0.0)))
+    h.advance(2.3)
+    t, p = h.tcp_positions()
+    d = p - p0[:3]
+    after = t >= 0.3
+    overshoot = (d[after, 0].max() - 0.05) / 0.05
+    assert overshoot < 0.10
+    settled = t >= 1.3
+    err = np.linalg.norm(d[settled] - [0.05, 0, 0], axis=1)
+    assert err.max() < 0.002
+    assert_commands_safe(h.log("q_cmd")[1])
+
+
+def test_compliance_k_am_deflects_f_over_k_and_k_min_yields():
+    h = BareArmHarness()
+    h.advance(0.3)
+    h.set(push=[10.0, 0, 0, 0, 0, 0])
+    h.advance(2.3)
+    _, p = h.tcp_positions()
+    defl = p[-1] - h.start_pose[:3]
+    # f/k = 10 N / 600 N/m = 16.7 mm; the deadband reads 10 - 0.25/10 N.
+    expected = (10.0 - 0.5**2 / 10.0) / 600.0
+    assert defl[0] == pytest.approx(expected, rel=0.02)
+    assert np.abs(defl[1:]).max() < 0.1 * expected
+    assert_commands_safe(h.log("q_cmd")[1])
+
+    g = BareArmHarness()
+    g.set(stiffness=K_MIN, damping=damping_for(K_MIN))
+    g.advance(0.3)
+    g.set(push=[0.0, 10.0, 0, 0, 0, 0])
+    g.advance(0.6)
+    g.set(push=np.zeros(6))
+    g.advance(1.2)
+    t, p = g.tcp_positions()
+    d = p - g.start_pose[:3]
+    moved = d[np.searchsorted(t, 0.6)]
+    # Teaching mode: it goes with the push (about 1/2 (f/Lambda) t^2 ~ 0.1 m in 0.3 s) ...
+    assert moved[1] > 0.05 and abs(moved[0]) < 0.2 * moved[1] and abs(moved[2]) < 0.2 * moved[1]
+    # ... and stays where it was left (no spring back at 1 N/m).
+    late = d[t >= 1.0]
+    assert np.abs(late[-1] - late[0]).max() < 0.01
+    assert late[-1, 1] > moved[1]
+    assert_commands_safe(g.log("q_cmd")[1])
+
+
+def test_orientation_step_converges():
+    h = BareArmHarness()
+    p0 = h.start_pose
+    h.advance(0.2)
+    half = math.radians(10.0) / 2
+    pd = p0.copy()
+    pd[3:] = quat_multiply(p0[3:], np.array([math.cos(half), math.sin(half), 0, 0]))
+    h.set(pose_desired=pd)
+    h.advance(3.2)
+    t, x = h.log("x")
+    angle = []
+    for q in x[:, :6]:
+        qm = h.tcp_pose(q)[3:]
+        angle.append(2 * math.acos(min(1.0, abs(float(np.dot(qm, pd[3:]))))))
+    angle = np.degrees(angle)
+    assert angle[0] == pytest.approx(10.0, abs=1e-6)
+    assert angle[-1] < 0.5  # converged to within 0.5 deg
+    assert np.all(angle[t >= 2.5] < 0.5)
+    assert_commands_safe(h.log("q_cmd")[1])
+
+
+def test_closed_loop_nan_hold_flag_recover():
+    h = BareArmHarness()
+    p0 = h.start_pose
+    h.advance(0.3)
+    h.set(pose_desired=tcp_pose_from(p0, (0.0, 0.0, 0.03)))
+    h.advance(0.4)
+    bad = K_AM.copy()
+    bad[2] = np.nan
+    h.set(stiffness=bad)
+    h.advance(0.6)
+    h.set(stiffness=K_AM)
+    h.advance(1.8)
+    t, q_cmd = h.log("q_cmd")
+    _, fault = h.log("fault")
+    held = (t > 0.405) & (t < 0.6)
+    assert np.all(fault[held, 0] == 1.0)
+    assert np.all(fault[t > 0.61, 0] == 0.0)
+    assert np.all(q_cmd[held] == q_cmd[np.searchsorted(t, 0.404)])
+    assert_commands_safe(q_cmd)
+    _, p = h.tcp_positions()
+    assert np.linalg.norm(p[-1] - p0[:3] - [0, 0, 0.03]) < 0.002
+
+
+def test_k_min_still_with_noise_and_bias_30s():
+    """No operator, 0.2 N / 0.005 N m F/T noise plus a 0.3 N bias, K_min: the TCP stays
+    within 1 cm over 30 s (the prototype's 0.3 N bias moved it 0.66 m in 12 s)."""
+    h = BareArmHarness(noise_std=(0.2, 0.005), bias=[0.3, -0.3, 0.3, 0.01, 0.01, -0.01],
+                       seed=4)
+    h.set(stiffness=K_MIN, damping=damping_for(K_MIN))
+    h.advance(30.0)
+    _, p = h.tcp_positions()
+    drift = np.linalg.norm(p - h.start_pose[:3], axis=1)
+    assert drift.max() < 0.01
+    assert_commands_safe(h.log("q_cmd")[1])
