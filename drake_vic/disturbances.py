@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-__all__ = ["BoardMove", "Push", "DisturbanceSource", "min_jerk"]
+__all__ = ["BoardMove", "DisturbanceSource", "Push", "min_jerk"]
 
 
 def min_jerk(s: float) -> float:

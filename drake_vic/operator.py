@@ -9,7 +9,7 @@ The hand path is given for the TCP (where the sponge touches the surface) and co
 handle target with the tool's fixed geometry ``X_TH`` (TCP to handle).
 """
 
-from __future__ import annotations
+# No ``from __future__ import annotations``: yaml_load_typed needs real field types.
 
 import dataclasses
 import math
