@@ -77,11 +77,11 @@ def main():
              '     z up), tool0 (flange, z out of the flange). Do not edit by hand. -->',
              '<robot name="ur5e">',
              '  <link name="base_link">',
-             '    <inertial><mass value="4.0"/><origin xyz="0 0 0.03"/>'
-             '<inertia ixx="0.00443" iyy="0.00443" izz="0.0072" ixy="0" ixz="0" iyz="0"/></inertial>',
-             '    <visual name="base_visual"><origin xyz="0 0 0.04"/><geometry>'
+             ('    <inertial><mass value="4.0"/><origin xyz="0 0 0.03"/>'
+             '<inertia ixx="0.00443" iyy="0.00443" izz="0.0072" ixy="0" ixz="0" iyz="0"/></inertial>'),
+             ('    <visual name="base_visual"><origin xyz="0 0 0.04"/><geometry>'
              '<cylinder radius="0.075" length="0.08"/></geometry><material name="base_mat">'
-             '<color rgba="0.3 0.3 0.35 1"/></material></visual>',
+             '<color rgba="0.3 0.3 0.35 1"/></material></visual>'),
              '  </link>']
     parent = "base_link"
     for i in range(6):
@@ -121,6 +121,14 @@ def main():
     lines.append('    <inertial><mass value="0.001"/><inertia ixx="1e-7" iyy="1e-7" izz="1e-7" '
                  'ixy="0" ixz="0" iyz="0"/></inertial>')
     lines.append('  </link>')
+    # transmissions: Drake's parser makes one JointActuator per joint, with the joint's
+    # effort limit (the station gives them PD gains: the joint position servos)
+    for name in NAMES:
+        lines.append(f'  <transmission name="{name}_trans"><type>transmission_interface/'
+                     f'SimpleTransmission</type><joint name="{name}_joint"><hardwareInterface>'
+                     f'PositionJointInterface</hardwareInterface></joint><actuator '
+                     f'name="{name}_motor"><mechanicalReduction>1</mechanicalReduction>'
+                     f'</actuator></transmission>')
     lines.append('</robot>')
     out = Path(__file__).resolve().parent.parent / "models" / "ur5e.urdf"
     out.write_text("\n".join(lines) + "\n")

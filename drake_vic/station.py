@@ -1,0 +1,1065 @@
+"""The simulated wiping cell: a ceiling-mounted UR5e with a wrist F/T sensor, a handle and a
+dish sponge, above a table with a straight edge, a movable wooden board and a T-slot
+aluminium profile (paper Sec. III-A, Fig. 2).
+
+The robot is **ceiling-mounted as in the paper**: ``base_link`` hangs from the ceiling with
+its z axis pointing down (world -z). The controller side sees only what a real UR5e cell
+offers: joint position servos taking a 6-vector command at 500 Hz, measured joints, the
+TCP pose/twist from forward kinematics of the measured joints, and the wrist F/T sensor.
+Ground truth (contact wrench, world poses) is exported for analysis and the simulated
+operator only.
+
+Physics: a discrete ``MultibodyPlant`` (2 ms, SAP, hydroelastic with point-contact
+fallback). Joint servos are the plant's implicit PD actuators (stiff gains like a real UR,
+clipped at the URDF effort limits) plus gravity feed-forward on the actuation port. The
+sponge is a compliant hydroelastic box (soft, ~3e3 Pa, friction ~0.25) against rigid
+hydroelastic surfaces; a single box in point contact chatters and stiffer sponges chattered
+with FDCC in a prototype.
+
+Frames (world W: z up, floor at z = 0):
+  base_link B (z down), tool0 (flange), ft_sensor (sensor body, welded to tool0),
+  tool (tool body, child of the weld ``ft_sensor_weld``), tcp T (sponge contact face,
+  ``X_tool0_tcp = (0, 0, 0.16) m``), handle H (operator grasp, :func:`X_tool0_handle`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drake_vic.config_util import (
+    ConfigError,
+    require_finite,
+    require_in_range,
+    require_length,
+    require_nonnegative,
+    require_positive,
+)
+from drake_vic.paths import model_path
+
+__all__ = [
+    "SURFACE_NAMES",
+    "UR5E_JOINT_NAMES",
+    "X_WB",
+    "AddWipingStation",
+    "MakeWipingStation",
+    "StationConfig",
+    "WipingStationHandles",
+    "X_tool0_handle",
+    "demo",
+    "ft_reading_at_tcp",
+    "press_configuration",
+    "shift_wrench",
+    "solve_tcp_ik",
+    "surface_top_frame",
+    "tcp_offset",
+    "ur5e_fk",
+    "ur5e_tcp_pose_twist",
+]
+
+# --------------------------------------------------------------------------------------
+# Constants of the models (they match models/*.urdf|sdf; tests check the match)
+# --------------------------------------------------------------------------------------
+
+#: UR5e DH parameters published by Universal Robots (m, rad): prod_i Rz(q_i) Tz(d_i)
+#: Tx(a_i) Rx(alpha_i) is the pose of tool0 in base_link.
+UR5E_DH_D = (0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996)
+UR5E_DH_A = (0.0, -0.425, -0.3922, 0.0, 0.0, 0.0)
+UR5E_DH_ALPHA = (math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0)
+UR5E_JOINT_NAMES = (
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+)
+#: The fixed contract: tcp is 0.16 m along tool0's z, no rotation.
+TCP_OFFSET_Z = 0.16
+#: Operator grasp point on the handle, along tool0's z (models/wiping_tool.sdf, frame handle).
+HANDLE_OFFSET_Z = 0.0735
+SURFACE_NAMES = ("table", "board", "tslot")
+_GRAVITY = 9.81
+
+
+def tcp_offset() -> np.ndarray:
+    """``p_tool0_tcp`` [m] in tool0 (no rotation): the fixed tool contract."""
+    return np.array([0.0, 0.0, TCP_OFFSET_Z])
+
+
+def X_tool0_handle():
+    """Pose of the ``handle`` frame in ``tool0`` (a ``RigidTransform``, no rotation)."""
+    from pydrake.math import RigidTransform
+
+    return RigidTransform([0.0, 0.0, HANDLE_OFFSET_Z])
+
+
+# --------------------------------------------------------------------------------------
+# Configuration
+# --------------------------------------------------------------------------------------
+
+
+@dataclass
+class StationConfig:
+    """The simulated cell. Poses are world frame (z up, floor at 0), angles roll-pitch-yaw
+    (rad, fixed axes X-Y-Z). Surface poses are the centre of each surface's top face, z up."""
+
+    time_step: float = 0.002  # [s] plant step and 500 Hz command/sensor rate (paper: UR5e)
+    # ceiling mount: base_link 1.70 m above the floor, z down
+    base_position: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.70])  # [m]
+    base_rpy: list[float] = field(default_factory=lambda: [math.pi, 0.0, 0.0])  # [rad]
+    # TCP pointing down (tcp z = world -z, tcp x = world x) 5 cm above the board centre;
+    # wrist_2 at -pi/2 (far from the wrist singularity), elbow bent
+    initial_joint_positions: list[float] = field(
+        default_factory=lambda: [-0.11979, -2.93874, 1.67141, 2.83813, -1.57080, -1.45101]
+    )  # [rad]
+    # joint position servos (PD of the discrete plant's actuators, SAP: implicit)
+    servo_kp: list[float] = field(
+        default_factory=lambda: [20000.0, 20000.0, 10000.0, 2000.0, 2000.0, 1000.0]
+    )  # [N m/rad]
+    servo_kd: list[float] = field(
+        default_factory=lambda: [400.0, 400.0, 200.0, 20.0, 20.0, 10.0]
+    )  # [N m s/rad]
+    # desired joint velocity fed to the servos: finite difference of the command (True)
+    # or zero (False); see the module report for the measured tracking of both
+    servo_velocity_from_command: bool = True
+    # sponge (dish sponge): compliant hydroelastic box 9 x 6 x 3 cm
+    sponge_hydroelastic_modulus: float = 3.0e3  # [Pa]
+    sponge_hunt_crossley_dissipation: float = 10.0  # [s/m]
+    sponge_relaxation_time: float = 0.01  # [s] SAP's linear dissipation
+    friction: float = 0.25  # [-] Coulomb, sponge and all surfaces (combined = this value)
+    # surfaces: centre of the top face, z up
+    table_top_position: list[float] = field(default_factory=lambda: [0.15, 0.0, 0.75])  # [m] edge at x = 0.65
+    table_rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # [rad]
+    board_top_position: list[float] = field(
+        default_factory=lambda: [0.38, 0.18, 0.768]
+    )  # [m] 18 mm board lying on the table
+    board_rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # [rad]
+    tslot_top_position: list[float] = field(
+        default_factory=lambda: [0.38, -0.20, 0.84]
+    )  # [m] 90 x 90 mm profile on the table, along world x
+    tslot_rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # [rad]
+    # board actuators (3 prismatic joints x, y, z)
+    board_kp: float = 2.0e5  # [N/m]
+    board_kd: float = 1.0e3  # [N s/m]
+    # wrist F/T sensor (BOTA SensONE-like)
+    ft_force_noise_std: float = 0.0  # [N] per axis, Gaussian
+    ft_torque_noise_std: float = 0.0  # [N m] per axis, Gaussian
+    ft_bias: list[float] = field(default_factory=lambda: [0.0] * 6)  # (f [N], tau [N m]), TCP
+    seed: int = 0  # noise seed
+
+    def validate(self) -> None:
+        require_in_range("time_step", self.time_step, 1e-4, 0.05)
+        for name in ("base_position", "base_rpy", "table_top_position", "table_rpy",
+                     "board_top_position", "board_rpy", "tslot_top_position", "tslot_rpy"):
+            require_length(name, getattr(self, name), 3)
+            require_finite(name, getattr(self, name))
+        for name in ("initial_joint_positions", "servo_kp", "servo_kd", "ft_bias"):
+            require_length(name, getattr(self, name), 6)
+        require_in_range("initial_joint_positions", self.initial_joint_positions,
+                         -2 * math.pi, 2 * math.pi)
+        require_positive("servo_kp", self.servo_kp)
+        require_nonnegative("servo_kd", self.servo_kd)
+        require_in_range("sponge_hydroelastic_modulus", self.sponge_hydroelastic_modulus,
+                         1.0, 1e9)
+        require_nonnegative("sponge_hunt_crossley_dissipation",
+                            self.sponge_hunt_crossley_dissipation)
+        require_nonnegative("sponge_relaxation_time", self.sponge_relaxation_time)
+        require_in_range("friction", self.friction, 0.0, 2.0, low_open=True)
+        require_positive("board_kp", self.board_kp)
+        require_nonnegative("board_kd", self.board_kd)
+        require_nonnegative("ft_force_noise_std", self.ft_force_noise_std)
+        require_nonnegative("ft_torque_noise_std", self.ft_torque_noise_std)
+        require_finite("ft_bias", self.ft_bias)
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"seed = {self.seed!r}: expected an integer >= 0")
+
+
+# --------------------------------------------------------------------------------------
+# Drake-free cores
+# --------------------------------------------------------------------------------------
+
+
+def _dh_frames(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """DH frames of the UR5e: returns (R_B0..R_B6 [7,3,3], p_B0..p_B6 [7,3], R_B6)."""
+    R = np.empty((7, 3, 3))
+    p = np.empty((7, 3))
+    R[0] = np.eye(3)
+    p[0] = 0.0
+    Rc = R[0]
+    pc = p[0]
+    for i in range(6):
+        ct, st = math.cos(q[i]), math.sin(q[i])
+        ca, sa = math.cos(UR5E_DH_ALPHA[i]), math.sin(UR5E_DH_ALPHA[i])
+        # Rz(q) Tz(d) Tx(a) Rx(alpha)
+        Ti = np.array([[ct, -st * ca, st * sa], [st, ct * ca, -ct * sa], [0.0, sa, ca]])
+        ti = np.array([UR5E_DH_A[i] * ct, UR5E_DH_A[i] * st, UR5E_DH_D[i]])
+        pc = pc + Rc @ ti
+        Rc = Rc @ Ti
+        R[i + 1] = Rc
+        p[i + 1] = pc
+    return R, p, Rc
+
+
+def ur5e_fk(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pose of tool0 in base_link from the DH chain: ``(R_B_tool0 [3,3], p_B_tool0 [3])``."""
+    R, p, _ = _dh_frames(np.asarray(q, dtype=float))
+    return R[6], p[6]
+
+
+def _rotation_to_quat(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix (Shepperd's method)."""
+    t = R[0, 0] + R[1, 1] + R[2, 2]
+    if t > 0.0:
+        s = 2.0 * math.sqrt(t + 1.0)
+        q = np.array([0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s,
+                      (R[1, 0] - R[0, 1]) / s])
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        q = np.array([(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s,
+                      (R[0, 2] + R[2, 0]) / s])
+    elif R[1, 1] > R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        q = np.array([(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s,
+                      (R[1, 2] + R[2, 1]) / s])
+    else:
+        s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        q = np.array([(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s,
+                      (R[1, 2] + R[2, 1]) / s, 0.25 * s])
+    if q[0] < 0.0:
+        q = -q
+    return q / math.sqrt(q @ q)
+
+
+def ur5e_tcp_pose_twist(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """TCP pose [7] (p, q_wxyz, w >= 0) and twist [6] (v, w) in base_link from joints.
+
+    The twist is the geometric Jacobian times ``v``: joint i turns about z_{i-1} of the DH
+    chain through o_{i-1}, so ``v_T = sum z_{i-1} x (p_T - o_{i-1}) qdot_i``,
+    ``w = sum z_{i-1} qdot_i``.
+    """
+    q = np.asarray(q, dtype=float)
+    v = np.asarray(v, dtype=float)
+    R, p, R6 = _dh_frames(q)
+    p_T = p[6] + R6[:, 2] * TCP_OFFSET_Z
+    Z = R[:6, :, 2]  # [6, 3] joint axes
+    D = p_T - p[:6]  # [6, 3] lever arms
+    cross = np.empty((6, 3))
+    cross[:, 0] = Z[:, 1] * D[:, 2] - Z[:, 2] * D[:, 1]
+    cross[:, 1] = Z[:, 2] * D[:, 0] - Z[:, 0] * D[:, 2]
+    cross[:, 2] = Z[:, 0] * D[:, 1] - Z[:, 1] * D[:, 0]
+    pose = np.empty(7)
+    pose[:3] = p_T
+    pose[3:] = _rotation_to_quat(R6)
+    twist = np.empty(6)
+    twist[:3] = v @ cross
+    twist[3:] = v @ Z
+    return pose, twist
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
+def shift_wrench(f: np.ndarray, tau_P: np.ndarray, p_QP: np.ndarray) -> np.ndarray:
+    """Moment about Q of a wrench (f, tau_P) given about P: ``tau_Q = tau_P + p_QP x f``.
+
+    All three vectors in the same frame; returns ``tau_Q``.
+    """
+    return tau_P + _cross(p_QP, f)
+
+
+def ft_reading_at_tcp(
+    F_CJc_Jc: np.ndarray,
+    R_WJc: np.ndarray,
+    tool_mass: float,
+    p_JcScm_Jc: np.ndarray,
+    p_JcT_Jc: np.ndarray,
+    R_JcT: np.ndarray,
+    gravity_W: np.ndarray,
+) -> np.ndarray:
+    """F/T reading (f, tau) at the TCP in the TCP frame from the sensor weld's reaction.
+
+    ``F_CJc_Jc`` (Drake order: torque, force) is what the sensor body applies on the tool
+    body C at the weld frame Jc. For a tool at rest ``F_joint + F_gravity + F_ext = 0``, so
+    what the environment and operator apply is ``-F_joint - F_gravity``: the reading minus
+    the reaction, minus the tool's weight (gravity compensation); the tool's inertial forces
+    remain, as with a real sensor. Then the moment is shifted from Jc to T and both vectors
+    are expressed in T.
+    """
+    tau_J = F_CJc_Jc[:3]
+    f_J = F_CJc_Jc[3:]
+    weight_Jc = R_WJc.T @ (tool_mass * gravity_W)
+    f = -f_J - weight_Jc
+    tau_Jc = -tau_J - _cross(p_JcScm_Jc, weight_Jc)
+    tau_T = shift_wrench(f, tau_Jc, -p_JcT_Jc)
+    out = np.empty(6)
+    out[:3] = R_JcT.T @ f
+    out[3:] = R_JcT.T @ tau_T
+    return out
+
+
+def _noise_block(seed: int, block: int, size: int) -> np.ndarray:
+    """Standard normal noise, rows of 6, a pure function of (seed, block)."""
+    return np.random.default_rng([seed, block]).standard_normal((size, 6))
+
+
+# --------------------------------------------------------------------------------------
+# LeafSystems (imported lazily so the cores stay Drake-free)
+# --------------------------------------------------------------------------------------
+
+
+def _systems():
+    """Defines the station's LeafSystems (needs pydrake)."""
+    from pydrake.common.value import AbstractValue
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.math import SpatialForce, SpatialVelocity
+    from pydrake.multibody.plant import ContactResults, ExternallyAppliedSpatialForce
+    from pydrake.systems.framework import BasicVector, LeafSystem
+
+    class ArmMeasurements(LeafSystem):
+        """What a UR controller reports: joints, and the TCP pose/twist by FK of the joints.
+
+        .. pydrake_system::
+
+            name: ArmMeasurements
+            input_ports:
+            - arm_state
+            output_ports:
+            - joint_position_measured
+            - joint_velocity_measured
+            - pose_measured
+            - twist_measured
+
+        ``arm_state`` [12] (q [rad], v [rad/s]) of the six arm joints. Outputs: joints [6]
+        (rad, rad/s); ``pose_measured`` [7] TCP in base_link (p [m], q_wxyz, w >= 0);
+        ``twist_measured`` [6] TCP twist in base_link (v [m/s], w [rad/s]). Direct
+        feedthrough of the plant's (discrete) state: no lag, as the robot reports its
+        joints at the same tick. The last FK is memoised (a non-semantic cache).
+        """
+
+        def __init__(self):
+            super().__init__()
+            self._state_input = self.DeclareVectorInputPort("arm_state", 12)
+            self.DeclareVectorOutputPort("joint_position_measured", 6, self._calc_q)
+            self.DeclareVectorOutputPort("joint_velocity_measured", 6, self._calc_v)
+            self.DeclareVectorOutputPort("pose_measured", 7, self._calc_pose)
+            self.DeclareVectorOutputPort("twist_measured", 6, self._calc_twist)
+            self._memo_key = None
+            self._memo = (np.zeros(7), np.zeros(6))
+
+        def _fk(self, context):
+            """Pose and twist of the TCP, memoised on the input value."""
+            x = self._state_input.Eval(context)
+            key = x.tobytes()
+            if key != self._memo_key:
+                self._memo = ur5e_tcp_pose_twist(x[:6], x[6:])
+                self._memo_key = key
+            return self._memo
+
+        def _calc_q(self, context, output):
+            """Joint positions."""
+            output.SetFromVector(self._state_input.Eval(context)[:6])
+
+        def _calc_v(self, context, output):
+            """Joint velocities."""
+            output.SetFromVector(self._state_input.Eval(context)[6:])
+
+        def _calc_pose(self, context, output):
+            """TCP pose in base_link."""
+            output.SetFromVector(self._fk(context)[0])
+
+        def _calc_twist(self, context, output):
+            """TCP twist in base_link."""
+            output.SetFromVector(self._fk(context)[1])
+
+    class FTSensor(LeafSystem):
+        """Wrist F/T sensor sampled at ``time_step``: the weld reaction, gravity-compensated,
+        at the TCP in the TCP frame, plus Gaussian noise and a bias.
+
+        .. pydrake_system::
+
+            name: FTSensor
+            input_ports:
+            - reaction_forces
+            - body_poses
+            output_ports:
+            - wrench_measured
+
+        ``reaction_forces``: the plant's joint reaction forces (list of SpatialForce by
+        JointIndex); ``body_poses``: the plant's body poses in world. ``wrench_measured``
+        [6] (f [N], tau [N m]) at the TCP in the TCP frame: what the environment and
+        operator apply to the tool. Discrete state [wrench(6), sample count(1)] updated
+        every ``time_step``; the output is the state (one-step lag, no algebraic loop).
+        Noise is a pure function of (seed, sample count); the current noise block is a
+        non-semantic cache.
+        """
+
+        _BLOCK = 1024
+
+        def __init__(self, *, time_step, weld_index, tool_body_index, X_CJc, tool_mass,
+                     p_CScm, p_CT, R_CT, force_std, torque_std, bias, seed):
+            super().__init__()
+            self._reaction_input = self.DeclareAbstractInputPort(
+                "reaction_forces", AbstractValue.Make([SpatialForce()]))
+            self._poses_input = self.DeclareAbstractInputPort(
+                "body_poses", AbstractValue.Make([RigidTransform()]))
+            self._state_index = self.DeclareDiscreteState(7)
+            self.DeclarePeriodicDiscreteUpdateEvent(period_sec=time_step, offset_sec=0.0,
+                                                    update=self._update)
+            self.DeclareVectorOutputPort("wrench_measured", 6, self._calc_wrench,
+                                         prerequisites_of_calc={self.xd_ticket()})
+            self._weld = int(weld_index)
+            self._tool = int(tool_body_index)
+            R_CJc = X_CJc.rotation().matrix()
+            p_CJc = X_CJc.translation()
+            self._X_CJc = X_CJc
+            self._mass = float(tool_mass)
+            self._p_JcScm = R_CJc.T @ (np.asarray(p_CScm) - p_CJc)
+            self._p_JcT = R_CJc.T @ (np.asarray(p_CT) - p_CJc)
+            self._R_JcT = R_CJc.T @ np.asarray(R_CT)
+            self._std = np.array([force_std] * 3 + [torque_std] * 3, dtype=float)
+            self._bias = np.asarray(bias, dtype=float)
+            self._seed = int(seed)
+            self._noisy = bool(np.any(self._std > 0.0))
+            self._gravity = np.array([0.0, 0.0, -_GRAVITY])
+            self._block_id = -1
+            self._block = None
+
+        def _noise(self, k: int) -> np.ndarray:
+            """Noise of sample k (deterministic in seed and k)."""
+            b = k // self._BLOCK
+            if b != self._block_id:
+                self._block = _noise_block(self._seed, b, self._BLOCK)
+                self._block_id = b
+            return self._block[k % self._BLOCK] * self._std
+
+        def _update(self, context, discrete_state):
+            """Samples the sensor."""
+            F = self._reaction_input.Eval(context)[self._weld]
+            X_WC = self._poses_input.Eval(context)[self._tool]
+            R_WJc = X_WC.rotation().matrix() @ self._X_CJc.rotation().matrix()
+            F6 = np.empty(6)
+            F6[:3] = F.rotational()
+            F6[3:] = F.translational()
+            w = ft_reading_at_tcp(F6, R_WJc, self._mass, self._p_JcScm, self._p_JcT,
+                                  self._R_JcT, self._gravity)
+            w += self._bias
+            xd = discrete_state.get_mutable_vector(self._state_index)
+            k = int(context.get_discrete_state(self._state_index).GetAtIndex(6))
+            if self._noisy:
+                w += self._noise(k)
+            xd.SetAtIndex(6, k + 1)
+            for i in range(6):
+                xd.SetAtIndex(i, w[i])
+
+        def _calc_wrench(self, context, output):
+            """The last sample."""
+            output.SetFromVector(context.get_discrete_state(self._state_index).value()[:6])
+
+    class ContactWrench(LeafSystem):
+        """Ground truth: the sponge-surface contact wrench on the tool at the TCP, TCP frame.
+
+        .. pydrake_system::
+
+            name: ContactWrench
+            input_ports:
+            - contact_results
+            - body_poses
+            output_ports:
+            - contact_wrench
+
+        Sums the plant's hydroelastic and point contact results involving the tool body;
+        ``contact_wrench`` [6] (f [N], tau [N m]) applied on the tool, moment about the TCP,
+        both in the TCP frame. Direct feedthrough (the plant's outputs are sampled state).
+        """
+
+        def __init__(self, *, tool_body_index, tool_geometry_ids, X_CT):
+            super().__init__()
+            self._contact_input = self.DeclareAbstractInputPort(
+                "contact_results", AbstractValue.Make(ContactResults()))
+            self._poses_input = self.DeclareAbstractInputPort(
+                "body_poses", AbstractValue.Make([RigidTransform()]))
+            self.DeclareVectorOutputPort("contact_wrench", 6, self._calc)
+            self._tool = int(tool_body_index)
+            self._geometries = set(tool_geometry_ids)
+            self._X_CT = X_CT
+
+        def _calc(self, context, output):
+            """Sum of contact wrenches on the tool, at T in T."""
+            results = self._contact_input.Eval(context)
+            X_WT = self._poses_input.Eval(context)[self._tool] @ self._X_CT
+            p_WT = X_WT.translation()
+            f = np.zeros(3)
+            tau = np.zeros(3)
+            for i in range(results.num_hydroelastic_contacts()):
+                info = results.hydroelastic_contact_info(i)
+                surface = info.contact_surface()
+                if surface.id_M() in self._geometries:
+                    sign = 1.0  # F_Ac_W is on body A, the body of geometry M
+                elif surface.id_N() in self._geometries:
+                    sign = -1.0
+                else:
+                    continue
+                F = info.F_Ac_W()
+                fi = sign * F.translational()
+                f += fi
+                tau += sign * F.rotational() + _cross(surface.centroid() - p_WT, fi)
+            for i in range(results.num_point_pair_contacts()):
+                info = results.point_pair_contact_info(i)
+                if int(info.bodyB_index()) == self._tool:
+                    fi = info.contact_force()  # on B
+                elif int(info.bodyA_index()) == self._tool:
+                    fi = -info.contact_force()
+                else:
+                    continue
+                f += fi
+                tau += _cross(info.contact_point() - p_WT, fi)
+            R_TW = X_WT.rotation().matrix().T
+            out = np.empty(6)
+            out[:3] = R_TW @ f
+            out[3:] = R_TW @ tau
+            output.SetFromVector(out)
+
+    class OperatorWrench(LeafSystem):
+        """The simulated operator's wrench as an externally applied force on the handle.
+
+        .. pydrake_system::
+
+            name: OperatorWrench
+            input_ports:
+            - operator_wrench
+            output_ports:
+            - spatial_forces
+
+        ``operator_wrench`` [6] (f [N], tau [N m]) in world, applied on the tool body at
+        the handle origin (zero when the port is not connected); ``spatial_forces``: for
+        the plant's applied_spatial_force input.
+        """
+
+        def __init__(self, *, tool_body_index, p_CH):
+            super().__init__()
+            self._wrench_input = self.DeclareVectorInputPort("operator_wrench", 6)
+            self.DeclareAbstractOutputPort(
+                "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+                self._calc)
+            self._force = ExternallyAppliedSpatialForce()
+            self._force.body_index = tool_body_index
+            self._force.p_BoBq_B = np.asarray(p_CH, dtype=float)
+
+        def _calc(self, context, output):
+            """Wrench (f, tau) -> SpatialForce (tau, f) at the handle."""
+            if self._wrench_input.HasValue(context):
+                w = self._wrench_input.Eval(context)
+            else:
+                w = np.zeros(6)
+            self._force.F_Bq_W = SpatialForce(w[3:], w[:3])
+            output.set_value([self._force])
+
+    class BoardReference(LeafSystem):
+        """Desired state of the board's prismatic joints from the world displacement.
+
+        .. pydrake_system::
+
+            name: BoardReference
+            input_ports:
+            - board_displacement
+            output_ports:
+            - desired_state
+
+        ``board_displacement`` [3] m, world frame (zero when not connected);
+        ``desired_state`` [6] (joint positions [m] in the board base frame, zero velocity).
+        """
+
+        def __init__(self, R_W_base):
+            super().__init__()
+            self._input = self.DeclareVectorInputPort("board_displacement", 3)
+            self.DeclareVectorOutputPort("desired_state", 6, self._calc)
+            self._R_base_W = np.asarray(R_W_base).T
+
+        def _calc(self, context, output):
+            """q_d = R_base_W d, v_d = 0."""
+            x = np.zeros(6)
+            if self._input.HasValue(context):
+                x[:3] = self._R_base_W @ self._input.Eval(context)
+            output.SetFromVector(x)
+
+    class GroundTruthPoses(LeafSystem):
+        """World-frame ground truth of the handle, the TCP and the board.
+
+        .. pydrake_system::
+
+            name: GroundTruthPoses
+            input_ports:
+            - body_poses
+            - body_spatial_velocities
+            output_ports:
+            - handle_pose
+            - handle_twist
+            - tcp_pose_world
+            - board_pose
+
+        Poses [7] (p [m], q_wxyz, w >= 0) in world; ``handle_twist`` [6] (v [m/s] of the
+        handle origin, w [rad/s]) in world; ``board_pose`` is the board's top-face centre.
+        """
+
+        def __init__(self, *, tool_body_index, board_body_index, X_CH, X_CT):
+            super().__init__()
+            self._poses_input = self.DeclareAbstractInputPort(
+                "body_poses", AbstractValue.Make([RigidTransform()]))
+            self._velocities_input = self.DeclareAbstractInputPort(
+                "body_spatial_velocities", AbstractValue.Make([SpatialVelocity()]))
+            self.DeclareVectorOutputPort("handle_pose", 7, self._calc_handle_pose)
+            self.DeclareVectorOutputPort("handle_twist", 6, self._calc_handle_twist)
+            self.DeclareVectorOutputPort("tcp_pose_world", 7, self._calc_tcp_pose)
+            self.DeclareVectorOutputPort("board_pose", 7, self._calc_board_pose)
+            self._tool = int(tool_body_index)
+            self._board = int(board_body_index)
+            self._X_CH = X_CH
+            self._X_CT = X_CT
+
+        @staticmethod
+        def _pose7(X):
+            out = np.empty(7)
+            out[:3] = X.translation()
+            out[3:] = _rotation_to_quat(X.rotation().matrix())
+            return out
+
+        def _calc_handle_pose(self, context, output):
+            """Handle pose in world."""
+            X = self._poses_input.Eval(context)[self._tool] @ self._X_CH
+            output.SetFromVector(self._pose7(X))
+
+        def _calc_handle_twist(self, context, output):
+            """Handle twist in world (v of the handle origin, w)."""
+            X_WC = self._poses_input.Eval(context)[self._tool]
+            V = self._velocities_input.Eval(context)[self._tool]
+            p_CH_W = X_WC.rotation().matrix() @ self._X_CH.translation()
+            w = V.rotational()
+            out = np.empty(6)
+            out[:3] = V.translational() + _cross(w, p_CH_W)
+            out[3:] = w
+            output.SetFromVector(out)
+
+        def _calc_tcp_pose(self, context, output):
+            """TCP pose in world."""
+            X = self._poses_input.Eval(context)[self._tool] @ self._X_CT
+            output.SetFromVector(self._pose7(X))
+
+        def _calc_board_pose(self, context, output):
+            """Board top-face pose in world."""
+            output.SetFromVector(self._pose7(self._poses_input.Eval(context)[self._board]))
+
+    del BasicVector
+    return {"ArmMeasurements": ArmMeasurements, "FTSensor": FTSensor,
+                "ContactWrench": ContactWrench, "OperatorWrench": OperatorWrench,
+                "BoardReference": BoardReference, "GroundTruthPoses": GroundTruthPoses}
+
+
+# --------------------------------------------------------------------------------------
+# Layout helpers
+# --------------------------------------------------------------------------------------
+
+
+def _X(position, rpy):
+    from pydrake.math import RigidTransform, RollPitchYaw
+
+    return RigidTransform(RollPitchYaw(list(rpy)), list(position))
+
+
+def X_WB(config: StationConfig | None = None):
+    """World pose of ``base_link`` (ceiling mount: z down)."""
+    config = config or StationConfig()
+    return _X(config.base_position, config.base_rpy)
+
+
+def surface_top_frame(config: StationConfig | None, name: str):
+    """World pose of the centre of the top face of ``"table"``, ``"board"`` (at zero
+    displacement) or ``"tslot"``, z up (normal out of the face)."""
+    config = config or StationConfig()
+    if name not in SURFACE_NAMES:
+        raise ValueError(f"expected a surface name in {SURFACE_NAMES}, got {name!r}")
+    return _X(getattr(config, f"{name}_top_position"), getattr(config, f"{name}_rpy"))
+
+
+# --------------------------------------------------------------------------------------
+# The station
+# --------------------------------------------------------------------------------------
+
+
+@dataclass
+class WipingStationHandles:
+    """What :func:`AddWipingStation` adds: plant, scene graph, model instances, frames,
+    systems and the ports to connect/export (``inputs``/``outputs`` map the station port
+    names to ports of systems inside the builder)."""
+
+    plant: object
+    scene_graph: object
+    arm: object
+    tool: object
+    table: object
+    board: object
+    tslot: object
+    base_frame: object
+    tool0_frame: object
+    tcp_frame: object
+    handle_frame: object
+    ft_sensor_weld: object
+    tool_body: object
+    inputs: dict = dataclasses.field(default_factory=dict)
+    outputs: dict = dataclasses.field(default_factory=dict)
+    systems: dict = dataclasses.field(default_factory=dict)
+    config: StationConfig | None = None
+
+    def set_default_state(self, plant_context, q=None) -> None:
+        """Arm at ``q`` (default: the configured initial joints), at rest; board at rest."""
+        q = self.config.initial_joint_positions if q is None else q
+        self.plant.SetPositions(plant_context, self.arm, np.asarray(q, dtype=float))
+        self.plant.SetVelocities(plant_context, self.arm, np.zeros(6))
+
+
+def _override_proximity(scene_graph, plant, geometry_ids, *, modulus=None, hc=None,
+                        relaxation=None, friction=None):
+    """Replaces the given geometries' contact material values from the config."""
+    from pydrake.geometry import RoleAssign
+    from pydrake.multibody.plant import CoulombFriction
+
+    inspector = scene_graph.model_inspector()
+    for gid in geometry_ids:
+        props = inspector.GetProximityProperties(gid)
+        if props is None:
+            continue
+        props = props.__class__(props)
+        if modulus is not None:
+            props.UpdateProperty("hydroelastic", "hydroelastic_modulus", float(modulus))
+        if hc is not None:
+            props.UpdateProperty("material", "hunt_crossley_dissipation", float(hc))
+        if relaxation is not None:
+            props.UpdateProperty("material", "relaxation_time", float(relaxation))
+        if friction is not None:
+            props.UpdateProperty("material", "coulomb_friction",
+                                 CoulombFriction(float(friction), float(friction)))
+        scene_graph.AssignRole(plant.get_source_id(), gid, props, RoleAssign.kReplace)
+
+
+def AddWipingStation(builder, config: StationConfig | None = None, *,
+                     meshcat=None) -> WipingStationHandles:
+    """Adds the simulated cell to ``builder`` and returns its handles (nothing exported)."""
+    from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
+    from pydrake.math import RigidTransform, RotationMatrix
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import (
+        AddMultibodyPlant,
+        MultibodyPlantConfig,
+    )
+    from pydrake.multibody.tree import JointActuatorIndex, PdControllerGains
+    from pydrake.systems.controllers import InverseDynamics
+    from pydrake.systems.primitives import (
+        ConstantVectorSource,
+        Demultiplexer,
+        MatrixGain,
+        Multiplexer,
+        StateInterpolatorWithDiscreteDerivative,
+    )
+
+    config = config or StationConfig()
+    config.validate()
+    dt = config.time_step
+    systems = _systems()
+
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(time_step=dt, discrete_contact_approximation="sap",
+                             contact_model="hydroelastic_with_fallback"),
+        builder,
+    )
+    plant.set_name("plant")
+    parser = Parser(plant)
+    arm = parser.AddModels(str(model_path("ur5e.urdf")))[0]
+    tool = parser.AddModels(str(model_path("wiping_tool.sdf")))[0]
+    table = parser.AddModels(str(model_path("table.sdf")))[0]
+    board = parser.AddModels(str(model_path("board.sdf")))[0]
+    tslot = parser.AddModels(str(model_path("tslot_profile.sdf")))[0]
+
+    base_frame = plant.GetFrameByName("base_link", arm)
+    tool0 = plant.GetFrameByName("tool0", arm)
+    plant.WeldFrames(plant.world_frame(), base_frame, X_WB(config))
+    plant.WeldFrames(tool0, plant.GetFrameByName("ft_sensor", tool), RigidTransform())
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table_link", table),
+                     surface_top_frame(config, "table"))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("tslot_link", tslot),
+                     surface_top_frame(config, "tslot"))
+    X_W_boardbase = surface_top_frame(config, "board")
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("board_base", board),
+                     X_W_boardbase)
+
+    # PD gains on the actuators (before Finalize): the arm's joint position servos (the
+    # URDF's transmissions give one actuator per joint with UR's effort limits) and the
+    # board drives (the SDF's effort limits give one actuator per prismatic joint)
+    def actuator_of(joint):
+        for i in range(plant.num_actuators()):  # (GetJointActuatorIndices needs Finalize)
+            actuator = plant.get_joint_actuator(JointActuatorIndex(i))
+            if actuator.joint().index() == joint.index():
+                return actuator
+        raise RuntimeError(f"joint {joint.name()} has no actuator in its model file")
+
+    for i, name in enumerate(UR5E_JOINT_NAMES):
+        actuator_of(plant.GetJointByName(name, arm)).set_controller_gains(
+            PdControllerGains(p=config.servo_kp[i], d=config.servo_kd[i]))
+    for name in ("board_x", "board_y", "board_z"):
+        actuator_of(plant.GetJointByName(name, board)).set_controller_gains(
+            PdControllerGains(p=config.board_kp, d=config.board_kd))
+
+    # contact materials from the config
+    tool_body = plant.GetBodyByName("tool", tool)
+    sponge_ids = plant.GetCollisionGeometriesForBody(tool_body)
+    _override_proximity(scene_graph, plant, sponge_ids,
+                        modulus=config.sponge_hydroelastic_modulus,
+                        hc=config.sponge_hunt_crossley_dissipation,
+                        relaxation=config.sponge_relaxation_time, friction=config.friction)
+    surface_ids = []
+    for instance in (table, board, tslot):
+        for body_index in plant.GetBodyIndices(instance):
+            surface_ids += plant.GetCollisionGeometriesForBody(plant.get_body(body_index))
+    _override_proximity(scene_graph, plant, surface_ids, friction=config.friction)
+
+    plant.Finalize()
+
+    # collision filters: robot-robot, robot-tool; board-table/tslot (the board floats)
+    def body_set(*instances):
+        bodies = [plant.get_body(b) for m in instances for b in plant.GetBodyIndices(m)]
+        return plant.CollectRegisteredGeometries(bodies)
+
+    filters = scene_graph.collision_filter_manager()
+    filters.Apply(CollisionFilterDeclaration().ExcludeWithin(body_set(arm, tool)))
+    filters.Apply(CollisionFilterDeclaration().ExcludeBetween(body_set(board),
+                                                              body_set(table, tslot)))
+    filters.Apply(CollisionFilterDeclaration().ExcludeBetween(body_set(table), body_set(tslot)))
+    del GeometrySet
+
+    # joint position servos: command -> desired state [q_cmd, v_cmd]
+    if config.servo_velocity_from_command:
+        interpolator = builder.AddNamedSystem(
+            "joint_command_interpolator",
+            StateInterpolatorWithDiscreteDerivative(6, dt, suppress_initial_transient=True))
+        command_input = interpolator.get_input_port()
+        builder.Connect(interpolator.get_output_port(), plant.get_desired_state_input_port(arm))
+    else:
+        mux = builder.AddNamedSystem("joint_command_mux", Multiplexer([6, 6]))
+        zero = builder.AddNamedSystem("zero_velocity", ConstantVectorSource(np.zeros(6)))
+        builder.Connect(zero.get_output_port(), mux.get_input_port(1))
+        command_input = mux.get_input_port(0)
+        builder.Connect(mux.get_output_port(), plant.get_desired_state_input_port(arm))
+        interpolator = None
+
+    # gravity feed-forward of every actuated joint (arm incl. tool, board)
+    gravity = builder.AddNamedSystem(
+        "gravity_feedforward",
+        InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
+    builder.Connect(plant.get_state_output_port(), gravity.get_input_port_estimated_state())
+    B = plant.MakeActuationMatrix()  # [nv, nu], one actuator per joint: B^T selects
+    select = builder.AddNamedSystem("gravity_to_actuators", MatrixGain(B.T))
+    builder.Connect(gravity.get_output_port_generalized_force(), select.get_input_port())
+    builder.Connect(select.get_output_port(), plant.get_actuation_input_port())
+
+    # board drives
+    board_reference = builder.AddNamedSystem(
+        "board_reference", systems["BoardReference"](X_W_boardbase.rotation().matrix()))
+    builder.Connect(board_reference.get_output_port(), plant.get_desired_state_input_port(board))
+
+    # measurements
+    measurements = builder.AddNamedSystem("arm_measurements", systems["ArmMeasurements"]())
+    builder.Connect(plant.get_state_output_port(arm), measurements.get_input_port())
+
+    weld = plant.GetJointByName("ft_sensor_weld", tool)
+    if weld.child_body().index() != tool_body.index():
+        raise RuntimeError("ft_sensor_weld: expected the tool body as the child")
+    tcp_frame = plant.GetFrameByName("tcp", tool)
+    handle_frame = plant.GetFrameByName("handle", tool)
+    X_CT = tcp_frame.GetFixedPoseInBodyFrame()
+    X_CH = handle_frame.GetFixedPoseInBodyFrame()
+    ft = builder.AddNamedSystem("ft_sensor", systems["FTSensor"](
+        time_step=dt, weld_index=weld.index(), tool_body_index=tool_body.index(),
+        X_CJc=weld.frame_on_child().GetFixedPoseInBodyFrame(),
+        tool_mass=tool_body.default_mass(),
+        p_CScm=tool_body.default_com(), p_CT=X_CT.translation(),
+        R_CT=X_CT.rotation().matrix(), force_std=config.ft_force_noise_std,
+        torque_std=config.ft_torque_noise_std, bias=config.ft_bias, seed=config.seed))
+    builder.Connect(plant.get_reaction_forces_output_port(), ft.GetInputPort("reaction_forces"))
+    builder.Connect(plant.get_body_poses_output_port(), ft.GetInputPort("body_poses"))
+
+    contact = builder.AddNamedSystem("contact_wrench", systems["ContactWrench"](
+        tool_body_index=tool_body.index(), tool_geometry_ids=sponge_ids, X_CT=X_CT))
+    builder.Connect(plant.get_contact_results_output_port(),
+                    contact.GetInputPort("contact_results"))
+    builder.Connect(plant.get_body_poses_output_port(), contact.GetInputPort("body_poses"))
+
+    operator = builder.AddNamedSystem("operator_wrench", systems["OperatorWrench"](
+        tool_body_index=tool_body.index(), p_CH=X_CH.translation()))
+    builder.Connect(operator.get_output_port(), plant.get_applied_spatial_force_input_port())
+
+    board_body = plant.GetBodyByName("board", board)
+    truth = builder.AddNamedSystem("ground_truth", systems["GroundTruthPoses"](
+        tool_body_index=tool_body.index(), board_body_index=board_body.index(),
+        X_CH=X_CH, X_CT=X_CT))
+    builder.Connect(plant.get_body_poses_output_port(), truth.GetInputPort("body_poses"))
+    builder.Connect(plant.get_body_spatial_velocities_output_port(),
+                    truth.GetInputPort("body_spatial_velocities"))
+
+    if meshcat is not None:
+        from pydrake.visualization import AddDefaultVisualization
+
+        AddDefaultVisualization(builder, meshcat=meshcat)
+
+    del RotationMatrix, Demultiplexer
+    inputs = {
+        "joint_position_command": command_input,
+        "operator_wrench": operator.get_input_port(),
+        "board_displacement": board_reference.get_input_port(),
+    }
+    outputs = {
+        "joint_position_measured": measurements.GetOutputPort("joint_position_measured"),
+        "joint_velocity_measured": measurements.GetOutputPort("joint_velocity_measured"),
+        "pose_measured": measurements.GetOutputPort("pose_measured"),
+        "twist_measured": measurements.GetOutputPort("twist_measured"),
+        "wrench_measured": ft.get_output_port(),
+        "contact_wrench": contact.get_output_port(),
+        "handle_pose": truth.GetOutputPort("handle_pose"),
+        "handle_twist": truth.GetOutputPort("handle_twist"),
+        "tcp_pose_world": truth.GetOutputPort("tcp_pose_world"),
+        "board_pose": truth.GetOutputPort("board_pose"),
+        "query_object": scene_graph.get_query_output_port(),
+        "plant_state": plant.get_state_output_port(),
+    }
+    handles = WipingStationHandles(
+        plant=plant, scene_graph=scene_graph, arm=arm, tool=tool, table=table, board=board,
+        tslot=tslot, base_frame=base_frame, tool0_frame=tool0, tcp_frame=tcp_frame,
+        handle_frame=handle_frame, ft_sensor_weld=weld, tool_body=tool_body, inputs=inputs,
+        outputs=outputs,
+        systems={"interpolator": interpolator, "gravity": gravity, "measurements": measurements,
+                     "ft_sensor": ft, "contact_wrench": contact, "operator": operator,
+                     "board_reference": board_reference, "ground_truth": truth},
+        config=config,
+    )
+    plant.SetDefaultPositions(arm, np.asarray(config.initial_joint_positions, dtype=float))
+    return handles
+
+
+def MakeWipingStation(config: StationConfig | None = None, *, meshcat=None):
+    """The cell as a Diagram named ``"wiping_station"`` with the contract's exported ports.
+
+    Inputs ``joint_position_command`` [6] rad (required), ``operator_wrench`` [6] (f, tau)
+    world at the handle, ``board_displacement`` [3] m world (both zero when unconnected).
+    Outputs: see :class:`WipingStationHandles` ``outputs`` (same names).
+    """
+    from pydrake.systems.framework import DiagramBuilder
+
+    builder = DiagramBuilder()
+    handles = AddWipingStation(builder, config, meshcat=meshcat)
+    for name, port in handles.inputs.items():
+        builder.ExportInput(port, name)
+    for name, port in handles.outputs.items():
+        builder.ExportOutput(port, name)
+    diagram = builder.Build()
+    diagram.set_name("wiping_station")
+    return diagram
+
+
+# --------------------------------------------------------------------------------------
+# Inverse kinematics helper and demo
+# --------------------------------------------------------------------------------------
+
+
+def solve_tcp_ik(p_B_target: np.ndarray, R_B_target: np.ndarray, q_guess: np.ndarray, *,
+                 tol: float = 1e-10, max_iterations: int = 100) -> np.ndarray:
+    """Joint positions putting the TCP at ``(R_B_target, p_B_target)`` in base_link.
+
+    Damped Newton on the DH chain (position error and ``R_err = R_target R^T`` rotation
+    vector, both in base_link) from ``q_guess``; raises RuntimeError if it does not
+    converge.
+    """
+    q = np.array(q_guess, dtype=float)
+    p_B_target = np.asarray(p_B_target, dtype=float)
+    R_B_target = np.asarray(R_B_target, dtype=float)
+    for _ in range(max_iterations):
+        R, p = ur5e_fk(q)
+        p_T = p + R[:, 2] * TCP_OFFSET_Z
+        e = np.empty(6)
+        e[:3] = p_B_target - p_T
+        Re = R_B_target @ R.T
+        angle = math.acos(max(-1.0, min(1.0, 0.5 * (np.trace(Re) - 1.0))))
+        axis = np.array([Re[2, 1] - Re[1, 2], Re[0, 2] - Re[2, 0], Re[1, 0] - Re[0, 1]])
+        s = math.sin(angle)
+        e[3:] = axis * (0.5 * angle / s) if s > 1e-9 else 0.5 * axis
+        if np.linalg.norm(e) < tol:
+            return q
+        J = np.empty((6, 6))
+        for i in range(6):
+            v = np.zeros(6)
+            v[i] = 1.0
+            J[:, i] = ur5e_tcp_pose_twist(q, v)[1]
+        q = q + np.linalg.solve(J.T @ J + 1e-12 * np.eye(6), J.T @ e)
+    raise RuntimeError(f"solve_tcp_ik: no convergence (error {np.linalg.norm(e):.3g})")
+
+
+def demo(duration: float = 3.0, depth: float = 0.01, config: StationConfig | None = None,
+         *, print_every: float = 0.5) -> np.ndarray:
+    """Presses the sponge ``depth`` m into the board and prints the contact force.
+
+    From the initial joints (TCP 5 cm above the board centre, pointing down) the joint
+    command ramps in 1 s to a TCP ``depth`` below the board's top face and is then held;
+    prints the ground-truth contact force and the F/T reading (TCP frame: z points into
+    the board, so the pushing force is negative) and returns the last ``contact_wrench``.
+    """
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    config = config or StationConfig()
+    builder = DiagramBuilder()
+    handles = AddWipingStation(builder, config)
+    q0 = np.asarray(config.initial_joint_positions, dtype=float)
+    q_press = press_configuration(config, depth)
+    ramp = PiecewisePolynomial.FirstOrderHold(
+        [0.0, 0.2, 1.2, 1.2 + max(duration, 1.0)], np.array([q0, q0, q_press, q_press]).T)
+    source = builder.AddSystem(TrajectorySource(ramp))
+    builder.Connect(source.get_output_port(), handles.inputs["joint_position_command"])
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    simulator.Initialize()
+    contact = handles.outputs["contact_wrench"]
+    sensor = handles.outputs["wrench_measured"]
+    print(f"ramping the sponge down to {1000 * depth:.1f} mm into the board in 1 s, then "
+          "holding (TCP frame, z into the board)")
+    t = 0.0
+    c = np.zeros(6)
+    while t < duration - 1e-9:
+        t = min(duration, t + print_every)
+        simulator.AdvanceTo(t)
+        c = contact.Eval(contact.get_system().GetMyContextFromRoot(context))
+        s = sensor.Eval(sensor.get_system().GetMyContextFromRoot(context))
+        print(f"t = {t:4.2f} s  contact force f_z = {c[2]:7.3f} N   F/T f_z = {s[2]:7.3f} N")
+    return c
+
+
+def press_configuration(config: StationConfig | None = None, depth: float = 0.01,
+                        surface: str = "board") -> np.ndarray:
+    """Joints of the TCP pointing down at the centre of ``surface``'s top face, ``depth``
+    m below it (into it), tcp x along world x; solved from the initial joints."""
+    config = config or StationConfig()
+    X_B_W = X_WB(config).inverse()
+    X_W_top = surface_top_frame(config, surface)
+    p_W = X_W_top.translation() + X_W_top.rotation().matrix()[:, 2] * (-depth)
+    R_W_T = X_W_top.rotation().matrix() @ np.diag([1.0, -1.0, -1.0])  # z into the face
+    p_B = X_B_W.rotation().matrix() @ p_W + X_B_W.translation()
+    R_B = X_B_W.rotation().matrix() @ R_W_T
+    return solve_tcp_ik(p_B, R_B, np.asarray(config.initial_joint_positions, dtype=float))
+
+
+if __name__ == "__main__":
+    demo()
