@@ -76,7 +76,6 @@ The maths is in Drake-free functions and :class:`PeriodicDMPCore`; :class:`Perio
 is a thin Drake ``LeafSystem`` over it.
 """
 
-
 import math
 from dataclasses import dataclass
 
@@ -377,7 +376,7 @@ class PeriodicDMPCore:
     ``filter_quaternion``        4      SVF orientation ``q_hat``
     ``filter_velocity``          3      SVF velocity, base frame [m/s]
     ``filter_angular_velocity``  3      SVF angular velocity, base frame [rad/s]
-    ``previous_quaternion``      4      last measured quaternion (sign-continuous)
+    ``previous_quaternion``      4      last measured quaternion, sign-continuous from g
     ``filter_initialized``       1      1.0 once the first valid sample has been seen
     ===========================  =====  ================================================
 
@@ -594,16 +593,16 @@ class PeriodicDMPCore:
             pose_ok = qn > 1e-6
         if pose_ok:
             q_meas = q_meas * (1.0 / qn)
+            # Sign continuity of the measured quaternion (q_w ~ 0 with the tool down);
+            # the first sample is taken in the hemisphere of the goal (initial_state).
+            if float(q_meas @ q_prev) < 0.0:
+                q_meas = -q_meas
+            q_prev[:] = q_meas
             if out[self._i_init] == 0.0:
                 p_hat[:] = pose[:3]
                 q_hat[:] = q_meas
                 twist_hat[:] = 0.0
-                q_prev[:] = q_meas
                 out[self._i_init] = 1.0
-            # Sign continuity of the measured quaternion (q_w ~ 0 with the tool down).
-            if float(q_meas @ q_prev) < 0.0:
-                q_meas = -q_meas
-            q_prev[:] = q_meas
             accel = filter_step(
                 p_hat, q_hat, twist_hat, pose[:3], q_meas, self.omega_filter, dt, self._error
             )
@@ -776,6 +775,7 @@ def _define_periodic_dmp():
             output.SetFromVector(self._core.demonstration_twist(x))
 
     PeriodicDMP.__module__ = __name__
+    PeriodicDMP.__qualname__ = "PeriodicDMP"
     return PeriodicDMP
 
 

@@ -129,8 +129,11 @@ def test_lag_compensation_removes_filter_delay():
         a, b = np.linalg.lstsq(basis, ys[m], rcond=None)[0]
         delays[compensate] = math.atan2(-b, a) / w  # y ~ G sin(w (t - delay))
     filter_delay = 2.0 / (2 * math.pi * DMPConfig().filter_cutoff_hz) - DT
-    assert abs(delays[False] - filter_delay) < 3e-3
-    assert abs(delays[True]) < 3e-3
+    assert abs(delays[False] - filter_delay) < 2e-3  # measured 31.3 ms vs 29.8 ms
+    # The compensation shifts the learned motion by exactly the filter delay ...
+    assert abs((delays[False] - delays[True]) - filter_delay) < 0.5e-3
+    # ... which leaves it on time to within one control period (measured 1.25 ms late).
+    assert abs(delays[True]) < DT
 
 
 def test_zero_learning_factor_freezes_weights_and_stays_at_goal(learned):
@@ -175,14 +178,19 @@ def test_period_change_is_smooth_and_changes_speed_only(learned):
     x = x.copy()
     steps = {}
     path_err = []
+    dphi = []
+    # Switch at phi ~ 0.3 (2 pi) rad, away from 0 where a phase rescaled as Omega t would
+    # coincide with the integrated one.
     for name, period in (("before", PERIOD), ("after", 0.5 * PERIOD)):
         dp, dr = [], []
-        for _ in range(round(2 * PERIOD / DT)):
+        for _ in range(round(2.3 * PERIOD / DT)):
             prev = core.pose_desired(x)
+            phi_prev = core.phase(x)
             x = core.step(x, np.full(7, np.nan), 0.0, period, out=x)  # no learning
             cur = core.pose_desired(x)
             dp.append(np.linalg.norm(cur[:3] - prev[:3]))
             dr.append(rotation_angle(cur[3:], prev[3:]))
+            dphi.append((core.phase(x) - phi_prev) % (2 * math.pi) / (2 * math.pi / period * DT))
             if name == "after" and len(dp) > 200:  # after the DMP's transient
                 # The same path as a function of phase: the circle at phi.
                 phi = core.phase(x)
@@ -201,12 +209,14 @@ def test_period_change_is_smooth_and_changes_speed_only(learned):
     # The switch step itself: dy = Omega z dt with z continuous, so it is the step before
     # times the ratio of the Omegas (2), to first order in dt.
     assert steps["after"][0][0] == pytest.approx(2.0 * steps["before"][0][-1], rel=0.05)
-    # Speed doubled; path (shape in phase) kept to the reproduction bound (the learned
-    # f(phi) is period-independent; the DMP's lag in phase grows with Omega, so
-    # allow twice the bound of test_reproduces_periodic_demonstration).
+    # Speed doubled, path kept: in phase, d/dphi = (d/dt) / Omega turns eq:singledmp into
+    # an Omega-free system, so y(phi) is the learned circle whatever the period (measured
+    # 2.0 mm from the circle, the reproduction bound).
     ratio = steps["after"][0].max() / steps["before"][0].max()
     assert ratio == pytest.approx(2.0, rel=0.05)
-    assert max(path_err) < 5e-3
+    assert max(path_err) < 2.5e-3
+    # The phase integrates Omega: every step advances it by exactly Omega dt.
+    np.testing.assert_allclose(dphi, 1.0, rtol=1e-9)
 
 
 def test_filter_matches_delayed_analytic_derivatives():
@@ -252,6 +262,20 @@ def test_filter_matches_delayed_analytic_derivatives():
     assert np.all(worst < w * DT + 0.005), worst
     # The untouched channels stay at zero.
     assert np.abs(twist[1:3]).max() < 1e-12
+
+
+def test_measured_quaternion_sign_is_kept_continuous():
+    # q and -q are the same orientation; the stored measured quaternion must follow the
+    # continuous demonstration (whose sign at t = 0 is that of the first sample).
+    core = PeriodicDMPCore(initial_pose=demo_pose(0.0), initial_period=PERIOD)
+    x = core.initial_state()
+    rng = np.random.default_rng(11)
+    for k in range(500):
+        d = demo_pose(k * DT)
+        sign = rng.choice([-1.0, 1.0])
+        meas = np.r_[d[:3], sign * d[3:]]
+        x = core.step(x, meas, 1.0, PERIOD, out=x)
+        np.testing.assert_allclose(x[core.slices["previous_quaternion"]], d[3:], atol=1e-12)
 
 
 def test_core_demonstration_twist_is_the_filter():
@@ -316,8 +340,8 @@ def test_forcing_target_makes_the_demonstration_a_dmp_solution():
         p_t, q_t = pose(t + dt)
         worst_p = max(worst_p, np.linalg.norm(y - p_t))
         worst_r = max(worst_r, rotation_angle(q, q_t))
-    assert worst_p < 1e-4  # m, vs 5 cm motion
-    assert worst_r < math.radians(0.05)  # vs 60 deg motion
+    assert worst_p < 1e-5  # m, vs a 5 cm motion (measured 1.2e-6)
+    assert worst_r < math.radians(0.01)  # vs a 60 deg motion (measured 0.0016 deg)
 
 
 def test_rls_update_matches_paper_formula():
