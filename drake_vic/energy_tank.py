@@ -1,0 +1,663 @@
+"""Energy tank and stiffness QP: the passivity layer of the variable impedance controller.
+
+Paper Sec. II-A (``eq:tank_dynamics``, ``eq:variable_stiffness``,
+``eq:general_QP_formulation``) with the stiffness modulation of Sec. III-A (``eq:Kdes``)
+and the choices of ``../shared/design.md``. Each control cycle ``t`` (period ``dt``):
+
+1. errors in the TCP frame T: ``x = pose_error_tcp(x_des, x_meas)``,
+   ``dx = twist_error_tcp(v_des, v_meas, x_meas)`` (:mod:`drake_vic.pose_math`);
+2. ``K_des = K_min + gamma^2 (K_am - K_min)``, ``R = R_min + gamma^2 (R_am - R_min)``
+   (``eq:Kdes``), ``gamma`` clipped to ``[0, 1]``;
+3. the damping of this cycle from the *previous* stiffness,
+   ``D_t = 2 d_r sqrt(K_{t-1} Lambda)`` per axis (design notes), held fixed in the QP so
+   that ``h_ext = K x + D_t dx`` is linear in the diagonal ``k`` of ``K``;
+4. ``sigma = 1`` while ``T_{t-1} < T_max``, else ``0`` (Ferraguti 2015, design notes);
+5. if ``T_{t-1} <= T_min`` the extra input of ``eq:variable_stiffness`` is zero, so
+   ``K_t = K_min`` (no stiffness variation may exchange energy with an empty tank);
+   otherwise the QP of ``eq:general_QP_formulation`` over ``k`` (6 variables)::
+
+       min 1/2 (||K x + D dx - h_des||^2_Q + ||k - k_des||^2_R)
+       s.t. K_min <= k <= K_max,  h_min <= K x + D dx <= h_max,
+            x.(K - K_min)dx + sigma dx.D dx + (T_{t-1} - T_min)/dt >= 0    (tank)
+            p.(K_p - K_min,p)dp + sigma dp.D_p dp - rho_p >= 0               (power p)
+            r.(K_r - K_min,r)dr + sigma dr.D_r dr - rho_q >= 0               (power q)
+
+   solved with OSQP, warm-started. The wrench rows are diagonal in ``k``
+   (``h_i = x_i k_i + D_i dx_i``), so they are folded into the variable bounds (the same
+   feasible set, 9 rows instead of 15, and bounds that can be enforced exactly by a clip);
+   an axis whose wrench interval misses ``[K_min, K_max]`` (e.g. the damping term alone
+   exceeds ``h_max``) makes the QP infeasible, detected in closed form. Each of the three
+   tank rows is divided by the largest ``|x_i dx_i|`` of its axes so the rows are well
+   scaled for OSQP whatever the size of the errors;
+6. exact enforcement (OSQP meets constraints only to its tolerance, design notes): clip
+   ``k`` to the bounds, then, if a tank row is violated, scale ``K^delta = k - K_min`` by
+   the largest factor in ``[0, 1]`` that satisfies all three rows (each row is affine in
+   the factor, so the factor is a closed form), shrunk by a relative ``1e-9`` so that float
+   rounding cannot undo it. At factor 0 (``K = K_min``) the rows read
+   ``sigma dx.D_t dx + (T_{t-1} - T_min)/dt >= 0`` and ``sigma dx.D_t dx >= rho``, true
+   because ``D_t >= 0``, ``rho <= 0`` and ``T_{t-1} >= T_min`` -- which is why the tank
+   must book the same ``D_t`` as the QP (with another ``D`` the rows at ``K_min`` need not
+   hold);
+7. the tank (``eq:tank_dynamics`` with ``T = s^2/2``, ``k = -K^delta x``):
+   ``dT/dt = s ds/dt = sigma dx.D_t dx + x.(K_t - K_min)dx`` with the same ``x``, ``dx``,
+   ``D_t``, ``K_t`` as the QP, ``T_t = T_{t-1} + dt dT/dt`` (explicit Euler, the
+   discretisation the tank row of the QP assumes).
+
+So ``T_t >= T_min``, ``dT_p/dt >= rho_p`` and ``dT_q/dt >= rho_q`` hold exactly (to float
+rounding; ``T_t`` is floored at ``T_min`` against a last-ulp rounding residue) on every
+cycle, whatever OSQP returns. When the QP is infeasible, OSQP fails (``status_val != 1``)
+or returns a non-finite point, the stiffness falls back to the previous ``K`` (or
+``K_min``, :attr:`TankQPConfig.fallback`) clipped to the bounds (on an infeasible axis:
+to the point of ``[K_min, K_max]`` nearest its wrench interval) and then scaled to what
+the tank allows as in step 6; the cycle is counted in ``qp_failures``. A non-finite input
+(NaN/inf anywhere, a zero quaternion) cannot be booked: that cycle outputs ``K_min``
+(no tank exchange, the passive choice), leaves the tank unchanged and is counted too.
+
+The outputs ``stiffness`` (``K_t``) and ``damping`` (``D_t``) are the pair the tank booked
+in cycle ``t``, so ``damping`` lags ``stiffness`` by one cycle (``D_t`` is computed from
+``K_{t-1}``): applying ``K_t`` with the damping of ``K_t`` instead would inject damping
+power the tank never saw and break the power bound.
+"""
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from drake_vic.config_util import (
+    ConfigError,
+    require_elementwise_le,
+    require_finite,
+    require_in_range,
+    require_length,
+    require_nonnegative,
+    require_positive,
+)
+from drake_vic.pose_math import pose_error_tcp, twist_error_tcp
+
+__all__ = [
+    "STATE_SIZE",
+    "TankQP",
+    "TankQPConfig",
+    "TankQPCore",
+    "tank_power_split",
+]
+
+_FALLBACKS = ("previous", "minimum")
+
+
+@dataclass
+class TankQPConfig:
+    """Parameters of the tank and the stiffness QP; defaults are the paper's Sec. III-A.
+
+    Vectors are diagonals in the TCP frame, translation first ``(x, y, z, rx, ry, rz)``.
+    """
+
+    # h^des: target wrench (N, N m), TCP frame
+    h_des: list[float] = field(default_factory=lambda: [0.0, 0.0, 5.0, 0.0, 0.0, 0.0])
+    # K^min (N/m, N m/rad)
+    K_min: list[float] = field(default_factory=lambda: [1.0, 1.0, 1.0, 0.001, 0.001, 0.001])
+    # K^am, autonomous mode (N/m, N m/rad)
+    K_am: list[float] = field(default_factory=lambda: [600.0, 600.0, 600.0, 60.0, 60.0, 70.0])
+    # K^max (N/m, N m/rad)
+    K_max: list[float] = field(default_factory=lambda: [1000.0] * 3 + [100.0] * 3)
+    # Q: wrench weight (1/N^2, 1/(N m)^2)
+    Q: list[float] = field(default_factory=lambda: [3200.0, 3200.0, 3200.0, 32.0, 32.0, 32.0])
+    # R^min: stiffness weight, gamma=0
+    R_min: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1, 0.01, 0.01, 0.01])
+    # R^am: stiffness weight, gamma = 1
+    R_am: list[float] = field(default_factory=lambda: [10.0, 10.0, 1.0, 10.0, 10.0, 10.0])
+    # h^max (N, N m), TCP frame
+    h_max: list[float] = field(default_factory=lambda: [40.0, 40.0, 40.0, 10.0, 10.0, 10.0])
+    # h^min (N, N m); None = -h_max, as in the paper.
+    h_min: list[float] | None = None
+    T_min: float = 0.1  # T_min: minimum tank energy (J)
+    # T_max: tank level above which damping is no longer stored (sigma = 0) (J). Not in the
+    # paper (design notes). 2 J = twice the initial energy, about the spring energy of K^am
+    # at 8 cm of error (1/2 600 0.08^2 = 1.9 J): enough to stiffen a still robot fully, while
+    # a long stretch of damping (teaching) cannot bank energy that a later burst could
+    # release; the rho rows bound the release rate anyway.
+    T_max: float = 2.0
+    rho_p: float = -1.1  # rho_p: lower bound of the translational tank power (W)
+    rho_q: float = -1.4  # rho_q: rotational power bound (W); the paper prints "-1,4"
+    initial_energy: float = 1.0  # T(s_0): initial tank energy (J), design notes
+    damping_ratio: float = 0.707  # d_r in D = 2 d_r sqrt(K Lambda) (-)
+    # Lambda: apparent inertia (kg, kg m^2)
+    Lambda: list[float] = field(default_factory=lambda: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+    # What an infeasible or failed QP falls back to before the tank scaling: "previous"
+    # (the previous K, design notes) or "minimum" (K_min).
+    fallback: str = "previous"
+    # OSQP settings. The default 1e-3 tolerance leaves K outside its bounds and the power
+    # below rho (design notes); the exact enforcement after the solve makes the constraints
+    # hold regardless, the tight tolerance keeps the solution close to the true optimum.
+    osqp_eps_abs: float = 1e-7  # absolute tolerance (scaled problem units)
+    osqp_eps_rel: float = 1e-7  # relative tolerance (-)
+    osqp_max_iter: int = 4000  # iteration cap; reaching it counts as a failed solve
+    osqp_polishing: bool = False  # active-set polish (prints a line per solve when it finds no active set)
+
+    def validate(self) -> None:
+        """Raise :class:`ConfigError` naming the first field outside its allowed range."""
+        for name in ("h_des", "K_min", "K_am", "K_max", "Q", "R_min", "R_am", "h_max",
+                     "Lambda"):
+            value = getattr(self, name)
+            require_length(name, value, 6)
+            require_finite(name, list(value))
+        for name in ("K_min", "Q", "h_max"):
+            require_nonnegative(name, list(getattr(self, name)))
+        for name in ("K_am", "K_max", "R_min", "R_am", "Lambda"):
+            require_positive(name, list(getattr(self, name)))
+        require_elementwise_le("K_min", self.K_min, "K_max", self.K_max)
+        require_elementwise_le("K_min", self.K_min, "K_am", self.K_am)
+        require_elementwise_le("K_am", self.K_am, "K_max", self.K_max)
+        if self.h_min is not None:
+            require_length("h_min", self.h_min, 6)
+            require_finite("h_min", list(self.h_min))
+            require_elementwise_le("h_min", self.h_min, "h_max", self.h_max)
+        require_positive("T_min", self.T_min)
+        require_finite("T_max", self.T_max)
+        if not self.T_max > self.T_min:
+            raise ConfigError(
+                f"T_max = {self.T_max!r}: expected > T_min = {self.T_min} (J)")
+        require_finite("initial_energy", self.initial_energy)
+        if not self.initial_energy >= self.T_min:
+            raise ConfigError(
+                f"initial_energy = {self.initial_energy!r}: expected >= T_min = {self.T_min}"
+                " (J)")
+        require_in_range("rho_p", self.rho_p, -math.inf, 0.0)
+        require_in_range("rho_q", self.rho_q, -math.inf, 0.0)
+        require_nonnegative("damping_ratio", self.damping_ratio)
+        if self.fallback not in _FALLBACKS:
+            raise ConfigError(f"fallback = {self.fallback!r}: expected one of {_FALLBACKS}")
+        require_positive("osqp_eps_abs", self.osqp_eps_abs)
+        require_nonnegative("osqp_eps_rel", self.osqp_eps_rel)
+        if not (isinstance(self.osqp_max_iter, int) and self.osqp_max_iter >= 1):
+            raise ConfigError(f"osqp_max_iter = {self.osqp_max_iter!r}: expected an int >= 1")
+
+    def h_min_vector(self) -> np.ndarray:
+        """``h^min`` as an array, shape (6,): the field, or ``-h_max`` when it is None."""
+        if self.h_min is None:
+            return -np.asarray(self.h_max, dtype=float)
+        return np.asarray(self.h_min, dtype=float)
+
+
+# Layout of the discrete state vector (one group), shared by the core and the system.
+_T = 0  # tank energy T_t (J)
+_K = slice(1, 7)  # stiffness K_t, diagonal (N/m, N m/rad), TCP frame
+_D = slice(7, 13)  # damping D_t booked with K_t (N s/m, N m s/rad), TCP frame
+_TDOT = 13  # tank power dT/dt of cycle t (W)
+_FAILURES = 14  # cumulative count of fallback cycles (-)
+_STATUS = 15  # 0: QP solution used, 1: fallback this cycle
+_KDES = slice(16, 22)  # K_des of eq:Kdes (N/m, N m/rad)
+STATE_SIZE = 22
+
+# Relative margin by which the tank scaling undershoots the largest admissible factor,
+# so that float rounding in the booking cannot push a row below its bound.
+_SCALE_MARGIN = 1e-9
+_OSQP_SOLVED = 1
+
+
+def tank_power_split(
+    stiffness: np.ndarray,
+    damping: np.ndarray,
+    x_tilde: np.ndarray,
+    dx_tilde: np.ndarray,
+    K_min: np.ndarray,
+    sigma: float,
+) -> tuple[float, float]:
+    """Translational and rotational tank power ``(dT_p/dt, dT_q/dt)`` (W), ``eq:tank_dynamics``.
+
+    ``dT/dt = sigma dx.D dx + x.(K - K_min)dx``, split into the position axes 0-2 and the
+    orientation axes 3-5; every argument but ``sigma`` shape (6,), TCP frame.
+    """
+    per_axis = sigma * damping * dx_tilde * dx_tilde + (stiffness - K_min) * x_tilde * dx_tilde
+    return float(per_axis[:3].sum()), float(per_axis[3:].sum())
+
+
+class TankQPCore:
+    """Drake-free maths of :class:`TankQP`: one control cycle maps (state, inputs) to state.
+
+    The state is a vector of :data:`STATE_SIZE` (layout above: ``T``, ``K`` (6), ``D`` (6),
+    ``dT/dt``, failure count, status, ``K_des`` (6)); :meth:`update` is a pure function of
+    it and the inputs except for the OSQP solver object, a cache kept between calls for
+    its warm start only. With the tight tolerances a warm and a cold start agree to the
+    tolerance, and every constraint is enforced exactly after the solve, so the cache never
+    affects safety; bitwise, results depend on the solve history (a core stepped through
+    the same inputs from the same state reproduces them exactly).
+    """
+
+    def __init__(self, config: TankQPConfig | None = None, time_step: float = 0.002):
+        config = TankQPConfig() if config is None else config
+        config.validate()
+        require_positive("time_step", time_step)
+        self.config = dataclasses.replace(config)
+        self.time_step = float(time_step)
+        c = self.config
+        self._h_des = np.array(c.h_des, dtype=float)
+        self._K_min = np.array(c.K_min, dtype=float)
+        self._K_am = np.array(c.K_am, dtype=float)
+        self._K_max = np.array(c.K_max, dtype=float)
+        self._Q = np.array(c.Q, dtype=float)
+        self._R_min = np.array(c.R_min, dtype=float)
+        self._R_am = np.array(c.R_am, dtype=float)
+        self._h_max = np.array(c.h_max, dtype=float)
+        self._h_min = c.h_min_vector()
+        self._damping_gain = 2.0 * c.damping_ratio * np.sqrt(np.array(c.Lambda, dtype=float))
+        self._dK_am = self._K_am - self._K_min
+        self._dR_am = self._R_am - self._R_min
+        self._fallback_to_minimum = c.fallback == "minimum"
+        self._row_margin = 10.0 * max(c.osqp_eps_abs, c.osqp_eps_rel)
+        # Preallocated OSQP data: rows 0-5 the bounds of k (the wrench rows folded in),
+        # row 6 the tank row, rows 7 and 8 the position and orientation power rows.
+        self._l = np.empty(9)
+        self._u = np.empty(9)
+        self._Ax = np.ones(18)
+        self._solver = None
+        self._ext = None
+        self._setup_solver()
+
+    # -- OSQP -------------------------------------------------------------------------
+    def _setup_solver(self) -> None:
+        """Create the OSQP problem once, with the sparsity pattern of every cycle.
+
+        The problem is posed in a per-cycle scaled variable ``z = scale * k`` (see
+        :meth:`_solve_qp`): OSQP equilibrates only at setup, and ``P_ii = Q_i x_i^2 + R_i``
+        and the tank rows span many decades from cycle to cycle. ``adaptive_rho_interval``
+        is fixed (OSQP's default derives it from a timing, which makes results vary from
+        run to run).
+        """
+        import osqp
+        import scipy.sparse as sp
+
+        c = self.config
+        # A in CSC order: column j holds rows j, 6 and 7 (j < 3) or 8 (j >= 3), so
+        # Ax = [1, a0, a0, 1, a1, a1, ...].
+        rows = np.empty(18, dtype=int)
+        rows[0::3] = np.arange(6)
+        rows[1::3] = 6
+        rows[2::3] = [7, 7, 7, 8, 8, 8]
+        A = sp.csc_matrix((np.ones(18), (rows, np.repeat(np.arange(6), 3))), shape=(9, 6))
+        if not np.array_equal(A.indices, rows):
+            raise RuntimeError("TankQPCore: unexpected CSC order of the constraint matrix")
+        self._l[:6] = self._K_min
+        self._l[6:] = -1.0
+        self._u[:6] = self._K_max
+        self._u[6:] = math.inf
+        self._solver = osqp.OSQP()
+        self._solver.setup(
+            sp.identity(6, format="csc"), -self._K_min, A, self._l, self._u,
+            warm_starting=True,
+            polishing=bool(c.osqp_polishing),
+            verbose=False,
+            eps_abs=float(c.osqp_eps_abs),
+            eps_rel=float(c.osqp_eps_rel),
+            max_iter=int(c.osqp_max_iter),
+            adaptive_rho_interval=25,
+        )
+        self._u[6:] = float(self._solver.constant("OSQP_INFTY"))
+        # The compiled solver behind osqp.OSQP: its public update()/solve() wrap the same
+        # calls with ~50 us of Python bookkeeping per cycle (constant look-ups, an info
+        # namespace). Used when present; otherwise the public API.
+        ext = getattr(self._solver, "_solver", None)
+        names = ("update_data_vec", "update_data_mat", "solve", "info", "solution")
+        self._ext = ext if all(hasattr(ext, n) for n in names) else None
+
+    def _osqp_solve(self, q, Ax, l, u, Px):
+        """Update the fixed-pattern problem and solve, warm-started; ``(status_val, z)``."""
+        ext = self._ext
+        if ext is not None:
+            ext.update_data_vec(q=q, l=l, u=u)
+            ext.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
+            ext.solve()
+            return ext.info.status_val, ext.solution.x
+        self._solver.update(q=q, Px=Px, Ax=Ax, l=l, u=u)
+        result = self._solver.solve(raise_error=False)
+        return result.info.status_val, result.x
+
+    def _solve_qp(self, P_diag, q, lower, upper, a, row_lower):
+        """The QP of ``eq:general_QP_formulation``; ``k`` shape (6,), or None on failure.
+
+        ``1/2 k.diag(P_diag) k + q.k`` over ``lower <= k <= upper`` and the three tank rows
+        ``a.k >= row_lower`` (all axes, position axes, orientation axes).
+        """
+        Ax = self._Ax
+        l = self._l
+        u = self._u
+        # Variable scaling z = scale * k, scale_i = sqrt(P_ii) * sqrt(max(|a_i| / max|a|,
+        # 0.01)): between the Hessian scaling sqrt(P_ii) (identity Hessian) and equal tank
+        # row coefficients. Measured over the test sequences, this cut OSQP's 99th
+        # percentile iteration count 1.5-4x against the Hessian scaling alone (when the
+        # tank row binds, a free axis with a small row coefficient needs a large multiplier).
+        a_abs = np.abs(a)
+        a_top = float(a_abs.max())
+        if a_top > 0.0:
+            scale = np.sqrt(P_diag * np.maximum(a_abs / a_top, 0.01))
+        else:
+            scale = np.sqrt(P_diag * 0.01)
+        Px = P_diag / (scale * scale)
+        l[:6] = lower * scale
+        u[:6] = upper * scale
+        a_z = a / scale
+        # Each tank row divided by its largest coefficient (the rows span many decades).
+        # A zero row reads 0 >= -c with c >= 0: always true. The rows are tightened by a
+        # margin above OSQP's residual (eps_abs + eps_rel |Az| in these units) so that its
+        # solution meets the true rows and the exact scaling after the solve (toward K_min,
+        # which can leave the wrench bounds) is rarely needed; the power forgone is
+        # margin * max|a_i / scale_i| (W), below 1e-4 W.
+        margin = self._row_margin * (1.0 + float(u[:6].max()))
+        a_list = a_z.tolist()
+        s_p = max(abs(a_list[0]), abs(a_list[1]), abs(a_list[2]))
+        s_q = max(abs(a_list[3]), abs(a_list[4]), abs(a_list[5]))
+        s_t = max(s_p, s_q)
+        if s_t > 0.0:
+            Ax[1::3] = a_z / s_t
+            l[6] = row_lower[0] / s_t + margin
+        else:
+            Ax[1::3] = 0.0
+            l[6] = -1.0
+        if s_p > 0.0:
+            Ax[2:9:3] = a_z[:3] / s_p
+            l[7] = row_lower[1] / s_p + margin
+        else:
+            Ax[2:9:3] = 0.0
+            l[7] = -1.0
+        if s_q > 0.0:
+            Ax[11::3] = a_z[3:] / s_q
+            l[8] = row_lower[2] / s_q + margin
+        else:
+            Ax[11::3] = 0.0
+            l[8] = -1.0
+        status, z = self._osqp_solve(q / scale, Ax, l, u, Px)
+        if status != _OSQP_SOLVED:
+            return None
+        k = z / scale
+        if not math.isfinite(sum(k.tolist())):
+            return None
+        return k
+
+    # -- the cycle --------------------------------------------------------------------
+    def initial_state(self) -> np.ndarray:
+        """State at ``t = 0``: ``T(s_0)``, ``K = K_min`` and its damping, zero power/count."""
+        x = np.zeros(STATE_SIZE)
+        x[_T] = self.config.initial_energy
+        x[_K] = self._K_min
+        x[_D] = self.damping_of(self._K_min)
+        x[_KDES] = self._K_min
+        return x
+
+    def damping_of(self, stiffness: np.ndarray) -> np.ndarray:
+        """``D = 2 d_r sqrt(K Lambda)`` per axis, shape (6,)."""
+        return self._damping_gain * np.sqrt(stiffness)
+
+    def update(
+        self,
+        state: np.ndarray,
+        pose_desired: np.ndarray,
+        twist_desired: np.ndarray,
+        pose_measured: np.ndarray,
+        twist_measured: np.ndarray,
+        autonomy: float,
+    ) -> np.ndarray:
+        """One control cycle; returns the new state, shape (STATE_SIZE,).
+
+        Poses shape (7,) ``(p, q_wxyz)`` and twists shape (6,) ``(v, w)`` in the base frame;
+        ``autonomy`` is ``gamma``. ``state`` is not modified.
+        """
+        c = self.config
+        dt = self.time_step
+        K_min = self._K_min
+        T_prev = float(state[_T])
+        K_prev = state[_K]
+        new = state.copy()
+        # The damping of this cycle, from the previous stiffness (module docstring, step 3).
+        D = self._damping_gain * np.sqrt(K_prev)
+        new[_D] = D
+
+        gamma = float(autonomy)
+        pd = pose_desired.tolist()
+        pm = pose_measured.tolist()
+        total = sum(pd) + sum(pm) + sum(twist_desired.tolist()) + sum(twist_measured.tolist())
+        nd = pd[3] * pd[3] + pd[4] * pd[4] + pd[5] * pd[5] + pd[6] * pd[6]
+        nm = pm[3] * pm[3] + pm[4] * pm[4] + pm[5] * pm[5] + pm[6] * pm[6]
+        if not (math.isfinite(total + gamma + nd + nm) and nd > 0.25 and nm > 0.25):
+            # Nothing can be booked: K_min exchanges no energy with the tank.
+            new[_K] = K_min
+            new[_TDOT] = 0.0
+            new[_STATUS] = 1.0
+            new[_FAILURES] += 1.0
+            return new
+        if abs(nd - 1.0) > 1e-12:
+            pose_desired = np.array(pose_desired, dtype=float)
+            pose_desired[3:7] /= math.sqrt(nd)
+        if abs(nm - 1.0) > 1e-12:
+            pose_measured = np.array(pose_measured, dtype=float)
+            pose_measured[3:7] /= math.sqrt(nm)
+
+        gamma = min(max(gamma, 0.0), 1.0)
+        g2 = gamma * gamma
+        K_des = K_min + g2 * self._dK_am  # eq:Kdes
+        R = self._R_min + g2 * self._dR_am
+        new[_KDES] = K_des
+
+        x = pose_error_tcp(pose_desired, pose_measured)
+        dx = twist_error_tcp(twist_desired, twist_measured, pose_measured)
+        sigma = 1.0 if T_prev < c.T_max else 0.0
+        a = x * dx  # d(dT/dt)/dk_i: tank power per unit stiffness (m^2/s, rad^2/s)
+        damping_wrench = D * dx  # (N, N m)
+        damping_power = (sigma * damping_wrench * dx).tolist()  # per axis (W)
+        c_p = damping_power[0] + damping_power[1] + damping_power[2]
+        c_q = damping_power[3] + damping_power[4] + damping_power[5]
+
+        status = 0.0
+        if T_prev <= c.T_min:
+            # eq:variable_stiffness: no extra input with an empty tank, K = K_min.
+            K = K_min.copy()
+        else:
+            # Each row's value at K = K_min (all >= 0): tank, position power, orientation.
+            c_rows = (c_p + c_q + (T_prev - c.T_min) / dt, c_p - c.rho_p, c_q - c.rho_q)
+            lower, upper, feasible = self._stiffness_bounds(x, damping_wrench)
+            k = None
+            if feasible:
+                aK = (a * K_min).tolist()
+                aK_p = aK[0] + aK[1] + aK[2]
+                aK_q = aK[3] + aK[4] + aK[5]
+                # a.k >= a.K_min - c_row for the three rows.
+                row_lower = (aK_p + aK_q - c_rows[0], aK_p - c_rows[1], aK_q - c_rows[2])
+                Qx = self._Q * x
+                P_diag = Qx * x + R
+                q = Qx * (damping_wrench - self._h_des) - R * K_des
+                k = self._solve_qp(P_diag, q, lower, upper, a, row_lower)
+            if k is None:
+                status = 1.0
+                k = K_min if self._fallback_to_minimum else K_prev
+            k = np.minimum(np.maximum(k, lower), upper)
+            K = self._scale_to_tank(k, a, c_rows)
+
+        # eq:tank_dynamics, booked with the D, x, dx of the QP.
+        Tdot = c_p + c_q + sum(((K - K_min) * a).tolist())
+        T = max(T_prev + dt * Tdot, c.T_min)  # the floor only absorbs a last-ulp residue
+        new[_T] = T
+        new[_K] = K
+        new[_TDOT] = Tdot
+        new[_STATUS] = status
+        new[_FAILURES] += status
+        return new
+
+    def _stiffness_bounds(self, x, damping_wrench):
+        """Bounds of ``k`` from ``[K_min, K_max]`` and the wrench rows, shape (6,) each.
+
+        Returns ``(lower, upper, feasible)``. The wrench row of axis i is
+        ``h_min_i <= x_i k_i + D_i dx_i <= h_max_i``. On an axis where it misses
+        ``[K_min, K_max]`` (infeasible) the bounds collapse to the point of
+        ``[K_min, K_max]`` nearest it (the least wrench violation), or stay
+        ``[K_min, K_max]`` when ``x_i = 0`` (no ``k`` changes that wrench).
+        """
+        K_min, K_max = self._K_min, self._K_max
+        zero = x == 0.0
+        has_zero = bool(zero.any())
+        x_safe = np.where(zero, 1.0, x) if has_zero else x
+        t_a = (self._h_min - damping_wrench) / x_safe
+        t_b = (self._h_max - damping_wrench) / x_safe
+        w_lo = np.minimum(t_a, t_b)
+        w_hi = np.maximum(t_a, t_b)
+        lower = np.maximum(K_min, w_lo)
+        upper = np.minimum(K_max, w_hi)
+        if has_zero:
+            inside = (self._h_min <= damping_wrench) & (damping_wrench <= self._h_max)
+            lower[zero] = K_min[zero]
+            upper[zero] = K_max[zero]
+            bad_zero = zero & ~inside
+            bad = (lower > upper) | bad_zero
+        else:
+            bad = lower > upper
+        if not bad.any():
+            return lower, upper, True
+        bad_nonzero = bad & ~zero
+        below = bad_nonzero & (w_hi < K_min)  # the wrench wants k < K_min: K_min nearest
+        above = bad_nonzero & ~below  # the wrench wants k > K_max: K_max nearest
+        lower[below] = K_min[below]
+        upper[below] = K_min[below]
+        lower[above] = K_max[above]
+        upper[above] = K_max[above]
+        return lower, upper, False
+
+    def _scale_to_tank(self, k, a, c_rows):
+        """``K_min + s (k - K_min)`` with the largest ``s`` in [0, 1] keeping the tank rows."""
+        K_min = self._K_min
+        delta = k - K_min
+        b = (delta * a).tolist()
+        b_p = b[0] + b[1] + b[2]
+        b_q = b[3] + b[4] + b[5]
+        s = 1.0
+        for c_row, b_row in ((c_rows[0], b_p + b_q), (c_rows[1], b_p), (c_rows[2], b_q)):
+            if c_row + b_row < 0.0:  # violated at s = 1, so b_row < 0 (as c_row >= 0)
+                s = min(s, c_row / -b_row)
+        if s >= 1.0:
+            return k
+        s = max(0.0, s * (1.0 - _SCALE_MARGIN))
+        return np.minimum(K_min + s * delta, self._K_max)
+
+    def errors(self, pose_desired, twist_desired, pose_measured, twist_measured):
+        """``(x_tilde, dx_tilde)`` in the TCP frame as a cycle computes them, shape (6,)."""
+        return (pose_error_tcp(pose_desired, pose_measured),
+                twist_error_tcp(twist_desired, twist_measured, pose_measured))
+
+
+class TankQP(LeafSystem):
+    """Energy tank and stiffness QP (``eq:tank_dynamics``, ``eq:general_QP_formulation``).
+
+    .. pydrake_system::
+
+        name: TankQP
+        input_ports:
+        - pose_desired
+        - twist_desired
+        - pose_measured
+        - twist_measured
+        - autonomy
+        output_ports:
+        - stiffness
+        - damping
+        - tank_energy
+        - tank_power
+        - stiffness_desired
+        - qp_failures
+        - qp_status
+
+    Inputs: ``pose_desired`` [7] and ``pose_measured`` [7] ``(p [m], q_wxyz)`` in the base
+    frame; ``twist_desired`` [6] and ``twist_measured`` [6] ``(v [m/s], w [rad/s])`` in the
+    base frame; ``autonomy`` [1] ``gamma`` in [0, 1] (clipped).
+
+    Outputs (all from the discrete state, updated every ``time_step`` by
+    :class:`TankQPCore`; module docstring for the maths): ``stiffness`` [6] diagonal of
+    ``K_t`` (N/m, N m/rad) in the TCP frame; ``damping`` [6] diagonal of ``D_t`` (N s/m,
+    N m s/rad) in the TCP frame, the damping the tank booked together with ``K_t``, i.e.
+    ``2 d_r sqrt(K_{t-1} Lambda)`` (one cycle behind ``stiffness``); ``tank_energy`` [1]
+    ``T(s)`` (J); ``tank_power`` [1] ``dT/dt`` (W); ``stiffness_desired`` [6] ``K_des`` of
+    ``eq:Kdes``; ``qp_failures`` [1] the cumulative number of cycles that used the fallback
+    (infeasible or failed QP, non-finite input); ``qp_status`` [1] 0 when this cycle used the
+    QP solution, 1 when it used the fallback.
+
+    The whole semantic state is one discrete-state vector (:data:`STATE_SIZE`); the OSQP
+    solver inside the core is a Python-attribute cache used for its warm start only (see
+    :class:`TankQPCore`).
+    """
+
+    def __init__(self, *, config: TankQPConfig | None = None, time_step: float = 0.002):
+        super().__init__()
+        config = TankQPConfig() if config is None else config
+        config.validate()
+        self._core = TankQPCore(config, time_step)
+        self._pose_desired_input = self.DeclareVectorInputPort("pose_desired", 7)
+        self._twist_desired_input = self.DeclareVectorInputPort("twist_desired", 6)
+        self._pose_measured_input = self.DeclareVectorInputPort("pose_measured", 7)
+        self._twist_measured_input = self.DeclareVectorInputPort("twist_measured", 6)
+        self._autonomy_input = self.DeclareVectorInputPort("autonomy", 1)
+        self._state_index = self.DeclareDiscreteState(self._core.initial_state())
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=time_step, offset_sec=0.0, update=self._update)
+        ticket = {self.xd_ticket()}
+        self._stiffness_output = self.DeclareVectorOutputPort(
+            "stiffness", 6, self._calc_stiffness, prerequisites_of_calc=ticket)
+        self._damping_output = self.DeclareVectorOutputPort(
+            "damping", 6, self._calc_damping, prerequisites_of_calc=ticket)
+        self._tank_energy_output = self.DeclareVectorOutputPort(
+            "tank_energy", 1, self._calc_tank_energy, prerequisites_of_calc=ticket)
+        self._tank_power_output = self.DeclareVectorOutputPort(
+            "tank_power", 1, self._calc_tank_power, prerequisites_of_calc=ticket)
+        self._stiffness_desired_output = self.DeclareVectorOutputPort(
+            "stiffness_desired", 6, self._calc_stiffness_desired, prerequisites_of_calc=ticket)
+        self._qp_failures_output = self.DeclareVectorOutputPort(
+            "qp_failures", 1, self._calc_qp_failures, prerequisites_of_calc=ticket)
+        self._qp_status_output = self.DeclareVectorOutputPort(
+            "qp_status", 1, self._calc_qp_status, prerequisites_of_calc=ticket)
+
+    @property
+    def core(self) -> TankQPCore:
+        """The numpy core (and its OSQP cache) this system steps."""
+        return self._core
+
+    def _update(self, context, discrete_state) -> None:
+        """One control cycle of the core on the input ports."""
+        state = context.get_discrete_state(self._state_index).get_value()
+        new = self._core.update(
+            state,
+            self._pose_desired_input.Eval(context),
+            self._twist_desired_input.Eval(context),
+            self._pose_measured_input.Eval(context),
+            self._twist_measured_input.Eval(context),
+            float(self._autonomy_input.Eval(context)[0]),
+        )
+        discrete_state.set_value(self._state_index, new)
+
+    def _state(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._state_index).get_value()
+
+    def _calc_stiffness(self, context, output) -> None:
+        """``K_t``."""
+        output.SetFromVector(self._state(context)[_K])
+
+    def _calc_damping(self, context, output) -> None:
+        """``D_t``, the damping booked with ``K_t``."""
+        output.SetFromVector(self._state(context)[_D])
+
+    def _calc_tank_energy(self, context, output) -> None:
+        """``T(s)``."""
+        output.SetAtIndex(0, self._state(context)[_T])
+
+    def _calc_tank_power(self, context, output) -> None:
+        """``dT/dt`` of the last cycle."""
+        output.SetAtIndex(0, self._state(context)[_TDOT])
+
+    def _calc_stiffness_desired(self, context, output) -> None:
+        """``K_des``."""
+        output.SetFromVector(self._state(context)[_KDES])
+
+    def _calc_qp_failures(self, context, output) -> None:
+        """Cumulative fallback count."""
+        output.SetAtIndex(0, self._state(context)[_FAILURES])
+
+    def _calc_qp_status(self, context, output) -> None:
+        """0 QP solution, 1 fallback."""
+        output.SetAtIndex(0, self._state(context)[_STATUS])
