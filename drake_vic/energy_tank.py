@@ -22,19 +22,22 @@ and the choices of ``../shared/design.md``. Each control cycle ``t`` (period ``d
             p.(K_p - K_min,p)dp + sigma dp.D_p dp - rho_p >= 0               (power p)
             r.(K_r - K_min,r)dr + sigma dr.D_r dr - rho_q >= 0               (power q)
 
-   solved with OSQP, warm-started. The wrench rows are diagonal in ``k``
+   solved with OSQP, warm-started, in a per-cycle scaled variable (see
+   :meth:`TankQPCore._solve_qp`). The wrench rows are diagonal in ``k``
    (``h_i = x_i k_i + D_i dx_i``), so they are folded into the variable bounds (the same
    feasible set, 9 rows instead of 15, and bounds that can be enforced exactly by a clip);
    an axis whose wrench interval misses ``[K_min, K_max]`` (e.g. the damping term alone
    exceeds ``h_max``) makes the QP infeasible, detected in closed form. Each of the three
-   tank rows is divided by the largest ``|x_i dx_i|`` of its axes so the rows are well
-   scaled for OSQP whatever the size of the errors;
+   tank rows is divided by its largest coefficient so the rows are well scaled for OSQP
+   whatever the size of the errors;
 6. exact enforcement (OSQP meets constraints only to its tolerance, design notes): clip
    ``k`` to the bounds, then, if a tank row is violated, scale ``K^delta = k - K_min`` by
    the largest factor in ``[0, 1]`` that satisfies all three rows (each row is affine in
    the factor, so the factor is a closed form), shrunk by a relative ``1e-9`` so that float
-   rounding cannot undo it. At factor 0 (``K = K_min``) the rows read
-   ``sigma dx.D_t dx + (T_{t-1} - T_min)/dt >= 0`` and ``sigma dx.D_t dx >= rho``, true
+   rounding cannot undo it. (The QP's tank rows are tightened by a margin just above
+   OSQP's residual, so OSQP's own solution usually meets them and the scaling, which
+   moves toward ``K_min`` and can leave the wrench bounds, is seldom needed.) At factor 0
+   (``K = K_min``) the rows read ``sigma dx.D_t dx + (T_{t-1} - T_min)/dt >= 0`` and ``sigma dx.D_t dx >= rho``, true
    because ``D_t >= 0``, ``rho <= 0`` and ``T_{t-1} >= T_min`` -- which is why the tank
    must book the same ``D_t`` as the QP (with another ``D`` the rows at ``K_min`` need not
    hold);
@@ -55,8 +58,13 @@ the tank allows as in step 6; the cycle is counted in ``qp_failures``. A non-fin
 
 The outputs ``stiffness`` (``K_t``) and ``damping`` (``D_t``) are the pair the tank booked
 in cycle ``t``, so ``damping`` lags ``stiffness`` by one cycle (``D_t`` is computed from
-``K_{t-1}``): applying ``K_t`` with the damping of ``K_t`` instead would inject damping
-power the tank never saw and break the power bound.
+``K_{t-1}``, a 2 ms lag). The tank credits ``sigma dx.D_t dx`` as dissipated energy: if
+the impedance applied another damping (that of ``K_t``, smaller whenever the stiffness
+drops), the tank would credit energy that was never dissipated and ``T >= T_min`` would
+no longer certify passivity.
+
+Status codes on ``qp_status``: 0 the QP solution was used (exactly enforced), 1 the
+fallback was used (QP infeasible, OSQP status other than solved, non-finite input).
 """
 
 import dataclasses
@@ -134,7 +142,10 @@ class TankQPConfig:
     # hold regardless, the tight tolerance keeps the solution close to the true optimum.
     osqp_eps_abs: float = 1e-7  # absolute tolerance (scaled problem units)
     osqp_eps_rel: float = 1e-7  # relative tolerance (-)
-    osqp_max_iter: int = 4000  # iteration cap; reaching it counts as a failed solve
+    # Iteration cap; reaching it counts as a failed solve (fallback). Typical solves take
+    # 25-75 iterations (~0.15 us each here); a few cycles with the tank row binding need
+    # up to ~2500, so 1000 bounds the solve near 0.2 ms at the price of a rare fallback.
+    osqp_max_iter: int = 1000
     osqp_polishing: bool = False  # active-set polish (prints a line per solve when it finds no active set)
 
     def validate(self) -> None:
@@ -661,3 +672,71 @@ class TankQP(LeafSystem):
     def _calc_qp_status(self, context, output) -> None:
         """0 QP solution, 1 fallback."""
         output.SetAtIndex(0, self._state(context)[_STATUS])
+
+
+def benchmark(cycles: int = 3000, seed: int = 0) -> dict[str, float]:
+    """Time one control cycle on a periodic motion with noisy twists (warm-started OSQP).
+
+    Returns medians and 99th percentiles in microseconds of: the OSQP update + solve
+    (``osqp_*``), :meth:`TankQPCore.update` (``core_*``) and the system's periodic update
+    through Drake (``system_*``, ``EvalUniquePeriodicDiscreteUpdate`` with fixed inputs).
+    """
+    import time
+
+    from drake_vic.pose_math import quat_exp, quat_multiply
+
+    rng = np.random.default_rng(seed)
+    core = TankQPCore()
+    solve_times = []
+    solve = core._osqp_solve
+
+    def timed_solve(*args):
+        start = time.perf_counter()
+        result = solve(*args)
+        solve_times.append(time.perf_counter() - start)
+        return result
+
+    core._osqp_solve = timed_solve
+    pose_measured = np.array([0.5, 0.0, 0.3, 0.0, 1.0, 0.0, 0.0])
+    state = core.initial_state()
+    inputs = []
+    for i in range(cycles):
+        t = i * core.time_step
+        pose_desired = pose_measured.copy()
+        pose_desired[:3] += 0.03 * np.array([math.sin(2 * math.pi * t / 4),
+                                             math.cos(2 * math.pi * t / 3), 0.3])
+        rotation = 0.05 * np.array([math.sin(t), math.cos(1.3 * t), 0.2])
+        pose_desired[3:] = quat_multiply(quat_exp(rotation), pose_measured[3:])
+        inputs.append((pose_desired, 0.05 * rng.standard_normal(6), pose_measured,
+                       0.05 * rng.standard_normal(6), min(1.0, t / 3.0)))
+    core_times = []
+    for args in inputs:
+        start = time.perf_counter()
+        state = core.update(state, *args)
+        core_times.append(time.perf_counter() - start)
+
+    system = TankQP()
+    context = system.CreateDefaultContext()
+    names = ("pose_desired", "twist_desired", "pose_measured", "twist_measured", "autonomy")
+    for name, value in zip(names, inputs[cycles // 2]):
+        system.GetInputPort(name).FixValue(context, np.atleast_1d(value))
+    system_times = []
+    for _ in range(min(cycles, 2000)):
+        start = time.perf_counter()
+        values = system.EvalUniquePeriodicDiscreteUpdate(context)
+        context.SetDiscreteState(values)
+        system_times.append(time.perf_counter() - start)
+
+    out = {}
+    warm = cycles // 10
+    for key, samples in (("osqp", solve_times[warm:]), ("core", core_times[warm:]),
+                         ("system", system_times[warm:])):
+        us = np.array(samples) * 1e6
+        out[f"{key}_median_us"] = float(np.median(us))
+        out[f"{key}_p99_us"] = float(np.percentile(us, 99))
+    return out
+
+
+if __name__ == "__main__":
+    for name, value in benchmark().items():
+        print(f"{name:18s} {value:8.1f}")
