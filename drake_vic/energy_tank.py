@@ -90,7 +90,6 @@ __all__ = [
     "TankQP",
     "TankQPConfig",
     "TankQPCore",
-    "tank_power_split",
 ]
 
 _FALLBACKS = ("previous", "minimum")
@@ -207,23 +206,6 @@ STATE_SIZE = 22
 # so that float rounding in the booking cannot push a row below its bound.
 _SCALE_MARGIN = 1e-9
 _OSQP_SOLVED = 1
-
-
-def tank_power_split(
-    stiffness: np.ndarray,
-    damping: np.ndarray,
-    x_tilde: np.ndarray,
-    dx_tilde: np.ndarray,
-    K_min: np.ndarray,
-    sigma: float,
-) -> tuple[float, float]:
-    """Translational and rotational tank power ``(dT_p/dt, dT_q/dt)`` (W), ``eq:tank_dynamics``.
-
-    ``dT/dt = sigma dx.D dx + x.(K - K_min)dx``, split into the position axes 0-2 and the
-    orientation axes 3-5; every argument but ``sigma`` shape (6,), TCP frame.
-    """
-    per_axis = sigma * damping * dx_tilde * dx_tilde + (stiffness - K_min) * x_tilde * dx_tilde
-    return float(per_axis[:3].sum()), float(per_axis[3:].sum())
 
 
 class TankQPCore:

@@ -109,6 +109,17 @@ def test_validation_names_the_field(field, value, message):
         TankQP(config=config)
 
 
+def test_time_step_must_be_positive():
+    with pytest.raises(ConfigError, match="time_step"):
+        TankQP(time_step=0.0)
+
+
+def test_exported_from_the_package():
+    import drake_vic
+
+    assert drake_vic.TankQP is TankQP and drake_vic.TankQPConfig is TankQPConfig
+
+
 def test_loads_from_yaml():
     config = load_config(TankQPConfig, data="T_max: 3.0\nh_min: [-1, -2, -3, -4, -5, -6]\n")
     assert config.T_max == 3.0
