@@ -1,7 +1,8 @@
 """Periodic DMP with incremental learning: paper Sec. II-B (``ssec:pDMP``).
 
 A position DMP (``eq:singledmp``, 3 coordinates) and a quaternion DMP
-(``eq:quaterniondmp``, Abu-Dakka et al. 2021, doi:10.1016/j.robot.2021.103729) share one
+(``eq:quaterniondmp``, the paper's reference abu2021periodic: Abu-Dakka, Saveriano,
+Kyrki 2021, periodic DMP for quaternion trajectories) share one
 phase ``phi`` with ``dphi/dt = Omega = 2 pi / T_d`` (design notes: ``Omega`` is the
 angular frequency, so ``phi`` covers ``2 pi`` per period). Their forcing terms are
 normalised sums of ``N`` periodic Gaussian kernels (the kernel equations after
@@ -52,12 +53,14 @@ because with the tool pointing down ``q_w ~ 0`` and the sign of the measured qua
 is arbitrary.
 
 **Filter lag.** Using the *filtered* pose (not the raw one) in ``f_d`` makes pose,
-velocity and acceleration consistent: all three are the demonstration delayed by the
-filter's group delay ``tau = 2 / omega_f`` (plus a one-sample lag of the discrete
-filter), attenuated by ``1 / (1 + (Omega / omega_f)^2)`` at the task frequency (0.25 %
-for a 2 s period at the default 10 Hz). With ``compensate_filter_lag`` the sample is
-therefore learned at the phase it was demonstrated at, ``phi - Omega tau``, so that the
-learned trajectory is not ``Omega tau`` (0.1 rad at 2 s, 10 Hz) late.
+velocity and acceleration consistent: all three are the demonstration delayed by about
+the filter's group delay ``2 / omega_f`` (32 ms at 10 Hz) and attenuated by
+``1 / (1 + (Omega / omega_f)^2)`` at the task frequency (0.25 % for a 2 s period). The
+position term dominates ``f_d`` (``alpha beta = 576``), and after a semi-implicit Euler
+step the filtered position lags the sample just fed by ``tau = 2 / omega_f - dt``
+(measured 29.8 ms at 10 Hz, 2 ms). With ``compensate_filter_lag`` each sample is
+therefore learned at the phase it was demonstrated at, ``phi - Omega tau``; otherwise the
+learned motion is ``tau`` late (0.094 rad of phase at 2 s).
 
 **Integration.** Semi-implicit (symplectic) Euler at ``time_step / integration_substeps``:
 ``z += h (...)`` then ``y += h z`` with ``h = Omega dt``; the quaternion is advanced on
@@ -71,6 +74,17 @@ weights and covariances unchanged (``zeta`` is clipped to [0, 1] otherwise); a
 non-finite or non-positive ``period`` keeps the last valid ``Omega``, and a positive
 period is clipped to ``[min_period, max_period]``. The DMP itself never reads the
 measurement, so its outputs stay finite whatever the inputs.
+
+**Accuracy with the paper's parameters** (5 cm circle + 10 deg rotation, ``zeta = 1``,
+true period, after 6 periods; ``tests/test_periodic_dmp.py``): 1.8 / 2.1 / 3.5 / 5.2 mm
+and 0.34 / 0.42 / 0.70 / 1.0 deg for periods of 1 / 2 / 4 / 8 s. Two causes, both of the
+paper's scheme rather than of the integration (Euler sub-steps change < 0.02 mm): the
+kernels smooth the motion (first harmonic times ``(I_1(h) / I_0(h))^2 = 0.984`` for
+``h = 62.5``), and the forgetting RLS learns each kernel mostly from the samples already
+seen in the current pass once the memory ``dt / (1 - lambda) = 2 s`` is shorter than the
+period, so the learned motion lags (10 ms at 2 s, 40 ms at 4 s); ``lambda = 0.9999``
+gives 1.2 mm at 4 s. The twist ripples at harmonics ``N - 1`` and ``N + 1`` of the task
+(kernel spacing), 10-15 % of the speed amplitude, while the pose ripple is 0.14 mm.
 
 The maths is in Drake-free functions and :class:`PeriodicDMPCore`; :class:`PeriodicDMP`
 is a thin Drake ``LeafSystem`` over it.
