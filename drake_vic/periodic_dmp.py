@@ -730,7 +730,7 @@ def _define_periodic_dmp():
             self._pose_output = self.DeclareVectorOutputPort(
                 "pose_desired",
                 7,
-                self._make_copy(s["y"].start, s["q"].stop),
+                self._make_copy(s["pose"].start, s["pose"].stop),
                 prerequisites_of_calc=ticket,
             )
             self._twist_output = self.DeclareVectorOutputPort(
