@@ -108,6 +108,11 @@ class StationConfig:
     (rad, fixed axes X-Y-Z). Surface poses are the centre of each surface's top face, z up."""
 
     time_step: float = 0.002  # [s] plant step and 500 Hz command/sensor rate (paper: UR5e)
+    # the plant's discrete contact approximation (all solved by SAP's convex solver):
+    # "lagged" (default) keeps the friction cone at the previous step's normal force, so a
+    # sliding sponge has no "gliding" artefact; "sap"/"similar" raised the normal force of
+    # the sponge sliding at 0.16 m/s from 6.8 N to 9.3 N (mu 0.25), "lagged" to 6.96 N
+    discrete_contact_approximation: str = "lagged"
     # ceiling mount: base_link 1.70 m above the floor, z down
     base_position: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.70])  # [m]
     base_rpy: list[float] = field(default_factory=lambda: [math.pi, 0.0, 0.0])  # [rad]
@@ -128,8 +133,8 @@ class StationConfig:
     servo_velocity_from_command: bool = True
     # sponge (dish sponge): compliant hydroelastic box 9 x 6 x 3 cm
     sponge_hydroelastic_modulus: float = 3.0e3  # [Pa]
-    sponge_hunt_crossley_dissipation: float = 10.0  # [s/m]
-    sponge_relaxation_time: float = 0.01  # [s] SAP's linear dissipation
+    sponge_hunt_crossley_dissipation: float = 10.0  # [s/m] used by "lagged" and "similar"
+    sponge_relaxation_time: float = 0.01  # [s] linear dissipation, used by "sap" only
     friction: float = 0.25  # [-] Coulomb, sponge and all surfaces (combined = this value)
     # surfaces: centre of the top face, z up
     table_top_position: list[float] = field(default_factory=lambda: [0.15, 0.0, 0.75])  # [m] edge at x = 0.65
@@ -153,6 +158,11 @@ class StationConfig:
 
     def validate(self) -> None:
         require_in_range("time_step", self.time_step, 1e-4, 0.05)
+        if self.discrete_contact_approximation not in ("sap", "lagged", "similar"):
+            # (tamsi ignores the PD actuators: the servos would be off)
+            raise ConfigError(f"discrete_contact_approximation = "
+                              f"{self.discrete_contact_approximation!r}: expected one of "
+                              "'sap', 'lagged', 'similar'")
         for name in ("base_position", "base_rpy", "table_top_position", "table_rpy",
                      "board_top_position", "board_rpy", "tslot_top_position", "tslot_rpy"):
             require_length(name, getattr(self, name), 3)
@@ -210,8 +220,11 @@ def ur5e_fk(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return R[6], p[6]
 
 
-def _rotation_to_quat(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix (Shepperd's method)."""
+def _rotation_to_quat(R: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method).
+
+    The sign is the hemisphere of ``reference`` (``q . reference >= 0``), else ``w >= 0``.
+    """
     t = R[0, 0] + R[1, 1] + R[2, 2]
     if t > 0.0:
         s = 2.0 * math.sqrt(t + 1.0)
@@ -229,13 +242,26 @@ def _rotation_to_quat(R: np.ndarray) -> np.ndarray:
         s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
         q = np.array([(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s,
                       (R[1, 2] + R[2, 1]) / s, 0.25 * s])
-    if q[0] < 0.0:
+    if (q[0] if reference is None else q @ reference) < 0.0:
         q = -q
     return q / math.sqrt(q @ q)
 
 
-def ur5e_tcp_pose_twist(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """TCP pose [7] (p, q_wxyz, w >= 0) and twist [6] (v, w) in base_link from joints.
+def _quat_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def ur5e_tcp_pose_twist(q: np.ndarray, v: np.ndarray, quat_reference: np.ndarray | None = None
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """TCP pose [7] (p, q_wxyz) and twist [6] (v, w) in base_link from joints.
+
+    The quaternion's sign is the hemisphere of ``quat_reference`` (else ``w >= 0``).
 
     The twist is the geometric Jacobian times ``v``: joint i turns about z_{i-1} of the DH
     chain through o_{i-1}, so ``v_T = sum z_{i-1} x (p_T - o_{i-1}) qdot_i``,
@@ -253,7 +279,7 @@ def ur5e_tcp_pose_twist(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.nd
     cross[:, 2] = Z[:, 0] * D[:, 1] - Z[:, 1] * D[:, 0]
     pose = np.empty(7)
     pose[:3] = p_T
-    pose[3:] = _rotation_to_quat(R6)
+    pose[3:] = _rotation_to_quat(R6, quat_reference)
     twist = np.empty(6)
     twist[:3] = v @ cross
     twist[3:] = v @ Z
@@ -337,13 +363,17 @@ def _systems():
 
         ``arm_state`` [12] (q [rad], v [rad/s]) of the six arm joints. Outputs: joints [6]
         (rad, rad/s); ``pose_measured`` [7] TCP in base_link (p [m], q_wxyz, w >= 0);
-        ``twist_measured`` [6] TCP twist in base_link (v [m/s], w [rad/s]). Direct
+        ``twist_measured`` [6] TCP twist in base_link (v [m/s], w [rad/s]). The quaternion
+        sign is the hemisphere of the TCP orientation at the initial joints, so it is
+        continuous for any orientation within 180 deg of it (pointing down, w ~ 0, a
+        ``w >= 0`` rule would flip it at every tick). Direct
         feedthrough of the plant's (discrete) state: no lag, as the robot reports its
         joints at the same tick. The last FK is memoised (a non-semantic cache).
         """
 
-        def __init__(self):
+        def __init__(self, quat_reference):
             super().__init__()
+            self._quat_reference = np.asarray(quat_reference, dtype=float)
             self._state_input = self.DeclareVectorInputPort("arm_state", 12)
             self.DeclareVectorOutputPort("joint_position_measured", 6, self._calc_q)
             self.DeclareVectorOutputPort("joint_velocity_measured", 6, self._calc_v)
@@ -357,7 +387,7 @@ def _systems():
             x = self._state_input.Eval(context)
             key = x.tobytes()
             if key != self._memo_key:
-                self._memo = ur5e_tcp_pose_twist(x[:6], x[6:])
+                self._memo = ur5e_tcp_pose_twist(x[:6], x[6:], self._quat_reference)
                 self._memo_key = key
             return self._memo
 
@@ -429,6 +459,7 @@ def _systems():
             self._gravity = np.array([0.0, 0.0, -_GRAVITY])
             self._block_id = -1
             self._block = None
+            self._x_next = np.zeros(7)
 
         def _noise(self, k: int) -> np.ndarray:
             """Noise of sample k (deterministic in seed and k)."""
@@ -449,13 +480,13 @@ def _systems():
             w = ft_reading_at_tcp(F6, R_WJc, self._mass, self._p_JcScm, self._p_JcT,
                                   self._R_JcT, self._gravity)
             w += self._bias
-            xd = discrete_state.get_mutable_vector(self._state_index)
             k = int(context.get_discrete_state(self._state_index).GetAtIndex(6))
             if self._noisy:
                 w += self._noise(k)
-            xd.SetAtIndex(6, k + 1)
-            for i in range(6):
-                xd.SetAtIndex(i, w[i])
+            x = self._x_next
+            x[:6] = w
+            x[6] = k + 1
+            discrete_state.get_mutable_vector(self._state_index).SetFromVector(x)
 
         def _calc_wrench(self, context, output):
             """The last sample."""
@@ -603,12 +634,14 @@ def _systems():
             - tcp_pose_world
             - board_pose
 
-        Poses [7] (p [m], q_wxyz, w >= 0) in world; ``handle_twist`` [6] (v [m/s] of the
+        Poses [7] (p [m], q_wxyz) in world, the quaternion's sign in the hemisphere of the
+        pose at the initial joints (board: w >= 0); ``handle_twist`` [6] (v [m/s] of the
         handle origin, w [rad/s]) in world; ``board_pose`` is the board's top-face centre.
         """
 
-        def __init__(self, *, tool_body_index, board_body_index, X_CH, X_CT):
+        def __init__(self, *, tool_body_index, board_body_index, X_CH, X_CT, quat_reference):
             super().__init__()
+            self._quat_reference = np.asarray(quat_reference, dtype=float)
             self._poses_input = self.DeclareAbstractInputPort(
                 "body_poses", AbstractValue.Make([RigidTransform()]))
             self._velocities_input = self.DeclareAbstractInputPort(
@@ -623,16 +656,16 @@ def _systems():
             self._X_CT = X_CT
 
         @staticmethod
-        def _pose7(X):
+        def _pose7(X, reference=None):
             out = np.empty(7)
             out[:3] = X.translation()
-            out[3:] = _rotation_to_quat(X.rotation().matrix())
+            out[3:] = _rotation_to_quat(X.rotation().matrix(), reference)
             return out
 
         def _calc_handle_pose(self, context, output):
             """Handle pose in world."""
             X = self._poses_input.Eval(context)[self._tool] @ self._X_CH
-            output.SetFromVector(self._pose7(X))
+            output.SetFromVector(self._pose7(X, self._quat_reference))
 
         def _calc_handle_twist(self, context, output):
             """Handle twist in world (v of the handle origin, w)."""
@@ -648,7 +681,7 @@ def _systems():
         def _calc_tcp_pose(self, context, output):
             """TCP pose in world."""
             X = self._poses_input.Eval(context)[self._tool] @ self._X_CT
-            output.SetFromVector(self._pose7(X))
+            output.SetFromVector(self._pose7(X, self._quat_reference))
 
         def _calc_board_pose(self, context, output):
             """Board top-face pose in world."""
@@ -772,7 +805,8 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     systems = _systems()
 
     plant, scene_graph = AddMultibodyPlant(
-        MultibodyPlantConfig(time_step=dt, discrete_contact_approximation="sap",
+        MultibodyPlantConfig(time_step=dt,
+                             discrete_contact_approximation=config.discrete_contact_approximation,
                              contact_model="hydroelastic_with_fallback"),
         builder,
     )
@@ -871,7 +905,13 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     builder.Connect(board_reference.get_output_port(), plant.get_desired_state_input_port(board))
 
     # measurements
-    measurements = builder.AddNamedSystem("arm_measurements", systems["ArmMeasurements"]())
+    q_initial = np.asarray(config.initial_joint_positions, dtype=float)
+    quat_reference_B = ur5e_tcp_pose_twist(q_initial, np.zeros(6))[0][3:]
+    # tcp and handle share the tool's orientation: one world reference serves both
+    quat_reference_W = _rotation_to_quat(
+        X_WB(config).rotation().matrix() @ _quat_matrix(quat_reference_B))
+    measurements = builder.AddNamedSystem("arm_measurements",
+                                          systems["ArmMeasurements"](quat_reference_B))
     builder.Connect(plant.get_state_output_port(arm), measurements.get_input_port())
 
     weld = plant.GetJointByName("ft_sensor_weld", tool)
@@ -904,7 +944,7 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     board_body = plant.GetBodyByName("board", board)
     truth = builder.AddNamedSystem("ground_truth", systems["GroundTruthPoses"](
         tool_body_index=tool_body.index(), board_body_index=board_body.index(),
-        X_CH=X_CH, X_CT=X_CT))
+        X_CH=X_CH, X_CT=X_CT, quat_reference=quat_reference_W))
     builder.Connect(plant.get_body_poses_output_port(), truth.GetInputPort("body_poses"))
     builder.Connect(plant.get_body_spatial_velocities_output_port(),
                     truth.GetInputPort("body_spatial_velocities"))

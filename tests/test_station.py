@@ -281,3 +281,37 @@ def test_board_follows_the_displacement_and_does_not_sag(config):
     np.testing.assert_allclose(logs["board_pose"][:3], np.tile(
         np.asarray(config.board_top_position)[:, None], (1, logs["board_pose"].shape[1])),
         atol=1e-6)
+
+
+def test_config_loads_from_yaml():
+    from drake_vic.config_util import load_config
+
+    cfg = load_config(StationConfig, data="friction: 0.3\nbase_position: [0.0, 0.0, 1.8]\n")
+    assert cfg.friction == 0.3 and cfg.base_position == [0.0, 0.0, 1.8]
+    assert cfg.time_step == 0.002  # the rest stays default
+    with pytest.raises(ConfigError, match="friction"):
+        load_config(StationConfig, data="friction: -0.3\n")
+
+
+def test_pose_quaternion_is_continuous_with_the_tool_pointing_down(config):
+    # pointing down the TCP quaternion has w ~ 0: a "w >= 0" sign rule would flip it. Turn
+    # wrist_1 and wrist_3 through the initial pose in small steps; successive quaternions
+    # must stay in one hemisphere and each must give the plant's rotation.
+    diagram = st.MakeWipingStation(config)
+    context = diagram.CreateDefaultContext()
+    plant = diagram.GetSubsystemByName("plant")
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    arm = plant.GetModelInstanceByName("ur5e")
+    q0 = np.asarray(config.initial_joint_positions)
+    previous = None
+    for s in np.linspace(-0.3, 0.3, 61):
+        q = q0 + np.array([0.0, 0.0, 0.0, s, 0.0, -s])
+        plant.SetPositions(plant_context, arm, q)
+        quat = diagram.GetOutputPort("pose_measured").Eval(context)[3:]
+        X_BT = plant.CalcRelativeTransform(plant_context, plant.GetFrameByName("base_link"),
+                                           plant.GetFrameByName("tcp"))
+        np.testing.assert_allclose(_quat_to_R(quat), X_BT.rotation().matrix(), atol=1e-9)
+        world = diagram.GetOutputPort("tcp_pose_world").Eval(context)[3:]
+        if previous is not None:
+            assert quat @ previous[0] > 0.99 and world @ previous[1] > 0.99
+        previous = (quat, world)
