@@ -129,10 +129,28 @@ def load_config(schema: type[T], filename: str | Path | None = None, *, data: st
         data = path.read_text()
     if data is None:
         raise ConfigError("load_config: give a filename or data")
+    resolve_field_types(schema)
     try:
         kwargs = {"child_name": child_name} if child_name else {}
         config = yaml_load_typed(schema=schema, data=data, **kwargs)
-    except (RuntimeError, ValueError, TypeError) as e:
-        raise ConfigError(f"{source}: {e}") from None
+    except (RuntimeError, ValueError, TypeError, AssertionError) as e:
+        raise ConfigError(f"{source}: {e or 'a field has the wrong type'}") from None
     validate_config(config, source)
     return config
+
+
+def resolve_field_types(cls: type) -> type:
+    """Replace string annotations (``from __future__ import annotations``) of a dataclass
+    and of the dataclasses it nests by the real types, which ``yaml_load_typed`` needs."""
+    import typing
+
+    if not dataclasses.is_dataclass(cls) or getattr(cls, "_drake_vic_types_resolved", False):
+        return cls
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        f.type = hints.get(f.name, f.type)
+        for sub in typing.get_args(f.type) or (f.type,):
+            if isinstance(sub, type) and dataclasses.is_dataclass(sub):
+                resolve_field_types(sub)
+    cls._drake_vic_types_resolved = True
+    return cls

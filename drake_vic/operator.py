@@ -125,9 +125,11 @@ def hand_path_pose(seg: HandSegment, tau: float) -> tuple[np.ndarray, np.ndarray
     R_SP = _rot_z(math.radians(seg.direction_deg))
     R_WP = R_WS @ R_SP
     p_W = np.asarray(seg.surface_xyz, float) + R_WP @ np.array([xy[0], xy[1], -seg.press_depth])
-    # TCP z = -P z (into the surface); rock about the path direction; yaw about the normal.
-    R_PT = _rot_x(tilt) @ _rot_x(math.pi) @ _rot_z(math.radians(seg.yaw_deg))
-    return p_W, R_WP @ R_PT
+    # TCP z = -S z (into the surface), TCP x along S x turned by yaw_deg (the tool's yaw does
+    # not follow the path direction); the tilt rocks the tool about the path direction.
+    R_tilt = R_SP @ _rot_x(tilt) @ R_SP.T
+    R_ST = R_tilt @ _rot_x(math.pi) @ _rot_z(-math.radians(seg.yaw_deg))
+    return p_W, R_WS @ R_ST
 
 
 def _quat_to_matrix(q) -> np.ndarray:

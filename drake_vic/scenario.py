@@ -22,6 +22,7 @@ from pathlib import Path
 from drake_vic.autonomy import AutonomyConfig
 from drake_vic.config_util import (
     ConfigError,
+    resolve_field_types,
     require_in_range,
     require_length,
     require_nonnegative,
@@ -86,6 +87,16 @@ def controller_profile(name: str) -> ControllerConfig:
 
 def _tune_default(config: ControllerConfig) -> ControllerConfig:
     """The tuned profile. Each change is listed, with its reason, in the README."""
+    # gamma waits for the DMP to converge: the error term turns gamma_r negative above
+    # ~1.5 cm of error instead of ~4.7 cm (design notes, prototype findings)
+    config.autonomy.nu1 = 4500.0
+    # an unconverged oscillator with a large variance must not win the period selection,
+    # and small motions must converge in a few periods (frequency_oscillator.py measures)
+    config.afo.selector_guard = True
+    config.afo.normalize_coupling = True
+    # contact force at a shallow learned depth: press gamma * 1 cm deeper along the TCP z,
+    # and let the QP track the 5 N target more than it holds K_des on z
+    config.press_offset = 0.01
     return config
 
 
@@ -245,6 +256,9 @@ def build_timeline(scenario: Scenario) -> Timeline:
     return Timeline(phases=phases, segments=segments, releases=releases, duration=t)
 
 
+resolve_field_types(Scenario)
+
+
 def scenarios_dir() -> Path:
     return Path(__file__).resolve().parent / "scenarios"
 
@@ -291,8 +305,8 @@ def load_scenario(name_or_file: str | Path, *, profile: str | None = None) -> Sc
     defaults = Scenario(profile=chosen, controller=controller_profile(chosen))
     try:
         scenario = yaml_load_typed(schema=Scenario, data=text, defaults=defaults)
-    except (RuntimeError, ValueError, TypeError) as e:
-        raise ConfigError(f"{source}: {e}") from None
+    except (RuntimeError, ValueError, TypeError, AssertionError) as e:
+        raise ConfigError(f"{source}: {e or 'a field has the wrong type'}") from None
     if profile is not None and scenario.profile != profile:
         scenario = dataclasses.replace(scenario, profile=profile)
     try:

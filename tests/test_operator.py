@@ -26,6 +26,8 @@ def test_line_path_by_hand():
     np.testing.assert_allclose(p, [0.5, 0.1 + 0.1, 0.3 - 0.01], atol=1e-12)
     # TCP z points into the surface (world -z for a horizontal surface)
     np.testing.assert_allclose(R[:, 2], [0, 0, -1], atol=1e-12)
+    # the tool's yaw does not follow the path direction: TCP x stays along the surface x
+    np.testing.assert_allclose(R[:, 0], [1, 0, 0], atol=1e-12)
     # periodic with the given period
     p2, _ = hand_path_pose(seg, 1.0 + 4.0)
     np.testing.assert_allclose(p, p2, atol=1e-12)
