@@ -23,9 +23,9 @@ What is taken from FZI's public reference implementation ``cartesian_controllers
   inertia (``ip_min`` = 1e-6 kg m^2, centre of mass at the link frame), fixed segments
   massless, and only the last segment (here ``tool0``) a generic 1 kg, 1 kg m^2 (their
   motivation: arXiv:1908.06252). We put the end mass at the TCP instead of the tool0
-  origin, so the Cartesian inertia the virtual arm renders at the compliance frame is
-  close to ``Lambda = diag(1 kg, 1 kg m^2)``, the value ``energy_tank`` uses to pick
-  ``D = 2 d_r sqrt(K Lambda)`` (design notes);
+  origin, so the translational inertia the virtual arm renders at the compliance frame
+  is close to the 1 kg ``energy_tank`` uses to pick ``D = 2 d_r sqrt(K Lambda)`` (about
+  1.2-1.4 kg with the links' 0.1 kg);
 * ``q_ddot = H^-1 J^T f_net`` (their class comment) and a global velocity damping
   ``v *= 0.9`` per step "against unwanted null space motion". The design notes measured
   ~10 mm lag at 0.12 m/s with 0.9 per 2 ms cycle (a virtual damper of
@@ -53,6 +53,15 @@ Where we differ, and why:
 * Joint velocity limits and a bounded command step per cycle, and non-finite input
   handling (hold the last command, flag, recover), as FZI's ``test_nans.py`` expects.
 * Wrench conditioning (below), which FZI leaves to the sensor driver.
+* The end body's rotational inertia is 0.05 kg m^2, not FZI's 1 kg m^2. With 1 kg m^2
+  the sponge pressed on the board at rest (K_z = 500 N/m, friction 0.25, station
+  defaults) went into a 12 Hz stick-slip limit cycle: contact force 3.34 N +- 0.26 N
+  (peak-to-peak 0.78 N), friction flipping sign at the slip limit. 0.05 kg m^2 makes the
+  rotational natural frequency under ``K_am`` equal the translational one
+  (``(K_rot / 2) / I = 30 / 0.05 = K_trans / m = 600 / 1`` s^-2; the ``/2`` is the
+  half-angle Log of ``x_tilde``) and the contact force steady (std 0.013 N). With the
+  tank's default rotational ``Lambda`` of 1 kg m^2 the rotation is then over-damped
+  (converges without overshoot); set ``end_rotational_inertia = 1`` for FZI's model.
 
 Wrench conditioning (a real cell needs it; design notes, prototype: a 0.3 N bias moved a
 ``K_min`` = 1 N/m robot 0.66 m in 12 s):
@@ -62,7 +71,10 @@ Wrench conditioning (a real cell needs it; design notes, prototype: a 0.3 N bias
    subtracted from then on (the robot must be still and untouched at start, as when a
    real sensor is zeroed);
 2. *low-pass*: first-order filter ``y += alpha (u - y)``, ``alpha = 1 - exp(-2 pi f_c dt)``,
-   cutoff ``wrench_lowpass_cutoff`` (0.2 N white noise at 500 Hz -> ~0.09 N at 30 Hz);
+   cutoff ``wrench_lowpass_cutoff`` = 60 Hz (0.2 N white noise at 500 Hz -> 0.12 N per
+   axis). A lower cutoff adds phase lag inside the contact loop: 30 Hz made the sponge
+   contact ripple larger, 10 Hz larger still; without the filter the deadband alone let
+   a K_min robot drift 3.4 mm in 30 s against 0.1 mm with it (station, 0.2 N noise);
 3. *deadband* on the norms of the force and of the torque, in a continuous form that
    fades out quickly: ``|out| = 0`` for ``|u| <= d``, else ``|u| - d^2/|u|`` (a 5 N
    contact reads 4.95 N with ``d`` = 0.5 N, a 10 N push 9.975 N).
@@ -119,7 +131,7 @@ class FDCCConfig:
     link_mass: float = 0.1  # kg, every moving link but the end
     link_rotational_inertia: float = 1e-6  # kg m^2, about each axis, at the link frame
     end_mass: float = 1.0  # kg, on tool0, centre of mass at the TCP
-    end_rotational_inertia: float = 1.0  # kg m^2, about each axis through the TCP
+    end_rotational_inertia: float = 0.05  # kg m^2, about each axis through the TCP (FZI: 1)
     substeps: int = 1  # internal integration steps per control cycle (FZI iterations)
     error_scale: float = 1.0  # gain s on the net wrench (FZI solver.error_scale)
     velocity_damping: float = 0.99  # fraction of virtual joint velocity kept per cycle
@@ -138,7 +150,7 @@ class FDCCConfig:
     tcp_offset_rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # rad
     # Wrench conditioning (module docstring).
     tare_duration: float = 0.2  # s, averaging window at start, command held
-    wrench_lowpass_cutoff: float = 30.0  # Hz; 0 disables the filter
+    wrench_lowpass_cutoff: float = 60.0  # Hz; 0 disables the filter
     deadband_force: float = 0.5  # N, on |f|
     deadband_torque: float = 0.05  # N m, on |tau|
 

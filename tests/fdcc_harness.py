@@ -200,11 +200,21 @@ class BareArmHarness:
         sink = self._logs[name].FindLog(self.context)
         return sink.sample_times(), sink.data().T
 
+    def poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(times, poses (n, 7))`` of the TCP (FK of the plant's joints), base frame."""
+        t, x = self.log("x")
+        return t, np.array([self.tcp_pose(q) for q in x[:, :6]])
+
     def tcp_positions(self) -> tuple[np.ndarray, np.ndarray]:
         """``(times, p (n, 3))`` of the measured TCP position along the run."""
-        t, x = self.log("x")
-        p = np.array([self.tcp_pose(q)[:3] for q in x[:, :6]])
-        return t, p
+        t, pose = self.poses()
+        return t, pose[:, :3]
+
+    def push(self, f_world) -> None:
+        """A pure force ``f_world`` [3] N at the TCP (world = base frame here)."""
+        w = np.zeros(6)
+        w[:3] = f_world
+        self.set(push=w)
 
 
 def tcp_pose_from(pose: np.ndarray, dp=(0.0, 0.0, 0.0)) -> np.ndarray:
@@ -213,4 +223,109 @@ def tcp_pose_from(pose: np.ndarray, dp=(0.0, 0.0, 0.0)) -> np.ndarray:
     return out
 
 
-__all__ = ["DT", "K_AM", "K_MIN", "Q_START", "BareArmHarness", "damping_for", "tcp_pose_from"]
+__all__ = ["DT", "K_AM", "K_MIN", "Q_START", "BareArmHarness", "StationHarness", "damping_for", "station_available", "tcp_pose_from"]
+
+
+class StationHarness:
+    """The wiping station (``drake_vic.station``) closed around FDCC.
+
+    FDCC reads the station's measured joints and F/T wrench and commands its servos;
+    ``board_displacement`` is fixed at zero. Inputs fixed with :meth:`set` (FDCC's
+    pose_desired, twist_desired, stiffness, damping and the station's operator_wrench).
+    Logged every ``time_step``: ``q_cmd``, ``fault``, ``pose`` (station pose_measured,
+    base frame), ``contact`` (ground-truth contact wrench, TCP frame), ``ft`` (station
+    wrench_measured), ``w_cond`` (FDCC wrench_conditioned).
+    """
+
+    def __init__(self, station_config=None, config: FDCCConfig | None = None,
+                 q_start=None):
+        from drake_vic.station import AddWipingStation, StationConfig
+
+        self.station_config = station_config or StationConfig()
+        config = config or FDCCConfig()
+        dt = self.station_config.time_step
+        builder = DiagramBuilder()
+        st = AddWipingStation(builder, self.station_config)
+        self.handles = st
+        fdcc = builder.AddSystem(FDCC(config=config, time_step=dt))
+        self.fdcc = fdcc
+        builder.Connect(fdcc.GetOutputPort("joint_position_command"),
+                        st.inputs["joint_position_command"])
+        for name in ("joint_position_measured", "joint_velocity_measured", "wrench_measured"):
+            builder.Connect(st.outputs[name], fdcc.GetInputPort(name))
+        for name in ("pose_desired", "twist_desired", "stiffness", "damping"):
+            builder.ExportInput(fdcc.GetInputPort(name), name)
+        builder.ExportInput(st.inputs["operator_wrench"], "operator_wrench")
+        builder.ExportInput(st.inputs["board_displacement"], "board_displacement")
+
+        def log(port, n):
+            sink = builder.AddSystem(VectorLogSink(n, dt))
+            builder.Connect(port, sink.get_input_port())
+            return sink
+
+        self._logs = {
+            "q_cmd": log(fdcc.GetOutputPort("joint_position_command"), 6),
+            "fault": log(fdcc.GetOutputPort("input_fault"), 1),
+            "w_cond": log(fdcc.GetOutputPort("wrench_conditioned"), 6),
+            "pose": log(st.outputs["pose_measured"], 7),
+            "contact": log(st.outputs["contact_wrench"], 6),
+            "ft": log(st.outputs["wrench_measured"], 6),
+        }
+        self.diagram = builder.Build()
+        self.simulator = Simulator(self.diagram)
+        self.simulator.set_target_realtime_rate(0.0)
+        self.context = self.simulator.get_mutable_context()
+        q0 = (np.asarray(self.station_config.initial_joint_positions, dtype=float)
+              if q_start is None else np.asarray(q_start, dtype=float))
+        st.set_default_state(st.plant.GetMyMutableContextFromRoot(self.context), q0)
+        self.kinematics = VirtualArm(None, config)
+        self.q_start = q0
+        self.start_pose = self.tcp_pose(q0)
+        self.set(pose_desired=self.start_pose, twist_desired=np.zeros(6), stiffness=K_AM,
+                 damping=damping_for(K_AM), operator_wrench=np.zeros(6),
+                 board_displacement=np.zeros(3))
+
+    tcp_pose = BareArmHarness.tcp_pose
+    set = BareArmHarness.set
+    advance = BareArmHarness.advance
+    log = BareArmHarness.log
+    tcp_positions = BareArmHarness.tcp_positions
+
+    def poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(times, poses (n, 7))``: the station's pose_measured, base frame."""
+        return self.log("pose")
+
+    def R_world_base(self) -> np.ndarray:
+        from drake_vic.station import X_WB
+
+        return X_WB(self.station_config).rotation().matrix()
+
+    def push(self, f_base, *, at_tcp: bool = True) -> None:
+        """The operator pushes the handle with force ``f_base`` [3] N (base frame). With
+        ``at_tcp`` the hand also applies the moment that makes the wrench at the TCP a
+        pure force (``tau_H = -(p_H - p_T) x f``); else a pure force at the handle."""
+        from drake_vic.station import HANDLE_OFFSET_Z, TCP_OFFSET_Z
+
+        R_WB = self.R_world_base()
+        f_W = R_WB @ np.asarray(f_base, dtype=float)
+        w = np.zeros(6)
+        w[:3] = f_W
+        if at_tcp:
+            # p_H - p_T along tool0 z (TCP z), in world, at the current measured pose.
+            _, pose = self.poses() if self._logs["pose"].FindLog(self.context).num_samples() \
+                else (None, self.start_pose[None, :])
+            from drake_vic.pose_math import quat_to_rotation
+
+            z_W = R_WB @ quat_to_rotation(pose[-1, 3:])[:, 2]
+            r = (HANDLE_OFFSET_Z - TCP_OFFSET_Z) * z_W
+            w[3:] = -np.cross(r, f_W)
+        self.set(operator_wrench=w)
+
+
+def station_available() -> bool:
+    """Whether ``drake_vic.station`` (the foundation issue) is importable."""
+    try:
+        from drake_vic.station import AddWipingStation  # noqa: F401
+    except ImportError:
+        return False
+    return True

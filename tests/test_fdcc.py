@@ -13,7 +13,9 @@ from fdcc_harness import (
     K_MIN,
     Q_START,
     BareArmHarness,
+    StationHarness,
     damping_for,
+    station_available,
     tcp_pose_from,
 )
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
@@ -187,7 +189,7 @@ def test_tcp_pose_and_jacobian_match_drake_frames(arm):
 
 def test_virtual_mass_matrix_is_the_fzi_model(arm):
     """Kinetic energy 1/2 v^T H_v v equals that of 0.1 kg link points (+1e-6 inertia)
-    and a 1 kg, 1 kg m^2 body at the TCP, computed from each body's own Jacobian."""
+    and a 1 kg, 0.05 kg m^2 body at the TCP, computed from each body's own Jacobian."""
     plant, ctx = arm.plant, arm.context
     W = plant.world_frame()
     rng = np.random.default_rng(3)
@@ -205,7 +207,7 @@ def test_virtual_mass_matrix_is_the_fzi_model(arm):
         ke += 0.5 * 0.1 * V[3:] @ V[3:] + 0.5 * 1e-6 * V[:3] @ V[:3]
     J = arm.jacobian()
     V = J @ v
-    ke += 0.5 * 1.0 * V[:3] @ V[:3] + 0.5 * 1.0 * V[3:] @ V[3:]
+    ke += 0.5 * 1.0 * V[:3] @ V[:3] + 0.5 * CFG.end_rotational_inertia * V[3:] @ V[3:]
     assert 0.5 * v @ H @ v == pytest.approx(ke, rel=1e-9)
 
 
@@ -394,11 +396,25 @@ def test_system_wrench_commanded_is_k_xtilde(arm):
                                [0, 0, 6.0, 0, 0, 0], atol=1e-9)
 
 
-# ---------------------------------------------------------------- closed loop, bare arm
+# ---------------------------------------------------------------- closed loops
+
+HARNESSES = ["bare", "station"]
 
 
-def test_free_space_step_converges():
-    h = BareArmHarness()
+def make_harness(kind: str, **kw):
+    if kind == "bare":
+        return BareArmHarness(**kw)
+    if not station_available():
+        pytest.skip("drake_vic.station not available")
+    return StationHarness(**kw)
+
+
+@pytest.mark.parametrize("kind", HARNESSES)
+def test_free_space_step_converges(kind):
+    """K_am, a 5 cm step of pose_desired along base x: overshoot < 10 %, within 2 mm
+    one second after the step (second-order estimate with the rendered ~1.3 kg and
+    D = 2 0.707 sqrt(K 1 kg): overshoot ~3 %, settling ~0.3 s)."""
+    h = make_harness(kind)
     p0 = h.start_pose
     h.advance(0.3)
     h.set(pose_desired=tcp_pose_from(p0, (0.05, 0.0, 0.0)))
@@ -407,71 +423,97 @@ def test_free_space_step_converges():
     d = p - p0[:3]
     after = t >= 0.3
     overshoot = (d[after, 0].max() - 0.05) / 0.05
-    assert overshoot < 0.10
-    settled = t >= 1.3
-    err = np.linalg.norm(d[settled] - [0.05, 0, 0], axis=1)
+    assert 0.0 <= overshoot < 0.10
+    err = np.linalg.norm(d[t >= 1.3] - [0.05, 0, 0], axis=1)
     assert err.max() < 0.002
     assert_commands_safe(h.log("q_cmd")[1])
 
 
-def test_compliance_k_am_deflects_f_over_k_and_k_min_yields():
-    h = BareArmHarness()
+@pytest.mark.parametrize("kind", HARNESSES)
+def test_k_am_deflects_f_over_k(kind):
+    """A 10 N push with K_am: the TCP deflects f/k = 16.7 mm along the push (the
+    deadband reads 10 - 0.5^2/10 N; with the station the tool's own inertia and the
+    sponge-free hold add nothing at rest)."""
+    h = make_harness(kind)
     h.advance(0.3)
-    h.set(push=[10.0, 0, 0, 0, 0, 0])
+    h.push([10.0, 0.0, 0.0])
     h.advance(2.3)
     _, p = h.tcp_positions()
     defl = p[-1] - h.start_pose[:3]
-    # f/k = 10 N / 600 N/m = 16.7 mm; the deadband reads 10 - 0.25/10 N.
     expected = (10.0 - 0.5**2 / 10.0) / 600.0
     assert defl[0] == pytest.approx(expected, rel=0.02)
-    assert np.abs(defl[1:]).max() < 0.1 * expected
+    assert np.abs(defl[1:]).max() < 0.05 * expected
     assert_commands_safe(h.log("q_cmd")[1])
 
-    g = BareArmHarness()
-    g.set(stiffness=K_MIN, damping=damping_for(K_MIN))
-    g.advance(0.3)
-    g.set(push=[0.0, 10.0, 0, 0, 0, 0])
-    g.advance(0.6)
-    g.set(push=np.zeros(6))
-    g.advance(1.2)
-    t, p = g.tcp_positions()
-    d = p - g.start_pose[:3]
+
+def test_k_am_push_on_handle_rotates_by_moment_over_k():
+    """A pure 10 N force on the handle (8.65 cm above the TCP) also twists the tool: the
+    moment 0.865 N m about the TCP against K_rot = 60 N m/rad on the half-angle Log gives
+    a rotation of 2 tau / K = 0.0288 rad; the TCP still deflects f/k."""
+    if not station_available():
+        pytest.skip("drake_vic.station not available")
+    h = StationHarness()
+    h.advance(0.3)
+    h.push([10.0, 0.0, 0.0], at_tcp=False)
+    h.advance(2.8)
+    _, pose = h.poses()
+    defl = pose[-1, :3] - h.start_pose[:3]
+    assert defl[0] == pytest.approx((10.0 - 0.025) / 600.0, rel=0.03)
+    angle = 2 * math.acos(min(1.0, abs(float(np.dot(pose[-1, 3:], h.start_pose[3:])))))
+    tau = 10.0 * (0.16 - 0.0735)
+    assert angle == pytest.approx(2 * (tau - 0.05**2 / tau) / 60.0, rel=0.05)
+
+
+@pytest.mark.parametrize("kind", HARNESSES)
+def test_k_min_yields_and_moves_with_push(kind):
+    """K_min: a 10 N push moves the TCP with it (teaching mode), about
+    1/2 (f / Lambda) t^2 ~ 0.1 m in 0.3 s; released, it stays (1 N/m pulls back
+    only ~0.1 N over 10 cm)."""
+    h = make_harness(kind)
+    h.set(stiffness=K_MIN, damping=damping_for(K_MIN))
+    h.advance(0.3)
+    h.push([0.0, 10.0, 0.0])
+    h.advance(0.6)
+    h.push([0.0, 0.0, 0.0])
+    h.advance(1.2)
+    t, p = h.tcp_positions()
+    d = p - h.start_pose[:3]
     moved = d[np.searchsorted(t, 0.6)]
-    # Teaching mode: it goes with the push (about 1/2 (f/Lambda) t^2 ~ 0.1 m in 0.3 s) ...
-    assert moved[1] > 0.05 and abs(moved[0]) < 0.2 * moved[1] and abs(moved[2]) < 0.2 * moved[1]
-    # ... and stays where it was left (no spring back at 1 N/m).
+    assert moved[1] > 0.05
+    assert abs(moved[0]) < 0.2 * moved[1] and abs(moved[2]) < 0.2 * moved[1]
     late = d[t >= 1.0]
     assert np.abs(late[-1] - late[0]).max() < 0.01
     assert late[-1, 1] > moved[1]
-    assert_commands_safe(g.log("q_cmd")[1])
+    assert_commands_safe(h.log("q_cmd")[1])
 
 
-def test_orientation_step_converges():
-    h = BareArmHarness()
+@pytest.mark.parametrize("kind", HARNESSES)
+def test_orientation_step_converges(kind):
+    """K_am, a 10 deg rotation step about the TCP x axis converges (within 0.5 deg)."""
+    h = make_harness(kind)
     p0 = h.start_pose
     h.advance(0.2)
     half = math.radians(10.0) / 2
     pd = p0.copy()
     pd[3:] = quat_multiply(p0[3:], np.array([math.cos(half), math.sin(half), 0, 0]))
     h.set(pose_desired=pd)
-    h.advance(3.2)
-    t, x = h.log("x")
-    angle = []
-    for q in x[:, :6]:
-        qm = h.tcp_pose(q)[3:]
-        angle.append(2 * math.acos(min(1.0, abs(float(np.dot(qm, pd[3:]))))))
-    angle = np.degrees(angle)
-    assert angle[0] == pytest.approx(10.0, abs=1e-6)
-    assert angle[-1] < 0.5  # converged to within 0.5 deg
-    assert np.all(angle[t >= 2.5] < 0.5)
+    h.advance(2.7)
+    t, pose = h.poses()
+    angle = np.degrees([2 * math.acos(min(1.0, abs(float(np.dot(q, pd[3:])))))
+                        for q in pose[:, 3:]])
+    assert angle[0] == pytest.approx(10.0, abs=1e-4)
+    assert np.all(angle[t >= 1.5] < 0.5)
+    # It turned about the TCP x axis: the TCP position stayed put.
+    assert np.abs(pose[:, :3] - p0[:3]).max() < 0.002
     assert_commands_safe(h.log("q_cmd")[1])
 
 
-def test_closed_loop_nan_hold_flag_recover():
-    h = BareArmHarness()
+@pytest.mark.parametrize("kind", HARNESSES)
+def test_closed_loop_nan_hold_flag_recover(kind):
+    h = make_harness(kind)
     p0 = h.start_pose
     h.advance(0.3)
-    h.set(pose_desired=tcp_pose_from(p0, (0.0, 0.0, 0.03)))
+    h.set(pose_desired=tcp_pose_from(p0, (0.0, 0.03, 0.0)))
     h.advance(0.4)
     bad = K_AM.copy()
     bad[2] = np.nan
@@ -487,14 +529,98 @@ def test_closed_loop_nan_hold_flag_recover():
     assert np.all(q_cmd[held] == q_cmd[np.searchsorted(t, 0.404)])
     assert_commands_safe(q_cmd)
     _, p = h.tcp_positions()
-    assert np.linalg.norm(p[-1] - p0[:3] - [0, 0, 0.03]) < 0.002
+    assert np.linalg.norm(p[-1] - p0[:3] - [0, 0.03, 0]) < 0.002
+
+
+def _sponge_force_curve(depths):
+    """Contact force of the sponge at the board centre, pressed by the position servos
+    alone (no FDCC) to each depth: ``(penetration (n,), force (n,))``, N and m."""
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from drake_vic.station import (
+        X_WB,
+        AddWipingStation,
+        StationConfig,
+        press_configuration,
+        surface_top_frame,
+    )
+
+    cfg = StationConfig()
+    board_z = surface_top_frame(cfg, "board").translation()[2]
+    pen, force = [], []
+    for depth in depths:
+        builder = DiagramBuilder()
+        st = AddWipingStation(builder, cfg)
+        source = builder.AddSystem(ConstantVectorSource(press_configuration(cfg, depth)))
+        builder.Connect(source.get_output_port(), st.inputs["joint_position_command"])
+        diagram = builder.Build()
+        sim = Simulator(diagram)
+        ctx = sim.get_mutable_context()
+        st.set_default_state(st.plant.GetMyMutableContextFromRoot(ctx),
+                             press_configuration(cfg, 0.0))
+        sim.AdvanceTo(0.6)
+        port = st.outputs["tcp_pose_world"]
+        z = port.Eval(diagram.GetSubsystemContext(port.get_system(), ctx))[2]
+        port = st.outputs["contact_wrench"]
+        f = port.Eval(diagram.GetSubsystemContext(port.get_system(), ctx))
+        pen.append(board_z - z)
+        force.append(-f[2])
+    del X_WB
+    return np.array(pen), np.array(force)
+
+
+def test_contact_press_k_z_500():
+    """Desired pose 1 cm below the board top, K_z = 500 N/m: the sponge is a spring
+    F_s(delta) in series with K_z, so the force settles where K_z (1 cm - delta) =
+    F_s(delta), F_s measured here with the servos alone (about 3.3 N, not the 5 N
+    K_z x 1 cm a rigid surface would give). Steady and without chatter for 5 s."""
+    if not station_available():
+        pytest.skip("drake_vic.station not available")
+    from drake_vic.station import X_WB, surface_top_frame
+
+    pen, force = _sponge_force_curve([0.002, 0.0035, 0.005])
+    # Equilibrium of the series springs, by linear interpolation of the measured curve.
+    deltas = np.linspace(pen[0], pen[-1], 2001)
+    f_sponge = np.interp(deltas, pen, force)
+    i = np.argmin(np.abs(500.0 * (0.01 - deltas) - f_sponge))
+    expected = f_sponge[i]
+    assert 2.5 < expected < 4.5
+
+    h = StationHarness()
+    K = K_AM.copy()
+    K[2] = 500.0
+    h.set(stiffness=K, damping=damping_for(K))
+    h.advance(0.3)
+    cfg = h.station_config
+    board_z = surface_top_frame(cfg, "board").translation()[2]
+    base_z = X_WB(cfg).translation()[2]
+    pd = h.start_pose.copy()
+    pd[2] = base_z - (board_z - 0.01)  # base z points down: 1 cm below the board top
+    h.set(pose_desired=pd)
+    h.advance(7.3)
+    t, contact = h.log("contact")
+    fz = -contact[t >= 2.3, 2]  # 5 s in contact, after 2 s to settle
+    assert fz.min() > 0.0  # never lost contact
+    assert fz.mean() == pytest.approx(expected, rel=0.05)
+    assert fz.std() < 0.05 and np.ptp(fz) < 0.2  # steady, no chatter
+    # The rendered spring: K_z times the measured TCP depth short of the target.
+    _, pose = h.poses()
+    assert fz.mean() == pytest.approx(500.0 * (pd[2] - pose[t >= 2.3, 2]).mean(), rel=0.03)
+    assert_commands_safe(h.log("q_cmd")[1])
 
 
 def test_k_min_still_with_noise_and_bias_30s():
-    """No operator, 0.2 N / 0.005 N m F/T noise plus a 0.3 N bias, K_min: the TCP stays
-    within 1 cm over 30 s (the prototype's 0.3 N bias moved it 0.66 m in 12 s)."""
-    h = BareArmHarness(noise_std=(0.2, 0.005), bias=[0.3, -0.3, 0.3, 0.01, 0.01, -0.01],
-                       seed=4)
+    """No operator, 0.2 N / 0.005 N m F/T noise plus a 0.3 N bias (the station's noise
+    config), K_min: the TCP stays within 1 cm over 30 s (the prototype's 0.3 N bias
+    moved it 0.66 m in 12 s)."""
+    if not station_available():
+        pytest.skip("drake_vic.station not available")
+    from drake_vic.station import StationConfig
+
+    sc = StationConfig(ft_force_noise_std=0.2, ft_torque_noise_std=0.005,
+                       ft_bias=[0.3, -0.3, 0.3, 0.01, 0.01, -0.01], seed=3)
+    h = StationHarness(sc)
     h.set(stiffness=K_MIN, damping=damping_for(K_MIN))
     h.advance(30.0)
     _, p = h.tcp_positions()
