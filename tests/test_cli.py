@@ -1,0 +1,71 @@
+"""The ``drake-vic`` command as a user runs it: help, version, errors without tracebacks,
+no silent overwrite, and a short run that writes every promised file."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import drake_vic
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "drake_vic", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=600)
+
+
+def test_help_and_version():
+    r = _cli("--help")
+    assert r.returncode == 0 and "run" in r.stdout
+    r = _cli("--version")
+    assert r.returncode == 0 and drake_vic.__version__ in r.stdout
+
+
+def test_bad_scenario_exits_nonzero_without_traceback(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("demonstrations:\n  - {period: -2.0}\n")
+    r = _cli("run", str(bad), "--out", str(tmp_path / "out"))
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr
+    assert str(bad) in r.stderr and "demonstrations[0].period" in r.stderr
+    r = _cli("run", "no-such-scenario")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+
+
+def test_existing_output_is_not_overwritten(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "log.npz").write_bytes(b"precious")
+    r = _cli("run", "edge", "--duration", "0.1", "--out", str(out))
+    assert r.returncode == 2 and "--force" in r.stderr
+    assert (out / "log.npz").read_bytes() == b"precious"
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run") / "edge"
+    r = _cli("run", "edge", "--duration", "1.0", "--out", str(out), "--quiet")
+    return r, out
+
+
+def test_short_run_writes_everything(short_run):
+    r, out = short_run
+    assert r.returncode == 0, r.stderr
+    for name in ["log.npz", "summary.json", "figure.png", "scenario.yaml"]:
+        assert (out / name).is_file(), name
+    log = np.load(out / "log.npz")
+    required = ["t", "pose", "pose_desired", "wrench_measured", "contact_wrench",
+                "operator_wrench", "stiffness", "damping", "tank_energy", "tank_power",
+                "tank_power_filtered", "autonomy", "learning_factor", "period",
+                "operator_grasping", "phase", "phase_names"]
+    for key in required:
+        assert key in log.files, key
+    # 1 s at the 2 ms control rate: samples at 0, 2, ..., 1000 ms
+    assert log["t"].shape == (501,)
+    np.testing.assert_allclose(np.diff(log["t"]), 0.002, atol=1e-9)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is True
+    assert summary["scenario"] == "edge"
+    assert summary["simulated_time_s"] == pytest.approx(1.0)
