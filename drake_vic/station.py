@@ -9,12 +9,22 @@ TCP pose/twist from forward kinematics of the measured joints, and the wrist F/T
 Ground truth (contact wrench, world poses) is exported for analysis and the simulated
 operator only.
 
-Physics: a discrete ``MultibodyPlant`` (2 ms, SAP, hydroelastic with point-contact
-fallback). Joint servos are the plant's implicit PD actuators (stiff gains like a real UR,
-clipped at the URDF effort limits) plus gravity feed-forward on the actuation port. The
-sponge is a compliant hydroelastic box (soft, ~3e3 Pa, friction ~0.25) against rigid
-hydroelastic surfaces; a single box in point contact chatters and stiffer sponges chattered
-with FDCC in a prototype.
+Physics: a discrete ``MultibodyPlant`` (2 ms, hydroelastic with point-contact fallback,
+contact approximation "lagged" by default, see ``StationConfig``). Joint servos are the
+plant's implicit PD actuators (stiff gains like a real UR, clipped at the URDF effort
+limits) tracking ``[q_cmd, v_cmd]`` with ``v_cmd`` the finite difference of the command,
+plus gravity feed-forward (of the arm with the tool, and of the board) on the actuation
+port. The sponge is a compliant hydroelastic box (9 x 6 x 3 cm, 3e3 Pa, friction 0.25)
+against rigid hydroelastic surfaces: pressed 1 cm into the board it holds 6.8 N with no
+measurable ripple (a single box in point contact chatters; stiffer sponges chattered with
+FDCC in a prototype).
+
+Default layout (world, m): base_link at (0, 0, 1.70), z down; table top centre
+(0.15, 0, 0.75) with its straight edge along y at x = 0.65; board (0.40 x 0.30 x 0.018)
+top centre (0.38, 0.18, 0.768); T-slot profile (90 x 90 mm, 0.45 m along x) top centre
+(0.38, -0.20, 0.84), 45 deg chamfers on its top edges. Initial joints: TCP pointing down
+(tcp z = world -z, tcp x = world x) 5 cm above the board's centre, wrist_2 at -pi/2.
+The ports are documented in :func:`MakeWipingStation`.
 
 Frames (world W: z up, floor at z = 0):
   base_link B (z down), tool0 (flange), ft_sensor (sensor body, welded to tool0),
@@ -991,9 +1001,40 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
 def MakeWipingStation(config: StationConfig | None = None, *, meshcat=None):
     """The cell as a Diagram named ``"wiping_station"`` with the contract's exported ports.
 
-    Inputs ``joint_position_command`` [6] rad (required), ``operator_wrench`` [6] (f, tau)
-    world at the handle, ``board_displacement`` [3] m world (both zero when unconnected).
-    Outputs: see :class:`WipingStationHandles` ``outputs`` (same names).
+    .. pydrake_system::
+
+        name: wiping_station
+        input_ports:
+        - joint_position_command
+        - operator_wrench
+        - board_displacement
+        output_ports:
+        - joint_position_measured
+        - joint_velocity_measured
+        - pose_measured
+        - twist_measured
+        - wrench_measured
+        - contact_wrench
+        - handle_pose
+        - handle_twist
+        - tcp_pose_world
+        - board_pose
+        - query_object
+        - plant_state
+
+    Inputs: ``joint_position_command`` [6] rad (required); ``operator_wrench`` [6]
+    (f [N], tau [N m]) in world, applied on the tool at the handle origin;
+    ``board_displacement`` [3] m in world, offset of the board from its configured pose
+    (both zero when unconnected).
+    Outputs: joints [6] (rad, rad/s); ``pose_measured`` [7] (p [m], q_wxyz) and
+    ``twist_measured`` [6] (v [m/s], w [rad/s]) of the TCP in base_link by FK of the
+    measured joints; ``wrench_measured`` [6] (f [N], tau [N m]) F/T at the TCP in the TCP
+    frame, what environment and operator apply to the tool, gravity-compensated, noise and
+    bias added, sampled every time_step (one-step lag); ``contact_wrench`` [6] ground-truth
+    sponge-surface wrench at the TCP in the TCP frame; ``handle_pose`` [7], ``handle_twist``
+    [6], ``tcp_pose_world`` [7], ``board_pose`` [7] (top-face centre) ground truth in
+    world; ``query_object`` (SceneGraph) and ``plant_state`` (full plant state).
+    Quaternion signs are continuous around the initial orientation (see ArmMeasurements).
     """
     from pydrake.systems.framework import DiagramBuilder
 

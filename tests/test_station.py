@@ -294,9 +294,10 @@ def test_config_loads_from_yaml():
 
 
 def test_pose_quaternion_is_continuous_with_the_tool_pointing_down(config):
-    # pointing down the TCP quaternion has w ~ 0: a "w >= 0" sign rule would flip it. Turn
-    # wrist_1 and wrist_3 through the initial pose in small steps; successive quaternions
-    # must stay in one hemisphere and each must give the plant's rotation.
+    # in world the TCP pointing down has a quaternion with w ~ 0: a "w >= 0" sign rule would
+    # flip it whenever w crosses 0. Tilt wrist_2 through the initial pose in small steps:
+    # successive quaternions must stay in one hemisphere (w does cross 0) and each must give
+    # the plant's rotation.
     diagram = st.MakeWipingStation(config)
     context = diagram.CreateDefaultContext()
     plant = diagram.GetSubsystemByName("plant")
@@ -304,14 +305,62 @@ def test_pose_quaternion_is_continuous_with_the_tool_pointing_down(config):
     arm = plant.GetModelInstanceByName("ur5e")
     q0 = np.asarray(config.initial_joint_positions)
     previous = None
+    w_world = []
     for s in np.linspace(-0.3, 0.3, 61):
-        q = q0 + np.array([0.0, 0.0, 0.0, s, 0.0, -s])
+        q = q0 + np.array([0.0, 0.0, 0.0, 0.0, s, 0.0])
         plant.SetPositions(plant_context, arm, q)
         quat = diagram.GetOutputPort("pose_measured").Eval(context)[3:]
         X_BT = plant.CalcRelativeTransform(plant_context, plant.GetFrameByName("base_link"),
                                            plant.GetFrameByName("tcp"))
         np.testing.assert_allclose(_quat_to_R(quat), X_BT.rotation().matrix(), atol=1e-9)
         world = diagram.GetOutputPort("tcp_pose_world").Eval(context)[3:]
+        X_WT = plant.CalcRelativeTransform(plant_context, plant.world_frame(),
+                                           plant.GetFrameByName("tcp"))
+        np.testing.assert_allclose(_quat_to_R(world), X_WT.rotation().matrix(), atol=1e-9)
+        w_world.append(world[0])
         if previous is not None:
             assert quat @ previous[0] > 0.99 and world @ previous[1] > 0.99
         previous = (quat, world)
+    assert min(w_world) < 0.0 < max(w_world)
+
+
+def test_surface_faces_are_where_the_frames_say(config):
+    # signed distances from SceneGraph: a point 2 mm out of each face along its normal is
+    # 2 mm from the surface model, a point 2 mm in is inside; the T-slot chamfer is at 45 deg
+    from pydrake.systems.framework import DiagramBuilder
+
+    builder = DiagramBuilder()
+    handles = st.AddWipingStation(builder, config)
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant = handles.plant
+    query = handles.scene_graph.get_query_output_port().Eval(
+        handles.scene_graph.GetMyContextFromRoot(context))
+    inspector = query.inspector()
+    plant_context = plant.GetMyContextFromRoot(context)
+
+    def distance(p_W, instance):
+        ids = {g for b in plant.GetBodyIndices(instance)
+               for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))}
+        return min(r.distance for r in query.ComputeSignedDistanceToPoint(p_W)
+                   if r.id_G in ids)
+
+    faces = [("board", handles.board, st.surface_top_frame(config, "board")),
+             ("table", handles.table, plant.GetFrameByName("edge", handles.table)
+              .CalcPoseInWorld(plant_context)),
+             ("tslot", handles.tslot, st.surface_top_frame(config, "tslot"))]
+    for tag in ("p", "n"):
+        X = plant.GetFrameByName(f"chamfer_{tag}_center", handles.tslot).CalcPoseInWorld(
+            plant_context)
+        assert abs(X.rotation().matrix()[2, 2] - math.cos(math.pi / 4)) < 1e-9
+        faces.append((f"chamfer_{tag}", handles.tslot, X))
+    for name, instance, X in faces:
+        n = X.rotation().matrix()[:, 2]
+        p = X.translation()
+        if name == "tslot":
+            p = p + [0.0, 0.02, 0.0]  # the top face's centre line is a slot opening
+        if name == "table":
+            p = p + [-0.05, 0.0, 0.0]  # 5 cm in from the edge
+        assert distance(p + 0.002 * n, instance) == pytest.approx(0.002, abs=1e-6), name
+        assert distance(p - 0.002 * n, instance) < 0.0, name
+    del inspector
