@@ -108,7 +108,6 @@ from drake_vic.config_util import (
     require_nonnegative,
     require_positive,
 )
-from drake_vic.pose_math import pose_error
 
 __all__ = [
     "FDCC",
@@ -118,6 +117,7 @@ __all__ = [
     "WrenchConditioner",
     "deadband_wrench",
     "rotation_to_quat",
+    "tcp_errors",
 ]
 
 _TWO_PI = 2.0 * math.pi
@@ -197,6 +197,11 @@ def rotation_to_quat(R: np.ndarray) -> np.ndarray:
     Shepperd's method (largest of ``w, x, y, z`` first), so it is accurate near
     ``w = 0`` (the tool pointing down). The sign is chosen with ``w >= 0``.
     """
+    return np.array(_rotation_to_quat(R))
+
+
+def _rotation_to_quat(R: np.ndarray) -> tuple[float, float, float, float]:
+    """:func:`rotation_to_quat` as four floats."""
     m00, m01, m02 = float(R[0, 0]), float(R[0, 1]), float(R[0, 2])
     m10, m11, m12 = float(R[1, 0]), float(R[1, 1]), float(R[1, 2])
     m20, m21, m22 = float(R[2, 0]), float(R[2, 1]), float(R[2, 2])
@@ -216,7 +221,39 @@ def rotation_to_quat(R: np.ndarray) -> np.ndarray:
     n = math.sqrt(w * w + x * x + y * y + z * z)
     if w < 0.0:
         n = -n
-    return np.array([w / n, x / n, y / n, z / n])
+    return w / n, x / n, y / n, z / n
+
+
+def tcp_errors(pose_desired: np.ndarray, p_BT: np.ndarray, R_BT: np.ndarray,
+               twist_desired: np.ndarray, twist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(x_tilde, dx_tilde/dt)`` in the TCP frame, shapes (6,), (6,).
+
+    The same maths as ``pose_math.pose_error_tcp`` and ``twist_error_tcp``
+    (eq:impedancemodel's error: ``p_des - p`` and ``Log(q_des * conj(q))`` with
+    ``w >= 0``, then ``R_BT^T``; rotational rate ``R_BT^T (w_des - w) / 2``), written in
+    scalars from the measured ``R_BT`` to stay cheap per cycle. ``pose_desired`` must
+    carry a unit quaternion; ``twist_desired``, ``twist`` are base-frame ``(v, w)``.
+    """
+    qw, qx, qy, qz = _rotation_to_quat(R_BT)
+    aw, ax, ay, az = (float(pose_desired[3]), float(pose_desired[4]), float(pose_desired[5]),
+                      float(pose_desired[6]))
+    # q_err = q_des * conj(q)
+    w = aw * qw + ax * qx + ay * qy + az * qz
+    x = -aw * qx + ax * qw - ay * qz + az * qy
+    y = -aw * qy + ax * qz + ay * qw - az * qx
+    z = -aw * qz - ax * qy + ay * qx + az * qw
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    n = math.sqrt(x * x + y * y + z * z)
+    s = math.atan2(n, w) / n if n > 1e-12 else (1.0 / w if w > 1e-12 else 0.0)
+    E = np.array([[pose_desired[0] - p_BT[0], pose_desired[1] - p_BT[1],
+                   pose_desired[2] - p_BT[2]], [s * x, s * y, s * z]])
+    dV = (twist_desired - twist).reshape(2, 3)
+    # Row vectors times R_BT: each row r becomes R_BT^T r.
+    x_err = (E @ R_BT).reshape(6)
+    dx_err = (dV @ R_BT).reshape(6)
+    dx_err[3:] *= 0.5
+    return x_err, dx_err
 
 
 def _deadband_norm(r: float, d: float) -> float:
@@ -372,6 +409,16 @@ def _has_moving_inboard_joint(plant, body) -> bool:
 # The FDCC core: one control cycle over an explicit state vector
 # --------------------------------------------------------------------------------------
 
+try:  # numpy's LAPACK gesv without the wrapper's checks (~2 us instead of ~9 us)
+    from numpy.linalg import _umath_linalg
+
+    def _solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return _umath_linalg.solve1(A, b)
+
+    _solve(np.eye(2), np.ones(2))
+except (ImportError, AttributeError, TypeError):  # pragma: no cover - other numpy
+    _solve = np.linalg.solve
+
 # State layout (one vector, so the LeafSystem keeps it as discrete state).
 Q_V = slice(0, 6)  # virtual joint positions, rad
 V_V = slice(6, 12)  # virtual joint velocities, rad/s
@@ -414,11 +461,7 @@ class FDCCCore:
         self._step = float(config.max_command_step)
         self._track = float(config.max_tracking_error)
         self._scale = float(config.error_scale)
-        self._f_B = np.empty(6)
-        self._pose = np.empty(7)
         self._pd = np.empty(7)
-        self._e = np.empty(6)
-        self._de = np.empty(6)
 
     def initial_state(self, q_measured: np.ndarray | None = None) -> np.ndarray:
         """A state vector; initialised at ``q_measured`` (virtual arm there, still)."""
@@ -471,22 +514,10 @@ class FDCCCore:
         arm.set_positions(q_measured)
         p_BT, R_BT = arm.tcp_pose()
         twist = arm.jacobian() @ v_measured
-        pose = self._pose
-        pose[:3] = p_BT
-        pose[3:] = rotation_to_quat(R_BT)
         pd = self._pd
         pd[:] = pose_desired
         pd[3:] /= math.sqrt(qn)
-        # x~ and dx~/dt in the TCP frame, as pose_math.pose_error_tcp / twist_error_tcp
-        # (eq:impedancemodel's error), reusing R_BT instead of rebuilding it twice.
-        e_B = pose_error(pd, pose)
-        R_TB = R_BT.T
-        e = self._e
-        e[:3] = R_TB @ e_B[:3]
-        e[3:] = R_TB @ e_B[3:]
-        de = self._de
-        de[:3] = R_TB @ (twist_desired[:3] - twist[:3])
-        de[3:] = 0.5 * (R_TB @ (twist_desired[3:] - twist[3:]))
+        e, de = tcp_errors(pd, p_BT, R_BT, twist_desired, twist)
         w_imp = np.maximum(stiffness, 0.0) * e + np.maximum(damping, 0.0) * de
         xn[W_CMD] = w_imp
 
@@ -507,9 +538,7 @@ class FDCCCore:
         if self._scale != 1.0:
             f_T *= self._scale
         xn[W_NET] = f_T
-        f_B = self._f_B
-        f_B[:3] = R_BT @ f_T[:3]
-        f_B[3:] = R_BT @ f_T[3:]
+        f_B = (f_T.reshape(2, 3) @ R_BT.T).reshape(6)  # (R_BT f, R_BT tau)
 
         # Virtual forward dynamics, semi-implicit Euler over the sub-steps.
         q = xn[Q_V]
@@ -519,7 +548,7 @@ class FDCCCore:
         for _ in range(self._n):
             arm.set_positions(q)
             J = arm.jacobian()
-            qdd = np.linalg.solve(arm.mass_matrix(), J.T @ f_B)  # q_ddot = H_v^-1 J^T f
+            qdd = _solve(arm.mass_matrix(), J.T @ f_B)  # q_ddot = H_v^-1 J^T f_net
             v = np.minimum(np.maximum(self._damp * (v + h_sub * qdd), -vmax), vmax)
             q = q + h_sub * v
             # Position limits (FZI applyJointLimits): stop the joint at its limit.

@@ -34,8 +34,14 @@ from drake_vic.fdcc import (
     WrenchConditioner,
     deadband_wrench,
     rotation_to_quat,
+    tcp_errors,
 )
-from drake_vic.pose_math import quat_multiply, quat_to_rotation
+from drake_vic.pose_math import (
+    pose_error_tcp,
+    quat_multiply,
+    quat_to_rotation,
+    twist_error_tcp,
+)
 
 CFG = FDCCConfig()
 LOWER = np.array(CFG.joint_position_lower)
@@ -105,6 +111,23 @@ def test_rotation_to_quat_matches_drake():
         assert abs(abs(np.dot(q, q_ref)) - 1.0) < 1e-12
         np.testing.assert_allclose(quat_to_rotation(q), R.matrix(), atol=1e-12)
         assert q[0] >= 0.0
+
+
+def test_tcp_errors_match_pose_math():
+    rng = np.random.default_rng(5)
+    for k in range(200):
+        R = RotationMatrix(RollPitchYaw(rng.uniform(-3, 3, 3))).matrix()
+        p = rng.normal(size=3)
+        q = rotation_to_quat(R)
+        pd = np.empty(7)
+        pd[:3] = p + rng.normal(scale=0.1, size=3)
+        qd = rng.normal(size=4) if k % 3 else q + 1e-9 * rng.normal(size=4)
+        pd[3:] = qd / np.linalg.norm(qd) * (-1 if k % 2 else 1)  # both signs
+        tw_d, tw = rng.normal(size=6), rng.normal(size=6)
+        e, de = tcp_errors(pd, p, R, tw_d, tw)
+        pose = np.concatenate([p, q])
+        np.testing.assert_allclose(e, pose_error_tcp(pd, pose), atol=1e-12)
+        np.testing.assert_allclose(de, twist_error_tcp(tw_d, tw, pose), atol=1e-12)
 
 
 def test_deadband_by_hand():
