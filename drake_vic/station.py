@@ -355,7 +355,7 @@ def _systems():
     from pydrake.math import RigidTransform
     from pydrake.multibody.math import SpatialForce, SpatialVelocity
     from pydrake.multibody.plant import ContactResults, ExternallyAppliedSpatialForce
-    from pydrake.systems.framework import BasicVector, LeafSystem
+    from pydrake.systems.framework import LeafSystem
 
     class ArmMeasurements(LeafSystem):
         """What a UR controller reports: joints, and the TCP pose/twist by FK of the joints.
@@ -697,7 +697,6 @@ def _systems():
             """Board top-face pose in world."""
             output.SetFromVector(self._pose7(self._poses_input.Eval(context)[self._board]))
 
-    del BasicVector
     return {"ArmMeasurements": ArmMeasurements, "FTSensor": FTSensor,
                 "ContactWrench": ContactWrench, "OperatorWrench": OperatorWrench,
                 "BoardReference": BoardReference, "GroundTruthPoses": GroundTruthPoses}
@@ -792,8 +791,8 @@ def _override_proximity(scene_graph, plant, geometry_ids, *, modulus=None, hc=No
 def AddWipingStation(builder, config: StationConfig | None = None, *,
                      meshcat=None) -> WipingStationHandles:
     """Adds the simulated cell to ``builder`` and returns its handles (nothing exported)."""
-    from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
-    from pydrake.math import RigidTransform, RotationMatrix
+    from pydrake.geometry import CollisionFilterDeclaration
+    from pydrake.math import RigidTransform
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import (
         AddMultibodyPlant,
@@ -803,7 +802,6 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     from pydrake.systems.controllers import InverseDynamics
     from pydrake.systems.primitives import (
         ConstantVectorSource,
-        Demultiplexer,
         MatrixGain,
         Multiplexer,
         StateInterpolatorWithDiscreteDerivative,
@@ -882,7 +880,6 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     filters.Apply(CollisionFilterDeclaration().ExcludeBetween(body_set(board),
                                                               body_set(table, tslot)))
     filters.Apply(CollisionFilterDeclaration().ExcludeBetween(body_set(table), body_set(tslot)))
-    del GeometrySet
 
     # joint position servos: command -> desired state [q_cmd, v_cmd]
     if config.servo_velocity_from_command:
@@ -964,7 +961,6 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
 
         AddDefaultVisualization(builder, meshcat=meshcat)
 
-    del RotationMatrix, Demultiplexer
     inputs = {
         "joint_position_command": command_input,
         "operator_wrench": operator.get_input_port(),

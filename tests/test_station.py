@@ -44,8 +44,11 @@ def _run(config, q_command, *, duration, operator_wrench=None, board_displacemen
         source = builder.AddSystem(ConstantVectorSource(np.asarray(q_command)))
     else:
         t0, t1 = ramp
-        traj = PiecewisePolynomial.FirstOrderHold(
-            [0.0, t0, t1, t1 + 100.0], np.array([q_start, q_start, q_command, q_command]).T)
+        times = [0.0, t0, t1, t1 + 100.0]
+        knots = [q_start, q_start, q_command, q_command]
+        if t0 == 0.0:
+            times, knots = times[1:], knots[1:]
+        traj = PiecewisePolynomial.FirstOrderHold(times, np.array(knots).T)
         source = builder.AddSystem(TrajectorySource(traj))
     builder.Connect(source.get_output_port(), handles.inputs["joint_position_command"])
     if operator_wrench is not None:
@@ -364,3 +367,18 @@ def test_surface_faces_are_where_the_frames_say(config):
         assert distance(p + 0.002 * n, instance) == pytest.approx(0.002, abs=1e-6), name
         assert distance(p - 0.002 * n, instance) < 0.0, name
     del inspector
+
+
+@pytest.mark.parametrize("from_command", [True, False])
+def test_servo_lag_on_a_joint_ramp(from_command):
+    # shoulder_pan ramps at 0.2 rad/s in free space. With v_cmd = 0 the PD servo must lag
+    # by kd * v / kp (the damping torque balanced by the stiffness); with v_cmd from the
+    # command's finite difference that lag is gone. Both add one step of the discrete plant
+    # (its state at t comes from the command sampled at t - dt): v * dt.
+    cfg = StationConfig(servo_velocity_from_command=from_command)
+    q0 = np.asarray(cfg.initial_joint_positions)
+    q1 = q0 + np.array([0.2, 0, 0, 0, 0, 0])
+    t, logs, _, _ = _run(cfg, q1, duration=0.9, ramp=(0.0, 1.0))
+    lag = (q0[0] + 0.2 * t[-1]) - logs["joint_position_measured"][0, -1]
+    expected = 0.2 * DT + (0.0 if from_command else cfg.servo_kd[0] * 0.2 / cfg.servo_kp[0])
+    assert lag == pytest.approx(expected, abs=1e-4)
