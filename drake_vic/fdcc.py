@@ -72,9 +72,11 @@ Wrench conditioning (a real cell needs it; design notes, prototype: a 0.3 N bias
    real sensor is zeroed);
 2. *low-pass*: first-order filter ``y += alpha (u - y)``, ``alpha = 1 - exp(-2 pi f_c dt)``,
    cutoff ``wrench_lowpass_cutoff`` = 60 Hz (0.2 N white noise at 500 Hz -> 0.12 N per
-   axis). A lower cutoff adds phase lag inside the contact loop: 30 Hz made the sponge
-   contact ripple larger, 10 Hz larger still; without the filter the deadband alone let
-   a K_min robot drift 3.4 mm in 30 s against 0.1 mm with it (station, 0.2 N noise);
+   axis). A lower cutoff adds phase lag inside the contact loop (with FZI's 1 kg m^2 end
+   inertia the sponge contact force ripple was 0.29 N std at 10 Hz, 0.26 N at 30 Hz,
+   0.18 N unfiltered; with 0.05 kg m^2, 0.013 N at 60 Hz); without the filter the
+   deadband alone let a K_min robot drift 3.4 mm in 30 s against 0.1 mm with it
+   (station, 0.2 N noise);
 3. *deadband* on the norms of the force and of the torque, in a continuous form that
    fades out quickly: ``|out| = 0`` for ``|u| <= d``, else ``|u| - d^2/|u|`` (a 5 N
    contact reads 4.95 N with ``d`` = 0.5 N, a 10 N push 9.975 N).
@@ -115,6 +117,7 @@ __all__ = [
     "FDCCCore",
     "VirtualArm",
     "WrenchConditioner",
+    "benchmark",
     "deadband_wrench",
     "rotation_to_quat",
     "tcp_errors",
@@ -699,3 +702,71 @@ class FDCC(LeafSystem):
         )
         discrete_state.set_value(self._state, xn)
 
+
+
+# --------------------------------------------------------------------------------------
+# Micro-benchmark
+# --------------------------------------------------------------------------------------
+
+
+def benchmark(cycles: int = 3000, seed: int = 0) -> dict[str, float]:
+    """Time one FDCC control cycle on a moving target with noisy F/T readings.
+
+    The measured joints follow the command (an ideal servo), so every cycle runs the
+    whole path (FK, Jacobians, mass matrix, solve, limits). Returns medians and 99th
+    percentiles in microseconds of :meth:`FDCCCore.step` (``core_*``) and of the system's
+    periodic update through Drake (``system_*``, ``EvalUniquePeriodicDiscreteUpdate``
+    with the inputs fixed).
+    """
+    import time
+
+    rng = np.random.default_rng(seed)
+    system = FDCC()
+    core = system.core
+    q0 = np.array([0.0, -1.9, 1.9, -math.pi / 2, -math.pi / 2, 0.0])
+    core.arm.set_positions(q0)
+    p0, R0 = core.arm.tcp_pose()
+    stiffness = np.array([600.0, 600.0, 600.0, 60.0, 60.0, 70.0])
+    damping = 2.0 * 0.707 * np.sqrt(stiffness)
+    x = core.initial_state(q0)
+    q, v = q0.copy(), np.zeros(6)
+    core_times = []
+    for i in range(cycles):
+        t = i * core.time_step
+        pose_desired = np.empty(7)
+        pose_desired[:3] = p0 + 0.03 * np.array([math.sin(2 * math.pi * t / 4),
+                                                 math.cos(2 * math.pi * t / 3) - 1.0, 0.0])
+        pose_desired[3:] = rotation_to_quat(R0)
+        wrench = 0.2 * rng.standard_normal(6)
+        start = time.perf_counter()
+        x = core.step(x, pose_desired, np.zeros(6), stiffness, damping, wrench, q, v)
+        core_times.append(time.perf_counter() - start)
+        v = (x[Q_CMD] - q) / core.time_step
+        q = x[Q_CMD].copy()
+
+    context = system.CreateDefaultContext()
+    values = {"pose_desired": pose_desired, "twist_desired": np.zeros(6),
+              "stiffness": stiffness, "damping": damping, "wrench_measured": wrench,
+              "joint_position_measured": q, "joint_velocity_measured": v}
+    for name, value in values.items():
+        system.GetInputPort(name).FixValue(context, value)
+    context.SetDiscreteState(x)
+    system_times = []
+    for _ in range(min(cycles, 2000)):
+        start = time.perf_counter()
+        update = system.EvalUniquePeriodicDiscreteUpdate(context)
+        context.SetDiscreteState(update)
+        system_times.append(time.perf_counter() - start)
+
+    out = {}
+    warm = cycles // 10
+    for key, samples in (("core", core_times[warm:]), ("system", system_times[warm:])):
+        us = np.array(samples) * 1e6
+        out[f"{key}_median_us"] = float(np.median(us))
+        out[f"{key}_p99_us"] = float(np.percentile(us, 99))
+    return out
+
+
+if __name__ == "__main__":
+    for name, value in benchmark().items():
+        print(f"{name:18s} {value:8.1f}")

@@ -383,6 +383,40 @@ def test_ports_exact():
     assert outs["input_fault"] == 1 and outs["wrench_conditioned"] == 6
 
 
+def test_given_plant_is_used_read_only_and_checked(arm):
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from drake_vic.paths import model_path
+
+    plant = MultibodyPlant(0.0)
+    Parser(plant).AddModels(str(model_path("ur5e.urdf")))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link"))
+    plant.Finalize()
+    mass_before = plant.GetBodyByName("upper_arm_link").default_mass()
+    dut = FDCC(plant)
+    dut.arm.set_positions(Q_START)
+    arm.set_positions(Q_START)
+    np.testing.assert_allclose(dut.arm.mass_matrix(), arm.mass_matrix(), atol=1e-12)
+    assert plant.GetBodyByName("upper_arm_link").default_mass() == mass_before  # untouched
+    with pytest.raises(ValueError, match="finalized"):
+        FDCC(MultibodyPlant(0.0))
+    bigger = MultibodyPlant(0.0)
+    Parser(bigger).AddModels(str(model_path("ur5e.urdf")))
+    bigger.Finalize()  # base_link floating: 12 velocities
+    with pytest.raises(ValueError, match="6 positions"):
+        FDCC(bigger)
+
+
+def test_benchmark_runs():
+    from drake_vic.fdcc import benchmark
+
+    out = benchmark(cycles=60)
+    assert set(out) == {"core_median_us", "core_p99_us", "system_median_us",
+                        "system_p99_us"}
+    assert all(np.isfinite(v) and v > 0 for v in out.values())
+
+
 def test_system_matches_core_stepped_by_hand(arm):
     dut, ctx, inp = _fixed_system(arm, tare_duration=0.02)
     sim = Simulator(dut, ctx)
