@@ -139,7 +139,8 @@ class StationConfig:
         default_factory=lambda: [400.0, 400.0, 200.0, 20.0, 20.0, 10.0]
     )  # [N m s/rad]
     # desired joint velocity fed to the servos: finite difference of the command (True)
-    # or zero (False); see the module report for the measured tracking of both
+    # or zero (False). Measured, TCP following a 5 cm / 2 s sine pressed on the board:
+    # max TCP error 0.76 mm (True) vs 4.8 mm (False)
     servo_velocity_from_command: bool = True
     # sponge (dish sponge): compliant hydroelastic box 9 x 6 x 3 cm
     sponge_hydroelastic_modulus: float = 3.0e3  # [Pa]
@@ -147,7 +148,9 @@ class StationConfig:
     sponge_relaxation_time: float = 0.01  # [s] linear dissipation, used by "sap" only
     friction: float = 0.25  # [-] Coulomb, sponge and all surfaces (combined = this value)
     # surfaces: centre of the top face, z up
-    table_top_position: list[float] = field(default_factory=lambda: [0.15, 0.0, 0.75])  # [m] edge at x = 0.65
+    table_top_position: list[float] = field(
+        default_factory=lambda: [0.15, 0.0, 0.75]
+    )  # [m] 1.0 x 1.2 m top, straight edge along y at x = 0.65
     table_rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # [rad]
     board_top_position: list[float] = field(
         default_factory=lambda: [0.38, 0.18, 0.768]
@@ -169,7 +172,7 @@ class StationConfig:
     def validate(self) -> None:
         require_in_range("time_step", self.time_step, 1e-4, 0.05)
         if self.discrete_contact_approximation not in ("sap", "lagged", "similar"):
-            # (tamsi ignores the PD actuators: the servos would be off)
+            # (tamsi: the plant's PD servos are supported by the SAP-based ones only)
             raise ConfigError(f"discrete_contact_approximation = "
                               f"{self.discrete_contact_approximation!r}: expected one of "
                               "'sap', 'lagged', 'similar'")
@@ -372,13 +375,13 @@ def _systems():
             - twist_measured
 
         ``arm_state`` [12] (q [rad], v [rad/s]) of the six arm joints. Outputs: joints [6]
-        (rad, rad/s); ``pose_measured`` [7] TCP in base_link (p [m], q_wxyz, w >= 0);
+        (rad, rad/s); ``pose_measured`` [7] TCP in base_link (p [m], q_wxyz);
         ``twist_measured`` [6] TCP twist in base_link (v [m/s], w [rad/s]). The quaternion
         sign is the hemisphere of the TCP orientation at the initial joints, so it is
-        continuous for any orientation within 180 deg of it (pointing down, w ~ 0, a
-        ``w >= 0`` rule would flip it at every tick). Direct
-        feedthrough of the plant's (discrete) state: no lag, as the robot reports its
-        joints at the same tick. The last FK is memoised (a non-semantic cache).
+        continuous for any orientation within 180 deg of it (a ``w >= 0`` rule flips it
+        wherever w crosses 0). Direct feedthrough of the plant's (discrete) state: no lag,
+        as the robot reports its joints at the same tick. The last FK is memoised (a
+        non-semantic cache).
         """
 
         def __init__(self, quat_reference):
