@@ -97,6 +97,16 @@ def test_config_rejects_out_of_range(field, value):
         FDCC(config=cfg)
 
 
+def test_config_loads_from_yaml():
+    from drake_vic.config_util import load_config
+
+    cfg = load_config(FDCCConfig, data="end_mass: 2.0\nsubsteps: 2\n"
+                      "tcp_offset_xyz: [0.0, 0.0, 0.2]\n")
+    assert cfg.end_mass == 2.0 and cfg.substeps == 2 and cfg.tcp_offset_xyz == [0, 0, 0.2]
+    with pytest.raises(ConfigError, match="velocity_damping"):
+        load_config(FDCCConfig, data="velocity_damping: 2.0\n")
+
+
 # ---------------------------------------------------------------- Drake-free pieces
 
 
@@ -284,6 +294,23 @@ def test_core_one_step_by_hand(arm):
     # The TCP starts moving along +x (the direction of the force).
     dp = J[:3] @ (x1[Q_CMD] - Q_START)
     assert dp[0] > 0 and abs(dp[1]) < 0.1 * dp[0] and abs(dp[2]) < 0.1 * dp[0]
+
+
+def test_core_substeps_by_hand(arm):
+    """Two sub-steps of h = dt/2 with damping c = 0.99^(1/2) each: v1 = c h a,
+    v2 = c (v1 + h a), q2 = q0 + h (v1 + v2) (a = H^-1 J^T f nearly constant over 2 ms)."""
+    cfg = FDCCConfig(tare_duration=0.0, deadband_force=0.0, deadband_torque=0.0, substeps=2)
+    core = FDCCCore(arm, cfg, DT)
+    inp = _inputs(arm, Q_START, dp=(0.0, 0.01, 0.0), D=np.zeros(6))
+    x1 = core.step(core.initial_state(Q_START), **inp)
+    arm.set_positions(Q_START)
+    J = arm.jacobian()
+    a = np.linalg.solve(arm.mass_matrix(), J.T @ np.array([0.0, 6.0, 0.0, 0.0, 0.0, 0.0]))
+    h, c = DT / 2, math.sqrt(0.99)
+    v1 = c * h * a
+    v2 = c * (v1 + h * a)
+    np.testing.assert_allclose(x1[V_V], v2, rtol=1e-4)
+    np.testing.assert_allclose(x1[Q_CMD] - Q_START, h * (v1 + v2), rtol=1e-4)
 
 
 def test_core_tare_holds_then_removes_bias(arm):
