@@ -47,6 +47,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress bar")
 
     sub.add_parser("scenarios", help="list the shipped scenarios")
+
+    bench = sub.add_parser("bench", help="measure real-time factor, per-system update times, "
+                           "OSQP time and memory")
+    bench.add_argument("--json", type=Path, default=None, help="write the figures as JSON")
+    bench.add_argument("--quick", action="store_true", help="short runs (a smoke test)")
     return parser
 
 
@@ -129,6 +134,11 @@ def main(argv: list[str] | None = None) -> int:
         return _cmd_scenarios()
     if args.command == "run":
         return _cmd_run(args)
+    if args.command == "bench":
+        from drake_vic.bench import main as bench_main
+
+        return bench_main((["--json", str(args.json)] if args.json else [])
+                          + (["--quick"] if args.quick else []))
     parser.error(f"unknown command {args.command}")
     return EXIT_BAD_INPUT
 

@@ -1,0 +1,276 @@
+"""``drake-vic bench``: where the time goes, measured in one process and one run so that
+ratios hold on a noisy, shared machine.
+
+Figures:
+
+* real-time factor (simulated s per wall s) of the closed loop on a fixed 30 s
+  teach-then-run scenario, of the same station with the same contact and a constant joint
+  command instead of the controller (the physics alone), and their ratio;
+* per control cycle, each of the five systems' update time and the whole stack's (the sum
+  of the five in the same cycle), median and 99th percentile, measured inside the loop;
+* OSQP's update + solve time per cycle, median and 99th percentile;
+* peak resident memory, and memory growth and wall time as the simulated duration doubles
+  and as the number of DMP kernels grows.
+
+The timers wrap the systems' ``_update`` callbacks (and ``TankQPCore._osqp_solve``) only
+for the duration of a measurement, with ``time.perf_counter``; they add ~1 us per call.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import platform
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["run_benchmark", "bench_scenario", "UpdateTimers", "main"]
+
+SYSTEMS = {
+    "PeriodicDMP": ("drake_vic.periodic_dmp", "PeriodicDMP"),
+    "AFO": ("drake_vic.frequency_oscillator", "AFO"),
+    "AutonomyRegulator": ("drake_vic.autonomy", "AutonomyRegulator"),
+    "TankQP": ("drake_vic.energy_tank", "TankQP"),
+    "FDCC": ("drake_vic.fdcc", "FDCC"),
+}
+
+
+def _class(module: str, name: str):
+    import importlib
+
+    return getattr(importlib.import_module(module), name)
+
+
+class UpdateTimers(contextlib.AbstractContextManager):
+    """Times every call of the five systems' ``_update`` and of the OSQP solve."""
+
+    def __init__(self):
+        self.times: dict[str, list[float]] = {name: [] for name in SYSTEMS}
+        self.times["OSQP"] = []
+        self._patches: list[tuple[type, str, object]] = []
+
+    def _wrap(self, cls, attr, key):
+        original = getattr(cls, attr)
+        sink = self.times[key]
+        clock = time.perf_counter
+
+        def timed(*args, **kwargs):
+            t0 = clock()
+            out = original(*args, **kwargs)
+            sink.append(clock() - t0)
+            return out
+
+        setattr(cls, attr, timed)
+        self._patches.append((cls, attr, original))
+
+    def __enter__(self):
+        for key, (module, name) in SYSTEMS.items():
+            self._wrap(_class(module, name), "_update", key)
+        self._wrap(_class("drake_vic.energy_tank", "TankQPCore"), "_osqp_solve", "OSQP")
+        return self
+
+    def __exit__(self, *exc):
+        for cls, attr, original in reversed(self._patches):
+            setattr(cls, attr, original)
+        self._patches.clear()
+        return False
+
+    def stats_us(self) -> dict[str, dict[str, float]]:
+        out = {}
+        n = min(len(v) for k, v in self.times.items() if k != "OSQP")
+        stack = np.zeros(n)
+        for key, values in self.times.items():
+            a = 1e6 * np.asarray(values)
+            out[key] = _percentiles(a)
+            if key != "OSQP":
+                stack += a[:n]
+        out["stack"] = _percentiles(stack)
+        return out
+
+
+def _percentiles(a: np.ndarray) -> dict[str, float]:
+    if a.size == 0:
+        return {"median": float("nan"), "p99": float("nan"), "count": 0}
+    return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)),
+            "count": int(a.size)}
+
+
+def bench_scenario(duration: float = 30.0, num_kernels: int | None = None):
+    """The fixed teach-then-run scenario: 2 s still, a line taught for 4 periods of 4 s
+    (after a 3 s approach), then the robot alone until ``duration``."""
+    from drake_vic.scenario import load_scenario
+
+    s = load_scenario("edge")
+    s.name = "bench"
+    s.standstill = 2.0
+    d = s.demonstrations[0]
+    d.cycles = 4
+    release = s.standstill + s.operator.approach_time + d.cycles * d.period
+    d.autonomous_duration = max(duration - release, 0.0)
+    if num_kernels is not None:
+        s.controller.dmp.num_kernels = num_kernels
+    return s
+
+
+def _rss_mb() -> float:
+    """Current resident memory (MB) from /proc, or the peak where /proc is missing."""
+    try:
+        pages = int(Path("/proc/self/statm").read_text().split()[1])
+        import os
+
+        return pages * os.sysconf("SC_PAGE_SIZE") / 1e6
+    except (OSError, ValueError):
+        return _peak_rss_mb()
+
+
+def _peak_rss_mb() -> float:
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / 1e6 if sys.platform == "darwin" else peak / 1e3
+
+
+def _closed_loop(scenario, duration):
+    from drake_vic.run import run_scenario
+
+    rss0 = _rss_mb()
+    t0 = time.perf_counter()
+    result = run_scenario(scenario, duration=duration)
+    wall = time.perf_counter() - t0
+    return result, wall, _rss_mb() - rss0
+
+
+def _physics_alone(scenario, duration: float) -> float:
+    """RTF of the station with the sponge pressed on the board by a constant command."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from drake_vic.station import MakeWipingStation, press_configuration
+
+    builder = DiagramBuilder()
+    station = builder.AddSystem(MakeWipingStation(scenario.station))
+    q_press = press_configuration(scenario.station, depth=0.01)
+    for name, value in (("joint_position_command", q_press), ("operator_wrench", np.zeros(6)),
+                        ("board_displacement", np.zeros(3))):
+        src = builder.AddSystem(ConstantVectorSource(np.asarray(value, float)))
+        builder.Connect(src.get_output_port(), station.GetInputPort(name))
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    sim.set_target_realtime_rate(0.0)
+    sim.Initialize()
+    t0 = time.perf_counter()
+    sim.AdvanceTo(duration)
+    return duration / (time.perf_counter() - t0)
+
+
+def run_benchmark(quick: bool = False, progress=print) -> dict:
+    """All the figures of the module docstring, as a JSON-ready dict."""
+    duration = 3.0 if quick else 30.0
+    sweep = [1.0, 2.0, 4.0] if quick else [10.0, 20.0, 40.0]
+    kernels = [25, 50, 100]
+    kernel_duration = 1.0 if quick else 10.0
+
+    scenario = bench_scenario(duration)
+    progress(f"closed loop, {duration:g} s ...")
+    with UpdateTimers() as timers:
+        result, wall, _ = _closed_loop(scenario, duration)
+    rtf_loop = duration / wall
+    progress(f"physics alone, {duration:g} s ...")
+    rtf_physics = _physics_alone(scenario, duration)
+    figures = {
+        "scenario": "bench (edge line: 2 s still, 3 s approach, 4 x 4 s taught, then alone)",
+        "simulated_s": duration,
+        "real_time_factor": {"closed_loop": rtf_loop, "physics_alone": rtf_physics,
+                             "ratio": rtf_loop / rtf_physics},
+        "update_us": timers.stats_us(),
+        "run_complete": result.complete,
+    }
+    rows = []
+    for d in sweep:
+        progress(f"duration sweep, {d:g} s ...")
+        _, w, mem = _closed_loop(bench_scenario(max(d, duration)), d)
+        rows.append({"simulated_s": d, "wall_s": w, "rss_growth_mb": mem})
+    figures["duration_sweep"] = rows
+    rows = []
+    for n in kernels:
+        progress(f"kernel sweep, N = {n} ...")
+        with UpdateTimers() as t:
+            _, w, mem = _closed_loop(bench_scenario(duration, num_kernels=n), kernel_duration)
+        rows.append({"num_kernels": n, "simulated_s": kernel_duration, "wall_s": w,
+                     "dmp_update_median_us": t.stats_us()["PeriodicDMP"]["median"]})
+    figures["kernel_sweep"] = rows
+    figures["peak_rss_mb"] = _peak_rss_mb()
+    figures["machine"] = _machine()
+    return figures
+
+
+def _machine() -> dict:
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    versions = {}
+    for pkg in ("drake", "numpy", "osqp", "drake-vic"):
+        try:
+            from importlib.metadata import version
+
+            versions[pkg] = version(pkg)
+        except Exception:
+            versions[pkg] = None
+    import os
+
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "versions": versions}
+
+
+def format_table(f: dict) -> str:
+    u = f["update_us"]
+    r = f["real_time_factor"]
+    lines = [
+        f"closed loop on {f['simulated_s']:g} s of '{f['scenario']}'",
+        f"{'real-time factor':<28s} closed loop {r['closed_loop']:.2f}   physics alone "
+        f"{r['physics_alone']:.2f}   ratio {r['ratio']:.2f}",
+        f"{'per-cycle update [us]':<28s} {'median':>8s} {'p99':>8s}",
+    ]
+    for key in list(SYSTEMS) + ["stack", "OSQP"]:
+        label = {"stack": "all five systems", "OSQP": "OSQP update+solve"}.get(key, key)
+        lines.append(f"  {label:<26s} {u[key]['median']:8.1f} {u[key]['p99']:8.1f}")
+    lines.append(f"{'duration sweep':<28s} {'sim s':>8s} {'wall s':>8s} {'RSS +MB':>8s}")
+    for row in f["duration_sweep"]:
+        lines.append(f"  {'':<26s} {row['simulated_s']:8.1f} {row['wall_s']:8.2f} "
+                     f"{row['rss_growth_mb']:8.1f}")
+    lines.append(f"{'DMP kernels':<28s} {'N':>8s} {'wall s':>8s} {'DMP us':>8s}")
+    for row in f["kernel_sweep"]:
+        lines.append(f"  {'':<26s} {row['num_kernels']:8d} {row['wall_s']:8.2f} "
+                     f"{row['dmp_update_median_us']:8.1f}")
+    lines.append(f"peak resident memory {f['peak_rss_mb']:.0f} MB; {f['machine']['cpu']}, "
+                 f"{f['machine']['cores']} cores; drake {f['machine']['versions']['drake']}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    p = argparse.ArgumentParser(prog="drake-vic bench", description=__doc__.splitlines()[0])
+    p.add_argument("--json", type=Path, default=None, help="write the figures as JSON")
+    p.add_argument("--quick", action="store_true", help="short runs (a smoke test)")
+    args = p.parse_args(argv)
+    figures = run_benchmark(quick=args.quick, progress=lambda m: print(m, file=sys.stderr))
+    print(format_table(figures))
+    if args.json:
+        args.json.write_text(json.dumps(figures, indent=2) + "\n")
+    return 0
+
+
+
+
+if __name__ == "__main__":
+    sys.exit(main())

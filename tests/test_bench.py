@@ -1,0 +1,29 @@
+"""``drake-vic bench --quick`` runs, prints every figure and writes every JSON key (its
+numbers are machine-dependent and are not asserted)."""
+
+import json
+import math
+import subprocess
+import sys
+
+
+def test_bench_quick(tmp_path):
+    out = tmp_path / "bench.json"
+    r = subprocess.run([sys.executable, "-m", "drake_vic", "bench", "--quick", "--json",
+                        str(out)], capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr
+    for label in ["real-time factor", "PeriodicDMP", "AFO", "AutonomyRegulator", "TankQP",
+                  "FDCC", "all five systems", "OSQP update+solve", "duration sweep",
+                  "DMP kernels", "peak resident memory"]:
+        assert label in r.stdout, label
+    f = json.loads(out.read_text())
+    assert set(f["real_time_factor"]) == {"closed_loop", "physics_alone", "ratio"}
+    for key in ["PeriodicDMP", "AFO", "AutonomyRegulator", "TankQP", "FDCC", "stack", "OSQP"]:
+        assert set(f["update_us"][key]) == {"median", "p99", "count"}
+        assert f["update_us"][key]["count"] > 0 and math.isfinite(f["update_us"][key]["median"])
+    # one update per system per 2 ms cycle over the closed-loop run
+    assert abs(f["update_us"]["FDCC"]["count"] - f["simulated_s"] / 0.002) <= 2
+    assert [row["simulated_s"] for row in f["duration_sweep"]] == [1.0, 2.0, 4.0]
+    assert [row["num_kernels"] for row in f["kernel_sweep"]] == [25, 50, 100]
+    assert f["peak_rss_mb"] > 0
+    assert f["machine"]["versions"]["drake"]
