@@ -19,7 +19,6 @@ for the duration of a measurement, with ``time.perf_counter``; they add ~1 us pe
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import json
 import platform
 import resource
