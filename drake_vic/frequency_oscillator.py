@@ -17,7 +17,8 @@ with the learning factor ``zeta`` gating every adaptation, and the corrections o
 
   where ``e_c = e`` (the paper's law, the default) or, with
   ``AFOConfig.normalize_coupling``, ``e_c = e / A`` with ``A`` the channel's running
-  amplitude (see :class:`AFOConfig`);
+  amplitude (see :class:`AFOConfig`); with ``AFOConfig.coupling_limit = c > 0`` the
+  coupling rate ``a e_c`` is clipped to ``[-c omega, c omega]`` (see below);
 * ``omega`` is clipped to ``[omega_min, omega_max]``, ``|alpha|, |beta|`` to
   ``amplitude_bound``; the DC term ``alpha0`` is never clipped and starts at the first
   sample;
@@ -45,6 +46,20 @@ frozen, so ``T_i`` and ``T_d`` are constant (the first sample still sets ``alpha
 is initialisation, not adaptation). ``zeta`` is clipped to ``[0, 1]``. A non-finite input
 holds the whole state.
 
+Approach transients (option ``coupling_limit``): before a demonstration the operator
+drags the tool to its start, a step of ~0.2 m in ~3 s. With ``eta = 1/s`` the DC term
+``alpha0`` lags that step by several cm, and once ``a |e_c| > omega`` the phase equation
+``dphi/dt = omega - a e_c sin(phi)`` has a fixed point: the phase stalls with
+``a e_c sin(phi) = omega`` and ``omega`` decays at the rate ``omega`` onto
+``omega_min``. From there the oscillator climbs back only slowly, and in the edge
+scenario (T = 4 s) it overshot to ``omega_max = pi = 2 x 2 pi / 4``, where the
+fundamental gives no mean frequency coupling and the channel stayed at ``T/2``. Clipping
+the coupling rate to ``c omega`` with ``c < 1`` keeps ``dphi/dt >= (1 - c) omega > 0``;
+for a clipped, lasting error the mean drift of ``omega`` is then only about
+``c^2 omega / 2``. The clip is inactive in the fitted regime (``a |e_c| <~ 0.1 rad/s^2``
+for mm residuals) but also bounds the adaptation speed of ``omega`` to ``c omega``
+rad/s^2, so small ``c`` slows the pull-in from a far initial frequency.
+
 Measured on this machine (the paper's law, ``a = 50``): a 5 cm, T = 4 s demonstration
 settles within 2 % in about 9 s; at 1-2 cm and T = 2.5 s it does not settle in 60 s. The
 option ``normalize_coupling`` settles every case of 1-5 cm x 2.5-7 s tried within 6-24 s.
@@ -62,6 +77,7 @@ from pydrake.systems.framework import LeafSystem
 from drake_vic.config_util import (
     ConfigError,
     require_in_range,
+    require_nonnegative,
     require_positive,
 )
 
@@ -109,6 +125,13 @@ class AFOConfig:
     selector_guard: bool = False
     guard_max_residual_ratio: float = 0.25  # [1]
     guard_time_constant: float = 2.0  # time constant of the mean squared AFO error [s]
+    # Option (0 = off, the paper's law; 0.05 settles the edge scenario's teaching, see the
+    # module docstring): bound the coupling rate |a e_c| of eq:oscillator
+    # to coupling_limit x omega. With a bound < 1 the phase always advances
+    # (dphi/dt >= (1 - coupling_limit) omega): a lasting error of one sign (the approach
+    # to the demonstration before alpha0 has followed it) can no longer stall the phase,
+    # which would make omega decay to omega_min at the rate omega.
+    coupling_limit: float = 0.0  # [1]
 
     def validate(self) -> None:
         """Raise ConfigError naming the first bad field."""
@@ -138,6 +161,7 @@ class AFOConfig:
         require_positive("normalize_min_amplitude", self.normalize_min_amplitude)
         require_positive("guard_max_residual_ratio", self.guard_max_residual_ratio)
         require_positive("guard_time_constant", self.guard_time_constant)
+        require_nonnegative("coupling_limit", self.coupling_limit)
 
 
 def variance_sigmoid(variance: np.ndarray, steepness: float, threshold: float) -> np.ndarray:
@@ -156,13 +180,16 @@ def select_period(
 
     periods, variances, residuals : arrays, shape (7,) (``T_i`` [s], ``Var{l_i}``, mean
     squared AFO error). With ``config.selector_guard`` the channels whose residual exceeds
-    ``guard_max_residual_ratio * Var{l_i}`` are left out (unless all would be).
+    ``guard_max_residual_ratio * Var{l_i}`` are left out, and a channel counts as fitted
+    only if it moves (weight ``>= 0.5``): otherwise a still channel whose oscillator fits
+    its noise would beat every moving one. If no moving channel fits, the paper's rule.
     """
     lbar = variance_sigmoid(variances, config.sigmoid_steepness, config.sigmoid_threshold)
     weights = lbar / lbar.max()
     score = periods * weights
     if config.selector_guard:
         fits = residuals <= config.guard_max_residual_ratio * variances
+        fits &= weights >= 0.5
         if fits.any():
             score = np.where(fits, score, -np.inf)
     k = int(np.argmax(score))
@@ -240,9 +267,13 @@ class AFOCore:
         if cfg.normalize_coupling:
             amp = np.sqrt(2.0 * x[self.variance])
             np.maximum(amp, cfg.normalize_min_amplitude, out=amp)
-            coupling = (zeta * cfg.a * cfg.normalize_reference_amplitude * dt) * (e / amp) * sin_phi
+            rate = (cfg.a * cfg.normalize_reference_amplitude) * (e / amp)
         else:
-            coupling = (zeta * cfg.a * dt) * e * sin_phi
+            rate = cfg.a * e
+        if cfg.coupling_limit > 0.0:
+            bound = cfg.coupling_limit * omega
+            np.clip(rate, -bound, bound, out=rate)
+        coupling = (zeta * dt) * rate * sin_phi
         learn = (zeta * cfg.eta * dt) * e
         # eq:oscillator, explicit Euler, right-hand sides at the old state
         x[self.phi] = np.mod(phi + omega * dt - coupling, TWO_PI)

@@ -188,6 +188,92 @@ def test_selector_guard_skips_unfitted_channel():
     # if no channel fits, the guard falls back to the paper's rule
     t_d, k, _ = select_period(periods, variances, np.ones(7), cfg)
     assert (t_d, k) == (8.0, 1)
+    # a still channel (weight 1/(1 + e^5) < 0.5) that "fits" its noise does not count as
+    # a fit: channels 0..2 unfitted, 3 fitted but still -> the paper's rule again
+    residuals = np.array([1.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0])
+    t_d, k, _ = select_period(periods, variances, residuals, cfg)
+    assert (t_d, k) == (8.0, 1)
+
+
+def test_coupling_limit_bounds_the_phase_and_frequency_step():
+    # one step from phi = pi/2 (sin = 1, cos = 0), alpha = beta = alpha0 = 0, omega = 1.5,
+    # with the sample l = 1 on every channel: e = 1, a e = 50 >> omega, so the coupling
+    # rate is the bound 0.05 * 1.5 = 0.075 rad/s^2 (the paper's law would use 50)
+    cfg = AFOConfig(coupling_limit=0.05)
+    core = AFOCore(cfg, DT)
+    x = core.initial_state()
+    x[core.i_started] = 1.0
+    x[core.phi] = math.pi / 2
+    x[core.omega] = 1.5
+    pose = np.array([1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
+    core.update(x, pose, 0.5)
+    rate = 0.5 * 0.05 * 1.5  # zeta x bound
+    np.testing.assert_allclose(x[core.phi][:3], math.pi / 2 + 1.5 * DT - rate * DT, rtol=1e-12)
+    np.testing.assert_allclose(x[core.omega][:3], 1.5 - rate * DT, rtol=1e-12)
+    # the same step without the option: rate zeta a e = 25
+    core = AFOCore(AFOConfig(), DT)
+    y = core.initial_state()
+    y[core.i_started] = 1.0
+    y[core.phi] = math.pi / 2
+    y[core.omega] = 1.5
+    core.update(y, pose, 0.5)
+    np.testing.assert_allclose(y[core.omega][:3], 1.5 - 25.0 * DT, rtol=1e-12)
+
+
+def _teaching(duration=22.0, period=4.0, seed=0):
+    """A teaching session like the edge scenario's, built by hand: 0-2 s standstill; 2-5 s
+    a smooth (half-cosine) approach step of (0.2, 0.2, 0.07) m; from 5 s a +-6 cm motion
+    along y of period ``period`` distorted like stick-slip at the turnarounds (a clipped
+    sinusoid, flat for ~1/5 of each half period, plus a 2nd harmonic); 0.1 mm position
+    noise and a still, slightly noisy orientation; zeta = 1 until 15 s, then a linear
+    ramp to 0 at 20 s."""
+    rng = np.random.default_rng(seed)
+    n = round(duration / DT)
+    t = np.arange(n) * DT
+    s = np.clip((t - 2.0) / 3.0, 0.0, 1.0)
+    blend = 0.5 - 0.5 * np.cos(math.pi * s)
+    poses = np.empty((n, 7))
+    poses[:, :3] = np.array([0.38, -0.18, 0.88]) + blend[:, None] * np.array([0.2, 0.2, 0.07])
+    ph = 2 * math.pi * np.clip(t - 5.0, 0.0, None) / period
+    poses[:, 1] += 0.06 * (np.clip(1.3 * np.sin(ph), -1.0, 1.0) + 0.1 * np.sin(2 * ph))
+    poses[:, :3] += 1e-4 * rng.normal(size=(n, 3))
+    q = np.array([0.0, 1.0, 0.0, 0.0]) + 1e-4 * rng.normal(size=(n, 4))
+    poses[:, 3:] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    zeta = np.clip((20.0 - t) / 5.0, 0.0, 1.0)
+    return t, poses, zeta
+
+
+def _run_teaching(cfg, every=250):
+    t, poses, zeta = _teaching()
+    core = AFOCore(cfg, DT)
+    x = core.initial_state()
+    times, t_d, winner, omega_y = [], [], [], []
+    for k in range(len(t)):
+        core.update(x, poses[k], zeta[k])
+        if k % every == every - 1:
+            td, i, _ = core.select(x)
+            times.append(t[k])
+            t_d.append(td)
+            winner.append(i)
+            omega_y.append(x[core.omega][1])
+    return np.array(times), np.array(t_d), np.array(winner), np.array(omega_y)
+
+
+def test_approach_step_no_longer_stalls_the_oscillator():
+    # The approach step leaves alpha0 (eta = 1/s) ~6 cm behind: a lasting error with
+    # a |e| > omega stalls the phase (dphi/dt = omega - a e sin(phi) = 0) and omega then
+    # decays to omega_min. Seen in the closed loop (edge scenario): p_y then ended at
+    # ~T/2. With coupling_limit the phase keeps turning and T_d is within 3 % of the
+    # true 4 s before zeta freezes it (zeta < 0.1 from 19.5 s) and stays there.
+    tuned = dict(selector_guard=True, normalize_coupling=True)
+    times, _, _, omega_y = _run_teaching(AFOConfig(**tuned))
+    approach = (times > 4.0) & (times < 8.0)
+    assert omega_y[approach].min() == AFOConfig().omega_min  # stalled onto the clip
+    times, t_d, winner, omega_y = _run_teaching(AFOConfig(coupling_limit=0.05, **tuned))
+    assert omega_y[approach].min() > 0.9 * AFOConfig().initial_omega
+    frozen = times >= 19.5
+    assert np.max(np.abs(t_d[frozen] - 4.0)) <= 0.03 * 4.0, t_d[frozen]
+    assert np.all(winner[frozen] == 1)
 
 
 def test_sigmoid_defaults_separate_motion_from_noise():
@@ -213,6 +299,7 @@ def test_sigmoid_defaults_separate_motion_from_noise():
         ("variance_sample_rate", math.inf),
         ("normalize_min_amplitude", 0.0),
         ("guard_max_residual_ratio", -1.0),
+        ("coupling_limit", -0.1),
     ],
 )
 def test_config_errors_name_the_field(field, value):
