@@ -76,6 +76,11 @@ class AutonomyConfig:
     )  # diagonal of G, TCP frame, (v, omega) [1]
     motion_sigmoid_steepness: float = 2.0e4  # a_m of the motion sigmoid [s^2/m^2]
     motion_sigmoid_threshold: float = 6.25e-4  # x_0 = (2.5 cm/s)^2 [m^2/s^2]
+    # Option (off = the paper's eq:autonomyrate): apply the motion sigmoid only while the
+    # bracket is positive (gamma rising). In the paper it multiplies the decrease too, so a
+    # person who grasps an autonomous robot and holds it still (speed below the threshold)
+    # freezes gamma where it is instead of taking the autonomy away.
+    motion_gate_rise_only: bool = False
     initial_gamma: float = 0.0  # gamma(0) [1]
     initial_xi: float = 0.0  # xi(0) [W]
 
@@ -126,10 +131,13 @@ class AutonomyCore:
     def rate(self, gamma: float, xi: float, error_sq: float, speed_sq: float) -> float:
         """``gamma_r`` of ``eq:autonomyrate`` from ``||x_tilde||_L^2`` and ``||xdot||_G^2``."""
         c = self.config
-        s = motion_sigmoid(speed_sq, c.motion_sigmoid_steepness, c.motion_sigmoid_threshold)
-        return s * (c.gamma_r_min + c.k_r * gamma) * (
-            1.0 - c.nu1 * error_sq - c.nu2 * max(0.0, xi - c.xi_min)
-        )
+        bracket = 1.0 - c.nu1 * error_sq - c.nu2 * max(0.0, xi - c.xi_min)
+        if c.motion_gate_rise_only and bracket < 0.0:
+            # option: a person holding the robot still must still take autonomy away
+            s = 1.0
+        else:
+            s = motion_sigmoid(speed_sq, c.motion_sigmoid_steepness, c.motion_sigmoid_threshold)
+        return s * (c.gamma_r_min + c.k_r * gamma) * bracket
 
     def weighted_norms(
         self, pose_measured: np.ndarray, pose_desired: np.ndarray, twist_measured: np.ndarray

@@ -90,6 +90,9 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # gamma waits for the DMP to converge: the error term turns gamma_r negative above
     # ~1.5 cm of error instead of ~4.7 cm (design notes, prototype findings)
     config.autonomy.nu1 = 4500.0
+    # a person who grasps the autonomous robot and holds it still must take the autonomy
+    # away: the motion sigmoid gates only the rise of gamma (autonomy.py)
+    config.autonomy.motion_gate_rise_only = True
     # an unconverged oscillator with a large variance must not win the period selection,
     # and small motions must converge in a few periods (frequency_oscillator.py measures)
     config.afo.selector_guard = True

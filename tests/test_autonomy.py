@@ -251,3 +251,29 @@ def test_weighted_norms_match_pose_math():
         error_sq, speed_sq = core.weighted_norms(pose, desired, twist)
         np.testing.assert_allclose(error_sq, np.dot(cfg.L, e * e), rtol=1e-10)
         np.testing.assert_allclose(speed_sq, np.dot(cfg.G, v * v), rtol=1e-10)
+
+
+def test_rise_only_motion_gate_lets_a_still_grasp_take_autonomy_away():
+    # A person holds the robot still (speed 0) with a 3 cm error along TCP x (L = 1 there):
+    # nu1 e^2 = 4500 * 9e-4 = 4.05, so the bracket is 1 - 4.05 = -3.05 (xi = 0).
+    # With the option, gamma' = -3.05 (0.1 + 0.25 gamma): by hand,
+    # gamma(t) = (gamma0 + 0.4) exp(-0.7625 t) - 0.4.
+    # In the paper's form the motion sigmoid S(0) = 1/(1 + e^12.5) = 3.7e-6 freezes gamma.
+    desired = POSE.copy()
+    desired[:3] += np.array([1.0, 0.0, 0.0]) * 0.03  # base x = TCP x for this R_BT
+    still = np.zeros(6)
+    steps = 500  # 1 s
+    gate = AutonomyCore(AutonomyConfig(nu1=4500.0, motion_gate_rise_only=True,
+                                       initial_gamma=1.0), DT)
+    x = gate.initial_state()
+    gammas, _ = _run_constant(gate, x, steps, desired, still, 0.0)
+    expected = 1.4 * math.exp(-0.7625 * 1.0) - 0.4
+    assert gammas[-1] == pytest.approx(expected, abs=2e-3)
+    paper = AutonomyCore(AutonomyConfig(nu1=4500.0, initial_gamma=1.0), DT)
+    x = paper.initial_state()
+    gammas, _ = _run_constant(paper, x, steps, desired, still, 0.0)
+    assert gammas[-1] > 1.0 - 1e-4
+    # the option does not change the rise: a still robot with no error still does not learn
+    x = np.array([0.0, 0.0])
+    gammas, _ = _run_constant(gate, x, steps, POSE, still, 0.0)
+    assert gammas[-1] < 1e-5
