@@ -52,7 +52,13 @@ Where we differ, and why:
   explicit Euler: it is stable for the undamped spring at any ``K`` this cell uses.
 * Joint velocity limits and a bounded command step per cycle, and non-finite input
   handling (hold the last command, flag, recover), as FZI's ``test_nans.py`` expects.
-* Wrench conditioning (below), which FZI leaves to the sensor driver.
+* Wrench conditioning (below), which FZI leaves to the sensor driver, and plausibility
+  checks of the raw F/T sample (:mod:`drake_vic.faults`: non-finite, saturated, stuck,
+  dropped, implausible jump), reported on ``sensor_fault``. On a fault the last command
+  is held with the virtual arm at rest (a position-controlled arm yields only through its
+  F/T reading, so without a trustworthy reading the safe state is to stop where it is,
+  not to keep integrating a stale or phantom force); the first good sample resumes, with
+  the filter restarted at it. A dropped sample is bridged with the last conditioned wrench.
 * The end body's rotational inertia is 0.05 kg m^2, not FZI's 1 kg m^2. With 1 kg m^2
   the sponge pressed on the board at rest (K_z = 500 N/m, friction 0.25, station
   defaults) went into a 12 Hz stick-slip limit cycle: contact force 3.34 N +- 0.26 N
@@ -110,6 +116,13 @@ from drake_vic.config_util import (
     require_nonnegative,
     require_positive,
 )
+from drake_vic.faults import (
+    HOLD_CODES,
+    SENSOR_DROPPED,
+    SENSOR_NONFINITE,
+    SENSOR_OK,
+    WrenchFaultDetector,
+)
 
 __all__ = [
     "FDCC",
@@ -156,6 +169,19 @@ class FDCCConfig:
     wrench_lowpass_cutoff: float = 60.0  # Hz; 0 disables the filter
     deadband_force: float = 0.5  # N, on |f|
     deadband_torque: float = 0.05  # N m, on |tau|
+    # F/T plausibility checks on the raw reading (drake_vic.faults.WrenchFaultDetector).
+    # A reading at or beyond the range on any axis is saturated (order of magnitude of a
+    # BOTA SensONE, the paper's sensor; set from the data sheet of the sensor used).
+    ft_range: list[float] = field(
+        default_factory=lambda: [500.0, 500.0, 1000.0, 20.0, 20.0, 20.0])  # N, N m
+    # Consecutive exact repeats of an axis that mean a stuck sensor (a repeated whole
+    # sample is a drop). 0 = off: needs sensor noise (a noiseless simulated sensor repeats
+    # exactly when the robot is still).
+    stuck_samples: int = 0
+    # Largest plausible change of |f| / |tau| in one cycle; a bigger jump is latched as a
+    # bias step (drake_vic.faults). Measured peaks: faults.py / tests/test_robustness.py.
+    max_force_step: float = 30.0  # N per cycle
+    max_torque_step: float = 3.0  # N m per cycle
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first field out of range."""
@@ -187,6 +213,13 @@ class FDCCConfig:
         require_nonnegative("wrench_lowpass_cutoff", self.wrench_lowpass_cutoff)
         require_nonnegative("deadband_force", self.deadband_force)
         require_nonnegative("deadband_torque", self.deadband_torque)
+        require_length("ft_range", self.ft_range, 6)
+        require_positive("ft_range", list(self.ft_range))
+        if not isinstance(self.stuck_samples, int) or self.stuck_samples < 0:
+            raise ConfigError(
+                f"stuck_samples = {self.stuck_samples!r}: expected an integer >= 0 (0 = off)")
+        require_positive("max_force_step", self.max_force_step)
+        require_positive("max_torque_step", self.max_torque_step)
 
 
 # --------------------------------------------------------------------------------------
@@ -435,7 +468,10 @@ I_INIT = 48  # 1 once the virtual arm has been set to the measured joints
 I_NTARE = 49  # tare samples averaged
 I_FAULT = 50  # 1 while holding because of non-finite input
 I_FAULTS = 51  # number of cycles held because of non-finite input
-STATE_SIZE = 52
+S_DETECT = slice(52, 52 + WrenchFaultDetector.SIZE)  # F/T plausibility checks' state
+I_SFAULT = S_DETECT.stop  # sensor fault code of this cycle (drake_vic.faults)
+I_SFAULTS = I_SFAULT + 1  # number of cycles with a sensor fault
+STATE_SIZE = I_SFAULTS + 1
 
 
 class FDCCCore:
@@ -465,6 +501,8 @@ class FDCCCore:
         self._track = float(config.max_tracking_error)
         self._scale = float(config.error_scale)
         self._pd = np.empty(7)
+        self.detector = WrenchFaultDetector(config.ft_range, config.stuck_samples,
+                                            config.max_force_step, config.max_torque_step)
 
     def initial_state(self, q_measured: np.ndarray | None = None) -> np.ndarray:
         """A state vector; initialised at ``q_measured`` (virtual arm there, still)."""
@@ -491,7 +529,11 @@ class FDCCCore:
 
         Inputs as the LeafSystem's ports (shapes (7,), (6,) x 6). A non-finite input (or a
         zero quaternion) holds the last command and sets the fault flag; values so large
-        that their sum overflows count as non-finite.
+        that their sum overflows count as non-finite. The raw F/T sample is then checked
+        (:class:`drake_vic.faults.WrenchFaultDetector`): a hold code holds the last command
+        likewise (virtual arm at rest, the sample not filtered) and the first good sample
+        after it restarts the filter at itself; a dropped sample reuses the last
+        conditioned wrench.
         """
         xn = x.copy()
         isfinite = math.isfinite
@@ -507,8 +549,22 @@ class FDCCCore:
             xn[I_FAULT] = 1.0
             xn[I_FAULTS] += 1.0
             xn[V_V] = 0.0
+            if isfinite(wrench_measured.sum()):
+                xn[I_SFAULT] = SENSOR_OK
+            else:
+                xn[I_SFAULT] = SENSOR_NONFINITE
+                xn[I_SFAULTS] += 1.0
+                self.detector.reset(xn[S_DETECT])
             return xn
         xn[I_FAULT] = 0.0
+        code = self.detector.check(xn[S_DETECT], wrench_measured)  # a view: in place
+        xn[I_SFAULT] = code
+        if code != SENSOR_OK:
+            xn[I_SFAULTS] += 1.0
+            if code in HOLD_CODES:
+                xn[V_V] = 0.0
+                return xn
+        resumed = x[I_SFAULT] in HOLD_CODES
         if xn[I_INIT] < 0.5:
             self.initialize(xn, q_measured)
 
@@ -527,16 +583,22 @@ class FDCCCore:
         cond = self.conditioner
         if xn[I_NTARE] < cond.tare_samples:
             # Tare window: the robot is held still at the start command.
-            bias, n = cond.tare(xn[W_BIAS], xn[I_NTARE], wrench_measured)
-            xn[W_BIAS] = bias
-            xn[I_NTARE] = n
+            if code == SENSOR_OK:
+                bias, n = cond.tare(xn[W_BIAS], xn[I_NTARE], wrench_measured)
+                xn[W_BIAS] = bias
+                xn[I_NTARE] = n
             xn[W_COND] = 0.0
             xn[W_NET] = 0.0
             xn[V_V] = 0.0
             return xn
-        filt, h = cond.condition(xn[W_FILT], xn[W_BIAS], wrench_measured)
-        xn[W_FILT] = filt
-        xn[W_COND] = h
+        if code == SENSOR_DROPPED:
+            h = xn[W_COND].copy()  # not refreshed: hold the last conditioned wrench
+        else:
+            if resumed:  # the filter restarts at the first good sample after a hold
+                xn[W_FILT] = wrench_measured - xn[W_BIAS]
+            filt, h = cond.condition(xn[W_FILT], xn[W_BIAS], wrench_measured)
+            xn[W_FILT] = filt
+            xn[W_COND] = h
         f_T = w_imp + h
         if self._scale != 1.0:
             f_T *= self._scale
@@ -610,6 +672,7 @@ class FDCC(LeafSystem):
         - wrench_net
         - virtual_joint_velocity
         - taring
+        - sensor_fault
 
     Inputs: ``pose_desired`` [7] TCP pose in base_link (p m, q wxyz);
     ``twist_desired`` [6] TCP twist in base_link (v m/s, w rad/s); ``stiffness`` [6]
@@ -623,7 +686,10 @@ class FDCC(LeafSystem):
     while holding because of a non-finite input; ``wrench_conditioned`` [6] the
     tared, filtered, deadbanded F/T wrench used (TCP frame); ``wrench_net`` [6]
     ``s (K x~ + D dx~/dt + h)`` (TCP frame); ``virtual_joint_velocity`` [6] rad/s;
-    ``taring`` [1] 1 during the tare window at start (command held).
+    ``taring`` [1] 1 during the tare window at start (command held);
+    ``sensor_fault`` [1] the F/T fault code of this cycle
+    (:data:`drake_vic.faults.SENSOR_FAULT_CODES`: 0 good, 1 non-finite, 2 saturated,
+    3 stuck, 4 dropped, 5 implausible jump; on 1, 2, 3, 5 the command is held).
 
     The virtual arm is set to the measured joints by an initialization event (and on
     the first cycle with finite joints). Non-semantic caches: the controller-side
@@ -670,6 +736,7 @@ class FDCC(LeafSystem):
         self._w_cond_out = output("wrench_conditioned", W_COND)
         self._w_net_out = output("wrench_net", W_NET)
         self._v_virtual_out = output("virtual_joint_velocity", V_V)
+        self._sensor_fault_out = output("sensor_fault", slice(I_SFAULT, I_SFAULT + 1))
 
         taring_samples = self.core.conditioner.tare_samples
 

@@ -351,8 +351,9 @@ def test_core_nan_holds_flags_recovers(arm):
 
 
 def test_core_limits(arm):
-    # A huge wrench: joint velocities saturate at v_max, steps at v_max dt.
-    cfg = FDCCConfig(tare_duration=0.0)
+    # A huge wrench: joint velocities saturate at v_max, steps at v_max dt (the F/T
+    # range raised so that 1e5 N is not a saturated reading, which would hold).
+    cfg = FDCCConfig(tare_duration=0.0, ft_range=[1e9] * 6)
     core = FDCCCore(arm, cfg, DT)
     inp = _inputs(arm, Q_START, wrench=[1e5, 0, 0, 0, 0, 0])
     x = core.initial_state(Q_START)

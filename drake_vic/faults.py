@@ -1,0 +1,310 @@
+"""F/T sensor faults: a scenario-configured injector, and the detector the FDCC runs.
+
+The injector (:class:`SensorFaultInjector`, over the Drake-free :class:`FaultInjectorCore`)
+sits between the station's ``wrench_measured`` and the controller and corrupts the reading
+as a failing sensor or driver would (:data:`FAULT_KINDS`):
+
+* ``nan`` / ``inf``: the chosen axes read NaN / ``+-inf`` (sign of ``value``, + if 0);
+* ``stuck``: every axis repeats the last sample delivered before the fault (a frozen driver);
+* ``saturated``: the chosen axes read the rail ``value`` (N or N m, > 0) with the sign of
+  the true reading (an overloaded gauge);
+* ``bias_step``: ``value`` is added to the chosen axes (a gauge offset jump, a knock);
+* ``dropped``: a fraction ``value`` in (0, 1] of the samples, evenly spread, is not
+  refreshed: the driver delivers the previous sample again (1 = every sample: stuck).
+
+The detector (:class:`WrenchFaultDetector`) is the controller's side: FDCC calls it once a
+cycle on the raw reading, before the tare/filter/deadband conditioning. What can be seen
+in one sample, and what cannot (codes on FDCC's ``sensor_fault`` output,
+:data:`SENSOR_FAULT_CODES`):
+
+* non-finite (code 1): at once (FDCC's own input check);
+* saturated (2): ``|w_i| >= ft_range_i`` on any axis, at once (a reading at the rail);
+* stuck (3) / dropped (4): a real sensor's reading is noisy, so an exactly repeated sample
+  is one that was not refreshed. A repeated whole sample is a drop (detected at once);
+  ``stuck_samples`` consecutive repeats of any axis are a stuck sensor (detected after
+  ``stuck_samples`` cycles, 10 ms at 5). This needs noise: a noiseless simulated sensor
+  repeats exactly whenever the robot is still (measured: 881 of the first 2000 samples of
+  ``edge``), so these checks are off unless ``stuck_samples >= 1``;
+* implausible jump (5, a bias step): a change of the force norm by more than
+  ``max_force_step`` (or of the torque by ``max_torque_step``) between two consecutive
+  good samples is more than an arm, a hand or a soft sponge can produce in one cycle; it
+  is latched until the opposite step arrives (the offset went away) or the reading is back
+  within half the threshold of the last sample before the jump. A bias step smaller than
+  the threshold, or a slow drift, cannot be told from a real force by the sensor alone
+  (without a model of the contact): it is not detected and acts as a phantom force.
+
+What FDCC does (``FDCCCore.step``; module docstring of :mod:`drake_vic.fdcc`): on codes 1,
+2, 3 and 5 it holds the last joint command with the virtual arm at rest (a protective
+hold: a position-controlled arm is compliant only through its F/T reading, so without a
+trustworthy reading the safe state is no motion), does not feed the bad sample to the
+filter and resumes on the first good sample with the filter restarted at that sample; on
+a drop (4) it keeps integrating with the last conditioned wrench (a 2 ms zero-order hold).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from drake_vic.config_util import (
+    ConfigError,
+    require_finite,
+    require_in_range,
+    require_nonnegative,
+    require_positive,
+)
+
+__all__ = [
+    "FAULT_KINDS",
+    "SENSOR_FAULT_CODES",
+    "FaultInjectorCore",
+    "SensorFaultConfig",
+    "SensorFaultInjector",
+    "WrenchFaultDetector",
+]
+
+FAULT_KINDS = ("nan", "inf", "stuck", "saturated", "bias_step", "dropped")
+
+# FDCC's sensor_fault output: 0 good; the others as in the module docstring.
+SENSOR_OK = 0
+SENSOR_NONFINITE = 1
+SENSOR_SATURATED = 2
+SENSOR_STUCK = 3
+SENSOR_DROPPED = 4
+SENSOR_JUMP = 5
+SENSOR_FAULT_CODES = {
+    SENSOR_OK: "ok",
+    SENSOR_NONFINITE: "non-finite",
+    SENSOR_SATURATED: "saturated",
+    SENSOR_STUCK: "stuck",
+    SENSOR_DROPPED: "dropped",
+    SENSOR_JUMP: "implausible jump (bias step)",
+}
+# Codes on which FDCC holds the command (a drop is bridged instead).
+HOLD_CODES = (SENSOR_NONFINITE, SENSOR_SATURATED, SENSOR_STUCK, SENSOR_JUMP)
+
+
+@dataclass
+class SensorFaultConfig:
+    """One F/T sensor fault injected during a run (module docstring for the kinds)."""
+
+    kind: str = "nan"  # nan | inf | stuck | saturated | bias_step | dropped
+    start: float = 1.0  # s from the start of the run
+    duration: float = 0.2  # s
+    value: float = 0.0  # inf: sign; saturated: rail (N, N m); bias_step: offset; dropped: fraction
+    axes: list[int] = field(default_factory=lambda: [0, 1, 2, 3, 4, 5])  # (fx, fy, fz, tx, ty, tz)
+
+    def validate(self, where: str = "sensor_fault") -> None:
+        """Raise :class:`ConfigError` naming the first field out of range."""
+        if self.kind not in FAULT_KINDS:
+            raise ConfigError(f"{where}.kind = {self.kind!r}: expected one of {FAULT_KINDS}")
+        require_nonnegative(f"{where}.start", self.start)
+        require_positive(f"{where}.duration", self.duration)
+        require_finite(f"{where}.value", self.value)
+        if not self.axes:
+            raise ConfigError(f"{where}.axes = []: expected at least one axis in 0..5")
+        for a in self.axes:
+            if not isinstance(a, int) or not 0 <= a <= 5:
+                raise ConfigError(f"{where}.axes = {list(self.axes)!r}: expected integers in 0..5")
+        if self.kind == "saturated":
+            require_positive(f"{where}.value (saturated: the sensor's rail)", self.value)
+        if self.kind == "dropped":
+            require_in_range(f"{where}.value (dropped: fraction of samples)", self.value,
+                             0.0, 1.0, low_open=True)
+
+
+class FaultInjectorCore:
+    """The corruption of the F/T reading, sample by sample (Drake-free).
+
+    Sample ``k`` is taken at ``t = k time_step``; a fault is active for the samples
+    ``round(start / dt) <= k < round((start + duration) / dt)``. :meth:`apply` maps the
+    true sample and the last delivered one to the delivered sample and the code of the
+    active fault (``1 + FAULT_KINDS.index(kind)`` of the last active one, 0 none). Faults
+    are applied in list order.
+    """
+
+    def __init__(self, faults: list[SensorFaultConfig], time_step: float):
+        if not time_step > 0.0:
+            raise ConfigError(f"time_step = {time_step!r}: expected > 0")
+        self.time_step = float(time_step)
+        self.faults = list(faults)
+        self._windows = []
+        for i, f in enumerate(self.faults):
+            f.validate(f"sensor_faults[{i}]")
+            k0 = int(round(f.start / time_step))
+            k1 = max(int(round((f.start + f.duration) / time_step)), k0 + 1)
+            mask = np.zeros(6, dtype=bool)
+            mask[list(f.axes)] = True
+            self._windows.append((k0, k1, f.kind, float(f.value), mask,
+                                  1 + FAULT_KINDS.index(f.kind)))
+
+    def sample_index(self, t: float) -> int:
+        return int(round(t / self.time_step))
+
+    def active(self, k: int) -> int:
+        """Code of the fault active at sample ``k`` (0: none)."""
+        code = 0
+        for k0, k1, _, _, _, c in self._windows:
+            if k0 <= k < k1:
+                code = c
+        return code
+
+    def apply(self, k: int, w: np.ndarray, last: np.ndarray) -> tuple[np.ndarray, int]:
+        """``(delivered sample (6,), active code)`` for true sample ``w`` (6,) at ``k``;
+        ``last`` (6,) is the sample delivered at ``k - 1``."""
+        out = np.array(w, dtype=float)
+        code = 0
+        for k0, k1, kind, value, mask, c in self._windows:
+            if not k0 <= k < k1:
+                continue
+            code = c
+            if kind == "nan":
+                out[mask] = math.nan
+            elif kind == "inf":
+                out[mask] = -math.inf if value < 0.0 else math.inf
+            elif kind == "stuck":
+                out[:] = last
+            elif kind == "saturated":
+                out[mask] = np.where(out[mask] < 0.0, -value, value)
+            elif kind == "bias_step":
+                out[mask] += value
+            elif kind == "dropped":
+                j = k - k0
+                if math.floor((j + 1) * value) > math.floor(j * value):
+                    out[:] = last
+        return out, code
+
+
+class SensorFaultInjector(LeafSystem):
+    """Corrupts the F/T reading on the way to the controller, as scheduled.
+
+    .. pydrake_system::
+
+        name: SensorFaultInjector
+        input_ports:
+        - wrench_in
+        output_ports:
+        - wrench_out
+        - fault_injected
+
+    ``wrench_in`` [6]: the sensor's reading (f N, tau N m, TCP frame); ``wrench_out`` [6]:
+    the reading delivered to the controller, same units and frame; ``fault_injected`` [1]:
+    the code ``1 + FAULT_KINDS.index(kind)`` of the fault active now, 0 none (ground truth).
+
+    ``wrench_out`` is a direct feedthrough of ``wrench_in`` at the sample instant (a sensor
+    driver adds no cycle of delay; the controller's outputs come from its state, so there
+    is no algebraic loop); the discrete state is the sample delivered at the last periodic
+    event (``time_step``), which a stuck or dropping driver repeats.
+    """
+
+    def __init__(self, faults: list[SensorFaultConfig], *, time_step: float = 0.002):
+        super().__init__()
+        self.core = FaultInjectorCore(faults, time_step)
+        self._in = self.DeclareVectorInputPort("wrench_in", 6)
+        self._last = self.DeclareDiscreteState(6)
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=self.core.time_step, offset_sec=0.0, update=self._update)
+        self._out = self.DeclareVectorOutputPort("wrench_out", BasicVector(6), self._calc_out)
+        self._fault_out = self.DeclareVectorOutputPort(
+            "fault_injected", BasicVector(1), self._calc_fault,
+            prerequisites_of_calc={self.time_ticket()})
+
+    def _delivered(self, context) -> np.ndarray:
+        k = self.core.sample_index(context.get_time())
+        last = context.get_discrete_state(self._last).value()
+        out, _ = self.core.apply(k, self._in.Eval(context), last)
+        return out
+
+    def _update(self, context, discrete_state):
+        discrete_state.set_value(self._last, self._delivered(context))
+
+    def _calc_out(self, context, output):
+        output.SetFromVector(self._delivered(context))
+
+    def _calc_fault(self, context, output):
+        output.SetAtIndex(0, float(self.core.active(self.core.sample_index(context.get_time()))))
+
+
+class WrenchFaultDetector:
+    """Per-cycle plausibility checks of a finite raw F/T sample (Drake-free).
+
+    State (a slice of FDCC's state vector, :attr:`SIZE` entries, layout below): the last
+    raw sample, per-axis repeat counts, whether the previous sample may be compared, the
+    latched jump and its reference sample. :meth:`check` updates it in place and returns
+    the code (:data:`SENSOR_FAULT_CODES`).
+    """
+
+    PREV = slice(0, 6)  # last raw sample
+    REPEATS = slice(6, 12)  # consecutive exact repeats, per axis
+    JUMP = slice(12, 18)  # the latched jump (sample - previous)
+    REF = slice(18, 24)  # the last sample before the latched jump
+    PREV_OK = 24  # 1 if PREV is a fresh sample to compare with (repeats)
+    LATCHED = 25  # 1 while a jump is latched
+    JUMP_OK = 26  # 1 if a jump from PREV is meaningful (not the first sample after a hold)
+    SIZE = 27
+
+    def __init__(self, ft_range, stuck_samples: int, max_force_step: float,
+                 max_torque_step: float):
+        self.range = np.asarray(ft_range, dtype=float)
+        self.stuck = int(stuck_samples)
+        self.df = float(max_force_step)
+        self.dt = float(max_torque_step)
+
+    def reset(self, s: np.ndarray) -> None:
+        """Forget the history (after a hold on a non-finite input)."""
+        s[self.PREV_OK] = 0.0
+        s[self.JUMP_OK] = 0.0
+        s[self.REPEATS] = 0.0
+
+    def check(self, s: np.ndarray, w: np.ndarray) -> int:
+        """Code of the finite raw sample ``w`` (6,); updates the state slice ``s``."""
+        prev_ok = s[self.PREV_OK] > 0.5
+        prev = s[self.PREV]
+        if (np.abs(w) >= self.range).any():
+            code = SENSOR_SATURATED
+            self.reset(s)
+            s[self.PREV] = w
+            return code
+        if self.stuck > 0 and prev_ok:
+            eq = w == prev
+            reps = s[self.REPEATS]
+            reps[:] = (reps + 1.0) * eq
+            if reps.max() >= self.stuck:
+                # the force may change while the command is held: the first fresh
+                # sample after the hold is not compared for a jump
+                s[self.JUMP_OK] = 0.0
+                s[self.PREV] = w
+                return SENSOR_STUCK
+            if eq.all():
+                return SENSOR_DROPPED
+        d0, d1, d2 = w[0] - prev[0], w[1] - prev[1], w[2] - prev[2]
+        d3, d4, d5 = w[3] - prev[3], w[4] - prev[4], w[5] - prev[5]
+        code = SENSOR_OK
+        if s[self.LATCHED] > 0.5:
+            j = s[self.JUMP]
+            r = s[self.REF]
+            back = (math.sqrt((d0 + j[0]) ** 2 + (d1 + j[1]) ** 2 + (d2 + j[2]) ** 2)
+                    < 0.5 * self.df
+                    and math.sqrt((d3 + j[3]) ** 2 + (d4 + j[4]) ** 2 + (d5 + j[5]) ** 2)
+                    < 0.5 * self.dt)
+            near = (math.sqrt((w[0] - r[0]) ** 2 + (w[1] - r[1]) ** 2 + (w[2] - r[2]) ** 2)
+                    < 0.5 * self.df
+                    and math.sqrt((w[3] - r[3]) ** 2 + (w[4] - r[4]) ** 2
+                                  + (w[5] - r[5]) ** 2) < 0.5 * self.dt)
+            if back or near:
+                s[self.LATCHED] = 0.0
+            else:
+                code = SENSOR_JUMP
+        elif s[self.JUMP_OK] > 0.5 and (math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) > self.df
+                          or math.sqrt(d3 * d3 + d4 * d4 + d5 * d5) > self.dt):
+            s[self.LATCHED] = 1.0
+            s[self.JUMP] = w - prev
+            s[self.REF] = prev
+            code = SENSOR_JUMP
+        s[self.PREV] = w
+        s[self.PREV_OK] = 1.0
+        s[self.JUMP_OK] = 1.0
+        return code
