@@ -27,6 +27,7 @@ from pydrake.systems.primitives import Adder, LogVectorOutput
 from drake_vic.autonomy import AutonomyRegulator
 from drake_vic.disturbances import BoardMove, DisturbanceSource, Push
 from drake_vic.energy_tank import TankQP
+from drake_vic.faults import SensorFaultInjector
 from drake_vic.fdcc import FDCC
 from drake_vic.frequency_oscillator import AFO
 from drake_vic.operator import SimulatedOperator
@@ -169,6 +170,7 @@ LOGGED_SIGNALS = {
     "joint_position_command": ("fdcc", "joint_position_command"),
     "wrench_commanded": ("fdcc", "wrench_commanded"),
     "input_fault": ("fdcc", "input_fault"),
+    "sensor_fault": ("fdcc", "sensor_fault"),
     "stiffness": ("tank_qp", "stiffness"),
     "damping": ("tank_qp", "damping"),
     "stiffness_desired": ("tank_qp", "stiffness_desired"),
@@ -202,13 +204,19 @@ def build_wiping_diagram(
     builder = DiagramBuilder()
     station = builder.AddNamedSystem(
         "wiping_station", MakeWipingStation(scenario.station, meshcat=meshcat))
+    wrench_measured = station.GetOutputPort("wrench_measured")
+    if scenario.sensor_faults:  # the F/T reading corrupted on its way to the controller
+        injector = builder.AddNamedSystem(
+            "sensor_fault_injector", SensorFaultInjector(scenario.sensor_faults, time_step=dt))
+        builder.Connect(wrench_measured, injector.GetInputPort("wrench_in"))
+        wrench_measured = injector.GetOutputPort("wrench_out")
     ctrl = add_controller(
         builder,
         config=scenario.controller,
         initial_pose=initial_tcp_pose(scenario.station),
         pose_measured=station.GetOutputPort("pose_measured"),
         twist_measured=station.GetOutputPort("twist_measured"),
-        wrench_measured=station.GetOutputPort("wrench_measured"),
+        wrench_measured=wrench_measured,
         joint_position_measured=station.GetOutputPort("joint_position_measured"),
         joint_velocity_measured=station.GetOutputPort("joint_velocity_measured"),
         time_step=dt,

@@ -29,6 +29,7 @@ from drake_vic.config_util import (
     require_positive,
 )
 from drake_vic.energy_tank import TankQPConfig
+from drake_vic.faults import SensorFaultConfig
 from drake_vic.fdcc import FDCCConfig
 from drake_vic.frequency_oscillator import AFOConfig
 from drake_vic.operator import SHAPES, HandSegment, OperatorConfig
@@ -52,6 +53,33 @@ __all__ = [
 
 PROFILES = ("default", "paper")
 SURFACES = ("table", "board", "tslot")
+# Half-extents (m) of each surface's top face in its own frame (x, y), from the box sizes
+# in models/table.sdf (1.0 x 1.2 m), board.sdf (0.4 x 0.3 m) and tslot_profile.sdf (0.45 m
+# long, the 90 mm profile); a demonstrated path must stay on its surface.
+SURFACE_HALF_EXTENTS = {"table": (0.5, 0.6), "board": (0.2, 0.15), "tslot": (0.225, 0.045)}
+
+
+def _path_extent(d) -> tuple[float, float, float, float]:
+    """``(x_min, x_max, y_min, y_max)`` (m) of the hand path of ``d`` in its surface frame
+    (``operator.hand_path_pose``'s shapes, sampled at 1 degree of phase)."""
+    import math
+
+    a = float(d.size[0])
+    b = float(d.size[1]) if len(d.size) > 1 else 0.0
+    ca, sa = math.cos(math.radians(d.direction_deg)), math.sin(math.radians(d.direction_deg))
+    xs, ys = [], []
+    for i in range(361):
+        ph = math.radians(i)
+        s, c = math.sin(ph), math.cos(ph)
+        if d.shape == "circle":
+            u, v = a * s, a * (1.0 - c)
+        elif d.shape == "figure8":
+            u, v = a * s, 0.5 * b * math.sin(2.0 * ph)
+        else:  # line, tilt
+            u, v = 0.5 * a * s, 0.0
+        xs.append(d.center[0] + ca * u - sa * v)
+        ys.append(d.center[1] + sa * u + ca * v)
+    return min(xs), max(xs), min(ys), max(ys)
 
 
 @dataclass
@@ -69,8 +97,11 @@ class ControllerConfig:
     press_offset: float = 0.0  # m
 
     def validate(self) -> None:
-        for sub in (self.dmp, self.afo, self.autonomy, self.tank, self.fdcc):
-            sub.validate()
+        for name in ("dmp", "afo", "autonomy", "tank", "fdcc"):
+            try:
+                getattr(self, name).validate()
+            except ConfigError as e:  # name the section: controller.tank.K_min ...
+                raise ConfigError(f"controller.{name}.{e}") from None
         require_in_range("controller.press_offset", self.press_offset, 0.0, 0.05)
 
 
@@ -141,6 +172,14 @@ class DemonstrationConfig:
         require_in_range(f"{where}.press_depth", self.press_depth, 0.0, 0.05)
         require_in_range(f"{where}.tilt_deg", self.tilt_deg, -45.0, 45.0)
         require_nonnegative(f"{where}.autonomous_duration", self.autonomous_duration)
+        hx, hy = SURFACE_HALF_EXTENTS[self.surface]
+        x0, x1, y0, y1 = _path_extent(self)
+        if x0 < -hx - 1e-9 or x1 > hx + 1e-9 or y0 < -hy - 1e-9 or y1 > hy + 1e-9:
+            raise ConfigError(
+                f"{where}.center = {list(self.center)!r} (size {list(self.size)!r}, "
+                f"direction_deg {self.direction_deg}): the {self.shape} path spans "
+                f"x [{x0:.3f}, {x1:.3f}] m, y [{y0:.3f}, {y1:.3f}] m, off the {self.surface}"
+                f" (expected within x [{-hx}, {hx}] m, y [{-hy}, {hy}] m of its centre)")
 
 
 @dataclass
@@ -174,6 +213,8 @@ class Scenario:
     demonstrations: list[DemonstrationConfig] = field(default_factory=lambda: [DemonstrationConfig()])
     board_moves: list[BoardMoveConfig] = field(default_factory=list)
     pushes: list[PushConfig] = field(default_factory=list)
+    # F/T sensor faults injected between the sensor and the controller (drake_vic.faults)
+    sensor_faults: list[SensorFaultConfig] = field(default_factory=list)
     profile: str = "default"  # default (tuned) | paper (the paper's Sec. III-A values)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     operator: OperatorConfig = field(default_factory=OperatorConfig)
@@ -202,10 +243,15 @@ class Scenario:
         for i, p in enumerate(self.pushes):
             require_length(f"pushes[{i}].wrench", p.wrench, 6)
             require_in_range(f"pushes[{i}].wrench", list(p.wrench), -200.0, 200.0)
+        for i, f in enumerate(self.sensor_faults):
+            f.validate(f"sensor_faults[{i}]")
         self.controller.validate()
         self.operator.validate()
         if hasattr(self.station, "validate"):
-            self.station.validate()
+            try:
+                self.station.validate()
+            except ConfigError as e:
+                raise ConfigError(f"station.{e}") from None
 
 
 @dataclass
@@ -308,8 +354,11 @@ def load_scenario(name_or_file: str | Path, *, profile: str | None = None) -> Sc
                 f"(shipped: {', '.join(scenario_names())})")
     if not path.is_file():
         raise ConfigError(f"{path}: no such scenario file")
-    text = path.read_text()
     source = str(path)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{source}: cannot read the scenario file: {e}") from None
     chosen = profile or _profile_of(text, source)
     defaults = Scenario(profile=chosen, controller=controller_profile(chosen))
     try:
