@@ -11,7 +11,7 @@ with the learning factor ``zeta`` gating every adaptation, and the corrections o
 
       dphi/dt    = omega - zeta a e_c sin(phi)
       domega/dt  =       - zeta a e_c sin(phi)
-      dalpha0/dt = zeta eta e
+      dalpha0/dt = zeta eta e    (or the mean of the last period, alpha0_period_mean)
       dalpha/dt  = zeta eta e cos(phi)
       dbeta/dt   = zeta eta e sin(phi)
 
@@ -46,19 +46,35 @@ frozen, so ``T_i`` and ``T_d`` are constant (the first sample still sets ``alpha
 is initialisation, not adaptation). ``zeta`` is clipped to ``[0, 1]``. A non-finite input
 holds the whole state.
 
-Approach transients (option ``coupling_limit``): before a demonstration the operator
-drags the tool to its start, a step of ~0.2 m in ~3 s. With ``eta = 1/s`` the DC term
-``alpha0`` lags that step by several cm, and once ``a |e_c| > omega`` the phase equation
-``dphi/dt = omega - a e_c sin(phi)`` has a fixed point: the phase stalls with
-``a e_c sin(phi) = omega`` and ``omega`` decays at the rate ``omega`` onto
-``omega_min``. From there the oscillator climbs back only slowly, and in the edge
-scenario (T = 4 s) it overshot to ``omega_max = pi = 2 x 2 pi / 4``, where the
-fundamental gives no mean frequency coupling and the channel stayed at ``T/2``. Clipping
-the coupling rate to ``c omega`` with ``c < 1`` keeps ``dphi/dt >= (1 - c) omega > 0``;
-for a clipped, lasting error the mean drift of ``omega`` is then only about
-``c^2 omega / 2``. The clip is inactive in the fitted regime (``a |e_c| <~ 0.1 rad/s^2``
-for mm residuals) but also bounds the adaptation speed of ``omega`` to ``c omega``
-rad/s^2, so small ``c`` slows the pull-in from a far initial frequency.
+Approach transients and unfitted phases (options ``coupling_limit`` and
+``alpha0_period_mean``, both off by default; the edge scenario needs both). Before a
+demonstration the operator drags the tool to its start (~0.2 m in ~3 s), and at the start
+of the motion nothing is fitted yet. Three effects then throw the oscillator off:
+
+1. once ``a |e_c| > omega`` (a lag of alpha0 behind the step of more than
+   ``omega / a ~ 3 cm``, or a whole unfitted 6 cm oscillation), the phase equation has a
+   fixed point ``a e_c sin(phi) = omega``: the phase stalls and ``omega`` decays at the
+   rate ``omega`` onto ``omega_min``;
+2. the learned ``alpha0`` swings with an unfitted fundamental (its regressor is 1, twice
+   the mean square of ``cos(phi)``), by up to the motion amplitude; a DC error ``e_0``
+   enters the coupling as a once-per-period kick ``a e_0 sin(phi)`` and swings
+   ``omega`` by ``~a e_0 / omega`` (0.5 mm already gives 1 % at T = 4 s);
+3. while ``omega`` is wrong the fitted fundamental's phase ``theta = atan2(beta, alpha)``
+   drifts; the frequency loop gain is ``~ a A cos(theta) / 2``, which changes sign for
+   ``|theta| > 90 deg``, and ``omega`` then runs to a bound.
+
+Replaying the logged edge-scenario signal (tuned profile) shows all three: ``p_y`` sat at
+``omega_min`` until ~11 s, then ran to ``omega_max = pi`` with ``theta`` ~ 120 deg, where
+the 4 s motion's fundamental gives no mean coupling (``pi`` is its 2nd harmonic) and the
+channel ended at ~T/2. ``coupling_limit = c`` clips the coupling rate ``a e_c`` to
+``[-c omega, c omega]`` in both equations, so that ``dphi/dt >= (1 - c) omega > 0`` and a
+clipped lasting error drifts ``omega`` by only ~``c^2 omega / 2`` (against 1.); it also
+bounds the adaptation speed of ``omega`` to ``c omega`` rad/s^2. ``alpha0_period_mean``
+replaces the learned ``alpha0`` by the mean of the last estimated period of the signal
+(against 2. and the step lag). With both (``c = 0.3``) the teaching sessions of the tests
+(approach step, clipped sinusoid with a 2nd harmonic, T = 2.5-6.5 s, zeta falling to 0 at
+20 s) and the logged signal are estimated within 3 % before zeta freezes them; ``c`` in
+0.25-0.32 passed all of them, 0.2 and 0.4 did not (measured, see the tests).
 
 Measured on this machine (the paper's law, ``a = 50``): a 5 cm, T = 4 s demonstration
 settles within 2 % in about 9 s; at 1-2 cm and T = 2.5 s it does not settle in 60 s. The
@@ -125,13 +141,21 @@ class AFOConfig:
     selector_guard: bool = False
     guard_max_residual_ratio: float = 0.25  # [1]
     guard_time_constant: float = 2.0  # time constant of the mean squared AFO error [s]
-    # Option (0 = off, the paper's law; 0.05 settles the edge scenario's teaching, see the
-    # module docstring): bound the coupling rate |a e_c| of eq:oscillator
-    # to coupling_limit x omega. With a bound < 1 the phase always advances
-    # (dphi/dt >= (1 - coupling_limit) omega): a lasting error of one sign (the approach
-    # to the demonstration before alpha0 has followed it) can no longer stall the phase,
+    # Option (0 = off, the paper's law; 0.3 with alpha0_period_mean, see the module
+    # docstring): clip the coupling rate a e_c of eq:oscillator to
+    # [-coupling_limit omega, coupling_limit omega]. With a bound < 1 the phase always
+    # advances (dphi/dt >= (1 - coupling_limit) omega): a lasting error of one sign (the
+    # approach to the demonstration, an unfitted motion) can no longer stall the phase,
     # which would make omega decay to omega_min at the rate omega.
     coupling_limit: float = 0.0  # [1]
+    # Option (off = the paper's law, alpha0 learned with eta): alpha0 is instead the mean
+    # of l_i over the last T_i = 2 pi / omega_i seconds (one estimated period; at most
+    # variance_window), taken from the variance window each time a sample enters it. The
+    # mean over one period is the DC of a periodic signal whatever its harmonics, it
+    # does not swing with an unfitted fundamental (the learned alpha0 does, by up to the
+    # motion amplitude, and the swing enters the frequency coupling as a once-per-period
+    # kick a e_0 sin(phi)), and a change of rest position leaves it after one period.
+    alpha0_period_mean: bool = False
 
     def validate(self) -> None:
         """Raise ConfigError naming the first bad field."""
@@ -155,7 +179,7 @@ class AFOConfig:
                 f"variance_window * variance_sample_rate = "
                 f"{self.variance_window * self.variance_sample_rate}: expected >= 2 samples"
             )
-        for name in ("normalize_coupling", "selector_guard"):
+        for name in ("normalize_coupling", "selector_guard", "alpha0_period_mean"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: expected true or false")
         require_positive("normalize_min_amplitude", self.normalize_min_amplitude)
@@ -231,6 +255,8 @@ class AFOCore:
         self.buffer = slice(i + 4, i + 4 + n * self.window_length)
         self.state_size = i + 4 + n * self.window_length
         self._l = np.empty(n)
+        self._cols = np.arange(n)
+        self._arange_window = np.arange(self.window_length)
         self._buf_view_shape = (self.window_length, n)
 
     def initial_state(self) -> np.ndarray:
@@ -278,7 +304,8 @@ class AFOCore:
         # eq:oscillator, explicit Euler, right-hand sides at the old state
         x[self.phi] = np.mod(phi + omega * dt - coupling, TWO_PI)
         x[self.omega] = np.clip(omega - coupling, cfg.omega_min, cfg.omega_max)
-        x[self.alpha0] = alpha0 + learn
+        if not cfg.alpha0_period_mean:
+            x[self.alpha0] = alpha0 + learn
         b = cfg.amplitude_bound
         x[self.alpha] = np.clip(x[self.alpha] + learn * cos_phi, -b, b)
         x[self.beta] = np.clip(x[self.beta] + learn * sin_phi, -b, b)
@@ -303,6 +330,13 @@ class AFOCore:
         buf = x[self.buffer].reshape(self._buf_view_shape)
         # before the first wrap-around the samples are rows 0 .. filled - 1
         x[self.variance] = buf[:filled].var(axis=0)
+        if self.config.alpha0_period_mean:
+            # rows newest first, their running sums; m_i samples span one period T_i
+            order = (w - self._arange_window[:filled]) % self.window_length
+            csum = np.cumsum(buf[order], axis=0)
+            m = np.rint(x[self.omega] ** -1 * (TWO_PI / (self.decimation * self.time_step)))
+            m = np.clip(m, 1, filled).astype(int)
+            x[self.alpha0] = csum[m - 1, self._cols] / m
 
     # outputs, from the state only
     def periods(self, x: np.ndarray) -> np.ndarray:

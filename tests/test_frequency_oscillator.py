@@ -243,8 +243,8 @@ def _teaching(duration=22.0, period=4.0, seed=0):
     return t, poses, zeta
 
 
-def _run_teaching(cfg, every=250):
-    t, poses, zeta = _teaching()
+def _run_teaching(cfg, every=250, period=4.0, seed=0):
+    t, poses, zeta = _teaching(period=period, seed=seed)
     core = AFOCore(cfg, DT)
     x = core.initial_state()
     times, t_d, winner, omega_y = [], [], [], []
@@ -259,21 +259,61 @@ def _run_teaching(cfg, every=250):
     return np.array(times), np.array(t_d), np.array(winner), np.array(omega_y)
 
 
-def test_approach_step_no_longer_stalls_the_oscillator():
-    # The approach step leaves alpha0 (eta = 1/s) ~6 cm behind: a lasting error with
-    # a |e| > omega stalls the phase (dphi/dt = omega - a e sin(phi) = 0) and omega then
-    # decays to omega_min. Seen in the closed loop (edge scenario): p_y then ended at
-    # ~T/2. With coupling_limit the phase keeps turning and T_d is within 3 % of the
-    # true 4 s before zeta freezes it (zeta < 0.1 from 19.5 s) and stays there.
+def test_approach_step_stalls_the_paper_oscillator():
+    # The approach step leaves alpha0 (eta = 1/s) several cm behind: a lasting error
+    # with a |e| > omega stalls the phase (dphi/dt = omega - a e sin(phi) = 0) and omega
+    # then decays onto omega_min. Seen in the closed loop (edge scenario), where p_y
+    # then ended at ~T/2; this is what the options below are for.
     tuned = dict(selector_guard=True, normalize_coupling=True)
-    times, _, _, omega_y = _run_teaching(AFOConfig(**tuned))
-    approach = (times > 4.0) & (times < 8.0)
-    assert omega_y[approach].min() == AFOConfig().omega_min  # stalled onto the clip
-    times, t_d, winner, omega_y = _run_teaching(AFOConfig(coupling_limit=0.05, **tuned))
-    assert omega_y[approach].min() > 0.9 * AFOConfig().initial_omega
+    for cfg in (AFOConfig(), AFOConfig(**tuned)):
+        times, _, _, omega_y = _run_teaching(cfg)
+        approach = (times > 4.0) & (times < 8.0)
+        assert omega_y[approach].min() == cfg.omega_min
+
+
+ROBUST = dict(coupling_limit=0.3, alpha0_period_mean=True)
+
+
+@pytest.mark.parametrize(
+    "options, period, seed",
+    [
+        # the tuned profile with the two options, at the edge scenario's period
+        (dict(selector_guard=True, normalize_coupling=True, **ROBUST), 4.0, 0),
+        (dict(selector_guard=True, normalize_coupling=True, **ROBUST), 3.0, 1),
+        # the paper's law with only the two options
+        (ROBUST, 5.5, 2),
+    ],
+)
+def test_teaching_after_approach_step_is_estimated_before_zeta_freezes(options, period, seed):
+    # zeta < 0.1 from 19.5 s: from then on T_d must be within 3 % and come from p_y
+    times, t_d, winner, _ = _run_teaching(AFOConfig(**options), period=period, seed=seed)
     frozen = times >= 19.5
-    assert np.max(np.abs(t_d[frozen] - 4.0)) <= 0.03 * 4.0, t_d[frozen]
+    assert np.max(np.abs(t_d[frozen] - period)) <= 0.03 * period, t_d[frozen]
     assert np.all(winner[frozen] == 1)
+
+
+def test_alpha0_period_mean_is_the_mean_over_one_period():
+    # omega held at 2 pi / 4 (a tiny coupling), 25 Hz window samples: alpha0 is the mean
+    # of the last round(4 s x 25 Hz) = 100 window samples, i.e. exactly the offset for a
+    # sinusoid of period 4 s, and the plain mean of those samples after a step
+    cfg = AFOConfig(alpha0_period_mean=True, a=1e-9)
+    core = AFOCore(cfg, DT)
+    assert core.decimation == 20
+    x = core.initial_state()
+    x[core.omega] = 2 * math.pi / 4.0
+    n = 3000  # 6 s: 150 window samples
+    t = np.arange(n) * DT
+    poses = np.tile([0.5, 0.1, 0.3, 1.0, 0.0, 0.0, 0.0], (n, 1))
+    poses[:, 0] = 0.4 + 0.05 * np.sin(2 * math.pi * t / 4.0)
+    poses[:, 1] = np.where(t < 4.5, 0.1, 0.3)  # a step at 4.5 s
+    for k in range(n):
+        core.update(x, poses[k], 1.0)
+    np.testing.assert_allclose(x[core.alpha0][0], 0.4, atol=1e-12)
+    # the window samples are the poses at k = 0, 20, 40, ...; the last 100 of them
+    samples = poses[::20][-100:, 1]
+    np.testing.assert_allclose(x[core.alpha0][1], samples.mean(), rtol=1e-12)
+    assert 0.1 < x[core.alpha0][1] < 0.3
+    np.testing.assert_allclose(x[core.alpha0][2], 0.3, rtol=1e-12)  # constant channel
 
 
 def test_sigmoid_defaults_separate_motion_from_noise():
@@ -312,8 +352,10 @@ def test_config_errors_name_the_field(field, value):
 
 
 def test_config_loads_from_yaml():
-    cfg = load_config(AFOConfig, data="a: 20.0\nnormalize_coupling: true\n")
+    cfg = load_config(AFOConfig, data="a: 20.0\nnormalize_coupling: true\n"
+                      "coupling_limit: 0.3\nalpha0_period_mean: true\n")
     assert cfg.a == 20.0 and cfg.normalize_coupling and cfg.eta == 1.0
+    assert cfg.coupling_limit == 0.3 and cfg.alpha0_period_mean
     with pytest.raises(ConfigError, match=r"\beta\b"):
         load_config(AFOConfig, data="eta: -2.0\n")
 
