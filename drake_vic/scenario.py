@@ -128,6 +128,10 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # and small motions must converge in a few periods (frequency_oscillator.py measures)
     config.afo.selector_guard = True
     config.afo.normalize_coupling = True
+    # the approach to the surface must not stall the oscillators' phase onto omega_min, and
+    # the DC term must not swing with the motion (frequency_oscillator.py: failure modes)
+    config.afo.coupling_limit = 0.3
+    config.afo.alpha0_period_mean = True
     # contact force at a shallow learned depth: press gamma * 1 cm deeper along the TCP z,
     # and let the QP track the 5 N target more than it holds K_des on z
     config.press_offset = 0.01
