@@ -233,31 +233,40 @@ def ur5e_fk(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return R[6], p[6]
 
 
+def _quat_of_rotation(m00, m01, m02, m10, m11, m12, m20, m21, m22, reference=None):
+    """:func:`_rotation_to_quat` on the nine entries (floats), returns four floats."""
+    t = m00 + m11 + m22
+    if t > 0.0:
+        s = 2.0 * math.sqrt(t + 1.0)
+        w, x, y, z = 0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        w, x, y, z = (m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s
+    elif m11 > m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        w, x, y, z = (m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        w, x, y, z = (m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s
+    if reference is None:
+        flip = w < 0.0
+    else:
+        rw, rx, ry, rz = reference
+        flip = w * rw + x * rx + y * ry + z * rz < 0.0
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if flip:
+        n = -n
+    return w / n, x / n, y / n, z / n
+
+
 def _rotation_to_quat(R: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
     """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method).
 
     The sign is the hemisphere of ``reference`` (``q . reference >= 0``), else ``w >= 0``.
     """
-    t = R[0, 0] + R[1, 1] + R[2, 2]
-    if t > 0.0:
-        s = 2.0 * math.sqrt(t + 1.0)
-        q = np.array([0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s,
-                      (R[1, 0] - R[0, 1]) / s])
-    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
-        q = np.array([(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s,
-                      (R[0, 2] + R[2, 0]) / s])
-    elif R[1, 1] > R[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
-        q = np.array([(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s,
-                      (R[1, 2] + R[2, 1]) / s])
-    else:
-        s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
-        q = np.array([(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s,
-                      (R[1, 2] + R[2, 1]) / s, 0.25 * s])
-    if (q[0] if reference is None else q @ reference) < 0.0:
-        q = -q
-    return q / math.sqrt(q @ q)
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(R, dtype=float).tolist()
+    ref = None if reference is None else np.asarray(reference, dtype=float).tolist()
+    return np.array(_quat_of_rotation(m00, m01, m02, m10, m11, m12, m20, m21, m22, ref))
 
 
 def _quat_matrix(q: np.ndarray) -> np.ndarray:
@@ -270,16 +279,11 @@ def _quat_matrix(q: np.ndarray) -> np.ndarray:
     ])
 
 
-def ur5e_tcp_pose_twist(q: np.ndarray, v: np.ndarray, quat_reference: np.ndarray | None = None
-                        ) -> tuple[np.ndarray, np.ndarray]:
-    """TCP pose [7] (p, q_wxyz) and twist [6] (v, w) in base_link from joints.
-
-    The quaternion's sign is the hemisphere of ``quat_reference`` (else ``w >= 0``).
-
-    The twist is the geometric Jacobian times ``v``: joint i turns about z_{i-1} of the DH
-    chain through o_{i-1}, so ``v_T = sum z_{i-1} x (p_T - o_{i-1}) qdot_i``,
-    ``w = sum z_{i-1} qdot_i``.
-    """
+def _ur5e_tcp_pose_twist_reference(q: np.ndarray, v: np.ndarray,
+                                   quat_reference: np.ndarray | None = None
+                                   ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`ur5e_tcp_pose_twist` written with numpy arrays (the readable reference the
+    tests compare the scalar version against)."""
     q = np.asarray(q, dtype=float)
     v = np.asarray(v, dtype=float)
     R, p, R6 = _dh_frames(q)
@@ -297,6 +301,61 @@ def ur5e_tcp_pose_twist(q: np.ndarray, v: np.ndarray, quat_reference: np.ndarray
     twist[:3] = v @ cross
     twist[3:] = v @ Z
     return pose, twist
+
+
+# DH constants of each joint as (a, d, cos alpha, sin alpha), for the scalar chain.
+_DH_SCALARS = tuple((a, d, math.cos(alpha), math.sin(alpha))
+                    for a, d, alpha in zip(UR5E_DH_A, UR5E_DH_D, UR5E_DH_ALPHA))
+
+
+def ur5e_tcp_pose_twist(q: np.ndarray, v: np.ndarray, quat_reference: np.ndarray | None = None
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """TCP pose [7] (p, q_wxyz) and twist [6] (v, w) in base_link from joints.
+
+    The quaternion's sign is the hemisphere of ``quat_reference`` (else ``w >= 0``).
+
+    The twist is the geometric Jacobian times ``v``: joint i turns about z_{i-1} of the DH
+    chain through o_{i-1}, so ``v_T = sum z_{i-1} x (p_T - o_{i-1}) qdot_i``,
+    ``w = sum z_{i-1} qdot_i``. Written in scalars (it runs every control cycle, ~5x
+    cheaper than the array version :func:`_ur5e_tcp_pose_twist_reference`, which the
+    tests check it against): the frame's columns ``c0, c1, c2`` and origin ``o`` advance
+    as ``o += a (ct c0 + st c1) + d c2`` and ``R <- R Rz(q) Rx(alpha)``.
+    """
+    qs = np.asarray(q, dtype=float).tolist()
+    vs = np.asarray(v, dtype=float).tolist()
+    # columns of R_B,i-1 (c0, c1, c2) and origin o; start at the base frame
+    c0x, c0y, c0z = 1.0, 0.0, 0.0
+    c1x, c1y, c1z = 0.0, 1.0, 0.0
+    c2x, c2y, c2z = 0.0, 0.0, 1.0
+    ox = oy = oz = 0.0
+    axes = []  # (z_{i-1}, o_{i-1}) of each joint
+    for (a, d, ca, sa), qi in zip(_DH_SCALARS, qs):
+        axes.append((c2x, c2y, c2z, ox, oy, oz))
+        ct, st = math.cos(qi), math.sin(qi)
+        # R Rz(q): x' = ct c0 + st c1, y' = -st c0 + ct c1; then Rx(alpha) on (y', z)
+        nx0, ny0, nz0 = ct * c0x + st * c1x, ct * c0y + st * c1y, ct * c0z + st * c1z
+        yx, yy, yz = ct * c1x - st * c0x, ct * c1y - st * c0y, ct * c1z - st * c0z
+        # origin: o + R (a ct, a st, d) = o + a x' + d z
+        ox, oy, oz = ox + a * nx0 + d * c2x, oy + a * ny0 + d * c2y, oz + a * nz0 + d * c2z
+        c1x, c1y, c1z, c2x, c2y, c2z = (
+            ca * yx + sa * c2x, ca * yy + sa * c2y, ca * yz + sa * c2z,
+            ca * c2x - sa * yx, ca * c2y - sa * yy, ca * c2z - sa * yz)
+        c0x, c0y, c0z = nx0, ny0, nz0
+    px = ox + TCP_OFFSET_Z * c2x
+    py = oy + TCP_OFFSET_Z * c2y
+    pz = oz + TCP_OFFSET_Z * c2z
+    vx = vy = vz = wx = wy = wz = 0.0
+    for (zx, zy, zz, jx, jy, jz), qd in zip(axes, vs):
+        dx, dy, dz = px - jx, py - jy, pz - jz
+        vx += (zy * dz - zz * dy) * qd
+        vy += (zz * dx - zx * dz) * qd
+        vz += (zx * dy - zy * dx) * qd
+        wx += zx * qd
+        wy += zy * qd
+        wz += zz * qd
+    ref = None if quat_reference is None else np.asarray(quat_reference, dtype=float).tolist()
+    quat = _quat_of_rotation(c0x, c1x, c2x, c0y, c1y, c2y, c0z, c1z, c2z, ref)
+    return (np.array((px, py, pz) + quat), np.array((vx, vy, vz, wx, wy, wz)))
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -340,6 +399,25 @@ def ft_reading_at_tcp(
     out[:3] = R_JcT.T @ f
     out[3:] = R_JcT.T @ tau_T
     return out
+
+
+def _ft_reading_matrix(tool_mass, p_JcScm_Jc, p_JcT_Jc, R_JcT, R_CJc) -> np.ndarray:
+    """The 6 x 9 matrix ``M`` with ``ft_reading_at_tcp(F, R_WJc, ...) = M (F, R_WC^T g)``.
+
+    :func:`ft_reading_at_tcp` is linear in ``F`` and in the gravity in Jc,
+    ``R_WJc^T g = R_CJc^T (R_WC^T g)``; its columns are the reference function evaluated
+    on unit inputs (so the two agree to rounding by construction)."""
+    M = np.empty((6, 9))
+    zero = np.zeros(3)
+    eye = np.eye(3)
+    for j in range(6):
+        M[:, j] = ft_reading_at_tcp(np.eye(6)[j], eye, tool_mass, p_JcScm_Jc, p_JcT_Jc,
+                                    R_JcT, zero)
+    for j in range(3):
+        M[:, 6 + j] = ft_reading_at_tcp(np.zeros(6), eye, tool_mass, p_JcScm_Jc, p_JcT_Jc,
+                                        R_JcT, eye[j])
+    M[:, 6:] = M[:, 6:] @ np.asarray(R_CJc).T
+    return M
 
 
 def _noise_block(seed: int, block: int, size: int) -> np.ndarray:
@@ -436,8 +514,9 @@ def _systems():
         ``reaction_forces``: the plant's joint reaction forces (list of SpatialForce by
         JointIndex); ``body_poses``: the plant's body poses in world. ``wrench_measured``
         [6] (f [N], tau [N m]) at the TCP in the TCP frame: what the environment and
-        operator apply to the tool. Discrete state [wrench(6), sample count(1)] updated
-        every ``time_step``; the output is the state (one-step lag, no algebraic loop).
+        operator apply to the tool. Discrete state: two groups, the wrench (6) and the sample
+        count (1), updated every ``time_step``; the output is the wrench group (one-step lag,
+        no algebraic loop).
         Noise is a pure function of (seed, sample count); the current noise block is a
         non-semantic cache.
         """
@@ -451,16 +530,16 @@ def _systems():
                 "reaction_forces", AbstractValue.Make([SpatialForce()]))
             self._poses_input = self.DeclareAbstractInputPort(
                 "body_poses", AbstractValue.Make([RigidTransform()]))
-            self._state_index = self.DeclareDiscreteState(7)
+            # two groups, so that the output is the wrench group itself (no Python callback)
+            self._wrench_index = self.DeclareDiscreteState(6)
+            self._count_index = self.DeclareDiscreteState(1)
             self.DeclarePeriodicDiscreteUpdateEvent(period_sec=time_step, offset_sec=0.0,
                                                     update=self._update)
-            self.DeclareVectorOutputPort("wrench_measured", 6, self._calc_wrench,
-                                         prerequisites_of_calc={self.xd_ticket()})
+            self.DeclareStateOutputPort("wrench_measured", self._wrench_index)
             self._weld = int(weld_index)
             self._tool = int(tool_body_index)
             R_CJc = X_CJc.rotation().matrix()
             p_CJc = X_CJc.translation()
-            self._X_CJc = X_CJc
             self._mass = float(tool_mass)
             self._p_JcScm = R_CJc.T @ (np.asarray(p_CScm) - p_CJc)
             self._p_JcT = R_CJc.T @ (np.asarray(p_CT) - p_CJc)
@@ -472,7 +551,11 @@ def _systems():
             self._gravity = np.array([0.0, 0.0, -_GRAVITY])
             self._block_id = -1
             self._block = None
-            self._x_next = np.zeros(7)
+            # ft_reading_at_tcp is linear in (F_CJc_Jc, R_WJc^T g): its 6 x 9 matrix, with
+            # R_CJc^T folded in so that the cycle needs only R_WC^T g (one mat-vec per cycle)
+            self._reading_matrix = _ft_reading_matrix(
+                self._mass, self._p_JcScm, self._p_JcT, self._R_JcT, R_CJc)
+            self._inputs = np.empty(9)
 
         def _noise(self, k: int) -> np.ndarray:
             """Noise of sample k (deterministic in seed and k)."""
@@ -483,27 +566,20 @@ def _systems():
             return self._block[k % self._BLOCK] * self._std
 
         def _update(self, context, discrete_state):
-            """Samples the sensor."""
+            """Samples the sensor (:func:`ft_reading_at_tcp` as one 6 x 9 mat-vec)."""
             F = self._reaction_input.Eval(context)[self._weld]
-            X_WC = self._poses_input.Eval(context)[self._tool]
-            R_WJc = X_WC.rotation().matrix() @ self._X_CJc.rotation().matrix()
-            F6 = np.empty(6)
-            F6[:3] = F.rotational()
-            F6[3:] = F.translational()
-            w = ft_reading_at_tcp(F6, R_WJc, self._mass, self._p_JcScm, self._p_JcT,
-                                  self._R_JcT, self._gravity)
+            R_WC = self._poses_input.Eval(context)[self._tool].rotation().matrix()
+            u = self._inputs
+            u[:3] = F.rotational()
+            u[3:6] = F.translational()
+            u[6:] = self._gravity @ R_WC  # R_WC^T g
+            w = self._reading_matrix @ u
             w += self._bias
-            k = int(context.get_discrete_state(self._state_index).GetAtIndex(6))
+            k = int(context.get_discrete_state(self._count_index).GetAtIndex(0))
             if self._noisy:
                 w += self._noise(k)
-            x = self._x_next
-            x[:6] = w
-            x[6] = k + 1
-            discrete_state.get_mutable_vector(self._state_index).SetFromVector(x)
-
-        def _calc_wrench(self, context, output):
-            """The last sample."""
-            output.SetFromVector(context.get_discrete_state(self._state_index).value()[:6])
+            discrete_state.get_mutable_vector(self._wrench_index).SetFromVector(w)
+            discrete_state.get_mutable_vector(self._count_index).SetAtIndex(0, k + 1)
 
     class ContactWrench(LeafSystem):
         """Ground truth: the sponge-surface contact wrench on the tool at the TCP, TCP frame.
@@ -534,12 +610,11 @@ def _systems():
             self._X_CT = X_CT
 
         def _calc(self, context, output):
-            """Sum of contact wrenches on the tool, at T in T."""
+            """Sum of contact wrenches on the tool, at T in T (scalars: one per cycle)."""
             results = self._contact_input.Eval(context)
             X_WT = self._poses_input.Eval(context)[self._tool] @ self._X_CT
-            p_WT = X_WT.translation()
-            f = np.zeros(3)
-            tau = np.zeros(3)
+            tx, ty, tz = X_WT.translation().tolist()
+            fx = fy = fz = mx = my = mz = 0.0
             for i in range(results.num_hydroelastic_contacts()):
                 info = results.hydroelastic_contact_info(i)
                 surface = info.contact_surface()
@@ -550,24 +625,37 @@ def _systems():
                 else:
                     continue
                 F = info.F_Ac_W()
-                fi = sign * F.translational()
-                f += fi
-                tau += sign * F.rotational() + _cross(surface.centroid() - p_WT, fi)
+                gx, gy, gz = (sign * F.translational()).tolist()
+                ux, uy, uz = (sign * F.rotational()).tolist()
+                cx, cy, cz = surface.centroid().tolist()
+                rx, ry, rz = cx - tx, cy - ty, cz - tz
+                fx, fy, fz = fx + gx, fy + gy, fz + gz
+                # tau += tau_centroid + (centroid - p_WT) x f
+                mx += ux + ry * gz - rz * gy
+                my += uy + rz * gx - rx * gz
+                mz += uz + rx * gy - ry * gx
             for i in range(results.num_point_pair_contacts()):
                 info = results.point_pair_contact_info(i)
                 if int(info.bodyB_index()) == self._tool:
-                    fi = info.contact_force()  # on B
+                    sign = 1.0  # contact_force() is on B
                 elif int(info.bodyA_index()) == self._tool:
-                    fi = -info.contact_force()
+                    sign = -1.0
                 else:
                     continue
-                f += fi
-                tau += _cross(info.contact_point() - p_WT, fi)
-            R_TW = X_WT.rotation().matrix().T
-            out = np.empty(6)
-            out[:3] = R_TW @ f
-            out[3:] = R_TW @ tau
-            output.SetFromVector(out)
+                gx, gy, gz = (sign * info.contact_force()).tolist()
+                cx, cy, cz = info.contact_point().tolist()
+                rx, ry, rz = cx - tx, cy - ty, cz - tz
+                fx, fy, fz = fx + gx, fy + gy, fz + gz
+                mx += ry * gz - rz * gy
+                my += rz * gx - rx * gz
+                mz += rx * gy - ry * gx
+            # R_TW = R_WT^T: component i is column i of R_WT dotted with the vector
+            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = (
+                X_WT.rotation().matrix().tolist())
+            output.SetFromVector(np.array((
+                r00 * fx + r10 * fy + r20 * fz, r01 * fx + r11 * fy + r21 * fz,
+                r02 * fx + r12 * fy + r22 * fz, r00 * mx + r10 * my + r20 * mz,
+                r01 * mx + r11 * my + r21 * mz, r02 * mx + r12 * my + r22 * mz)))
 
     class OperatorWrench(LeafSystem):
         """The simulated operator's wrench as an externally applied force on the handle.
@@ -667,34 +755,35 @@ def _systems():
             self._board = int(board_body_index)
             self._X_CH = X_CH
             self._X_CT = X_CT
+            self._p_CH = np.asarray(X_CH.translation(), dtype=float)
+            self._reference = self._quat_reference.tolist()
 
         @staticmethod
         def _pose7(X, reference=None):
-            out = np.empty(7)
-            out[:3] = X.translation()
-            out[3:] = _rotation_to_quat(X.rotation().matrix(), reference)
-            return out
+            (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = X.rotation().matrix().tolist()
+            return np.array(tuple(X.translation().tolist()) + _quat_of_rotation(
+                m00, m01, m02, m10, m11, m12, m20, m21, m22, reference))
 
         def _calc_handle_pose(self, context, output):
             """Handle pose in world."""
             X = self._poses_input.Eval(context)[self._tool] @ self._X_CH
-            output.SetFromVector(self._pose7(X, self._quat_reference))
+            output.SetFromVector(self._pose7(X, self._reference))
 
         def _calc_handle_twist(self, context, output):
             """Handle twist in world (v of the handle origin, w)."""
             X_WC = self._poses_input.Eval(context)[self._tool]
             V = self._velocities_input.Eval(context)[self._tool]
-            p_CH_W = X_WC.rotation().matrix() @ self._X_CH.translation()
-            w = V.rotational()
-            out = np.empty(6)
-            out[:3] = V.translational() + _cross(w, p_CH_W)
-            out[3:] = w
-            output.SetFromVector(out)
+            rx, ry, rz = (X_WC.rotation().matrix() @ self._p_CH).tolist()  # p_CH in W
+            wx, wy, wz = V.rotational().tolist()
+            vx, vy, vz = V.translational().tolist()
+            output.SetFromVector(np.array((
+                vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx,
+                wx, wy, wz)))
 
         def _calc_tcp_pose(self, context, output):
             """TCP pose in world."""
             X = self._poses_input.Eval(context)[self._tool] @ self._X_CT
-            output.SetFromVector(self._pose7(X, self._quat_reference))
+            output.SetFromVector(self._pose7(X, self._reference))
 
         def _calc_board_pose(self, context, output):
             """Board top-face pose in world."""

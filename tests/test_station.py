@@ -170,6 +170,44 @@ def test_fk_core_matches_the_plant(config):
         np.testing.assert_allclose(twist[3:], V[:3], atol=1e-9)
 
 
+def test_scalar_fk_matches_the_array_reference():
+    # the per-cycle FK is written in scalars; the numpy DH chain is the readable reference
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        q = rng.uniform(-2 * math.pi, 2 * math.pi, 6)
+        v = rng.uniform(-2.0, 2.0, 6)
+        for reference in (None, rng.normal(size=4)):
+            pose, twist = st.ur5e_tcp_pose_twist(q, v, reference)
+            pose_ref, twist_ref = st._ur5e_tcp_pose_twist_reference(q, v, reference)
+            np.testing.assert_allclose(pose, pose_ref, atol=1e-14)
+            np.testing.assert_allclose(twist, twist_ref, atol=1e-14)
+            if reference is not None:
+                assert pose[3:] @ reference >= 0.0
+
+
+def test_handle_ground_truth_matches_the_plant(config):
+    # handle_pose / handle_twist (world) against the plant's handle frame, arm moving
+    diagram = st.MakeWipingStation(config)
+    context = diagram.CreateDefaultContext()
+    plant = diagram.GetSubsystemByName("plant")
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    arm = plant.GetModelInstanceByName("ur5e")
+    handle = plant.GetFrameByName("handle")
+    rng = np.random.default_rng(5)
+    q0 = np.asarray(config.initial_joint_positions)
+    for _ in range(5):
+        plant.SetPositions(plant_context, arm, q0 + rng.uniform(-0.3, 0.3, 6))
+        plant.SetVelocities(plant_context, arm, rng.uniform(-1.0, 1.0, 6))
+        pose = diagram.GetOutputPort("handle_pose").Eval(context)
+        twist = diagram.GetOutputPort("handle_twist").Eval(context)
+        X_WH = handle.CalcPoseInWorld(plant_context)
+        np.testing.assert_allclose(pose[:3], X_WH.translation(), atol=1e-12)
+        np.testing.assert_allclose(_quat_to_R(pose[3:]), X_WH.rotation().matrix(), atol=1e-12)
+        V_WH = handle.CalcSpatialVelocityInWorld(plant_context)
+        np.testing.assert_allclose(twist[:3], V_WH.translational(), atol=1e-12)
+        np.testing.assert_allclose(twist[3:], V_WH.rotational(), atol=1e-12)
+
+
 # ---------------------------------------------------------------------------------------
 # F/T sensor
 # ---------------------------------------------------------------------------------------
@@ -239,6 +277,25 @@ def test_ft_core_by_hand():
     w = st.ft_reading_at_tcp(F2, np.eye(3), m, np.array([0, 0, -0.1]), np.array([0, 0, 0.2]),
                              np.eye(3), g)
     np.testing.assert_allclose(w, [2.0, 0, 0, 0, 0, 0], atol=1e-12)
+
+
+def test_ft_reading_matrix_matches_the_reference_function():
+    # the sensor applies ft_reading_at_tcp as one 6 x 9 matrix on (F, R_WC^T g)
+    rng = np.random.default_rng(8)
+    from pydrake.math import RotationMatrix
+    from pydrake.common.eigen_geometry import Quaternion
+
+    def rotation():
+        q = rng.normal(size=4)
+        return RotationMatrix(Quaternion(q / np.linalg.norm(q))).matrix()
+
+    m, p_S, p_T, R_JcT, R_CJc = 0.3, rng.normal(size=3), rng.normal(size=3), rotation(), rotation()
+    M = st._ft_reading_matrix(m, p_S, p_T, R_JcT, R_CJc)
+    g = np.array([0.0, 0.0, -9.81])
+    for _ in range(20):
+        F, R_WC = rng.normal(size=6) * 10.0, rotation()
+        expected = st.ft_reading_at_tcp(F, R_WC @ R_CJc, m, p_S, p_T, R_JcT, g)
+        np.testing.assert_allclose(M @ np.r_[F, R_WC.T @ g], expected, atol=1e-12)
 
 
 # ---------------------------------------------------------------------------------------
