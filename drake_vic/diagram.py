@@ -17,6 +17,7 @@ offers and returns the command port.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -118,8 +119,11 @@ def add_controller(
     regulator = builder.AddNamedSystem(
         "autonomy_regulator", AutonomyRegulator(config=config.autonomy, time_step=time_step))
     tank = builder.AddNamedSystem("tank_qp", TankQP(config=config.tank, time_step=time_step))
+    # FDCC saturates the impedance wrench at the tank's bounds (fdcc.py, last safety layer)
+    fdcc_config = dataclasses.replace(config.fdcc, wrench_max=list(config.tank.h_max),
+                                      wrench_min=list(config.tank.h_min_vector()))
     fdcc = builder.AddNamedSystem(
-        "fdcc", FDCC(model_file, config=config.fdcc, time_step=time_step))
+        "fdcc", FDCC(model_file, config=fdcc_config, time_step=time_step))
     press = builder.AddNamedSystem("press_offset", PressOffset(config.press_offset))
 
     c = builder.Connect

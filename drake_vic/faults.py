@@ -27,11 +27,16 @@ in one sample, and what cannot (codes on FDCC's ``sensor_fault`` output,
   ``edge``), so these checks are off unless ``stuck_samples >= 1``;
 * implausible jump (5, a bias step): a change of the force norm by more than
   ``max_force_step`` (or of the torque by ``max_torque_step``) between two consecutive
-  good samples is more than an arm, a hand or a soft sponge can produce in one cycle; it
-  is latched until the opposite step arrives (the offset went away) or the reading is back
-  within half the threshold of the last sample before the jump. A bias step smaller than
-  the threshold, or a slow drift, cannot be told from a real force by the sensor alone
-  (without a model of the contact): it is not detected and acts as a phantom force.
+  good samples is more than a hand or a soft sponge produces in one cycle (measured: a
+  100 N shove with 50 ms edges changes the reading by < 8 N per cycle). It is latched
+  until the opposite step arrives (the offset went away), the reading is back within half
+  the threshold of the last sample before the jump, or ``hold_cycles`` cycles have passed:
+  a real collision also jumps (measured: 369 N in one cycle when a shove threw the tool
+  against the T-slot profile), and a robot held for longer would fight the person or the
+  obstacle, so after the hold the new level is taken as real. What the sensor alone cannot
+  tell: a persistent bias step (longer than the hold), one smaller than the threshold, or
+  a slow drift is indistinguishable from a real force; it then acts as a phantom force
+  (the robot drifts with its stiffness, K_min in teaching, until something balances it).
 
 What FDCC does (``FDCCCore.step``; module docstring of :mod:`drake_vic.fdcc`): on codes 1,
 2, 3 and 5 it holds the last joint command with the virtual arm at rest (a protective
@@ -244,11 +249,13 @@ class WrenchFaultDetector:
     PREV_OK = 24  # 1 if PREV is a fresh sample to compare with (repeats)
     LATCHED = 25  # 1 while a jump is latched
     JUMP_OK = 26  # 1 if a jump from PREV is meaningful (not the first sample after a hold)
-    SIZE = 27
+    HELD = 27  # cycles the jump has been latched
+    SIZE = 28
 
     def __init__(self, ft_range, stuck_samples: int, max_force_step: float,
-                 max_torque_step: float):
+                 max_torque_step: float, hold_cycles: int = 25):
         self.range = np.asarray(ft_range, dtype=float)
+        self.hold = int(hold_cycles)
         self.stuck = int(stuck_samples)
         self.df = float(max_force_step)
         self.dt = float(max_torque_step)
@@ -294,13 +301,15 @@ class WrenchFaultDetector:
                     < 0.5 * self.df
                     and math.sqrt((w[3] - r[3]) ** 2 + (w[4] - r[4]) ** 2
                                   + (w[5] - r[5]) ** 2) < 0.5 * self.dt)
-            if back or near:
+            s[self.HELD] += 1.0
+            if back or near or s[self.HELD] > self.hold:
                 s[self.LATCHED] = 0.0
             else:
                 code = SENSOR_JUMP
         elif s[self.JUMP_OK] > 0.5 and (math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) > self.df
                           or math.sqrt(d3 * d3 + d4 * d4 + d5 * d5) > self.dt):
             s[self.LATCHED] = 1.0
+            s[self.HELD] = 1.0
             s[self.JUMP] = w - prev
             s[self.REF] = prev
             code = SENSOR_JUMP

@@ -59,6 +59,12 @@ Where we differ, and why:
   F/T reading, so without a trustworthy reading the safe state is to stop where it is,
   not to keep integrating a stale or phantom force); the first good sample resumes, with
   the filter restarted at it. A dropped sample is bridged with the last conditioned wrench.
+* The impedance wrench ``K x~ + D dx~`` is clipped to ``[wrench_min, wrench_max]`` (the
+  tank's ``[h_min, h_max]``, set by ``diagram.add_controller``). The QP keeps it there
+  whenever it is feasible; when it is not (measured: a 100 N shove of the autonomous robot
+  moved the TCP at ~1 m/s, so ``D dx~`` alone exceeded 40 N, and the fallback stiffness
+  commanded 56 N) the clip is the last safety layer. It only lowers the wrench, so the
+  robot resists less (yields more) than the tank booked.
 * The end body's rotational inertia is 0.05 kg m^2, not FZI's 1 kg m^2. With 1 kg m^2
   the sponge pressed on the board at rest (K_z = 500 N/m, friction 0.25, station
   defaults) went into a 12 Hz stick-slip limit cycle: contact force 3.34 N +- 0.26 N
@@ -182,6 +188,14 @@ class FDCCConfig:
     # bias step (drake_vic.faults). Measured peaks: faults.py / tests/test_robustness.py.
     max_force_step: float = 30.0  # N per cycle
     max_torque_step: float = 3.0  # N m per cycle
+    jump_hold_time: float = 0.05  # s, longest protective hold on a jump (then taken as real)
+    # Saturation of the impedance wrench K x~ + D dx~ (TCP frame), the last safety layer
+    # when the tank's QP could not keep it within [h_min, h_max] (QP infeasible or failed,
+    # e.g. the damping term alone beyond h_max when the robot is shoved at ~1 m/s).
+    # add_controller sets them to the tank's h_max / h_min. wrench_min None = -wrench_max.
+    wrench_max: list[float] = field(
+        default_factory=lambda: [40.0, 40.0, 40.0, 10.0, 10.0, 10.0])  # N, N m
+    wrench_min: list[float] | None = None  # N, N m
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first field out of range."""
@@ -220,6 +234,16 @@ class FDCCConfig:
                 f"stuck_samples = {self.stuck_samples!r}: expected an integer >= 0 (0 = off)")
         require_positive("max_force_step", self.max_force_step)
         require_positive("max_torque_step", self.max_torque_step)
+        require_nonnegative("jump_hold_time", self.jump_hold_time)
+        require_length("wrench_max", self.wrench_max, 6)
+        require_nonnegative("wrench_max", list(self.wrench_max))
+        if self.wrench_min is not None:
+            require_length("wrench_min", self.wrench_min, 6)
+            require_finite("wrench_min", list(self.wrench_min))
+            for i, (lo, hi) in enumerate(zip(self.wrench_min, self.wrench_max)):
+                if not float(lo) <= float(hi):
+                    raise ConfigError(f"wrench_min[{i}] = {lo} > wrench_max[{i}] = {hi}: "
+                                      "expected wrench_min <= wrench_max")
 
 
 # --------------------------------------------------------------------------------------
@@ -501,8 +525,12 @@ class FDCCCore:
         self._track = float(config.max_tracking_error)
         self._scale = float(config.error_scale)
         self._pd = np.empty(7)
-        self.detector = WrenchFaultDetector(config.ft_range, config.stuck_samples,
-                                            config.max_force_step, config.max_torque_step)
+        self.detector = WrenchFaultDetector(
+            config.ft_range, config.stuck_samples, config.max_force_step,
+            config.max_torque_step, int(round(config.jump_hold_time / time_step)))
+        self._w_max = np.array(config.wrench_max, dtype=float)
+        self._w_min = (-self._w_max if config.wrench_min is None
+                       else np.array(config.wrench_min, dtype=float))
 
     def initial_state(self, q_measured: np.ndarray | None = None) -> np.ndarray:
         """A state vector; initialised at ``q_measured`` (virtual arm there, still)."""
@@ -578,6 +606,7 @@ class FDCCCore:
         pd[3:] /= math.sqrt(qn)
         e, de = tcp_errors(pd, p_BT, R_BT, twist_desired, twist)
         w_imp = np.maximum(stiffness, 0.0) * e + np.maximum(damping, 0.0) * de
+        w_imp = np.minimum(np.maximum(w_imp, self._w_min), self._w_max)  # safety clip
         xn[W_CMD] = w_imp
 
         cond = self.conditioner
