@@ -83,7 +83,7 @@ from drake_vic.config_util import (
     require_nonnegative,
     require_positive,
 )
-from drake_vic.pose_math import pose_error_tcp, twist_error_tcp
+from drake_vic.pose_math import pose_error_tcp, tcp_errors, twist_error_tcp
 
 __all__ = [
     "STATE_SIZE",
@@ -433,8 +433,8 @@ class TankQPCore:
         R = self._R_min + g2 * self._dR_am
         new[_KDES] = K_des
 
-        x = pose_error_tcp(pose_desired, pose_measured)
-        dx = twist_error_tcp(twist_desired, twist_measured, pose_measured)
+        # pose_error_tcp and twist_error_tcp, in scalars with one rotation matrix
+        x, dx = tcp_errors(pose_desired, twist_desired, pose_measured, twist_measured)
         sigma = 1.0 if T_prev < c.T_max else 0.0
         a = x * dx  # d(dT/dt)/dk_i: tank power per unit stiffness (m^2/s, rad^2/s)
         damping_wrench = D * dx  # (N, N m)

@@ -214,16 +214,30 @@ def reference_qp(x, dx, D, T_prev, gamma):
     def tank_terms(k, axes):
         return sum(sigma * D[i] * dx[i] ** 2 + x[i] * (k[i] - K_min[i]) * dx[i] for i in axes)
 
+    def cost_gradient(k):
+        return Q * (h_ext(k) - h_des) * x + R * (k - K_des)
+
+    def row_gradient(axes):
+        g = np.zeros(6)
+        g[list(axes)] = (x * dx)[list(axes)]
+        return lambda k: g
+
+    # Exact gradients: with finite differences SLSQP often stops ("positive directional
+    # derivative") at a point that depends on the last bits of the data.
     constraints = [
-        {"type": "ineq", "fun": lambda k: H_MAX - h_ext(k)},
-        {"type": "ineq", "fun": lambda k: h_ext(k) + H_MAX},
-        {"type": "ineq", "fun": lambda k: tank_terms(k, range(6)) + (T_prev - c.T_min) / DT},
-        {"type": "ineq", "fun": lambda k: tank_terms(k, range(3)) - c.rho_p},
-        {"type": "ineq", "fun": lambda k: tank_terms(k, range(3, 6)) - c.rho_q},
+        {"type": "ineq", "fun": lambda k: H_MAX - h_ext(k), "jac": lambda k: -np.diag(x)},
+        {"type": "ineq", "fun": lambda k: h_ext(k) + H_MAX, "jac": lambda k: np.diag(x)},
+        {"type": "ineq", "fun": lambda k: tank_terms(k, range(6)) + (T_prev - c.T_min) / DT,
+         "jac": row_gradient(range(6))},
+        {"type": "ineq", "fun": lambda k: tank_terms(k, range(3)) - c.rho_p,
+         "jac": row_gradient(range(3))},
+        {"type": "ineq", "fun": lambda k: tank_terms(k, range(3, 6)) - c.rho_q,
+         "jac": row_gradient(range(3, 6))},
     ]
     best = None
     for k0 in (K_des, K_min, np.clip(K_des, K_min, K_max) * 0.5):
-        res = minimize(cost, k0, method="SLSQP", bounds=list(zip(K_min, K_max)),
+        res = minimize(cost, k0, jac=cost_gradient, method="SLSQP",
+                       bounds=list(zip(K_min, K_max)),
                        constraints=constraints, options={"ftol": 1e-14, "maxiter": 500})
         if res.success and (best is None or res.fun < best.fun):
             best = res

@@ -83,3 +83,18 @@ def test_same_hemisphere_and_unit_check():
     np.testing.assert_array_equal(pm.quat_same_hemisphere(-q, q), q)
     with pytest.raises(ValueError, match="initial_pose"):
         pm.check_unit_quaternion([1.0, 0.1, 0, 0], "initial_pose")
+
+
+def test_scalar_tcp_errors_match_the_array_functions():
+    # tcp_errors is pose_error_tcp and twist_error_tcp in scalars, one rotation for both;
+    # include the shortest-rotation flip (q_des on the far hemisphere) and zero error
+    rng = np.random.default_rng(4)
+    for i in range(300):
+        q = _random_quat(rng)
+        qd = _random_quat(rng) if i % 3 else q * (-1.0 if i % 2 else 1.0)
+        pose = np.r_[rng.normal(size=3), q]
+        pose_d = np.r_[rng.normal(size=3), qd]
+        tw, tw_d = rng.normal(size=6), rng.normal(size=6)
+        x, dx = pm.tcp_errors(pose_d, tw_d, pose, tw)
+        np.testing.assert_allclose(x, pm.pose_error_tcp(pose_d, pose), atol=1e-13)
+        np.testing.assert_allclose(dx, pm.twist_error_tcp(tw_d, tw, pose), atol=1e-13)
