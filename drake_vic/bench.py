@@ -12,7 +12,8 @@ Figures:
 * peak resident memory, and memory growth and wall time as the simulated duration doubles
   and as the number of DMP kernels grows.
 
-The timers wrap the systems' ``_update`` callbacks (and ``TankQPCore._osqp_solve``) only
+The timers wrap the systems' ``_update`` callbacks (and ``TankQPCore._osqp_solve``, and
+``InputPort.Eval`` to split each update into its input evaluations and its own work) only
 for the duration of a measurement, with ``time.perf_counter``; they add ~1 us per call.
 """
 
@@ -46,12 +47,21 @@ def _class(module: str, name: str):
 
 
 class UpdateTimers(contextlib.AbstractContextManager):
-    """Times every call of the five systems' ``_update`` and of the OSQP solve."""
+    """Times every call of the five systems' ``_update`` and of the OSQP solve.
+
+    An ``_update`` evaluates its input ports, and an input evaluated first in the cycle
+    runs the upstream output callbacks (e.g. the station's forward kinematics, another
+    system's output computed from its state): that time is counted in the update, and is
+    also recorded apart (``input_times``, the top-level ``InputPort.Eval`` calls made
+    inside each update), so that a system's own cost is ``update - inputs``.
+    """
 
     def __init__(self):
         self.times: dict[str, list[float]] = {name: [] for name in SYSTEMS}
         self.times["OSQP"] = []
+        self.input_times: dict[str, list[float]] = {name: [] for name in SYSTEMS}
         self._patches: list[tuple[type, str, object]] = []
+        self._inputs_of_call: list[float] | None = None  # input time of the running update
 
     def _wrap(self, cls, attr, key):
         original = getattr(cls, attr)
@@ -67,10 +77,54 @@ class UpdateTimers(contextlib.AbstractContextManager):
         setattr(cls, attr, timed)
         self._patches.append((cls, attr, original))
 
+    def _wrap_update(self, cls, key):
+        original = cls._update
+        sink = self.times[key]
+        inputs = self.input_times[key]
+        clock = time.perf_counter
+        timers = self
+
+        def timed(*args, **kwargs):
+            outer = timers._inputs_of_call
+            timers._inputs_of_call = acc = [0.0]
+            t0 = clock()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                sink.append(clock() - t0)
+                inputs.append(acc[0])
+                timers._inputs_of_call = outer
+
+        cls._update = timed
+        self._patches.append((cls, "_update", original))
+
+    def _wrap_input_eval(self):
+        from pydrake.systems.framework import InputPort
+
+        original = InputPort.Eval
+        clock = time.perf_counter
+        timers = self
+
+        def timed_eval(port, context):
+            acc = timers._inputs_of_call
+            if acc is None:
+                return original(port, context)
+            timers._inputs_of_call = None  # nested evaluations belong to this one
+            t0 = clock()
+            try:
+                return original(port, context)
+            finally:
+                acc[0] += clock() - t0
+                timers._inputs_of_call = acc
+
+        InputPort.Eval = timed_eval
+        self._patches.append((InputPort, "Eval", original))
+
     def __enter__(self):
         for key, (module, name) in SYSTEMS.items():
-            self._wrap(_class(module, name), "_update", key)
+            self._wrap_update(_class(module, name), key)
         self._wrap(_class("drake_vic.energy_tank", "TankQPCore"), "_osqp_solve", "OSQP")
+        self._wrap_input_eval()
         return self
 
     def __exit__(self, *exc):
@@ -89,6 +143,20 @@ class UpdateTimers(contextlib.AbstractContextManager):
             if key != "OSQP":
                 stack += a[:n]
         out["stack"] = _percentiles(stack)
+        return out
+
+    def own_stats_us(self) -> dict[str, dict[str, float]]:
+        """Per system: its input evaluations and its update without them, and the stack's
+        own time (median, p99 in us)."""
+        out = {}
+        n = min(len(v) for v in self.input_times.values())
+        stack = np.zeros(n)
+        for key, values in self.input_times.items():
+            inputs = 1e6 * np.asarray(values)
+            own = 1e6 * np.asarray(self.times[key][: len(values)]) - inputs
+            out[key] = {"inputs": _percentiles(inputs), "own": _percentiles(own)}
+            stack += own[:n]
+        out["stack"] = {"own": _percentiles(stack)}
         return out
 
 
@@ -186,6 +254,7 @@ def run_benchmark(quick: bool = False, progress=print) -> dict:
         "real_time_factor": {"closed_loop": rtf_loop, "physics_alone": rtf_physics,
                              "ratio": rtf_loop / rtf_physics},
         "update_us": timers.stats_us(),
+        "update_split_us": timers.own_stats_us(),
         "run_complete": result.complete,
     }
     rows = []
@@ -239,9 +308,17 @@ def format_table(f: dict) -> str:
         f"{r['physics_alone']:.2f}   ratio {r['ratio']:.2f}",
         f"{'per-cycle update [us]':<28s} {'median':>8s} {'p99':>8s}",
     ]
+    split = f.get("update_split_us")
+    if split:
+        lines[-1] += f" {'inputs':>8s} {'own':>8s}   (medians: input evaluation, the rest)"
     for key in list(SYSTEMS) + ["stack", "OSQP"]:
         label = {"stack": "all five systems", "OSQP": "OSQP update+solve"}.get(key, key)
-        lines.append(f"  {label:<26s} {u[key]['median']:8.1f} {u[key]['p99']:8.1f}")
+        line = f"  {label:<26s} {u[key]['median']:8.1f} {u[key]['p99']:8.1f}"
+        if split and key in split:
+            inputs = split[key].get("inputs")
+            line += f" {inputs['median']:8.1f}" if inputs else f" {'':8s}"
+            line += f" {split[key]['own']['median']:8.1f}"
+        lines.append(line)
     lines.append(f"{'duration sweep':<28s} {'sim s':>8s} {'wall s':>8s} {'RSS +MB':>8s}")
     for row in f["duration_sweep"]:
         lines.append(f"  {'':<26s} {row['simulated_s']:8.1f} {row['wall_s']:8.2f} "
@@ -267,8 +344,6 @@ def main(argv=None) -> int:
     if args.json:
         args.json.write_text(json.dumps(figures, indent=2) + "\n")
     return 0
-
-
 
 
 if __name__ == "__main__":
