@@ -279,17 +279,24 @@ def filter_step(
     of consecutive filtered samples. ``position`` (3,), ``quaternion`` (4,) and ``twist``
     (6,) = ``(v, omega)`` [m/s, rad/s] are the filter state; ``error`` (6,) a work buffer.
     """
-    if error is None:
-        error = np.empty(6)
-    np.subtract(measured_position, position, out=error[:3])
-    _rotvec_into(measured_quaternion, quaternion, error)
-    accel = error * (omega_f * omega_f)
-    accel -= (2.0 * omega_f) * twist
-    twist += dt * accel
-    position += dt * twist[:3]
-    wx, wy, wz = twist[3:6].tolist()
+    # Written in floats (numpy's per-call cost dominates on 6-vectors), with the operations
+    # of the array form in the same order, so the results are bitwise the same.
+    px, py, pz = position.tolist()
+    mx, my, mz = measured_position.tolist()
+    rx, ry, rz = _rotvec(measured_quaternion, quaternion)  # 2 Log(q_meas * conj(q))
+    k2 = omega_f * omega_f
+    k1 = 2.0 * omega_f
+    vx, vy, vz, wx, wy, wz = twist.tolist()
+    a = (k2 * (mx - px) - k1 * vx, k2 * (my - py) - k1 * vy, k2 * (mz - pz) - k1 * vz,
+         k2 * rx - k1 * wx, k2 * ry - k1 * wy, k2 * rz - k1 * wz)  # fmt: skip
+    vx, vy, vz = vx + dt * a[0], vy + dt * a[1], vz + dt * a[2]  # twist += dt a
+    wx, wy, wz = wx + dt * a[3], wy + dt * a[4], wz + dt * a[5]
+    twist[:] = (vx, vy, vz, wx, wy, wz)
+    position[:] = (px + dt * vx, py + dt * vy, pz + dt * vz)
     _rotate_in_place(quaternion, dt * wx, dt * wy, dt * wz)
-    return accel
+    if error is not None:
+        error[:] = (mx - px, my - py, mz - pz, rx, ry, rz)
+    return np.array(a)
 
 
 def dmp_integrate(
@@ -314,15 +321,35 @@ def dmp_integrate(
     ``alpha`` and ``alpha_beta`` (= alpha beta) are scalars or arrays of shape (6,)
     (``alpha``, ``alpha_z``); ``error`` (6,) is a work buffer.
     """
-    e = goal_error(goal_position, goal_quaternion, position, quaternion, error)
-    e *= alpha_beta
-    e -= alpha * scaled_twist
-    e += forcing
-    e *= h
-    scaled_twist += e
-    position += h * scaled_twist[:3]
-    ex, ey, ez = scaled_twist[3:6].tolist()
-    _rotate_in_place(quaternion, h * ex, h * ey, h * ez)
+    # Written in floats, with the operations of the array form in its order (bitwise the
+    # same results): (z, eta)_i += ((alpha beta)_i e_g,i - alpha_i (z, eta)_i + f_i) h.
+    yx, yy, yz = position.tolist()
+    gx, gy, gz = goal_position.tolist()
+    rx, ry, rz = _rotvec(goal_quaternion, quaternion)  # 2 Log(g * conj(q))
+    a0, a1, a2, a3, a4, a5 = _six(alpha)
+    b0, b1, b2, b3, b4, b5 = _six(alpha_beta)
+    z0, z1, z2, z3, z4, z5 = scaled_twist.tolist()
+    f0, f1, f2, f3, f4, f5 = forcing.tolist()
+    z0 += (b0 * (gx - yx) - a0 * z0 + f0) * h
+    z1 += (b1 * (gy - yy) - a1 * z1 + f1) * h
+    z2 += (b2 * (gz - yz) - a2 * z2 + f2) * h
+    z3 += (b3 * rx - a3 * z3 + f3) * h
+    z4 += (b4 * ry - a4 * z4 + f4) * h
+    z5 += (b5 * rz - a5 * z5 + f5) * h
+    if error is not None:
+        error[:] = (gx - yx, gy - yy, gz - yz, rx, ry, rz)
+    scaled_twist[:] = (z0, z1, z2, z3, z4, z5)
+    position[:] = (yx + h * z0, yy + h * z1, yz + h * z2)
+    _rotate_in_place(quaternion, h * z3, h * z4, h * z5)
+
+
+def _six(value) -> list[float]:
+    """A gain given as a scalar or as shape (6,), as six floats."""
+    if isinstance(value, np.ndarray) and value.shape == (6,):
+        return value.tolist()
+    if isinstance(value, (int, float)):
+        return [float(value)] * 6
+    return np.broadcast_to(np.asarray(value, dtype=float), (6,)).tolist()
 
 
 # Private quaternion helpers on floats: the per-cycle path avoids small-array allocations.
@@ -330,6 +357,11 @@ def dmp_integrate(
 
 def _rotvec_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """``out[3:6] = 2 Log(a * conj(b))``, the shortest rotation from ``b`` to ``a``."""
+    out[3:6] = _rotvec(a, b)
+
+
+def _rotvec(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
+    """``2 Log(a * conj(b))`` as three floats, the shortest rotation from ``b`` to ``a``."""
     aw, ax, ay, az = a.tolist()
     bw, bx, by, bz = b.tolist()  # conj(b) = (bw, -bx, -by, -bz), signs folded in below
     w = aw * bw + ax * bx + ay * by + az * bz
@@ -341,7 +373,7 @@ def _rotvec_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     nv = math.sqrt(x * x + y * y + z * z)
     # atan2(nv, w) / nv -> 1 / w as nv -> 0 (w ~ 1 there)
     s = 2.0 * math.atan2(nv, w) / nv if nv > 1e-12 else 2.0 / max(w, 1e-12)
-    out[3:6] = (s * x, s * y, s * z)
+    return s * x, s * y, s * z
 
 
 def _rotate_in_place(q: np.ndarray, rx: float, ry: float, rz: float) -> None:

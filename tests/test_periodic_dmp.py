@@ -506,3 +506,46 @@ def test_leaf_system_matches_core():
     sim2.AdvanceTo(2 * n * DT)
     np.testing.assert_array_equal(context2.get_discrete_state(0).get_value(),
                                   context.get_discrete_state(0).get_value())  # fmt: skip
+
+
+def test_scalar_filter_and_integration_match_the_array_form():
+    # filter_step and dmp_integrate are written in floats; the array form (numpy on the
+    # 6-vectors, pose_math for the quaternions) is written out here and must agree.
+    rng = np.random.default_rng(21)
+
+    def rotvec(a, b):  # 2 Log(a * conj(b)), shortest rotation
+        e = pm.quat_multiply(a, pm.quat_conjugate(b))
+        return 2.0 * pm.quat_log(e if e[0] >= 0.0 else -e)
+
+    def advance(q, r):  # Exp(r / 2) * q, renormalised
+        out = pm.quat_multiply(pm.quat_exp(0.5 * r), q)
+        return out / np.linalg.norm(out)
+
+    for _ in range(50):
+        p, q = rng.normal(size=3), pm.quat_normalize(rng.normal(size=4))
+        twist = rng.normal(size=6)
+        meas_p, meas_q = p + 0.01 * rng.normal(size=3), pm.quat_normalize(
+            q + 0.05 * rng.normal(size=4))
+        omega_f, dt = 62.8, 0.002
+        error = np.r_[meas_p - p, rotvec(meas_q, q)]
+        accel = omega_f**2 * error - 2.0 * omega_f * twist
+        twist_next = twist + dt * accel
+        p_next, q_next = p + dt * twist_next[:3], advance(q, dt * twist_next[3:])
+        P, Q, T = p.copy(), q.copy(), twist.copy()
+        np.testing.assert_allclose(filter_step(P, Q, T, meas_p, meas_q, omega_f, dt), accel,
+                                   rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(T, twist_next, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(P, p_next, atol=1e-12)
+        np.testing.assert_allclose(Q, q_next, atol=1e-12)
+
+        g_p, g_q, f, h = meas_p, meas_q, rng.normal(size=6), 0.003
+        alpha = np.array([48.0, 40.0, 30.0, 20.0, 10.0, 5.0])
+        alpha_beta = alpha * 12.0
+        for a, ab in ((alpha, alpha_beta), (48.0, 576.0)):
+            z = twist + h * (ab * np.r_[g_p - p, rotvec(g_q, q)] - a * twist + f)
+            y_next, q_next = p + h * z[:3], advance(q, h * z[3:])
+            P, Q, Z = p.copy(), q.copy(), twist.copy()
+            dmp_integrate(P, Q, Z, f, g_p, g_q, h, a, ab)
+            np.testing.assert_allclose(Z, z, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(P, y_next, atol=1e-12)
+            np.testing.assert_allclose(Q, q_next, atol=1e-12)
