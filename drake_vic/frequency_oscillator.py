@@ -76,6 +76,17 @@ replaces the learned ``alpha0`` by the mean of the last estimated period of the 
 20 s) and the logged signal are estimated within 3 % before zeta freezes them; ``c`` in
 0.25-0.32 passed all of them, 0.2 and 0.4 did not (measured, see the tests).
 
+Period readout (option ``phase_period_readout``, off by default). Once locked, the
+oscillator's phase advances exactly 2 pi per signal period, but ``omega`` ripples with
+the unfitted harmonics: on the teaching signal of the tests (stick-slip turnarounds,
+2nd harmonic) learnt with zeta = 1 for 40 s, the tuned profile's ``2 pi / omega``
+swings by +-3.5 / 5.3 / 7.9 % at T = 3 / 4 / 5 s long after the lock, so the value
+that zeta freezes is a lottery. The phase readout ``T_i = 2 pi x (window time) /
+(phase advance in it)`` over the last ~one estimated period stays within 0.5 / 1.0 /
+1.4 % there (measured, /tmp/afo_work2/ripple.py). It lags by about half a period while
+``omega`` is still converging. The phase counts only while zeta > 0 (zeta = 0 holds
+the readout).
+
 Measured on this machine (the paper's law, ``a = 50``): a 5 cm, T = 4 s demonstration
 settles within 2 % in about 9 s; at 1-2 cm and T = 2.5 s it does not settle in 60 s. The
 option ``normalize_coupling`` settles every case of 1-5 cm x 2.5-7 s tried within 6-24 s.
@@ -156,6 +167,13 @@ class AFOConfig:
     # motion amplitude, and the swing enters the frequency coupling as a once-per-period
     # kick a e_0 sin(phi)), and a change of rest position leaves it after one period.
     alpha0_period_mean: bool = False
+    # Option (off = the paper's eq:period, T_i = 2 pi / omega_i): read T_i out of the
+    # oscillator's phase instead, T_i = 2 pi x (time over one estimated period) / (phase
+    # advance over it), from the unwrapped phase sampled with the variance window. A
+    # locked phase advances exactly 2 pi per signal period while omega ripples with the
+    # unfitted harmonics and the DC error (see the module docstring), so this readout is
+    # unbiased once locked. The phase counts only while zeta > 0: zeta = 0 holds it.
+    phase_period_readout: bool = False
 
     def validate(self) -> None:
         """Raise ConfigError naming the first bad field."""
@@ -179,7 +197,12 @@ class AFOConfig:
                 f"variance_window * variance_sample_rate = "
                 f"{self.variance_window * self.variance_sample_rate}: expected >= 2 samples"
             )
-        for name in ("normalize_coupling", "selector_guard", "alpha0_period_mean"):
+        for name in (
+            "normalize_coupling",
+            "selector_guard",
+            "alpha0_period_mean",
+            "phase_period_readout",
+        ):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: expected true or false")
         require_positive("normalize_min_amplitude", self.normalize_min_amplitude)
@@ -253,7 +276,15 @@ class AFOCore:
         i = 7 * n + 4
         self.i_started, self.i_count, self.i_write, self.i_filled = i, i + 1, i + 2, i + 3
         self.buffer = slice(i + 4, i + 4 + n * self.window_length)
-        self.state_size = i + 4 + n * self.window_length
+        i = i + 4 + n * self.window_length
+        # phase_period_readout only (empty otherwise): the unwrapped phase counted while
+        # zeta > 0, its ring buffer (written with the variance window) and T_i
+        m = n if config.phase_period_readout else 0
+        self.theta = slice(i, i + m)
+        self.theta_buffer = slice(i + m, i + m + m * self.window_length)
+        i = i + m + m * self.window_length
+        self.period_readout = slice(i, i + m)
+        self.state_size = i + m
         self._l = np.empty(n)
         self._cols = np.arange(n)
         self._arange_window = np.arange(self.window_length)
@@ -302,7 +333,10 @@ class AFOCore:
         coupling = (zeta * dt) * rate * sin_phi
         learn = (zeta * cfg.eta * dt) * e
         # eq:oscillator, explicit Euler, right-hand sides at the old state
-        x[self.phi] = np.mod(phi + omega * dt - coupling, TWO_PI)
+        advance = omega * dt - coupling
+        x[self.phi] = np.mod(phi + advance, TWO_PI)
+        if cfg.phase_period_readout and zeta > 0.0:
+            x[self.theta] += advance
         x[self.omega] = np.clip(omega - coupling, cfg.omega_min, cfg.omega_max)
         if not cfg.alpha0_period_mean:
             x[self.alpha0] = alpha0 + learn
@@ -337,10 +371,42 @@ class AFOCore:
             m = np.rint(x[self.omega] ** -1 * (TWO_PI / (self.decimation * self.time_step)))
             m = np.clip(m, 1, filled).astype(int)
             x[self.alpha0] = csum[m - 1, self._cols] / m
+        if self.config.phase_period_readout:
+            self._push_phase(x, w, filled)
+
+    def _push_phase(self, x: np.ndarray, w: int, filled: int) -> None:
+        """Write the unwrapped phase into its ring buffer (row ``w``) and set ``T_i`` to
+        2 pi x the time of the last ~one estimated period over the phase advance in it."""
+        n = N_CHANNELS
+        cfg = self.config
+        start = self.theta_buffer.start + w * n
+        theta = x[self.theta]
+        x[start : start + n] = theta
+        sample_dt = self.decimation * self.time_step
+        if filled < 2:
+            x[self.period_readout] = TWO_PI / x[self.omega]
+            return
+        m = np.rint(x[self.omega] ** -1 * (TWO_PI / sample_dt))
+        m = np.clip(m, 1, filled - 1).astype(int)
+        rows = (w - m) % self.window_length
+        buf = x[self.theta_buffer].reshape(self._buf_view_shape)
+        advance = theta - buf[rows, self._cols]
+        t_min, t_max = TWO_PI / cfg.omega_max, TWO_PI / cfg.omega_min
+        with np.errstate(divide="ignore", invalid="ignore"):
+            periods = TWO_PI * sample_dt * m / advance
+        # a phase that did not advance (cannot happen with coupling_limit < 1): 2 pi/omega
+        periods = np.where(advance > 0.0, periods, TWO_PI / x[self.omega])
+        x[self.period_readout] = np.clip(periods, t_min, t_max)
 
     # outputs, from the state only
     def periods(self, x: np.ndarray) -> np.ndarray:
-        """``T_i = 2 pi / omega_i`` (``eq:period``) [s], shape (7,)."""
+        """``T_i = 2 pi / omega_i`` (``eq:period``) [s], shape (7,), or with
+        ``phase_period_readout`` the phase readout (``2 pi / omega_i`` until the first
+        window sample)."""
+        if self.config.phase_period_readout:
+            if x[self.i_filled] == 0.0:
+                return TWO_PI / x[self.omega]
+            return x[self.period_readout].copy()
         return TWO_PI / x[self.omega]
 
     def select(self, x: np.ndarray) -> tuple[float, int, np.ndarray]:
@@ -369,7 +435,8 @@ class AFO(LeafSystem):
     frame. Input ``learning_factor`` (1): ``zeta`` in ``[0, 1]`` (clipped), gating every
     adaptation. Output ``period`` (1): ``T_d`` [s] of ``eq:periodselector``. Output
     ``periods`` (7): each channel's ``T_i = 2 pi / omega_i`` [s] (``eq:period``), channel
-    order ``(p_x, p_y, p_z, q_w, q_x, q_y, q_z)``. Output ``omegas`` (7): ``omega_i``
+    order ``(p_x, p_y, p_z, q_w, q_x, q_y, q_z)`` (with ``phase_period_readout``, the
+    phase readout). Output ``omegas`` (7): ``omega_i``
     [rad/s]. Output ``channel_weights`` (7): ``lbar_i / max_j lbar_j`` [1]. Output
     ``selected_channel`` (1): index of the channel whose period is ``T_d``.
 

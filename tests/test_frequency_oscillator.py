@@ -353,9 +353,10 @@ def test_config_errors_name_the_field(field, value):
 
 def test_config_loads_from_yaml():
     cfg = load_config(AFOConfig, data="a: 20.0\nnormalize_coupling: true\n"
+                      "phase_period_readout: true\n"
                       "coupling_limit: 0.3\nalpha0_period_mean: true\n")
     assert cfg.a == 20.0 and cfg.normalize_coupling and cfg.eta == 1.0
-    assert cfg.coupling_limit == 0.3 and cfg.alpha0_period_mean
+    assert cfg.coupling_limit == 0.3 and cfg.alpha0_period_mean and cfg.phase_period_readout
     with pytest.raises(ConfigError, match=r"\beta\b"):
         load_config(AFOConfig, data="eta: -2.0\n")
 
@@ -395,3 +396,43 @@ def test_leaf_system_matches_core_stepped_by_hand():
     np.testing.assert_array_equal(dut.GetOutputPort("periods").Eval(context),
                                   2 * math.pi / x[core.omega])
     np.testing.assert_array_equal(dut.GetOutputPort("omegas").Eval(context), x[core.omega])
+
+
+def test_phase_readout_removes_the_omega_ripple_of_a_locked_oscillator():
+    # The teaching signal (stick-slip turnarounds, 2nd harmonic) learnt with zeta = 1 for
+    # 32 s, long after the lock: a locked phase advances exactly 2 pi per period, so the
+    # phase readout gives T within 1.5 %, while omega itself ripples with the unfitted
+    # harmonics (the tuned profile's 2 pi / omega swings by more than 3 %, measured
+    # 3.81-4.21 s at T = 4 s): that swing is what zeta freezes at a random point.
+    period = 4.0
+    t, poses, _ = _teaching(duration=32.0, period=period)
+    tuned = dict(selector_guard=True, normalize_coupling=True, **ROBUST)
+    errors = {}
+    for readout in (False, True):
+        core = AFOCore(AFOConfig(phase_period_readout=readout, **tuned), DT)
+        x = core.initial_state()
+        t_d = []
+        for k in range(len(t)):
+            core.update(x, poses[k], 1.0)
+            if k % 50 == 49 and t[k] >= 22.0:
+                t_d.append(core.select(x)[0])
+        errors[readout] = np.max(np.abs(np.array(t_d) - period)) / period
+    assert errors[True] <= 0.015, errors
+    assert errors[False] > 0.03, errors
+
+
+def test_phase_readout_is_held_by_zeta_zero():
+    # with zeta = 0 the phase keeps turning but does not count: T_i stays constant
+    cfg = AFOConfig(phase_period_readout=True)
+    core = AFOCore(cfg, DT)
+    _, poses = _demonstration(8.0, 4.0, 0.05)
+    x = core.initial_state()
+    for k in range(2000):
+        core.update(x, poses[k], 1.0)
+    before = core.periods(x)
+    assert np.all(np.isfinite(before))
+    # it is the phase readout, not 2 pi / omega (the transient makes them differ)
+    assert abs(before[0] - 2 * math.pi / x[core.omega][0]) > 0.01
+    for k in range(2000, len(poses)):
+        core.update(x, poses[k], 0.0)
+    np.testing.assert_array_equal(core.periods(x), before)
