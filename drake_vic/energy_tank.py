@@ -236,6 +236,10 @@ class TankQPCore:
         self._R_am = np.array(c.R_am, dtype=float)
         self._h_max = np.array(c.h_max, dtype=float)
         self._h_min = c.h_min_vector()
+        self._K_min_list = self._K_min.tolist()
+        self._K_max_list = self._K_max.tolist()
+        self._h_min_list = self._h_min.tolist()
+        self._h_max_list = self._h_max.tolist()
         self._damping_gain = 2.0 * c.damping_ratio * np.sqrt(np.array(c.Lambda, dtype=float))
         self._dK_am = self._K_am - self._K_min
         self._dR_am = self._R_am - self._R_min
@@ -485,35 +489,30 @@ class TankQPCore:
         ``[K_min, K_max]`` (infeasible) the bounds collapse to the point of
         ``[K_min, K_max]`` nearest it (the least wrench violation), or stay
         ``[K_min, K_max]`` when ``x_i = 0`` (no ``k`` changes that wrench).
+        (A loop over the six axes in floats: cheaper than masked array operations.)
         """
-        K_min, K_max = self._K_min, self._K_max
-        zero = x == 0.0
-        has_zero = bool(zero.any())
-        x_safe = np.where(zero, 1.0, x) if has_zero else x
-        t_a = (self._h_min - damping_wrench) / x_safe
-        t_b = (self._h_max - damping_wrench) / x_safe
-        w_lo = np.minimum(t_a, t_b)
-        w_hi = np.maximum(t_a, t_b)
-        lower = np.maximum(K_min, w_lo)
-        upper = np.minimum(K_max, w_hi)
-        if has_zero:
-            inside = (self._h_min <= damping_wrench) & (damping_wrench <= self._h_max)
-            lower[zero] = K_min[zero]
-            upper[zero] = K_max[zero]
-            bad_zero = zero & ~inside
-            bad = (lower > upper) | bad_zero
-        else:
-            bad = lower > upper
-        if not bad.any():
-            return lower, upper, True
-        bad_nonzero = bad & ~zero
-        below = bad_nonzero & (w_hi < K_min)  # the wrench wants k < K_min: K_min nearest
-        above = bad_nonzero & ~below  # the wrench wants k > K_max: K_max nearest
-        lower[below] = K_min[below]
-        upper[below] = K_min[below]
-        lower[above] = K_max[above]
-        upper[above] = K_max[above]
-        return lower, upper, False
+        lower = []
+        upper = []
+        feasible = True
+        for xi, hd, h_lo, h_hi, k_lo, k_hi in zip(
+            x.tolist(), damping_wrench.tolist(), self._h_min_list, self._h_max_list,
+            self._K_min_list, self._K_max_list,
+        ):  # fmt: skip
+            if xi == 0.0:
+                lo, hi = k_lo, k_hi
+                feasible = feasible and h_lo <= hd <= h_hi
+            else:
+                t_a = (h_lo - hd) / xi
+                t_b = (h_hi - hd) / xi
+                w_lo, w_hi = (t_a, t_b) if t_a <= t_b else (t_b, t_a)
+                lo = k_lo if k_lo >= w_lo else w_lo
+                hi = k_hi if k_hi <= w_hi else w_hi
+                if lo > hi:  # the wrench interval misses [K_min, K_max]: nearest end
+                    feasible = False
+                    lo = hi = k_lo if w_hi < k_lo else k_hi
+            lower.append(lo)
+            upper.append(hi)
+        return np.array(lower), np.array(upper), feasible
 
     def _scale_to_tank(self, k, a, c_rows):
         """``K_min + s (k - K_min)`` with the largest ``s`` in [0, 1] keeping the tank rows."""
