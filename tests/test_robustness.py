@@ -56,6 +56,8 @@ FAULTS = [
     ("dropped", 8.6, 0.3, 0.5, [0, 1, 2, 3, 4, 5], 4),  # every other sample
 ]
 STUCK_SAMPLES = 5
+# A bias step longer than FDCC's jump hold (0.05 s): what the sensor alone cannot tell.
+LONG_BIAS = ("bias_step", 9.2, 0.3, 40.0, [1], 5)
 
 
 @pytest.fixture(scope="module")
@@ -64,8 +66,9 @@ def fault_run():
     s.station.ft_force_noise_std = 0.2  # a real sensor's noise: repeats mean stuck/dropped
     s.station.ft_torque_noise_std = 0.01
     s.controller.fdcc.stuck_samples = STUCK_SAMPLES
-    s.sensor_faults = [SensorFaultConfig(k, t0, d, v, a) for k, t0, d, v, a, _ in FAULTS]
-    result = run_scenario(s, duration=9.2)
+    s.sensor_faults = [SensorFaultConfig(k, t0, d, v, a)
+                       for k, t0, d, v, a, _ in FAULTS + [LONG_BIAS]]
+    result = run_scenario(s, duration=9.8)
     assert result.complete, result.reason
     return s, result.log
 
@@ -75,7 +78,7 @@ def test_fault_run_is_safe_and_has_no_false_alarms(fault_run):
     assert_safe(s, log)
     t, code = log["t"], log["sensor_fault"]
     outside = np.ones(len(t), bool)
-    for _, t0, d, *_ in FAULTS:
+    for _, t0, d, *_ in FAULTS + [LONG_BIAS]:
         outside &= ~((t >= t0) & (t <= t0 + d + 0.06))
     assert np.all(code[outside] == 0)  # noise on, stuck detection on: no false alarm
 
@@ -108,6 +111,21 @@ def test_each_sensor_fault_detected_held_and_resumed(fault_run, kind):
     # good again: resumed at once, and the robot moves with the hand again
     assert np.all(code[k1:k1 + 50] == 0)
     assert np.abs(q[k1 + 50] - q[k1]).max() > 1e-4
+
+
+def test_long_bias_step_held_then_taken_as_real(fault_run):
+    # Documented limitation (faults.py): a jump is held at most jump_hold_time (25 cycles),
+    # since a real collision jumps as well; a bias that outlasts it acts as a real force.
+    s, log = fault_run
+    _, t0, d, *_ = LONG_BIAS
+    code, q = log["sensor_fault"], log["joint_position_command"]
+    hold = int(round(s.controller.fdcc.jump_hold_time / DT))
+    k0, k1 = int(round(t0 / DT)) + 1, int(round((t0 + d) / DT)) + 1
+    assert np.all(code[k0:k0 + hold] == 5)
+    np.testing.assert_array_equal(q[k0:k0 + hold], np.tile(q[k0 - 1], (hold, 1)))
+    assert np.all(code[k0 + hold:k1] == 0)  # taken as real: the robot moves under it
+    assert np.all(code[k1:k1 + hold] == 5)  # the step back is a jump again, held as long
+    assert np.all(code[k1 + hold:k1 + hold + 50] == 0)
 
 
 # ------------------------------------------------------------------ operator abuse
@@ -271,6 +289,15 @@ def test_bad_input_names_file_field_value_and_allowed(tmp_path, capsys, text, fi
     assert not (tmp_path / "out").exists()
 
 
+def test_missing_scenario_file(tmp_path, capsys):
+    from drake_vic.cli import main
+
+    f = tmp_path / "missing.yaml"
+    assert main(["run", str(f), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert str(f) in err and "no such scenario file" in err
+
+
 def test_unreadable_scenario_file_exits_without_traceback(tmp_path):
     f = tmp_path / "binary.yaml"
     f.write_bytes(b"\xff\xfe\x00 not text")
@@ -296,12 +323,21 @@ PULL = 17.0  # the board pulled 6 cm down in 0.1 s (contact lost) ...
 PULL_BACK = 20.0  # ... and brought back up over 2 s
 SIDE = 25.0  # the board yanked 8 cm sideways in 0.1 s, back 2 s later
 SHOVE = 31.0  # 100 N on the handle along world +y for 0.5 s
+# F/T faults while it runs alone, pressed on the board (s after the release)
+AUTO_FAULTS = [("nan", 5.0, 0.1, 0.0, [2]), ("stuck", 6.0, 0.1, 0.0, [0, 1, 2, 3, 4, 5]),
+               ("saturated", 7.0, 0.1, 1000.0, [2]), ("bias_step", 8.0, 0.03, 50.0, [1]),
+               ("dropped", 9.0, 0.3, 0.5, [0, 1, 2, 3, 4, 5])]
 
 
 @pytest.fixture(scope="module")
 def board_run():
     s = load_scenario("board-disturbance")
     s.demonstrations[0].autonomous_duration = 36.0
+    s.station.ft_force_noise_std = 0.2
+    s.station.ft_torque_noise_std = 0.01
+    s.controller.fdcc.stuck_samples = STUCK_SAMPLES
+    rel = build_timeline(s).releases[0]
+    s.sensor_faults = [SensorFaultConfig(k, rel + t0, d, v, a) for k, t0, d, v, a in AUTO_FAULTS]
     s.board_moves = [BoardMoveConfig(0, RAISE, 0.2, [0.0, 0.0, 0.02], 2.0),
                      BoardMoveConfig(0, PULL, 0.1, [0.0, 0.0, -0.06], -1.0),
                      BoardMoveConfig(0, PULL_BACK, 2.0, [0.0, 0.0, 0.06], -1.0),
@@ -351,3 +387,21 @@ def test_shove_while_executing_yields(board_run):
     # the commanded wrench saturated at h_max (FDCC's clip; the QP alone could not hold it)
     # and the tank stayed above T_min: assert_safe over the whole run
     assert_safe(s, log)
+
+
+@pytest.mark.slow
+def test_sensor_faults_while_executing_in_contact(board_run):
+    s, tl, log = board_run
+    t, g, f, code = log["t"], log["autonomy"], _force(log), log["sensor_fault"]
+    rel = tl.releases[0]
+    for kind, t0, d, _, _ in AUTO_FAULTS:
+        k0 = int(round((rel + t0) / DT)) + 1
+        k1 = int(round((rel + t0 + d) / DT)) + 1
+        assert np.all(code[k0 - 50:k0] == 0) and np.all(code[k1:k1 + 50] == 0), kind
+        assert np.count_nonzero(code[k0:k1]) == (k1 - k0 if kind != "dropped" else
+                                                 (k1 - k0) // 2), kind
+        sel = (t >= rel + t0) & (t < rel + t0 + d + 1.0)
+        # the hold keeps the contact: the force stays near the 5 N target, still autonomous
+        assert np.all(np.abs(f[sel] - 5.0) < 3.0), kind
+        assert np.all(g[sel] >= 0.95), kind
+    assert np.count_nonzero(code[t < rel + 4.9]) == 0  # no false alarm with noise on
