@@ -233,6 +233,9 @@ class SensorFaultInjector(LeafSystem):
         output.SetAtIndex(0, float(self.core.active(self.core.sample_index(context.get_time()))))
 
 
+_ZEROS6 = [0.0] * 6
+
+
 class WrenchFaultDetector:
     """Per-cycle plausibility checks of a finite raw F/T sample (Drake-free).
 
@@ -255,6 +258,7 @@ class WrenchFaultDetector:
     def __init__(self, ft_range, stuck_samples: int, max_force_step: float,
                  max_torque_step: float, hold_cycles: int = 25):
         self.range = np.asarray(ft_range, dtype=float)
+        self._range = [float(v) for v in ft_range]
         self.hold = int(hold_cycles)
         self.stuck = int(stuck_samples)
         self.df = float(max_force_step)
@@ -267,53 +271,73 @@ class WrenchFaultDetector:
         s[self.REPEATS] = 0.0
 
     def check(self, s: np.ndarray, w: np.ndarray) -> int:
-        """Code of the finite raw sample ``w`` (6,); updates the state slice ``s``."""
-        prev_ok = s[self.PREV_OK] > 0.5
-        prev = s[self.PREV]
-        if (np.abs(w) >= self.range).any():
-            code = SENSOR_SATURATED
-            self.reset(s)
-            s[self.PREV] = w
-            return code
-        if self.stuck > 0 and prev_ok:
-            eq = w == prev
-            reps = s[self.REPEATS]
-            reps[:] = (reps + 1.0) * eq
-            if reps.max() >= self.stuck:
+        """Code of the finite raw sample ``w`` (6,); updates the state slice ``s``.
+
+        Scalar Python arithmetic on lists (~4 us a call; numpy on 6-vectors took ~20 us).
+        """
+        st = s.tolist()
+        x = w.tolist()
+        prev = st[0:6]
+        code = self._check(st, x, prev)
+        s[:] = st
+        return code
+
+    def _check(self, st: list, x: list, prev: list) -> int:
+        rng = self._range
+        for i in range(6):
+            if abs(x[i]) >= rng[i]:
+                st[0:6] = x
+                st[6:12] = _ZEROS6
+                st[self.PREV_OK] = 0.0
+                st[self.JUMP_OK] = 0.0
+                return SENSOR_SATURATED
+        if self.stuck > 0 and st[self.PREV_OK] > 0.5:
+            all_eq = True
+            most = 0.0
+            for i in range(6):
+                if x[i] == prev[i]:
+                    n = st[6 + i] + 1.0
+                    most = n if n > most else most
+                else:
+                    n = 0.0
+                    all_eq = False
+                st[6 + i] = n
+            if most >= self.stuck:
                 # the force may change while the command is held: the first fresh
                 # sample after the hold is not compared for a jump
-                s[self.JUMP_OK] = 0.0
-                s[self.PREV] = w
+                st[self.JUMP_OK] = 0.0
+                st[0:6] = x
                 return SENSOR_STUCK
-            if eq.all():
+            if all_eq:
                 return SENSOR_DROPPED
-        d0, d1, d2 = w[0] - prev[0], w[1] - prev[1], w[2] - prev[2]
-        d3, d4, d5 = w[3] - prev[3], w[4] - prev[4], w[5] - prev[5]
+        d = [x[i] - prev[i] for i in range(6)]
         code = SENSOR_OK
-        if s[self.LATCHED] > 0.5:
-            j = s[self.JUMP]
-            r = s[self.REF]
-            back = (math.sqrt((d0 + j[0]) ** 2 + (d1 + j[1]) ** 2 + (d2 + j[2]) ** 2)
-                    < 0.5 * self.df
-                    and math.sqrt((d3 + j[3]) ** 2 + (d4 + j[4]) ** 2 + (d5 + j[5]) ** 2)
-                    < 0.5 * self.dt)
-            near = (math.sqrt((w[0] - r[0]) ** 2 + (w[1] - r[1]) ** 2 + (w[2] - r[2]) ** 2)
-                    < 0.5 * self.df
-                    and math.sqrt((w[3] - r[3]) ** 2 + (w[4] - r[4]) ** 2
-                                  + (w[5] - r[5]) ** 2) < 0.5 * self.dt)
-            s[self.HELD] += 1.0
-            if back or near or s[self.HELD] > self.hold:
-                s[self.LATCHED] = 0.0
+        half_f, half_t = 0.5 * self.df, 0.5 * self.dt
+        if st[self.LATCHED] > 0.5:
+            j = st[12:18]
+            r = st[18:24]
+            back = (math.sqrt((d[0] + j[0]) ** 2 + (d[1] + j[1]) ** 2 + (d[2] + j[2]) ** 2)
+                    < half_f
+                    and math.sqrt((d[3] + j[3]) ** 2 + (d[4] + j[4]) ** 2 + (d[5] + j[5]) ** 2)
+                    < half_t)
+            near = (math.sqrt((x[0] - r[0]) ** 2 + (x[1] - r[1]) ** 2 + (x[2] - r[2]) ** 2)
+                    < half_f
+                    and math.sqrt((x[3] - r[3]) ** 2 + (x[4] - r[4]) ** 2 + (x[5] - r[5]) ** 2)
+                    < half_t)
+            st[self.HELD] += 1.0
+            if back or near or st[self.HELD] > self.hold:
+                st[self.LATCHED] = 0.0
             else:
                 code = SENSOR_JUMP
-        elif s[self.JUMP_OK] > 0.5 and (math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) > self.df
-                          or math.sqrt(d3 * d3 + d4 * d4 + d5 * d5) > self.dt):
-            s[self.LATCHED] = 1.0
-            s[self.HELD] = 1.0
-            s[self.JUMP] = w - prev
-            s[self.REF] = prev
+        elif st[self.JUMP_OK] > 0.5 and (
+                math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) > self.df
+                or math.sqrt(d[3] * d[3] + d[4] * d[4] + d[5] * d[5]) > self.dt):
+            st[self.LATCHED] = 1.0
+            st[self.HELD] = 1.0
+            st[12:18] = d
+            st[18:24] = prev
             code = SENSOR_JUMP
-        s[self.PREV] = w
-        s[self.PREV_OK] = 1.0
-        s[self.JUMP_OK] = 1.0
+        st[0:6] = x
+        st[self.PREV_OK] = 1.0
+        st[self.JUMP_OK] = 1.0
         return code
