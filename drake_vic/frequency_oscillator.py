@@ -76,16 +76,25 @@ replaces the learned ``alpha0`` by the mean of the last estimated period of the 
 20 s) and the logged signal are estimated within 3 % before zeta freezes them; ``c`` in
 0.25-0.32 passed all of them, 0.2 and 0.4 did not (measured, see the tests).
 
-Period readout (option ``phase_period_readout``, off by default). Once locked, the
-oscillator's phase advances exactly 2 pi per signal period, but ``omega`` ripples with
-the unfitted harmonics: on the teaching signal of the tests (stick-slip turnarounds,
-2nd harmonic) learnt with zeta = 1 for 40 s, the tuned profile's ``2 pi / omega``
-swings by +-3.5 / 5.3 / 7.9 % at T = 3 / 4 / 5 s long after the lock, so the value
-that zeta freezes is a lottery. The phase readout ``T_i = 2 pi x (window time) /
-(phase advance in it)`` over the last ~one estimated period stays within 0.5 / 1.0 /
-1.4 % there (measured, /tmp/afo_work2/ripple.py). It lags by about half a period while
-``omega`` is still converging. The phase counts only while zeta > 0 (zeta = 0 holds
-the readout).
+Period readout (option ``period_readout``, ``"omega"`` = the paper's ``eq:period`` by
+default). Once locked, the oscillator's phase advances exactly 2 pi per signal period,
+but ``omega`` ripples with the unfitted harmonics: on the teaching signal of the tests
+(stick-slip turnarounds, 2nd harmonic) learnt with zeta = 1 for 40 s, the tuned
+profile's ``2 pi / omega`` swings by +-3.5 / 5.3 / 7.9 % at T = 3 / 4 / 5 s long after
+the lock, so the value that zeta freezes is a lottery; and in a 20 s session the
+oscillator is often still converging when zeta falls. ``"phase"`` (``T_i = 2 pi x
+window time / phase advance`` over the last estimated period) removes the ripple
+(0.5 / 1.0 / 1.4 % there) but lags by about half a period while ``omega`` converges,
+which made the short sessions worse (up to 9.6 % at T = 5.5 s). ``"window"`` measures
+the period of the signal in the variance window directly, with the YIN difference
+function: it needs no lock, and from ~1.5 periods of motion in the window on it is
+exact for any periodic signal. Replays (tuned profile, T_d after zeta < 0.1, see the
+tests and /tmp/afo_work2/eval.py): synthetic sessions T = 2.5-6.5 s: ``"omega"`` up to
+2.95 % off, ``"window"`` <= 0.01 %; the closed-loop logs edge-t4 / circle-t4: 3.0 / 4.0 %
+-> 1.7 / 2.2 % (the rest is in the logged signal itself: while autonomy rises the DMP,
+running at the old, too long T_d, slows the measured motion, e.g. to 5.2 s in circle-t4;
+the window readout is within 0.1 % of 5.0 s until 19.5 s there). Its cost: one FFT
+autocorrelation of the window per window sample (~150 us every 20 cycles here).
 
 Measured on this machine (the paper's law, ``a = 50``): a 5 cm, T = 4 s demonstration
 settles within 2 % in about 9 s; at 1-2 cm and T = 2.5 s it does not settle in 60 s. The
@@ -112,6 +121,7 @@ __all__ = ["AFO", "AFOConfig", "AFOCore", "select_period", "variance_sigmoid"]
 
 N_CHANNELS = 7
 TWO_PI = 2.0 * math.pi
+PERIOD_READOUTS = ("omega", "phase", "window")
 
 
 @dataclasses.dataclass
@@ -167,13 +177,22 @@ class AFOConfig:
     # motion amplitude, and the swing enters the frequency coupling as a once-per-period
     # kick a e_0 sin(phi)), and a change of rest position leaves it after one period.
     alpha0_period_mean: bool = False
-    # Option (off = the paper's eq:period, T_i = 2 pi / omega_i): read T_i out of the
-    # oscillator's phase instead, T_i = 2 pi x (time over one estimated period) / (phase
-    # advance over it), from the unwrapped phase sampled with the variance window. A
-    # locked phase advances exactly 2 pi per signal period while omega ripples with the
-    # unfitted harmonics and the DC error (see the module docstring), so this readout is
-    # unbiased once locked. The phase counts only while zeta > 0: zeta = 0 holds it.
-    phase_period_readout: bool = False
+    # Option ("omega" = the paper's eq:period, T_i = 2 pi / omega_i): where T_i is read.
+    # "phase": T_i = 2 pi x (time over one estimated period) / (phase advance over it),
+    # from the unwrapped phase sampled with the variance window; a locked phase advances
+    # exactly 2 pi per signal period while omega ripples with the unfitted harmonics, so
+    # this is unbiased once locked, but lags while omega converges. The phase counts only
+    # while zeta > 0: zeta = 0 holds it.
+    # "window": T_i is the first dip (below window_period_threshold) of the cumulative
+    # mean normalised difference function of the signal in the variance window (the YIN
+    # pitch estimator, de Cheveigne and Kawahara 2002), between 2 pi / omega_max and
+    # 2 pi / omega_min, with parabolic interpolation; 2 pi / omega_i while there is no such
+    # dip (too short a window, no periodic motion). It needs no lock: from ~1.5 periods
+    # of motion in the window on, it measures the period exactly, harmonics or not (see
+    # the module docstring). It is frozen with the window by zeta = 0.
+    period_readout: str = "omega"
+    window_period_threshold: float = 0.2  # YIN's dip threshold [1]
+    window_min_overlap: float = 1.0  # least overlap of the window with its lagged copy [s]
 
     def validate(self) -> None:
         """Raise ConfigError naming the first bad field."""
@@ -197,18 +216,19 @@ class AFOConfig:
                 f"variance_window * variance_sample_rate = "
                 f"{self.variance_window * self.variance_sample_rate}: expected >= 2 samples"
             )
-        for name in (
-            "normalize_coupling",
-            "selector_guard",
-            "alpha0_period_mean",
-            "phase_period_readout",
-        ):
+        for name in ("normalize_coupling", "selector_guard", "alpha0_period_mean"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: expected true or false")
         require_positive("normalize_min_amplitude", self.normalize_min_amplitude)
         require_positive("guard_max_residual_ratio", self.guard_max_residual_ratio)
         require_positive("guard_time_constant", self.guard_time_constant)
         require_nonnegative("coupling_limit", self.coupling_limit)
+        if self.period_readout not in PERIOD_READOUTS:
+            raise ConfigError(
+                f"period_readout = {self.period_readout!r}: expected one of {PERIOD_READOUTS}"
+            )
+        require_in_range("window_period_threshold", self.window_period_threshold, 0.0, 1.0)
+        require_positive("window_min_overlap", self.window_min_overlap)
 
 
 def variance_sigmoid(variance: np.ndarray, steepness: float, threshold: float) -> np.ndarray:
@@ -277,14 +297,23 @@ class AFOCore:
         self.i_started, self.i_count, self.i_write, self.i_filled = i, i + 1, i + 2, i + 3
         self.buffer = slice(i + 4, i + 4 + n * self.window_length)
         i = i + 4 + n * self.window_length
-        # phase_period_readout only (empty otherwise): the unwrapped phase counted while
-        # zeta > 0, its ring buffer (written with the variance window) and T_i
-        m = n if config.phase_period_readout else 0
+        # period_readout "phase" only (empty otherwise): the unwrapped phase counted
+        # while zeta > 0 and its ring buffer (written with the variance window)
+        m = n if config.period_readout == "phase" else 0
         self.theta = slice(i, i + m)
         self.theta_buffer = slice(i + m, i + m + m * self.window_length)
         i = i + m + m * self.window_length
-        self.period_readout = slice(i, i + m)
+        # period_readout "phase" or "window" (empty otherwise): the T_i read out
+        m = n if config.period_readout != "omega" else 0
+        self.readout = slice(i, i + m)
         self.state_size = i + m
+        if config.period_readout == "window":
+            sample_dt = self.decimation * time_step
+            self._nfft = 1 << (2 * self.window_length - 1).bit_length()
+            self._lag_min = max(2, math.floor(TWO_PI / config.omega_max / sample_dt))
+            self._lag_max = math.ceil(TWO_PI / config.omega_min / sample_dt)
+            self._min_overlap = max(2, math.ceil(config.window_min_overlap / sample_dt))
+            self._lags = np.arange(1, self.window_length, dtype=float)[:, None]
         self._l = np.empty(n)
         self._cols = np.arange(n)
         self._arange_window = np.arange(self.window_length)
@@ -335,7 +364,7 @@ class AFOCore:
         # eq:oscillator, explicit Euler, right-hand sides at the old state
         advance = omega * dt - coupling
         x[self.phi] = np.mod(phi + advance, TWO_PI)
-        if cfg.phase_period_readout and zeta > 0.0:
+        if cfg.period_readout == "phase" and zeta > 0.0:
             x[self.theta] += advance
         x[self.omega] = np.clip(omega - coupling, cfg.omega_min, cfg.omega_max)
         if not cfg.alpha0_period_mean:
@@ -371,8 +400,49 @@ class AFOCore:
             m = np.rint(x[self.omega] ** -1 * (TWO_PI / (self.decimation * self.time_step)))
             m = np.clip(m, 1, filled).astype(int)
             x[self.alpha0] = csum[m - 1, self._cols] / m
-        if self.config.phase_period_readout:
+        if self.config.period_readout == "phase":
             self._push_phase(x, w, filled)
+        elif self.config.period_readout == "window":
+            self._window_period(x, buf, w, filled)
+
+    def _window_period(self, x: np.ndarray, buf: np.ndarray, w: int, filled: int) -> None:
+        """Set ``T_i`` from the first dip of YIN's cumulative mean normalised difference
+        ``d'(tau) = d(tau) tau / sum_{j <= tau} d(j)`` of the window samples, with
+        ``d(tau)`` the mean of ``(l(t) - l(t - tau))^2`` over the overlap (autocorrelation
+        by FFT); ``2 pi / omega_i`` where there is no dip below the threshold."""
+        cfg = self.config
+        fallback = TWO_PI / x[self.omega]
+        lag_hi = min(self._lag_max, filled - self._min_overlap)
+        if lag_hi - self._lag_min < 2:
+            x[self.readout] = fallback
+            return
+        n = filled
+        # samples oldest first, minus their mean (q_w ~ 1: keep the precision)
+        order = (w + 1 - n + self._arange_window[:n]) % self.window_length
+        s = buf[order]
+        s = s - s.mean(axis=0)
+        spec = np.fft.rfft(s, n=self._nfft, axis=0)
+        r = np.fft.irfft(spec.real**2 + spec.imag**2, n=self._nfft, axis=0)[1:n]
+        sq = np.zeros((n + 1, N_CHANNELS))
+        np.cumsum(s * s, axis=0, out=sq[1:])
+        lags = self._lags[: n - 1]
+        k = np.arange(1, n)
+        # sum of l(t)^2 over t < n - tau plus over t >= tau, minus 2 r(tau), per overlap
+        d = (sq[n - k] + sq[n] - sq[k] - 2.0 * r) / (n - lags)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dn = d * lags / np.cumsum(d, axis=0)
+            # rows lag_min - 1 .. lag_hi + 1 of d' (lags lag_min - 1 .. lag_hi + 1)
+            seg = dn[self._lag_min - 2 : lag_hi + 1]
+            mid = seg[1:-1]
+            dip = (mid <= seg[:-2]) & (mid <= seg[2:]) & (mid < cfg.window_period_threshold)
+            found = dip.any(axis=0)
+            i = np.argmax(dip, axis=0)  # first dip
+            a, b, c = seg[i, self._cols], seg[i + 1, self._cols], seg[i + 2, self._cols]
+            curv = a - 2.0 * b + c
+            shift = np.where(curv > 0.0, 0.5 * (a - c) / curv, 0.0)
+        lag = self._lag_min + i + np.clip(shift, -0.5, 0.5)
+        periods = lag * (self.decimation * self.time_step)
+        x[self.readout] = np.where(found & np.isfinite(periods), periods, fallback)
 
     def _push_phase(self, x: np.ndarray, w: int, filled: int) -> None:
         """Write the unwrapped phase into its ring buffer (row ``w``) and set ``T_i`` to
@@ -384,7 +454,7 @@ class AFOCore:
         x[start : start + n] = theta
         sample_dt = self.decimation * self.time_step
         if filled < 2:
-            x[self.period_readout] = TWO_PI / x[self.omega]
+            x[self.readout] = TWO_PI / x[self.omega]
             return
         m = np.rint(x[self.omega] ** -1 * (TWO_PI / sample_dt))
         m = np.clip(m, 1, filled - 1).astype(int)
@@ -396,17 +466,16 @@ class AFOCore:
             periods = TWO_PI * sample_dt * m / advance
         # a phase that did not advance (cannot happen with coupling_limit < 1): 2 pi/omega
         periods = np.where(advance > 0.0, periods, TWO_PI / x[self.omega])
-        x[self.period_readout] = np.clip(periods, t_min, t_max)
+        x[self.readout] = np.clip(periods, t_min, t_max)
 
     # outputs, from the state only
     def periods(self, x: np.ndarray) -> np.ndarray:
-        """``T_i = 2 pi / omega_i`` (``eq:period``) [s], shape (7,), or with
-        ``phase_period_readout`` the phase readout (``2 pi / omega_i`` until the first
-        window sample)."""
-        if self.config.phase_period_readout:
+        """``T_i = 2 pi / omega_i`` (``eq:period``) [s], shape (7,), or the readout set by
+        ``period_readout`` (``2 pi / omega_i`` until the first window sample)."""
+        if self.config.period_readout != "omega":
             if x[self.i_filled] == 0.0:
                 return TWO_PI / x[self.omega]
-            return x[self.period_readout].copy()
+            return x[self.readout].copy()
         return TWO_PI / x[self.omega]
 
     def select(self, x: np.ndarray) -> tuple[float, int, np.ndarray]:
@@ -435,8 +504,8 @@ class AFO(LeafSystem):
     frame. Input ``learning_factor`` (1): ``zeta`` in ``[0, 1]`` (clipped), gating every
     adaptation. Output ``period`` (1): ``T_d`` [s] of ``eq:periodselector``. Output
     ``periods`` (7): each channel's ``T_i = 2 pi / omega_i`` [s] (``eq:period``), channel
-    order ``(p_x, p_y, p_z, q_w, q_x, q_y, q_z)`` (with ``phase_period_readout``, the
-    phase readout). Output ``omegas`` (7): ``omega_i``
+    order ``(p_x, p_y, p_z, q_w, q_x, q_y, q_z)`` (with ``period_readout`` not
+    ``"omega"``, that readout). Output ``omegas`` (7): ``omega_i``
     [rad/s]. Output ``channel_weights`` (7): ``lbar_i / max_j lbar_j`` [1]. Output
     ``selected_channel`` (1): index of the channel whose period is ``T_d``.
 

@@ -340,6 +340,9 @@ def test_sigmoid_defaults_separate_motion_from_noise():
         ("normalize_min_amplitude", 0.0),
         ("guard_max_residual_ratio", -1.0),
         ("coupling_limit", -0.1),
+        ("period_readout", "fast"),
+        ("window_period_threshold", 1.5),
+        ("window_min_overlap", 0.0),
     ],
 )
 def test_config_errors_name_the_field(field, value):
@@ -353,10 +356,10 @@ def test_config_errors_name_the_field(field, value):
 
 def test_config_loads_from_yaml():
     cfg = load_config(AFOConfig, data="a: 20.0\nnormalize_coupling: true\n"
-                      "phase_period_readout: true\n"
+                      "period_readout: phase\n"
                       "coupling_limit: 0.3\nalpha0_period_mean: true\n")
     assert cfg.a == 20.0 and cfg.normalize_coupling and cfg.eta == 1.0
-    assert cfg.coupling_limit == 0.3 and cfg.alpha0_period_mean and cfg.phase_period_readout
+    assert cfg.coupling_limit == 0.3 and cfg.alpha0_period_mean and cfg.period_readout == "phase"
     with pytest.raises(ConfigError, match=r"\beta\b"):
         load_config(AFOConfig, data="eta: -2.0\n")
 
@@ -408,8 +411,8 @@ def test_phase_readout_removes_the_omega_ripple_of_a_locked_oscillator():
     t, poses, _ = _teaching(duration=32.0, period=period)
     tuned = dict(selector_guard=True, normalize_coupling=True, **ROBUST)
     errors = {}
-    for readout in (False, True):
-        core = AFOCore(AFOConfig(phase_period_readout=readout, **tuned), DT)
+    for readout in ("omega", "phase"):
+        core = AFOCore(AFOConfig(period_readout=readout, **tuned), DT)
         x = core.initial_state()
         t_d = []
         for k in range(len(t)):
@@ -417,22 +420,68 @@ def test_phase_readout_removes_the_omega_ripple_of_a_locked_oscillator():
             if k % 50 == 49 and t[k] >= 22.0:
                 t_d.append(core.select(x)[0])
         errors[readout] = np.max(np.abs(np.array(t_d) - period)) / period
-    assert errors[True] <= 0.015, errors
-    assert errors[False] > 0.03, errors
+    assert errors["phase"] <= 0.015, errors
+    assert errors["omega"] > 0.03, errors
 
 
-def test_phase_readout_is_held_by_zeta_zero():
-    # with zeta = 0 the phase keeps turning but does not count: T_i stays constant
-    cfg = AFOConfig(phase_period_readout=True)
+@pytest.mark.parametrize("readout", ["phase", "window"])
+def test_period_readout_is_held_by_zeta_zero(readout):
+    # with zeta = 0 the phase keeps turning but does not count and the window is frozen:
+    # T_i stays constant
+    cfg = AFOConfig(period_readout=readout)
     core = AFOCore(cfg, DT)
-    _, poses = _demonstration(8.0, 4.0, 0.05)
+    _, poses = _demonstration(12.0, 4.0, 0.05)
     x = core.initial_state()
-    for k in range(2000):
+    for k in range(4000):
         core.update(x, poses[k], 1.0)
     before = core.periods(x)
     assert np.all(np.isfinite(before))
     # it is the phase readout, not 2 pi / omega (the transient makes them differ)
     assert abs(before[0] - 2 * math.pi / x[core.omega][0]) > 0.01
-    for k in range(2000, len(poses)):
+    for k in range(4000, len(poses)):
         core.update(x, poses[k], 0.0)
     np.testing.assert_array_equal(core.periods(x), before)
+
+
+@pytest.mark.parametrize("period, seed", [(5.0, 5), (6.5, 4), (3.0, 1)])
+def test_window_readout_measures_the_teaching_period(period, seed):
+    # The teaching session (approach step, stick-slip turnarounds with a 2nd harmonic,
+    # zeta falling to 0 at 20 s) is exactly periodic from 5 s on, so the difference
+    # function of the window has its dip at the true period: T_d within 0.5 % once zeta
+    # freezes it (measured: within 0.02 %), whatever the oscillator's transient. The
+    # tuned profile's 2 pi / omega ends 2.95 % off at T = 5 s (seed 5, measured).
+    tuned = dict(selector_guard=True, normalize_coupling=True, **ROBUST)
+    for readout in ("omega", "window"):
+        times, t_d, winner, _ = _run_teaching(
+            AFOConfig(period_readout=readout, **tuned), period=period, seed=seed
+        )
+        frozen = times >= 19.5
+        error = np.max(np.abs(t_d[frozen] - period)) / period
+        if readout == "window":
+            assert error <= 0.005, t_d[frozen]
+            assert np.all(winner[frozen] == 1)
+        elif period == 5.0:
+            assert error > 0.015, t_d[frozen]
+
+
+def test_window_readout_of_a_clean_periodic_signal():
+    # a sawtooth-like periodic signal of period 3.3 s (fundamental + 2nd + 3rd harmonic,
+    # so 2 pi / omega ripples), 0.1 mm noise: from 1.5 periods of motion in the window on
+    # the window readout of p_x is 3.3 s within 0.3 %; p_y, p_z and the orientation do
+    # not move (no dip in their difference functions): they keep 2 pi / omega
+    period = 3.3
+    n = round(14.0 / DT)
+    t = np.arange(n) * DT
+    rng = np.random.default_rng(7)
+    ph = 2 * math.pi * t / period
+    poses = np.tile([0.5, 0.1, 0.3, 1.0, 0.0, 0.0, 0.0], (n, 1))
+    poses[:, 0] += 0.04 * (np.sin(ph) - 0.5 * np.sin(2 * ph) + 0.33 * np.sin(3 * ph))
+    poses[:, :3] += 1e-4 * rng.normal(size=(n, 3))
+    core = AFOCore(AFOConfig(period_readout="window"), DT)
+    x = core.initial_state()
+    for k in range(n):
+        core.update(x, poses[k], 1.0)
+        if t[k] >= 1.5 * period + 1.0 + 0.5 and k % 100 == 0:
+            assert abs(core.periods(x)[0] - period) <= 0.003 * period, (t[k], core.periods(x))
+    # (2 pi / omega at the last window sample, up to 19 steps ago: omega moved a little)
+    np.testing.assert_allclose(core.periods(x)[1:], 2 * math.pi / x[core.omega][1:], rtol=1e-3)
