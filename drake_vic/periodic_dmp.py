@@ -630,27 +630,29 @@ class PeriodicDMPCore:
             omega = float(out[self._i_omega])
         phi = float(out[self._i_phase])
 
-        # Demonstration filter and learning (eq:dmpupdate).
+        # Demonstration filter and learning (eq:dmpupdate). The checks and the sign of the
+        # measured quaternion in floats (per-cycle path).
         pose = np.asarray(pose_measured, dtype=float)
-        pose_ok = math.isfinite(float(pose.sum()))  # false if any element is NaN or inf
+        px, py, pz, qw, qx, qy, qz = pose.tolist()
+        qn = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        # false if any element is NaN or inf, or the quaternion is (near) zero
+        pose_ok = math.isfinite(px + py + pz + qw + qx + qy + qz) and qn > 1e-6
         if pose_ok:
-            q_meas = pose[3:7]
-            qn = math.sqrt(float(q_meas @ q_meas))
-            pose_ok = qn > 1e-6
-        if pose_ok:
-            q_meas = q_meas * (1.0 / qn)
+            inv = 1.0 / qn
+            qw, qx, qy, qz = qw * inv, qx * inv, qy * inv, qz * inv
             # Sign continuity of the measured quaternion (q_w ~ 0 with the tool down);
             # the first sample is taken in the hemisphere of the goal (initial_state).
-            if float(q_meas @ q_prev) < 0.0:
-                q_meas = -q_meas
-            q_prev[:] = q_meas
+            rw, rx, ry, rz = q_prev.tolist()
+            if qw * rw + qx * rx + qy * ry + qz * rz < 0.0:
+                qw, qx, qy, qz = -qw, -qx, -qy, -qz
+            q_prev[:] = (qw, qx, qy, qz)  # q_prev now holds this sample: the filter's input
             if out[self._i_init] == 0.0:
-                p_hat[:] = pose[:3]
-                q_hat[:] = q_meas
+                p_hat[:] = (px, py, pz)
+                q_hat[:] = q_prev
                 twist_hat[:] = 0.0
                 out[self._i_init] = 1.0
             accel = filter_step(
-                p_hat, q_hat, twist_hat, pose[:3], q_meas, self.omega_filter, dt, self._error
+                p_hat, q_hat, twist_hat, pose[:3], q_prev, self.omega_filter, dt, self._error
             )
             zeta = float(learning_factor)
             if math.isfinite(zeta):
