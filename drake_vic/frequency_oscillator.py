@@ -193,6 +193,10 @@ class AFOConfig:
     period_readout: str = "omega"
     window_period_threshold: float = 0.2  # YIN's dip threshold [1]
     window_min_overlap: float = 1.0  # least overlap of the window with its lagged copy [s]
+    # the dip counts only within this relative distance of 2 pi / omega_i: the oscillator
+    # finds the basin, the window measures the period in it (a spurious dip at a long lag,
+    # with little overlap, would otherwise win eq:periodselector's longest-period rule)
+    window_period_tolerance: float = 0.25  # [1]
 
     def validate(self) -> None:
         """Raise ConfigError naming the first bad field."""
@@ -229,6 +233,7 @@ class AFOConfig:
             )
         require_in_range("window_period_threshold", self.window_period_threshold, 0.0, 1.0)
         require_positive("window_min_overlap", self.window_min_overlap)
+        require_positive("window_period_tolerance", self.window_period_tolerance)
 
 
 def variance_sigmoid(variance: np.ndarray, steepness: float, threshold: float) -> np.ndarray:
@@ -442,7 +447,8 @@ class AFOCore:
             shift = np.where(curv > 0.0, 0.5 * (a - c) / curv, 0.0)
         lag = self._lag_min + i + np.clip(shift, -0.5, 0.5)
         periods = lag * (self.decimation * self.time_step)
-        x[self.readout] = np.where(found & np.isfinite(periods), periods, fallback)
+        found &= np.abs(periods - fallback) <= cfg.window_period_tolerance * fallback
+        x[self.readout] = np.where(found, periods, fallback)
 
     def _push_phase(self, x: np.ndarray, w: int, filled: int) -> None:
         """Write the unwrapped phase into its ring buffer (row ``w``) and set ``T_i`` to
