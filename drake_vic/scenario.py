@@ -124,6 +124,9 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # a person who grasps the autonomous robot and holds it still must take the autonomy
     # away: the motion sigmoid gates only the rise of gamma (autonomy.py)
     config.autonomy.motion_gate_rise_only = True
+    # the simulated hand (400 N/m, 40 N at most) pumps ~0.3-0.5 W into the tank when it
+    # grasps the autonomous robot, under the paper's 0.8 W; autonomous wiping stays < 0.05 W
+    config.autonomy.xi_min = 0.2
     # an unconverged oscillator with a large variance must not win the period selection,
     # and small motions must converge in a few periods (frequency_oscillator.py measures)
     config.afo.selector_guard = True

@@ -15,10 +15,11 @@ def edge_run():
     scenario = load_scenario("edge")
     first = scenario.demonstrations[0]
     first.autonomous_duration = 12.0
-    # the operator grasps the autonomous robot again and moves it: teaching mode must return
+    # the operator grasps the autonomous robot again and moves it to the board (the next
+    # task of the paper's sequence): teaching mode must return
     scenario.demonstrations.append(DemonstrationConfig(
-        name="regrasp", shape="line", surface="table", center=[0.47, -0.06], size=[0.12],
-        direction_deg=90.0, period=3.0, cycles=2, autonomous_duration=1.0))
+        name="regrasp", shape="circle", surface="board", center=[0.0, -0.05], size=[0.05],
+        period=5.0, cycles=1, autonomous_duration=1.0))
     result = run_scenario(scenario)
     return scenario, build_timeline(scenario), result
 
