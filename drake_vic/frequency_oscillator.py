@@ -88,13 +88,19 @@ window time / phase advance`` over the last estimated period) removes the ripple
 which made the short sessions worse (up to 9.6 % at T = 5.5 s). ``"window"`` measures
 the period of the signal in the variance window directly, with the YIN difference
 function: it needs no lock, and from ~1.5 periods of motion in the window on it is
-exact for any periodic signal. Replays (tuned profile, T_d after zeta < 0.1, see the
-tests and /tmp/afo_work2/eval.py): synthetic sessions T = 2.5-6.5 s: ``"omega"`` up to
-2.95 % off, ``"window"`` <= 0.01 %; the closed-loop logs edge-t4 / circle-t4: 3.0 / 4.0 %
--> 1.7 / 2.2 % (the rest is in the logged signal itself: while autonomy rises the DMP,
-running at the old, too long T_d, slows the measured motion, e.g. to 5.2 s in circle-t4;
-the window readout is within 0.1 % of 5.0 s until 19.5 s there). Its cost: one FFT
-autocorrelation of the window per window sample (~150 us every 20 cycles here).
+exact for any periodic signal. While zeta falls, the autonomous motion (run by the DMP at
+the current T_d) feeds back into the measured signal: in the logs of the old readout the
+measured period grew from 4.0 to 4.15 s (edge-t4) and 5.0 to 5.2 s (circle-t4) during
+the handover, and the window readout followed it (1.7 / 2.2 % off at the freeze), so the
+readout follows the window's value only at the rate ``zeta / tau``
+(``window_period_time_constant`` tau = 0.3 s): at zeta = 1 it is 0.3 s behind, and it
+stops learning as zeta falls like every other adaptation. Replays (tuned profile, the
+largest error of T_d after zeta < 0.1; /tmp/afo_work2/eval.py): synthetic sessions of
+the tests at T = 2.5-6.5 s: ``"omega"`` up to 2.95 %, ``"window"`` <= 0.01 %; edge-t4 /
+circle-t4 with their logged zeta: 3.0 / 4.0 % -> 0.96 / 0.57 % (tau = 0.5 s: 1.4 /
+0.4 %, 1.5 s: too slow, 3.3 % on the T = 4 s session). Cost: one FFT autocorrelation of
+the window per window sample (~150 us every 20 cycles on this busy machine, +7 us per
+cycle on average).
 
 Measured on this machine (the paper's law, ``a = 50``): a 5 cm, T = 4 s demonstration
 settles within 2 % in about 9 s; at 1-2 cm and T = 2.5 s it does not settle in 60 s. The
@@ -197,6 +203,10 @@ class AFOConfig:
     # finds the basin, the window measures the period in it (a spurious dip at a long lag,
     # with little overlap, would otherwise win eq:periodselector's longest-period rule)
     window_period_tolerance: float = 0.25  # [1]
+    # the readout follows the window's value at the rate zeta / tau (0 = at once), like
+    # every adaptation gated by zeta: while zeta falls, the autonomous motion (run at the
+    # current T_d) feeds back into the measured signal and must not be learnt at full rate
+    window_period_time_constant: float = 0.3  # tau, at zeta = 1 [s]
 
     def validate(self) -> None:
         """Raise ConfigError naming the first bad field."""
@@ -234,6 +244,7 @@ class AFOConfig:
         require_in_range("window_period_threshold", self.window_period_threshold, 0.0, 1.0)
         require_positive("window_min_overlap", self.window_min_overlap)
         require_positive("window_period_tolerance", self.window_period_tolerance)
+        require_nonnegative("window_period_time_constant", self.window_period_time_constant)
 
 
 def variance_sigmoid(variance: np.ndarray, steepness: float, threshold: float) -> np.ndarray:
@@ -383,10 +394,10 @@ class AFOCore:
             x[self.residual] = r + self.residual_gain * (e * e - r)
             count = int(x[self.i_count])
             if count % self.decimation == 0:
-                self._push_sample(x, l)
+                self._push_sample(x, l, zeta)
             x[self.i_count] = (count + 1) % self.decimation
 
-    def _push_sample(self, x: np.ndarray, l: np.ndarray) -> None:
+    def _push_sample(self, x: np.ndarray, l: np.ndarray, zeta: float) -> None:
         """Write ``l`` into the variance ring buffer and recompute ``Var{l_i}``."""
         n = N_CHANNELS
         w = int(x[self.i_write])
@@ -408,18 +419,21 @@ class AFOCore:
         if self.config.period_readout == "phase":
             self._push_phase(x, w, filled)
         elif self.config.period_readout == "window":
-            self._window_period(x, buf, w, filled)
+            self._window_period(x, buf, w, filled, zeta)
 
-    def _window_period(self, x: np.ndarray, buf: np.ndarray, w: int, filled: int) -> None:
+    def _window_period(
+        self, x: np.ndarray, buf: np.ndarray, w: int, filled: int, zeta: float
+    ) -> None:
         """Set ``T_i`` from the first dip of YIN's cumulative mean normalised difference
         ``d'(tau) = d(tau) tau / sum_{j <= tau} d(j)`` of the window samples, with
         ``d(tau)`` the mean of ``(l(t) - l(t - tau))^2`` over the overlap (autocorrelation
-        by FFT); ``2 pi / omega_i`` where there is no dip below the threshold."""
+        by FFT); ``2 pi / omega_i`` where there is no dip below the threshold. The readout
+        follows that value at the rate ``zeta / window_period_time_constant``."""
         cfg = self.config
         fallback = TWO_PI / x[self.omega]
         lag_hi = min(self._lag_max, filled - self._min_overlap)
         if lag_hi - self._lag_min < 2:
-            x[self.readout] = fallback
+            self._relax_readout(x, fallback, filled, zeta)
             return
         n = filled
         # samples oldest first, minus their mean (q_w ~ 1: keep the precision)
@@ -448,7 +462,17 @@ class AFOCore:
         lag = self._lag_min + i + np.clip(shift, -0.5, 0.5)
         periods = lag * (self.decimation * self.time_step)
         found &= np.abs(periods - fallback) <= cfg.window_period_tolerance * fallback
-        x[self.readout] = np.where(found, periods, fallback)
+        self._relax_readout(x, np.where(found, periods, fallback), filled, zeta)
+
+    def _relax_readout(self, x: np.ndarray, target: np.ndarray, filled: int, zeta: float):
+        """Move the readout towards ``target`` by the gain ``zeta dt_w / tau`` (at most 1;
+        at once for the first window sample or ``tau = 0``)."""
+        tau = self.config.window_period_time_constant
+        if filled <= 1 or tau == 0.0:
+            x[self.readout] = target
+            return
+        gain = min(1.0, zeta * self.decimation * self.time_step / tau)
+        x[self.readout] += gain * (target - x[self.readout])
 
     def _push_phase(self, x: np.ndarray, w: int, filled: int) -> None:
         """Write the unwrapped phase into its ring buffer (row ``w``) and set ``T_i`` to

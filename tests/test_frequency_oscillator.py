@@ -343,6 +343,8 @@ def test_sigmoid_defaults_separate_motion_from_noise():
         ("period_readout", "fast"),
         ("window_period_threshold", 1.5),
         ("window_min_overlap", 0.0),
+        ("window_period_tolerance", 0.0),
+        ("window_period_time_constant", -0.3),
     ],
 )
 def test_config_errors_name_the_field(field, value):
@@ -485,3 +487,27 @@ def test_window_readout_of_a_clean_periodic_signal():
             assert abs(core.periods(x)[0] - period) <= 0.003 * period, (t[k], core.periods(x))
     # (2 pi / omega at the last window sample, up to 19 steps ago: omega moved a little)
     np.testing.assert_allclose(core.periods(x)[1:], 2 * math.pi / x[core.omega][1:], rtol=1e-3)
+
+
+def test_window_readout_follows_the_window_at_the_rate_zeta_over_tau():
+    # The readout does not act on the oscillators, so a core with tau = 0 (readout = the
+    # window's value) run alongside gives the target of each window sample: with tau the
+    # readout must be the first-order recursion T += (zeta dt_w / tau) (target - T).
+    zeta, tau = 0.5, 0.3
+    cores = [AFOCore(AFOConfig(period_readout="window", window_period_time_constant=c), DT)
+             for c in (0.0, tau)]
+    states = [c.initial_state() for c in cores]
+    _, poses = _demonstration(12.0, 3.0, 0.05)
+    gain = zeta * 20 * DT / tau  # 20 cycles per window sample
+    expected = None
+    moved = 0.0
+    for k in range(len(poses)):
+        for core, x in zip(cores, states):
+            core.update(x, poses[k], zeta)
+        if k % 20 == 0:  # a window sample was pushed
+            target = states[0][cores[0].readout]
+            expected = target.copy() if expected is None else expected + gain * (
+                target - expected)
+            np.testing.assert_allclose(states[1][cores[1].readout], expected, rtol=1e-12)
+            moved = max(moved, np.abs(target - expected).max())
+    assert moved > 0.01  # the two readouts did differ: the recursion was exercised
