@@ -135,6 +135,9 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # the DC term must not swing with the motion (frequency_oscillator.py: failure modes)
     config.afo.coupling_limit = 0.3
     config.afo.alpha0_period_mean = True
+    # read each channel's period from its window of samples (YIN difference function)
+    # rather than 2 pi / omega, which ripples by several % on stick-slip teaching signals
+    config.afo.period_readout = "window"
     # contact force at a shallow learned depth: press gamma * 1 cm deeper along the TCP z,
     # and let the QP track the 5 N target more than it holds K_des on z
     config.press_offset = 0.01
