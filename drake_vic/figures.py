@@ -43,14 +43,19 @@ def shade_windows(ax, log: dict) -> None:
 def plot_run(log: dict, summary: dict | None, path: str | Path | None = None, *,
              t_range: tuple[float, float] | None = None):
     """Draw the Fig. 3 panels; save to ``path`` when given. Returns the matplotlib figure."""
-    import matplotlib
-
     if path is not None:
-        matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+        # draw off-screen without touching the session's backend (a notebook keeps inline)
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
 
+        fig = Figure(figsize=(12, 15))
+        FigureCanvasAgg(fig)
+        axes = fig.subplots(7, 1, sharex=True)
+    else:
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(7, 1, figsize=(12, 15), sharex=True)
     t = np.asarray(log["t"])
-    fig, axes = plt.subplots(7, 1, figsize=(12, 15), sharex=True)
     colors = ["tab:red", "tab:green", "tab:blue", "tab:purple"]
 
     ax = axes[0]
@@ -130,5 +135,4 @@ def plot_run(log: dict, summary: dict | None, path: str | Path | None = None, *,
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=110)
-        plt.close(fig)
     return fig
