@@ -27,8 +27,10 @@ in one sample, and what cannot (codes on FDCC's ``sensor_fault`` output,
   ``edge``), so these checks are off unless ``stuck_samples >= 1``;
 * implausible jump (5, a bias step): a change of the force norm by more than
   ``max_force_step`` (or of the torque by ``max_torque_step``) between two consecutive
-  good samples is more than a hand or a soft sponge produces in one cycle (measured: a
-  100 N shove with 50 ms edges changes the reading by < 8 N per cycle). It is latched
+  good samples is more than a hand or a soft sponge produces in one cycle (largest changes
+  measured, per cycle: 8.6 N / 0.6 N m during a 100 N shove with 50 ms edges, 17.6 N
+  when a 100 N hand yanks the tool at 1.8 m/s, 24.7 N when the board is driven back 6 cm
+  into the sponge in 0.1 s; defaults 30 N / 3 N m). It is latched
   until the opposite step arrives (the offset went away), the reading is back within half
   the threshold of the last sample before the jump, or ``hold_cycles`` cycles have passed:
   a real collision also jumps (measured: 369 N in one cycle when a shove threw the tool
@@ -36,14 +38,18 @@ in one sample, and what cannot (codes on FDCC's ``sensor_fault`` output,
   obstacle, so after the hold the new level is taken as real. What the sensor alone cannot
   tell: a persistent bias step (longer than the hold), one smaller than the threshold, or
   a slow drift is indistinguishable from a real force; it then acts as a phantom force
-  (the robot drifts with its stiffness, K_min in teaching, until something balances it).
+  (measured, 40 N on fy for 0.3 s: the autonomous robot was pushed 19 cm off its path
+  and gamma fell to 0; a person holding the handle stopped it at the hand's 40 N). The
+  remedy is a second, independent measurement (e.g. the UR5e's joint-current wrench
+  estimate) to cross-check the F/T reading; with the F/T sensor alone it cannot be done.
 
 What FDCC does (``FDCCCore.step``; module docstring of :mod:`drake_vic.fdcc`): on codes 1,
 2, 3 and 5 it holds the last joint command with the virtual arm at rest (a protective
 hold: a position-controlled arm is compliant only through its F/T reading, so without a
-trustworthy reading the safe state is no motion), does not feed the bad sample to the
-filter and resumes on the first good sample with the filter restarted at that sample; on
-a drop (4) it keeps integrating with the last conditioned wrench (a 2 ms zero-order hold).
+trustworthy reading the safe state is no motion; on a jump for at most
+``FDCCConfig.jump_hold_time``), does not feed the bad sample to the filter and resumes on
+the first good sample with the filter restarted at that sample; on a drop (4) it keeps
+integrating with the last conditioned wrench (a 2 ms zero-order hold).
 """
 
 from __future__ import annotations
