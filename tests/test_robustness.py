@@ -181,14 +181,16 @@ def test_forced_qp_failure_safe_counted_run_continues(monkeypatch):
 
     def failing(self, *args):
         calls["n"] += 1
-        if 300 <= calls["n"] < 550:  # OSQP reports "max iterations reached" (status 2)
+        # 0.5 s of solves while the operator drags the robot toward the table (the QP
+        # varies K then): OSQP reports "max iterations reached" (status 2), x = NaN
+        if 1500 <= calls["n"] < 1750:
             calls["failed"] += 1
             return 2, np.full(6, np.nan)
         return real(self, *args)
 
     monkeypatch.setattr(TankQPCore, "_osqp_solve", failing)
     s = load_scenario("edge")
-    result = run_scenario(s, duration=1.5)
+    result = run_scenario(s, duration=4.0)
     assert result.complete, result.reason
     log = result.log
     assert calls["failed"] == 250
@@ -198,6 +200,14 @@ def test_forced_qp_failure_safe_counted_run_continues(monkeypatch):
     K = log["stiffness"]
     assert np.all(K >= np.asarray(tank.K_min) - 1e-12)
     assert np.all(K <= np.asarray(tank.K_max) + 1e-12)
+    # safe stiffness: the fallback is the previous K scaled toward K_min by the tank, so
+    # it never rises while the solver fails
+    failing_rows = np.flatnonzero(np.diff(log["qp_failures"]) > 0) + 1
+    assert len(failing_rows) == 250
+    assert np.all(K[failing_rows] <= K[failing_rows - 1] + 1e-12)
+    # ... while just before, with the QP working, it was varying (rotational K from ~0.01
+    # to ~0.15 N m/rad as the hand turns the tool)
+    assert np.ptp(K[failing_rows[0] - 250:failing_rows[0], 3:], axis=0).max() > 0.05
     assert_safe(s, log)
 
 
