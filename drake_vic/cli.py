@@ -102,7 +102,13 @@ def _cmd_run(args) -> int:
         print(f"Meshcat: {meshcat.web_url()}")
     print(f"scenario {scenario.name} ({scenario.profile} profile) -> {out}")
     progress = None if args.quiet else _progress_printer(sys.stderr)
-    result = run_scenario(scenario, duration=args.duration, meshcat=meshcat, progress=progress)
+    try:
+        result = run_scenario(scenario, duration=args.duration, meshcat=meshcat,
+                              progress=progress)
+    except KeyboardInterrupt:  # before the simulation started (while building): nothing to keep
+        print("\ndrake-vic run: interrupted before the simulation started; nothing written",
+              file=sys.stderr)
+        return EXIT_INCOMPLETE
     if progress is not None:
         sys.stderr.write("\n")
     write_run(result, out, figure=not args.no_figure)

@@ -222,12 +222,17 @@ def _cli(*args, **kw):
 def test_sigint_keeps_the_log(tmp_path):
     out = tmp_path / "run"
     p = subprocess.Popen([sys.executable, "-m", "drake_vic", "run", "edge", "--out", str(out),
-                          "--quiet", "--no-figure"], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
-    assert "scenario edge" in p.stdout.readline()  # printed just before the simulation
-    time.sleep(3.0)
+                          "--no-figure"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True)
+    seen = ""
+    while "RTF" not in seen:  # the progress line: the simulation is running
+        c = p.stderr.read(1)
+        assert c, "the run ended before it showed progress"
+        seen += c
+    time.sleep(1.0)
     p.send_signal(signal.SIGINT)
     stdout, stderr = p.communicate(timeout=300)
+    stderr = seen + stderr
     assert p.returncode == 3, stderr
     assert "Traceback" not in stderr and "interrupted (SIGINT)" in stderr
     summary = json.loads((out / "summary.json").read_text())
