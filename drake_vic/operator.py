@@ -16,8 +16,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.common.eigen_geometry import AngleAxis
-from pydrake.math import RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
 from drake_vic.config_util import ConfigError, require_nonnegative, require_positive
@@ -132,16 +130,106 @@ def hand_path_pose(seg: HandSegment, tau: float) -> tuple[np.ndarray, np.ndarray
     return p_W, R_WS @ R_ST
 
 
+class _PathConstants:
+    """The constant matrices of :func:`hand_path_pose` for one segment, computed once.
+
+    ``R_W = A @ R_x(tilt) @ M`` with ``A = R_WS R_SP`` (= ``R_WP``) and
+    ``M = R_SP^T R_x(pi) R_z(-yaw)`` (``R_tilt = R_SP R_x R_SP^T`` regrouped), and
+    ``p_W = p0 + x A[:, 0] + y A[:, 1]`` with ``p0 = surface_xyz - press_depth A[:, 2]``.
+    """
+
+    __slots__ = ("shape", "w", "a", "b", "tilt", "A", "M", "R_fixed", "p0", "ax", "ay")
+
+    def __init__(self, seg: HandSegment):
+        if seg.shape not in SHAPES:
+            raise ValueError(f"shape: expected one of {SHAPES}, got {seg.shape!r}")
+        self.shape = seg.shape
+        self.w = 2.0 * math.pi / seg.period
+        self.a = float(seg.size[0])
+        self.b = float(seg.size[1]) if len(seg.size) > 1 else 0.0
+        self.tilt = math.radians(seg.tilt_deg) if seg.shape == "tilt" else 0.0
+        R_WS = _rpy_to_matrix(seg.surface_rpy)
+        R_SP = _rot_z(math.radians(seg.direction_deg))
+        self.A = R_WS @ R_SP
+        self.M = R_SP.T @ _rot_x(math.pi) @ _rot_z(-math.radians(seg.yaw_deg))
+        self.R_fixed = self.A @ self.M  # the rotation without tilt
+        self.p0 = np.asarray(seg.surface_xyz, float) - seg.press_depth * self.A[:, 2]
+        self.ax, self.ay = self.A[:, 0].copy(), self.A[:, 1].copy()
+
+
+def _hand_path_pose_fast(c: _PathConstants, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`hand_path_pose` from the segment's precomputed constants (equal to rounding:
+    the products are grouped differently). ``R`` may be ``c.R_fixed`` itself: read only."""
+    wt = c.w * tau
+    s = math.sin(wt)
+    shape = c.shape
+    if shape == "line" or shape == "tilt":
+        x, y = 0.5 * c.a * s, 0.0
+    elif shape == "circle":
+        x, y = c.a * s, c.a * (1.0 - math.cos(wt))
+    else:  # figure8
+        x, y = c.a * s, 0.5 * c.b * math.sin(2.0 * wt)
+    p = c.p0 + x * c.ax
+    if y != 0.0:
+        p += y * c.ay
+    if shape != "tilt":
+        return p, c.R_fixed
+    return p, c.A @ _rot_x(c.tilt * s) @ c.M
+
+
 def _quat_to_matrix(q) -> np.ndarray:
     from drake_vic.pose_math import quat_to_rotation
 
     return quat_to_rotation(np.asarray(q, float))
 
 
+def _matrix_to_quat(R: np.ndarray) -> tuple[float, float, float, float]:
+    """Unit quaternion ``(w, x, y, z)`` of a rotation matrix, ``w >= 0`` (as Drake's
+    ``RotationMatrix.ToQuaternion``): Shepperd's method, from the largest of the trace and
+    the diagonal, so it is accurate at every angle."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = R.tolist()
+    tr = m00 + m11 + m22
+    if tr >= m00 and tr >= m11 and tr >= m22:
+        r = math.sqrt(1.0 + tr)
+        s = 0.5 / r
+        w, x, y, z = 0.5 * r, (m21 - m12) * s, (m02 - m20) * s, (m10 - m01) * s
+    elif m00 >= m11 and m00 >= m22:
+        r = math.sqrt(1.0 + m00 - m11 - m22)
+        s = 0.5 / r
+        w, x, y, z = (m21 - m12) * s, 0.5 * r, (m01 + m10) * s, (m02 + m20) * s
+    elif m11 >= m22:
+        r = math.sqrt(1.0 - m00 + m11 - m22)
+        s = 0.5 / r
+        w, x, y, z = (m02 - m20) * s, (m01 + m10) * s, 0.5 * r, (m12 + m21) * s
+    else:
+        r = math.sqrt(1.0 - m00 - m11 + m22)
+        s = 0.5 / r
+        w, x, y, z = (m10 - m01) * s, (m02 + m20) * s, (m12 + m21) * s, 0.5 * r
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if w < 0.0:
+        n = -n
+    return w / n, x / n, y / n, z / n
+
+
 def _rotation_vector(R: np.ndarray) -> np.ndarray:
-    """Rotation vector (axis * angle) of a rotation matrix, robust near 0 and pi."""
-    aa = RotationMatrix(R).ToAngleAxis()
-    return aa.axis() * aa.angle()
+    """Rotation vector (axis * angle, angle in [0, pi]) of a rotation matrix, robust near 0
+    and pi (through the quaternion, as Drake's ``RotationMatrix.ToAngleAxis``)."""
+    w, x, y, z = _matrix_to_quat(R)
+    n = math.sqrt(x * x + y * y + z * z)
+    if n == 0.0:
+        return np.zeros(3)
+    k = 2.0 * math.atan2(n, w) / n
+    return np.array([k * x, k * y, k * z])
+
+
+def _axis_angle_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rotation matrix of ``angle`` (rad) about the unit ``axis`` (Rodrigues' formula)."""
+    x, y, z = axis.tolist()
+    c, s = math.cos(angle), math.sin(angle)
+    v = 1.0 - c
+    return np.array([[c + x * x * v, x * y * v - z * s, x * z * v + y * s],
+                     [x * y * v + z * s, c + y * y * v, y * z * v - x * s],
+                     [x * z * v - y * s, y * z * v + x * s, c + z * z * v]])
 
 
 def _min_jerk(s: float) -> float:
@@ -188,8 +276,13 @@ class SimulatedOperator(LeafSystem):
                 raise ConfigError(f"segment {i}: expected grasp <= path start <= release")
             require_positive(f"segment {i}: period", seg.period)
         self._segments = list(segments)
-        # X_TH: pose of the handle in the TCP frame, 4x4.
+        # per segment, the constant matrices of its hand path (the fast hand_path_pose)
+        self._paths = [_PathConstants(seg) for seg in self._segments]
+        # X_TH: pose of the handle in the TCP frame, 4x4; its inverse, for the grasp pose
         self._X_TH = np.eye(4) if X_TH is None else np.asarray(X_TH, float)
+        self._X_HT = np.linalg.inv(self._X_TH)
+        self._R_TH = self._X_TH[:3, :3].copy()
+        self._p_TH = self._X_TH[:3, 3].copy()
         self._dt = time_step
         self._pose_in = self.DeclareVectorInputPort("handle_pose", 7)
         self._twist_in = self.DeclareVectorInputPort("handle_twist", 6)
@@ -225,32 +318,29 @@ class SimulatedOperator(LeafSystem):
         return min(w_on, w_off)
 
     def _tcp_from_handle(self, X_WH: np.ndarray) -> np.ndarray:
-        return X_WH @ np.linalg.inv(self._X_TH)
+        return X_WH @ self._X_HT
 
-    def _target_tcp(self, context, i: int, t: float) -> np.ndarray:
-        """4x4 TCP target of the hand."""
+    def _target_tcp(self, context, i: int, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """TCP target ``(p, R)`` of the hand (``R`` read only)."""
         seg = self._segments[i]
+        p_path, R_path = _hand_path_pose_fast(
+            self._paths[i], max(t - seg.path_start_time, 0.0))
+        if t >= seg.path_start_time:
+            return p_path, R_path
         x = context.get_discrete_state(self._grasp_state).value()
-        valid = x[12 * len(self._segments) + i] > 0.5
-        p_path, R_path = hand_path_pose(seg, max(t - seg.path_start_time, 0.0))
-        X = np.eye(4)
-        if t >= seg.path_start_time or not valid:
-            X[:3, :3], X[:3, 3] = R_path, p_path
-            return X
+        if not x[12 * len(self._segments) + i] > 0.5:
+            return p_path, R_path
         # approach: min-jerk blend from the grasp pose onto the path start
         p0 = x[12 * i: 12 * i + 3]
         R0 = x[12 * i + 3: 12 * i + 12].reshape(3, 3)
         span = max(seg.path_start_time - seg.grasp_time, 1e-9)
         s = _min_jerk((t - seg.grasp_time) / span)
-        X[:3, 3] = (1.0 - s) * p0 + s * p_path
+        p = (1.0 - s) * p0 + s * p_path
         rv = _rotation_vector(R_path @ R0.T)
-        ang = float(np.linalg.norm(rv))
+        ang = math.sqrt(float(rv @ rv))
         if ang > 1e-12:
-            R_step = RotationMatrix(AngleAxis(s * ang, rv / ang)).matrix()
-        else:
-            R_step = np.eye(3)
-        X[:3, :3] = R_step @ R0
-        return X
+            return p, _axis_angle_matrix(rv / ang, s * ang) @ R0
+        return p, R0.copy()
 
     # --- callbacks -----------------------------------------------------------------
     def _update(self, context, discrete_state):
@@ -278,15 +368,16 @@ class SimulatedOperator(LeafSystem):
             out[:] = 0.0
             return
         cfg = self._config
-        X_WTt = self._target_tcp(context, i, t)
-        X_WHt = X_WTt @ self._X_TH  # handle target
+        p_WT, R_WT = self._target_tcp(context, i, t)
+        p_WHt = p_WT + R_WT @ self._p_TH  # handle target
+        R_WHt = R_WT @ self._R_TH
         pose = self._pose_in.Eval(context)
         V = self._twist_in.Eval(context)
         R_WH = _quat_to_matrix(pose[3:7])
-        f = cfg.stiffness * (X_WHt[:3, 3] - pose[:3]) - cfg.damping * V[:3]
-        tau = (cfg.rotational_stiffness * _rotation_vector(X_WHt[:3, :3] @ R_WH.T)
+        f = cfg.stiffness * (p_WHt - pose[:3]) - cfg.damping * V[:3]
+        tau = (cfg.rotational_stiffness * _rotation_vector(R_WHt @ R_WH.T)
                - cfg.rotational_damping * V[3:6])
-        fn, tn = float(np.linalg.norm(f)), float(np.linalg.norm(tau))
+        fn, tn = math.sqrt(float(f @ f)), math.sqrt(float(tau @ tau))
         if fn > cfg.force_limit:
             f *= cfg.force_limit / fn
         if tn > cfg.torque_limit:
@@ -308,9 +399,9 @@ class SimulatedOperator(LeafSystem):
         if i < 0:
             out[:] = np.nan
             return
-        X = self._target_tcp(context, i, t)
-        out[:3] = X[:3, 3]
-        out[3:] = RotationMatrix(X[:3, :3]).ToQuaternion().wxyz()
+        p, R = self._target_tcp(context, i, t)
+        out[:3] = p
+        out[3:] = _matrix_to_quat(R)
 
 
 def segment_replace(seg: HandSegment, **changes) -> HandSegment:

@@ -128,3 +128,41 @@ def test_bad_schedule_is_rejected():
         SimulatedOperator([_segment(period=0.0)])
     with pytest.raises(ConfigError, match="operator.force_limit"):
         SimulatedOperator([_segment()], config=OperatorConfig(force_limit=-1.0))
+
+
+def test_fast_hand_path_agrees_with_hand_path_pose():
+    # the system's path from per-segment constants is the readable hand_path_pose, for
+    # every shape on a tilted, turned surface with a yawed tool (rounding only)
+    from drake_vic.operator import _hand_path_pose_fast, _PathConstants
+
+    for shape in ("line", "circle", "figure8", "tilt"):
+        seg = _segment(shape=shape, surface_rpy=[0.3, -0.4, 1.1], size=[0.12, 0.05],
+                       direction_deg=35.0, yaw_deg=-50.0, tilt_deg=15.0, press_depth=0.02)
+        consts = _PathConstants(seg)
+        for tau in (0.0, 0.37, 1.0, 2.9, 7.3):
+            p, R = hand_path_pose(seg, tau)
+            p_fast, R_fast = _hand_path_pose_fast(consts, tau)
+            np.testing.assert_allclose(p_fast, p, rtol=0, atol=1e-15)
+            np.testing.assert_allclose(R_fast, R, rtol=0, atol=1e-15)
+
+
+def test_rotation_helpers_agree_with_drake():
+    from pydrake.common.eigen_geometry import AngleAxis
+
+    from drake_vic.operator import _axis_angle_matrix, _matrix_to_quat, _rotation_vector
+
+    rng = np.random.default_rng(5)
+    axes = [np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])]
+    axes += [a / np.linalg.norm(a) for a in rng.normal(size=(6, 3))]
+    # small, general and near-pi angles (every branch of Shepperd's method is reached)
+    for axis in axes:
+        for angle in (0.0, 1e-9, 0.3, 2.0, math.pi - 1e-6, math.pi - 1e-3):
+            R_drake = RotationMatrix(AngleAxis(angle, axis))
+            R = _axis_angle_matrix(axis, angle)
+            np.testing.assert_allclose(R, R_drake.matrix(), rtol=0, atol=1e-15)
+            q = np.array(_matrix_to_quat(R))
+            np.testing.assert_allclose(q, R_drake.ToQuaternion().wxyz(), rtol=0, atol=1e-15)
+            assert q[0] >= 0.0
+            np.testing.assert_allclose(_rotation_vector(R), axis * angle, rtol=0,
+                                       atol=1e-9 if angle > 3.0 else 1e-15)
+    np.testing.assert_array_equal(_rotation_vector(np.eye(3)), np.zeros(3))
