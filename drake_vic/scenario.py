@@ -147,6 +147,9 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # FDCC renders 0.05 kg m^2 at the TCP; with the half-angle error, Lambda = 2 I gives the
     # intended damping ratio d_r on rotation (Lambda = 1 over-damps it ~3x)
     config.tank.Lambda = [1.0, 1.0, 1.0, 0.1, 0.1, 0.1]
+    # the UR5e has no null space, so FDCC's global velocity damping (FZI: against null-space
+    # drift) only adds lag: 0.99 per cycle is ~6.5 N s/m on the virtual arm, ~0.4 mm at 6 cm/s
+    config.fdcc.velocity_damping = 0.997
     return config
 
 
