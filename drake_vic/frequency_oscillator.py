@@ -249,7 +249,9 @@ class AFOConfig:
 
 def variance_sigmoid(variance: np.ndarray, steepness: float, threshold: float) -> np.ndarray:
     """``S(x) = 1 / (1 + exp(-a_l (x - sigma0^2)))`` of ``eq:sigmoid``, elementwise."""
-    z = np.clip(-steepness * (np.asarray(variance, dtype=float) - threshold), -700.0, 700.0)
+    z = -steepness * (np.asarray(variance, dtype=float) - threshold)
+    np.minimum(z, 700.0, out=z)  # the clip to [-700, 700] (np.clip is slower on 7 values)
+    np.maximum(z, -700.0, out=z)
     return 1.0 / (1.0 + np.exp(z))
 
 
@@ -274,8 +276,8 @@ def select_period(
         fits = residuals <= config.guard_max_residual_ratio * variances
         fits &= weights >= 0.5
         if fits.any():
-            score = np.where(fits, score, -np.inf)
-    k = int(np.argmax(score))
+            score[~fits] = -np.inf
+    k = int(score.argmax())
     return float(periods[k]), k, weights
 
 
@@ -322,7 +324,12 @@ class AFOCore:
         # period_readout "phase" or "window" (empty otherwise): the T_i read out
         m = n if config.period_readout != "omega" else 0
         self.readout = slice(i, i + m)
-        self.state_size = i + m
+        i = i + m
+        # the period selection of eq:periodselector, (T_d, k, weights (7)), recomputed by
+        # update from the rest of the state (select(x) on the new state), so that the
+        # LeafSystem's outputs are plain copies
+        self.selection = slice(i, i + 2 + n)
+        self.state_size = i + 2 + n
         if config.period_readout == "window":
             sample_dt = self.decimation * time_step
             self._nfft = 1 << (2 * self.window_length - 1).bit_length()
@@ -340,7 +347,21 @@ class AFOCore:
         x = np.zeros(self.state_size)
         x[self.omega] = self.config.initial_omega
         x[self.q_ref] = (1.0, 0.0, 0.0, 0.0)
+        self._store_selection(x)
         return x
+
+    def _store_selection(self, x: np.ndarray) -> None:
+        t_d, k, weights = self.select(x)
+        s = self.selection.start
+        x[s] = t_d
+        x[s + 1] = k
+        x[s + 2 : s + 2 + N_CHANNELS] = weights
+
+    def selected(self, x: np.ndarray) -> tuple[float, int, np.ndarray]:
+        """``(T_d, winning channel, channel weights)`` stored in ``x`` by :meth:`update`
+        (equal to :meth:`select` of the same state)."""
+        s = self.selection.start
+        return float(x[s]), int(x[s + 1]), x[s + 2 : s + 2 + N_CHANNELS].copy()
 
     def update(self, x: np.ndarray, pose_measured: np.ndarray, zeta: float) -> None:
         """Advance state ``x`` in place by one period with the sample ``pose_measured`` (7,)."""
@@ -396,6 +417,9 @@ class AFOCore:
             if count % self.decimation == 0:
                 self._push_sample(x, l, zeta)
             x[self.i_count] = (count + 1) % self.decimation
+            # with zeta = 0 the inputs of the selection (T_i, Var{l_i}, the residuals) are
+            # frozen exactly (omega - 0 = omega), so the stored selection stays current
+            self._store_selection(x)
 
     def _push_sample(self, x: np.ndarray, l: np.ndarray, zeta: float) -> None:
         """Write ``l`` into the variance ring buffer and recompute ``Var{l_i}``."""
@@ -539,9 +563,9 @@ class AFO(LeafSystem):
     [rad/s]. Output ``channel_weights`` (7): ``lbar_i / max_j lbar_j`` [1]. Output
     ``selected_channel`` (1): index of the channel whose period is ``T_d``.
 
-    The state (oscillators, variance ring buffer, hemisphere reference) is one discrete
-    state vector laid out by :class:`AFOCore`, updated every ``time_step``; all outputs
-    are computed from it. The core's scratch arrays are the only Python attributes.
+    The state (oscillators, variance ring buffer, hemisphere reference, and the period
+    selection of the last update) is one discrete state vector laid out by
+    :class:`AFOCore`, updated every ``time_step``; all outputs are copied from it. The core's scratch arrays are the only Python attributes.
     """
 
     def __init__(self, *, config: AFOConfig | None = None, time_step: float = 0.002):
@@ -549,6 +573,7 @@ class AFO(LeafSystem):
         config = AFOConfig() if config is None else config
         config.validate()
         self._core = AFOCore(config, time_step)
+        self._selection_start = self._core.selection.start
         self._pose_input = self.DeclareVectorInputPort("pose_measured", 7)
         self._zeta_input = self.DeclareVectorInputPort("learning_factor", 1)
         self._state_index = self.DeclareDiscreteState(self._core.initial_state())
@@ -588,8 +613,8 @@ class AFO(LeafSystem):
         )
 
     def _calc_period(self, context, output):
-        """T_d of eq:periodselector."""
-        output.SetAtIndex(0, self._core.select(self._state(context))[0])
+        """T_d of eq:periodselector (selected in the update)."""
+        output.SetAtIndex(0, self._state(context)[self._selection_start])
 
     def _calc_periods(self, context, output):
         """T_i of eq:period."""
@@ -600,9 +625,10 @@ class AFO(LeafSystem):
         output.SetFromVector(self._state(context)[self._core.omega])
 
     def _calc_weights(self, context, output):
-        """lbar_i / max_j lbar_j."""
-        output.SetFromVector(self._core.select(self._state(context))[2])
+        """lbar_i / max_j lbar_j (selected in the update)."""
+        s = self._selection_start + 2
+        output.SetFromVector(self._state(context)[s : s + N_CHANNELS])
 
     def _calc_selected(self, context, output):
-        """Winning channel of eq:periodselector."""
-        output.SetAtIndex(0, float(self._core.select(self._state(context))[1]))
+        """Winning channel of eq:periodselector (selected in the update)."""
+        output.SetAtIndex(0, self._state(context)[self._selection_start + 1])

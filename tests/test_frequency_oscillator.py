@@ -382,6 +382,11 @@ def test_leaf_system_matches_core_stepped_by_hand():
     simulator = Simulator(dut, context)
     core = AFOCore(AFOConfig(), DT)
     x = core.initial_state()
+    # before the first step the outputs already hold the selection of the initial state
+    t_d, k, w = core.select(x)
+    assert dut.GetOutputPort("period").Eval(context)[0] == t_d
+    assert dut.GetOutputPort("selected_channel").Eval(context)[0] == k
+    np.testing.assert_array_equal(dut.GetOutputPort("channel_weights").Eval(context), w)
     _, poses = _demonstration(1.2, 1.0, 0.05)
     poses[100, 2] = math.nan  # a dropped sample: held
     poses[200:, 3:] *= -1.0  # a sign flip of the measured quaternion
