@@ -33,7 +33,6 @@ from drake_vic.fdcc import FDCC
 from drake_vic.frequency_oscillator import AFO
 from drake_vic.operator import SimulatedOperator
 from drake_vic.periodic_dmp import PeriodicDMP
-from drake_vic.pose_math import quat_to_rotation
 from drake_vic.scenario import ControllerConfig, Scenario, Timeline, build_timeline
 from drake_vic.station import MakeWipingStation, X_tool0_handle, tcp_offset, ur5e_tcp_pose_twist
 
@@ -62,8 +61,9 @@ class PressOffset(LeafSystem):
 
     ``pose_desired`` [7] base frame (p, q_wxyz); ``autonomy`` [1] (gamma);
     ``pose_desired_pressed`` [7] base frame. With ``offset = 0`` it is the identity (the
-    paper's method). Direct feedthrough: both inputs come from state outputs (DMP,
-    regulator), so no algebraic loop.
+    paper's method; :func:`add_controller` then leaves it out and wires the DMP's pose
+    directly). Direct feedthrough: both inputs come from state outputs (DMP, regulator),
+    so no algebraic loop.
     """
 
     def __init__(self, offset: float):
@@ -74,12 +74,17 @@ class PressOffset(LeafSystem):
         self.DeclareVectorOutputPort("pose_desired_pressed", 7, self._calc)
 
     def _calc(self, context, output):
-        pose = np.array(self._pose_in.Eval(context))
-        gamma = float(self._gamma_in.Eval(context)[0])
-        if self._offset != 0.0 and np.all(np.isfinite(pose)):
-            z_B = quat_to_rotation(pose[3:7])[:, 2]
-            pose[:3] += gamma * self._offset * z_B
-        output.SetFromVector(pose)
+        pose = self._pose_in.Eval(context)
+        out = output.get_mutable_value()
+        out[:] = pose
+        if self._offset != 0.0 and np.isfinite(pose).all():
+            gamma = float(self._gamma_in.Eval(context)[0])
+            # the desired TCP z axis: the third column of quat_to_rotation(q)
+            w, x, y, z = pose[3:7].tolist()
+            d = gamma * self._offset
+            out[0] += d * (2 * (x * z + w * y))
+            out[1] += d * (2 * (y * z - w * x))
+            out[2] += d * (1 - 2 * (x * x + y * y))
 
 
 @dataclass
@@ -91,7 +96,7 @@ class ControllerSystems:
     regulator: AutonomyRegulator
     tank: TankQP
     fdcc: FDCC
-    press: PressOffset
+    press: PressOffset | None  # None when config.press_offset == 0 (the identity)
     joint_position_command: OutputPort
 
 
@@ -124,7 +129,10 @@ def add_controller(
                                       wrench_min=list(config.tank.h_min_vector()))
     fdcc = builder.AddNamedSystem(
         "fdcc", FDCC(model_file, config=fdcc_config, time_step=time_step))
-    press = builder.AddNamedSystem("press_offset", PressOffset(config.press_offset))
+    # the press offset only when it is used (with 0 it is the identity: skip its callback)
+    press = None
+    if config.press_offset != 0.0:
+        press = builder.AddNamedSystem("press_offset", PressOffset(config.press_offset))
 
     c = builder.Connect
     for port in (dmp.GetInputPort("pose_measured"), afo.GetInputPort("pose_measured"),
@@ -136,10 +144,13 @@ def add_controller(
     c(regulator.GetOutputPort("learning_factor"), afo.GetInputPort("learning_factor"))
     c(afo.GetOutputPort("period"), dmp.GetInputPort("period"))
     c(dmp.GetOutputPort("pose_desired"), regulator.GetInputPort("pose_desired"))
-    c(dmp.GetOutputPort("pose_desired"), press.GetInputPort("pose_desired"))
-    c(regulator.GetOutputPort("autonomy"), press.GetInputPort("autonomy"))
-    c(press.GetOutputPort("pose_desired_pressed"), tank.GetInputPort("pose_desired"))
-    c(press.GetOutputPort("pose_desired_pressed"), fdcc.GetInputPort("pose_desired"))
+    pose_desired = dmp.GetOutputPort("pose_desired")
+    if press is not None:
+        c(pose_desired, press.GetInputPort("pose_desired"))
+        c(regulator.GetOutputPort("autonomy"), press.GetInputPort("autonomy"))
+        pose_desired = press.GetOutputPort("pose_desired_pressed")
+    c(pose_desired, tank.GetInputPort("pose_desired"))
+    c(pose_desired, fdcc.GetInputPort("pose_desired"))
     c(dmp.GetOutputPort("twist_desired"), tank.GetInputPort("twist_desired"))
     c(dmp.GetOutputPort("twist_desired"), fdcc.GetInputPort("twist_desired"))
     c(regulator.GetOutputPort("autonomy"), tank.GetInputPort("autonomy"))
