@@ -270,7 +270,17 @@ def select_period(
     its noise would beat every moving one. If no moving channel fits, the paper's rule.
     """
     lbar = variance_sigmoid(variances, config.sigmoid_steepness, config.sigmoid_threshold)
-    weights = lbar / lbar.max()
+    return _select_weighted(periods, variances, residuals, lbar / lbar.max(), config)
+
+
+def _select_weighted(
+    periods: np.ndarray,
+    variances: np.ndarray,
+    residuals: np.ndarray,
+    weights: np.ndarray,
+    config: AFOConfig,
+) -> tuple[float, int, np.ndarray]:
+    """:func:`select_period` given the weights ``lbar_i / max_j lbar_j`` of ``variances``."""
     score = periods * weights
     if config.selector_guard:
         fits = residuals <= config.guard_max_residual_ratio * variances
@@ -350,9 +360,16 @@ class AFOCore:
         self._store_selection(x)
         return x
 
-    def _store_selection(self, x: np.ndarray) -> None:
-        t_d, k, weights = self.select(x)
+    def _store_selection(self, x: np.ndarray, variance_changed: bool = True) -> None:
+        """Store :meth:`select` of ``x`` in ``x[selection]``; with ``variance_changed``
+        False the stored weights are those of the current ``Var{l_i}`` and are reused."""
         s = self.selection.start
+        if variance_changed:
+            t_d, k, weights = self.select(x)
+        else:
+            weights = x[s + 2 : s + 2 + N_CHANNELS]
+            t_d, k, _ = _select_weighted(
+                self.periods(x), x[self.variance], x[self.residual], weights, self.config)
         x[s] = t_d
         x[s + 1] = k
         x[s + 2 : s + 2 + N_CHANNELS] = weights
@@ -414,12 +431,14 @@ class AFOCore:
             r = x[self.residual]
             x[self.residual] = r + self.residual_gain * (e * e - r)
             count = int(x[self.i_count])
-            if count % self.decimation == 0:
+            pushed = count % self.decimation == 0
+            if pushed:
                 self._push_sample(x, l, zeta)
             x[self.i_count] = (count + 1) % self.decimation
             # with zeta = 0 the inputs of the selection (T_i, Var{l_i}, the residuals) are
-            # frozen exactly (omega - 0 = omega), so the stored selection stays current
-            self._store_selection(x)
+            # frozen exactly (omega - 0 = omega), so the stored selection stays current;
+            # Var{l_i}, hence the weights, changes only with a window sample
+            self._store_selection(x, variance_changed=pushed)
 
     def _push_sample(self, x: np.ndarray, l: np.ndarray, zeta: float) -> None:
         """Write ``l`` into the variance ring buffer and recompute ``Var{l_i}``."""

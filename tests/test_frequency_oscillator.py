@@ -398,6 +398,11 @@ def test_leaf_system_matches_core_stepped_by_hand():
         zeta_port.FixValue(context, [zetas[k]])
         simulator.AdvanceTo((k + 1) * DT)
         core.update(x, poses[k], zetas[k])
+        # the selection stored by every update is the one of the new state, exactly
+        t_d, k_sel, w = core.select(x)
+        stored = core.selected(x)
+        assert stored[0] == t_d and stored[1] == k_sel, k
+        np.testing.assert_array_equal(stored[2], w)
     np.testing.assert_array_equal(context.get_discrete_state_vector().value(), x)
     t_d, k, w = core.select(x)
     assert dut.GetOutputPort("period").Eval(context)[0] == t_d
@@ -516,3 +521,28 @@ def test_window_readout_follows_the_window_at_the_rate_zeta_over_tau():
             np.testing.assert_allclose(states[1][cores[1].readout], expected, rtol=1e-12)
             moved = max(moved, np.abs(target - expected).max())
     assert moved > 0.01  # the two readouts did differ: the recursion was exercised
+
+
+def test_stored_selection_is_the_fresh_one_with_every_option():
+    # the tuned profile's options (guard, window readout, period-mean DC, normalised and
+    # limited coupling): the selection stored by each update equals select() of the new
+    # state, bit for bit, while learning, on a held sample and once zeta is 0
+    cfg = AFOConfig(selector_guard=True, normalize_coupling=True, coupling_limit=0.3,
+                    alpha0_period_mean=True, period_readout="window")
+    core = AFOCore(cfg, DT)
+    x = core.initial_state()
+    _, poses = _demonstration(6.0, 2.0, 0.05)
+    poses[700, 1] = math.nan
+    zetas = np.clip(2.0 - np.arange(len(poses)) / 1250.0, 0.0, 1.0)  # 0 after 5 s
+    seen_t_d, seen_w = set(), set()
+    for k in range(len(poses)):
+        core.update(x, poses[k], zetas[k])
+        t_d, k_sel, w = core.select(x)
+        stored = core.selected(x)
+        assert stored[0] == t_d and stored[1] == k_sel, k
+        np.testing.assert_array_equal(stored[2], w)
+        seen_t_d.add(t_d)
+        seen_w.add(tuple(w))
+    # not a still selection: T_d (window readout) and the weights moved with the window
+    # samples (one in 20 steps, 250 while zeta > 0), the residuals of the guard every step
+    assert len(seen_t_d) > 50 and len(seen_w) > 50
