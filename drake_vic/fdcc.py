@@ -329,8 +329,9 @@ def deadband_wrench(w: np.ndarray, d_force: float, d_torque: float) -> np.ndarra
     ``|out| = 0`` for ``|u| <= d`` else ``|u| - d^2/|u|`` (continuous, direction kept).
     """
     out = np.empty(6)
-    rf = math.sqrt(float(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]))
-    rt = math.sqrt(float(w[3] * w[3] + w[4] * w[4] + w[5] * w[5]))
+    a, b, c, d, e, f = w.tolist()
+    rf = math.sqrt(a * a + b * b + c * c)
+    rt = math.sqrt(d * d + e * e + f * f)
     out[:3] = w[:3] * _deadband_norm(rf, d_force)
     out[3:] = w[3:] * _deadband_norm(rt, d_torque)
     return out
@@ -436,8 +437,9 @@ class VirtualArm:
     def tcp_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """``(p_BT (3,), R_BT (3, 3))`` of the TCP in base_link."""
         X = self.plant.CalcRelativeTransform(self.context, self._base, self._tool0)
-        R_B0 = X.rotation().matrix()
-        return X.translation() + R_B0 @ self._p_tool0_tcp, R_B0 @ self._R_tool0_tcp
+        M = X.GetAsMatrix34()  # one conversion instead of rotation().matrix(), translation()
+        R_B0 = M[:, :3]
+        return M[:, 3] + R_B0 @ self._p_tool0_tcp, R_B0 @ self._R_tool0_tcp
 
     def jacobian(self) -> np.ndarray:
         """TCP spatial-velocity Jacobian in base_link, translation rows first, (6, 6).
@@ -565,19 +567,22 @@ class FDCCCore:
         """
         xn = x.copy()
         isfinite = math.isfinite
-        qn = float(pose_desired[3] * pose_desired[3] + pose_desired[4] * pose_desired[4]
-                   + pose_desired[5] * pose_desired[5] + pose_desired[6] * pose_desired[6])
+        # finiteness from Python float sums (~0.2 us each instead of ~1 us for
+        # ndarray.sum; the same verdicts unless entries near the float maximum overflow
+        # in one summation order and not in the other)
+        pl = pose_desired.tolist()
+        qn = pl[3] * pl[3] + pl[4] * pl[4] + pl[5] * pl[5] + pl[6] * pl[6]
         if not (
-            isfinite(pose_desired.sum()) and isfinite(twist_desired.sum())
-            and isfinite(stiffness.sum()) and isfinite(damping.sum())
-            and isfinite(wrench_measured.sum()) and isfinite(q_measured.sum())
-            and isfinite(v_measured.sum()) and qn > 1e-12
+            isfinite(sum(pl)) and isfinite(sum(twist_desired.tolist()))
+            and isfinite(sum(stiffness.tolist())) and isfinite(sum(damping.tolist()))
+            and isfinite(sum(wrench_measured.tolist())) and isfinite(sum(q_measured.tolist()))
+            and isfinite(sum(v_measured.tolist())) and qn > 1e-12
         ):
             # Hold the last command; the virtual arm stops so recovery starts from rest.
             xn[I_FAULT] = 1.0
             xn[I_FAULTS] += 1.0
             xn[V_V] = 0.0
-            if isfinite(wrench_measured.sum()):
+            if isfinite(sum(wrench_measured.tolist())):
                 xn[I_SFAULT] = SENSOR_OK
             else:
                 xn[I_SFAULT] = SENSOR_NONFINITE
