@@ -412,7 +412,8 @@ class AFOCore:
             rate = cfg.a * e
         if cfg.coupling_limit > 0.0:
             bound = cfg.coupling_limit * omega
-            np.clip(rate, -bound, bound, out=rate)
+            np.maximum(rate, -bound, out=rate)  # np.clip, cheaper on 7 values
+            np.minimum(rate, bound, out=rate)
         coupling = (zeta * dt) * rate * sin_phi
         learn = (zeta * cfg.eta * dt) * e
         # eq:oscillator, explicit Euler, right-hand sides at the old state
@@ -420,12 +421,13 @@ class AFOCore:
         x[self.phi] = np.mod(phi + advance, TWO_PI)
         if cfg.period_readout == "phase" and zeta > 0.0:
             x[self.theta] += advance
-        x[self.omega] = np.clip(omega - coupling, cfg.omega_min, cfg.omega_max)
+        # the clips as np.clip defines them (min(max(a, lo), hi)), cheaper on 7 values
+        x[self.omega] = np.minimum(np.maximum(omega - coupling, cfg.omega_min), cfg.omega_max)
         if not cfg.alpha0_period_mean:
             x[self.alpha0] = alpha0 + learn
         b = cfg.amplitude_bound
-        x[self.alpha] = np.clip(x[self.alpha] + learn * cos_phi, -b, b)
-        x[self.beta] = np.clip(x[self.beta] + learn * sin_phi, -b, b)
+        x[self.alpha] = np.minimum(np.maximum(x[self.alpha] + learn * cos_phi, -b), b)
+        x[self.beta] = np.minimum(np.maximum(x[self.beta] + learn * sin_phi, -b), b)
 
         if zeta > 0.0:
             r = x[self.residual]
