@@ -143,7 +143,8 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     config.press_offset = 0.01
     # the paper: "to reduce tracking error, it is sufficient to increase K_am"; sliding
     # friction (mu 0.25 at 5 N) alone lags a 600 N/m spring by ~2 mm
-    config.tank.K_am = [1000.0, 1000.0, 600.0, 60.0, 60.0, 70.0]
+    config.tank.K_am = [1200.0, 1200.0, 600.0, 60.0, 60.0, 70.0]
+    config.tank.K_max = [1200.0, 1200.0, 1000.0, 100.0, 100.0, 100.0]
     # FDCC renders 0.05 kg m^2 at the TCP; with the half-angle error, Lambda = 2 I gives the
     # intended damping ratio d_r on rotation (Lambda = 1 over-damps it ~3x)
     config.tank.Lambda = [1.0, 1.0, 1.0, 0.1, 0.1, 0.1]
