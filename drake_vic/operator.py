@@ -222,6 +222,24 @@ def _rotation_vector(R: np.ndarray) -> np.ndarray:
     return np.array([k * x, k * y, k * z])
 
 
+def _quat_error_vector(a, q: np.ndarray) -> np.ndarray:
+    """Rotation vector (angle in [0, pi]) of ``R(a) R(q)^T``, from the quaternions ``a``
+    (4 floats) and ``q`` (4,), ``w`` first: ``a * conj(q)`` (no unit norm needed)."""
+    aw, ax, ay, az = a
+    qw, qx, qy, qz = q.tolist()
+    w = aw * qw + ax * qx + ay * qy + az * qz
+    x = -aw * qx + ax * qw - ay * qz + az * qy
+    y = -aw * qy + ax * qz + ay * qw - az * qx
+    z = -aw * qz - ax * qy + ay * qx + az * qw
+    n = math.sqrt(x * x + y * y + z * z)
+    if n == 0.0:
+        return np.zeros(3)
+    k = 2.0 * math.atan2(n, abs(w)) / n
+    if w < 0.0:
+        k = -k
+    return np.array([k * x, k * y, k * z])
+
+
 def _axis_angle_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rotation matrix of ``angle`` (rad) about the unit ``axis`` (Rodrigues' formula)."""
     x, y, z = axis.tolist()
@@ -283,6 +301,10 @@ class SimulatedOperator(LeafSystem):
         self._X_HT = np.linalg.inv(self._X_TH)
         self._R_TH = self._X_TH[:3, :3].copy()
         self._p_TH = self._X_TH[:3, 3].copy()
+        # on an untilted path the handle target's rotation is constant: its quaternion,
+        # and the handle origin's offset from the TCP target, per segment
+        self._handle_fixed = [(c.R_fixed @ self._p_TH, _matrix_to_quat(c.R_fixed @ self._R_TH))
+                              for c in self._paths]
         self._dt = time_step
         self._pose_in = self.DeclareVectorInputPort("handle_pose", 7)
         self._twist_in = self.DeclareVectorInputPort("handle_twist", 6)
@@ -368,14 +390,19 @@ class SimulatedOperator(LeafSystem):
             out[:] = 0.0
             return
         cfg = self._config
-        p_WT, R_WT = self._target_tcp(context, i, t)
-        p_WHt = p_WT + R_WT @ self._p_TH  # handle target
-        R_WHt = R_WT @ self._R_TH
+        seg = self._segments[i]
+        if t >= seg.path_start_time and self._paths[i].shape != "tilt":
+            p_WT, _ = _hand_path_pose_fast(self._paths[i], t - seg.path_start_time)
+            offset, q_WHt = self._handle_fixed[i]
+            p_WHt = p_WT + offset  # handle target
+        else:
+            p_WT, R_WT = self._target_tcp(context, i, t)
+            p_WHt = p_WT + R_WT @ self._p_TH  # handle target
+            q_WHt = _matrix_to_quat(R_WT @ self._R_TH)
         pose = self._pose_in.Eval(context)
         V = self._twist_in.Eval(context)
-        R_WH = _quat_to_matrix(pose[3:7])
         f = cfg.stiffness * (p_WHt - pose[:3]) - cfg.damping * V[:3]
-        tau = (cfg.rotational_stiffness * _rotation_vector(R_WHt @ R_WH.T)
+        tau = (cfg.rotational_stiffness * _quat_error_vector(q_WHt, pose[3:7])
                - cfg.rotational_damping * V[3:6])
         fn, tn = math.sqrt(float(f @ f)), math.sqrt(float(tau @ tau))
         if fn > cfg.force_limit:

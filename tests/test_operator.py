@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RollPitchYaw, RotationMatrix
 
 from drake_vic.config_util import ConfigError
@@ -166,3 +167,51 @@ def test_rotation_helpers_agree_with_drake():
             np.testing.assert_allclose(_rotation_vector(R), axis * angle, rtol=0,
                                        atol=1e-9 if angle > 3.0 else 1e-15)
     np.testing.assert_array_equal(_rotation_vector(np.eye(3)), np.zeros(3))
+
+
+@pytest.mark.parametrize("shape", ["line", "tilt"])
+def test_wrench_matches_a_pydrake_computation(shape):
+    # the whole spring-damper with a handle offset X_TH, on the path and in the approach,
+    # against the same law written with pydrake's RigidTransform and AngleAxis (limits
+    # high enough not to clip)
+    from pydrake.math import RigidTransform
+    from pydrake.systems.analysis import Simulator
+
+    cfg = OperatorConfig(force_limit=1e3, torque_limit=1e3)
+    seg = _segment(shape=shape, surface_rpy=[0.2, -0.1, 0.4], direction_deg=30.0,
+                   yaw_deg=25.0, tilt_deg=12.0)
+    X_TH = RigidTransform(RollPitchYaw(0.3, -0.2, 0.9), [0.01, -0.02, 0.12])
+    op = SimulatedOperator([seg], config=cfg, X_TH=X_TH.GetAsMatrix4())
+    sim = Simulator(op)
+    ctx = sim.get_mutable_context()
+    X_WH0 = RigidTransform(RollPitchYaw(math.pi, 0.1, -0.3), [0.45, 0.05, 0.45])
+    op.GetInputPort("handle_pose").FixValue(ctx, _pose(X_WH0.translation(),
+                                                       X_WH0.rotation().matrix()))
+    op.GetInputPort("handle_twist").FixValue(ctx, np.zeros(6))
+    sim.AdvanceTo(1.002)  # the grasp pose is recorded
+    X_WT0 = X_WH0.multiply(X_TH.inverse())
+    R_H = RotationMatrix(RollPitchYaw(3.0, 0.2, -0.5))
+    p_H = np.array([0.5, 0.12, 0.31])
+    V = np.array([0.02, -0.01, 0.03, 0.1, -0.2, 0.05])
+    for t in (1.5, 3.0, 4.7):
+        ctx.SetTime(t)
+        op.GetInputPort("handle_pose").FixValue(ctx, _pose(p_H, R_H.matrix()))
+        op.GetInputPort("handle_twist").FixValue(ctx, V)
+        p_path, R_path = hand_path_pose(seg, max(t - seg.path_start_time, 0.0))
+        X_WT = RigidTransform(RotationMatrix(R_path), p_path)
+        if t < seg.path_start_time:  # min-jerk blend from the grasp pose
+            s = (t - seg.grasp_time) / (seg.path_start_time - seg.grasp_time)
+            s = s ** 3 * (10 - 15 * s + 6 * s * s)
+            aa = X_WT.rotation().multiply(X_WT0.rotation().inverse()).ToAngleAxis()
+            R = RotationMatrix(AngleAxis(s * aa.angle(), aa.axis())).multiply(X_WT0.rotation())
+            X_WT = RigidTransform(R, (1 - s) * X_WT0.translation() + s * p_path)
+        X_WHt = X_WT.multiply(X_TH)
+        err = X_WHt.rotation().multiply(R_H.inverse()).ToAngleAxis()
+        f = cfg.stiffness * (X_WHt.translation() - p_H) - cfg.damping * V[:3]
+        tau = cfg.rotational_stiffness * err.axis() * err.angle() - cfg.rotational_damping * V[3:]
+        w = op.GetOutputPort("operator_wrench").Eval(ctx)
+        np.testing.assert_allclose(w, np.r_[f, tau], rtol=0, atol=1e-12)
+        target = op.GetOutputPort("hand_target").Eval(ctx)
+        np.testing.assert_allclose(target[:3], X_WT.translation(), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(target[3:], X_WT.rotation().ToQuaternion().wxyz(), rtol=0,
+                                   atol=1e-14)
