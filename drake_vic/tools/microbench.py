@@ -6,7 +6,7 @@ evaluated repeatedly through Drake (``EvalUniquePeriodicDiscreteUpdate``, the sa
 the Simulator runs each 2 ms). Medians and 99th percentiles over ``--cycles`` calls, in us.
 The closed-loop figures (all five inside the loop, the RTF) are ``drake-vic bench``.
 
-    python scripts/microbench.py [--cycles 3000] [--json FILE]
+    python -m drake_vic.tools.microbench [--cycles 3000] [--json FILE]
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Markdown table of the autonomous phases of runs side by side (the README's results).
 
-    python scripts/results_table.py runs/paper-wiping-paper runs/paper-wiping-default
+    python -m drake_vic.tools.results_table runs/paper-wiping-paper runs/paper-wiping-default
 """
 
 from __future__ import annotations
