@@ -13,7 +13,7 @@ Paper Sec. II-D: the gamma dynamics (the cases before ``eq:autonomyrate``)::
 and ``zeta = (1 - gamma)^2`` (Sec. III-A); the paper adapts the progressive-automation
 dynamics of Dimeas et al. 2020 (its reference ``Dimes2020Progressive``).
 
-Choices where the paper is silent (``../shared/design.md``):
+Choices where the paper is silent (the README, "Known differences from the paper"):
 
 * ``x_tilde = pose_error_tcp(pose_desired, pose_measured)`` and the twist are both
   expressed in the measured TCP frame, so that ``L`` and ``G`` are diagonal in the same

@@ -2,7 +2,7 @@
 
 Paper Sec. II-A (``eq:tank_dynamics``, ``eq:variable_stiffness``,
 ``eq:general_QP_formulation``) with the stiffness modulation of Sec. III-A (``eq:Kdes``)
-and the choices of ``../shared/design.md``. Each control cycle ``t`` (period ``dt``):
+and the choices of the README, "Known differences from the paper". Each control cycle ``t`` (period ``dt``):
 
 1. errors in the TCP frame T: ``x = pose_error_tcp(x_des, x_meas)``,
    ``dx = twist_error_tcp(v_des, v_meas, x_meas)`` (:mod:`drake_vic.pose_math`);

@@ -3,7 +3,7 @@
 Paper Sec. II-C (``eq:oscillator``, ``eq:period``, ``eq:periodselector``,
 ``eq:sigmoid``), after Petrič et al. 2011 (the paper's reference ``petrivc2011line``),
 with the learning factor ``zeta`` gating every adaptation, and the corrections of
-``../shared/design.md``:
+the README, "Known differences from the paper":
 
 * the signal model is the first-order Fourier series
   ``l_hat = alpha0 + alpha cos(phi) + beta sin(phi)`` (the paper prints
