@@ -54,9 +54,9 @@ def _stdout(nb) -> str:
 
 
 def test_wiping_analysis_notebook(tmp_path, monkeypatch):
-    # 1 s still, 3 s approach, 4 periods of 4 s taught, 3 s alone: gamma crosses 0.95
-    # about 2 s after the release, so the zoom shows a real transition
-    nb = _execute("wiping_analysis.ipynb", "RUN_DIR = None\nCYCLES = 4\nAUTONOMOUS_S = 3.0",
+    # 1 s still, 3 s approach, 5 periods of 4 s taught, 5 s alone: gamma crosses 0.95
+    # before the run ends, so the zoom shows a real transition and the autonomous rows exist
+    nb = _execute("wiping_analysis.ipynb", "RUN_DIR = None\nCYCLES = 5\nAUTONOMOUS_S = 5.0",
                   tmp_path, monkeypatch)
     text = _stdout(nb)
     # Fig. 3, the transition zoom, the AFO periods, K against K_des
