@@ -262,9 +262,7 @@ def rotation_to_quat(R: np.ndarray) -> np.ndarray:
 
 def _rotation_to_quat(R: np.ndarray) -> tuple[float, float, float, float]:
     """:func:`rotation_to_quat` as four floats."""
-    m00, m01, m02 = float(R[0, 0]), float(R[0, 1]), float(R[0, 2])
-    m10, m11, m12 = float(R[1, 0]), float(R[1, 1]), float(R[1, 2])
-    m20, m21, m22 = float(R[2, 0]), float(R[2, 1]), float(R[2, 2])
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(R, dtype=float).tolist()
     tr = m00 + m11 + m22
     if tr >= m00 and tr >= m11 and tr >= m22:
         s = 2.0 * math.sqrt(max(1.0 + tr, 0.0))
@@ -295,8 +293,8 @@ def tcp_errors(pose_desired: np.ndarray, p_BT: np.ndarray, R_BT: np.ndarray,
     carry a unit quaternion; ``twist_desired``, ``twist`` are base-frame ``(v, w)``.
     """
     qw, qx, qy, qz = _rotation_to_quat(R_BT)
-    aw, ax, ay, az = (float(pose_desired[3]), float(pose_desired[4]), float(pose_desired[5]),
-                      float(pose_desired[6]))
+    dx, dy, dz, aw, ax, ay, az = np.asarray(pose_desired, dtype=float).tolist()
+    px, py, pz = np.asarray(p_BT, dtype=float).tolist()
     # q_err = q_des * conj(q)
     w = aw * qw + ax * qx + ay * qy + az * qz
     x = -aw * qx + ax * qw - ay * qz + az * qy
@@ -306,8 +304,7 @@ def tcp_errors(pose_desired: np.ndarray, p_BT: np.ndarray, R_BT: np.ndarray,
         w, x, y, z = -w, -x, -y, -z
     n = math.sqrt(x * x + y * y + z * z)
     s = math.atan2(n, w) / n if n > 1e-12 else (1.0 / w if w > 1e-12 else 0.0)
-    E = np.array([[pose_desired[0] - p_BT[0], pose_desired[1] - p_BT[1],
-                   pose_desired[2] - p_BT[2]], [s * x, s * y, s * z]])
+    E = np.array([[dx - px, dy - py, dz - pz], [s * x, s * y, s * z]])
     dV = (twist_desired - twist).reshape(2, 3)
     # Row vectors times R_BT: each row r becomes R_BT^T r.
     x_err = (E @ R_BT).reshape(6)
@@ -358,8 +355,20 @@ class WrenchConditioner:
 
     def condition(self, filtered: np.ndarray, bias: np.ndarray, w: np.ndarray):
         """One filter step: ``(new filtered state, conditioned wrench)``, shapes (6,)."""
-        filtered = filtered + self.alpha * ((w - bias) - filtered)
-        return filtered, deadband_wrench(filtered, self.d_force, self.d_torque)
+        filt, h = self._condition_lists(
+            np.asarray(filtered, dtype=float).tolist(), np.asarray(bias, dtype=float).tolist(),
+            np.asarray(w, dtype=float).tolist())
+        return np.array(filt), np.array(h)
+
+    def _condition_lists(self, filtered: list, bias: list, w: list) -> tuple[list, list]:
+        """:meth:`condition` on lists of six floats (the array form's operations, in order:
+        ``filtered + alpha ((w - bias) - filtered)``, then :func:`deadband_wrench`)."""
+        alpha = self.alpha
+        f = [fi + alpha * ((wi - bi) - fi) for fi, bi, wi in zip(filtered, bias, w)]
+        a, b, c, d, e, g = f
+        gf = _deadband_norm(math.sqrt(a * a + b * b + c * c), self.d_force)
+        gt = _deadband_norm(math.sqrt(d * d + e * e + g * g), self.d_torque)
+        return f, [a * gf, b * gf, c * gf, d * gt, e * gt, g * gt]
 
 
 # --------------------------------------------------------------------------------------
@@ -530,9 +539,14 @@ class FDCCCore:
         self.detector = WrenchFaultDetector(
             config.ft_range, config.stuck_samples, config.max_force_step,
             config.max_torque_step, int(round(config.jump_hold_time / time_step)))
+        self._lower_l = self._lower.tolist()
+        self._upper_l = self._upper.tolist()
+        self._vmax_l = self._vmax.tolist()
         self._w_max = np.array(config.wrench_max, dtype=float)
         self._w_min = (-self._w_max if config.wrench_min is None
                        else np.array(config.wrench_min, dtype=float))
+        self._w_min_l = self._w_min.tolist()
+        self._w_max_l = self._w_max.tolist()
 
     def initial_state(self, q_measured: np.ndarray | None = None) -> np.ndarray:
         """A state vector; initialised at ``q_measured`` (virtual arm there, still)."""
@@ -610,8 +624,14 @@ class FDCCCore:
         pd[:] = pose_desired
         pd[3:] /= math.sqrt(qn)
         e, de = tcp_errors(pd, p_BT, R_BT, twist_desired, twist)
-        w_imp = np.maximum(stiffness, 0.0) * e + np.maximum(damping, 0.0) * de
-        w_imp = np.minimum(np.maximum(w_imp, self._w_min), self._w_max)  # safety clip
+        # The rest in Python floats (numpy's per-call cost dominates on 6-vectors), with
+        # the operations of the array form in the same order: bitwise the same results
+        # (np.maximum(a, b) is a if a >= b, as max(a, b); np.minimum likewise).
+        w_imp = [
+            min(max(max(k, 0.0) * ei + max(d, 0.0) * di, lo), hi)  # safety clip
+            for k, ei, d, di, lo, hi in zip(stiffness.tolist(), e.tolist(), damping.tolist(),
+                                            de.tolist(), self._w_min_l, self._w_max_l)
+        ]
         xn[W_CMD] = w_imp
 
         cond = self.conditioner
@@ -626,53 +646,67 @@ class FDCCCore:
             xn[V_V] = 0.0
             return xn
         if code == SENSOR_DROPPED:
-            h = xn[W_COND].copy()  # not refreshed: hold the last conditioned wrench
+            h = xn[W_COND].tolist()  # not refreshed: hold the last conditioned wrench
         else:
             if resumed:  # the filter restarts at the first good sample after a hold
                 xn[W_FILT] = wrench_measured - xn[W_BIAS]
-            filt, h = cond.condition(xn[W_FILT], xn[W_BIAS], wrench_measured)
+            filt, h = cond._condition_lists(
+                xn[W_FILT].tolist(), xn[W_BIAS].tolist(), wrench_measured.tolist())
             xn[W_FILT] = filt
             xn[W_COND] = h
-        f_T = w_imp + h
+        f_T = [a + b for a, b in zip(w_imp, h)]
         if self._scale != 1.0:
-            f_T *= self._scale
+            scale = self._scale
+            f_T = [a * scale for a in f_T]
         xn[W_NET] = f_T
-        f_B = (f_T.reshape(2, 3) @ R_BT.T).reshape(6)  # (R_BT f, R_BT tau)
+        f_B = (np.array((f_T[:3], f_T[3:])) @ R_BT.T).reshape(6)  # (R_BT f, R_BT tau)
 
         # Virtual forward dynamics, semi-implicit Euler over the sub-steps.
-        q = xn[Q_V]
-        v = xn[V_V]
+        q = xn[Q_V].tolist()
+        v = xn[V_V].tolist()
         h_sub = self._h
-        lower, upper, vmax = self._lower, self._upper, self._vmax
-        for _ in range(self._n):
-            arm.set_positions(q)
+        damp = self._damp
+        lower, upper, vmax = self._lower_l, self._upper_l, self._vmax_l
+        q_arr = xn[Q_V]
+        for sub in range(self._n):
+            if sub:
+                q_arr = np.array(q)
+            arm.set_positions(q_arr)
             J = arm.jacobian()
-            qdd = _solve(arm.mass_matrix(), J.T @ f_B)  # q_ddot = H_v^-1 J^T f_net
-            v = np.minimum(np.maximum(self._damp * (v + h_sub * qdd), -vmax), vmax)
-            q = q + h_sub * v
-            # Position limits (FZI applyJointLimits): stop the joint at its limit.
-            if (q < lower).any() or (q > upper).any():
-                low = q < lower
-                high = q > upper
-                q[low] = lower[low]
-                q[high] = upper[high]
-                v[low] = np.maximum(v[low], 0.0)
-                v[high] = np.minimum(v[high], 0.0)
+            qdd = _solve(arm.mass_matrix(), J.T @ f_B).tolist()  # q_ddot = H_v^-1 J^T f_net
+            for i in range(6):
+                vi = min(max(damp * (v[i] + h_sub * qdd[i]), -vmax[i]), vmax[i])
+                qi = q[i] + h_sub * vi
+                # Position limits (FZI applyJointLimits): stop the joint at its limit.
+                if qi < lower[i]:
+                    qi = lower[i]
+                    vi = max(vi, 0.0)
+                elif qi > upper[i]:
+                    qi = upper[i]
+                    vi = min(vi, 0.0)
+                q[i] = qi
+                v[i] = vi
 
         # The virtual arm may not run away from the measured one (wind-up guard).
-        lead = q - q_measured
-        if np.abs(lead).max() > self._track:
-            over = np.abs(lead) > self._track
-            q[over] = q_measured[over] + np.sign(lead[over]) * self._track
-            v[over] = 0.0
+        track = self._track
+        qm = q_measured.tolist()
+        for i in range(6):
+            lead = q[i] - qm[i]
+            if abs(lead) > track:
+                q[i] = qm[i] + (track if lead > 0.0 else -track)
+                v[i] = 0.0
         # Bounded command step per cycle; the virtual arm follows the bounded command.
-        q_prev = x[Q_CMD]
-        dq = q - q_prev
-        if np.abs(dq).max() > self._step:
-            big = np.abs(dq) > self._step
-            q[big] = q_prev[big] + np.sign(dq[big]) * self._step
-            v[big] = (q[big] - q_prev[big]) / self.time_step
-            q = np.minimum(np.maximum(q, lower), upper)
+        q_prev = x[Q_CMD].tolist()
+        step = self._step
+        big = False
+        for i in range(6):
+            dq = q[i] - q_prev[i]
+            if abs(dq) > step:
+                big = True
+                q[i] = q_prev[i] + (step if dq > 0.0 else -step)
+                v[i] = (q[i] - q_prev[i]) / self.time_step
+        if big:
+            q = [min(max(qi, lo), hi) for qi, lo, hi in zip(q, lower, upper)]
         xn[Q_V] = q
         xn[V_V] = v
         xn[Q_CMD] = q
