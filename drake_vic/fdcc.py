@@ -262,7 +262,12 @@ def rotation_to_quat(R: np.ndarray) -> np.ndarray:
 
 def _rotation_to_quat(R: np.ndarray) -> tuple[float, float, float, float]:
     """:func:`rotation_to_quat` as four floats."""
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(R, dtype=float).tolist()
+    return _quat_of_rows(np.asarray(R, dtype=float).tolist())
+
+
+def _quat_of_rows(rows: list) -> tuple[float, float, float, float]:
+    """:func:`rotation_to_quat` of a rotation matrix given as three lists of three floats."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = rows
     tr = m00 + m11 + m22
     if tr >= m00 and tr >= m11 and tr >= m22:
         s = 2.0 * math.sqrt(max(1.0 + tr, 0.0))
@@ -292,7 +297,8 @@ def tcp_errors(pose_desired: np.ndarray, p_BT: np.ndarray, R_BT: np.ndarray,
     scalars from the measured ``R_BT`` to stay cheap per cycle. ``pose_desired`` must
     carry a unit quaternion; ``twist_desired``, ``twist`` are base-frame ``(v, w)``.
     """
-    qw, qx, qy, qz = _rotation_to_quat(R_BT)
+    rows = np.asarray(R_BT, dtype=float).tolist()
+    qw, qx, qy, qz = _quat_of_rows(rows)
     dx, dy, dz, aw, ax, ay, az = np.asarray(pose_desired, dtype=float).tolist()
     px, py, pz = np.asarray(p_BT, dtype=float).tolist()
     # q_err = q_des * conj(q)
@@ -304,13 +310,35 @@ def tcp_errors(pose_desired: np.ndarray, p_BT: np.ndarray, R_BT: np.ndarray,
         w, x, y, z = -w, -x, -y, -z
     n = math.sqrt(x * x + y * y + z * z)
     s = math.atan2(n, w) / n if n > 1e-12 else (1.0 / w if w > 1e-12 else 0.0)
-    E = np.array([[dx - px, dy - py, dz - pz], [s * x, s * y, s * z]])
-    dV = (twist_desired - twist).reshape(2, 3)
-    # Row vectors times R_BT: each row r becomes R_BT^T r.
-    x_err = (E @ R_BT).reshape(6)
-    dx_err = (dV @ R_BT).reshape(6)
-    dx_err[3:] *= 0.5
+    td = np.asarray(twist_desired, dtype=float).tolist()
+    tw = np.asarray(twist, dtype=float).tolist()
+    # Row vectors times R_BT (each row r becomes R_BT^T r), in floats: the sums are those
+    # of a matrix product, equal to it to rounding (BLAS may fuse multiply-adds).
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rows
+    ex, ey, ez = dx - px, dy - py, dz - pz
+    rx, ry, rz = s * x, s * y, s * z
+    vx, vy, vz = td[0] - tw[0], td[1] - tw[1], td[2] - tw[2]
+    wx, wy, wz = 0.5 * (td[3] - tw[3]), 0.5 * (td[4] - tw[4]), 0.5 * (td[5] - tw[5])
+    x_err = np.array((ex * r00 + ey * r10 + ez * r20, ex * r01 + ey * r11 + ez * r21,
+                      ex * r02 + ey * r12 + ez * r22, rx * r00 + ry * r10 + rz * r20,
+                      rx * r01 + ry * r11 + rz * r21, rx * r02 + ry * r12 + rz * r22))
+    dx_err = np.array((vx * r00 + vy * r10 + vz * r20, vx * r01 + vy * r11 + vz * r21,
+                       vx * r02 + vy * r12 + vz * r22, wx * r00 + wy * r10 + wz * r20,
+                       wx * r01 + wy * r11 + wz * r21, wx * r02 + wy * r12 + wz * r22))
     return x_err, dx_err
+
+
+def _wrench_to_base(R_BT: np.ndarray, f_T) -> np.ndarray:
+    """``(R_BT f, R_BT tau)``, shape (6,), of a wrench ``(f, tau)`` (six floats) in T.
+
+    In floats: equal to ``(f_T.reshape(2, 3) @ R_BT.T).reshape(6)`` to rounding (BLAS may
+    fuse multiply-adds), at a fraction of its cost on 3-vectors.
+    """
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R_BT.tolist()
+    fx, fy, fz, tx, ty, tz = f_T
+    return np.array((r00 * fx + r01 * fy + r02 * fz, r10 * fx + r11 * fy + r12 * fz,
+                     r20 * fx + r21 * fy + r22 * fz, r00 * tx + r01 * ty + r02 * tz,
+                     r10 * tx + r11 * ty + r12 * tz, r20 * tx + r21 * ty + r22 * tz))
 
 
 def _deadband_norm(r: float, d: float) -> float:
@@ -659,7 +687,7 @@ class FDCCCore:
             scale = self._scale
             f_T = [a * scale for a in f_T]
         xn[W_NET] = f_T
-        f_B = (np.array((f_T[:3], f_T[3:])) @ R_BT.T).reshape(6)  # (R_BT f, R_BT tau)
+        f_B = _wrench_to_base(R_BT, f_T)  # (R_BT f, R_BT tau)
 
         # Virtual forward dynamics, semi-implicit Euler over the sub-steps.
         q = xn[Q_V].tolist()

@@ -32,6 +32,7 @@ from drake_vic.fdcc import (
     FDCCCore,
     VirtualArm,
     WrenchConditioner,
+    _wrench_to_base,
     deadband_wrench,
     rotation_to_quat,
     tcp_errors,
@@ -138,6 +139,53 @@ def test_tcp_errors_match_pose_math():
         pose = np.concatenate([p, q])
         np.testing.assert_allclose(e, pose_error_tcp(pd, pose), atol=1e-12)
         np.testing.assert_allclose(de, twist_error_tcp(tw_d, tw, pose), atol=1e-12)
+
+
+def _tcp_errors_matmul(pose_desired, p_BT, R_BT, twist_desired, twist):
+    """The previous formulation of ``tcp_errors`` (verbatim but for the matrix products'
+    magnitudes returned with it): the rotations as matrix products."""
+    qw, qx, qy, qz = rotation_to_quat(R_BT).tolist()
+    aw, ax, ay, az = pose_desired[3:].tolist()
+    w = aw * qw + ax * qx + ay * qy + az * qz
+    x = -aw * qx + ax * qw - ay * qz + az * qy
+    y = -aw * qy + ax * qz + ay * qw - az * qx
+    z = -aw * qz - ax * qy + ay * qx + az * qw
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    n = math.sqrt(x * x + y * y + z * z)
+    s = math.atan2(n, w) / n if n > 1e-12 else (1.0 / w if w > 1e-12 else 0.0)
+    v = np.array([x, y, z])
+    E = np.array([pose_desired[:3] - p_BT, s * v])
+    dV = (twist_desired - twist).reshape(2, 3)
+    dx = (dV @ R_BT).reshape(6)
+    dx[3:] *= 0.5
+    return (E @ R_BT).reshape(6), dx, np.abs(E) @ np.abs(R_BT), np.abs(dV) @ np.abs(R_BT)
+
+
+def test_float_rotations_equal_matrix_products_to_rounding():
+    # tcp_errors and the wrench rotation of the step are written in floats; against the
+    # matrix-product form they may differ only by the rounding of a 3-term dot product,
+    # bounded by 3 eps sum_k |a_k| |b_k| (BLAS may fuse multiply-adds, the floats do not).
+    rng = np.random.default_rng(11)
+    eps = np.finfo(float).eps
+    for k in range(300):
+        R = RotationMatrix(RollPitchYaw(rng.uniform(-3, 3, 3))).matrix()
+        p = rng.normal(size=3)
+        pd = np.empty(7)
+        pd[:3] = p + rng.normal(scale=0.1, size=3)
+        qd = rng.normal(size=4)
+        pd[3:] = qd / np.linalg.norm(qd)
+        tw_d, tw = rng.normal(size=6), rng.normal(size=6)
+        e, de = tcp_errors(pd, p, R, tw_d, tw)
+        e_ref, de_ref, e_mag, de_mag = _tcp_errors_matmul(pd, p, R, tw_d, tw)
+        assert np.all(np.abs(e - e_ref) <= 3 * eps * e_mag.reshape(6) + 1e-300)
+        de_mag = de_mag.reshape(6)
+        de_mag[3:] *= 0.5
+        assert np.all(np.abs(de - de_ref) <= 3 * eps * de_mag + 1e-300)
+        f = rng.normal(scale=10.0, size=6)
+        f_ref = (f.reshape(2, 3) @ R.T).reshape(6)
+        f_mag = (np.abs(f).reshape(2, 3) @ np.abs(R).T).reshape(6)
+        assert np.all(np.abs(_wrench_to_base(R, f.tolist()) - f_ref) <= 3 * eps * f_mag)
 
 
 def test_deadband_by_hand():
