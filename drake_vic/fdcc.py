@@ -443,6 +443,8 @@ class VirtualArm:
         self._R_tool0_tcp = X_tool0_tcp.rotation().matrix().copy()
         self._p_tool0_tcp = X_tool0_tcp.translation().copy()
         self._p_tool0_tcp_col = self._p_tool0_tcp.reshape(3, 1)
+        self._p_tool0_tcp_l = self._p_tool0_tcp.tolist()
+        self._R_tool0_tcp_l = self._R_tool0_tcp.tolist()
 
         # FZI buildGenericModel: moving links link_mass with ip_min, fixed segments
         # massless, the last (tool0) a generic end mass (here centred at the TCP).
@@ -474,9 +476,21 @@ class VirtualArm:
     def tcp_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """``(p_BT (3,), R_BT (3, 3))`` of the TCP in base_link."""
         X = self.plant.CalcRelativeTransform(self.context, self._base, self._tool0)
-        M = X.GetAsMatrix34()  # one conversion instead of rotation().matrix(), translation()
-        R_B0 = M[:, :3]
-        return M[:, 3] + R_B0 @ self._p_tool0_tcp, R_B0 @ self._R_tool0_tcp
+        # One conversion instead of rotation().matrix(), translation(); then
+        # p_BT = p_B0 + R_B0 p_0T and R_BT = R_B0 R_0T in floats (equal to the matrix
+        # products to rounding; numpy's on 3-vectors cost more than the kinematics).
+        (a0, a1, a2, px), (b0, b1, b2, py), (c0, c1, c2, pz) = X.GetAsMatrix34().tolist()
+        tx, ty, tz = self._p_tool0_tcp_l
+        (s00, s01, s02), (s10, s11, s12), (s20, s21, s22) = self._R_tool0_tcp_l
+        p = np.array((px + (a0 * tx + a1 * ty + a2 * tz), py + (b0 * tx + b1 * ty + b2 * tz),
+                      pz + (c0 * tx + c1 * ty + c2 * tz)))
+        R = np.array(((a0 * s00 + a1 * s10 + a2 * s20, a0 * s01 + a1 * s11 + a2 * s21,
+                       a0 * s02 + a1 * s12 + a2 * s22),
+                      (b0 * s00 + b1 * s10 + b2 * s20, b0 * s01 + b1 * s11 + b2 * s21,
+                       b0 * s02 + b1 * s12 + b2 * s22),
+                      (c0 * s00 + c1 * s10 + c2 * s20, c0 * s01 + c1 * s11 + c2 * s21,
+                       c0 * s02 + c1 * s12 + c2 * s22)))
+        return p, R
 
     def jacobian(self) -> np.ndarray:
         """TCP spatial-velocity Jacobian in base_link, translation rows first, (6, 6).

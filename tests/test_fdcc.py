@@ -188,6 +188,28 @@ def test_float_rotations_equal_matrix_products_to_rounding():
         assert np.all(np.abs(_wrench_to_base(R, f.tolist()) - f_ref) <= 3 * eps * f_mag)
 
 
+def test_tcp_pose_equals_matrix_products_to_rounding():
+    # VirtualArm.tcp_pose composes tool0's pose with the TCP offset in floats; against the
+    # previous matrix-product form: the rounding of 3-term dot products only.
+    rng = np.random.default_rng(12)
+    eps = np.finfo(float).eps
+    arm = VirtualArm(config=FDCCConfig(tcp_offset_xyz=[0.01, -0.02, 0.16],
+                                       tcp_offset_rpy=[0.3, -0.2, 0.1]))
+    X_0T = RigidTransform(RollPitchYaw(0.3, -0.2, 0.1), [0.01, -0.02, 0.16])
+    R_0T, p_0T = X_0T.rotation().matrix(), X_0T.translation()
+    for _ in range(50):
+        arm.set_positions(rng.uniform(-3, 3, 6))
+        p, R = arm.tcp_pose()
+        M = arm.plant.CalcRelativeTransform(
+            arm.context, arm.plant.GetFrameByName("base_link"),
+            arm.plant.GetFrameByName("tool0")).GetAsMatrix34()
+        R_B0 = M[:, :3]
+        p_ref, R_ref = M[:, 3] + R_B0 @ p_0T, R_B0 @ R_0T
+        assert np.all(np.abs(R - R_ref) <= 3 * eps * (np.abs(R_B0) @ np.abs(R_0T)))
+        p_mag = np.abs(M[:, 3]) + np.abs(R_B0) @ np.abs(p_0T)
+        assert np.all(np.abs(p - p_ref) <= 4 * eps * p_mag)
+
+
 def test_deadband_by_hand():
     # |f| = 5 N with d = 0.5 N: |out| = 5 - 0.25/5 = 4.95 N, same direction.
     out = deadband_wrench(np.array([3.0, 4.0, 0.0, 0.0, 0.0, 0.0]), 0.5, 0.05)
