@@ -532,7 +532,8 @@ try:  # numpy's LAPACK gesv without the wrapper's checks (~2 us instead of ~9 us
 except (ImportError, AttributeError, TypeError):  # pragma: no cover - other numpy
     _solve = np.linalg.solve
 
-# State layout (one vector, so the LeafSystem keeps it as discrete state).
+# State layout (one vector, so the LeafSystem keeps it as discrete state). FDCCCore.step
+# writes Q_V, V_V, Q_CMD and W_CMD, W_COND, W_FILT each as one contiguous block.
 Q_V = slice(0, 6)  # virtual joint positions, rad
 V_V = slice(6, 12)  # virtual joint velocities, rad/s
 Q_CMD = slice(12, 18)  # last joint position command, rad
@@ -549,6 +550,8 @@ S_DETECT = slice(52, 52 + WrenchFaultDetector.SIZE)  # F/T plausibility checks' 
 I_SFAULT = S_DETECT.stop  # sensor fault code of this cycle (drake_vic.faults)
 I_SFAULTS = I_SFAULT + 1  # number of cycles with a sensor fault
 STATE_SIZE = I_SFAULTS + 1
+assert Q_V.stop == V_V.start and V_V.stop == Q_CMD.start
+assert W_CMD.stop == W_COND.start and W_COND.stop == W_FILT.start
 
 
 class FDCCCore:
@@ -674,11 +677,11 @@ class FDCCCore:
             for k, ei, d, di, lo, hi in zip(stiffness.tolist(), e.tolist(), damping.tolist(),
                                             de.tolist(), self._w_min_l, self._w_max_l)
         ]
-        xn[W_CMD] = w_imp
 
         cond = self.conditioner
         if xn[I_NTARE] < cond.tare_samples:
             # Tare window: the robot is held still at the start command.
+            xn[W_CMD] = w_imp
             if code == SENSOR_OK:
                 bias, n = cond.tare(xn[W_BIAS], xn[I_NTARE], wrench_measured)
                 xn[W_BIAS] = bias
@@ -688,14 +691,14 @@ class FDCCCore:
             xn[V_V] = 0.0
             return xn
         if code == SENSOR_DROPPED:
+            xn[W_CMD] = w_imp
             h = xn[W_COND].tolist()  # not refreshed: hold the last conditioned wrench
         else:
             if resumed:  # the filter restarts at the first good sample after a hold
                 xn[W_FILT] = wrench_measured - xn[W_BIAS]
             filt, h = cond._condition_lists(
                 xn[W_FILT].tolist(), xn[W_BIAS].tolist(), wrench_measured.tolist())
-            xn[W_FILT] = filt
-            xn[W_COND] = h
+            xn[W_CMD.start:W_FILT.stop] = w_imp + h + filt  # one assignment, 18 floats
         f_T = [a + b for a, b in zip(w_imp, h)]
         if self._scale != 1.0:
             scale = self._scale
@@ -749,9 +752,7 @@ class FDCCCore:
                 v[i] = (q[i] - q_prev[i]) / self.time_step
         if big:
             q = [min(max(qi, lo), hi) for qi, lo, hi in zip(q, lower, upper)]
-        xn[Q_V] = q
-        xn[V_V] = v
-        xn[Q_CMD] = q
+        xn[Q_V.start:Q_CMD.stop] = q + v + q  # one assignment of the three, 18 floats
         return xn
 
 
