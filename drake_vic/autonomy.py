@@ -46,8 +46,11 @@ from drake_vic.config_util import (
     require_nonnegative,
     require_positive,
 )
+from drake_vic.pose_math import tcp_errors
 
 __all__ = ["AutonomyConfig", "AutonomyCore", "AutonomyRegulator", "motion_sigmoid"]
+
+_ZERO_TWIST = np.zeros(6)  # desired twist for tcp_errors: d(x_tilde)/dt = -(R^T v, R^T w / 2)
 
 
 @dataclasses.dataclass
@@ -145,53 +148,28 @@ class AutonomyCore:
         """``(||x_tilde||_L^2, ||xdot||_G^2)``, both in the measured TCP frame.
 
         ``x_tilde`` is :func:`drake_vic.pose_math.pose_error_tcp` and the twist is rotated by
-        ``R_BT^T``, written out in scalars (a third of the cost of the array version; the
-        test checks the two agree). The quaternions are normalised here; ``None`` is
-        returned for a zero quaternion.
+        ``R_BT^T``; both come from :func:`drake_vic.pose_math.tcp_errors` (one rotation, in
+        scalars) with a zero desired twist, whose ``d(x_tilde)/dt`` is ``-(R^T v, R^T w / 2)``.
+        The quaternions are normalised here; ``None`` is returned for a zero quaternion.
         """
-        px, py, pz, w, x, y, z = pose_measured.tolist()
-        dx, dy, dz, dw, ddx, ddy, ddz = pose_desired.tolist()
-        vx, vy, vz, ox, oy, oz = twist_measured.tolist()
-        n = math.sqrt(w * w + x * x + y * y + z * z)
-        nd = math.sqrt(dw * dw + ddx * ddx + ddy * ddy + ddz * ddz)
+        n = math.sqrt(float(pose_measured[3:7] @ pose_measured[3:7]))
+        nd = math.sqrt(float(pose_desired[3:7] @ pose_desired[3:7]))
         if not (n > 1e-9 and nd > 1e-9):
             return None
-        w, x, y, z = w / n, x / n, y / n, z / n
-        dw, ddx, ddy, ddz = dw / nd, ddx / nd, ddy / nd, ddz / nd
-        # R_BT of the measured quaternion (pose_math.quat_to_rotation)
-        r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
-        r10, r11, r12 = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
-        r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
-        # q_err = q_des * conj(q), shortest rotation (w >= 0), then the half-angle Log
-        ew = dw * w + ddx * x + ddy * y + ddz * z
-        ex = -dw * x + ddx * w - ddy * z + ddz * y
-        ey = -dw * y + ddx * z + ddy * w - ddz * x
-        ez = -dw * z - ddx * y + ddy * x + ddz * w
-        if ew < 0.0:
-            ew, ex, ey, ez = -ew, -ex, -ey, -ez
-        nv = math.sqrt(ex * ex + ey * ey + ez * ez)
-        k = math.atan2(nv, ew) / nv if nv > 1e-12 else 1.0 / ew
-        ex, ey, ez = k * ex, k * ey, k * ez
-        ex_, ey_, ez_ = dx - px, dy - py, dz - pz
+        pose = pose_measured.astype(float, copy=True)
+        pose[3:7] /= n
+        desired = pose_desired.astype(float, copy=True)
+        desired[3:7] /= nd
+        x_tilde, dx_tilde = tcp_errors(desired, _ZERO_TWIST, pose, twist_measured)
+        e = x_tilde.tolist()
+        v = dx_tilde.tolist()
         L = self._L_list
         G = self._G_list
-        # R_BT^T applied to each base-frame vector: component i is column i . vector
-        a = r00 * ex_ + r10 * ey_ + r20 * ez_
-        b = r01 * ex_ + r11 * ey_ + r21 * ez_
-        c = r02 * ex_ + r12 * ey_ + r22 * ez_
-        error_sq = L[0] * a * a + L[1] * b * b + L[2] * c * c
-        a = r00 * ex + r10 * ey + r20 * ez
-        b = r01 * ex + r11 * ey + r21 * ez
-        c = r02 * ex + r12 * ey + r22 * ez
-        error_sq += L[3] * a * a + L[4] * b * b + L[5] * c * c
-        a = r00 * vx + r10 * vy + r20 * vz
-        b = r01 * vx + r11 * vy + r21 * vz
-        c = r02 * vx + r12 * vy + r22 * vz
-        speed_sq = G[0] * a * a + G[1] * b * b + G[2] * c * c
-        a = r00 * ox + r10 * oy + r20 * oz
-        b = r01 * ox + r11 * oy + r21 * oz
-        c = r02 * ox + r12 * oy + r22 * oz
-        speed_sq += G[3] * a * a + G[4] * b * b + G[5] * c * c
+        error_sq = (L[0] * e[0] * e[0] + L[1] * e[1] * e[1] + L[2] * e[2] * e[2]
+                    + L[3] * e[3] * e[3] + L[4] * e[4] * e[4] + L[5] * e[5] * e[5])
+        # the rotational part of dx_tilde is half the angular velocity: 4x its square
+        speed_sq = (G[0] * v[0] * v[0] + G[1] * v[1] * v[1] + G[2] * v[2] * v[2]
+                    + 4.0 * (G[3] * v[3] * v[3] + G[4] * v[4] * v[4] + G[5] * v[5] * v[5]))
         return error_sq, speed_sq
 
     def update(
