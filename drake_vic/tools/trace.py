@@ -6,7 +6,8 @@ each of the five systems, the values of its input ports, its discrete state befo
 update and after it. ``check`` builds the same systems afresh and replays each system's
 updates in order on the recorded inputs and states, one system at a time (open loop, so a
 difference cannot feed back), and reports per system the largest absolute difference of the
-updated state and the number of cycles that are not bitwise the same.
+updated state, the number of cycles that are not bitwise the same, and the median and 99th
+percentile time of one update on these recorded inputs (the system alone, outside the loop).
 
     python -m drake_vic.tools.trace record TRACE.npz [--duration 20]
     python -m drake_vic.tools.trace check TRACE.npz [--systems FDCC TankQP] [--tolerance 0]
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 
 import numpy as np
 
@@ -109,13 +111,16 @@ def check(path: str, systems: list[str] | None = None) -> dict[str, dict]:
         ports = {name: system.GetInputPort(name) for name in inputs}
         n = len(x0[0])
         worst, differing = 0.0, 0
+        times = np.empty(n)
         for k in range(n):
             for name, port in ports.items():
                 port.FixValue(context, inputs[name][k])
             for g in groups:
                 context.SetDiscreteState(g, x0[g][k])
             context.SetTime(0.002 * (k + 1))
+            t0 = time.perf_counter()
             new = system.EvalUniquePeriodicDiscreteUpdate(context)
+            times[k] = time.perf_counter() - t0
             same = True
             for g in groups:
                 got = new.get_vector(g).get_value()
@@ -124,7 +129,9 @@ def check(path: str, systems: list[str] | None = None) -> dict[str, dict]:
                 worst = max(worst, float(np.nanmax(diff, initial=0.0)))
                 same = same and bool(np.array_equal(got, x1[g][k], equal_nan=True))
             differing += not same
-        report[key] = {"cycles": n, "max_abs_diff": worst, "cycles_not_bitwise": differing}
+        report[key] = {"cycles": n, "max_abs_diff": worst, "cycles_not_bitwise": differing,
+                       "median_us": 1e6 * float(np.median(times)),
+                       "p99_us": 1e6 * float(np.percentile(times, 99))}
     return report
 
 
@@ -147,7 +154,8 @@ def main(argv=None) -> int:
     bad = False
     for key, r in report.items():
         print(f"{key:<18s} cycles {r['cycles']:6d}  max |diff| {r['max_abs_diff']:.3e}  "
-              f"not bitwise {r['cycles_not_bitwise']}")
+              f"not bitwise {r['cycles_not_bitwise']:5d}  update median {r['median_us']:6.1f} us "
+              f"p99 {r['p99_us']:6.1f} us")
         bad = bad or r["max_abs_diff"] > args.tolerance
     return 1 if bad else 0
 
