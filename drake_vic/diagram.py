@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, OutputPort
-from pydrake.systems.primitives import Adder, LogVectorOutput
+from pydrake.systems.primitives import Adder, LogVectorOutput, Multiplexer
 
 from drake_vic.autonomy import AutonomyRegulator
 from drake_vic.disturbances import BoardMove, DisturbanceSource, Push
@@ -38,6 +38,8 @@ from drake_vic.station import MakeWipingStation, X_tool0_handle, tcp_offset, ur5
 
 __all__ = [
     "LOGGED_SIGNALS",
+    "LOGGER",
+    "LOG_MUX",
     "ControllerSystems",
     "PressOffset",
     "add_controller",
@@ -171,6 +173,9 @@ def initial_tcp_pose(station_config) -> np.ndarray:
     return pose
 
 
+LOG_MUX = "log_signals"  # the Multiplexer stacking the logged signals
+LOGGER = "log"  # the VectorLogSink sampling that stack
+
 # log key -> (system name, output port name)
 LOGGED_SIGNALS = {
     "pose": ("wiping_station", "pose_measured"),
@@ -211,8 +216,10 @@ def build_wiping_diagram(
     log_period: float | None = None,
 ) -> Diagram:
     """The closed-loop wiping cell of paper Fig. 1 for ``scenario``, as a Diagram named
-    ``"drake_vic_wiping"``; every signal of :data:`LOGGED_SIGNALS` is logged by a
-    ``VectorLogSink`` named ``"log_<key>"`` at the control rate (``log_period``)."""
+    ``"drake_vic_wiping"``; every signal of :data:`LOGGED_SIGNALS` is logged at the control
+    rate (``log_period``) by one ``VectorLogSink`` named ``"log"`` behind a ``Multiplexer``
+    named ``"log_signals"`` that stacks them in :data:`LOGGED_SIGNALS` order
+    (:func:`drake_vic.run.read_logs` splits them by key)."""
     timeline = timeline or build_timeline(scenario)
     dt = scenario.station.time_step
     log_period = log_period or dt
@@ -264,11 +271,19 @@ def build_wiping_diagram(
     systems = {"wiping_station": station, "operator": operator,
                "operator_wrench_sum": adder, "periodic_dmp": ctrl.dmp, "afo": ctrl.afo,
                "autonomy_regulator": ctrl.regulator, "tank_qp": ctrl.tank, "fdcc": ctrl.fdcc}
-    for key, (system_name, port_name) in LOGGED_SIGNALS.items():
+    ports = []
+    for system_name, port_name in LOGGED_SIGNALS.values():
         system = systems[system_name]
-        port = system.get_output_port() if port_name is None else system.GetOutputPort(port_name)
-        logger = LogVectorOutput(port, builder, log_period)
-        logger.set_name(f"log_{key}")
+        ports.append(system.get_output_port() if port_name is None
+                     else system.GetOutputPort(port_name))
+    # One logger for all the signals: a Multiplexer stacks them in LOGGED_SIGNALS order
+    # (C++, one copy) and one VectorLogSink samples the stack; 26 sinks, each with its own
+    # publish event, cost ~150 us per 2 ms step (measured). read_logs splits the columns.
+    mux = builder.AddNamedSystem(LOG_MUX, Multiplexer([p.size() for p in ports]))
+    for i, port in enumerate(ports):
+        builder.Connect(port, mux.get_input_port(i))
+    logger = LogVectorOutput(mux.get_output_port(), builder, log_period)
+    logger.set_name(LOGGER)
     diagram = builder.Build()
     diagram.set_name("drake_vic_wiping")
     return diagram

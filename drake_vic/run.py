@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from drake_vic.diagram import LOGGED_SIGNALS, build_wiping_diagram
+from drake_vic.diagram import LOG_MUX, LOGGED_SIGNALS, LOGGER, build_wiping_diagram
 from drake_vic.metrics import compute_summary
 from drake_vic.scenario import Scenario, Timeline, build_timeline
 
@@ -55,18 +55,17 @@ class RunResult:
 def read_logs(diagram, context, timeline: Timeline) -> dict[str, np.ndarray]:
     """The loggers' data as ``{key: array [n, size]}``, one row per control step, with
     ``t``, ``phase`` (int), ``phase_names`` and ``operator_grasping`` (bool) added."""
-    log: dict[str, np.ndarray] = {}
-    n = None
-    for key in LOGGED_SIGNALS:
-        logger = diagram.GetSubsystemByName(f"log_{key}")
-        data = logger.FindLog(context)
-        if "t" not in log:
-            log["t"] = np.array(data.sample_times())
-        values = np.array(data.data()).T  # [n, size]
-        n = values.shape[0] if n is None else min(n, values.shape[0])
-        log[key] = values[:, 0] if values.shape[1] == 1 else values
-    for key in list(log):
-        log[key] = log[key][:n]
+    logger = diagram.GetSubsystemByName(LOGGER)
+    mux = diagram.GetSubsystemByName(LOG_MUX)
+    data = logger.FindLog(context)
+    values = np.array(data.data()).T  # [n, sum of sizes], columns in LOGGED_SIGNALS order
+    log: dict[str, np.ndarray] = {"t": np.array(data.sample_times())}
+    start = 0
+    for i, key in enumerate(LOGGED_SIGNALS):
+        size = mux.get_input_port(i).size()
+        block = values[:, start:start + size]
+        log[key] = block[:, 0].copy() if size == 1 else block.copy()
+        start += size
     log["operator_grasping_weight"] = log["operator_grasping"].astype(float)
     log["operator_grasping"] = log["operator_grasping"] > 0.5
     log["phase"] = np.array([timeline.phase_index(t) for t in log["t"]], dtype=np.int32)
