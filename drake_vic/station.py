@@ -436,7 +436,7 @@ def _systems():
     from pydrake.math import RigidTransform
     from pydrake.multibody.math import SpatialForce, SpatialVelocity
     from pydrake.multibody.plant import ContactResults, ExternallyAppliedSpatialForce
-    from pydrake.systems.framework import LeafSystem
+    from pydrake.systems.framework import LeafSystem, ValueProducer
 
     class ArmMeasurements(LeafSystem):
         """What a UR controller reports: joints, and the TCP pose/twist by FK of the joints.
@@ -747,10 +747,19 @@ def _systems():
                 "body_poses", AbstractValue.Make([RigidTransform()]))
             self._velocities_input = self.DeclareAbstractInputPort(
                 "body_spatial_velocities", AbstractValue.Make([SpatialVelocity()]))
-            self.DeclareVectorOutputPort("handle_pose", 7, self._calc_handle_pose)
-            self.DeclareVectorOutputPort("handle_twist", 6, self._calc_handle_twist)
-            self.DeclareVectorOutputPort("tcp_pose_world", 7, self._calc_tcp_pose)
-            self.DeclareVectorOutputPort("board_pose", 7, self._calc_board_pose)
+            # all four outputs from one evaluation of the plant's poses and velocities per
+            # step (a cache entry; each Eval of the body lists converts ~20 bodies to Python)
+            self._truth = self.DeclareCacheEntry(
+                "ground truth [handle pose 7, handle twist 6, tcp pose 7, board pose 7]",
+                ValueProducer(allocate=AbstractValue.Make(np.zeros(27)).Clone,
+                              calc=self._calc_truth),
+                prerequisites_of_calc={self._poses_input.ticket(),
+                                       self._velocities_input.ticket()})
+            for name, start, stop in (("handle_pose", 0, 7), ("handle_twist", 7, 13),
+                                      ("tcp_pose_world", 13, 20), ("board_pose", 20, 27)):
+                self.DeclareVectorOutputPort(
+                    name, stop - start, self._make_copy(start, stop),
+                    prerequisites_of_calc={self._truth.ticket()})
             self._tool = int(tool_body_index)
             self._board = int(board_body_index)
             self._X_CH = X_CH
@@ -761,33 +770,32 @@ def _systems():
         @staticmethod
         def _pose7(X, reference=None):
             (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = X.rotation().matrix().tolist()
-            return np.array(tuple(X.translation().tolist()) + _quat_of_rotation(
-                m00, m01, m02, m10, m11, m12, m20, m21, m22, reference))
+            return tuple(X.translation().tolist()) + _quat_of_rotation(
+                m00, m01, m02, m10, m11, m12, m20, m21, m22, reference)
 
-        def _calc_handle_pose(self, context, output):
-            """Handle pose in world."""
-            X = self._poses_input.Eval(context)[self._tool] @ self._X_CH
-            output.SetFromVector(self._pose7(X, self._reference))
+        def _make_copy(self, start, stop):
+            entry = self._truth
 
-        def _calc_handle_twist(self, context, output):
-            """Handle twist in world (v of the handle origin, w)."""
-            X_WC = self._poses_input.Eval(context)[self._tool]
+            def calc(context, output):
+                output.SetFromVector(entry.Eval(context)[start:stop])
+
+            return calc
+
+        def _calc_truth(self, context, value):
+            """Handle pose, handle twist (v of the handle origin, w), TCP pose, board
+            top-face pose, all in world."""
+            poses = self._poses_input.Eval(context)
+            X_WC = poses[self._tool]
             V = self._velocities_input.Eval(context)[self._tool]
             rx, ry, rz = (X_WC.rotation().matrix() @ self._p_CH).tolist()  # p_CH in W
             wx, wy, wz = V.rotational().tolist()
             vx, vy, vz = V.translational().tolist()
-            output.SetFromVector(np.array((
-                vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx,
-                wx, wy, wz)))
-
-        def _calc_tcp_pose(self, context, output):
-            """TCP pose in world."""
-            X = self._poses_input.Eval(context)[self._tool] @ self._X_CT
-            output.SetFromVector(self._pose7(X, self._reference))
-
-        def _calc_board_pose(self, context, output):
-            """Board top-face pose in world."""
-            output.SetFromVector(self._pose7(self._poses_input.Eval(context)[self._board]))
+            value.get_mutable_value()[:] = (
+                self._pose7(X_WC @ self._X_CH, self._reference)
+                + (vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx,
+                   wx, wy, wz)
+                + self._pose7(X_WC @ self._X_CT, self._reference)
+                + self._pose7(poses[self._board]))
 
     return {"ArmMeasurements": ArmMeasurements, "FTSensor": FTSensor,
                 "ContactWrench": ContactWrench, "OperatorWrench": OperatorWrench,
