@@ -23,7 +23,12 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, OutputPort
-from pydrake.systems.primitives import Adder, LogVectorOutput, Multiplexer
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
+    LogVectorOutput,
+    Multiplexer,
+)
 
 from drake_vic.autonomy import AutonomyRegulator
 from drake_vic.disturbances import BoardMove, DisturbanceSource, Push
@@ -260,12 +265,19 @@ def build_wiping_diagram(
         moves.append(BoardMove(start, m.duration, m.displacement, back))
     pushes = [Push(releases[p.after_demonstration] + p.start, p.duration, p.wrench)
               for p in scenario.pushes]
-    disturbances = builder.AddNamedSystem("disturbances", DisturbanceSource(moves, pushes))
-    builder.Connect(disturbances.GetOutputPort("board_displacement"),
-                    station.GetInputPort("board_displacement"))
+    if moves or pushes:
+        disturbances = builder.AddNamedSystem("disturbances", DisturbanceSource(moves, pushes))
+        board_displacement = disturbances.GetOutputPort("board_displacement")
+        push_wrench = disturbances.GetOutputPort("push_wrench")
+    else:  # nothing scheduled: constant zeros (C++, no Python callback per step)
+        board_displacement = builder.AddNamedSystem(
+            "no_board_move", ConstantVectorSource(np.zeros(3))).get_output_port()
+        push_wrench = builder.AddNamedSystem(
+            "no_push", ConstantVectorSource(np.zeros(6))).get_output_port()
+    builder.Connect(board_displacement, station.GetInputPort("board_displacement"))
     adder = builder.AddNamedSystem("operator_wrench_sum", Adder(2, 6))
     builder.Connect(operator.GetOutputPort("operator_wrench"), adder.get_input_port(0))
-    builder.Connect(disturbances.GetOutputPort("push_wrench"), adder.get_input_port(1))
+    builder.Connect(push_wrench, adder.get_input_port(1))
     builder.Connect(adder.get_output_port(), station.GetInputPort("operator_wrench"))
 
     systems = {"wiping_station": station, "operator": operator,

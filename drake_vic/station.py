@@ -466,10 +466,15 @@ def _systems():
             super().__init__()
             self._quat_reference = np.asarray(quat_reference, dtype=float)
             self._state_input = self.DeclareVectorInputPort("arm_state", 12)
-            self.DeclareVectorOutputPort("joint_position_measured", 6, self._calc_q)
-            self.DeclareVectorOutputPort("joint_velocity_measured", 6, self._calc_v)
-            self.DeclareVectorOutputPort("pose_measured", 7, self._calc_pose)
-            self.DeclareVectorOutputPort("twist_measured", 6, self._calc_twist)
+            ticket = {self._state_input.ticket()}  # functions of the joints only
+            self.DeclareVectorOutputPort("joint_position_measured", 6, self._calc_q,
+                                         prerequisites_of_calc=ticket)
+            self.DeclareVectorOutputPort("joint_velocity_measured", 6, self._calc_v,
+                                         prerequisites_of_calc=ticket)
+            self.DeclareVectorOutputPort("pose_measured", 7, self._calc_pose,
+                                         prerequisites_of_calc=ticket)
+            self.DeclareVectorOutputPort("twist_measured", 6, self._calc_twist,
+                                         prerequisites_of_calc=ticket)
             self._memo_key = None
             self._memo = (np.zeros(7), np.zeros(6))
 
@@ -604,7 +609,9 @@ def _systems():
                 "contact_results", AbstractValue.Make(ContactResults()))
             self._poses_input = self.DeclareAbstractInputPort(
                 "body_poses", AbstractValue.Make([RigidTransform()]))
-            self.DeclareVectorOutputPort("contact_wrench", 6, self._calc)
+            self.DeclareVectorOutputPort(
+                "contact_wrench", 6, self._calc,
+                prerequisites_of_calc={self._contact_input.ticket(), self._poses_input.ticket()})
             self._tool = int(tool_body_index)
             self._geometries = set(tool_geometry_ids)
             self._X_CT = X_CT
@@ -678,7 +685,7 @@ def _systems():
             self._wrench_input = self.DeclareVectorInputPort("operator_wrench", 6)
             self.DeclareAbstractOutputPort(
                 "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-                self._calc)
+                self._calc, prerequisites_of_calc={self._wrench_input.ticket()})
             self._force = ExternallyAppliedSpatialForce()
             self._force.body_index = tool_body_index
             self._force.p_BoBq_B = np.asarray(p_CH, dtype=float)
@@ -710,7 +717,9 @@ def _systems():
         def __init__(self, R_W_base):
             super().__init__()
             self._input = self.DeclareVectorInputPort("board_displacement", 3)
-            self.DeclareVectorOutputPort("desired_state", 6, self._calc)
+            # recomputed only when the displacement changes (constant without board moves)
+            self.DeclareVectorOutputPort("desired_state", 6, self._calc,
+                                         prerequisites_of_calc={self._input.ticket()})
             self._R_base_W = np.asarray(R_W_base).T
 
         def _calc(self, context, output):
