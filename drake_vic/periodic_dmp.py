@@ -362,8 +362,12 @@ def _rotvec_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
 
 def _rotvec(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
     """``2 Log(a * conj(b))`` as three floats, the shortest rotation from ``b`` to ``a``."""
-    aw, ax, ay, az = a.tolist()
-    bw, bx, by, bz = b.tolist()  # conj(b) = (bw, -bx, -by, -bz), signs folded in below
+    return _rotvec_f(*a.tolist(), *b.tolist())
+
+
+def _rotvec_f(aw, ax, ay, az, bw, bx, by, bz) -> tuple[float, float, float]:
+    """:func:`_rotvec` of the quaternions ``a = (aw, ax, ay, az)``, ``b`` given as floats."""
+    # conj(b) = (bw, -bx, -by, -bz), signs folded in below
     w = aw * bw + ax * bx + ay * by + az * bz
     x = -aw * bx + ax * bw - ay * bz + az * by
     y = -aw * by + ax * bz + ay * bw - az * bx
@@ -378,6 +382,11 @@ def _rotvec(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
 
 def _rotate_in_place(q: np.ndarray, rx: float, ry: float, rz: float) -> None:
     """``q <- Exp(r / 2) * q`` for the base-frame rotation vector ``r``, renormalised."""
+    q[:] = _rotate_f(*q.tolist(), rx, ry, rz)
+
+
+def _rotate_f(bw, bx, by, bz, rx, ry, rz) -> tuple[float, float, float, float]:
+    """``Exp(r / 2) * b`` for ``b = (bw, bx, by, bz)`` and ``r`` as floats, renormalised."""
     rx, ry, rz = 0.5 * rx, 0.5 * ry, 0.5 * rz
     n = math.sqrt(rx * rx + ry * ry + rz * rz)
     if n > 1e-8:
@@ -387,13 +396,12 @@ def _rotate_in_place(q: np.ndarray, rx: float, ry: float, rz: float) -> None:
         aw = 1.0 - 0.5 * n * n
         s = 1.0
     ax, ay, az = s * rx, s * ry, s * rz
-    bw, bx, by, bz = q.tolist()
     w = aw * bw - ax * bx - ay * by - az * bz
     x = aw * bx + ax * bw + ay * bz - az * by
     y = aw * by - ax * bz + ay * bw + az * bx
     z = aw * bz + ax * by - ay * bx + az * bw
     inv = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-    q[:] = (w * inv, x * inv, y * inv, z * inv)
+    return w * inv, x * inv, y * inv, z * inv
 
 
 # ---------------------------------------------------------------------------------------
@@ -503,13 +511,32 @@ class PeriodicDMPCore:
         self._i_phase = s["phase"].start
         self._i_omega = s["omega"].start
         self._i_init = s["filter_initialized"].start
-        # Preallocated work buffers and views of the last ``out`` array (non-semantic).
+        # Preallocated work buffers (non-semantic).
         self._psi = np.empty(n)
-        self._psi_learn = np.empty(n)
-        self._error = np.empty(6)
-        self._target = np.empty(6)
-        self._views_of = None
-        self._views = None
+        # The per-cycle path of step: the state's head (phase .. eta) and tail (the filter
+        # and the previous quaternion) are read and written as float lists, the weights and
+        # covariances as (6, N) views. Constants as floats or as arrays of the operands'
+        # shape (numpy's scalar and broadcast operands cost more than equal shapes).
+        assert s["eta"].stop == s["weights"].start and s["filter_position"].start == (
+            s["covariance"].stop) and s["filter_initialized"].stop == start  # fmt: skip
+        self._head = s["weights"].start
+        self._tail = s["filter_position"].start
+        self._w_slice = s["weights"]
+        self._p_slice = s["covariance"]
+        self._kernels2 = np.empty((2, n))  # rows: Psi(phi - Omega tau), Psi(phi)
+        self._centers2 = np.tile(self.centers, (2, 1))
+        self._widths2 = np.tile(self.widths, (2, 1))
+        self._ones2 = np.ones((2, n))
+        self._forget6 = np.full((6, n), config.forgetting_factor)
+        self._psi6 = np.empty((6, n))
+        self._gain6 = np.empty((6, n))
+        self._err6 = np.empty((6, n))
+        self._target_col = np.empty((6, 1))
+        self._goal7 = (*self.goal_position.tolist(), *self.goal_quaternion.tolist())
+        self._alpha6_f = self._alpha6.tolist()
+        self._beta6_f = self._beta6.tolist()
+        self._alpha_beta6_f = self._alpha_beta6.tolist()
+        self._filter_gains = (self.omega_filter * self.omega_filter, 2.0 * self.omega_filter)
 
     def _check_stability(self) -> None:
         """Raise if semi-implicit Euler of the DMP or the filter is unstable at ``time_step``."""
@@ -582,20 +609,6 @@ class PeriodicDMPCore:
 
     # -- one control cycle -----------------------------------------------------------
 
-    def _views_for(self, out: np.ndarray):
-        """Views of the parts of ``out``, cached for the last array seen."""
-        if self._views_of is not out:
-            s = self.slices
-            n = self.num_kernels
-            self._views = (
-                out[s["y"]], out[s["q"]], out[s["scaled_twist"]],
-                out[s["weights"]].reshape(6, n), out[s["covariance"]].reshape(6, n),
-                out[s["filter_position"]], out[s["filter_quaternion"]],
-                out[s["filter_twist"]], out[s["previous_quaternion"]],
-            )  # fmt: skip
-            self._views_of = out
-        return self._views
-
     def step(
         self,
         x: np.ndarray,
@@ -611,72 +624,138 @@ class PeriodicDMPCore:
         (``eq:singledmp``, ``eq:quaterniondmp``) with the new weights from ``phi``.
         ``out`` (shape (state_size,), may be ``x`` itself) is written and returned if
         given; otherwise ``x`` is left unchanged and a new array is returned.
+
+        The per-cycle path: the maths of :func:`filter_step`, :func:`goal_error`,
+        :func:`forcing_target`, :func:`rls_update`, :func:`forcing_term` and
+        :func:`dmp_integrate` with the same float operations in the same order (bitwise
+        the same results, tested), in Python floats on the 3/4/6-vectors, and the two
+        kernel vectors of a cycle evaluated as one (2, N) array.
         """
         c = self.config
         if out is None:
             out = x.copy()
         elif out is not x:
             out[:] = x
-        y, q, zeta_eta, w, p_cov, p_hat, q_hat, twist_hat, q_prev = self._views_for(out)
+        n = self.num_kernels
+        head, tail = self._head, self._tail
+        w = out[self._w_slice].reshape(6, n)
+        p_cov = out[self._p_slice].reshape(6, n)
         dt = self.time_step
+        # phase, Omega, y, q, (z, eta)
+        phi, omega, yx, yy, yz, qw, qx, qy, qz, z0, z1, z2, z3, z4, z5 = out[:head].tolist()
 
         # Omega: keep the last valid value on a non-finite or non-positive period.
         period = float(period)
         if math.isfinite(period) and period > 0.0:
             period = min(max(period, c.min_period), c.max_period)
             omega = _TWO_PI / period
-            out[self._i_omega] = omega
-        else:
-            omega = float(out[self._i_omega])
-        phi = float(out[self._i_phase])
 
         # Demonstration filter and learning (eq:dmpupdate). The checks and the sign of the
         # measured quaternion in floats (per-cycle path).
-        pose = np.asarray(pose_measured, dtype=float)
-        px, py, pz, qw, qx, qy, qz = pose.tolist()
-        qn = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        px, py, pz, mw, mx, my, mz = np.asarray(pose_measured, dtype=float).tolist()
+        qn = math.sqrt(mw * mw + mx * mx + my * my + mz * mz)
         # false if any element is NaN or inf, or the quaternion is (near) zero
-        pose_ok = math.isfinite(px + py + pz + qw + qx + qy + qz) and qn > 1e-6
+        pose_ok = math.isfinite(px + py + pz + mw + mx + my + mz) and qn > 1e-6
+        learn = False
+        gx, gy, gz, gw, gqx, gqy, gqz = self._goal7
         if pose_ok:
             inv = 1.0 / qn
-            qw, qx, qy, qz = qw * inv, qx * inv, qy * inv, qz * inv
+            mw, mx, my, mz = mw * inv, mx * inv, my * inv, mz * inv
+            # filter position, quaternion, velocity, angular velocity; previous quaternion
+            (hx, hy, hz, hw, hqx, hqy, hqz, vx, vy, vz, wx, wy, wz,
+             rw, rx, ry, rz, initialized) = out[tail:].tolist()  # fmt: skip
             # Sign continuity of the measured quaternion (q_w ~ 0 with the tool down);
             # the first sample is taken in the hemisphere of the goal (initial_state).
-            rw, rx, ry, rz = q_prev.tolist()
-            if qw * rw + qx * rx + qy * ry + qz * rz < 0.0:
-                qw, qx, qy, qz = -qw, -qx, -qy, -qz
-            q_prev[:] = (qw, qx, qy, qz)  # q_prev now holds this sample: the filter's input
-            if out[self._i_init] == 0.0:
-                p_hat[:] = (px, py, pz)
-                q_hat[:] = q_prev
-                twist_hat[:] = 0.0
-                out[self._i_init] = 1.0
-            accel = filter_step(
-                p_hat, q_hat, twist_hat, pose[:3], q_prev, self.omega_filter, dt, self._error
-            )
+            if mw * rw + mx * rx + my * ry + mz * rz < 0.0:
+                mw, mx, my, mz = -mw, -mx, -my, -mz
+            # (mw, mx, my, mz) is the new previous quaternion: the filter's input
+            if initialized == 0.0:
+                hx, hy, hz = px, py, pz
+                hw, hqx, hqy, hqz = mw, mx, my, mz
+                vx = vy = vz = wx = wy = wz = 0.0
+                initialized = 1.0
+            # filter_step: a = omega_f^2 e - 2 omega_f v, twist += dt a, pose += dt twist
+            k2, k1 = self._filter_gains
+            ex, ey, ez = _rotvec_f(mw, mx, my, mz, hw, hqx, hqy, hqz)  # 2 Log(q_m conj(q))
+            a0 = k2 * (px - hx) - k1 * vx
+            a1 = k2 * (py - hy) - k1 * vy
+            a2 = k2 * (pz - hz) - k1 * vz
+            a3, a4, a5 = k2 * ex - k1 * wx, k2 * ey - k1 * wy, k2 * ez - k1 * wz
+            vx, vy, vz = vx + dt * a0, vy + dt * a1, vz + dt * a2
+            wx, wy, wz = wx + dt * a3, wy + dt * a4, wz + dt * a5
+            hx, hy, hz = hx + dt * vx, hy + dt * vy, hz + dt * vz
+            hw, hqx, hqy, hqz = _rotate_f(hw, hqx, hqy, hqz, dt * wx, dt * wy, dt * wz)
+            out[tail:] = (hx, hy, hz, hw, hqx, hqy, hqz, vx, vy, vz, wx, wy, wz,
+                          mw, mx, my, mz, initialized)  # fmt: skip
             zeta = float(learning_factor)
             if math.isfinite(zeta):
+                learn = True
                 zeta = min(max(zeta, 0.0), 1.0)
-                e_g = goal_error(
-                    self.goal_position, self.goal_quaternion, p_hat, q_hat, self._error
+                # forcing_target of goal_error: f_d = a / Omega^2 - alpha (beta e_g - v / Omega)
+                e3, e4, e5 = _rotvec_f(gw, gqx, gqy, gqz, hw, hqx, hqy, hqz)
+                al0, al1, al2, al3, al4, al5 = self._alpha6_f
+                be0, be1, be2, be3, be4, be5 = self._beta6_f
+                inv = 1.0 / omega
+                inv2 = inv * inv
+                self._target_col[:, 0] = (
+                    a0 * inv2 - al0 * (be0 * (gx - hx) - vx * inv),
+                    a1 * inv2 - al1 * (be1 * (gy - hy) - vy * inv),
+                    a2 * inv2 - al2 * (be2 * (gz - hz) - vz * inv),
+                    a3 * inv2 - al3 * (be3 * e3 - wx * inv),
+                    a4 * inv2 - al4 * (be4 * e4 - wy * inv),
+                    a5 * inv2 - al5 * (be5 * e5 - wz * inv),
                 )
-                target = forcing_target(e_g, twist_hat, accel, omega, self._alpha6, self._beta6)
-                psi_l = periodic_kernels(
-                    phi - omega * self.filter_delay, self.centers, self.widths, self._psi_learn
-                )
-                rls_update(w, p_cov, psi_l, target, zeta, c.forgetting_factor)
+                # both kernel vectors of this cycle at once (rows as periodic_kernels)
+                k = self._kernels2
+                k[0] = phi - omega * self.filter_delay
+                k[1] = phi
+                np.subtract(k, self._centers2, out=k)
+                np.cos(k, out=k)
+                np.subtract(k, self._ones2, out=k)
+                np.multiply(k, self._widths2, out=k)
+                np.exp(k, out=k)
+                # rls_update: P <- P / (lambda + Psi P); w <- w + zeta Psi P (f_d - w)
+                psi6, gain, err = self._psi6, self._gain6, self._err6
+                psi6[:] = k[0]
+                np.multiply(psi6, p_cov, out=gain)
+                np.add(self._forget6, gain, out=gain)
+                np.divide(p_cov, gain, out=p_cov)
+                if zeta > 0.0:
+                    if zeta != 1.0:  # (zeta Psi) P; 1 Psi = Psi exactly
+                        np.multiply(psi6, zeta, out=psi6)
+                    np.multiply(psi6, p_cov, out=gain)
+                    err[:] = self._target_col
+                    np.subtract(err, w, out=err)
+                    np.multiply(gain, err, out=gain)
+                    np.add(w, gain, out=w)
 
-        # DMP integration: eq:singledmp (position) and eq:quaterniondmp (orientation).
+        # DMP integration: eq:singledmp (position) and eq:quaterniondmp (orientation),
+        # dmp_integrate in floats: (z, eta)_i += ((alpha beta)_i e_g,i - alpha_i (z, eta)_i
+        # + f_i) h, y += h z, q <- Exp(h eta / 2) q.
         m = c.integration_substeps
         h = omega * dt / m
-        for _ in range(m):
-            psi = periodic_kernels(phi, self.centers, self.widths, self._psi)
-            dmp_integrate(
-                y, q, zeta_eta, forcing_term(w, psi), self.goal_position,
-                self.goal_quaternion, h, self._alpha6, self._alpha_beta6, self._error,
-            )  # fmt: skip
+        al0, al1, al2, al3, al4, al5 = self._alpha6_f
+        b0, b1, b2, b3, b4, b5 = self._alpha_beta6_f
+        for i in range(m):
+            if i == 0 and learn:
+                psi = self._kernels2[1]
+            else:
+                psi = periodic_kernels(phi, self.centers, self.widths, self._psi)
+            # forcing_term: f = W Psi / sum(Psi)
+            f0, f1, f2, f3, f4, f5 = (w @ psi).tolist()
+            s = 1.0 / float(psi.sum())
+            ex, ey, ez = _rotvec_f(gw, gqx, gqy, gqz, qw, qx, qy, qz)  # 2 Log(g * conj(q))
+            z0 += (b0 * (gx - yx) - al0 * z0 + f0 * s) * h
+            z1 += (b1 * (gy - yy) - al1 * z1 + f1 * s) * h
+            z2 += (b2 * (gz - yz) - al2 * z2 + f2 * s) * h
+            z3 += (b3 * ex - al3 * z3 + f3 * s) * h
+            z4 += (b4 * ey - al4 * z4 + f4 * s) * h
+            z5 += (b5 * ez - al5 * z5 + f5 * s) * h
+            yx, yy, yz = yx + h * z0, yy + h * z1, yz + h * z2
+            qw, qx, qy, qz = _rotate_f(qw, qx, qy, qz, h * z3, h * z4, h * z5)
             phi += h
-        out[self._i_phase] = math.fmod(phi, _TWO_PI)
+        out[:head] = (math.fmod(phi, _TWO_PI), omega, yx, yy, yz, qw, qx, qy, qz,
+                      z0, z1, z2, z3, z4, z5)  # fmt: skip
         return out
 
 
@@ -758,7 +837,6 @@ def _define_periodic_dmp():
             self.DeclarePeriodicDiscreteUpdateEvent(
                 period_sec=core.time_step, offset_sec=0.0, update=self._update
             )
-            self._work = np.empty(core.state_size)
             s = core.slices
             ticket = {self.xd_ticket()}
             self._pose_output = self.DeclareVectorOutputPort(
@@ -793,15 +871,15 @@ def _define_periodic_dmp():
 
         def _update(self, context, discrete_state) -> None:
             """Advance the state by one control period with :meth:`PeriodicDMPCore.step`."""
-            x = context.get_discrete_state(self._state_index).get_value()
-            new = self._core.step(
+            # Drake hands the update the current state in ``discrete_state``: step it in place.
+            x = discrete_state.get_mutable_vector(self._state_index).get_mutable_value()
+            self._core.step(
                 x,
                 self._pose_input.Eval(context),
                 self._learning_factor_input.Eval(context)[0],
                 self._period_input.Eval(context)[0],
-                out=self._work,
+                out=x,
             )
-            discrete_state.get_mutable_vector(self._state_index).SetFromVector(new)
 
         def _make_copy(self, start: int, stop: int):
             """An output callback copying ``state[start:stop]``."""

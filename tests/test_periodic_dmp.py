@@ -549,3 +549,84 @@ def test_scalar_filter_and_integration_match_the_array_form():
             np.testing.assert_allclose(Z, z, rtol=1e-12, atol=1e-12)
             np.testing.assert_allclose(P, y_next, atol=1e-12)
             np.testing.assert_allclose(Q, q_next, atol=1e-12)
+
+
+def _reference_step(core, x, pose_measured, learning_factor, period):
+    """:meth:`PeriodicDMPCore.step` composed of the module's public functions (the step
+    before its per-cycle path was written in floats): the step must equal it bitwise."""
+    from drake_vic.periodic_dmp import forcing_term, periodic_kernels
+
+    c = core.config
+    out = x.copy()
+    s = core.slices
+    n = core.num_kernels
+    y, q, zeta_eta = out[s["y"]], out[s["q"]], out[s["scaled_twist"]]
+    w, p_cov = out[s["weights"]].reshape(6, n), out[s["covariance"]].reshape(6, n)
+    p_hat, q_hat = out[s["filter_position"]], out[s["filter_quaternion"]]
+    twist_hat, q_prev = out[s["filter_twist"]], out[s["previous_quaternion"]]
+    i_omega, i_init = s["omega"].start, s["filter_initialized"].start
+    period = float(period)
+    if math.isfinite(period) and period > 0.0:
+        omega = 2.0 * math.pi / min(max(period, c.min_period), c.max_period)
+        out[i_omega] = omega
+    else:
+        omega = float(out[i_omega])
+    phi = float(out[0])
+    pose = np.asarray(pose_measured, dtype=float)
+    qn = float(np.sqrt(np.sum(pose[3:] * pose[3:])))
+    if np.all(np.isfinite(pose)) and qn > 1e-6:
+        qm = pose[3:] * (1.0 / qn)
+        if float(np.dot(qm, q_prev)) < 0.0:
+            qm = -qm
+        q_prev[:] = qm
+        if out[i_init] == 0.0:
+            p_hat[:] = pose[:3]
+            q_hat[:] = q_prev
+            twist_hat[:] = 0.0
+            out[i_init] = 1.0
+        accel = filter_step(p_hat, q_hat, twist_hat, pose[:3], q_prev, core.omega_filter, DT)
+        zeta = float(learning_factor)
+        if math.isfinite(zeta):
+            zeta = min(max(zeta, 0.0), 1.0)
+            e_g = goal_error(core.goal_position, core.goal_quaternion, p_hat, q_hat)
+            target = forcing_target(e_g, twist_hat, accel, omega, core._alpha6, core._beta6)
+            psi_l = periodic_kernels(phi - omega * core.filter_delay, core.centers, core.widths)
+            rls_update(w, p_cov, psi_l, target, zeta, c.forgetting_factor)
+    m = c.integration_substeps
+    h = omega * DT / m
+    for _ in range(m):
+        psi = periodic_kernels(phi, core.centers, core.widths)
+        dmp_integrate(y, q, zeta_eta, forcing_term(w, psi), core.goal_position,
+                      core.goal_quaternion, h, core._alpha6, core._alpha_beta6)
+        phi += h
+    out[0] = math.fmod(phi, 2.0 * math.pi)
+    return out
+
+
+@pytest.mark.parametrize("substeps, compensate", [(1, True), (3, True), (1, False)])
+def test_step_is_bitwise_the_reference_composition(substeps, compensate):
+    """The per-cycle path (floats, both kernel vectors at once, in place) gives bitwise
+    the state of the public functions composed, through learning, zeta in (0, 1), 0, 1
+    and NaN, invalid periods and poses, sign flips and the first sample."""
+    core = PeriodicDMPCore(
+        initial_pose=demo_pose(0.0), initial_period=PERIOD,
+        config=DMPConfig(integration_substeps=substeps, compensate_filter_lag=compensate),
+    )
+    rng = np.random.default_rng(11)
+    x = core.initial_state()
+    for k in range(1500):
+        t = k * DT
+        d = demo_pose(t) + rng.normal(0.0, 1e-4, 7)
+        if rng.random() < 0.5:
+            d[3:] = -d[3:]
+        zeta = [1.0, 0.0, 0.37, rng.random()][k % 4] if k % 97 else math.nan
+        period = PERIOD if k % 53 else [math.nan, -1.0, 0.1, 1e3][k % 4]
+        if k % 61 == 5:
+            d[k % 7] = math.nan
+        want = _reference_step(core, x, d, zeta, period)
+        got = core.step(x, d, zeta, period)
+        assert np.array_equal(got, want), k
+        same = x.copy()
+        assert core.step(same, d, zeta, period, out=same) is same
+        assert np.array_equal(same, want), k
+        x = want
