@@ -245,11 +245,24 @@ class TankQPCore:
         self._dR_am = self._R_am - self._R_min
         self._fallback_to_minimum = c.fallback == "minimum"
         self._row_margin = 10.0 * max(c.osqp_eps_abs, c.osqp_eps_rel)
+        # The per-cycle maths runs on floats: the constants as lists and floats, once.
+        self._damping_gain_list = self._damping_gain.tolist()
+        self._dK_am_list = self._dK_am.tolist()
+        self._R_min_list = self._R_min.tolist()
+        self._dR_am_list = self._dR_am.tolist()
+        self._Q_list = self._Q.tolist()
+        self._h_des_list = self._h_des.tolist()
+        self._T_min = float(c.T_min)
+        self._T_max = float(c.T_max)
+        self._rho_p = float(c.rho_p)
+        self._rho_q = float(c.rho_q)
         # Preallocated OSQP data: rows 0-5 the bounds of k (the wrench rows folded in),
         # row 6 the tank row, rows 7 and 8 the position and orientation power rows.
         self._l = np.empty(9)
         self._u = np.empty(9)
         self._Ax = np.ones(18)
+        self._q = np.empty(6)
+        self._Px = np.empty(6)
         self._solver = None
         self._ext = None
         self._setup_solver()
@@ -313,63 +326,85 @@ class TankQPCore:
         return result.info.status_val, result.x
 
     def _solve_qp(self, P_diag, q, lower, upper, a, row_lower):
-        """The QP of ``eq:general_QP_formulation``; ``k`` shape (6,), or None on failure.
+        """The QP of ``eq:general_QP_formulation``; ``k`` (6 floats), or None on failure.
 
         ``1/2 k.diag(P_diag) k + q.k`` over ``lower <= k <= upper`` and the three tank rows
-        ``a.k >= row_lower`` (all axes, position axes, orientation axes).
+        ``a.k >= row_lower`` (all axes, position axes, orientation axes). The arguments
+        are sequences of floats: the per-axis maths is written out in Python floats (the
+        same IEEE operations as numpy element by element, several times cheaper on
+        6-vectors than arrays or list comprehensions).
         """
-        Ax = self._Ax
-        l = self._l
-        u = self._u
+        sqrt = math.sqrt
+        P0, P1, P2, P3, P4, P5 = P_diag
+        a0, a1, a2, a3, a4, a5 = a
         # Variable scaling z = scale * k, scale_i = sqrt(P_ii) * sqrt(max(|a_i| / max|a|,
         # 0.01)): between the Hessian scaling sqrt(P_ii) (identity Hessian) and equal tank
         # row coefficients. Measured over the test sequences, this cut OSQP's 99th
         # percentile iteration count 1.5-4x against the Hessian scaling alone (when the
         # tank row binds, a free axis with a small row coefficient needs a large multiplier).
-        a_abs = np.abs(a)
-        a_top = float(a_abs.max())
+        b0, b1, b2, b3, b4, b5 = abs(a0), abs(a1), abs(a2), abs(a3), abs(a4), abs(a5)
+        a_top = max(b0, b1, b2, b3, b4, b5)
         if a_top > 0.0:
-            scale = np.sqrt(P_diag * np.maximum(a_abs / a_top, 0.01))
+            b0, b1, b2 = b0 / a_top, b1 / a_top, b2 / a_top
+            b3, b4, b5 = b3 / a_top, b4 / a_top, b5 / a_top
+            s0 = sqrt(P0 * (0.01 if b0 < 0.01 else b0))
+            s1 = sqrt(P1 * (0.01 if b1 < 0.01 else b1))
+            s2 = sqrt(P2 * (0.01 if b2 < 0.01 else b2))
+            s3 = sqrt(P3 * (0.01 if b3 < 0.01 else b3))
+            s4 = sqrt(P4 * (0.01 if b4 < 0.01 else b4))
+            s5 = sqrt(P5 * (0.01 if b5 < 0.01 else b5))
         else:
-            scale = np.sqrt(P_diag * 0.01)
-        Px = P_diag / (scale * scale)
-        l[:6] = lower * scale
-        u[:6] = upper * scale
-        a_z = a / scale
+            s0, s1, s2 = sqrt(P0 * 0.01), sqrt(P1 * 0.01), sqrt(P2 * 0.01)
+            s3, s4, s5 = sqrt(P3 * 0.01), sqrt(P4 * 0.01), sqrt(P5 * 0.01)
+        lo0, lo1, lo2, lo3, lo4, lo5 = lower
+        up0, up1, up2, up3, up4, up5 = upper
+        u_k = [up0 * s0, up1 * s1, up2 * s2, up3 * s3, up4 * s4, up5 * s5]
+        a0, a1, a2, a3, a4, a5 = a0 / s0, a1 / s1, a2 / s2, a3 / s3, a4 / s4, a5 / s5
         # Each tank row divided by its largest coefficient (the rows span many decades).
         # A zero row reads 0 >= -c with c >= 0: always true. The rows are tightened by a
         # margin above OSQP's residual (eps_abs + eps_rel |Az| in these units) so that its
         # solution meets the true rows and the exact scaling after the solve (toward K_min,
         # which can leave the wrench bounds) is rarely needed; the power forgone is
         # margin * max|a_i / scale_i| (W), below 1e-4 W.
-        margin = self._row_margin * (1.0 + float(u[:6].max()))
-        a_list = a_z.tolist()
-        s_p = max(abs(a_list[0]), abs(a_list[1]), abs(a_list[2]))
-        s_q = max(abs(a_list[3]), abs(a_list[4]), abs(a_list[5]))
+        margin = self._row_margin * (1.0 + max(u_k))
+        s_p = max(abs(a0), abs(a1), abs(a2))
+        s_q = max(abs(a3), abs(a4), abs(a5))
         s_t = max(s_p, s_q)
         if s_t > 0.0:
-            Ax[1::3] = a_z / s_t
-            l[6] = row_lower[0] / s_t + margin
+            t0, t1, t2, t3, t4, t5 = a0 / s_t, a1 / s_t, a2 / s_t, a3 / s_t, a4 / s_t, a5 / s_t
+            l_t = row_lower[0] / s_t + margin
         else:
-            Ax[1::3] = 0.0
-            l[6] = -1.0
+            t0 = t1 = t2 = t3 = t4 = t5 = 0.0
+            l_t = -1.0
         if s_p > 0.0:
-            Ax[2:9:3] = a_z[:3] / s_p
-            l[7] = row_lower[1] / s_p + margin
+            p0, p1, p2 = a0 / s_p, a1 / s_p, a2 / s_p
+            l_p = row_lower[1] / s_p + margin
         else:
-            Ax[2:9:3] = 0.0
-            l[7] = -1.0
+            p0 = p1 = p2 = 0.0
+            l_p = -1.0
         if s_q > 0.0:
-            Ax[11::3] = a_z[3:] / s_q
-            l[8] = row_lower[2] / s_q + margin
+            p3, p4, p5 = a3 / s_q, a4 / s_q, a5 / s_q
+            l_q = row_lower[2] / s_q + margin
         else:
-            Ax[11::3] = 0.0
-            l[8] = -1.0
-        status, z = self._osqp_solve(q / scale, Ax, l, u, Px)
+            p3 = p4 = p5 = 0.0
+            l_q = -1.0
+        # A in CSC order (see _setup_solver): column j is (bound j, tank row, power row).
+        Ax = self._Ax
+        Ax[:] = [1.0, t0, p0, 1.0, t1, p1, 1.0, t2, p2,
+                 1.0, t3, p3, 1.0, t4, p4, 1.0, t5, p5]
+        self._l[:] = [lo0 * s0, lo1 * s1, lo2 * s2, lo3 * s3, lo4 * s4, lo5 * s5,
+                      l_t, l_p, l_q]
+        self._u[:6] = u_k  # rows 6-8: OSQP_INFTY, set once
+        q0, q1, q2, q3, q4, q5 = q
+        self._q[:] = [q0 / s0, q1 / s1, q2 / s2, q3 / s3, q4 / s4, q5 / s5]
+        self._Px[:] = [P0 / (s0 * s0), P1 / (s1 * s1), P2 / (s2 * s2),
+                       P3 / (s3 * s3), P4 / (s4 * s4), P5 / (s5 * s5)]
+        status, z = self._osqp_solve(self._q, Ax, self._l, self._u, self._Px)
         if status != _OSQP_SOLVED:
             return None
-        k = z / scale
-        if not math.isfinite(sum(k.tolist())):
+        z0, z1, z2, z3, z4, z5 = z.tolist()
+        k = [z0 / s0, z1 / s1, z2 / s2, z3 / s3, z4 / s4, z5 / s5]
+        if not math.isfinite(sum(k)):
             return None
         return k
 
@@ -401,29 +436,41 @@ class TankQPCore:
         Poses shape (7,) ``(p, q_wxyz)`` and twists shape (6,) ``(v, w)`` in the base frame;
         ``autonomy`` is ``gamma``. ``state`` is not modified.
         """
-        c = self.config
-        dt = self.time_step
-        K_min = self._K_min
-        T_prev = float(state[_T])
-        K_prev = state[_K]
-        new = state.copy()
-        # The damping of this cycle, from the previous stiffness (module docstring, step 3).
-        D = self._damping_gain * np.sqrt(K_prev)
-        new[_D] = D
+        return np.array(self._step(np.asarray(state, dtype=float).tolist(), pose_desired,
+                                   twist_desired, pose_measured, twist_measured,
+                                   float(autonomy)))
 
-        gamma = float(autonomy)
+    def _step(self, state, pose_desired, twist_desired, pose_measured, twist_measured,
+              gamma):
+        """:meth:`update` on the state as a list of floats; returns the new state as a list.
+
+        The per-axis maths is written out in Python floats: for 6-vectors several times
+        cheaper than numpy arrays or list comprehensions, and the same IEEE operations
+        element by element (so the same bits). ``_i`` suffixes ``0..5`` are the axes.
+        """
+        dt = self.time_step
+        sqrt = math.sqrt
+        T_prev = state[_T]
+        K_prev = state[_K]
+        k0, k1, k2, k3, k4, k5 = K_prev
+        g0, g1, g2, g3, g4, g5 = self._damping_gain_list
+        # The damping of this cycle, from the previous stiffness (module docstring, step 3).
+        try:
+            D = [g0 * sqrt(k0), g1 * sqrt(k1), g2 * sqrt(k2),
+                 g3 * sqrt(k3), g4 * sqrt(k4), g5 * sqrt(k5)]
+        except ValueError:  # a negative stiffness in the given state: NaN, as numpy
+            D = (self._damping_gain * np.sqrt(np.array(K_prev))).tolist()
+
         pd = pose_desired.tolist()
         pm = pose_measured.tolist()
         total = sum(pd) + sum(pm) + sum(twist_desired.tolist()) + sum(twist_measured.tolist())
         nd = pd[3] * pd[3] + pd[4] * pd[4] + pd[5] * pd[5] + pd[6] * pd[6]
         nm = pm[3] * pm[3] + pm[4] * pm[4] + pm[5] * pm[5] + pm[6] * pm[6]
+        K_min = self._K_min_list
         if not (math.isfinite(total + gamma + nd + nm) and nd > 0.25 and nm > 0.25):
             # Nothing can be booked: K_min exchanges no energy with the tank.
-            new[_K] = K_min
-            new[_TDOT] = 0.0
-            new[_STATUS] = 1.0
-            new[_FAILURES] += 1.0
-            return new
+            return ([T_prev] + K_min + D + [0.0, state[_FAILURES] + 1.0, 1.0]
+                    + state[_KDES])
         if abs(nd - 1.0) > 1e-12:
             pose_desired = np.array(pose_desired, dtype=float)
             pose_desired[3:7] /= math.sqrt(nd)
@@ -433,56 +480,74 @@ class TankQPCore:
 
         gamma = min(max(gamma, 0.0), 1.0)
         g2 = gamma * gamma
-        K_des = K_min + g2 * self._dK_am  # eq:Kdes
-        R = self._R_min + g2 * self._dR_am
-        new[_KDES] = K_des
+        m0, m1, m2, m3, m4, m5 = K_min
+        d0, d1, d2, d3, d4, d5 = self._dK_am_list
+        K_des = [m0 + g2 * d0, m1 + g2 * d1, m2 + g2 * d2,  # eq:Kdes
+                 m3 + g2 * d3, m4 + g2 * d4, m5 + g2 * d5]
 
         # pose_error_tcp and twist_error_tcp, in scalars with one rotation matrix
         x, dx = tcp_errors(pose_desired, twist_desired, pose_measured, twist_measured)
-        sigma = 1.0 if T_prev < c.T_max else 0.0
-        a = x * dx  # d(dT/dt)/dk_i: tank power per unit stiffness (m^2/s, rad^2/s)
-        damping_wrench = D * dx  # (N, N m)
-        damping_power = (sigma * damping_wrench * dx).tolist()  # per axis (W)
-        c_p = damping_power[0] + damping_power[1] + damping_power[2]
-        c_q = damping_power[3] + damping_power[4] + damping_power[5]
+        x = x.tolist()
+        dx = dx.tolist()
+        x0, x1, x2, x3, x4, x5 = x
+        v0, v1, v2, v3, v4, v5 = dx
+        sigma = 1.0 if T_prev < self._T_max else 0.0
+        # d(dT/dt)/dk_i: tank power per unit stiffness (m^2/s, rad^2/s)
+        a0, a1, a2, a3, a4, a5 = a = [x0 * v0, x1 * v1, x2 * v2, x3 * v3, x4 * v4, x5 * v5]
+        D0, D1, D2, D3, D4, D5 = D
+        h0, h1, h2, h3, h4, h5 = damping_wrench = [  # (N, N m)
+            D0 * v0, D1 * v1, D2 * v2, D3 * v3, D4 * v4, D5 * v5]
+        # the damping power sigma dx.D dx per block (W)
+        c_p = sigma * h0 * v0 + sigma * h1 * v1 + sigma * h2 * v2
+        c_q = sigma * h3 * v3 + sigma * h4 * v4 + sigma * h5 * v5
 
         status = 0.0
-        if T_prev <= c.T_min:
+        T_min = self._T_min
+        if T_prev <= T_min:
             # eq:variable_stiffness: no extra input with an empty tank, K = K_min.
-            K = K_min.copy()
+            K = K_min
         else:
             # Each row's value at K = K_min (all >= 0): tank, position power, orientation.
-            c_rows = (c_p + c_q + (T_prev - c.T_min) / dt, c_p - c.rho_p, c_q - c.rho_q)
+            c_rows = (c_p + c_q + (T_prev - T_min) / dt, c_p - self._rho_p,
+                      c_q - self._rho_q)
             lower, upper, feasible = self._stiffness_bounds(x, damping_wrench)
             k = None
             if feasible:
-                aK = (a * K_min).tolist()
-                aK_p = aK[0] + aK[1] + aK[2]
-                aK_q = aK[3] + aK[4] + aK[5]
+                aK_p = a0 * m0 + a1 * m1 + a2 * m2
+                aK_q = a3 * m3 + a4 * m4 + a5 * m5
                 # a.k >= a.K_min - c_row for the three rows.
                 row_lower = (aK_p + aK_q - c_rows[0], aK_p - c_rows[1], aK_q - c_rows[2])
-                Qx = self._Q * x
-                P_diag = Qx * x + R
-                q = Qx * (damping_wrench - self._h_des) - R * K_des
+                Q0, Q1, Q2, Q3, Q4, Q5 = self._Q_list
+                Qx0, Qx1, Qx2, Qx3, Qx4, Qx5 = Q0 * x0, Q1 * x1, Q2 * x2, Q3 * x3, Q4 * x4, Q5 * x5
+                r0, r1, r2, r3, r4, r5 = self._R_min_list
+                e0, e1, e2, e3, e4, e5 = self._dR_am_list
+                R0, R1, R2 = r0 + g2 * e0, r1 + g2 * e1, r2 + g2 * e2
+                R3, R4, R5 = r3 + g2 * e3, r4 + g2 * e4, r5 + g2 * e5
+                P_diag = (Qx0 * x0 + R0, Qx1 * x1 + R1, Qx2 * x2 + R2,
+                          Qx3 * x3 + R3, Qx4 * x4 + R4, Qx5 * x5 + R5)
+                hd0, hd1, hd2, hd3, hd4, hd5 = self._h_des_list
+                kd0, kd1, kd2, kd3, kd4, kd5 = K_des
+                q = (Qx0 * (h0 - hd0) - R0 * kd0, Qx1 * (h1 - hd1) - R1 * kd1,
+                     Qx2 * (h2 - hd2) - R2 * kd2, Qx3 * (h3 - hd3) - R3 * kd3,
+                     Qx4 * (h4 - hd4) - R4 * kd4, Qx5 * (h5 - hd5) - R5 * kd5)
                 k = self._solve_qp(P_diag, q, lower, upper, a, row_lower)
             if k is None:
                 status = 1.0
                 k = K_min if self._fallback_to_minimum else K_prev
-            k = np.minimum(np.maximum(k, lower), upper)
+            # clip to [lower, upper] (as np.minimum(np.maximum(k, lower), upper): NaN stays)
+            k = [v if v != v else (lo if v < lo else (hi if v > hi else v))
+                 for v, lo, hi in zip(k, lower, upper)]
             K = self._scale_to_tank(k, a, c_rows)
 
         # eq:tank_dynamics, booked with the D, x, dx of the QP.
-        Tdot = c_p + c_q + sum(((K - K_min) * a).tolist())
-        T = max(T_prev + dt * Tdot, c.T_min)  # the floor only absorbs a last-ulp residue
-        new[_T] = T
-        new[_K] = K
-        new[_TDOT] = Tdot
-        new[_STATUS] = status
-        new[_FAILURES] += status
-        return new
+        K0, K1, K2, K3, K4, K5 = K
+        Tdot = c_p + c_q + sum(((K0 - m0) * a0, (K1 - m1) * a1, (K2 - m2) * a2,
+                                (K3 - m3) * a3, (K4 - m4) * a4, (K5 - m5) * a5))
+        T = max(T_prev + dt * Tdot, T_min)  # the floor only absorbs a last-ulp residue
+        return [T] + K + D + [Tdot, state[_FAILURES] + status, status] + K_des
 
     def _stiffness_bounds(self, x, damping_wrench):
-        """Bounds of ``k`` from ``[K_min, K_max]`` and the wrench rows, shape (6,) each.
+        """Bounds of ``k`` from ``[K_min, K_max]`` and the wrench rows, 6 floats each.
 
         Returns ``(lower, upper, feasible)``. The wrench row of axis i is
         ``h_min_i <= x_i k_i + D_i dx_i <= h_max_i``. On an axis where it misses
@@ -495,7 +560,7 @@ class TankQPCore:
         upper = []
         feasible = True
         for xi, hd, h_lo, h_hi, k_lo, k_hi in zip(
-            x.tolist(), damping_wrench.tolist(), self._h_min_list, self._h_max_list,
+            x, damping_wrench, self._h_min_list, self._h_max_list,
             self._K_min_list, self._K_max_list,
         ):  # fmt: skip
             if xi == 0.0:
@@ -512,15 +577,18 @@ class TankQPCore:
                     lo = hi = k_lo if w_hi < k_lo else k_hi
             lower.append(lo)
             upper.append(hi)
-        return np.array(lower), np.array(upper), feasible
+        return lower, upper, feasible
 
     def _scale_to_tank(self, k, a, c_rows):
-        """``K_min + s (k - K_min)`` with the largest ``s`` in [0, 1] keeping the tank rows."""
-        K_min = self._K_min
-        delta = k - K_min
-        b = (delta * a).tolist()
-        b_p = b[0] + b[1] + b[2]
-        b_q = b[3] + b[4] + b[5]
+        """``K_min + s (k - K_min)`` with the largest ``s`` in [0, 1] keeping the tank rows.
+
+        ``k`` and ``a`` are 6 floats; returns 6 floats.
+        """
+        K_min = self._K_min_list
+        delta = [v - m for v, m in zip(k, K_min)]
+        b0, b1, b2, b3, b4, b5 = [d * ai for d, ai in zip(delta, a)]
+        b_p = b0 + b1 + b2
+        b_q = b3 + b4 + b5
         s = 1.0
         for c_row, b_row in ((c_rows[0], b_p + b_q), (c_rows[1], b_p), (c_rows[2], b_q)):
             if c_row + b_row < 0.0:  # violated at s = 1, so b_row < 0 (as c_row >= 0)
@@ -528,7 +596,9 @@ class TankQPCore:
         if s >= 1.0:
             return k
         s = max(0.0, s * (1.0 - _SCALE_MARGIN))
-        return np.minimum(K_min + s * delta, self._K_max)
+        # np.minimum(K_min + s delta, K_max) (NaN stays)
+        return [v if not v > hi else hi
+                for v, hi in zip([m + s * d for m, d in zip(K_min, delta)], self._K_max_list)]
 
     def errors(self, pose_desired, twist_desired, pose_measured, twist_measured):
         """``(x_tilde, dx_tilde)`` in the TCP frame as a cycle computes them, shape (6,)."""
@@ -612,16 +682,17 @@ class TankQP(LeafSystem):
 
     def _update(self, context, discrete_state) -> None:
         """One control cycle of the core on the input ports."""
-        state = context.get_discrete_state(self._state_index).get_value()
-        new = self._core.update(
-            state,
+        # discrete_state holds the context's state on entry (Drake initialises it): read
+        # it and write the new state in place.
+        x = discrete_state.get_mutable_vector(self._state_index).get_mutable_value()
+        x[:] = self._core._step(
+            x.tolist(),
             self._pose_desired_input.Eval(context),
             self._twist_desired_input.Eval(context),
             self._pose_measured_input.Eval(context),
             self._twist_measured_input.Eval(context),
-            float(self._autonomy_input.Eval(context)[0]),
+            self._autonomy_input.Eval(context).tolist()[0],
         )
-        discrete_state.set_value(self._state_index, new)
 
     def _state(self, context) -> np.ndarray:
         return context.get_discrete_state(self._state_index).get_value()
