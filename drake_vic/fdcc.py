@@ -143,6 +143,7 @@ __all__ = [
 ]
 
 _TWO_PI = 2.0 * math.pi
+_ZEROS6 = (0.0,) * 6
 
 
 @dataclass
@@ -297,10 +298,19 @@ def tcp_errors(pose_desired: np.ndarray, p_BT: np.ndarray, R_BT: np.ndarray,
     scalars from the measured ``R_BT`` to stay cheap per cycle. ``pose_desired`` must
     carry a unit quaternion; ``twist_desired``, ``twist`` are base-frame ``(v, w)``.
     """
-    rows = np.asarray(R_BT, dtype=float).tolist()
+    x_err, dx_err = _tcp_errors_lists(
+        np.asarray(pose_desired, dtype=float).tolist(), np.asarray(p_BT, dtype=float).tolist(),
+        np.asarray(R_BT, dtype=float).tolist(), np.asarray(twist_desired, dtype=float).tolist(),
+        np.asarray(twist, dtype=float).tolist())
+    return np.array(x_err), np.array(dx_err)
+
+
+def _tcp_errors_lists(pd: list, p: list, rows: list, td: list, tw: list) -> tuple[list, list]:
+    """:func:`tcp_errors` on lists: ``pd`` (7), ``p`` (3), ``rows`` (R_BT, 3 x 3), ``td``,
+    ``tw`` (6); returns two lists of six floats."""
     qw, qx, qy, qz = _quat_of_rows(rows)
-    dx, dy, dz, aw, ax, ay, az = np.asarray(pose_desired, dtype=float).tolist()
-    px, py, pz = np.asarray(p_BT, dtype=float).tolist()
+    dx, dy, dz, aw, ax, ay, az = pd
+    px, py, pz = p
     # q_err = q_des * conj(q)
     w = aw * qw + ax * qx + ay * qy + az * qz
     x = -aw * qx + ax * qw - ay * qz + az * qy
@@ -310,8 +320,6 @@ def tcp_errors(pose_desired: np.ndarray, p_BT: np.ndarray, R_BT: np.ndarray,
         w, x, y, z = -w, -x, -y, -z
     n = math.sqrt(x * x + y * y + z * z)
     s = math.atan2(n, w) / n if n > 1e-12 else (1.0 / w if w > 1e-12 else 0.0)
-    td = np.asarray(twist_desired, dtype=float).tolist()
-    tw = np.asarray(twist, dtype=float).tolist()
     # Row vectors times R_BT (each row r becomes R_BT^T r), in floats: the sums are those
     # of a matrix product, equal to it to rounding (BLAS may fuse multiply-adds).
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rows
@@ -319,13 +327,12 @@ def tcp_errors(pose_desired: np.ndarray, p_BT: np.ndarray, R_BT: np.ndarray,
     rx, ry, rz = s * x, s * y, s * z
     vx, vy, vz = td[0] - tw[0], td[1] - tw[1], td[2] - tw[2]
     wx, wy, wz = 0.5 * (td[3] - tw[3]), 0.5 * (td[4] - tw[4]), 0.5 * (td[5] - tw[5])
-    x_err = np.array((ex * r00 + ey * r10 + ez * r20, ex * r01 + ey * r11 + ez * r21,
-                      ex * r02 + ey * r12 + ez * r22, rx * r00 + ry * r10 + rz * r20,
-                      rx * r01 + ry * r11 + rz * r21, rx * r02 + ry * r12 + rz * r22))
-    dx_err = np.array((vx * r00 + vy * r10 + vz * r20, vx * r01 + vy * r11 + vz * r21,
-                       vx * r02 + vy * r12 + vz * r22, wx * r00 + wy * r10 + wz * r20,
-                       wx * r01 + wy * r11 + wz * r21, wx * r02 + wy * r12 + wz * r22))
-    return x_err, dx_err
+    return ([ex * r00 + ey * r10 + ez * r20, ex * r01 + ey * r11 + ez * r21,
+             ex * r02 + ey * r12 + ez * r22, rx * r00 + ry * r10 + rz * r20,
+             rx * r01 + ry * r11 + rz * r21, rx * r02 + ry * r12 + rz * r22],
+            [vx * r00 + vy * r10 + vz * r20, vx * r01 + vy * r11 + vz * r21,
+             vx * r02 + vy * r12 + vz * r22, wx * r00 + wy * r10 + wz * r20,
+             wx * r01 + wy * r11 + wz * r21, wx * r02 + wy * r12 + wz * r22])
 
 
 def _wrench_to_base(R_BT: np.ndarray, f_T) -> np.ndarray:
@@ -334,11 +341,16 @@ def _wrench_to_base(R_BT: np.ndarray, f_T) -> np.ndarray:
     In floats: equal to ``(f_T.reshape(2, 3) @ R_BT.T).reshape(6)`` to rounding (BLAS may
     fuse multiply-adds), at a fraction of its cost on 3-vectors.
     """
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R_BT.tolist()
+    return np.array(_wrench_to_base_rows(R_BT.tolist(), f_T))
+
+
+def _wrench_to_base_rows(rows: list, f_T) -> tuple:
+    """:func:`_wrench_to_base` with ``R_BT`` as three lists of three floats: six floats."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rows
     fx, fy, fz, tx, ty, tz = f_T
-    return np.array((r00 * fx + r01 * fy + r02 * fz, r10 * fx + r11 * fy + r12 * fz,
-                     r20 * fx + r21 * fy + r22 * fz, r00 * tx + r01 * ty + r02 * tz,
-                     r10 * tx + r11 * ty + r12 * tz, r20 * tx + r21 * ty + r22 * tz))
+    return (r00 * fx + r01 * fy + r02 * fz, r10 * fx + r11 * fy + r12 * fz,
+            r20 * fx + r21 * fy + r22 * fz, r00 * tx + r01 * ty + r02 * tz,
+            r10 * tx + r11 * ty + r12 * tz, r20 * tx + r21 * ty + r22 * tz)
 
 
 def _deadband_norm(r: float, d: float) -> float:
@@ -388,6 +400,11 @@ class WrenchConditioner:
             np.asarray(w, dtype=float).tolist())
         return np.array(filt), np.array(h)
 
+    def _tare_lists(self, bias: list, n_tare: float, w: list) -> tuple[list, float]:
+        """:meth:`tare` on lists of six floats (the same operations)."""
+        n = n_tare + 1.0
+        return [b + (wi - b) / n for b, wi in zip(bias, w)], n
+
     def _condition_lists(self, filtered: list, bias: list, w: list) -> tuple[list, list]:
         """:meth:`condition` on lists of six floats (the array form's operations, in order:
         ``filtered + alpha ((w - bias) - filtered)``, then :func:`deadband_wrench`)."""
@@ -402,6 +419,9 @@ class WrenchConditioner:
 # --------------------------------------------------------------------------------------
 # The virtual arm (compiled pydrake kinematics)
 # --------------------------------------------------------------------------------------
+
+
+_ROWS_LINEAR_FIRST = np.array([3, 4, 5, 0, 1, 2])  # Drake's spatial rows are (w, v)
 
 
 class VirtualArm:
@@ -467,47 +487,51 @@ class VirtualArm:
                 M = SpatialInertia.Zero()
             body.SetSpatialInertiaInBodyFrame(self.context, M)
 
-        self._J = np.empty((6, 6))
+        # bound pybind methods, looked up once
+        self._set_positions = plant.SetPositions
+        self._relative_transform = plant.CalcRelativeTransform
+        self._jacobian_spatial = plant.CalcJacobianSpatialVelocity
+        self._mass_matrix = plant.CalcMassMatrix
 
     def set_positions(self, q: np.ndarray) -> None:
         """Set the model's joint positions, rad, (6,); the calls below use them."""
-        self.plant.SetPositions(self.context, q)
+        self._set_positions(self.context, q)
 
     def tcp_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """``(p_BT (3,), R_BT (3, 3))`` of the TCP in base_link."""
-        X = self.plant.CalcRelativeTransform(self.context, self._base, self._tool0)
+        p, R = self._tcp_pose_lists()
+        return np.array(p), np.array(R)
+
+    def _tcp_pose_lists(self) -> tuple[list, list]:
+        """:meth:`tcp_pose` as lists: ``p_BT`` (3 floats), ``R_BT`` (3 rows of 3 floats)."""
+        X = self._relative_transform(self.context, self._base, self._tool0)
         # One conversion instead of rotation().matrix(), translation(); then
         # p_BT = p_B0 + R_B0 p_0T and R_BT = R_B0 R_0T in floats (equal to the matrix
         # products to rounding; numpy's on 3-vectors cost more than the kinematics).
         (a0, a1, a2, px), (b0, b1, b2, py), (c0, c1, c2, pz) = X.GetAsMatrix34().tolist()
         tx, ty, tz = self._p_tool0_tcp_l
         (s00, s01, s02), (s10, s11, s12), (s20, s21, s22) = self._R_tool0_tcp_l
-        p = np.array((px + (a0 * tx + a1 * ty + a2 * tz), py + (b0 * tx + b1 * ty + b2 * tz),
-                      pz + (c0 * tx + c1 * ty + c2 * tz)))
-        R = np.array(((a0 * s00 + a1 * s10 + a2 * s20, a0 * s01 + a1 * s11 + a2 * s21,
-                       a0 * s02 + a1 * s12 + a2 * s22),
-                      (b0 * s00 + b1 * s10 + b2 * s20, b0 * s01 + b1 * s11 + b2 * s21,
-                       b0 * s02 + b1 * s12 + b2 * s22),
-                      (c0 * s00 + c1 * s10 + c2 * s20, c0 * s01 + c1 * s11 + c2 * s21,
-                       c0 * s02 + c1 * s12 + c2 * s22)))
-        return p, R
+        return ([px + (a0 * tx + a1 * ty + a2 * tz), py + (b0 * tx + b1 * ty + b2 * tz),
+                 pz + (c0 * tx + c1 * ty + c2 * tz)],
+                [[a0 * s00 + a1 * s10 + a2 * s20, a0 * s01 + a1 * s11 + a2 * s21,
+                  a0 * s02 + a1 * s12 + a2 * s22],
+                 [b0 * s00 + b1 * s10 + b2 * s20, b0 * s01 + b1 * s11 + b2 * s21,
+                  b0 * s02 + b1 * s12 + b2 * s22],
+                 [c0 * s00 + c1 * s10 + c2 * s20, c0 * s01 + c1 * s11 + c2 * s21,
+                  c0 * s02 + c1 * s12 + c2 * s22]])
 
     def jacobian(self) -> np.ndarray:
         """TCP spatial-velocity Jacobian in base_link, translation rows first, (6, 6).
 
-        The returned array is reused by the next call.
+        A new C-ordered array each call.
         """
-        Jw = self.plant.CalcJacobianSpatialVelocity(
-            self.context, self._kV, self._tool0, self._p_tool0_tcp_col,
-            self._base, self._base)
-        J = self._J
-        J[:3] = Jw[3:]  # Drake's rows are angular first
-        J[3:] = Jw[:3]
-        return J
+        return self._jacobian_spatial(
+            self.context, self._kV, self._tool0, self._p_tool0_tcp_col, self._base,
+            self._base).take(_ROWS_LINEAR_FIRST, 0)  # Drake's rows are angular first
 
     def mass_matrix(self) -> np.ndarray:
         """Virtual joint-space inertia ``H_v(q)``, kg m^2, (6, 6)."""
-        return self.plant.CalcMassMatrix(self.context)
+        return self._mass_matrix(self.context)
 
 
 def _has_moving_inboard_joint(plant, body) -> bool:
@@ -616,107 +640,127 @@ class FDCCCore:
              wrench_measured, q_measured, v_measured) -> np.ndarray:
         """One control cycle: the next state vector (a new array) from state ``x``.
 
-        Inputs as the LeafSystem's ports (shapes (7,), (6,) x 6). A non-finite input (or a
-        zero quaternion) holds the last command and sets the fault flag; values so large
-        that their sum overflows count as non-finite. The raw F/T sample is then checked
-        (:class:`drake_vic.faults.WrenchFaultDetector`): a hold code holds the last command
-        likewise (virtual arm at rest, the sample not filtered) and the first good sample
-        after it restarts the filter at itself; a dropped sample reuses the last
+        Inputs as the LeafSystem's ports (arrays, shapes (7,), (6,) x 6). A non-finite input
+        (or a zero quaternion) holds the last command and sets the fault flag; values so
+        large that their sum overflows count as non-finite. The raw F/T sample is then
+        checked (:class:`drake_vic.faults.WrenchFaultDetector`): a hold code holds the last
+        command likewise (virtual arm at rest, the sample not filtered) and the first good
+        sample after it restarts the filter at itself; a dropped sample reuses the last
         conditioned wrench.
         """
-        xn = x.copy()
+        st = np.asarray(x, dtype=float).tolist()
+        self._step_lists(st, pose_desired, twist_desired, stiffness, damping,
+                         wrench_measured, q_measured, v_measured)
+        return np.array(st)
+
+    def _step_lists(self, st: list, pose_desired, twist_desired, stiffness, damping,
+                    wrench_measured, q_measured, v_measured) -> None:
+        """:meth:`step` on the state as a list of floats, updated in place.
+
+        Everything but the virtual arm's kinematics and dynamics (Drake) and the products
+        with ``J`` and ``H_v^-1`` (numpy, so that they round as they always did) is done in
+        Python floats: numpy's per-call cost dominates on 6-vectors. The operations are
+        those of the array form, in the same order, so the results are bitwise the same
+        (``np.maximum(a, b)`` is ``a if a >= b``, as ``max(a, b)``; ``np.minimum``
+        likewise).
+        """
         isfinite = math.isfinite
+        pl = pose_desired.tolist()
+        td = twist_desired.tolist()
+        kl = stiffness.tolist()
+        dl = damping.tolist()
+        wl = wrench_measured.tolist()
+        qm = q_measured.tolist()
         # finiteness from Python float sums (~0.2 us each instead of ~1 us for
         # ndarray.sum; the same verdicts unless entries near the float maximum overflow
         # in one summation order and not in the other)
-        pl = pose_desired.tolist()
         qn = pl[3] * pl[3] + pl[4] * pl[4] + pl[5] * pl[5] + pl[6] * pl[6]
+        w_finite = isfinite(sum(wl))
         if not (
-            isfinite(sum(pl)) and isfinite(sum(twist_desired.tolist()))
-            and isfinite(sum(stiffness.tolist())) and isfinite(sum(damping.tolist()))
-            and isfinite(sum(wrench_measured.tolist())) and isfinite(sum(q_measured.tolist()))
+            isfinite(sum(pl)) and isfinite(sum(td)) and isfinite(sum(kl))
+            and isfinite(sum(dl)) and w_finite and isfinite(sum(qm))
             and isfinite(sum(v_measured.tolist())) and qn > 1e-12
         ):
             # Hold the last command; the virtual arm stops so recovery starts from rest.
-            xn[I_FAULT] = 1.0
-            xn[I_FAULTS] += 1.0
-            xn[V_V] = 0.0
-            if isfinite(sum(wrench_measured.tolist())):
-                xn[I_SFAULT] = SENSOR_OK
+            st[I_FAULT] = 1.0
+            st[I_FAULTS] += 1.0
+            st[V_V] = _ZEROS6
+            if w_finite:
+                st[I_SFAULT] = float(SENSOR_OK)
             else:
-                xn[I_SFAULT] = SENSOR_NONFINITE
-                xn[I_SFAULTS] += 1.0
-                self.detector.reset(xn[S_DETECT])
-            return xn
-        xn[I_FAULT] = 0.0
-        code = self.detector.check(xn[S_DETECT], wrench_measured)  # a view: in place
-        xn[I_SFAULT] = code
+                st[I_SFAULT] = float(SENSOR_NONFINITE)
+                st[I_SFAULTS] += 1.0
+                det = np.array(st[S_DETECT])
+                self.detector.reset(det)
+                st[S_DETECT] = det.tolist()
+            return
+        st[I_FAULT] = 0.0
+        resumed = st[I_SFAULT] in HOLD_CODES  # the previous cycle's code
+        # WrenchFaultDetector.check on the list slice (its scalar core, without the
+        # conversions from and to arrays)
+        det = st[S_DETECT]
+        code = self.detector._check(det, wl, det[0:6])
+        st[S_DETECT] = det
+        st[I_SFAULT] = float(code)
         if code != SENSOR_OK:
-            xn[I_SFAULTS] += 1.0
+            st[I_SFAULTS] += 1.0
             if code in HOLD_CODES:
-                xn[V_V] = 0.0
-                return xn
-        resumed = x[I_SFAULT] in HOLD_CODES
-        if xn[I_INIT] < 0.5:
-            self.initialize(xn, q_measured)
+                st[V_V] = _ZEROS6
+                return
+        q_prev = st[Q_CMD]  # the last command (before a first initialisation sets it)
+        if st[I_INIT] < 0.5:
+            xa = np.array(st)
+            self.initialize(xa, q_measured)
+            st[:] = xa.tolist()
 
         # Measured TCP pose and twist: forward kinematics at the measured joints.
         arm = self.arm
-        arm.set_positions(q_measured)
-        p_BT, R_BT = arm.tcp_pose()
-        twist = arm.jacobian() @ v_measured
-        pd = self._pd
-        pd[:] = pose_desired
-        pd[3:] /= math.sqrt(qn)
-        e, de = tcp_errors(pd, p_BT, R_BT, twist_desired, twist)
-        # The rest in Python floats (numpy's per-call cost dominates on 6-vectors), with
-        # the operations of the array form in the same order: bitwise the same results
-        # (np.maximum(a, b) is a if a >= b, as max(a, b); np.minimum likewise).
+        ctx = arm.context
+        arm._set_positions(ctx, q_measured)
+        p_BT, R_BT = arm._tcp_pose_lists()
+        twist = (arm.jacobian() @ v_measured).tolist()
+        r = math.sqrt(qn)  # unit quaternion of the desired pose
+        pd = [pl[0], pl[1], pl[2], pl[3] / r, pl[4] / r, pl[5] / r, pl[6] / r]
+        e, de = _tcp_errors_lists(pd, p_BT, R_BT, td, twist)
         w_imp = [
             min(max(max(k, 0.0) * ei + max(d, 0.0) * di, lo), hi)  # safety clip
-            for k, ei, d, di, lo, hi in zip(stiffness.tolist(), e.tolist(), damping.tolist(),
-                                            de.tolist(), self._w_min_l, self._w_max_l)
+            for k, ei, d, di, lo, hi in zip(kl, e, dl, de, self._w_min_l, self._w_max_l)
         ]
 
         cond = self.conditioner
-        if xn[I_NTARE] < cond.tare_samples:
+        if st[I_NTARE] < cond.tare_samples:
             # Tare window: the robot is held still at the start command.
-            xn[W_CMD] = w_imp
+            st[W_CMD] = w_imp
             if code == SENSOR_OK:
-                bias, n = cond.tare(xn[W_BIAS], xn[I_NTARE], wrench_measured)
-                xn[W_BIAS] = bias
-                xn[I_NTARE] = n
-            xn[W_COND] = 0.0
-            xn[W_NET] = 0.0
-            xn[V_V] = 0.0
-            return xn
+                st[W_BIAS], st[I_NTARE] = cond._tare_lists(st[W_BIAS], st[I_NTARE], wl)
+            st[W_COND] = _ZEROS6
+            st[W_NET] = _ZEROS6
+            st[V_V] = _ZEROS6
+            return
         if code == SENSOR_DROPPED:
-            xn[W_CMD] = w_imp
-            h = xn[W_COND].tolist()  # not refreshed: hold the last conditioned wrench
+            st[W_CMD] = w_imp
+            h = st[W_COND]  # not refreshed: hold the last conditioned wrench
         else:
-            if resumed:  # the filter restarts at the first good sample after a hold
-                xn[W_FILT] = wrench_measured - xn[W_BIAS]
-            filt, h = cond._condition_lists(
-                xn[W_FILT].tolist(), xn[W_BIAS].tolist(), wrench_measured.tolist())
-            xn[W_CMD.start:W_FILT.stop] = w_imp + h + filt  # one assignment, 18 floats
+            bias = st[W_BIAS]
+            # the filter restarts at the first good sample after a hold
+            filt = [wi - b for wi, b in zip(wl, bias)] if resumed else st[W_FILT]
+            filt, h = cond._condition_lists(filt, bias, wl)
+            st[W_CMD.start:W_FILT.stop] = w_imp + h + filt  # one assignment, 18 floats
         f_T = [a + b for a, b in zip(w_imp, h)]
         if self._scale != 1.0:
             scale = self._scale
             f_T = [a * scale for a in f_T]
-        xn[W_NET] = f_T
-        f_B = _wrench_to_base(R_BT, f_T)  # (R_BT f, R_BT tau)
+        st[W_NET] = f_T
+        f_B = np.array(_wrench_to_base_rows(R_BT, f_T))  # (R_BT f, R_BT tau)
 
         # Virtual forward dynamics, semi-implicit Euler over the sub-steps.
-        q = xn[Q_V].tolist()
-        v = xn[V_V].tolist()
+        q = st[Q_V]
+        v = st[V_V]
         h_sub = self._h
         damp = self._damp
         lower, upper, vmax = self._lower_l, self._upper_l, self._vmax_l
-        q_arr = xn[Q_V]
-        for sub in range(self._n):
-            if sub:
-                q_arr = np.array(q)
-            arm.set_positions(q_arr)
+        for _ in range(self._n):
+            arm._set_positions(ctx, np.array(q))
             J = arm.jacobian()
             qdd = _solve(arm.mass_matrix(), J.T @ f_B).tolist()  # q_ddot = H_v^-1 J^T f_net
             for i in range(6):
@@ -734,14 +778,12 @@ class FDCCCore:
 
         # The virtual arm may not run away from the measured one (wind-up guard).
         track = self._track
-        qm = q_measured.tolist()
         for i in range(6):
             lead = q[i] - qm[i]
             if abs(lead) > track:
                 q[i] = qm[i] + (track if lead > 0.0 else -track)
                 v[i] = 0.0
         # Bounded command step per cycle; the virtual arm follows the bounded command.
-        q_prev = x[Q_CMD].tolist()
         step = self._step
         big = False
         for i in range(6):
@@ -752,8 +794,7 @@ class FDCCCore:
                 v[i] = (q[i] - q_prev[i]) / self.time_step
         if big:
             q = [min(max(qi, lo), hi) for qi, lo, hi in zip(q, lower, upper)]
-        xn[Q_V.start:Q_CMD.stop] = q + v + q  # one assignment of the three, 18 floats
-        return xn
+        st[Q_V.start:Q_CMD.stop] = q + v + q  # one assignment of the three, 18 floats
 
 
 # --------------------------------------------------------------------------------------
@@ -866,10 +907,11 @@ class FDCC(LeafSystem):
         discrete_state.set_value(self._state, x)
 
     def _update(self, context, discrete_state):
-        """One FDCC control cycle (:meth:`FDCCCore.step`)."""
-        x = context.get_discrete_state(self._state).value()
-        xn = self.core.step(
-            x,
+        """One FDCC control cycle (:meth:`FDCCCore.step`), on the state as a list of floats
+        written straight into ``discrete_state``."""
+        st = context.get_discrete_state(self._state).value().tolist()
+        self.core._step_lists(
+            st,
             self._pose_desired.Eval(context),
             self._twist_desired.Eval(context),
             self._stiffness.Eval(context),
@@ -878,8 +920,7 @@ class FDCC(LeafSystem):
             self._q_meas.Eval(context),
             self._v_meas.Eval(context),
         )
-        discrete_state.set_value(self._state, xn)
-
+        discrete_state.get_mutable_vector(self._state).get_mutable_value()[:] = st
 
 
 # --------------------------------------------------------------------------------------
