@@ -23,12 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, OutputPort
-from pydrake.systems.primitives import (
-    Adder,
-    ConstantVectorSource,
-    LogVectorOutput,
-    Multiplexer,
-)
+from pydrake.systems.primitives import Adder, LogVectorOutput, Multiplexer
 
 from drake_vic.autonomy import AutonomyRegulator
 from drake_vic.disturbances import BoardMove, DisturbanceSource, Push
@@ -47,6 +42,7 @@ __all__ = [
     "LOG_MUX",
     "ControllerSystems",
     "PressOffset",
+    "ZeroSource",
     "add_controller",
     "build_wiping_diagram",
     "initial_tcp_pose",
@@ -92,6 +88,24 @@ class PressOffset(LeafSystem):
             out[0] += d * (2 * (x * z + w * y))
             out[1] += d * (2 * (y * z - w * x))
             out[2] += d * (1 - 2 * (x * x + y * y))
+
+
+class ZeroSource(LeafSystem):
+    """A zero vector of ``size``, computed once: its output depends on nothing, so systems
+    downstream (e.g. the station's board reference) are not recomputed every step. (Drake's
+    ``ConstantVectorSource`` output depends on all sources, time included, in drake 1.51.)
+
+    .. pydrake_system::
+
+        name: ZeroSource
+        output_ports:
+        - y0
+    """
+
+    def __init__(self, size: int):
+        super().__init__()
+        self.DeclareVectorOutputPort("y0", int(size), lambda context, output: output.SetZero(),
+                                     prerequisites_of_calc={self.nothing_ticket()})
 
 
 @dataclass
@@ -269,11 +283,10 @@ def build_wiping_diagram(
         disturbances = builder.AddNamedSystem("disturbances", DisturbanceSource(moves, pushes))
         board_displacement = disturbances.GetOutputPort("board_displacement")
         push_wrench = disturbances.GetOutputPort("push_wrench")
-    else:  # nothing scheduled: constant zeros (C++, no Python callback per step)
+    else:  # nothing scheduled: zeros, computed once
         board_displacement = builder.AddNamedSystem(
-            "no_board_move", ConstantVectorSource(np.zeros(3))).get_output_port()
-        push_wrench = builder.AddNamedSystem(
-            "no_push", ConstantVectorSource(np.zeros(6))).get_output_port()
+            "no_board_move", ZeroSource(3)).get_output_port()
+        push_wrench = builder.AddNamedSystem("no_push", ZeroSource(6)).get_output_port()
     builder.Connect(board_displacement, station.GetInputPort("board_displacement"))
     adder = builder.AddNamedSystem("operator_wrench_sum", Adder(2, 6))
     builder.Connect(operator.GetOutputPort("operator_wrench"), adder.get_input_port(0))
