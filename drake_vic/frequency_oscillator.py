@@ -348,6 +348,8 @@ class AFOCore:
             self._min_overlap = max(2, math.ceil(config.window_min_overlap / sample_dt))
             self._lags = np.arange(1, self.window_length, dtype=float)[:, None]
         self._l = np.empty(n)
+        self._head_size = self.buffer.start  # phi .. variance, q_ref, the counters
+        assert self._head_size == 7 * n + 8 and self.i_filled == 7 * n + 7
         self._cols = np.arange(n)
         self._arange_window = np.arange(self.window_length)
         self._buf_view_shape = (self.window_length, n)
@@ -381,66 +383,124 @@ class AFOCore:
         return float(x[s]), int(x[s + 1]), x[s + 2 : s + 2 + N_CHANNELS].copy()
 
     def update(self, x: np.ndarray, pose_measured: np.ndarray, zeta: float) -> None:
-        """Advance state ``x`` in place by one period with the sample ``pose_measured`` (7,)."""
+        """Advance state ``x`` in place by one period with the sample ``pose_measured`` (7,).
+
+        Per channel in Python floats (numpy's per-call cost dominates on 7 values), with
+        the operations of the array form in the same order, so the results are bitwise
+        those of the vectorised equations (tested); the window is numpy.
+        """
         zeta = float(zeta)
-        if not (math.isfinite(zeta) and np.isfinite(pose_measured).all()):
-            return  # hold
+        l = np.asarray(pose_measured, dtype=float).tolist()
+        if not (math.isfinite(zeta) and math.isfinite(sum(l))):
+            # a sum of finite values may overflow: then check each value
+            if not (math.isfinite(zeta) and all(map(math.isfinite, l))):
+                return  # hold
         zeta = min(max(zeta, 0.0), 1.0)
         cfg = self.config
         dt = self.time_step
-        l = self._l
-        l[:] = pose_measured
-        qr = x[self.q_ref]
-        if l[3] * qr[0] + l[4] * qr[1] + l[5] * qr[2] + l[6] * qr[3] < 0.0:
-            l[3:7] *= -1.0
-        x[self.q_ref] = l[3:7]
-        if x[self.i_started] == 0.0:
-            x[self.alpha0] = l
-            x[self.i_started] = 1.0
+        head = x[: self._head_size].tolist()  # phi .. variance, q_ref, the counters
+        # the quaternion's sign: the hemisphere of the previous sample
+        if l[3] * head[49] + l[4] * head[50] + l[5] * head[51] + l[6] * head[52] < 0.0:
+            l[3], l[4], l[5], l[6] = -l[3], -l[4], -l[5], -l[6]
+        head[49:53] = l[3:7]
+        if head[53] == 0.0:  # started: alpha0 starts at the first sample
+            head[14:21] = l
+            head[53] = 1.0
 
-        phi = x[self.phi]
-        omega = x[self.omega]
-        alpha0 = x[self.alpha0]
-        cos_phi = np.cos(phi)
-        sin_phi = np.sin(phi)
-        e = l - alpha0 - x[self.alpha] * cos_phi - x[self.beta] * sin_phi
-        if cfg.normalize_coupling:
-            amp = np.sqrt(2.0 * x[self.variance])
-            np.maximum(amp, cfg.normalize_min_amplitude, out=amp)
-            rate = (cfg.a * cfg.normalize_reference_amplitude) * (e / amp)
-        else:
-            rate = cfg.a * e
-        if cfg.coupling_limit > 0.0:
-            bound = cfg.coupling_limit * omega
-            np.maximum(rate, -bound, out=rate)  # np.clip, cheaper on 7 values
-            np.minimum(rate, bound, out=rate)
-        coupling = (zeta * dt) * rate * sin_phi
-        learn = (zeta * cfg.eta * dt) * e
-        # eq:oscillator, explicit Euler, right-hand sides at the old state
-        advance = omega * dt - coupling
-        x[self.phi] = np.mod(phi + advance, TWO_PI)
-        if cfg.period_readout == "phase" and zeta > 0.0:
-            x[self.theta] += advance
-        # the clips as np.clip defines them (min(max(a, lo), hi)), cheaper on 7 values
-        x[self.omega] = np.minimum(np.maximum(omega - coupling, cfg.omega_min), cfg.omega_max)
-        if not cfg.alpha0_period_mean:
-            x[self.alpha0] = alpha0 + learn
+        # eq:oscillator, explicit Euler, right-hand sides at the old state; per channel:
+        # e = l - alpha0 - alpha cos(phi) - beta sin(phi), rate = a e_c (clipped),
+        # coupling = zeta dt rate sin(phi), learn = zeta eta dt e
+        zdt = zeta * dt
+        lrate = zeta * cfg.eta * dt
+        normalize = cfg.normalize_coupling
+        amp_min = cfg.normalize_min_amplitude
+        gain = cfg.a * cfg.normalize_reference_amplitude if normalize else cfg.a
+        limit = cfg.coupling_limit
+        limited = limit > 0.0
+        omin, omax = cfg.omega_min, cfg.omega_max
         b = cfg.amplitude_bound
-        x[self.alpha] = np.minimum(np.maximum(x[self.alpha] + learn * cos_phi, -b), b)
-        x[self.beta] = np.minimum(np.maximum(x[self.beta] + learn * sin_phi, -b), b)
-
-        if zeta > 0.0:
-            r = x[self.residual]
-            x[self.residual] = r + self.residual_gain * (e * e - r)
-            count = int(x[self.i_count])
-            pushed = count % self.decimation == 0
-            if pushed:
-                self._push_sample(x, l, zeta)
-            x[self.i_count] = (count + 1) % self.decimation
+        nb = -b
+        learn_alpha0 = not cfg.alpha0_period_mean
+        rg = self.residual_gain
+        active = zeta > 0.0
+        cos, sin = math.cos, math.sin
+        advances = []
+        for i in range(N_CHANNELS):
+            phi = head[i]
+            omega = head[7 + i]
+            alpha0 = head[14 + i]
+            cos_phi = cos(phi)
+            sin_phi = sin(phi)
+            e = l[i] - alpha0 - head[21 + i] * cos_phi - head[28 + i] * sin_phi
+            if normalize:
+                amp = math.sqrt(2.0 * head[42 + i])
+                rate = gain * (e / (amp if amp >= amp_min else amp_min))
+            else:
+                rate = gain * e
+            if limited:  # np.clip(rate, -bound, bound)
+                bound = limit * omega
+                nbound = -bound
+                rate = rate if rate >= nbound else nbound
+                rate = rate if rate <= bound else bound
+            coupling = zdt * rate * sin_phi
+            learn = lrate * e
+            advance = omega * dt - coupling
+            advances.append(advance)
+            head[i] = (phi + advance) % TWO_PI  # np.mod
+            # the clips as np.clip defines them (min(max(a, lo), hi))
+            v = omega - coupling
+            v = v if v >= omin else omin
+            head[7 + i] = v if v <= omax else omax
+            if learn_alpha0:
+                head[14 + i] = alpha0 + learn
+            v = head[21 + i] + learn * cos_phi
+            v = v if v >= nb else nb
+            head[21 + i] = v if v <= b else b
+            v = head[28 + i] + learn * sin_phi
+            v = v if v >= nb else nb
+            head[28 + i] = v if v <= b else b
+            if active:
+                r = head[35 + i]
+                head[35 + i] = r + rg * (e * e - r)
+        if not active:
+            x[: self._head_size] = head
+            return
+        if cfg.period_readout == "phase":
+            x[self.theta] = [t + a for t, a in zip(x[self.theta].tolist(), advances)]
+        count = int(head[54])
+        pushed = count % self.decimation == 0
+        head[54] = (count + 1) % self.decimation
+        x[: self._head_size] = head
+        if pushed:
+            self._l[:] = l
+            self._push_sample(x, self._l, zeta)
             # with zeta = 0 the inputs of the selection (T_i, Var{l_i}, the residuals) are
             # frozen exactly (omega - 0 = omega), so the stored selection stays current;
             # Var{l_i}, hence the weights, changes only with a window sample
-            self._store_selection(x, variance_changed=pushed)
+            self._store_selection(x, variance_changed=True)
+        else:
+            self._store_selection_floats(x, head)
+
+    def _store_selection_floats(self, x: np.ndarray, head: list) -> None:
+        """:meth:`_store_selection` of ``x`` with the stored weights (``Var{l_i}``
+        unchanged), in floats; ``head`` is ``x[:_head_size]`` as a list."""
+        cfg = self.config
+        s = self.selection.start
+        weights = x[s + 2 : s + 2 + N_CHANNELS].tolist()
+        if cfg.period_readout != "omega" and head[56] != 0.0:  # i_filled
+            periods = x[self.readout].tolist()
+        else:
+            periods = [TWO_PI / omega for omega in head[7:14]]
+        score = [p * w for p, w in zip(periods, weights)]
+        if cfg.selector_guard:
+            ratio = cfg.guard_max_residual_ratio
+            fits = [r <= ratio * v and w >= 0.5
+                    for r, v, w in zip(head[35:42], head[42:49], weights)]  # fmt: skip
+            if any(fits):
+                score = [sc if f else -math.inf for sc, f in zip(score, fits)]
+        k = score.index(max(score))  # the first maximum, as argmax
+        x[s] = periods[k]
+        x[s + 1] = k
 
     def _push_sample(self, x: np.ndarray, l: np.ndarray, zeta: float) -> None:
         """Write ``l`` into the variance ring buffer and recompute ``Var{l_i}``."""
