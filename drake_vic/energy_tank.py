@@ -257,12 +257,14 @@ class TankQPCore:
         self._rho_p = float(c.rho_p)
         self._rho_q = float(c.rho_q)
         # Preallocated OSQP data: rows 0-5 the bounds of k (the wrench rows folded in),
-        # row 6 the tank row, rows 7 and 8 the position and orientation power rows.
-        self._l = np.empty(9)
-        self._u = np.empty(9)
-        self._Ax = np.ones(18)
-        self._q = np.empty(6)
-        self._Px = np.empty(6)
+        # row 6 the tank row, rows 7 and 8 the position and orientation power rows. The
+        # vectors are views of one buffer, so that a cycle fills them with one assignment.
+        self._osqp_data = np.ones(48)
+        self._q = self._osqp_data[0:6]
+        self._Ax = self._osqp_data[6:24]
+        self._l = self._osqp_data[24:33]
+        self._u = self._osqp_data[33:42]
+        self._Px = self._osqp_data[42:48]
         self._solver = None
         self._ext = None
         self._setup_solver()
@@ -305,22 +307,28 @@ class TankQPCore:
             max_iter=int(c.osqp_max_iter),
             adaptive_rho_interval=25,
         )
-        self._u[6:] = float(self._solver.constant("OSQP_INFTY"))
+        self._infinity = float(self._solver.constant("OSQP_INFTY"))
+        self._u[6:] = self._infinity
         # The compiled solver behind osqp.OSQP: its public update()/solve() wrap the same
         # calls with ~50 us of Python bookkeeping per cycle (constant look-ups, an info
         # namespace). Used when present; otherwise the public API.
         ext = getattr(self._solver, "_solver", None)
         names = ("update_data_vec", "update_data_mat", "solve", "info", "solution")
         self._ext = ext if all(hasattr(ext, n) for n in names) else None
+        if self._ext is not None:
+            # live views of the solver's info and solution (read after each solve)
+            self._ext_info = ext.info
+            self._ext_solution = ext.solution
 
     def _osqp_solve(self, q, Ax, l, u, Px):
         """Update the fixed-pattern problem and solve, warm-started; ``(status_val, z)``."""
         ext = self._ext
         if ext is not None:
-            ext.update_data_vec(q=q, l=l, u=u)
-            ext.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
+            # positional arguments: (q, l, u) and (P_x, P_i, A_x, A_i)
+            ext.update_data_vec(q, l, u)
+            ext.update_data_mat(Px, None, Ax, None)
             ext.solve()
-            return ext.info.status_val, ext.solution.x
+            return self._ext_info.status_val, self._ext_solution.x
         self._solver.update(q=q, Px=Px, Ax=Ax, l=l, u=u)
         result = self._solver.solve(raise_error=False)
         return result.info.status_val, result.x
@@ -358,7 +366,7 @@ class TankQPCore:
             s3, s4, s5 = sqrt(P3 * 0.01), sqrt(P4 * 0.01), sqrt(P5 * 0.01)
         lo0, lo1, lo2, lo3, lo4, lo5 = lower
         up0, up1, up2, up3, up4, up5 = upper
-        u_k = [up0 * s0, up1 * s1, up2 * s2, up3 * s3, up4 * s4, up5 * s5]
+        u0, u1, u2, u3, u4, u5 = up0 * s0, up1 * s1, up2 * s2, up3 * s3, up4 * s4, up5 * s5
         a0, a1, a2, a3, a4, a5 = a0 / s0, a1 / s1, a2 / s2, a3 / s3, a4 / s4, a5 / s5
         # Each tank row divided by its largest coefficient (the rows span many decades).
         # A zero row reads 0 >= -c with c >= 0: always true. The rows are tightened by a
@@ -366,7 +374,7 @@ class TankQPCore:
         # solution meets the true rows and the exact scaling after the solve (toward K_min,
         # which can leave the wrench bounds) is rarely needed; the power forgone is
         # margin * max|a_i / scale_i| (W), below 1e-4 W.
-        margin = self._row_margin * (1.0 + max(u_k))
+        margin = self._row_margin * (1.0 + max(u0, u1, u2, u3, u4, u5))
         s_p = max(abs(a0), abs(a1), abs(a2))
         s_q = max(abs(a3), abs(a4), abs(a5))
         s_t = max(s_p, s_q)
@@ -388,18 +396,19 @@ class TankQPCore:
         else:
             p3 = p4 = p5 = 0.0
             l_q = -1.0
-        # A in CSC order (see _setup_solver): column j is (bound j, tank row, power row).
-        Ax = self._Ax
-        Ax[:] = [1.0, t0, p0, 1.0, t1, p1, 1.0, t2, p2,
-                 1.0, t3, p3, 1.0, t4, p4, 1.0, t5, p5]
-        self._l[:] = [lo0 * s0, lo1 * s1, lo2 * s2, lo3 * s3, lo4 * s4, lo5 * s5,
-                      l_t, l_p, l_q]
-        self._u[:6] = u_k  # rows 6-8: OSQP_INFTY, set once
         q0, q1, q2, q3, q4, q5 = q
-        self._q[:] = [q0 / s0, q1 / s1, q2 / s2, q3 / s3, q4 / s4, q5 / s5]
-        self._Px[:] = [P0 / (s0 * s0), P1 / (s1 * s1), P2 / (s2 * s2),
-                       P3 / (s3 * s3), P4 / (s4 * s4), P5 / (s5 * s5)]
-        status, z = self._osqp_solve(self._q, Ax, self._l, self._u, self._Px)
+        inf = self._infinity
+        # One assignment of the buffer behind q, Ax, l, u, Px (views, see __init__).
+        self._osqp_data[:] = [
+            q0 / s0, q1 / s1, q2 / s2, q3 / s3, q4 / s4, q5 / s5,  # q
+            # Ax, A in CSC order (see _setup_solver): column j holds (k_j, tank, power)
+            1.0, t0, p0, 1.0, t1, p1, 1.0, t2, p2, 1.0, t3, p3, 1.0, t4, p4, 1.0, t5, p5,
+            lo0 * s0, lo1 * s1, lo2 * s2, lo3 * s3, lo4 * s4, lo5 * s5, l_t, l_p, l_q,  # l
+            u0, u1, u2, u3, u4, u5, inf, inf, inf,  # u
+            P0 / (s0 * s0), P1 / (s1 * s1), P2 / (s2 * s2),  # Px
+            P3 / (s3 * s3), P4 / (s4 * s4), P5 / (s5 * s5),
+        ]
+        status, z = self._osqp_solve(self._q, self._Ax, self._l, self._u, self._Px)
         if status != _OSQP_SOLVED:
             return None
         z0, z1, z2, z3, z4, z5 = z.tolist()
@@ -479,11 +488,11 @@ class TankQPCore:
             pose_measured[3:7] /= math.sqrt(nm)
 
         gamma = min(max(gamma, 0.0), 1.0)
-        g2 = gamma * gamma
+        gamma2 = gamma * gamma
         m0, m1, m2, m3, m4, m5 = K_min
         d0, d1, d2, d3, d4, d5 = self._dK_am_list
-        K_des = [m0 + g2 * d0, m1 + g2 * d1, m2 + g2 * d2,  # eq:Kdes
-                 m3 + g2 * d3, m4 + g2 * d4, m5 + g2 * d5]
+        kd0, kd1, kd2 = m0 + gamma2 * d0, m1 + gamma2 * d1, m2 + gamma2 * d2  # eq:Kdes
+        kd3, kd4, kd5 = m3 + gamma2 * d3, m4 + gamma2 * d4, m5 + gamma2 * d5
 
         # pose_error_tcp and twist_error_tcp, in scalars with one rotation matrix
         x, dx = tcp_errors(pose_desired, twist_desired, pose_measured, twist_measured)
@@ -521,12 +530,11 @@ class TankQPCore:
                 Qx0, Qx1, Qx2, Qx3, Qx4, Qx5 = Q0 * x0, Q1 * x1, Q2 * x2, Q3 * x3, Q4 * x4, Q5 * x5
                 r0, r1, r2, r3, r4, r5 = self._R_min_list
                 e0, e1, e2, e3, e4, e5 = self._dR_am_list
-                R0, R1, R2 = r0 + g2 * e0, r1 + g2 * e1, r2 + g2 * e2
-                R3, R4, R5 = r3 + g2 * e3, r4 + g2 * e4, r5 + g2 * e5
+                R0, R1, R2 = r0 + gamma2 * e0, r1 + gamma2 * e1, r2 + gamma2 * e2
+                R3, R4, R5 = r3 + gamma2 * e3, r4 + gamma2 * e4, r5 + gamma2 * e5
                 P_diag = (Qx0 * x0 + R0, Qx1 * x1 + R1, Qx2 * x2 + R2,
                           Qx3 * x3 + R3, Qx4 * x4 + R4, Qx5 * x5 + R5)
                 hd0, hd1, hd2, hd3, hd4, hd5 = self._h_des_list
-                kd0, kd1, kd2, kd3, kd4, kd5 = K_des
                 q = (Qx0 * (h0 - hd0) - R0 * kd0, Qx1 * (h1 - hd1) - R1 * kd1,
                      Qx2 * (h2 - hd2) - R2 * kd2, Qx3 * (h3 - hd3) - R3 * kd3,
                      Qx4 * (h4 - hd4) - R4 * kd4, Qx5 * (h5 - hd5) - R5 * kd5)
@@ -535,8 +543,15 @@ class TankQPCore:
                 status = 1.0
                 k = K_min if self._fallback_to_minimum else K_prev
             # clip to [lower, upper] (as np.minimum(np.maximum(k, lower), upper): NaN stays)
-            k = [v if v != v else (lo if v < lo else (hi if v > hi else v))
-                 for v, lo, hi in zip(k, lower, upper)]
+            k0, k1, k2, k3, k4, k5 = k
+            l0, l1, l2, l3, l4, l5 = lower
+            u0, u1, u2, u3, u4, u5 = upper
+            k = [l0 if k0 < l0 else (u0 if k0 > u0 else k0),
+                 l1 if k1 < l1 else (u1 if k1 > u1 else k1),
+                 l2 if k2 < l2 else (u2 if k2 > u2 else k2),
+                 l3 if k3 < l3 else (u3 if k3 > u3 else k3),
+                 l4 if k4 < l4 else (u4 if k4 > u4 else k4),
+                 l5 if k5 < l5 else (u5 if k5 > u5 else k5)]
             K = self._scale_to_tank(k, a, c_rows)
 
         # eq:tank_dynamics, booked with the D, x, dx of the QP.
@@ -544,7 +559,9 @@ class TankQPCore:
         Tdot = c_p + c_q + sum(((K0 - m0) * a0, (K1 - m1) * a1, (K2 - m2) * a2,
                                 (K3 - m3) * a3, (K4 - m4) * a4, (K5 - m5) * a5))
         T = max(T_prev + dt * Tdot, T_min)  # the floor only absorbs a last-ulp residue
-        return [T] + K + D + [Tdot, state[_FAILURES] + status, status] + K_des
+        return [T, K0, K1, K2, K3, K4, K5, D0, D1, D2, D3, D4, D5,  # layout: _T, _K, _D
+                Tdot, state[_FAILURES] + status, status,  # _TDOT, _FAILURES, _STATUS
+                kd0, kd1, kd2, kd3, kd4, kd5]  # _KDES
 
     def _stiffness_bounds(self, x, damping_wrench):
         """Bounds of ``k`` from ``[K_min, K_max]`` and the wrench rows, 6 floats each.
@@ -584,21 +601,31 @@ class TankQPCore:
 
         ``k`` and ``a`` are 6 floats; returns 6 floats.
         """
-        K_min = self._K_min_list
-        delta = [v - m for v, m in zip(k, K_min)]
-        b0, b1, b2, b3, b4, b5 = [d * ai for d, ai in zip(delta, a)]
-        b_p = b0 + b1 + b2
-        b_q = b3 + b4 + b5
+        m0, m1, m2, m3, m4, m5 = self._K_min_list
+        k0, k1, k2, k3, k4, k5 = k
+        d0, d1, d2, d3, d4, d5 = k0 - m0, k1 - m1, k2 - m2, k3 - m3, k4 - m4, k5 - m5
+        a0, a1, a2, a3, a4, a5 = a
+        b_p = d0 * a0 + d1 * a1 + d2 * a2
+        b_q = d3 * a3 + d4 * a4 + d5 * a5
         s = 1.0
-        for c_row, b_row in ((c_rows[0], b_p + b_q), (c_rows[1], b_p), (c_rows[2], b_q)):
-            if c_row + b_row < 0.0:  # violated at s = 1, so b_row < 0 (as c_row >= 0)
-                s = min(s, c_row / -b_row)
+        c_t, c_p, c_q = c_rows
+        # each row: violated at s = 1 means b_row < 0 (as c_row >= 0)
+        b_t = b_p + b_q
+        if c_t + b_t < 0.0:
+            s = min(s, c_t / -b_t)
+        if c_p + b_p < 0.0:
+            s = min(s, c_p / -b_p)
+        if c_q + b_q < 0.0:
+            s = min(s, c_q / -b_q)
         if s >= 1.0:
             return k
         s = max(0.0, s * (1.0 - _SCALE_MARGIN))
         # np.minimum(K_min + s delta, K_max) (NaN stays)
-        return [v if not v > hi else hi
-                for v, hi in zip([m + s * d for m, d in zip(K_min, delta)], self._K_max_list)]
+        h0, h1, h2, h3, h4, h5 = self._K_max_list
+        v0, v1, v2 = m0 + s * d0, m1 + s * d1, m2 + s * d2
+        v3, v4, v5 = m3 + s * d3, m4 + s * d4, m5 + s * d5
+        return [h0 if v0 > h0 else v0, h1 if v1 > h1 else v1, h2 if v2 > h2 else v2,
+                h3 if v3 > h3 else v3, h4 if v4 > h4 else v4, h5 if v5 > h5 else v5]
 
     def errors(self, pose_desired, twist_desired, pose_measured, twist_measured):
         """``(x_tilde, dx_tilde)`` in the TCP frame as a cycle computes them, shape (6,)."""
@@ -683,8 +710,8 @@ class TankQP(LeafSystem):
     def _update(self, context, discrete_state) -> None:
         """One control cycle of the core on the input ports."""
         # discrete_state holds the context's state on entry (Drake initialises it): read
-        # it and write the new state in place.
-        x = discrete_state.get_mutable_vector(self._state_index).get_mutable_value()
+        # it and write the new state in place. (The only group, so no index: cheaper.)
+        x = discrete_state.get_mutable_value()
         x[:] = self._core._step(
             x.tolist(),
             self._pose_desired_input.Eval(context),
