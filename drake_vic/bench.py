@@ -133,6 +133,12 @@ class UpdateTimers(contextlib.AbstractContextManager):
         self._patches.clear()
         return False
 
+    def stack_samples(self) -> np.ndarray:
+        """Seconds per cycle spent in the five updates together (sum over the systems)."""
+        n = min(len(v) for k, v in self.times.items() if k != "OSQP")
+        return np.sum([np.asarray(v[:n]) for k, v in self.times.items() if k != "OSQP"],
+                      axis=0)
+
     def stats_us(self) -> dict[str, dict[str, float]]:
         out = {}
         n = min(len(v) for k, v in self.times.items() if k != "OSQP")
@@ -204,10 +210,10 @@ def _closed_loop(scenario, duration):
     from drake_vic.run import run_scenario
 
     rss0 = _rss_mb()
-    t0 = time.perf_counter()
     result = run_scenario(scenario, duration=duration)
-    wall = time.perf_counter() - t0
-    return result, wall, _rss_mb() - rss0
+    # the simulation's wall time (AdvanceTo), as for the physics alone: not the diagram's
+    # build nor the metrics after the run
+    return result, result.wall_time, _rss_mb() - rss0
 
 
 def _physics_alone(scenario, duration: float) -> float:
@@ -216,15 +222,18 @@ def _physics_alone(scenario, duration: float) -> float:
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
+    from drake_vic.diagram import ZeroSource
     from drake_vic.station import MakeWipingStation, press_configuration
 
     builder = DiagramBuilder()
     station = builder.AddSystem(MakeWipingStation(scenario.station))
     q_press = press_configuration(scenario.station, depth=0.01)
-    for name, value in (("joint_position_command", q_press), ("operator_wrench", np.zeros(6)),
-                        ("board_displacement", np.zeros(3))):
-        src = builder.AddSystem(ConstantVectorSource(np.asarray(value, float)))
-        builder.Connect(src.get_output_port(), station.GetInputPort(name))
+    command = builder.AddSystem(ConstantVectorSource(np.asarray(q_press, float)))
+    builder.Connect(command.get_output_port(), station.GetInputPort("joint_position_command"))
+    # no operator and no disturbance: the zero sources of the closed loop's diagram
+    for name, size in (("operator_wrench", 6), ("board_displacement", 3)):
+        zero = builder.AddSystem(ZeroSource(size))
+        builder.Connect(zero.get_output_port(), station.GetInputPort(name))
     diagram = builder.Build()
     sim = Simulator(diagram)
     sim.set_target_realtime_rate(0.0)
@@ -248,12 +257,22 @@ def run_benchmark(quick: bool = False, progress=print) -> dict:
     rtf_loop = duration / wall
     progress(f"physics alone, {duration:g} s ...")
     rtf_physics = _physics_alone(scenario, duration)
+    steps = round(duration / scenario.station.time_step)
+    stats = timers.stats_us()
+    step_us = {"closed_loop": 1e6 * duration / rtf_loop / steps,
+               "physics_alone": 1e6 * duration / rtf_physics / steps,
+               "five_updates_mean": float(np.mean(1e6 * np.asarray(timers.stack_samples())))}
+    # what is neither the plant nor the five updates: the station's Python measurement
+    # systems, the operator, the systems' output callbacks, the logger, the framework
+    step_us["rest"] = (step_us["closed_loop"] - step_us["physics_alone"]
+                       - step_us["five_updates_mean"])
     figures = {
         "scenario": "bench (edge line: 2 s still, 3 s approach, 4 x 4 s taught, then alone)",
         "simulated_s": duration,
         "real_time_factor": {"closed_loop": rtf_loop, "physics_alone": rtf_physics,
                              "ratio": rtf_loop / rtf_physics},
-        "update_us": timers.stats_us(),
+        "step_us": step_us,
+        "update_us": stats,
         "update_split_us": timers.own_stats_us(),
         "run_complete": result.complete,
     }
@@ -319,6 +338,13 @@ def format_table(f: dict) -> str:
             line += f" {inputs['median']:8.1f}" if inputs else f" {'':8s}"
             line += f" {split[key]['own']['median']:8.1f}"
         lines.append(line)
+    st = f.get("step_us")
+    if st:
+        lines.append(f"{'per 2 ms step [us] (means)':<28s} closed loop {st['closed_loop']:.0f} = "
+                     f"physics alone {st['physics_alone']:.0f} + five updates "
+                     f"{st['five_updates_mean']:.0f} + the rest {st['rest']:.0f}")
+        lines.append(f"{'':<28s} (the rest: station measurements, operator, output "
+                     "callbacks, logger, framework)")
     lines.append(f"{'duration sweep':<28s} {'sim s':>8s} {'wall s':>8s} {'RSS +MB':>8s}")
     for row in f["duration_sweep"]:
         lines.append(f"  {'':<26s} {row['simulated_s']:8.1f} {row['wall_s']:8.2f} "

@@ -14,7 +14,7 @@ def test_bench_quick(tmp_path):
     assert r.returncode == 0, r.stderr
     for label in ["real-time factor", "PeriodicDMP", "AFO", "AutonomyRegulator", "TankQP",
                   "FDCC", "all five systems", "OSQP update+solve", "duration sweep",
-                  "DMP kernels", "peak resident memory"]:
+                  "DMP kernels", "peak resident memory", "per 2 ms step"]:
         assert label in r.stdout, label
     f = json.loads(out.read_text())
     assert set(f["real_time_factor"]) == {"closed_loop", "physics_alone", "ratio"}
@@ -25,5 +25,9 @@ def test_bench_quick(tmp_path):
     assert abs(f["update_us"]["FDCC"]["count"] - f["simulated_s"] / 0.002) <= 2
     assert [row["simulated_s"] for row in f["duration_sweep"]] == [1.0, 2.0, 4.0]
     assert [row["num_kernels"] for row in f["kernel_sweep"]] == [25, 50, 100]
+    st = f["step_us"]
+    assert set(st) == {"closed_loop", "physics_alone", "five_updates_mean", "rest"}
+    # the five updates run inside the closed-loop step: a part of its time
+    assert 0 < st["five_updates_mean"] < st["closed_loop"]
     assert f["peak_rss_mb"] > 0
     assert f["machine"]["versions"]["drake"]
