@@ -105,6 +105,12 @@ class AutonomyConfig:
         require_finite("initial_xi", self.initial_xi)
 
 
+def _normalized_pose(pose: np.ndarray, norm: float) -> np.ndarray:
+    """``pose`` with its quaternion divided by ``norm``, a new array of shape (7,)."""
+    px, py, pz, qw, qx, qy, qz = pose.tolist()
+    return np.array((px, py, pz, qw / norm, qx / norm, qy / norm, qz / norm))
+
+
 def motion_sigmoid(speed_squared: float, steepness: float, threshold: float) -> float:
     """``S_m(x) = 1 / (1 + exp(-a_m (x - x_0)))``, the sigmoid of ``eq:autonomyrate``."""
     z = -steepness * (speed_squared - threshold)
@@ -124,8 +130,14 @@ class AutonomyCore:
         self.config = config
         self.time_step = float(time_step)
         self.xi_gain = 1.0 - math.exp(-time_step / config.tau_xi)  # exact eq:lowpass
+        # The configuration is read here, once (a cycle then works on plain floats).
         self._L_list = [float(v) for v in config.L]
         self._G_list = [float(v) for v in config.G]
+        self._rate_constants = (
+            float(config.nu1), float(config.nu2), float(config.xi_min),
+            bool(config.motion_gate_rise_only), float(config.motion_sigmoid_steepness),
+            float(config.motion_sigmoid_threshold), float(config.gamma_r_min),
+            float(config.k_r))
 
     def initial_state(self) -> np.ndarray:
         """``(gamma(0), xi(0))``."""
@@ -133,14 +145,15 @@ class AutonomyCore:
 
     def rate(self, gamma: float, xi: float, error_sq: float, speed_sq: float) -> float:
         """``gamma_r`` of ``eq:autonomyrate`` from ``||x_tilde||_L^2`` and ``||xdot||_G^2``."""
-        c = self.config
-        bracket = 1.0 - c.nu1 * error_sq - c.nu2 * max(0.0, xi - c.xi_min)
-        if c.motion_gate_rise_only and bracket < 0.0:
+        nu1, nu2, xi_min, rise_only, steepness, threshold, gamma_r_min, k_r = (
+            self._rate_constants)
+        bracket = 1.0 - nu1 * error_sq - nu2 * max(0.0, xi - xi_min)
+        if rise_only and bracket < 0.0:
             # option: a person holding the robot still must still take autonomy away
             s = 1.0
         else:
-            s = motion_sigmoid(speed_sq, c.motion_sigmoid_steepness, c.motion_sigmoid_threshold)
-        return s * (c.gamma_r_min + c.k_r * gamma) * bracket
+            s = motion_sigmoid(speed_sq, steepness, threshold)
+        return s * (gamma_r_min + k_r * gamma) * bracket
 
     def weighted_norms(
         self, pose_measured: np.ndarray, pose_desired: np.ndarray, twist_measured: np.ndarray
@@ -152,24 +165,26 @@ class AutonomyCore:
         scalars) with a zero desired twist, whose ``d(x_tilde)/dt`` is ``-(R^T v, R^T w / 2)``.
         The quaternions are normalised here; ``None`` is returned for a zero quaternion.
         """
-        n = math.sqrt(float(pose_measured[3:7] @ pose_measured[3:7]))
-        nd = math.sqrt(float(pose_desired[3:7] @ pose_desired[3:7]))
+        # (the quaternion norms with numpy's dot, whose rounding the results depend on)
+        q = pose_measured[3:7]
+        n = math.sqrt(q.dot(q))
+        q = pose_desired[3:7]
+        nd = math.sqrt(q.dot(q))
         if not (n > 1e-9 and nd > 1e-9):
             return None
-        pose = pose_measured.astype(float, copy=True)
-        pose[3:7] /= n
-        desired = pose_desired.astype(float, copy=True)
-        desired[3:7] /= nd
+        # (a unit norm, the usual case, leaves the quaternion as it is: no copy)
+        pose = pose_measured if n == 1.0 else _normalized_pose(pose_measured, n)
+        desired = pose_desired if nd == 1.0 else _normalized_pose(pose_desired, nd)
         x_tilde, dx_tilde = tcp_errors(desired, _ZERO_TWIST, pose, twist_measured)
-        e = x_tilde.tolist()
-        v = dx_tilde.tolist()
-        L = self._L_list
-        G = self._G_list
-        error_sq = (L[0] * e[0] * e[0] + L[1] * e[1] * e[1] + L[2] * e[2] * e[2]
-                    + L[3] * e[3] * e[3] + L[4] * e[4] * e[4] + L[5] * e[5] * e[5])
+        e0, e1, e2, e3, e4, e5 = x_tilde.tolist()
+        v0, v1, v2, v3, v4, v5 = dx_tilde.tolist()
+        L0, L1, L2, L3, L4, L5 = self._L_list
+        G0, G1, G2, G3, G4, G5 = self._G_list
+        error_sq = (L0 * e0 * e0 + L1 * e1 * e1 + L2 * e2 * e2
+                    + L3 * e3 * e3 + L4 * e4 * e4 + L5 * e5 * e5)
         # the rotational part of dx_tilde is half the angular velocity: 4x its square
-        speed_sq = (G[0] * v[0] * v[0] + G[1] * v[1] * v[1] + G[2] * v[2] * v[2]
-                    + 4.0 * (G[3] * v[3] * v[3] + G[4] * v[4] * v[4] + G[5] * v[5] * v[5]))
+        speed_sq = (G0 * v0 * v0 + G1 * v1 * v1 + G2 * v2 * v2
+                    + 4.0 * (G3 * v3 * v3 + G4 * v4 * v4 + G5 * v5 * v5))
         return error_sq, speed_sq
 
     def update(
@@ -189,8 +204,7 @@ class AutonomyCore:
         if not (math.isfinite(error_sq) and math.isfinite(speed_sq)
                 and math.isfinite(tank_power)):
             return  # hold: a non-finite input (it reaches the sums or the power)
-        gamma = float(x[0])
-        xi = float(x[1])
+        gamma, xi = x.tolist()
         gamma_next = gamma + self.time_step * self.rate(gamma, xi, error_sq, speed_sq)
         # the saturations at 0 and 1 (the cases of dgamma/dt)
         x[0] = min(max(gamma_next, 0.0), 1.0)
@@ -262,13 +276,14 @@ class AutonomyRegulator(LeafSystem):
 
     def _update(self, context, discrete_state):
         """Advance gamma and xi by one period."""
-        x = discrete_state.get_mutable_vector(self._state_index).get_mutable_value()
+        # the only state group, so no index (cheaper); Drake initialises it to the state
+        x = discrete_state.get_mutable_value()
         self._core.update(
             x,
             self._pose_measured_input.Eval(context),
             self._pose_desired_input.Eval(context),
             self._twist_input.Eval(context),
-            self._tank_power_input.Eval(context)[0],
+            self._tank_power_input.Eval(context).tolist()[0],
         )
 
     def _calc_autonomy(self, context, output):
