@@ -911,6 +911,7 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     from pydrake.systems.controllers import InverseDynamics
     from pydrake.systems.primitives import (
         ConstantVectorSource,
+        Demultiplexer,
         MatrixGain,
         Multiplexer,
         StateInterpolatorWithDiscreteDerivative,
@@ -1029,6 +1030,9 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     measurements = builder.AddNamedSystem("arm_measurements",
                                           systems["ArmMeasurements"](quat_reference_B))
     builder.Connect(plant.get_state_output_port(arm), measurements.get_input_port())
+    # the joints themselves split in C++ (no Python callback per step)
+    joints = builder.AddNamedSystem("arm_joints", Demultiplexer([6, 6]))
+    builder.Connect(plant.get_state_output_port(arm), joints.get_input_port())
 
     weld = plant.GetJointByName("ft_sensor_weld", tool)
     if weld.child_body().index() != tool_body.index():
@@ -1076,8 +1080,8 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
         "board_displacement": board_reference.get_input_port(),
     }
     outputs = {
-        "joint_position_measured": measurements.GetOutputPort("joint_position_measured"),
-        "joint_velocity_measured": measurements.GetOutputPort("joint_velocity_measured"),
+        "joint_position_measured": joints.get_output_port(0),
+        "joint_velocity_measured": joints.get_output_port(1),
         "pose_measured": measurements.GetOutputPort("pose_measured"),
         "twist_measured": measurements.GetOutputPort("twist_measured"),
         "wrench_measured": ft.get_output_port(),
