@@ -98,6 +98,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -411,8 +412,13 @@ class WrenchConditioner:
         alpha = self.alpha
         f = [fi + alpha * ((wi - bi) - fi) for fi, bi, wi in zip(filtered, bias, w)]
         a, b, c, d, e, g = f
-        gf = _deadband_norm(math.sqrt(a * a + b * b + c * c), self.d_force)
-        gt = _deadband_norm(math.sqrt(d * d + e * e + g * g), self.d_torque)
+        # _deadband_norm of |f| and |tau|, inlined
+        r = math.sqrt(a * a + b * b + c * c)
+        db = self.d_force
+        gf = 0.0 if r <= db else 1.0 - (db * db) / (r * r)
+        r = math.sqrt(d * d + e * e + g * g)
+        db = self.d_torque
+        gt = 0.0 if r <= db else 1.0 - (db * db) / (r * r)
         return f, [a * gf, b * gf, c * gf, d * gt, e * gt, g * gt]
 
 
@@ -576,6 +582,7 @@ I_SFAULTS = I_SFAULT + 1  # number of cycles with a sensor fault
 STATE_SIZE = I_SFAULTS + 1
 assert Q_V.stop == V_V.start and V_V.stop == Q_CMD.start
 assert W_CMD.stop == W_COND.start and W_COND.stop == W_FILT.start
+_pack_state = struct.Struct(f"={STATE_SIZE}d").pack_into  # a state list into a float64 buffer
 
 
 class FDCCCore:
@@ -722,10 +729,14 @@ class FDCCCore:
         r = math.sqrt(qn)  # unit quaternion of the desired pose
         pd = [pl[0], pl[1], pl[2], pl[3] / r, pl[4] / r, pl[5] / r, pl[6] / r]
         e, de = _tcp_errors_lists(pd, p_BT, R_BT, td, twist)
-        w_imp = [
-            min(max(max(k, 0.0) * ei + max(d, 0.0) * di, lo), hi)  # safety clip
-            for k, ei, d, di, lo, hi in zip(kl, e, dl, de, self._w_min_l, self._w_max_l)
-        ]
+        # w_imp = min(max(max(K, 0) x~ + max(D, 0) dx~, w_min), w_max) (the safety clip),
+        # with the builtins written out: max(a, b) is (b if b > a else a), min(a, b) is
+        # (b if b < a else a), also for NaN and signed zeros
+        w_imp = []
+        for k, ei, d, di, lo, hi in zip(kl, e, dl, de, self._w_min_l, self._w_max_l):
+            w = (0.0 if 0.0 > k else k) * ei + (0.0 if 0.0 > d else d) * di
+            w = lo if lo > w else w
+            w_imp.append(hi if hi < w else w)
 
         cond = self.conditioner
         if st[I_NTARE] < cond.tare_samples:
@@ -751,7 +762,12 @@ class FDCCCore:
             scale = self._scale
             f_T = [a * scale for a in f_T]
         st[W_NET] = f_T
-        f_B = np.array(_wrench_to_base_rows(R_BT, f_T))  # (R_BT f, R_BT tau)
+        # (R_BT f, R_BT tau): _wrench_to_base in floats
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R_BT
+        fx, fy, fz, tx, ty, tz = f_T
+        f_B = np.array((r00 * fx + r01 * fy + r02 * fz, r10 * fx + r11 * fy + r12 * fz,
+                        r20 * fx + r21 * fy + r22 * fz, r00 * tx + r01 * ty + r02 * tz,
+                        r10 * tx + r11 * ty + r12 * tz, r20 * tx + r21 * ty + r22 * tz))
 
         # Virtual forward dynamics, semi-implicit Euler over the sub-steps.
         q = st[Q_V]
@@ -764,30 +780,35 @@ class FDCCCore:
             J = arm.jacobian()
             qdd = _solve(arm.mass_matrix(), J.T @ f_B).tolist()  # q_ddot = H_v^-1 J^T f_net
             for i in range(6):
-                vi = min(max(damp * (v[i] + h_sub * qdd[i]), -vmax[i]), vmax[i])
+                # v = min(max(damp (v + h q_ddot), -v_max), v_max) (builtins written out)
+                vi = damp * (v[i] + h_sub * qdd[i])
+                vm = vmax[i]
+                vi = -vm if -vm > vi else vi
+                vi = vm if vm < vi else vi
                 qi = q[i] + h_sub * vi
                 # Position limits (FZI applyJointLimits): stop the joint at its limit.
                 if qi < lower[i]:
                     qi = lower[i]
-                    vi = max(vi, 0.0)
+                    vi = 0.0 if 0.0 > vi else vi  # max(vi, 0.0)
                 elif qi > upper[i]:
                     qi = upper[i]
-                    vi = min(vi, 0.0)
+                    vi = 0.0 if 0.0 < vi else vi  # min(vi, 0.0)
                 q[i] = qi
                 v[i] = vi
 
         # The virtual arm may not run away from the measured one (wind-up guard).
+        # The virtual arm may not run away from the measured one (wind-up guard); then the
+        # command step per cycle is bounded, and the virtual arm follows the bounded command.
         track = self._track
-        for i in range(6):
-            lead = q[i] - qm[i]
-            if abs(lead) > track:
-                q[i] = qm[i] + (track if lead > 0.0 else -track)
-                v[i] = 0.0
-        # Bounded command step per cycle; the virtual arm follows the bounded command.
         step = self._step
         big = False
         for i in range(6):
-            dq = q[i] - q_prev[i]
+            qi = q[i]
+            lead = qi - qm[i]
+            if abs(lead) > track:
+                qi = q[i] = qm[i] + (track if lead > 0.0 else -track)
+                v[i] = 0.0
+            dq = qi - q_prev[i]
             if abs(dq) > step:
                 big = True
                 q[i] = q_prev[i] + (step if dq > 0.0 else -step)
@@ -920,7 +941,9 @@ class FDCC(LeafSystem):
             self._q_meas.Eval(context),
             self._v_meas.Eval(context),
         )
-        discrete_state.get_mutable_vector(self._state).get_mutable_value()[:] = st
+        # struct packs the 82 floats into the vector's buffer at half the cost of
+        # ndarray.__setitem__ from a list (the same doubles)
+        _pack_state(discrete_state.get_mutable_vector(self._state).get_mutable_value(), 0, *st)
 
 
 # --------------------------------------------------------------------------------------
