@@ -351,7 +351,9 @@ class TankQPCore:
         # percentile iteration count 1.5-4x against the Hessian scaling alone (when the
         # tank row binds, a free axis with a small row coefficient needs a large multiplier).
         b0, b1, b2, b3, b4, b5 = abs(a0), abs(a1), abs(a2), abs(a3), abs(a4), abs(a5)
-        a_top = max(b0, b1, b2, b3, b4, b5)
+        a_top = b0 + b1 + b2 + b3 + b4 + b5  # NaN iff one is: then NaN, as np.max
+        if a_top == a_top:
+            a_top = max(b0, b1, b2, b3, b4, b5)
         if a_top > 0.0:
             b0, b1, b2 = b0 / a_top, b1 / a_top, b2 / a_top
             b3, b4, b5 = b3 / a_top, b4 / a_top, b5 / a_top
@@ -374,7 +376,10 @@ class TankQPCore:
         # solution meets the true rows and the exact scaling after the solve (toward K_min,
         # which can leave the wrench bounds) is rarely needed; the power forgone is
         # margin * max|a_i / scale_i| (W), below 1e-4 W.
-        margin = self._row_margin * (1.0 + max(u0, u1, u2, u3, u4, u5))
+        u_top = u0 + u1 + u2 + u3 + u4 + u5  # (all >= 0) NaN iff one is, as np.max
+        if u_top == u_top:
+            u_top = max(u0, u1, u2, u3, u4, u5)
+        margin = self._row_margin * (1.0 + u_top)
         s_p = max(abs(a0), abs(a1), abs(a2))
         s_q = max(abs(a3), abs(a4), abs(a5))
         s_t = max(s_p, s_q)
@@ -542,16 +547,20 @@ class TankQPCore:
             if k is None:
                 status = 1.0
                 k = K_min if self._fallback_to_minimum else K_prev
-            # clip to [lower, upper] (as np.minimum(np.maximum(k, lower), upper): NaN stays)
+            # clip to [lower, upper], exactly np.minimum(np.maximum(k, lower), upper)
+            # (NaN-propagating: m = max(k, lo), then min(m, hi))
             k0, k1, k2, k3, k4, k5 = k
             l0, l1, l2, l3, l4, l5 = lower
+            k0 = k0 if k0 >= l0 or k0 != k0 else l0
+            k1 = k1 if k1 >= l1 or k1 != k1 else l1
+            k2 = k2 if k2 >= l2 or k2 != k2 else l2
+            k3 = k3 if k3 >= l3 or k3 != k3 else l3
+            k4 = k4 if k4 >= l4 or k4 != k4 else l4
+            k5 = k5 if k5 >= l5 or k5 != k5 else l5
             u0, u1, u2, u3, u4, u5 = upper
-            k = [l0 if k0 < l0 else (u0 if k0 > u0 else k0),
-                 l1 if k1 < l1 else (u1 if k1 > u1 else k1),
-                 l2 if k2 < l2 else (u2 if k2 > u2 else k2),
-                 l3 if k3 < l3 else (u3 if k3 > u3 else k3),
-                 l4 if k4 < l4 else (u4 if k4 > u4 else k4),
-                 l5 if k5 < l5 else (u5 if k5 > u5 else k5)]
+            k = [k0 if k0 <= u0 or k0 != k0 else u0, k1 if k1 <= u1 or k1 != k1 else u1,
+                 k2 if k2 <= u2 or k2 != k2 else u2, k3 if k3 <= u3 or k3 != k3 else u3,
+                 k4 if k4 <= u4 or k4 != k4 else u4, k5 if k5 <= u5 or k5 != k5 else u5]
             K = self._scale_to_tank(k, a, c_rows)
 
         # eq:tank_dynamics, booked with the D, x, dx of the QP.
