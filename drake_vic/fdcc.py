@@ -471,6 +471,9 @@ class VirtualArm:
         self._p_tool0_tcp_col = self._p_tool0_tcp.reshape(3, 1)
         self._p_tool0_tcp_l = self._p_tool0_tcp.tolist()
         self._R_tool0_tcp_l = self._R_tool0_tcp.tolist()
+        self._tcp_on_flange_z = bool(
+            np.array_equal(self._R_tool0_tcp, np.eye(3)) and self._p_tool0_tcp_l[0] == 0.0
+            and self._p_tool0_tcp_l[1] == 0.0)
 
         # FZI buildGenericModel: moving links link_mass with ip_min, fixed segments
         # massless, the last (tool0) a generic end mass (here centred at the TCP).
@@ -508,14 +511,25 @@ class VirtualArm:
         p, R = self._tcp_pose_lists()
         return np.array(p), np.array(R)
 
-    def _tcp_pose_lists(self) -> tuple[list, list]:
-        """:meth:`tcp_pose` as lists: ``p_BT`` (3 floats), ``R_BT`` (3 rows of 3 floats)."""
+    def _tcp_pose_lists(self, finite: bool = False) -> tuple[list, list]:
+        """:meth:`tcp_pose` as lists: ``p_BT`` (3 floats), ``R_BT`` (3 rows of 3 floats).
+
+        ``finite``: the positions set are finite (a shortcut below relies on it).
+        """
         X = self._relative_transform(self.context, self._base, self._tool0)
         # One conversion instead of rotation().matrix(), translation(); then
         # p_BT = p_B0 + R_B0 p_0T and R_BT = R_B0 R_0T in floats (equal to the matrix
         # products to rounding; numpy's on 3-vectors cost more than the kinematics).
         (a0, a1, a2, px), (b0, b1, b2, py), (c0, c1, c2, pz) = X.GetAsMatrix34().tolist()
         tx, ty, tz = self._p_tool0_tcp_l
+        if finite and self._tcp_on_flange_z:
+            # R_0T = I and p_0T = (0, 0, tz) (the station's TCP): the products below then
+            # add signed zeros (finite entries times 0) to one term, which leaves it
+            # unchanged unless that term is itself zero; so when no term is zero they are
+            # R_B0 and p_B0 + tz z_B0 exactly (bitwise), at a third of the cost.
+            ta, tb, tc = a2 * tz, b2 * tz, c2 * tz
+            if a0 and a1 and a2 and b0 and b1 and b2 and c0 and c1 and c2 and ta and tb and tc:
+                return [px + ta, py + tb, pz + tc], [[a0, a1, a2], [b0, b1, b2], [c0, c1, c2]]
         (s00, s01, s02), (s10, s11, s12), (s20, s21, s22) = self._R_tool0_tcp_l
         return ([px + (a0 * tx + a1 * ty + a2 * tz), py + (b0 * tx + b1 * ty + b2 * tz),
                  pz + (c0 * tx + c1 * ty + c2 * tz)],
@@ -724,7 +738,7 @@ class FDCCCore:
         arm = self.arm
         ctx = arm.context
         arm._set_positions(ctx, q_measured)
-        p_BT, R_BT = arm._tcp_pose_lists()
+        p_BT, R_BT = arm._tcp_pose_lists(finite=True)  # q_measured is finite here
         twist = (arm.jacobian() @ v_measured).tolist()
         r = math.sqrt(qn)  # unit quaternion of the desired pose
         pd = [pl[0], pl[1], pl[2], pl[3] / r, pl[4] / r, pl[5] / r, pl[6] / r]
@@ -928,9 +942,13 @@ class FDCC(LeafSystem):
         discrete_state.set_value(self._state, x)
 
     def _update(self, context, discrete_state):
-        """One FDCC control cycle (:meth:`FDCCCore.step`), on the state as a list of floats
-        written straight into ``discrete_state``."""
-        st = context.get_discrete_state(self._state).value().tolist()
+        """One FDCC control cycle (:meth:`FDCCCore.step`) on the state as a list of floats.
+
+        ``discrete_state`` holds the current state on entry (Drake initialises the update's
+        output with it): read from it and packed back into it, one view for both.
+        """
+        x = discrete_state.get_mutable_vector(self._state).get_mutable_value()
+        st = x.tolist()
         self.core._step_lists(
             st,
             self._pose_desired.Eval(context),
@@ -941,9 +959,9 @@ class FDCC(LeafSystem):
             self._q_meas.Eval(context),
             self._v_meas.Eval(context),
         )
-        # struct packs the 82 floats into the vector's buffer at half the cost of
+        # struct packs the floats into the vector's buffer at half the cost of
         # ndarray.__setitem__ from a list (the same doubles)
-        _pack_state(discrete_state.get_mutable_vector(self._state).get_mutable_value(), 0, *st)
+        _pack_state(x, 0, *st)
 
 
 # --------------------------------------------------------------------------------------

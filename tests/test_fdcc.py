@@ -782,3 +782,20 @@ def test_k_min_still_with_noise_and_bias_30s():
     drift = np.linalg.norm(p - h.start_pose[:3], axis=1)
     assert drift.max() < 0.01
     assert_commands_safe(h.log("q_cmd")[1])
+
+
+def test_tcp_pose_shortcut_is_bitwise_the_general_products(arm):
+    # FDCCCore's per-cycle TCP pose skips the products with R_0T = I and p_0T = (0, 0, tz)
+    # when no term is zero (finite joints); it must be the general form bit for bit,
+    # signed zeros included, also at configurations with exact zeros (q = 0)
+    rng = np.random.default_rng(7)
+    qs = [np.zeros(6), Q_START, np.array([0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0])]
+    qs += [rng.uniform(-7.0, 7.0, 6) for _ in range(2000)]
+    qs += [np.round(rng.uniform(-4, 4, 6)) * (np.pi / 2) for _ in range(200)]
+    assert arm._tcp_on_flange_z
+    for q in qs:
+        arm.set_positions(q)
+        p0, R0 = arm._tcp_pose_lists()
+        p1, R1 = arm._tcp_pose_lists(finite=True)
+        assert np.array(p0).tobytes() == np.array(p1).tobytes()
+        assert np.array(R0).tobytes() == np.array(R1).tobytes()
