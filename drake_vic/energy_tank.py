@@ -69,6 +69,7 @@ fallback was used (QP infeasible, OSQP status other than solved, non-finite inpu
 
 import dataclasses
 import math
+import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -206,6 +207,9 @@ STATE_SIZE = 22
 # so that float rounding in the booking cannot push a row below its bound.
 _SCALE_MARGIN = 1e-9
 _OSQP_SOLVED = 1
+# Writes a state (a sequence of STATE_SIZE floats) into a float64 buffer, bit for bit:
+# _pack_state(buffer, 0, *values), cheaper than a numpy slice assignment.
+_pack_state = struct.Struct(f"{STATE_SIZE}d").pack_into
 
 
 class TankQPCore:
@@ -260,6 +264,7 @@ class TankQPCore:
         # row 6 the tank row, rows 7 and 8 the position and orientation power rows. The
         # vectors are views of one buffer, so that a cycle fills them with one assignment.
         self._osqp_data = np.ones(48)
+        self._pack_osqp_data = struct.Struct("48d").pack_into  # (buffer, 0, *values)
         self._q = self._osqp_data[0:6]
         self._Ax = self._osqp_data[6:24]
         self._l = self._osqp_data[24:33]
@@ -403,8 +408,9 @@ class TankQPCore:
             l_q = -1.0
         q0, q1, q2, q3, q4, q5 = q
         inf = self._infinity
-        # One assignment of the buffer behind q, Ax, l, u, Px (views, see __init__).
-        self._osqp_data[:] = [
+        # One write of the buffer behind q, Ax, l, u, Px (views, see __init__).
+        self._pack_osqp_data(
+            self._osqp_data, 0,
             q0 / s0, q1 / s1, q2 / s2, q3 / s3, q4 / s4, q5 / s5,  # q
             # Ax, A in CSC order (see _setup_solver): column j holds (k_j, tank, power)
             1.0, t0, p0, 1.0, t1, p1, 1.0, t2, p2, 1.0, t3, p3, 1.0, t4, p4, 1.0, t5, p5,
@@ -412,7 +418,7 @@ class TankQPCore:
             u0, u1, u2, u3, u4, u5, inf, inf, inf,  # u
             P0 / (s0 * s0), P1 / (s1 * s1), P2 / (s2 * s2),  # Px
             P3 / (s3 * s3), P4 / (s4 * s4), P5 / (s5 * s5),
-        ]
+        )
         status, z = self._osqp_solve(self._q, self._Ax, self._l, self._u, self._Px)
         if status != _OSQP_SOLVED:
             return None
@@ -721,14 +727,14 @@ class TankQP(LeafSystem):
         # discrete_state holds the context's state on entry (Drake initialises it): read
         # it and write the new state in place. (The only group, so no index: cheaper.)
         x = discrete_state.get_mutable_value()
-        x[:] = self._core._step(
+        _pack_state(x, 0, *self._core._step(
             x.tolist(),
             self._pose_desired_input.Eval(context),
             self._twist_desired_input.Eval(context),
             self._pose_measured_input.Eval(context),
             self._twist_measured_input.Eval(context),
             self._autonomy_input.Eval(context).tolist()[0],
-        )
+        ))
 
     def _state(self, context) -> np.ndarray:
         return context.get_discrete_state(self._state_index).get_value()
