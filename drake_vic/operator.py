@@ -16,7 +16,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_vic.config_util import ConfigError, require_nonnegative, require_positive
 
@@ -313,10 +314,21 @@ class SimulatedOperator(LeafSystem):
         self._grasp_state = self.DeclareDiscreteState(12 * n + n)
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=time_step, offset_sec=0.0, update=self._update)
+        # the TCP quaternion of each untilted segment's (constant) target rotation
+        self._tcp_fixed = [_matrix_to_quat(c.R_fixed) for c in self._paths]
+        # grasp weight and the hand's targets computed once per step (a cache entry of
+        # time and the grasp poses; no inputs, so grasping and hand_target need none)
+        self._hand = self.DeclareCacheEntry(
+            "hand [grasp weight 1, TCP target 7, handle target 7], world",
+            ValueProducer(allocate=AbstractValue.Make(np.zeros(15)).Clone,
+                          calc=self._calc_hand),
+            prerequisites_of_calc={self.time_ticket(), self.xd_ticket()})
+        ticket = {self._hand.ticket()}
         self.DeclareVectorOutputPort("operator_wrench", 6, self._calc_wrench)
-        self.DeclareVectorOutputPort("grasping", 1, self._calc_grasping,
-                                     prerequisites_of_calc={self.time_ticket()})
-        self.DeclareVectorOutputPort("hand_target", 7, self._calc_target)
+        self.DeclareVectorOutputPort("grasping", 1, self._copy(0, 1),
+                                     prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("hand_target", 7, self._copy(1, 8),
+                                     prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("segment", 1, self._calc_segment,
                                      prerequisites_of_calc={self.time_ticket()})
 
@@ -381,24 +393,53 @@ class SimulatedOperator(LeafSystem):
                 x[12 * i + 3: 12 * i + 12] = X_WT[:3, :3].ravel()
                 x[12 * n + i] = 1.0
 
-    def _calc_wrench(self, context, output):
+    def _copy(self, start: int, stop: int):
+        entry = self._hand
+
+        def calc(context, output):
+            output.SetFromVector(entry.Eval(context)[start:stop])
+
+        return calc
+
+    def _calc_hand(self, context, value):
+        """Grasp weight, TCP target of the hand and its handle target (world)."""
+        out = value.get_mutable_value()
         t = context.get_time()
         i = self._active(t)
-        w = self._weight(i, t)
+        if i < 0:
+            out[0] = 0.0
+            out[1:15] = np.nan
+            return
+        seg = self._segments[i]
+        if t >= seg.path_start_time and self._paths[i].shape != "tilt":
+            # on an untilted path: constant rotations
+            p_WT, _ = _hand_path_pose_fast(self._paths[i], t - seg.path_start_time)
+            q_WT = self._tcp_fixed[i]
+            offset, q_WHt = self._handle_fixed[i]
+            p_WHt = p_WT + offset
+        else:
+            p_WT, R_WT = self._target_tcp(context, i, t)
+            q_WT = _matrix_to_quat(R_WT)
+            p_WHt = p_WT + R_WT @ self._p_TH
+            q_WHt = _matrix_to_quat(R_WT @ self._R_TH)
+        out[0] = self._weight(i, t)
+        out[1:4] = p_WT
+        out[4:8] = q_WT
+        out[8:11] = p_WHt
+        out[11:15] = q_WHt
+
+    def _calc_wrench(self, context, output):
+        """Spring-damper of the hand toward its handle target, force/torque limited,
+        weighted by the grasp."""
+        hand = self._hand.Eval(context)
+        w = float(hand[0])
         out = output.get_mutable_value()
         if w <= 0.0:
             out[:] = 0.0
             return
         cfg = self._config
-        seg = self._segments[i]
-        if t >= seg.path_start_time and self._paths[i].shape != "tilt":
-            p_WT, _ = _hand_path_pose_fast(self._paths[i], t - seg.path_start_time)
-            offset, q_WHt = self._handle_fixed[i]
-            p_WHt = p_WT + offset  # handle target
-        else:
-            p_WT, R_WT = self._target_tcp(context, i, t)
-            p_WHt = p_WT + R_WT @ self._p_TH  # handle target
-            q_WHt = _matrix_to_quat(R_WT @ self._R_TH)
+        p_WHt = hand[8:11]
+        q_WHt = hand[11:15].tolist()
         pose = self._pose_in.Eval(context)
         V = self._twist_in.Eval(context)
         f = cfg.stiffness * (p_WHt - pose[:3]) - cfg.damping * V[:3]
@@ -412,23 +453,8 @@ class SimulatedOperator(LeafSystem):
         out[:3] = w * f
         out[3:] = w * tau
 
-    def _calc_grasping(self, context, output):
-        t = context.get_time()
-        output.SetAtIndex(0, self._weight(self._active(t), t))
-
     def _calc_segment(self, context, output):
         output.SetAtIndex(0, float(self._active(context.get_time())))
-
-    def _calc_target(self, context, output):
-        t = context.get_time()
-        i = self._active(t)
-        out = output.get_mutable_value()
-        if i < 0:
-            out[:] = np.nan
-            return
-        p, R = self._target_tcp(context, i, t)
-        out[:3] = p
-        out[3:] = _matrix_to_quat(R)
 
 
 def segment_replace(seg: HandSegment, **changes) -> HandSegment:
