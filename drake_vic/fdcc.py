@@ -730,9 +730,17 @@ class FDCCCore:
                 return
         q_prev = st[Q_CMD]  # the last command (before a first initialisation sets it)
         if st[I_INIT] < 0.5:
-            xa = np.array(st)
-            self.initialize(xa, q_measured)
-            st[:] = xa.tolist()
+            lower, upper = self._lower_l, self._upper_l
+            if len(qm) == 6 and all(lo < qi < hi for qi, lo, hi in zip(qm, lower, upper)):
+                # initialize() with the clip to the limits the identity
+                st[Q_V] = qm
+                st[V_V] = _ZEROS6
+                st[Q_CMD] = qm
+                st[I_INIT] = 1.0
+            else:
+                xa = np.array(st)
+                self.initialize(xa, q_measured)
+                st[:] = xa.tolist()
 
         # Measured TCP pose and twist: forward kinematics at the measured joints.
         arm = self.arm

@@ -26,6 +26,7 @@ from drake_vic.config_util import ConfigError
 from drake_vic.fdcc import (
     FDCC,
     I_FAULT,
+    STATE_SIZE,
     Q_CMD,
     V_V,
     FDCCConfig,
@@ -799,3 +800,26 @@ def test_tcp_pose_shortcut_is_bitwise_the_general_products(arm):
         p1, R1 = arm._tcp_pose_lists(finite=True)
         assert np.array(p0).tobytes() == np.array(p1).tobytes()
         assert np.array(R0).tobytes() == np.array(R1).tobytes()
+
+
+def test_first_step_initialises_at_the_clipped_measured_joints(arm):
+    # a state never initialised (I_INIT 0) is set to the measured joints clipped to the
+    # limits on its first good cycle (inside the limits without numpy, else initialize());
+    # during the tare window the command then stays there
+    from drake_vic.fdcc import I_INIT, Q_V
+
+    core = FDCCCore(arm, FDCCConfig(), DT)
+    lo = np.array(core.config.joint_position_lower)
+    hi = np.array(core.config.joint_position_upper)
+    rng = np.random.default_rng(5)
+    qs = [Q_START, lo, hi, hi + 0.5, lo - 0.5, np.where(np.arange(6) < 3, lo, hi - 1e-3)]
+    qs += [rng.uniform(-8.0, 8.0, 6) for _ in range(20)]
+    for q in qs:
+        inp = _inputs(arm, np.clip(q, lo, hi))
+        inp["q_measured"] = np.array(q, float)
+        x = core.step(np.zeros(STATE_SIZE), **inp)
+        q_ref = np.clip(q, lo, hi)
+        assert x[I_INIT] == 1.0
+        assert x[Q_V].tobytes() == q_ref.tobytes()
+        assert x[Q_CMD].tobytes() == q_ref.tobytes()
+        assert np.all(x[V_V] == 0.0)
