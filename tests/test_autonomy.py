@@ -253,6 +253,25 @@ def test_weighted_norms_match_pose_math():
         np.testing.assert_allclose(speed_sq, np.dot(cfg.G, v * v), rtol=1e-10)
 
 
+def test_weighted_norms_normalise_the_quaternions():
+    core = AutonomyCore(AutonomyConfig(), DT)
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        qm, qd = rng.normal(size=4), rng.normal(size=4)
+        pose = np.r_[rng.normal(size=3), qm / np.linalg.norm(qm)]
+        desired = np.r_[rng.normal(size=3), qd / np.linalg.norm(qd)]
+        twist = rng.normal(size=6)
+        unit = core.weighted_norms(pose, desired, twist)
+        pose_s = np.r_[pose[:3], 2.5 * pose[3:]]
+        desired_s = np.r_[desired[:3], 0.4 * desired[3:]]
+        copies = pose_s.copy(), desired_s.copy()
+        scaled = core.weighted_norms(pose_s, desired_s, twist)
+        np.testing.assert_allclose(scaled, unit, rtol=1e-9)
+        # the inputs are not modified
+        np.testing.assert_array_equal(pose_s, copies[0])
+        np.testing.assert_array_equal(desired_s, copies[1])
+
+
 def test_rise_only_motion_gate_lets_a_still_grasp_take_autonomy_away():
     # A person holds the robot still (speed 0) with a 3 cm error along TCP x (L = 1 there):
     # nu1 e^2 = 4500 * 9e-4 = 4.05, so the bracket is 1 - 4.05 = -3.05 (xi = 0).

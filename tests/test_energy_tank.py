@@ -510,6 +510,29 @@ def test_damping_alone_above_h_max_is_infeasible_and_falls_back():
     assert np.all(np.isfinite(new))
 
 
+def test_negative_stiffness_in_the_given_state_gives_nan_damping_not_an_error():
+    # The cycle works on floats (math.sqrt raises on a negative); a corrupted state must
+    # still give what np.sqrt gives (NaN on that axis), not an exception.
+    core = TankQPCore()
+    state = core.initial_state()
+    state[1] = -1.0
+    with np.errstate(invalid="ignore"):
+        new = core.update(state, *nominal_inputs())
+    assert math.isnan(new[D_][0]) and np.all(np.isfinite(new[D_][1:]))
+
+
+def test_non_unit_quaternions_are_normalised():
+    core_a, core_b = TankQPCore(), TankQPCore()
+    s_a, s_b = core_a.initial_state(), core_b.initial_state()
+    for inputs in random_inputs(np.random.default_rng(3), 40, 1.0):
+        scaled = list(inputs)
+        scaled[0] = np.r_[inputs[0][:3], 1.5 * inputs[0][3:]]
+        scaled[2] = np.r_[inputs[2][:3], 0.7 * inputs[2][3:]]
+        s_a = core_a.update(s_a, *inputs)
+        s_b = core_b.update(s_b, *scaled)
+        np.testing.assert_allclose(s_b, s_a, rtol=1e-6, atol=1e-9)
+
+
 def test_public_and_compiled_osqp_paths_agree():
     fast = TankQPCore()
     public = TankQPCore()
