@@ -100,6 +100,7 @@ import dataclasses
 import math
 import struct
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -496,15 +497,18 @@ class VirtualArm:
                 M = SpatialInertia.Zero()
             body.SetSpatialInertiaInBodyFrame(self.context, M)
 
-        # bound pybind methods, looked up once
-        self._set_positions = plant.SetPositions
-        self._relative_transform = plant.CalcRelativeTransform
-        self._jacobian_spatial = plant.CalcJacobianSpatialVelocity
-        self._mass_matrix = plant.CalcMassMatrix
+        # the per-cycle pybind calls with their fixed arguments bound once
+        ctx = self.context
+        self._set_q = partial(plant.SetPositions, ctx)
+        self._calc_X_B0 = partial(plant.CalcRelativeTransform, ctx, self._base, self._tool0)
+        self._calc_J_drake = partial(  # rows (w, v), Drake's order
+            plant.CalcJacobianSpatialVelocity, ctx, self._kV, self._tool0,
+            self._p_tool0_tcp_col, self._base, self._base)
+        self._calc_H = partial(plant.CalcMassMatrix, ctx)
 
     def set_positions(self, q: np.ndarray) -> None:
         """Set the model's joint positions, rad, (6,); the calls below use them."""
-        self._set_positions(self.context, q)
+        self._set_q(q)
 
     def tcp_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """``(p_BT (3,), R_BT (3, 3))`` of the TCP in base_link."""
@@ -516,7 +520,7 @@ class VirtualArm:
 
         ``finite``: the positions set are finite (a shortcut below relies on it).
         """
-        X = self._relative_transform(self.context, self._base, self._tool0)
+        X = self._calc_X_B0()
         # One conversion instead of rotation().matrix(), translation(); then
         # p_BT = p_B0 + R_B0 p_0T and R_BT = R_B0 R_0T in floats (equal to the matrix
         # products to rounding; numpy's on 3-vectors cost more than the kinematics).
@@ -545,13 +549,11 @@ class VirtualArm:
 
         A new C-ordered array each call.
         """
-        return self._jacobian_spatial(
-            self.context, self._kV, self._tool0, self._p_tool0_tcp_col, self._base,
-            self._base).take(_ROWS_LINEAR_FIRST, 0)  # Drake's rows are angular first
+        return self._calc_J_drake().take(_ROWS_LINEAR_FIRST, 0)
 
     def mass_matrix(self) -> np.ndarray:
         """Virtual joint-space inertia ``H_v(q)``, kg m^2, (6, 6)."""
-        return self._mass_matrix(self.context)
+        return self._calc_H()
 
 
 def _has_moving_inboard_joint(plant, body) -> bool:
@@ -744,10 +746,11 @@ class FDCCCore:
 
         # Measured TCP pose and twist: forward kinematics at the measured joints.
         arm = self.arm
-        ctx = arm.context
-        arm._set_positions(ctx, q_measured)
+        set_q, calc_J, calc_H = arm._set_q, arm._calc_J_drake, arm._calc_H
+        set_q(q_measured)
         p_BT, R_BT = arm._tcp_pose_lists(finite=True)  # q_measured is finite here
-        twist = (arm.jacobian() @ v_measured).tolist()
+        # arm.jacobian() @ v, the Jacobian's rows reordered (v, w)
+        twist = (calc_J().take(_ROWS_LINEAR_FIRST, 0) @ v_measured).tolist()
         r = math.sqrt(qn)  # unit quaternion of the desired pose
         pd = [pl[0], pl[1], pl[2], pl[3] / r, pl[4] / r, pl[5] / r, pl[6] / r]
         e, de = _tcp_errors_lists(pd, p_BT, R_BT, td, twist)
@@ -798,9 +801,9 @@ class FDCCCore:
         damp = self._damp
         lower, upper, vmax = self._lower_l, self._upper_l, self._vmax_l
         for _ in range(self._n):
-            arm._set_positions(ctx, np.array(q))
-            J = arm.jacobian()
-            qdd = _solve(arm.mass_matrix(), J.T @ f_B).tolist()  # q_ddot = H_v^-1 J^T f_net
+            set_q(np.array(q))
+            J = calc_J().take(_ROWS_LINEAR_FIRST, 0)  # arm.jacobian()
+            qdd = _solve(calc_H(), J.T @ f_B).tolist()  # q_ddot = H_v^-1 J^T f_net
             for i in range(6):
                 # v = min(max(damp (v + h q_ddot), -v_max), v_max) (builtins written out)
                 vi = damp * (v[i] + h_sub * qdd[i])
