@@ -346,11 +346,12 @@ class AFOCore:
             self._lag_min = max(2, math.floor(TWO_PI / config.omega_max / sample_dt))
             self._lag_max = math.ceil(TWO_PI / config.omega_min / sample_dt)
             self._min_overlap = max(2, math.ceil(config.window_min_overlap / sample_dt))
-            self._lags = np.arange(1, self.window_length, dtype=float)[:, None]
+            self._lag_values = np.arange(1, self.window_length, dtype=float)
         self._l = np.empty(n)
         self._head_size = self.buffer.start  # phi .. variance, q_ref, the counters
         assert self._head_size == 7 * n + 8 and self.i_filled == 7 * n + 7
         self._cols = np.arange(n)
+        self._abc_offsets = np.array([[0], [1], [2]])
         self._arange_window = np.arange(self.window_length)
         self._buf_view_shape = (self.window_length, n)
 
@@ -471,31 +472,46 @@ class AFOCore:
         pushed = count % self.decimation == 0
         head[54] = (count + 1) % self.decimation
         x[: self._head_size] = head
+        # with zeta = 0 the inputs of the selection (T_i, Var{l_i}, the residuals) are
+        # frozen exactly (omega - 0 = omega), so the stored selection stays current;
+        # Var{l_i}, hence the weights, changes only with a window sample
         if pushed:
             self._l[:] = l
             self._push_sample(x, self._l, zeta)
-            # with zeta = 0 the inputs of the selection (T_i, Var{l_i}, the residuals) are
-            # frozen exactly (omega - 0 = omega), so the stored selection stays current;
-            # Var{l_i}, hence the weights, changes only with a window sample
-            self._store_selection(x, variance_changed=True)
+            self._store_selection_floats(
+                x, head[7:14], head[35:42], x[self.variance].tolist(), x[self.i_filled], True
+            )
         else:
-            self._store_selection_floats(x, head)
+            self._store_selection_floats(x, head[7:14], head[35:42], head[42:49], head[56])
 
-    def _store_selection_floats(self, x: np.ndarray, head: list) -> None:
-        """:meth:`_store_selection` of ``x`` with the stored weights (``Var{l_i}``
-        unchanged), in floats; ``head`` is ``x[:_head_size]`` as a list."""
+    def _store_selection_floats(
+        self, x, omegas, residuals, variances, filled, variance_changed: bool = False
+    ) -> None:
+        """:meth:`_store_selection` of ``x`` in floats, given its ``omega_i``, residuals,
+        ``Var{l_i}`` and window count; the stored weights are reused unless
+        ``variance_changed`` (:func:`variance_sigmoid` with numpy's exp, then floats)."""
         cfg = self.config
         s = self.selection.start
-        weights = x[s + 2 : s + 2 + N_CHANNELS].tolist()
-        if cfg.period_readout != "omega" and head[56] != 0.0:  # i_filled
+        if variance_changed:
+            a_l, sigma0 = cfg.sigmoid_steepness, cfg.sigmoid_threshold
+            z = [-a_l * (v - sigma0) for v in variances]
+            z = [(v if v <= 700.0 else 700.0) for v in z]  # np.minimum, np.maximum
+            z = [(v if v >= -700.0 else -700.0) for v in z]
+            lbar = [1.0 / (1.0 + e) for e in np.exp(z).tolist()]
+            top = max(lbar)
+            weights = [v / top for v in lbar]
+            x[s + 2 : s + 2 + N_CHANNELS] = weights
+        else:
+            weights = x[s + 2 : s + 2 + N_CHANNELS].tolist()
+        if cfg.period_readout != "omega" and filled != 0.0:
             periods = x[self.readout].tolist()
         else:
-            periods = [TWO_PI / omega for omega in head[7:14]]
+            periods = [TWO_PI / omega for omega in omegas]
         score = [p * w for p, w in zip(periods, weights)]
         if cfg.selector_guard:
             ratio = cfg.guard_max_residual_ratio
             fits = [r <= ratio * v and w >= 0.5
-                    for r, v, w in zip(head[35:42], head[42:49], weights)]  # fmt: skip
+                    for r, v, w in zip(residuals, variances, weights)]  # fmt: skip
             if any(fits):
                 score = [sc if f else -math.inf for sc, f in zip(score, fits)]
         k = score.index(max(score))  # the first maximum, as argmax
@@ -505,22 +521,36 @@ class AFOCore:
     def _push_sample(self, x: np.ndarray, l: np.ndarray, zeta: float) -> None:
         """Write ``l`` into the variance ring buffer and recompute ``Var{l_i}``."""
         n = N_CHANNELS
+        length = self.window_length
         w = int(x[self.i_write])
-        filled = min(int(x[self.i_filled]) + 1, self.window_length)
+        filled = min(int(x[self.i_filled]) + 1, length)
         start = self.buffer.start + w * n
         x[start : start + n] = l
-        x[self.i_write] = (w + 1) % self.window_length
+        x[self.i_write] = (w + 1) % length
         x[self.i_filled] = filled
         buf = x[self.buffer].reshape(self._buf_view_shape)
-        # before the first wrap-around the samples are rows 0 .. filled - 1
-        x[self.variance] = buf[:filled].var(axis=0)
+        # before the first wrap-around the samples are rows 0 .. filled - 1;
+        # buf[:filled].var(axis=0) by the ufuncs np.var calls (the same operations)
+        rows = buf[:filled]
+        mean = np.add.reduce(rows, axis=0, keepdims=True)
+        np.true_divide(mean, filled, out=mean)
+        dev = np.subtract(rows, mean)
+        np.square(dev, out=dev)
+        var = np.add.reduce(dev, axis=0)
+        np.true_divide(var, filled, out=var)
+        x[self.variance] = var
         if self.config.alpha0_period_mean:
-            # rows newest first, their running sums; m_i samples span one period T_i
-            order = (w - self._arange_window[:filled]) % self.window_length
-            csum = np.cumsum(buf[order], axis=0)
-            m = np.rint(x[self.omega] ** -1 * (TWO_PI / (self.decimation * self.time_step)))
-            m = np.clip(m, 1, filled).astype(int)
-            x[self.alpha0] = csum[m - 1, self._cols] / m
+            # the mean of the newest m_i samples (one period T_i): their running sum, newest
+            # first (np.cumsum adds row by row, so only the rows up to max(m) are needed)
+            scale = TWO_PI / (self.decimation * self.time_step)
+            # omega ** -1 is numpy's reciprocal (1 / omega; Python's pow may differ)
+            m = [min(max(round(1.0 / omega * scale), 1), filled)  # np.rint: half to even
+                 for omega in x[self.omega].tolist()]  # fmt: skip
+            top = max(m)
+            order = (w - self._arange_window[:top]) % length
+            csum = np.add.accumulate(buf[order], axis=0)  # np.cumsum
+            sums = csum[np.array(m) - 1, self._cols].tolist()
+            x[self.alpha0] = [total / mi for total, mi in zip(sums, m)]
         if self.config.period_readout == "phase":
             self._push_phase(x, w, filled)
         elif self.config.period_readout == "window":
@@ -533,51 +563,84 @@ class AFOCore:
         ``d'(tau) = d(tau) tau / sum_{j <= tau} d(j)`` of the window samples, with
         ``d(tau)`` the mean of ``(l(t) - l(t - tau))^2`` over the overlap (autocorrelation
         by FFT); ``2 pi / omega_i`` where there is no dip below the threshold. The readout
-        follows that value at the rate ``zeta / window_period_time_constant``."""
+        follows that value at the rate ``zeta / window_period_time_constant``.
+
+        Only the lags the dip search reads are evaluated (``d`` up to ``lag_hi + 1``, ``d'``
+        from ``lag_min - 1``), each with the operations of the full-length form, and the
+        per-channel tail is in floats, so the results are bitwise those of the full form.
+        """
         cfg = self.config
-        fallback = TWO_PI / x[self.omega]
+        fallback = [TWO_PI / omega for omega in x[self.omega].tolist()]
+        lag_min = self._lag_min
         lag_hi = min(self._lag_max, filled - self._min_overlap)
-        if lag_hi - self._lag_min < 2:
+        if lag_hi - lag_min < 2:
             self._relax_readout(x, fallback, filled, zeta)
             return
         n = filled
-        # samples oldest first, minus their mean (q_w ~ 1: keep the precision)
-        order = (w + 1 - n + self._arange_window[:n]) % self.window_length
-        s = buf[order]
-        s = s - s.mean(axis=0)
-        spec = np.fft.rfft(s, n=self._nfft, axis=0)
-        r = np.fft.irfft(spec.real**2 + spec.imag**2, n=self._nfft, axis=0)[1:n]
-        sq = np.zeros((n + 1, N_CHANNELS))
-        np.cumsum(s * s, axis=0, out=sq[1:])
-        lags = self._lags[: n - 1]
-        k = np.arange(1, n)
-        # sum of l(t)^2 over t < n - tau plus over t >= tau, minus 2 r(tau), per overlap
-        d = (sq[n - k] + sq[n] - sq[k] - 2.0 * r) / (n - lags)
+        length = self.window_length
+        # samples oldest first, minus their mean (q_w ~ 1: keep the precision); the mean by
+        # the ufuncs of s.mean(axis=0) on the (n, 7) rows (a sum row by row), the rest per
+        # channel on the transposed (7, n) copy (numpy loops over the long axis faster;
+        # elementwise operations, the FFT of each line and np.cumsum along it are the same
+        # operations in either layout)
+        if n == length:  # rows w + 1 .. length - 1, then 0 .. w
+            s = np.concatenate((buf[w + 1 :], buf[: w + 1]))
+        else:
+            s = buf[(w + 1 - n + self._arange_window[:n]) % length]
+        mean = np.add.reduce(s, axis=0)
+        np.true_divide(mean, n, out=mean)
+        st = np.ascontiguousarray(s.T)
+        np.subtract(st, mean[:, None], out=st)
+        spec = np.fft.rfft(st, n=self._nfft, axis=1)
+        rows = lag_hi + 1  # d(tau) for tau = 1 .. lag_hi + 1: columns 0 .. lag_hi
+        r = np.fft.irfft(spec.real**2 + spec.imag**2, n=self._nfft, axis=1)[:, 1 : rows + 1]
+        sq = np.zeros((N_CHANNELS, n + 1))
+        np.square(st, out=st)
+        np.add.accumulate(st, axis=1, out=sq[:, 1:])  # np.cumsum
+        lags = self._lag_values[:rows]
+        # sum of l(t)^2 over t < n - tau plus over t >= tau, minus 2 r(tau), per overlap;
+        # columns k = 1 .. rows of sq[n - k] + sq[n] - sq[k] - 2 r
+        d = np.add(sq[:, n - 1 : n - 1 - rows : -1], sq[:, n : n + 1])  # rows < n - 1
+        np.subtract(d, sq[:, 1 : rows + 1], out=d)
+        np.multiply(r, 2.0, out=r)
+        np.subtract(d, r, out=d)
+        np.true_divide(d, n - lags, out=d)
+        lo = lag_min - 2  # lags lag_min - 1 .. lag_hi + 1 of d'
         with np.errstate(divide="ignore", invalid="ignore"):
-            dn = d * lags / np.cumsum(d, axis=0)
-            # rows lag_min - 1 .. lag_hi + 1 of d' (lags lag_min - 1 .. lag_hi + 1)
-            seg = dn[self._lag_min - 2 : lag_hi + 1]
-            mid = seg[1:-1]
-            dip = (mid <= seg[:-2]) & (mid <= seg[2:]) & (mid < cfg.window_period_threshold)
-            found = dip.any(axis=0)
-            i = np.argmax(dip, axis=0)  # first dip
-            a, b, c = seg[i, self._cols], seg[i + 1, self._cols], seg[i + 2, self._cols]
+            cs = np.add.accumulate(d, axis=1)  # np.cumsum
+            seg = np.multiply(d[:, lo:], lags[lo:])
+            np.true_divide(seg, cs[:, lo:], out=seg)
+            mid = seg[:, 1:-1]
+            dip = mid <= seg[:, :-2]
+            dip &= mid <= seg[:, 2:]
+            dip &= mid < cfg.window_period_threshold
+        found = dip.any(axis=1).tolist()
+        first = np.argmax(dip, axis=1)  # first dip
+        abc = seg[self._cols, first + self._abc_offsets].tolist()  # seg[col, i + (0, 1, 2)]
+        sample_dt = self.decimation * self.time_step
+        tol = cfg.window_period_tolerance
+        target = []
+        for i, a, b, c, ok, fb in zip(first.tolist(), *abc, found, fallback):
             curv = a - 2.0 * b + c
-            shift = np.where(curv > 0.0, 0.5 * (a - c) / curv, 0.0)
-        lag = self._lag_min + i + np.clip(shift, -0.5, 0.5)
-        periods = lag * (self.decimation * self.time_step)
-        found &= np.abs(periods - fallback) <= cfg.window_period_tolerance * fallback
-        self._relax_readout(x, np.where(found, periods, fallback), filled, zeta)
+            shift = 0.5 * (a - c) / curv if curv > 0.0 else 0.0
+            if shift < -0.5:  # np.clip(shift, -0.5, 0.5), NaN kept
+                shift = -0.5
+            elif shift > 0.5:
+                shift = 0.5
+            period = (lag_min + i + shift) * sample_dt
+            ok = ok and abs(period - fb) <= tol * fb
+            target.append(period if ok else fb)
+        self._relax_readout(x, target, filled, zeta)
 
-    def _relax_readout(self, x: np.ndarray, target: np.ndarray, filled: int, zeta: float):
-        """Move the readout towards ``target`` by the gain ``zeta dt_w / tau`` (at most 1;
-        at once for the first window sample or ``tau = 0``)."""
+    def _relax_readout(self, x: np.ndarray, target, filled: int, zeta: float):
+        """Move the readout towards ``target`` (7 floats) by the gain ``zeta dt_w / tau``
+        (at most 1; at once for the first window sample or ``tau = 0``)."""
         tau = self.config.window_period_time_constant
         if filled <= 1 or tau == 0.0:
             x[self.readout] = target
             return
         gain = min(1.0, zeta * self.decimation * self.time_step / tau)
-        x[self.readout] += gain * (target - x[self.readout])
+        x[self.readout] = [r + gain * (t - r) for r, t in zip(x[self.readout].tolist(), target)]
 
     def _push_phase(self, x: np.ndarray, w: int, filled: int) -> None:
         """Write the unwrapped phase into its ring buffer (row ``w``) and set ``T_i`` to

@@ -9,6 +9,8 @@ import pytest
 from drake_vic.config_util import ConfigError, load_config
 from drake_vic.frequency_oscillator import (
     AFO,
+    N_CHANNELS,
+    TWO_PI,
     AFOConfig,
     AFOCore,
     select_period,
@@ -546,3 +548,197 @@ def test_stored_selection_is_the_fresh_one_with_every_option():
     # not a still selection: T_d (window readout) and the weights moved with the window
     # samples (one in 20 steps, 250 while zeta > 0), the residuals of the guard every step
     assert len(seen_t_d) > 50 and len(seen_w) > 50
+
+
+class _ReferenceCore(AFOCore):
+    """The vectorised update of the AFO bank (numpy on the 7 channels, the full-length YIN
+    difference function), as it was before the per-cycle path was written in floats: the
+    core must give bitwise the same states."""
+
+    def __init__(self, config, time_step=DT):
+        super().__init__(config, time_step)
+        self._lags = np.arange(1, self.window_length, dtype=float)[:, None]
+
+    def update(self, x: np.ndarray, pose_measured: np.ndarray, zeta: float) -> None:
+        """Advance state ``x`` in place by one period with the sample ``pose_measured`` (7,)."""
+        zeta = float(zeta)
+        if not (math.isfinite(zeta) and np.isfinite(pose_measured).all()):
+            return  # hold
+        zeta = min(max(zeta, 0.0), 1.0)
+        cfg = self.config
+        dt = self.time_step
+        l = self._l
+        l[:] = pose_measured
+        qr = x[self.q_ref]
+        if l[3] * qr[0] + l[4] * qr[1] + l[5] * qr[2] + l[6] * qr[3] < 0.0:
+            l[3:7] *= -1.0
+        x[self.q_ref] = l[3:7]
+        if x[self.i_started] == 0.0:
+            x[self.alpha0] = l
+            x[self.i_started] = 1.0
+
+        phi = x[self.phi]
+        omega = x[self.omega]
+        alpha0 = x[self.alpha0]
+        cos_phi = np.cos(phi)
+        sin_phi = np.sin(phi)
+        e = l - alpha0 - x[self.alpha] * cos_phi - x[self.beta] * sin_phi
+        if cfg.normalize_coupling:
+            amp = np.sqrt(2.0 * x[self.variance])
+            np.maximum(amp, cfg.normalize_min_amplitude, out=amp)
+            rate = (cfg.a * cfg.normalize_reference_amplitude) * (e / amp)
+        else:
+            rate = cfg.a * e
+        if cfg.coupling_limit > 0.0:
+            bound = cfg.coupling_limit * omega
+            np.maximum(rate, -bound, out=rate)  # np.clip, cheaper on 7 values
+            np.minimum(rate, bound, out=rate)
+        coupling = (zeta * dt) * rate * sin_phi
+        learn = (zeta * cfg.eta * dt) * e
+        # eq:oscillator, explicit Euler, right-hand sides at the old state
+        advance = omega * dt - coupling
+        x[self.phi] = np.mod(phi + advance, TWO_PI)
+        if cfg.period_readout == "phase" and zeta > 0.0:
+            x[self.theta] += advance
+        # the clips as np.clip defines them (min(max(a, lo), hi)), cheaper on 7 values
+        x[self.omega] = np.minimum(np.maximum(omega - coupling, cfg.omega_min), cfg.omega_max)
+        if not cfg.alpha0_period_mean:
+            x[self.alpha0] = alpha0 + learn
+        b = cfg.amplitude_bound
+        x[self.alpha] = np.minimum(np.maximum(x[self.alpha] + learn * cos_phi, -b), b)
+        x[self.beta] = np.minimum(np.maximum(x[self.beta] + learn * sin_phi, -b), b)
+
+        if zeta > 0.0:
+            r = x[self.residual]
+            x[self.residual] = r + self.residual_gain * (e * e - r)
+            count = int(x[self.i_count])
+            pushed = count % self.decimation == 0
+            if pushed:
+                self._push_sample(x, l, zeta)
+            x[self.i_count] = (count + 1) % self.decimation
+            # with zeta = 0 the inputs of the selection (T_i, Var{l_i}, the residuals) are
+            # frozen exactly (omega - 0 = omega), so the stored selection stays current;
+            # Var{l_i}, hence the weights, changes only with a window sample
+            self._store_selection(x, variance_changed=pushed)
+
+    def _push_sample(self, x: np.ndarray, l: np.ndarray, zeta: float) -> None:
+        """Write ``l`` into the variance ring buffer and recompute ``Var{l_i}``."""
+        n = N_CHANNELS
+        w = int(x[self.i_write])
+        filled = min(int(x[self.i_filled]) + 1, self.window_length)
+        start = self.buffer.start + w * n
+        x[start : start + n] = l
+        x[self.i_write] = (w + 1) % self.window_length
+        x[self.i_filled] = filled
+        buf = x[self.buffer].reshape(self._buf_view_shape)
+        # before the first wrap-around the samples are rows 0 .. filled - 1
+        x[self.variance] = buf[:filled].var(axis=0)
+        if self.config.alpha0_period_mean:
+            # rows newest first, their running sums; m_i samples span one period T_i
+            order = (w - self._arange_window[:filled]) % self.window_length
+            csum = np.cumsum(buf[order], axis=0)
+            m = np.rint(x[self.omega] ** -1 * (TWO_PI / (self.decimation * self.time_step)))
+            m = np.clip(m, 1, filled).astype(int)
+            x[self.alpha0] = csum[m - 1, self._cols] / m
+        if self.config.period_readout == "phase":
+            self._push_phase(x, w, filled)
+        elif self.config.period_readout == "window":
+            self._window_period(x, buf, w, filled, zeta)
+
+    def _window_period(
+        self, x: np.ndarray, buf: np.ndarray, w: int, filled: int, zeta: float
+    ) -> None:
+        """Set ``T_i`` from the first dip of YIN's cumulative mean normalised difference
+        ``d'(tau) = d(tau) tau / sum_{j <= tau} d(j)`` of the window samples, with
+        ``d(tau)`` the mean of ``(l(t) - l(t - tau))^2`` over the overlap (autocorrelation
+        by FFT); ``2 pi / omega_i`` where there is no dip below the threshold. The readout
+        follows that value at the rate ``zeta / window_period_time_constant``."""
+        cfg = self.config
+        fallback = TWO_PI / x[self.omega]
+        lag_hi = min(self._lag_max, filled - self._min_overlap)
+        if lag_hi - self._lag_min < 2:
+            self._relax_readout(x, fallback, filled, zeta)
+            return
+        n = filled
+        # samples oldest first, minus their mean (q_w ~ 1: keep the precision)
+        order = (w + 1 - n + self._arange_window[:n]) % self.window_length
+        s = buf[order]
+        s = s - s.mean(axis=0)
+        spec = np.fft.rfft(s, n=self._nfft, axis=0)
+        r = np.fft.irfft(spec.real**2 + spec.imag**2, n=self._nfft, axis=0)[1:n]
+        sq = np.zeros((n + 1, N_CHANNELS))
+        np.cumsum(s * s, axis=0, out=sq[1:])
+        lags = self._lags[: n - 1]
+        k = np.arange(1, n)
+        # sum of l(t)^2 over t < n - tau plus over t >= tau, minus 2 r(tau), per overlap
+        d = (sq[n - k] + sq[n] - sq[k] - 2.0 * r) / (n - lags)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dn = d * lags / np.cumsum(d, axis=0)
+            # rows lag_min - 1 .. lag_hi + 1 of d' (lags lag_min - 1 .. lag_hi + 1)
+            seg = dn[self._lag_min - 2 : lag_hi + 1]
+            mid = seg[1:-1]
+            dip = (mid <= seg[:-2]) & (mid <= seg[2:]) & (mid < cfg.window_period_threshold)
+            found = dip.any(axis=0)
+            i = np.argmax(dip, axis=0)  # first dip
+            a, b, c = seg[i, self._cols], seg[i + 1, self._cols], seg[i + 2, self._cols]
+            curv = a - 2.0 * b + c
+            shift = np.where(curv > 0.0, 0.5 * (a - c) / curv, 0.0)
+        lag = self._lag_min + i + np.clip(shift, -0.5, 0.5)
+        periods = lag * (self.decimation * self.time_step)
+        found &= np.abs(periods - fallback) <= cfg.window_period_tolerance * fallback
+        self._relax_readout(x, np.where(found, periods, fallback), filled, zeta)
+
+    def _relax_readout(self, x: np.ndarray, target: np.ndarray, filled: int, zeta: float):
+        """Move the readout towards ``target`` by the gain ``zeta dt_w / tau`` (at most 1;
+        at once for the first window sample or ``tau = 0``)."""
+        tau = self.config.window_period_time_constant
+        if filled <= 1 or tau == 0.0:
+            x[self.readout] = target
+            return
+        gain = min(1.0, zeta * self.decimation * self.time_step / tau)
+        x[self.readout] += gain * (target - x[self.readout])
+
+
+def _reference_inputs(n, seed):
+    """Teaching-like poses (a 3.7 s motion with a 2nd harmonic on two channels, a rotation,
+    noise, random quaternion signs) and a zeta that is 1, 0, in between, or NaN."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * DT
+    poses = np.empty((n, 7))
+    w = 2 * math.pi / 3.7
+    poses[:, 0] = 0.4 + 0.05 * np.sin(w * t) + 0.01 * np.sin(2 * w * t + 0.3)
+    poses[:, 1] = 0.1 + 0.03 * np.cos(w * t)
+    poses[:, 2] = 0.3 + 2e-4 * rng.normal(size=n)
+    half = 0.5 * math.radians(8.0) * np.sin(w * t)
+    poses[:, 3:] = np.c_[np.sin(half), np.cos(half), np.zeros(n), np.zeros(n)]
+    poses[:, 3:] += 1e-4 * rng.normal(size=(n, 4))
+    poses[:, 3:] /= np.linalg.norm(poses[:, 3:], axis=1, keepdims=True)
+    poses[rng.random(n) < 0.3, 3:] *= -1.0
+    poses[::997, 4] = math.nan
+    zeta = np.where(t < 0.6 * t[-1], 1.0, np.clip(3.0 - 4.0 * t / t[-1], 0.0, 1.0))
+    zeta[::613] = math.nan
+    zeta[50:90] = 0.0
+    return poses, zeta
+
+
+@pytest.mark.parametrize("options", [
+    {},
+    {"selector_guard": True, "normalize_coupling": True, "coupling_limit": 0.3,
+     "alpha0_period_mean": True, "period_readout": "window"},
+    {"coupling_limit": 0.2, "period_readout": "phase", "variance_window": 4.0},
+    {"normalize_coupling": True, "alpha0_period_mean": True, "period_readout": "window",
+     "variance_window": 4.0, "window_period_time_constant": 0.0},
+])
+def test_update_is_bitwise_the_vectorised_reference(options):
+    """The per-cycle floats, the shortened YIN search and the float selection give bitwise
+    the states of the vectorised update, through the window's filling and wrap-around."""
+    cfg = AFOConfig(**options)
+    core, ref = AFOCore(cfg, DT), _ReferenceCore(cfg, DT)
+    n = round(max(12.0, cfg.variance_window * 1.5) / DT)
+    poses, zeta = _reference_inputs(n, seed=len(options))
+    x, y = core.initial_state(), ref.initial_state()
+    assert np.array_equal(x, y)
+    for k in range(n):
+        core.update(x, poses[k], zeta[k])
+        ref.update(y, poses[k], zeta[k])
+        assert np.array_equal(x, y), k
