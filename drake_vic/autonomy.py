@@ -251,6 +251,10 @@ class AutonomyRegulator(LeafSystem):
         self._pose_desired_input = self.DeclareVectorInputPort("pose_desired", 7)
         self._twist_input = self.DeclareVectorInputPort("twist_measured", 6)
         self._tank_power_input = self.DeclareVectorInputPort("tank_power", 1)
+        # the ports' bound Eval methods, looked up once (the update runs every cycle)
+        self._eval_inputs = tuple(port.Eval for port in (
+            self._pose_measured_input, self._pose_desired_input, self._twist_input,
+            self._tank_power_input))
         self._state_index = self.DeclareDiscreteState(self._core.initial_state())
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=time_step, offset_sec=0.0, update=self._update
@@ -276,15 +280,11 @@ class AutonomyRegulator(LeafSystem):
 
     def _update(self, context, discrete_state):
         """Advance gamma and xi by one period."""
+        pose_measured, pose_desired, twist, tank_power = self._eval_inputs
         # the only state group, so no index (cheaper); Drake initialises it to the state
-        x = discrete_state.get_mutable_value()
         self._core.update(
-            x,
-            self._pose_measured_input.Eval(context),
-            self._pose_desired_input.Eval(context),
-            self._twist_input.Eval(context),
-            self._tank_power_input.Eval(context).tolist()[0],
-        )
+            discrete_state.get_mutable_value(), pose_measured(context), pose_desired(context),
+            twist(context), tank_power(context).tolist()[0])
 
     def _calc_autonomy(self, context, output):
         """gamma."""

@@ -698,6 +698,10 @@ class TankQP(LeafSystem):
         self._pose_measured_input = self.DeclareVectorInputPort("pose_measured", 7)
         self._twist_measured_input = self.DeclareVectorInputPort("twist_measured", 6)
         self._autonomy_input = self.DeclareVectorInputPort("autonomy", 1)
+        # the ports' bound Eval methods, looked up once (the update runs every cycle)
+        self._eval_inputs = tuple(port.Eval for port in (
+            self._pose_desired_input, self._twist_desired_input, self._pose_measured_input,
+            self._twist_measured_input, self._autonomy_input))
         self._state_index = self.DeclareDiscreteState(self._core.initial_state())
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=time_step, offset_sec=0.0, update=self._update)
@@ -726,15 +730,12 @@ class TankQP(LeafSystem):
         """One control cycle of the core on the input ports."""
         # discrete_state holds the context's state on entry (Drake initialises it): read
         # it and write the new state in place. (The only group, so no index: cheaper.)
+        pose_desired, twist_desired, pose_measured, twist_measured, autonomy = (
+            self._eval_inputs)
         x = discrete_state.get_mutable_value()
         _pack_state(x, 0, *self._core._step(
-            x.tolist(),
-            self._pose_desired_input.Eval(context),
-            self._twist_desired_input.Eval(context),
-            self._pose_measured_input.Eval(context),
-            self._twist_measured_input.Eval(context),
-            self._autonomy_input.Eval(context).tolist()[0],
-        ))
+            x.tolist(), pose_desired(context), twist_desired(context),
+            pose_measured(context), twist_measured(context), autonomy(context).tolist()[0]))
 
     def _state(self, context) -> np.ndarray:
         return context.get_discrete_state(self._state_index).get_value()
