@@ -821,7 +821,6 @@ class FDCCCore:
                 q[i] = qi
                 v[i] = vi
 
-        # The virtual arm may not run away from the measured one (wind-up guard).
         # The virtual arm may not run away from the measured one (wind-up guard); then the
         # command step per cycle is bounded, and the virtual arm follows the bounded command.
         track = self._track
