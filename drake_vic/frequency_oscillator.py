@@ -425,7 +425,7 @@ class AFOCore:
         rg = self.residual_gain
         active = zeta > 0.0
         cos, sin = math.cos, math.sin
-        advances = []
+        advances = [] if cfg.period_readout == "phase" else None
         for i in range(N_CHANNELS):
             phi = head[i]
             omega = head[7 + i]
@@ -446,7 +446,8 @@ class AFOCore:
             coupling = zdt * rate * sin_phi
             learn = lrate * e
             advance = omega * dt - coupling
-            advances.append(advance)
+            if advances is not None:
+                advances.append(advance)
             head[i] = (phi + advance) % TWO_PI  # np.mod
             # the clips as np.clip defines them (min(max(a, lo), hi))
             v = omega - coupling
@@ -466,7 +467,7 @@ class AFOCore:
         if not active:
             x[: self._head_size] = head
             return
-        if cfg.period_readout == "phase":
+        if advances is not None:
             x[self.theta] = [t + a for t, a in zip(x[self.theta].tolist(), advances)]
         count = int(head[54])
         pushed = count % self.decimation == 0
@@ -501,10 +502,12 @@ class AFOCore:
             top = max(lbar)
             weights = [v / top for v in lbar]
             x[s + 2 : s + 2 + N_CHANNELS] = weights
-        else:
-            weights = x[s + 2 : s + 2 + N_CHANNELS].tolist()
+            tail = x[self.readout].tolist()
+        else:  # the readout (empty with "omega"), then (T_d, k, weights): one read
+            tail = x[self.readout.start :].tolist()
+            weights = tail[-N_CHANNELS:]
         if cfg.period_readout != "omega" and filled != 0.0:
-            periods = x[self.readout].tolist()
+            periods = tail[:N_CHANNELS]
         else:
             periods = [TWO_PI / omega for omega in omegas]
         score = [p * w for p, w in zip(periods, weights)]
@@ -512,7 +515,7 @@ class AFOCore:
             ratio = cfg.guard_max_residual_ratio
             fits = [r <= ratio * v and w >= 0.5
                     for r, v, w in zip(residuals, variances, weights)]  # fmt: skip
-            if any(fits):
+            if True in fits:
                 score = [sc if f else -math.inf for sc, f in zip(score, fits)]
         k = score.index(max(score))  # the first maximum, as argmax
         x[s] = periods[k]
