@@ -751,6 +751,14 @@ class FDCCCore:
         p_BT, R_BT = arm._tcp_pose_lists(finite=True)  # q_measured is finite here
         # arm.jacobian() @ v, the Jacobian's rows reordered (v, w)
         twist = (calc_J().take(_ROWS_LINEAR_FIRST, 0) @ v_measured).tolist()
+        cond = self.conditioner
+        taring = st[I_NTARE] < cond.tare_samples
+        if not taring:
+            # J and H_v of the virtual arm for the first sub-step, right after the measured
+            # kinematics (all the Drake calls together; they do not depend on the wrench)
+            set_q(np.array(st[Q_V]))
+            J = calc_J().take(_ROWS_LINEAR_FIRST, 0)  # arm.jacobian()
+            H = calc_H()
         r = math.sqrt(qn)  # unit quaternion of the desired pose
         pd = [pl[0], pl[1], pl[2], pl[3] / r, pl[4] / r, pl[5] / r, pl[6] / r]
         e, de = _tcp_errors_lists(pd, p_BT, R_BT, td, twist)
@@ -763,8 +771,7 @@ class FDCCCore:
             w = lo if lo > w else w
             w_imp.append(hi if hi < w else w)
 
-        cond = self.conditioner
-        if st[I_NTARE] < cond.tare_samples:
+        if taring:
             # Tare window: the robot is held still at the start command.
             st[W_CMD] = w_imp
             if code == SENSOR_OK:
@@ -800,10 +807,12 @@ class FDCCCore:
         h_sub = self._h
         damp = self._damp
         lower, upper, vmax = self._lower_l, self._upper_l, self._vmax_l
-        for _ in range(self._n):
-            set_q(np.array(q))
-            J = calc_J().take(_ROWS_LINEAR_FIRST, 0)  # arm.jacobian()
-            qdd = _solve(calc_H(), J.T @ f_B).tolist()  # q_ddot = H_v^-1 J^T f_net
+        for sub in range(self._n):
+            if sub:
+                set_q(np.array(q))
+                J = calc_J().take(_ROWS_LINEAR_FIRST, 0)  # arm.jacobian()
+                H = calc_H()
+            qdd = _solve(H, J.T @ f_B).tolist()  # q_ddot = H_v^-1 J^T f_net
             for i in range(6):
                 # v = min(max(damp (v + h q_ddot), -v_max), v_max) (builtins written out)
                 vi = damp * (v[i] + h_sub * qdd[i])
