@@ -531,7 +531,7 @@ class PeriodicDMPCore:
         self._psi6 = np.empty((6, n))
         self._gain6 = np.empty((6, n))
         self._err6 = np.empty((6, n))
-        self._target_col = np.empty((6, 1))
+        self._err6_columns = self._err6.T  # (N, 6) view: a 6-tuple fills every column
         self._goal7 = (*self.goal_position.tolist(), *self.goal_quaternion.tolist())
         self._alpha6_f = self._alpha6.tolist()
         self._beta6_f = self._beta6.tolist()
@@ -691,20 +691,6 @@ class PeriodicDMPCore:
             if math.isfinite(zeta):
                 learn = True
                 zeta = min(max(zeta, 0.0), 1.0)
-                # forcing_target of goal_error: f_d = a / Omega^2 - alpha (beta e_g - v / Omega)
-                e3, e4, e5 = _rotvec_f(gw, gqx, gqy, gqz, hw, hqx, hqy, hqz)
-                al0, al1, al2, al3, al4, al5 = self._alpha6_f
-                be0, be1, be2, be3, be4, be5 = self._beta6_f
-                inv = 1.0 / omega
-                inv2 = inv * inv
-                self._target_col[:, 0] = (
-                    a0 * inv2 - al0 * (be0 * (gx - hx) - vx * inv),
-                    a1 * inv2 - al1 * (be1 * (gy - hy) - vy * inv),
-                    a2 * inv2 - al2 * (be2 * (gz - hz) - vz * inv),
-                    a3 * inv2 - al3 * (be3 * e3 - wx * inv),
-                    a4 * inv2 - al4 * (be4 * e4 - wy * inv),
-                    a5 * inv2 - al5 * (be5 * e5 - wz * inv),
-                )
                 # both kernel vectors of this cycle at once (rows as periodic_kernels)
                 k = self._kernels2
                 k[0] = phi - omega * self.filter_delay
@@ -714,18 +700,33 @@ class PeriodicDMPCore:
                 np.subtract(k, self._ones2, out=k)
                 np.multiply(k, self._widths2, out=k)
                 np.exp(k, out=k)
-                # rls_update: P <- P / (lambda + Psi P); w <- w + zeta Psi P (f_d - w)
+                # rls_update: P <- P / (lambda + Psi P) (whatever zeta), then with zeta > 0
+                # w <- w + zeta Psi P (f_d - w)
                 psi6, gain, err = self._psi6, self._gain6, self._err6
                 psi6[:] = k[0]
                 np.multiply(psi6, p_cov, out=gain)
                 np.add(self._forget6, gain, out=gain)
                 np.divide(p_cov, gain, out=p_cov)
                 if zeta > 0.0:
+                    # f_d = a / Omega^2 - alpha (beta e_g - v / Omega) (forcing_target, goal_error)
+                    # written into every column of the error buffer
+                    e3, e4, e5 = _rotvec_f(gw, gqx, gqy, gqz, hw, hqx, hqy, hqz)
+                    al0, al1, al2, al3, al4, al5 = self._alpha6_f
+                    be0, be1, be2, be3, be4, be5 = self._beta6_f
+                    inv = 1.0 / omega
+                    inv2 = inv * inv
+                    self._err6_columns[:] = (
+                        a0 * inv2 - al0 * (be0 * (gx - hx) - vx * inv),
+                        a1 * inv2 - al1 * (be1 * (gy - hy) - vy * inv),
+                        a2 * inv2 - al2 * (be2 * (gz - hz) - vz * inv),
+                        a3 * inv2 - al3 * (be3 * e3 - wx * inv),
+                        a4 * inv2 - al4 * (be4 * e4 - wy * inv),
+                        a5 * inv2 - al5 * (be5 * e5 - wz * inv),
+                    )
                     if zeta != 1.0:  # (zeta Psi) P; 1 Psi = Psi exactly
                         np.multiply(psi6, zeta, out=psi6)
                     np.multiply(psi6, p_cov, out=gain)
-                    err[:] = self._target_col
-                    np.subtract(err, w, out=err)
+                    np.subtract(err, w, out=err)  # f_d - w
                     np.multiply(gain, err, out=gain)
                     np.add(w, gain, out=w)
 
