@@ -14,7 +14,9 @@ Figures:
 
 The timers wrap the systems' ``_update`` callbacks (and ``TankQPCore._osqp_solve``, and
 ``InputPort.Eval`` to split each update into its input evaluations and its own work) only
-for the duration of a measurement, with ``time.perf_counter``; they add ~1 us per call.
+for the duration of a measurement, with ``time.perf_counter``; they add ~1 us per call, so
+the real-time factors come from a run without them and the per-system figures from a second
+run of the same closed loop with them.
 """
 
 from __future__ import annotations
@@ -251,12 +253,16 @@ def run_benchmark(quick: bool = False, progress=print) -> dict:
     kernel_duration = 1.0 if quick else 10.0
 
     scenario = bench_scenario(duration)
+    # the real-time factors without the timers (they wrap every InputPort.Eval, ~1 us each),
+    # then the same closed loop again with them for the per-system figures
     progress(f"closed loop, {duration:g} s ...")
-    with UpdateTimers() as timers:
-        result, wall, _ = _closed_loop(scenario, duration)
+    result, wall, _ = _closed_loop(scenario, duration)
     rtf_loop = duration / wall
     progress(f"physics alone, {duration:g} s ...")
     rtf_physics = _physics_alone(scenario, duration)
+    progress(f"closed loop with the update timers, {duration:g} s ...")
+    with UpdateTimers() as timers:
+        timed_result, timed_wall, _ = _closed_loop(scenario, duration)
     steps = round(duration / scenario.station.time_step)
     stats = timers.stats_us()
     step_us = {"closed_loop": 1e6 * duration / rtf_loop / steps,
@@ -274,7 +280,8 @@ def run_benchmark(quick: bool = False, progress=print) -> dict:
         "step_us": step_us,
         "update_us": stats,
         "update_split_us": timers.own_stats_us(),
-        "run_complete": result.complete,
+        "run_complete": result.complete and timed_result.complete,
+        "real_time_factor_with_timers": duration / timed_wall,
     }
     rows = []
     for d in sweep:
@@ -324,7 +331,8 @@ def format_table(f: dict) -> str:
     lines = [
         f"closed loop on {f['simulated_s']:g} s of '{f['scenario']}'",
         f"{'real-time factor':<28s} closed loop {r['closed_loop']:.2f}   physics alone "
-        f"{r['physics_alone']:.2f}   ratio {r['ratio']:.2f}",
+        f"{r['physics_alone']:.2f}   ratio {r['ratio']:.2f}   (with the timers "
+        f"{f.get('real_time_factor_with_timers', float('nan')):.2f})",
         f"{'per-cycle update [us]':<28s} {'median':>8s} {'p99':>8s}",
     ]
     split = f.get("update_split_us")
