@@ -754,7 +754,7 @@ class AFO(LeafSystem):
 
     def _update(self, context, discrete_state):
         """Advance the oscillators by one period (eq:oscillator)."""
-        x = discrete_state.get_mutable_vector(self._state_index).get_mutable_value()
+        x = discrete_state.get_mutable_value(self._state_index)
         self._core.update(
             x, self._pose_input.Eval(context), self._zeta_input.Eval(context)[0]
         )

@@ -873,7 +873,7 @@ def _define_periodic_dmp():
         def _update(self, context, discrete_state) -> None:
             """Advance the state by one control period with :meth:`PeriodicDMPCore.step`."""
             # Drake hands the update the current state in ``discrete_state``: step it in place.
-            x = discrete_state.get_mutable_vector(self._state_index).get_mutable_value()
+            x = discrete_state.get_mutable_value(self._state_index)
             self._core.step(
                 x,
                 self._pose_input.Eval(context),
