@@ -921,6 +921,7 @@ class FDCC(LeafSystem):
         self._v_meas = self.DeclareVectorInputPort("joint_velocity_measured", 6)
 
         self._state = self.DeclareDiscreteState(STATE_SIZE)
+        self._state_group = int(self._state)  # a plain int: the cheaper binding
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=self.time_step, offset_sec=0.0, update=self._update)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
@@ -966,7 +967,7 @@ class FDCC(LeafSystem):
         ``discrete_state`` holds the current state on entry (Drake initialises the update's
         output with it): read from it and packed back into it, one view for both.
         """
-        x = discrete_state.get_mutable_vector(self._state).get_mutable_value()
+        x = discrete_state.get_mutable_value(self._state_group)
         st = x.tolist()
         self.core._step_lists(
             st,
