@@ -512,12 +512,13 @@ def _systems():
             name: FTSensor
             input_ports:
             - reaction_forces
-            - body_poses
+            - tool_rotation_world
             output_ports:
             - wrench_measured
 
         ``reaction_forces``: the plant's joint reaction forces (list of SpatialForce by
-        JointIndex); ``body_poses``: the plant's body poses in world. ``wrench_measured``
+        JointIndex); ``tool_rotation_world`` [9]: ``R_WC`` of the tool body, row-major (for
+        the gravity compensation; from :class:`GroundTruthPoses`). ``wrench_measured``
         [6] (f [N], tau [N m]) at the TCP in the TCP frame: what the environment and
         operator apply to the tool. Discrete state: two groups, the wrench (6) and the sample
         count (1), updated every ``time_step``; the output is the wrench group (one-step lag,
@@ -533,8 +534,7 @@ def _systems():
             super().__init__()
             self._reaction_input = self.DeclareAbstractInputPort(
                 "reaction_forces", AbstractValue.Make([SpatialForce()]))
-            self._poses_input = self.DeclareAbstractInputPort(
-                "body_poses", AbstractValue.Make([RigidTransform()]))
+            self._rotation_input = self.DeclareVectorInputPort("tool_rotation_world", 9)
             # two groups, so that the output is the wrench group itself (no Python callback)
             self._wrench_index = self.DeclareDiscreteState(6)
             self._count_index = self.DeclareDiscreteState(1)
@@ -573,7 +573,7 @@ def _systems():
         def _update(self, context, discrete_state):
             """Samples the sensor (:func:`ft_reading_at_tcp` as one 6 x 9 mat-vec)."""
             F = self._reaction_input.Eval(context)[self._weld]
-            R_WC = self._poses_input.Eval(context)[self._tool].rotation().matrix()
+            R_WC = self._rotation_input.Eval(context).reshape(3, 3)  # row-major
             u = self._inputs
             u[:3] = F.rotational()
             u[3:6] = F.translational()
@@ -594,7 +594,7 @@ def _systems():
             name: ContactWrench
             input_ports:
             - contact_results
-            - body_poses
+            - tcp_transform_world
             output_ports:
             - contact_wrench
 
@@ -603,24 +603,22 @@ def _systems():
         both in the TCP frame. Direct feedthrough (the plant's outputs are sampled state).
         """
 
-        def __init__(self, *, tool_body_index, tool_geometry_ids, X_CT):
+        def __init__(self, *, tool_body_index, tool_geometry_ids):
             super().__init__()
             self._contact_input = self.DeclareAbstractInputPort(
                 "contact_results", AbstractValue.Make(ContactResults()))
-            self._poses_input = self.DeclareAbstractInputPort(
-                "body_poses", AbstractValue.Make([RigidTransform()]))
+            self._tcp_input = self.DeclareVectorInputPort("tcp_transform_world", 12)
             self.DeclareVectorOutputPort(
                 "contact_wrench", 6, self._calc,
-                prerequisites_of_calc={self._contact_input.ticket(), self._poses_input.ticket()})
+                prerequisites_of_calc={self._contact_input.ticket(), self._tcp_input.ticket()})
             self._tool = int(tool_body_index)
             self._geometries = set(tool_geometry_ids)
-            self._X_CT = X_CT
 
         def _calc(self, context, output):
             """Sum of contact wrenches on the tool, at T in T (scalars: one per cycle)."""
             results = self._contact_input.Eval(context)
-            X_WT = self._poses_input.Eval(context)[self._tool] @ self._X_CT
-            tx, ty, tz = X_WT.translation().tolist()
+            tx, ty, tz, r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
+                self._tcp_input.Eval(context).tolist())  # p_WT, R_WT row-major
             fx = fy = fz = mx = my = mz = 0.0
             for i in range(results.num_hydroelastic_contacts()):
                 info = results.hydroelastic_contact_info(i)
@@ -657,8 +655,6 @@ def _systems():
                 my += rz * gx - rx * gz
                 mz += rx * gy - ry * gx
             # R_TW = R_WT^T: component i is column i of R_WT dotted with the vector
-            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = (
-                X_WT.rotation().matrix().tolist())
             output.SetFromVector(np.array((
                 r00 * fx + r10 * fy + r20 * fz, r01 * fx + r11 * fy + r21 * fz,
                 r02 * fx + r12 * fy + r22 * fz, r00 * mx + r10 * my + r20 * mz,
@@ -743,10 +739,15 @@ def _systems():
             - handle_twist
             - tcp_pose_world
             - board_pose
+            - tool_rotation_world
+            - tcp_transform_world
 
         Poses [7] (p [m], q_wxyz) in world, the quaternion's sign in the hemisphere of the
         pose at the initial joints (board: w >= 0); ``handle_twist`` [6] (v [m/s] of the
         handle origin, w [rad/s]) in world; ``board_pose`` is the board's top-face centre.
+        For the station's other systems (so that the plant's body lists are converted to
+        Python once per step): ``tool_rotation_world`` [9] ``R_WC`` of the tool body,
+        row-major; ``tcp_transform_world`` [12] ``p_WT`` then ``R_WT`` row-major.
         """
 
         def __init__(self, *, tool_body_index, board_body_index, X_CH, X_CT, quat_reference):
@@ -759,13 +760,16 @@ def _systems():
             # all four outputs from one evaluation of the plant's poses and velocities per
             # step (a cache entry; each Eval of the body lists converts ~20 bodies to Python)
             self._truth = self.DeclareCacheEntry(
-                "ground truth [handle pose 7, handle twist 6, tcp pose 7, board pose 7]",
-                ValueProducer(allocate=AbstractValue.Make(np.zeros(27)).Clone,
+                "ground truth [handle pose 7, handle twist 6, tcp pose 7, board pose 7, "
+                "R_WC 9, p_WT 3, R_WT 9]",
+                ValueProducer(allocate=AbstractValue.Make(np.zeros(48)).Clone,
                               calc=self._calc_truth),
                 prerequisites_of_calc={self._poses_input.ticket(),
                                        self._velocities_input.ticket()})
             for name, start, stop in (("handle_pose", 0, 7), ("handle_twist", 7, 13),
-                                      ("tcp_pose_world", 13, 20), ("board_pose", 20, 27)):
+                                      ("tcp_pose_world", 13, 20), ("board_pose", 20, 27),
+                                      ("tool_rotation_world", 27, 36),
+                                      ("tcp_transform_world", 36, 48)):
                 self.DeclareVectorOutputPort(
                     name, stop - start, self._make_copy(start, stop),
                     prerequisites_of_calc={self._truth.ticket()})
@@ -778,8 +782,13 @@ def _systems():
 
         @staticmethod
         def _pose7(X, reference=None):
-            (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = X.rotation().matrix().tolist()
-            return tuple(X.translation().tolist()) + _quat_of_rotation(
+            return GroundTruthPoses._pose7_of(
+                X.translation().tolist(), X.rotation().matrix().tolist(), reference)
+
+        @staticmethod
+        def _pose7_of(p, rows, reference=None):
+            (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = rows
+            return tuple(p) + _quat_of_rotation(
                 m00, m01, m02, m10, m11, m12, m20, m21, m22, reference)
 
         def _make_copy(self, start, stop):
@@ -796,15 +805,23 @@ def _systems():
             poses = self._poses_input.Eval(context)
             X_WC = poses[self._tool]
             V = self._velocities_input.Eval(context)[self._tool]
-            rx, ry, rz = (X_WC.rotation().matrix() @ self._p_CH).tolist()  # p_CH in W
+            R_WC = X_WC.rotation().matrix()
+            rx, ry, rz = (R_WC @ self._p_CH).tolist()  # p_CH in W
             wx, wy, wz = V.rotational().tolist()
             vx, vy, vz = V.translational().tolist()
+            X_WT = X_WC @ self._X_CT
+            p_WT = X_WT.translation().tolist()
+            R_WT = X_WT.rotation().matrix().tolist()
+            r0, r1, r2 = R_WC.tolist()
+            t0, t1, t2 = R_WT
             value.get_mutable_value()[:] = (
                 self._pose7(X_WC @ self._X_CH, self._reference)
                 + (vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx,
                    wx, wy, wz)
-                + self._pose7(X_WC @ self._X_CT, self._reference)
-                + self._pose7(poses[self._board]))
+                + self._pose7_of(p_WT, R_WT, self._reference)
+                + self._pose7(poses[self._board])
+                + tuple(r0) + tuple(r1) + tuple(r2) + tuple(p_WT) + tuple(t0) + tuple(t1)
+                + tuple(t2))
 
     return {"ArmMeasurements": ArmMeasurements, "FTSensor": FTSensor,
                 "ContactWrench": ContactWrench, "OperatorWrench": OperatorWrench,
@@ -1049,13 +1066,11 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
         R_CT=X_CT.rotation().matrix(), force_std=config.ft_force_noise_std,
         torque_std=config.ft_torque_noise_std, bias=config.ft_bias, seed=config.seed))
     builder.Connect(plant.get_reaction_forces_output_port(), ft.GetInputPort("reaction_forces"))
-    builder.Connect(plant.get_body_poses_output_port(), ft.GetInputPort("body_poses"))
 
     contact = builder.AddNamedSystem("contact_wrench", systems["ContactWrench"](
-        tool_body_index=tool_body.index(), tool_geometry_ids=sponge_ids, X_CT=X_CT))
+        tool_body_index=tool_body.index(), tool_geometry_ids=sponge_ids))
     builder.Connect(plant.get_contact_results_output_port(),
                     contact.GetInputPort("contact_results"))
-    builder.Connect(plant.get_body_poses_output_port(), contact.GetInputPort("body_poses"))
 
     operator = builder.AddNamedSystem("operator_wrench", systems["OperatorWrench"](
         tool_body_index=tool_body.index(), p_CH=X_CH.translation()))
@@ -1068,6 +1083,11 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     builder.Connect(plant.get_body_poses_output_port(), truth.GetInputPort("body_poses"))
     builder.Connect(plant.get_body_spatial_velocities_output_port(),
                     truth.GetInputPort("body_spatial_velocities"))
+    # the tool's pose for the F/T sensor's gravity compensation and the contact wrench
+    builder.Connect(truth.GetOutputPort("tool_rotation_world"),
+                    ft.GetInputPort("tool_rotation_world"))
+    builder.Connect(truth.GetOutputPort("tcp_transform_world"),
+                    contact.GetInputPort("tcp_transform_world"))
 
     if meshcat is not None:
         from pydrake.visualization import AddDefaultVisualization
