@@ -341,18 +341,13 @@ def _wrench_to_base(R_BT: np.ndarray, f_T) -> np.ndarray:
     """``(R_BT f, R_BT tau)``, shape (6,), of a wrench ``(f, tau)`` (six floats) in T.
 
     In floats: equal to ``(f_T.reshape(2, 3) @ R_BT.T).reshape(6)`` to rounding (BLAS may
-    fuse multiply-adds), at a fraction of its cost on 3-vectors.
+    fuse multiply-adds), at a fraction of its cost on 3-vectors. (``FDCCCore`` inlines it.)
     """
-    return np.array(_wrench_to_base_rows(R_BT.tolist(), f_T))
-
-
-def _wrench_to_base_rows(rows: list, f_T) -> tuple:
-    """:func:`_wrench_to_base` with ``R_BT`` as three lists of three floats: six floats."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rows
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R_BT.tolist()
     fx, fy, fz, tx, ty, tz = f_T
-    return (r00 * fx + r01 * fy + r02 * fz, r10 * fx + r11 * fy + r12 * fz,
-            r20 * fx + r21 * fy + r22 * fz, r00 * tx + r01 * ty + r02 * tz,
-            r10 * tx + r11 * ty + r12 * tz, r20 * tx + r21 * ty + r22 * tz)
+    return np.array((r00 * fx + r01 * fy + r02 * fz, r10 * fx + r11 * fy + r12 * fz,
+                     r20 * fx + r21 * fy + r22 * fz, r00 * tx + r01 * ty + r02 * tz,
+                     r10 * tx + r11 * ty + r12 * tz, r20 * tx + r21 * ty + r22 * tz))
 
 
 def _deadband_norm(r: float, d: float) -> float:
@@ -627,7 +622,6 @@ class FDCCCore:
         self._step = float(config.max_command_step)
         self._track = float(config.max_tracking_error)
         self._scale = float(config.error_scale)
-        self._pd = np.empty(7)
         self.detector = WrenchFaultDetector(
             config.ft_range, config.stuck_samples, config.max_force_step,
             config.max_torque_step, int(round(config.jump_hold_time / time_step)))
@@ -684,8 +678,9 @@ class FDCCCore:
         with ``J`` and ``H_v^-1`` (numpy, so that they round as they always did) is done in
         Python floats: numpy's per-call cost dominates on 6-vectors. The operations are
         those of the array form, in the same order, so the results are bitwise the same
-        (``np.maximum(a, b)`` is ``a if a >= b``, as ``max(a, b)``; ``np.minimum``
-        likewise).
+        (``np.maximum(a, b)`` is ``a if a >= b``, as ``max(a, b)``, and both are written
+        out as conditionals; ``np.minimum`` likewise). The inputs are arrays, as the ports
+        give them.
         """
         isfinite = math.isfinite
         pl = pose_desired.tolist()
