@@ -99,7 +99,7 @@ largest error of T_d after zeta < 0.1; /tmp/afo_work2/eval.py): synthetic sessio
 the tests at T = 2.5-6.5 s: ``"omega"`` up to 2.95 %, ``"window"`` <= 0.01 %; edge-t4 /
 circle-t4 with their logged zeta: 3.0 / 4.0 % -> 0.96 / 0.57 % (tau = 0.5 s: 1.4 /
 0.4 %, 1.5 s: too slow, 3.3 % on the T = 4 s session). Cost: one FFT autocorrelation of
-the window per window sample (~150 us every 20 cycles on this busy machine, +7 us per
+the window per window sample (~100 us every 20 cycles on this busy machine, +5 us per
 cycle on average).
 
 Measured on this machine (the paper's law, ``a = 50``): a 5 cm, T = 4 s demonstration

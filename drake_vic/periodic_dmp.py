@@ -510,13 +510,13 @@ class PeriodicDMPCore:
         self.state_size = start
         self._i_phase = s["phase"].start
         self._i_omega = s["omega"].start
-        self._i_init = s["filter_initialized"].start
         # Preallocated work buffers (non-semantic).
         self._psi = np.empty(n)
         # The per-cycle path of step: the state's head (phase .. eta) and tail (the filter
         # and the previous quaternion) are read and written as float lists, the weights and
         # covariances as (6, N) views. Constants as floats or as arrays of the operands'
-        # shape (numpy's scalar and broadcast operands cost more than equal shapes).
+        # shape (numpy's scalar and broadcast operands cost more than equal shapes); like the
+        # gains above they are taken from the config and the goal at construction.
         assert s["eta"].stop == s["weights"].start and s["filter_position"].start == (
             s["covariance"].stop) and s["filter_initialized"].stop == start  # fmt: skip
         self._head = s["weights"].start
