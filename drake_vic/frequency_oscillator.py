@@ -550,9 +550,12 @@ class AFOCore:
             m = [min(max(round(1.0 / omega * scale), 1), filled)  # np.rint: half to even
                  for omega in x[self.omega].tolist()]  # fmt: skip
             top = max(m)
-            order = (w - self._arange_window[:top]) % length
-            csum = np.add.accumulate(buf[order], axis=0)  # np.cumsum
-            sums = csum[np.array(m) - 1, self._cols].tolist()
+            if top <= w + 1:  # rows w, w - 1, ..., w - top + 1
+                newest = buf[w + 1 - top : w + 1][::-1]
+            else:  # rows w .. 0, then length - 1 down
+                newest = np.concatenate((buf[w::-1], buf[: length - 1 - (top - w - 1) : -1]))
+            csum = np.add.accumulate(newest, axis=0)  # np.cumsum
+            sums = [csum.item(mi - 1, i) for i, mi in enumerate(m)]
             x[self.alpha0] = [total / mi for total, mi in zip(sums, m)]
         if self.config.period_readout == "phase":
             self._push_phase(x, w, filled)
@@ -617,8 +620,8 @@ class AFOCore:
             dip = mid <= seg[:, :-2]
             dip &= mid <= seg[:, 2:]
             dip &= mid < cfg.window_period_threshold
-        found = dip.any(axis=1).tolist()
-        first = np.argmax(dip, axis=1)  # first dip
+        first = np.argmax(dip, axis=1)  # first dip, 0 where there is none
+        found = dip[self._cols, first].tolist()  # dip.any(axis=1)
         abc = seg[self._cols, first + self._abc_offsets].tolist()  # seg[col, i + (0, 1, 2)]
         sample_dt = self.decimation * self.time_step
         tol = cfg.window_period_tolerance
