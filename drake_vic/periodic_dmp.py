@@ -524,6 +524,7 @@ class PeriodicDMPCore:
         self._w_slice = s["weights"]
         self._p_slice = s["covariance"]
         self._kernels2 = np.empty((2, n))  # rows: Psi(phi - Omega tau), Psi(phi)
+        self._psi_learn, self._psi_phi = self._kernels2  # views of the two rows
         self._centers2 = np.tile(self.centers, (2, 1))
         self._widths2 = np.tile(self.widths, (2, 1))
         self._ones2 = np.ones((2, n))
@@ -693,8 +694,8 @@ class PeriodicDMPCore:
                 zeta = min(max(zeta, 0.0), 1.0)
                 # both kernel vectors of this cycle at once (rows as periodic_kernels)
                 k = self._kernels2
-                k[0] = phi - omega * self.filter_delay
-                k[1] = phi
+                self._psi_learn.fill(phi - omega * self.filter_delay)
+                self._psi_phi.fill(phi)
                 np.subtract(k, self._centers2, out=k)
                 np.cos(k, out=k)
                 np.subtract(k, self._ones2, out=k)
@@ -703,7 +704,7 @@ class PeriodicDMPCore:
                 # rls_update: P <- P / (lambda + Psi P) (whatever zeta), then with zeta > 0
                 # w <- w + zeta Psi P (f_d - w)
                 psi6, gain, err = self._psi6, self._gain6, self._err6
-                psi6[:] = k[0]
+                psi6[:] = self._psi_learn
                 np.multiply(psi6, p_cov, out=gain)
                 np.add(self._forget6, gain, out=gain)
                 np.divide(p_cov, gain, out=p_cov)
@@ -739,7 +740,7 @@ class PeriodicDMPCore:
         b0, b1, b2, b3, b4, b5 = self._alpha_beta6_f
         for i in range(m):
             if i == 0 and learn:
-                psi = self._kernels2[1]
+                psi = self._psi_phi
             else:
                 psi = periodic_kernels(phi, self.centers, self.widths, self._psi)
             # forcing_term: f = W Psi / sum(Psi)
