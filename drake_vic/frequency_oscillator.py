@@ -435,32 +435,32 @@ class AFOCore:
             e = l[i] - alpha0 - head[21 + i] * cos_phi - head[28 + i] * sin_phi
             if normalize:
                 amp = math.sqrt(2.0 * head[42 + i])
-                rate = gain * (e / (amp if amp >= amp_min else amp_min))
+                rate = gain * (e / (amp_min if amp < amp_min else amp))
             else:
                 rate = gain * e
             if limited:  # np.clip(rate, -bound, bound)
                 bound = limit * omega
                 nbound = -bound
-                rate = rate if rate >= nbound else nbound
-                rate = rate if rate <= bound else bound
+                rate = nbound if rate < nbound else rate
+                rate = bound if rate > bound else rate
             coupling = zdt * rate * sin_phi
             learn = lrate * e
             advance = omega * dt - coupling
             if advances is not None:
                 advances.append(advance)
             head[i] = (phi + advance) % TWO_PI  # np.mod
-            # the clips as np.clip defines them (min(max(a, lo), hi))
+            # the clips as np.clip defines them (np.minimum(np.maximum(a, lo), hi), NaN kept)
             v = omega - coupling
-            v = v if v >= omin else omin
-            head[7 + i] = v if v <= omax else omax
+            v = omin if v < omin else v
+            head[7 + i] = omax if v > omax else v
             if learn_alpha0:
                 head[14 + i] = alpha0 + learn
             v = head[21 + i] + learn * cos_phi
-            v = v if v >= nb else nb
-            head[21 + i] = v if v <= b else b
+            v = nb if v < nb else v
+            head[21 + i] = b if v > b else v
             v = head[28 + i] + learn * sin_phi
-            v = v if v >= nb else nb
-            head[28 + i] = v if v <= b else b
+            v = nb if v < nb else v
+            head[28 + i] = b if v > b else v
             if active:
                 r = head[35 + i]
                 head[35 + i] = r + rg * (e * e - r)
@@ -496,10 +496,10 @@ class AFOCore:
         if variance_changed:
             a_l, sigma0 = cfg.sigmoid_steepness, cfg.sigmoid_threshold
             z = [-a_l * (v - sigma0) for v in variances]
-            z = [(v if v <= 700.0 else 700.0) for v in z]  # np.minimum, np.maximum
-            z = [(v if v >= -700.0 else -700.0) for v in z]
+            z = [(700.0 if v > 700.0 else v) for v in z]  # np.minimum, np.maximum
+            z = [(-700.0 if v < -700.0 else v) for v in z]
             lbar = [1.0 / (1.0 + e) for e in np.exp(z).tolist()]
-            top = max(lbar)
+            top = max(lbar) if not math.isnan(sum(lbar)) else math.nan  # lbar.max()
             weights = [v / top for v in lbar]
             x[s + 2 : s + 2 + N_CHANNELS] = weights
             tail = x[self.readout].tolist()
@@ -517,7 +517,10 @@ class AFOCore:
                     for r, v, w in zip(residuals, variances, weights)]  # fmt: skip
             if True in fits:
                 score = [sc if f else -math.inf for sc, f in zip(score, fits)]
-        k = score.index(max(score))  # the first maximum, as argmax
+        if math.isnan(sum(score)):  # np.argmax's NaN rule (the first NaN)
+            k = int(np.argmax(score))
+        else:
+            k = score.index(max(score))  # the first maximum, as argmax
         x[s] = periods[k]
         x[s + 1] = k
 

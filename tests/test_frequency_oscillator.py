@@ -1,6 +1,7 @@
 """Properties of the AFO bank and period selector (paper eq:oscillator, eq:period,
 eq:periodselector, eq:sigmoid), each checked against a value worked out by hand."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -742,3 +743,34 @@ def test_update_is_bitwise_the_vectorised_reference(options):
         core.update(x, poses[k], zeta[k])
         ref.update(y, poses[k], zeta[k])
         assert np.array_equal(x, y), k
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_update_is_bitwise_the_reference_on_overflowing_inputs():
+    """Finite but overflowing samples (inf and NaN inside the update) give the reference's
+    states too: the float clips and the selection keep numpy's NaN rules."""
+    cfg = AFOConfig(selector_guard=True, normalize_coupling=True, coupling_limit=0.3,
+                    alpha0_period_mean=True, period_readout="window", variance_window=2.0)
+    for options in ({}, dataclasses.asdict(cfg)):
+        c = AFOConfig(**options)
+        core, ref = AFOCore(c, DT), _ReferenceCore(c, DT)
+        poses, zeta = _reference_inputs(3000, seed=1)
+        poses[1500:1600, 1] = 1e300
+        poses[1700:1750, 0] = -1e305
+        x, y = core.initial_state(), ref.initial_state()
+        for k in range(len(poses)):
+            core.update(x, poses[k], zeta[k])
+            ref.update(y, poses[k], zeta[k])
+            assert np.array_equal(x, y, equal_nan=True), k
+        assert np.isnan(x).any()  # the overflow did reach the state
+        if options:
+            continue  # (alpha0_period_mean cannot round a NaN omega to a sample count)
+        # a state that is already not finite: inf - inf in e, NaN in the clips and scores
+        x[core.alpha0.start + 2] = math.inf
+        x[core.alpha.start + 5] = math.nan
+        x[core.variance.start + 4] = math.nan
+        y[:] = x
+        for k in range(60):
+            core.update(x, poses[k], 1.0)
+            ref.update(y, poses[k], 1.0)
+            assert np.array_equal(x, y, equal_nan=True), k
