@@ -729,6 +729,8 @@ class AFO(LeafSystem):
         self._selection_start = self._core.selection.start
         self._pose_input = self.DeclareVectorInputPort("pose_measured", 7)
         self._zeta_input = self.DeclareVectorInputPort("learning_factor", 1)
+        # the ports' bound Eval methods, looked up once (the update runs every cycle)
+        self._eval_inputs = (self._pose_input.Eval, self._zeta_input.Eval)
         self._state_index = self.DeclareDiscreteState(self._core.initial_state())
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=time_step, offset_sec=0.0, update=self._update
@@ -761,9 +763,8 @@ class AFO(LeafSystem):
     def _update(self, context, discrete_state):
         """Advance the oscillators by one period (eq:oscillator)."""
         x = discrete_state.get_mutable_value(self._state_index)
-        self._core.update(
-            x, self._pose_input.Eval(context), self._zeta_input.Eval(context)[0]
-        )
+        pose, zeta = self._eval_inputs
+        self._core.update(x, pose(context), zeta(context)[0])
 
     def _calc_period(self, context, output):
         """T_d of eq:periodselector (selected in the update)."""

@@ -835,6 +835,9 @@ def _define_periodic_dmp():
             self._pose_input = self.DeclareVectorInputPort("pose_measured", 7)
             self._learning_factor_input = self.DeclareVectorInputPort("learning_factor", 1)
             self._period_input = self.DeclareVectorInputPort("period", 1)
+            # the ports' bound Eval methods, looked up once (the update runs every cycle)
+            self._eval_inputs = tuple(port.Eval for port in (
+                self._pose_input, self._learning_factor_input, self._period_input))  # fmt: skip
             self._state_index = self.DeclareDiscreteState(BasicVector(core.initial_state()))
             self.DeclarePeriodicDiscreteUpdateEvent(
                 period_sec=core.time_step, offset_sec=0.0, update=self._update
@@ -875,12 +878,9 @@ def _define_periodic_dmp():
             """Advance the state by one control period with :meth:`PeriodicDMPCore.step`."""
             # Drake hands the update the current state in ``discrete_state``: step it in place.
             x = discrete_state.get_mutable_value(self._state_index)
+            pose, learning_factor, period = self._eval_inputs
             self._core.step(
-                x,
-                self._pose_input.Eval(context),
-                self._learning_factor_input.Eval(context)[0],
-                self._period_input.Eval(context)[0],
-                out=x,
+                x, pose(context), learning_factor(context)[0], period(context)[0], out=x
             )
 
         def _make_copy(self, start: int, stop: int):
