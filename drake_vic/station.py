@@ -512,13 +512,12 @@ def _systems():
             name: FTSensor
             input_ports:
             - reaction_forces
-            - tool_rotation_world
+            - body_poses
             output_ports:
             - wrench_measured
 
         ``reaction_forces``: the plant's joint reaction forces (list of SpatialForce by
-        JointIndex); ``tool_rotation_world`` [9]: ``R_WC`` of the tool body, row-major (for
-        the gravity compensation; from :class:`GroundTruthPoses`). ``wrench_measured``
+        JointIndex); ``body_poses``: the plant's body poses in world. ``wrench_measured``
         [6] (f [N], tau [N m]) at the TCP in the TCP frame: what the environment and
         operator apply to the tool. Discrete state: two groups, the wrench (6) and the sample
         count (1), updated every ``time_step``; the output is the wrench group (one-step lag,
@@ -534,7 +533,8 @@ def _systems():
             super().__init__()
             self._reaction_input = self.DeclareAbstractInputPort(
                 "reaction_forces", AbstractValue.Make([SpatialForce()]))
-            self._rotation_input = self.DeclareVectorInputPort("tool_rotation_world", 9)
+            self._poses_input = self.DeclareAbstractInputPort(
+                "body_poses", AbstractValue.Make([RigidTransform()]))
             # two groups, so that the output is the wrench group itself (no Python callback)
             self._wrench_index = self.DeclareDiscreteState(6)
             self._count_index = self.DeclareDiscreteState(1)
@@ -573,7 +573,7 @@ def _systems():
         def _update(self, context, discrete_state):
             """Samples the sensor (:func:`ft_reading_at_tcp` as one 6 x 9 mat-vec)."""
             F = self._reaction_input.Eval(context)[self._weld]
-            R_WC = self._rotation_input.Eval(context).reshape(3, 3)  # row-major
+            R_WC = self._poses_input.Eval(context)[self._tool].rotation().matrix()
             u = self._inputs
             u[:3] = F.rotational()
             u[3:6] = F.translational()
@@ -745,9 +745,9 @@ def _systems():
         Poses [7] (p [m], q_wxyz) in world, the quaternion's sign in the hemisphere of the
         pose at the initial joints (board: w >= 0); ``handle_twist`` [6] (v [m/s] of the
         handle origin, w [rad/s]) in world; ``board_pose`` is the board's top-face centre.
-        For the station's other systems (so that the plant's body lists are converted to
-        Python once per step): ``tool_rotation_world`` [9] ``R_WC`` of the tool body,
-        row-major; ``tcp_transform_world`` [12] ``p_WT`` then ``R_WT`` row-major.
+        For the contact wrench (so that the plant's body list is converted to Python once
+        more per step only for the F/T sensor): ``tool_rotation_world`` [9] ``R_WC`` of the
+        tool body, row-major; ``tcp_transform_world`` [12] ``p_WT`` then ``R_WT`` row-major.
         """
 
         def __init__(self, *, tool_body_index, board_body_index, X_CH, X_CT, quat_reference):
@@ -1066,6 +1066,9 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
         R_CT=X_CT.rotation().matrix(), force_std=config.ft_force_noise_std,
         torque_std=config.ft_torque_noise_std, bias=config.ft_bias, seed=config.seed))
     builder.Connect(plant.get_reaction_forces_output_port(), ft.GetInputPort("reaction_forces"))
+    # its own evaluation of the plant's poses: the station alone (no ground-truth consumer)
+    # pays nothing for GroundTruthPoses
+    builder.Connect(plant.get_body_poses_output_port(), ft.GetInputPort("body_poses"))
 
     contact = builder.AddNamedSystem("contact_wrench", systems["ContactWrench"](
         tool_body_index=tool_body.index(), tool_geometry_ids=sponge_ids))
@@ -1083,9 +1086,7 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     builder.Connect(plant.get_body_poses_output_port(), truth.GetInputPort("body_poses"))
     builder.Connect(plant.get_body_spatial_velocities_output_port(),
                     truth.GetInputPort("body_spatial_velocities"))
-    # the tool's pose for the F/T sensor's gravity compensation and the contact wrench
-    builder.Connect(truth.GetOutputPort("tool_rotation_world"),
-                    ft.GetInputPort("tool_rotation_world"))
+    # the TCP's pose for the contact wrench (both are ground truth for the log)
     builder.Connect(truth.GetOutputPort("tcp_transform_world"),
                     contact.GetInputPort("tcp_transform_world"))
 
