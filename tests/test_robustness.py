@@ -244,16 +244,16 @@ def test_sigint_keeps_the_log(tmp_path):
 
 
 def test_exception_in_a_system_keeps_the_log(tmp_path, monkeypatch):
-    from drake_vic.disturbances import DisturbanceSource
+    from drake_vic.operator import SimulatedOperator
 
-    real = DisturbanceSource.push
+    real = SimulatedOperator._active  # the operator's schedule, read every step
 
     def broken(self, t):
         if t > 0.3:
             raise RuntimeError("push sensor exploded")
         return real(self, t)
 
-    monkeypatch.setattr(DisturbanceSource, "push", broken)
+    monkeypatch.setattr(SimulatedOperator, "_active", broken)
     result = run_scenario(load_scenario("edge"), duration=1.0)
     assert not result.complete
     assert "push sensor exploded" in result.reason and "0.30" in result.reason

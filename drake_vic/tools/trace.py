@@ -11,10 +11,14 @@ percentile time of one update on these recorded inputs (the system alone, outsid
 
     python -m drake_vic.tools.trace record TRACE.npz [--duration 20]
     python -m drake_vic.tools.trace check TRACE.npz [--systems FDCC TankQP] [--tolerance 0]
+        [--after-plant-step]
 
 ``check`` exits with 1 if a system differs by more than ``--tolerance`` (default 0: bitwise).
 Replay is sequential with each system's own Python object, so non-semantic history (OSQP's
-warm start) is rebuilt as in the loop.
+warm start) is rebuilt as in the loop. ``--after-plant-step`` advances a separate station
+(sponge in contact) by one 2 ms step before each timed update, as happens between two
+cycles of the loop: the difference to the plain replay is what the physics' use of the CPU
+caches costs the update.
 """
 
 from __future__ import annotations
@@ -92,12 +96,42 @@ def record(path: str, duration: float = 20.0) -> dict[str, int]:
     return {key: len(store.get("x0/0", [])) for key, store in rows.items()}
 
 
-def check(path: str, systems: list[str] | None = None) -> dict[str, dict]:
+def _physics_stepper(scenario):
+    """A function advancing a separate station (the bench's physics alone) by one step."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from drake_vic.diagram import ZeroSource
+    from drake_vic.station import MakeWipingStation, press_configuration
+
+    builder = DiagramBuilder()
+    station = builder.AddSystem(MakeWipingStation(scenario.station))
+    command = builder.AddSystem(ConstantVectorSource(press_configuration(scenario.station)))
+    builder.Connect(command.get_output_port(), station.GetInputPort("joint_position_command"))
+    for name, size in (("operator_wrench", 6), ("board_displacement", 3)):
+        zero = builder.AddSystem(ZeroSource(size))
+        builder.Connect(zero.get_output_port(), station.GetInputPort(name))
+    simulator = Simulator(builder.Build())
+    simulator.Initialize()
+    dt = scenario.station.time_step
+    context = simulator.get_context()
+    return lambda: simulator.AdvanceTo(context.get_time() + dt)
+
+
+def check(path: str, systems: list[str] | None = None, *,
+          after_plant_step: bool = False) -> dict[str, dict]:
     """Replay the recorded cycles; per system the largest state difference and the number
-    of cycles that are not bitwise the same."""
+    of cycles that are not bitwise the same.
+
+    ``after_plant_step``: before each replayed update (outside its timing), advance a
+    separate station with the sponge in contact by one 2 ms step, as the closed loop does
+    between two cycles of a system: the update then runs on caches the physics has used.
+    """
     data = np.load(path)
     duration = float(data["duration"])
-    _, diagram = _build(duration)
+    scenario, diagram = _build(duration)
+    between = _physics_stepper(scenario) if after_plant_step else (lambda: None)
     report = {}
     for key in systems or list(SYSTEM_NAMES):
         system = diagram.GetSubsystemByName(SYSTEM_NAMES[key])
@@ -118,6 +152,7 @@ def check(path: str, systems: list[str] | None = None) -> dict[str, dict]:
             for g in groups:
                 context.SetDiscreteState(g, x0[g][k])
             context.SetTime(0.002 * (k + 1))
+            between()
             t0 = time.perf_counter()
             new = system.EvalUniquePeriodicDiscreteUpdate(context)
             times[k] = time.perf_counter() - t0
@@ -145,12 +180,14 @@ def main(argv=None) -> int:
     c.add_argument("path")
     c.add_argument("--systems", nargs="*", choices=list(SYSTEM_NAMES), default=None)
     c.add_argument("--tolerance", type=float, default=0.0)
+    c.add_argument("--after-plant-step", action="store_true",
+                   help="step a separate station by 2 ms before each replayed update")
     args = p.parse_args(argv)
     if args.command == "record":
         counts = record(args.path, args.duration)
         print("recorded cycles: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
         return 0
-    report = check(args.path, args.systems)
+    report = check(args.path, args.systems, after_plant_step=args.after_plant_step)
     bad = False
     for key, r in report.items():
         print(f"{key:<18s} cycles {r['cycles']:6d}  max |diff| {r['max_abs_diff']:.3e}  "
