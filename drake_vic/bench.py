@@ -5,7 +5,8 @@ Figures:
 
 * real-time factor (simulated s per wall s) of the closed loop on a fixed 30 s
   teach-then-run scenario, of the same station with the same contact and a constant joint
-  command instead of the controller (the physics alone), and their ratio;
+  command instead of the controller (the physics alone), and their ratio; the two are
+  advanced in turns (0.25 s each), so that the machine's drift hits both alike;
 * per control cycle, each of the five systems' update time and the whole stack's (the sum
   of the five in the same cycle), median and 99th percentile, measured inside the loop;
 * OSQP's update + solve time per cycle, median and 99th percentile;
@@ -218,8 +219,9 @@ def _closed_loop(scenario, duration):
     return result, result.wall_time, _rss_mb() - rss0
 
 
-def _physics_alone(scenario, duration: float) -> float:
-    """RTF of the station with the sponge pressed on the board by a constant command."""
+def _physics_alone_simulator(scenario):
+    """The station with the sponge pressed on the board by a constant command (no
+    controller, no operator, no disturbance: the zero sources of the closed loop)."""
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
@@ -232,17 +234,37 @@ def _physics_alone(scenario, duration: float) -> float:
     q_press = press_configuration(scenario.station, depth=0.01)
     command = builder.AddSystem(ConstantVectorSource(np.asarray(q_press, float)))
     builder.Connect(command.get_output_port(), station.GetInputPort("joint_position_command"))
-    # no operator and no disturbance: the zero sources of the closed loop's diagram
     for name, size in (("operator_wrench", 6), ("board_displacement", 3)):
         zero = builder.AddSystem(ZeroSource(size))
         builder.Connect(zero.get_output_port(), station.GetInputPort(name))
-    diagram = builder.Build()
-    sim = Simulator(diagram)
+    sim = Simulator(builder.Build())
     sim.set_target_realtime_rate(0.0)
     sim.Initialize()
-    t0 = time.perf_counter()
-    sim.AdvanceTo(duration)
-    return duration / (time.perf_counter() - t0)
+    return sim
+
+
+def _interleaved_rtf(scenario, duration: float, chunk: float = 0.25) -> tuple[float, float]:
+    """Real-time factors of the closed loop and of the physics alone, advanced in turns by
+    ``chunk`` simulated seconds, so that a change of the machine's speed during the
+    measurement (shared machines drift by 2x over minutes) hits both alike."""
+    from pydrake.systems.analysis import Simulator
+
+    from drake_vic.diagram import build_wiping_diagram
+
+    loop = Simulator(build_wiping_diagram(scenario=scenario))
+    loop.set_target_realtime_rate(0.0)
+    loop.Initialize()
+    physics = _physics_alone_simulator(scenario)
+    walls = [0.0, 0.0]
+    t = 0.0
+    clock = time.perf_counter
+    while t < duration - 1e-9:
+        t = min(t + chunk, duration)
+        for i, sim in enumerate((loop, physics)):
+            t0 = clock()
+            sim.AdvanceTo(t)
+            walls[i] += clock() - t0
+    return duration / walls[0], duration / walls[1]
 
 
 def run_benchmark(quick: bool = False, progress=print) -> dict:
@@ -253,13 +275,11 @@ def run_benchmark(quick: bool = False, progress=print) -> dict:
     kernel_duration = 1.0 if quick else 10.0
 
     scenario = bench_scenario(duration)
-    # the real-time factors without the timers (they wrap every InputPort.Eval, ~1 us each),
-    # then the same closed loop again with them for the per-system figures
-    progress(f"closed loop, {duration:g} s ...")
-    result, wall, _ = _closed_loop(scenario, duration)
-    rtf_loop = duration / wall
-    progress(f"physics alone, {duration:g} s ...")
-    rtf_physics = _physics_alone(scenario, duration)
+    # the real-time factors without the timers (they wrap every InputPort.Eval, ~1 us
+    # each), closed loop and physics alone in turns; then the closed loop again with the
+    # timers for the per-system figures
+    progress(f"closed loop and physics alone in turns, {duration:g} s each ...")
+    rtf_loop, rtf_physics = _interleaved_rtf(scenario, duration)
     progress(f"closed loop with the update timers, {duration:g} s ...")
     with UpdateTimers() as timers:
         timed_result, timed_wall, _ = _closed_loop(scenario, duration)
@@ -280,7 +300,7 @@ def run_benchmark(quick: bool = False, progress=print) -> dict:
         "step_us": step_us,
         "update_us": stats,
         "update_split_us": timers.own_stats_us(),
-        "run_complete": result.complete and timed_result.complete,
+        "run_complete": timed_result.complete,
         "real_time_factor_with_timers": duration / timed_wall,
     }
     rows = []

@@ -98,22 +98,9 @@ def record(path: str, duration: float = 20.0) -> dict[str, int]:
 
 def _physics_stepper(scenario):
     """A function advancing a separate station (the bench's physics alone) by one step."""
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import ConstantVectorSource
+    from drake_vic.bench import _physics_alone_simulator
 
-    from drake_vic.diagram import ZeroSource
-    from drake_vic.station import MakeWipingStation, press_configuration
-
-    builder = DiagramBuilder()
-    station = builder.AddSystem(MakeWipingStation(scenario.station))
-    command = builder.AddSystem(ConstantVectorSource(press_configuration(scenario.station)))
-    builder.Connect(command.get_output_port(), station.GetInputPort("joint_position_command"))
-    for name, size in (("operator_wrench", 6), ("board_displacement", 3)):
-        zero = builder.AddSystem(ZeroSource(size))
-        builder.Connect(zero.get_output_port(), station.GetInputPort(name))
-    simulator = Simulator(builder.Build())
-    simulator.Initialize()
+    simulator = _physics_alone_simulator(scenario)
     dt = scenario.station.time_step
     context = simulator.get_context()
     return lambda: simulator.AdvanceTo(context.get_time() + dt)
