@@ -11,7 +11,8 @@ Figures:
   of the five in the same cycle), median and 99th percentile, measured inside the loop;
 * OSQP's update + solve time per cycle, median and 99th percentile;
 * peak resident memory, and memory growth and wall time as the simulated duration doubles
-  and as the number of DMP kernels grows.
+  (with the log's size and the growth of the number of Python objects: the log is one C++
+  buffer, no Python object per sample) and as the number of DMP kernels grows.
 
 The timers wrap the systems' ``_update`` callbacks (and ``TankQPCore._osqp_solve``, and
 ``InputPort.Eval`` to split each update into its input evaluations and its own work) only
@@ -243,6 +244,33 @@ def _physics_alone_simulator(scenario):
     return sim
 
 
+def _memory_run(scenario, duration: float) -> dict:
+    """Wall time, resident-memory growth and Python-object growth of one closed-loop run
+    of ``duration``, measured with the diagram (and its log) still alive; ``log_mb`` is
+    the logged data itself (samples x logged floats x 8 bytes)."""
+    import gc
+
+    from pydrake.systems.analysis import Simulator
+
+    from drake_vic.diagram import LOGGER, build_wiping_diagram
+
+    diagram = build_wiping_diagram(scenario=scenario)
+    sim = Simulator(diagram)
+    sim.set_target_realtime_rate(0.0)
+    sim.Initialize()
+    gc.collect()
+    rss0, objects0 = _rss_mb(), len(gc.get_objects())
+    t0 = time.perf_counter()
+    sim.AdvanceTo(duration)
+    wall = time.perf_counter() - t0
+    gc.collect()
+    rss1, objects1 = _rss_mb(), len(gc.get_objects())
+    log = diagram.GetSubsystemByName(LOGGER).FindLog(sim.get_context())
+    return {"simulated_s": duration, "wall_s": wall, "rss_growth_mb": rss1 - rss0,
+            "python_objects_growth": objects1 - objects0,
+            "log_mb": log.data().size * 8 / 1e6}
+
+
 def _interleaved_rtf(scenario, duration: float, chunk: float = 0.25) -> tuple[float, float]:
     """Real-time factors of the closed loop and of the physics alone, advanced in turns by
     ``chunk`` simulated seconds, so that a change of the machine's speed during the
@@ -306,8 +334,7 @@ def run_benchmark(quick: bool = False, progress=print) -> dict:
     rows = []
     for d in sweep:
         progress(f"duration sweep, {d:g} s ...")
-        _, w, mem = _closed_loop(bench_scenario(max(d, duration)), d)
-        rows.append({"simulated_s": d, "wall_s": w, "rss_growth_mb": mem})
+        rows.append(_memory_run(bench_scenario(max(d, duration)), d))
     figures["duration_sweep"] = rows
     rows = []
     for n in kernels:
@@ -373,10 +400,12 @@ def format_table(f: dict) -> str:
                      f"{st['five_updates_mean']:.0f} + the rest {st['rest']:.0f}")
         lines.append(f"{'':<28s} (the rest: station measurements, operator, output "
                      "callbacks, logger, framework)")
-    lines.append(f"{'duration sweep':<28s} {'sim s':>8s} {'wall s':>8s} {'RSS +MB':>8s}")
+    lines.append(f"{'duration sweep':<28s} {'sim s':>8s} {'wall s':>8s} {'RSS +MB':>8s} "
+                 f"{'log MB':>8s} {'+objects':>9s}")
     for row in f["duration_sweep"]:
         lines.append(f"  {'':<26s} {row['simulated_s']:8.1f} {row['wall_s']:8.2f} "
-                     f"{row['rss_growth_mb']:8.1f}")
+                     f"{row['rss_growth_mb']:8.1f} {row['log_mb']:8.1f} "
+                     f"{row['python_objects_growth']:9d}")
     lines.append(f"{'DMP kernels':<28s} {'N':>8s} {'wall s':>8s} {'DMP us':>8s}")
     for row in f["kernel_sweep"]:
         lines.append(f"  {'':<26s} {row['num_kernels']:8d} {row['wall_s']:8.2f} "

@@ -24,6 +24,15 @@ def test_bench_quick(tmp_path):
     # one update per system per 2 ms cycle over the closed-loop run
     assert abs(f["update_us"]["FDCC"]["count"] - f["simulated_s"] / 0.002) <= 2
     assert [row["simulated_s"] for row in f["duration_sweep"]] == [1.0, 2.0, 4.0]
+    for row in f["duration_sweep"]:
+        # the logged floats of one step (the sizes of the logged ports, in LOGGED_SIGNALS
+        # order) x samples (one at t = 0, then one per 2 ms) x 8 bytes
+        floats = 7 + 6 + 7 + 6 + 6 + 6 + 7 + 7 + 6 + 6 + 6 + 1 + 1 + 6 + 6 + 6 + 1 + 1 + 1 + 1 \
+            + 1 + 1 + 1 + 7 + 6 + 1 + 7
+        samples = round(row["simulated_s"] / 0.002) + 1
+        assert abs(row["log_mb"] - floats * samples * 8 / 1e6) < 1e-9
+        # no Python object kept per sample: far fewer new objects than samples
+        assert row["python_objects_growth"] < samples / 10
     assert [row["num_kernels"] for row in f["kernel_sweep"]] == [25, 50, 100]
     st = f["step_us"]
     assert set(st) == {"closed_loop", "physics_alone", "five_updates_mean", "rest"}
