@@ -139,7 +139,8 @@ class _PathConstants:
     ``p_W = p0 + x A[:, 0] + y A[:, 1]`` with ``p0 = surface_xyz - press_depth A[:, 2]``.
     """
 
-    __slots__ = ("shape", "w", "a", "b", "tilt", "A", "M", "R_fixed", "p0", "ax", "ay")
+    __slots__ = ("shape", "w", "a", "b", "tilt", "A", "M", "R_fixed", "p0", "ax", "ay",
+                 "floats")
 
     def __init__(self, seg: HandSegment):
         if seg.shape not in SHAPES:
@@ -156,6 +157,8 @@ class _PathConstants:
         self.R_fixed = self.A @ self.M  # the rotation without tilt
         self.p0 = np.asarray(seg.surface_xyz, float) - seg.press_depth * self.A[:, 2]
         self.ax, self.ay = self.A[:, 0].copy(), self.A[:, 1].copy()
+        # p0, ax, ay as nine floats (for the per-step position in floats)
+        self.floats = tuple(self.p0.tolist() + self.ax.tolist() + self.ay.tolist())
 
 
 def _hand_path_pose_fast(c: _PathConstants, tau: float) -> tuple[np.ndarray, np.ndarray]:
@@ -176,6 +179,25 @@ def _hand_path_pose_fast(c: _PathConstants, tau: float) -> tuple[np.ndarray, np.
     if shape != "tilt":
         return p, c.R_fixed
     return p, c.A @ _rot_x(c.tilt * s) @ c.M
+
+
+def _hand_path_position(c: _PathConstants, tau: float) -> tuple[float, float, float]:
+    """The position of :func:`_hand_path_pose_fast` as three floats (the same operations
+    element by element, so the same bits)."""
+    wt = c.w * tau
+    s = math.sin(wt)
+    shape = c.shape
+    if shape == "line" or shape == "tilt":
+        x, y = 0.5 * c.a * s, 0.0
+    elif shape == "circle":
+        x, y = c.a * s, c.a * (1.0 - math.cos(wt))
+    else:  # figure8
+        x, y = c.a * s, 0.5 * c.b * math.sin(2.0 * wt)
+    p0x, p0y, p0z, axx, axy, axz, ayx, ayy, ayz = c.floats
+    px, py, pz = p0x + x * axx, p0y + x * axy, p0z + x * axz
+    if y != 0.0:
+        px, py, pz = px + y * ayx, py + y * ayy, pz + y * ayz
+    return px, py, pz
 
 
 def _quat_to_matrix(q) -> np.ndarray:
@@ -239,6 +261,23 @@ def _quat_error_vector(a, q: np.ndarray) -> np.ndarray:
     if w < 0.0:
         k = -k
     return np.array([k * x, k * y, k * z])
+
+
+def _quat_error_floats(a, q) -> tuple[float, float, float]:
+    """:func:`_quat_error_vector` on floats (``q`` four floats), as three floats."""
+    aw, ax, ay, az = a
+    qw, qx, qy, qz = q
+    w = aw * qw + ax * qx + ay * qy + az * qz
+    x = -aw * qx + ax * qw - ay * qz + az * qy
+    y = -aw * qy + ax * qz + ay * qw - az * qx
+    z = -aw * qz - ax * qy + ay * qx + az * qw
+    n = math.sqrt(x * x + y * y + z * z)
+    if n == 0.0:
+        return 0.0, 0.0, 0.0
+    k = 2.0 * math.atan2(n, abs(w)) / n
+    if w < 0.0:
+        k = -k
+    return k * x, k * y, k * z
 
 
 def _axis_angle_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -306,6 +345,7 @@ class SimulatedOperator(LeafSystem):
         # and the handle origin's offset from the TCP target, per segment
         self._handle_fixed = [(c.R_fixed @ self._p_TH, _matrix_to_quat(c.R_fixed @ self._R_TH))
                               for c in self._paths]
+        self._handle_fixed_floats = [(tuple(o.tolist()), q) for o, q in self._handle_fixed]
         self._dt = time_step
         self._pose_in = self.DeclareVectorInputPort("handle_pose", 7)
         self._twist_in = self.DeclareVectorInputPort("handle_twist", 6)
@@ -412,46 +452,47 @@ class SimulatedOperator(LeafSystem):
             return
         seg = self._segments[i]
         if t >= seg.path_start_time and self._paths[i].shape != "tilt":
-            # on an untilted path: constant rotations
-            p_WT, _ = _hand_path_pose_fast(self._paths[i], t - seg.path_start_time)
+            # on an untilted path: constant rotations; the positions in floats
+            p_WT = _hand_path_position(self._paths[i], t - seg.path_start_time)
             q_WT = self._tcp_fixed[i]
-            offset, q_WHt = self._handle_fixed[i]
-            p_WHt = p_WT + offset
+            (ox, oy, oz), q_WHt = self._handle_fixed_floats[i]
+            p_WHt = (p_WT[0] + ox, p_WT[1] + oy, p_WT[2] + oz)
         else:
             p_WT, R_WT = self._target_tcp(context, i, t)
             q_WT = _matrix_to_quat(R_WT)
             p_WHt = p_WT + R_WT @ self._p_TH
             q_WHt = _matrix_to_quat(R_WT @ self._R_TH)
-        out[0] = self._weight(i, t)
-        out[1:4] = p_WT
-        out[4:8] = q_WT
-        out[8:11] = p_WHt
-        out[11:15] = q_WHt
+        out[:] = ((self._weight(i, t),) + tuple(p_WT) + tuple(q_WT) + tuple(p_WHt)
+                  + tuple(q_WHt))
 
     def _calc_wrench(self, context, output):
         """Spring-damper of the hand toward its handle target, force/torque limited,
         weighted by the grasp."""
-        hand = self._hand.Eval(context)
-        w = float(hand[0])
-        out = output.get_mutable_value()
+        hand = self._hand.Eval(context).tolist()
+        w = hand[0]
         if w <= 0.0:
-            out[:] = 0.0
+            output.get_mutable_value()[:] = 0.0
             return
         cfg = self._config
-        p_WHt = hand[8:11]
-        q_WHt = hand[11:15].tolist()
-        pose = self._pose_in.Eval(context)
-        V = self._twist_in.Eval(context)
-        f = cfg.stiffness * (p_WHt - pose[:3]) - cfg.damping * V[:3]
-        tau = (cfg.rotational_stiffness * _quat_error_vector(q_WHt, pose[3:7])
-               - cfg.rotational_damping * V[3:6])
-        fn, tn = math.sqrt(float(f @ f)), math.sqrt(float(tau @ tau))
-        if fn > cfg.force_limit:
-            f *= cfg.force_limit / fn
-        if tn > cfg.torque_limit:
-            tau *= cfg.torque_limit / tn
-        out[:3] = w * f
-        out[3:] = w * tau
+        hx, hy, hz = hand[8:11]  # handle target
+        px, py, pz, qw, qx, qy, qz = self._pose_in.Eval(context).tolist()
+        vx, vy, vz, wx, wy, wz = self._twist_in.Eval(context).tolist()
+        k, d = cfg.stiffness, cfg.damping
+        f = [k * (hx - px) - d * vx, k * (hy - py) - d * vy, k * (hz - pz) - d * vz]
+        k, d = cfg.rotational_stiffness, cfg.rotational_damping
+        rx, ry, rz = _quat_error_floats(hand[11:15], (qw, qx, qy, qz))
+        tau = [k * rx - d * wx, k * ry - d * wy, k * rz - d * wz]
+        # the limits: numpy's dot (its rounding) decides whenever the float sum is within
+        # 1e-12 of a limit, so the result is the same bits as the array form
+        for v, limit in ((f, cfg.force_limit), (tau, cfg.torque_limit)):
+            if not v[0] * v[0] + v[1] * v[1] + v[2] * v[2] <= limit * limit * (1.0 - 1e-12):
+                a = np.array(v)
+                n = math.sqrt(float(a @ a))
+                if n > limit:
+                    a *= limit / n
+                    v[:] = a.tolist()
+        output.get_mutable_value()[:] = (w * f[0], w * f[1], w * f[2],
+                                         w * tau[0], w * tau[1], w * tau[2])
 
     def _calc_segment(self, context, output):
         output.SetAtIndex(0, float(self._active(context.get_time())))
