@@ -629,9 +629,9 @@ def _systems():
                     sign = -1.0
                 else:
                     continue
-                F = info.F_Ac_W()
-                gx, gy, gz = (sign * F.translational()).tolist()
-                ux, uy, uz = (sign * F.rotational()).tolist()
+                ux, uy, uz, gx, gy, gz = info.F_Ac_W().get_coeffs().tolist()  # (tau, f)
+                if sign < 0.0:
+                    ux, uy, uz, gx, gy, gz = -ux, -uy, -uz, -gx, -gy, -gz
                 cx, cy, cz = surface.centroid().tolist()
                 rx, ry, rz = cx - tx, cy - ty, cz - tz
                 fx, fy, fz = fx + gx, fy + gy, fz + gz
@@ -647,7 +647,9 @@ def _systems():
                     sign = -1.0
                 else:
                     continue
-                gx, gy, gz = (sign * info.contact_force()).tolist()
+                gx, gy, gz = info.contact_force().tolist()
+                if sign < 0.0:
+                    gx, gy, gz = -gx, -gy, -gz
                 cx, cy, cz = info.contact_point().tolist()
                 rx, ry, rz = cx - tx, cy - ty, cz - tz
                 fx, fy, fz = fx + gx, fy + gy, fz + gz
