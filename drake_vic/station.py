@@ -743,6 +743,7 @@ def _systems():
             - board_pose
             - tool_rotation_world
             - tcp_transform_world
+            - ground_truth
 
         Poses [7] (p [m], q_wxyz) in world, the quaternion's sign in the hemisphere of the
         pose at the initial joints (board: w >= 0); ``handle_twist`` [6] (v [m/s] of the
@@ -750,6 +751,7 @@ def _systems():
         For the contact wrench (so that the plant's body list is converted to Python once
         more per step only for the F/T sensor): ``tool_rotation_world`` [9] ``R_WC`` of the
         tool body, row-major; ``tcp_transform_world`` [12] ``p_WT`` then ``R_WT`` row-major.
+        ``ground_truth`` [48] is the six stacked in this order.
         """
 
         def __init__(self, *, tool_body_index, board_body_index, X_CH, X_CT, quat_reference):
@@ -775,6 +777,10 @@ def _systems():
                 self.DeclareVectorOutputPort(
                     name, stop - start, self._make_copy(start, stop),
                     prerequisites_of_calc={self._truth.ticket()})
+            # all of them in one port (the station splits it with a C++ Demultiplexer:
+            # one Python callback per step instead of six)
+            self.DeclareVectorOutputPort("ground_truth", 48, self._make_copy(0, 48),
+                                         prerequisites_of_calc={self._truth.ticket()})
             self._tool = int(tool_body_index)
             self._board = int(board_body_index)
             self._X_CH = X_CH
@@ -1089,7 +1095,10 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     builder.Connect(plant.get_body_spatial_velocities_output_port(),
                     truth.GetInputPort("body_spatial_velocities"))
     # the TCP's pose for the contact wrench (both are ground truth for the log)
-    builder.Connect(truth.GetOutputPort("tcp_transform_world"),
+    truth_parts = builder.AddNamedSystem("ground_truth_parts",
+                                         Demultiplexer([7, 6, 7, 7, 9, 12]))
+    builder.Connect(truth.GetOutputPort("ground_truth"), truth_parts.get_input_port())
+    builder.Connect(truth_parts.get_output_port(5),
                     contact.GetInputPort("tcp_transform_world"))
 
     if meshcat is not None:
@@ -1109,10 +1118,10 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
         "twist_measured": measurements.GetOutputPort("twist_measured"),
         "wrench_measured": ft.get_output_port(),
         "contact_wrench": contact.get_output_port(),
-        "handle_pose": truth.GetOutputPort("handle_pose"),
-        "handle_twist": truth.GetOutputPort("handle_twist"),
-        "tcp_pose_world": truth.GetOutputPort("tcp_pose_world"),
-        "board_pose": truth.GetOutputPort("board_pose"),
+        "handle_pose": truth_parts.get_output_port(0),
+        "handle_twist": truth_parts.get_output_port(1),
+        "tcp_pose_world": truth_parts.get_output_port(2),
+        "board_pose": truth_parts.get_output_port(3),
         "query_object": scene_graph.get_query_output_port(),
         "plant_state": plant.get_state_output_port(),
     }
