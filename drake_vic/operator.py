@@ -164,26 +164,15 @@ class _PathConstants:
 def _hand_path_pose_fast(c: _PathConstants, tau: float) -> tuple[np.ndarray, np.ndarray]:
     """:func:`hand_path_pose` from the segment's precomputed constants (equal to rounding:
     the products are grouped differently). ``R`` may be ``c.R_fixed`` itself: read only."""
-    wt = c.w * tau
-    s = math.sin(wt)
-    shape = c.shape
-    if shape == "line" or shape == "tilt":
-        x, y = 0.5 * c.a * s, 0.0
-    elif shape == "circle":
-        x, y = c.a * s, c.a * (1.0 - math.cos(wt))
-    else:  # figure8
-        x, y = c.a * s, 0.5 * c.b * math.sin(2.0 * wt)
-    p = c.p0 + x * c.ax
-    if y != 0.0:
-        p += y * c.ay
-    if shape != "tilt":
+    p = np.array(_hand_path_position(c, tau))
+    if c.shape != "tilt":
         return p, c.R_fixed
-    return p, c.A @ _rot_x(c.tilt * s) @ c.M
+    return p, c.A @ _rot_x(c.tilt * math.sin(c.w * tau)) @ c.M
 
 
 def _hand_path_position(c: _PathConstants, tau: float) -> tuple[float, float, float]:
-    """The position of :func:`_hand_path_pose_fast` as three floats (the same operations
-    element by element, so the same bits)."""
+    """The position of :func:`_hand_path_pose_fast`, ``p0 + x ax (+ y ay)``, as three
+    floats."""
     wt = c.w * tau
     s = math.sin(wt)
     shape = c.shape
