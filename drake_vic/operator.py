@@ -234,26 +234,9 @@ def _rotation_vector(R: np.ndarray) -> np.ndarray:
     return np.array([k * x, k * y, k * z])
 
 
-def _quat_error_vector(a, q: np.ndarray) -> np.ndarray:
-    """Rotation vector (angle in [0, pi]) of ``R(a) R(q)^T``, from the quaternions ``a``
-    (4 floats) and ``q`` (4,), ``w`` first: ``a * conj(q)`` (no unit norm needed)."""
-    aw, ax, ay, az = a
-    qw, qx, qy, qz = q.tolist()
-    w = aw * qw + ax * qx + ay * qy + az * qz
-    x = -aw * qx + ax * qw - ay * qz + az * qy
-    y = -aw * qy + ax * qz + ay * qw - az * qx
-    z = -aw * qz - ax * qy + ay * qx + az * qw
-    n = math.sqrt(x * x + y * y + z * z)
-    if n == 0.0:
-        return np.zeros(3)
-    k = 2.0 * math.atan2(n, abs(w)) / n
-    if w < 0.0:
-        k = -k
-    return np.array([k * x, k * y, k * z])
-
-
 def _quat_error_floats(a, q) -> tuple[float, float, float]:
-    """:func:`_quat_error_vector` on floats (``q`` four floats), as three floats."""
+    """Rotation vector (angle in [0, pi]) of ``R(a) R(q)^T``, from the quaternions ``a``
+    and ``q`` (four floats each, ``w`` first): ``a * conj(q)`` (no unit norm needed)."""
     aw, ax, ay, az = a
     qw, qx, qy, qz = q
     w = aw * qw + ax * qx + ay * qy + az * qz
