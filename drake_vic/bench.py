@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_vic.timing import percentiles
+
 __all__ = ["run_benchmark", "bench_scenario", "UpdateTimers", "main"]
 
 SYSTEMS = {
@@ -144,15 +146,9 @@ class UpdateTimers(contextlib.AbstractContextManager):
                       axis=0)
 
     def stats_us(self) -> dict[str, dict[str, float]]:
-        out = {}
-        n = min(len(v) for k, v in self.times.items() if k != "OSQP")
-        stack = np.zeros(n)
-        for key, values in self.times.items():
-            a = 1e6 * np.asarray(values)
-            out[key] = _percentiles(a)
-            if key != "OSQP":
-                stack += a[:n]
-        out["stack"] = _percentiles(stack)
+        """Per system, OSQP and the stack (the five summed per cycle): median, p99 in us."""
+        out = {key: percentiles(values) for key, values in self.times.items()}
+        out["stack"] = percentiles(self.stack_samples())
         return out
 
     def own_stats_us(self) -> dict[str, dict[str, float]]:
@@ -162,19 +158,12 @@ class UpdateTimers(contextlib.AbstractContextManager):
         n = min(len(v) for v in self.input_times.values())
         stack = np.zeros(n)
         for key, values in self.input_times.items():
-            inputs = 1e6 * np.asarray(values)
-            own = 1e6 * np.asarray(self.times[key][: len(values)]) - inputs
-            out[key] = {"inputs": _percentiles(inputs), "own": _percentiles(own)}
+            inputs = np.asarray(values)
+            own = np.asarray(self.times[key][: len(values)]) - inputs
+            out[key] = {"inputs": percentiles(inputs), "own": percentiles(own)}
             stack += own[:n]
-        out["stack"] = {"own": _percentiles(stack)}
+        out["stack"] = {"own": percentiles(stack)}
         return out
-
-
-def _percentiles(a: np.ndarray) -> dict[str, float]:
-    if a.size == 0:
-        return {"median": float("nan"), "p99": float("nan"), "count": 0}
-    return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)),
-            "count": int(a.size)}
 
 
 def bench_scenario(duration: float = 30.0, num_kernels: int | None = None):

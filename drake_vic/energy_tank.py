@@ -779,6 +779,7 @@ def benchmark(cycles: int = 3000, seed: int = 0) -> dict[str, float]:
     import time
 
     from drake_vic.pose_math import quat_exp, quat_multiply
+    from drake_vic.timing import benchmark_figures, time_periodic_update
 
     rng = np.random.default_rng(seed)
     core = TankQPCore()
@@ -815,21 +816,10 @@ def benchmark(cycles: int = 3000, seed: int = 0) -> dict[str, float]:
     names = ("pose_desired", "twist_desired", "pose_measured", "twist_measured", "autonomy")
     for name, value in zip(names, inputs[cycles // 2]):
         system.GetInputPort(name).FixValue(context, np.atleast_1d(value))
-    system_times = []
-    for _ in range(min(cycles, 2000)):
-        start = time.perf_counter()
-        values = system.EvalUniquePeriodicDiscreteUpdate(context)
-        context.SetDiscreteState(values)
-        system_times.append(time.perf_counter() - start)
-
-    out = {}
+    system_times = time_periodic_update(system, context, min(cycles, 2000))
     warm = cycles // 10
-    for key, samples in (("osqp", solve_times[warm:]), ("core", core_times[warm:]),
-                         ("system", system_times[warm:])):
-        us = np.array(samples) * 1e6
-        out[f"{key}_median_us"] = float(np.median(us))
-        out[f"{key}_p99_us"] = float(np.percentile(us, 99))
-    return out
+    return benchmark_figures((("osqp", solve_times[warm:]), ("core", core_times[warm:]),
+                     ("system", system_times[warm:])))
 
 
 if __name__ == "__main__":

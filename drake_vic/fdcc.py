@@ -995,6 +995,8 @@ def benchmark(cycles: int = 3000, seed: int = 0) -> dict[str, float]:
     """
     import time
 
+    from drake_vic.timing import benchmark_figures, time_periodic_update
+
     rng = np.random.default_rng(seed)
     system = FDCC()
     core = system.core
@@ -1026,20 +1028,9 @@ def benchmark(cycles: int = 3000, seed: int = 0) -> dict[str, float]:
     for name, value in values.items():
         system.GetInputPort(name).FixValue(context, value)
     context.SetDiscreteState(x)
-    system_times = []
-    for _ in range(min(cycles, 2000)):
-        start = time.perf_counter()
-        update = system.EvalUniquePeriodicDiscreteUpdate(context)
-        context.SetDiscreteState(update)
-        system_times.append(time.perf_counter() - start)
-
-    out = {}
+    system_times = time_periodic_update(system, context, min(cycles, 2000))
     warm = cycles // 10
-    for key, samples in (("core", core_times[warm:]), ("system", system_times[warm:])):
-        us = np.array(samples) * 1e6
-        out[f"{key}_median_us"] = float(np.median(us))
-        out[f"{key}_p99_us"] = float(np.percentile(us, 99))
-    return out
+    return benchmark_figures((("core", core_times[warm:]), ("system", system_times[warm:])))
 
 
 if __name__ == "__main__":

@@ -15,9 +15,10 @@ import argparse
 import json
 import math
 import sys
-import time
 
 import numpy as np
+
+from drake_vic.timing import percentiles, time_periodic_update
 
 
 def _inputs():
@@ -58,14 +59,9 @@ def measure(cycles: int = 3000) -> dict:
             port = system.get_input_port(i)
             value = extra.get(port.get_name(), values.get(port.get_name()))
             port.FixValue(context, np.asarray(value, float))
-        times = np.empty(cycles)
-        for k in range(cycles):
-            context.SetTime(0.002 * (k + 1))  # invalidates the cached update
-            t0 = time.perf_counter()
-            system.EvalUniquePeriodicDiscreteUpdate(context)
-            times[k] = time.perf_counter() - t0
-        out[name] = {"median_us": 1e6 * float(np.median(times)),
-                     "p99_us": 1e6 * float(np.percentile(times, 99))}
+        # the same state every call (only the time advances, invalidating the cached update)
+        p = percentiles(time_periodic_update(system, context, cycles, advance_state=False))
+        out[name] = {"median_us": p["median"], "p99_us": p["p99"]}
     return out
 
 

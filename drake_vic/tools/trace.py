@@ -29,6 +29,8 @@ import time
 
 import numpy as np
 
+from drake_vic.timing import percentiles
+
 SYSTEM_NAMES = {
     "PeriodicDMP": "periodic_dmp",
     "AFO": "afo",
@@ -151,9 +153,9 @@ def check(path: str, systems: list[str] | None = None, *,
                 worst = max(worst, float(np.nanmax(diff, initial=0.0)))
                 same = same and bool(np.array_equal(got, x1[g][k], equal_nan=True))
             differing += not same
+        timing = percentiles(times)
         report[key] = {"cycles": n, "max_abs_diff": worst, "cycles_not_bitwise": differing,
-                       "median_us": 1e6 * float(np.median(times)),
-                       "p99_us": 1e6 * float(np.percentile(times, 99))}
+                       "median_us": timing["median"], "p99_us": timing["p99"]}
     return report
 
 
