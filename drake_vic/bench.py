@@ -35,7 +35,7 @@ import numpy as np
 
 from drake_vic.timing import percentiles
 
-__all__ = ["run_benchmark", "bench_scenario", "UpdateTimers", "main"]
+__all__ = ["run_benchmark", "bench_scenario", "physics_alone_simulator", "UpdateTimers", "main"]
 
 SYSTEMS = {
     "PeriodicDMP": ("drake_vic.periodic_dmp", "PeriodicDMP"),
@@ -200,16 +200,15 @@ def _peak_rss_mb() -> float:
 
 
 def _closed_loop(scenario, duration):
+    """``run_scenario`` and its simulation's wall time (AdvanceTo, as for the physics
+    alone: not the diagram's build nor the metrics after the run)."""
     from drake_vic.run import run_scenario
 
-    rss0 = _rss_mb()
     result = run_scenario(scenario, duration=duration)
-    # the simulation's wall time (AdvanceTo), as for the physics alone: not the diagram's
-    # build nor the metrics after the run
-    return result, result.wall_time, _rss_mb() - rss0
+    return result, result.wall_time
 
 
-def _physics_alone_simulator(scenario):
+def physics_alone_simulator(scenario):
     """The station with the sponge pressed on the board by a constant command (no
     controller, no operator, no disturbance: the zero sources of the closed loop)."""
     from pydrake.systems.analysis import Simulator
@@ -271,7 +270,7 @@ def _interleaved_rtf(scenario, duration: float, chunk: float = 0.25) -> tuple[fl
     loop = Simulator(build_wiping_diagram(scenario=scenario))
     loop.set_target_realtime_rate(0.0)
     loop.Initialize()
-    physics = _physics_alone_simulator(scenario)
+    physics = physics_alone_simulator(scenario)
     walls = [0.0, 0.0]
     t = 0.0
     clock = time.perf_counter
@@ -299,7 +298,7 @@ def run_benchmark(quick: bool = False, progress=print) -> dict:
     rtf_loop, rtf_physics = _interleaved_rtf(scenario, duration)
     progress(f"closed loop with the update timers, {duration:g} s ...")
     with UpdateTimers() as timers:
-        timed_result, timed_wall, _ = _closed_loop(scenario, duration)
+        timed_result, timed_wall = _closed_loop(scenario, duration)
     steps = round(duration / scenario.station.time_step)
     stats = timers.stats_us()
     step_us = {"closed_loop": 1e6 * duration / rtf_loop / steps,
@@ -329,7 +328,7 @@ def run_benchmark(quick: bool = False, progress=print) -> dict:
     for n in kernels:
         progress(f"kernel sweep, N = {n} ...")
         with UpdateTimers() as t:
-            _, w, mem = _closed_loop(bench_scenario(duration, num_kernels=n), kernel_duration)
+            _, w = _closed_loop(bench_scenario(duration, num_kernels=n), kernel_duration)
         rows.append({"num_kernels": n, "simulated_s": kernel_duration, "wall_s": w,
                      "dmp_update_median_us": t.stats_us()["PeriodicDMP"]["median"]})
     figures["kernel_sweep"] = rows

@@ -436,10 +436,10 @@ def _systems():
     from pydrake.math import RigidTransform
     from pydrake.multibody.math import SpatialForce, SpatialVelocity
     from pydrake.multibody.plant import ContactResults, ExternallyAppliedSpatialForce
-    from pydrake.systems.framework import LeafSystem, ValueProducer
+    from pydrake.systems.framework import LeafSystem
 
     class ArmMeasurements(LeafSystem):
-        """What a UR controller reports: joints, and the TCP pose/twist by FK of the joints.
+        """What a UR controller reports: the TCP pose and twist by FK of the joints.
 
         .. pydrake_system::
 
@@ -447,61 +447,33 @@ def _systems():
             input_ports:
             - arm_state
             output_ports:
-            - joint_position_measured
-            - joint_velocity_measured
-            - pose_measured
-            - twist_measured
+            - tcp_measured
 
-        ``arm_state`` [12] (q [rad], v [rad/s]) of the six arm joints. Outputs: joints [6]
-        (rad, rad/s); ``pose_measured`` [7] TCP in base_link (p [m], q_wxyz);
-        ``twist_measured`` [6] TCP twist in base_link (v [m/s], w [rad/s]). The quaternion
-        sign is the hemisphere of the TCP orientation at the initial joints, so it is
-        continuous for any orientation within 180 deg of it (a ``w >= 0`` rule flips it
-        wherever w crosses 0). Direct feedthrough of the plant's (discrete) state: no lag,
-        as the robot reports its joints at the same tick. The last FK is memoised (a
-        non-semantic cache).
+        ``arm_state`` [12] (q [rad], v [rad/s]) of the six arm joints. ``tcp_measured`` [13]:
+        the TCP pose in base_link (p [m], q_wxyz) then its twist in base_link (v [m/s],
+        w [rad/s]); the station splits it into ``pose_measured`` and ``twist_measured``
+        (one FK, one Python callback per step). The quaternion sign is the hemisphere of
+        the TCP orientation at the initial joints, so it is continuous for any orientation
+        within 180 deg of it (a ``w >= 0`` rule flips it wherever w crosses 0). Direct
+        feedthrough of the plant's (discrete) state: no lag, as the robot reports its joints
+        at the same tick.
         """
 
         def __init__(self, quat_reference):
             super().__init__()
             self._quat_reference = np.asarray(quat_reference, dtype=float)
             self._state_input = self.DeclareVectorInputPort("arm_state", 12)
-            ticket = {self._state_input.ticket()}  # functions of the joints only
-            self.DeclareVectorOutputPort("joint_position_measured", 6, self._calc_q,
-                                         prerequisites_of_calc=ticket)
-            self.DeclareVectorOutputPort("joint_velocity_measured", 6, self._calc_v,
-                                         prerequisites_of_calc=ticket)
-            self.DeclareVectorOutputPort("pose_measured", 7, self._calc_pose,
-                                         prerequisites_of_calc=ticket)
-            self.DeclareVectorOutputPort("twist_measured", 6, self._calc_twist,
-                                         prerequisites_of_calc=ticket)
-            self._memo_key = None
-            self._memo = (np.zeros(7), np.zeros(6))
+            self.DeclareVectorOutputPort(  # a function of the joints only
+                "tcp_measured", 13, self._calc,
+                prerequisites_of_calc={self._state_input.ticket()})
 
-        def _fk(self, context):
-            """Pose and twist of the TCP, memoised on the input value."""
+        def _calc(self, context, output):
+            """TCP pose and twist in base_link."""
             x = self._state_input.Eval(context)
-            key = x.tobytes()
-            if key != self._memo_key:
-                self._memo = ur5e_tcp_pose_twist(x[:6], x[6:], self._quat_reference)
-                self._memo_key = key
-            return self._memo
-
-        def _calc_q(self, context, output):
-            """Joint positions."""
-            output.SetFromVector(self._state_input.Eval(context)[:6])
-
-        def _calc_v(self, context, output):
-            """Joint velocities."""
-            output.SetFromVector(self._state_input.Eval(context)[6:])
-
-        def _calc_pose(self, context, output):
-            """TCP pose in base_link."""
-            output.SetFromVector(self._fk(context)[0])
-
-        def _calc_twist(self, context, output):
-            """TCP twist in base_link."""
-            output.SetFromVector(self._fk(context)[1])
+            pose, twist = ur5e_tcp_pose_twist(x[:6], x[6:], self._quat_reference)
+            out = output.get_mutable_value()
+            out[:7] = pose
+            out[7:] = twist
 
     class FTSensor(LeafSystem):
         """Wrist F/T sensor sampled at ``time_step``: the weld reaction, gravity-compensated,
@@ -737,22 +709,18 @@ def _systems():
             - body_poses
             - body_spatial_velocities
             output_ports:
-            - handle_pose
-            - handle_twist
-            - tcp_pose_world
-            - board_pose
-            - tool_rotation_world
-            - tcp_transform_world
             - ground_truth
 
-        Poses [7] (p [m], q_wxyz) in world, the quaternion's sign in the hemisphere of the
-        pose at the initial joints (board: w >= 0); ``handle_twist`` [6] (v [m/s] of the
-        handle origin, w [rad/s]) in world; ``board_pose`` is the board's top-face centre.
-        For the contact wrench (so that the plant's body list is converted to Python once
-        more per step only for the F/T sensor): ``tool_rotation_world`` [9] ``R_WC`` of the
-        tool body, row-major; ``tcp_transform_world`` [12] ``p_WT`` then ``R_WT`` row-major.
-        ``ground_truth`` [48] is the six stacked in this order.
+        ``ground_truth`` [39], in world, stacked: the handle pose [7] (p [m], q_wxyz), the
+        handle twist [6] (v [m/s] of the handle origin, w [rad/s]), the TCP pose [7], the
+        board's top-face pose [7], and the TCP transform [12] (``p_WT``, then ``R_WT``
+        row-major, for the contact wrench). Poses' quaternion signs are the hemisphere of
+        the pose at the initial joints (board: w >= 0). One output from one evaluation of
+        the plant's body lists per step (each converts ~20 bodies to Python); the station
+        splits it with a C++ Demultiplexer.
         """
+
+        SIZES = (7, 6, 7, 7, 12)  # handle pose, handle twist, tcp pose, board pose, X_WT
 
         def __init__(self, *, tool_body_index, board_body_index, X_CH, X_CT, quat_reference):
             super().__init__()
@@ -761,26 +729,10 @@ def _systems():
                 "body_poses", AbstractValue.Make([RigidTransform()]))
             self._velocities_input = self.DeclareAbstractInputPort(
                 "body_spatial_velocities", AbstractValue.Make([SpatialVelocity()]))
-            # all four outputs from one evaluation of the plant's poses and velocities per
-            # step (a cache entry; each Eval of the body lists converts ~20 bodies to Python)
-            self._truth = self.DeclareCacheEntry(
-                "ground truth [handle pose 7, handle twist 6, tcp pose 7, board pose 7, "
-                "R_WC 9, p_WT 3, R_WT 9]",
-                ValueProducer(allocate=AbstractValue.Make(np.zeros(48)).Clone,
-                              calc=self._calc_truth),
+            self.DeclareVectorOutputPort(
+                "ground_truth", sum(self.SIZES), self._calc_truth,
                 prerequisites_of_calc={self._poses_input.ticket(),
                                        self._velocities_input.ticket()})
-            for name, start, stop in (("handle_pose", 0, 7), ("handle_twist", 7, 13),
-                                      ("tcp_pose_world", 13, 20), ("board_pose", 20, 27),
-                                      ("tool_rotation_world", 27, 36),
-                                      ("tcp_transform_world", 36, 48)):
-                self.DeclareVectorOutputPort(
-                    name, stop - start, self._make_copy(start, stop),
-                    prerequisites_of_calc={self._truth.ticket()})
-            # all of them in one port (the station splits it with a C++ Demultiplexer:
-            # one Python callback per step instead of six)
-            self.DeclareVectorOutputPort("ground_truth", 48, self._make_copy(0, 48),
-                                         prerequisites_of_calc={self._truth.ticket()})
             self._tool = int(tool_body_index)
             self._board = int(board_body_index)
             self._X_CH = X_CH
@@ -799,17 +751,9 @@ def _systems():
             return tuple(p) + _quat_of_rotation(
                 m00, m01, m02, m10, m11, m12, m20, m21, m22, reference)
 
-        def _make_copy(self, start, stop):
-            entry = self._truth
-
-            def calc(context, output):
-                output.SetFromVector(entry.Eval(context)[start:stop])
-
-            return calc
-
-        def _calc_truth(self, context, value):
+        def _calc_truth(self, context, output):
             """Handle pose, handle twist (v of the handle origin, w), TCP pose, board
-            top-face pose, all in world."""
+            top-face pose, TCP transform, all in world."""
             poses = self._poses_input.Eval(context)
             X_WC = poses[self._tool]
             V = self._velocities_input.Eval(context)[self._tool]
@@ -820,16 +764,14 @@ def _systems():
             X_WT = X_WC @ self._X_CT
             p_WT = X_WT.translation().tolist()
             R_WT = X_WT.rotation().matrix().tolist()
-            r0, r1, r2 = R_WC.tolist()
             t0, t1, t2 = R_WT
-            value.get_mutable_value()[:] = (
+            output.get_mutable_value()[:] = (
                 self._pose7(X_WC @ self._X_CH, self._reference)
                 + (vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx,
                    wx, wy, wz)
                 + self._pose7_of(p_WT, R_WT, self._reference)
                 + self._pose7(poses[self._board])
-                + tuple(r0) + tuple(r1) + tuple(r2) + tuple(p_WT) + tuple(t0) + tuple(t1)
-                + tuple(t2))
+                + tuple(p_WT) + tuple(t0) + tuple(t1) + tuple(t2))
 
     return {"ArmMeasurements": ArmMeasurements, "FTSensor": FTSensor,
                 "ContactWrench": ContactWrench, "OperatorWrench": OperatorWrench,
@@ -1055,6 +997,8 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     measurements = builder.AddNamedSystem("arm_measurements",
                                           systems["ArmMeasurements"](quat_reference_B))
     builder.Connect(plant.get_state_output_port(arm), measurements.get_input_port())
+    tcp_parts = builder.AddNamedSystem("tcp_measured_parts", Demultiplexer([7, 6]))
+    builder.Connect(measurements.get_output_port(), tcp_parts.get_input_port())
     # the joints themselves split in C++ (no Python callback per step)
     joints = builder.AddNamedSystem("arm_joints", Demultiplexer([6, 6]))
     builder.Connect(plant.get_state_output_port(arm), joints.get_input_port())
@@ -1096,9 +1040,9 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
                     truth.GetInputPort("body_spatial_velocities"))
     # the TCP's pose for the contact wrench (both are ground truth for the log)
     truth_parts = builder.AddNamedSystem("ground_truth_parts",
-                                         Demultiplexer([7, 6, 7, 7, 9, 12]))
+                                         Demultiplexer(list(truth.SIZES)))
     builder.Connect(truth.GetOutputPort("ground_truth"), truth_parts.get_input_port())
-    builder.Connect(truth_parts.get_output_port(5),
+    builder.Connect(truth_parts.get_output_port(4),
                     contact.GetInputPort("tcp_transform_world"))
 
     if meshcat is not None:
@@ -1114,8 +1058,8 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     outputs = {
         "joint_position_measured": joints.get_output_port(0),
         "joint_velocity_measured": joints.get_output_port(1),
-        "pose_measured": measurements.GetOutputPort("pose_measured"),
-        "twist_measured": measurements.GetOutputPort("twist_measured"),
+        "pose_measured": tcp_parts.get_output_port(0),
+        "twist_measured": tcp_parts.get_output_port(1),
         "wrench_measured": ft.get_output_port(),
         "contact_wrench": contact.get_output_port(),
         "handle_pose": truth_parts.get_output_port(0),

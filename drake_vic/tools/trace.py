@@ -100,9 +100,9 @@ def record(path: str, duration: float = 20.0) -> dict[str, int]:
 
 def _physics_stepper(scenario):
     """A function advancing a separate station (the bench's physics alone) by one step."""
-    from drake_vic.bench import _physics_alone_simulator
+    from drake_vic.bench import physics_alone_simulator
 
-    simulator = _physics_alone_simulator(scenario)
+    simulator = physics_alone_simulator(scenario)
     dt = scenario.station.time_step
     context = simulator.get_context()
     return lambda: simulator.AdvanceTo(context.get_time() + dt)
