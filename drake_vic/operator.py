@@ -315,9 +315,8 @@ class SimulatedOperator(LeafSystem):
         self._p_TH = self._X_TH[:3, 3].copy()
         # on an untilted path the handle target's rotation is constant: its quaternion,
         # and the handle origin's offset from the TCP target, per segment
-        self._handle_fixed = [(c.R_fixed @ self._p_TH, _matrix_to_quat(c.R_fixed @ self._R_TH))
-                              for c in self._paths]
-        self._handle_fixed_floats = [(tuple(o.tolist()), q) for o, q in self._handle_fixed]
+        self._handle_fixed = [(tuple((c.R_fixed @ self._p_TH).tolist()),
+                               _matrix_to_quat(c.R_fixed @ self._R_TH)) for c in self._paths]
         self._dt = time_step
         self._pose_in = self.DeclareVectorInputPort("handle_pose", 7)
         self._twist_in = self.DeclareVectorInputPort("handle_twist", 6)
@@ -427,7 +426,7 @@ class SimulatedOperator(LeafSystem):
             # on an untilted path: constant rotations; the positions in floats
             p_WT = _hand_path_position(self._paths[i], t - seg.path_start_time)
             q_WT = self._tcp_fixed[i]
-            (ox, oy, oz), q_WHt = self._handle_fixed_floats[i]
+            (ox, oy, oz), q_WHt = self._handle_fixed[i]
             p_WHt = (p_WT[0] + ox, p_WT[1] + oy, p_WT[2] + oz)
         else:
             p_WT, R_WT = self._target_tcp(context, i, t)
