@@ -434,7 +434,7 @@ def _systems():
     """Defines the station's LeafSystems (needs pydrake)."""
     from pydrake.common.value import AbstractValue
     from pydrake.math import RigidTransform
-    from pydrake.multibody.math import SpatialForce, SpatialVelocity
+    from pydrake.multibody.math import SpatialForce
     from pydrake.multibody.plant import ContactResults, ExternallyAppliedSpatialForce
     from pydrake.systems.framework import LeafSystem
 
@@ -706,72 +706,119 @@ def _systems():
 
             name: GroundTruthPoses
             input_ports:
-            - body_poses
-            - body_spatial_velocities
+            - tcp_measured
+            - board_state
             output_ports:
             - ground_truth
 
-        ``ground_truth`` [39], in world, stacked: the handle pose [7] (p [m], q_wxyz), the
-        handle twist [6] (v [m/s] of the handle origin, w [rad/s]), the TCP pose [7], the
-        board's top-face pose [7], and the TCP transform [12] (``p_WT``, then ``R_WT``
-        row-major, for the contact wrench). Poses' quaternion signs are the hemisphere of
-        the pose at the initial joints (board: w >= 0). One output from one evaluation of
-        the plant's body lists per step (each converts ~20 bodies to Python); the station
-        splits it with a C++ Demultiplexer.
+        ``tcp_measured`` [13]: :class:`ArmMeasurements`' TCP pose and twist in base_link,
+        the forward kinematics of the plant's own joint state (the arm's links are the
+        DH chain of ``models/ur5e.urdf``, so this is the plant's TCP to rounding; the
+        controller's measurements are the same numbers, faults are injected downstream).
+        ``board_state`` [6]: the board's prismatic joints (x, y, z in the board base
+        frame, then their rates). ``ground_truth`` [39], in world, stacked: the handle
+        pose [7] (p [m], q_wxyz), the handle twist [6] (v [m/s] of the handle origin,
+        w [rad/s]), the TCP pose [7], the board's top-face pose [7], and the TCP transform
+        [12] (``p_WT``, then ``R_WT`` row-major, for the contact wrench). Poses'
+        quaternion signs are the hemisphere of the pose at the initial joints (board:
+        w >= 0). Scalar maths on the two small vectors: the plant's body lists (each
+        converts ~20 bodies to Python) cost ~4x more per step; the station splits the
+        output with a C++ Demultiplexer.
         """
 
         SIZES = (7, 6, 7, 7, 12)  # handle pose, handle twist, tcp pose, board pose, X_WT
 
-        def __init__(self, *, tool_body_index, board_body_index, X_CH, X_CT, quat_reference):
+        def __init__(self, *, X_WB, X_TH, X_W_boardbase, board_indices, quat_reference):
             super().__init__()
-            self._quat_reference = np.asarray(quat_reference, dtype=float)
-            self._poses_input = self.DeclareAbstractInputPort(
-                "body_poses", AbstractValue.Make([RigidTransform()]))
-            self._velocities_input = self.DeclareAbstractInputPort(
-                "body_spatial_velocities", AbstractValue.Make([SpatialVelocity()]))
+            self._tcp_input = self.DeclareVectorInputPort("tcp_measured", 13)
+            self._board_input = self.DeclareVectorInputPort("board_state", 6)
             self.DeclareVectorOutputPort(
                 "ground_truth", sum(self.SIZES), self._calc_truth,
-                prerequisites_of_calc={self._poses_input.ticket(),
-                                       self._velocities_input.ticket()})
-            self._tool = int(tool_body_index)
-            self._board = int(board_body_index)
-            self._X_CH = X_CH
-            self._X_CT = X_CT
-            self._p_CH = np.asarray(X_CH.translation(), dtype=float)
-            self._reference = self._quat_reference.tolist()
+                prerequisites_of_calc={self._tcp_input.ticket(), self._board_input.ticket()})
+            self._p_WB = X_WB.translation().tolist()
+            self._R_WB = X_WB.rotation().matrix().tolist()
+            self._q_WB = _rotation_to_quat(X_WB.rotation().matrix()).tolist()
+            self._p_TH = X_TH.translation().tolist()
+            self._q_TH = _rotation_to_quat(X_TH.rotation().matrix()).tolist()
+            self._p_Wb = X_W_boardbase.translation().tolist()
+            self._R_Wb = X_W_boardbase.rotation().matrix().tolist()
+            self._q_Wb = tuple(_rotation_to_quat(X_W_boardbase.rotation().matrix()).tolist())
+            self._board_indices = tuple(int(i) for i in board_indices)  # x, y, z in state
+            self._reference = np.asarray(quat_reference, dtype=float).tolist()
 
         @staticmethod
-        def _pose7(X, reference=None):
-            return GroundTruthPoses._pose7_of(
-                X.translation().tolist(), X.rotation().matrix().tolist(), reference)
-
-        @staticmethod
-        def _pose7_of(p, rows, reference=None):
-            (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = rows
-            return tuple(p) + _quat_of_rotation(
-                m00, m01, m02, m10, m11, m12, m20, m21, m22, reference)
+        def _quat_product(a, b, reference):
+            """``a b`` (w, x, y, z), the sign of ``reference``'s hemisphere."""
+            aw, ax, ay, az = a
+            bw, bx, by, bz = b
+            w = aw * bw - ax * bx - ay * by - az * bz
+            x = aw * bx + ax * bw + ay * bz - az * by
+            y = aw * by - ax * bz + ay * bw + az * bx
+            z = aw * bz + ax * by - ay * bx + az * bw
+            rw, rx, ry, rz = reference
+            if w * rw + x * rx + y * ry + z * rz < 0.0:
+                return -w, -x, -y, -z
+            return w, x, y, z
 
         def _calc_truth(self, context, output):
             """Handle pose, handle twist (v of the handle origin, w), TCP pose, board
-            top-face pose, TCP transform, all in world."""
-            poses = self._poses_input.Eval(context)
-            X_WC = poses[self._tool]
-            V = self._velocities_input.Eval(context)[self._tool]
-            R_WC = X_WC.rotation().matrix()
-            rx, ry, rz = (R_WC @ self._p_CH).tolist()  # p_CH in W
-            wx, wy, wz = V.rotational().tolist()
-            vx, vy, vz = V.translational().tolist()
-            X_WT = X_WC @ self._X_CT
-            p_WT = X_WT.translation().tolist()
-            R_WT = X_WT.rotation().matrix().tolist()
-            t0, t1, t2 = R_WT
+            top-face pose, TCP transform, all in world: X_WT = X_WB X_BT, X_WH = X_WT X_TH,
+            V_WT = R_WB V_BT, v_WH = v_WT + w x (R_WT p_TH)."""
+            (px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz) = (
+                self._tcp_input.Eval(context).tolist())
+            # R_BT of the unit quaternion
+            r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+            r01 = 2.0 * (qx * qy - qw * qz)
+            r02 = 2.0 * (qx * qz + qw * qy)
+            r10 = 2.0 * (qx * qy + qw * qz)
+            r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+            r12 = 2.0 * (qy * qz - qw * qx)
+            r20 = 2.0 * (qx * qz - qw * qy)
+            r21 = 2.0 * (qy * qz + qw * qx)
+            r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+            (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = self._R_WB
+            bx, by, bz = self._p_WB
+            # R_WT = R_WB R_BT, p_WT = p_WB + R_WB p_BT
+            t00 = b00 * r00 + b01 * r10 + b02 * r20
+            t01 = b00 * r01 + b01 * r11 + b02 * r21
+            t02 = b00 * r02 + b01 * r12 + b02 * r22
+            t10 = b10 * r00 + b11 * r10 + b12 * r20
+            t11 = b10 * r01 + b11 * r11 + b12 * r21
+            t12 = b10 * r02 + b11 * r12 + b12 * r22
+            t20 = b20 * r00 + b21 * r10 + b22 * r20
+            t21 = b20 * r01 + b21 * r11 + b22 * r21
+            t22 = b20 * r02 + b21 * r12 + b22 * r22
+            tx = bx + b00 * px + b01 * py + b02 * pz
+            ty = by + b10 * px + b11 * py + b12 * pz
+            tz = bz + b20 * px + b21 * py + b22 * pz
+            q_WT = self._quat_product(self._q_WB, (qw, qx, qy, qz), self._reference)
+            # the handle: p_TH in W, the twist at the handle origin
+            hx, hy, hz = self._p_TH
+            rx = t00 * hx + t01 * hy + t02 * hz
+            ry = t10 * hx + t11 * hy + t12 * hz
+            rz = t20 * hx + t21 * hy + t22 * hz
+            q_WH = self._quat_product(q_WT, self._q_TH, self._reference)
+            Vx = b00 * vx + b01 * vy + b02 * vz
+            Vy = b10 * vx + b11 * vy + b12 * vz
+            Vz = b20 * vx + b21 * vy + b22 * vz
+            Wx = b00 * wx + b01 * wy + b02 * wz
+            Wy = b10 * wx + b11 * wy + b12 * wz
+            Wz = b20 * wx + b21 * wy + b22 * wz
+            # the board: p = p_Wb + R_Wb (x, y, z) (three prismatic joints along the
+            # board base's axes), its orientation the base's
+            board = self._board_input.Eval(context).tolist()
+            ix, iy, iz = self._board_indices
+            dx, dy, dz = board[ix], board[iy], board[iz]
+            (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = self._R_Wb
+            cx, cy, cz = self._p_Wb
             output.get_mutable_value()[:] = (
-                self._pose7(X_WC @ self._X_CH, self._reference)
-                + (vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx,
-                   wx, wy, wz)
-                + self._pose7_of(p_WT, R_WT, self._reference)
-                + self._pose7(poses[self._board])
-                + tuple(p_WT) + tuple(t0) + tuple(t1) + tuple(t2))
+                (tx + rx, ty + ry, tz + rz) + q_WH
+                + (Vx + Wy * rz - Wz * ry, Vy + Wz * rx - Wx * rz, Vz + Wx * ry - Wy * rx,
+                   Wx, Wy, Wz)
+                + (tx, ty, tz) + q_WT
+                + (cx + c00 * dx + c01 * dy + c02 * dz, cy + c10 * dx + c11 * dy + c12 * dz,
+                   cz + c20 * dx + c21 * dy + c22 * dz) + self._q_Wb
+                + (tx, ty, tz, t00, t01, t02, t10, t11, t12, t20, t21, t22))
 
     return {"ArmMeasurements": ArmMeasurements, "FTSensor": FTSensor,
                 "ContactWrench": ContactWrench, "OperatorWrench": OperatorWrench,
@@ -1031,13 +1078,17 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
         tool_body_index=tool_body.index(), p_CH=X_CH.translation()))
     builder.Connect(operator.get_output_port(), plant.get_applied_spatial_force_input_port())
 
-    board_body = plant.GetBodyByName("board", board)
+    # the board's joints within its model instance's state (positions first, in the
+    # plant's position order)
+    board_joints = [plant.GetJointByName(name, board) for name in ("board_x", "board_y",
+                                                                   "board_z")]
+    starts = sorted(j.position_start() for j in board_joints)
     truth = builder.AddNamedSystem("ground_truth", systems["GroundTruthPoses"](
-        tool_body_index=tool_body.index(), board_body_index=board_body.index(),
-        X_CH=X_CH, X_CT=X_CT, quat_reference=quat_reference_W))
-    builder.Connect(plant.get_body_poses_output_port(), truth.GetInputPort("body_poses"))
-    builder.Connect(plant.get_body_spatial_velocities_output_port(),
-                    truth.GetInputPort("body_spatial_velocities"))
+        X_WB=X_WB(config), X_TH=X_CT.inverse() @ X_CH, X_W_boardbase=X_W_boardbase,
+        board_indices=[starts.index(j.position_start()) for j in board_joints],
+        quat_reference=quat_reference_W))
+    builder.Connect(measurements.get_output_port(), truth.GetInputPort("tcp_measured"))
+    builder.Connect(plant.get_state_output_port(board), truth.GetInputPort("board_state"))
     # the TCP's pose for the contact wrench (both are ground truth for the log)
     truth_parts = builder.AddNamedSystem("ground_truth_parts",
                                          Demultiplexer(list(truth.SIZES)))

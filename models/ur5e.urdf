@@ -9,7 +9,7 @@
   </link>
   <joint name="shoulder_pan_joint" type="revolute">
     <parent link="base_link"/><child link="shoulder_link"/>
-    <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><axis xyz="0 0 1"/>
     <limit lower="-6.283185307" upper="6.283185307" effort="150.0" velocity="3.141592654"/>
     <dynamics damping="0.0" friction="0.0"/>
   </joint>
@@ -20,7 +20,7 @@
   </link>
   <joint name="shoulder_lift_joint" type="revolute">
     <parent link="shoulder_link"/><child link="upper_arm_link"/>
-    <origin xyz="0 0 0.1625" rpy="1.570796327 0 0"/><axis xyz="0 0 1"/>
+    <origin xyz="0.0 0.0 0.1625" rpy="1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/>
     <limit lower="-6.283185307" upper="6.283185307" effort="150.0" velocity="3.141592654"/>
     <dynamics damping="0.0" friction="0.0"/>
   </joint>
@@ -31,7 +31,7 @@
   </link>
   <joint name="elbow_joint" type="revolute">
     <parent link="upper_arm_link"/><child link="forearm_link"/>
-    <origin xyz="-0.425 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <origin xyz="-0.425 0.0 0.0" rpy="0.0 0.0 0.0"/><axis xyz="0 0 1"/>
     <limit lower="-3.141592654" upper="3.141592654" effort="150.0" velocity="3.141592654"/>
     <dynamics damping="0.0" friction="0.0"/>
   </joint>
@@ -42,7 +42,7 @@
   </link>
   <joint name="wrist_1_joint" type="revolute">
     <parent link="forearm_link"/><child link="wrist_1_link"/>
-    <origin xyz="-0.3922 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <origin xyz="-0.3922 0.0 0.0" rpy="0.0 0.0 0.0"/><axis xyz="0 0 1"/>
     <limit lower="-6.283185307" upper="6.283185307" effort="28.0" velocity="3.141592654"/>
     <dynamics damping="0.0" friction="0.0"/>
   </joint>
@@ -53,7 +53,7 @@
   </link>
   <joint name="wrist_2_joint" type="revolute">
     <parent link="wrist_1_link"/><child link="wrist_2_link"/>
-    <origin xyz="0 0 0.1333" rpy="1.570796327 0 0"/><axis xyz="0 0 1"/>
+    <origin xyz="0.0 0.0 0.1333" rpy="1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/>
     <limit lower="-6.283185307" upper="6.283185307" effort="28.0" velocity="3.141592654"/>
     <dynamics damping="0.0" friction="0.0"/>
   </joint>
@@ -64,7 +64,7 @@
   </link>
   <joint name="wrist_3_joint" type="revolute">
     <parent link="wrist_2_link"/><child link="wrist_3_link"/>
-    <origin xyz="0 0 0.0997" rpy="-1.570796327 0 0"/><axis xyz="0 0 1"/>
+    <origin xyz="0.0 0.0 0.0997" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/>
     <limit lower="-6.283185307" upper="6.283185307" effort="28.0" velocity="3.141592654"/>
     <dynamics damping="0.0" friction="0.0"/>
   </joint>
@@ -75,7 +75,7 @@
   </link>
   <joint name="flange_joint" type="fixed">
     <parent link="wrist_3_link"/><child link="tool0"/>
-    <origin xyz="0 0 0.0996" rpy="0 0 0"/>
+    <origin xyz="0.0 0.0 0.0996" rpy="0.0 0.0 0.0"/>
   </joint>
   <link name="tool0">
     <inertial><mass value="0.001"/><inertia ixx="1e-7" iyy="1e-7" izz="1e-7" ixy="0" ixz="0" iyz="0"/></inertial>

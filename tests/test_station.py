@@ -143,7 +143,8 @@ def test_initial_tcp_points_down_above_the_board(config):
 
 
 def test_fk_core_matches_the_plant(config):
-    """ur5e_tcp_pose_twist (numpy DH) against the plant's tcp frame in base_link."""
+    """ur5e_tcp_pose_twist (numpy DH) against the plant's tcp frame in base_link (the URDF's
+    joint origins are written to the last bit, so they agree to rounding)."""
     from pydrake.multibody.tree import JacobianWrtVariable
     from pydrake.systems.framework import DiagramBuilder
 
@@ -158,16 +159,16 @@ def test_fk_core_matches_the_plant(config):
         plant.SetPositions(context, handles.arm, q)
         pose, twist = st.ur5e_tcp_pose_twist(q, v)
         X_BT = plant.CalcRelativeTransform(context, handles.base_frame, handles.tcp_frame)
-        np.testing.assert_allclose(pose[:3], X_BT.translation(), atol=1e-9)
-        np.testing.assert_allclose(_quat_to_R(pose[3:]), X_BT.rotation().matrix(), atol=1e-9)
+        np.testing.assert_allclose(pose[:3], X_BT.translation(), atol=1e-12)
+        np.testing.assert_allclose(_quat_to_R(pose[3:]), X_BT.rotation().matrix(), atol=1e-12)
         J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV,
                                               handles.tcp_frame, [0, 0, 0],
                                               handles.base_frame, handles.base_frame)
         columns = [plant.GetJointByName(n, handles.arm).velocity_start()
                    for n in st.UR5E_JOINT_NAMES]
         V = J[:, columns] @ v  # (w, v)
-        np.testing.assert_allclose(twist[:3], V[3:], atol=1e-9)
-        np.testing.assert_allclose(twist[3:], V[:3], atol=1e-9)
+        np.testing.assert_allclose(twist[:3], V[3:], atol=1e-12)
+        np.testing.assert_allclose(twist[3:], V[:3], atol=1e-12)
 
 
 def test_scalar_fk_matches_the_array_reference():
@@ -206,6 +207,36 @@ def test_handle_ground_truth_matches_the_plant(config):
         V_WH = handle.CalcSpatialVelocityInWorld(plant_context)
         np.testing.assert_allclose(twist[:3], V_WH.translational(), atol=1e-12)
         np.testing.assert_allclose(twist[3:], V_WH.rotational(), atol=1e-12)
+
+
+def test_tcp_and_board_ground_truth_match_the_plant(config):
+    # tcp_pose_world and board_pose (world) against the plant's own frames, arm moving and
+    # board displaced: the ground truth is computed from the joint states, not the plant's
+    # body poses, so this is a second method
+    diagram = st.MakeWipingStation(config)
+    context = diagram.CreateDefaultContext()
+    plant = diagram.GetSubsystemByName("plant")
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    arm = plant.GetModelInstanceByName("ur5e")
+    board = plant.GetModelInstanceByName("board")
+    tcp = plant.GetFrameByName("tcp")
+    top = plant.GetFrameByName("top_center", board)
+    rng = np.random.default_rng(7)
+    q0 = np.asarray(config.initial_joint_positions)
+    for _ in range(5):
+        plant.SetPositions(plant_context, arm, q0 + rng.uniform(-0.3, 0.3, 6))
+        plant.SetVelocities(plant_context, arm, rng.uniform(-1.0, 1.0, 6))
+        plant.SetPositions(plant_context, board, rng.uniform(-0.05, 0.05, 3))
+        pose = diagram.GetOutputPort("tcp_pose_world").Eval(context)
+        X_WT = tcp.CalcPoseInWorld(plant_context)
+        np.testing.assert_allclose(pose[:3], X_WT.translation(), atol=1e-12)
+        np.testing.assert_allclose(_quat_to_R(pose[3:]), X_WT.rotation().matrix(), atol=1e-12)
+        board_pose = diagram.GetOutputPort("board_pose").Eval(context)
+        X_Wb = top.CalcPoseInWorld(plant_context)
+        np.testing.assert_allclose(board_pose[:3], X_Wb.translation(), atol=1e-12)
+        np.testing.assert_allclose(_quat_to_R(board_pose[3:]), X_Wb.rotation().matrix(),
+                                   atol=1e-12)
+        assert board_pose[3] >= 0.0
 
 
 # ---------------------------------------------------------------------------------------

@@ -44,6 +44,12 @@ def f(x):
     return " ".join(f"{v:.10g}" for v in x)
 
 
+def f_exact(x):
+    """Shortest round-trip decimals, for the joint origins: the plant's chain is then the
+    DH chain of ``drake_vic.station`` to rounding (``.10g`` left 2e-10 m at the TCP)."""
+    return " ".join(repr(float(v)) for v in x)
+
+
 def cylinder_between(p0, p1, r, name, rgba):
     """A cylinder visual + collision from p0 to p1 (link frame), or a sphere if short."""
     p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
@@ -93,7 +99,7 @@ def main():
             xyz, rpy = [A[i - 1], 0.0, D[i - 1]], [ALPHA[i - 1], 0.0, 0.0]
         lines.append(f'  <joint name="{NAMES[i]}_joint" type="revolute">')
         lines.append(f'    <parent link="{parent}"/><child link="{link}"/>')
-        lines.append(f'    <origin xyz="{f(xyz)}" rpy="{f(rpy)}"/><axis xyz="0 0 1"/>')
+        lines.append(f'    <origin xyz="{f_exact(xyz)}" rpy="{f_exact(rpy)}"/><axis xyz="0 0 1"/>')
         lines.append(f'    <limit lower="{LOWER[i]:.10g}" upper="{UPPER[i]:.10g}" '
                      f'effort="{EFFORT[i]}" velocity="{VELOCITY[i]:.10g}"/>')
         lines.append('    <dynamics damping="0.0" friction="0.0"/>')
@@ -115,7 +121,8 @@ def main():
         parent = link
     lines.append('  <joint name="flange_joint" type="fixed">')
     lines.append(f'    <parent link="{parent}"/><child link="tool0"/>')
-    lines.append(f'    <origin xyz="{f([A[5], 0.0, D[5]])}" rpy="{f([ALPHA[5], 0.0, 0.0])}"/>')
+    lines.append(f'    <origin xyz="{f_exact([A[5], 0.0, D[5]])}" '
+                 f'rpy="{f_exact([ALPHA[5], 0.0, 0.0])}"/>')
     lines.append('  </joint>')
     lines.append('  <link name="tool0">')
     lines.append('    <inertial><mass value="0.001"/><inertia ixx="1e-7" iyy="1e-7" izz="1e-7" '
