@@ -18,6 +18,7 @@ offers and returns the command port.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,17 +78,15 @@ class PressOffset(LeafSystem):
         self.DeclareVectorOutputPort("pose_desired_pressed", 7, self._calc)
 
     def _calc(self, context, output):
-        pose = self._pose_in.Eval(context)
-        out = output.get_mutable_value()
-        out[:] = pose
-        if self._offset != 0.0 and np.isfinite(pose).all():
-            gamma = float(self._gamma_in.Eval(context)[0])
+        # in floats (numpy's per-call cost dominates on a 7-vector); the same operations
+        px, py, pz, w, x, y, z = pose = self._pose_in.Eval(context).tolist()
+        if self._offset != 0.0 and math.isfinite(sum(pose)):
+            d = self._gamma_in.Eval(context).tolist()[0] * self._offset
             # the desired TCP z axis: the third column of quat_to_rotation(q)
-            w, x, y, z = pose[3:7].tolist()
-            d = gamma * self._offset
-            out[0] += d * (2 * (x * z + w * y))
-            out[1] += d * (2 * (y * z - w * x))
-            out[2] += d * (1 - 2 * (x * x + y * y))
+            pose[0] = px + d * (2 * (x * z + w * y))
+            pose[1] = py + d * (2 * (y * z - w * x))
+            pose[2] = pz + d * (1 - 2 * (x * x + y * y))
+        output.get_mutable_value()[:] = pose
 
 
 class ZeroSource(LeafSystem):

@@ -532,31 +532,39 @@ def _systems():
             # R_CJc^T folded in so that the cycle needs only R_WC^T g (one mat-vec per cycle)
             self._reading_matrix = _ft_reading_matrix(
                 self._mass, self._p_JcScm, self._p_JcT, self._R_JcT, R_CJc)
-            self._inputs = np.empty(9)
+            # the cycle's form in floats: g = (0, 0, -g0), so R_WC^T g = -g0 (row 2 of R_WC);
+            # rows (M_F (6 floats), -g0 M_g (3 floats), bias)
+            M = self._reading_matrix
+            self._rows = tuple(
+                (tuple(M[i, :6].tolist()), tuple((-_GRAVITY * M[i, 6:]).tolist()),
+                 float(self._bias[i])) for i in range(6))
+            self._noise_rows = None
 
-        def _noise(self, k: int) -> np.ndarray:
-            """Noise of sample k (deterministic in seed and k)."""
+        def _noise_list(self, k: int) -> list:
+            """Noise of sample k (deterministic in seed and k), 6 floats."""
             b = k // self._BLOCK
             if b != self._block_id:
                 self._block = _noise_block(self._seed, b, self._BLOCK)
+                self._noise_rows = (self._block * self._std).tolist()
                 self._block_id = b
-            return self._block[k % self._BLOCK] * self._std
+            return self._noise_rows[k % self._BLOCK]
 
         def _update(self, context, discrete_state):
-            """Samples the sensor (:func:`ft_reading_at_tcp` as one 6 x 9 mat-vec)."""
+            """Samples the sensor: :func:`ft_reading_at_tcp` as the 6 x 9 matrix
+            ``M (F, R_WC^T g)``, in floats (numpy's per-call cost dominates on 6-vectors)."""
             F = self._reaction_input.Eval(context)[self._weld]
-            R_WC = self._poses_input.Eval(context)[self._tool].rotation().matrix()
-            u = self._inputs
-            u[:3] = F.rotational()
-            u[3:6] = F.translational()
-            u[6:] = self._gravity @ R_WC  # R_WC^T g
-            w = self._reading_matrix @ u
-            w += self._bias
-            k = int(context.get_discrete_state(self._count_index).GetAtIndex(0))
+            u0, u1, u2 = F.rotational().tolist()
+            u3, u4, u5 = F.translational().tolist()
+            g0, g1, g2 = self._poses_input.Eval(context)[self._tool].rotation().row(2).tolist()
+            w = [m0 * u0 + m1 * u1 + m2 * u2 + m3 * u3 + m4 * u4 + m5 * u5
+                 + (n0 * g0 + n1 * g1 + n2 * g2) + bias
+                 for (m0, m1, m2, m3, m4, m5), (n0, n1, n2), bias in self._rows]
+            count = discrete_state.get_mutable_value(self._count_index)
+            k = int(count[0])
             if self._noisy:
-                w += self._noise(k)
-            discrete_state.get_mutable_vector(self._wrench_index).SetFromVector(w)
-            discrete_state.get_mutable_vector(self._count_index).SetAtIndex(0, k + 1)
+                w = [a + b for a, b in zip(w, self._noise_list(k))]
+            discrete_state.get_mutable_value(self._wrench_index)[:] = w
+            count[0] = k + 1
 
     class ContactWrench(LeafSystem):
         """Ground truth: the sponge-surface contact wrench on the tool at the TCP, TCP frame.

@@ -293,6 +293,53 @@ def test_noise_is_deterministic_in_the_seed():
     assert not np.allclose(a, st._noise_block(7, 4, 16))
 
 
+def test_sensor_update_is_the_reference_reading_plus_bias_and_noise():
+    # the FTSensor system's cycle (floats) against ft_reading_at_tcp (numpy) on the plant's
+    # own reaction and pose, arm moving and pushed, with bias and noise on: sample k reads
+    # reference + bias + std * _noise_block(seed, 0)[k]
+    from pydrake.multibody.math import SpatialForce
+    from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+
+    cfg = StationConfig(ft_force_noise_std=0.3, ft_torque_noise_std=0.02,
+                        ft_bias=[0.5, -0.2, 0.1, 0.01, 0.02, -0.03], seed=11)
+    diagram = st.MakeWipingStation(cfg)
+    context = diagram.CreateDefaultContext()
+    plant = diagram.GetSubsystemByName("plant")
+    sensor = diagram.GetSubsystemByName("ft_sensor")
+    pc = plant.GetMyMutableContextFromRoot(context)
+    sc = sensor.GetMyMutableContextFromRoot(context)
+    arm = plant.GetModelInstanceByName("ur5e")
+    tool = plant.GetBodyByName("tool")
+    weld = plant.GetJointByName("ft_sensor_weld")
+    X_CJc = weld.frame_on_child().GetFixedPoseInBodyFrame()
+    X_CT = plant.GetFrameByName("tcp").GetFixedPoseInBodyFrame()
+    R_CJc = X_CJc.rotation().matrix()
+    p_JcScm = R_CJc.T @ (tool.default_com() - X_CJc.translation())
+    p_JcT = R_CJc.T @ (X_CT.translation() - X_CJc.translation())
+    R_JcT = R_CJc.T @ X_CT.rotation().matrix()
+    std = np.array([0.3] * 3 + [0.02] * 3)
+    noise = st._noise_block(11, 0, 1024) * std
+    rng = np.random.default_rng(2)
+    q0 = np.asarray(cfg.initial_joint_positions)
+    push = ExternallyAppliedSpatialForce()
+    push.body_index = tool.index()
+    for k in range(4):
+        plant.SetPositions(pc, arm, q0 + rng.uniform(-0.3, 0.3, 6))
+        plant.SetVelocities(pc, arm, rng.uniform(-0.5, 0.5, 6))
+        push.F_Bq_W = SpatialForce(rng.normal(0, 0.5, 3), rng.normal(0, 5, 3))
+        plant.get_applied_spatial_force_input_port().FixValue(pc, [push])
+        F = plant.get_reaction_forces_output_port().Eval(pc)[int(weld.index())]
+        R_WC = plant.EvalBodyPoseInWorld(pc, tool).rotation().matrix()
+        expected = st.ft_reading_at_tcp(
+            np.r_[F.rotational(), F.translational()], R_WC @ R_CJc, tool.default_mass(),
+            p_JcScm, p_JcT, R_JcT, np.array([0.0, 0.0, -9.81]))
+        expected += np.asarray(cfg.ft_bias) + noise[k]
+        sc.get_mutable_discrete_state(1).SetAtIndex(0, k)
+        update = sensor.EvalUniquePeriodicDiscreteUpdate(sc)
+        np.testing.assert_allclose(update.get_vector(0).get_value(), expected, atol=1e-12)
+        assert update.get_vector(1).GetAtIndex(0) == k + 1
+
+
 def test_ft_core_by_hand():
     # tool at rest, sensor frame = world (R = I), only gravity on a 0.5 kg tool whose centre
     # of mass is 0.1 m below Jc along -z... the reaction balances the weight exactly:
