@@ -8,6 +8,7 @@ operator, the disturbances and the loggers, wired in one named Diagram.
     AFO.period ─► PeriodicDMP          AutonomyRegulator.learning_factor ─► PeriodicDMP, AFO
     AutonomyRegulator.autonomy ─► TankQP     TankQP.tank_power ─► AutonomyRegulator
     TankQP.stiffness, damping ─► FDCC        station.wrench_measured, joints ─► FDCC
+    station.pose_measured, twist_measured ─► FDCC (its FK at the joints otherwise)
     FDCC.joint_position_command ─► station   operator + push ─► station.operator_wrench
 
 The controller's five systems can be built apart from the station with
@@ -180,6 +181,9 @@ def add_controller(
     c(wrench_measured, fdcc.GetInputPort("wrench_measured"))
     c(joint_position_measured, fdcc.GetInputPort("joint_position_measured"))
     c(joint_velocity_measured, fdcc.GetInputPort("joint_velocity_measured"))
+    # the cell's TCP measurement: FDCC then skips its own FK at the measured joints
+    c(pose_measured, fdcc.GetInputPort("pose_measured"))
+    c(twist_measured, fdcc.GetInputPort("twist_measured"))
     return ControllerSystems(dmp, afo, regulator, tank, fdcc, press,
                              fdcc.GetOutputPort("joint_position_command"))
 

@@ -654,7 +654,8 @@ class FDCCCore:
         return True
 
     def step(self, x: np.ndarray, pose_desired, twist_desired, stiffness, damping,
-             wrench_measured, q_measured, v_measured) -> np.ndarray:
+             wrench_measured, q_measured, v_measured, pose_measured=None,
+             twist_measured=None) -> np.ndarray:
         """One control cycle: the next state vector (a new array) from state ``x``.
 
         Inputs as the LeafSystem's ports (arrays, shapes (7,), (6,) x 6). A non-finite input
@@ -663,15 +664,21 @@ class FDCCCore:
         checked (:class:`drake_vic.faults.WrenchFaultDetector`): a hold code holds the last
         command likewise (virtual arm at rest, the sample not filtered) and the first good
         sample after it restarts the filter at itself; a dropped sample reuses the last
-        conditioned wrench.
+        conditioned wrench. ``pose_measured``, ``twist_measured``: optional, the measured
+        TCP pose and twist (else this arm's FK at the joints).
         """
         st = np.asarray(x, dtype=float).tolist()
+        if pose_measured is not None:
+            pose_measured = np.asarray(pose_measured, dtype=float)
+            twist_measured = np.asarray(twist_measured, dtype=float)
         self._step_lists(st, pose_desired, twist_desired, stiffness, damping,
-                         wrench_measured, q_measured, v_measured)
+                         wrench_measured, q_measured, v_measured, pose_measured,
+                         twist_measured)
         return np.array(st)
 
     def _step_lists(self, st: list, pose_desired, twist_desired, stiffness, damping,
-                    wrench_measured, q_measured, v_measured) -> None:
+                    wrench_measured, q_measured, v_measured, pose_measured=None,
+                    twist_measured=None) -> None:
         """:meth:`step` on the state as a list of floats, updated in place.
 
         Everything but the virtual arm's kinematics and dynamics (Drake) and the products
@@ -680,7 +687,9 @@ class FDCCCore:
         those of the array form, in the same order, so the results are bitwise the same
         (``np.maximum(a, b)`` is ``a if a >= b``, as ``max(a, b)``, and both are written
         out as conditionals; ``np.minimum`` likewise). The inputs are arrays, as the ports
-        give them.
+        give them. ``pose_measured`` [7] and ``twist_measured`` [6] (base frame), when
+        given, are the measured TCP pose and twist (the cell's own forward kinematics of
+        the same joints), used instead of this arm's FK at ``q_measured``, ``v_measured``.
         """
         isfinite = math.isfinite
         pl = pose_desired.tolist()
@@ -689,6 +698,8 @@ class FDCCCore:
         dl = damping.tolist()
         wl = wrench_measured.tolist()
         qm = q_measured.tolist()
+        if pose_measured is not None:
+            pm, tm = pose_measured.tolist(), twist_measured.tolist()
         # finiteness from Python float sums (~0.2 us each instead of ~1 us for
         # ndarray.sum; the same verdicts unless entries near the float maximum overflow
         # in one summation order and not in the other)
@@ -698,6 +709,7 @@ class FDCCCore:
             isfinite(sum(pl)) and isfinite(sum(td)) and isfinite(sum(kl))
             and isfinite(sum(dl)) and w_finite and isfinite(sum(qm))
             and isfinite(sum(v_measured.tolist())) and qn > 1e-12
+            and (pose_measured is None or (isfinite(sum(pm)) and isfinite(sum(tm))))
         ):
             # Hold the last command; the virtual arm stops so recovery starts from rest.
             st[I_FAULT] = 1.0
@@ -739,13 +751,21 @@ class FDCCCore:
                 self.initialize(xa, q_measured)
                 st[:] = xa.tolist()
 
-        # Measured TCP pose and twist: forward kinematics at the measured joints.
         arm = self.arm
         set_q, calc_J, calc_H = arm._set_q, arm._calc_J_drake, arm._calc_H
-        set_q(q_measured)
-        p_BT, R_BT = arm._tcp_pose_lists(finite=True)  # q_measured is finite here
-        # arm.jacobian() @ v, the Jacobian's rows reordered (v, w)
-        twist = (calc_J().take(_ROWS_LINEAR_FIRST, 0) @ v_measured).tolist()
+        if pose_measured is None:
+            # Measured TCP pose and twist: forward kinematics at the measured joints.
+            set_q(q_measured)
+            p_BT, R_BT = arm._tcp_pose_lists(finite=True)  # q_measured is finite here
+            # arm.jacobian() @ v, the Jacobian's rows reordered (v, w)
+            twist = (calc_J().take(_ROWS_LINEAR_FIRST, 0) @ v_measured).tolist()
+        else:  # the cell's measurement of the same (saves four Drake calls per cycle)
+            px, py, pz, w, x, y, z = pm
+            p_BT = [px, py, pz]
+            R_BT = [[1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+                    [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+                    [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)]]
+            twist = tm
         cond = self.conditioner
         taring = st[I_NTARE] < cond.tare_samples
         if not taring:
@@ -865,6 +885,8 @@ class FDCC(LeafSystem):
         - wrench_measured
         - joint_position_measured
         - joint_velocity_measured
+        - pose_measured
+        - twist_measured
         output_ports:
         - joint_position_command
         - wrench_commanded
@@ -879,7 +901,12 @@ class FDCC(LeafSystem):
     ``twist_desired`` [6] TCP twist in base_link (v m/s, w rad/s); ``stiffness`` [6]
     and ``damping`` [6] diagonals in the TCP frame (N/m, N m/rad; N s/m, N m s/rad);
     ``wrench_measured`` [6] F/T at the TCP in the TCP frame (f N, tau N m);
-    ``joint_position_measured`` [6] rad, ``joint_velocity_measured`` [6] rad/s.
+    ``joint_position_measured`` [6] rad, ``joint_velocity_measured`` [6] rad/s;
+    optional ``pose_measured`` [7] and ``twist_measured`` [6], the TCP's measured pose and
+    twist in base_link (connect both or neither): a cell that already computes them (the
+    station, a UR controller's ``actual_TCP_pose``/``actual_TCP_speed``) saves FDCC its own
+    forward kinematics at the measured joints, which it uses when they are unconnected.
+    They must be the same TCP as the model's ``tcp`` frame.
 
     Outputs (all from discrete state, updated every ``time_step``):
     ``joint_position_command`` [6] rad; ``wrench_commanded`` [6] the impedance
@@ -914,6 +941,9 @@ class FDCC(LeafSystem):
         self._wrench = self.DeclareVectorInputPort("wrench_measured", 6)
         self._q_meas = self.DeclareVectorInputPort("joint_position_measured", 6)
         self._v_meas = self.DeclareVectorInputPort("joint_velocity_measured", 6)
+        # optional: the cell's measured TCP pose and twist (else FK of the joints)
+        self._pose_meas = self.DeclareVectorInputPort("pose_measured", 7)
+        self._twist_meas = self.DeclareVectorInputPort("twist_measured", 6)
 
         self._state = self.DeclareDiscreteState(STATE_SIZE)
         self._state_group = int(self._state)  # a plain int: the cheaper binding
@@ -964,6 +994,10 @@ class FDCC(LeafSystem):
         """
         x = discrete_state.get_mutable_value(self._state_group)
         st = x.tolist()
+        if self._pose_meas.HasValue(context):
+            pose, twist = self._pose_meas.Eval(context), self._twist_meas.Eval(context)
+        else:
+            pose = twist = None
         self.core._step_lists(
             st,
             self._pose_desired.Eval(context),
@@ -973,6 +1007,8 @@ class FDCC(LeafSystem):
             self._wrench.Eval(context),
             self._q_meas.Eval(context),
             self._v_meas.Eval(context),
+            pose,
+            twist,
         )
         # struct packs the floats into the vector's buffer at half the cost of
         # ndarray.__setitem__ from a list (the same doubles)

@@ -475,7 +475,7 @@ def test_ports_exact():
            for i in range(dut.num_input_ports())}
     assert ins == {"pose_desired": 7, "twist_desired": 6, "stiffness": 6, "damping": 6,
                    "wrench_measured": 6, "joint_position_measured": 6,
-                   "joint_velocity_measured": 6}
+                   "joint_velocity_measured": 6, "pose_measured": 7, "twist_measured": 6}
     outs = {dut.get_output_port(i).get_name(): dut.get_output_port(i).size()
             for i in range(dut.num_output_ports())}
     assert outs["joint_position_command"] == 6 and outs["wrench_commanded"] == 6
@@ -534,6 +534,49 @@ def test_system_matches_core_stepped_by_hand(arm):
     np.testing.assert_allclose(dut.GetOutputPort("wrench_commanded").Eval(ctx),
                                x[18:24], atol=1e-14)
     assert not np.allclose(x[Q_CMD], Q_START)
+
+
+def test_measured_pose_ports_equal_fdccs_own_kinematics(arm):
+    # a second method: the station's DH forward kinematics (ur5e_tcp_pose_twist) on the
+    # optional pose_measured / twist_measured ports against FDCC's own FK of the joints
+    # (the Drake virtual plant); the same cycles to rounding
+    from drake_vic.station import ur5e_tcp_pose_twist
+
+    dut, ctx, inp = _fixed_system(arm, tare_duration=0.02)
+    pose, twist = ur5e_tcp_pose_twist(inp["q_measured"], inp["v_measured"])
+    dut.GetInputPort("pose_measured").FixValue(ctx, pose)
+    dut.GetInputPort("twist_measured").FixValue(ctx, twist)
+    sim = Simulator(dut, ctx)
+    sim.Initialize()
+    n = 60
+    sim.AdvanceTo((n - 0.5) * DT)
+    core = FDCCCore(VirtualArm(), FDCCConfig(tare_duration=0.02), DT)
+    x = _run(core, core.initial_state(Q_START), n, **inp)
+    np.testing.assert_allclose(ctx.get_discrete_state_vector().value(), x, rtol=0,
+                               atol=1e-11)
+    assert not np.allclose(x[Q_CMD], Q_START)
+
+
+def test_measured_pose_port_is_used(arm):
+    # the measured TCP 1 cm lower (base z) than the joints say, still arm, desired = the
+    # joints' TCP: the impedance wrench is K x~ with x~ = 1 cm along base +z in the TCP
+    # frame (by hand: R_BT^T (0, 0, 0.01) K)
+    from drake_vic.station import ur5e_tcp_pose_twist
+
+    core = FDCCCore(arm, FDCCConfig(tare_duration=0.002), DT)
+    inp = _inputs(arm, Q_START)
+    pose, twist = ur5e_tcp_pose_twist(inp["q_measured"], inp["v_measured"])
+    x = core.initial_state(Q_START)
+    x = core.step(x, **inp)  # the tare sample
+    pose_low = pose.copy()
+    pose_low[2] -= 0.01
+    x = core.step(x, **inp, pose_measured=pose_low, twist_measured=twist)
+    arm.set_positions(Q_START)
+    _, R_BT = arm.tcp_pose()
+    expected = K_AM[:3] * (R_BT.T @ np.array([0.0, 0.0, 0.01]))
+    np.testing.assert_allclose(x[18:21], expected, atol=1e-9)
+    x_nan = core.step(x, **inp, pose_measured=np.full(7, np.nan), twist_measured=twist)
+    assert x_nan[I_FAULT] == 1.0  # a non-finite measured pose holds the command
 
 
 def test_system_wrench_commanded_is_k_xtilde(arm):
