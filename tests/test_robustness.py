@@ -173,7 +173,9 @@ def test_shove_moves_the_compliant_robot(abuse_run):
 # ------------------------------------------------------------------ QP failure forced
 
 
-def test_forced_qp_failure_safe_counted_run_continues(monkeypatch):
+def _forced_qp_failure_run(monkeypatch):
+    """The edge scenario for 4 s with solves 1500 to 1749 of the stiffness QP failing;
+    returns the scenario, the run's result and the solve counts."""
     from drake_vic.energy_tank import TankQPCore
 
     real = TankQPCore._osqp_solve
@@ -191,6 +193,11 @@ def test_forced_qp_failure_safe_counted_run_continues(monkeypatch):
     monkeypatch.setattr(TankQPCore, "_osqp_solve", failing)
     s = load_scenario("edge")
     result = run_scenario(s, duration=4.0)
+    return s, result, calls
+
+
+def test_forced_qp_failure_safe_counted_run_continues(monkeypatch):
+    s, result, calls = _forced_qp_failure_run(monkeypatch)
     assert result.complete, result.reason
     log = result.log
     assert calls["failed"] == 250
