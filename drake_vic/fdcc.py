@@ -131,6 +131,7 @@ from drake_vic.faults import (
     SENSOR_OK,
     WrenchFaultDetector,
 )
+from drake_vic.pose_math import quat_to_rotation_rows
 
 __all__ = [
     "FDCC",
@@ -762,9 +763,7 @@ class FDCCCore:
         else:  # the cell's measurement of the same (saves four Drake calls per cycle)
             px, py, pz, w, x, y, z = pm
             p_BT = [px, py, pz]
-            R_BT = [[1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
-                    [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
-                    [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)]]
+            R_BT = quat_to_rotation_rows(w, x, y, z)
             twist = tm
         cond = self.conditioner
         taring = st[I_NTARE] < cond.tare_samples

@@ -29,6 +29,7 @@ __all__ = [
     "quat_log",
     "quat_exp",
     "quat_to_rotation",
+    "quat_to_rotation_rows",
     "quat_normalize",
     "quat_same_hemisphere",
     "pose_error",
@@ -93,16 +94,19 @@ def quat_exp(r: np.ndarray) -> np.ndarray:
     return np.array([math.cos(n), s * rx, s * ry, s * rz])
 
 
+def quat_to_rotation_rows(w: float, x: float, y: float, z: float) -> tuple:
+    """The rotation matrix of the unit quaternion ``(w, x, y, z)`` as three rows of three
+    floats (the per-cycle form: no array)."""
+    return (
+        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+    )
+
+
 def quat_to_rotation(q: np.ndarray) -> np.ndarray:
     """Rotation matrix, shape (3, 3), of the unit quaternion ``q = (w, x, y, z)``."""
-    w, x, y, z = np.asarray(q, dtype=float).tolist()
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return np.array(quat_to_rotation_rows(*np.asarray(q, dtype=float).tolist()))
 
 
 def quat_same_hemisphere(q: np.ndarray, reference: np.ndarray) -> np.ndarray:
@@ -169,10 +173,8 @@ def tcp_errors(
     dx, dy, dz, dw, ddx, ddy, ddz = pose_desired.tolist()
     vdx, vdy, vdz, odx, ody, odz = twist_desired.tolist()
     vx, vy, vz, ox, oy, oz = twist.tolist()
-    # R_BT of the measured quaternion (quat_to_rotation)
-    r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
-    r10, r11, r12 = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
-    r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+    # R_BT of the measured quaternion
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = quat_to_rotation_rows(w, x, y, z)
     # q_err = q_des * conj(q), shortest rotation (w >= 0), then the half-angle Log
     ew = dw * w + ddx * x + ddy * y + ddz * z
     ex = -dw * x + ddx * w - ddy * z + ddz * y

@@ -49,6 +49,7 @@ from drake_vic.config_util import (
     require_positive,
 )
 from drake_vic.paths import model_path
+from drake_vic.pose_math import quat_to_rotation, quat_to_rotation_rows
 
 __all__ = [
     "SURFACE_NAMES",
@@ -267,16 +268,6 @@ def _rotation_to_quat(R: np.ndarray, reference: np.ndarray | None = None) -> np.
     (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(R, dtype=float).tolist()
     ref = None if reference is None else np.asarray(reference, dtype=float).tolist()
     return np.array(_quat_of_rotation(m00, m01, m02, m10, m11, m12, m20, m21, m22, ref))
-
-
-def _quat_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 def _ur5e_tcp_pose_twist_reference(q: np.ndarray, v: np.ndarray,
@@ -774,16 +765,8 @@ def _systems():
             V_WT = R_WB V_BT, v_WH = v_WT + w x (R_WT p_TH)."""
             (px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz) = (
                 self._tcp_input.Eval(context).tolist())
-            # R_BT of the unit quaternion
-            r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-            r01 = 2.0 * (qx * qy - qw * qz)
-            r02 = 2.0 * (qx * qz + qw * qy)
-            r10 = 2.0 * (qx * qy + qw * qz)
-            r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-            r12 = 2.0 * (qy * qz - qw * qx)
-            r20 = 2.0 * (qx * qz - qw * qy)
-            r21 = 2.0 * (qy * qz + qw * qx)
-            r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = quat_to_rotation_rows(
+                qw, qx, qy, qz)  # R_BT
             (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = self._R_WB
             bx, by, bz = self._p_WB
             # R_WT = R_WB R_BT, p_WT = p_WB + R_WB p_BT
@@ -1048,7 +1031,7 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     quat_reference_B = ur5e_tcp_pose_twist(q_initial, np.zeros(6))[0][3:]
     # tcp and handle share the tool's orientation: one world reference serves both
     quat_reference_W = _rotation_to_quat(
-        X_WB(config).rotation().matrix() @ _quat_matrix(quat_reference_B))
+        X_WB(config).rotation().matrix() @ quat_to_rotation(quat_reference_B))
     measurements = builder.AddNamedSystem("arm_measurements",
                                           systems["ArmMeasurements"](quat_reference_B))
     builder.Connect(plant.get_state_output_port(arm), measurements.get_input_port())
