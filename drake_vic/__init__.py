@@ -14,30 +14,36 @@ import importlib
 
 __version__ = "0.1.0"
 
-# public name -> module that defines it
+# public name -> module that defines it. The package's folders show the architecture:
+# control/ (paper Fig. 1, the controller), sim/ (the simulated cell), experiment/ (scenarios,
+# the closed loop, its run and metrics), perf/ (benchmarks).
 _EXPORTS = {
     # the five controller systems and their configurations
-    "PeriodicDMP": "periodic_dmp",
-    "DMPConfig": "periodic_dmp",
-    "AFO": "frequency_oscillator",
-    "AFOConfig": "frequency_oscillator",
-    "AutonomyRegulator": "autonomy",
-    "AutonomyConfig": "autonomy",
-    "TankQP": "energy_tank",
-    "TankQPConfig": "energy_tank",
-    "FDCC": "fdcc",
-    "FDCCConfig": "fdcc",
+    "PeriodicDMP": "control.periodic_dmp",
+    "DMPConfig": "control.periodic_dmp",
+    "AFO": "control.afo",
+    "AFOConfig": "control.afo",
+    "AutonomyRegulator": "control.autonomy_regulator",
+    "AutonomyConfig": "control.autonomy_regulator",
+    "TankQP": "control.tank_qp",
+    "TankQPConfig": "control.tank_qp",
+    "FDCC": "control.fdcc",
+    "FDCCConfig": "control.fdcc",
+    # the controller as one unit, for any cell that offers a UR5e's ports
+    "ControllerConfig": "control.controller",
+    "add_controller": "control.controller",
     # the simulated cell
-    "StationConfig": "station",
-    "AddWipingStation": "station",
-    "SimulatedOperator": "operator",
+    "StationConfig": "sim.station",
+    "AddWipingStation": "sim.station",
+    "MakeWipingStation": "sim.station",
+    "SimulatedOperator": "sim.operator",
     # scenarios, the diagram, the run
-    "Scenario": "scenario",
-    "load_scenario": "scenario",
-    "ControllerConfig": "scenario",
-    "build_wiping_diagram": "diagram",
-    "run_scenario": "run",
-    "RunResult": "run",
+    "Scenario": "experiment.scenario",
+    "load_scenario": "experiment.scenario",
+    "build_wiping_diagram": "experiment.diagram",
+    "run_scenario": "experiment.run",
+    "write_run": "experiment.run",
+    "RunResult": "experiment.run",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

@@ -67,7 +67,7 @@ def _progress_printer(stream):
 
 
 def _cmd_scenarios() -> int:
-    from drake_vic.scenario import load_scenario, scenario_names
+    from drake_vic.experiment.scenario import load_scenario, scenario_names
 
     for name in scenario_names():
         s = load_scenario(name)
@@ -77,8 +77,8 @@ def _cmd_scenarios() -> int:
 
 def _cmd_run(args) -> int:
     from drake_vic.config_util import ConfigError
-    from drake_vic.run import run_scenario, write_run
-    from drake_vic.scenario import load_scenario
+    from drake_vic.experiment.run import run_scenario, write_run
+    from drake_vic.experiment.scenario import load_scenario
 
     try:
         scenario = load_scenario(args.scenario, profile=args.profile)
@@ -141,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "run":
         return _cmd_run(args)
     if args.command == "bench":
-        from drake_vic.bench import main as bench_main
+        from drake_vic.perf.bench import main as bench_main
 
         return bench_main((["--json", str(args.json)] if args.json else [])
                           + (["--quick"] if args.quick else []))

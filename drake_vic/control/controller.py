@@ -1,0 +1,233 @@
+"""The controller of paper Fig. 1 as one unit: its configuration (the two profiles) and
+:func:`add_controller`, which adds the five systems to a builder and wires them to the ports
+a UR5e cell offers (the simulated station of :mod:`drake_vic.sim.station`, or a real arm's
+driver). Nothing here knows of the simulation.
+
+::
+
+    pose_measured ──► PeriodicDMP, AFO, AutonomyRegulator, TankQP, FDCC
+    PeriodicDMP.pose_desired ─► AutonomyRegulator; (PressOffset) ─► TankQP, FDCC
+    AFO.period ─► PeriodicDMP          AutonomyRegulator.learning_factor ─► PeriodicDMP, AFO
+    AutonomyRegulator.autonomy ─► TankQP     TankQP.tank_power ─► AutonomyRegulator
+    TankQP.stiffness, damping ─► FDCC        wrench_measured, joints ─► FDCC
+    FDCC.joint_position_command ─► the arm
+"""
+
+# No ``from __future__ import annotations``: yaml_load_typed needs ControllerConfig's real
+# field types (it is a section of a scenario file).
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder, LeafSystem, OutputPort
+
+from drake_vic.config_util import ConfigError, require_in_range
+from drake_vic.control.afo import AFO, AFOConfig
+from drake_vic.control.autonomy_regulator import AutonomyConfig, AutonomyRegulator
+from drake_vic.control.fdcc import FDCC, FDCCConfig
+from drake_vic.control.periodic_dmp import DMPConfig, PeriodicDMP
+from drake_vic.control.tank_qp import TankQP, TankQPConfig
+
+__all__ = [
+    "PROFILES",
+    "ControllerConfig",
+    "ControllerSystems",
+    "PressOffset",
+    "add_controller",
+    "controller_profile",
+]
+
+PROFILES = ("default", "paper")
+
+
+@dataclass
+class ControllerConfig:
+    """The five systems' configurations, plus the optional remedies (off in ``paper``)."""
+
+    dmp: DMPConfig = field(default_factory=DMPConfig)
+    afo: AFOConfig = field(default_factory=AFOConfig)
+    autonomy: AutonomyConfig = field(default_factory=AutonomyConfig)
+    tank: TankQPConfig = field(default_factory=TankQPConfig)
+    fdcc: FDCCConfig = field(default_factory=FDCCConfig)
+    # Remedy for the low contact force at a shallow learned depth (design notes): shift
+    # the desired pose handed to TankQP and FDCC by gamma * press_offset along the desired
+    # TCP z (into the surface). 0 = the paper's method.
+    press_offset: float = 0.0  # m
+
+    def validate(self) -> None:
+        for name in ("dmp", "afo", "autonomy", "tank", "fdcc"):
+            try:
+                getattr(self, name).validate()
+            except ConfigError as e:  # name the section: controller.tank.K_min ...
+                raise ConfigError(f"controller.{name}.{e}") from None
+        require_in_range("controller.press_offset", self.press_offset, 0.0, 0.05)
+
+
+def controller_profile(name: str) -> ControllerConfig:
+    """``paper``: exactly the paper's Sec. III-A values; ``default``: tuned (README lists
+    every change from the paper and its reason)."""
+    if name not in PROFILES:
+        raise ConfigError(f"profile = {name!r}: expected one of {PROFILES}")
+    config = ControllerConfig()
+    if name == "paper":
+        return config
+    return _tune_default(config)
+
+
+def _tune_default(config: ControllerConfig) -> ControllerConfig:
+    """The tuned profile. Each change is listed, with its reason, in the README."""
+    # gamma waits for the DMP to converge: the error term turns gamma_r negative above
+    # ~1.5 cm of error instead of ~4.7 cm (design notes, prototype findings)
+    config.autonomy.nu1 = 4500.0
+    # a person who grasps the autonomous robot and holds it still must take the autonomy
+    # away: the motion sigmoid gates only the rise of gamma (autonomy.py)
+    config.autonomy.motion_gate_rise_only = True
+    # the simulated hand (400 N/m, 40 N at most) pumps ~0.3-0.5 W into the tank when it
+    # grasps the autonomous robot, under the paper's 0.8 W; autonomous wiping stays < 0.05 W
+    config.autonomy.xi_min = 0.2
+    # an unconverged oscillator with a large variance must not win the period selection,
+    # and small motions must converge in a few periods (frequency_oscillator.py measures)
+    config.afo.selector_guard = True
+    config.afo.normalize_coupling = True
+    # the approach to the surface must not stall the oscillators' phase onto omega_min, and
+    # the DC term must not swing with the motion (frequency_oscillator.py: failure modes)
+    config.afo.coupling_limit = 0.3
+    config.afo.alpha0_period_mean = True
+    # read each channel's period from its window of samples (YIN difference function)
+    # rather than 2 pi / omega, which ripples by several % on stick-slip teaching signals
+    config.afo.period_readout = "window"
+    # contact force at a shallow learned depth: press gamma * 1 cm deeper along the TCP z,
+    # and let the QP track the 5 N target more than it holds K_des on z
+    config.press_offset = 0.01
+    # the paper: "to reduce tracking error, it is sufficient to increase K_am"; sliding
+    # friction (mu 0.25 at 5 N) alone lags a 600 N/m spring by ~2 mm
+    config.tank.K_am = [1200.0, 1200.0, 600.0, 60.0, 60.0, 70.0]
+    config.tank.K_max = [1200.0, 1200.0, 1000.0, 100.0, 100.0, 100.0]
+    # FDCC renders 0.05 kg m^2 at the TCP; with the half-angle error, Lambda = 2 I gives the
+    # intended damping ratio d_r on rotation (Lambda = 1 over-damps it ~3x)
+    config.tank.Lambda = [1.0, 1.0, 1.0, 0.1, 0.1, 0.1]
+    # the UR5e has no null space, so FDCC's global velocity damping (FZI: against null-space
+    # drift) only adds lag: 0.99 per cycle is ~6.5 N s/m on the virtual arm, ~0.4 mm at 6 cm/s
+    config.fdcc.velocity_damping = 0.997
+    return config
+
+
+class PressOffset(LeafSystem):
+    """Optional remedy for the low contact force at shallow learned depth: moves the desired
+    pose ``gamma * offset`` metres along the desired TCP z axis (into the surface).
+
+    .. pydrake_system::
+
+        name: PressOffset
+        input_ports:
+        - pose_desired
+        - autonomy
+        output_ports:
+        - pose_desired_pressed
+
+    ``pose_desired`` [7] base frame (p, q_wxyz); ``autonomy`` [1] (gamma);
+    ``pose_desired_pressed`` [7] base frame. With ``offset = 0`` it is the identity (the
+    paper's method; :func:`add_controller` then leaves it out and wires the DMP's pose
+    directly). Direct feedthrough: both inputs come from state outputs (DMP, regulator),
+    so no algebraic loop.
+    """
+
+    def __init__(self, offset: float):
+        super().__init__()
+        self._offset = float(offset)
+        self._pose_in = self.DeclareVectorInputPort("pose_desired", 7)
+        self._gamma_in = self.DeclareVectorInputPort("autonomy", 1)
+        self.DeclareVectorOutputPort("pose_desired_pressed", 7, self._calc)
+
+    def _calc(self, context, output):
+        # in floats (numpy's per-call cost dominates on a 7-vector); the same operations
+        px, py, pz, w, x, y, z = pose = self._pose_in.Eval(context).tolist()
+        if self._offset != 0.0 and math.isfinite(sum(pose)):
+            d = self._gamma_in.Eval(context).tolist()[0] * self._offset
+            # the desired TCP z axis: the third column of quat_to_rotation(q)
+            pose[0] = px + d * (2 * (x * z + w * y))
+            pose[1] = py + d * (2 * (y * z - w * x))
+            pose[2] = pz + d * (1 - 2 * (x * x + y * y))
+        output.get_mutable_value()[:] = pose
+
+
+@dataclass
+class ControllerSystems:
+    """Handles of the five controller systems added by :func:`add_controller`."""
+
+    dmp: PeriodicDMP
+    afo: AFO
+    regulator: AutonomyRegulator
+    tank: TankQP
+    fdcc: FDCC
+    press: PressOffset | None  # None when config.press_offset == 0 (the identity)
+    joint_position_command: OutputPort
+
+
+def add_controller(
+    builder: DiagramBuilder,
+    *,
+    config: ControllerConfig,
+    initial_pose: np.ndarray,
+    pose_measured: OutputPort,
+    twist_measured: OutputPort,
+    wrench_measured: OutputPort,
+    joint_position_measured: OutputPort,
+    joint_velocity_measured: OutputPort,
+    time_step: float = 0.002,
+    model_file=None,
+) -> ControllerSystems:
+    """Add the five systems of paper Fig. 1 to ``builder``, wired to a cell's ports.
+
+    ``initial_pose`` (7, base frame) is the DMP's start and goal (paper Sec. III-A).
+    """
+    dmp = builder.AddNamedSystem(
+        "periodic_dmp", PeriodicDMP(initial_pose=initial_pose, config=config.dmp,
+                                    time_step=time_step))
+    afo = builder.AddNamedSystem("afo", AFO(config=config.afo, time_step=time_step))
+    regulator = builder.AddNamedSystem(
+        "autonomy_regulator", AutonomyRegulator(config=config.autonomy, time_step=time_step))
+    tank = builder.AddNamedSystem("tank_qp", TankQP(config=config.tank, time_step=time_step))
+    # FDCC saturates the impedance wrench at the tank's bounds (fdcc.py, last safety layer)
+    fdcc_config = dataclasses.replace(config.fdcc, wrench_max=list(config.tank.h_max),
+                                      wrench_min=list(config.tank.h_min_vector()))
+    fdcc = builder.AddNamedSystem(
+        "fdcc", FDCC(model_file, config=fdcc_config, time_step=time_step))
+    # the press offset only when it is used (with 0 it is the identity: skip its callback)
+    press = None
+    if config.press_offset != 0.0:
+        press = builder.AddNamedSystem("press_offset", PressOffset(config.press_offset))
+
+    c = builder.Connect
+    for port in (dmp.GetInputPort("pose_measured"), afo.GetInputPort("pose_measured"),
+                 regulator.GetInputPort("pose_measured"), tank.GetInputPort("pose_measured")):
+        c(pose_measured, port)
+    c(twist_measured, regulator.GetInputPort("twist_measured"))
+    c(twist_measured, tank.GetInputPort("twist_measured"))
+    c(regulator.GetOutputPort("learning_factor"), dmp.GetInputPort("learning_factor"))
+    c(regulator.GetOutputPort("learning_factor"), afo.GetInputPort("learning_factor"))
+    c(afo.GetOutputPort("period"), dmp.GetInputPort("period"))
+    c(dmp.GetOutputPort("pose_desired"), regulator.GetInputPort("pose_desired"))
+    pose_desired = dmp.GetOutputPort("pose_desired")
+    if press is not None:
+        c(pose_desired, press.GetInputPort("pose_desired"))
+        c(regulator.GetOutputPort("autonomy"), press.GetInputPort("autonomy"))
+        pose_desired = press.GetOutputPort("pose_desired_pressed")
+    c(pose_desired, tank.GetInputPort("pose_desired"))
+    c(pose_desired, fdcc.GetInputPort("pose_desired"))
+    c(dmp.GetOutputPort("twist_desired"), tank.GetInputPort("twist_desired"))
+    c(dmp.GetOutputPort("twist_desired"), fdcc.GetInputPort("twist_desired"))
+    c(regulator.GetOutputPort("autonomy"), tank.GetInputPort("autonomy"))
+    c(tank.GetOutputPort("tank_power"), regulator.GetInputPort("tank_power"))
+    c(tank.GetOutputPort("stiffness"), fdcc.GetInputPort("stiffness"))
+    c(tank.GetOutputPort("damping"), fdcc.GetInputPort("damping"))
+    c(wrench_measured, fdcc.GetInputPort("wrench_measured"))
+    c(joint_position_measured, fdcc.GetInputPort("joint_position_measured"))
+    c(joint_velocity_measured, fdcc.GetInputPort("joint_velocity_measured"))
+    # the cell's TCP measurement: FDCC then skips its own FK at the measured joints
+    c(pose_measured, fdcc.GetInputPort("pose_measured"))
+    c(twist_measured, fdcc.GetInputPort("twist_measured"))
+    return ControllerSystems(dmp, afo, regulator, tank, fdcc, press,
+                             fdcc.GetOutputPort("joint_position_command"))

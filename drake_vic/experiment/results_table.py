@@ -1,0 +1,63 @@
+"""Markdown table of the autonomous phases of runs side by side (the README's results).
+
+    python -m drake_vic.experiment.results_table runs/paper-wiping-paper runs/paper-wiping-default
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+ROWS = [
+    ("period demonstrated / estimated [s]", lambda p: f"{p['period_demonstrated_s']:.2f} / "
+     f"{p['period_estimated_s']:.2f} ({p['period_error_pct']:.1f} %)"),
+    ("release → γ ≥ 0.95 [s]", lambda p: _f(p.get("time_release_to_autonomy_s"), 1)),
+    ("tracking RMS / max, surface plane [mm]", lambda p: f"{_f(p.get('tracking_rms_plane_mm'))}"
+     f" / {_f(p.get('tracking_max_plane_mm'), 1)}"),
+    ("orientation RMS [deg]", lambda p: _f(p.get("orientation_rms_deg"))),
+    ("contact force median [N]", lambda p: _f(p.get("force_median_N"))),
+    ("time in the 5 ± 5 N band, in contact", lambda p: _pct(p.get("force_in_band_fraction"))),
+    ("time autonomous", lambda p: _pct(p.get("autonomous_fraction"))),
+]
+
+
+def _f(x, digits=2):
+    return "—" if x is None else f"{x:.{digits}f}"
+
+
+def _pct(x):
+    return "—" if x is None else f"{100 * x:.0f} %"
+
+
+def table(run_dirs: list[Path]) -> str:
+    summaries = [json.loads((d / "summary.json").read_text()) for d in run_dirs]
+    names = [p["name"] for p in summaries[0]["phases"] if p["kind"] == "autonomous"]
+    head = "| phase | figure | " + " | ".join(f"`{s['profile']}`" for s in summaries) + " |"
+    lines = [head, "| --- | --- |" + " --- |" * len(summaries)]
+    for name in names:
+        for label, get in ROWS:
+            cells = []
+            for s in summaries:
+                phase = next((p for p in s["phases"] if p["name"] == name), None)
+                try:
+                    cells.append(get(phase) if phase else "—")
+                except (KeyError, TypeError):
+                    cells.append("—")
+            lines.append(f"| {name} | {label} | " + " | ".join(cells) + " |")
+    for label, get in [
+        ("grasp → γ ≤ 0.05 [s]", lambda s: ", ".join(
+            _f(p.get("time_grasp_to_teaching_s")) for p in s["phases"] if p["kind"] == "teach")),
+        ("tank minimum [J] (T_min 0.1)", lambda s: _f(s["tank_min_J"], 3)),
+        ("constraint violations (tank, power)", lambda s: "{tank_below_T_min}, {power_below_rho}"
+         .format(**s["constraint_violations"])),
+        ("QP fallbacks", lambda s: str(s.get("qp_failures"))),
+        ("peak contact force [N]", lambda s: _f(s.get("peak_contact_force_N"), 1)),
+        ("real-time factor", lambda s: _f(s.get("real_time_factor"))),
+    ]:
+        lines.append(f"| all | {label} | " + " | ".join(get(s) for s in summaries) + " |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(table([Path(a) for a in sys.argv[1:]]))

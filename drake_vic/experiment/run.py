@@ -1,0 +1,181 @@
+"""Run a scenario: a pure function of a typed :class:`~drake_vic.experiment.scenario.Scenario`
+returning its results (log arrays and metrics); writing them to disk is separate.
+
+``run_scenario`` advances Drake's ``Simulator`` in chunks, so a progress callback can show
+simulated time, real-time factor, phase and gamma, and so that an interruption (Ctrl-C or an
+exception in a system) still returns everything computed up to that moment, marked
+incomplete with the reason.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from drake_vic.experiment.diagram import LOG_MUX, LOGGED_SIGNALS, LOGGER, build_wiping_diagram
+from drake_vic.experiment.metrics import compute_summary
+from drake_vic.experiment.scenario import Scenario, Timeline, build_timeline
+
+__all__ = ["Progress", "RunResult", "read_logs", "run_scenario", "write_run"]
+
+
+@dataclass
+class Progress:
+    """What the progress callback is told after each chunk."""
+
+    sim_time: float
+    duration: float
+    real_time_factor: float
+    phase: str
+    autonomy: float
+
+
+@dataclass
+class RunResult:
+    """Everything a run computed."""
+
+    scenario: Scenario
+    log: dict[str, np.ndarray]
+    summary: dict
+    complete: bool = True
+    reason: str = ""
+    wall_time: float = 0.0
+    replay_html: str | None = field(default=None, repr=False)
+
+
+def read_logs(diagram, context, timeline: Timeline) -> dict[str, np.ndarray]:
+    """The loggers' data as ``{key: array [n, size]}``, one row per control step, with
+    ``t``, ``phase`` (int), ``phase_names`` and ``operator_grasping`` (bool) added."""
+    logger = diagram.GetSubsystemByName(LOGGER)
+    mux = diagram.GetSubsystemByName(LOG_MUX)
+    data = logger.FindLog(context)
+    values = np.array(data.data()).T  # [n, sum of sizes], columns in LOGGED_SIGNALS order
+    log: dict[str, np.ndarray] = {"t": np.array(data.sample_times())}
+    start = 0
+    for i, key in enumerate(LOGGED_SIGNALS):
+        size = mux.get_input_port(i).size()
+        block = values[:, start:start + size]
+        log[key] = block[:, 0].copy() if size == 1 else block.copy()
+        start += size
+    log["operator_grasping_weight"] = log["operator_grasping"].astype(float)
+    log["operator_grasping"] = log["operator_grasping"] > 0.5
+    log["phase"] = np.array([timeline.phase_index(t) for t in log["t"]], dtype=np.int32)
+    log["phase_names"] = np.array(timeline.phase_names)
+    return log
+
+
+def run_scenario(
+    scenario: Scenario,
+    *,
+    duration: float | None = None,
+    meshcat=None,
+    progress: Callable[[Progress], None] | None = None,
+    chunk: float = 0.5,
+) -> RunResult:
+    """Build the closed-loop diagram for ``scenario``, simulate it and return the results.
+
+    ``duration`` (s) cuts the run short (default: the scenario's whole timeline). Nothing
+    is written to disk. A ``KeyboardInterrupt`` or an exception inside the simulation stops
+    the run and returns the log up to that moment with ``complete=False`` and the reason.
+    """
+    scenario.validate()
+    timeline = build_timeline(scenario)
+    end = timeline.duration if duration is None else min(float(duration), timeline.duration)
+    if not end > 0.0:
+        raise ValueError(f"duration = {duration}: expected > 0")
+    diagram = build_wiping_diagram(scenario=scenario, meshcat=meshcat, timeline=timeline)
+    simulator = Simulator(diagram)
+    simulator.set_target_realtime_rate(0.0)
+    context = simulator.get_mutable_context()
+    simulator.Initialize()
+    if meshcat is not None:
+        meshcat.StartRecording()
+    complete, reason = True, ""
+    wall0 = time.perf_counter()
+    regulator = diagram.GetSubsystemByName("autonomy_regulator")
+    try:
+        t = 0.0
+        while t < end - 1e-9:
+            t = min(t + chunk, end)
+            simulator.AdvanceTo(t)
+            if progress is not None:
+                wall = time.perf_counter() - wall0
+                gamma = float(regulator.GetOutputPort("autonomy").Eval(
+                    regulator.GetMyContextFromRoot(context))[0])
+                phase = timeline.phases[timeline.phase_index(t)].name
+                progress(Progress(t, end, t / wall if wall > 0 else math.inf, phase, gamma))
+    except KeyboardInterrupt:
+        complete, reason = False, f"interrupted (SIGINT) at t = {context.get_time():.3f} s"
+    except Exception as e:  # a system raised: keep what was computed
+        complete, reason = False, f"{type(e).__name__} at t = {context.get_time():.3f} s: {e}"
+    wall = time.perf_counter() - wall0
+    replay = None
+    if meshcat is not None:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        replay = meshcat.StaticHtml()
+    log = read_logs(diagram, context, timeline)
+    summary = compute_summary(log, scenario, timeline)
+    sim_time = float(log["t"][-1]) if len(log["t"]) else 0.0
+    summary["real_time_factor"] = sim_time / wall if wall > 0 else None
+    summary["wall_time_s"] = wall
+    summary["simulated_time_s"] = sim_time
+    summary["complete"] = complete
+    summary["reason"] = reason
+    return RunResult(scenario, log, summary, complete, reason, wall, replay)
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    raise TypeError(type(o))
+
+
+def _clean(o):
+    if isinstance(o, dict):
+        return {k: _clean(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_clean(v) for v in o]
+    if isinstance(o, (float, np.floating)) and not math.isfinite(float(o)):
+        return None
+    return o
+
+
+def write_run(result: RunResult, out_dir: str | Path, *, figure: bool = True) -> Path:
+    """Write ``log.npz``, ``summary.json``, ``scenario.yaml``, ``figure.png`` (and
+    ``replay.html`` when recorded) into ``out_dir`` (created; must not hold a run already)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(out / "log.npz", **result.log)
+    (out / "summary.json").write_text(
+        json.dumps(_clean(result.summary), indent=2, default=_json_default) + "\n")
+    try:
+        from pydrake.common.yaml import yaml_dump_typed
+
+        (out / "scenario.yaml").write_text(yaml_dump_typed(result.scenario))
+    except Exception as e:  # the log and summary are what matters; say why it is missing
+        print(f"warning: scenario.yaml not written: {e}", file=sys.stderr)
+    if result.replay_html:
+        (out / "replay.html").write_text(result.replay_html)
+    if figure and len(result.log["t"]) > 1:
+        from drake_vic.experiment.figures import plot_run
+
+        plot_run(result.log, result.summary, out / "figure.png")
+    return out
+
+
+def scenario_to_dict(scenario: Scenario) -> dict:
+    return dataclasses.asdict(scenario)

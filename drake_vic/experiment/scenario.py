@@ -1,0 +1,315 @@
+"""Scenarios: typed descriptions of a wiping experiment, loaded from YAML.
+
+A scenario says which surfaces stand where (``station``), what the person demonstrates
+(``demonstrations``: shape, surface, centre, size, period, cycles, tilt) and how long the
+robot then runs alone, which disturbances happen (``board_moves``, ``pushes``), the sensor
+noise and the random seed (in ``station``), and the controller parameters (``profile`` plus
+``controller`` overrides). Every field has a default; files are loaded with Drake's
+``yaml_load_typed`` so unknown fields and wrong types are errors naming the file.
+
+The timeline: ``standstill`` seconds with nobody touching the robot, then for each
+demonstration the operator grasps, approaches the path for ``operator.approach_time``,
+demonstrates ``cycles`` periods and releases; the robot then runs alone for
+``autonomous_duration`` before the next grasp.
+"""
+
+# No ``from __future__ import annotations``: yaml_load_typed needs real field types.
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from drake_vic.config_util import (
+    ConfigError,
+    require_in_range,
+    require_length,
+    require_nonnegative,
+    require_positive,
+    resolve_field_types,
+)
+from drake_vic.control.controller import PROFILES, ControllerConfig, controller_profile
+from drake_vic.sim.fault_injection import SensorFaultConfig
+from drake_vic.sim.operator import SHAPES, HandSegment, OperatorConfig
+from drake_vic.sim.station import StationConfig, surface_top_frame
+
+__all__ = [
+    "PROFILES",
+    "BoardMoveConfig",
+    "ControllerConfig",
+    "DemonstrationConfig",
+    "PushConfig",
+    "Scenario",
+    "Timeline",
+    "build_timeline",
+    "controller_profile",
+    "load_scenario",
+    "scenario_names",
+    "scenarios_dir",
+]
+
+SURFACES = ("table", "board", "tslot")
+# Half-extents (m) of each surface's top face in its own frame (x, y), from the box sizes
+# in models/table.sdf (1.0 x 1.2 m), board.sdf (0.4 x 0.3 m) and tslot_profile.sdf (0.45 m
+# long, the 90 mm profile); a demonstrated path must stay on its surface.
+SURFACE_HALF_EXTENTS = {"table": (0.5, 0.6), "board": (0.2, 0.15), "tslot": (0.225, 0.045)}
+
+
+def _path_extent(d) -> tuple[float, float, float, float]:
+    """``(x_min, x_max, y_min, y_max)`` (m) of the hand path of ``d`` in its surface frame
+    (``operator.hand_path_pose``'s shapes, sampled at 1 degree of phase)."""
+    import math
+
+    a = float(d.size[0])
+    b = float(d.size[1]) if len(d.size) > 1 else 0.0
+    ca, sa = math.cos(math.radians(d.direction_deg)), math.sin(math.radians(d.direction_deg))
+    xs, ys = [], []
+    for i in range(361):
+        ph = math.radians(i)
+        s, c = math.sin(ph), math.cos(ph)
+        if d.shape == "circle":
+            u, v = a * s, a * (1.0 - c)
+        elif d.shape == "figure8":
+            u, v = a * s, 0.5 * b * math.sin(2.0 * ph)
+        else:  # line, tilt
+            u, v = 0.5 * a * s, 0.0
+        xs.append(d.center[0] + ca * u - sa * v)
+        ys.append(d.center[1] + sa * u + ca * v)
+    return min(xs), max(xs), min(ys), max(ys)
+
+
+@dataclass
+class DemonstrationConfig:
+    """One demonstration by the operator and the autonomous run after it."""
+
+    name: str = "edge"  # label of the phase in the log and the summary
+    shape: str = "line"  # line | circle | figure8 | tilt
+    surface: str = "table"  # table | board | tslot
+    center: list[float] = field(default_factory=lambda: [0.0, 0.0])  # m, on the surface top
+    size: list[float] = field(default_factory=lambda: [0.15, 0.0])  # m (line: length; circle: radius; figure8: a, b)
+    direction_deg: float = 0.0  # deg, in-plane direction of the path
+    yaw_deg: float = 0.0  # deg, tool yaw about the surface normal
+    period: float = 4.0  # s, the demonstrated period (the controller is not told)
+    cycles: float = 5.0  # number of demonstrated periods
+    press_depth: float = 0.015  # m, how far below the surface the hand aims (it presses)
+    tilt_deg: float = 0.0  # deg, tilt amplitude (shape "tilt")
+    autonomous_duration: float = 20.0  # s the robot runs alone after the release
+
+    def validate(self, where: str) -> None:
+        if self.shape not in SHAPES:
+            raise ConfigError(f"{where}.shape = {self.shape!r}: expected one of {SHAPES}")
+        if self.surface not in SURFACES:
+            raise ConfigError(f"{where}.surface = {self.surface!r}: expected one of {SURFACES}")
+        require_length(f"{where}.center", self.center, 2)
+        if len(self.size) not in (1, 2):
+            raise ConfigError(f"{where}.size: expected 1 or 2 elements, got {len(self.size)}")
+        require_in_range(f"{where}.size", list(self.size), 0.0, 0.4)
+        require_in_range(f"{where}.center", list(self.center), -0.5, 0.5)
+        require_positive(f"{where}.period", self.period)
+        require_positive(f"{where}.cycles", self.cycles)
+        require_in_range(f"{where}.press_depth", self.press_depth, 0.0, 0.05)
+        require_in_range(f"{where}.tilt_deg", self.tilt_deg, -45.0, 45.0)
+        require_nonnegative(f"{where}.autonomous_duration", self.autonomous_duration)
+        hx, hy = SURFACE_HALF_EXTENTS[self.surface]
+        x0, x1, y0, y1 = _path_extent(self)
+        if x0 < -hx - 1e-9 or x1 > hx + 1e-9 or y0 < -hy - 1e-9 or y1 > hy + 1e-9:
+            raise ConfigError(
+                f"{where}.center = {list(self.center)!r} (size {list(self.size)!r}, "
+                f"direction_deg {self.direction_deg}): the {self.shape} path spans "
+                f"x [{x0:.3f}, {x1:.3f}] m, y [{y0:.3f}, {y1:.3f}] m, off the {self.surface}"
+                f" (expected within x [{-hx}, {hx}] m, y [{-hy}, {hy}] m of its centre)")
+
+
+@dataclass
+class BoardMoveConfig:
+    """Move the wooden board by ``displacement`` (world frame) over ``duration``."""
+
+    after_demonstration: int = 0  # index of the demonstration whose autonomous phase it is in
+    start: float = 5.0  # s after that demonstration's release
+    duration: float = 3.0  # s, smooth (min-jerk) motion
+    displacement: list[float] = field(default_factory=lambda: [0.0, 0.03, 0.0])  # m, world
+    return_after: float = -1.0  # s after the motion ends to move back (< 0: stays)
+
+
+@dataclass
+class PushConfig:
+    """A push on the tool's handle: a constant wrench (world frame) for ``duration``."""
+
+    after_demonstration: int = 0
+    start: float = 5.0  # s after that demonstration's release
+    duration: float = 0.5  # s
+    wrench: list[float] = field(default_factory=lambda: [0.0, 10.0, 0.0, 0.0, 0.0, 0.0])  # N, N m
+
+
+@dataclass
+class Scenario:
+    """A complete experiment: world, demonstrations, disturbances, controller."""
+
+    name: str = "custom"
+    description: str = ""
+    standstill: float = 3.0  # s with nobody touching the robot at the start
+    demonstrations: list[DemonstrationConfig] = field(default_factory=lambda: [DemonstrationConfig()])
+    board_moves: list[BoardMoveConfig] = field(default_factory=list)
+    pushes: list[PushConfig] = field(default_factory=list)
+    # F/T sensor faults injected between the sensor and the controller (drake_vic.sim.fault_injection)
+    sensor_faults: list[SensorFaultConfig] = field(default_factory=list)
+    profile: str = "default"  # default (tuned) | paper (the paper's Sec. III-A values)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    operator: OperatorConfig = field(default_factory=OperatorConfig)
+    station: StationConfig = field(default_factory=StationConfig)
+
+    def validate(self) -> None:
+        if self.profile not in PROFILES:
+            raise ConfigError(f"profile = {self.profile!r}: expected one of {PROFILES}")
+        require_nonnegative("standstill", self.standstill)
+        if not self.demonstrations:
+            raise ConfigError("demonstrations: expected at least one demonstration")
+        for i, d in enumerate(self.demonstrations):
+            d.validate(f"demonstrations[{i}]")
+        n = len(self.demonstrations)
+        for kind, items in (("board_moves", self.board_moves), ("pushes", self.pushes)):
+            for i, m in enumerate(items):
+                if not 0 <= m.after_demonstration < n:
+                    raise ConfigError(
+                        f"{kind}[{i}].after_demonstration = {m.after_demonstration}: "
+                        f"expected in [0, {n - 1}]")
+                require_nonnegative(f"{kind}[{i}].start", m.start)
+                require_positive(f"{kind}[{i}].duration", m.duration)
+        for i, m in enumerate(self.board_moves):
+            require_length(f"board_moves[{i}].displacement", m.displacement, 3)
+            require_in_range(f"board_moves[{i}].displacement", list(m.displacement), -0.1, 0.1)
+        for i, p in enumerate(self.pushes):
+            require_length(f"pushes[{i}].wrench", p.wrench, 6)
+            require_in_range(f"pushes[{i}].wrench", list(p.wrench), -200.0, 200.0)
+        for i, f in enumerate(self.sensor_faults):
+            f.validate(f"sensor_faults[{i}]")
+        self.controller.validate()
+        self.operator.validate()
+        if hasattr(self.station, "validate"):
+            try:
+                self.station.validate()
+            except ConfigError as e:
+                raise ConfigError(f"station.{e}") from None
+
+
+@dataclass
+class Phase:
+    name: str
+    start: float
+    end: float
+    kind: str  # standstill | teach | autonomous
+    demonstration: int  # index, -1 for the standstill
+
+
+@dataclass
+class Timeline:
+    """The scenario's schedule worked out in absolute times (s)."""
+
+    phases: list[Phase]
+    segments: list[HandSegment]
+    releases: list[float]
+    duration: float
+
+    @property
+    def phase_names(self) -> list[str]:
+        return [p.name for p in self.phases]
+
+    def phase_index(self, t: float) -> int:
+        for i, p in enumerate(self.phases):
+            if p.start <= t < p.end:
+                return i
+        return len(self.phases) - 1
+
+
+def build_timeline(scenario: Scenario) -> Timeline:
+    """Absolute times of every grasp, release and phase, and the operator's segments."""
+    approach = scenario.operator.approach_time
+    t = scenario.standstill
+    phases = [Phase("standstill", 0.0, t, "standstill", -1)]
+    segments: list[HandSegment] = []
+    releases: list[float] = []
+    for i, d in enumerate(scenario.demonstrations):
+        X_WS = surface_top_frame(scenario.station, d.surface)
+        R_WS = X_WS.rotation().matrix()
+        center = X_WS.translation() + R_WS @ [d.center[0], d.center[1], 0.0]
+        rpy = X_WS.rotation().ToRollPitchYaw().vector()
+        grasp = t
+        path_start = grasp + approach
+        release = path_start + d.cycles * d.period
+        segments.append(HandSegment(
+            grasp_time=grasp, release_time=release, path_start_time=path_start,
+            shape=d.shape, surface_xyz=list(center), surface_rpy=list(rpy),
+            size=list(d.size), direction_deg=d.direction_deg, period=d.period,
+            press_depth=d.press_depth, tilt_deg=d.tilt_deg, yaw_deg=d.yaw_deg))
+        phases.append(Phase(f"teach:{d.name}", grasp, release, "teach", i))
+        end = release + d.autonomous_duration
+        phases.append(Phase(f"auto:{d.name}", release, end, "autonomous", i))
+        releases.append(release)
+        t = end
+    return Timeline(phases=phases, segments=segments, releases=releases, duration=t)
+
+
+resolve_field_types(Scenario)
+
+
+def scenarios_dir() -> Path:
+    return Path(__file__).resolve().parent / "scenarios"
+
+
+def scenario_names() -> list[str]:
+    return sorted(p.stem for p in scenarios_dir().glob("*.yaml"))
+
+
+def _profile_of(text: str, source: str) -> str:
+    import yaml  # PyYAML ships with drake's dependencies
+
+    try:
+        raw = yaml.safe_load(text) or {}
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{source}: not valid YAML: {e}") from None
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{source}: expected a mapping of scenario fields at the top level")
+    profile = raw.get("profile", "default")
+    if profile not in PROFILES:
+        raise ConfigError(f"{source}: profile = {profile!r}: expected one of {PROFILES}")
+    return profile
+
+
+def load_scenario(name_or_file: str | Path, *, profile: str | None = None) -> Scenario:
+    """Load a shipped scenario by name (``paper-wiping``, ``edge``, ...) or a YAML file.
+
+    ``profile`` overrides the file's ``profile``. The controller defaults come from the
+    profile; the file's ``controller:`` entries override them field by field.
+    """
+    from pydrake.common.yaml import yaml_load_typed
+
+    path = Path(name_or_file)
+    if not path.suffix and not path.exists():
+        path = scenarios_dir() / f"{name_or_file}.yaml"
+        if not path.is_file():
+            raise ConfigError(
+                f"scenario {name_or_file!r}: not a file and not a shipped scenario "
+                f"(shipped: {', '.join(scenario_names())})")
+    if not path.is_file():
+        raise ConfigError(f"{path}: no such scenario file")
+    source = str(path)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{source}: cannot read the scenario file: {e}") from None
+    chosen = profile or _profile_of(text, source)
+    defaults = Scenario(profile=chosen, controller=controller_profile(chosen))
+    try:
+        scenario = yaml_load_typed(schema=Scenario, data=text, defaults=defaults)
+    except (RuntimeError, ValueError, TypeError, AssertionError) as e:
+        raise ConfigError(f"{source}: {e or 'a field has the wrong type'}") from None
+    if profile is not None and scenario.profile != profile:
+        scenario = dataclasses.replace(scenario, profile=profile)
+    try:
+        scenario.validate()
+    except ConfigError as e:
+        raise ConfigError(f"{source}: {e}") from None
+    return scenario
+
+
+def scenario_duration(scenario: Scenario) -> float:
+    return build_timeline(scenario).duration

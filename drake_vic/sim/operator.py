@@ -1,0 +1,473 @@
+"""The simulated human operator who teaches the robot by hand (part of the simulated world).
+
+The operator grasps the tool's handle at scheduled times, pulls it through a hand
+spring-damper (human-like stiffness and damping, force and torque limits, smooth onset and
+release) toward its own periodic hand path, and lets go. The controller never sees the
+operator directly: only through the wrist F/T sensor, as on the real cell.
+
+The hand path is given for the TCP (where the sponge touches the surface) and converted to a
+handle target with the tool's fixed geometry ``X_TH`` (TCP to handle).
+"""
+
+# No ``from __future__ import annotations``: yaml_load_typed needs real field types.
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem, ValueProducer
+
+from drake_vic.config_util import ConfigError, require_nonnegative, require_positive
+
+__all__ = [
+    "SHAPES",
+    "HandSegment",
+    "OperatorConfig",
+    "SimulatedOperator",
+    "hand_path_pose",
+]
+
+SHAPES = ("line", "circle", "figure8", "tilt")
+
+
+@dataclass
+class OperatorConfig:
+    """The hand of the simulated person."""
+
+    stiffness: float = 400.0  # N/m, hand translational stiffness (arm of a relaxed person)
+    damping: float = 40.0  # N s/m
+    rotational_stiffness: float = 6.0  # N m/rad
+    rotational_damping: float = 0.3  # N m s/rad
+    force_limit: float = 40.0  # N, the most a person applies comfortably while wiping
+    torque_limit: float = 3.0  # N m
+    ramp_time: float = 0.5  # s, smooth onset of the grasp and of the release
+    approach_time: float = 3.0  # s, hand moves from the grasp pose onto the path
+
+    def validate(self) -> None:
+        for name in ("stiffness", "rotational_stiffness", "force_limit", "torque_limit"):
+            require_positive(f"operator.{name}", getattr(self, name))
+        for name in ("damping", "rotational_damping", "ramp_time", "approach_time"):
+            require_nonnegative(f"operator.{name}", getattr(self, name))
+
+
+@dataclass
+class HandSegment:
+    """One grasp: approach from wherever the tool is, then ``cycles`` periods of a path.
+
+    Times in seconds from the start of the run; poses in the world frame.
+    """
+
+    grasp_time: float = 0.0
+    release_time: float = 0.0
+    path_start_time: float = 0.0  # end of the approach, start of the periodic path
+    shape: str = "line"
+    # surface frame S: origin on the surface at the path centre, z out of the surface
+    surface_xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    surface_rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    size: list[float] = field(default_factory=lambda: [0.15, 0.0])  # m, see hand_path_pose
+    direction_deg: float = 0.0  # in-plane direction of the path (about S z)
+    period: float = 4.0  # s
+    press_depth: float = 0.015  # m, hand target below the surface (the person presses)
+    tilt_deg: float = 0.0  # tilt amplitude of the tool about the path direction
+    yaw_deg: float = 0.0  # tool yaw about the surface normal (TCP x vs path frame x)
+
+
+def _rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _rpy_to_matrix(rpy) -> np.ndarray:
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = (math.cos(r), math.sin(r), math.cos(p), math.sin(p),
+                              math.cos(y), math.sin(y))
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def hand_path_pose(seg: HandSegment, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """TCP target ``(p_W, R_W)`` at time ``tau`` (s) into the periodic path of ``seg``.
+
+    In the path frame P (the surface frame S turned by ``direction_deg`` about its z):
+    * ``line``: ``x = (size[0]/2) sin(w tau)`` (back and forth, full length ``size[0]``);
+    * ``circle``: radius ``size[0]``: ``(r sin(w tau), r (1 - cos(w tau)))``, starts at the centre;
+    * ``figure8``: ``(a sin(w tau), (b/2) sin(2 w tau))`` with ``a, b = size``;
+    * ``tilt``: a line like ``line`` with the tool rocking ``tilt_deg sin(w tau)`` about P x.
+    The TCP z points into the surface (``-S z``), pressed ``press_depth`` below it.
+    """
+    w = 2.0 * math.pi / seg.period
+    s, c = math.sin(w * tau), math.cos(w * tau)
+    a = float(seg.size[0])
+    b = float(seg.size[1]) if len(seg.size) > 1 else 0.0
+    tilt = 0.0
+    if seg.shape == "line":
+        xy = (0.5 * a * s, 0.0)
+    elif seg.shape == "circle":
+        xy = (a * s, a * (1.0 - c))
+    elif seg.shape == "figure8":
+        xy = (a * s, 0.5 * b * math.sin(2.0 * w * tau))
+    elif seg.shape == "tilt":
+        xy = (0.5 * a * s, 0.0)
+        tilt = math.radians(seg.tilt_deg) * s
+    else:
+        raise ValueError(f"shape: expected one of {SHAPES}, got {seg.shape!r}")
+    R_WS = _rpy_to_matrix(seg.surface_rpy)
+    R_SP = _rot_z(math.radians(seg.direction_deg))
+    R_WP = R_WS @ R_SP
+    p_W = np.asarray(seg.surface_xyz, float) + R_WP @ np.array([xy[0], xy[1], -seg.press_depth])
+    # TCP z = -S z (into the surface), TCP x along S x turned by yaw_deg (the tool's yaw does
+    # not follow the path direction); the tilt rocks the tool about the path direction.
+    R_tilt = R_SP @ _rot_x(tilt) @ R_SP.T
+    R_ST = R_tilt @ _rot_x(math.pi) @ _rot_z(-math.radians(seg.yaw_deg))
+    return p_W, R_WS @ R_ST
+
+
+class _PathConstants:
+    """The constant matrices of :func:`hand_path_pose` for one segment, computed once.
+
+    ``R_W = A @ R_x(tilt) @ M`` with ``A = R_WS R_SP`` (= ``R_WP``) and
+    ``M = R_SP^T R_x(pi) R_z(-yaw)`` (``R_tilt = R_SP R_x R_SP^T`` regrouped), and
+    ``p_W = p0 + x A[:, 0] + y A[:, 1]`` with ``p0 = surface_xyz - press_depth A[:, 2]``.
+    """
+
+    __slots__ = ("shape", "w", "a", "b", "tilt", "A", "M", "R_fixed", "p0", "ax", "ay",
+                 "floats")
+
+    def __init__(self, seg: HandSegment):
+        if seg.shape not in SHAPES:
+            raise ValueError(f"shape: expected one of {SHAPES}, got {seg.shape!r}")
+        self.shape = seg.shape
+        self.w = 2.0 * math.pi / seg.period
+        self.a = float(seg.size[0])
+        self.b = float(seg.size[1]) if len(seg.size) > 1 else 0.0
+        self.tilt = math.radians(seg.tilt_deg) if seg.shape == "tilt" else 0.0
+        R_WS = _rpy_to_matrix(seg.surface_rpy)
+        R_SP = _rot_z(math.radians(seg.direction_deg))
+        self.A = R_WS @ R_SP
+        self.M = R_SP.T @ _rot_x(math.pi) @ _rot_z(-math.radians(seg.yaw_deg))
+        self.R_fixed = self.A @ self.M  # the rotation without tilt
+        self.p0 = np.asarray(seg.surface_xyz, float) - seg.press_depth * self.A[:, 2]
+        self.ax, self.ay = self.A[:, 0].copy(), self.A[:, 1].copy()
+        # p0, ax, ay as nine floats (for the per-step position in floats)
+        self.floats = tuple(self.p0.tolist() + self.ax.tolist() + self.ay.tolist())
+
+
+def _hand_path_pose_fast(c: _PathConstants, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`hand_path_pose` from the segment's precomputed constants (equal to rounding:
+    the products are grouped differently). ``R`` may be ``c.R_fixed`` itself: read only."""
+    p = np.array(_hand_path_position(c, tau))
+    if c.shape != "tilt":
+        return p, c.R_fixed
+    return p, c.A @ _rot_x(c.tilt * math.sin(c.w * tau)) @ c.M
+
+
+def _hand_path_position(c: _PathConstants, tau: float) -> tuple[float, float, float]:
+    """The position of :func:`_hand_path_pose_fast`, ``p0 + x ax (+ y ay)``, as three
+    floats."""
+    wt = c.w * tau
+    s = math.sin(wt)
+    shape = c.shape
+    if shape == "line" or shape == "tilt":
+        x, y = 0.5 * c.a * s, 0.0
+    elif shape == "circle":
+        x, y = c.a * s, c.a * (1.0 - math.cos(wt))
+    else:  # figure8
+        x, y = c.a * s, 0.5 * c.b * math.sin(2.0 * wt)
+    p0x, p0y, p0z, axx, axy, axz, ayx, ayy, ayz = c.floats
+    px, py, pz = p0x + x * axx, p0y + x * axy, p0z + x * axz
+    if y != 0.0:
+        px, py, pz = px + y * ayx, py + y * ayy, pz + y * ayz
+    return px, py, pz
+
+
+def _quat_to_matrix(q) -> np.ndarray:
+    from drake_vic.control.pose_math import quat_to_rotation
+
+    return quat_to_rotation(np.asarray(q, float))
+
+
+def _matrix_to_quat(R: np.ndarray) -> tuple[float, float, float, float]:
+    """Unit quaternion ``(w, x, y, z)`` of a rotation matrix, ``w >= 0`` (as Drake's
+    ``RotationMatrix.ToQuaternion``): Shepperd's method, from the largest of the trace and
+    the diagonal, so it is accurate at every angle."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = R.tolist()
+    tr = m00 + m11 + m22
+    if tr >= m00 and tr >= m11 and tr >= m22:
+        r = math.sqrt(1.0 + tr)
+        s = 0.5 / r
+        w, x, y, z = 0.5 * r, (m21 - m12) * s, (m02 - m20) * s, (m10 - m01) * s
+    elif m00 >= m11 and m00 >= m22:
+        r = math.sqrt(1.0 + m00 - m11 - m22)
+        s = 0.5 / r
+        w, x, y, z = (m21 - m12) * s, 0.5 * r, (m01 + m10) * s, (m02 + m20) * s
+    elif m11 >= m22:
+        r = math.sqrt(1.0 - m00 + m11 - m22)
+        s = 0.5 / r
+        w, x, y, z = (m02 - m20) * s, (m01 + m10) * s, 0.5 * r, (m12 + m21) * s
+    else:
+        r = math.sqrt(1.0 - m00 - m11 + m22)
+        s = 0.5 / r
+        w, x, y, z = (m10 - m01) * s, (m02 + m20) * s, (m12 + m21) * s, 0.5 * r
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if w < 0.0:
+        n = -n
+    return w / n, x / n, y / n, z / n
+
+
+def _rotation_vector(R: np.ndarray) -> np.ndarray:
+    """Rotation vector (axis * angle, angle in [0, pi]) of a rotation matrix, robust near 0
+    and pi (through the quaternion, as Drake's ``RotationMatrix.ToAngleAxis``)."""
+    w, x, y, z = _matrix_to_quat(R)
+    n = math.sqrt(x * x + y * y + z * z)
+    if n == 0.0:
+        return np.zeros(3)
+    k = 2.0 * math.atan2(n, w) / n
+    return np.array([k * x, k * y, k * z])
+
+
+def _quat_error_floats(a, q) -> tuple[float, float, float]:
+    """Rotation vector (angle in [0, pi]) of ``R(a) R(q)^T``, from the quaternions ``a``
+    and ``q`` (four floats each, ``w`` first): ``a * conj(q)`` (no unit norm needed)."""
+    aw, ax, ay, az = a
+    qw, qx, qy, qz = q
+    w = aw * qw + ax * qx + ay * qy + az * qz
+    x = -aw * qx + ax * qw - ay * qz + az * qy
+    y = -aw * qy + ax * qz + ay * qw - az * qx
+    z = -aw * qz - ax * qy + ay * qx + az * qw
+    n = math.sqrt(x * x + y * y + z * z)
+    if n == 0.0:
+        return 0.0, 0.0, 0.0
+    k = 2.0 * math.atan2(n, abs(w)) / n
+    if w < 0.0:
+        k = -k
+    return k * x, k * y, k * z
+
+
+def _axis_angle_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rotation matrix of ``angle`` (rad) about the unit ``axis`` (Rodrigues' formula)."""
+    x, y, z = axis.tolist()
+    c, s = math.cos(angle), math.sin(angle)
+    v = 1.0 - c
+    return np.array([[c + x * x * v, x * y * v - z * s, x * z * v + y * s],
+                     [x * y * v + z * s, c + y * y * v, y * z * v - x * s],
+                     [x * z * v - y * s, y * z * v + x * s, c + z * z * v]])
+
+
+def _min_jerk(s: float) -> float:
+    s = min(max(s, 0.0), 1.0)
+    return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+
+
+
+class SimulatedOperator(LeafSystem):
+    """A person's hand that grasps the tool's handle and demonstrates periodic paths.
+
+    .. pydrake_system::
+
+        name: SimulatedOperator
+        input_ports:
+        - handle_pose
+        - handle_twist
+        output_ports:
+        - operator_wrench
+        - grasping
+        - hand_target
+        - segment
+
+    Inputs: ``handle_pose`` [7] (world frame, p in m, q_wxyz) and ``handle_twist`` [6]
+    (world frame, (v, w)) of the tool's handle, ground truth from the simulated world.
+    Outputs: ``operator_wrench`` [6] ((f, tau) in N, N m, world frame, applied at the handle
+    origin), ``grasping`` [1] (the grasp weight in [0, 1]: 0 free, 1 full grasp, ramps
+    between), ``hand_target`` [7] (the TCP target of the hand, world frame), ``segment``
+    [1] (index of the active grasp segment, -1 when none).
+
+    State: the handle pose at the moment of each grasp (the approach starts from it),
+    discrete state updated at ``time_step``.
+    """
+
+    def __init__(self, segments: list[HandSegment], *, config: OperatorConfig | None = None,
+                 X_TH: np.ndarray | None = None, time_step: float = 0.002):
+        super().__init__()
+        self._config = config or OperatorConfig()
+        self._config.validate()
+        for i, seg in enumerate(segments):
+            if seg.shape not in SHAPES:
+                raise ConfigError(f"segment {i}: shape = {seg.shape!r}: expected one of {SHAPES}")
+            if not seg.grasp_time <= seg.path_start_time <= seg.release_time:
+                raise ConfigError(f"segment {i}: expected grasp <= path start <= release")
+            require_positive(f"segment {i}: period", seg.period)
+        self._segments = list(segments)
+        # per segment, the constant matrices of its hand path (the fast hand_path_pose)
+        self._paths = [_PathConstants(seg) for seg in self._segments]
+        # X_TH: pose of the handle in the TCP frame, 4x4; its inverse, for the grasp pose
+        self._X_TH = np.eye(4) if X_TH is None else np.asarray(X_TH, float)
+        self._X_HT = np.linalg.inv(self._X_TH)
+        self._R_TH = self._X_TH[:3, :3].copy()
+        self._p_TH = self._X_TH[:3, 3].copy()
+        # on an untilted path the handle target's rotation is constant: its quaternion,
+        # and the handle origin's offset from the TCP target, per segment
+        self._handle_fixed = [(tuple((c.R_fixed @ self._p_TH).tolist()),
+                               _matrix_to_quat(c.R_fixed @ self._R_TH)) for c in self._paths]
+        self._dt = time_step
+        self._pose_in = self.DeclareVectorInputPort("handle_pose", 7)
+        self._twist_in = self.DeclareVectorInputPort("handle_twist", 6)
+        # per segment: grasp-time TCP position (3) and rotation (9)
+        n = max(len(self._segments), 1)
+        self._grasp_state = self.DeclareDiscreteState(12 * n + n)
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=time_step, offset_sec=0.0, update=self._update)
+        # the TCP quaternion of each untilted segment's (constant) target rotation
+        self._tcp_fixed = [_matrix_to_quat(c.R_fixed) for c in self._paths]
+        # grasp weight and the hand's targets computed once per step (a cache entry of
+        # time and the grasp poses; no inputs, so grasping and hand_target need none)
+        self._hand = self.DeclareCacheEntry(
+            "hand [grasp weight 1, TCP target 7, handle target 7], world",
+            ValueProducer(allocate=AbstractValue.Make(np.zeros(15)).Clone,
+                          calc=self._calc_hand),
+            prerequisites_of_calc={self.time_ticket(), self.xd_ticket()})
+        ticket = {self._hand.ticket()}
+        self.DeclareVectorOutputPort("operator_wrench", 6, self._calc_wrench)
+        self.DeclareVectorOutputPort("grasping", 1, self._copy(0, 1),
+                                     prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("hand_target", 7, self._copy(1, 8),
+                                     prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("segment", 1, self._calc_segment,
+                                     prerequisites_of_calc={self.time_ticket()})
+
+    # --- schedule -------------------------------------------------------------------
+    def _active(self, t: float) -> int:
+        r = self._config.ramp_time
+        for i, seg in enumerate(self._segments):
+            if seg.grasp_time <= t < seg.release_time + r:
+                return i
+        return -1
+
+    def _weight(self, i: int, t: float) -> float:
+        """Grasp weight: smooth 0 -> 1 after the grasp, 1 -> 0 after the release."""
+        if i < 0:
+            return 0.0
+        seg, r = self._segments[i], self._config.ramp_time
+        if r <= 0.0:
+            return 1.0 if seg.grasp_time <= t < seg.release_time else 0.0
+        w_on = _min_jerk((t - seg.grasp_time) / r)
+        w_off = 1.0 - _min_jerk((t - seg.release_time) / r)
+        return min(w_on, w_off)
+
+    def _tcp_from_handle(self, X_WH: np.ndarray) -> np.ndarray:
+        return X_WH @ self._X_HT
+
+    def _target_tcp(self, context, i: int, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """TCP target ``(p, R)`` of the hand (``R`` read only)."""
+        seg = self._segments[i]
+        p_path, R_path = _hand_path_pose_fast(
+            self._paths[i], max(t - seg.path_start_time, 0.0))
+        if t >= seg.path_start_time:
+            return p_path, R_path
+        x = context.get_discrete_state(self._grasp_state).value()
+        if not x[12 * len(self._segments) + i] > 0.5:
+            return p_path, R_path
+        # approach: min-jerk blend from the grasp pose onto the path start
+        p0 = x[12 * i: 12 * i + 3]
+        R0 = x[12 * i + 3: 12 * i + 12].reshape(3, 3)
+        span = max(seg.path_start_time - seg.grasp_time, 1e-9)
+        s = _min_jerk((t - seg.grasp_time) / span)
+        p = (1.0 - s) * p0 + s * p_path
+        rv = _rotation_vector(R_path @ R0.T)
+        ang = math.sqrt(float(rv @ rv))
+        if ang > 1e-12:
+            return p, _axis_angle_matrix(rv / ang, s * ang) @ R0
+        return p, R0.copy()
+
+    # --- callbacks -----------------------------------------------------------------
+    def _update(self, context, discrete_state):
+        """Record the handle pose at the first sample of each grasp."""
+        t = context.get_time()
+        x = discrete_state.get_mutable_vector(self._grasp_state).get_mutable_value()
+        n = len(self._segments)
+        for i, seg in enumerate(self._segments):
+            if x[12 * n + i] < 0.5 and t >= seg.grasp_time - 1e-9:
+                pose = self._pose_in.Eval(context)
+                X_WH = np.eye(4)
+                X_WH[:3, :3] = _quat_to_matrix(pose[3:7])
+                X_WH[:3, 3] = pose[:3]
+                X_WT = self._tcp_from_handle(X_WH)
+                x[12 * i: 12 * i + 3] = X_WT[:3, 3]
+                x[12 * i + 3: 12 * i + 12] = X_WT[:3, :3].ravel()
+                x[12 * n + i] = 1.0
+
+    def _copy(self, start: int, stop: int):
+        entry = self._hand
+
+        def calc(context, output):
+            output.SetFromVector(entry.Eval(context)[start:stop])
+
+        return calc
+
+    def _calc_hand(self, context, value):
+        """Grasp weight, TCP target of the hand and its handle target (world)."""
+        out = value.get_mutable_value()
+        t = context.get_time()
+        i = self._active(t)
+        if i < 0:
+            out[0] = 0.0
+            out[1:15] = np.nan
+            return
+        seg = self._segments[i]
+        if t >= seg.path_start_time and self._paths[i].shape != "tilt":
+            # on an untilted path: constant rotations; the positions in floats
+            p_WT = _hand_path_position(self._paths[i], t - seg.path_start_time)
+            q_WT = self._tcp_fixed[i]
+            (ox, oy, oz), q_WHt = self._handle_fixed[i]
+            p_WHt = (p_WT[0] + ox, p_WT[1] + oy, p_WT[2] + oz)
+        else:
+            p_WT, R_WT = self._target_tcp(context, i, t)
+            q_WT = _matrix_to_quat(R_WT)
+            p_WHt = p_WT + R_WT @ self._p_TH
+            q_WHt = _matrix_to_quat(R_WT @ self._R_TH)
+        out[:] = ((self._weight(i, t),) + tuple(p_WT) + tuple(q_WT) + tuple(p_WHt)
+                  + tuple(q_WHt))
+
+    def _calc_wrench(self, context, output):
+        """Spring-damper of the hand toward its handle target, force/torque limited,
+        weighted by the grasp."""
+        hand = self._hand.Eval(context).tolist()
+        w = hand[0]
+        if w <= 0.0:
+            output.get_mutable_value()[:] = 0.0
+            return
+        cfg = self._config
+        hx, hy, hz = hand[8:11]  # handle target
+        px, py, pz, qw, qx, qy, qz = self._pose_in.Eval(context).tolist()
+        vx, vy, vz, wx, wy, wz = self._twist_in.Eval(context).tolist()
+        k, d = cfg.stiffness, cfg.damping
+        f = [k * (hx - px) - d * vx, k * (hy - py) - d * vy, k * (hz - pz) - d * vz]
+        k, d = cfg.rotational_stiffness, cfg.rotational_damping
+        rx, ry, rz = _quat_error_floats(hand[11:15], (qw, qx, qy, qz))
+        tau = [k * rx - d * wx, k * ry - d * wy, k * rz - d * wz]
+        # the limits: numpy's dot (its rounding) decides whenever the float sum is within
+        # 1e-12 of a limit, so the result is the same bits as the array form
+        for v, limit in ((f, cfg.force_limit), (tau, cfg.torque_limit)):
+            if not v[0] * v[0] + v[1] * v[1] + v[2] * v[2] <= limit * limit * (1.0 - 1e-12):
+                a = np.array(v)
+                n = math.sqrt(float(a @ a))
+                if n > limit:
+                    a *= limit / n
+                    v[:] = a.tolist()
+        output.get_mutable_value()[:] = (w * f[0], w * f[1], w * f[2],
+                                         w * tau[0], w * tau[1], w * tau[2])
+
+    def _calc_segment(self, context, output):
+        output.SetAtIndex(0, float(self._active(context.get_time())))
+
+
+def segment_replace(seg: HandSegment, **changes) -> HandSegment:
+    return dataclasses.replace(seg, **changes)

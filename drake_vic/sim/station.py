@@ -1,0 +1,1273 @@
+"""The simulated wiping cell: a ceiling-mounted UR5e with a wrist F/T sensor, a handle and a
+dish sponge, above a table with a straight edge, a movable wooden board and a T-slot
+aluminium profile (paper Sec. III-A, Fig. 2).
+
+The robot is **ceiling-mounted as in the paper**: ``base_link`` hangs from the ceiling with
+its z axis pointing down (world -z). The controller side sees only what a real UR5e cell
+offers: joint position servos taking a 6-vector command at 500 Hz, measured joints, the
+TCP pose/twist from forward kinematics of the measured joints, and the wrist F/T sensor.
+Ground truth (contact wrench, world poses) is exported for analysis and the simulated
+operator only.
+
+Physics: a discrete ``MultibodyPlant`` (2 ms, hydroelastic with point-contact fallback,
+contact approximation "lagged" by default, see ``StationConfig``). Joint servos are the
+plant's implicit PD actuators (stiff gains like a real UR, clipped at the URDF effort
+limits) tracking ``[q_cmd, v_cmd]`` with ``v_cmd`` the finite difference of the command,
+plus gravity feed-forward (of the arm with the tool, and of the board) on the actuation
+port. The sponge is a compliant hydroelastic box (9 x 6 x 3 cm, 3e3 Pa, friction 0.25)
+against rigid hydroelastic surfaces: pressed 1 cm into the board it holds 6.8 N with no
+measurable ripple (a single box in point contact chatters; stiffer sponges chattered with
+FDCC in a prototype).
+
+Default layout (world, m): base_link at (0, 0, 1.70), z down; table top centre
+(0.15, 0, 0.75) with its straight edge along y at x = 0.65; board (0.40 x 0.30 x 0.018)
+top centre (0.38, 0.18, 0.768); T-slot profile (90 x 90 mm, 0.45 m along x) top centre
+(0.38, -0.20, 0.84), 45 deg chamfers on its top edges. Initial joints: TCP pointing down
+(tcp z = world -z, tcp x = world x) 5 cm above the board's centre, wrist_2 at -pi/2.
+The ports are documented in :func:`MakeWipingStation`.
+
+Frames (world W: z up, floor at z = 0):
+  base_link B (z down), tool0 (flange), ft_sensor (sensor body, welded to tool0),
+  tool (tool body, child of the weld ``ft_sensor_weld``), tcp T (sponge contact face,
+  ``X_tool0_tcp = (0, 0, 0.16) m``), handle H (operator grasp, :func:`X_tool0_handle`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drake_vic.config_util import (
+    ConfigError,
+    require_finite,
+    require_in_range,
+    require_length,
+    require_nonnegative,
+    require_positive,
+)
+from drake_vic.control.pose_math import quat_to_rotation, quat_to_rotation_rows
+from drake_vic.paths import model_path
+
+__all__ = [
+    "SURFACE_NAMES",
+    "UR5E_JOINT_NAMES",
+    "X_WB",
+    "AddWipingStation",
+    "MakeWipingStation",
+    "StationConfig",
+    "WipingStationHandles",
+    "X_tool0_handle",
+    "demo",
+    "ft_reading_at_tcp",
+    "press_configuration",
+    "shift_wrench",
+    "solve_tcp_ik",
+    "surface_top_frame",
+    "tcp_offset",
+    "ur5e_fk",
+    "ur5e_tcp_pose_twist",
+]
+
+# --------------------------------------------------------------------------------------
+# Constants of the models (they match models/*.urdf|sdf; tests check the match)
+# --------------------------------------------------------------------------------------
+
+#: UR5e DH parameters published by Universal Robots (m, rad): prod_i Rz(q_i) Tz(d_i)
+#: Tx(a_i) Rx(alpha_i) is the pose of tool0 in base_link.
+UR5E_DH_D = (0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996)
+UR5E_DH_A = (0.0, -0.425, -0.3922, 0.0, 0.0, 0.0)
+UR5E_DH_ALPHA = (math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0)
+UR5E_JOINT_NAMES = (
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+)
+#: The fixed contract: tcp is 0.16 m along tool0's z, no rotation.
+TCP_OFFSET_Z = 0.16
+#: Operator grasp point on the handle, along tool0's z (models/wiping_tool.sdf, frame handle).
+HANDLE_OFFSET_Z = 0.0735
+SURFACE_NAMES = ("table", "board", "tslot")
+_GRAVITY = 9.81
+
+
+def tcp_offset() -> np.ndarray:
+    """``p_tool0_tcp`` [m] in tool0 (no rotation): the fixed tool contract."""
+    return np.array([0.0, 0.0, TCP_OFFSET_Z])
+
+
+def X_tool0_handle():
+    """Pose of the ``handle`` frame in ``tool0`` (a ``RigidTransform``, no rotation)."""
+    from pydrake.math import RigidTransform
+
+    return RigidTransform([0.0, 0.0, HANDLE_OFFSET_Z])
+
+
+# --------------------------------------------------------------------------------------
+# Configuration
+# --------------------------------------------------------------------------------------
+
+
+@dataclass
+class StationConfig:
+    """The simulated cell. Poses are world frame (z up, floor at 0), angles roll-pitch-yaw
+    (rad, fixed axes X-Y-Z). Surface poses are the centre of each surface's top face, z up."""
+
+    time_step: float = 0.002  # [s] plant step and 500 Hz command/sensor rate (paper: UR5e)
+    # the plant's discrete contact approximation (all solved by SAP's convex solver):
+    # "lagged" (default) keeps the friction cone at the previous step's normal force, so a
+    # sliding sponge has no "gliding" artefact; "sap"/"similar" raised the normal force of
+    # the sponge sliding at 0.16 m/s from 6.8 N to 9.3 N (mu 0.25), "lagged" to 6.96 N
+    discrete_contact_approximation: str = "lagged"
+    # ceiling mount: base_link 1.70 m above the floor, z down
+    base_position: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.70])  # [m]
+    base_rpy: list[float] = field(default_factory=lambda: [math.pi, 0.0, 0.0])  # [rad]
+    # TCP pointing down (tcp z = world -z, tcp x = world x) 5 cm above the board centre;
+    # wrist_2 at -pi/2 (far from the wrist singularity), elbow bent
+    initial_joint_positions: list[float] = field(
+        default_factory=lambda: [-0.11979, -2.93874, 1.67141, 2.83813, -1.57080, -1.45101]
+    )  # [rad]
+    # joint position servos (PD of the discrete plant's actuators, SAP: implicit)
+    servo_kp: list[float] = field(
+        default_factory=lambda: [20000.0, 20000.0, 10000.0, 2000.0, 2000.0, 1000.0]
+    )  # [N m/rad]
+    servo_kd: list[float] = field(
+        default_factory=lambda: [400.0, 400.0, 200.0, 20.0, 20.0, 10.0]
+    )  # [N m s/rad]
+    # desired joint velocity fed to the servos: finite difference of the command (True)
+    # or zero (False). Measured, TCP following a 5 cm / 2 s sine pressed on the board:
+    # max TCP error 0.76 mm (True) vs 4.8 mm (False)
+    servo_velocity_from_command: bool = True
+    # sponge (dish sponge): compliant hydroelastic box 9 x 6 x 3 cm
+    sponge_hydroelastic_modulus: float = 3.0e3  # [Pa]
+    sponge_hunt_crossley_dissipation: float = 10.0  # [s/m] used by "lagged" and "similar"
+    sponge_relaxation_time: float = 0.01  # [s] linear dissipation, used by "sap" only
+    friction: float = 0.25  # [-] Coulomb, sponge and all surfaces (combined = this value)
+    # surfaces: centre of the top face, z up
+    table_top_position: list[float] = field(
+        default_factory=lambda: [0.15, 0.0, 0.75]
+    )  # [m] 1.0 x 1.2 m top, straight edge along y at x = 0.65
+    table_rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # [rad]
+    board_top_position: list[float] = field(
+        default_factory=lambda: [0.38, 0.18, 0.768]
+    )  # [m] 18 mm board lying on the table
+    board_rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # [rad]
+    tslot_top_position: list[float] = field(
+        default_factory=lambda: [0.38, -0.20, 0.84]
+    )  # [m] 90 x 90 mm profile on the table, along world x
+    tslot_rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # [rad]
+    # board actuators (3 prismatic joints x, y, z)
+    board_kp: float = 2.0e5  # [N/m]
+    board_kd: float = 1.0e3  # [N s/m]
+    # wrist F/T sensor (BOTA SensONE-like)
+    ft_force_noise_std: float = 0.0  # [N] per axis, Gaussian
+    ft_torque_noise_std: float = 0.0  # [N m] per axis, Gaussian
+    ft_bias: list[float] = field(default_factory=lambda: [0.0] * 6)  # (f [N], tau [N m]), TCP
+    seed: int = 0  # noise seed
+
+    def validate(self) -> None:
+        require_in_range("time_step", self.time_step, 1e-4, 0.05)
+        if self.discrete_contact_approximation not in ("sap", "lagged", "similar"):
+            # (tamsi: the plant's PD servos are supported by the SAP-based ones only)
+            raise ConfigError(f"discrete_contact_approximation = "
+                              f"{self.discrete_contact_approximation!r}: expected one of "
+                              "'sap', 'lagged', 'similar'")
+        for name in ("base_position", "base_rpy", "table_top_position", "table_rpy",
+                     "board_top_position", "board_rpy", "tslot_top_position", "tslot_rpy"):
+            require_length(name, getattr(self, name), 3)
+            require_finite(name, getattr(self, name))
+        for name in ("initial_joint_positions", "servo_kp", "servo_kd", "ft_bias"):
+            require_length(name, getattr(self, name), 6)
+        require_in_range("initial_joint_positions", self.initial_joint_positions,
+                         -2 * math.pi, 2 * math.pi)
+        require_positive("servo_kp", self.servo_kp)
+        require_nonnegative("servo_kd", self.servo_kd)
+        require_in_range("sponge_hydroelastic_modulus", self.sponge_hydroelastic_modulus,
+                         1.0, 1e9)
+        require_nonnegative("sponge_hunt_crossley_dissipation",
+                            self.sponge_hunt_crossley_dissipation)
+        require_nonnegative("sponge_relaxation_time", self.sponge_relaxation_time)
+        require_in_range("friction", self.friction, 0.0, 2.0, low_open=True)
+        require_positive("board_kp", self.board_kp)
+        require_nonnegative("board_kd", self.board_kd)
+        require_nonnegative("ft_force_noise_std", self.ft_force_noise_std)
+        require_nonnegative("ft_torque_noise_std", self.ft_torque_noise_std)
+        require_finite("ft_bias", self.ft_bias)
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"seed = {self.seed!r}: expected an integer >= 0")
+
+
+# --------------------------------------------------------------------------------------
+# Drake-free cores
+# --------------------------------------------------------------------------------------
+
+
+def _dh_frames(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """DH frames of the UR5e: returns (R_B0..R_B6 [7,3,3], p_B0..p_B6 [7,3], R_B6)."""
+    R = np.empty((7, 3, 3))
+    p = np.empty((7, 3))
+    R[0] = np.eye(3)
+    p[0] = 0.0
+    Rc = R[0]
+    pc = p[0]
+    for i in range(6):
+        ct, st = math.cos(q[i]), math.sin(q[i])
+        ca, sa = math.cos(UR5E_DH_ALPHA[i]), math.sin(UR5E_DH_ALPHA[i])
+        # Rz(q) Tz(d) Tx(a) Rx(alpha)
+        Ti = np.array([[ct, -st * ca, st * sa], [st, ct * ca, -ct * sa], [0.0, sa, ca]])
+        ti = np.array([UR5E_DH_A[i] * ct, UR5E_DH_A[i] * st, UR5E_DH_D[i]])
+        pc = pc + Rc @ ti
+        Rc = Rc @ Ti
+        R[i + 1] = Rc
+        p[i + 1] = pc
+    return R, p, Rc
+
+
+def ur5e_fk(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pose of tool0 in base_link from the DH chain: ``(R_B_tool0 [3,3], p_B_tool0 [3])``."""
+    R, p, _ = _dh_frames(np.asarray(q, dtype=float))
+    return R[6], p[6]
+
+
+def _quat_of_rotation(m00, m01, m02, m10, m11, m12, m20, m21, m22, reference=None):
+    """:func:`_rotation_to_quat` on the nine entries (floats), returns four floats."""
+    t = m00 + m11 + m22
+    if t > 0.0:
+        s = 2.0 * math.sqrt(t + 1.0)
+        w, x, y, z = 0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        w, x, y, z = (m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s
+    elif m11 > m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        w, x, y, z = (m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        w, x, y, z = (m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s
+    if reference is None:
+        flip = w < 0.0
+    else:
+        rw, rx, ry, rz = reference
+        flip = w * rw + x * rx + y * ry + z * rz < 0.0
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if flip:
+        n = -n
+    return w / n, x / n, y / n, z / n
+
+
+def _rotation_to_quat(R: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method).
+
+    The sign is the hemisphere of ``reference`` (``q . reference >= 0``), else ``w >= 0``.
+    """
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(R, dtype=float).tolist()
+    ref = None if reference is None else np.asarray(reference, dtype=float).tolist()
+    return np.array(_quat_of_rotation(m00, m01, m02, m10, m11, m12, m20, m21, m22, ref))
+
+
+def _ur5e_tcp_pose_twist_reference(q: np.ndarray, v: np.ndarray,
+                                   quat_reference: np.ndarray | None = None
+                                   ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`ur5e_tcp_pose_twist` written with numpy arrays (the readable reference the
+    tests compare the scalar version against)."""
+    q = np.asarray(q, dtype=float)
+    v = np.asarray(v, dtype=float)
+    R, p, R6 = _dh_frames(q)
+    p_T = p[6] + R6[:, 2] * TCP_OFFSET_Z
+    Z = R[:6, :, 2]  # [6, 3] joint axes
+    D = p_T - p[:6]  # [6, 3] lever arms
+    cross = np.empty((6, 3))
+    cross[:, 0] = Z[:, 1] * D[:, 2] - Z[:, 2] * D[:, 1]
+    cross[:, 1] = Z[:, 2] * D[:, 0] - Z[:, 0] * D[:, 2]
+    cross[:, 2] = Z[:, 0] * D[:, 1] - Z[:, 1] * D[:, 0]
+    pose = np.empty(7)
+    pose[:3] = p_T
+    pose[3:] = _rotation_to_quat(R6, quat_reference)
+    twist = np.empty(6)
+    twist[:3] = v @ cross
+    twist[3:] = v @ Z
+    return pose, twist
+
+
+# DH constants of each joint as (a, d, cos alpha, sin alpha), for the scalar chain.
+_DH_SCALARS = tuple((a, d, math.cos(alpha), math.sin(alpha))
+                    for a, d, alpha in zip(UR5E_DH_A, UR5E_DH_D, UR5E_DH_ALPHA))
+
+
+def ur5e_tcp_pose_twist(q: np.ndarray, v: np.ndarray, quat_reference: np.ndarray | None = None
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """TCP pose [7] (p, q_wxyz) and twist [6] (v, w) in base_link from joints.
+
+    The quaternion's sign is the hemisphere of ``quat_reference`` (else ``w >= 0``).
+
+    The twist is the geometric Jacobian times ``v``: joint i turns about z_{i-1} of the DH
+    chain through o_{i-1}, so ``v_T = sum z_{i-1} x (p_T - o_{i-1}) qdot_i``,
+    ``w = sum z_{i-1} qdot_i``. Written in scalars (it runs every control cycle, ~5x
+    cheaper than the array version :func:`_ur5e_tcp_pose_twist_reference`, which the
+    tests check it against): the frame's columns ``c0, c1, c2`` and origin ``o`` advance
+    as ``o += a (ct c0 + st c1) + d c2`` and ``R <- R Rz(q) Rx(alpha)``.
+    """
+    qs = np.asarray(q, dtype=float).tolist()
+    vs = np.asarray(v, dtype=float).tolist()
+    # columns of R_B,i-1 (c0, c1, c2) and origin o; start at the base frame
+    c0x, c0y, c0z = 1.0, 0.0, 0.0
+    c1x, c1y, c1z = 0.0, 1.0, 0.0
+    c2x, c2y, c2z = 0.0, 0.0, 1.0
+    ox = oy = oz = 0.0
+    axes = []  # (z_{i-1}, o_{i-1}) of each joint
+    for (a, d, ca, sa), qi in zip(_DH_SCALARS, qs):
+        axes.append((c2x, c2y, c2z, ox, oy, oz))
+        ct, st = math.cos(qi), math.sin(qi)
+        # R Rz(q): x' = ct c0 + st c1, y' = -st c0 + ct c1; then Rx(alpha) on (y', z)
+        nx0, ny0, nz0 = ct * c0x + st * c1x, ct * c0y + st * c1y, ct * c0z + st * c1z
+        yx, yy, yz = ct * c1x - st * c0x, ct * c1y - st * c0y, ct * c1z - st * c0z
+        # origin: o + R (a ct, a st, d) = o + a x' + d z
+        ox, oy, oz = ox + a * nx0 + d * c2x, oy + a * ny0 + d * c2y, oz + a * nz0 + d * c2z
+        c1x, c1y, c1z, c2x, c2y, c2z = (
+            ca * yx + sa * c2x, ca * yy + sa * c2y, ca * yz + sa * c2z,
+            ca * c2x - sa * yx, ca * c2y - sa * yy, ca * c2z - sa * yz)
+        c0x, c0y, c0z = nx0, ny0, nz0
+    px = ox + TCP_OFFSET_Z * c2x
+    py = oy + TCP_OFFSET_Z * c2y
+    pz = oz + TCP_OFFSET_Z * c2z
+    vx = vy = vz = wx = wy = wz = 0.0
+    for (zx, zy, zz, jx, jy, jz), qd in zip(axes, vs):
+        dx, dy, dz = px - jx, py - jy, pz - jz
+        vx += (zy * dz - zz * dy) * qd
+        vy += (zz * dx - zx * dz) * qd
+        vz += (zx * dy - zy * dx) * qd
+        wx += zx * qd
+        wy += zy * qd
+        wz += zz * qd
+    ref = None if quat_reference is None else np.asarray(quat_reference, dtype=float).tolist()
+    quat = _quat_of_rotation(c0x, c1x, c2x, c0y, c1y, c2y, c0z, c1z, c2z, ref)
+    return (np.array((px, py, pz) + quat), np.array((vx, vy, vz, wx, wy, wz)))
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
+def shift_wrench(f: np.ndarray, tau_P: np.ndarray, p_QP: np.ndarray) -> np.ndarray:
+    """Moment about Q of a wrench (f, tau_P) given about P: ``tau_Q = tau_P + p_QP x f``.
+
+    All three vectors in the same frame; returns ``tau_Q``.
+    """
+    return tau_P + _cross(p_QP, f)
+
+
+def ft_reading_at_tcp(
+    F_CJc_Jc: np.ndarray,
+    R_WJc: np.ndarray,
+    tool_mass: float,
+    p_JcScm_Jc: np.ndarray,
+    p_JcT_Jc: np.ndarray,
+    R_JcT: np.ndarray,
+    gravity_W: np.ndarray,
+) -> np.ndarray:
+    """F/T reading (f, tau) at the TCP in the TCP frame from the sensor weld's reaction.
+
+    ``F_CJc_Jc`` (Drake order: torque, force) is what the sensor body applies on the tool
+    body C at the weld frame Jc. For a tool at rest ``F_joint + F_gravity + F_ext = 0``, so
+    what the environment and operator apply is ``-F_joint - F_gravity``: the reading minus
+    the reaction, minus the tool's weight (gravity compensation); the tool's inertial forces
+    remain, as with a real sensor. Then the moment is shifted from Jc to T and both vectors
+    are expressed in T.
+    """
+    tau_J = F_CJc_Jc[:3]
+    f_J = F_CJc_Jc[3:]
+    weight_Jc = R_WJc.T @ (tool_mass * gravity_W)
+    f = -f_J - weight_Jc
+    tau_Jc = -tau_J - _cross(p_JcScm_Jc, weight_Jc)
+    tau_T = shift_wrench(f, tau_Jc, -p_JcT_Jc)
+    out = np.empty(6)
+    out[:3] = R_JcT.T @ f
+    out[3:] = R_JcT.T @ tau_T
+    return out
+
+
+def _ft_reading_matrix(tool_mass, p_JcScm_Jc, p_JcT_Jc, R_JcT, R_CJc) -> np.ndarray:
+    """The 6 x 9 matrix ``M`` with ``ft_reading_at_tcp(F, R_WJc, ...) = M (F, R_WC^T g)``.
+
+    :func:`ft_reading_at_tcp` is linear in ``F`` and in the gravity in Jc,
+    ``R_WJc^T g = R_CJc^T (R_WC^T g)``; its columns are the reference function evaluated
+    on unit inputs (so the two agree to rounding by construction)."""
+    M = np.empty((6, 9))
+    zero = np.zeros(3)
+    eye = np.eye(3)
+    for j in range(6):
+        M[:, j] = ft_reading_at_tcp(np.eye(6)[j], eye, tool_mass, p_JcScm_Jc, p_JcT_Jc,
+                                    R_JcT, zero)
+    for j in range(3):
+        M[:, 6 + j] = ft_reading_at_tcp(np.zeros(6), eye, tool_mass, p_JcScm_Jc, p_JcT_Jc,
+                                        R_JcT, eye[j])
+    M[:, 6:] = M[:, 6:] @ np.asarray(R_CJc).T
+    return M
+
+
+def _noise_block(seed: int, block: int, size: int) -> np.ndarray:
+    """Standard normal noise, rows of 6, a pure function of (seed, block)."""
+    return np.random.default_rng([seed, block]).standard_normal((size, 6))
+
+
+# --------------------------------------------------------------------------------------
+# LeafSystems (imported lazily so the cores stay Drake-free)
+# --------------------------------------------------------------------------------------
+
+
+def _systems():
+    """Defines the station's LeafSystems (needs pydrake)."""
+    from pydrake.common.value import AbstractValue
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.math import SpatialForce
+    from pydrake.multibody.plant import ContactResults, ExternallyAppliedSpatialForce
+    from pydrake.systems.framework import LeafSystem
+
+    class ArmMeasurements(LeafSystem):
+        """What a UR controller reports: the TCP pose and twist by FK of the joints.
+
+        .. pydrake_system::
+
+            name: ArmMeasurements
+            input_ports:
+            - arm_state
+            output_ports:
+            - tcp_measured
+
+        ``arm_state`` [12] (q [rad], v [rad/s]) of the six arm joints. ``tcp_measured`` [13]:
+        the TCP pose in base_link (p [m], q_wxyz) then its twist in base_link (v [m/s],
+        w [rad/s]); the station splits it into ``pose_measured`` and ``twist_measured``
+        (one FK, one Python callback per step). The quaternion sign is the hemisphere of
+        the TCP orientation at the initial joints, so it is continuous for any orientation
+        within 180 deg of it (a ``w >= 0`` rule flips it wherever w crosses 0). Direct
+        feedthrough of the plant's (discrete) state: no lag, as the robot reports its joints
+        at the same tick.
+        """
+
+        def __init__(self, quat_reference):
+            super().__init__()
+            self._quat_reference = np.asarray(quat_reference, dtype=float)
+            self._state_input = self.DeclareVectorInputPort("arm_state", 12)
+            self.DeclareVectorOutputPort(  # a function of the joints only
+                "tcp_measured", 13, self._calc,
+                prerequisites_of_calc={self._state_input.ticket()})
+
+        def _calc(self, context, output):
+            """TCP pose and twist in base_link."""
+            x = self._state_input.Eval(context)
+            pose, twist = ur5e_tcp_pose_twist(x[:6], x[6:], self._quat_reference)
+            out = output.get_mutable_value()
+            out[:7] = pose
+            out[7:] = twist
+
+    class FTSensor(LeafSystem):
+        """Wrist F/T sensor sampled at ``time_step``: the weld reaction, gravity-compensated,
+        at the TCP in the TCP frame, plus Gaussian noise and a bias.
+
+        .. pydrake_system::
+
+            name: FTSensor
+            input_ports:
+            - reaction_forces
+            - body_poses
+            output_ports:
+            - wrench_measured
+
+        ``reaction_forces``: the plant's joint reaction forces (list of SpatialForce by
+        JointIndex); ``body_poses``: the plant's body poses in world. ``wrench_measured``
+        [6] (f [N], tau [N m]) at the TCP in the TCP frame: what the environment and
+        operator apply to the tool. Discrete state: two groups, the wrench (6) and the sample
+        count (1), updated every ``time_step``; the output is the wrench group (one-step lag,
+        no algebraic loop).
+        Noise is a pure function of (seed, sample count); the current noise block is a
+        non-semantic cache.
+        """
+
+        _BLOCK = 1024
+
+        def __init__(self, *, time_step, weld_index, tool_body_index, X_CJc, tool_mass,
+                     p_CScm, p_CT, R_CT, force_std, torque_std, bias, seed):
+            super().__init__()
+            self._reaction_input = self.DeclareAbstractInputPort(
+                "reaction_forces", AbstractValue.Make([SpatialForce()]))
+            self._poses_input = self.DeclareAbstractInputPort(
+                "body_poses", AbstractValue.Make([RigidTransform()]))
+            # two groups, so that the output is the wrench group itself (no Python callback)
+            self._wrench_index = self.DeclareDiscreteState(6)
+            self._count_index = self.DeclareDiscreteState(1)
+            self.DeclarePeriodicDiscreteUpdateEvent(period_sec=time_step, offset_sec=0.0,
+                                                    update=self._update)
+            self.DeclareStateOutputPort("wrench_measured", self._wrench_index)
+            self._weld = int(weld_index)
+            self._tool = int(tool_body_index)
+            R_CJc = X_CJc.rotation().matrix()
+            p_CJc = X_CJc.translation()
+            self._mass = float(tool_mass)
+            self._p_JcScm = R_CJc.T @ (np.asarray(p_CScm) - p_CJc)
+            self._p_JcT = R_CJc.T @ (np.asarray(p_CT) - p_CJc)
+            self._R_JcT = R_CJc.T @ np.asarray(R_CT)
+            self._std = np.array([force_std] * 3 + [torque_std] * 3, dtype=float)
+            self._bias = np.asarray(bias, dtype=float)
+            self._seed = int(seed)
+            self._noisy = bool(np.any(self._std > 0.0))
+            self._gravity = np.array([0.0, 0.0, -_GRAVITY])
+            self._block_id = -1
+            self._block = None
+            # ft_reading_at_tcp is linear in (F_CJc_Jc, R_WJc^T g): its 6 x 9 matrix, with
+            # R_CJc^T folded in so that the cycle needs only R_WC^T g (one mat-vec per cycle)
+            self._reading_matrix = _ft_reading_matrix(
+                self._mass, self._p_JcScm, self._p_JcT, self._R_JcT, R_CJc)
+            # the cycle's form in floats: g = (0, 0, -g0), so R_WC^T g = -g0 (row 2 of R_WC);
+            # rows (M_F (6 floats), -g0 M_g (3 floats), bias)
+            M = self._reading_matrix
+            self._rows = tuple(
+                (tuple(M[i, :6].tolist()), tuple((-_GRAVITY * M[i, 6:]).tolist()),
+                 float(self._bias[i])) for i in range(6))
+            self._noise_rows = None
+
+        def _noise_list(self, k: int) -> list:
+            """Noise of sample k (deterministic in seed and k), 6 floats."""
+            b = k // self._BLOCK
+            if b != self._block_id:
+                self._block = _noise_block(self._seed, b, self._BLOCK)
+                self._noise_rows = (self._block * self._std).tolist()
+                self._block_id = b
+            return self._noise_rows[k % self._BLOCK]
+
+        def _update(self, context, discrete_state):
+            """Samples the sensor: :func:`ft_reading_at_tcp` as the 6 x 9 matrix
+            ``M (F, R_WC^T g)``, in floats (numpy's per-call cost dominates on 6-vectors)."""
+            F = self._reaction_input.Eval(context)[self._weld]
+            u0, u1, u2 = F.rotational().tolist()
+            u3, u4, u5 = F.translational().tolist()
+            g0, g1, g2 = self._poses_input.Eval(context)[self._tool].rotation().row(2).tolist()
+            w = [m0 * u0 + m1 * u1 + m2 * u2 + m3 * u3 + m4 * u4 + m5 * u5
+                 + (n0 * g0 + n1 * g1 + n2 * g2) + bias
+                 for (m0, m1, m2, m3, m4, m5), (n0, n1, n2), bias in self._rows]
+            count = discrete_state.get_mutable_value(self._count_index)
+            k = int(count[0])
+            if self._noisy:
+                w = [a + b for a, b in zip(w, self._noise_list(k))]
+            discrete_state.get_mutable_value(self._wrench_index)[:] = w
+            count[0] = k + 1
+
+    class ContactWrench(LeafSystem):
+        """Ground truth: the sponge-surface contact wrench on the tool at the TCP, TCP frame.
+
+        .. pydrake_system::
+
+            name: ContactWrench
+            input_ports:
+            - contact_results
+            - tcp_transform_world
+            output_ports:
+            - contact_wrench
+
+        Sums the plant's hydroelastic and point contact results involving the tool body;
+        ``contact_wrench`` [6] (f [N], tau [N m]) applied on the tool, moment about the TCP,
+        both in the TCP frame. Direct feedthrough (the plant's outputs are sampled state).
+        """
+
+        def __init__(self, *, tool_body_index, tool_geometry_ids):
+            super().__init__()
+            self._contact_input = self.DeclareAbstractInputPort(
+                "contact_results", AbstractValue.Make(ContactResults()))
+            self._tcp_input = self.DeclareVectorInputPort("tcp_transform_world", 12)
+            self.DeclareVectorOutputPort(
+                "contact_wrench", 6, self._calc,
+                prerequisites_of_calc={self._contact_input.ticket(), self._tcp_input.ticket()})
+            self._tool = int(tool_body_index)
+            self._geometries = set(tool_geometry_ids)
+
+        def _calc(self, context, output):
+            """Sum of contact wrenches on the tool, at T in T (scalars: one per cycle)."""
+            results = self._contact_input.Eval(context)
+            tx, ty, tz, r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
+                self._tcp_input.Eval(context).tolist())  # p_WT, R_WT row-major
+            fx = fy = fz = mx = my = mz = 0.0
+            for i in range(results.num_hydroelastic_contacts()):
+                info = results.hydroelastic_contact_info(i)
+                surface = info.contact_surface()
+                if surface.id_M() in self._geometries:
+                    sign = 1.0  # F_Ac_W is on body A, the body of geometry M
+                elif surface.id_N() in self._geometries:
+                    sign = -1.0
+                else:
+                    continue
+                ux, uy, uz, gx, gy, gz = info.F_Ac_W().get_coeffs().tolist()  # (tau, f)
+                if sign < 0.0:
+                    ux, uy, uz, gx, gy, gz = -ux, -uy, -uz, -gx, -gy, -gz
+                cx, cy, cz = surface.centroid().tolist()
+                rx, ry, rz = cx - tx, cy - ty, cz - tz
+                fx, fy, fz = fx + gx, fy + gy, fz + gz
+                # tau += tau_centroid + (centroid - p_WT) x f
+                mx += ux + ry * gz - rz * gy
+                my += uy + rz * gx - rx * gz
+                mz += uz + rx * gy - ry * gx
+            for i in range(results.num_point_pair_contacts()):
+                info = results.point_pair_contact_info(i)
+                if int(info.bodyB_index()) == self._tool:
+                    sign = 1.0  # contact_force() is on B
+                elif int(info.bodyA_index()) == self._tool:
+                    sign = -1.0
+                else:
+                    continue
+                gx, gy, gz = info.contact_force().tolist()
+                if sign < 0.0:
+                    gx, gy, gz = -gx, -gy, -gz
+                cx, cy, cz = info.contact_point().tolist()
+                rx, ry, rz = cx - tx, cy - ty, cz - tz
+                fx, fy, fz = fx + gx, fy + gy, fz + gz
+                mx += ry * gz - rz * gy
+                my += rz * gx - rx * gz
+                mz += rx * gy - ry * gx
+            # R_TW = R_WT^T: component i is column i of R_WT dotted with the vector
+            output.SetFromVector(np.array((
+                r00 * fx + r10 * fy + r20 * fz, r01 * fx + r11 * fy + r21 * fz,
+                r02 * fx + r12 * fy + r22 * fz, r00 * mx + r10 * my + r20 * mz,
+                r01 * mx + r11 * my + r21 * mz, r02 * mx + r12 * my + r22 * mz)))
+
+    class OperatorWrench(LeafSystem):
+        """The simulated operator's wrench as an externally applied force on the handle.
+
+        .. pydrake_system::
+
+            name: OperatorWrench
+            input_ports:
+            - operator_wrench
+            output_ports:
+            - spatial_forces
+
+        ``operator_wrench`` [6] (f [N], tau [N m]) in world, applied on the tool body at
+        the handle origin (zero when the port is not connected); ``spatial_forces``: for
+        the plant's applied_spatial_force input.
+        """
+
+        def __init__(self, *, tool_body_index, p_CH):
+            super().__init__()
+            self._wrench_input = self.DeclareVectorInputPort("operator_wrench", 6)
+            self.DeclareAbstractOutputPort(
+                "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+                self._calc, prerequisites_of_calc={self._wrench_input.ticket()})
+            self._force = ExternallyAppliedSpatialForce()
+            self._force.body_index = tool_body_index
+            self._force.p_BoBq_B = np.asarray(p_CH, dtype=float)
+
+        def _calc(self, context, output):
+            """Wrench (f, tau) -> SpatialForce (tau, f) at the handle."""
+            if self._wrench_input.HasValue(context):
+                w = self._wrench_input.Eval(context)
+            else:
+                w = np.zeros(6)
+            self._force.F_Bq_W = SpatialForce(w[3:], w[:3])
+            output.set_value([self._force])
+
+    class BoardReference(LeafSystem):
+        """Desired state of the board's prismatic joints from the world displacement.
+
+        .. pydrake_system::
+
+            name: BoardReference
+            input_ports:
+            - board_displacement
+            output_ports:
+            - desired_state
+
+        ``board_displacement`` [3] m, world frame (zero when not connected);
+        ``desired_state`` [6] (joint positions [m] in the board base frame, zero velocity).
+        """
+
+        def __init__(self, R_W_base):
+            super().__init__()
+            self._input = self.DeclareVectorInputPort("board_displacement", 3)
+            # recomputed only when the displacement changes (constant without board moves)
+            self.DeclareVectorOutputPort("desired_state", 6, self._calc,
+                                         prerequisites_of_calc={self._input.ticket()})
+            self._R_base_W = np.asarray(R_W_base).T
+
+        def _calc(self, context, output):
+            """q_d = R_base_W d, v_d = 0."""
+            x = np.zeros(6)
+            if self._input.HasValue(context):
+                x[:3] = self._R_base_W @ self._input.Eval(context)
+            output.SetFromVector(x)
+
+    class GroundTruthPoses(LeafSystem):
+        """World-frame ground truth of the handle, the TCP and the board.
+
+        .. pydrake_system::
+
+            name: GroundTruthPoses
+            input_ports:
+            - tcp_measured
+            - board_state
+            output_ports:
+            - ground_truth
+
+        ``tcp_measured`` [13]: :class:`ArmMeasurements`' TCP pose and twist in base_link,
+        the forward kinematics of the plant's own joint state (the arm's links are the
+        DH chain of ``models/ur5e.urdf``, so this is the plant's TCP to rounding; the
+        controller's measurements are the same numbers, faults are injected downstream).
+        ``board_state`` [6]: the board's prismatic joints (x, y, z in the board base
+        frame, then their rates). ``ground_truth`` [39], in world, stacked: the handle
+        pose [7] (p [m], q_wxyz), the handle twist [6] (v [m/s] of the handle origin,
+        w [rad/s]), the TCP pose [7], the board's top-face pose [7], and the TCP transform
+        [12] (``p_WT``, then ``R_WT`` row-major, for the contact wrench). Poses'
+        quaternion signs are the hemisphere of the pose at the initial joints (board:
+        w >= 0). Scalar maths on the two small vectors: the plant's body lists (each
+        converts ~20 bodies to Python) cost ~4x more per step; the station splits the
+        output with a C++ Demultiplexer.
+        """
+
+        SIZES = (7, 6, 7, 7, 12)  # handle pose, handle twist, tcp pose, board pose, X_WT
+
+        def __init__(self, *, X_WB, X_TH, X_W_boardbase, board_indices, quat_reference):
+            super().__init__()
+            self._tcp_input = self.DeclareVectorInputPort("tcp_measured", 13)
+            self._board_input = self.DeclareVectorInputPort("board_state", 6)
+            self.DeclareVectorOutputPort(
+                "ground_truth", sum(self.SIZES), self._calc_truth,
+                prerequisites_of_calc={self._tcp_input.ticket(), self._board_input.ticket()})
+            self._p_WB = X_WB.translation().tolist()
+            self._R_WB = X_WB.rotation().matrix().tolist()
+            self._q_WB = _rotation_to_quat(X_WB.rotation().matrix()).tolist()
+            self._p_TH = X_TH.translation().tolist()
+            self._q_TH = _rotation_to_quat(X_TH.rotation().matrix()).tolist()
+            self._p_Wb = X_W_boardbase.translation().tolist()
+            self._R_Wb = X_W_boardbase.rotation().matrix().tolist()
+            self._q_Wb = tuple(_rotation_to_quat(X_W_boardbase.rotation().matrix()).tolist())
+            self._board_indices = tuple(int(i) for i in board_indices)  # x, y, z in state
+            self._reference = np.asarray(quat_reference, dtype=float).tolist()
+
+        @staticmethod
+        def _quat_product(a, b, reference):
+            """``a b`` (w, x, y, z), the sign of ``reference``'s hemisphere."""
+            aw, ax, ay, az = a
+            bw, bx, by, bz = b
+            w = aw * bw - ax * bx - ay * by - az * bz
+            x = aw * bx + ax * bw + ay * bz - az * by
+            y = aw * by - ax * bz + ay * bw + az * bx
+            z = aw * bz + ax * by - ay * bx + az * bw
+            rw, rx, ry, rz = reference
+            if w * rw + x * rx + y * ry + z * rz < 0.0:
+                return -w, -x, -y, -z
+            return w, x, y, z
+
+        def _calc_truth(self, context, output):
+            """Handle pose, handle twist (v of the handle origin, w), TCP pose, board
+            top-face pose, TCP transform, all in world: X_WT = X_WB X_BT, X_WH = X_WT X_TH,
+            V_WT = R_WB V_BT, v_WH = v_WT + w x (R_WT p_TH)."""
+            (px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz) = (
+                self._tcp_input.Eval(context).tolist())
+            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = quat_to_rotation_rows(
+                qw, qx, qy, qz)  # R_BT
+            (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = self._R_WB
+            bx, by, bz = self._p_WB
+            # R_WT = R_WB R_BT, p_WT = p_WB + R_WB p_BT
+            t00 = b00 * r00 + b01 * r10 + b02 * r20
+            t01 = b00 * r01 + b01 * r11 + b02 * r21
+            t02 = b00 * r02 + b01 * r12 + b02 * r22
+            t10 = b10 * r00 + b11 * r10 + b12 * r20
+            t11 = b10 * r01 + b11 * r11 + b12 * r21
+            t12 = b10 * r02 + b11 * r12 + b12 * r22
+            t20 = b20 * r00 + b21 * r10 + b22 * r20
+            t21 = b20 * r01 + b21 * r11 + b22 * r21
+            t22 = b20 * r02 + b21 * r12 + b22 * r22
+            tx = bx + b00 * px + b01 * py + b02 * pz
+            ty = by + b10 * px + b11 * py + b12 * pz
+            tz = bz + b20 * px + b21 * py + b22 * pz
+            q_WT = self._quat_product(self._q_WB, (qw, qx, qy, qz), self._reference)
+            # the handle: p_TH in W, the twist at the handle origin
+            hx, hy, hz = self._p_TH
+            rx = t00 * hx + t01 * hy + t02 * hz
+            ry = t10 * hx + t11 * hy + t12 * hz
+            rz = t20 * hx + t21 * hy + t22 * hz
+            q_WH = self._quat_product(q_WT, self._q_TH, self._reference)
+            Vx = b00 * vx + b01 * vy + b02 * vz
+            Vy = b10 * vx + b11 * vy + b12 * vz
+            Vz = b20 * vx + b21 * vy + b22 * vz
+            Wx = b00 * wx + b01 * wy + b02 * wz
+            Wy = b10 * wx + b11 * wy + b12 * wz
+            Wz = b20 * wx + b21 * wy + b22 * wz
+            # the board: p = p_Wb + R_Wb (x, y, z) (three prismatic joints along the
+            # board base's axes), its orientation the base's
+            board = self._board_input.Eval(context).tolist()
+            ix, iy, iz = self._board_indices
+            dx, dy, dz = board[ix], board[iy], board[iz]
+            (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = self._R_Wb
+            cx, cy, cz = self._p_Wb
+            output.get_mutable_value()[:] = (
+                (tx + rx, ty + ry, tz + rz) + q_WH
+                + (Vx + Wy * rz - Wz * ry, Vy + Wz * rx - Wx * rz, Vz + Wx * ry - Wy * rx,
+                   Wx, Wy, Wz)
+                + (tx, ty, tz) + q_WT
+                + (cx + c00 * dx + c01 * dy + c02 * dz, cy + c10 * dx + c11 * dy + c12 * dz,
+                   cz + c20 * dx + c21 * dy + c22 * dz) + self._q_Wb
+                + (tx, ty, tz, t00, t01, t02, t10, t11, t12, t20, t21, t22))
+
+    return {"ArmMeasurements": ArmMeasurements, "FTSensor": FTSensor,
+                "ContactWrench": ContactWrench, "OperatorWrench": OperatorWrench,
+                "BoardReference": BoardReference, "GroundTruthPoses": GroundTruthPoses}
+
+
+# --------------------------------------------------------------------------------------
+# Layout helpers
+# --------------------------------------------------------------------------------------
+
+
+def _X(position, rpy):
+    from pydrake.math import RigidTransform, RollPitchYaw
+
+    return RigidTransform(RollPitchYaw(list(rpy)), list(position))
+
+
+def X_WB(config: StationConfig | None = None):
+    """World pose of ``base_link`` (ceiling mount: z down)."""
+    config = config or StationConfig()
+    return _X(config.base_position, config.base_rpy)
+
+
+def surface_top_frame(config: StationConfig | None, name: str):
+    """World pose of the centre of the top face of ``"table"``, ``"board"`` (at zero
+    displacement) or ``"tslot"``, z up (normal out of the face)."""
+    config = config or StationConfig()
+    if name not in SURFACE_NAMES:
+        raise ValueError(f"expected a surface name in {SURFACE_NAMES}, got {name!r}")
+    return _X(getattr(config, f"{name}_top_position"), getattr(config, f"{name}_rpy"))
+
+
+# --------------------------------------------------------------------------------------
+# The station
+# --------------------------------------------------------------------------------------
+
+
+@dataclass
+class WipingStationHandles:
+    """What :func:`AddWipingStation` adds: plant, scene graph, model instances, frames,
+    systems and the ports to connect/export (``inputs``/``outputs`` map the station port
+    names to ports of systems inside the builder)."""
+
+    plant: object
+    scene_graph: object
+    arm: object
+    tool: object
+    table: object
+    board: object
+    tslot: object
+    base_frame: object
+    tool0_frame: object
+    tcp_frame: object
+    handle_frame: object
+    ft_sensor_weld: object
+    tool_body: object
+    inputs: dict = dataclasses.field(default_factory=dict)
+    outputs: dict = dataclasses.field(default_factory=dict)
+    systems: dict = dataclasses.field(default_factory=dict)
+    config: StationConfig | None = None
+
+    def set_default_state(self, plant_context, q=None) -> None:
+        """Arm at ``q`` (default: the configured initial joints), at rest; board at rest."""
+        q = self.config.initial_joint_positions if q is None else q
+        self.plant.SetPositions(plant_context, self.arm, np.asarray(q, dtype=float))
+        self.plant.SetVelocities(plant_context, self.arm, np.zeros(6))
+
+
+def _override_proximity(scene_graph, plant, geometry_ids, *, modulus=None, hc=None,
+                        relaxation=None, friction=None):
+    """Replaces the given geometries' contact material values from the config."""
+    from pydrake.geometry import RoleAssign
+    from pydrake.multibody.plant import CoulombFriction
+
+    inspector = scene_graph.model_inspector()
+    for gid in geometry_ids:
+        props = inspector.GetProximityProperties(gid)
+        if props is None:
+            continue
+        props = props.__class__(props)
+        if modulus is not None:
+            props.UpdateProperty("hydroelastic", "hydroelastic_modulus", float(modulus))
+        if hc is not None:
+            props.UpdateProperty("material", "hunt_crossley_dissipation", float(hc))
+        if relaxation is not None:
+            props.UpdateProperty("material", "relaxation_time", float(relaxation))
+        if friction is not None:
+            props.UpdateProperty("material", "coulomb_friction",
+                                 CoulombFriction(float(friction), float(friction)))
+        scene_graph.AssignRole(plant.get_source_id(), gid, props, RoleAssign.kReplace)
+
+
+def AddWipingStation(builder, config: StationConfig | None = None, *,
+                     meshcat=None) -> WipingStationHandles:
+    """Adds the simulated cell to ``builder`` and returns its handles (nothing exported)."""
+    from pydrake.geometry import CollisionFilterDeclaration
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import (
+        AddMultibodyPlant,
+        MultibodyPlantConfig,
+    )
+    from pydrake.multibody.tree import JointActuatorIndex, PdControllerGains
+    from pydrake.systems.controllers import InverseDynamics
+    from pydrake.systems.primitives import (
+        ConstantVectorSource,
+        Demultiplexer,
+        MatrixGain,
+        Multiplexer,
+        StateInterpolatorWithDiscreteDerivative,
+    )
+
+    config = config or StationConfig()
+    config.validate()
+    dt = config.time_step
+    systems = _systems()
+
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(time_step=dt,
+                             discrete_contact_approximation=config.discrete_contact_approximation,
+                             contact_model="hydroelastic_with_fallback"),
+        builder,
+    )
+    plant.set_name("plant")
+    parser = Parser(plant)
+    arm = parser.AddModels(str(model_path("ur5e.urdf")))[0]
+    tool = parser.AddModels(str(model_path("wiping_tool.sdf")))[0]
+    table = parser.AddModels(str(model_path("table.sdf")))[0]
+    board = parser.AddModels(str(model_path("board.sdf")))[0]
+    tslot = parser.AddModels(str(model_path("tslot_profile.sdf")))[0]
+
+    base_frame = plant.GetFrameByName("base_link", arm)
+    tool0 = plant.GetFrameByName("tool0", arm)
+    plant.WeldFrames(plant.world_frame(), base_frame, X_WB(config))
+    plant.WeldFrames(tool0, plant.GetFrameByName("ft_sensor", tool), RigidTransform())
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table_link", table),
+                     surface_top_frame(config, "table"))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("tslot_link", tslot),
+                     surface_top_frame(config, "tslot"))
+    X_W_boardbase = surface_top_frame(config, "board")
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("board_base", board),
+                     X_W_boardbase)
+
+    # PD gains on the actuators (before Finalize): the arm's joint position servos (the
+    # URDF's transmissions give one actuator per joint with UR's effort limits) and the
+    # board drives (the SDF's effort limits give one actuator per prismatic joint)
+    def actuator_of(joint):
+        for i in range(plant.num_actuators()):  # (GetJointActuatorIndices needs Finalize)
+            actuator = plant.get_joint_actuator(JointActuatorIndex(i))
+            if actuator.joint().index() == joint.index():
+                return actuator
+        raise RuntimeError(f"joint {joint.name()} has no actuator in its model file")
+
+    for i, name in enumerate(UR5E_JOINT_NAMES):
+        actuator_of(plant.GetJointByName(name, arm)).set_controller_gains(
+            PdControllerGains(p=config.servo_kp[i], d=config.servo_kd[i]))
+    for name in ("board_x", "board_y", "board_z"):
+        actuator_of(plant.GetJointByName(name, board)).set_controller_gains(
+            PdControllerGains(p=config.board_kp, d=config.board_kd))
+
+    # contact materials from the config
+    tool_body = plant.GetBodyByName("tool", tool)
+    sponge_ids = plant.GetCollisionGeometriesForBody(tool_body)
+    _override_proximity(scene_graph, plant, sponge_ids,
+                        modulus=config.sponge_hydroelastic_modulus,
+                        hc=config.sponge_hunt_crossley_dissipation,
+                        relaxation=config.sponge_relaxation_time, friction=config.friction)
+    surface_ids = []
+    for instance in (table, board, tslot):
+        for body_index in plant.GetBodyIndices(instance):
+            surface_ids += plant.GetCollisionGeometriesForBody(plant.get_body(body_index))
+    _override_proximity(scene_graph, plant, surface_ids, friction=config.friction)
+
+    plant.Finalize()
+
+    # collision filters: robot-robot, robot-tool; board-table/tslot (the board floats)
+    def body_set(*instances):
+        bodies = [plant.get_body(b) for m in instances for b in plant.GetBodyIndices(m)]
+        return plant.CollectRegisteredGeometries(bodies)
+
+    filters = scene_graph.collision_filter_manager()
+    filters.Apply(CollisionFilterDeclaration().ExcludeWithin(body_set(arm, tool)))
+    filters.Apply(CollisionFilterDeclaration().ExcludeBetween(body_set(board),
+                                                              body_set(table, tslot)))
+    filters.Apply(CollisionFilterDeclaration().ExcludeBetween(body_set(table), body_set(tslot)))
+
+    # joint position servos: command -> desired state [q_cmd, v_cmd]
+    if config.servo_velocity_from_command:
+        interpolator = builder.AddNamedSystem(
+            "joint_command_interpolator",
+            StateInterpolatorWithDiscreteDerivative(6, dt, suppress_initial_transient=True))
+        command_input = interpolator.get_input_port()
+        builder.Connect(interpolator.get_output_port(), plant.get_desired_state_input_port(arm))
+    else:
+        mux = builder.AddNamedSystem("joint_command_mux", Multiplexer([6, 6]))
+        zero = builder.AddNamedSystem("zero_velocity", ConstantVectorSource(np.zeros(6)))
+        builder.Connect(zero.get_output_port(), mux.get_input_port(1))
+        command_input = mux.get_input_port(0)
+        builder.Connect(mux.get_output_port(), plant.get_desired_state_input_port(arm))
+        interpolator = None
+
+    # gravity feed-forward of every actuated joint (arm incl. tool, board)
+    gravity = builder.AddNamedSystem(
+        "gravity_feedforward",
+        InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
+    builder.Connect(plant.get_state_output_port(), gravity.get_input_port_estimated_state())
+    B = plant.MakeActuationMatrix()  # [nv, nu], one actuator per joint: B^T selects
+    select = builder.AddNamedSystem("gravity_to_actuators", MatrixGain(B.T))
+    builder.Connect(gravity.get_output_port_generalized_force(), select.get_input_port())
+    builder.Connect(select.get_output_port(), plant.get_actuation_input_port())
+
+    # board drives
+    board_reference = builder.AddNamedSystem(
+        "board_reference", systems["BoardReference"](X_W_boardbase.rotation().matrix()))
+    builder.Connect(board_reference.get_output_port(), plant.get_desired_state_input_port(board))
+
+    # measurements
+    q_initial = np.asarray(config.initial_joint_positions, dtype=float)
+    quat_reference_B = ur5e_tcp_pose_twist(q_initial, np.zeros(6))[0][3:]
+    # tcp and handle share the tool's orientation: one world reference serves both
+    quat_reference_W = _rotation_to_quat(
+        X_WB(config).rotation().matrix() @ quat_to_rotation(quat_reference_B))
+    measurements = builder.AddNamedSystem("arm_measurements",
+                                          systems["ArmMeasurements"](quat_reference_B))
+    builder.Connect(plant.get_state_output_port(arm), measurements.get_input_port())
+    tcp_parts = builder.AddNamedSystem("tcp_measured_parts", Demultiplexer([7, 6]))
+    builder.Connect(measurements.get_output_port(), tcp_parts.get_input_port())
+    # the joints themselves split in C++ (no Python callback per step)
+    joints = builder.AddNamedSystem("arm_joints", Demultiplexer([6, 6]))
+    builder.Connect(plant.get_state_output_port(arm), joints.get_input_port())
+
+    weld = plant.GetJointByName("ft_sensor_weld", tool)
+    if weld.child_body().index() != tool_body.index():
+        raise RuntimeError("ft_sensor_weld: expected the tool body as the child")
+    tcp_frame = plant.GetFrameByName("tcp", tool)
+    handle_frame = plant.GetFrameByName("handle", tool)
+    X_CT = tcp_frame.GetFixedPoseInBodyFrame()
+    X_CH = handle_frame.GetFixedPoseInBodyFrame()
+    ft = builder.AddNamedSystem("ft_sensor", systems["FTSensor"](
+        time_step=dt, weld_index=weld.index(), tool_body_index=tool_body.index(),
+        X_CJc=weld.frame_on_child().GetFixedPoseInBodyFrame(),
+        tool_mass=tool_body.default_mass(),
+        p_CScm=tool_body.default_com(), p_CT=X_CT.translation(),
+        R_CT=X_CT.rotation().matrix(), force_std=config.ft_force_noise_std,
+        torque_std=config.ft_torque_noise_std, bias=config.ft_bias, seed=config.seed))
+    builder.Connect(plant.get_reaction_forces_output_port(), ft.GetInputPort("reaction_forces"))
+    # its own evaluation of the plant's poses: the station alone (no ground-truth consumer)
+    # pays nothing for GroundTruthPoses
+    builder.Connect(plant.get_body_poses_output_port(), ft.GetInputPort("body_poses"))
+
+    contact = builder.AddNamedSystem("contact_wrench", systems["ContactWrench"](
+        tool_body_index=tool_body.index(), tool_geometry_ids=sponge_ids))
+    builder.Connect(plant.get_contact_results_output_port(),
+                    contact.GetInputPort("contact_results"))
+
+    operator = builder.AddNamedSystem("operator_wrench", systems["OperatorWrench"](
+        tool_body_index=tool_body.index(), p_CH=X_CH.translation()))
+    builder.Connect(operator.get_output_port(), plant.get_applied_spatial_force_input_port())
+
+    # the board's joints within its model instance's state (positions first, in the
+    # plant's position order)
+    board_joints = [plant.GetJointByName(name, board) for name in ("board_x", "board_y",
+                                                                   "board_z")]
+    starts = sorted(j.position_start() for j in board_joints)
+    truth = builder.AddNamedSystem("ground_truth", systems["GroundTruthPoses"](
+        X_WB=X_WB(config), X_TH=X_CT.inverse() @ X_CH, X_W_boardbase=X_W_boardbase,
+        board_indices=[starts.index(j.position_start()) for j in board_joints],
+        quat_reference=quat_reference_W))
+    builder.Connect(measurements.get_output_port(), truth.GetInputPort("tcp_measured"))
+    builder.Connect(plant.get_state_output_port(board), truth.GetInputPort("board_state"))
+    # the TCP's pose for the contact wrench (both are ground truth for the log)
+    truth_parts = builder.AddNamedSystem("ground_truth_parts",
+                                         Demultiplexer(list(truth.SIZES)))
+    builder.Connect(truth.GetOutputPort("ground_truth"), truth_parts.get_input_port())
+    builder.Connect(truth_parts.get_output_port(4),
+                    contact.GetInputPort("tcp_transform_world"))
+
+    if meshcat is not None:
+        from pydrake.visualization import AddDefaultVisualization
+
+        AddDefaultVisualization(builder, meshcat=meshcat)
+
+    inputs = {
+        "joint_position_command": command_input,
+        "operator_wrench": operator.get_input_port(),
+        "board_displacement": board_reference.get_input_port(),
+    }
+    outputs = {
+        "joint_position_measured": joints.get_output_port(0),
+        "joint_velocity_measured": joints.get_output_port(1),
+        "pose_measured": tcp_parts.get_output_port(0),
+        "twist_measured": tcp_parts.get_output_port(1),
+        "wrench_measured": ft.get_output_port(),
+        "contact_wrench": contact.get_output_port(),
+        "handle_pose": truth_parts.get_output_port(0),
+        "handle_twist": truth_parts.get_output_port(1),
+        "tcp_pose_world": truth_parts.get_output_port(2),
+        "board_pose": truth_parts.get_output_port(3),
+        "query_object": scene_graph.get_query_output_port(),
+        "plant_state": plant.get_state_output_port(),
+    }
+    handles = WipingStationHandles(
+        plant=plant, scene_graph=scene_graph, arm=arm, tool=tool, table=table, board=board,
+        tslot=tslot, base_frame=base_frame, tool0_frame=tool0, tcp_frame=tcp_frame,
+        handle_frame=handle_frame, ft_sensor_weld=weld, tool_body=tool_body, inputs=inputs,
+        outputs=outputs,
+        systems={"interpolator": interpolator, "gravity": gravity, "measurements": measurements,
+                     "ft_sensor": ft, "contact_wrench": contact, "operator": operator,
+                     "board_reference": board_reference, "ground_truth": truth},
+        config=config,
+    )
+    plant.SetDefaultPositions(arm, np.asarray(config.initial_joint_positions, dtype=float))
+    return handles
+
+
+def MakeWipingStation(config: StationConfig | None = None, *, meshcat=None):
+    """The cell as a Diagram named ``"wiping_station"`` with the contract's exported ports.
+
+    .. pydrake_system::
+
+        name: wiping_station
+        input_ports:
+        - joint_position_command
+        - operator_wrench
+        - board_displacement
+        output_ports:
+        - joint_position_measured
+        - joint_velocity_measured
+        - pose_measured
+        - twist_measured
+        - wrench_measured
+        - contact_wrench
+        - handle_pose
+        - handle_twist
+        - tcp_pose_world
+        - board_pose
+        - query_object
+        - plant_state
+
+    Inputs: ``joint_position_command`` [6] rad (required); ``operator_wrench`` [6]
+    (f [N], tau [N m]) in world, applied on the tool at the handle origin;
+    ``board_displacement`` [3] m in world, offset of the board from its configured pose
+    (both zero when unconnected).
+    Outputs: joints [6] (rad, rad/s); ``pose_measured`` [7] (p [m], q_wxyz) and
+    ``twist_measured`` [6] (v [m/s], w [rad/s]) of the TCP in base_link by FK of the
+    measured joints; ``wrench_measured`` [6] (f [N], tau [N m]) F/T at the TCP in the TCP
+    frame, what environment and operator apply to the tool, gravity-compensated, noise and
+    bias added, sampled every time_step (one-step lag); ``contact_wrench`` [6] ground-truth
+    sponge-surface wrench at the TCP in the TCP frame; ``handle_pose`` [7], ``handle_twist``
+    [6], ``tcp_pose_world`` [7], ``board_pose`` [7] (top-face centre) ground truth in
+    world; ``query_object`` (SceneGraph) and ``plant_state`` (full plant state).
+    Quaternion signs are continuous around the initial orientation (see ArmMeasurements).
+    """
+    from pydrake.systems.framework import DiagramBuilder
+
+    builder = DiagramBuilder()
+    handles = AddWipingStation(builder, config, meshcat=meshcat)
+    for name, port in handles.inputs.items():
+        builder.ExportInput(port, name)
+    for name, port in handles.outputs.items():
+        builder.ExportOutput(port, name)
+    diagram = builder.Build()
+    diagram.set_name("wiping_station")
+    return diagram
+
+
+# --------------------------------------------------------------------------------------
+# Inverse kinematics helper and demo
+# --------------------------------------------------------------------------------------
+
+
+def solve_tcp_ik(p_B_target: np.ndarray, R_B_target: np.ndarray, q_guess: np.ndarray, *,
+                 tol: float = 1e-10, max_iterations: int = 100) -> np.ndarray:
+    """Joint positions putting the TCP at ``(R_B_target, p_B_target)`` in base_link.
+
+    Damped Newton on the DH chain (position error and ``R_err = R_target R^T`` rotation
+    vector, both in base_link) from ``q_guess``; raises RuntimeError if it does not
+    converge.
+    """
+    q = np.array(q_guess, dtype=float)
+    p_B_target = np.asarray(p_B_target, dtype=float)
+    R_B_target = np.asarray(R_B_target, dtype=float)
+    for _ in range(max_iterations):
+        R, p = ur5e_fk(q)
+        p_T = p + R[:, 2] * TCP_OFFSET_Z
+        e = np.empty(6)
+        e[:3] = p_B_target - p_T
+        Re = R_B_target @ R.T
+        angle = math.acos(max(-1.0, min(1.0, 0.5 * (np.trace(Re) - 1.0))))
+        axis = np.array([Re[2, 1] - Re[1, 2], Re[0, 2] - Re[2, 0], Re[1, 0] - Re[0, 1]])
+        s = math.sin(angle)
+        e[3:] = axis * (0.5 * angle / s) if s > 1e-9 else 0.5 * axis
+        if np.linalg.norm(e) < tol:
+            return q
+        J = np.empty((6, 6))
+        for i in range(6):
+            v = np.zeros(6)
+            v[i] = 1.0
+            J[:, i] = ur5e_tcp_pose_twist(q, v)[1]
+        q = q + np.linalg.solve(J.T @ J + 1e-12 * np.eye(6), J.T @ e)
+    raise RuntimeError(f"solve_tcp_ik: no convergence (error {np.linalg.norm(e):.3g})")
+
+
+def demo(duration: float = 3.0, depth: float = 0.01, config: StationConfig | None = None,
+         *, print_every: float = 0.5) -> np.ndarray:
+    """Presses the sponge ``depth`` m into the board and prints the contact force.
+
+    From the initial joints (TCP 5 cm above the board centre, pointing down) the joint
+    command ramps in 1 s to a TCP ``depth`` below the board's top face and is then held;
+    prints the ground-truth contact force and the F/T reading (TCP frame: z points into
+    the board, so the pushing force is negative) and returns the last ``contact_wrench``.
+    """
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    config = config or StationConfig()
+    builder = DiagramBuilder()
+    handles = AddWipingStation(builder, config)
+    q0 = np.asarray(config.initial_joint_positions, dtype=float)
+    q_press = press_configuration(config, depth)
+    ramp = PiecewisePolynomial.FirstOrderHold(
+        [0.0, 0.2, 1.2, 1.2 + max(duration, 1.0)], np.array([q0, q0, q_press, q_press]).T)
+    source = builder.AddSystem(TrajectorySource(ramp))
+    builder.Connect(source.get_output_port(), handles.inputs["joint_position_command"])
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    simulator.Initialize()
+    contact = handles.outputs["contact_wrench"]
+    sensor = handles.outputs["wrench_measured"]
+    print(f"ramping the sponge down to {1000 * depth:.1f} mm into the board in 1 s, then "
+          "holding (TCP frame, z into the board)")
+    t = 0.0
+    c = np.zeros(6)
+    while t < duration - 1e-9:
+        t = min(duration, t + print_every)
+        simulator.AdvanceTo(t)
+        c = contact.Eval(contact.get_system().GetMyContextFromRoot(context))
+        s = sensor.Eval(sensor.get_system().GetMyContextFromRoot(context))
+        print(f"t = {t:4.2f} s  contact force f_z = {c[2]:7.3f} N   F/T f_z = {s[2]:7.3f} N")
+    return c
+
+
+def press_configuration(config: StationConfig | None = None, depth: float = 0.01,
+                        surface: str = "board") -> np.ndarray:
+    """Joints of the TCP pointing down at the centre of ``surface``'s top face, ``depth``
+    m below it (into it), tcp x along world x; solved from the initial joints."""
+    config = config or StationConfig()
+    X_B_W = X_WB(config).inverse()
+    X_W_top = surface_top_frame(config, surface)
+    p_W = X_W_top.translation() + X_W_top.rotation().matrix()[:, 2] * (-depth)
+    R_W_T = X_W_top.rotation().matrix() @ np.diag([1.0, -1.0, -1.0])  # z into the face
+    p_B = X_B_W.rotation().matrix() @ p_W + X_B_W.translation()
+    R_B = X_B_W.rotation().matrix() @ R_W_T
+    return solve_tcp_ik(p_B, R_B, np.asarray(config.initial_joint_positions, dtype=float))
+
+
+if __name__ == "__main__":
+    demo()

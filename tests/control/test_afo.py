@@ -1,0 +1,776 @@
+"""Properties of the AFO bank and period selector (paper eq:oscillator, eq:period,
+eq:periodselector, eq:sigmoid), each checked against a value worked out by hand."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from drake_vic.config_util import ConfigError, load_config
+from drake_vic.control.afo import (
+    AFO,
+    N_CHANNELS,
+    TWO_PI,
+    AFOConfig,
+    AFOCore,
+    select_period,
+    variance_sigmoid,
+)
+
+DT = 0.002
+
+
+def _demonstration(duration, period, amplitude, offset=0.4, noise=5e-4, seed=0,
+                   moving_channel=0):
+    """Poses, shape (n, 7): one position channel ``offset + A sin(2 pi t / T)``, the other
+    two constant, all three with white noise of std ``noise`` [m]; a constant orientation
+    (tool pointing down, q_w ~ 0) with a little noise, renormalised."""
+    rng = np.random.default_rng(seed)
+    n = round(duration / DT)
+    t = np.arange(n) * DT
+    poses = np.empty((n, 7))
+    poses[:, :3] = (0.5, 0.1, 0.3)
+    poses[:, moving_channel] = offset + amplitude * np.sin(2 * math.pi * t / period)
+    poses[:, :3] += noise * rng.normal(size=(n, 3))
+    q = np.array([0.0, 1.0, 0.0, 0.0]) + 1e-4 * rng.normal(size=(n, 4))
+    poses[:, 3:] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return t, poses
+
+
+def _run(core, poses, zeta=1.0, every=50):
+    """Step the core over ``poses``; return T_d and the winning channel every ``every``."""
+    x = core.initial_state()
+    t_d, winner = [], []
+    for k in range(len(poses)):
+        core.update(x, poses[k], zeta)
+        if k % every == every - 1:
+            td, i, _ = core.select(x)
+            t_d.append(td)
+            winner.append(i)
+    return x, np.array(t_d), np.array(winner)
+
+
+def _settling_time(t_d, true_period, every, tol=0.02):
+    """First sample time after which T_d stays within ``tol`` of the true period."""
+    ok = np.abs(t_d - true_period) <= tol * true_period
+    bad = np.flatnonzero(~ok)
+    first = 0 if bad.size == 0 else bad[-1] + 1
+    return None if first >= len(t_d) else (first + 1) * every * DT
+
+
+@pytest.mark.parametrize(
+    "normalize, period, amplitude, settle_by",
+    [
+        # the paper's law: 5 cm, T = 4 s settles within 2 % in about 9 s (measured)
+        (False, 4.0, 0.05, 15.0),
+        # amplitude-normalised coupling: 1 cm at T = 2.5 s (the paper's law does not
+        # settle in 60 s there) settles in about 6 s (measured)
+        (True, 2.5, 0.01, 15.0),
+    ],
+)
+def test_period_converges_on_offset_noisy_sinusoid(normalize, period, amplitude, settle_by):
+    core = AFOCore(AFOConfig(normalize_coupling=normalize), DT)
+    _, poses = _demonstration(30.0, period, amplitude)
+    every = 50
+    _, t_d, winner = _run(core, poses, every=every)
+    settle = _settling_time(t_d, period, every)
+    assert settle is not None and settle <= settle_by, settle
+    # from then on T_d is within 2 % and comes from the moving channel p_x
+    tail = t_d[int(settle_by / (every * DT)) :]
+    assert np.max(np.abs(tail - period)) <= 0.02 * period
+    assert np.all(winner[int(settle_by / (every * DT)) :] == 0)
+
+
+def test_zeta_zero_freezes_everything_but_the_phase():
+    core = AFOCore(AFOConfig(), DT)
+    _, poses = _demonstration(8.0, 4.0, 0.05)
+    x = core.initial_state()
+    for k in range(1000):  # 2 s of learning first, so the state is not trivial
+        core.update(x, poses[k], 1.0)
+    before = x.copy()
+    steps = len(poses) - 1000
+    for k in range(1000, len(poses)):
+        core.update(x, poses[k], 0.0)
+    frozen = np.ones(core.state_size, dtype=bool)
+    frozen[core.phi] = False
+    frozen[core.q_ref] = False
+    np.testing.assert_array_equal(x[frozen], before[frozen])
+    assert not np.array_equal(x[core.q_ref], before[core.q_ref])  # the input did change
+    # the phase runs free at the frozen omega: phi = phi0 + n omega dt (mod 2 pi)
+    expected_phi = np.mod(before[core.phi] + steps * DT * before[core.omega], 2 * math.pi)
+    np.testing.assert_allclose(x[core.phi], expected_phi, atol=1e-9)
+    assert core.select(x)[0] == core.select(before)[0]
+
+
+def test_noise_only_channel_does_not_win():
+    # p_x moves (T = 2.5 s, 5 cm); p_z carries only 0.5 mm noise, p_y is still (noise too).
+    period, noise = 2.5, 5e-4
+    core = AFOCore(AFOConfig(), DT)
+    _, poses = _demonstration(20.0, period, 0.05, noise=noise)
+    x, t_d, winner = _run(core, poses)
+    periods = core.periods(x)
+    # the noise channels' oscillators sit at longer periods than the motion's, so the raw
+    # argmax of T_i would pick one of them: the weighting is what must reject it
+    assert max(periods[1], periods[2]) > 1.2 * period
+    assert winner[-1] == 0
+    assert abs(t_d[-1] - period) <= 0.02 * period
+    # weight by hand: lbar_z = S(noise^2) with S of eq:sigmoid, lbar_x = S(A^2/2) = 1
+    cfg = AFOConfig()
+    expected = 1.0 / (1.0 + math.exp(-cfg.sigmoid_steepness * (noise**2 - cfg.sigmoid_threshold)))
+    weights = core.select(x)[2]
+    assert weights[0] == 1.0
+    np.testing.assert_allclose(weights[2], expected, rtol=0.15)
+    assert weights[2] < 0.02
+
+
+def test_bounds_hold_and_are_reached():
+    # x: 0.5 m amplitude at T = 1 s (omega 6.3 > pi) around 0.8 m; y: fast small motion.
+    cfg = AFOConfig()
+    core = AFOCore(cfg, DT)
+    n = 5000
+    t = np.arange(n) * DT
+    poses = np.zeros((n, 7))
+    poses[:, 0] = 0.8 + 0.5 * np.sin(2 * math.pi * t / 1.0)
+    poses[:, 1] = 0.1 * np.sin(2 * math.pi * t / 0.5)
+    poses[:, 3] = 1.0
+    x = core.initial_state()
+    omega_max_seen, amp_seen = 0.0, 0.0
+    for k in range(n):
+        core.update(x, poses[k], 1.0)
+        omega = x[core.omega]
+        assert np.all(omega >= cfg.omega_min) and np.all(omega <= cfg.omega_max)
+        assert np.all(np.abs(x[core.alpha]) <= cfg.amplitude_bound)
+        assert np.all(np.abs(x[core.beta]) <= cfg.amplitude_bound)
+        omega_max_seen = max(omega_max_seen, omega.max())
+        amp_seen = max(amp_seen, np.abs(x[core.alpha]).max(), np.abs(x[core.beta]).max())
+    assert omega_max_seen == cfg.omega_max  # the clip was active
+    assert amp_seen == cfg.amplitude_bound
+    assert x[core.alpha0][0] > 0.6  # the DC term is not clipped to 0.3
+
+
+def test_quaternion_sign_flips_are_invisible():
+    core = AFOCore(AFOConfig(), DT)
+    _, poses = _demonstration(2.0, 4.0, 0.05)
+    flipped = poses.copy()
+    flipped[1::2, 3:] *= -1.0  # the same rotations, every other sample with the other sign
+    x_a, x_b = core.initial_state(), core.initial_state()
+    for k in range(len(poses)):
+        core.update(x_a, poses[k], 1.0)
+        core.update(x_b, flipped[k], 1.0)
+    np.testing.assert_array_equal(x_a, x_b)
+
+
+def test_nan_input_holds_state():
+    core = AFOCore(AFOConfig(), DT)
+    _, poses = _demonstration(1.0, 4.0, 0.05)
+    x = core.initial_state()
+    for k in range(len(poses)):
+        core.update(x, poses[k], 1.0)
+    before = x.copy()
+    bad = poses[-1].copy()
+    bad[4] = math.nan
+    core.update(x, bad, 1.0)
+    core.update(x, poses[-1], math.nan)
+    np.testing.assert_array_equal(x, before)
+
+
+def test_selector_guard_skips_unfitted_channel():
+    cfg = AFOConfig()
+    periods = np.array([4.0, 8.0, 3.0, 2.0, 2.0, 2.0, 2.0])
+    variances = np.array([1e-3, 1e-3, 1e-3, 0.0, 0.0, 0.0, 0.0])
+    # channel 1 still has a mean squared AFO error of half its variance: not fitted
+    residuals = np.array([1e-5, 5e-4, 1e-5, 0.0, 0.0, 0.0, 0.0])
+    # paper rule: weights are S(1e-3) = 1 for 0..2, S(0) / S(1e-3) = 1/(1 + e^5) for 3..6
+    t_d, k, w = select_period(periods, variances, residuals, cfg)
+    assert (t_d, k) == (8.0, 1)
+    np.testing.assert_allclose(w[3:], 1.0 / (1.0 + math.exp(5.0)), rtol=1e-12)
+    cfg.selector_guard = True
+    t_d, k, _ = select_period(periods, variances, residuals, cfg)
+    assert (t_d, k) == (4.0, 0)
+    # if no channel fits, the guard falls back to the paper's rule
+    t_d, k, _ = select_period(periods, variances, np.ones(7), cfg)
+    assert (t_d, k) == (8.0, 1)
+    # a still channel (weight 1/(1 + e^5) < 0.5) that "fits" its noise does not count as
+    # a fit: channels 0..2 unfitted, 3 fitted but still -> the paper's rule again
+    residuals = np.array([1.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0])
+    t_d, k, _ = select_period(periods, variances, residuals, cfg)
+    assert (t_d, k) == (8.0, 1)
+
+
+def test_coupling_limit_bounds_the_phase_and_frequency_step():
+    # one step from phi = pi/2 (sin = 1, cos = 0), alpha = beta = alpha0 = 0, omega = 1.5,
+    # with the sample l = 1 on every channel: e = 1, a e = 50 >> omega, so the coupling
+    # rate is the bound 0.05 * 1.5 = 0.075 rad/s^2 (the paper's law would use 50)
+    cfg = AFOConfig(coupling_limit=0.05)
+    core = AFOCore(cfg, DT)
+    x = core.initial_state()
+    x[core.i_started] = 1.0
+    x[core.phi] = math.pi / 2
+    x[core.omega] = 1.5
+    pose = np.array([1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
+    core.update(x, pose, 0.5)
+    rate = 0.5 * 0.05 * 1.5  # zeta x bound
+    np.testing.assert_allclose(x[core.phi][:3], math.pi / 2 + 1.5 * DT - rate * DT, rtol=1e-12)
+    np.testing.assert_allclose(x[core.omega][:3], 1.5 - rate * DT, rtol=1e-12)
+    # the same step without the option: rate zeta a e = 25
+    core = AFOCore(AFOConfig(), DT)
+    y = core.initial_state()
+    y[core.i_started] = 1.0
+    y[core.phi] = math.pi / 2
+    y[core.omega] = 1.5
+    core.update(y, pose, 0.5)
+    np.testing.assert_allclose(y[core.omega][:3], 1.5 - 25.0 * DT, rtol=1e-12)
+
+
+def _teaching(duration=22.0, period=4.0, seed=0):
+    """A teaching session like the edge scenario's, built by hand: 0-2 s standstill; 2-5 s
+    a smooth (half-cosine) approach step of (0.2, 0.2, 0.07) m; from 5 s a +-6 cm motion
+    along y of period ``period`` distorted like stick-slip at the turnarounds (a clipped
+    sinusoid, flat for ~1/5 of each half period, plus a 2nd harmonic); 0.1 mm position
+    noise and a still, slightly noisy orientation; zeta = 1 until 15 s, then a linear
+    ramp to 0 at 20 s."""
+    rng = np.random.default_rng(seed)
+    n = round(duration / DT)
+    t = np.arange(n) * DT
+    s = np.clip((t - 2.0) / 3.0, 0.0, 1.0)
+    blend = 0.5 - 0.5 * np.cos(math.pi * s)
+    poses = np.empty((n, 7))
+    poses[:, :3] = np.array([0.38, -0.18, 0.88]) + blend[:, None] * np.array([0.2, 0.2, 0.07])
+    ph = 2 * math.pi * np.clip(t - 5.0, 0.0, None) / period
+    poses[:, 1] += 0.06 * (np.clip(1.3 * np.sin(ph), -1.0, 1.0) + 0.1 * np.sin(2 * ph))
+    poses[:, :3] += 1e-4 * rng.normal(size=(n, 3))
+    q = np.array([0.0, 1.0, 0.0, 0.0]) + 1e-4 * rng.normal(size=(n, 4))
+    poses[:, 3:] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    zeta = np.clip((20.0 - t) / 5.0, 0.0, 1.0)
+    return t, poses, zeta
+
+
+def _run_teaching(cfg, every=250, period=4.0, seed=0):
+    t, poses, zeta = _teaching(period=period, seed=seed)
+    core = AFOCore(cfg, DT)
+    x = core.initial_state()
+    times, t_d, winner, omega_y = [], [], [], []
+    for k in range(len(t)):
+        core.update(x, poses[k], zeta[k])
+        if k % every == every - 1:
+            td, i, _ = core.select(x)
+            times.append(t[k])
+            t_d.append(td)
+            winner.append(i)
+            omega_y.append(x[core.omega][1])
+    return np.array(times), np.array(t_d), np.array(winner), np.array(omega_y)
+
+
+def test_approach_step_stalls_the_paper_oscillator():
+    # The approach step leaves alpha0 (eta = 1/s) several cm behind: a lasting error
+    # with a |e| > omega stalls the phase (dphi/dt = omega - a e sin(phi) = 0) and omega
+    # then decays onto omega_min. Seen in the closed loop (edge scenario), where p_y
+    # then ended at ~T/2; this is what the options below are for.
+    tuned = dict(selector_guard=True, normalize_coupling=True)
+    for cfg in (AFOConfig(), AFOConfig(**tuned)):
+        times, _, _, omega_y = _run_teaching(cfg)
+        approach = (times > 4.0) & (times < 8.0)
+        assert omega_y[approach].min() == cfg.omega_min
+
+
+ROBUST = dict(coupling_limit=0.3, alpha0_period_mean=True)
+
+
+@pytest.mark.parametrize(
+    "options, period, seed",
+    [
+        # the tuned profile with the two options, at the edge scenario's period
+        (dict(selector_guard=True, normalize_coupling=True, **ROBUST), 4.0, 0),
+        (dict(selector_guard=True, normalize_coupling=True, **ROBUST), 3.0, 1),
+        # the paper's law with only the two options
+        (ROBUST, 5.5, 2),
+    ],
+)
+def test_teaching_after_approach_step_is_estimated_before_zeta_freezes(options, period, seed):
+    # zeta < 0.1 from 19.5 s: from then on T_d must be within 3 % and come from p_y
+    times, t_d, winner, _ = _run_teaching(AFOConfig(**options), period=period, seed=seed)
+    frozen = times >= 19.5
+    assert np.max(np.abs(t_d[frozen] - period)) <= 0.03 * period, t_d[frozen]
+    assert np.all(winner[frozen] == 1)
+
+
+def test_alpha0_period_mean_is_the_mean_over_one_period():
+    # omega held at 2 pi / 4 (a tiny coupling), 25 Hz window samples: alpha0 is the mean
+    # of the last round(4 s x 25 Hz) = 100 window samples, i.e. exactly the offset for a
+    # sinusoid of period 4 s, and the plain mean of those samples after a step
+    cfg = AFOConfig(alpha0_period_mean=True, a=1e-9)
+    core = AFOCore(cfg, DT)
+    assert core.decimation == 20
+    x = core.initial_state()
+    x[core.omega] = 2 * math.pi / 4.0
+    n = 3000  # 6 s: 150 window samples
+    t = np.arange(n) * DT
+    poses = np.tile([0.5, 0.1, 0.3, 1.0, 0.0, 0.0, 0.0], (n, 1))
+    poses[:, 0] = 0.4 + 0.05 * np.sin(2 * math.pi * t / 4.0)
+    poses[:, 1] = np.where(t < 4.5, 0.1, 0.3)  # a step at 4.5 s
+    for k in range(n):
+        core.update(x, poses[k], 1.0)
+    np.testing.assert_allclose(x[core.alpha0][0], 0.4, atol=1e-12)
+    # the window samples are the poses at k = 0, 20, 40, ...; the last 100 of them
+    samples = poses[::20][-100:, 1]
+    np.testing.assert_allclose(x[core.alpha0][1], samples.mean(), rtol=1e-12)
+    assert 0.1 < x[core.alpha0][1] < 0.3
+    np.testing.assert_allclose(x[core.alpha0][2], 0.3, rtol=1e-12)  # constant channel
+
+
+def test_sigmoid_defaults_separate_motion_from_noise():
+    cfg = AFOConfig()
+    s = variance_sigmoid(np.array([0.01**2 / 2, 5e-4**2]), cfg.sigmoid_steepness,
+                         cfg.sigmoid_threshold)
+    assert s[0] > 0.999  # 1 cm amplitude: variance A^2 / 2
+    assert s[1] < 0.01  # 0.5 mm noise std
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("a", -1.0),
+        ("eta", 0.0),
+        ("omega_min", 0.0),
+        ("omega_max", 0.5),
+        ("amplitude_bound", -0.3),
+        ("initial_omega", 5.0),
+        ("sigmoid_steepness", 0.0),
+        ("sigmoid_threshold", -1.0),
+        ("variance_window", 0.0),
+        ("variance_sample_rate", math.inf),
+        ("normalize_min_amplitude", 0.0),
+        ("guard_max_residual_ratio", -1.0),
+        ("coupling_limit", -0.1),
+        ("period_readout", "fast"),
+        ("window_period_threshold", 1.5),
+        ("window_min_overlap", 0.0),
+        ("window_period_tolerance", 0.0),
+        ("window_period_time_constant", -0.3),
+    ],
+)
+def test_config_errors_name_the_field(field, value):
+    cfg = AFOConfig()
+    setattr(cfg, field, value)
+    with pytest.raises(ConfigError, match=rf"\b{field}\b"):
+        cfg.validate()
+    with pytest.raises(ValueError, match=rf"\b{field}\b"):
+        AFO(config=cfg)
+
+
+def test_config_loads_from_yaml():
+    cfg = load_config(AFOConfig, data="a: 20.0\nnormalize_coupling: true\n"
+                      "period_readout: phase\n"
+                      "coupling_limit: 0.3\nalpha0_period_mean: true\n")
+    assert cfg.a == 20.0 and cfg.normalize_coupling and cfg.eta == 1.0
+    assert cfg.coupling_limit == 0.3 and cfg.alpha0_period_mean and cfg.period_readout == "phase"
+    with pytest.raises(ConfigError, match=r"\beta\b"):
+        load_config(AFOConfig, data="eta: -2.0\n")
+
+
+def test_leaf_system_matches_core_stepped_by_hand():
+    from pydrake.systems.analysis import Simulator
+
+    dut = AFO(time_step=DT)
+    assert dut.get_input_port(0).get_name() == "pose_measured"
+    sizes = {"pose_measured": 7, "learning_factor": 1}
+    for name, size in sizes.items():
+        assert dut.GetInputPort(name).size() == size
+    outputs = {"period": 1, "periods": 7, "omegas": 7, "channel_weights": 7,
+               "selected_channel": 1}
+    for name, size in outputs.items():
+        assert dut.GetOutputPort(name).size() == size
+    context = dut.CreateDefaultContext()
+    simulator = Simulator(dut, context)
+    core = AFOCore(AFOConfig(), DT)
+    x = core.initial_state()
+    # before the first step the outputs already hold the selection of the initial state
+    t_d, k, w = core.select(x)
+    assert dut.GetOutputPort("period").Eval(context)[0] == t_d
+    assert dut.GetOutputPort("selected_channel").Eval(context)[0] == k
+    np.testing.assert_array_equal(dut.GetOutputPort("channel_weights").Eval(context), w)
+    _, poses = _demonstration(1.2, 1.0, 0.05)
+    poses[100, 2] = math.nan  # a dropped sample: held
+    poses[200:, 3:] *= -1.0  # a sign flip of the measured quaternion
+    zetas = np.clip(1.0 - np.arange(len(poses)) / 400.0, 0.0, 1.0)  # reaches 0 at 0.8 s
+    pose_port = dut.GetInputPort("pose_measured")
+    zeta_port = dut.GetInputPort("learning_factor")
+    for k in range(len(poses)):
+        pose_port.FixValue(context, poses[k])
+        zeta_port.FixValue(context, [zetas[k]])
+        simulator.AdvanceTo((k + 1) * DT)
+        core.update(x, poses[k], zetas[k])
+        # the selection stored by every update is the one of the new state, exactly
+        t_d, k_sel, w = core.select(x)
+        stored = core.selected(x)
+        assert stored[0] == t_d and stored[1] == k_sel, k
+        np.testing.assert_array_equal(stored[2], w)
+    np.testing.assert_array_equal(context.get_discrete_state_vector().value(), x)
+    t_d, k, w = core.select(x)
+    assert dut.GetOutputPort("period").Eval(context)[0] == t_d
+    assert dut.GetOutputPort("selected_channel").Eval(context)[0] == k
+    np.testing.assert_array_equal(dut.GetOutputPort("channel_weights").Eval(context), w)
+    np.testing.assert_array_equal(dut.GetOutputPort("periods").Eval(context),
+                                  2 * math.pi / x[core.omega])
+    np.testing.assert_array_equal(dut.GetOutputPort("omegas").Eval(context), x[core.omega])
+
+
+def test_phase_readout_removes_the_omega_ripple_of_a_locked_oscillator():
+    # The teaching signal (stick-slip turnarounds, 2nd harmonic) learnt with zeta = 1 for
+    # 32 s, long after the lock: a locked phase advances exactly 2 pi per period, so the
+    # phase readout gives T within 1.5 %, while omega itself ripples with the unfitted
+    # harmonics (the tuned profile's 2 pi / omega swings by more than 3 %, measured
+    # 3.81-4.21 s at T = 4 s): that swing is what zeta freezes at a random point.
+    period = 4.0
+    t, poses, _ = _teaching(duration=32.0, period=period)
+    tuned = dict(selector_guard=True, normalize_coupling=True, **ROBUST)
+    errors = {}
+    for readout in ("omega", "phase"):
+        core = AFOCore(AFOConfig(period_readout=readout, **tuned), DT)
+        x = core.initial_state()
+        t_d = []
+        for k in range(len(t)):
+            core.update(x, poses[k], 1.0)
+            if k % 50 == 49 and t[k] >= 22.0:
+                t_d.append(core.select(x)[0])
+        errors[readout] = np.max(np.abs(np.array(t_d) - period)) / period
+    assert errors["phase"] <= 0.015, errors
+    assert errors["omega"] > 0.03, errors
+
+
+@pytest.mark.parametrize("readout", ["phase", "window"])
+def test_period_readout_is_held_by_zeta_zero(readout):
+    # with zeta = 0 the phase keeps turning but does not count and the window is frozen:
+    # T_i stays constant
+    cfg = AFOConfig(period_readout=readout)
+    core = AFOCore(cfg, DT)
+    _, poses = _demonstration(12.0, 4.0, 0.05)
+    x = core.initial_state()
+    for k in range(4000):
+        core.update(x, poses[k], 1.0)
+    before = core.periods(x)
+    assert np.all(np.isfinite(before))
+    # it is the phase readout, not 2 pi / omega (the transient makes them differ)
+    assert abs(before[0] - 2 * math.pi / x[core.omega][0]) > 0.01
+    for k in range(4000, len(poses)):
+        core.update(x, poses[k], 0.0)
+    np.testing.assert_array_equal(core.periods(x), before)
+
+
+@pytest.mark.parametrize("period, seed", [(5.0, 5), (6.5, 4), (3.0, 1)])
+def test_window_readout_measures_the_teaching_period(period, seed):
+    # The teaching session (approach step, stick-slip turnarounds with a 2nd harmonic,
+    # zeta falling to 0 at 20 s) is exactly periodic from 5 s on, so the difference
+    # function of the window has its dip at the true period: T_d within 0.5 % once zeta
+    # freezes it (measured: within 0.02 %), whatever the oscillator's transient. The
+    # tuned profile's 2 pi / omega ends 2.95 % off at T = 5 s (seed 5, measured).
+    tuned = dict(selector_guard=True, normalize_coupling=True, **ROBUST)
+    for readout in ("omega", "window"):
+        times, t_d, winner, _ = _run_teaching(
+            AFOConfig(period_readout=readout, **tuned), period=period, seed=seed
+        )
+        frozen = times >= 19.5
+        error = np.max(np.abs(t_d[frozen] - period)) / period
+        if readout == "window":
+            assert error <= 0.005, t_d[frozen]
+            assert np.all(winner[frozen] == 1)
+        elif period == 5.0:
+            assert error > 0.015, t_d[frozen]
+
+
+def test_window_readout_of_a_clean_periodic_signal():
+    # a sawtooth-like periodic signal of period 3.3 s (fundamental + 2nd + 3rd harmonic,
+    # so 2 pi / omega ripples), 0.1 mm noise: from 1.5 periods of motion in the window on
+    # the window readout of p_x is 3.3 s within 0.3 %; p_y, p_z and the orientation do
+    # not move (no dip in their difference functions): they keep 2 pi / omega
+    period = 3.3
+    n = round(14.0 / DT)
+    t = np.arange(n) * DT
+    rng = np.random.default_rng(7)
+    ph = 2 * math.pi * t / period
+    poses = np.tile([0.5, 0.1, 0.3, 1.0, 0.0, 0.0, 0.0], (n, 1))
+    poses[:, 0] += 0.04 * (np.sin(ph) - 0.5 * np.sin(2 * ph) + 0.33 * np.sin(3 * ph))
+    poses[:, :3] += 1e-4 * rng.normal(size=(n, 3))
+    core = AFOCore(AFOConfig(period_readout="window"), DT)
+    x = core.initial_state()
+    for k in range(n):
+        core.update(x, poses[k], 1.0)
+        if t[k] >= 1.5 * period + 1.0 + 0.5 and k % 100 == 0:
+            assert abs(core.periods(x)[0] - period) <= 0.003 * period, (t[k], core.periods(x))
+    # (2 pi / omega at the last window sample, up to 19 steps ago: omega moved a little)
+    np.testing.assert_allclose(core.periods(x)[1:], 2 * math.pi / x[core.omega][1:], rtol=1e-3)
+
+
+def test_window_readout_follows_the_window_at_the_rate_zeta_over_tau():
+    # The readout does not act on the oscillators, so a core with tau = 0 (readout = the
+    # window's value) run alongside gives the target of each window sample: with tau the
+    # readout must be the first-order recursion T += (zeta dt_w / tau) (target - T).
+    zeta, tau = 0.5, 0.3
+    cores = [AFOCore(AFOConfig(period_readout="window", window_period_time_constant=c), DT)
+             for c in (0.0, tau)]
+    states = [c.initial_state() for c in cores]
+    _, poses = _demonstration(12.0, 3.0, 0.05)
+    gain = zeta * 20 * DT / tau  # 20 cycles per window sample
+    expected = None
+    moved = 0.0
+    for k in range(len(poses)):
+        for core, x in zip(cores, states):
+            core.update(x, poses[k], zeta)
+        if k % 20 == 0:  # a window sample was pushed
+            target = states[0][cores[0].readout]
+            expected = target.copy() if expected is None else expected + gain * (
+                target - expected)
+            np.testing.assert_allclose(states[1][cores[1].readout], expected, rtol=1e-12)
+            moved = max(moved, np.abs(target - expected).max())
+    assert moved > 0.01  # the two readouts did differ: the recursion was exercised
+
+
+def test_stored_selection_is_the_fresh_one_with_every_option():
+    # the tuned profile's options (guard, window readout, period-mean DC, normalised and
+    # limited coupling): the selection stored by each update equals select() of the new
+    # state, bit for bit, while learning, on a held sample and once zeta is 0
+    cfg = AFOConfig(selector_guard=True, normalize_coupling=True, coupling_limit=0.3,
+                    alpha0_period_mean=True, period_readout="window")
+    core = AFOCore(cfg, DT)
+    x = core.initial_state()
+    _, poses = _demonstration(6.0, 2.0, 0.05)
+    poses[700, 1] = math.nan
+    zetas = np.clip(2.0 - np.arange(len(poses)) / 1250.0, 0.0, 1.0)  # 0 after 5 s
+    seen_t_d, seen_w = set(), set()
+    for k in range(len(poses)):
+        core.update(x, poses[k], zetas[k])
+        t_d, k_sel, w = core.select(x)
+        stored = core.selected(x)
+        assert stored[0] == t_d and stored[1] == k_sel, k
+        np.testing.assert_array_equal(stored[2], w)
+        seen_t_d.add(t_d)
+        seen_w.add(tuple(w))
+    # not a still selection: T_d (window readout) and the weights moved with the window
+    # samples (one in 20 steps, 250 while zeta > 0), the residuals of the guard every step
+    assert len(seen_t_d) > 50 and len(seen_w) > 50
+
+
+class _ReferenceCore(AFOCore):
+    """The vectorised update of the AFO bank (numpy on the 7 channels, the full-length YIN
+    difference function), as it was before the per-cycle path was written in floats: the
+    core must give bitwise the same states."""
+
+    def __init__(self, config, time_step=DT):
+        super().__init__(config, time_step)
+        self._lags = np.arange(1, self.window_length, dtype=float)[:, None]
+
+    def update(self, x: np.ndarray, pose_measured: np.ndarray, zeta: float) -> None:
+        """Advance state ``x`` in place by one period with the sample ``pose_measured`` (7,)."""
+        zeta = float(zeta)
+        if not (math.isfinite(zeta) and np.isfinite(pose_measured).all()):
+            return  # hold
+        zeta = min(max(zeta, 0.0), 1.0)
+        cfg = self.config
+        dt = self.time_step
+        l = self._l
+        l[:] = pose_measured
+        qr = x[self.q_ref]
+        if l[3] * qr[0] + l[4] * qr[1] + l[5] * qr[2] + l[6] * qr[3] < 0.0:
+            l[3:7] *= -1.0
+        x[self.q_ref] = l[3:7]
+        if x[self.i_started] == 0.0:
+            x[self.alpha0] = l
+            x[self.i_started] = 1.0
+
+        phi = x[self.phi]
+        omega = x[self.omega]
+        alpha0 = x[self.alpha0]
+        cos_phi = np.cos(phi)
+        sin_phi = np.sin(phi)
+        e = l - alpha0 - x[self.alpha] * cos_phi - x[self.beta] * sin_phi
+        if cfg.normalize_coupling:
+            amp = np.sqrt(2.0 * x[self.variance])
+            np.maximum(amp, cfg.normalize_min_amplitude, out=amp)
+            rate = (cfg.a * cfg.normalize_reference_amplitude) * (e / amp)
+        else:
+            rate = cfg.a * e
+        if cfg.coupling_limit > 0.0:
+            bound = cfg.coupling_limit * omega
+            np.maximum(rate, -bound, out=rate)  # np.clip, cheaper on 7 values
+            np.minimum(rate, bound, out=rate)
+        coupling = (zeta * dt) * rate * sin_phi
+        learn = (zeta * cfg.eta * dt) * e
+        # eq:oscillator, explicit Euler, right-hand sides at the old state
+        advance = omega * dt - coupling
+        x[self.phi] = np.mod(phi + advance, TWO_PI)
+        if cfg.period_readout == "phase" and zeta > 0.0:
+            x[self.theta] += advance
+        # the clips as np.clip defines them (min(max(a, lo), hi)), cheaper on 7 values
+        x[self.omega] = np.minimum(np.maximum(omega - coupling, cfg.omega_min), cfg.omega_max)
+        if not cfg.alpha0_period_mean:
+            x[self.alpha0] = alpha0 + learn
+        b = cfg.amplitude_bound
+        x[self.alpha] = np.minimum(np.maximum(x[self.alpha] + learn * cos_phi, -b), b)
+        x[self.beta] = np.minimum(np.maximum(x[self.beta] + learn * sin_phi, -b), b)
+
+        if zeta > 0.0:
+            r = x[self.residual]
+            x[self.residual] = r + self.residual_gain * (e * e - r)
+            count = int(x[self.i_count])
+            pushed = count % self.decimation == 0
+            if pushed:
+                self._push_sample(x, l, zeta)
+            x[self.i_count] = (count + 1) % self.decimation
+            # with zeta = 0 the inputs of the selection (T_i, Var{l_i}, the residuals) are
+            # frozen exactly (omega - 0 = omega), so the stored selection stays current;
+            # Var{l_i}, hence the weights, changes only with a window sample
+            self._store_selection(x, variance_changed=pushed)
+
+    def _push_sample(self, x: np.ndarray, l: np.ndarray, zeta: float) -> None:
+        """Write ``l`` into the variance ring buffer and recompute ``Var{l_i}``."""
+        n = N_CHANNELS
+        w = int(x[self.i_write])
+        filled = min(int(x[self.i_filled]) + 1, self.window_length)
+        start = self.buffer.start + w * n
+        x[start : start + n] = l
+        x[self.i_write] = (w + 1) % self.window_length
+        x[self.i_filled] = filled
+        buf = x[self.buffer].reshape(self._buf_view_shape)
+        # before the first wrap-around the samples are rows 0 .. filled - 1
+        x[self.variance] = buf[:filled].var(axis=0)
+        if self.config.alpha0_period_mean:
+            # rows newest first, their running sums; m_i samples span one period T_i
+            order = (w - self._arange_window[:filled]) % self.window_length
+            csum = np.cumsum(buf[order], axis=0)
+            m = np.rint(x[self.omega] ** -1 * (TWO_PI / (self.decimation * self.time_step)))
+            m = np.clip(m, 1, filled).astype(int)
+            x[self.alpha0] = csum[m - 1, self._cols] / m
+        if self.config.period_readout == "phase":
+            self._push_phase(x, w, filled)
+        elif self.config.period_readout == "window":
+            self._window_period(x, buf, w, filled, zeta)
+
+    def _window_period(
+        self, x: np.ndarray, buf: np.ndarray, w: int, filled: int, zeta: float
+    ) -> None:
+        """Set ``T_i`` from the first dip of YIN's cumulative mean normalised difference
+        ``d'(tau) = d(tau) tau / sum_{j <= tau} d(j)`` of the window samples, with
+        ``d(tau)`` the mean of ``(l(t) - l(t - tau))^2`` over the overlap (autocorrelation
+        by FFT); ``2 pi / omega_i`` where there is no dip below the threshold. The readout
+        follows that value at the rate ``zeta / window_period_time_constant``."""
+        cfg = self.config
+        fallback = TWO_PI / x[self.omega]
+        lag_hi = min(self._lag_max, filled - self._min_overlap)
+        if lag_hi - self._lag_min < 2:
+            self._relax_readout(x, fallback, filled, zeta)
+            return
+        n = filled
+        # samples oldest first, minus their mean (q_w ~ 1: keep the precision)
+        order = (w + 1 - n + self._arange_window[:n]) % self.window_length
+        s = buf[order]
+        s = s - s.mean(axis=0)
+        spec = np.fft.rfft(s, n=self._nfft, axis=0)
+        r = np.fft.irfft(spec.real**2 + spec.imag**2, n=self._nfft, axis=0)[1:n]
+        sq = np.zeros((n + 1, N_CHANNELS))
+        np.cumsum(s * s, axis=0, out=sq[1:])
+        lags = self._lags[: n - 1]
+        k = np.arange(1, n)
+        # sum of l(t)^2 over t < n - tau plus over t >= tau, minus 2 r(tau), per overlap
+        d = (sq[n - k] + sq[n] - sq[k] - 2.0 * r) / (n - lags)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dn = d * lags / np.cumsum(d, axis=0)
+            # rows lag_min - 1 .. lag_hi + 1 of d' (lags lag_min - 1 .. lag_hi + 1)
+            seg = dn[self._lag_min - 2 : lag_hi + 1]
+            mid = seg[1:-1]
+            dip = (mid <= seg[:-2]) & (mid <= seg[2:]) & (mid < cfg.window_period_threshold)
+            found = dip.any(axis=0)
+            i = np.argmax(dip, axis=0)  # first dip
+            a, b, c = seg[i, self._cols], seg[i + 1, self._cols], seg[i + 2, self._cols]
+            curv = a - 2.0 * b + c
+            shift = np.where(curv > 0.0, 0.5 * (a - c) / curv, 0.0)
+        lag = self._lag_min + i + np.clip(shift, -0.5, 0.5)
+        periods = lag * (self.decimation * self.time_step)
+        found &= np.abs(periods - fallback) <= cfg.window_period_tolerance * fallback
+        self._relax_readout(x, np.where(found, periods, fallback), filled, zeta)
+
+    def _relax_readout(self, x: np.ndarray, target: np.ndarray, filled: int, zeta: float):
+        """Move the readout towards ``target`` by the gain ``zeta dt_w / tau`` (at most 1;
+        at once for the first window sample or ``tau = 0``)."""
+        tau = self.config.window_period_time_constant
+        if filled <= 1 or tau == 0.0:
+            x[self.readout] = target
+            return
+        gain = min(1.0, zeta * self.decimation * self.time_step / tau)
+        x[self.readout] += gain * (target - x[self.readout])
+
+
+def _reference_inputs(n, seed):
+    """Teaching-like poses (a 3.7 s motion with a 2nd harmonic on two channels, a rotation,
+    noise, random quaternion signs) and a zeta that is 1, 0, in between, or NaN."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * DT
+    poses = np.empty((n, 7))
+    w = 2 * math.pi / 3.7
+    poses[:, 0] = 0.4 + 0.05 * np.sin(w * t) + 0.01 * np.sin(2 * w * t + 0.3)
+    poses[:, 1] = 0.1 + 0.03 * np.cos(w * t)
+    poses[:, 2] = 0.3 + 2e-4 * rng.normal(size=n)
+    half = 0.5 * math.radians(8.0) * np.sin(w * t)
+    poses[:, 3:] = np.c_[np.sin(half), np.cos(half), np.zeros(n), np.zeros(n)]
+    poses[:, 3:] += 1e-4 * rng.normal(size=(n, 4))
+    poses[:, 3:] /= np.linalg.norm(poses[:, 3:], axis=1, keepdims=True)
+    poses[rng.random(n) < 0.3, 3:] *= -1.0
+    poses[::997, 4] = math.nan
+    zeta = np.where(t < 0.6 * t[-1], 1.0, np.clip(3.0 - 4.0 * t / t[-1], 0.0, 1.0))
+    zeta[::613] = math.nan
+    zeta[50:90] = 0.0
+    return poses, zeta
+
+
+@pytest.mark.parametrize("options", [
+    {},
+    {"selector_guard": True, "normalize_coupling": True, "coupling_limit": 0.3,
+     "alpha0_period_mean": True, "period_readout": "window"},
+    {"coupling_limit": 0.2, "period_readout": "phase", "variance_window": 4.0},
+    {"normalize_coupling": True, "alpha0_period_mean": True, "period_readout": "window",
+     "variance_window": 4.0, "window_period_time_constant": 0.0},
+])
+def test_update_is_bitwise_the_vectorised_reference(options):
+    """The per-cycle floats, the shortened YIN search and the float selection give bitwise
+    the states of the vectorised update, through the window's filling and wrap-around."""
+    cfg = AFOConfig(**options)
+    core, ref = AFOCore(cfg, DT), _ReferenceCore(cfg, DT)
+    n = round(max(12.0, cfg.variance_window * 1.5) / DT)
+    poses, zeta = _reference_inputs(n, seed=len(options))
+    x, y = core.initial_state(), ref.initial_state()
+    assert np.array_equal(x, y)
+    for k in range(n):
+        core.update(x, poses[k], zeta[k])
+        ref.update(y, poses[k], zeta[k])
+        assert np.array_equal(x, y), k
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_update_is_bitwise_the_reference_on_overflowing_inputs():
+    """Finite but overflowing samples (inf and NaN inside the update) give the reference's
+    states too: the float clips and the selection keep numpy's NaN rules."""
+    cfg = AFOConfig(selector_guard=True, normalize_coupling=True, coupling_limit=0.3,
+                    alpha0_period_mean=True, period_readout="window", variance_window=2.0)
+    for options in ({}, dataclasses.asdict(cfg)):
+        c = AFOConfig(**options)
+        core, ref = AFOCore(c, DT), _ReferenceCore(c, DT)
+        poses, zeta = _reference_inputs(3000, seed=1)
+        poses[1500:1600, 1] = 1e300
+        poses[1700:1750, 0] = -1e305
+        x, y = core.initial_state(), ref.initial_state()
+        for k in range(len(poses)):
+            core.update(x, poses[k], zeta[k])
+            ref.update(y, poses[k], zeta[k])
+            assert np.array_equal(x, y, equal_nan=True), k
+        assert np.isnan(x).any()  # the overflow did reach the state
+        if options:
+            continue  # (alpha0_period_mean cannot round a NaN omega to a sample count)
+        # a state that is already not finite: inf - inf in e, NaN in the clips and scores
+        x[core.alpha0.start + 2] = math.inf
+        x[core.alpha.start + 5] = math.nan
+        x[core.variance.start + 4] = math.nan
+        y[:] = x
+        for k in range(60):
+            core.update(x, poses[k], 1.0)
+            ref.update(y, poses[k], 1.0)
+            assert np.array_equal(x, y, equal_nan=True), k

@@ -1,0 +1,100 @@
+"""Properties of the shared quaternion / pose-error maths, checked against Drake's own
+RotationMatrix / RollPitchYaw and against hand-worked values."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_vic.control import pose_math as pm
+
+
+def _random_quat(rng):
+    q = rng.normal(size=4)
+    return q / np.linalg.norm(q)
+
+
+def test_multiply_matches_drake():
+    from pydrake.common.eigen_geometry import Quaternion
+
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        a, b = _random_quat(rng), _random_quat(rng)
+        expected = (Quaternion(a).multiply(Quaternion(b))).wxyz()
+        np.testing.assert_allclose(pm.quat_multiply(a, b), expected, atol=1e-12)
+
+
+def test_rotation_matches_drake():
+    from pydrake.common.eigen_geometry import Quaternion
+    from pydrake.math import RotationMatrix
+
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        q = _random_quat(rng)
+        np.testing.assert_allclose(
+            pm.quat_to_rotation(q), RotationMatrix(Quaternion(q)).matrix(), atol=1e-12
+        )
+
+
+def test_log_is_half_rotation_vector():
+    # A rotation of angle theta about unit axis u is q = (cos(theta/2), sin(theta/2) u);
+    # the half-angle Log is (theta/2) u by hand.
+    u = np.array([1.0, 2.0, -2.0]) / 3.0
+    for theta in [1e-9, 0.1, 1.0, 3.0]:
+        q = np.r_[math.cos(theta / 2), math.sin(theta / 2) * u]
+        np.testing.assert_allclose(pm.quat_log(q), 0.5 * theta * u, atol=1e-12)
+        np.testing.assert_allclose(pm.quat_exp(pm.quat_log(q)), q, atol=1e-12)
+
+
+def test_pose_error_shortest_and_tcp_frame():
+    # Measured TCP rotated 90 deg about base z; desired 10 deg more about the same axis.
+    q = np.array([math.cos(math.pi / 4), 0, 0, math.sin(math.pi / 4)])
+    a = math.radians(100) / 2
+    qd = np.array([math.cos(a), 0, 0, math.sin(a)])
+    pose = np.r_[0.1, 0.2, 0.3, q]
+    pose_d = np.r_[0.1, 0.25, 0.3, -qd]  # opposite sign, same rotation
+    e = pm.pose_error(pose_d, pose)
+    np.testing.assert_allclose(e, [0, 0.05, 0, 0, 0, math.radians(10) / 2], atol=1e-12)
+    # In the TCP frame (rotated +90 deg about z), base +y is TCP -x.
+    e_t = pm.pose_error_tcp(pose_d, pose)
+    np.testing.assert_allclose(e_t, [0.05, 0, 0, 0, 0, math.radians(10) / 2], atol=1e-12)
+
+
+def test_twist_error_is_derivative_of_pose_error():
+    # Finite difference of x_tilde along a motion vs the first-order formula.
+    rng = np.random.default_rng(3)
+    q0 = _random_quat(rng)
+    pose = np.r_[rng.normal(size=3), q0]
+    pose_d = pose.copy()
+    v, w = rng.normal(size=3), rng.normal(size=3)
+    dt = 1e-6
+    pose2 = pose.copy()
+    pose2[:3] += v * dt
+    pose2[3:] = pm.quat_multiply(pm.quat_exp(0.5 * w * dt), q0)
+    # desired still -> d(x_tilde)/dt in base frame = -(v, w/2) at zero error
+    fd = (pm.pose_error(pose_d, pose2) - pm.pose_error(pose_d, pose)) / dt
+    R = pm.quat_to_rotation(q0)
+    expected_tcp = pm.twist_error_tcp(np.zeros(6), np.r_[v, w], pose)
+    np.testing.assert_allclose(np.r_[R.T @ fd[:3], R.T @ fd[3:]], expected_tcp, atol=1e-5)
+
+
+def test_same_hemisphere_and_unit_check():
+    q = np.array([0.0, 1.0, 0.0, 0.0])
+    np.testing.assert_array_equal(pm.quat_same_hemisphere(-q, q), q)
+    with pytest.raises(ValueError, match="initial_pose"):
+        pm.check_unit_quaternion([1.0, 0.1, 0, 0], "initial_pose")
+
+
+def test_scalar_tcp_errors_match_the_array_functions():
+    # tcp_errors is pose_error_tcp and twist_error_tcp in scalars, one rotation for both;
+    # include the shortest-rotation flip (q_des on the far hemisphere) and zero error
+    rng = np.random.default_rng(4)
+    for i in range(300):
+        q = _random_quat(rng)
+        qd = _random_quat(rng) if i % 3 else q * (-1.0 if i % 2 else 1.0)
+        pose = np.r_[rng.normal(size=3), q]
+        pose_d = np.r_[rng.normal(size=3), qd]
+        tw, tw_d = rng.normal(size=6), rng.normal(size=6)
+        x, dx = pm.tcp_errors(pose_d, tw_d, pose, tw)
+        np.testing.assert_allclose(x, pm.pose_error_tcp(pose_d, pose), atol=1e-13)
+        np.testing.assert_allclose(dx, pm.twist_error_tcp(tw_d, tw, pose), atol=1e-13)

@@ -1,0 +1,217 @@
+"""The simulated operator: its hand paths, its spring-damper wrench and its grasp schedule,
+each against values worked out by hand."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RollPitchYaw, RotationMatrix
+
+from drake_vic.config_util import ConfigError
+from drake_vic.sim.operator import HandSegment, OperatorConfig, SimulatedOperator, hand_path_pose
+
+
+def _segment(**kw):
+    base = dict(grasp_time=1.0, path_start_time=2.0, release_time=10.0, shape="line",
+                surface_xyz=[0.5, 0.1, 0.3], surface_rpy=[0.0, 0.0, 0.0], size=[0.2, 0.0],
+                period=4.0, press_depth=0.01)
+    base.update(kw)
+    return HandSegment(**base)
+
+
+def test_line_path_by_hand():
+    seg = _segment(direction_deg=90.0)
+    # a quarter period in: sin = 1, so half the length along the path direction (base +y)
+    p, R = hand_path_pose(seg, 1.0)
+    np.testing.assert_allclose(p, [0.5, 0.1 + 0.1, 0.3 - 0.01], atol=1e-12)
+    # TCP z points into the surface (world -z for a horizontal surface)
+    np.testing.assert_allclose(R[:, 2], [0, 0, -1], atol=1e-12)
+    # the tool's yaw does not follow the path direction: TCP x stays along the surface x
+    np.testing.assert_allclose(R[:, 0], [1, 0, 0], atol=1e-12)
+    # periodic with the given period
+    p2, _ = hand_path_pose(seg, 1.0 + 4.0)
+    np.testing.assert_allclose(p, p2, atol=1e-12)
+
+
+def test_circle_and_figure8_by_hand():
+    p, _ = hand_path_pose(_segment(shape="circle", size=[0.05]), 2.0)  # half a period
+    np.testing.assert_allclose(p, [0.5, 0.1 + 0.1, 0.29], atol=1e-12)  # (r sin pi, r(1-cos pi))
+    p, _ = hand_path_pose(_segment(shape="figure8", size=[0.1, 0.06]), 0.5)  # w t = pi/4
+    np.testing.assert_allclose(p, [0.5 + 0.1 * math.sin(math.pi / 4), 0.1 + 0.03, 0.29],
+                               atol=1e-12)
+
+
+def test_tilt_rocks_about_path_direction():
+    seg = _segment(shape="tilt", tilt_deg=20.0)
+    _, R0 = hand_path_pose(seg, 0.0)
+    _, R1 = hand_path_pose(seg, 1.0)  # sin = 1: full tilt
+    rel = RotationMatrix(R0.T @ R1).ToAngleAxis()
+    assert rel.angle() == pytest.approx(math.radians(20.0), abs=1e-9)
+    # the axis is the path direction (world x here), seen in either frame
+    np.testing.assert_allclose(np.abs(R0 @ rel.axis()), [1, 0, 0], atol=1e-9)
+
+
+def test_tilted_surface_normal():
+    # a surface tilted 30 deg about x: TCP z = -(surface normal)
+    seg = _segment(surface_rpy=[math.radians(30), 0, 0])
+    _, R = hand_path_pose(seg, 0.3)
+    n = RotationMatrix(RollPitchYaw(math.radians(30), 0, 0)).matrix()[:, 2]
+    np.testing.assert_allclose(R[:, 2], -n, atol=1e-12)
+
+
+def _pose(p, R):
+    return np.r_[p, RotationMatrix(R).ToQuaternion().wxyz()]
+
+
+def test_wrench_is_the_hand_spring_with_limits():
+    cfg = OperatorConfig(stiffness=400.0, damping=40.0, force_limit=40.0, ramp_time=0.5)
+    seg = _segment()
+    op = SimulatedOperator([seg], config=cfg)  # X_TH = identity: handle at the TCP
+    t = 3.0  # on the path, grasp fully on
+    p_t, R_t = hand_path_pose(seg, t - seg.path_start_time)
+    ctx = op.CreateDefaultContext()
+    ctx.SetTime(t)
+    op.GetInputPort("handle_twist").FixValue(ctx, np.zeros(6))
+    # handle 5 cm short of the target along x: f = 400 * 0.05 = 20 N along +x
+    op.GetInputPort("handle_pose").FixValue(ctx, _pose(p_t - [0.05, 0, 0], R_t))
+    w = op.GetOutputPort("operator_wrench").Eval(ctx)
+    np.testing.assert_allclose(w, [20.0, 0, 0, 0, 0, 0], atol=1e-9)
+    # and moving at 0.1 m/s along +x: damping takes 40 * 0.1 = 4 N off
+    op.GetInputPort("handle_twist").FixValue(ctx, [0.1, 0, 0, 0, 0, 0])
+    w = op.GetOutputPort("operator_wrench").Eval(ctx)
+    np.testing.assert_allclose(w[:3], [16.0, 0, 0], atol=1e-9)
+    # 30 cm away: capped at the 40 N limit, same direction
+    op.GetInputPort("handle_twist").FixValue(ctx, np.zeros(6))
+    op.GetInputPort("handle_pose").FixValue(ctx, _pose(p_t - [0.0, 0.3, 0], R_t))
+    w = op.GetOutputPort("operator_wrench").Eval(ctx)
+    np.testing.assert_allclose(w[:3], [0, 40.0, 0], atol=1e-9)
+
+
+def test_grasp_schedule_ramps_and_releases():
+    cfg = OperatorConfig(ramp_time=0.5)
+    op = SimulatedOperator([_segment()], config=cfg)
+    ctx = op.CreateDefaultContext()
+    port = op.GetOutputPort("grasping")
+    # min-jerk ramp: 0 before the grasp, 0.5 at mid-ramp, 1 after; mirrored at release
+    for t, expected in [(0.9, 0.0), (1.25, 0.5), (1.6, 1.0), (10.25, 0.5), (10.6, 0.0)]:
+        ctx.SetTime(t)
+        assert port.Eval(ctx)[0] == pytest.approx(expected, abs=1e-12), t
+    ctx.SetTime(20.0)
+    op.GetInputPort("handle_pose").FixValue(ctx, _pose([0, 0, 0], np.eye(3)))
+    op.GetInputPort("handle_twist").FixValue(ctx, np.zeros(6))
+    np.testing.assert_array_equal(op.GetOutputPort("operator_wrench").Eval(ctx), np.zeros(6))
+
+
+def test_approach_starts_where_the_tool_was_grasped():
+    from pydrake.systems.analysis import Simulator
+
+    seg = _segment()
+    op = SimulatedOperator([seg], config=OperatorConfig())
+    sim = Simulator(op)
+    ctx = sim.get_mutable_context()
+    start_pose = _pose([0.4, 0.0, 0.5], RotationMatrix.MakeXRotation(math.pi).matrix())
+    op.GetInputPort("handle_pose").FixValue(ctx, start_pose)
+    op.GetInputPort("handle_twist").FixValue(ctx, np.zeros(6))
+    sim.AdvanceTo(1.004)  # just after the grasp: the hand target is still the grasp pose
+    target = op.GetOutputPort("hand_target").Eval(ctx)
+    # min-jerk after 4 ms of a 1 s approach moves 10 (0.004)^3 of the way: < 1e-8 m here
+    np.testing.assert_allclose(target[:3], [0.4, 0.0, 0.5], atol=1e-7)
+    sim.AdvanceTo(2.5)  # on the path
+    p_t, _ = hand_path_pose(seg, 0.5)
+    np.testing.assert_allclose(op.GetOutputPort("hand_target").Eval(ctx)[:3], p_t, atol=1e-12)
+
+
+def test_bad_schedule_is_rejected():
+    with pytest.raises(ConfigError, match="shape"):
+        SimulatedOperator([_segment(shape="spiral")])
+    with pytest.raises(ConfigError, match="period"):
+        SimulatedOperator([_segment(period=0.0)])
+    with pytest.raises(ConfigError, match="operator.force_limit"):
+        SimulatedOperator([_segment()], config=OperatorConfig(force_limit=-1.0))
+
+
+def test_fast_hand_path_agrees_with_hand_path_pose():
+    # the system's path from per-segment constants is the readable hand_path_pose, for
+    # every shape on a tilted, turned surface with a yawed tool (rounding only)
+    from drake_vic.sim.operator import _hand_path_pose_fast, _PathConstants
+
+    for shape in ("line", "circle", "figure8", "tilt"):
+        seg = _segment(shape=shape, surface_rpy=[0.3, -0.4, 1.1], size=[0.12, 0.05],
+                       direction_deg=35.0, yaw_deg=-50.0, tilt_deg=15.0, press_depth=0.02)
+        consts = _PathConstants(seg)
+        for tau in (0.0, 0.37, 1.0, 2.9, 7.3):
+            p, R = hand_path_pose(seg, tau)
+            p_fast, R_fast = _hand_path_pose_fast(consts, tau)
+            np.testing.assert_allclose(p_fast, p, rtol=0, atol=1e-15)
+            np.testing.assert_allclose(R_fast, R, rtol=0, atol=1e-15)
+
+
+def test_rotation_helpers_agree_with_drake():
+    from pydrake.common.eigen_geometry import AngleAxis
+
+    from drake_vic.sim.operator import _axis_angle_matrix, _matrix_to_quat, _rotation_vector
+
+    rng = np.random.default_rng(5)
+    axes = [np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])]
+    axes += [a / np.linalg.norm(a) for a in rng.normal(size=(6, 3))]
+    # small, general and near-pi angles (every branch of Shepperd's method is reached)
+    for axis in axes:
+        for angle in (0.0, 1e-9, 0.3, 2.0, math.pi - 1e-6, math.pi - 1e-3):
+            R_drake = RotationMatrix(AngleAxis(angle, axis))
+            R = _axis_angle_matrix(axis, angle)
+            np.testing.assert_allclose(R, R_drake.matrix(), rtol=0, atol=1e-15)
+            q = np.array(_matrix_to_quat(R))
+            np.testing.assert_allclose(q, R_drake.ToQuaternion().wxyz(), rtol=0, atol=1e-15)
+            assert q[0] >= 0.0
+            np.testing.assert_allclose(_rotation_vector(R), axis * angle, rtol=0,
+                                       atol=1e-9 if angle > 3.0 else 1e-15)
+    np.testing.assert_array_equal(_rotation_vector(np.eye(3)), np.zeros(3))
+
+
+@pytest.mark.parametrize("shape", ["line", "tilt"])
+def test_wrench_matches_a_pydrake_computation(shape):
+    # the whole spring-damper with a handle offset X_TH, on the path and in the approach,
+    # against the same law written with pydrake's RigidTransform and AngleAxis (limits
+    # high enough not to clip)
+    from pydrake.math import RigidTransform
+    from pydrake.systems.analysis import Simulator
+
+    cfg = OperatorConfig(force_limit=1e3, torque_limit=1e3)
+    seg = _segment(shape=shape, surface_rpy=[0.2, -0.1, 0.4], direction_deg=30.0,
+                   yaw_deg=25.0, tilt_deg=12.0)
+    X_TH = RigidTransform(RollPitchYaw(0.3, -0.2, 0.9), [0.01, -0.02, 0.12])
+    op = SimulatedOperator([seg], config=cfg, X_TH=X_TH.GetAsMatrix4())
+    sim = Simulator(op)
+    ctx = sim.get_mutable_context()
+    X_WH0 = RigidTransform(RollPitchYaw(math.pi, 0.1, -0.3), [0.45, 0.05, 0.45])
+    op.GetInputPort("handle_pose").FixValue(ctx, _pose(X_WH0.translation(),
+                                                       X_WH0.rotation().matrix()))
+    op.GetInputPort("handle_twist").FixValue(ctx, np.zeros(6))
+    sim.AdvanceTo(1.002)  # the grasp pose is recorded
+    X_WT0 = X_WH0.multiply(X_TH.inverse())
+    R_H = RotationMatrix(RollPitchYaw(3.0, 0.2, -0.5))
+    p_H = np.array([0.5, 0.12, 0.31])
+    V = np.array([0.02, -0.01, 0.03, 0.1, -0.2, 0.05])
+    for t in (1.5, 3.0, 4.7):
+        ctx.SetTime(t)
+        op.GetInputPort("handle_pose").FixValue(ctx, _pose(p_H, R_H.matrix()))
+        op.GetInputPort("handle_twist").FixValue(ctx, V)
+        p_path, R_path = hand_path_pose(seg, max(t - seg.path_start_time, 0.0))
+        X_WT = RigidTransform(RotationMatrix(R_path), p_path)
+        if t < seg.path_start_time:  # min-jerk blend from the grasp pose
+            s = (t - seg.grasp_time) / (seg.path_start_time - seg.grasp_time)
+            s = s ** 3 * (10 - 15 * s + 6 * s * s)
+            aa = X_WT.rotation().multiply(X_WT0.rotation().inverse()).ToAngleAxis()
+            R = RotationMatrix(AngleAxis(s * aa.angle(), aa.axis())).multiply(X_WT0.rotation())
+            X_WT = RigidTransform(R, (1 - s) * X_WT0.translation() + s * p_path)
+        X_WHt = X_WT.multiply(X_TH)
+        err = X_WHt.rotation().multiply(R_H.inverse()).ToAngleAxis()
+        f = cfg.stiffness * (X_WHt.translation() - p_H) - cfg.damping * V[:3]
+        tau = cfg.rotational_stiffness * err.axis() * err.angle() - cfg.rotational_damping * V[3:]
+        w = op.GetOutputPort("operator_wrench").Eval(ctx)
+        np.testing.assert_allclose(w, np.r_[f, tau], rtol=0, atol=1e-12)
+        target = op.GetOutputPort("hand_target").Eval(ctx)
+        np.testing.assert_allclose(target[:3], X_WT.translation(), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(target[3:], X_WT.rotation().ToQuaternion().wxyz(), rtol=0,
+                                   atol=1e-14)

@@ -1,0 +1,78 @@
+"""The package's layout is its architecture: the controller (``drake_vic/control``) does not
+know of the simulated cell, the experiment or the benchmarks, and its maths imports without
+pydrake. Read from the source files themselves (every ``import``, also inside functions)."""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "drake_vic"
+
+
+def _imported_modules(path: Path) -> set[str]:
+    """Every module ``path`` imports, absolute (relative imports resolved)."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    package = ".".join(path.relative_to(PACKAGE.parent).with_suffix("").parts[:-1])
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.rsplit(".", node.level - 1)[0] if node.level > 1 else package
+                name = f"{base}.{node.module}" if node.module else base
+            else:
+                name = node.module
+            found.add(name)
+            found.update(f"{name}.{alias.name}" for alias in node.names)
+    return found
+
+
+CONTROL_FILES = sorted((PACKAGE / "control").glob("*.py"))
+
+
+@pytest.mark.parametrize("path", CONTROL_FILES, ids=lambda p: p.name)
+def test_control_imports_nothing_of_sim_experiment_or_perf(path):
+    forbidden = ("drake_vic.sim", "drake_vic.experiment", "drake_vic.perf", "drake_vic.cli")
+    bad = sorted(m for m in _imported_modules(path) if m.startswith(forbidden))
+    assert not bad, f"{path.name} imports {bad}: control/ must not depend on them"
+
+
+def test_the_import_reader_sees_a_forbidden_import(tmp_path):
+    # the rule above can fail: a file that imports the station is reported
+    fake = PACKAGE / "control" / "_layout_probe.py"
+    try:
+        fake.write_text("def f():\n    from drake_vic.sim.station import StationConfig\n"
+                        "from ..experiment import run\n")
+        found = _imported_modules(fake)
+    finally:
+        fake.unlink()
+    assert "drake_vic.sim.station" in found
+    assert "drake_vic.experiment.run" in found
+
+
+# Drake-free modules of the controller: the maths a reader checks against the paper.
+DRAKE_FREE = [
+    "drake_vic.control.pose_math",
+    "drake_vic.control.state_layout",
+    "drake_vic.control.wrench_conditioning",
+]
+
+
+@pytest.mark.parametrize("module", DRAKE_FREE)
+def test_control_cores_import_without_pydrake(module):
+    # a fresh interpreter in which importing pydrake fails
+    code = (
+        "import sys\n"
+        "class Block:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'pydrake' or name.startswith('pydrake.'):\n"
+        "            raise ImportError('pydrake blocked by the test')\n"
+        "sys.meta_path.insert(0, Block())\n"
+        f"import {module}\n"
+        "assert not any(m.startswith('pydrake') for m in sys.modules)\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
