@@ -124,7 +124,7 @@ from drake_vic.config_util import (
     require_nonnegative,
     require_positive,
 )
-from drake_vic.control.pose_math import quat_to_rotation_rows
+from drake_vic.control.pose_math import quat_from_rotation_rows, quat_to_rotation_rows, rotation_to_quat
 from drake_vic.control.wrench_conditioning import (
     HOLD_CODES,
     SENSOR_DROPPED,
@@ -140,7 +140,6 @@ __all__ = [
     "VirtualArm",
     "WrenchConditioner",
     "deadband_wrench",
-    "rotation_to_quat",
     "tcp_errors",
 ]
 
@@ -254,42 +253,6 @@ class FDCCConfig:
 # --------------------------------------------------------------------------------------
 
 
-def rotation_to_quat(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion ``(w, x, y, z)``, shape (4,), of a rotation matrix, shape (3, 3).
-
-    Shepperd's method (largest of ``w, x, y, z`` first), so it is accurate near
-    ``w = 0`` (the tool pointing down). The sign is chosen with ``w >= 0``.
-    """
-    return np.array(_rotation_to_quat(R))
-
-
-def _rotation_to_quat(R: np.ndarray) -> tuple[float, float, float, float]:
-    """:func:`rotation_to_quat` as four floats."""
-    return _quat_of_rows(np.asarray(R, dtype=float).tolist())
-
-
-def _quat_of_rows(rows: list) -> tuple[float, float, float, float]:
-    """:func:`rotation_to_quat` of a rotation matrix given as three lists of three floats."""
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = rows
-    tr = m00 + m11 + m22
-    if tr >= m00 and tr >= m11 and tr >= m22:
-        s = 2.0 * math.sqrt(max(1.0 + tr, 0.0))
-        w, x, y, z = 0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s
-    elif m00 >= m11 and m00 >= m22:
-        s = 2.0 * math.sqrt(max(1.0 + m00 - m11 - m22, 0.0))
-        w, x, y, z = (m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s
-    elif m11 >= m22:
-        s = 2.0 * math.sqrt(max(1.0 + m11 - m00 - m22, 0.0))
-        w, x, y, z = (m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s
-    else:
-        s = 2.0 * math.sqrt(max(1.0 + m22 - m00 - m11, 0.0))
-        w, x, y, z = (m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    if w < 0.0:
-        n = -n
-    return w / n, x / n, y / n, z / n
-
-
 def tcp_errors(pose_desired: np.ndarray, p_BT: np.ndarray, R_BT: np.ndarray,
                twist_desired: np.ndarray, twist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(x_tilde, dx_tilde/dt)`` in the TCP frame, shapes (6,), (6,).
@@ -310,7 +273,7 @@ def tcp_errors(pose_desired: np.ndarray, p_BT: np.ndarray, R_BT: np.ndarray,
 def _tcp_errors_lists(pd: list, p: list, rows: list, td: list, tw: list) -> tuple[list, list]:
     """:func:`tcp_errors` on lists: ``pd`` (7), ``p`` (3), ``rows`` (R_BT, 3 x 3), ``td``,
     ``tw`` (6); returns two lists of six floats."""
-    qw, qx, qy, qz = _quat_of_rows(rows)
+    qw, qx, qy, qz = quat_from_rotation_rows(rows)
     dx, dy, dz, aw, ax, ay, az = pd
     px, py, pz = p
     # q_err = q_des * conj(q)

@@ -30,6 +30,8 @@ __all__ = [
     "quat_exp",
     "quat_to_rotation",
     "quat_to_rotation_rows",
+    "quat_from_rotation_rows",
+    "rotation_to_quat",
     "quat_normalize",
     "quat_same_hemisphere",
     "pose_error",
@@ -107,6 +109,49 @@ def quat_to_rotation_rows(w: float, x: float, y: float, z: float) -> tuple:
 def quat_to_rotation(q: np.ndarray) -> np.ndarray:
     """Rotation matrix, shape (3, 3), of the unit quaternion ``q = (w, x, y, z)``."""
     return np.array(quat_to_rotation_rows(*np.asarray(q, dtype=float).tolist()))
+
+
+def quat_from_rotation_rows(rows, reference=None) -> tuple[float, float, float, float]:
+    """Unit quaternion ``(w, x, y, z)`` as four floats of a rotation matrix given as three
+    rows of three floats (the per-cycle form: no array).
+
+    Shepperd's method (from the largest of the trace and the diagonal), accurate at every
+    angle, also near ``w = 0`` (the tool pointing down). The sign: the hemisphere of
+    ``reference`` (four floats, ``q . reference >= 0``) if given, else ``w >= 0``.
+    """
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = rows
+    tr = m00 + m11 + m22
+    if tr >= m00 and tr >= m11 and tr >= m22:
+        s = 2.0 * math.sqrt(max(1.0 + tr, 0.0))
+        w, x, y, z = 0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s
+    elif m00 >= m11 and m00 >= m22:
+        s = 2.0 * math.sqrt(max(1.0 + m00 - m11 - m22, 0.0))
+        w, x, y, z = (m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s
+    elif m11 >= m22:
+        s = 2.0 * math.sqrt(max(1.0 + m11 - m00 - m22, 0.0))
+        w, x, y, z = (m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s
+    else:
+        s = 2.0 * math.sqrt(max(1.0 + m22 - m00 - m11, 0.0))
+        w, x, y, z = (m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s
+    if reference is None:
+        flip = w < 0.0
+    else:
+        rw, rx, ry, rz = reference
+        flip = w * rw + x * rx + y * ry + z * rz < 0.0
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if flip:
+        n = -n
+    return w / n, x / n, y / n, z / n
+
+
+def rotation_to_quat(R: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
+    """Unit quaternion ``(w, x, y, z)``, shape (4,), of a rotation matrix, shape (3, 3).
+
+    :func:`quat_from_rotation_rows` on an array: the sign is the hemisphere of ``reference``
+    (shape (4,)) if given, else ``w >= 0``.
+    """
+    ref = None if reference is None else np.asarray(reference, dtype=float).tolist()
+    return np.array(quat_from_rotation_rows(np.asarray(R, dtype=float).tolist(), ref))
 
 
 def quat_same_hemisphere(q: np.ndarray, reference: np.ndarray) -> np.ndarray:

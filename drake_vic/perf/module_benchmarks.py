@@ -12,8 +12,8 @@ import time
 
 import numpy as np
 
-from drake_vic.control.fdcc import FDCC, Q_CMD, rotation_to_quat
-from drake_vic.control.pose_math import quat_exp, quat_multiply
+from drake_vic.control.fdcc import FDCC, Q_CMD
+from drake_vic.control.pose_math import quat_exp, quat_multiply, rotation_to_quat
 from drake_vic.control.tank_qp import TankQP, TankQPCore
 from drake_vic.perf.timing import benchmark_figures, time_periodic_update
 

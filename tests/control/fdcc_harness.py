@@ -27,7 +27,8 @@ from pydrake.systems.primitives import (
     VectorLogSink,
 )
 
-from drake_vic.control.fdcc import FDCC, FDCCConfig, VirtualArm, rotation_to_quat
+from drake_vic.control.fdcc import FDCC, FDCCConfig, VirtualArm
+from drake_vic.control.pose_math import rotation_to_quat
 from drake_vic.paths import model_path
 
 DT = 0.002

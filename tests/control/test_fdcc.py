@@ -35,13 +35,13 @@ from drake_vic.control.fdcc import (
     WrenchConditioner,
     _wrench_to_base,
     deadband_wrench,
-    rotation_to_quat,
     tcp_errors,
 )
 from drake_vic.control.pose_math import (
     pose_error_tcp,
     quat_multiply,
     quat_to_rotation,
+    rotation_to_quat,
     twist_error_tcp,
 )
 

@@ -98,3 +98,26 @@ def test_scalar_tcp_errors_match_the_array_functions():
         x, dx = pm.tcp_errors(pose_d, tw_d, pose, tw)
         np.testing.assert_allclose(x, pm.pose_error_tcp(pose_d, pose), atol=1e-13)
         np.testing.assert_allclose(dx, pm.twist_error_tcp(tw_d, tw, pose), atol=1e-13)
+
+
+def test_rotation_to_quat_inverts_quat_to_rotation_at_every_angle():
+    # random unit quaternions, and the branch-critical ones (angle pi about each axis)
+    rng = np.random.default_rng(4)
+    qs = list(rng.standard_normal((200, 4)))
+    qs += [np.array(v, float) for v in ([0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [1, 0, 0, 0],
+                                        [1e-9, 1, 1e-9, 0])]
+    for q in qs:
+        q = q / np.linalg.norm(q)
+        q = q if q[0] >= 0 else -q
+        got = pm.rotation_to_quat(pm.quat_to_rotation(q))
+        # w >= 0 fixes the sign except at w = 0, where q and -q both qualify
+        assert min(np.abs(got - q).max(), np.abs(got + q).max()) < 1e-12
+        assert got[0] >= 0.0
+
+
+def test_rotation_to_quat_takes_the_reference_hemisphere():
+    q = np.array([0.1, 0.7, -0.3, 0.6])
+    q /= np.linalg.norm(q)
+    R = pm.quat_to_rotation(q)
+    np.testing.assert_allclose(pm.rotation_to_quat(R, reference=-q), -q, atol=1e-12)
+    np.testing.assert_allclose(pm.rotation_to_quat(R, reference=q), q, atol=1e-12)

@@ -96,7 +96,7 @@ Q0 = np.array([-0.11979, -2.93874, 1.67141, 2.83813, -1.57080, -1.45101])
 def _fdcc_inputs(arm):
     arm.set_positions(Q0)
     p, R = arm.tcp_pose()
-    from drake_vic.control.fdcc import rotation_to_quat
+    from drake_vic.control.pose_math import rotation_to_quat
 
     pose = np.concatenate([p + [0.02, 0.0, 0.0], rotation_to_quat(R)])
     K = np.array([300.0, 300.0, 300.0, 30.0, 30.0, 30.0])
