@@ -124,7 +124,7 @@ from drake_vic.config_util import (
     require_nonnegative,
     require_positive,
 )
-from drake_vic.control.pose_math import quat_from_rotation_rows, quat_to_rotation_rows, rotation_to_quat
+from drake_vic.control.pose_math import quat_from_rotation_rows, quat_to_rotation_rows
 from drake_vic.control.wrench_conditioning import (
     HOLD_CODES,
     SENSOR_DROPPED,
