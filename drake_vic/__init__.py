@@ -20,7 +20,7 @@ __version__ = "0.1.0"
 _EXPORTS = {
     # the five controller systems and their configurations
     "PeriodicDMP": "control.periodic_dmp",
-    "DMPConfig": "control.periodic_dmp",
+    "DMPConfig": "control.periodic_dmp_core",
     "AFO": "control.afo",
     "AFOConfig": "control.afo",
     "AutonomyRegulator": "control.autonomy_regulator",

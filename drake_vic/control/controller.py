@@ -27,7 +27,8 @@ from drake_vic.config_util import ConfigError, require_in_range
 from drake_vic.control.afo import AFO, AFOConfig
 from drake_vic.control.autonomy_regulator import AutonomyConfig, AutonomyRegulator
 from drake_vic.control.fdcc import FDCC, FDCCConfig
-from drake_vic.control.periodic_dmp import DMPConfig, PeriodicDMP
+from drake_vic.control.periodic_dmp import PeriodicDMP
+from drake_vic.control.periodic_dmp_core import DMPConfig
 from drake_vic.control.tank_qp import TankQP, TankQPConfig
 
 __all__ = [

@@ -1,10 +1,12 @@
 """Properties of the periodic DMP (paper Sec. II-B): learning a periodic demonstration,
 the learning factor, the unit quaternion, period changes, the demonstration filter, the
-guard rails, the configuration and the Drake system against its core.
+guard rails, the configuration, the Drake system against its core, and the fast path
+against the readable core.
 
 Expected values are worked out independently: the demonstrations are closed-form
 functions of time, the filter's lag and gain are those of omega_f^2 / (s + omega_f)^2,
-the RLS step is checked against the paper's literal formula.
+the RLS step is checked against the paper's literal formula, one cycle and one step of
+the filter and of the DMP are worked out by hand.
 """
 
 import math
@@ -14,7 +16,8 @@ import pytest
 
 from drake_vic.config_util import ConfigError, load_config
 from drake_vic.control import pose_math as pm
-from drake_vic.control.periodic_dmp import (
+from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
+from drake_vic.control.periodic_dmp_core import (
     DMPConfig,
     PeriodicDMPCore,
     dmp_integrate,
@@ -121,7 +124,7 @@ def test_lag_compensation_removes_filter_delay():
         n = round(8 * period / DT)
         ts, ys = np.arange(n) * DT, np.empty(n)
         for k in range(n):
-            ys[k] = x[core.slices["y"]][0] - P0[0]
+            ys[k] = x[core.layout.y][0] - P0[0]
             meas = np.r_[P0 + [amp * math.sin(w * ts[k]), 0, 0], 1.0, 0, 0, 0]
             x = core.step(x, meas, 1.0, period, out=x)
         m = ts > 6 * period
@@ -168,7 +171,7 @@ def test_quaternion_stays_unit_over_long_run(learned):
         if k >= 10000:
             meas[3:] = pm.quat_multiply(pm.quat_exp(0.25 * math.pi * math.sin(t) * AXIS), Q0)
         x = core.step(x, meas, 1.0 if k >= 10000 else 0.0, 2 * math.pi, out=x)
-        worst = max(worst, abs(np.linalg.norm(x[core.slices["q"]]) - 1.0))
+        worst = max(worst, abs(np.linalg.norm(x[core.layout.q]) - 1.0))
     assert worst < 1e-12
     assert np.all(np.isfinite(x))
 
@@ -275,7 +278,7 @@ def test_measured_quaternion_sign_is_kept_continuous():
         sign = rng.choice([-1.0, 1.0])
         meas = np.r_[d[:3], sign * d[3:]]
         x = core.step(x, meas, 1.0, PERIOD, out=x)
-        np.testing.assert_allclose(x[core.slices["previous_quaternion"]], d[3:], atol=1e-12)
+        np.testing.assert_allclose(x[core.layout.previous_quaternion], d[3:], atol=1e-12)
 
 
 def test_core_demonstration_twist_is_the_filter():
@@ -289,7 +292,7 @@ def test_core_demonstration_twist_is_the_filter():
         x = core.step(x, meas, 1.0, PERIOD, out=x)
         filter_step(p, q, twist, meas[:3], meas[3:], core.omega_filter, DT)
     np.testing.assert_allclose(core.demonstration_twist(x), twist, atol=1e-12)
-    np.testing.assert_allclose(x[core.slices["filter_position"]], p, atol=1e-12)
+    np.testing.assert_allclose(x[core.layout.filter_position], p, atol=1e-12)
 
 
 def test_forcing_target_makes_the_demonstration_a_dmp_solution():
@@ -365,10 +368,10 @@ def test_rls_update_matches_paper_formula():
 
 def test_guard_rails_hold_state_and_keep_outputs_finite(learned):
     core, x_learned, t0, _ = learned
-    s = core.slices
+    s = core.layout
     x = x_learned.copy()
-    learn = ["weights", "covariance", "filter_position", "filter_quaternion", "filter_twist",
-             "previous_quaternion"]  # fmt: skip
+    learn = ["weights", "covariance", "filter_position", "filter_quaternion", "filter_velocity",
+             "filter_angular_velocity", "previous_quaternion"]  # fmt: skip
     for bad_pose in (np.full(7, np.nan), np.r_[P0, np.inf, 0, 0, 0], np.r_[P0, 0, 0, 0, 0]):
         y = core.step(x, bad_pose, 1.0, PERIOD)
         for part in learn:
@@ -382,8 +385,8 @@ def test_guard_rails_hold_state_and_keep_outputs_finite(learned):
     # Bad periods keep the last valid Omega; a valid one outside the range is clipped.
     for bad_period in (np.nan, np.inf, 0.0, -3.0):
         y = core.step(x, demo_pose(t0), 1.0, bad_period)
-        assert y[s["omega"]][0] == x[s["omega"]][0]
-    assert core.step(x, demo_pose(t0), 1.0, 1e-3)[s["omega"]][0] == pytest.approx(
+        assert y[s.omega] == x[s.omega]
+    assert core.step(x, demo_pose(t0), 1.0, 1e-3)[s.omega] == pytest.approx(
         2 * math.pi / core.config.min_period
     )
     # A long run of garbage inputs never produces a NaN output.
@@ -508,125 +511,191 @@ def test_leaf_system_matches_core():
                                   context.get_discrete_state(0).get_value())  # fmt: skip
 
 
-def test_scalar_filter_and_integration_match_the_array_form():
-    # filter_step and dmp_integrate are written in floats; the array form (numpy on the
-    # 6-vectors, pose_math for the quaternions) is written out here and must agree.
-    rng = np.random.default_rng(21)
-
-    def rotvec(a, b):  # 2 Log(a * conj(b)), shortest rotation
-        e = pm.quat_multiply(a, pm.quat_conjugate(b))
-        return 2.0 * pm.quat_log(e if e[0] >= 0.0 else -e)
-
-    def advance(q, r):  # Exp(r / 2) * q, renormalised
-        out = pm.quat_multiply(pm.quat_exp(0.5 * r), q)
-        return out / np.linalg.norm(out)
-
-    for _ in range(50):
-        p, q = rng.normal(size=3), pm.quat_normalize(rng.normal(size=4))
-        twist = rng.normal(size=6)
-        meas_p, meas_q = p + 0.01 * rng.normal(size=3), pm.quat_normalize(
-            q + 0.05 * rng.normal(size=4))
-        omega_f, dt = 62.8, 0.002
-        error = np.r_[meas_p - p, rotvec(meas_q, q)]
-        accel = omega_f**2 * error - 2.0 * omega_f * twist
-        twist_next = twist + dt * accel
-        p_next, q_next = p + dt * twist_next[:3], advance(q, dt * twist_next[3:])
-        P, Q, T = p.copy(), q.copy(), twist.copy()
-        np.testing.assert_allclose(filter_step(P, Q, T, meas_p, meas_q, omega_f, dt), accel,
-                                   rtol=1e-12, atol=1e-9)
-        np.testing.assert_allclose(T, twist_next, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(P, p_next, atol=1e-12)
-        np.testing.assert_allclose(Q, q_next, atol=1e-12)
-
-        g_p, g_q, f, h = meas_p, meas_q, rng.normal(size=6), 0.003
-        alpha = np.array([48.0, 40.0, 30.0, 20.0, 10.0, 5.0])
-        alpha_beta = alpha * 12.0
-        for a, ab in ((alpha, alpha_beta), (48.0, 576.0)):
-            z = twist + h * (ab * np.r_[g_p - p, rotvec(g_q, q)] - a * twist + f)
-            y_next, q_next = p + h * z[:3], advance(q, h * z[3:])
-            P, Q, Z = p.copy(), q.copy(), twist.copy()
-            dmp_integrate(P, Q, Z, f, g_p, g_q, h, a, ab)
-            np.testing.assert_allclose(Z, z, rtol=1e-12, atol=1e-12)
-            np.testing.assert_allclose(P, y_next, atol=1e-12)
-            np.testing.assert_allclose(Q, q_next, atol=1e-12)
+def test_filter_step_by_hand():
+    # From rest at (p, q), a measurement offset by d and rotated by theta about u: the
+    # error is (d, theta u) (2 Log of Exp(theta u / 2) q conj(q)), a = omega_f^2 (d, theta
+    # u), then v = dt a, p += dt v, q <- Exp(dt omega / 2) q.
+    omega_f, dt = 62.8, 0.002
+    d, theta, u = np.array([0.01, -0.02, 0.005]), 0.1, AXIS
+    p, q, twist = P0.copy(), Q0.copy(), np.zeros(6)
+    error = np.empty(6)
+    meas_q = pm.quat_multiply(pm.quat_exp(0.5 * theta * u), Q0)
+    accel = filter_step(p, q, twist, P0 + d, meas_q, omega_f, dt, error)
+    want_accel = omega_f**2 * np.r_[d, theta * u]
+    np.testing.assert_allclose(error, np.r_[d, theta * u], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(accel, want_accel, rtol=1e-12)
+    np.testing.assert_allclose(twist, dt * want_accel, rtol=1e-12)
+    np.testing.assert_allclose(p, P0 + dt * dt * want_accel[:3], rtol=1e-15)
+    turned = pm.quat_multiply(pm.quat_exp(0.5 * dt * dt * omega_f**2 * theta * u), Q0)
+    np.testing.assert_allclose(q, turned, atol=1e-15)
 
 
-def _reference_step(core, x, pose_measured, learning_factor, period):
-    """:meth:`PeriodicDMPCore.step` composed of the module's public functions (the step
-    before its per-cycle path was written in floats): the step must equal it bitwise."""
-    from drake_vic.control.periodic_dmp import forcing_term, periodic_kernels
+def test_dmp_integrate_by_hand():
+    # At rest at the goal, the spring and damper are zero: one step is z = h f, y = g +
+    # h^2 f_p, q = Exp(h^2 f_q / 2) g. Then from (y, q) = (g + e_p, Exp(r / 2) g) at z = 0
+    # with f = 0: z = h alpha beta (-e_p, -r) (e_g = (g - y, 2 Log(g conj(q))) = -(e_p, r)).
+    g_p, g_q, h = P0, pm.quat_normalize(np.array([0.3, 0.8, -0.2, 0.4])), 0.004
+    f = np.array([1.0, -2.0, 0.5, 0.3, -0.1, 0.2])
+    y, q, z = g_p.copy(), g_q.copy(), np.zeros(6)
+    error = np.empty(6)
+    dmp_integrate(y, q, z, f, g_p, g_q, h, 48.0, 576.0, error)
+    np.testing.assert_array_equal(error, np.zeros(6))
+    np.testing.assert_allclose(z, h * f, rtol=1e-15)
+    np.testing.assert_allclose(y, g_p + h * h * f[:3], rtol=1e-15)
+    np.testing.assert_allclose(q, pm.quat_multiply(pm.quat_exp(0.5 * h * h * f[3:]), g_q),
+                               atol=1e-15)  # fmt: skip
+    e_p, r = np.array([0.01, 0.0, -0.02]), 0.2 * AXIS
+    y, q, z = g_p + e_p, pm.quat_multiply(pm.quat_exp(0.5 * r), g_q), np.zeros(6)
+    alpha = np.array([48.0, 48.0, 48.0, 30.0, 30.0, 30.0])
+    dmp_integrate(y, q, z, np.zeros(6), g_p, g_q, h, alpha, alpha * 12.0, error)
+    np.testing.assert_allclose(error, -np.r_[e_p, r], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(z, -h * alpha * 12.0 * np.r_[e_p, r], rtol=1e-12)
 
-    c = core.config
-    out = x.copy()
-    s = core.slices
-    n = core.num_kernels
-    y, q, zeta_eta = out[s["y"]], out[s["q"]], out[s["scaled_twist"]]
-    w, p_cov = out[s["weights"]].reshape(6, n), out[s["covariance"]].reshape(6, n)
-    p_hat, q_hat = out[s["filter_position"]], out[s["filter_quaternion"]]
-    twist_hat, q_prev = out[s["filter_twist"]], out[s["previous_quaternion"]]
-    i_omega, i_init = s["omega"].start, s["filter_initialized"].start
-    period = float(period)
-    if math.isfinite(period) and period > 0.0:
-        omega = 2.0 * math.pi / min(max(period, c.min_period), c.max_period)
-        out[i_omega] = omega
-    else:
-        omega = float(out[i_omega])
-    phi = float(out[0])
-    pose = np.asarray(pose_measured, dtype=float)
-    qn = float(np.sqrt(np.sum(pose[3:] * pose[3:])))
-    if np.all(np.isfinite(pose)) and qn > 1e-6:
-        qm = pose[3:] * (1.0 / qn)
-        if float(np.dot(qm, q_prev)) < 0.0:
-            qm = -qm
-        q_prev[:] = qm
-        if out[i_init] == 0.0:
-            p_hat[:] = pose[:3]
-            q_hat[:] = q_prev
-            twist_hat[:] = 0.0
-            out[i_init] = 1.0
-        accel = filter_step(p_hat, q_hat, twist_hat, pose[:3], q_prev, core.omega_filter, DT)
-        zeta = float(learning_factor)
-        if math.isfinite(zeta):
-            zeta = min(max(zeta, 0.0), 1.0)
-            e_g = goal_error(core.goal_position, core.goal_quaternion, p_hat, q_hat)
-            target = forcing_target(e_g, twist_hat, accel, omega, core._alpha6, core._beta6)
-            psi_l = periodic_kernels(phi - omega * core.filter_delay, core.centers, core.widths)
-            rls_update(w, p_cov, psi_l, target, zeta, c.forgetting_factor)
-    m = c.integration_substeps
-    h = omega * DT / m
-    for _ in range(m):
-        psi = periodic_kernels(phi, core.centers, core.widths)
-        dmp_integrate(y, q, zeta_eta, forcing_term(w, psi), core.goal_position,
-                      core.goal_quaternion, h, core._alpha6, core._alpha_beta6)
-        phi += h
-    out[0] = math.fmod(phi, 2.0 * math.pi)
-    return out
+
+def test_first_cycle_by_hand():
+    # The readable step of one cycle from rest at g, against its value worked out from the
+    # paper: the first valid sample (g + d, Exp(theta u / 2) g) starts the filter at rest at
+    # the sample (a = 0, v = 0), so f_d = -alpha (beta (g - y_d) - 0) = alpha beta (d,
+    # theta u) (eq:singledmp's f_d; rotation 2 Log(g conj(q_d)) = -theta u). RLS from w = 0,
+    # P = 1 (eq:dmpupdate): P = 1 / (lambda + Psi), w = zeta Psi P f_d, at the lag-
+    # compensated phase phi - Omega tau = -Omega tau. Then the DMP from rest at g: z = h
+    # f(phi = 0), y = g + h z, q = Exp(h eta / 2) g, phi = h, h = Omega dt.
+    cfg = DMPConfig()
+    core = PeriodicDMPCore(initial_pose=demo_pose(0.0), config=cfg, initial_period=PERIOD)
+    L = core.layout
+    n, lam, zeta = cfg.num_kernels, cfg.forgetting_factor, 0.6
+    omega = 2 * math.pi / 3.0  # the period input, 3 s
+    d, theta = np.array([0.004, -0.002, 0.001]), 0.02
+    meas = np.r_[P0 + d, pm.quat_multiply(pm.quat_exp(0.5 * theta * AXIS), Q0)]
+    x = core.step(core.initial_state(), meas, zeta, 3.0)
+
+    c = 2 * math.pi * np.arange(n) / n
+    tau = 2.0 / (2 * math.pi * cfg.filter_cutoff_hz) - DT
+    psi_learn = np.exp(2.5 * n * (np.cos(-omega * tau - c) - 1.0))
+    f_d = cfg.alpha * cfg.beta * np.r_[d, theta * AXIS]
+    P = 1.0 / (lam + psi_learn)
+    w = zeta * np.outer(f_d, psi_learn * P)
+    psi_0 = np.exp(2.5 * n * (np.cos(0.0 - c) - 1.0))
+    f = w @ psi_0 / psi_0.sum()
+    h = omega * DT
+    z = h * f
+    np.testing.assert_allclose(core.covariance(x), np.tile(P, (6, 1)), rtol=1e-12)
+    np.testing.assert_allclose(core.weights(x), w, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(x[L.span("z", "eta")], z, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(x[L.y], P0 + h * z[:3], rtol=1e-15, atol=1e-15)
+    np.testing.assert_allclose(x[L.q], pm.quat_multiply(pm.quat_exp(0.5 * h * z[3:]), Q0),
+                               atol=1e-15)  # fmt: skip
+    assert x[L.phase] == pytest.approx(h, rel=1e-15) and x[L.omega] == omega
+    np.testing.assert_allclose(x[L.filter_position], P0 + d, rtol=1e-15)
+    np.testing.assert_allclose(x[L.filter_quaternion], meas[3:], atol=1e-15)
+    np.testing.assert_allclose(core.demonstration_twist(x), 0.0, atol=1e-12)
+    np.testing.assert_array_equal(x[L.previous_quaternion], meas[3:])
+    assert x[L.filter_initialized] == 1.0
+
+
+def test_state_layout_is_the_documented_order():
+    # the state vector's order and sizes are a contract (saved states, the loop trace)
+    core = PeriodicDMPCore(initial_pose=demo_pose(0.0), config=DMPConfig(num_kernels=7))
+    L = core.layout
+    assert L.names == ("phase", "omega", "y", "q", "z", "eta", "weights", "covariance",
+                       "filter_position", "filter_quaternion", "filter_velocity",
+                       "filter_angular_velocity", "previous_quaternion",
+                       "filter_initialized")  # fmt: skip
+    sizes = [1, 1, 3, 4, 3, 3, 42, 42, 3, 4, 3, 3, 4, 1]
+    assert [math.prod(L.shape(name)) for name in L.names] == sizes
+    assert L.size == sum(sizes) == core.initial_state().size
+    assert L.shape("weights") == (6, 7)
+
+
+# -- the fast path against the readable core -------------------------------------------
+
+
+def assert_same_state(got, want, k=None):
+    """The fast path's state equals the readable core's to rounding (1e-12)."""
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12, err_msg=f"cycle {k}")
+
+
+def _random_inputs(rng, k):
+    """Cycle ``k`` of a noisy demonstration with sign flips and every guard rail: zeta in
+    (0, 1), 0, 1, out of range and NaN; invalid periods; non-finite and zero poses."""
+    d = demo_pose(k * DT) + rng.normal(0.0, 1e-3, 7)
+    if rng.random() < 0.5:
+        d[3:] = -d[3:]
+    zeta = [1.0, 0.0, 0.37, rng.random(), 1.5, -0.2][k % 6] if k % 97 else math.nan
+    period = PERIOD + 0.1 * rng.normal() if k % 53 else [math.nan, -1.0, 0.1, 1e3][k % 4]
+    if k % 61 == 5:
+        d[k % 7] = math.nan
+    if k % 89 == 7:
+        d[3:] = 0.0
+    return d, zeta, period
 
 
 @pytest.mark.parametrize("substeps, compensate", [(1, True), (3, True), (1, False)])
-def test_step_is_bitwise_the_reference_composition(substeps, compensate):
-    """The per-cycle path (floats, both kernel vectors at once, in place) gives bitwise
-    the state of the public functions composed, through learning, zeta in (0, 1), 0, 1
-    and NaN, invalid periods and poses, sign flips and the first sample."""
-    core = PeriodicDMPCore(
-        initial_pose=demo_pose(0.0), initial_period=PERIOD,
-        config=DMPConfig(integration_substeps=substeps, compensate_filter_lag=compensate),
-    )
+def test_fast_path_equals_readable_core(substeps, compensate):
+    config = DMPConfig(integration_substeps=substeps, compensate_filter_lag=compensate)
+    kwargs = dict(initial_pose=demo_pose(0.0), initial_period=PERIOD, config=config)
+    readable, fast = PeriodicDMPCore(**kwargs), PeriodicDMPFastCore(**kwargs)
+    assert fast.layout.names == readable.layout.names
     rng = np.random.default_rng(11)
-    x = core.initial_state()
+    x = readable.initial_state()
+    assert np.array_equal(fast.initial_state(), x)
     for k in range(1500):
-        t = k * DT
-        d = demo_pose(t) + rng.normal(0.0, 1e-4, 7)
-        if rng.random() < 0.5:
-            d[3:] = -d[3:]
-        zeta = [1.0, 0.0, 0.37, rng.random()][k % 4] if k % 97 else math.nan
-        period = PERIOD if k % 53 else [math.nan, -1.0, 0.1, 1e3][k % 4]
-        if k % 61 == 5:
-            d[k % 7] = math.nan
-        want = _reference_step(core, x, d, zeta, period)
-        got = core.step(x, d, zeta, period)
-        assert np.array_equal(got, want), k
+        d, zeta, period = _random_inputs(rng, k)
+        want = readable.step(x, d, zeta, period)
+        got = fast.step(x, d, zeta, period)
+        assert_same_state(got, want, k)
         same = x.copy()
-        assert core.step(same, d, zeta, period, out=same) is same
-        assert np.array_equal(same, want), k
-        x = want
+        assert fast.step(same, d, zeta, period, out=same) is same  # in place, as in the loop
+        assert np.array_equal(same, got), k
+        x = got if k % 2 else want  # both cores' states go on
+
+
+def test_fast_path_equals_readable_core_in_the_loop(loop_trace):
+    # The inputs and states of a closed loop: the fast path reproduces the recorded update
+    # bitwise (it is what ran), the readable core to rounding.
+    from drake_vic.experiment.diagram import initial_tcp_pose
+    from drake_vic.perf.bench import bench_scenario
+
+    scenario = bench_scenario()
+    kwargs = dict(initial_pose=initial_tcp_pose(scenario.station),
+                  config=scenario.controller.dmp, time_step=scenario.station.time_step)  # fmt: skip
+    readable, fast = PeriodicDMPCore(**kwargs), PeriodicDMPFastCore(**kwargs)
+    x0, x1 = loop_trace["PeriodicDMP/x0/0"], loop_trace["PeriodicDMP/x1/0"]
+    pose = loop_trace["PeriodicDMP/in/pose_measured"]
+    zeta = loop_trace["PeriodicDMP/in/learning_factor"][:, 0]
+    period = loop_trace["PeriodicDMP/in/period"][:, 0]
+    assert np.array_equal(x0[0], readable.initial_state())  # the loop's DMP, its goal
+    assert zeta.max() > 0.0  # the loop learned
+    for k in range(len(x0)):
+        assert np.array_equal(fast.step(x0[k], pose[k], zeta[k], period[k]), x1[k]), k
+        assert_same_state(readable.step(x0[k], pose[k], zeta[k], period[k]), x1[k], k)
+
+
+def test_fast_quaternion_helpers_equal_pose_math():
+    # the fast path's float forms of 2 Log(a conj(b)) (shortest rotation) and Exp(r / 2) q
+    # against pose_math, also in their small-angle branches
+    from drake_vic.control._periodic_dmp_fast import _rotate_f, _rotvec_f
+
+    rng = np.random.default_rng(21)
+    for scale in (1.0, 1e-3, 1e-9, 1e-13, 0.0):
+        for _ in range(50):
+            a = pm.quat_normalize(rng.normal(size=4))
+            b = pm.quat_normalize(a + scale * rng.normal(size=4)) if scale else a.copy()
+            e = pm.quat_multiply(a, pm.quat_conjugate(b))
+            want = 2.0 * pm.quat_log(e if e[0] >= 0.0 else -e)
+            np.testing.assert_allclose(_rotvec_f(*a, *b), want, rtol=1e-12, atol=1e-15)
+            r = scale * rng.normal(size=3)
+            want = pm.quat_normalize(pm.quat_multiply(pm.quat_exp(0.5 * r), b))
+            np.testing.assert_allclose(_rotate_f(*b, *r), want, rtol=1e-15, atol=1e-15)
+
+
+def test_leaf_system_chooses_its_core():
+    from drake_vic.control.fast_paths import fast_paths
+    from drake_vic.control.periodic_dmp import PeriodicDMP
+
+    assert type(PeriodicDMP(initial_pose=demo_pose(0.0)).core) is PeriodicDMPFastCore
+    with fast_paths(PeriodicDMP=False):
+        dut = PeriodicDMP(initial_pose=demo_pose(0.0))
+    assert type(dut.core) is PeriodicDMPCore
+    with pytest.raises(AttributeError):
+        dut.core = None  # read-only

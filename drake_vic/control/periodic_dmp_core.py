@@ -1,0 +1,586 @@
+"""Periodic DMP with incremental learning: paper Sec. II-B (``ssec:pDMP``).
+
+A position DMP (``eq:singledmp``, 3 coordinates) and a quaternion DMP
+(``eq:quaterniondmp``, the paper's reference abu2021periodic: Abu-Dakka, Saveriano,
+Kyrki 2021, periodic DMP for quaternion trajectories) share one
+phase ``phi`` with ``dphi/dt = Omega = 2 pi / T_d`` (design notes: ``Omega`` is the
+angular frequency, so ``phi`` covers ``2 pi`` per period). Their forcing terms are
+normalised sums of ``N`` periodic Gaussian kernels (the kernel equations after
+``eq:singledmp``),
+
+    f(phi) = sum_i Psi_i(phi) w_i / sum_i Psi_i(phi),
+    Psi_i(phi) = exp(h_i (cos(phi - c_i) - 1)),  c_i = 2 pi i / N,  h_i = 2.5 N,
+
+one weight vector per degree of freedom (``x, y, z`` and the three components of the
+quaternion forcing term, uncoupled as the paper says), learned on line by the per-kernel
+recursive least squares of ``eq:dmpupdate`` with forgetting factor ``lambda`` and the
+learning factor ``zeta``.
+
+The goal ``g`` is the initial pose (paper Sec. III-A): with no weights learned the DMP sits
+at rest at ``g``, so the robot does not move.
+
+Quaternion DMP, with the design-note correction of the spring term::
+
+    d(eta)/dt = Omega (alpha_z (beta_z 2 Log(g * conj(q)) - eta) + f_q(phi))
+    dq/dt     = Omega / 2 eta * q
+
+where ``eta = omega / Omega`` and ``omega`` is the angular velocity in the base frame
+(``dq/dt = 1/2 omega * q``). Differentiating ``eta_d = omega_d / Omega`` along a
+demonstration and solving the first line for ``f`` gives the target the RLS learns,
+
+    f_d = d(omega_d)/dt / Omega^2 - alpha_z (beta_z 2 Log(g * conj(q_d)) - omega_d / Omega),
+
+the exact analogue of the position target
+``f_d = ddot y_d / Omega^2 - alpha (beta (g - y_d) - dot y_d / Omega)``: with ``f = f_d``
+along the demonstration, the demonstration is a solution of the DMP, and the DMP
+(critically damped for ``beta = alpha / 4``) converges to it.
+
+**Demonstration derivatives.** ``pose_measured`` is passed through a second-order,
+critically damped state-variable filter (SVF) with natural frequency
+``omega_f = 2 pi filter_cutoff_hz``::
+
+    ddot x_hat = omega_f^2 (x - x_hat) - 2 omega_f dot x_hat
+
+(transfer function ``omega_f^2 / (s + omega_f)^2`` from ``x`` to ``x_hat``), integrated
+with semi-implicit Euler at the control period. Its states are the filtered position,
+its velocity and acceleration. For the orientation the same filter runs on the manifold:
+the error is the rotation vector ``2 Log(q * conj(q_hat))`` (base frame), the filtered
+quaternion is integrated as ``q_hat <- Exp(dt omega_hat / 2) * q_hat``, so ``omega_hat``
+is exactly ``2 Log(q_hat_{k+1} * conj(q_hat_k)) / dt``, the finite-difference angular
+velocity of consecutive filtered samples. The measured quaternion's sign is kept
+continuous (flipped to the hemisphere of the previous sample, ``quat_same_hemisphere``),
+because with the tool pointing down ``q_w ~ 0`` and the sign of the measured quaternion
+is arbitrary.
+
+**Filter lag.** Using the *filtered* pose (not the raw one) in ``f_d`` makes pose,
+velocity and acceleration consistent: all three are the demonstration delayed by about
+the filter's group delay ``2 / omega_f`` (32 ms at 10 Hz) and attenuated by
+``1 / (1 + (Omega / omega_f)^2)`` at the task frequency (0.25 % for a 2 s period). The
+position term dominates ``f_d`` (``alpha beta = 576``), and after a semi-implicit Euler
+step the filtered position lags the sample just fed by ``tau = 2 / omega_f - dt``
+(measured 29.8 ms at 10 Hz, 2 ms). With ``compensate_filter_lag`` each sample is
+therefore learned at the phase it was demonstrated at, ``phi - Omega tau``; otherwise the
+learned motion is ``tau`` late (0.094 rad of phase at 2 s).
+
+**Integration.** Semi-implicit (symplectic) Euler at ``time_step / integration_substeps``:
+``z += h (...)`` then ``y += h z`` with ``h = Omega dt``; the quaternion is advanced on
+the manifold, ``q <- Exp(h eta / 2) * q``, and renormalised, so it stays unit norm.
+``phi`` integrates ``Omega``, so a change of the period changes the speed only: the
+state, and so the desired pose, is continuous.
+
+**Guard rails.** A non-finite ``pose_measured`` (or a zero quaternion) leaves the filter,
+the weights and the covariances unchanged; a non-finite ``learning_factor`` leaves the
+weights and covariances unchanged (``zeta`` is clipped to [0, 1] otherwise); a
+non-finite or non-positive ``period`` keeps the last valid ``Omega``, and a positive
+period is clipped to ``[min_period, max_period]``. The DMP itself never reads the
+measurement, so its outputs stay finite whatever the inputs.
+
+**Accuracy with the paper's parameters** (5 cm circle + 10 deg rotation, ``zeta = 1``,
+true period, after 6 periods; ``tests/control/test_periodic_dmp.py``): 1.8 / 2.1 / 3.5 / 5.2 mm
+and 0.34 / 0.42 / 0.70 / 1.0 deg for periods of 1 / 2 / 4 / 8 s. Two causes, both of the
+paper's scheme rather than of the integration (Euler sub-steps change < 0.02 mm): the
+kernels smooth the motion (first harmonic times ``(I_1(h) / I_0(h))^2 = 0.984`` for
+``h = 62.5``), and the forgetting RLS learns each kernel mostly from the samples already
+seen in the current pass once the memory ``dt / (1 - lambda) = 2 s`` is shorter than the
+period, so the learned motion lags (10 ms at 2 s, 40 ms at 4 s); ``lambda = 0.9999``
+gives 1.2 mm at 4 s. The twist ripples at harmonics ``N - 1`` and ``N + 1`` of the task
+(kernel spacing), 10-15 % of the speed amplitude, while the pose ripple is 0.14 mm.
+
+The maths is here, Drake-free, in the paper's symbols: pure functions (the kernels,
+``f(phi)``, ``f_d``, the RLS of ``eq:dmpupdate``, the demonstration filter and one Euler
+step of ``eq:singledmp`` + ``eq:quaterniondmp``) and :class:`PeriodicDMPCore`, which
+composes them into one control cycle (:meth:`PeriodicDMPCore.step`) on a flat state vector
+(:attr:`PeriodicDMPCore.layout`). ``_periodic_dmp_fast`` computes the same cycle in floats
+(the fast path, tested against this core); :class:`drake_vic.control.periodic_dmp.PeriodicDMP`
+is the thin Drake ``LeafSystem`` over either.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_vic.config_util import (
+    ConfigError,
+    require_in_range,
+    require_positive,
+)
+from drake_vic.control import pose_math as pm
+from drake_vic.control.state_layout import StateLayout
+
+__all__ = [
+    "DMPConfig",
+    "PeriodicDMPCore",
+    "dmp_integrate",
+    "filter_step",
+    "forcing_target",
+    "forcing_term",
+    "goal_error",
+    "periodic_kernels",
+    "rls_update",
+]
+
+_TWO_PI = 2.0 * math.pi
+
+
+@dataclass
+class DMPConfig:
+    """Parameters of :class:`PeriodicDMP`; defaults are the paper's Sec. III-A values."""
+
+    alpha: float = 48.0  # alpha, eq:singledmp, position DMP damping gain [-]
+    beta: float = 12.0  # beta, eq:singledmp, position DMP spring gain [-]
+    alpha_z: float = 48.0  # alpha_z, eq:quaterniondmp, quaternion DMP damping gain [-]
+    beta_z: float = 12.0  # beta_z, eq:quaterniondmp, quaternion DMP spring gain [-]
+    num_kernels: int = 25  # N, number of periodic Gaussian kernels [-]
+    # h_i = kernel_width_factor * N, kernel width (design notes; authors' library default) [-]
+    kernel_width_factor: float = 2.5
+    forgetting_factor: float = 0.999  # lambda, eq:dmpupdate, in (0, 1] [-]
+    initial_covariance: float = 1.0  # P_i(0), eq:dmpupdate [-]
+    # omega_f / (2 pi), natural frequency of the critically damped demonstration filter [Hz]
+    filter_cutoff_hz: float = 10.0
+    # learn each sample at phi - Omega tau, tau the filter's group delay (module docstring)
+    compensate_filter_lag: bool = True
+    min_period: float = 0.5  # smallest accepted T_d; shorter inputs are clipped [s]
+    max_period: float = 60.0  # largest accepted T_d; longer inputs are clipped [s]
+    integration_substeps: int = 1  # Euler sub-steps of the DMP per control period [-]
+
+    def validate(self) -> None:
+        """Raise :class:`ConfigError` naming the field when a value is out of range."""
+        for name in ("alpha", "beta", "alpha_z", "beta_z"):
+            require_positive(name, getattr(self, name))
+        if not isinstance(self.num_kernels, int) or self.num_kernels < 1:
+            raise ConfigError(
+                f"num_kernels = {self.num_kernels!r}: expected an integer >= 1 "
+                "(an empty basis cannot learn)"
+            )
+        require_positive("kernel_width_factor", self.kernel_width_factor)
+        require_in_range("forgetting_factor", self.forgetting_factor, 0.0, 1.0, low_open=True)
+        require_positive("initial_covariance", self.initial_covariance)
+        require_positive("filter_cutoff_hz", self.filter_cutoff_hz)
+        if not isinstance(self.compensate_filter_lag, bool):
+            raise ConfigError(
+                f"compensate_filter_lag = {self.compensate_filter_lag!r}: expected a bool"
+            )
+        require_positive("min_period", self.min_period)
+        require_positive("max_period", self.max_period)
+        if self.max_period < self.min_period:
+            raise ConfigError(
+                f"max_period = {self.max_period} < min_period = {self.min_period}: "
+                "expected min_period <= max_period"
+            )
+        if not isinstance(self.integration_substeps, int) or self.integration_substeps < 1:
+            raise ConfigError(
+                f"integration_substeps = {self.integration_substeps!r}: expected an integer >= 1"
+            )
+
+
+
+# ---------------------------------------------------------------------------------------
+# Pure functions (the maths)
+# ---------------------------------------------------------------------------------------
+
+
+def periodic_kernels(
+    phi: float, centers: np.ndarray, widths: np.ndarray, out: np.ndarray | None = None
+) -> np.ndarray:
+    """Kernels ``Psi_i(phi) = exp(h_i (cos(phi - c_i) - 1))``, shape (N,).
+
+    ``centers`` (``c_i``) and ``widths`` (``h_i``) have shape (N,); ``out`` (shape (N,)) is
+    written if given.
+    """
+    if out is None:
+        out = np.empty_like(centers)
+    # the kernels after eq:singledmp, in place: exp(h_i (cos(phi - c_i) - 1))
+    np.subtract(phi, centers, out=out)
+    np.cos(out, out=out)
+    out -= 1.0
+    out *= widths
+    return np.exp(out, out=out)
+
+
+def forcing_term(weights: np.ndarray, psi: np.ndarray) -> np.ndarray:
+    """``f = W Psi / sum(Psi)``; ``weights`` shape (D, N), ``psi`` shape (N,); returns (D,)."""
+    return (weights @ psi) * (1.0 / float(psi.sum()))  # f(phi), after eq:singledmp
+
+
+def rls_update(
+    weights: np.ndarray,
+    covariance: np.ndarray,
+    psi: np.ndarray,
+    target: np.ndarray,
+    learning_factor: float,
+    forgetting_factor: float,
+) -> None:
+    """One step of the per-kernel RLS of ``eq:dmpupdate``, in place, vectorised over kernels.
+
+    ``weights`` and ``covariance`` have shape (D, N) (one row per degree of freedom),
+    ``psi`` shape (N,), ``target`` (``f_d``) shape (D,). The covariance update
+    ``P <- (P - P^2 / (lambda / Psi + P)) / lambda`` is evaluated in the algebraically
+    equal form ``P <- P / (lambda + Psi P)``, which has no cancellation and no division
+    by ``Psi`` (an inactive kernel, ``Psi -> 0``, just forgets: ``P <- P / lambda``).
+    Then ``w <- w + zeta Psi P (f_d - w)`` (``e = f_d - w_i`` of ``eq:dmpupdate``), with
+    ``0 <= Psi P < 1`` after the update, so a step never overshoots the target. The
+    covariance is updated whatever ``zeta`` (as in the paper); ``zeta = 0`` leaves the
+    weights exactly unchanged.
+    """
+    covariance /= forgetting_factor + psi * covariance  # eq:dmpupdate, P(t_{j+1})
+    if learning_factor > 0.0:
+        gain = (learning_factor * psi) * covariance  # zeta Psi_i P_i(t_{j+1})
+        weights += gain * (target[:, None] - weights)  # eq:dmpupdate, e = f_d - w_i
+
+
+def forcing_target(
+    goal_error: np.ndarray,
+    velocity: np.ndarray,
+    acceleration: np.ndarray,
+    omega: float,
+    alpha,
+    beta,
+) -> np.ndarray:
+    """Forcing target ``f_d = a / Omega^2 - alpha (beta e_g - v / Omega)``, shape (D,).
+
+    Position (the equation after the kernels of ``eq:singledmp``): ``e_g = g - y_d``,
+    ``v = dy_d/dt``, ``a = d^2 y_d/dt^2``. Orientation (``eq:quaterniondmp``, module
+    docstring): ``e_g = 2 Log(g * conj(q_d))``, ``v = omega_d``, ``a = d omega_d/dt``
+    (base frame). ``alpha``, ``beta`` are scalars or arrays of shape (D,); all other
+    arrays have shape (D,), translation first when D = 6.
+    """
+    inv = 1.0 / omega  # 1 / Omega
+    return acceleration * (inv * inv) - alpha * (beta * goal_error - velocity * inv)
+
+
+def goal_error(
+    goal_position: np.ndarray,
+    goal_quaternion: np.ndarray,
+    position: np.ndarray,
+    quaternion: np.ndarray,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """``(g_p - p, 2 Log(g_q * conj(q)))``, shape (6,), base frame [m, rad].
+
+    The rotation part is the shortest rotation (the product is taken with ``w >= 0``), as
+    the spring term of the quaternion DMP (design-note correction of ``eq:quaterniondmp``).
+    ``out`` (shape (6,)) is written if given.
+    """
+    # pose_error: (g_p - p, Log(g_q * conj(q))), shortest rotation; the DMP's spring takes 2 Log
+    error = pm.pose_error(np.concatenate((goal_position, goal_quaternion)),
+                          np.concatenate((position, quaternion)))  # fmt: skip
+    error[3:] *= 2.0
+    if out is None:
+        return error
+    out[:] = error
+    return out
+
+
+def _rotate(quaternion: np.ndarray, rotation: np.ndarray) -> None:
+    """``q <- Exp(r / 2) * q`` in place for the base-frame rotation vector ``r``, renormalised."""
+    quaternion[:] = pm.quat_normalize(pm.quat_multiply(pm.quat_exp(0.5 * rotation), quaternion))
+
+
+def filter_step(
+    position: np.ndarray,
+    quaternion: np.ndarray,
+    twist: np.ndarray,
+    measured_position: np.ndarray,
+    measured_quaternion: np.ndarray,
+    omega_f: float,
+    dt: float,
+    error: np.ndarray | None = None,
+) -> np.ndarray:
+    """One step of the critically damped demonstration SVF, in place; returns ``a``, (6,).
+
+    Translation: ``a = omega_f^2 (p_meas - p) - 2 omega_f v``; rotation: the same with the
+    error ``2 Log(q_meas * conj(q))`` (base frame, shortest rotation). Semi-implicit Euler:
+    ``twist += dt a``, ``p += dt v``, ``q <- Exp(dt omega / 2) * q`` (renormalised), so
+    ``omega = 2 Log(q_{k+1} * conj(q_k)) / dt`` is the finite-difference angular velocity
+    of consecutive filtered samples. ``position`` (3,), ``quaternion`` (4,) and ``twist``
+    (6,) = ``(v, omega)`` [m/s, rad/s] are the filter state; ``error`` (6,), if given, is
+    written with the error ``(p_meas - p, 2 Log(q_meas * conj(q)))`` before the step.
+    """
+    e = goal_error(measured_position, measured_quaternion, position, quaternion)
+    accel = omega_f * omega_f * e - 2.0 * omega_f * twist  # ddot x_hat of the SVF
+    twist += dt * accel
+    position += dt * twist[:3]
+    _rotate(quaternion, dt * twist[3:])
+    if error is not None:
+        error[:] = e
+    return accel
+
+
+def dmp_integrate(
+    position: np.ndarray,
+    quaternion: np.ndarray,
+    scaled_twist: np.ndarray,
+    forcing: np.ndarray,
+    goal_position: np.ndarray,
+    goal_quaternion: np.ndarray,
+    h: float,
+    alpha,
+    alpha_beta,
+    error: np.ndarray | None = None,
+) -> None:
+    """One semi-implicit Euler step of ``eq:singledmp`` + ``eq:quaterniondmp``, in place.
+
+    ``scaled_twist`` (6,) = ``(z, eta)``, ``forcing`` (6,) = ``f(phi)``, ``h = Omega dt``::
+
+        (z, eta) += h (alpha (beta e_g - (z, eta)) + f),  e_g = goal_error(g, (y, q))
+        y += h z,   q <- Exp(h eta / 2) * q   (renormalised, so |q| = 1 to rounding)
+
+    ``alpha`` and ``alpha_beta`` (= alpha beta) are scalars or arrays of shape (6,)
+    (``alpha``, ``alpha_z``); ``error`` (6,), if given, is written with ``e_g``.
+    """
+    e_g = goal_error(goal_position, goal_quaternion, position, quaternion)
+    # eq:singledmp (z) and eq:quaterniondmp (eta), alpha (beta e_g - z) as alpha beta e_g - alpha z
+    scaled_twist += (alpha_beta * e_g - alpha * scaled_twist + forcing) * h
+    position += h * scaled_twist[:3]  # eq:singledmp, dy/dt = Omega z
+    _rotate(quaternion, h * scaled_twist[3:])  # eq:quaterniondmp, dq/dt = Omega eta * q / 2
+    if error is not None:
+        error[:] = e_g
+
+
+# ---------------------------------------------------------------------------------------
+# The core: state layout and one control cycle
+# ---------------------------------------------------------------------------------------
+
+
+class PeriodicDMPCore:
+    """Drake-free periodic DMP: the state layout and one control cycle (:meth:`step`).
+
+    The whole state is one flat vector (so the LeafSystem keeps it as one discrete state
+    group and a simulation can be saved and resumed); :attr:`layout` names its parts:
+
+    ===========================  =====  ================================================
+    part                         size   meaning
+    ===========================  =====  ================================================
+    ``phase``                    1      ``phi`` in [0, 2 pi) [rad]
+    ``omega``                    1      last valid ``Omega = 2 pi / T_d`` [rad/s]
+    ``y``                        3      DMP position, base frame [m]
+    ``q``                        4      DMP orientation (w, x, y, z), base frame
+    ``z``                        3      scaled velocity, ``dy/dt = Omega z`` [m]
+    ``eta``                      3      ``omega_B / Omega``, base frame [rad]
+    ``weights``                  6 N    ``w``, rows ``x, y, z, r_x, r_y, r_z``, row-major
+    ``covariance``               6 N    ``P`` of ``eq:dmpupdate``, same rows
+    ``filter_position``          3      SVF position ``p_hat``, base frame [m]
+    ``filter_quaternion``        4      SVF orientation ``q_hat``
+    ``filter_velocity``          3      SVF velocity, base frame [m/s]
+    ``filter_angular_velocity``  3      SVF angular velocity, base frame [rad/s]
+    ``previous_quaternion``      4      last measured quaternion, sign-continuous from g
+    ``filter_initialized``       1      1.0 once the first valid sample has been seen
+    ===========================  =====  ================================================
+
+    ``phase``, ``omega`` and ``filter_initialized`` are scalars (``x[layout.omega]`` is a
+    number), ``weights`` and ``covariance`` (6, N) arrays (``layout.view(x, "weights")``).
+    Adjacent parts: the pose ``layout.span("y", "q")``, the scaled twist ``(z, eta)``
+    ``layout.span("z", "eta")``, the filter's twist ``layout.span("filter_velocity",
+    "filter_angular_velocity")``.
+
+    Per degree of freedom (translation first), ``alpha`` is ``(alpha, alpha, alpha,
+    alpha_z, alpha_z, alpha_z)`` of the config, shape (6,), likewise ``beta``, and
+    ``alpha_beta`` their product.
+
+    Args:
+        initial_pose: shape (7,), ``(p, q_wxyz)`` in the base frame: the DMP's start and
+            its goal ``g`` (paper Sec. III-A).
+        config: the parameters; ``config.validate()`` is called.
+        time_step: control period ``dt`` [s].
+        initial_period: ``T_d`` used until the first valid ``period`` sample [s].
+    """
+
+    def __init__(
+        self,
+        *,
+        initial_pose,
+        config: DMPConfig | None = None,
+        time_step: float = 0.002,
+        initial_period: float = 4.0,
+    ) -> None:
+        config = DMPConfig() if config is None else config
+        config.validate()
+        pose = np.asarray(initial_pose, dtype=float)
+        if pose.shape != (7,) or not np.all(np.isfinite(pose)):
+            raise ValueError(
+                f"initial_pose: expected 7 finite numbers (p_xyz, q_wxyz), got {pose.tolist()}"
+            )
+        pm.check_unit_quaternion(pose[3:7], "initial_pose")
+        if not (
+            isinstance(time_step, (int, float)) and math.isfinite(time_step) and time_step > 0.0
+        ):
+            raise ValueError(f"time_step = {time_step!r}: expected a finite number > 0 [s]")
+        if not (math.isfinite(initial_period) and initial_period > 0.0):
+            raise ValueError(f"initial_period = {initial_period!r}: expected a finite number > 0")
+        self.config = config
+        self.time_step = float(time_step)
+        self.initial_period = float(min(max(initial_period, config.min_period), config.max_period))
+        self.goal_position = pose[:3].copy()
+        self.goal_quaternion = pose[3:7] / np.linalg.norm(pose[3:7])
+        n = config.num_kernels
+        self.num_kernels = n
+        self.centers = _TWO_PI * np.arange(n) / n  # c_i evenly on [0, 2 pi)
+        self.widths = np.full(n, config.kernel_width_factor * n)  # h_i
+        self.omega_filter = _TWO_PI * config.filter_cutoff_hz
+        # Delay of the filtered position after a step behind the sample just fed: the group
+        # delay 2 / omega_f of omega_f^2 / (s + omega_f)^2 minus one sample, because the
+        # semi-implicit Euler position update already uses the new velocity (measured:
+        # 29.8 ms at 10 Hz, 2 ms; velocity 30.8 ms, acceleration 31.8 ms). The position
+        # term dominates f_d (alpha beta = 576), so this is the delay to compensate.
+        self.filter_delay = (
+            2.0 / self.omega_filter - self.time_step if config.compensate_filter_lag else 0.0
+        )
+        # Per-degree-of-freedom gains, translation first.
+        self.alpha = np.array([config.alpha] * 3 + [config.alpha_z] * 3)
+        self.beta = np.array([config.beta] * 3 + [config.beta_z] * 3)
+        self.alpha_beta = self.alpha * self.beta
+        self._check_stability()
+        self.layout = StateLayout(
+            phase=(), omega=(), y=3, q=4, z=3, eta=3, weights=(6, n), covariance=(6, n),
+            filter_position=3, filter_quaternion=4, filter_velocity=3,
+            filter_angular_velocity=3, previous_quaternion=4, filter_initialized=(),
+        )  # fmt: skip
+        self._pose = self.layout.span("y", "q")
+        self._scaled_twist = self.layout.span("z", "eta")
+        self._filter_twist = self.layout.span("filter_velocity", "filter_angular_velocity")
+
+    def _check_stability(self) -> None:
+        """Raise if semi-implicit Euler of the DMP or the filter is unstable at ``time_step``."""
+        c = self.config
+        h = (_TWO_PI / c.min_period) * self.time_step / c.integration_substeps
+        for a, b, names in (
+            (c.alpha, c.beta, "alpha, beta"),
+            (c.alpha_z, c.beta_z, "alpha_z, beta_z"),
+        ):
+            # (z, y) map of one sub-step with g = 0, f = 0.
+            m = np.array([[1.0 - h * a, -h * a * b], [h * (1.0 - h * a), 1.0 - h * h * a * b]])
+            if np.max(np.abs(np.linalg.eigvals(m))) >= 1.0:
+                raise ConfigError(
+                    f"min_period = {c.min_period} s with {names} = ({a}, {b}), time_step = "
+                    f"{self.time_step} s and integration_substeps = {c.integration_substeps}: "
+                    "the Euler integration of the DMP is unstable; raise min_period or "
+                    "integration_substeps"
+                )
+        wf = self.omega_filter * self.time_step
+        if wf > 0.5:
+            raise ConfigError(
+                f"filter_cutoff_hz = {c.filter_cutoff_hz}: expected 2 pi filter_cutoff_hz "
+                f"time_step <= 0.5 (time_step = {self.time_step} s)"
+            )
+
+    # -- state -----------------------------------------------------------------------
+
+    def initial_state(self) -> np.ndarray:
+        """State at rest at the goal, zero weights, ``P = P(0)``; shape (layout.size,)."""
+        L = self.layout
+        x = L.zeros()
+        x[L.omega] = _TWO_PI / self.initial_period
+        x[L.y] = self.goal_position
+        x[L.q] = self.goal_quaternion
+        x[L.covariance] = self.config.initial_covariance
+        x[L.filter_position] = self.goal_position
+        x[L.filter_quaternion] = self.goal_quaternion
+        x[L.previous_quaternion] = self.goal_quaternion
+        return x
+
+    def pose_desired(self, x: np.ndarray) -> np.ndarray:
+        """``(y, q)`` of state ``x``, shape (7,), base frame."""
+        return x[self._pose].copy()
+
+    def twist_desired(self, x: np.ndarray) -> np.ndarray:
+        """``Omega (z, eta)`` = ``(v, omega)`` of state ``x``, shape (6,), base frame."""
+        return x[self.layout.omega] * x[self._scaled_twist]
+
+    def phase(self, x: np.ndarray) -> float:
+        """``phi`` of state ``x`` [rad]."""
+        return float(x[self.layout.phase])
+
+    def weights(self, x: np.ndarray) -> np.ndarray:
+        """Forcing weights of state ``x``, shape (6, N) (a copy)."""
+        return self.layout.view(x, "weights").copy()
+
+    def covariance(self, x: np.ndarray) -> np.ndarray:
+        """RLS covariances of state ``x``, shape (6, N) (a copy)."""
+        return self.layout.view(x, "covariance").copy()
+
+    def demonstration_twist(self, x: np.ndarray) -> np.ndarray:
+        """Filtered demonstration twist ``(v_hat, omega_hat)``, shape (6,), base frame."""
+        return x[self._filter_twist].copy()
+
+    def forcing(self, x: np.ndarray, phi: float | None = None) -> np.ndarray:
+        """Learned forcing term ``f(phi)``, shape (6,), at ``phi`` (default: the state's)."""
+        phi = self.phase(x) if phi is None else phi
+        psi = periodic_kernels(phi, self.centers, self.widths)
+        return forcing_term(self.layout.view(x, "weights"), psi)
+
+    # -- one control cycle -----------------------------------------------------------
+
+    def step(
+        self,
+        x: np.ndarray,
+        pose_measured: np.ndarray,
+        learning_factor: float,
+        period: float,
+        out: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """State after one control period, shape (layout.size,).
+
+        Order: update ``Omega`` from ``period``; filter ``pose_measured``; one RLS step
+        (``eq:dmpupdate``) at the lag-compensated phase; integrate the DMP
+        (``eq:singledmp``, ``eq:quaterniondmp``) with the new weights from ``phi``.
+        ``out`` (shape (layout.size,), may be ``x`` itself) is written and returned if
+        given; otherwise ``x`` is left unchanged and a new array is returned.
+        """
+        L, c = self.layout, self.config
+        if out is None:
+            out = x.copy()
+        elif out is not x:
+            out[:] = x
+        # Omega = 2 pi / T_d (eq:singledmp); the last valid one is kept (guard rail)
+        period = float(period)
+        if math.isfinite(period) and period > 0.0:
+            out[L.omega] = _TWO_PI / min(max(period, c.min_period), c.max_period)
+        omega = float(out[L.omega])
+        phi = float(out[L.phase])
+        self._learn(out, np.asarray(pose_measured, dtype=float), learning_factor, omega, phi)
+        # eq:singledmp + eq:quaterniondmp with the new weights, from phi, h = Omega dt
+        y, q, w = L.view(out, "y"), L.view(out, "q"), L.view(out, "weights")
+        z_eta = out[self._scaled_twist]
+        h = omega * self.time_step / c.integration_substeps
+        for _ in range(c.integration_substeps):
+            f = forcing_term(w, periodic_kernels(phi, self.centers, self.widths))
+            dmp_integrate(y, q, z_eta, f, self.goal_position, self.goal_quaternion, h,
+                          self.alpha, self.alpha_beta)  # fmt: skip
+            phi += h  # dphi/dt = Omega
+        out[L.phase] = math.fmod(phi, _TWO_PI)
+        return out
+
+    def _learn(self, x: np.ndarray, pose: np.ndarray, learning_factor: float,
+               omega: float, phi: float) -> None:  # fmt: skip
+        """Filter the demonstration ``pose`` (7,) and take one RLS step, in place on ``x``."""
+        L = self.layout
+        p_m, q_m = pose[:3], pose[3:]
+        # guard rail: a non-finite pose or a zero quaternion leaves filter and weights alone
+        if not (np.all(np.isfinite(pose)) and np.linalg.norm(q_m) > 1e-6):
+            return
+        # the measured quaternion's sign kept continuous (q_w ~ 0 with the tool down); the
+        # first sample is taken in the hemisphere of the goal (initial_state)
+        q_prev = L.view(x, "previous_quaternion")
+        q_m = pm.quat_same_hemisphere(pm.quat_normalize(q_m), q_prev)
+        q_prev[:] = q_m
+        p_hat, q_hat = L.view(x, "filter_position"), L.view(x, "filter_quaternion")
+        v_hat = x[self._filter_twist]  # (v_hat, omega_hat)
+        if x[L.filter_initialized] == 0.0:  # the filter starts at the first sample, at rest
+            p_hat[:] = p_m
+            q_hat[:] = q_m
+            v_hat[:] = 0.0
+            x[L.filter_initialized] = 1.0
+        a_hat = filter_step(p_hat, q_hat, v_hat, p_m, q_m, self.omega_filter, self.time_step)
+        zeta = float(learning_factor)
+        if not math.isfinite(zeta):  # guard rail: weights and covariances held
+            return
+        zeta = min(max(zeta, 0.0), 1.0)
+        # f_d of the filtered demonstration, learned at the phase it was demonstrated at
+        e_g = goal_error(self.goal_position, self.goal_quaternion, p_hat, q_hat)
+        f_d = forcing_target(e_g, v_hat, a_hat, omega, self.alpha, self.beta)
+        psi = periodic_kernels(phi - omega * self.filter_delay, self.centers, self.widths)
+        w, P = L.view(x, "weights"), L.view(x, "covariance")
+        rls_update(w, P, psi, f_d, zeta, self.config.forgetting_factor)  # eq:dmpupdate
