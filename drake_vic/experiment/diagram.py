@@ -28,7 +28,8 @@ from drake_vic.experiment.scenario import Scenario, Timeline, build_timeline
 from drake_vic.sim.disturbances import BoardMove, DisturbanceSource, Push
 from drake_vic.sim.fault_injection import SensorFaultInjector
 from drake_vic.sim.operator import SimulatedOperator
-from drake_vic.sim.station import MakeWipingStation, X_tool0_handle, tcp_offset, ur5e_tcp_pose_twist
+from drake_vic.sim.station import MakeWipingStation
+from drake_vic.sim.ur5e_kinematics import X_tool0_handle, tcp_offset, ur5e_tcp_pose_twist
 
 __all__ = [
     "LOGGED_SIGNALS",

@@ -46,7 +46,7 @@ def f(x):
 
 def f_exact(x):
     """Shortest round-trip decimals, for the joint origins: the plant's chain is then the
-    DH chain of ``drake_vic.sim.station`` to rounding (``.10g`` left 2e-10 m at the TCP)."""
+    DH chain of ``drake_vic.sim.ur5e_kinematics`` to rounding (``.10g`` left 2e-10 m at the TCP)."""
     return " ".join(repr(float(v)) for v in x)
 
 

@@ -305,7 +305,7 @@ class StationHarness:
         """The operator pushes the handle with force ``f_base`` [3] N (base frame). With
         ``at_tcp`` the hand also applies the moment that makes the wrench at the TCP a
         pure force (``tau_H = -(p_H - p_T) x f``); else a pure force at the handle."""
-        from drake_vic.sim.station import HANDLE_OFFSET_Z, TCP_OFFSET_Z
+        from drake_vic.sim.ur5e_kinematics import HANDLE_OFFSET_Z, TCP_OFFSET_Z
 
         R_WB = self.R_world_base()
         f_W = R_WB @ np.asarray(f_base, dtype=float)

@@ -531,7 +531,7 @@ def test_measured_pose_ports_equal_fdccs_own_kinematics(arm):
     # a second method: the station's DH forward kinematics (ur5e_tcp_pose_twist) on the
     # optional pose_measured / twist_measured ports against FDCC's own FK of the joints
     # (the Drake virtual plant); the same cycles to rounding
-    from drake_vic.sim.station import ur5e_tcp_pose_twist
+    from drake_vic.sim.ur5e_kinematics import ur5e_tcp_pose_twist
 
     dut, ctx, inp = _fixed_system(arm, tare_duration=0.02)
     pose, twist = ur5e_tcp_pose_twist(inp["q_measured"], inp["v_measured"])
@@ -552,7 +552,7 @@ def test_measured_pose_port_is_used(arm):
     # the measured TCP 1 cm lower (base z) than the joints say, still arm, desired = the
     # joints' TCP: the impedance wrench is K x~ with x~ = 1 cm along base +z in the TCP
     # frame (by hand: R_BT^T (0, 0, 0.01) K)
-    from drake_vic.sim.station import ur5e_tcp_pose_twist
+    from drake_vic.sim.ur5e_kinematics import ur5e_tcp_pose_twist
 
     core = FDCCCore(arm, FDCCConfig(tare_duration=0.002), DT)
     inp = _inputs(arm, Q_START)

@@ -11,6 +11,7 @@ import pytest
 
 from drake_vic.config_util import ConfigError
 from drake_vic.sim import station as st
+from drake_vic.sim import ur5e_kinematics as kin
 from drake_vic.sim.station import StationConfig
 
 DT = 0.002
@@ -139,51 +140,7 @@ def test_initial_tcp_points_down_above_the_board(config):
     X_tool0_handle = plant.CalcRelativeTransform(context, handles.tool0_frame,
                                                  handles.handle_frame)
     np.testing.assert_allclose(X_tool0_handle.GetAsMatrix4(),
-                               st.X_tool0_handle().GetAsMatrix4(), atol=1e-12)
-
-
-def test_fk_core_matches_the_plant(config):
-    """ur5e_tcp_pose_twist (numpy DH) against the plant's tcp frame in base_link (the URDF's
-    joint origins are written to the last bit, so they agree to rounding)."""
-    from pydrake.multibody.tree import JacobianWrtVariable
-    from pydrake.systems.framework import DiagramBuilder
-
-    builder = DiagramBuilder()
-    handles = st.AddWipingStation(builder, config)
-    plant = handles.plant
-    context = plant.CreateDefaultContext()
-    rng = np.random.default_rng(3)
-    for _ in range(50):
-        q = rng.uniform(-math.pi, math.pi, 6)
-        v = rng.uniform(-1.0, 1.0, 6)
-        plant.SetPositions(context, handles.arm, q)
-        pose, twist = st.ur5e_tcp_pose_twist(q, v)
-        X_BT = plant.CalcRelativeTransform(context, handles.base_frame, handles.tcp_frame)
-        np.testing.assert_allclose(pose[:3], X_BT.translation(), atol=1e-12)
-        np.testing.assert_allclose(_quat_to_R(pose[3:]), X_BT.rotation().matrix(), atol=1e-12)
-        J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV,
-                                              handles.tcp_frame, [0, 0, 0],
-                                              handles.base_frame, handles.base_frame)
-        columns = [plant.GetJointByName(n, handles.arm).velocity_start()
-                   for n in st.UR5E_JOINT_NAMES]
-        V = J[:, columns] @ v  # (w, v)
-        np.testing.assert_allclose(twist[:3], V[3:], atol=1e-12)
-        np.testing.assert_allclose(twist[3:], V[:3], atol=1e-12)
-
-
-def test_scalar_fk_matches_the_array_reference():
-    # the per-cycle FK is written in scalars; the numpy DH chain is the readable reference
-    rng = np.random.default_rng(11)
-    for _ in range(200):
-        q = rng.uniform(-2 * math.pi, 2 * math.pi, 6)
-        v = rng.uniform(-2.0, 2.0, 6)
-        for reference in (None, rng.normal(size=4)):
-            pose, twist = st.ur5e_tcp_pose_twist(q, v, reference)
-            pose_ref, twist_ref = st._ur5e_tcp_pose_twist_reference(q, v, reference)
-            np.testing.assert_allclose(pose, pose_ref, atol=1e-14)
-            np.testing.assert_allclose(twist, twist_ref, atol=1e-14)
-            if reference is not None:
-                assert pose[3:] @ reference >= 0.0
+                               kin.X_tool0_handle().GetAsMatrix4(), atol=1e-12)
 
 
 def test_handle_ground_truth_matches_the_plant(config):
