@@ -9,7 +9,9 @@ __all__ = ["BoardMove", "DisturbanceSource", "Push", "min_jerk"]
 
 
 def min_jerk(s: float) -> float:
-    """Min-jerk blend 0 -> 1 for ``s`` in [0, 1] (clamped outside)."""
+    """Min-jerk blend 0 -> 1 for ``s`` in [0, 1] (clamped outside): ``10 s^3 - 15 s^4 +
+    6 s^5``, zero velocity and acceleration at both ends. The smooth onsets of the world's
+    disturbances and of the simulated operator's grasp, release and approach."""
     s = min(max(s, 0.0), 1.0)
     return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
 

@@ -20,6 +20,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_vic.config_util import ConfigError, require_nonnegative, require_positive
+from drake_vic.sim.disturbances import min_jerk
 
 __all__ = [
     "SHAPES",
@@ -262,12 +263,6 @@ def _axis_angle_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
                      [x * z * v - y * s, y * z * v + x * s, c + z * z * v]])
 
 
-def _min_jerk(s: float) -> float:
-    s = min(max(s, 0.0), 1.0)
-    return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
-
-
-
 class SimulatedOperator(LeafSystem):
     """A person's hand that grasps the tool's handle and demonstrates periodic paths.
 
@@ -358,8 +353,8 @@ class SimulatedOperator(LeafSystem):
         seg, r = self._segments[i], self._config.ramp_time
         if r <= 0.0:
             return 1.0 if seg.grasp_time <= t < seg.release_time else 0.0
-        w_on = _min_jerk((t - seg.grasp_time) / r)
-        w_off = 1.0 - _min_jerk((t - seg.release_time) / r)
+        w_on = min_jerk((t - seg.grasp_time) / r)
+        w_off = 1.0 - min_jerk((t - seg.release_time) / r)
         return min(w_on, w_off)
 
     def _tcp_from_handle(self, X_WH: np.ndarray) -> np.ndarray:
@@ -379,7 +374,7 @@ class SimulatedOperator(LeafSystem):
         p0 = x[12 * i: 12 * i + 3]
         R0 = x[12 * i + 3: 12 * i + 12].reshape(3, 3)
         span = max(seg.path_start_time - seg.grasp_time, 1e-9)
-        s = _min_jerk((t - seg.grasp_time) / span)
+        s = min_jerk((t - seg.grasp_time) / span)
         p = (1.0 - s) * p0 + s * p_path
         rv = _rotation_vector(R_path @ R0.T)
         ang = math.sqrt(float(rv @ rv))
