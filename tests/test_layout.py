@@ -54,12 +54,15 @@ def test_the_import_reader_sees_a_forbidden_import(tmp_path):
     assert "drake_vic.experiment.run" in found
 
 
-# Drake-free modules of the controller: the maths a reader checks against the paper.
+# Drake-free modules: the controller's maths a reader checks against the paper, and the
+# simulated cell's kinematics and table of surfaces.
 DRAKE_FREE = [
     "drake_vic.control.fast_paths",
     "drake_vic.control.pose_math",
     "drake_vic.control.state_layout",
     "drake_vic.control.wrench_conditioning",
+    "drake_vic.sim.surfaces",
+    "drake_vic.sim.ur5e_kinematics",
 ]
 
 

@@ -31,6 +31,7 @@ from drake_vic.control.controller import PROFILES, ControllerConfig, controller_
 from drake_vic.sim.fault_injection import SensorFaultConfig
 from drake_vic.sim.operator import SHAPES, HandSegment, OperatorConfig
 from drake_vic.sim.station import StationConfig, surface_top_frame
+from drake_vic.sim.surfaces import SURFACE_HALF_EXTENTS, SURFACE_NAMES
 
 __all__ = [
     "PROFILES",
@@ -47,11 +48,6 @@ __all__ = [
     "scenarios_dir",
 ]
 
-SURFACES = ("table", "board", "tslot")
-# Half-extents (m) of each surface's top face in its own frame (x, y), from the box sizes
-# in models/table.sdf (1.0 x 1.2 m), board.sdf (0.4 x 0.3 m) and tslot_profile.sdf (0.45 m
-# long, the 90 mm profile); a demonstrated path must stay on its surface.
-SURFACE_HALF_EXTENTS = {"table": (0.5, 0.6), "board": (0.2, 0.15), "tslot": (0.225, 0.045)}
 
 
 def _path_extent(d) -> tuple[float, float, float, float]:
@@ -97,8 +93,9 @@ class DemonstrationConfig:
     def validate(self, where: str) -> None:
         if self.shape not in SHAPES:
             raise ConfigError(f"{where}.shape = {self.shape!r}: expected one of {SHAPES}")
-        if self.surface not in SURFACES:
-            raise ConfigError(f"{where}.surface = {self.surface!r}: expected one of {SURFACES}")
+        if self.surface not in SURFACE_NAMES:
+            raise ConfigError(
+                f"{where}.surface = {self.surface!r}: expected one of {SURFACE_NAMES}")
         require_length(f"{where}.center", self.center, 2)
         if len(self.size) not in (1, 2):
             raise ConfigError(f"{where}.size: expected 1 or 2 elements, got {len(self.size)}")
@@ -109,6 +106,7 @@ class DemonstrationConfig:
         require_in_range(f"{where}.press_depth", self.press_depth, 0.0, 0.05)
         require_in_range(f"{where}.tilt_deg", self.tilt_deg, -45.0, 45.0)
         require_nonnegative(f"{where}.autonomous_duration", self.autonomous_duration)
+        # a demonstrated path must stay on its surface's top face
         hx, hy = SURFACE_HALF_EXTENTS[self.surface]
         x0, x1, y0, y1 = _path_extent(self)
         if x0 < -hx - 1e-9 or x1 > hx + 1e-9 or y0 < -hy - 1e-9 or y1 > hy + 1e-9:

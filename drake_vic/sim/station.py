@@ -51,6 +51,7 @@ from drake_vic.config_util import (
 )
 from drake_vic.control.pose_math import quat_to_rotation, quat_to_rotation_rows
 from drake_vic.paths import model_path
+from drake_vic.sim.surfaces import surface_by_name
 from drake_vic.sim.ur5e_kinematics import (
     UR5E_JOINT_NAMES,
     _rotation_to_quat,
@@ -59,7 +60,6 @@ from drake_vic.sim.ur5e_kinematics import (
 )
 
 __all__ = [
-    "SURFACE_NAMES",
     "X_WB",
     "AddWipingStation",
     "MakeWipingStation",
@@ -72,12 +72,7 @@ __all__ = [
     "surface_top_frame",
 ]
 
-# --------------------------------------------------------------------------------------
-# Constants of the models (they match models/*.urdf|sdf; tests check the match)
-# --------------------------------------------------------------------------------------
-
-SURFACE_NAMES = ("table", "board", "tslot")
-_GRAVITY = 9.81
+_GRAVITY = 9.81  # [m/s^2]
 
 
 # --------------------------------------------------------------------------------------
@@ -667,9 +662,8 @@ def surface_top_frame(config: StationConfig | None, name: str):
     """World pose of the centre of the top face of ``"table"``, ``"board"`` (at zero
     displacement) or ``"tslot"``, z up (normal out of the face)."""
     config = config or StationConfig()
-    if name not in SURFACE_NAMES:
-        raise ValueError(f"expected a surface name in {SURFACE_NAMES}, got {name!r}")
-    return _X(getattr(config, f"{name}_top_position"), getattr(config, f"{name}_rpy"))
+    s = surface_by_name(name)
+    return _X(getattr(config, s.position_field), getattr(config, s.rpy_field))
 
 
 # --------------------------------------------------------------------------------------

@@ -45,7 +45,7 @@ def _box_top_extent(sdf_name, link_collisions):
 
 
 def test_surface_extents_match_the_models():
-    from drake_vic.experiment.scenario import SURFACE_HALF_EXTENTS
+    from drake_vic.sim.surfaces import SURFACE_HALF_EXTENTS
 
     assert SURFACE_HALF_EXTENTS["table"] == pytest.approx(
         _box_top_extent("table.sdf", {"top_collision"}))
