@@ -6,7 +6,11 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-__all__ = ["models_dir", "model_path"]
+__all__ = ["MODELS_PACKAGE", "add_models_package", "models_dir", "model_path"]
+
+#: The package name of ``models/`` (its ``package.xml``): the station's directives refer to
+#: the model files as ``package://drake_vic_models/<file>``.
+MODELS_PACKAGE = "drake_vic_models"
 
 
 def models_dir() -> Path:
@@ -27,3 +31,9 @@ def model_path(name: str) -> Path:
     if not path.is_file():
         raise FileNotFoundError(f"model file {name!r} not found in {models_dir()}")
     return path
+
+
+def add_models_package(parser) -> None:
+    """Registers ``models/package.xml`` in the ``PackageMap`` of a Drake ``Parser``, so that
+    ``package://drake_vic_models/...`` URIs resolve to the shipped model files."""
+    parser.package_map().AddPackageXml(str(model_path("package.xml")))

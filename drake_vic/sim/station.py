@@ -19,7 +19,12 @@ against rigid hydroelastic surfaces: pressed 1 cm into the board it holds 6.8 N 
 measurable ripple (a single box in point contact chatters; stiffer sponges chattered with
 FDCC in a prototype).
 
-Default layout (world, m): base_link at (0, 0, 1.70), z down; table top centre
+The cell as data: which models are loaded and where they are welded is Drake model
+directives, ``models/wiping_station.dmd.yaml`` (``package://drake_vic_models/...``, the
+``models/`` folder). :func:`station_directives` loads that file and sets the weld poses of
+the robot base and of the surfaces (:mod:`drake_vic.sim.surfaces`) from ``StationConfig``,
+which keeps them with the physics and sensor parameters; the file's own poses are the
+defaults. Default layout (world, m): base_link at (0, 0, 1.70), z down; table top centre
 (0.15, 0, 0.75) with its straight edge along y at x = 0.65; board (0.40 x 0.30 x 0.018)
 top centre (0.38, 0.18, 0.768); T-slot profile (90 x 90 mm, 0.45 m along x) top centre
 (0.38, -0.20, 0.84), 45 deg chamfers on its top edges. Initial joints: TCP pointing down
@@ -29,8 +34,8 @@ The ports are documented in :func:`MakeWipingStation`.
 Frames (world W: z up, floor at z = 0):
   base_link B (z down), tool0 (flange), ft_sensor (sensor body, welded to tool0),
   tool (tool body, child of the weld ``ft_sensor_weld``), tcp T (sponge contact face,
-  ``X_tool0_tcp = (0, 0, 0.16) m``), handle H (operator grasp). The UR5e's DH chain and the tool's
-fixed offsets are in :mod:`drake_vic.sim.ur5e_kinematics`.
+  ``X_tool0_tcp = (0, 0, 0.16) m``), handle H (operator grasp). The UR5e's DH chain and
+  the tool's fixed offsets are in :mod:`drake_vic.sim.ur5e_kinematics`.
 """
 
 from __future__ import annotations
@@ -50,8 +55,8 @@ from drake_vic.config_util import (
     require_positive,
 )
 from drake_vic.control.pose_math import quat_to_rotation, quat_to_rotation_rows
-from drake_vic.paths import model_path
-from drake_vic.sim.surfaces import surface_by_name
+from drake_vic.paths import add_models_package, model_path
+from drake_vic.sim.surfaces import SURFACES, surface_by_name
 from drake_vic.sim.ur5e_kinematics import (
     UR5E_JOINT_NAMES,
     _rotation_to_quat,
@@ -69,6 +74,7 @@ __all__ = [
     "ft_reading_at_tcp",
     "press_configuration",
     "shift_wrench",
+    "station_directives",
     "surface_top_frame",
 ]
 
@@ -642,28 +648,70 @@ def _systems():
 
 
 # --------------------------------------------------------------------------------------
-# Layout helpers
+# The cell's models and welds: models/wiping_station.dmd.yaml, poses from the config
 # --------------------------------------------------------------------------------------
 
+#: The directives file of the cell (models/, see :func:`station_directives`).
+STATION_DIRECTIVES = "wiping_station.dmd.yaml"
+#: Model instances of the directives besides the surfaces (drake_vic.sim.surfaces).
+ARM_MODEL = "ur5e"
+TOOL_MODEL = "wiping_tool"
 
-def _X(position, rpy):
-    from pydrake.math import RigidTransform, RollPitchYaw
 
-    return RigidTransform(RollPitchYaw(list(rpy)), list(position))
+def _weld_pose(position, rpy):
+    """``position`` [m] and roll-pitch-yaw ``rpy`` [rad] as a directive's ``X_PC`` (Drake's
+    ``schema.Transform``, angles in degrees as in the directives file)."""
+    from pydrake.common.schema import Transform
+
+    X = Transform()
+    X.translation = [float(v) for v in position]
+    X.set_rotation_rpy_deg([math.degrees(float(v)) for v in rpy])
+    return X
+
+
+def _config_welds(config: StationConfig) -> dict:
+    """The welds whose pose is config, by the welded (child) frame's scoped name:
+    ``child -> (position [m], rpy [rad])`` in world."""
+    welds = {f"{ARM_MODEL}::base_link": (config.base_position, config.base_rpy)}
+    for s in SURFACES:
+        welds[s.weld_child] = (getattr(config, s.position_field), getattr(config, s.rpy_field))
+    return welds
+
+
+def station_directives(config: StationConfig | None = None):
+    """The cell's ``ModelDirectives``: ``models/wiping_station.dmd.yaml`` (the models, the
+    tool on the flange, the welds) with the weld poses of the robot base and of the three
+    surfaces replaced by the config's (``base_position``/``base_rpy``,
+    ``{surface}_top_position``/``{surface}_rpy``)."""
+    from pydrake.multibody.parsing import LoadModelDirectives, ModelDirectives
+
+    config = config or StationConfig()
+    poses = _config_welds(config)
+    directives = []
+    for directive in LoadModelDirectives(model_path(STATION_DIRECTIVES)).directives:
+        weld = directive.add_weld  # (a copy: pybind11 returns the optional by value)
+        if weld is not None and weld.child in poses:
+            weld.X_PC = _weld_pose(*poses.pop(weld.child))
+            directive.add_weld = weld
+        directives.append(directive)
+    if poses:
+        raise RuntimeError(f"{STATION_DIRECTIVES}: no add_weld of {sorted(poses)}")
+    return ModelDirectives(directives=directives)
 
 
 def X_WB(config: StationConfig | None = None):
-    """World pose of ``base_link`` (ceiling mount: z down)."""
+    """World pose of ``base_link`` (ceiling mount: z down), the weld of the directives."""
     config = config or StationConfig()
-    return _X(config.base_position, config.base_rpy)
+    return _weld_pose(config.base_position, config.base_rpy).GetDeterministicValue()
 
 
 def surface_top_frame(config: StationConfig | None, name: str):
     """World pose of the centre of the top face of ``"table"``, ``"board"`` (at zero
-    displacement) or ``"tslot"``, z up (normal out of the face)."""
+    displacement) or ``"tslot"``, z up (normal out of the face): the surface's weld."""
     config = config or StationConfig()
     s = surface_by_name(name)
-    return _X(getattr(config, s.position_field), getattr(config, s.rpy_field))
+    return _weld_pose(getattr(config, s.position_field),
+                      getattr(config, s.rpy_field)).GetDeterministicValue()
 
 
 # --------------------------------------------------------------------------------------
@@ -728,10 +776,13 @@ def _override_proximity(scene_graph, plant, geometry_ids, *, modulus=None, hc=No
 
 def AddWipingStation(builder, config: StationConfig | None = None, *,
                      meshcat=None) -> WipingStationHandles:
-    """Adds the simulated cell to ``builder`` and returns its handles (nothing exported)."""
+    """Adds the simulated cell to ``builder`` and returns its handles (nothing exported).
+
+    The plant's models and welds are :func:`station_directives` of ``config``; the
+    servos' and board drives' gains, the contact materials, collision filters, sensors and
+    ground truth are added here."""
     from pydrake.geometry import CollisionFilterDeclaration
-    from pydrake.math import RigidTransform
-    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.parsing import Parser, ProcessModelDirectives
     from pydrake.multibody.plant import (
         AddMultibodyPlant,
         MultibodyPlantConfig,
@@ -758,24 +809,17 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
         builder,
     )
     plant.set_name("plant")
+    # the models and welds (models/wiping_station.dmd.yaml, poses from the config)
     parser = Parser(plant)
-    arm = parser.AddModels(str(model_path("ur5e.urdf")))[0]
-    tool = parser.AddModels(str(model_path("wiping_tool.sdf")))[0]
-    table = parser.AddModels(str(model_path("table.sdf")))[0]
-    board = parser.AddModels(str(model_path("board.sdf")))[0]
-    tslot = parser.AddModels(str(model_path("tslot_profile.sdf")))[0]
-
+    add_models_package(parser)
+    ProcessModelDirectives(station_directives(config), parser)
+    arm = plant.GetModelInstanceByName(ARM_MODEL)
+    tool = plant.GetModelInstanceByName(TOOL_MODEL)
+    table, board, tslot = (plant.GetModelInstanceByName(surface_by_name(name).model)
+                           for name in ("table", "board", "tslot"))
     base_frame = plant.GetFrameByName("base_link", arm)
     tool0 = plant.GetFrameByName("tool0", arm)
-    plant.WeldFrames(plant.world_frame(), base_frame, X_WB(config))
-    plant.WeldFrames(tool0, plant.GetFrameByName("ft_sensor", tool), RigidTransform())
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table_link", table),
-                     surface_top_frame(config, "table"))
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("tslot_link", tslot),
-                     surface_top_frame(config, "tslot"))
     X_W_boardbase = surface_top_frame(config, "board")
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("board_base", board),
-                     X_W_boardbase)
 
     # PD gains on the actuators (before Finalize): the arm's joint position servos (the
     # URDF's transmissions give one actuator per joint with UR's effort limits) and the

@@ -114,6 +114,79 @@ def test_make_wiping_station_ports():
         diagram.GetOutputPort(name)
 
 
+def _welds(directives):
+    """``child -> X_PC`` (RigidTransform) of every add_weld of the directives."""
+    from pydrake.math import RigidTransform
+
+    return {d.add_weld.child: (d.add_weld.X_PC.GetDeterministicValue() if d.add_weld.X_PC
+                               else RigidTransform())
+            for d in directives.directives if d.add_weld is not None}
+
+
+def test_the_directives_file_is_the_default_cell():
+    # models/wiping_station.dmd.yaml on its own (as Drake's tools load it) welds the base
+    # and the surfaces where StationConfig's defaults put them, to the last bit
+    from pydrake.multibody.parsing import LoadModelDirectives
+
+    from drake_vic.paths import model_path
+
+    file_welds = _welds(LoadModelDirectives(model_path(st.STATION_DIRECTIVES)))
+    config_welds = _welds(st.station_directives(StationConfig()))
+    assert list(file_welds) == list(config_welds)
+    for child, X in file_welds.items():
+        np.testing.assert_array_equal(X.GetAsMatrix4(), config_welds[child].GetAsMatrix4())
+    np.testing.assert_array_equal(file_welds["ur5e::base_link"].GetAsMatrix4(),
+                                  st.X_WB(StationConfig()).GetAsMatrix4())
+    # the sensor body sits on the flange, no offset
+    np.testing.assert_array_equal(file_welds["wiping_tool::ft_sensor"].GetAsMatrix4(),
+                                  np.eye(4))
+
+
+def test_the_directives_load_every_model_from_the_models_package():
+    from pydrake.multibody.parsing import LoadModelDirectives
+
+    from drake_vic.paths import MODELS_PACKAGE, model_path, models_dir
+
+    directives = LoadModelDirectives(model_path(st.STATION_DIRECTIVES)).directives
+    files = [d.add_model.file for d in directives if d.add_model is not None]
+    shipped = sorted(p.name for p in models_dir().iterdir() if p.suffix in (".urdf", ".sdf"))
+    assert sorted(files) == [f"package://{MODELS_PACKAGE}/{name}" for name in shipped]
+    assert f"<name>{MODELS_PACKAGE}</name>" in model_path("package.xml").read_text()
+
+
+def test_configured_poses_move_the_welds():
+    # every config-posed weld (base, table, board base, T-slot) lands in the plant at the
+    # configured pose (rotated and moved off the defaults), as surface_top_frame and X_WB
+    # say; the board still rides on its joints
+    from pydrake.math import RollPitchYaw, RotationMatrix
+    from pydrake.systems.framework import DiagramBuilder
+
+    cfg = StationConfig(base_position=[0.02, -0.01, 1.72], base_rpy=[math.pi, 0.02, -0.1],
+                        table_top_position=[0.16, 0.01, 0.74], table_rpy=[0.0, 0.01, 0.2],
+                        board_top_position=[0.35, 0.2, 0.76], board_rpy=[0.05, 0.0, 0.4],
+                        tslot_top_position=[0.4, -0.22, 0.83], tslot_rpy=[0.0, 0.0, -0.3])
+    handles = st.AddWipingStation(DiagramBuilder(), cfg)
+    plant = handles.plant
+    context = plant.CreateDefaultContext()
+    frames = {"table": ("table_link", handles.table), "board": ("board_base", handles.board),
+              "tslot": ("tslot_link", handles.tslot)}
+    for name, (frame, instance) in frames.items():
+        X = plant.GetFrameByName(frame, instance).CalcPoseInWorld(context)
+        np.testing.assert_array_equal(X.GetAsMatrix4(),
+                                      st.surface_top_frame(cfg, name).GetAsMatrix4())
+        np.testing.assert_allclose(X.translation(), getattr(cfg, f"{name}_top_position"),
+                                   atol=1e-15)
+        np.testing.assert_allclose(
+            X.rotation().matrix(), RotationMatrix(RollPitchYaw(getattr(cfg, f"{name}_rpy")))
+            .matrix(), atol=1e-15)
+    X = handles.base_frame.CalcPoseInWorld(context)
+    np.testing.assert_array_equal(X.GetAsMatrix4(), st.X_WB(cfg).GetAsMatrix4())
+    np.testing.assert_allclose(X.rotation().matrix(),
+                               RotationMatrix(RollPitchYaw(cfg.base_rpy)).matrix(), atol=1e-15)
+    assert [plant.GetJointByName(n, handles.board).type_name()
+            for n in ("board_x", "board_y", "board_z")] == ["prismatic"] * 3
+
+
 def test_initial_tcp_points_down_above_the_board(config):
     from pydrake.systems.framework import DiagramBuilder
 
