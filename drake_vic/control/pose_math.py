@@ -39,6 +39,9 @@ __all__ = [
     "twist_error_tcp",
     "tcp_errors",
     "check_unit_quaternion",
+    "rotation_vector",
+    "quat_error_rotation_vector",
+    "rpy_to_rotation",
 ]
 
 
@@ -256,3 +259,47 @@ def check_unit_quaternion(q, name: str, tol: float = 1e-6) -> None:
     n = float(np.linalg.norm(q))
     if abs(n - 1.0) > tol:
         raise ValueError(f"{name}: expected a unit quaternion (|q| = 1 within {tol}), got |q| = {n}")
+
+
+def rotation_vector(R: np.ndarray) -> np.ndarray:
+    """Rotation vector (unit axis times angle, angle in [0, pi]), shape (3,), of a rotation
+    matrix, shape (3, 3): ``2 Log(q)`` of its quaternion (:func:`rotation_to_quat`,
+    ``w >= 0``), accurate at every angle, also near 0 and pi (as Drake's
+    ``RotationMatrix.ToAngleAxis``)."""
+    return 2.0 * quat_log(rotation_to_quat(R))
+
+
+def quat_error_rotation_vector(a, b) -> tuple[float, float, float]:
+    """Rotation vector (angle in [0, pi]) of ``R(a) R(b)^T`` from two quaternions
+    ``(w, x, y, z)`` given as four floats each (the per-cycle form: no array).
+
+    ``2 Log(a * conj(b))`` with the shortest rotation (the product's sign taken so that its
+    ``w >= 0``), i.e. twice the rotational part of :func:`pose_error`; neither quaternion
+    needs a unit norm (the map is invariant to their scale).
+    """
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    w = aw * bw + ax * bx + ay * by + az * bz
+    x = -aw * bx + ax * bw - ay * bz + az * by
+    y = -aw * by + ax * bz + ay * bw - az * bx
+    z = -aw * bz - ax * by + ay * bx + az * bw
+    n = math.sqrt(x * x + y * y + z * z)
+    if n == 0.0:
+        return 0.0, 0.0, 0.0
+    k = 2.0 * math.atan2(n, abs(w)) / n
+    if w < 0.0:
+        k = -k
+    return k * x, k * y, k * z
+
+
+def rpy_to_rotation(rpy) -> np.ndarray:
+    """Rotation matrix, shape (3, 3), of roll-pitch-yaw angles ``(r, p, y)`` [rad] about
+    fixed axes X, Y, Z: ``R = R_z(y) R_y(p) R_x(r)`` (Drake's ``RollPitchYaw``)."""
+    r, p, y = (float(v) for v in rpy)
+    cr, sr, cp, sp, cy, sy = (math.cos(r), math.sin(r), math.cos(p), math.sin(p),
+                              math.cos(y), math.sin(y))
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])

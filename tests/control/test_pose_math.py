@@ -121,3 +121,51 @@ def test_rotation_to_quat_takes_the_reference_hemisphere():
     R = pm.quat_to_rotation(q)
     np.testing.assert_allclose(pm.rotation_to_quat(R, reference=-q), -q, atol=1e-12)
     np.testing.assert_allclose(pm.rotation_to_quat(R, reference=q), q, atol=1e-12)
+
+
+def test_rotation_vector_matches_drake_at_every_angle():
+    # small, general and near-pi angles about random axes: the rotation vector is Drake's
+    # angle-axis (its angle in [0, pi]); at exactly pi either sign of the axis is right
+    from pydrake.common.eigen_geometry import AngleAxis
+    from pydrake.math import RotationMatrix
+
+    rng = np.random.default_rng(5)
+    axes = [np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])]
+    axes += [a / np.linalg.norm(a) for a in rng.normal(size=(6, 3))]
+    for axis in axes:
+        for angle in (0.0, 1e-9, 0.3, 2.0, math.pi - 1e-6, math.pi - 1e-3):
+            R = RotationMatrix(AngleAxis(angle, axis)).matrix()
+            np.testing.assert_allclose(pm.rotation_vector(R), axis * angle, rtol=0,
+                                       atol=1e-9 if angle > 3.0 else 1e-15)
+        rv = pm.rotation_vector(RotationMatrix(AngleAxis(math.pi, axis)).matrix())
+        assert min(np.abs(rv - math.pi * axis).max(), np.abs(rv + math.pi * axis).max()) < 1e-7
+    np.testing.assert_array_equal(pm.rotation_vector(np.eye(3)), np.zeros(3))
+
+
+def test_quat_error_rotation_vector_is_twice_the_pose_error():
+    # the float form against the array pose error (which takes the shortest rotation), and
+    # by hand: a turn of 0.5 rad about z against the identity is (0, 0, 0.5); scale-free
+    rng = np.random.default_rng(6)
+    for _ in range(100):
+        a, b = _random_quat(rng), _random_quat(rng)
+        expected = 2.0 * pm.pose_error(np.r_[0.0, 0.0, 0.0, a], np.r_[0.0, 0.0, 0.0, b])[3:]
+        np.testing.assert_allclose(pm.quat_error_rotation_vector(a, b), expected, atol=1e-14)
+        np.testing.assert_allclose(pm.quat_error_rotation_vector(3.0 * a, -0.5 * b),
+                                   expected, atol=1e-14)
+    turn = (math.cos(0.25), 0.0, 0.0, math.sin(0.25))
+    np.testing.assert_allclose(pm.quat_error_rotation_vector(turn, (1.0, 0.0, 0.0, 0.0)),
+                               (0.0, 0.0, 0.5), atol=1e-15)
+    assert pm.quat_error_rotation_vector(turn, turn) == (0.0, 0.0, 0.0)
+
+
+def test_rpy_to_rotation_matches_drake():
+    from pydrake.math import RollPitchYaw, RotationMatrix
+
+    rng = np.random.default_rng(7)
+    for rpy in [(0.0, 0.0, 0.0), (math.pi, 0.0, 0.0)] + list(rng.uniform(-4, 4, (50, 3))):
+        np.testing.assert_allclose(pm.rpy_to_rotation(rpy),
+                                   RotationMatrix(RollPitchYaw(rpy)).matrix(), atol=1e-15)
+    # a quarter turn about x alone, by hand: y -> z
+    np.testing.assert_allclose(pm.rpy_to_rotation((math.pi / 2, 0.0, 0.0)) @ [0, 1, 0],
+                               [0, 0, 1], atol=1e-16)
+
