@@ -20,6 +20,14 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_vic.config_util import ConfigError, require_nonnegative, require_positive
+from drake_vic.control.pose_math import (
+    quat_error_rotation_vector,
+    quat_exp,
+    quat_from_rotation_rows,
+    quat_to_rotation,
+    rotation_vector,
+    rpy_to_rotation,
+)
 from drake_vic.sim.disturbances import min_jerk
 
 __all__ = [
@@ -75,26 +83,6 @@ class HandSegment:
     yaw_deg: float = 0.0  # tool yaw about the surface normal (TCP x vs path frame x)
 
 
-def _rot_x(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def _rot_z(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _rpy_to_matrix(rpy) -> np.ndarray:
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = (math.cos(r), math.sin(r), math.cos(p), math.sin(p),
-                              math.cos(y), math.sin(y))
-    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    return Rz @ Ry @ Rx
-
-
 def hand_path_pose(seg: HandSegment, tau: float) -> tuple[np.ndarray, np.ndarray]:
     """TCP target ``(p_W, R_W)`` at time ``tau`` (s) into the periodic path of ``seg``.
 
@@ -121,14 +109,15 @@ def hand_path_pose(seg: HandSegment, tau: float) -> tuple[np.ndarray, np.ndarray
         tilt = math.radians(seg.tilt_deg) * s
     else:
         raise ValueError(f"shape: expected one of {SHAPES}, got {seg.shape!r}")
-    R_WS = _rpy_to_matrix(seg.surface_rpy)
-    R_SP = _rot_z(math.radians(seg.direction_deg))
+    R_WS = rpy_to_rotation(seg.surface_rpy)
+    R_SP = rpy_to_rotation((0.0, 0.0, math.radians(seg.direction_deg)))  # about S z
     R_WP = R_WS @ R_SP
     p_W = np.asarray(seg.surface_xyz, float) + R_WP @ np.array([xy[0], xy[1], -seg.press_depth])
     # TCP z = -S z (into the surface), TCP x along S x turned by yaw_deg (the tool's yaw does
     # not follow the path direction); the tilt rocks the tool about the path direction.
-    R_tilt = R_SP @ _rot_x(tilt) @ R_SP.T
-    R_ST = R_tilt @ _rot_x(math.pi) @ _rot_z(-math.radians(seg.yaw_deg))
+    R_tilt = R_SP @ rpy_to_rotation((tilt, 0.0, 0.0)) @ R_SP.T
+    R_ST = (R_tilt @ rpy_to_rotation((math.pi, 0.0, 0.0))
+            @ rpy_to_rotation((0.0, 0.0, -math.radians(seg.yaw_deg))))
     return p_W, R_WS @ R_ST
 
 
@@ -151,10 +140,11 @@ class _PathConstants:
         self.a = float(seg.size[0])
         self.b = float(seg.size[1]) if len(seg.size) > 1 else 0.0
         self.tilt = math.radians(seg.tilt_deg) if seg.shape == "tilt" else 0.0
-        R_WS = _rpy_to_matrix(seg.surface_rpy)
-        R_SP = _rot_z(math.radians(seg.direction_deg))
+        R_WS = rpy_to_rotation(seg.surface_rpy)
+        R_SP = rpy_to_rotation((0.0, 0.0, math.radians(seg.direction_deg)))
         self.A = R_WS @ R_SP
-        self.M = R_SP.T @ _rot_x(math.pi) @ _rot_z(-math.radians(seg.yaw_deg))
+        self.M = (R_SP.T @ rpy_to_rotation((math.pi, 0.0, 0.0))
+                  @ rpy_to_rotation((0.0, 0.0, -math.radians(seg.yaw_deg))))
         self.R_fixed = self.A @ self.M  # the rotation without tilt
         self.p0 = np.asarray(seg.surface_xyz, float) - seg.press_depth * self.A[:, 2]
         self.ax, self.ay = self.A[:, 0].copy(), self.A[:, 1].copy()
@@ -168,7 +158,7 @@ def _hand_path_pose_fast(c: _PathConstants, tau: float) -> tuple[np.ndarray, np.
     p = np.array(_hand_path_position(c, tau))
     if c.shape != "tilt":
         return p, c.R_fixed
-    return p, c.A @ _rot_x(c.tilt * math.sin(c.w * tau)) @ c.M
+    return p, c.A @ rpy_to_rotation((c.tilt * math.sin(c.w * tau), 0.0, 0.0)) @ c.M
 
 
 def _hand_path_position(c: _PathConstants, tau: float) -> tuple[float, float, float]:
@@ -188,79 +178,6 @@ def _hand_path_position(c: _PathConstants, tau: float) -> tuple[float, float, fl
     if y != 0.0:
         px, py, pz = px + y * ayx, py + y * ayy, pz + y * ayz
     return px, py, pz
-
-
-def _quat_to_matrix(q) -> np.ndarray:
-    from drake_vic.control.pose_math import quat_to_rotation
-
-    return quat_to_rotation(np.asarray(q, float))
-
-
-def _matrix_to_quat(R: np.ndarray) -> tuple[float, float, float, float]:
-    """Unit quaternion ``(w, x, y, z)`` of a rotation matrix, ``w >= 0`` (as Drake's
-    ``RotationMatrix.ToQuaternion``): Shepperd's method, from the largest of the trace and
-    the diagonal, so it is accurate at every angle."""
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = R.tolist()
-    tr = m00 + m11 + m22
-    if tr >= m00 and tr >= m11 and tr >= m22:
-        r = math.sqrt(1.0 + tr)
-        s = 0.5 / r
-        w, x, y, z = 0.5 * r, (m21 - m12) * s, (m02 - m20) * s, (m10 - m01) * s
-    elif m00 >= m11 and m00 >= m22:
-        r = math.sqrt(1.0 + m00 - m11 - m22)
-        s = 0.5 / r
-        w, x, y, z = (m21 - m12) * s, 0.5 * r, (m01 + m10) * s, (m02 + m20) * s
-    elif m11 >= m22:
-        r = math.sqrt(1.0 - m00 + m11 - m22)
-        s = 0.5 / r
-        w, x, y, z = (m02 - m20) * s, (m01 + m10) * s, 0.5 * r, (m12 + m21) * s
-    else:
-        r = math.sqrt(1.0 - m00 - m11 + m22)
-        s = 0.5 / r
-        w, x, y, z = (m10 - m01) * s, (m02 + m20) * s, (m12 + m21) * s, 0.5 * r
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    if w < 0.0:
-        n = -n
-    return w / n, x / n, y / n, z / n
-
-
-def _rotation_vector(R: np.ndarray) -> np.ndarray:
-    """Rotation vector (axis * angle, angle in [0, pi]) of a rotation matrix, robust near 0
-    and pi (through the quaternion, as Drake's ``RotationMatrix.ToAngleAxis``)."""
-    w, x, y, z = _matrix_to_quat(R)
-    n = math.sqrt(x * x + y * y + z * z)
-    if n == 0.0:
-        return np.zeros(3)
-    k = 2.0 * math.atan2(n, w) / n
-    return np.array([k * x, k * y, k * z])
-
-
-def _quat_error_floats(a, q) -> tuple[float, float, float]:
-    """Rotation vector (angle in [0, pi]) of ``R(a) R(q)^T``, from the quaternions ``a``
-    and ``q`` (four floats each, ``w`` first): ``a * conj(q)`` (no unit norm needed)."""
-    aw, ax, ay, az = a
-    qw, qx, qy, qz = q
-    w = aw * qw + ax * qx + ay * qy + az * qz
-    x = -aw * qx + ax * qw - ay * qz + az * qy
-    y = -aw * qy + ax * qz + ay * qw - az * qx
-    z = -aw * qz - ax * qy + ay * qx + az * qw
-    n = math.sqrt(x * x + y * y + z * z)
-    if n == 0.0:
-        return 0.0, 0.0, 0.0
-    k = 2.0 * math.atan2(n, abs(w)) / n
-    if w < 0.0:
-        k = -k
-    return k * x, k * y, k * z
-
-
-def _axis_angle_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rotation matrix of ``angle`` (rad) about the unit ``axis`` (Rodrigues' formula)."""
-    x, y, z = axis.tolist()
-    c, s = math.cos(angle), math.sin(angle)
-    v = 1.0 - c
-    return np.array([[c + x * x * v, x * y * v - z * s, x * z * v + y * s],
-                     [x * y * v + z * s, c + y * y * v, y * z * v - x * s],
-                     [x * z * v - y * s, y * z * v + x * s, c + z * z * v]])
 
 
 class SimulatedOperator(LeafSystem):
@@ -311,7 +228,8 @@ class SimulatedOperator(LeafSystem):
         # on an untilted path the handle target's rotation is constant: its quaternion,
         # and the handle origin's offset from the TCP target, per segment
         self._handle_fixed = [(tuple((c.R_fixed @ self._p_TH).tolist()),
-                               _matrix_to_quat(c.R_fixed @ self._R_TH)) for c in self._paths]
+                               quat_from_rotation_rows((c.R_fixed @ self._R_TH).tolist()))
+                              for c in self._paths]
         self._dt = time_step
         self._pose_in = self.DeclareVectorInputPort("handle_pose", 7)
         self._twist_in = self.DeclareVectorInputPort("handle_twist", 6)
@@ -321,7 +239,7 @@ class SimulatedOperator(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=time_step, offset_sec=0.0, update=self._update)
         # the TCP quaternion of each untilted segment's (constant) target rotation
-        self._tcp_fixed = [_matrix_to_quat(c.R_fixed) for c in self._paths]
+        self._tcp_fixed = [quat_from_rotation_rows(c.R_fixed.tolist()) for c in self._paths]
         # grasp weight and the hand's targets computed once per step (a cache entry of
         # time and the grasp poses; no inputs, so grasping and hand_target need none)
         self._hand = self.DeclareCacheEntry(
@@ -376,11 +294,9 @@ class SimulatedOperator(LeafSystem):
         span = max(seg.path_start_time - seg.grasp_time, 1e-9)
         s = min_jerk((t - seg.grasp_time) / span)
         p = (1.0 - s) * p0 + s * p_path
-        rv = _rotation_vector(R_path @ R0.T)
-        ang = math.sqrt(float(rv @ rv))
-        if ang > 1e-12:
-            return p, _axis_angle_matrix(rv / ang, s * ang) @ R0
-        return p, R0.copy()
+        # the rotation: the fraction s of the one turn from R0 onto R_path, Exp(s Log)
+        rv = rotation_vector(R_path @ R0.T)
+        return p, quat_to_rotation(quat_exp(0.5 * s * rv)) @ R0
 
     # --- callbacks -----------------------------------------------------------------
     def _update(self, context, discrete_state):
@@ -392,7 +308,7 @@ class SimulatedOperator(LeafSystem):
             if x[12 * n + i] < 0.5 and t >= seg.grasp_time - 1e-9:
                 pose = self._pose_in.Eval(context)
                 X_WH = np.eye(4)
-                X_WH[:3, :3] = _quat_to_matrix(pose[3:7])
+                X_WH[:3, :3] = quat_to_rotation(pose[3:7])
                 X_WH[:3, 3] = pose[:3]
                 X_WT = self._tcp_from_handle(X_WH)
                 x[12 * i: 12 * i + 3] = X_WT[:3, 3]
@@ -425,9 +341,9 @@ class SimulatedOperator(LeafSystem):
             p_WHt = (p_WT[0] + ox, p_WT[1] + oy, p_WT[2] + oz)
         else:
             p_WT, R_WT = self._target_tcp(context, i, t)
-            q_WT = _matrix_to_quat(R_WT)
+            q_WT = quat_from_rotation_rows(R_WT.tolist())
             p_WHt = p_WT + R_WT @ self._p_TH
-            q_WHt = _matrix_to_quat(R_WT @ self._R_TH)
+            q_WHt = quat_from_rotation_rows((R_WT @ self._R_TH).tolist())
         out[:] = ((self._weight(i, t),) + tuple(p_WT) + tuple(q_WT) + tuple(p_WHt)
                   + tuple(q_WHt))
 
@@ -446,7 +362,7 @@ class SimulatedOperator(LeafSystem):
         k, d = cfg.stiffness, cfg.damping
         f = [k * (hx - px) - d * vx, k * (hy - py) - d * vy, k * (hz - pz) - d * vz]
         k, d = cfg.rotational_stiffness, cfg.rotational_damping
-        rx, ry, rz = _quat_error_floats(hand[11:15], (qw, qx, qy, qz))
+        rx, ry, rz = quat_error_rotation_vector(hand[11:15], (qw, qx, qy, qz))
         tau = [k * rx - d * wx, k * ry - d * wy, k * rz - d * wz]
         # the limits: numpy's dot (its rounding) decides whenever the float sum is within
         # 1e-12 of a limit, so the result is the same bits as the array form

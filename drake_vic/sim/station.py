@@ -54,15 +54,10 @@ from drake_vic.config_util import (
     require_nonnegative,
     require_positive,
 )
-from drake_vic.control.pose_math import quat_to_rotation, quat_to_rotation_rows
+from drake_vic.control.pose_math import quat_to_rotation, quat_to_rotation_rows, rotation_to_quat
 from drake_vic.paths import add_models_package, model_path
 from drake_vic.sim.surfaces import SURFACES, surface_by_name
-from drake_vic.sim.ur5e_kinematics import (
-    UR5E_JOINT_NAMES,
-    _rotation_to_quat,
-    solve_tcp_ik,
-    ur5e_tcp_pose_twist,
-)
+from drake_vic.sim.ur5e_kinematics import UR5E_JOINT_NAMES, solve_tcp_ik, ur5e_tcp_pose_twist
 
 __all__ = [
     "X_WB",
@@ -567,12 +562,12 @@ def _systems():
                 prerequisites_of_calc={self._tcp_input.ticket(), self._board_input.ticket()})
             self._p_WB = X_WB.translation().tolist()
             self._R_WB = X_WB.rotation().matrix().tolist()
-            self._q_WB = _rotation_to_quat(X_WB.rotation().matrix()).tolist()
+            self._q_WB = rotation_to_quat(X_WB.rotation().matrix()).tolist()
             self._p_TH = X_TH.translation().tolist()
-            self._q_TH = _rotation_to_quat(X_TH.rotation().matrix()).tolist()
+            self._q_TH = rotation_to_quat(X_TH.rotation().matrix()).tolist()
             self._p_Wb = X_W_boardbase.translation().tolist()
             self._R_Wb = X_W_boardbase.rotation().matrix().tolist()
-            self._q_Wb = tuple(_rotation_to_quat(X_W_boardbase.rotation().matrix()).tolist())
+            self._q_Wb = tuple(rotation_to_quat(X_W_boardbase.rotation().matrix()).tolist())
             self._board_indices = tuple(int(i) for i in board_indices)  # x, y, z in state
             self._reference = np.asarray(quat_reference, dtype=float).tolist()
 
@@ -898,7 +893,7 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     q_initial = np.asarray(config.initial_joint_positions, dtype=float)
     quat_reference_B = ur5e_tcp_pose_twist(q_initial, np.zeros(6))[0][3:]
     # tcp and handle share the tool's orientation: one world reference serves both
-    quat_reference_W = _rotation_to_quat(
+    quat_reference_W = rotation_to_quat(
         X_WB(config).rotation().matrix() @ quat_to_rotation(quat_reference_B))
     measurements = builder.AddNamedSystem("arm_measurements",
                                           systems["ArmMeasurements"](quat_reference_B))

@@ -15,6 +15,12 @@ import math
 
 import numpy as np
 
+from drake_vic.control.pose_math import (
+    quat_from_rotation_rows,
+    rotation_to_quat,
+    rotation_vector,
+)
+
 __all__ = [
     "HANDLE_OFFSET_Z",
     "TCP_OFFSET_Z",
@@ -89,42 +95,6 @@ def ur5e_fk(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return R[6], p[6]
 
 
-def _quat_of_rotation(m00, m01, m02, m10, m11, m12, m20, m21, m22, reference=None):
-    """:func:`_rotation_to_quat` on the nine entries (floats), returns four floats."""
-    t = m00 + m11 + m22
-    if t > 0.0:
-        s = 2.0 * math.sqrt(t + 1.0)
-        w, x, y, z = 0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s
-    elif m00 > m11 and m00 > m22:
-        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
-        w, x, y, z = (m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s
-    elif m11 > m22:
-        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
-        w, x, y, z = (m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s
-    else:
-        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
-        w, x, y, z = (m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s
-    if reference is None:
-        flip = w < 0.0
-    else:
-        rw, rx, ry, rz = reference
-        flip = w * rw + x * rx + y * ry + z * rz < 0.0
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    if flip:
-        n = -n
-    return w / n, x / n, y / n, z / n
-
-
-def _rotation_to_quat(R: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method).
-
-    The sign is the hemisphere of ``reference`` (``q . reference >= 0``), else ``w >= 0``.
-    """
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(R, dtype=float).tolist()
-    ref = None if reference is None else np.asarray(reference, dtype=float).tolist()
-    return np.array(_quat_of_rotation(m00, m01, m02, m10, m11, m12, m20, m21, m22, ref))
-
-
 def ur5e_tcp_pose_twist_reference(q: np.ndarray, v: np.ndarray,
                                    quat_reference: np.ndarray | None = None
                                    ) -> tuple[np.ndarray, np.ndarray]:
@@ -142,7 +112,7 @@ def ur5e_tcp_pose_twist_reference(q: np.ndarray, v: np.ndarray,
     cross[:, 2] = Z[:, 0] * D[:, 1] - Z[:, 1] * D[:, 0]
     pose = np.empty(7)
     pose[:3] = p_T
-    pose[3:] = _rotation_to_quat(R6, quat_reference)
+    pose[3:] = rotation_to_quat(R6, quat_reference)
     twist = np.empty(6)
     twist[:3] = v @ cross
     twist[3:] = v @ Z
@@ -200,7 +170,7 @@ def ur5e_tcp_pose_twist(q: np.ndarray, v: np.ndarray, quat_reference: np.ndarray
         wy += zy * qd
         wz += zz * qd
     ref = None if quat_reference is None else np.asarray(quat_reference, dtype=float).tolist()
-    quat = _quat_of_rotation(c0x, c1x, c2x, c0y, c1y, c2y, c0z, c1z, c2z, ref)
+    quat = quat_from_rotation_rows(((c0x, c1x, c2x), (c0y, c1y, c2y), (c0z, c1z, c2z)), ref)
     return (np.array((px, py, pz) + quat), np.array((vx, vy, vz, wx, wy, wz)))
 
 
@@ -220,11 +190,7 @@ def solve_tcp_ik(p_B_target: np.ndarray, R_B_target: np.ndarray, q_guess: np.nda
         p_T = p + R[:, 2] * TCP_OFFSET_Z
         e = np.empty(6)
         e[:3] = p_B_target - p_T
-        Re = R_B_target @ R.T
-        angle = math.acos(max(-1.0, min(1.0, 0.5 * (np.trace(Re) - 1.0))))
-        axis = np.array([Re[2, 1] - Re[1, 2], Re[0, 2] - Re[2, 0], Re[1, 0] - Re[0, 1]])
-        s = math.sin(angle)
-        e[3:] = axis * (0.5 * angle / s) if s > 1e-9 else 0.5 * axis
+        e[3:] = rotation_vector(R_B_target @ R.T)
         if np.linalg.norm(e) < tol:
             return q
         J = np.empty((6, 6))

@@ -147,28 +147,6 @@ def test_fast_hand_path_agrees_with_hand_path_pose():
             np.testing.assert_allclose(R_fast, R, rtol=0, atol=1e-15)
 
 
-def test_rotation_helpers_agree_with_drake():
-    from pydrake.common.eigen_geometry import AngleAxis
-
-    from drake_vic.sim.operator import _axis_angle_matrix, _matrix_to_quat, _rotation_vector
-
-    rng = np.random.default_rng(5)
-    axes = [np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])]
-    axes += [a / np.linalg.norm(a) for a in rng.normal(size=(6, 3))]
-    # small, general and near-pi angles (every branch of Shepperd's method is reached)
-    for axis in axes:
-        for angle in (0.0, 1e-9, 0.3, 2.0, math.pi - 1e-6, math.pi - 1e-3):
-            R_drake = RotationMatrix(AngleAxis(angle, axis))
-            R = _axis_angle_matrix(axis, angle)
-            np.testing.assert_allclose(R, R_drake.matrix(), rtol=0, atol=1e-15)
-            q = np.array(_matrix_to_quat(R))
-            np.testing.assert_allclose(q, R_drake.ToQuaternion().wxyz(), rtol=0, atol=1e-15)
-            assert q[0] >= 0.0
-            np.testing.assert_allclose(_rotation_vector(R), axis * angle, rtol=0,
-                                       atol=1e-9 if angle > 3.0 else 1e-15)
-    np.testing.assert_array_equal(_rotation_vector(np.eye(3)), np.zeros(3))
-
-
 @pytest.mark.parametrize("shape", ["line", "tilt"])
 def test_wrench_matches_a_pydrake_computation(shape):
     # the whole spring-damper with a handle offset X_TH, on the path and in the approach,

@@ -1,4 +1,4 @@
-"""The simulated wiping station: ports, layout, FK core, F/T sensor, steady contact, board.
+"""The simulated wiping station: directives, ports, layout, F/T sensor, steady contact, board.
 
 Expected values are worked out independently of the station code: by hand (wrench shifts,
 the tool's weight), from Drake's own kinematics (plant frames), or from a second physical
