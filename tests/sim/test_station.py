@@ -1,4 +1,4 @@
-"""The simulated wiping station: ports, layout, FK core, F/T sensor, steady contact, board.
+"""The simulated wiping station: directives, ports, layout, F/T sensor, steady contact, board.
 
 Expected values are worked out independently of the station code: by hand (wrench shifts,
 the tool's weight), from Drake's own kinematics (plant frames), or from a second physical
@@ -11,6 +11,7 @@ import pytest
 
 from drake_vic.config_util import ConfigError
 from drake_vic.sim import station as st
+from drake_vic.sim import ur5e_kinematics as kin
 from drake_vic.sim.station import StationConfig
 
 DT = 0.002
@@ -113,6 +114,79 @@ def test_make_wiping_station_ports():
         diagram.GetOutputPort(name)
 
 
+def _welds(directives):
+    """``child -> X_PC`` (RigidTransform) of every add_weld of the directives."""
+    from pydrake.math import RigidTransform
+
+    return {d.add_weld.child: (d.add_weld.X_PC.GetDeterministicValue() if d.add_weld.X_PC
+                               else RigidTransform())
+            for d in directives.directives if d.add_weld is not None}
+
+
+def test_the_directives_file_is_the_default_cell():
+    # models/wiping_station.dmd.yaml on its own (as Drake's tools load it) welds the base
+    # and the surfaces where StationConfig's defaults put them, to the last bit
+    from pydrake.multibody.parsing import LoadModelDirectives
+
+    from drake_vic.paths import model_path
+
+    file_welds = _welds(LoadModelDirectives(model_path(st.STATION_DIRECTIVES)))
+    config_welds = _welds(st.station_directives(StationConfig()))
+    assert list(file_welds) == list(config_welds)
+    for child, X in file_welds.items():
+        np.testing.assert_array_equal(X.GetAsMatrix4(), config_welds[child].GetAsMatrix4())
+    np.testing.assert_array_equal(file_welds["ur5e::base_link"].GetAsMatrix4(),
+                                  st.X_WB(StationConfig()).GetAsMatrix4())
+    # the sensor body sits on the flange, no offset
+    np.testing.assert_array_equal(file_welds["wiping_tool::ft_sensor"].GetAsMatrix4(),
+                                  np.eye(4))
+
+
+def test_the_directives_load_every_model_from_the_models_package():
+    from pydrake.multibody.parsing import LoadModelDirectives
+
+    from drake_vic.paths import MODELS_PACKAGE, model_path, models_dir
+
+    directives = LoadModelDirectives(model_path(st.STATION_DIRECTIVES)).directives
+    files = [d.add_model.file for d in directives if d.add_model is not None]
+    shipped = sorted(p.name for p in models_dir().iterdir() if p.suffix in (".urdf", ".sdf"))
+    assert sorted(files) == [f"package://{MODELS_PACKAGE}/{name}" for name in shipped]
+    assert f"<name>{MODELS_PACKAGE}</name>" in model_path("package.xml").read_text()
+
+
+def test_configured_poses_move_the_welds():
+    # every config-posed weld (base, table, board base, T-slot) lands in the plant at the
+    # configured pose (rotated and moved off the defaults), as surface_top_frame and X_WB
+    # say; the board still rides on its joints
+    from pydrake.math import RollPitchYaw, RotationMatrix
+    from pydrake.systems.framework import DiagramBuilder
+
+    cfg = StationConfig(base_position=[0.02, -0.01, 1.72], base_rpy=[math.pi, 0.02, -0.1],
+                        table_top_position=[0.16, 0.01, 0.74], table_rpy=[0.0, 0.01, 0.2],
+                        board_top_position=[0.35, 0.2, 0.76], board_rpy=[0.05, 0.0, 0.4],
+                        tslot_top_position=[0.4, -0.22, 0.83], tslot_rpy=[0.0, 0.0, -0.3])
+    handles = st.AddWipingStation(DiagramBuilder(), cfg)
+    plant = handles.plant
+    context = plant.CreateDefaultContext()
+    frames = {"table": ("table_link", handles.table), "board": ("board_base", handles.board),
+              "tslot": ("tslot_link", handles.tslot)}
+    for name, (frame, instance) in frames.items():
+        X = plant.GetFrameByName(frame, instance).CalcPoseInWorld(context)
+        np.testing.assert_array_equal(X.GetAsMatrix4(),
+                                      st.surface_top_frame(cfg, name).GetAsMatrix4())
+        np.testing.assert_allclose(X.translation(), getattr(cfg, f"{name}_top_position"),
+                                   atol=1e-15)
+        np.testing.assert_allclose(
+            X.rotation().matrix(), RotationMatrix(RollPitchYaw(getattr(cfg, f"{name}_rpy")))
+            .matrix(), atol=1e-15)
+    X = handles.base_frame.CalcPoseInWorld(context)
+    np.testing.assert_array_equal(X.GetAsMatrix4(), st.X_WB(cfg).GetAsMatrix4())
+    np.testing.assert_allclose(X.rotation().matrix(),
+                               RotationMatrix(RollPitchYaw(cfg.base_rpy)).matrix(), atol=1e-15)
+    assert [plant.GetJointByName(n, handles.board).type_name()
+            for n in ("board_x", "board_y", "board_z")] == ["prismatic"] * 3
+
+
 def test_initial_tcp_points_down_above_the_board(config):
     from pydrake.systems.framework import DiagramBuilder
 
@@ -139,51 +213,7 @@ def test_initial_tcp_points_down_above_the_board(config):
     X_tool0_handle = plant.CalcRelativeTransform(context, handles.tool0_frame,
                                                  handles.handle_frame)
     np.testing.assert_allclose(X_tool0_handle.GetAsMatrix4(),
-                               st.X_tool0_handle().GetAsMatrix4(), atol=1e-12)
-
-
-def test_fk_core_matches_the_plant(config):
-    """ur5e_tcp_pose_twist (numpy DH) against the plant's tcp frame in base_link (the URDF's
-    joint origins are written to the last bit, so they agree to rounding)."""
-    from pydrake.multibody.tree import JacobianWrtVariable
-    from pydrake.systems.framework import DiagramBuilder
-
-    builder = DiagramBuilder()
-    handles = st.AddWipingStation(builder, config)
-    plant = handles.plant
-    context = plant.CreateDefaultContext()
-    rng = np.random.default_rng(3)
-    for _ in range(50):
-        q = rng.uniform(-math.pi, math.pi, 6)
-        v = rng.uniform(-1.0, 1.0, 6)
-        plant.SetPositions(context, handles.arm, q)
-        pose, twist = st.ur5e_tcp_pose_twist(q, v)
-        X_BT = plant.CalcRelativeTransform(context, handles.base_frame, handles.tcp_frame)
-        np.testing.assert_allclose(pose[:3], X_BT.translation(), atol=1e-12)
-        np.testing.assert_allclose(_quat_to_R(pose[3:]), X_BT.rotation().matrix(), atol=1e-12)
-        J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV,
-                                              handles.tcp_frame, [0, 0, 0],
-                                              handles.base_frame, handles.base_frame)
-        columns = [plant.GetJointByName(n, handles.arm).velocity_start()
-                   for n in st.UR5E_JOINT_NAMES]
-        V = J[:, columns] @ v  # (w, v)
-        np.testing.assert_allclose(twist[:3], V[3:], atol=1e-12)
-        np.testing.assert_allclose(twist[3:], V[:3], atol=1e-12)
-
-
-def test_scalar_fk_matches_the_array_reference():
-    # the per-cycle FK is written in scalars; the numpy DH chain is the readable reference
-    rng = np.random.default_rng(11)
-    for _ in range(200):
-        q = rng.uniform(-2 * math.pi, 2 * math.pi, 6)
-        v = rng.uniform(-2.0, 2.0, 6)
-        for reference in (None, rng.normal(size=4)):
-            pose, twist = st.ur5e_tcp_pose_twist(q, v, reference)
-            pose_ref, twist_ref = st._ur5e_tcp_pose_twist_reference(q, v, reference)
-            np.testing.assert_allclose(pose, pose_ref, atol=1e-14)
-            np.testing.assert_allclose(twist, twist_ref, atol=1e-14)
-            if reference is not None:
-                assert pose[3:] @ reference >= 0.0
+                               kin.X_tool0_handle().GetAsMatrix4(), atol=1e-12)
 
 
 def test_handle_ground_truth_matches_the_plant(config):
