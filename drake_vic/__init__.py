@@ -24,7 +24,7 @@ _EXPORTS = {
     "AFO": "control.afo",
     "AFOConfig": "control.afo",
     "AutonomyRegulator": "control.autonomy_regulator",
-    "AutonomyConfig": "control.autonomy_regulator",
+    "AutonomyConfig": "control.autonomy_regulator_core",
     "TankQP": "control.tank_qp",
     "TankQPConfig": "control.tank_qp",
     "FDCC": "control.fdcc",

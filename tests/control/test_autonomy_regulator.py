@@ -1,18 +1,23 @@
 """Properties of the autonomy regulator (the gamma cases, eq:autonomyrate, eq:lowpass),
-each checked against a closed form or a hand-worked value."""
+each checked against a closed form or a hand-worked value, for the readable core and its fast
+path; the fast path against the readable core on random and on in-loop inputs; the Drake
+system against the core."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from drake_vic.config_util import ConfigError, load_config
-from drake_vic.control.autonomy_regulator import (
+from drake_vic.control._autonomy_regulator_fast import AutonomyCoreFast
+from drake_vic.control.autonomy_regulator import AutonomyRegulator
+from drake_vic.control.autonomy_regulator_core import (
     AutonomyConfig,
     AutonomyCore,
-    AutonomyRegulator,
     motion_sigmoid,
 )
+from drake_vic.control.fast_paths import fast_paths
 
 DT = 0.002
 # TCP rotated 90 deg about base x: R_BT = [[1, 0, 0], [0, 0, -1], [0, 1, 0]], so the
@@ -20,6 +25,12 @@ DT = 0.002
 Q_TCP = np.array([math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0, 0.0])
 POSE = np.r_[0.5, 0.1, 0.3, Q_TCP]
 TWIST_MOVING = np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.0])  # 10 cm/s: S_m = 1 - e^-188
+
+
+@pytest.fixture(params=[AutonomyCore, AutonomyCoreFast], ids=["readable", "fast"])
+def Core(request):
+    """Each property holds for the readable core and for its fast path."""
+    return request.param
 
 
 def _run_constant(core, x, steps, pose_desired, twist, power):
@@ -31,11 +42,11 @@ def _run_constant(core, x, steps, pose_desired, twist, power):
     return gammas, xis
 
 
-def test_gamma_rises_as_the_closed_form():
+def test_gamma_rises_as_the_closed_form(Core):
     # 1 cm error along base y = TCP -z (L_z = 0.2): ||x_tilde||_L^2 = 0.2e-4, so
     # c = 1 - 450 * 0.2e-4 = 0.991 (a base-frame L would give L_y = 1, c = 0.955).
     cfg = AutonomyConfig()
-    core = AutonomyCore(cfg, DT)
+    core = Core(cfg, DT)
     desired = POSE.copy()
     desired[1] += 0.01
     c = 1.0 - cfg.nu1 * 0.2 * 0.01**2
@@ -58,9 +69,9 @@ def test_gamma_rises_as_the_closed_form():
     assert np.all(gammas[first:] == 1.0)
 
 
-def test_tank_power_burst_drives_gamma_down():
+def test_tank_power_burst_drives_gamma_down(Core):
     cfg = AutonomyConfig(initial_gamma=1.0)
-    core = AutonomyCore(cfg, DT)
+    core = Core(cfg, DT)
     x = core.initial_state()
     power, steps = 3.0, 1000
     gammas, xis = _run_constant(core, x, steps, POSE, TWIST_MOVING, power)
@@ -85,10 +96,10 @@ def test_tank_power_burst_drives_gamma_down():
     assert np.all(gammas[t >= first_zero] == 0.0)
 
 
-def test_still_robot_does_not_gain_autonomy():
+def test_still_robot_does_not_gain_autonomy(Core):
     # Jitter of a K_min arm under F/T noise: |v| <= 1 cm/s, |omega| <= 0.02 rad/s per axis.
     cfg = AutonomyConfig()
-    core = AutonomyCore(cfg, DT)
+    core = Core(cfg, DT)
     rng = np.random.default_rng(3)
     steps = 30000  # 60 s
     x = core.initial_state()
@@ -111,8 +122,8 @@ def test_still_robot_does_not_gain_autonomy():
     assert x[0] == 1.0
 
 
-def test_gamma_stays_in_unit_interval_under_random_inputs():
-    core = AutonomyCore(AutonomyConfig(initial_gamma=0.5), DT)
+def test_gamma_stays_in_unit_interval_under_random_inputs(Core):
+    core = Core(AutonomyConfig(initial_gamma=0.5), DT)
     rng = np.random.default_rng(7)
     x = core.initial_state()
     seen_zero = seen_one = False
@@ -133,8 +144,8 @@ def test_gamma_stays_in_unit_interval_under_random_inputs():
     assert seen_zero and seen_one  # both saturations were exercised
 
 
-def test_nan_input_holds_state():
-    core = AutonomyCore(AutonomyConfig(initial_gamma=0.3, initial_xi=0.2), DT)
+def test_nan_input_holds_state(Core):
+    core = Core(AutonomyConfig(initial_gamma=0.3, initial_xi=0.2), DT)
     x = core.initial_state()
     before = x.copy()
     bad_pose = POSE.copy()
@@ -195,10 +206,13 @@ def test_config_loads_from_yaml():
         load_config(AutonomyConfig, data="initial_gamma: -0.1\n")
 
 
-def test_leaf_system_matches_core_stepped_by_hand():
+@pytest.mark.parametrize("fast", [True, False], ids=["fast", "readable"])
+def test_leaf_system_matches_core_stepped_by_hand(fast):
     from pydrake.systems.analysis import Simulator
 
-    dut = AutonomyRegulator(time_step=DT)
+    with fast_paths(AutonomyRegulator=fast):
+        dut = AutonomyRegulator(time_step=DT)
+    assert type(dut.core) is (AutonomyCoreFast if fast else AutonomyCore)
     for name, size in {"pose_measured": 7, "pose_desired": 7, "twist_measured": 6,
                        "tank_power": 1}.items():
         assert dut.GetInputPort(name).size() == size
@@ -206,7 +220,7 @@ def test_leaf_system_matches_core_stepped_by_hand():
         assert dut.GetOutputPort(name).size() == 1
     context = dut.CreateDefaultContext()
     simulator = Simulator(dut, context)
-    core = AutonomyCore(AutonomyConfig(), DT)
+    core = type(dut.core)(AutonomyConfig(), DT)
     x = core.initial_state()
     gammas = []
     rng = np.random.default_rng(11)
@@ -233,12 +247,31 @@ def test_leaf_system_matches_core_stepped_by_hand():
     assert dut.GetOutputPort("learning_factor").Eval(context)[0] == (1.0 - x[0]) ** 2
 
 
-def test_weighted_norms_match_pose_math():
-    # second method: the array functions of pose_math and an explicit R_BT^T
+def test_weighted_norms_by_hand(Core):
+    # R_BT = [[1, 0, 0], [0, 0, -1], [0, 1, 0]] (POSE): base y is TCP -z, base z is TCP y.
+    # Desired: 1 cm along base y (TCP (0, 0, -0.01)) and turned by 0.3 rad about the TCP z
+    # axis: Log(q_des conj(q)) = 0.15 (base -y) = TCP (0, 0, 0.15).
+    L = [1.0, 2.0, 0.2, 0.1, 0.3, 0.5]
+    G = [1.0, 2.0, 3.0, 0.1, 0.2, 0.4]
+    core = Core(AutonomyConfig(L=L, G=G), DT)
+    turn = np.array([math.cos(0.15), 0.0, 0.0, math.sin(0.15)])  # about TCP z
+    w, x, y, z = Q_TCP
+    tw, tx, ty, tz = turn
+    q_des = [w * tw - z * tz, x * tw + y * tz, y * tw - x * tz, z * tw + w * tz]  # Q_TCP turn
+    desired = np.r_[POSE[:3] + [0.0, 0.01, 0.0], q_des]
+    # twist: v = 0.1 base x = TCP x; omega = 0.2 base z = TCP y
+    twist = np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.2])
+    error_sq, speed_sq = core.weighted_norms(POSE, desired, twist)
+    assert error_sq == pytest.approx(0.2 * 0.01**2 + 0.5 * 0.15**2, rel=1e-12)
+    assert speed_sq == pytest.approx(1.0 * 0.1**2 + 0.2 * 0.2**2, rel=1e-12)
+
+
+def test_fast_weighted_norms_match_pose_math():
+    # second method for the float form: the array functions of pose_math, explicit R_BT^T
     from drake_vic.control.pose_math import pose_error_tcp, quat_to_rotation
 
     cfg = AutonomyConfig(L=[1.0, 2.0, 0.2, 0.1, 0.3, 0.5], G=[1.0, 0.5, 2.0, 0.1, 0.2, 0.4])
-    core = AutonomyCore(cfg, DT)
+    core = AutonomyCoreFast(cfg, DT)
     rng = np.random.default_rng(5)
     for _ in range(200):
         qm, qd = rng.normal(size=4), rng.normal(size=4)
@@ -253,8 +286,8 @@ def test_weighted_norms_match_pose_math():
         np.testing.assert_allclose(speed_sq, np.dot(cfg.G, v * v), rtol=1e-10)
 
 
-def test_weighted_norms_normalise_the_quaternions():
-    core = AutonomyCore(AutonomyConfig(), DT)
+def test_weighted_norms_normalise_the_quaternions(Core):
+    core = Core(AutonomyConfig(), DT)
     rng = np.random.default_rng(7)
     for _ in range(50):
         qm, qd = rng.normal(size=4), rng.normal(size=4)
@@ -272,7 +305,7 @@ def test_weighted_norms_normalise_the_quaternions():
         np.testing.assert_array_equal(desired_s, copies[1])
 
 
-def test_rise_only_motion_gate_lets_a_still_grasp_take_autonomy_away():
+def test_rise_only_motion_gate_lets_a_still_grasp_take_autonomy_away(Core):
     # A person holds the robot still (speed 0) with a 3 cm error along TCP x (L = 1 there):
     # nu1 e^2 = 4500 * 9e-4 = 4.05, so the bracket is 1 - 4.05 = -3.05 (xi = 0).
     # With the option, gamma' = -3.05 (0.1 + 0.25 gamma): by hand,
@@ -282,13 +315,13 @@ def test_rise_only_motion_gate_lets_a_still_grasp_take_autonomy_away():
     desired[:3] += np.array([1.0, 0.0, 0.0]) * 0.03  # base x = TCP x for this R_BT
     still = np.zeros(6)
     steps = 500  # 1 s
-    gate = AutonomyCore(AutonomyConfig(nu1=4500.0, motion_gate_rise_only=True,
-                                       initial_gamma=1.0), DT)
+    gate = Core(AutonomyConfig(nu1=4500.0, motion_gate_rise_only=True, initial_gamma=1.0),
+                DT)
     x = gate.initial_state()
     gammas, _ = _run_constant(gate, x, steps, desired, still, 0.0)
     expected = 1.4 * math.exp(-0.7625 * 1.0) - 0.4
     assert gammas[-1] == pytest.approx(expected, abs=2e-3)
-    paper = AutonomyCore(AutonomyConfig(nu1=4500.0, initial_gamma=1.0), DT)
+    paper = Core(AutonomyConfig(nu1=4500.0, initial_gamma=1.0), DT)
     x = paper.initial_state()
     gammas, _ = _run_constant(paper, x, steps, desired, still, 0.0)
     assert gammas[-1] > 1.0 - 1e-4
@@ -296,3 +329,72 @@ def test_rise_only_motion_gate_lets_a_still_grasp_take_autonomy_away():
     x = np.array([0.0, 0.0])
     gammas, _ = _run_constant(gate, x, steps, POSE, still, 0.0)
     assert gammas[-1] < 1e-5
+
+
+def test_state_layout_is_gamma_then_xi(Core):
+    core = Core(AutonomyConfig(initial_gamma=0.25, initial_xi=-0.5), DT)
+    assert core.layout.names == ("gamma", "xi") and core.layout.size == 2
+    assert (core.layout.gamma, core.layout.xi) == (0, 1)
+    np.testing.assert_array_equal(core.initial_state(), [0.25, -0.5])
+    assert core.learning_factor(core.initial_state()) == 0.75**2
+    dut = AutonomyRegulator(config=AutonomyConfig(initial_gamma=0.25, initial_xi=-0.5))
+    context = dut.CreateDefaultContext()
+    assert dut.GetOutputPort("tank_power_filtered").Eval(context)[0] == -0.5
+
+
+def _assert_close(fast, readable):
+    """The fast path equals the readable core to 1e-12 relative (1e-15 absolute near 0)."""
+    np.testing.assert_allclose(fast, readable, rtol=1e-12, atol=1e-15)
+
+
+def test_fast_path_equals_readable_core_on_random_inputs():
+    config = AutonomyConfig(L=[1.0, 2.0, 0.2, 0.1, 0.3, 0.5], G=[1.0, 0.5, 2.0, 0.1, 0.2, 0.4],
+                            nu1=4500.0, xi_min=0.2, initial_gamma=0.5)
+    cores = [AutonomyCore(config, DT), AutonomyCoreFast(config, DT),
+             AutonomyCore(dataclasses.replace(config, motion_gate_rise_only=True), DT),
+             AutonomyCoreFast(dataclasses.replace(config, motion_gate_rise_only=True), DT)]
+    rng = np.random.default_rng(17)
+    x = [core.initial_state() for core in cores]
+    saturated = set()
+    for k in range(6000):
+        calm = k % 2000 < 1600  # 3.2 s of teaching, then 0.8 s of disturbance
+        q, qd = rng.normal(size=4), rng.normal(size=4)
+        if k % 3:  # unit quaternions, and some neither unit nor zero
+            q, qd = q / np.linalg.norm(q), qd / np.linalg.norm(qd)
+        pose = np.r_[rng.uniform(-1, 1, size=3), q]
+        desired = np.r_[pose[:3], 0.7 * q if calm else qd]
+        desired[:3] += rng.normal(scale=0.002 if calm else 0.05, size=3)
+        twist = rng.normal(scale=0.05, size=6)
+        power = rng.normal(scale=0.1) if calm else rng.uniform(0.0, 5.0)
+        norms = [core.weighted_norms(pose, desired, twist) for core in cores[:2]]
+        if norms[0] is None:
+            assert norms[1] is None
+        else:
+            _assert_close(norms[1], norms[0])
+        for core, xk in zip(cores, x):
+            core.update(xk, pose, desired, twist, power)
+        _assert_close(x[1], x[0])
+        _assert_close(x[3], x[2])
+        # the fast path goes on from the readable core's state: no drift can build up
+        x[1][:], x[3][:] = x[0], x[2]
+        saturated.update(v for v in (x[0][0], x[2][0]) if v in (0.0, 1.0))
+    assert saturated == {0.0, 1.0}  # both saturations were reached
+
+
+def test_fast_path_equals_readable_core_on_loop_inputs(loop_trace):
+    from drake_vic.perf.bench import bench_scenario
+
+    scenario = bench_scenario()  # the scenario loop_trace records
+    config, dt = scenario.controller.autonomy, scenario.station.time_step
+    readable, fast = AutonomyCore(config, dt), AutonomyCoreFast(config, dt)
+    inputs = [loop_trace[f"AutonomyRegulator/in/{port}"] for port in
+              ("pose_measured", "pose_desired", "twist_measured", "tank_power")]
+    x0, x1 = loop_trace["AutonomyRegulator/x0/0"], loop_trace["AutonomyRegulator/x1/0"]
+    assert len(x0) > 4000 and x1[:, 0].max() > 0.01  # the loop taught: gamma rose
+    for k in range(len(x0)):
+        pose, desired, twist, power = (u[k] for u in inputs)
+        x_fast, x_readable = x0[k].copy(), x0[k].copy()
+        fast.update(x_fast, pose, desired, twist, power[0])
+        readable.update(x_readable, pose, desired, twist, power[0])
+        np.testing.assert_array_equal(x_fast, x1[k])  # the fast path is the loop's code
+        _assert_close(x_fast, x_readable)

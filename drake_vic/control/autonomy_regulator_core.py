@@ -1,0 +1,216 @@
+"""Autonomy level regulator, the readable core: the autonomy factor gamma, the learning
+factor zeta and the low-passed tank power xi (Drake-free, numpy only).
+
+Paper Sec. II-D: the gamma dynamics (the cases before ``eq:autonomyrate``)::
+
+    dgamma/dt = max(gamma_r, 0) if gamma = 0;  gamma_r if 0 < gamma < 1;
+                min(gamma_r, 0) if gamma = 1
+
+    gamma_r = S_m(||xdot||_G^2) (gamma_r_min + k_r gamma)
+              (1 - nu1 ||x_tilde||_L^2 - nu2 max(0, xi - xi_min))      (eq:autonomyrate)
+
+    dxi/dt = (dT/dt - xi) / tau_xi                                     (eq:lowpass)
+
+and ``zeta = (1 - gamma)^2`` (Sec. III-A); the paper adapts the progressive-automation
+dynamics of Dimeas et al. 2020 (its reference ``Dimes2020Progressive``).
+
+Choices where the paper is silent (the README, "Known differences from the paper"):
+
+* ``x_tilde = pose_error_tcp(pose_desired, pose_measured)`` and the twist are both
+  expressed in the measured TCP frame, so that ``L`` and ``G`` are diagonal in the same
+  (compliance) frame as ``K``, ``Q``, ``R``: ``L``'s 0.2 weighs the TCP z, the surface
+  normal. (The default ``G`` is isotropic per block, so its frame does not matter.)
+* ``S_m(x) = 1 / (1 + exp(-a_m (x - x_0)))``, the form of ``eq:sigmoid`` with its own
+  steepness ``a_m`` and threshold ``x_0`` (see :class:`AutonomyConfig` for the values).
+
+Discretisation at the control period ``dt``: explicit Euler for gamma with all terms at the
+old state (``xi`` too), then clipping to ``[0, 1]``, which is exactly the three cases
+above (gamma can never leave ``[0, 1]``); the first-order ``xi`` filter is discretised
+exactly for an input held over the period, ``xi += (1 - exp(-dt / tau_xi)) (dT/dt - xi)``.
+A non-finite input (or a zero quaternion) holds the state, so no NaN can reach an output.
+
+The per-cycle float form of the same maths (bitwise today's loop) is the private fast path
+``drake_vic.control._autonomy_regulator_fast``; :mod:`drake_vic.control.fast_paths` picks one.
+"""
+
+# No ``from __future__ import annotations``: yaml_load_typed needs the dataclass field
+# types as real types, not strings.
+
+import dataclasses
+import math
+
+import numpy as np
+
+from drake_vic.config_util import (
+    ConfigError,
+    require_finite,
+    require_in_range,
+    require_length,
+    require_nonnegative,
+    require_positive,
+)
+from drake_vic.control.pose_math import pose_error_tcp, quat_to_rotation
+from drake_vic.control.state_layout import StateLayout
+
+__all__ = ["AutonomyConfig", "AutonomyCore", "motion_sigmoid"]
+
+
+@dataclasses.dataclass
+class AutonomyConfig:
+    """Parameters of the gamma dynamics (defaults: paper Sec. III-A).
+
+    The motion sigmoid (not given in the paper) has its threshold at
+    ``||xdot||_G^2 = (2.5 cm/s)^2`` and steepness ``2e4 s^2/m^2``: the rough closed-loop
+    prototype saw 0.2 N of F/T noise jitter a ``K_min`` arm past 1 cm/s, where
+    ``S_m((1 cm/s)^2) = 2.8e-5`` (and ``S_m(0) = 3.7e-6``), so a still robot's gamma grows
+    by less than 3e-4 in 100 s; a hand demonstration (e.g. +-7.5 cm at T = 4 s, peak
+    11.8 cm/s) is far above it: ``S_m((3 cm/s)^2) = 0.996``, ``S_m((5 cm/s)^2) = 1``.
+    """
+
+    gamma_r_min: float = 0.1  # gamma_{r,min} of eq:autonomyrate [1/s]
+    k_r: float = 0.25  # k_r of eq:autonomyrate [1/s]
+    nu1: float = 450.0  # nu_1, weight of the tracking error [1/m^2 (1/rad^2)]
+    nu2: float = 15.0  # nu_2, weight of the filtered tank power [1/W]
+    xi_min: float = 0.8  # xi_min, tank power threshold [W]
+    tau_xi: float = 0.5  # tau_xi, time constant of eq:lowpass [s]
+    L: list[float] = dataclasses.field(
+        default_factory=lambda: [1.0, 1.0, 0.2, 0.1, 0.1, 0.1]
+    )  # diagonal of L, TCP frame, (translation, rotation) [1]
+    G: list[float] = dataclasses.field(
+        default_factory=lambda: [1.0, 1.0, 1.0, 0.1, 0.1, 0.1]
+    )  # diagonal of G, TCP frame, (v, omega) [1]
+    motion_sigmoid_steepness: float = 2.0e4  # a_m of the motion sigmoid [s^2/m^2]
+    motion_sigmoid_threshold: float = 6.25e-4  # x_0 = (2.5 cm/s)^2 [m^2/s^2]
+    # Option (off = the paper's eq:autonomyrate): apply the motion sigmoid only while the
+    # bracket is positive (gamma rising). In the paper it multiplies the decrease too, so a
+    # person who grasps an autonomous robot and holds it still (speed below the threshold)
+    # freezes gamma where it is instead of taking the autonomy away.
+    motion_gate_rise_only: bool = False
+    initial_gamma: float = 0.0  # gamma(0) [1]
+    initial_xi: float = 0.0  # xi(0) [W]
+
+    def validate(self) -> None:
+        """Raise ConfigError naming the first bad field."""
+        require_positive("gamma_r_min", self.gamma_r_min)
+        require_nonnegative("k_r", self.k_r)
+        require_nonnegative("nu1", self.nu1)
+        require_nonnegative("nu2", self.nu2)
+        require_finite("xi_min", self.xi_min)
+        require_positive("tau_xi", self.tau_xi)
+        for name in ("L", "G"):
+            value = list(getattr(self, name))
+            require_length(name, value, 6)
+            require_nonnegative(name, value)
+        require_positive("motion_sigmoid_steepness", self.motion_sigmoid_steepness)
+        require_nonnegative("motion_sigmoid_threshold", self.motion_sigmoid_threshold)
+        require_in_range("initial_gamma", self.initial_gamma, 0.0, 1.0)
+        require_finite("initial_xi", self.initial_xi)
+
+
+def motion_sigmoid(speed_squared: float, steepness: float, threshold: float) -> float:
+    """``S_m(x) = 1 / (1 + exp(-a_m (x - x_0)))``, the sigmoid of ``eq:autonomyrate``
+    (the form of ``eq:sigmoid``)."""
+    z = -steepness * (speed_squared - threshold)
+    if z > 700.0:
+        return 0.0  # exp would overflow; S_m is 0 to double precision
+    return 1.0 / (1.0 + math.exp(z))
+
+
+class AutonomyCore:
+    """The gamma / xi dynamics over the state vector ``x = (gamma, xi)``, shape (2,).
+
+    Args:
+        config: the parameters (validated here); the paper's defaults if ``None``.
+        time_step: the control period ``dt`` [s].
+
+    ``layout`` names the state's parts (``gamma``, ``xi``). The core holds no state of its
+    own: :meth:`update` advances a state vector in place.
+    """
+
+    def __init__(self, config: AutonomyConfig | None = None, time_step: float = 0.002):
+        config = AutonomyConfig() if config is None else config
+        config.validate()
+        if not (math.isfinite(time_step) and time_step > 0.0):
+            raise ConfigError(f"time_step = {time_step!r}: expected > 0")
+        self.config = config
+        self.time_step = float(time_step)
+        self.layout = StateLayout(gamma=(), xi=())
+        self.L = np.array(config.L, dtype=float)  # diagonal of L, TCP frame
+        self.G = np.array(config.G, dtype=float)  # diagonal of G, TCP frame
+        # eq:lowpass discretised exactly for dT/dt held over one period
+        self.xi_gain = 1.0 - math.exp(-self.time_step / config.tau_xi)
+
+    def initial_state(self) -> np.ndarray:
+        """``(gamma(0), xi(0))``, shape (2,)."""
+        x = self.layout.zeros()
+        x[self.layout.gamma] = self.config.initial_gamma
+        x[self.layout.xi] = self.config.initial_xi
+        return x
+
+    def rate(self, gamma: float, xi: float, error_sq: float, speed_sq: float) -> float:
+        """``gamma_r`` of ``eq:autonomyrate`` from ``||x_tilde||_L^2`` and ``||xdot||_G^2``."""
+        c = self.config
+        bracket = 1.0 - c.nu1 * error_sq - c.nu2 * max(0.0, xi - c.xi_min)
+        if c.motion_gate_rise_only and bracket < 0.0:
+            # option: a person holding the robot still must still take autonomy away
+            S_m = 1.0
+        else:
+            S_m = motion_sigmoid(speed_sq, c.motion_sigmoid_steepness,
+                                 c.motion_sigmoid_threshold)
+        return S_m * (c.gamma_r_min + c.k_r * gamma) * bracket  # eq:autonomyrate
+
+    def weighted_norms(
+        self, pose_measured: np.ndarray, pose_desired: np.ndarray, twist_measured: np.ndarray
+    ) -> tuple[float, float] | None:
+        """``(||x_tilde||_L^2, ||xdot||_G^2)`` of ``eq:autonomyrate``, both in the measured
+        TCP frame T.
+
+        ``pose_measured`` ``X_BT`` and ``pose_desired`` ``X_BD``, shape (7,): base-frame
+        poses ``(p, q_wxyz)``; ``twist_measured`` ``V_BT``, shape (6,): ``(v, omega)`` in
+        the base frame. The quaternions are normalised here (the inputs are not modified);
+        ``None`` is returned for a zero quaternion.
+        """
+        q_BT, q_BD = pose_measured[3:7], pose_desired[3:7]
+        n_T, n_D = float(np.linalg.norm(q_BT)), float(np.linalg.norm(q_BD))
+        if not (n_T > 1e-9 and n_D > 1e-9):
+            return None
+        X_BT = np.concatenate((pose_measured[:3], q_BT / n_T))
+        X_BD = np.concatenate((pose_desired[:3], q_BD / n_D))
+        x_tilde = pose_error_tcp(X_BD, X_BT)  # (p_des - p, Log(q_des conj(q))) in T
+        R_BT = quat_to_rotation(X_BT[3:])
+        xdot = np.concatenate((R_BT.T @ twist_measured[:3], R_BT.T @ twist_measured[3:6]))
+        error_sq = float(np.sum(self.L * x_tilde * x_tilde))  # ||x_tilde||_L^2
+        speed_sq = float(np.sum(self.G * xdot * xdot))  # ||xdot||_G^2
+        return error_sq, speed_sq
+
+    def update(
+        self,
+        x: np.ndarray,
+        pose_measured: np.ndarray,
+        pose_desired: np.ndarray,
+        twist_measured: np.ndarray,
+        tank_power: float,
+    ) -> None:
+        """Advance ``x = (gamma, xi)`` in place by one control period ``dt``.
+
+        The inputs are those of :meth:`weighted_norms` and the tank power ``dT/dt`` [W].
+        """
+        T_dot = float(tank_power)
+        inputs = (pose_measured, pose_desired, twist_measured)
+        if not (math.isfinite(T_dot) and all(np.isfinite(u).all() for u in inputs)):
+            return  # hold: a non-finite input
+        norms = self.weighted_norms(pose_measured, pose_desired, twist_measured)
+        if norms is None:
+            return  # hold: no orientation
+        error_sq, speed_sq = norms
+        if not (math.isfinite(error_sq) and math.isfinite(speed_sq)):
+            return  # hold: the norms overflowed
+        gamma, xi = float(x[self.layout.gamma]), float(x[self.layout.xi])
+        gamma_r = self.rate(gamma, xi, error_sq, speed_sq)  # eq:autonomyrate, old state
+        # the cases of dgamma/dt: explicit Euler, then the saturations at 0 and 1
+        x[self.layout.gamma] = min(max(gamma + self.time_step * gamma_r, 0.0), 1.0)
+        x[self.layout.xi] = xi + self.xi_gain * (T_dot - xi)  # eq:lowpass
+
+    def learning_factor(self, x: np.ndarray) -> float:
+        """``zeta = (1 - gamma)^2`` (Sec. III-A) of the state ``x``."""
+        return (1.0 - float(x[self.layout.gamma])) ** 2
