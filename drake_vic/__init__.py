@@ -22,7 +22,7 @@ _EXPORTS = {
     "PeriodicDMP": "control.periodic_dmp",
     "DMPConfig": "control.periodic_dmp",
     "AFO": "control.afo",
-    "AFOConfig": "control.afo",
+    "AFOConfig": "control.afo_core",
     "AutonomyRegulator": "control.autonomy_regulator",
     "AutonomyConfig": "control.autonomy_regulator",
     "TankQP": "control.tank_qp",

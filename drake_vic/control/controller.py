@@ -24,7 +24,8 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder, LeafSystem, OutputPort
 
 from drake_vic.config_util import ConfigError, require_in_range
-from drake_vic.control.afo import AFO, AFOConfig
+from drake_vic.control.afo import AFO
+from drake_vic.control.afo_core import AFOConfig
 from drake_vic.control.autonomy_regulator import AutonomyConfig, AutonomyRegulator
 from drake_vic.control.fdcc import FDCC, FDCCConfig
 from drake_vic.control.periodic_dmp import DMPConfig, PeriodicDMP
@@ -88,11 +89,11 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # grasps the autonomous robot, under the paper's 0.8 W; autonomous wiping stays < 0.05 W
     config.autonomy.xi_min = 0.2
     # an unconverged oscillator with a large variance must not win the period selection,
-    # and small motions must converge in a few periods (frequency_oscillator.py measures)
+    # and small motions must converge in a few periods (afo_core.py measures)
     config.afo.selector_guard = True
     config.afo.normalize_coupling = True
     # the approach to the surface must not stall the oscillators' phase onto omega_min, and
-    # the DC term must not swing with the motion (frequency_oscillator.py: failure modes)
+    # the DC term must not swing with the motion (afo_core.py: failure modes)
     config.afo.coupling_limit = 0.3
     config.afo.alpha0_period_mean = True
     # read each channel's period from its window of samples (YIN difference function)

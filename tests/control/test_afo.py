@@ -8,15 +8,17 @@ import numpy as np
 import pytest
 
 from drake_vic.config_util import ConfigError, load_config
-from drake_vic.control.afo import (
-    AFO,
-    N_CHANNELS,
-    TWO_PI,
+from drake_vic.control._afo_fast import AFOFastCore
+from drake_vic.control.afo import AFO
+from drake_vic.control.afo_core import (
     AFOConfig,
     AFOCore,
+    channel_weights,
+    cumulative_mean_normalized_difference,
     select_period,
     variance_sigmoid,
 )
+from drake_vic.control.fast_paths import fast_paths
 
 DT = 0.002
 
@@ -92,14 +94,14 @@ def test_zeta_zero_freezes_everything_but_the_phase():
     steps = len(poses) - 1000
     for k in range(1000, len(poses)):
         core.update(x, poses[k], 0.0)
-    frozen = np.ones(core.state_size, dtype=bool)
-    frozen[core.phi] = False
-    frozen[core.q_ref] = False
+    frozen = np.ones(core.layout.size, dtype=bool)
+    frozen[core.layout.phi] = False
+    frozen[core.layout.q_ref] = False
     np.testing.assert_array_equal(x[frozen], before[frozen])
-    assert not np.array_equal(x[core.q_ref], before[core.q_ref])  # the input did change
+    assert not np.array_equal(x[core.layout.q_ref], before[core.layout.q_ref])  # the input did change
     # the phase runs free at the frozen omega: phi = phi0 + n omega dt (mod 2 pi)
-    expected_phi = np.mod(before[core.phi] + steps * DT * before[core.omega], 2 * math.pi)
-    np.testing.assert_allclose(x[core.phi], expected_phi, atol=1e-9)
+    expected_phi = np.mod(before[core.layout.phi] + steps * DT * before[core.layout.omega], 2 * math.pi)
+    np.testing.assert_allclose(x[core.layout.phi], expected_phi, atol=1e-9)
     assert core.select(x)[0] == core.select(before)[0]
 
 
@@ -138,15 +140,15 @@ def test_bounds_hold_and_are_reached():
     omega_max_seen, amp_seen = 0.0, 0.0
     for k in range(n):
         core.update(x, poses[k], 1.0)
-        omega = x[core.omega]
+        omega = x[core.layout.omega]
         assert np.all(omega >= cfg.omega_min) and np.all(omega <= cfg.omega_max)
-        assert np.all(np.abs(x[core.alpha]) <= cfg.amplitude_bound)
-        assert np.all(np.abs(x[core.beta]) <= cfg.amplitude_bound)
+        assert np.all(np.abs(x[core.layout.alpha]) <= cfg.amplitude_bound)
+        assert np.all(np.abs(x[core.layout.beta]) <= cfg.amplitude_bound)
         omega_max_seen = max(omega_max_seen, omega.max())
-        amp_seen = max(amp_seen, np.abs(x[core.alpha]).max(), np.abs(x[core.beta]).max())
+        amp_seen = max(amp_seen, np.abs(x[core.layout.alpha]).max(), np.abs(x[core.layout.beta]).max())
     assert omega_max_seen == cfg.omega_max  # the clip was active
     assert amp_seen == cfg.amplitude_bound
-    assert x[core.alpha0][0] > 0.6  # the DC term is not clipped to 0.3
+    assert x[core.layout.alpha0][0] > 0.6  # the DC term is not clipped to 0.3
 
 
 def test_quaternion_sign_flips_are_invisible():
@@ -205,22 +207,22 @@ def test_coupling_limit_bounds_the_phase_and_frequency_step():
     cfg = AFOConfig(coupling_limit=0.05)
     core = AFOCore(cfg, DT)
     x = core.initial_state()
-    x[core.i_started] = 1.0
-    x[core.phi] = math.pi / 2
-    x[core.omega] = 1.5
+    x[core.layout.started] = 1.0
+    x[core.layout.phi] = math.pi / 2
+    x[core.layout.omega] = 1.5
     pose = np.array([1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
     core.update(x, pose, 0.5)
     rate = 0.5 * 0.05 * 1.5  # zeta x bound
-    np.testing.assert_allclose(x[core.phi][:3], math.pi / 2 + 1.5 * DT - rate * DT, rtol=1e-12)
-    np.testing.assert_allclose(x[core.omega][:3], 1.5 - rate * DT, rtol=1e-12)
+    np.testing.assert_allclose(x[core.layout.phi][:3], math.pi / 2 + 1.5 * DT - rate * DT, rtol=1e-12)
+    np.testing.assert_allclose(x[core.layout.omega][:3], 1.5 - rate * DT, rtol=1e-12)
     # the same step without the option: rate zeta a e = 25
     core = AFOCore(AFOConfig(), DT)
     y = core.initial_state()
-    y[core.i_started] = 1.0
-    y[core.phi] = math.pi / 2
-    y[core.omega] = 1.5
+    y[core.layout.started] = 1.0
+    y[core.layout.phi] = math.pi / 2
+    y[core.layout.omega] = 1.5
     core.update(y, pose, 0.5)
-    np.testing.assert_allclose(y[core.omega][:3], 1.5 - 25.0 * DT, rtol=1e-12)
+    np.testing.assert_allclose(y[core.layout.omega][:3], 1.5 - 25.0 * DT, rtol=1e-12)
 
 
 def _teaching(duration=22.0, period=4.0, seed=0):
@@ -258,7 +260,7 @@ def _run_teaching(cfg, every=250, period=4.0, seed=0):
             times.append(t[k])
             t_d.append(td)
             winner.append(i)
-            omega_y.append(x[core.omega][1])
+            omega_y.append(x[core.layout.omega][1])
     return np.array(times), np.array(t_d), np.array(winner), np.array(omega_y)
 
 
@@ -303,7 +305,7 @@ def test_alpha0_period_mean_is_the_mean_over_one_period():
     core = AFOCore(cfg, DT)
     assert core.decimation == 20
     x = core.initial_state()
-    x[core.omega] = 2 * math.pi / 4.0
+    x[core.layout.omega] = 2 * math.pi / 4.0
     n = 3000  # 6 s: 150 window samples
     t = np.arange(n) * DT
     poses = np.tile([0.5, 0.1, 0.3, 1.0, 0.0, 0.0, 0.0], (n, 1))
@@ -311,12 +313,12 @@ def test_alpha0_period_mean_is_the_mean_over_one_period():
     poses[:, 1] = np.where(t < 4.5, 0.1, 0.3)  # a step at 4.5 s
     for k in range(n):
         core.update(x, poses[k], 1.0)
-    np.testing.assert_allclose(x[core.alpha0][0], 0.4, atol=1e-12)
+    np.testing.assert_allclose(x[core.layout.alpha0][0], 0.4, atol=1e-12)
     # the window samples are the poses at k = 0, 20, 40, ...; the last 100 of them
     samples = poses[::20][-100:, 1]
-    np.testing.assert_allclose(x[core.alpha0][1], samples.mean(), rtol=1e-12)
-    assert 0.1 < x[core.alpha0][1] < 0.3
-    np.testing.assert_allclose(x[core.alpha0][2], 0.3, rtol=1e-12)  # constant channel
+    np.testing.assert_allclose(x[core.layout.alpha0][1], samples.mean(), rtol=1e-12)
+    assert 0.1 < x[core.layout.alpha0][1] < 0.3
+    np.testing.assert_allclose(x[core.layout.alpha0][2], 0.3, rtol=1e-12)  # constant channel
 
 
 def test_sigmoid_defaults_separate_motion_from_noise():
@@ -412,8 +414,8 @@ def test_leaf_system_matches_core_stepped_by_hand():
     assert dut.GetOutputPort("selected_channel").Eval(context)[0] == k
     np.testing.assert_array_equal(dut.GetOutputPort("channel_weights").Eval(context), w)
     np.testing.assert_array_equal(dut.GetOutputPort("periods").Eval(context),
-                                  2 * math.pi / x[core.omega])
-    np.testing.assert_array_equal(dut.GetOutputPort("omegas").Eval(context), x[core.omega])
+                                  2 * math.pi / x[core.layout.omega])
+    np.testing.assert_array_equal(dut.GetOutputPort("omegas").Eval(context), x[core.layout.omega])
 
 
 def test_phase_readout_removes_the_omega_ripple_of_a_locked_oscillator():
@@ -452,7 +454,7 @@ def test_period_readout_is_held_by_zeta_zero(readout):
     before = core.periods(x)
     assert np.all(np.isfinite(before))
     # it is the phase readout, not 2 pi / omega (the transient makes them differ)
-    assert abs(before[0] - 2 * math.pi / x[core.omega][0]) > 0.01
+    assert abs(before[0] - 2 * math.pi / x[core.layout.omega][0]) > 0.01
     for k in range(4000, len(poses)):
         core.update(x, poses[k], 0.0)
     np.testing.assert_array_equal(core.periods(x), before)
@@ -499,7 +501,7 @@ def test_window_readout_of_a_clean_periodic_signal():
         if t[k] >= 1.5 * period + 1.0 + 0.5 and k % 100 == 0:
             assert abs(core.periods(x)[0] - period) <= 0.003 * period, (t[k], core.periods(x))
     # (2 pi / omega at the last window sample, up to 19 steps ago: omega moved a little)
-    np.testing.assert_allclose(core.periods(x)[1:], 2 * math.pi / x[core.omega][1:], rtol=1e-3)
+    np.testing.assert_allclose(core.periods(x)[1:], 2 * math.pi / x[core.layout.omega][1:], rtol=1e-3)
 
 
 def test_window_readout_follows_the_window_at_the_rate_zeta_over_tau():
@@ -518,10 +520,10 @@ def test_window_readout_follows_the_window_at_the_rate_zeta_over_tau():
         for core, x in zip(cores, states):
             core.update(x, poses[k], zeta)
         if k % 20 == 0:  # a window sample was pushed
-            target = states[0][cores[0].readout]
+            target = states[0][cores[0].layout.readout]
             expected = target.copy() if expected is None else expected + gain * (
                 target - expected)
-            np.testing.assert_allclose(states[1][cores[1].readout], expected, rtol=1e-12)
+            np.testing.assert_allclose(states[1][cores[1].layout.readout], expected, rtol=1e-12)
             moved = max(moved, np.abs(target - expected).max())
     assert moved > 0.01  # the two readouts did differ: the recursion was exercised
 
@@ -551,153 +553,150 @@ def test_stored_selection_is_the_fresh_one_with_every_option():
     assert len(seen_t_d) > 50 and len(seen_w) > 50
 
 
-class _ReferenceCore(AFOCore):
-    """The vectorised update of the AFO bank (numpy on the 7 channels, the full-length YIN
-    difference function), as it was before the per-cycle path was written in floats: the
-    core must give bitwise the same states."""
+# --- the readable core against the paper, worked by hand ----------------------------------
 
-    def __init__(self, config, time_step=DT):
-        super().__init__(config, time_step)
-        self._lags = np.arange(1, self.window_length, dtype=float)[:, None]
 
-    def update(self, x: np.ndarray, pose_measured: np.ndarray, zeta: float) -> None:
-        """Advance state ``x`` in place by one period with the sample ``pose_measured`` (7,)."""
-        zeta = float(zeta)
-        if not (math.isfinite(zeta) and np.isfinite(pose_measured).all()):
-            return  # hold
-        zeta = min(max(zeta, 0.0), 1.0)
-        cfg = self.config
-        dt = self.time_step
-        l = self._l
-        l[:] = pose_measured
-        qr = x[self.q_ref]
-        if l[3] * qr[0] + l[4] * qr[1] + l[5] * qr[2] + l[6] * qr[3] < 0.0:
-            l[3:7] *= -1.0
-        x[self.q_ref] = l[3:7]
-        if x[self.i_started] == 0.0:
-            x[self.alpha0] = l
-            x[self.i_started] = 1.0
-
-        phi = x[self.phi]
-        omega = x[self.omega]
-        alpha0 = x[self.alpha0]
-        cos_phi = np.cos(phi)
-        sin_phi = np.sin(phi)
-        e = l - alpha0 - x[self.alpha] * cos_phi - x[self.beta] * sin_phi
-        if cfg.normalize_coupling:
-            amp = np.sqrt(2.0 * x[self.variance])
-            np.maximum(amp, cfg.normalize_min_amplitude, out=amp)
-            rate = (cfg.a * cfg.normalize_reference_amplitude) * (e / amp)
+@pytest.mark.parametrize("options, offsets", [
+    # the discrete state's order and sizes (a contract: a saved state must stay readable)
+    ({}, dict(phi=0, omega=7, alpha0=14, alpha=21, beta=28, residual=35, variance=42,
+              q_ref=49, started=53, count=54, write=55, filled=56, buffer=57, readout=1807,
+              T_d=1807, k=1808, weights=1809, size=1816)),
+    ({"period_readout": "window"}, dict(buffer=57, readout=1807, T_d=1814, size=1823)),
+    ({"period_readout": "phase", "variance_window": 4.0},
+     dict(buffer=57, theta=757, theta_buffer=764, readout=1464, T_d=1471, size=1480)),
+])
+def test_state_layout_is_the_flat_vector_of_today(options, offsets):
+    core = AFOCore(AFOConfig(**options), DT)
+    L = core.layout
+    for name, start in offsets.items():
+        if name == "size":
+            assert L.size == start
         else:
-            rate = cfg.a * e
-        if cfg.coupling_limit > 0.0:
-            bound = cfg.coupling_limit * omega
-            np.maximum(rate, -bound, out=rate)  # np.clip, cheaper on 7 values
-            np.minimum(rate, bound, out=rate)
-        coupling = (zeta * dt) * rate * sin_phi
-        learn = (zeta * cfg.eta * dt) * e
-        # eq:oscillator, explicit Euler, right-hand sides at the old state
-        advance = omega * dt - coupling
-        x[self.phi] = np.mod(phi + advance, TWO_PI)
-        if cfg.period_readout == "phase" and zeta > 0.0:
-            x[self.theta] += advance
-        # the clips as np.clip defines them (min(max(a, lo), hi)), cheaper on 7 values
-        x[self.omega] = np.minimum(np.maximum(omega - coupling, cfg.omega_min), cfg.omega_max)
-        if not cfg.alpha0_period_mean:
-            x[self.alpha0] = alpha0 + learn
-        b = cfg.amplitude_bound
-        x[self.alpha] = np.minimum(np.maximum(x[self.alpha] + learn * cos_phi, -b), b)
-        x[self.beta] = np.minimum(np.maximum(x[self.beta] + learn * sin_phi, -b), b)
+            index = L[name]
+            assert (index if isinstance(index, int) else index.start) == start, name
+    assert L.shape("buffer") == (core.window_length, 7)
+    assert L.size == len(core.initial_state())
 
-        if zeta > 0.0:
-            r = x[self.residual]
-            x[self.residual] = r + self.residual_gain * (e * e - r)
-            count = int(x[self.i_count])
-            pushed = count % self.decimation == 0
-            if pushed:
-                self._push_sample(x, l, zeta)
-            x[self.i_count] = (count + 1) % self.decimation
-            # with zeta = 0 the inputs of the selection (T_i, Var{l_i}, the residuals) are
-            # frozen exactly (omega - 0 = omega), so the stored selection stays current;
-            # Var{l_i}, hence the weights, changes only with a window sample
-            self._store_selection(x, variance_changed=pushed)
 
-    def _push_sample(self, x: np.ndarray, l: np.ndarray, zeta: float) -> None:
-        """Write ``l`` into the variance ring buffer and recompute ``Var{l_i}``."""
-        n = N_CHANNELS
-        w = int(x[self.i_write])
-        filled = min(int(x[self.i_filled]) + 1, self.window_length)
-        start = self.buffer.start + w * n
-        x[start : start + n] = l
-        x[self.i_write] = (w + 1) % self.window_length
-        x[self.i_filled] = filled
-        buf = x[self.buffer].reshape(self._buf_view_shape)
-        # before the first wrap-around the samples are rows 0 .. filled - 1
-        x[self.variance] = buf[:filled].var(axis=0)
-        if self.config.alpha0_period_mean:
-            # rows newest first, their running sums; m_i samples span one period T_i
-            order = (w - self._arange_window[:filled]) % self.window_length
-            csum = np.cumsum(buf[order], axis=0)
-            m = np.rint(x[self.omega] ** -1 * (TWO_PI / (self.decimation * self.time_step)))
-            m = np.clip(m, 1, filled).astype(int)
-            x[self.alpha0] = csum[m - 1, self._cols] / m
-        if self.config.period_readout == "phase":
-            self._push_phase(x, w, filled)
-        elif self.config.period_readout == "window":
-            self._window_period(x, buf, w, filled, zeta)
+def _hand_set_state(core, phi, omega, alpha0, alpha, beta, variance):
+    L = core.layout
+    x = core.initial_state()
+    x[L.started] = 1.0
+    x[L.phi], x[L.omega], x[L.alpha0] = phi, omega, alpha0
+    x[L.alpha], x[L.beta], x[L.variance] = alpha, beta, variance
+    return x
 
-    def _window_period(
-        self, x: np.ndarray, buf: np.ndarray, w: int, filled: int, zeta: float
-    ) -> None:
-        """Set ``T_i`` from the first dip of YIN's cumulative mean normalised difference
-        ``d'(tau) = d(tau) tau / sum_{j <= tau} d(j)`` of the window samples, with
-        ``d(tau)`` the mean of ``(l(t) - l(t - tau))^2`` over the overlap (autocorrelation
-        by FFT); ``2 pi / omega_i`` where there is no dip below the threshold. The readout
-        follows that value at the rate ``zeta / window_period_time_constant``."""
-        cfg = self.config
-        fallback = TWO_PI / x[self.omega]
-        lag_hi = min(self._lag_max, filled - self._min_overlap)
-        if lag_hi - self._lag_min < 2:
-            self._relax_readout(x, fallback, filled, zeta)
-            return
-        n = filled
-        # samples oldest first, minus their mean (q_w ~ 1: keep the precision)
-        order = (w + 1 - n + self._arange_window[:n]) % self.window_length
-        s = buf[order]
-        s = s - s.mean(axis=0)
-        spec = np.fft.rfft(s, n=self._nfft, axis=0)
-        r = np.fft.irfft(spec.real**2 + spec.imag**2, n=self._nfft, axis=0)[1:n]
-        sq = np.zeros((n + 1, N_CHANNELS))
-        np.cumsum(s * s, axis=0, out=sq[1:])
-        lags = self._lags[: n - 1]
-        k = np.arange(1, n)
-        # sum of l(t)^2 over t < n - tau plus over t >= tau, minus 2 r(tau), per overlap
-        d = (sq[n - k] + sq[n] - sq[k] - 2.0 * r) / (n - lags)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            dn = d * lags / np.cumsum(d, axis=0)
-            # rows lag_min - 1 .. lag_hi + 1 of d' (lags lag_min - 1 .. lag_hi + 1)
-            seg = dn[self._lag_min - 2 : lag_hi + 1]
-            mid = seg[1:-1]
-            dip = (mid <= seg[:-2]) & (mid <= seg[2:]) & (mid < cfg.window_period_threshold)
-            found = dip.any(axis=0)
-            i = np.argmax(dip, axis=0)  # first dip
-            a, b, c = seg[i, self._cols], seg[i + 1, self._cols], seg[i + 2, self._cols]
-            curv = a - 2.0 * b + c
-            shift = np.where(curv > 0.0, 0.5 * (a - c) / curv, 0.0)
-        lag = self._lag_min + i + np.clip(shift, -0.5, 0.5)
-        periods = lag * (self.decimation * self.time_step)
-        found &= np.abs(periods - fallback) <= cfg.window_period_tolerance * fallback
-        self._relax_readout(x, np.where(found, periods, fallback), filled, zeta)
 
-    def _relax_readout(self, x: np.ndarray, target: np.ndarray, filled: int, zeta: float):
-        """Move the readout towards ``target`` by the gain ``zeta dt_w / tau`` (at most 1;
-        at once for the first window sample or ``tau = 0``)."""
-        tau = self.config.window_period_time_constant
-        if filled <= 1 or tau == 0.0:
-            x[self.readout] = target
-            return
-        gain = min(1.0, zeta * self.decimation * self.time_step / tau)
-        x[self.readout] += gain * (target - x[self.readout])
+PHI = [0.3, 1.0, 2.0, 3.5, 4.0, 5.5, 6.28]
+OMEGA = [0.8, 1.0, 1.5, 2.0, 2.5, 3.0, 3.1]
+ALPHA0 = [0.40, 0.10, 0.30, 0.70, 0.05, -0.6, 0.01]
+ALPHA = [0.03, -0.02, 0.0, 0.01, 0.05, 0.0, -0.04]
+BETA = [-0.01, 0.04, 0.02, 0.0, -0.03, 0.01, 0.02]
+VARIANCE = [2e-3, 1e-6, 5e-4, 1e-4, 3e-3, 0.0, 8e-4]
+SAMPLE = [0.45, 0.08, 0.31, 0.72, 0.02, -0.58, 0.05]  # q_w > 0: the hemisphere of q_ref
+
+
+@pytest.mark.parametrize("normalize", [False, True])
+def test_one_euler_step_of_eq_oscillator_by_hand(normalize):
+    # eq:oscillator with l_hat = alpha0 + alpha cos(phi) + beta sin(phi), one explicit Euler
+    # step at the old state, written out channel by channel with math's scalars
+    cfg = AFOConfig(normalize_coupling=normalize)
+    core = AFOCore(cfg, DT)
+    L = core.layout
+    x = _hand_set_state(core, PHI, OMEGA, ALPHA0, ALPHA, BETA, VARIANCE)
+    zeta = 0.7
+    core.update(x, np.array(SAMPLE), zeta)
+    for i in range(7):
+        phi, omega, l = PHI[i], OMEGA[i], SAMPLE[i]
+        e = l - (ALPHA0[i] + ALPHA[i] * math.cos(phi) + BETA[i] * math.sin(phi))
+        if normalize:  # e / A with A = sqrt(2 Var{l_i}) >= 5 mm, at the gain of A = 5 cm
+            e_c = e / max(math.sqrt(2.0 * VARIANCE[i]), 0.005) * 0.05
+        else:
+            e_c = e
+        phi_dot = omega - zeta * cfg.a * e_c * math.sin(phi)
+        omega_dot = -zeta * cfg.a * e_c * math.sin(phi)
+        assert 0.7 < omega + DT * omega_dot < math.pi  # inside the bounds: no clip
+        np.testing.assert_allclose(x[L.phi][i], (phi + DT * phi_dot) % (2 * math.pi),
+                                   rtol=1e-12)
+        np.testing.assert_allclose(x[L.omega][i], omega + DT * omega_dot, rtol=1e-12)
+        np.testing.assert_allclose(x[L.alpha0][i], ALPHA0[i] + DT * zeta * cfg.eta * e,
+                                   rtol=1e-12)
+        np.testing.assert_allclose(
+            x[L.alpha][i], ALPHA[i] + DT * zeta * cfg.eta * e * math.cos(phi), rtol=1e-12,
+            atol=1e-15)
+        np.testing.assert_allclose(
+            x[L.beta][i], BETA[i] + DT * zeta * cfg.eta * e * math.sin(phi), rtol=1e-12)
+        # the residual: a first-order low-pass of e^2 (time constant 2 s) from 0
+        gain = 1.0 - math.exp(-DT / cfg.guard_time_constant)
+        np.testing.assert_allclose(x[L.residual][i], gain * e * e, rtol=1e-12)
+    assert x[L.phi][6] < 0.01  # 6.28 + 3.1 dt passed 2 pi: wrapped
+    # the first cycle also pushed the first window sample: Var of one sample is 0
+    np.testing.assert_array_equal(L.view(x, "buffer")[0], SAMPLE)
+    np.testing.assert_array_equal(x[L.variance], 0.0)
+    assert (x[L.write], x[L.filled], x[L.count]) == (1.0, 1.0, 1.0)
+
+
+def test_zeta_is_clipped_to_zero_one():
+    core = AFOCore(AFOConfig(), DT)
+    for zeta, clipped in ((1.7, 1.0), (-0.5, 0.0)):
+        x = _hand_set_state(core, PHI, OMEGA, ALPHA0, ALPHA, BETA, VARIANCE)
+        y = x.copy()
+        core.update(x, np.array(SAMPLE), zeta)
+        core.update(y, np.array(SAMPLE), clipped)
+        np.testing.assert_array_equal(x, y)
+
+
+def test_variance_is_that_of_the_last_window_samples():
+    # one window sample every 20 cycles (25 Hz at 2 ms), 250 of them (10 s): after 14 s
+    # Var{l_i} is the variance of the poses at cycles 0, 20, 40, ... of the last 10 s
+    core = AFOCore(AFOConfig(), DT)
+    L = core.layout
+    assert (core.decimation, core.window_length) == (20, 250)
+    _, poses = _demonstration(14.0, 3.0, 0.05, moving_channel=2)
+    x = core.initial_state()
+    for k in range(len(poses)):
+        core.update(x, poses[k], 1.0)
+    samples = poses[::20][-250:]
+    assert (x[L.filled], x[L.write]) == (250.0, 350 % 250)
+    np.testing.assert_allclose(x[L.variance], samples.var(axis=0), rtol=1e-9)
+    assert x[L.variance][2] > 1e-3 > x[L.variance][0]  # the moving channel
+
+
+def test_cumulative_mean_normalized_difference_is_yins_definition():
+    # d(tau) = mean over the overlap of (l(t) - l(t - tau))^2, d'(tau) = d tau / sum d,
+    # computed directly (O(n^2)) on random samples
+    rng = np.random.default_rng(3)
+    n = 60
+    samples = rng.normal(size=(n, 3)) + np.array([0.0, 1.0, 100.0])
+    got = cumulative_mean_normalized_difference(samples, nfft=128)
+    assert got.shape == (n - 1, 3)
+    d = np.array([np.mean((samples[tau:] - samples[:-tau]) ** 2, axis=0)
+                  for tau in range(1, n)])
+    expected = d * np.arange(1, n)[:, None] / np.cumsum(d, axis=0)
+    np.testing.assert_allclose(got, expected, rtol=1e-9)
+    # a signal of period 10 samples: d'(10) = 0, and d' of a smaller lag is not
+    t = np.arange(n)
+    periodic = np.c_[np.sin(2 * math.pi * t / 10) + 0.3 * np.cos(4 * math.pi * t / 10)]
+    dp = cumulative_mean_normalized_difference(periodic, nfft=128)
+    assert abs(dp[9, 0]) < 1e-12 and dp[:8, 0].min() > 0.1
+
+
+def test_channel_weights_by_hand():
+    # lbar_i = S(Var) with a_l = 1e6, sigma0^2 = 5e-6: S(5e-6) = 1/2, S(0) = 1/(1 + e^5)
+    cfg = AFOConfig()
+    w = channel_weights(np.array([5e-6, 0.0, 5e-6, 0.0, 0.0, 0.0, 0.0]), cfg)
+    np.testing.assert_allclose(w[:3], [1.0, 2.0 / (1.0 + math.exp(5.0)), 1.0], rtol=1e-12)
+
+
+# --- the fast path against the readable core ----------------------------------------------
+
+
+def test_fast_paths_choose_the_core():
+    assert type(AFO().core) is AFOFastCore
+    with fast_paths(AFO=False):
+        assert type(AFO().core) is AFOCore
+    with pytest.raises(AttributeError):
+        AFO().core = None  # read-only
 
 
 def _reference_inputs(n, seed):
@@ -730,47 +729,74 @@ def _reference_inputs(n, seed):
     {"normalize_coupling": True, "alpha0_period_mean": True, "period_readout": "window",
      "variance_window": 4.0, "window_period_time_constant": 0.0},
 ])
-def test_update_is_bitwise_the_vectorised_reference(options):
+def test_fast_path_is_bitwise_the_readable_core(options):
     """The per-cycle floats, the shortened YIN search and the float selection give bitwise
-    the states of the vectorised update, through the window's filling and wrap-around."""
+    the states of the readable core, through the window's filling and wrap-around."""
     cfg = AFOConfig(**options)
-    core, ref = AFOCore(cfg, DT), _ReferenceCore(cfg, DT)
+    fast, readable = AFOFastCore(cfg, DT), AFOCore(cfg, DT)
     n = round(max(12.0, cfg.variance_window * 1.5) / DT)
     poses, zeta = _reference_inputs(n, seed=len(options))
-    x, y = core.initial_state(), ref.initial_state()
+    x, y = fast.initial_state(), readable.initial_state()
     assert np.array_equal(x, y)
     for k in range(n):
-        core.update(x, poses[k], zeta[k])
-        ref.update(y, poses[k], zeta[k])
+        fast.update(x, poses[k], zeta[k])
+        readable.update(y, poses[k], zeta[k])
         assert np.array_equal(x, y), k
+    assert fast.selected(x)[0] == readable.select(y)[0]
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
-def test_update_is_bitwise_the_reference_on_overflowing_inputs():
-    """Finite but overflowing samples (inf and NaN inside the update) give the reference's
-    states too: the float clips and the selection keep numpy's NaN rules."""
+def test_fast_path_is_bitwise_the_readable_core_on_overflowing_inputs():
+    """Finite but overflowing samples (inf and NaN inside the update) give the readable
+    core's states too: the float clips and the selection keep numpy's NaN rules."""
     cfg = AFOConfig(selector_guard=True, normalize_coupling=True, coupling_limit=0.3,
                     alpha0_period_mean=True, period_readout="window", variance_window=2.0)
     for options in ({}, dataclasses.asdict(cfg)):
         c = AFOConfig(**options)
-        core, ref = AFOCore(c, DT), _ReferenceCore(c, DT)
+        fast, readable = AFOFastCore(c, DT), AFOCore(c, DT)
         poses, zeta = _reference_inputs(3000, seed=1)
         poses[1500:1600, 1] = 1e300
         poses[1700:1750, 0] = -1e305
-        x, y = core.initial_state(), ref.initial_state()
+        x, y = fast.initial_state(), readable.initial_state()
         for k in range(len(poses)):
-            core.update(x, poses[k], zeta[k])
-            ref.update(y, poses[k], zeta[k])
+            fast.update(x, poses[k], zeta[k])
+            readable.update(y, poses[k], zeta[k])
             assert np.array_equal(x, y, equal_nan=True), k
         assert np.isnan(x).any()  # the overflow did reach the state
         if options:
             continue  # (alpha0_period_mean cannot round a NaN omega to a sample count)
         # a state that is already not finite: inf - inf in e, NaN in the clips and scores
-        x[core.alpha0.start + 2] = math.inf
-        x[core.alpha.start + 5] = math.nan
-        x[core.variance.start + 4] = math.nan
+        L = fast.layout
+        x[L.alpha0.start + 2] = math.inf
+        x[L.alpha.start + 5] = math.nan
+        x[L.variance.start + 4] = math.nan
+        # the stored weights are those of Var{l_i}, as in every state an update leaves (the
+        # fast path reuses them between window samples, the readable core recomputes them)
+        x[L.weights] = channel_weights(x[L.variance], c)
         y[:] = x
         for k in range(60):
-            core.update(x, poses[k], 1.0)
-            ref.update(y, poses[k], 1.0)
+            fast.update(x, poses[k], 1.0)
+            readable.update(y, poses[k], 1.0)
             assert np.array_equal(x, y, equal_nan=True), k
+
+
+def test_fast_path_is_bitwise_the_readable_core_in_the_loop(loop_trace):
+    """Every cycle of the AFO in a 10 s closed loop (the bench scenario's tuned profile:
+    guard, normalised and limited coupling, period-mean DC, window readout), replayed from
+    its recorded state with its recorded inputs: both cores give the recorded new state."""
+    from drake_vic.perf.bench import bench_scenario
+
+    cfg = bench_scenario().controller.afo
+    assert cfg.period_readout == "window" and cfg.alpha0_period_mean
+    fast, readable = AFOFastCore(cfg, DT), AFOCore(cfg, DT)
+    x0, x1 = loop_trace["AFO/x0/0"], loop_trace["AFO/x1/0"]
+    poses = loop_trace["AFO/in/pose_measured"]
+    zetas = loop_trace["AFO/in/learning_factor"][:, 0]
+    assert x0.shape[1] == fast.layout.size and len(x0) >= 4000
+    assert zetas.max() > 0.0 and np.ptp(x1[:, fast.layout.T_d]) > 0.0  # it did learn
+    for k in range(len(x0)):
+        x, y = x0[k].copy(), x0[k].copy()
+        fast.update(x, poses[k], zetas[k])
+        readable.update(y, poses[k], zetas[k])
+        assert np.array_equal(x, y, equal_nan=True), k
+        assert np.array_equal(x, x1[k], equal_nan=True), k

@@ -1,0 +1,577 @@
+"""The AFO bank and period selector: the readable, Drake-free core of the :class:`AFO` system.
+
+Paper Sec. II-C (``eq:oscillator``, ``eq:period``, ``eq:periodselector``,
+``eq:sigmoid``), after Petrič et al. 2011 (the paper's reference ``petrivc2011line``),
+with the learning factor ``zeta`` gating every adaptation, and the corrections of
+the README, "Known differences from the paper":
+
+* the signal model is the first-order Fourier series
+  ``l_hat = alpha0 + alpha cos(phi) + beta sin(phi)`` (the paper prints
+  ``alpha phi omega + beta cos(phi)``); with ``e = l - l_hat``::
+
+      dphi/dt    = omega - zeta a e_c sin(phi)
+      domega/dt  =       - zeta a e_c sin(phi)
+      dalpha0/dt = zeta eta e    (or the mean of the last period, alpha0_period_mean)
+      dalpha/dt  = zeta eta e cos(phi)
+      dbeta/dt   = zeta eta e sin(phi)
+
+  where ``e_c = e`` (the paper's law, the default) or, with
+  ``AFOConfig.normalize_coupling``, ``e_c = e / A`` with ``A`` the channel's running
+  amplitude (see :class:`AFOConfig`); with ``AFOConfig.coupling_limit = c > 0`` the
+  coupling rate ``a e_c`` is clipped to ``[-c omega, c omega]`` (see below);
+* ``omega`` is clipped to ``[omega_min, omega_max]``, ``|alpha|, |beta|`` to
+  ``amplitude_bound``; the DC term ``alpha0`` is never clipped and starts at the first
+  sample;
+* the 7 channels are ``(p_x, p_y, p_z, q_w, q_x, q_y, q_z)`` of ``pose_measured``; the
+  quaternion's sign is kept continuous (the hemisphere of the previous sample) so that
+  the component signals have no fake jumps.
+
+Discretisation: explicit Euler at the control period ``dt`` (all right-hand sides
+evaluated at the old state), then the clips; ``phi`` is wrapped to ``[0, 2 pi)``. With
+``a = 50``, ``|e| <= ~0.3`` and ``dt = 2 ms`` the largest per-step coupling
+``a |e| dt`` is 0.03 rad, so no sub-steps are needed.
+
+Period selector (``eq:periodselector``): ``T_d = T_k`` with
+``k = argmax_i T_i lbar_i / max_j lbar_j`` and ``lbar_i = S(Var{l_i})``
+(``eq:sigmoid``). ``Var{l_i}`` is the exact variance over a sliding window held as a
+decimated ring buffer in the discrete state (default 25 Hz x 10 s = 250 samples per
+channel): the window covers one full period of the slowest allowed motion
+(``2 pi / omega_min = 9.0 s``), the variance is recomputed exactly (no running-sum drift,
+which matters for ``q_w ~ 1``), and decimation keeps white sensor noise at its full
+variance while the cost is paid once every 20 control cycles.
+
+``zeta`` gates all adaptation: with ``zeta = 0`` the phase keeps turning at ``omega``
+but ``omega, alpha0, alpha, beta``, the variance window and the residual statistic are
+frozen, so ``T_i`` and ``T_d`` are constant (the first sample still sets ``alpha0``: that
+is initialisation, not adaptation). ``zeta`` is clipped to ``[0, 1]``. A non-finite input
+holds the whole state.
+
+Approach transients and unfitted phases (options ``coupling_limit`` and
+``alpha0_period_mean``, both off by default; the edge scenario needs both). Before a
+demonstration the operator drags the tool to its start (~0.2 m in ~3 s), and at the start
+of the motion nothing is fitted yet. Three effects then throw the oscillator off:
+
+1. once ``a |e_c| > omega`` (a lag of alpha0 behind the step of more than
+   ``omega / a ~ 3 cm``, or a whole unfitted 6 cm oscillation), the phase equation has a
+   fixed point ``a e_c sin(phi) = omega``: the phase stalls and ``omega`` decays at the
+   rate ``omega`` onto ``omega_min``;
+2. the learned ``alpha0`` swings with an unfitted fundamental (its regressor is 1, twice
+   the mean square of ``cos(phi)``), by up to the motion amplitude; a DC error ``e_0``
+   enters the coupling as a once-per-period kick ``a e_0 sin(phi)`` and swings
+   ``omega`` by ``~a e_0 / omega`` (0.5 mm already gives 1 % at T = 4 s);
+3. while ``omega`` is wrong the fitted fundamental's phase ``theta = atan2(beta, alpha)``
+   drifts; the frequency loop gain is ``~ a A cos(theta) / 2``, which changes sign for
+   ``|theta| > 90 deg``, and ``omega`` then runs to a bound.
+
+Replaying the logged edge-scenario signal (tuned profile) shows all three: ``p_y`` sat at
+``omega_min`` until ~11 s, then ran to ``omega_max = pi`` with ``theta`` ~ 120 deg, where
+the 4 s motion's fundamental gives no mean coupling (``pi`` is its 2nd harmonic) and the
+channel ended at ~T/2. ``coupling_limit = c`` clips the coupling rate ``a e_c`` to
+``[-c omega, c omega]`` in both equations, so that ``dphi/dt >= (1 - c) omega > 0`` and a
+clipped lasting error drifts ``omega`` by only ~``c^2 omega / 2`` (against 1.); it also
+bounds the adaptation speed of ``omega`` to ``c omega`` rad/s^2. ``alpha0_period_mean``
+replaces the learned ``alpha0`` by the mean of the last estimated period of the signal
+(against 2. and the step lag). With both (``c = 0.3``) the teaching sessions of the tests
+(approach step, clipped sinusoid with a 2nd harmonic, T = 2.5-6.5 s, zeta falling to 0 at
+20 s) and the logged signal are estimated within 3 % before zeta freezes them; ``c`` in
+0.25-0.32 passed all of them, 0.2 and 0.4 did not (measured, see the tests).
+
+Period readout (option ``period_readout``, ``"omega"`` = the paper's ``eq:period`` by
+default). Once locked, the oscillator's phase advances exactly 2 pi per signal period,
+but ``omega`` ripples with the unfitted harmonics: on the teaching signal of the tests
+(stick-slip turnarounds, 2nd harmonic) learnt with zeta = 1 for 40 s, the tuned
+profile's ``2 pi / omega`` swings by +-3.5 / 5.3 / 7.9 % at T = 3 / 4 / 5 s long after
+the lock, so the value that zeta freezes is a lottery; and in a 20 s session the
+oscillator is often still converging when zeta falls. ``"phase"`` (``T_i = 2 pi x
+window time / phase advance`` over the last estimated period) removes the ripple
+(0.5 / 1.0 / 1.4 % there) but lags by about half a period while ``omega`` converges,
+which made the short sessions worse (up to 9.6 % at T = 5.5 s). ``"window"`` measures
+the period of the signal in the variance window directly, with the YIN difference
+function: it needs no lock, and from ~1.5 periods of motion in the window on it is
+exact for any periodic signal. While zeta falls, the autonomous motion (run by the DMP at
+the current T_d) feeds back into the measured signal: in the logs of the old readout the
+measured period grew from 4.0 to 4.15 s (edge-t4) and 5.0 to 5.2 s (circle-t4) during
+the handover, and the window readout followed it (1.7 / 2.2 % off at the freeze), so the
+readout follows the window's value only at the rate ``zeta / tau``
+(``window_period_time_constant`` tau = 0.3 s): at zeta = 1 it is 0.3 s behind, and it
+stops learning as zeta falls like every other adaptation. Replays (tuned profile, the
+largest error of T_d after zeta < 0.1; /tmp/afo_work2/eval.py): synthetic sessions of
+the tests at T = 2.5-6.5 s: ``"omega"`` up to 2.95 %, ``"window"`` <= 0.01 %; edge-t4 /
+circle-t4 with their logged zeta: 3.0 / 4.0 % -> 0.96 / 0.57 % (tau = 0.5 s: 1.4 /
+0.4 %, 1.5 s: too slow, 3.3 % on the T = 4 s session). Cost: one FFT autocorrelation of
+the window per window sample (~100 us every 20 cycles on this busy machine, +5 us per
+cycle on average).
+
+Measured on this machine (the paper's law, ``a = 50``): a 5 cm, T = 4 s demonstration
+settles within 2 % in about 9 s; at 1-2 cm and T = 2.5 s it does not settle in 60 s. The
+option ``normalize_coupling`` settles every case of 1-5 cm x 2.5-7 s tried within 6-24 s.
+
+The readable core :class:`AFOCore` is numpy on the 7 channels, one paper equation per step
+(grep the labels); the AFO system runs the private fast path ``_afo_fast.AFOFastCore`` by
+default (the same numbers bit for bit, in Python floats: ``drake_vic.control.fast_paths``).
+Drake-free (numpy only).
+"""
+
+# No ``from __future__ import annotations``: yaml_load_typed needs the dataclass field
+# types as real types, not strings.
+
+import dataclasses
+import math
+
+import numpy as np
+
+from drake_vic.config_util import (
+    ConfigError,
+    require_in_range,
+    require_nonnegative,
+    require_positive,
+)
+from drake_vic.control.state_layout import StateLayout
+
+__all__ = [
+    "N_CHANNELS",
+    "PERIOD_READOUTS",
+    "AFOConfig",
+    "AFOCore",
+    "channel_weights",
+    "cumulative_mean_normalized_difference",
+    "select_period",
+    "variance_sigmoid",
+]
+
+N_CHANNELS = 7  # l_i: (p_x, p_y, p_z, q_w, q_x, q_y, q_z) of the measured TCP pose
+TWO_PI = 2.0 * math.pi
+PERIOD_READOUTS = ("omega", "phase", "window")
+
+
+@dataclasses.dataclass
+class AFOConfig:
+    """Parameters of the AFO bank and the period selector (defaults: paper Sec. III-A).
+
+    ``initial_omega`` defaults to the geometric mean of the bounds,
+    ``sqrt(0.7 pi) = 1.483 rad/s`` (``T = 4.24 s``): whatever the true period in the
+    allowed range, the start is off by at most the same ratio (x2.1) either way.
+
+    The sigmoid defaults (``a_l = 1e6 1/m^2``, ``sigma0^2 = 5e-6 m^2``) sit between a
+    1 cm amplitude sinusoid (variance ``A^2/2 = 5e-5 m^2``, ``S = 1 - 3e-20``) and
+    0.5 mm sensor noise (variance ``2.5e-7 m^2``, ``S = 0.0086``); ``S(0) = 0.0067``. The
+    threshold is the variance of a 3.2 mm amplitude sinusoid. The same sigmoid serves the
+    (unitless) quaternion components: a +-10 deg tilt moves a component by ~0.09
+    (variance ~4e-3, counts), 0.1 deg of orientation noise by ~1e-3 (does not).
+    """
+
+    a: float = 50.0  # a, coupling of eq:oscillator [rad/s^2 per unit of l (m or 1)]
+    eta: float = 1.0  # eta, learning coefficient of alpha0, alpha, beta [1/s]
+    omega_min: float = 0.7  # lower bound on omega [rad/s] (Sec. III-A)
+    omega_max: float = math.pi  # upper bound on omega [rad/s] (Sec. III-A)
+    amplitude_bound: float = 0.3  # bound on |alpha|, |beta| [m or 1] (Sec. III-A)
+    initial_omega: float = math.sqrt(0.7 * math.pi)  # omega(0) [rad/s], see docstring
+    sigmoid_steepness: float = 1.0e6  # a_l of eq:sigmoid [1/m^2]
+    sigmoid_threshold: float = 5.0e-6  # sigma0^2 of eq:sigmoid [m^2]
+    variance_window: float = 10.0  # length of the Var{l_i} window [s]
+    variance_sample_rate: float = 25.0  # decimated sample rate of that window [Hz]
+    # Option (off = the paper's law): divide the error in the phase/frequency coupling by
+    # the channel's amplitude sqrt(2 Var{l_i}), floored at normalize_min_amplitude, so
+    # that the frequency adapts at the same rate whatever the unit and size of the motion.
+    normalize_coupling: bool = False
+    normalize_reference_amplitude: float = 0.05  # amplitude with the paper's gain [m or 1]
+    normalize_min_amplitude: float = 0.005  # floor of that amplitude [m or 1]
+    # Option (off = the paper's rule): in eq:periodselector ignore channels whose
+    # oscillator does not yet fit its signal, i.e. whose mean squared AFO error exceeds
+    # guard_max_residual_ratio x Var{l_i}. If no channel passes, the paper's rule is used.
+    selector_guard: bool = False
+    guard_max_residual_ratio: float = 0.25  # [1]
+    guard_time_constant: float = 2.0  # time constant of the mean squared AFO error [s]
+    # Option (0 = off, the paper's law; 0.3 with alpha0_period_mean, see the module
+    # docstring): clip the coupling rate a e_c of eq:oscillator to
+    # [-coupling_limit omega, coupling_limit omega]. With a bound < 1 the phase always
+    # advances (dphi/dt >= (1 - coupling_limit) omega): a lasting error of one sign (the
+    # approach to the demonstration, an unfitted motion) can no longer stall the phase,
+    # which would make omega decay to omega_min at the rate omega.
+    coupling_limit: float = 0.0  # [1]
+    # Option (off = the paper's law, alpha0 learned with eta): alpha0 is instead the mean
+    # of l_i over the last T_i = 2 pi / omega_i seconds (one estimated period; at most
+    # variance_window), taken from the variance window each time a sample enters it. The
+    # mean over one period is the DC of a periodic signal whatever its harmonics, it
+    # does not swing with an unfitted fundamental (the learned alpha0 does, by up to the
+    # motion amplitude, and the swing enters the frequency coupling as a once-per-period
+    # kick a e_0 sin(phi)), and a change of rest position leaves it after one period.
+    alpha0_period_mean: bool = False
+    # Option ("omega" = the paper's eq:period, T_i = 2 pi / omega_i): where T_i is read.
+    # "phase": T_i = 2 pi x (time over one estimated period) / (phase advance over it),
+    # from the unwrapped phase sampled with the variance window; a locked phase advances
+    # exactly 2 pi per signal period while omega ripples with the unfitted harmonics, so
+    # this is unbiased once locked, but lags while omega converges. The phase counts only
+    # while zeta > 0: zeta = 0 holds it.
+    # "window": T_i is the first dip (below window_period_threshold) of the cumulative
+    # mean normalised difference function of the signal in the variance window (the YIN
+    # pitch estimator, de Cheveigne and Kawahara 2002), between 2 pi / omega_max and
+    # 2 pi / omega_min, with parabolic interpolation; 2 pi / omega_i while there is no such
+    # dip (too short a window, no periodic motion). It needs no lock: from ~1.5 periods
+    # of motion in the window on, it measures the period exactly, harmonics or not (see
+    # the module docstring). It is frozen with the window by zeta = 0.
+    period_readout: str = "omega"
+    window_period_threshold: float = 0.2  # YIN's dip threshold [1]
+    window_min_overlap: float = 1.0  # least overlap of the window with its lagged copy [s]
+    # the dip counts only within this relative distance of 2 pi / omega_i: the oscillator
+    # finds the basin, the window measures the period in it (a spurious dip at a long lag,
+    # with little overlap, would otherwise win eq:periodselector's longest-period rule)
+    window_period_tolerance: float = 0.25  # [1]
+    # the readout follows the window's value at the rate zeta / tau (0 = at once), like
+    # every adaptation gated by zeta: while zeta falls, the autonomous motion (run at the
+    # current T_d) feeds back into the measured signal and must not be learnt at full rate
+    window_period_time_constant: float = 0.3  # tau, at zeta = 1 [s]
+
+    def validate(self) -> None:
+        """Raise ConfigError naming the first bad field."""
+        require_positive("a", self.a)
+        require_positive("eta", self.eta)
+        require_positive("omega_min", self.omega_min)
+        require_positive("omega_max", self.omega_max)
+        if not self.omega_min < self.omega_max:
+            raise ConfigError(
+                f"omega_min = {self.omega_min} >= omega_max = {self.omega_max}: "
+                "expected omega_min < omega_max"
+            )
+        require_positive("amplitude_bound", self.amplitude_bound)
+        require_in_range("initial_omega", self.initial_omega, self.omega_min, self.omega_max)
+        require_positive("sigmoid_steepness", self.sigmoid_steepness)
+        require_positive("sigmoid_threshold", self.sigmoid_threshold)
+        require_positive("variance_window", self.variance_window)
+        require_positive("variance_sample_rate", self.variance_sample_rate)
+        if self.variance_window * self.variance_sample_rate < 2.0:
+            raise ConfigError(
+                f"variance_window * variance_sample_rate = "
+                f"{self.variance_window * self.variance_sample_rate}: expected >= 2 samples"
+            )
+        for name in ("normalize_coupling", "selector_guard", "alpha0_period_mean"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} = {getattr(self, name)!r}: expected true or false")
+        require_positive("normalize_min_amplitude", self.normalize_min_amplitude)
+        require_positive("guard_max_residual_ratio", self.guard_max_residual_ratio)
+        require_positive("guard_time_constant", self.guard_time_constant)
+        require_nonnegative("coupling_limit", self.coupling_limit)
+        if self.period_readout not in PERIOD_READOUTS:
+            raise ConfigError(
+                f"period_readout = {self.period_readout!r}: expected one of {PERIOD_READOUTS}"
+            )
+        require_in_range("window_period_threshold", self.window_period_threshold, 0.0, 1.0)
+        require_positive("window_min_overlap", self.window_min_overlap)
+        require_positive("window_period_tolerance", self.window_period_tolerance)
+        require_nonnegative("window_period_time_constant", self.window_period_time_constant)
+
+
+
+def variance_sigmoid(variance: np.ndarray, steepness: float, threshold: float) -> np.ndarray:
+    """``S(x) = 1 / (1 + exp(-a_l (x - sigma0^2)))`` of ``eq:sigmoid``, elementwise.
+
+    variance : array, shape (7,) (``Var{l_i}``); the exponent is clipped to +-700 so that
+    ``exp`` does not overflow (``S`` is 0 or 1 to double precision well before).
+    """
+    z = np.clip(-steepness * (np.asarray(variance, dtype=float) - threshold), -700.0, 700.0)
+    return 1.0 / (1.0 + np.exp(z))
+
+
+def channel_weights(variances: np.ndarray, config: AFOConfig) -> np.ndarray:
+    """The weights ``lbar_i / max_j lbar_j`` of ``eq:periodselector``, shape (7,), with
+    ``lbar_i = S(Var{l_i})`` (``eq:sigmoid``)."""
+    lbar = variance_sigmoid(variances, config.sigmoid_steepness, config.sigmoid_threshold)
+    return lbar / lbar.max()
+
+
+def select_period(
+    periods: np.ndarray,
+    variances: np.ndarray,
+    residuals: np.ndarray,
+    config: AFOConfig,
+) -> tuple[float, int, np.ndarray]:
+    """``eq:periodselector``: return ``(T_d, winning channel, lbar_i / max_j lbar_j)``.
+
+    periods, variances, residuals : arrays, shape (7,) (``T_i`` [s], ``Var{l_i}``, mean
+    squared AFO error). With ``config.selector_guard`` the channels whose residual exceeds
+    ``guard_max_residual_ratio * Var{l_i}`` are left out, and a channel counts as fitted
+    only if it moves (weight ``>= 0.5``): otherwise a still channel whose oscillator fits
+    its noise would beat every moving one. If no moving channel fits, the paper's rule.
+    """
+    weights = channel_weights(variances, config)
+    score = periods * weights  # T_i lbar_i / max_j lbar_j
+    if config.selector_guard:
+        fits = residuals <= config.guard_max_residual_ratio * variances
+        fits &= weights >= 0.5
+        if fits.any():
+            score[~fits] = -np.inf
+    k = int(score.argmax())  # the first maximum (the first NaN, if any)
+    return float(periods[k]), k, weights
+
+
+def cumulative_mean_normalized_difference(samples: np.ndarray, nfft: int) -> np.ndarray:
+    """YIN's cumulative mean normalised difference ``d'(tau)`` (de Cheveigne and Kawahara
+    2002) of each column of ``samples``, for the lags ``tau = 1 .. n - 1`` (in samples).
+
+    samples : array, shape (n, channels), oldest first. ``d(tau)`` is the mean of
+    ``(l(t) - l(t - tau))^2`` over the ``n - tau`` overlapping samples and
+    ``d'(tau) = d(tau) tau / sum_{j <= tau} d(j)``; the autocorrelation in ``d`` by an FFT
+    of length ``nfft >= 2 n - 1``. Returns shape (n - 1, channels); NaN where ``d`` is 0
+    up to ``tau`` (a constant signal).
+    """
+    n = len(samples)
+    s = samples - samples.mean(axis=0)  # the mean removed (q_w ~ 1: keep the precision)
+    spectrum = np.fft.rfft(s, n=nfft, axis=0)
+    # r(tau) = sum_t s(t) s(t + tau), for tau = 1 .. n - 1
+    r = np.fft.irfft(spectrum.real**2 + spectrum.imag**2, n=nfft, axis=0)[1:n]
+    sq = np.zeros((n + 1, s.shape[1]))  # sq[k] = sum_{t < k} s(t)^2
+    np.cumsum(s * s, axis=0, out=sq[1:])
+    lags = np.arange(1, n, dtype=float)[:, None]
+    k = np.arange(1, n)
+    # sum of s(t)^2 over t < n - tau plus over t >= tau, minus 2 r(tau), per overlap
+    d = (sq[n - k] + sq[n] - sq[k] - 2.0 * r) / (n - lags)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return d * lags / np.cumsum(d, axis=0)
+
+
+class AFOCore:
+    """The AFO bank and its period selector over a flat state vector (the AFO system's
+    discrete state), in the paper's symbols: numpy on the 7 channels, one step per
+    equation.
+
+    :meth:`update` advances the state by one control period in place; :meth:`periods`,
+    :meth:`select` and :meth:`selected` read it. ``layout`` (a
+    :class:`~drake_vic.control.state_layout.StateLayout`) names its parts, in storage
+    order: per channel ``phi, omega, alpha0, alpha, beta`` (``eq:oscillator``), the mean
+    squared AFO error ``residual`` (``selector_guard``) and ``variance`` ``Var{l_i}``;
+    ``q_ref`` (the previous quaternion sample, for its hemisphere); the counters
+    ``started, count`` (cycles since the last window sample) ``, write, filled`` (the
+    ring buffer's next row and its number of samples); ``buffer`` the window, shape
+    ``(window_length, 7)``; with ``period_readout = "phase"`` the unwrapped phase
+    ``theta`` and its ring buffer ``theta_buffer`` (empty otherwise); with a readout other
+    than ``"omega"`` the ``readout`` ``T_i`` (empty otherwise); and the selection of
+    ``eq:periodselector`` of the state, ``T_d, k, weights``, stored by each update so
+    that the system's outputs are copies.
+    """
+
+    def __init__(self, config: AFOConfig | None = None, time_step: float = 0.002):
+        config = AFOConfig() if config is None else config
+        config.validate()
+        if not (math.isfinite(time_step) and time_step > 0.0):
+            raise ConfigError(f"time_step = {time_step!r}: expected > 0")
+        self.config = config
+        self.time_step = float(time_step)  # dt [s]
+        n = N_CHANNELS
+        # the variance window: one sample every `decimation` cycles, `window_length` samples
+        self.decimation = max(1, round(1.0 / (config.variance_sample_rate * time_step)))
+        self.window_length = max(
+            2, round(config.variance_window / (self.decimation * time_step))
+        )
+        self.sample_dt = self.decimation * self.time_step  # dt_w, between window samples [s]
+        # the residual's first-order low-pass, per cycle
+        self.residual_gain = 1.0 - math.exp(-time_step / config.guard_time_constant)
+        phase = n if config.period_readout == "phase" else 0
+        self.layout = StateLayout(
+            phi=n, omega=n, alpha0=n, alpha=n, beta=n, residual=n, variance=n,
+            q_ref=4, started=(), count=(), write=(), filled=(),
+            buffer=(self.window_length, n),
+            theta=phase, theta_buffer=(self.window_length, phase),
+            readout=n if config.period_readout != "omega" else 0,
+            T_d=(), k=(), weights=n,
+        )  # fmt: skip
+        if config.period_readout == "window":
+            # the lags of the dip search, in window samples: T in [2 pi / omega_max,
+            # 2 pi / omega_min], with at least window_min_overlap of overlap
+            self._nfft = 1 << (2 * self.window_length - 1).bit_length()
+            self._lag_min = max(2, math.floor(TWO_PI / config.omega_max / self.sample_dt))
+            self._lag_max = math.ceil(TWO_PI / config.omega_min / self.sample_dt)
+            self._min_overlap = max(2, math.ceil(config.window_min_overlap / self.sample_dt))
+        self._channels = np.arange(n)
+
+    def initial_state(self) -> np.ndarray:
+        """State before the first sample: ``omega = initial_omega``, ``q_ref`` the identity,
+        all else zero, and the selection of that state."""
+        L = self.layout
+        x = L.zeros()
+        x[L.omega] = self.config.initial_omega
+        x[L.q_ref] = (1.0, 0.0, 0.0, 0.0)
+        self._store_selection(x)
+        return x
+
+    def update(self, x: np.ndarray, pose_measured: np.ndarray, zeta: float) -> None:
+        """Advance state ``x`` in place by one period with the sample ``pose_measured`` (7,)
+        (``p_xyz`` [m], ``q_wxyz``) and the learning factor ``zeta`` (clipped to [0, 1]).
+        A non-finite input holds the state."""
+        zeta = float(zeta)
+        l = np.array(pose_measured, dtype=float)  # l_i, the 7 channels
+        if not (math.isfinite(zeta) and np.isfinite(l).all()):
+            return
+        zeta = min(max(zeta, 0.0), 1.0)
+        L = self.layout
+        # the quaternion's sign: the hemisphere of the previous sample (no fake jumps)
+        if sum(l[3:7] * x[L.q_ref]) < 0.0:
+            l[3:7] *= -1.0
+        x[L.q_ref] = l[3:7]
+        if x[L.started] == 0.0:  # alpha0 starts at the first sample (initialisation)
+            x[L.alpha0] = l
+            x[L.started] = 1.0
+        e = self._oscillator_step(x, l, zeta)
+        if zeta == 0.0:
+            # no adaptation: the window, the residuals and (omega being exactly frozen)
+            # the inputs of the selection are unchanged, so the stored selection is current
+            return
+        r = x[L.residual]  # mean squared AFO error, low-pass filtered (selector_guard)
+        x[L.residual] = r + self.residual_gain * (e * e - r)
+        count = int(x[L.count])
+        if count % self.decimation == 0:
+            self._push_window_sample(x, l, zeta)
+        x[L.count] = (count + 1) % self.decimation
+        self._store_selection(x)
+
+    def _oscillator_step(self, x: np.ndarray, l: np.ndarray, zeta: float) -> np.ndarray:
+        """One explicit Euler step of eq:oscillator (all right-hand sides at the old state),
+        then the clips; returns the error ``e = l - l_hat``, shape (7,)."""
+        cfg, L, dt = self.config, self.layout, self.time_step
+        phi, omega = x[L.phi].copy(), x[L.omega].copy()
+        alpha0, alpha, beta = x[L.alpha0].copy(), x[L.alpha].copy(), x[L.beta].copy()
+        cos_phi, sin_phi = np.cos(phi), np.sin(phi)
+        # l_hat = alpha0 + alpha cos(phi) + beta sin(phi) (the README's correction)
+        e = l - alpha0 - alpha * cos_phi - beta * sin_phi
+        coupling = (zeta * dt) * self._coupling_rate(e, omega, x[L.variance]) * sin_phi
+        learn = (zeta * cfg.eta * dt) * e
+        # eq:oscillator: dphi = (omega - zeta a e_c sin(phi)) dt, phi wrapped to [0, 2 pi)
+        advance = omega * dt - coupling
+        x[L.phi] = np.mod(phi + advance, TWO_PI)
+        if cfg.period_readout == "phase" and zeta > 0.0:
+            x[L.theta] += advance  # the unwrapped phase counts while zeta > 0
+        # eq:oscillator: domega = -zeta a e_c sin(phi) dt, omega in [omega_min, omega_max]
+        x[L.omega] = np.clip(omega - coupling, cfg.omega_min, cfg.omega_max)
+        if not cfg.alpha0_period_mean:  # else: the mean of one period (_push_window_sample)
+            x[L.alpha0] = alpha0 + learn  # dalpha0 = zeta eta e dt, never clipped
+        b = cfg.amplitude_bound
+        x[L.alpha] = np.clip(alpha + learn * cos_phi, -b, b)  # dalpha = zeta eta e cos(phi) dt
+        x[L.beta] = np.clip(beta + learn * sin_phi, -b, b)  # dbeta = zeta eta e sin(phi) dt
+        return e
+
+    def _coupling_rate(self, e: np.ndarray, omega: np.ndarray, variance: np.ndarray):
+        """``a e_c`` of eq:oscillator: ``e_c = e`` (the paper), or with
+        ``normalize_coupling`` ``e / A`` at the gain of the reference amplitude, with
+        ``A = sqrt(2 Var{l_i})`` floored; with ``coupling_limit = c > 0`` clipped to
+        ``[-c omega, c omega]``."""
+        cfg = self.config
+        if cfg.normalize_coupling:
+            amplitude = np.maximum(np.sqrt(2.0 * variance), cfg.normalize_min_amplitude)
+            rate = (cfg.a * cfg.normalize_reference_amplitude) * (e / amplitude)
+        else:
+            rate = cfg.a * e
+        if cfg.coupling_limit > 0.0:
+            bound = cfg.coupling_limit * omega
+            rate = np.clip(rate, -bound, bound)
+        return rate
+
+    def _push_window_sample(self, x: np.ndarray, l: np.ndarray, zeta: float) -> None:
+        """Write ``l`` into the window (a ring buffer), recompute ``Var{l_i}`` exactly, and
+        what else is read from the window (``alpha0_period_mean``, ``period_readout``)."""
+        cfg, L = self.config, self.layout
+        w = int(x[L.write])  # the row of the new sample
+        filled = min(int(x[L.filled]) + 1, self.window_length)
+        window = L.view(x, "buffer")
+        window[w] = l
+        x[L.write] = (w + 1) % self.window_length
+        x[L.filled] = filled
+        # Var{l_i} of eq:sigmoid; before the first wrap-around the samples are rows 0 .. w
+        x[L.variance] = window[:filled].var(axis=0)
+        if cfg.alpha0_period_mean:
+            x[L.alpha0] = self._period_mean(window, w, filled, x[L.omega])
+        if cfg.period_readout == "phase":
+            self._push_phase(x, w, filled)
+        elif cfg.period_readout == "window":
+            target = self._window_periods(window, w, filled, x[L.omega])
+            self._relax_readout(x, target, filled, zeta)
+
+    def _period_mean(self, window: np.ndarray, w: int, filled: int, omega: np.ndarray):
+        """The mean of each channel over its last estimated period, the newest
+        ``m_i = round(T_i / dt_w)`` window samples (at least 1, at most ``filled``)."""
+        newest_first = window[(w - np.arange(filled)) % self.window_length]
+        sums = np.cumsum(newest_first, axis=0)  # row j: the sum of the newest j + 1
+        m = np.rint(1.0 / omega * (TWO_PI / self.sample_dt))
+        m = np.clip(m, 1, filled).astype(int)
+        return sums[m - 1, self._channels] / m
+
+    def _window_periods(self, window: np.ndarray, w: int, filled: int, omega: np.ndarray):
+        """``T_i`` read from the window: the first dip of YIN's ``d'`` below
+        ``window_period_threshold`` at a lag in ``[2 pi / omega_max, 2 pi / omega_min]``,
+        refined by a parabola through it and its neighbours, and within
+        ``window_period_tolerance`` of ``2 pi / omega_i``; else ``2 pi / omega_i``."""
+        cfg = self.config
+        fallback = TWO_PI / omega  # eq:period
+        lag_min = self._lag_min
+        lag_hi = min(self._lag_max, filled - self._min_overlap)
+        if lag_hi - lag_min < 2:
+            return fallback  # too few samples for a dip
+        oldest_first = window[(w + 1 - filled + np.arange(filled)) % self.window_length]
+        d_prime = cumulative_mean_normalized_difference(oldest_first, self._nfft)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            seg = d_prime[lag_min - 2 : lag_hi + 1]  # lags lag_min - 1 .. lag_hi + 1
+            mid = seg[1:-1]
+            dip = (mid <= seg[:-2]) & (mid <= seg[2:]) & (mid < cfg.window_period_threshold)
+            found = dip.any(axis=0)
+            i = np.argmax(dip, axis=0)  # the first dip (0 where there is none)
+            ch = self._channels
+            a, b, c = seg[i, ch], seg[i + 1, ch], seg[i + 2, ch]
+            curv = a - 2.0 * b + c
+            shift = np.where(curv > 0.0, 0.5 * (a - c) / curv, 0.0)  # the parabola's vertex
+        periods = (lag_min + i + np.clip(shift, -0.5, 0.5)) * self.sample_dt
+        found &= np.abs(periods - fallback) <= cfg.window_period_tolerance * fallback
+        return np.where(found, periods, fallback)
+
+    def _relax_readout(self, x: np.ndarray, target: np.ndarray, filled: int, zeta: float):
+        """Move the readout towards ``target`` (7,) by the gain ``zeta dt_w / tau`` (at most
+        1; at once for the first window sample or ``tau = 0``)."""
+        L = self.layout
+        tau = self.config.window_period_time_constant
+        if filled <= 1 or tau == 0.0:
+            x[L.readout] = target
+            return
+        gain = min(1.0, zeta * self.decimation * self.time_step / tau)
+        x[L.readout] += gain * (target - x[L.readout])
+
+    def _push_phase(self, x: np.ndarray, w: int, filled: int) -> None:
+        """Write the unwrapped phase into its ring buffer (row ``w``) and set ``T_i`` to
+        2 pi x the time of the last ~one estimated period over the phase advance in it."""
+        cfg, L = self.config, self.layout
+        theta = x[L.theta]
+        history = L.view(x, "theta_buffer")
+        history[w] = theta
+        if filled < 2:
+            x[L.readout] = TWO_PI / x[L.omega]
+            return
+        # m_i window samples: one estimated period (at least 1, at most filled - 1)
+        m = np.rint(x[L.omega] ** -1 * (TWO_PI / self.sample_dt))
+        m = np.clip(m, 1, filled - 1).astype(int)
+        advance = theta - history[(w - m) % self.window_length, self._channels]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            periods = TWO_PI * self.sample_dt * m / advance
+        # a phase that did not advance (cannot happen with coupling_limit < 1): 2 pi/omega
+        periods = np.where(advance > 0.0, periods, TWO_PI / x[L.omega])
+        x[L.readout] = np.clip(periods, TWO_PI / cfg.omega_max, TWO_PI / cfg.omega_min)
+
+    def _store_selection(self, x: np.ndarray) -> None:
+        """Store :meth:`select` of ``x`` in its parts ``T_d, k, weights``."""
+        L = self.layout
+        x[L.T_d], x[L.k], x[L.weights] = self.select(x)
+
+    # readouts, from the state only
+    def periods(self, x: np.ndarray) -> np.ndarray:
+        """``T_i = 2 pi / omega_i`` (``eq:period``) [s], shape (7,), or the readout set by
+        ``period_readout`` (``2 pi / omega_i`` until the first window sample)."""
+        L = self.layout
+        if self.config.period_readout != "omega" and x[L.filled] != 0.0:
+            return x[L.readout].copy()
+        return TWO_PI / x[L.omega]
+
+    def select(self, x: np.ndarray) -> tuple[float, int, np.ndarray]:
+        """``(T_d, winning channel, channel weights)`` of ``eq:periodselector``."""
+        L = self.layout
+        return select_period(self.periods(x), x[L.variance], x[L.residual], self.config)
+
+    def selected(self, x: np.ndarray) -> tuple[float, int, np.ndarray]:
+        """``(T_d, winning channel, channel weights)`` stored in ``x`` by :meth:`update`
+        (equal to :meth:`select` of the same state)."""
+        L = self.layout
+        return float(x[L.T_d]), int(x[L.k]), x[L.weights].copy()
