@@ -34,7 +34,7 @@ class AFOFastCore(AFOCore):
         self._write, self._filled = L.write, L.filled
         self._head_size = L.buffer.start
         assert L.names[:12] == ("phi", "omega", "alpha0", "alpha", "beta", "residual",
-                                "variance", "q_ref", "started", "count", "write", "filled")
+                                "variance", "q_ref", "started", "count", "write", "filled")  # fmt: skip
         assert (L.q_ref, L.started, L.filled) == (slice(49, 53), 53, 56)
         assert self._head_size == 7 * n + 8 and L.weights.start == L.T_d + 2 == L.k + 1
         if self.config.period_readout == "window":

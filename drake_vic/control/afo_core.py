@@ -261,7 +261,6 @@ class AFOConfig:
         require_nonnegative("window_period_time_constant", self.window_period_time_constant)
 
 
-
 def variance_sigmoid(variance: np.ndarray, steepness: float, threshold: float) -> np.ndarray:
     """``S(x) = 1 / (1 + exp(-a_l (x - sigma0^2)))`` of ``eq:sigmoid``, elementwise.
 
@@ -269,7 +268,7 @@ def variance_sigmoid(variance: np.ndarray, steepness: float, threshold: float) -
     ``exp`` does not overflow (``S`` is 0 or 1 to double precision well before).
     """
     z = np.clip(-steepness * (np.asarray(variance, dtype=float) - threshold), -700.0, 700.0)
-    return 1.0 / (1.0 + np.exp(z))
+    return 1.0 / (1.0 + np.exp(z))  # eq:sigmoid
 
 
 def channel_weights(variances: np.ndarray, config: AFOConfig) -> np.ndarray:
@@ -294,7 +293,7 @@ def select_period(
     its noise would beat every moving one. If no moving channel fits, the paper's rule.
     """
     weights = channel_weights(variances, config)
-    score = periods * weights  # T_i lbar_i / max_j lbar_j
+    score = periods * weights  # eq:periodselector: T_i lbar_i / max_j lbar_j
     if config.selector_guard:
         fits = residuals <= config.guard_max_residual_ratio * variances
         fits &= weights >= 0.5
@@ -339,9 +338,9 @@ class AFOCore:
     :class:`~drake_vic.control.state_layout.StateLayout`) names its parts, in storage
     order: per channel ``phi, omega, alpha0, alpha, beta`` (``eq:oscillator``), the mean
     squared AFO error ``residual`` (``selector_guard``) and ``variance`` ``Var{l_i}``;
-    ``q_ref`` (the previous quaternion sample, for its hemisphere); the counters
-    ``started, count`` (cycles since the last window sample) ``, write, filled`` (the
-    ring buffer's next row and its number of samples); ``buffer`` the window, shape
+    ``q_ref`` (the previous quaternion sample, for its hemisphere); the flag ``started``
+    and the counters ``count`` (cycles since the last window sample), ``write`` (the ring
+    buffer's next row) and ``filled`` (its number of samples); ``buffer`` the window, shape
     ``(window_length, 7)``; with ``period_readout = "phase"`` the unwrapped phase
     ``theta`` and its ring buffer ``theta_buffer`` (empty otherwise); with a readout other
     than ``"omega"`` the ``readout`` ``T_i`` (empty otherwise); and the selection of
@@ -359,9 +358,7 @@ class AFOCore:
         n = N_CHANNELS
         # the variance window: one sample every `decimation` cycles, `window_length` samples
         self.decimation = max(1, round(1.0 / (config.variance_sample_rate * time_step)))
-        self.window_length = max(
-            2, round(config.variance_window / (self.decimation * time_step))
-        )
+        self.window_length = max(2, round(config.variance_window / (self.decimation * time_step)))
         self.sample_dt = self.decimation * self.time_step  # dt_w, between window samples [s]
         # the residual's first-order low-pass, per cycle
         self.residual_gain = 1.0 - math.exp(-time_step / config.guard_time_constant)
@@ -563,7 +560,7 @@ class AFOCore:
         L = self.layout
         if self.config.period_readout != "omega" and x[L.filled] != 0.0:
             return x[L.readout].copy()
-        return TWO_PI / x[L.omega]
+        return TWO_PI / x[L.omega]  # eq:period
 
     def select(self, x: np.ndarray) -> tuple[float, int, np.ndarray]:
         """``(T_d, winning channel, channel weights)`` of ``eq:periodselector``."""
