@@ -57,8 +57,10 @@ def test_the_import_reader_sees_a_forbidden_import(tmp_path):
 # Drake-free modules: the controller's maths a reader checks against the paper, and the
 # simulated cell's kinematics and table of surfaces.
 DRAKE_FREE = [
+    "drake_vic.control._afo_fast",
     "drake_vic.control._autonomy_regulator_fast",
     "drake_vic.control._periodic_dmp_fast",
+    "drake_vic.control.afo_core",
     "drake_vic.control.autonomy_regulator_core",
     "drake_vic.control.fast_paths",
     "drake_vic.control.periodic_dmp_core",
