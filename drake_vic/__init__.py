@@ -26,7 +26,7 @@ _EXPORTS = {
     "AutonomyRegulator": "control.autonomy_regulator",
     "AutonomyConfig": "control.autonomy_regulator",
     "TankQP": "control.tank_qp",
-    "TankQPConfig": "control.tank_qp",
+    "TankQPConfig": "control.tank_qp_core",
     "FDCC": "control.fdcc",
     "FDCCConfig": "control.fdcc",
     # the controller as one unit, for any cell that offers a UR5e's ports

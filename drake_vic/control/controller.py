@@ -28,7 +28,8 @@ from drake_vic.control.afo import AFO, AFOConfig
 from drake_vic.control.autonomy_regulator import AutonomyConfig, AutonomyRegulator
 from drake_vic.control.fdcc import FDCC, FDCCConfig
 from drake_vic.control.periodic_dmp import DMPConfig, PeriodicDMP
-from drake_vic.control.tank_qp import TankQP, TankQPConfig
+from drake_vic.control.tank_qp import TankQP
+from drake_vic.control.tank_qp_core import TankQPConfig
 
 __all__ = [
     "PROFILES",

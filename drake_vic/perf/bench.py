@@ -14,11 +14,11 @@ Figures:
   (with the log's size and the growth of the number of Python objects: the log is one C++
   buffer, no Python object per sample) and as the number of DMP kernels grows.
 
-The timers wrap the systems' ``_update`` callbacks (and ``TankQPCore._osqp_solve``, and
-``InputPort.Eval`` to split each update into its input evaluations and its own work) only
-for the duration of a measurement, with ``time.perf_counter``; they add ~1 us per call, so
-the real-time factors come from a run without them and the per-system figures from a second
-run of the same closed loop with them.
+The timers wrap the systems' ``_update`` callbacks (and ``TankQPCore.osqp_solve``, the one
+OSQP call of both TankQP cores, and ``InputPort.Eval`` to split each update into its input
+evaluations and its own work) only for the duration of a measurement, with
+``time.perf_counter``; they add ~1 us per call, so the real-time factors come from a run
+without them and the per-system figures from a second run of the same closed loop with them.
 """
 
 from __future__ import annotations
@@ -129,7 +129,7 @@ class UpdateTimers(contextlib.AbstractContextManager):
     def __enter__(self):
         for key, (module, name) in SYSTEMS.items():
             self._wrap_update(_class(module, name), key)
-        self._wrap(_class("drake_vic.control.tank_qp", "TankQPCore"), "_osqp_solve", "OSQP")
+        self._wrap(_class("drake_vic.control.tank_qp_core", "TankQPCore"), "osqp_solve", "OSQP")
         self._wrap_input_eval()
         return self
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from drake_vic.control.fdcc import FDCC, Q_CMD
 from drake_vic.control.pose_math import quat_exp, quat_multiply, rotation_to_quat
-from drake_vic.control.tank_qp import TankQP, TankQPCore
+from drake_vic.control.tank_qp import TankQP
 from drake_vic.perf.timing import benchmark_figures, time_periodic_update
 
 __all__ = ["fdcc_benchmark", "tank_qp_benchmark"]
@@ -24,14 +24,16 @@ def tank_qp_benchmark(cycles: int = 3000, seed: int = 0) -> dict[str, float]:
     """Time one control cycle on a periodic motion with noisy twists (warm-started OSQP).
 
     Returns medians and 99th percentiles in microseconds of: the OSQP update + solve
-    (``osqp_*``), :meth:`TankQPCore.update` (``core_*``) and the system's periodic update
-    through Drake (``system_*``, ``EvalUniquePeriodicDiscreteUpdate`` with fixed inputs).
+    (``osqp_*``, :meth:`TankQPCore.osqp_solve`), the core's ``update`` (``core_*``) and the
+    system's periodic update through Drake (``system_*``, ``EvalUniquePeriodicDiscreteUpdate``
+    with fixed inputs). The core is the one a :class:`TankQP` is built with (its fast path by
+    default, :mod:`drake_vic.control.fast_paths`).
     """
 
     rng = np.random.default_rng(seed)
-    core = TankQPCore()
+    core = TankQP().core
     solve_times = []
-    solve = core._osqp_solve
+    solve = core.osqp_solve
 
     def timed_solve(*args):
         start = time.perf_counter()
@@ -39,7 +41,7 @@ def tank_qp_benchmark(cycles: int = 3000, seed: int = 0) -> dict[str, float]:
         solve_times.append(time.perf_counter() - start)
         return result
 
-    core._osqp_solve = timed_solve
+    core.osqp_solve = timed_solve  # the instance's hook shadows the class's method
     pose_measured = np.array([0.5, 0.0, 0.3, 0.0, 1.0, 0.0, 0.0])
     state = core.initial_state()
     inputs = []

@@ -1,8 +1,14 @@
-"""Tests of the energy tank and stiffness QP (drake_vic.control.tank_qp).
+"""Tests of the energy tank and stiffness QP: the readable core
+(drake_vic.control.tank_qp_core), its fast path (drake_vic.control._tank_qp_fast) and the
+system (drake_vic.control.tank_qp).
 
 Expected values are worked out in the tests: the closed-form minimiser of the separable QP
-at zero velocity error, the tank balance recomputed from the outputs, an independent
-solver (SLSQP) on the QP written out here, and the core stepped by hand against the system.
+at zero velocity error, the tank balance recomputed from the outputs, the exact minimiser of
+QPs built so that chosen tank rows bind (a one-dimensional root of the KKT conditions), and
+the core stepped by hand against the system. The core tests run on both cores; the fast
+path is checked against the readable core bit for bit, on random inputs (the OSQP data and
+the state of every cycle, and with a stub in place of OSQP) and on inputs recorded in the
+loop.
 """
 
 import math
@@ -12,15 +18,24 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from drake_vic.config_util import ConfigError, load_config
-from drake_vic.control.tank_qp import STATE_SIZE, TankQP, TankQPConfig, TankQPCore
+from drake_vic.control._tank_qp_fast import TankQPFastCore
+from drake_vic.control.fast_paths import fast_paths
+from drake_vic.control.tank_qp import TankQP
+from drake_vic.control.tank_qp_core import LAYOUT, StiffnessQPSolver, TankQPConfig, TankQPCore
 
 DT = 0.002
-# State layout (module docstring): T, K(6), D(6), dT/dt, failures, status, K_des(6).
-T_, K_, D_, TDOT_, FAIL_, STATUS_, KDES_ = 0, slice(1, 7), slice(7, 13), 13, 14, 15, slice(16, 22)
+# The state's parts (LAYOUT): T, K(6), D(6), dT/dt, failures, status, K_des(6).
+T_, K_, D_, TDOT_, FAIL_, STATUS_, KDES_ = (LAYOUT[name] for name in LAYOUT.names)
 
 K_MIN = np.array([1, 1, 1, 0.001, 0.001, 0.001])
 K_MAX = np.array([1000, 1000, 1000, 100, 100, 100.0])
 H_MAX = np.array([40, 40, 40, 10, 10, 10.0])
+
+
+@pytest.fixture(params=[TankQPCore, TankQPFastCore], ids=["readable", "fast"])
+def make_core(request):
+    """The core class under test: the readable core or its fast path (same numbers)."""
+    return request.param
 
 
 def rot_z(angle):
@@ -164,8 +179,8 @@ X_TCP = np.array([0.1, -0.05, 0.02, 0.5, 0.02, -0.1])
         ),
     ],
 )
-def test_zero_velocity_error_gives_the_closed_form_minimiser(gamma, expected):
-    core = TankQPCore()
+def test_zero_velocity_error_gives_the_closed_form_minimiser(make_core, gamma, expected):
+    core = make_core()
     pose_desired, pose_measured = poses_with_tcp_error(X_TCP)
     twist = np.array([0.1, -0.2, 0.05, 0.3, 0.0, -0.1])  # same twist: zero velocity error
     state = core.update(core.initial_state(), pose_desired, twist, pose_measured, twist, gamma)
@@ -178,11 +193,11 @@ def test_zero_velocity_error_gives_the_closed_form_minimiser(gamma, expected):
         [600, 600, 600, 60, 60, 70]) - K_MIN))
 
 
-def test_zero_velocity_error_stiffness_bound_active():
+def test_zero_velocity_error_stiffness_bound_active(make_core):
     # h_des_z = 30 N: (3200 0.02 30 + 600) / 2.28 = 1105 > K_max = 1000, and 1000 * 0.02 =
     # 20 N stays inside h_max, so the minimiser is K_max.
     config = TankQPConfig(h_des=[0, 0, 30, 0, 0, 0])
-    core = TankQPCore(config)
+    core = make_core(config)
     pose_desired, pose_measured = poses_with_tcp_error(np.array([0, 0, 0.02, 0, 0, 0]))
     zero = np.zeros(6)
     state = core.update(core.initial_state(), pose_desired, zero, pose_measured, zero, 1.0)
@@ -190,106 +205,154 @@ def test_zero_velocity_error_stiffness_bound_active():
     assert state[K_][2] <= 1000.0
 
 
-# --- the QP with motion: an independent solver ---------------------------------------
+# --- the QP with motion: the exact minimiser where a tank row binds ---------------------
+
+P_AXES, Q_AXES, ALL_AXES = slice(0, 3), slice(3, 6), slice(0, 6)
+BINDING_ROWS = {"position": ("p",), "orientation": ("q",), "both": ("p", "q"), "tank": ("t",)}
 
 
-def reference_qp(x, dx, D, T_prev, gamma):
-    """The QP of eq:general_QP_formulation written out directly, solved with SLSQP."""
+def qp_terms(x, dx, D, gamma):
+    """The QP of eq:general_QP_formulation in the diagonal ``k`` of K, from the paper.
+
+    Cost ``1/2 sum_i Q_i (x_i k_i + D_i dx_i - h_des_i)^2 + R_i (k_i - K_des_i)^2``, i.e.
+    ``sum_i 1/2 P_i k_i^2 + q_i k_i`` + const; ``K_min <= k <= K_max`` and the wrench rows
+    ``-h_max <= x_i k_i + D_i dx_i <= h_max`` as one box ``lo <= k <= hi``. Returns
+    ``(P, q, lo, hi, cost)`` with ``cost(k)`` the paper's cost.
+    """
     c = TankQPConfig()
-    from scipy.optimize import minimize
-
-    K_min, K_am, K_max = (np.array(v, float) for v in (c.K_min, c.K_am, c.K_max))
-    Q, h_des = np.array(c.Q, float), np.array(c.h_des, float)
+    Q, h_des = np.array(c.Q), np.array(c.h_des)
     R = np.array(c.R_min) + gamma**2 * (np.array(c.R_am) - np.array(c.R_min))
-    K_des = K_min + gamma**2 * (K_am - K_min)
-    sigma = 1.0 if T_prev < c.T_max else 0.0
-
-    def h_ext(k):
-        return k * x + D * dx
+    K_des = K_MIN + gamma**2 * (np.array(c.K_am) - K_MIN)
+    P = Q * x**2 + R
+    q = Q * x * (D * dx - h_des) - R * K_des
+    k_a, k_b = (-H_MAX - D * dx) / x, (H_MAX - D * dx) / x  # x_i != 0 in these cases
+    lo = np.maximum(K_MIN, np.minimum(k_a, k_b))
+    hi = np.minimum(K_MAX, np.maximum(k_a, k_b))
 
     def cost(k):
-        e = h_ext(k) - h_des
-        return 0.5 * (np.sum(Q * e * e) + np.sum(R * (k - K_des) ** 2))
+        return 0.5 * (np.sum(Q * (k * x + D * dx - h_des) ** 2) + np.sum(R * (k - K_des) ** 2))
 
-    def tank_terms(k, axes):
-        return sum(sigma * D[i] * dx[i] ** 2 + x[i] * (k[i] - K_min[i]) * dx[i] for i in axes)
-
-    def cost_gradient(k):
-        return Q * (h_ext(k) - h_des) * x + R * (k - K_des)
-
-    def row_gradient(axes):
-        g = np.zeros(6)
-        g[list(axes)] = (x * dx)[list(axes)]
-        return lambda k: g
-
-    # Exact gradients: with finite differences SLSQP often stops ("positive directional
-    # derivative") at a point that depends on the last bits of the data.
-    constraints = [
-        {"type": "ineq", "fun": lambda k: H_MAX - h_ext(k), "jac": lambda k: -np.diag(x)},
-        {"type": "ineq", "fun": lambda k: h_ext(k) + H_MAX, "jac": lambda k: np.diag(x)},
-        {"type": "ineq", "fun": lambda k: tank_terms(k, range(6)) + (T_prev - c.T_min) / DT,
-         "jac": row_gradient(range(6))},
-        {"type": "ineq", "fun": lambda k: tank_terms(k, range(3)) - c.rho_p,
-         "jac": row_gradient(range(3))},
-        {"type": "ineq", "fun": lambda k: tank_terms(k, range(3, 6)) - c.rho_q,
-         "jac": row_gradient(range(3, 6))},
-    ]
-    best = None
-    for k0 in (K_des, K_min, np.clip(K_des, K_min, K_max) * 0.5):
-        res = minimize(cost, k0, jac=cost_gradient, method="SLSQP",
-                       bounds=list(zip(K_min, K_max)),
-                       constraints=constraints, options={"ftol": 1e-14, "maxiter": 500})
-        if res.success and (best is None or res.fun < best.fun):
-            best = res
-    return best
+    return P, q, lo, hi, cost
 
 
-def test_moving_qp_matches_an_independent_solver():
-    rng = np.random.default_rng(7)
-    core = TankQPCore()
-    state = core.initial_state()
-    state[K_] = [500, 400, 300, 40, 50, 60]
-    checked = active = 0
-    for _ in range(40):
-        x_tcp = rng.normal(0, [0.03, 0.03, 0.03, 0.1, 0.1, 0.1])
-        # A shrinking error (x dx < 0) draws stiffness power from the tank.
-        dx_tcp = -rng.uniform(1, 10) * x_tcp + rng.normal(0, [0.05] * 3 + [0.1] * 3)
-        gamma = float(rng.uniform(0.3, 1))
-        pose_desired, pose_measured = poses_with_tcp_error(x_tcp)
+def row_power(k, x, dx, D, axes):
+    """``sigma dx.D dx + x.(K - K_min)dx`` over ``axes`` (sigma = 1): a tank row's power (W)."""
+    return float(np.sum(D[axes] * dx[axes] ** 2 + x[axes] * (k[axes] - K_MIN[axes]) * dx[axes]))
+
+
+def minimise_with_one_row(P, q, lo, hi, x, dx, D, axes, bound):
+    """The exact minimiser of ``sum 1/2 P k^2 + q k`` over the box on ``axes`` subject to
+    ``row_power(k, axes) >= bound``; returns ``(k on axes, the row's power at the minimiser
+    without the row)``.
+
+    KKT: ``k(lam) = clip((lam a - q) / P, lo, hi)`` with ``a = x dx``, ``lam >= 0`` and
+    ``lam (row - bound) = 0``. The row is continuous and nondecreasing in ``lam``, so when it
+    is violated at ``lam = 0`` the multiplier is the root of ``row(k(lam)) = bound``, found
+    by bracketing (always, to machine precision).
+    """
+    from scipy.optimize import brentq
+
+    a = x * dx
+    full = np.zeros(6)
+
+    def k_of(lam):
+        return np.clip((lam * a[axes] - q[axes]) / P[axes], lo[axes], hi[axes])
+
+    def excess(lam):
+        full[axes] = k_of(lam)
+        return row_power(full, x, dx, D, axes) - bound
+
+    free = excess(0.0) + bound
+    if excess(0.0) >= 0.0:
+        return k_of(0.0), free
+    lam_hi = 1.0
+    while excess(lam_hi) < 0.0:
+        lam_hi *= 2.0
+    lam = brentq(excess, 0.0, lam_hi, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=500)
+    return k_of(lam), free
+
+
+def binding_case(rng, kind):
+    """``(x, dx, K_prev, gamma, T_prev)`` of a cycle in which the rows of ``kind`` bind.
+
+    A block whose error shrinks fast (``dx = -c x``, c = 4..8 1/s) under a stiff ``K_des``
+    (gamma >= 0.8) would draw ``x.(K - K_min)dx ~ -c |x|^2 K``, 2 W and more, at the
+    minimiser without the rows: beyond ``rho``. A block whose error grows (``c < 0``) feeds
+    the tank. For the tank row only the position block moves (c = 2..4 1/s) and
+    ``(T_{t-1} - T_min) / dt`` is 0.2..0.8 W, less than ``-rho_p``. ``K_prev`` is small, so
+    is the damping power.
+    """
+    gamma = float(rng.uniform(0.8, 1.0))
+    K_prev = K_MIN * rng.uniform(1.0, 4.0, 6)
+    x = rng.choice([-1.0, 1.0], 6) * np.r_[rng.uniform(0.025, 0.035, 3), rng.uniform(0.1, 0.2, 3)]
+    T_prev = 1.0  # (T - T_min)/dt = 450 W: the tank row is slack
+    if kind == "tank":
+        c = np.r_[rng.uniform(2.0, 4.0, 3), 0.0, 0.0, 0.0]
+        T_prev = 0.1 + DT * rng.uniform(0.2, 0.8)
+    else:
+        shrinking = np.repeat([kind in ("position", "both"), kind in ("orientation", "both")], 3)
+        c = rng.uniform(4.0, 8.0, 6) * np.where(shrinking, 1.0, -1.0)
+    return x, -c * x, K_prev, gamma, T_prev
+
+
+@pytest.mark.parametrize("kind", list(BINDING_ROWS))
+def test_binding_tank_rows_give_the_exact_minimiser(make_core, kind):
+    # Cases built so that the rows of `kind` bind (the minimiser without them violates
+    # them by > 0.2 W, so in the convex QP they are active at the minimiser) and the other
+    # rows are slack by > 0.2 W there: the QP's minimiser is then the exact one of one row
+    # per block, against which the core is checked.
+    c = TankQPConfig()
+    rng = np.random.default_rng(list(BINDING_ROWS).index(kind) + 7)
+    core = make_core(c)
+    R = rot_z(0.7)  # the measured TCP's yaw in poses_with_tcp_error
+    for _ in range(10):
+        x, dx, K_prev, gamma, T_prev = binding_case(rng, kind)
+        D = 2 * 0.707 * np.sqrt(K_prev)
+        P, q, lo, hi, cost = qp_terms(x, dx, D, gamma)
+        rows = {"t": (ALL_AXES, -(T_prev - c.T_min) / DT), "p": (P_AXES, c.rho_p),
+                "q": (Q_AXES, c.rho_q)}
+        k_ref = np.clip(-q / P, lo, hi)  # the minimiser without the tank rows
+        for name in BINDING_ROWS[kind]:
+            axes, bound = rows[name]
+            k_ref[axes], free = minimise_with_one_row(P, q, lo, hi, x, dx, D, axes, bound)
+            assert free < bound - 0.2  # the row binds, by construction
+        for name, (axes, bound) in rows.items():
+            if name not in BINDING_ROWS[kind]:
+                assert row_power(k_ref, x, dx, D, axes) > bound + 0.2  # slack
+
+        pose_desired, pose_measured = poses_with_tcp_error(x)
         # twist_error_tcp: translation R^T (v_d - v), rotation R^T (w_d - w) / 2.
-        R = rot_z(0.7)
         twist_measured = rng.normal(0, 0.1, 6)
-        twist_desired = twist_measured.copy()
-        twist_desired[:3] += R @ dx_tcp[:3]
-        twist_desired[3:] += 2 * R @ dx_tcp[3:]
-        x, dx = core.errors(pose_desired, twist_desired, pose_measured, twist_measured)
-        np.testing.assert_allclose(x, x_tcp, atol=1e-12)
-        np.testing.assert_allclose(dx, dx_tcp, atol=1e-12)
-        D = 2 * 0.707 * np.sqrt(state[K_])
+        twist_desired = twist_measured + np.r_[R @ dx[:3], 2 * R @ dx[3:]]
+        x_core, dx_core = core.errors(pose_desired, twist_desired, pose_measured,
+                                      twist_measured)
+        np.testing.assert_allclose(x_core, x, atol=1e-12)
+        np.testing.assert_allclose(dx_core, dx, atol=1e-12)
+        state = core.initial_state()
+        state[T_] = T_prev
+        state[K_] = K_prev
         new = core.update(state, pose_desired, twist_desired, pose_measured, twist_measured,
                           gamma)
-        ref = reference_qp(x, dx, D, state[T_], gamma)
-        if ref is None or new[STATUS_] != 0.0:
-            state = new
-            continue
-        checked += 1
-        k = new[K_]
-        # Power rows active at the reference optimum (the interesting case).
-        p_power = np.sum(D[:3] * dx[:3] ** 2 + x[:3] * (ref.x[:3] - K_MIN[:3]) * dx[:3])
-        q_power = np.sum(D[3:] * dx[3:] ** 2 + x[3:] * (ref.x[3:] - K_MIN[3:]) * dx[3:])
-        active += abs(p_power + 1.1) < 1e-3 or abs(q_power + 1.4) < 1e-3
-        # SLSQP is accurate to ~1e-6 of the stiffness range here.
-        assert np.all(np.abs(k - ref.x) <= 1e-4 * K_MAX), (k, ref.x)
-        state = new
-    assert checked >= 30
-    assert active >= 5  # the tank rows were exercised, not only the bounds
+        assert new[STATUS_] == 0.0
+        K = new[K_]
+        # OSQP's tolerance leaves ~1e-5 of the stiffness range (and the core tightens the
+        # rows by ~1e-5 W); the rows move k by far more (by > 0.2 W of power).
+        assert np.all(np.abs(K - k_ref) <= 3e-4 * K_MAX), (K, k_ref)
+        for name in BINDING_ROWS[kind]:
+            axes, bound = rows[name]
+            assert 0.0 <= row_power(K, x, dx, D, axes) - bound < 1e-3  # active, and met
+        assert cost(K) >= cost(k_ref) * (1.0 - 1e-12)  # k_ref is the minimiser
 
 
 # --- every constraint over long random sequences --------------------------------------
 
 
-def check_step(c, state, new, x, dx, sigma_expected=None):
-    """Assert every constraint of one cycle from its inputs and outputs; returns flags."""
+def check_step(c, state, new, x, dx, sigma_expected=None, wrench_bounds=True):
+    """Assert every constraint of one cycle from its inputs and outputs; returns flags.
+
+    ``wrench_bounds=False``: not the wrench bounds, which the tank scaling may leave (it
+    moves toward ``K_min``) when the solution it scales did not meet the tank rows.
+    """
     K_min, K_max = np.array(c.K_min), np.array(c.K_max)
     K, D = new[K_], new[D_]
     # D is the damping of the previous stiffness, the one the tank books.
@@ -307,7 +370,7 @@ def check_step(c, state, new, x, dx, sigma_expected=None):
         np.testing.assert_array_equal(K, K_min)  # eq:variable_stiffness: empty tank
     assert new[FAIL_] == state[FAIL_] + new[STATUS_]
     wrench = K * x + D * dx
-    if new[STATUS_] == 0.0 and state[T_] > c.T_min:
+    if wrench_bounds and new[STATUS_] == 0.0 and state[T_] > c.T_min:
         assert np.all(wrench <= H_MAX + 1e-6) and np.all(wrench >= -H_MAX - 1e-6)
     return (abs(power_p - c.rho_p) < 1e-4, abs(power_q - c.rho_q) < 1e-4,
             new[T_] - c.T_min < 1e-6)
@@ -331,9 +394,9 @@ def random_inputs(rng, n, scale):
 
 
 @pytest.mark.parametrize("seed, scale", [(1, 1.0), (2, 3.0), (3, 8.0)])
-def test_random_sequences_keep_every_constraint(seed, scale):
+def test_random_sequences_keep_every_constraint(make_core, seed, scale):
     c = TankQPConfig()
-    core = TankQPCore(c)
+    core = make_core(c)
     state = core.initial_state()
     rng = np.random.default_rng(seed)
     hits = np.zeros(3, int)
@@ -347,11 +410,11 @@ def test_random_sequences_keep_every_constraint(seed, scale):
     assert 0 <= state[FAIL_] < 2500
 
 
-def test_drain_to_T_min_and_hold():
+def test_drain_to_T_min_and_hold(make_core):
     # The error keeps shrinking fast (x dx < 0 on every axis): stiffness would pull energy
     # out of the tank at up to rho_p + rho_q = -2.5 W until T_min, and then hold there.
     c = TankQPConfig()
-    core = TankQPCore(c)
+    core = make_core(c)
     state = core.initial_state()
     state[K_] = c.K_am
     x_tcp = np.array([0.05, -0.04, 0.03, 0.2, -0.2, 0.15])
@@ -376,9 +439,9 @@ def test_drain_to_T_min_and_hold():
     assert state[FAIL_] <= 15
 
 
-def test_empty_tank_gives_K_min_and_only_fills():
+def test_empty_tank_gives_K_min_and_only_fills(make_core):
     c = TankQPConfig()
-    core = TankQPCore(c)
+    core = make_core(c)
     state = core.initial_state()
     state[T_] = c.T_min
     state[K_] = [600, 600, 600, 60, 60, 70]
@@ -395,9 +458,9 @@ def test_empty_tank_gives_K_min_and_only_fills():
     assert new[T_] == pytest.approx(c.T_min + DT * expected, rel=1e-12)
 
 
-def test_sigma_stops_storing_damping_above_T_max():
+def test_sigma_stops_storing_damping_above_T_max(make_core):
     c = TankQPConfig()
-    core = TankQPCore(c)
+    core = make_core(c)
     dx_tcp = np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.2])
     pose = np.array([0.4, 0.1, 0.3, 1.0, 0.0, 0.0, 0.0])  # x_tilde = 0: no stiffness power
     twist_desired = np.concatenate([dx_tcp[:3], 2 * dx_tcp[3:]])
@@ -419,8 +482,8 @@ def nominal_inputs():
 
 @pytest.mark.parametrize("index", range(5))
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
-def test_nonfinite_input_gives_a_safe_finite_output(index, bad):
-    core = TankQPCore()
+def test_nonfinite_input_gives_a_safe_finite_output(make_core, index, bad):
+    core = make_core()
     state = core.initial_state()
     for _ in range(20):
         state = core.update(state, *nominal_inputs())
@@ -439,8 +502,8 @@ def test_nonfinite_input_gives_a_safe_finite_output(index, bad):
     assert np.all(np.isfinite(after)) and after[STATUS_] == 0.0 and after[T_] >= 0.1
 
 
-def test_zero_quaternion_is_rejected_safely():
-    core = TankQPCore()
+def test_zero_quaternion_is_rejected_safely(make_core):
+    core = make_core()
     inputs = nominal_inputs()
     inputs[2] = inputs[2].copy()
     inputs[2][3:] = 0.0
@@ -450,8 +513,8 @@ def test_zero_quaternion_is_rejected_safely():
 
 
 @pytest.mark.parametrize("fallback", ["previous", "minimum"])
-def test_mocked_solver_failure_uses_the_fallback(monkeypatch, fallback):
-    core = TankQPCore(TankQPConfig(fallback=fallback))
+def test_mocked_solver_failure_uses_the_fallback(make_core, monkeypatch, fallback):
+    core = make_core(TankQPConfig(fallback=fallback))
     state = core.initial_state()
     # A still robot with a small error: gamma = 1 stiffens it, no power flows (dx = 0).
     pose_desired, pose_measured = poses_with_tcp_error(np.array([0.01, 0, 0.02, 0.05, 0, 0]))
@@ -464,7 +527,7 @@ def test_mocked_solver_failure_uses_the_fallback(monkeypatch, fallback):
     def failing_solve(*args):
         return -3, np.full(6, math.nan)  # OSQP_PRIMAL_INFEASIBLE with a garbage point
 
-    monkeypatch.setattr(core, "_osqp_solve", failing_solve)
+    monkeypatch.setattr(core, "osqp_solve", failing_solve)
     for i in range(3):
         state = core.update(state, pose_desired, zero, pose_measured, zero, 1.0)
         assert state[STATUS_] == 1.0 and state[FAIL_] == i + 1
@@ -474,12 +537,12 @@ def test_mocked_solver_failure_uses_the_fallback(monkeypatch, fallback):
         np.testing.assert_array_equal(state[K_], K_MIN if fallback == "minimum" else K_before)
 
 
-def test_failure_fallback_is_scaled_to_the_tank(monkeypatch):
+def test_failure_fallback_is_scaled_to_the_tank(make_core, monkeypatch):
     c = TankQPConfig()
-    core = TankQPCore(c)
+    core = make_core(c)
     state = core.initial_state()
     state[K_] = c.K_am
-    monkeypatch.setattr(core, "_osqp_solve", lambda *args: (-2, np.zeros(6)))  # max iter
+    monkeypatch.setattr(core, "osqp_solve", lambda *args: (-2, np.zeros(6)))  # max iter
     # The error shrinks fast along x: holding K_x = 600 would extract
     # 599 * 0.05 * 0.3 = 9 W >> 1.1 W, so the fallback K^delta is scaled to rho_p.
     x_tcp = np.array([0.05, 0, 0, 0, 0, 0])
@@ -495,9 +558,9 @@ def test_failure_fallback_is_scaled_to_the_tank(monkeypatch):
     assert new[STATUS_] == 1.0 and new[FAIL_] == 1
 
 
-def test_damping_alone_above_h_max_is_infeasible_and_falls_back():
+def test_damping_alone_above_h_max_is_infeasible_and_falls_back(make_core):
     c = TankQPConfig()
-    core = TankQPCore(c)
+    core = make_core(c)
     state = core.initial_state()
     state[K_] = c.K_am
     pose = np.array([0.4, 0.1, 0.3, 1.0, 0.0, 0.0, 0.0])  # x_tilde = 0
@@ -510,10 +573,10 @@ def test_damping_alone_above_h_max_is_infeasible_and_falls_back():
     assert np.all(np.isfinite(new))
 
 
-def test_negative_stiffness_in_the_given_state_gives_nan_damping_not_an_error():
+def test_negative_stiffness_in_the_given_state_gives_nan_damping_not_an_error(make_core):
     # The cycle works on floats (math.sqrt raises on a negative); a corrupted state must
     # still give what np.sqrt gives (NaN on that axis), not an exception.
-    core = TankQPCore()
+    core = make_core()
     state = core.initial_state()
     state[1] = -1.0
     with np.errstate(invalid="ignore"):
@@ -521,8 +584,8 @@ def test_negative_stiffness_in_the_given_state_gives_nan_damping_not_an_error():
     assert math.isnan(new[D_][0]) and np.all(np.isfinite(new[D_][1:]))
 
 
-def test_non_unit_quaternions_are_normalised():
-    core_a, core_b = TankQPCore(), TankQPCore()
+def test_non_unit_quaternions_are_normalised(make_core):
+    core_a, core_b = make_core(), make_core()
     s_a, s_b = core_a.initial_state(), core_b.initial_state()
     for inputs in random_inputs(np.random.default_rng(3), 40, 1.0):
         scaled = list(inputs)
@@ -533,19 +596,151 @@ def test_non_unit_quaternions_are_normalised():
         np.testing.assert_allclose(s_b, s_a, rtol=1e-6, atol=1e-9)
 
 
+def recording_osqp(core):
+    """Wrap ``core``'s OSQP hook; returns the list it fills with copies of each call's data
+    ``(q, Ax, l, u, Px)``."""
+    calls = []
+    solve = core.osqp_solve
+
+    def hook(*data):
+        calls.append([np.array(v, dtype=float) for v in data])
+        return solve(*data)
+
+    core.osqp_solve = hook
+    return calls
+
+
 def test_public_and_compiled_osqp_paths_agree():
-    fast = TankQPCore()
-    public = TankQPCore()
-    public._ext = None  # force osqp.OSQP.update()/solve()
-    s_fast = fast.initial_state()
-    s_public = public.initial_state()
+    core = TankQPCore()
+    data = recording_osqp(core)
+    state = core.initial_state()
     for inputs in random_inputs(np.random.default_rng(5), 200, 2.0):
-        s_fast = fast.update(s_fast, *inputs)
-        s_public = public.update(s_public, *inputs)
-        np.testing.assert_allclose(s_fast, s_public, rtol=1e-12, atol=1e-12)
+        state = core.update(state, *inputs)
+    compiled = StiffnessQPSolver(core.config)
+    public = StiffnessQPSolver(core.config, compiled=False)  # osqp.OSQP.update()/solve()
+    assert compiled.compiled and not public.compiled
+    assert len(data) > 150
+    for qp in data:
+        status_c, z_c = compiled.solve(*qp)
+        z_c = np.array(z_c)  # the solver's buffer: copied before the next solve
+        status_p, z_p = public.solve(*qp)
+        assert status_c == status_p
+        np.testing.assert_allclose(z_c, z_p, rtol=1e-12, atol=1e-12)
+
+
+# --- the fast path against the readable core --------------------------------------------
+
+
+def test_state_layout_is_the_contract():
+    # T, K(6), D(6), dT/dt, failures, status, K_des(6): saved contexts and traces rely on it
+    assert LAYOUT.names == ("T", "K", "D", "T_dot", "qp_failures", "qp_status", "K_des")
+    assert (T_, K_, D_, TDOT_, FAIL_, STATUS_, KDES_) == (
+        0, slice(1, 7), slice(7, 13), 13, 14, 15, slice(16, 22))
+    assert LAYOUT.size == 22
+    assert TankQPCore().layout is LAYOUT and TankQPFastCore().layout is LAYOUT
+
+
+@pytest.mark.parametrize("seed, scale", [(1, 1.0), (2, 3.0), (3, 8.0)])
+def test_fast_path_builds_the_same_qp_and_state_as_the_readable_core(seed, scale):
+    # Both cores step from the same state every cycle: the OSQP data of each solve and the
+    # new state must be the same bits. Every path of a cycle is visited: the QP, an empty
+    # tank (every 37th cycle), a non-finite input (every 53rd), sigma = 0 (every 41st).
+    c = TankQPConfig()
+    readable, fast = TankQPCore(c), TankQPFastCore(c)
+    data_readable, data_fast = recording_osqp(readable), recording_osqp(fast)
+    state = readable.initial_state()
+    visited = {"qp": 0, "empty": 0, "non-finite": 0, "sigma=0": 0, "fallback": 0}
+    for n, inputs in enumerate(random_inputs(np.random.default_rng(seed), 1500, scale)):
+        state = state.copy()
+        if n % 37 == 36:
+            state[T_] = c.T_min
+            visited["empty"] += 1
+        if n % 41 == 40:
+            state[T_] = c.T_max + 0.5
+            visited["sigma=0"] += 1
+        if n % 53 == 52:
+            inputs = list(inputs)
+            inputs[1] = np.r_[math.nan, inputs[1][1:]]
+            visited["non-finite"] += 1
+        solves = len(data_readable)
+        new_readable = readable.update(state, *inputs)
+        new_fast = fast.update(state, *inputs)
+        assert len(data_fast) == len(data_readable)
+        for qp_fast, qp_readable in zip(data_fast[solves:], data_readable[solves:]):
+            for v_fast, v_readable in zip(qp_fast, qp_readable):
+                np.testing.assert_array_equal(v_fast, v_readable)
+        np.testing.assert_array_equal(new_fast, new_readable)
+        visited["qp"] += len(data_readable) - solves
+        visited["fallback"] += new_readable[STATUS_] == 1.0
+        state = new_readable
+    assert visited["qp"] > 1000 and visited["fallback"] >= visited["non-finite"] > 20
+
+
+@pytest.mark.parametrize("seed, scale", [(4, 1.0), (5, 8.0)])
+def test_fast_path_equals_the_readable_core_whatever_osqp_returns(seed, scale):
+    # OSQP replaced by a stub that returns points inside and outside the bounds, failures
+    # and NaN, the same on both cores: the clip, the tank scaling and the fallback compared
+    # bit for bit, without a solver's digits.
+    c = TankQPConfig()
+    weights = np.random.default_rng(seed).uniform(-0.5, 1.5, (101, 6))
+
+    def stubbed(core):
+        calls = [0]
+
+        def stub(q, Ax, l, u, Px):
+            n = calls[0]
+            calls[0] += 1
+            z = l[:6] + (u[:6] - l[:6]) * weights[n % len(weights)]
+            if n % 17 == 3:
+                z[n % 6] = math.nan
+            return (2 if n % 13 == 5 else 1), z
+
+        core.osqp_solve = stub
+        return core
+
+    readable, fast = stubbed(TankQPCore(c)), stubbed(TankQPFastCore(c))
+    state = readable.initial_state()
+    hits = np.zeros(3, int)
+    fallbacks = 0
+    for inputs in random_inputs(np.random.default_rng(seed), 1500, scale):
+        x, dx = readable.errors(*inputs[:4])
+        new_readable = readable.update(state, *inputs)
+        np.testing.assert_array_equal(fast.update(state, *inputs), new_readable)
+        hits += check_step(c, state, new_readable, x, dx, wrench_bounds=False)
+        fallbacks += new_readable[STATUS_] == 1.0
+        state = new_readable
+    # the scaling ran (rows at their bounds) and so did the fallback
+    assert hits[0] + hits[1] > 20 and fallbacks > 50
+
+
+def test_fast_path_and_readable_core_replay_the_loop(loop_trace):
+    # The inputs and states of a 10 s closed loop (tests/control/conftest.py): both cores,
+    # stepped in order from the recorded states, give the recorded updates bit for bit.
+    from drake_vic.perf.bench import bench_scenario  # the scenario the fixture recorded
+
+    config = bench_scenario().controller.tank
+    names = ("pose_desired", "twist_desired", "pose_measured", "twist_measured", "autonomy")
+    inputs = [loop_trace[f"TankQP/in/{name}"] for name in names]
+    x0, x1 = loop_trace["TankQP/x0/0"], loop_trace["TankQP/x1/0"]
+    readable, fast = TankQPCore(config, DT), TankQPFastCore(config, DT)
+    state = np.empty(LAYOUT.size)
+    assert len(x0) > 4000
+    for k in range(len(x0)):
+        args = [v[k] for v in inputs[:4]] + [inputs[4][k][0]]
+        state[:] = x0[k]
+        fast.update_in_place(state, *args)  # as the system calls it
+        np.testing.assert_array_equal(state, x1[k])
+        np.testing.assert_array_equal(readable.update(x0[k], *args), x1[k])
 
 
 # --- the LeafSystem ---------------------------------------------------------------------
+
+
+def test_system_builds_the_core_that_fast_paths_chooses():
+    with fast_paths(TankQP=True):
+        assert type(TankQP().core) is TankQPFastCore
+    with fast_paths(TankQP=False):
+        assert type(TankQP().core) is TankQPCore
 
 
 def test_system_ports_and_no_feedthrough():
@@ -562,14 +757,16 @@ def test_system_ports_and_no_feedthrough():
     context = dut.CreateDefaultContext()
     assert dut.GetOutputPort("tank_energy").Eval(context)[0] == 1.0
     np.testing.assert_array_equal(dut.GetOutputPort("stiffness").Eval(context), K_MIN)
-    assert context.get_discrete_state_vector().size() == STATE_SIZE
+    assert context.get_discrete_state_vector().size() == LAYOUT.size
 
 
-def test_system_matches_the_core_stepped_by_hand():
-    dut = TankQP(time_step=DT)
+@pytest.mark.parametrize("fast", [False, True], ids=["readable", "fast"])
+def test_system_matches_the_core_stepped_by_hand(fast):
+    with fast_paths(TankQP=fast):
+        dut = TankQP(time_step=DT)
     context = dut.CreateDefaultContext()
     simulator = Simulator(dut, context)
-    core = TankQPCore(TankQPConfig(), DT)
+    core = (TankQPFastCore if fast else TankQPCore)(TankQPConfig(), DT)
     state = core.initial_state()
     names = ("pose_desired", "twist_desired", "pose_measured", "twist_measured", "autonomy")
     for n, inputs in enumerate(random_inputs(np.random.default_rng(11), 60, 3.0)):

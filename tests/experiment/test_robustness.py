@@ -177,9 +177,9 @@ def test_shove_moves_the_compliant_robot(abuse_run):
 def _forced_qp_failure_run(monkeypatch):
     """The edge scenario for 4 s with solves 1500 to 1749 of the stiffness QP failing;
     returns the scenario, the run's result and the solve counts."""
-    from drake_vic.control.tank_qp import TankQPCore
+    from drake_vic.control.tank_qp_core import TankQPCore
 
-    real = TankQPCore._osqp_solve
+    real = TankQPCore.osqp_solve  # the OSQP call of both cores (readable and fast path)
     calls = {"n": 0, "failed": 0}
 
     def failing(self, *args):
@@ -191,7 +191,7 @@ def _forced_qp_failure_run(monkeypatch):
             return 2, np.full(6, np.nan)
         return real(self, *args)
 
-    monkeypatch.setattr(TankQPCore, "_osqp_solve", failing)
+    monkeypatch.setattr(TankQPCore, "osqp_solve", failing)
     s = load_scenario("edge")
     result = run_scenario(s, duration=4.0)
     return s, result, calls

@@ -1,0 +1,358 @@
+"""The fast path of :class:`~drake_vic.control.tank_qp_core.TankQPCore`: its cycle in floats.
+
+:class:`TankQPFastCore` computes what the readable core computes, bitwise (tested against it
+on random inputs and on inputs recorded in the loop, ``tests/control/test_tank_qp.py``), with
+the per-axis maths written out in Python floats: for 6-vectors several times cheaper than
+numpy arrays or list comprehensions, and the same IEEE operations element by element. It
+fills OSQP's data with one ``struct`` write into a preallocated buffer and writes the new
+state into the caller's buffer the same way. The maths, with the paper's equation labels, is
+read in :mod:`drake_vic.control.tank_qp_core`; this module is private (chosen by
+:func:`drake_vic.control.fast_paths.use_fast_path`).
+"""
+
+import math
+import struct
+
+import numpy as np
+
+from drake_vic.control.pose_math import tcp_errors
+from drake_vic.control.tank_qp_core import (
+    LAYOUT,
+    OSQP_SOLVED,
+    SCALE_MARGIN,
+    TankQPConfig,
+    TankQPCore,
+)
+
+__all__ = ["TankQPFastCore"]
+
+# The state's parts as indices of a list of floats (LAYOUT); _float_step returns the list
+# in this storage order.
+if LAYOUT.names != ("T", "K", "D", "T_dot", "qp_failures", "qp_status", "K_des"):
+    raise ImportError(f"_tank_qp_fast: written for another state layout than {LAYOUT}")
+_T, _K, _FAILURES, _KDES = LAYOUT.T, LAYOUT.K, LAYOUT.qp_failures, LAYOUT.K_des
+# Writes a state (a sequence of LAYOUT.size floats) into a float64 buffer, bit for bit:
+# _pack_state(buffer, 0, *values), cheaper than a numpy slice assignment.
+_pack_state = struct.Struct(f"{LAYOUT.size}d").pack_into
+
+
+class TankQPFastCore(TankQPCore):
+    """:class:`TankQPCore` with :meth:`update` and :meth:`update_in_place` in floats."""
+
+    def __init__(self, config: TankQPConfig | None = None, time_step: float = 0.002):
+        super().__init__(config, time_step)
+        c = self.config
+        # The per-cycle maths runs on floats: the constants as lists and floats, once.
+        self._K_min_list = self._K_min.tolist()
+        self._K_max_list = self._K_max.tolist()
+        self._h_min_list = self._h_min.tolist()
+        self._h_max_list = self._h_max.tolist()
+        self._damping_gain_list = self._damping_gain.tolist()
+        self._dK_am_list = (self._K_am - self._K_min).tolist()
+        self._R_min_list = self._R_min.tolist()
+        self._dR_am_list = (self._R_am - self._R_min).tolist()
+        self._Q_list = self._Q.tolist()
+        self._h_des_list = self._h_des.tolist()
+        self._T_min = float(c.T_min)
+        self._T_max = float(c.T_max)
+        self._rho_p = float(c.rho_p)
+        self._rho_q = float(c.rho_q)
+        self._infinity = self._qp.infinity
+        # Preallocated OSQP data (StiffnessQPSolver's rows: 0-5 the bounds of k, 6 the tank
+        # row, 7 and 8 the position and orientation power rows). The vectors are views of
+        # one buffer, so that a cycle fills them with one assignment.
+        self._osqp_data = np.ones(48)
+        self._pack_osqp_data = struct.Struct("48d").pack_into  # (buffer, 0, *values)
+        self._q = self._osqp_data[0:6]
+        self._Ax = self._osqp_data[6:24]
+        self._l = self._osqp_data[24:33]
+        self._u = self._osqp_data[33:42]
+        self._Px = self._osqp_data[42:48]
+
+    def update(self, state, pose_desired, twist_desired, pose_measured, twist_measured,
+               autonomy) -> np.ndarray:
+        """:meth:`TankQPCore.update`, the same bits."""
+        return np.array(self._float_step(np.asarray(state, dtype=float).tolist(),
+                                         pose_desired, twist_desired, pose_measured,
+                                         twist_measured, float(autonomy)))
+
+    def update_in_place(self, state, pose_desired, twist_desired, pose_measured,
+                        twist_measured, autonomy) -> None:
+        """:meth:`TankQPCore.update_in_place`, the same bits."""
+        _pack_state(state, 0, *self._float_step(
+            state.tolist(), pose_desired, twist_desired, pose_measured, twist_measured,
+            float(autonomy)))
+
+    def _float_solve_qp(self, P_diag, q, lower, upper, a, row_lower):
+        """The QP of ``eq:general_QP_formulation``; ``k`` (6 floats), or None on failure.
+
+        ``1/2 k.diag(P_diag) k + q.k`` over ``lower <= k <= upper`` and the three tank rows
+        ``a.k >= row_lower`` (all axes, position axes, orientation axes). The arguments
+        are sequences of floats: the per-axis maths is written out in Python floats (the
+        same IEEE operations as numpy element by element, several times cheaper on
+        6-vectors than arrays or list comprehensions).
+        """
+        sqrt = math.sqrt
+        P0, P1, P2, P3, P4, P5 = P_diag
+        a0, a1, a2, a3, a4, a5 = a
+        # Variable scaling z = scale * k, scale_i = sqrt(P_ii) * sqrt(max(|a_i| / max|a|,
+        # 0.01)): between the Hessian scaling sqrt(P_ii) (identity Hessian) and equal tank
+        # row coefficients. Measured over the test sequences, this cut OSQP's 99th
+        # percentile iteration count 1.5-4x against the Hessian scaling alone (when the
+        # tank row binds, a free axis with a small row coefficient needs a large multiplier).
+        b0, b1, b2, b3, b4, b5 = abs(a0), abs(a1), abs(a2), abs(a3), abs(a4), abs(a5)
+        a_top = b0 + b1 + b2 + b3 + b4 + b5  # NaN iff one is: then NaN, as np.max
+        if a_top == a_top:
+            a_top = max(b0, b1, b2, b3, b4, b5)
+        if a_top > 0.0:
+            b0, b1, b2 = b0 / a_top, b1 / a_top, b2 / a_top
+            b3, b4, b5 = b3 / a_top, b4 / a_top, b5 / a_top
+            s0 = sqrt(P0 * (0.01 if b0 < 0.01 else b0))
+            s1 = sqrt(P1 * (0.01 if b1 < 0.01 else b1))
+            s2 = sqrt(P2 * (0.01 if b2 < 0.01 else b2))
+            s3 = sqrt(P3 * (0.01 if b3 < 0.01 else b3))
+            s4 = sqrt(P4 * (0.01 if b4 < 0.01 else b4))
+            s5 = sqrt(P5 * (0.01 if b5 < 0.01 else b5))
+        else:
+            s0, s1, s2 = sqrt(P0 * 0.01), sqrt(P1 * 0.01), sqrt(P2 * 0.01)
+            s3, s4, s5 = sqrt(P3 * 0.01), sqrt(P4 * 0.01), sqrt(P5 * 0.01)
+        lo0, lo1, lo2, lo3, lo4, lo5 = lower
+        up0, up1, up2, up3, up4, up5 = upper
+        u0, u1, u2, u3, u4, u5 = up0 * s0, up1 * s1, up2 * s2, up3 * s3, up4 * s4, up5 * s5
+        a0, a1, a2, a3, a4, a5 = a0 / s0, a1 / s1, a2 / s2, a3 / s3, a4 / s4, a5 / s5
+        # Each tank row divided by its largest coefficient (the rows span many decades).
+        # A zero row reads 0 >= -c with c >= 0: always true. The rows are tightened by a
+        # margin above OSQP's residual (eps_abs + eps_rel |Az| in these units) so that its
+        # solution meets the true rows and the exact scaling after the solve (toward K_min,
+        # which can leave the wrench bounds) is rarely needed; the power forgone is
+        # margin * max|a_i / scale_i| (W), below 1e-4 W.
+        u_top = u0 + u1 + u2 + u3 + u4 + u5  # (all >= 0) NaN iff one is, as np.max
+        if u_top == u_top:
+            u_top = max(u0, u1, u2, u3, u4, u5)
+        margin = self._row_margin * (1.0 + u_top)
+        s_p = max(abs(a0), abs(a1), abs(a2))
+        s_q = max(abs(a3), abs(a4), abs(a5))
+        s_t = max(s_p, s_q)
+        if s_t > 0.0:
+            t0, t1, t2, t3, t4, t5 = a0 / s_t, a1 / s_t, a2 / s_t, a3 / s_t, a4 / s_t, a5 / s_t
+            l_t = row_lower[0] / s_t + margin
+        else:
+            t0 = t1 = t2 = t3 = t4 = t5 = 0.0
+            l_t = -1.0
+        if s_p > 0.0:
+            p0, p1, p2 = a0 / s_p, a1 / s_p, a2 / s_p
+            l_p = row_lower[1] / s_p + margin
+        else:
+            p0 = p1 = p2 = 0.0
+            l_p = -1.0
+        if s_q > 0.0:
+            p3, p4, p5 = a3 / s_q, a4 / s_q, a5 / s_q
+            l_q = row_lower[2] / s_q + margin
+        else:
+            p3 = p4 = p5 = 0.0
+            l_q = -1.0
+        q0, q1, q2, q3, q4, q5 = q
+        inf = self._infinity
+        # One write of the buffer behind q, Ax, l, u, Px (views, see __init__ and StiffnessQPSolver).
+        self._pack_osqp_data(
+            self._osqp_data, 0,
+            q0 / s0, q1 / s1, q2 / s2, q3 / s3, q4 / s4, q5 / s5,  # q
+            # Ax, A in CSC order (StiffnessQPSolver.A_ROWS): column j holds (k_j, tank, power)
+            1.0, t0, p0, 1.0, t1, p1, 1.0, t2, p2, 1.0, t3, p3, 1.0, t4, p4, 1.0, t5, p5,
+            lo0 * s0, lo1 * s1, lo2 * s2, lo3 * s3, lo4 * s4, lo5 * s5, l_t, l_p, l_q,  # l
+            u0, u1, u2, u3, u4, u5, inf, inf, inf,  # u
+            P0 / (s0 * s0), P1 / (s1 * s1), P2 / (s2 * s2),  # Px
+            P3 / (s3 * s3), P4 / (s4 * s4), P5 / (s5 * s5),
+        )
+        status, z = self.osqp_solve(self._q, self._Ax, self._l, self._u, self._Px)
+        if status != OSQP_SOLVED:
+            return None
+        z0, z1, z2, z3, z4, z5 = z.tolist()
+        k = [z0 / s0, z1 / s1, z2 / s2, z3 / s3, z4 / s4, z5 / s5]
+        if not math.isfinite(sum(k)):
+            return None
+        return k
+
+
+    def _float_step(self, state, pose_desired, twist_desired, pose_measured, twist_measured,
+              gamma):
+        """:meth:`TankQPCore.update` on the state as a list of floats; returns the new state as a list.
+
+        The per-axis maths is written out in Python floats: for 6-vectors several times
+        cheaper than numpy arrays or list comprehensions, and the same IEEE operations
+        element by element (so the same bits). ``_i`` suffixes ``0..5`` are the axes.
+        """
+        dt = self.time_step
+        sqrt = math.sqrt
+        T_prev = state[_T]
+        K_prev = state[_K]
+        k0, k1, k2, k3, k4, k5 = K_prev
+        g0, g1, g2, g3, g4, g5 = self._damping_gain_list
+        # The damping of this cycle, from the previous stiffness (tank_qp_core, step 3).
+        try:
+            D = [g0 * sqrt(k0), g1 * sqrt(k1), g2 * sqrt(k2),
+                 g3 * sqrt(k3), g4 * sqrt(k4), g5 * sqrt(k5)]
+        except ValueError:  # a negative stiffness in the given state: NaN, as numpy
+            D = (self._damping_gain * np.sqrt(np.array(K_prev))).tolist()
+
+        pd = pose_desired.tolist()
+        pm = pose_measured.tolist()
+        total = sum(pd) + sum(pm) + sum(twist_desired.tolist()) + sum(twist_measured.tolist())
+        nd = pd[3] * pd[3] + pd[4] * pd[4] + pd[5] * pd[5] + pd[6] * pd[6]
+        nm = pm[3] * pm[3] + pm[4] * pm[4] + pm[5] * pm[5] + pm[6] * pm[6]
+        K_min = self._K_min_list
+        if not (math.isfinite(total + gamma + nd + nm) and nd > 0.25 and nm > 0.25):
+            # Nothing can be booked: K_min exchanges no energy with the tank.
+            return ([T_prev] + K_min + D + [0.0, state[_FAILURES] + 1.0, 1.0]
+                    + state[_KDES])
+        if abs(nd - 1.0) > 1e-12:
+            pose_desired = np.array(pose_desired, dtype=float)
+            pose_desired[3:7] /= math.sqrt(nd)
+        if abs(nm - 1.0) > 1e-12:
+            pose_measured = np.array(pose_measured, dtype=float)
+            pose_measured[3:7] /= math.sqrt(nm)
+
+        gamma = min(max(gamma, 0.0), 1.0)
+        gamma2 = gamma * gamma
+        m0, m1, m2, m3, m4, m5 = K_min
+        d0, d1, d2, d3, d4, d5 = self._dK_am_list
+        kd0, kd1, kd2 = m0 + gamma2 * d0, m1 + gamma2 * d1, m2 + gamma2 * d2  # eq:Kdes
+        kd3, kd4, kd5 = m3 + gamma2 * d3, m4 + gamma2 * d4, m5 + gamma2 * d5
+
+        # pose_error_tcp and twist_error_tcp, in scalars with one rotation matrix
+        x, dx = tcp_errors(pose_desired, twist_desired, pose_measured, twist_measured)
+        x = x.tolist()
+        dx = dx.tolist()
+        x0, x1, x2, x3, x4, x5 = x
+        v0, v1, v2, v3, v4, v5 = dx
+        sigma = 1.0 if T_prev < self._T_max else 0.0
+        # d(dT/dt)/dk_i: tank power per unit stiffness (m^2/s, rad^2/s)
+        a0, a1, a2, a3, a4, a5 = a = [x0 * v0, x1 * v1, x2 * v2, x3 * v3, x4 * v4, x5 * v5]
+        D0, D1, D2, D3, D4, D5 = D
+        h0, h1, h2, h3, h4, h5 = damping_wrench = [  # (N, N m)
+            D0 * v0, D1 * v1, D2 * v2, D3 * v3, D4 * v4, D5 * v5]
+        # the damping power sigma dx.D dx per block (W)
+        c_p = sigma * h0 * v0 + sigma * h1 * v1 + sigma * h2 * v2
+        c_q = sigma * h3 * v3 + sigma * h4 * v4 + sigma * h5 * v5
+
+        status = 0.0
+        T_min = self._T_min
+        if T_prev <= T_min:
+            # eq:variable_stiffness: no extra input with an empty tank, K = K_min.
+            K = K_min
+        else:
+            # Each row's value at K = K_min (all >= 0): tank, position power, orientation.
+            c_rows = (c_p + c_q + (T_prev - T_min) / dt, c_p - self._rho_p,
+                      c_q - self._rho_q)
+            lower, upper, feasible = self._float_stiffness_bounds(x, damping_wrench)
+            k = None
+            if feasible:
+                aK_p = a0 * m0 + a1 * m1 + a2 * m2
+                aK_q = a3 * m3 + a4 * m4 + a5 * m5
+                # a.k >= a.K_min - c_row for the three rows.
+                row_lower = (aK_p + aK_q - c_rows[0], aK_p - c_rows[1], aK_q - c_rows[2])
+                Q0, Q1, Q2, Q3, Q4, Q5 = self._Q_list
+                Qx0, Qx1, Qx2, Qx3, Qx4, Qx5 = Q0 * x0, Q1 * x1, Q2 * x2, Q3 * x3, Q4 * x4, Q5 * x5
+                r0, r1, r2, r3, r4, r5 = self._R_min_list
+                e0, e1, e2, e3, e4, e5 = self._dR_am_list
+                R0, R1, R2 = r0 + gamma2 * e0, r1 + gamma2 * e1, r2 + gamma2 * e2
+                R3, R4, R5 = r3 + gamma2 * e3, r4 + gamma2 * e4, r5 + gamma2 * e5
+                P_diag = (Qx0 * x0 + R0, Qx1 * x1 + R1, Qx2 * x2 + R2,
+                          Qx3 * x3 + R3, Qx4 * x4 + R4, Qx5 * x5 + R5)
+                hd0, hd1, hd2, hd3, hd4, hd5 = self._h_des_list
+                q = (Qx0 * (h0 - hd0) - R0 * kd0, Qx1 * (h1 - hd1) - R1 * kd1,
+                     Qx2 * (h2 - hd2) - R2 * kd2, Qx3 * (h3 - hd3) - R3 * kd3,
+                     Qx4 * (h4 - hd4) - R4 * kd4, Qx5 * (h5 - hd5) - R5 * kd5)
+                k = self._float_solve_qp(P_diag, q, lower, upper, a, row_lower)
+            if k is None:
+                status = 1.0
+                k = K_min if self._fallback_to_minimum else K_prev
+            # clip to [lower, upper], exactly np.minimum(np.maximum(k, lower), upper)
+            # (NaN-propagating: m = max(k, lo), then min(m, hi))
+            k0, k1, k2, k3, k4, k5 = k
+            l0, l1, l2, l3, l4, l5 = lower
+            k0 = k0 if k0 >= l0 or k0 != k0 else l0
+            k1 = k1 if k1 >= l1 or k1 != k1 else l1
+            k2 = k2 if k2 >= l2 or k2 != k2 else l2
+            k3 = k3 if k3 >= l3 or k3 != k3 else l3
+            k4 = k4 if k4 >= l4 or k4 != k4 else l4
+            k5 = k5 if k5 >= l5 or k5 != k5 else l5
+            u0, u1, u2, u3, u4, u5 = upper
+            k = [k0 if k0 <= u0 or k0 != k0 else u0, k1 if k1 <= u1 or k1 != k1 else u1,
+                 k2 if k2 <= u2 or k2 != k2 else u2, k3 if k3 <= u3 or k3 != k3 else u3,
+                 k4 if k4 <= u4 or k4 != k4 else u4, k5 if k5 <= u5 or k5 != k5 else u5]
+            K = self._float_scale_to_tank(k, a, c_rows)
+
+        # eq:tank_dynamics, booked with the D, x, dx of the QP.
+        K0, K1, K2, K3, K4, K5 = K
+        Tdot = c_p + c_q + sum(((K0 - m0) * a0, (K1 - m1) * a1, (K2 - m2) * a2,
+                                (K3 - m3) * a3, (K4 - m4) * a4, (K5 - m5) * a5))
+        T = max(T_prev + dt * Tdot, T_min)  # the floor only absorbs a last-ulp residue
+        return [T, K0, K1, K2, K3, K4, K5, D0, D1, D2, D3, D4, D5,  # LAYOUT: T, K, D,
+                Tdot, state[_FAILURES] + status, status,  # T_dot, qp_failures, qp_status,
+                kd0, kd1, kd2, kd3, kd4, kd5]  # K_des
+
+    def _float_stiffness_bounds(self, x, damping_wrench):
+        """Bounds of ``k`` from ``[K_min, K_max]`` and the wrench rows, 6 floats each.
+
+        Returns ``(lower, upper, feasible)``. The wrench row of axis i is
+        ``h_min_i <= x_i k_i + D_i dx_i <= h_max_i``. On an axis where it misses
+        ``[K_min, K_max]`` (infeasible) the bounds collapse to the point of
+        ``[K_min, K_max]`` nearest it (the least wrench violation), or stay
+        ``[K_min, K_max]`` when ``x_i = 0`` (no ``k`` changes that wrench).
+        (A loop over the six axes in floats: cheaper than masked array operations.)
+        """
+        lower = []
+        upper = []
+        feasible = True
+        for xi, hd, h_lo, h_hi, k_lo, k_hi in zip(
+            x, damping_wrench, self._h_min_list, self._h_max_list,
+            self._K_min_list, self._K_max_list,
+        ):  # fmt: skip
+            if xi == 0.0:
+                lo, hi = k_lo, k_hi
+                feasible = feasible and h_lo <= hd <= h_hi
+            else:
+                t_a = (h_lo - hd) / xi
+                t_b = (h_hi - hd) / xi
+                w_lo, w_hi = (t_a, t_b) if t_a <= t_b else (t_b, t_a)
+                lo = k_lo if k_lo >= w_lo else w_lo
+                hi = k_hi if k_hi <= w_hi else w_hi
+                if lo > hi:  # the wrench interval misses [K_min, K_max]: nearest end
+                    feasible = False
+                    lo = hi = k_lo if w_hi < k_lo else k_hi
+            lower.append(lo)
+            upper.append(hi)
+        return lower, upper, feasible
+
+    def _float_scale_to_tank(self, k, a, c_rows):
+        """``K_min + s (k - K_min)`` with the largest ``s`` in [0, 1] keeping the tank rows.
+
+        ``k`` and ``a`` are 6 floats; returns 6 floats.
+        """
+        m0, m1, m2, m3, m4, m5 = self._K_min_list
+        k0, k1, k2, k3, k4, k5 = k
+        d0, d1, d2, d3, d4, d5 = k0 - m0, k1 - m1, k2 - m2, k3 - m3, k4 - m4, k5 - m5
+        a0, a1, a2, a3, a4, a5 = a
+        b_p = d0 * a0 + d1 * a1 + d2 * a2
+        b_q = d3 * a3 + d4 * a4 + d5 * a5
+        s = 1.0
+        c_t, c_p, c_q = c_rows
+        # each row: violated at s = 1 means b_row < 0 (as c_row >= 0)
+        b_t = b_p + b_q
+        if c_t + b_t < 0.0:
+            s = min(s, c_t / -b_t)
+        if c_p + b_p < 0.0:
+            s = min(s, c_p / -b_p)
+        if c_q + b_q < 0.0:
+            s = min(s, c_q / -b_q)
+        if s >= 1.0:
+            return k
+        s = max(0.0, s * (1.0 - SCALE_MARGIN))
+        # np.minimum(K_min + s delta, K_max) (NaN stays)
+        h0, h1, h2, h3, h4, h5 = self._K_max_list
+        v0, v1, v2 = m0 + s * d0, m1 + s * d1, m2 + s * d2
+        v3, v4, v5 = m3 + s * d3, m4 + s * d4, m5 + s * d5
+        return [h0 if v0 > h0 else v0, h1 if v1 > h1 else v1, h2 if v2 > h2 else v2,
+                h3 if v3 > h3 else v3, h4 if v4 > h4 else v4, h5 if v5 > h5 else v5]
+
