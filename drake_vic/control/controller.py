@@ -31,7 +31,8 @@ from drake_vic.control.autonomy_regulator_core import AutonomyConfig
 from drake_vic.control.fdcc import FDCC, FDCCConfig
 from drake_vic.control.periodic_dmp import PeriodicDMP
 from drake_vic.control.periodic_dmp_core import DMPConfig
-from drake_vic.control.tank_qp import TankQP, TankQPConfig
+from drake_vic.control.tank_qp import TankQP
+from drake_vic.control.tank_qp_core import TankQPConfig
 
 __all__ = [
     "PROFILES",
