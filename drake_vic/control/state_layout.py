@@ -43,16 +43,20 @@ class StateLayout:
             if any(n < 0 for n in shape):
                 raise ValueError(f"StateLayout part {name!r}: expected sizes >= 0, got {shape}")
             size = math.prod(shape)
+            if name.startswith("_") or hasattr(StateLayout, name) or name == "size":
+                raise ValueError(f"StateLayout part {name!r}: the name is taken by the layout "
+                                 "itself (choose another)")
             self._index[name] = start if shape == () else slice(start, start + size)
             self._shape[name] = shape
             start += size
         self.size = start
+        # each part as a plain attribute: ``layout.K`` is read per cycle, a dict lookup
+        # through __getattr__ cost ~1.7 us
+        self.__dict__.update(self._index)
 
     def __getattr__(self, name: str) -> int | slice:
-        try:
-            return self.__dict__["_index"][name]
-        except KeyError:
-            raise AttributeError(f"the state layout has no part {name!r}") from None
+        # only reached when ``name`` is not a part (parts are instance attributes)
+        raise AttributeError(f"the state layout has no part {name!r}")
 
     def __getitem__(self, name: str) -> int | slice:
         return self._index[name]

@@ -28,5 +28,7 @@ def test_bad_names_and_sizes():
         layout.b
     with pytest.raises(ValueError, match="sizes >= 0"):
         StateLayout(a=-1)
+    with pytest.raises(ValueError, match="taken by the layout"):
+        StateLayout(span=2)
     with pytest.raises(ValueError, match="stored before"):
         StateLayout(a=1, b=1).span("b", "a")
