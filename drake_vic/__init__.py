@@ -28,7 +28,7 @@ _EXPORTS = {
     "TankQP": "control.tank_qp",
     "TankQPConfig": "control.tank_qp",
     "FDCC": "control.fdcc",
-    "FDCCConfig": "control.fdcc",
+    "FDCCConfig": "control.fdcc_core",
     # the controller as one unit, for any cell that offers a UR5e's ports
     "ControllerConfig": "control.controller",
     "add_controller": "control.controller",

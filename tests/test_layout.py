@@ -57,6 +57,7 @@ def test_the_import_reader_sees_a_forbidden_import(tmp_path):
 # Drake-free modules of the controller: the maths a reader checks against the paper.
 DRAKE_FREE = [
     "drake_vic.control.fast_paths",
+    "drake_vic.control.fdcc_core",
     "drake_vic.control.pose_math",
     "drake_vic.control.state_layout",
     "drake_vic.control.wrench_conditioning",

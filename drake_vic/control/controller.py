@@ -26,7 +26,8 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem, OutputPort
 from drake_vic.config_util import ConfigError, require_in_range
 from drake_vic.control.afo import AFO, AFOConfig
 from drake_vic.control.autonomy_regulator import AutonomyConfig, AutonomyRegulator
-from drake_vic.control.fdcc import FDCC, FDCCConfig
+from drake_vic.control.fdcc import FDCC
+from drake_vic.control.fdcc_core import FDCCConfig
 from drake_vic.control.periodic_dmp import DMPConfig, PeriodicDMP
 from drake_vic.control.tank_qp import TankQP, TankQPConfig
 

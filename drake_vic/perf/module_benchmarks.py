@@ -12,7 +12,8 @@ import time
 
 import numpy as np
 
-from drake_vic.control.fdcc import FDCC, Q_CMD
+from drake_vic.control.fdcc import FDCC
+from drake_vic.control.fdcc_core import STATE_LAYOUT
 from drake_vic.control.pose_math import quat_exp, quat_multiply, rotation_to_quat
 from drake_vic.control.tank_qp import TankQP, TankQPCore
 from drake_vic.perf.timing import benchmark_figures, time_periodic_update
@@ -100,8 +101,8 @@ def fdcc_benchmark(cycles: int = 3000, seed: int = 0) -> dict[str, float]:
         start = time.perf_counter()
         x = core.step(x, pose_desired, np.zeros(6), stiffness, damping, wrench, q, v)
         core_times.append(time.perf_counter() - start)
-        v = (x[Q_CMD] - q) / core.time_step
-        q = x[Q_CMD].copy()
+        v = (x[STATE_LAYOUT.q_command] - q) / core.time_step
+        q = x[STATE_LAYOUT.q_command].copy()
 
     context = system.CreateDefaultContext()
     values = {"pose_desired": pose_desired, "twist_desired": np.zeros(6),

@@ -1,5 +1,7 @@
-"""Tests of drake_vic.control.fdcc: the Drake-free pieces, the virtual arm, the core, the
-LeafSystem against the core, and closed loops (bare UR5e harness, wiping station)."""
+"""Tests of FDCC: the readable core (drake_vic.control.fdcc_core) by hand, its fast path
+(drake_vic.control._fdcc_fast) against it, the virtual arm (drake_vic.control.virtual_arm),
+the LeafSystem (drake_vic.control.fdcc) against the core, and closed loops (bare UR5e
+harness, wiping station)."""
 
 from __future__ import annotations
 
@@ -23,20 +25,15 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import Simulator
 
 from drake_vic.config_util import ConfigError
-from drake_vic.control.fdcc import (
-    FDCC,
-    I_FAULT,
-    Q_CMD,
-    STATE_SIZE,
-    V_V,
-    FDCCConfig,
-    FDCCCore,
-    VirtualArm,
-    WrenchConditioner,
-    _wrench_to_base,
-    deadband_wrench,
-    tcp_errors,
+from drake_vic.control._fdcc_fast import (
+    FDCCFastCore,
+    _tcp_errors_floats,
+    _wrench_to_base_floats,
 )
+from drake_vic.control.fast_paths import fast_paths
+from drake_vic.control.fdcc import FDCC
+from drake_vic.control.fdcc_core import STATE_LAYOUT, FDCCConfig, FDCCCore
+from drake_vic.control.virtual_arm import VirtualArm
 from drake_vic.control.pose_math import (
     pose_error_tcp,
     quat_multiply,
@@ -46,6 +43,7 @@ from drake_vic.control.pose_math import (
 )
 
 CFG = FDCCConfig()
+L = STATE_LAYOUT
 LOWER = np.array(CFG.joint_position_lower)
 UPPER = np.array(CFG.joint_position_upper)
 
@@ -112,6 +110,13 @@ def test_config_loads_from_yaml():
 # ---------------------------------------------------------------- Drake-free pieces
 
 
+def _tcp_errors_fast(pose_desired, p_BT, R_BT, twist_desired, twist):
+    """The fast path's float form of the errors on arrays."""
+    e, de = _tcp_errors_floats(pose_desired.tolist(), p_BT.tolist(), R_BT.tolist(),
+                               twist_desired.tolist(), twist.tolist())
+    return np.array(e), np.array(de)
+
+
 def test_rotation_to_quat_matches_drake():
     rng = np.random.default_rng(1)
     cases = [RotationMatrix(RollPitchYaw(rng.uniform(-3, 3, 3))) for _ in range(50)]
@@ -125,7 +130,8 @@ def test_rotation_to_quat_matches_drake():
         assert q[0] >= 0.0
 
 
-def test_tcp_errors_match_pose_math():
+def test_fast_tcp_errors_match_pose_math():
+    # the fast path's errors from R_BT equal pose_math's array functions of the quaternion
     rng = np.random.default_rng(5)
     for k in range(200):
         R = RotationMatrix(RollPitchYaw(rng.uniform(-3, 3, 3))).matrix()
@@ -136,15 +142,15 @@ def test_tcp_errors_match_pose_math():
         qd = rng.normal(size=4) if k % 3 else q + 1e-9 * rng.normal(size=4)
         pd[3:] = qd / np.linalg.norm(qd) * (-1 if k % 2 else 1)  # both signs
         tw_d, tw = rng.normal(size=6), rng.normal(size=6)
-        e, de = tcp_errors(pd, p, R, tw_d, tw)
+        e, de = _tcp_errors_fast(pd, p, R, tw_d, tw)
         pose = np.concatenate([p, q])
         np.testing.assert_allclose(e, pose_error_tcp(pd, pose), atol=1e-12)
         np.testing.assert_allclose(de, twist_error_tcp(tw_d, tw, pose), atol=1e-12)
 
 
 def _tcp_errors_matmul(pose_desired, p_BT, R_BT, twist_desired, twist):
-    """The previous formulation of ``tcp_errors`` (verbatim but for the matrix products'
-    magnitudes returned with it): the rotations as matrix products."""
+    """The fast path's errors with the rotations as matrix products (and the products'
+    magnitudes returned with them)."""
     qw, qx, qy, qz = rotation_to_quat(R_BT).tolist()
     aw, ax, ay, az = pose_desired[3:].tolist()
     w = aw * qw + ax * qx + ay * qy + az * qz
@@ -164,7 +170,7 @@ def _tcp_errors_matmul(pose_desired, p_BT, R_BT, twist_desired, twist):
 
 
 def test_float_rotations_equal_matrix_products_to_rounding():
-    # tcp_errors and the wrench rotation of the step are written in floats; against the
+    # the fast path's errors and wrench rotation are written in floats; against the
     # matrix-product form they may differ only by the rounding of a 3-term dot product,
     # bounded by 3 eps sum_k |a_k| |b_k| (BLAS may fuse multiply-adds, the floats do not).
     rng = np.random.default_rng(11)
@@ -177,7 +183,7 @@ def test_float_rotations_equal_matrix_products_to_rounding():
         qd = rng.normal(size=4)
         pd[3:] = qd / np.linalg.norm(qd)
         tw_d, tw = rng.normal(size=6), rng.normal(size=6)
-        e, de = tcp_errors(pd, p, R, tw_d, tw)
+        e, de = _tcp_errors_fast(pd, p, R, tw_d, tw)
         e_ref, de_ref, e_mag, de_mag = _tcp_errors_matmul(pd, p, R, tw_d, tw)
         assert np.all(np.abs(e - e_ref) <= 3 * eps * e_mag.reshape(6) + 1e-300)
         de_mag = de_mag.reshape(6)
@@ -186,7 +192,7 @@ def test_float_rotations_equal_matrix_products_to_rounding():
         f = rng.normal(scale=10.0, size=6)
         f_ref = (f.reshape(2, 3) @ R.T).reshape(6)
         f_mag = (np.abs(f).reshape(2, 3) @ np.abs(R).T).reshape(6)
-        assert np.all(np.abs(_wrench_to_base(R, f.tolist()) - f_ref) <= 3 * eps * f_mag)
+        assert np.all(np.abs(_wrench_to_base_floats(R.tolist(), f.tolist()) - f_ref) <= 3 * eps * f_mag)
 
 
 def test_tcp_pose_equals_matrix_products_to_rounding():
@@ -209,45 +215,6 @@ def test_tcp_pose_equals_matrix_products_to_rounding():
         assert np.all(np.abs(R - R_ref) <= 3 * eps * (np.abs(R_B0) @ np.abs(R_0T)))
         p_mag = np.abs(M[:, 3]) + np.abs(R_B0) @ np.abs(p_0T)
         assert np.all(np.abs(p - p_ref) <= 4 * eps * p_mag)
-
-
-def test_deadband_by_hand():
-    # |f| = 5 N with d = 0.5 N: |out| = 5 - 0.25/5 = 4.95 N, same direction.
-    out = deadband_wrench(np.array([3.0, 4.0, 0.0, 0.0, 0.0, 0.0]), 0.5, 0.05)
-    np.testing.assert_allclose(out[:3], np.array([3.0, 4.0, 0.0]) * 4.95 / 5.0)
-    # Below the deadband: zero; the torque part on its own norm.
-    out = deadband_wrench(np.array([0.3, 0.0, -0.3, 0.0, 0.1, 0.0]), 0.5, 0.05)
-    np.testing.assert_allclose(out[:3], 0.0)
-    assert out[4] == pytest.approx(0.1 - 0.05**2 / 0.1)
-    # Continuous at the threshold.
-    assert np.linalg.norm(deadband_wrench(np.array([0.5 + 1e-9, 0, 0, 0, 0, 0]), 0.5, 0.05)) < 1e-8
-
-
-def test_conditioner_tare_lowpass_and_noise():
-    cfg = FDCCConfig(wrench_lowpass_cutoff=30.0, deadband_force=0.0, deadband_torque=0.0)
-    c = WrenchConditioner(cfg, DT)
-    assert c.tare_samples == 100
-    rng = np.random.default_rng(0)
-    bias, n = np.zeros(6), 0.0
-    samples = 0.3 + 0.2 * rng.standard_normal((100, 6))
-    for w in samples:
-        bias, n = c.tare(bias, n, w)
-    np.testing.assert_allclose(bias, samples.mean(axis=0), atol=1e-12)
-    # Step response of the first-order filter: 1 - (1 - alpha)^k, alpha = 1 - e^(-2 pi fc dt).
-    alpha = 1.0 - math.exp(-2 * math.pi * 30.0 * DT)
-    filt = np.zeros(6)
-    step = np.array([1.0, 0, 0, 0, 0, 0])
-    for _ in range(10):
-        filt, h = c.condition(filt, np.zeros(6), step)
-    assert h[0] == pytest.approx(1.0 - (1.0 - alpha) ** 10)
-    # White noise std is reduced by sqrt(alpha / (2 - alpha)).
-    filt = np.zeros(6)
-    out = []
-    for w in 0.2 * rng.standard_normal((20000, 6)):
-        filt, h = c.condition(filt, np.zeros(6), w)
-        out.append(h)
-    std = np.std(np.array(out)[1000:], axis=0)
-    np.testing.assert_allclose(std, 0.2 * math.sqrt(alpha / (2 - alpha)), rtol=0.08)
 
 
 # ---------------------------------------------------------------- virtual arm
@@ -341,7 +308,7 @@ def test_core_at_rest_nothing_moves(arm):
     core = FDCCCore(arm, FDCCConfig(), DT)
     x = core.initial_state(Q_START)
     x = _run(core, x, 300, **_inputs(arm, Q_START))
-    np.testing.assert_allclose(x[Q_CMD], Q_START, rtol=0, atol=1e-12)  # round-off only
+    np.testing.assert_allclose(x[L.q_command], Q_START, rtol=0, atol=1e-12)  # round-off only
 
 
 def test_core_one_step_by_hand(arm):
@@ -360,10 +327,10 @@ def test_core_one_step_by_hand(arm):
     J = arm.jacobian()
     qdd = np.linalg.solve(arm.mass_matrix(), J.T @ f_B)
     v1 = 0.99 * DT * qdd
-    np.testing.assert_allclose(x1[V_V], v1, rtol=1e-9, atol=1e-15)
-    np.testing.assert_allclose(x1[Q_CMD], Q_START + DT * v1, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(x1[L.v_virtual], v1, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(x1[L.q_command], Q_START + DT * v1, rtol=1e-12, atol=1e-15)
     # The TCP starts moving along +x (the direction of the force).
-    dp = J[:3] @ (x1[Q_CMD] - Q_START)
+    dp = J[:3] @ (x1[L.q_command] - Q_START)
     assert dp[0] > 0 and abs(dp[1]) < 0.1 * dp[0] and abs(dp[2]) < 0.1 * dp[0]
 
 
@@ -380,8 +347,8 @@ def test_core_substeps_by_hand(arm):
     h, c = DT / 2, math.sqrt(0.99)
     v1 = c * h * a
     v2 = c * (v1 + h * a)
-    np.testing.assert_allclose(x1[V_V], v2, rtol=1e-4)
-    np.testing.assert_allclose(x1[Q_CMD] - Q_START, h * (v1 + v2), rtol=1e-4)
+    np.testing.assert_allclose(x1[L.v_virtual], v2, rtol=1e-4)
+    np.testing.assert_allclose(x1[L.q_command] - Q_START, h * (v1 + v2), rtol=1e-4)
 
 
 def test_core_tare_holds_then_removes_bias(arm):
@@ -390,22 +357,22 @@ def test_core_tare_holds_then_removes_bias(arm):
     bias = np.array([0.3, -0.3, 0.3, 0.02, -0.02, 0.02])
     inp = _inputs(arm, Q_START, K=K_MIN, wrench=bias)
     x = _run(core, x, 100, **inp)  # the tare window: 0.2 s
-    np.testing.assert_array_equal(x[Q_CMD], Q_START)
-    np.testing.assert_allclose(x[36:42], bias, atol=1e-12)
+    np.testing.assert_array_equal(x[L.q_command], Q_START)
+    np.testing.assert_allclose(x[L.wrench_bias], bias, atol=1e-12)
     x = _run(core, x, 500, **inp)
-    np.testing.assert_allclose(x[Q_CMD], Q_START, atol=1e-12)
+    np.testing.assert_allclose(x[L.q_command], Q_START, atol=1e-12)
     # Without the tare (window 0) the same bias is an uncompensated force ...
     core0 = FDCCCore(arm, FDCCConfig(tare_duration=0.0, deadband_force=0.0,
                                      deadband_torque=0.0), DT)
     x0 = _run(core0, core0.initial_state(Q_START), 500, **inp)
-    assert np.abs(x0[Q_CMD] - Q_START).max() > 1e-3  # ... that makes K_min drift
+    assert np.abs(x0[L.q_command] - Q_START).max() > 1e-3  # ... that makes K_min drift
 
 
 def test_core_nan_holds_flags_recovers(arm):
     core = FDCCCore(arm, FDCCConfig(tare_duration=0.0), DT)
     inp = _inputs(arm, Q_START, dp=(0.02, 0, 0))
     x = _run(core, core.initial_state(Q_START), 20, **inp)
-    q_held = x[Q_CMD].copy()
+    q_held = x[L.q_command].copy()
     for key, idx in (("stiffness", 0), ("wrench_measured", 3), ("q_measured", 1),
                      ("pose_desired", 4), ("v_measured", 5)):
         for bad in (np.nan, np.inf):
@@ -413,12 +380,12 @@ def test_core_nan_holds_flags_recovers(arm):
             b[key] = np.array(inp[key], float)
             b[key][idx] = bad
             x = core.step(x, **b)
-            assert x[I_FAULT] == 1.0
-            np.testing.assert_array_equal(x[Q_CMD], q_held)
+            assert x[L.input_fault] == 1.0
+            np.testing.assert_array_equal(x[L.q_command], q_held)
     x = core.step(x, **inp)
-    assert x[I_FAULT] == 0.0
+    assert x[L.input_fault] == 0.0
     assert np.all(np.isfinite(x))
-    assert 0 < np.abs(x[Q_CMD] - q_held).max() <= CFG.max_command_step
+    assert 0 < np.abs(x[L.q_command] - q_held).max() <= CFG.max_command_step
 
 
 def test_core_limits(arm):
@@ -428,14 +395,14 @@ def test_core_limits(arm):
     core = FDCCCore(arm, cfg, DT)
     inp = _inputs(arm, Q_START, wrench=[1e5, 0, 0, 0, 0, 0])
     x = core.initial_state(Q_START)
-    q = [x[Q_CMD].copy()]
+    q = [x[L.q_command].copy()]
     for _ in range(40):
         x = core.step(x, **inp)
-        q.append(x[Q_CMD].copy())
-        inp["q_measured"] = x[Q_CMD].copy()  # an ideal servo
+        q.append(x[L.q_command].copy())
+        inp["q_measured"] = x[L.q_command].copy()  # an ideal servo
     q = np.array(q)
     assert_commands_safe(q)
-    assert np.abs(x[V_V]).max() == pytest.approx(math.pi)
+    assert np.abs(x[L.v_virtual]).max() == pytest.approx(math.pi)
     # At a position limit: wrist 3 (axis = TCP z) at 2 pi - 1 mrad, twisted further
     # by a torque about the TCP z axis, stops at 2 pi.
     q0 = Q_START.copy()
@@ -444,15 +411,15 @@ def test_core_limits(arm):
     x = core.initial_state(q0)
     for _ in range(30):
         x = core.step(x, **inp)
-        inp["q_measured"] = x[Q_CMD].copy()
-        assert x[Q_CMD][5] <= 2 * math.pi
-    assert x[Q_CMD][5] == 2 * math.pi
-    assert x[V_V][5] == 0.0
+        inp["q_measured"] = x[L.q_command].copy()
+        assert x[L.q_command][5] <= 2 * math.pi
+    assert x[L.q_command][5] == 2 * math.pi
+    assert x[L.v_virtual][5] == 0.0
     # The wind-up guard: a blocked arm (measured joints frozen) is led by <= 0.1 rad.
     inp = _inputs(arm, Q_START, wrench=[20.0, 0, 0, 0, 0, 0])
     x = core.initial_state(Q_START)
     x = _run(core, x, 400, **inp)
-    assert np.abs(x[Q_CMD] - Q_START).max() == pytest.approx(cfg.max_tracking_error)
+    assert np.abs(x[L.q_command] - Q_START).max() == pytest.approx(cfg.max_tracking_error)
 
 
 # ---------------------------------------------------------------- LeafSystem
@@ -494,9 +461,9 @@ def test_given_plant_is_used_read_only_and_checked(arm):
     plant.Finalize()
     mass_before = plant.GetBodyByName("upper_arm_link").default_mass()
     dut = FDCC(plant)
-    dut.arm.set_positions(Q_START)
+    dut.core.arm.set_positions(Q_START)
     arm.set_positions(Q_START)
-    np.testing.assert_allclose(dut.arm.mass_matrix(), arm.mass_matrix(), atol=1e-12)
+    np.testing.assert_allclose(dut.core.arm.mass_matrix(), arm.mass_matrix(), atol=1e-12)
     assert plant.GetBodyByName("upper_arm_link").default_mass() == mass_before  # untouched
     with pytest.raises(ValueError, match="finalized"):
         FDCC(MultibodyPlant(0.0))
@@ -521,10 +488,10 @@ def test_system_matches_core_stepped_by_hand(arm):
     np.testing.assert_allclose(ctx.get_discrete_state_vector().value(), x, rtol=0,
                                atol=1e-14)
     np.testing.assert_allclose(dut.GetOutputPort("joint_position_command").Eval(ctx),
-                               x[Q_CMD], atol=1e-14)
+                               x[L.q_command], atol=1e-14)
     np.testing.assert_allclose(dut.GetOutputPort("wrench_commanded").Eval(ctx),
-                               x[18:24], atol=1e-14)
-    assert not np.allclose(x[Q_CMD], Q_START)
+                               x[L.wrench_commanded], atol=1e-14)
+    assert not np.allclose(x[L.q_command], Q_START)
 
 
 def test_measured_pose_ports_equal_fdccs_own_kinematics(arm):
@@ -545,7 +512,7 @@ def test_measured_pose_ports_equal_fdccs_own_kinematics(arm):
     x = _run(core, core.initial_state(Q_START), n, **inp)
     np.testing.assert_allclose(ctx.get_discrete_state_vector().value(), x, rtol=0,
                                atol=1e-11)
-    assert not np.allclose(x[Q_CMD], Q_START)
+    assert not np.allclose(x[L.q_command], Q_START)
 
 
 def test_measured_pose_port_is_used(arm):
@@ -565,9 +532,9 @@ def test_measured_pose_port_is_used(arm):
     arm.set_positions(Q_START)
     _, R_BT = arm.tcp_pose()
     expected = K_AM[:3] * (R_BT.T @ np.array([0.0, 0.0, 0.01]))
-    np.testing.assert_allclose(x[18:21], expected, atol=1e-9)
+    np.testing.assert_allclose(x[L.wrench_commanded][:3], expected, atol=1e-9)
     x_nan = core.step(x, **inp, pose_measured=np.full(7, np.nan), twist_measured=twist)
-    assert x_nan[I_FAULT] == 1.0  # a non-finite measured pose holds the command
+    assert x_nan[L.input_fault] == 1.0  # a non-finite measured pose holds the command
 
 
 def test_system_wrench_commanded_is_k_xtilde(arm):
@@ -820,7 +787,7 @@ def test_k_min_still_with_noise_and_bias_30s():
 
 
 def test_tcp_pose_shortcut_is_bitwise_the_general_products(arm):
-    # FDCCCore's per-cycle TCP pose skips the products with R_0T = I and p_0T = (0, 0, tz)
+    # the fast path's per-cycle TCP pose skips the products with R_0T = I and p_0T = (0, 0, tz)
     # when no term is zero (finite joints); it must be the general form bit for bit,
     # signed zeros included, also at configurations with exact zeros (q = 0)
     rng = np.random.default_rng(7)
@@ -830,8 +797,8 @@ def test_tcp_pose_shortcut_is_bitwise_the_general_products(arm):
     assert arm._tcp_on_flange_z
     for q in qs:
         arm.set_positions(q)
-        p0, R0 = arm._tcp_pose_lists()
-        p1, R1 = arm._tcp_pose_lists(finite=True)
+        p0, R0 = arm.tcp_pose_floats()
+        p1, R1 = arm.tcp_pose_floats(finite=True)
         assert np.array(p0).tobytes() == np.array(p1).tobytes()
         assert np.array(R0).tobytes() == np.array(R1).tobytes()
 
@@ -840,8 +807,6 @@ def test_first_step_initialises_at_the_clipped_measured_joints(arm):
     # a state never initialised (I_INIT 0) is set to the measured joints clipped to the
     # limits on its first good cycle (inside the limits without numpy, else initialize());
     # during the tare window the command then stays there
-    from drake_vic.control.fdcc import I_INIT, Q_V
-
     core = FDCCCore(arm, FDCCConfig(), DT)
     lo = np.array(core.config.joint_position_lower)
     hi = np.array(core.config.joint_position_upper)
@@ -851,9 +816,137 @@ def test_first_step_initialises_at_the_clipped_measured_joints(arm):
     for q in qs:
         inp = _inputs(arm, np.clip(q, lo, hi))
         inp["q_measured"] = np.array(q, float)
-        x = core.step(np.zeros(STATE_SIZE), **inp)
+        x = core.step(L.zeros(), **inp)
         q_ref = np.clip(q, lo, hi)
-        assert x[I_INIT] == 1.0
-        assert x[Q_V].tobytes() == q_ref.tobytes()
-        assert x[Q_CMD].tobytes() == q_ref.tobytes()
-        assert np.all(x[V_V] == 0.0)
+        assert x[L.initialized] == 1.0
+        assert x[L.q_virtual].tobytes() == q_ref.tobytes()
+        assert x[L.q_command].tobytes() == q_ref.tobytes()
+        assert np.all(x[L.v_virtual] == 0.0)
+
+
+# ---------------------------------------------------------------- fast path vs readable core
+
+
+def _random_cycle_inputs(arm, rng, q, v, push, with_pose):
+    """Inputs of one cycle at the measured joints ``q``, velocities ``v``: desired pose and
+    twist off the measured ones, random K and D (now and then a negative entry, taken as
+    0), the F/T reading ``push`` (6,) plus noise, now and then a fault; ``with_pose`` adds
+    the measured TCP pose and twist (the station's forward kinematics)."""
+    from drake_vic.sim.station import ur5e_tcp_pose_twist
+
+    inp = _inputs(arm, q, dp=rng.normal(scale=0.01, size=3),
+                  K=rng.uniform([-50.0] * 3 + [-5.0] * 3, [800.0] * 3 + [80.0] * 3),
+                  D=rng.uniform([-5.0] * 3 + [-0.5] * 3, [60.0] * 3 + [6.0] * 3),
+                  wrench=push + rng.normal(scale=[0.3] * 3 + [0.01] * 3))
+    qd = inp["pose_desired"][3:] + rng.normal(scale=0.02, size=4)
+    inp["pose_desired"][3:] = qd * rng.uniform(0.5, 2.0) / np.linalg.norm(qd)  # not unit
+    inp["twist_desired"] = rng.normal(scale=0.05, size=6)
+    inp["v_measured"] = np.array(v, float)
+    u = rng.uniform()
+    if u < 0.04:
+        inp["wrench_measured"][rng.integers(6)] = np.nan
+    elif u < 0.08:
+        inp["stiffness"][rng.integers(6)] = np.inf
+    elif u < 0.12:
+        inp["wrench_measured"][0] = 600.0  # saturated
+    if with_pose:
+        inp["pose_measured"], inp["twist_measured"] = ur5e_tcp_pose_twist(q, v)
+    return inp
+
+
+def _assert_same_state(fast, readable):
+    np.testing.assert_allclose(fast, readable, rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("with_pose", [False, True], ids=["own_fk", "pose_ports"])
+@pytest.mark.parametrize("config", [
+    {},
+    {"substeps": 3, "error_scale": 0.7, "velocity_damping": 0.9, "stuck_samples": 2,
+     "wrench_min": [-30.0, -20.0, -40.0, -5.0, -5.0, -2.0]},
+    {"max_tracking_error": 1.5e-4, "max_command_step": 2e-4, "wrench_lowpass_cutoff": 0.0},
+    {"max_command_step": 1e-4},
+], ids=["defaults", "substeps_scale_min", "tracking_bound", "step_bound"])
+def test_fast_path_equals_readable_core_on_random_inputs(arm, config, with_pose):
+    # each cycle from the same state (the fast path's), so that rounding does not add up;
+    # the tare window short so that most cycles integrate; the readable core is the
+    # reference (its parts checked by hand above)
+    cfg = FDCCConfig(tare_duration=0.01, **config)
+    fast, readable = FDCCFastCore(arm, cfg, DT), FDCCCore(arm, cfg, DT)
+    rng = np.random.default_rng(17)
+    x = fast.initial_state(Q_START)
+    push = np.zeros(6)  # a hand pushing harder and softer, up to 60 N and 6 N m
+    q, v = Q_START, np.zeros(6)
+    moved = held = 0
+    for _ in range(400):
+        push = np.clip(push + rng.normal(scale=[3.0] * 3 + [0.3] * 3), -60.0, 60.0)
+        push[3:] = np.clip(push[3:], -6.0, 6.0)
+        inp = _random_cycle_inputs(arm, rng, q, v, push, with_pose)
+        x_fast = fast.step(x, **inp)
+        x_readable = readable.step(x, **inp)
+        _assert_same_state(x_fast, x_readable)
+        moved += not np.array_equal(x_fast[L.q_command], x[L.q_command])
+        held += x_fast[L.input_fault] == 1.0 or x_fast[L.sensor_fault] != 0.0
+        # a servo that follows the command, with a lag
+        v = 0.5 * (x_fast[L.q_command] - q) / DT + rng.normal(scale=1e-3, size=6)
+        q = q + DT * v
+        x = x_fast
+    assert moved > 300 and held > 20  # both branches were taken
+
+
+def test_fast_path_equals_readable_core_on_an_uninitialised_state(arm):
+    cfg = FDCCConfig(tare_duration=0.0)
+    fast, readable = FDCCFastCore(arm, cfg, DT), FDCCCore(arm, cfg, DT)
+    inp = _inputs(arm, Q_START, dp=(0.01, 0.0, 0.0))
+    for q in (Q_START, Q_START + [0.0, 0.0, 0.0, 0.0, 0.0, 7.0]):  # inside, beyond a limit
+        inp["q_measured"] = q
+        x_fast = fast.step(L.zeros(), **inp)
+        assert x_fast[L.initialized] == 1.0
+        _assert_same_state(x_fast, readable.step(L.zeros(), **inp))
+
+
+@pytest.fixture(scope="module")
+def loop_fdcc():
+    """The FDCC of the closed loop the session fixture ``loop_trace`` records."""
+    from drake_vic.experiment.diagram import build_wiping_diagram
+    from drake_vic.perf.bench import bench_scenario
+
+    return build_wiping_diagram(scenario=bench_scenario(30.0)).GetSubsystemByName("fdcc")
+
+
+def test_fast_path_equals_readable_core_in_the_loop(loop_trace, loop_fdcc):
+    # the inputs and states of a 10 s closed loop (still, approach, teaching a line): the
+    # fast path reproduces the loop's updates bitwise, the readable core to rounding
+    core = loop_fdcc.core
+    fast = FDCCFastCore(core.arm, core.config, core.time_step)
+    readable = FDCCCore(core.arm, core.config, core.time_step)
+    names = {"joint_position_measured": "q_measured", "joint_velocity_measured": "v_measured"}
+    inputs = {names.get(k[len("FDCC/in/"):], k[len("FDCC/in/"):]): v
+              for k, v in loop_trace.items() if k.startswith("FDCC/in/")}
+    assert "pose_measured" in inputs  # the loop connects the station's TCP measurement
+    x0, x1 = loop_trace["FDCC/x0/0"], loop_trace["FDCC/x1/0"]
+    assert len(x0) >= 4000
+    for k in range(len(x0)):
+        inp = {name: values[k] for name, values in inputs.items()}
+        x_fast = fast.step(x0[k], **inp)
+        assert x_fast.tobytes() == x1[k].tobytes()
+        _assert_same_state(x_fast, readable.step(x0[k], **inp))
+
+
+def test_system_chooses_its_core_by_the_fast_path_registry():
+    assert type(FDCC().core) is FDCCFastCore
+    with fast_paths(FDCC=False):
+        dut = FDCC()
+    assert type(dut.core) is FDCCCore
+    with pytest.raises(AttributeError):
+        dut.core = None  # read-only
+    assert dut.core.layout is STATE_LAYOUT
+    assert dut.get_input_port(0).get_name() == "pose_desired"
+
+
+def test_state_layout_is_the_contract():
+    # the state's order and sizes (recorded traces and saved contexts depend on them)
+    assert L.size == 82
+    assert (L.q_virtual, L.v_virtual, L.q_command) == (slice(0, 6), slice(6, 12), slice(12, 18))
+    assert (L.wrench_commanded, L.wrench_net) == (slice(18, 24), slice(42, 48))
+    assert (L.initialized, L.tare_count, L.input_fault, L.input_faults) == (48, 49, 50, 51)
+    assert L.detector == slice(52, 80) and (L.sensor_fault, L.sensor_faults) == (80, 81)

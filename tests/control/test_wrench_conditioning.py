@@ -1,34 +1,31 @@
-"""The controller's F/T fault detector: its codes on hand-made sequences, and what FDCC
-does on each code."""
+"""The controller's F/T conditioning: the fault detector's codes on hand-made sequences, the
+conditioner's cycle (its float form against its array form), and what FDCC does on each
+code."""
+
+import math
 
 import numpy as np
 import pytest
 
-from drake_vic.control.fdcc import (
-    I_FAULT,
-    I_SFAULT,
-    I_SFAULTS,
-    Q_CMD,
-    V_V,
-    W_BIAS,
-    W_COND,
-    W_FILT,
-    FDCCConfig,
-    FDCCCore,
-    VirtualArm,
-    deadband_wrench,
-)
+from drake_vic.control.fdcc_core import STATE_LAYOUT, FDCCConfig, FDCCCore
+from drake_vic.control.virtual_arm import VirtualArm
 from drake_vic.control.wrench_conditioning import (
+    CONDITIONER_LAYOUT,
+    DETECTOR_LAYOUT,
     SENSOR_DROPPED,
+    SENSOR_FAULT_CODES,
     SENSOR_JUMP,
     SENSOR_NONFINITE,
     SENSOR_OK,
     SENSOR_SATURATED,
     SENSOR_STUCK,
+    WrenchConditioner,
     WrenchFaultDetector,
+    deadband_wrench,
 )
 
 DT = 0.002
+L = STATE_LAYOUT
 
 
 def _samples(n, seed=0):
@@ -46,7 +43,7 @@ def _detector(stuck=3):
 
 def test_detector_codes_by_hand():
     det = _detector()
-    s = np.zeros(WrenchFaultDetector.SIZE)
+    s = DETECTOR_LAYOUT.zeros()
     w = _samples(40)
     codes = [det.check(s, w[k]) for k in range(5)]
     assert codes == [SENSOR_OK] * 5
@@ -77,9 +74,158 @@ def test_detector_codes_by_hand():
 
 def test_detector_off_when_stuck_samples_zero():
     det = _detector(stuck=0)
-    s = np.zeros(WrenchFaultDetector.SIZE)
+    s = DETECTOR_LAYOUT.zeros()
     w = np.ones(6)
     assert [det.check(s, w) for _ in range(10)] == [SENSOR_OK] * 10
+
+
+# ------------------------------------------------------------------ the conditioner
+
+
+def test_deadband_by_hand():
+    # |f| = 5 N with d = 0.5 N: |out| = 5 - 0.25/5 = 4.95 N, same direction.
+    out = deadband_wrench(np.array([3.0, 4.0, 0.0, 0.0, 0.0, 0.0]), 0.5, 0.05)
+    np.testing.assert_allclose(out[:3], np.array([3.0, 4.0, 0.0]) * 4.95 / 5.0)
+    # Below the deadband: zero; the torque part on its own norm.
+    out = deadband_wrench(np.array([0.3, 0.0, -0.3, 0.0, 0.1, 0.0]), 0.5, 0.05)
+    np.testing.assert_allclose(out[:3], 0.0)
+    assert out[4] == pytest.approx(0.1 - 0.05**2 / 0.1)
+    # Continuous at the threshold.
+    assert np.linalg.norm(deadband_wrench(np.array([0.5 + 1e-9, 0, 0, 0, 0, 0]), 0.5, 0.05)) < 1e-8
+
+
+def test_conditioner_tare_lowpass_and_noise():
+    cfg = FDCCConfig(wrench_lowpass_cutoff=30.0, deadband_force=0.0, deadband_torque=0.0)
+    c = WrenchConditioner(cfg, DT)
+    assert c.tare_samples == 100
+    rng = np.random.default_rng(0)
+    bias, n = np.zeros(6), 0.0
+    samples = 0.3 + 0.2 * rng.standard_normal((100, 6))
+    for w in samples:
+        bias, n = c.tare(bias, n, w)
+    np.testing.assert_allclose(bias, samples.mean(axis=0), atol=1e-12)
+    # Step response of the first-order filter: 1 - (1 - alpha)^k, alpha = 1 - e^(-2 pi fc dt).
+    alpha = 1.0 - math.exp(-2 * math.pi * 30.0 * DT)
+    filt = np.zeros(6)
+    step = np.array([1.0, 0, 0, 0, 0, 0])
+    for _ in range(10):
+        filt, h = c.condition(filt, np.zeros(6), step)
+    assert h[0] == pytest.approx(1.0 - (1.0 - alpha) ** 10)
+    # White noise std is reduced by sqrt(alpha / (2 - alpha)).
+    filt = np.zeros(6)
+    out = []
+    for w in 0.2 * rng.standard_normal((20000, 6)):
+        filt, h = c.condition(filt, np.zeros(6), w)
+        out.append(h)
+    std = np.std(np.array(out)[1000:], axis=0)
+    np.testing.assert_allclose(std, 0.2 * math.sqrt(alpha / (2 - alpha)), rtol=0.08)
+
+
+def _conditioner_inputs(n, seed):
+    """n raw samples with every kind of fault in them: saturated, repeated (dropped and
+    stuck), bias steps and non-finite ones (rows of 6)."""
+    rng = np.random.default_rng(seed)
+    w = _samples(n, seed)
+    for k in range(n):
+        u = rng.uniform()
+        if u < 0.05:
+            w[k, rng.integers(6)] = 600.0 * rng.choice([-1.0, 1.0])  # at the rail
+        elif u < 0.15 and k:
+            w[k:k + rng.integers(1, 5)] = w[k - 1]  # not refreshed for 1 to 4 cycles
+        elif u < 0.2:
+            w[k:, rng.integers(3)] += rng.choice([-40.0, 40.0])  # a bias step
+        elif u < 0.23:
+            w[k, rng.integers(6)] = rng.choice([np.nan, np.inf])
+    return w
+
+
+@pytest.mark.parametrize("layout", [None, STATE_LAYOUT], ids=["own", "fdcc"])
+@pytest.mark.parametrize("seed", range(3))
+def test_conditioner_float_form_is_bitwise_the_array_form(layout, seed):
+    # step_floats (the fast path's) against step (the readable form), cycle by cycle on
+    # the same state, over samples with every fault (a non-finite one is skipped, as FDCC
+    # does); the tare window short so that the filter runs
+    cfg = FDCCConfig(tare_duration=0.02, stuck_samples=3, jump_hold_time=0.02)
+    cond = WrenchConditioner(cfg, DT, layout)
+    x = cond.layout.zeros()
+    codes = set()
+    for w in _conditioner_inputs(600, seed):
+        st = x.tolist()
+        if np.all(np.isfinite(w)):
+            code, taring = cond.step(x, w)
+            assert cond.step_floats(st, w.tolist()) == (code, taring)
+        else:
+            code = cond.skip(x, False)
+            assert cond.skip(st, False) == code == SENSOR_NONFINITE
+        codes.add(code)
+        assert np.array(st).tobytes() == x.tobytes()
+    assert codes == set(SENSOR_FAULT_CODES)  # every code was met
+
+
+def test_conditioner_cycle_by_hand():
+    cfg = FDCCConfig(tare_duration=3 * DT, deadband_force=0.5, deadband_torque=0.05,
+                     stuck_samples=5)
+    cond = WrenchConditioner(cfg, DT)
+    C = CONDITIONER_LAYOUT
+    x = C.zeros()
+    w = _samples(10, seed=4)
+    # the tare window: three samples averaged, h = 0; a dropped one is not averaged
+    assert cond.step(x, w[0]) == (SENSOR_OK, True)
+    assert cond.step(x, w[0]) == (SENSOR_DROPPED, True)
+    assert cond.step(x, w[1]) == (SENSOR_OK, True)
+    assert cond.step(x, w[2]) == (SENSOR_OK, True)
+    assert not cond.taring(x)
+    bias = x[C.wrench_bias].copy()
+    np.testing.assert_allclose(bias, w[:3].mean(axis=0), rtol=1e-14)
+    assert np.all(x[C.wrench_conditioned] == 0.0)
+    # then the low-pass from y = 0: y = alpha (w - bias), h = deadband(y)
+    alpha = 1.0 - math.exp(-2 * math.pi * 60.0 * DT)
+    assert cond.alpha == pytest.approx(alpha, rel=1e-15)
+    assert cond.step(x, w[3]) == (SENSOR_OK, False)
+    y = alpha * (w[3] - bias)
+    np.testing.assert_allclose(x[C.wrench_filtered], y, rtol=1e-14)
+    np.testing.assert_allclose(x[C.wrench_conditioned], deadband_wrench(y, 0.5, 0.05),
+                               rtol=1e-14)
+    # a dropped sample: h and y as they were
+    h, y = x[C.wrench_conditioned].copy(), x[C.wrench_filtered].copy()
+    assert cond.step(x, w[3]) == (SENSOR_DROPPED, False)
+    np.testing.assert_array_equal(x[C.wrench_conditioned], h)
+    np.testing.assert_array_equal(x[C.wrench_filtered], y)
+    # a saturated one: a hold, nothing but the detector's state and the counts changes
+    before = x.copy()
+    assert cond.step(x, w[4] + [600.0, 0, 0, 0, 0, 0]) == (SENSOR_SATURATED, False)
+    changed = np.flatnonzero(x != before)
+    assert set(changed) <= set(range(C.detector.start, C.detector.stop)) | {
+        C.sensor_fault, C.sensor_faults}
+    assert x[C.sensor_faults] == 3  # the two drops and the saturation
+    # the first good sample after the hold restarts the filter at itself: y = w - bias
+    assert cond.step(x, w[5]) == (SENSOR_OK, False)
+    np.testing.assert_array_equal(x[C.wrench_filtered], w[5] - bias)
+
+
+def test_conditioner_skip_forgets_the_detectors_history():
+    cond = WrenchConditioner(FDCCConfig(tare_duration=0.0, stuck_samples=3), DT)
+    C = CONDITIONER_LAYOUT
+    x = C.zeros()
+    w = _samples(3, seed=6)
+    cond.step(x, w[0])
+    assert cond.skip(x, True) == SENSOR_OK  # another input was bad: the sample unchecked
+    assert cond.step(x, w[0]) == (SENSOR_DROPPED, False)  # still compared with w[0]
+    assert cond.skip(x, False) == SENSOR_NONFINITE
+    assert x[C.sensor_faults] == 2
+    # after a non-finite sample nothing is compared: a repeat or a jump is not seen
+    assert cond.step(x, w[0]) == (SENSOR_OK, False)
+    cond.skip(x, False)
+    assert cond.step(x, w[1] + [100.0, 0, 0, 0, 0, 0]) == (SENSOR_OK, False)
+
+
+def test_conditioner_needs_its_parts_in_the_layout():
+    from drake_vic.control.state_layout import StateLayout
+
+    with pytest.raises(ValueError, match="tare_count"):
+        WrenchConditioner(FDCCConfig(), DT, StateLayout(
+            wrench_conditioned=6, wrench_filtered=6, wrench_bias=6,
+            detector=DETECTOR_LAYOUT.size, sensor_fault=(), sensor_faults=()))
 
 
 # ------------------------------------------------------------------ FDCC on each code
@@ -116,24 +262,24 @@ def test_fdcc_holds_on_a_fault_and_resumes(arm, bad, code):
     x = core.initial_state(Q0)
     for k in range(20):  # moving toward the target, 2 cm away
         x = core.step(x, wrench_measured=w[k], **inp)
-    assert np.abs(x[V_V]).max() > 0
-    q_held = x[Q_CMD].copy()
-    filt_before = x[W_FILT].copy()
+    assert np.abs(x[L.v_virtual]).max() > 0
+    q_held = x[L.q_command].copy()
+    filt_before = x[L.wrench_filtered].copy()
     for k in range(20, 30):
         x = core.step(x, wrench_measured=bad(w[k]), **inp)
-        assert x[I_SFAULT] == code  # detected on the first faulty sample
-        np.testing.assert_array_equal(x[Q_CMD], q_held)  # held exactly
-        assert np.all(x[V_V] == 0.0)
-        np.testing.assert_array_equal(x[W_FILT], filt_before)  # bad samples not filtered
-    assert x[I_SFAULTS] == 10
-    assert x[I_FAULT] == (1.0 if code == SENSOR_NONFINITE else 0.0)
+        assert x[L.sensor_fault] == code  # detected on the first faulty sample
+        np.testing.assert_array_equal(x[L.q_command], q_held)  # held exactly
+        assert np.all(x[L.v_virtual] == 0.0)
+        np.testing.assert_array_equal(x[L.wrench_filtered], filt_before)  # bad samples not filtered
+    assert x[L.sensor_faults] == 10
+    assert x[L.input_fault] == (1.0 if code == SENSOR_NONFINITE else 0.0)
     # The sensor is good again (a jump is released by the opposite step)
     x = core.step(x, wrench_measured=w[30], **inp)
-    assert x[I_SFAULT] == SENSOR_OK
+    assert x[L.sensor_fault] == SENSOR_OK
     # the filter restarted at this sample: conditioned = deadband(w - bias), by hand
-    np.testing.assert_allclose(x[W_FILT], w[30] - x[W_BIAS])
-    np.testing.assert_allclose(x[W_COND], deadband_wrench(w[30] - x[W_BIAS], 0.5, 0.05))
-    assert 0 < np.abs(x[Q_CMD] - q_held).max() <= core.config.max_command_step
+    np.testing.assert_allclose(x[L.wrench_filtered], w[30] - x[L.wrench_bias])
+    np.testing.assert_allclose(x[L.wrench_conditioned], deadband_wrench(w[30] - x[L.wrench_bias], 0.5, 0.05))
+    assert 0 < np.abs(x[L.q_command] - q_held).max() <= core.config.max_command_step
 
 
 def test_fdcc_stuck_and_dropped(arm):
@@ -144,20 +290,20 @@ def test_fdcc_stuck_and_dropped(arm):
     for k in range(10):
         x = core.step(x, wrench_measured=w[k], **inp)
     # a dropped sample: integration goes on with the last conditioned wrench, unfiltered
-    cond, filt, q = x[W_COND].copy(), x[W_FILT].copy(), x[Q_CMD].copy()
+    cond, filt, q = x[L.wrench_conditioned].copy(), x[L.wrench_filtered].copy(), x[L.q_command].copy()
     x = core.step(x, wrench_measured=w[9], **inp)
-    assert x[I_SFAULT] == SENSOR_DROPPED
-    np.testing.assert_array_equal(x[W_COND], cond)
-    np.testing.assert_array_equal(x[W_FILT], filt)
-    assert np.abs(x[Q_CMD] - q).max() > 0  # not held
+    assert x[L.sensor_fault] == SENSOR_DROPPED
+    np.testing.assert_array_equal(x[L.wrench_conditioned], cond)
+    np.testing.assert_array_equal(x[L.wrench_filtered], filt)
+    assert np.abs(x[L.q_command] - q).max() > 0  # not held
     x = core.step(x, wrench_measured=w[9], **inp)
-    assert x[I_SFAULT] == SENSOR_DROPPED
-    q_before = x[Q_CMD].copy()
+    assert x[L.sensor_fault] == SENSOR_DROPPED
+    q_before = x[L.q_command].copy()
     x = core.step(x, wrench_measured=w[9], **inp)  # third repeat: stuck, held
-    assert x[I_SFAULT] == SENSOR_STUCK
-    np.testing.assert_array_equal(x[Q_CMD], q_before)
+    assert x[L.sensor_fault] == SENSOR_STUCK
+    np.testing.assert_array_equal(x[L.q_command], q_before)
     x = core.step(x, wrench_measured=w[10], **inp)
-    assert x[I_SFAULT] == SENSOR_OK
+    assert x[L.sensor_fault] == SENSOR_OK
 
 
 def test_fdcc_sensor_fault_port(arm):

@@ -1,0 +1,269 @@
+"""FDCC's per-cycle fast path: :class:`FDCCFastCore`, the readable core's cycle in floats.
+
+The same public interface as :class:`~drake_vic.control.fdcc_core.FDCCCore` (a subclass
+overriding the cycle); chosen by ``fast_paths.use_fast_path("FDCC")``. Everything but the
+virtual arm's kinematics and dynamics (Drake) and the products with ``J`` and ``H_v^-1``
+(numpy) is done in Python floats: numpy's per-call cost dominates on 6-vectors. The results
+equal the readable core's to rounding (the float sums of the rotations may round apart from
+BLAS's, which may fuse multiply-adds), tested in ``tests/control/test_fdcc.py``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from drake_vic.control.fdcc_core import STATE_LAYOUT, FDCCConfig, FDCCCore
+from drake_vic.control.pose_math import quat_from_rotation_rows, quat_to_rotation_rows
+from drake_vic.control.wrench_conditioning import HOLD_CODES
+
+__all__ = ["FDCCFastCore"]
+
+_ZEROS6 = (0.0,) * 6
+
+try:  # numpy's LAPACK gesv without the wrapper's checks (~2 us instead of ~9 us)
+    from numpy.linalg import _umath_linalg
+
+    def _solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return _umath_linalg.solve1(A, b)
+
+    _solve(np.eye(2), np.ones(2))
+except (ImportError, AttributeError, TypeError):  # pragma: no cover - other numpy
+    _solve = np.linalg.solve
+
+# STATE_LAYOUT's parts as plain indices and slices (a StateLayout attribute costs ~0.3 us)
+_L = STATE_LAYOUT
+Q_V, V_V, Q_CMD = _L.q_virtual, _L.v_virtual, _L.q_command
+W_CMD, W_COND, W_NET = _L.wrench_commanded, _L.wrench_conditioned, _L.wrench_net
+I_INIT, I_FAULT, I_FAULTS = _L.initialized, _L.input_fault, _L.input_faults
+# FDCCFastCore.step_floats writes Q_V, V_V, Q_CMD as one contiguous block
+assert Q_V.stop == V_V.start and V_V.stop == Q_CMD.start
+_Q_V_TO_Q_CMD = _L.span("q_virtual", "q_command")
+
+
+def _tcp_errors_floats(pd: list, p: list, rows: list, td: list,
+                       tw: list) -> tuple[list, list]:
+    """``(x_tilde, dx_tilde/dt)`` in the TCP frame from floats: ``pd`` (7, a unit
+    quaternion), ``p`` (3), ``rows`` (R_BT, 3 x 3), ``td``, ``tw`` (6, base-frame twists);
+    two lists of six floats.
+
+    ``pose_math.tcp_errors`` from the measured ``R_BT`` instead of a quaternion (its
+    quaternion by ``quat_from_rotation_rows``, the rotations by ``R_BT`` itself).
+    """
+    qw, qx, qy, qz = quat_from_rotation_rows(rows)
+    dx, dy, dz, aw, ax, ay, az = pd
+    px, py, pz = p
+    # q_err = q_des * conj(q)
+    w = aw * qw + ax * qx + ay * qy + az * qz
+    x = -aw * qx + ax * qw - ay * qz + az * qy
+    y = -aw * qy + ax * qz + ay * qw - az * qx
+    z = -aw * qz - ax * qy + ay * qx + az * qw
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    n = math.sqrt(x * x + y * y + z * z)
+    s = math.atan2(n, w) / n if n > 1e-12 else (1.0 / w if w > 1e-12 else 0.0)
+    # Row vectors times R_BT (each row r becomes R_BT^T r), in floats: the sums are those
+    # of a matrix product, equal to it to rounding (BLAS may fuse multiply-adds).
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rows
+    ex, ey, ez = dx - px, dy - py, dz - pz
+    rx, ry, rz = s * x, s * y, s * z
+    vx, vy, vz = td[0] - tw[0], td[1] - tw[1], td[2] - tw[2]
+    wx, wy, wz = 0.5 * (td[3] - tw[3]), 0.5 * (td[4] - tw[4]), 0.5 * (td[5] - tw[5])
+    return ([ex * r00 + ey * r10 + ez * r20, ex * r01 + ey * r11 + ez * r21,
+             ex * r02 + ey * r12 + ez * r22, rx * r00 + ry * r10 + rz * r20,
+             rx * r01 + ry * r11 + rz * r21, rx * r02 + ry * r12 + rz * r22],
+            [vx * r00 + vy * r10 + vz * r20, vx * r01 + vy * r11 + vz * r21,
+             vx * r02 + vy * r12 + vz * r22, wx * r00 + wy * r10 + wz * r20,
+             wx * r01 + wy * r11 + wz * r21, wx * r02 + wy * r12 + wz * r22])
+
+
+def _wrench_to_base_floats(rows: list, f_T: list) -> np.ndarray:
+    """``(R_BT f, R_BT tau)``, shape (6,), of a wrench ``(f, tau)`` (six floats) at T in T,
+    ``rows`` R_BT (3 x 3 floats); equal to the matrix products to rounding."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rows
+    fx, fy, fz, tx, ty, tz = f_T
+    return np.array((r00 * fx + r01 * fy + r02 * fz, r10 * fx + r11 * fy + r12 * fz,
+                     r20 * fx + r21 * fy + r22 * fz, r00 * tx + r01 * ty + r02 * tz,
+                     r10 * tx + r11 * ty + r12 * tz, r20 * tx + r21 * ty + r22 * tz))
+
+
+class FDCCFastCore(FDCCCore):
+    """:class:`FDCCCore` with its cycle in Python floats (:meth:`step_floats`)."""
+
+    def __init__(self, arm, config: FDCCConfig, time_step: float):
+        super().__init__(arm, config, time_step)
+        n = config.substeps
+        self._n = n
+        self._h = self.time_step / n
+        self._damp = config.velocity_damping ** (1.0 / n)  # per sub-step
+        self._step = float(config.max_command_step)
+        self._track = float(config.max_tracking_error)
+        self._lower_l = self.q_lower.tolist()
+        self._upper_l = self.q_upper.tolist()
+        self._vmax_l = self.v_max.tolist()
+        self._w_min_l = self.wrench_min.tolist()
+        self._w_max_l = self.wrench_max.tolist()
+
+    def step(self, x: np.ndarray, pose_desired, twist_desired, stiffness, damping,
+             wrench_measured, q_measured, v_measured, pose_measured=None,
+             twist_measured=None) -> np.ndarray:
+        """:meth:`FDCCCore.step` by :meth:`step_floats`."""
+        st = np.asarray(x, dtype=float).tolist()
+        if pose_measured is not None:
+            pose_measured = np.asarray(pose_measured, dtype=float)
+            twist_measured = np.asarray(twist_measured, dtype=float)
+        self.step_floats(st, pose_desired, twist_desired, stiffness, damping,
+                         wrench_measured, q_measured, v_measured, pose_measured,
+                         twist_measured)
+        return np.array(st)
+
+    def step_floats(self, st: list, pose_desired, twist_desired, stiffness, damping,
+                    wrench_measured, q_measured, v_measured, pose_measured=None,
+                    twist_measured=None) -> None:
+        """:meth:`FDCCCore.step` on the state as a list of floats, updated in place.
+
+        The operations are those of the array form, in the same order, so the results are
+        bitwise the same as far as they are elementwise (``np.maximum(a, b)`` is
+        ``a if a >= b``, as ``max(a, b)``, and both are written out as conditionals;
+        ``np.minimum`` likewise); the rotations' sums may round apart from BLAS's. The
+        inputs are arrays, as the ports give them.
+        """
+        isfinite = math.isfinite
+        pl = pose_desired.tolist()
+        td = twist_desired.tolist()
+        kl = stiffness.tolist()
+        dl = damping.tolist()
+        wl = wrench_measured.tolist()
+        qm = q_measured.tolist()
+        if pose_measured is not None:
+            pm, tm = pose_measured.tolist(), twist_measured.tolist()
+        # finiteness from Python float sums (~0.2 us each instead of ~1 us for
+        # ndarray.sum; the same verdicts unless entries near the float maximum overflow
+        # in one summation order and not in the other)
+        qn = pl[3] * pl[3] + pl[4] * pl[4] + pl[5] * pl[5] + pl[6] * pl[6]
+        w_finite = isfinite(sum(wl))
+        if not (
+            isfinite(sum(pl)) and isfinite(sum(td)) and isfinite(sum(kl))
+            and isfinite(sum(dl)) and w_finite and isfinite(sum(qm))
+            and isfinite(sum(v_measured.tolist())) and qn > 1e-12
+            and (pose_measured is None or (isfinite(sum(pm)) and isfinite(sum(tm))))
+        ):
+            # Hold the last command; the virtual arm stops so recovery starts from rest.
+            st[I_FAULT] = 1.0
+            st[I_FAULTS] += 1.0
+            st[V_V] = _ZEROS6
+            self.conditioner.skip(st, w_finite)
+            return
+        st[I_FAULT] = 0.0
+        # (1) the conditioned F/T wrench h: checks, tare, low-pass, deadband
+        code, taring = self.conditioner.step_floats(st, wl)
+        if code in HOLD_CODES:
+            st[V_V] = _ZEROS6
+            return
+        q_prev = st[Q_CMD]  # the last command (before a first initialisation sets it)
+        if st[I_INIT] < 0.5:
+            lower, upper = self._lower_l, self._upper_l
+            if len(qm) == 6 and all(lo < qi < hi for qi, lo, hi in zip(qm, lower, upper)):
+                # initialize() with the clip to the limits the identity
+                st[Q_V] = qm
+                st[V_V] = _ZEROS6
+                st[Q_CMD] = qm
+                st[I_INIT] = 1.0
+            else:
+                xa = np.array(st)
+                self.initialize(xa, q_measured)
+                st[:] = xa.tolist()
+
+        arm = self.arm
+        set_q, jacobian, mass_matrix = arm.set_positions, arm.jacobian, arm.mass_matrix
+        if pose_measured is None:
+            # Measured TCP pose and twist: forward kinematics at the measured joints.
+            set_q(q_measured)
+            p_BT, R_BT = arm.tcp_pose_floats(finite=True)  # q_measured is finite here
+            twist = (jacobian() @ v_measured).tolist()
+        else:  # the cell's measurement of the same (saves four Drake calls per cycle)
+            px, py, pz, w, x, y, z = pm
+            p_BT = [px, py, pz]
+            R_BT = quat_to_rotation_rows(w, x, y, z)
+            twist = tm
+        if not taring:
+            # J and H_v of the virtual arm for the first sub-step, right after the measured
+            # kinematics (all the Drake calls together; they do not depend on the wrench)
+            set_q(np.array(st[Q_V]))
+            J = jacobian()
+            H = mass_matrix()
+        # (2) the impedance wrench
+        r = math.sqrt(qn)  # unit quaternion of the desired pose
+        pd = [pl[0], pl[1], pl[2], pl[3] / r, pl[4] / r, pl[5] / r, pl[6] / r]
+        e, de = _tcp_errors_floats(pd, p_BT, R_BT, td, twist)
+        # w_imp = min(max(max(K, 0) x~ + max(D, 0) dx~, w_min), w_max) (the safety clip),
+        # with the builtins written out: max(a, b) is (b if b > a else a), min(a, b) is
+        # (b if b < a else a), also for NaN and signed zeros
+        w_imp = []
+        for k, ei, d, di, lo, hi in zip(kl, e, dl, de, self._w_min_l, self._w_max_l):
+            w = (0.0 if 0.0 > k else k) * ei + (0.0 if 0.0 > d else d) * di
+            w = lo if lo > w else w
+            w_imp.append(hi if hi < w else w)
+        st[W_CMD] = w_imp
+        if taring:
+            # Tare window: the robot is held still at the start command.
+            st[W_NET] = _ZEROS6
+            st[V_V] = _ZEROS6
+            return
+        # (3) the virtual arm under f_net = s (w_imp + h)
+        f_T = [a + b for a, b in zip(w_imp, st[W_COND])]
+        if self.error_scale != 1.0:
+            scale = self.error_scale
+            f_T = [a * scale for a in f_T]
+        st[W_NET] = f_T
+        f_B = _wrench_to_base_floats(R_BT, f_T)
+
+        # Virtual forward dynamics, semi-implicit Euler over the sub-steps.
+        q = st[Q_V]
+        v = st[V_V]
+        h_sub = self._h
+        damp = self._damp
+        lower, upper, vmax = self._lower_l, self._upper_l, self._vmax_l
+        for sub in range(self._n):
+            if sub:
+                set_q(np.array(q))
+                J = jacobian()
+                H = mass_matrix()
+            qdd = _solve(H, J.T @ f_B).tolist()  # q_ddot = H_v^-1 J^T f_net
+            for i in range(6):
+                # v = min(max(damp (v + h q_ddot), -v_max), v_max) (builtins written out)
+                vi = damp * (v[i] + h_sub * qdd[i])
+                vm = vmax[i]
+                vi = -vm if -vm > vi else vi
+                vi = vm if vm < vi else vi
+                qi = q[i] + h_sub * vi
+                # Position limits (FZI applyJointLimits): stop the joint at its limit.
+                if qi < lower[i]:
+                    qi = lower[i]
+                    vi = 0.0 if 0.0 > vi else vi  # max(vi, 0.0)
+                elif qi > upper[i]:
+                    qi = upper[i]
+                    vi = 0.0 if 0.0 < vi else vi  # min(vi, 0.0)
+                q[i] = qi
+                v[i] = vi
+
+        # The virtual arm may not run away from the measured one (wind-up guard); then the
+        # command step per cycle is bounded, and the virtual arm follows the bounded command.
+        track = self._track
+        step = self._step
+        big = False
+        for i in range(6):
+            qi = q[i]
+            lead = qi - qm[i]
+            if abs(lead) > track:
+                qi = q[i] = qm[i] + (track if lead > 0.0 else -track)
+                v[i] = 0.0
+            dq = qi - q_prev[i]
+            if abs(dq) > step:
+                big = True
+                q[i] = q_prev[i] + (step if dq > 0.0 else -step)
+                v[i] = (q[i] - q_prev[i]) / self.time_step
+        if big:
+            q = [min(max(qi, lo), hi) for qi, lo, hi in zip(q, lower, upper)]
+        st[_Q_V_TO_Q_CMD] = q + v + q  # one assignment of the three, 18 floats

@@ -1,0 +1,457 @@
+"""Forward Dynamics Compliance Control (FDCC) for the position-controlled UR5e: the maths.
+
+The UR5e takes joint position commands, so the paper (Sec. III-A) renders its impedance
+law ``eq:impedancemodel`` through FDCC (Scherzinger, Roennau, Dillmann, "Forward Dynamics
+Compliance Control (FDCC): A new approach to Cartesian compliance for robotic
+manipulators", IROS 2017, doi:10.1109/IROS.2017.8206325): a *virtual* copy of the arm
+with almost massless links is driven by the net wrench at the TCP,
+
+    f_net = s (K x_tilde + D dx_tilde/dt + h_measured)          (all in the TCP frame T)
+    q_ddot = H_v(q)^-1 J(q)^T [R_BT f_net]                      (J, R_BT in the base B)
+
+and its integrated joint positions are the command. ``x_tilde`` and ``dx_tilde/dt`` are
+the paper's error (position difference and quaternion Log, ``pose_math.tcp_errors``) of
+the measured TCP pose and twist (the cell's, or forward kinematics at the *measured*
+joints); nothing else of the robot is read (no simulator ground truth).
+
+One control cycle (:meth:`FDCCCore.step`) has three parts, each a function of its own:
+
+1. condition the wrench: the raw F/T sample's plausibility checks, tare, low-pass and
+   deadband, ``h = deadband(lowpass(w - bias))``
+   (:class:`~drake_vic.control.wrench_conditioning.WrenchConditioner`);
+2. the impedance wrench (``eq:impedancemodel`` at the TCP without its inertia term, which
+   the virtual arm renders): ``h_imp = clip(K x_tilde + D dx_tilde/dt, h_min, h_max)``
+   (:meth:`FDCCCore.impedance_wrench`; the bounds of ``eq:general_QP_formulation``);
+3. integrate the virtual arm under ``f_net = s (h_imp + h)``: forward dynamics, velocity
+   damping, velocity and position limits, then the bounds of the command
+   (:meth:`FDCCCore.integrate_virtual_arm`).
+
+This module is Drake-free: the virtual arm (:class:`drake_vic.control.virtual_arm.VirtualArm`,
+a Drake MultibodyPlant) is passed in as an object with ``set_positions``, ``tcp_pose``,
+``jacobian`` and ``mass_matrix``. The LeafSystem is :class:`drake_vic.control.fdcc.FDCC`.
+
+What is taken from FZI's public reference implementation ``cartesian_controllers``
+(``cartesian_controller_base/src/ForwardDynamicsSolver.cpp``,
+``cartesian_controller_base/src/cartesian_controller_base.cpp``,
+``cartesian_compliance_controller/src/cartesian_compliance_controller.cpp``):
+
+* the virtual model: every moving link ``link_mass`` = 0.1 kg with a tiny rotational
+  inertia (``ip_min`` = 1e-6 kg m^2, centre of mass at the link frame), fixed segments
+  massless, and only the last segment (here ``tool0``) a generic 1 kg, 1 kg m^2 (their
+  motivation: arXiv:1908.06252). We put the end mass at the TCP instead of the tool0
+  origin, so the translational inertia the virtual arm renders at the compliance frame
+  is close to the 1 kg ``energy_tank`` uses to pick ``D = 2 d_r sqrt(K Lambda)`` (about
+  1.2-1.4 kg with the links' 0.1 kg);
+* ``q_ddot = H^-1 J^T f_net`` (their class comment) and a global velocity damping
+  ``v *= 0.9`` per step "against unwanted null space motion". The design notes measured
+  ~10 mm lag at 0.12 m/s with 0.9 per 2 ms cycle (a virtual damper of
+  ``-ln(0.9)/2 ms = 53 N s/m`` on the 1 kg end mass) and small lag with 0.99
+  (5 N s/m): 0.99 per cycle is our default;
+* ``solver.error_scale`` (a scalar gain on the net wrench, default 1) and
+  ``solver.iterations`` (internal steps per control cycle, default 1);
+* position limits clamped after integration (their ``applyJointLimits``); the virtual
+  arm starts at the measured joints with zero velocity (their ``setStartState``).
+
+Where we differ, and why:
+
+* FZI integrates with a fixed internal period of 0.02 s "deliberately independent of the
+  outer control cycle". We integrate in real time (``time_step / substeps`` per
+  sub-step), so that ``Lambda``, ``D`` and ``K`` keep their physical units and the
+  impedance the tank books (``eq:tank_dynamics``) is the one rendered.
+* FZI's ROS 2 compliance controller re-synchronises the virtual joint positions with the
+  measured ones every cycle. With a position servo that needs a tracking offset to hold a
+  contact force, that makes the steady contact force depend on the servo gains; we let
+  the virtual arm run free (the measured pose closes the loop through ``x_tilde``) and
+  bound how far it may run ahead of the measured joints (``max_tracking_error``), which
+  stops wind-up when the real arm is blocked by something the F/T sensor does not see.
+* Semi-implicit Euler (velocity first, then position with the new velocity) instead of
+  explicit Euler: it is stable for the undamped spring at any ``K`` this cell uses.
+* Joint velocity limits and a bounded command step per cycle, and non-finite input
+  handling (hold the last command, flag, recover), as FZI's ``test_nans.py`` expects.
+* Wrench conditioning (below), which FZI leaves to the sensor driver, and plausibility
+  checks of the raw F/T sample (:mod:`drake_vic.control.wrench_conditioning`: non-finite, saturated, stuck,
+  dropped, implausible jump), reported on ``sensor_fault``. On a fault the last command
+  is held with the virtual arm at rest (a position-controlled arm yields only through its
+  F/T reading, so without a trustworthy reading the safe state is to stop where it is,
+  not to keep integrating a stale or phantom force); the first good sample resumes, with
+  the filter restarted at it. A dropped sample is bridged with the last conditioned wrench.
+* The impedance wrench ``K x~ + D dx~`` is clipped to ``[wrench_min, wrench_max]`` (the
+  tank's ``[h_min, h_max]``, set by ``diagram.add_controller``). The QP keeps it there
+  whenever it is feasible; when it is not (measured: a 100 N shove of the autonomous robot
+  moved the TCP at ~1 m/s, so ``D dx~`` alone exceeded 40 N, and the fallback stiffness
+  commanded 56 N) the clip is the last safety layer. It only lowers the wrench, so the
+  robot resists less (yields more) than the tank booked.
+* The end body's rotational inertia is 0.05 kg m^2, not FZI's 1 kg m^2. With 1 kg m^2
+  the sponge pressed on the board at rest (K_z = 500 N/m, friction 0.25, station
+  defaults) went into a 12 Hz stick-slip limit cycle: contact force 3.34 N +- 0.26 N
+  (peak-to-peak 0.78 N), friction flipping sign at the slip limit. 0.05 kg m^2 makes the
+  rotational natural frequency under ``K_am`` equal the translational one
+  (``(K_rot / 2) / I = 30 / 0.05 = K_trans / m = 600 / 1`` s^-2; the ``/2`` is the
+  half-angle Log of ``x_tilde``) and the contact force steady (std 0.013 N). With the
+  tank's default rotational ``Lambda`` of 1 kg m^2 the rotation is then over-damped
+  (converges without overshoot); set ``end_rotational_inertia = 1`` for FZI's model.
+
+Wrench conditioning (part 1; a real cell needs it; design notes, prototype: a 0.3 N bias
+moved a ``K_min`` = 1 N/m robot 0.66 m in 12 s):
+
+1. *tare*: for the first ``tare_duration`` seconds the command is held at the measured
+   start configuration and the F/T readings are averaged; that mean is the bias
+   subtracted from then on (the robot must be still and untouched at start, as when a
+   real sensor is zeroed);
+2. *low-pass*: first-order filter ``y += alpha (u - y)``, ``alpha = 1 - exp(-2 pi f_c dt)``,
+   cutoff ``wrench_lowpass_cutoff`` = 60 Hz (0.2 N white noise at 500 Hz -> 0.12 N per
+   axis). A lower cutoff adds phase lag inside the contact loop (with FZI's 1 kg m^2 end
+   inertia the sponge contact force ripple was 0.29 N std at 10 Hz, 0.26 N at 30 Hz,
+   0.18 N unfiltered; with 0.05 kg m^2, 0.013 N at 60 Hz); without the filter the
+   deadband alone let a K_min robot drift 3.4 mm in 30 s against 0.1 mm with it
+   (station, 0.2 N noise);
+3. *deadband* on the norms of the force and of the torque, in a continuous form that
+   fades out quickly: ``|out| = 0`` for ``|u| <= d``, else ``|u| - d^2/|u|`` (a 5 N
+   contact reads 4.95 N with ``d`` = 0.5 N, a 10 N push 9.975 N).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drake_vic.config_util import (
+    ConfigError,
+    require_finite,
+    require_in_range,
+    require_length,
+    require_nonnegative,
+    require_positive,
+)
+from drake_vic.control.pose_math import quat_to_rotation, rotation_to_quat, tcp_errors
+from drake_vic.control.state_layout import StateLayout
+from drake_vic.control.wrench_conditioning import (
+    DETECTOR_LAYOUT,
+    HOLD_CODES,
+    WrenchConditioner,
+)
+
+__all__ = ["STATE_LAYOUT", "FDCCConfig", "FDCCCore"]
+
+_TWO_PI = 2.0 * math.pi
+
+
+@dataclass
+class FDCCConfig:
+    """FDCC parameters (FZI ``cartesian_controllers`` defaults where they have one)."""
+
+    # Virtual model (FZI ForwardDynamicsSolver: link_mass 0.1 kg, ip_min 1e-6, end 1 kg/1).
+    link_mass: float = 0.1  # kg, every moving link but the end
+    link_rotational_inertia: float = 1e-6  # kg m^2, about each axis, at the link frame
+    end_mass: float = 1.0  # kg, on tool0, centre of mass at the TCP
+    end_rotational_inertia: float = 0.05  # kg m^2, about each axis through the TCP (FZI: 1)
+    substeps: int = 1  # internal integration steps per control cycle (FZI iterations)
+    error_scale: float = 1.0  # gain s on the net wrench (FZI solver.error_scale)
+    velocity_damping: float = 0.99  # fraction of virtual joint velocity kept per cycle
+    # UR5e limits (rad, rad/s); the elbow is +-pi, the others +-2 pi.
+    joint_position_lower: list[float] = field(
+        default_factory=lambda: [-_TWO_PI, -_TWO_PI, -math.pi, -_TWO_PI, -_TWO_PI, -_TWO_PI]
+    )
+    joint_position_upper: list[float] = field(
+        default_factory=lambda: [_TWO_PI, _TWO_PI, math.pi, _TWO_PI, _TWO_PI, _TWO_PI]
+    )
+    joint_velocity_limit: list[float] = field(default_factory=lambda: [math.pi] * 6)  # rad/s
+    max_command_step: float = 0.01  # rad, largest change of any joint command per cycle
+    max_tracking_error: float = 0.1  # rad, how far the virtual arm may lead the measured
+    # TCP T relative to tool0 (station contract: 0.16 m along the flange z, no rotation).
+    tcp_offset_xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.16])  # m
+    tcp_offset_rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # rad
+    # Wrench conditioning (module docstring).
+    tare_duration: float = 0.2  # s, averaging window at start, command held
+    wrench_lowpass_cutoff: float = 60.0  # Hz; 0 disables the filter
+    deadband_force: float = 0.5  # N, on |f|
+    deadband_torque: float = 0.05  # N m, on |tau|
+    # F/T plausibility checks on the raw reading (drake_vic.control.wrench_conditioning.WrenchFaultDetector).
+    # A reading at or beyond the range on any axis is saturated (order of magnitude of a
+    # BOTA SensONE, the paper's sensor; set from the data sheet of the sensor used).
+    ft_range: list[float] = field(
+        default_factory=lambda: [500.0, 500.0, 1000.0, 20.0, 20.0, 20.0])  # N, N m
+    # Consecutive exact repeats of an axis that mean a stuck sensor (a repeated whole
+    # sample is a drop). 0 = off: needs sensor noise (a noiseless simulated sensor repeats
+    # exactly when the robot is still).
+    stuck_samples: int = 0
+    # Largest plausible change of |f| / |tau| in one cycle; a bigger jump is latched as a
+    # bias step (drake_vic.control.wrench_conditioning). Measured peaks: wrench_conditioning.py / tests/test_robustness.py.
+    max_force_step: float = 30.0  # N per cycle
+    max_torque_step: float = 3.0  # N m per cycle
+    jump_hold_time: float = 0.05  # s, longest protective hold on a jump (then taken as real)
+    # Saturation of the impedance wrench K x~ + D dx~ (TCP frame), the last safety layer
+    # when the tank's QP could not keep it within [h_min, h_max] (QP infeasible or failed,
+    # e.g. the damping term alone beyond h_max when the robot is shoved at ~1 m/s).
+    # add_controller sets them to the tank's h_max / h_min. wrench_min None = -wrench_max.
+    wrench_max: list[float] = field(
+        default_factory=lambda: [40.0, 40.0, 40.0, 10.0, 10.0, 10.0])  # N, N m
+    wrench_min: list[float] | None = None  # N, N m
+
+    def validate(self) -> None:
+        """Raise :class:`ConfigError` naming the first field out of range."""
+        require_positive("link_mass", self.link_mass)
+        require_positive("link_rotational_inertia", self.link_rotational_inertia)
+        require_positive("end_mass", self.end_mass)
+        require_positive("end_rotational_inertia", self.end_rotational_inertia)
+        if not isinstance(self.substeps, int) or self.substeps < 1:
+            raise ConfigError(f"substeps = {self.substeps!r}: expected an integer >= 1")
+        require_positive("error_scale", self.error_scale)
+        require_in_range("velocity_damping", self.velocity_damping, 0.0, 1.0, low_open=True)
+        for name in ("joint_position_lower", "joint_position_upper", "joint_velocity_limit"):
+            require_length(name, getattr(self, name), 6)
+            require_finite(name, list(getattr(self, name)))
+        require_positive("joint_velocity_limit", list(self.joint_velocity_limit))
+        for i, (lo, hi) in enumerate(zip(self.joint_position_lower, self.joint_position_upper)):
+            if not float(lo) < float(hi):
+                raise ConfigError(
+                    f"joint_position_lower[{i}] = {lo} >= joint_position_upper[{i}] = {hi}:"
+                    " expected lower < upper"
+                )
+        require_positive("max_command_step", self.max_command_step)
+        require_positive("max_tracking_error", self.max_tracking_error)
+        require_length("tcp_offset_xyz", self.tcp_offset_xyz, 3)
+        require_finite("tcp_offset_xyz", list(self.tcp_offset_xyz))
+        require_length("tcp_offset_rpy", self.tcp_offset_rpy, 3)
+        require_finite("tcp_offset_rpy", list(self.tcp_offset_rpy))
+        require_nonnegative("tare_duration", self.tare_duration)
+        require_nonnegative("wrench_lowpass_cutoff", self.wrench_lowpass_cutoff)
+        require_nonnegative("deadband_force", self.deadband_force)
+        require_nonnegative("deadband_torque", self.deadband_torque)
+        require_length("ft_range", self.ft_range, 6)
+        require_positive("ft_range", list(self.ft_range))
+        if not isinstance(self.stuck_samples, int) or self.stuck_samples < 0:
+            raise ConfigError(
+                f"stuck_samples = {self.stuck_samples!r}: expected an integer >= 0 (0 = off)")
+        require_positive("max_force_step", self.max_force_step)
+        require_positive("max_torque_step", self.max_torque_step)
+        require_nonnegative("jump_hold_time", self.jump_hold_time)
+        require_length("wrench_max", self.wrench_max, 6)
+        require_nonnegative("wrench_max", list(self.wrench_max))
+        if self.wrench_min is not None:
+            require_length("wrench_min", self.wrench_min, 6)
+            require_finite("wrench_min", list(self.wrench_min))
+            for i, (lo, hi) in enumerate(zip(self.wrench_min, self.wrench_max)):
+                if not float(lo) <= float(hi):
+                    raise ConfigError(f"wrench_min[{i}] = {lo} > wrench_max[{i}] = {hi}: "
+                                      "expected wrench_min <= wrench_max")
+
+
+# FDCC's state: one vector, so that the LeafSystem keeps it as one discrete-state group.
+STATE_LAYOUT = StateLayout(
+    q_virtual=6,  # virtual joint positions q, rad
+    v_virtual=6,  # virtual joint velocities dq/dt, rad/s
+    q_command=6,  # the last joint position command, rad
+    wrench_commanded=6,  # impedance wrench h_imp = K x~ + D dx~ (clipped) at T in T, (f, tau)
+    wrench_conditioned=6,  # conditioned F/T wrench h at T in T
+    wrench_filtered=6,  # low-pass state (tared, before the deadband)
+    wrench_bias=6,  # tare bias
+    wrench_net=6,  # net wrench f_net = s (h_imp + h) at T in T
+    initialized=(),  # 1 once the virtual arm has been set to the measured joints
+    tare_count=(),  # tare samples averaged
+    input_fault=(),  # 1 while holding because of a non-finite input
+    input_faults=(),  # number of cycles held because of a non-finite input
+    detector=DETECTOR_LAYOUT.size,  # the F/T plausibility checks' state
+    sensor_fault=(),  # sensor fault code of this cycle (wrench_conditioning.SENSOR_FAULT_CODES)
+    sensor_faults=(),  # number of cycles with a sensor fault
+)
+
+
+def _finite(u: np.ndarray) -> bool:
+    """Whether ``u`` and the sum of its entries are finite (entries so large that their sum
+    overflows count as non-finite)."""
+    return math.isfinite(np.sum(u))
+
+
+class FDCCCore:
+    """The FDCC control law over an explicit state vector (:data:`STATE_LAYOUT`), numpy.
+
+    :meth:`step` is one control cycle in three parts (module docstring): condition the
+    wrench (:attr:`conditioner`), the impedance wrench (:meth:`impedance_wrench`) from the
+    measured TCP pose and twist, and the virtual arm integrated under the net wrench
+    (:meth:`integrate_virtual_arm`). :meth:`step_floats` is the same cycle on the state as a
+    list of floats, in place (what the LeafSystem calls).
+
+    Args:
+        arm: the virtual arm, an object with ``set_positions(q)`` and, at those joints,
+            ``tcp_pose() -> (p_BT (3,), R_BT (3, 3))``, ``jacobian() -> J (6, 6)``
+            (base frame, translation rows first) and ``mass_matrix() -> H_v (6, 6)``
+            (:class:`drake_vic.control.virtual_arm.VirtualArm`).
+        config: the parameters (validated here).
+        time_step: the control period dt, s.
+    """
+
+    layout = STATE_LAYOUT
+
+    def __init__(self, arm, config: FDCCConfig, time_step: float):
+        config.validate()
+        if not time_step > 0.0:
+            raise ConfigError(f"time_step = {time_step!r}: expected > 0")
+        self.arm = arm
+        self.config = config
+        self.time_step = float(time_step)
+        self.conditioner = WrenchConditioner(config, time_step, STATE_LAYOUT)
+        self.error_scale = float(config.error_scale)  # s
+        self.wrench_max = np.array(config.wrench_max, dtype=float)  # h_max
+        self.wrench_min = (-self.wrench_max if config.wrench_min is None  # h_min
+                           else np.array(config.wrench_min, dtype=float))
+        self.q_lower = np.array(config.joint_position_lower, dtype=float)
+        self.q_upper = np.array(config.joint_position_upper, dtype=float)
+        self.v_max = np.array(config.joint_velocity_limit, dtype=float)
+
+    def initial_state(self, q_measured: np.ndarray | None = None) -> np.ndarray:
+        """A state vector; initialised at ``q_measured`` (virtual arm there, still)."""
+        x = STATE_LAYOUT.zeros()
+        if q_measured is not None:
+            self.initialize(x, q_measured)
+        return x
+
+    def initialize(self, x: np.ndarray, q_measured: np.ndarray) -> bool:
+        """Set the virtual arm and the command to ``q_measured`` if finite (in place),
+        clipped to the joint limits, the virtual arm at rest (FZI ``setStartState``)."""
+        L = STATE_LAYOUT
+        q = np.asarray(q_measured, dtype=float)
+        if q.shape != (6,) or not np.all(np.isfinite(q)):
+            return False
+        q = np.clip(q, self.q_lower, self.q_upper)
+        x[L.q_virtual] = q
+        x[L.v_virtual] = 0.0
+        x[L.q_command] = q
+        x[L.initialized] = 1.0
+        return True
+
+    def step(self, x: np.ndarray, pose_desired, twist_desired, stiffness, damping,
+             wrench_measured, q_measured, v_measured, pose_measured=None,
+             twist_measured=None) -> np.ndarray:
+        """One control cycle: the next state vector (a new array) from state ``x``.
+
+        Inputs as the LeafSystem's ports (arrays): ``pose_desired`` (7,) and
+        ``twist_desired`` (6,) of the TCP in the base frame B, ``stiffness`` K and
+        ``damping`` D (6,) diagonals in the TCP frame T, ``wrench_measured`` w (6,) the raw
+        F/T reading at T in T, ``q_measured``, ``v_measured`` (6,) the joints;
+        ``pose_measured`` (7,), ``twist_measured`` (6,): optional, the measured TCP pose and
+        twist in B (else the arm's forward kinematics at the joints).
+
+        A non-finite input (or a zero quaternion) holds the last command and sets the
+        fault flag. The raw F/T sample is then checked
+        (:class:`~drake_vic.control.wrench_conditioning.WrenchFaultDetector`): a hold code
+        holds the last command likewise (virtual arm at rest, the sample not filtered);
+        during the tare window the command is held at the start.
+        """
+        L = STATE_LAYOUT
+        x = np.array(x, dtype=float)
+        q_des = np.asarray(pose_desired[3:7], dtype=float)
+        inputs = [pose_desired, twist_desired, stiffness, damping, wrench_measured,
+                  q_measured, v_measured]
+        if pose_measured is not None:
+            inputs += [pose_measured, twist_measured]
+        if not (all(_finite(u) for u in inputs) and q_des @ q_des > 1e-12):
+            # Hold the last command; the virtual arm stops so that recovery starts from rest.
+            x[L.input_fault] = 1.0
+            x[L.input_faults] += 1.0
+            x[L.v_virtual] = 0.0
+            self.conditioner.skip(x, _finite(wrench_measured))
+            return x
+        x[L.input_fault] = 0.0
+
+        # (1) the conditioned F/T wrench h (at T in T)
+        code, taring = self.conditioner.step(x, wrench_measured)
+        if code in HOLD_CODES:  # a protective hold: the last command, the virtual arm at rest
+            x[L.v_virtual] = 0.0
+            return x
+        q_command = x[L.q_command].copy()  # the last command (before a first initialisation)
+        if x[L.initialized] < 0.5:
+            self.initialize(x, q_measured)
+
+        # (2) the impedance wrench from the measured TCP pose X_BT and twist V_BT (in B)
+        if pose_measured is None:  # forward kinematics at the measured joints
+            self.arm.set_positions(q_measured)
+            p_BT, R_BT = self.arm.tcp_pose()
+            X_BT = np.concatenate((p_BT, rotation_to_quat(R_BT)))
+            V_BT = self.arm.jacobian() @ v_measured
+        else:  # the cell's measurement of the same
+            X_BT, V_BT = pose_measured, twist_measured
+            R_BT = quat_to_rotation(X_BT[3:7])
+        X_des = np.concatenate((pose_desired[:3], q_des / math.sqrt(q_des @ q_des)))
+        x_tilde, dx_tilde = tcp_errors(X_des, twist_desired, X_BT, V_BT)  # at T in T
+        h_imp = self.impedance_wrench(x_tilde, dx_tilde, stiffness, damping)
+        x[L.wrench_commanded] = h_imp
+        if taring:  # the tare window: the robot is held still at the start command
+            x[L.wrench_net] = 0.0
+            x[L.v_virtual] = 0.0
+            return x
+
+        # (3) the virtual arm under the net wrench f_net = s (h_imp + h) (at T in T)
+        f_net = self.error_scale * (h_imp + x[L.wrench_conditioned])
+        x[L.wrench_net] = f_net
+        q, v = self.integrate_virtual_arm(x[L.q_virtual], x[L.v_virtual], f_net, R_BT,
+                                          q_measured, q_command)
+        x[L.q_virtual] = q
+        x[L.v_virtual] = v
+        x[L.q_command] = q
+        return x
+
+    def step_floats(self, st: list, *inputs) -> None:
+        """:meth:`step` on the state as a list of floats, updated in place (the inputs as
+        :meth:`step`'s)."""
+        st[:] = self.step(np.array(st), *inputs).tolist()
+
+    def impedance_wrench(self, x_tilde: np.ndarray, dx_tilde: np.ndarray,
+                         stiffness: np.ndarray, damping: np.ndarray) -> np.ndarray:
+        """The impedance wrench at T in T, (6,): eq:impedancemodel's spring and damper,
+        ``h_imp = clip(K x~ + D dx~, h_min, h_max)`` with the diagonals ``K``, ``D`` (6,)
+        (negative entries taken as 0) and the errors ``x~``, ``dx~`` (6,) in T.
+
+        The clip to ``[h_min, h_max]`` (``wrench_min``, ``wrench_max``: the tank's bounds of
+        eq:general_QP_formulation) is the last safety layer when the QP could not keep the
+        wrench there; it only lowers the wrench (the robot yields more).
+        """
+        K = np.maximum(stiffness, 0.0)
+        D = np.maximum(damping, 0.0)
+        return np.clip(K * x_tilde + D * dx_tilde, self.wrench_min, self.wrench_max)
+
+    def integrate_virtual_arm(self, q: np.ndarray, v: np.ndarray, f_net: np.ndarray,
+                              R_BT: np.ndarray, q_measured: np.ndarray,
+                              q_command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One cycle of the virtual arm from joints ``q``, velocities ``v`` (6,) under the
+        net wrench ``f_net`` (6,) at T in T: the next ``(q, v)``, ``q`` the joint command.
+
+        ``R_BT`` (3, 3) the measured TCP orientation, ``q_measured`` (6,) the measured
+        joints, ``q_command`` (6,) the last command. Semi-implicit Euler over
+        ``config.substeps`` sub-steps of ``h = dt / substeps``.
+        """
+        cfg = self.config
+        arm = self.arm
+        # f_net in the base frame B: (R_BT f, R_BT tau)
+        f_B = np.concatenate((R_BT @ f_net[:3], R_BT @ f_net[3:]))
+        n = cfg.substeps
+        h = self.time_step / n
+        d = cfg.velocity_damping ** (1.0 / n)  # FZI's v *= 0.99 per cycle, per sub-step
+        for _ in range(n):
+            arm.set_positions(q)
+            J = arm.jacobian()
+            H_v = arm.mass_matrix()
+            q_ddot = np.linalg.solve(H_v, J.T @ f_B)  # q_ddot = H_v^-1 J^T f_net
+            v = np.clip(d * (v + h * q_ddot), -self.v_max, self.v_max)
+            q = q + h * v
+            # position limits (FZI applyJointLimits): stop the joint at its limit
+            v = np.where(q < self.q_lower, np.maximum(v, 0.0),
+                         np.where(q > self.q_upper, np.minimum(v, 0.0), v))
+            q = np.clip(q, self.q_lower, self.q_upper)
+        # The virtual arm may not lead the measured one by more than max_tracking_error
+        # (wind-up guard) ...
+        lead = q - q_measured
+        runaway = np.abs(lead) > cfg.max_tracking_error
+        q = np.where(runaway, q_measured + np.copysign(cfg.max_tracking_error, lead), q)
+        v = np.where(runaway, 0.0, v)
+        # ... and the command moves at most max_command_step per cycle; the virtual arm
+        # follows the bounded command.
+        dq = q - q_command
+        big = np.abs(dq) > cfg.max_command_step
+        if big.any():
+            q = np.where(big, q_command + np.copysign(cfg.max_command_step, dq), q)
+            v = np.where(big, (q - q_command) / self.time_step, v)
+            q = np.clip(q, self.q_lower, self.q_upper)
+        return q, v
