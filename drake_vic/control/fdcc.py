@@ -111,27 +111,23 @@ class FDCC(LeafSystem):
             period_sec=self.time_step, offset_sec=0.0, update=self._update)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
 
-        deps = {self.xd_ticket()}
-
-        self._q_cmd_out = self._declare_state_output("joint_position_command", L.q_command, deps)
-        self._w_cmd_out = self._declare_state_output("wrench_commanded", L.wrench_commanded, deps)
-        self._fault_out = self._declare_state_output("input_fault", L.input_fault, deps)
-        self._w_cond_out = self._declare_state_output(
-            "wrench_conditioned", L.wrench_conditioned, deps)
-        self._w_net_out = self._declare_state_output("wrench_net", L.wrench_net, deps)
-        self._v_virtual_out = self._declare_state_output(
-            "virtual_joint_velocity", L.v_virtual, deps)
-        self._sensor_fault_out = self._declare_state_output(
-            "sensor_fault", L.sensor_fault, deps)
-
+        # the outputs: parts of the state (no direct feedthrough)
+        output = self._declare_state_output
+        self._q_cmd_out = output("joint_position_command", L.q_command)
+        self._w_cmd_out = output("wrench_commanded", L.wrench_commanded)
+        self._fault_out = output("input_fault", L.input_fault)
+        self._w_cond_out = output("wrench_conditioned", L.wrench_conditioned)
+        self._w_net_out = output("wrench_net", L.wrench_net)
+        self._v_virtual_out = output("virtual_joint_velocity", L.v_virtual)
+        self._sensor_fault_out = output("sensor_fault", L.sensor_fault)
         taring = self._core.conditioner.taring
 
         def calc_taring(context, out):
-            out.SetAtIndex(0, 1.0 if taring(context.get_discrete_state(self._state).value())
-                           else 0.0)
+            x = context.get_discrete_state(self._state).value()
+            out.SetAtIndex(0, 1.0 if taring(x) else 0.0)
 
         self._taring_out = self.DeclareVectorOutputPort(
-            "taring", BasicVector(1), calc_taring, prerequisites_of_calc=deps)
+            "taring", BasicVector(1), calc_taring, prerequisites_of_calc={self.xd_ticket()})
 
     @property
     def core(self) -> FDCCCore:
@@ -139,15 +135,15 @@ class FDCC(LeafSystem):
         path), its virtual arm ``core.arm``."""
         return self._core
 
-    def _declare_state_output(self, name, index, deps):
-        """An output port of the state part at ``index`` (an int or a slice)."""
+    def _declare_state_output(self, name, index):
+        """An output port of the state's part at ``index`` (an int or a slice)."""
         sl = index if isinstance(index, slice) else slice(index, index + 1)
 
         def calc(context, out):
             out.SetFromVector(context.get_discrete_state(self._state).value()[sl])
 
-        return self.DeclareVectorOutputPort(
-            name, BasicVector(sl.stop - sl.start), calc, prerequisites_of_calc=deps)
+        return self.DeclareVectorOutputPort(name, BasicVector(sl.stop - sl.start), calc,
+                                            prerequisites_of_calc={self.xd_ticket()})
 
     def _initialize(self, context, discrete_state):
         """Start the virtual arm at the measured joints, still."""

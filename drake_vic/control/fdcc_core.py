@@ -76,7 +76,7 @@ Where we differ, and why:
   not to keep integrating a stale or phantom force); the first good sample resumes, with
   the filter restarted at it. A dropped sample is bridged with the last conditioned wrench.
 * The impedance wrench ``K x~ + D dx~`` is clipped to ``[wrench_min, wrench_max]`` (the
-  tank's ``[h_min, h_max]``, set by ``diagram.add_controller``). The QP keeps it there
+  tank's ``[h_min, h_max]``, set by ``controller.add_controller``). The QP keeps it there
   whenever it is feasible; when it is not (measured: a 100 N shove of the autonomous robot
   moved the TCP at ~1 m/s, so ``D dx~`` alone exceeded 40 N, and the fallback stiffness
   commanded 56 N) the clip is the last safety layer. It only lowers the wrench, so the
@@ -278,7 +278,8 @@ class FDCCCore:
         arm: the virtual arm, an object with ``set_positions(q)`` and, at those joints,
             ``tcp_pose() -> (p_BT (3,), R_BT (3, 3))``, ``jacobian() -> J (6, 6)``
             (base frame, translation rows first) and ``mass_matrix() -> H_v (6, 6)``
-            (:class:`drake_vic.control.virtual_arm.VirtualArm`).
+            (:class:`drake_vic.control.virtual_arm.VirtualArm`; the fast path also uses
+            its float form ``tcp_pose_floats``).
         config: the parameters (validated here).
         time_step: the control period dt, s.
     """
@@ -375,7 +376,8 @@ class FDCCCore:
             X_BT, V_BT = pose_measured, twist_measured
             R_BT = quat_to_rotation(X_BT[3:7])
         X_des = np.concatenate((pose_desired[:3], q_des / math.sqrt(q_des @ q_des)))
-        x_tilde, dx_tilde = tcp_errors(X_des, twist_desired, X_BT, V_BT)  # at T in T
+        # x~ = (p_des - p, Log(q_des * conj(q))) and its rate (eq:impedancemodel), at T in T
+        x_tilde, dx_tilde = tcp_errors(X_des, twist_desired, X_BT, V_BT)
         h_imp = self.impedance_wrench(x_tilde, dx_tilde, stiffness, damping)
         x[L.wrench_commanded] = h_imp
         if taring:  # the tare window: the robot is held still at the start command
@@ -410,6 +412,7 @@ class FDCCCore:
         """
         K = np.maximum(stiffness, 0.0)
         D = np.maximum(damping, 0.0)
+        # eq:impedancemodel's K x~ + D dx~, within eq:general_QP_formulation's bounds
         return np.clip(K * x_tilde + D * dx_tilde, self.wrench_min, self.wrench_max)
 
     def integrate_virtual_arm(self, q: np.ndarray, v: np.ndarray, f_net: np.ndarray,
@@ -420,22 +423,24 @@ class FDCCCore:
 
         ``R_BT`` (3, 3) the measured TCP orientation, ``q_measured`` (6,) the measured
         joints, ``q_command`` (6,) the last command. Semi-implicit Euler over
-        ``config.substeps`` sub-steps of ``h = dt / substeps``.
+        ``config.substeps`` sub-steps of ``dt / substeps``.
         """
         cfg = self.config
         arm = self.arm
         # f_net in the base frame B: (R_BT f, R_BT tau)
         f_B = np.concatenate((R_BT @ f_net[:3], R_BT @ f_net[3:]))
         n = cfg.substeps
-        h = self.time_step / n
-        d = cfg.velocity_damping ** (1.0 / n)  # FZI's v *= 0.99 per cycle, per sub-step
+        dt_sub = self.time_step / n
+        damp = cfg.velocity_damping ** (1.0 / n)  # FZI's v *= 0.99 per cycle, per sub-step
         for _ in range(n):
             arm.set_positions(q)
             J = arm.jacobian()
             H_v = arm.mass_matrix()
-            q_ddot = np.linalg.solve(H_v, J.T @ f_B)  # q_ddot = H_v^-1 J^T f_net
-            v = np.clip(d * (v + h * q_ddot), -self.v_max, self.v_max)
-            q = q + h * v
+            q_ddot = np.linalg.solve(H_v, J.T @ f_B)  # FDCC: q_ddot = H_v^-1 J^T f_net
+            # semi-implicit Euler: the velocity first (damped, within the velocity limits),
+            # then the position with the new velocity
+            v = np.clip(damp * (v + dt_sub * q_ddot), -self.v_max, self.v_max)
+            q = q + dt_sub * v
             # position limits (FZI applyJointLimits): stop the joint at its limit
             v = np.where(q < self.q_lower, np.maximum(v, 0.0),
                          np.where(q > self.q_upper, np.minimum(v, 0.0), v))

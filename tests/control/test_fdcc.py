@@ -217,6 +217,68 @@ def test_tcp_pose_equals_matrix_products_to_rounding():
         assert np.all(np.abs(p - p_ref) <= 4 * eps * p_mag)
 
 
+class _PointArm:
+    """A stand-in virtual arm, Drake-free: J = I (each joint moves the TCP along one axis
+    of B) and H_v = diag(m)."""
+
+    def __init__(self, m):
+        self.m = np.asarray(m, float)
+        self.q = None
+
+    def set_positions(self, q):
+        self.q = np.array(q, float)
+
+    def jacobian(self):
+        return np.eye(6)
+
+    def mass_matrix(self):
+        return np.diag(self.m)
+
+
+def test_impedance_wrench_by_hand():
+    core = FDCCCore(_PointArm(np.ones(6)), FDCCConfig(), DT)
+    x_tilde = np.array([0.01, -0.02, 0.1, 0.1, 0.0, -0.3])
+    dx_tilde = np.array([0.1, 0.0, 0.0, 0.0, 0.5, 0.0])
+    K = np.array([600.0, 600.0, -5.0, 60.0, 60.0, 70.0])  # a negative entry is taken as 0
+    D = np.array([10.0, 10.0, 10.0, 1.0, 1.0, 1.0])
+    # 600 0.01 + 10 0.1 = 7 N; -12 N; 0; 6 N m; 0.5 N m; -21 N m clipped at -10 N m
+    np.testing.assert_allclose(core.impedance_wrench(x_tilde, dx_tilde, K, D),
+                               [7.0, -12.0, 0.0, 6.0, 0.5, -10.0], rtol=1e-15)
+    cfg = FDCCConfig(wrench_min=[-1.0] * 6, wrench_max=[5.0] * 6)
+    core = FDCCCore(_PointArm(np.ones(6)), cfg, DT)
+    np.testing.assert_allclose(core.impedance_wrench(x_tilde, dx_tilde, K, D),
+                               [5.0, -1.0, 0.0, 5.0, 0.5, -1.0], rtol=1e-15)
+
+
+def test_integrate_virtual_arm_by_hand():
+    # J = I, H_v = diag(m), R_BT a rotation about z by 90 deg: f_B = (R f, R tau),
+    # q_ddot = f_B / m, v1 = 0.99 (v0 + dt q_ddot), q1 = q0 + dt v1 (semi-implicit Euler)
+    m = np.array([1.0, 2.0, 4.0, 0.5, 0.5, 0.25])
+    core = FDCCCore(_PointArm(m), FDCCConfig(), DT)
+    R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    f_net = np.array([1.0, 2.0, 3.0, 0.1, 0.3, -0.2])
+    f_B = np.array([-2.0, 1.0, 3.0, -0.3, 0.1, -0.2])
+    q0, v0 = np.full(6, 0.5), np.array([0.01, -0.01, 0.01, 0.02, -0.02, 0.02])
+    q, v = core.integrate_virtual_arm(q0, v0, f_net, R, q0, q0)
+    v1 = 0.99 * (v0 + DT * f_B / m)
+    np.testing.assert_allclose(v, v1, rtol=1e-14)
+    np.testing.assert_allclose(q, q0 + DT * v1, rtol=1e-14)
+    # the wind-up guard: joint 5 measured 1 mrad behind, led by at most 0.1 mrad
+    cfg = FDCCConfig(max_tracking_error=1e-4)
+    core = FDCCCore(_PointArm(m), cfg, DT)
+    q_measured = q0 - np.array([0.0, 0.0, 0.0, 0.0, 0.0, 1e-3])
+    q, v = core.integrate_virtual_arm(q0, v0, f_net, R, q_measured, q0)
+    assert np.all(np.abs(DT * v1) < 1e-4)  # the others lead by less
+    np.testing.assert_allclose(q[:5], (q0 + DT * v1)[:5], rtol=1e-14)
+    assert q[5] == q_measured[5] + 1e-4 and v[5] == 0.0
+    # the command step: every joint moves 1e-6 rad, the virtual arm with it
+    core = FDCCCore(_PointArm(m), FDCCConfig(max_command_step=1e-6), DT)
+    q, v = core.integrate_virtual_arm(q0, v0, f_net, R, q0, q0)
+    assert np.all(np.abs(DT * v1) > 1e-6)
+    np.testing.assert_allclose(q, q0 + 1e-6 * np.sign(v1), rtol=1e-15)
+    np.testing.assert_allclose(v, (q - q0) / DT, rtol=1e-15)
+
+
 # ---------------------------------------------------------------- virtual arm
 
 
