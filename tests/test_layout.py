@@ -64,6 +64,7 @@ DRAKE_FREE = [
     "drake_vic.control.afo_core",
     "drake_vic.control.autonomy_regulator_core",
     "drake_vic.control.fast_paths",
+    "drake_vic.control.fdcc_core",
     "drake_vic.control.periodic_dmp_core",
     "drake_vic.control.pose_math",
     "drake_vic.control.state_layout",

@@ -28,7 +28,8 @@ from drake_vic.control.afo import AFO
 from drake_vic.control.afo_core import AFOConfig
 from drake_vic.control.autonomy_regulator import AutonomyRegulator
 from drake_vic.control.autonomy_regulator_core import AutonomyConfig
-from drake_vic.control.fdcc import FDCC, FDCCConfig
+from drake_vic.control.fdcc import FDCC
+from drake_vic.control.fdcc_core import FDCCConfig
 from drake_vic.control.periodic_dmp import PeriodicDMP
 from drake_vic.control.periodic_dmp_core import DMPConfig
 from drake_vic.control.tank_qp import TankQP
