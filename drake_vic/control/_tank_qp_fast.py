@@ -18,6 +18,7 @@ import numpy as np
 from drake_vic.control.pose_math import tcp_errors
 from drake_vic.control.tank_qp_core import (
     LAYOUT,
+    TANK_FLOOR,
     OSQP_SOLVED,
     SCALE_MARGIN,
     TankQPConfig,
@@ -28,9 +29,12 @@ __all__ = ["TankQPFastCore"]
 
 # The state's parts as indices of a list of floats (LAYOUT); _float_step returns the list
 # in this storage order.
-if LAYOUT.names != ("T", "K", "D", "T_dot", "qp_failures", "qp_status", "K_des"):
+if LAYOUT.names != ("T", "K", "D", "T_dot", "qp_failures", "qp_status", "K_des", "x", "dx",
+                    "sigma", "floor_uses", "violations"):
     raise ImportError(f"_tank_qp_fast: written for another state layout than {LAYOUT}")
 _T, _K, _FAILURES, _KDES = LAYOUT.T, LAYOUT.K, LAYOUT.qp_failures, LAYOUT.K_des
+_FLOOR_USES, _VIOLATIONS = LAYOUT.floor_uses, LAYOUT.violations
+_ZEROS12 = [0.0] * 12  # x, dx of a cycle without a usable error
 # Writes a state (a sequence of LAYOUT.size floats) into a float64 buffer, bit for bit:
 # _pack_state(buffer, 0, *values), cheaper than a numpy slice assignment.
 _pack_state = struct.Struct(f"{LAYOUT.size}d").pack_into
@@ -204,7 +208,7 @@ class TankQPFastCore(TankQPCore):
         if not (math.isfinite(total + gamma + nd + nm) and nd > 0.25 and nm > 0.25):
             # Nothing can be booked: K_min exchanges no energy with the tank.
             return ([T_prev] + K_min + D + [0.0, state[_FAILURES] + 1.0, 1.0]
-                    + state[_KDES])
+                    + state[_KDES] + _ZEROS12 + [0.0, state[_FLOOR_USES], state[_VIOLATIONS]])
         if abs(nd - 1.0) > 1e-12:
             pose_desired = np.array(pose_desired, dtype=float)
             pose_desired[3:7] /= math.sqrt(nd)
@@ -287,10 +291,19 @@ class TankQPFastCore(TankQPCore):
         K0, K1, K2, K3, K4, K5 = K
         Tdot = c_p + c_q + sum(((K0 - m0) * a0, (K1 - m1) * a1, (K2 - m2) * a2,
                                 (K3 - m3) * a3, (K4 - m4) * a4, (K5 - m5) * a5))
-        T = max(T_prev + dt * Tdot, T_min)  # the floor only absorbs a last-ulp residue
+        T = T_prev + dt * Tdot  # booked exactly (tank_qp_core.TANK_FLOOR)
+        floor_uses, violations = state[_FLOOR_USES], state[_VIOLATIONS]
+        if T < T_min:
+            if T_min - T <= TANK_FLOOR:
+                T = T_min
+                floor_uses += 1.0
+            else:
+                violations += 1.0
         return [T, K0, K1, K2, K3, K4, K5, D0, D1, D2, D3, D4, D5,  # LAYOUT: T, K, D,
                 Tdot, state[_FAILURES] + status, status,  # T_dot, qp_failures, qp_status,
-                kd0, kd1, kd2, kd3, kd4, kd5]  # K_des
+                kd0, kd1, kd2, kd3, kd4, kd5,  # K_des
+                x0, x1, x2, x3, x4, x5, v0, v1, v2, v3, v4, v5,  # x, dx
+                sigma, floor_uses, violations]
 
     def _float_stiffness_bounds(self, x, damping_wrench):
         """Bounds of ``k`` from ``[K_min, K_max]`` and the wrench rows, 6 floats each.

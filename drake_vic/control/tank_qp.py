@@ -36,6 +36,10 @@ class TankQP(LeafSystem):
         - stiffness_desired
         - qp_failures
         - qp_status
+        - pose_error
+        - twist_error
+        - sigma
+        - tank_violations
 
     Inputs: ``pose_desired`` [7] and ``pose_measured`` [7] ``(p [m], q_wxyz)`` in the base
     frame; ``twist_desired`` [6] and ``twist_measured`` [6] ``(v [m/s], w [rad/s])`` in the
@@ -49,7 +53,13 @@ class TankQP(LeafSystem):
     ``T(s)`` (J); ``tank_power`` [1] ``dT/dt`` (W); ``stiffness_desired`` [6] ``K_des`` of
     ``eq:Kdes``; ``qp_failures`` [1] the cumulative number of cycles that used the fallback
     (infeasible or failed QP, non-finite input); ``qp_status`` [1] 0 when this cycle used the
-    QP solution, 1 when it used the fallback.
+    QP solution, 1 when it used the fallback; ``pose_error`` [6] ``x_tilde`` and
+    ``twist_error`` [6] ``dx_tilde/dt`` that the cycle used (TCP frame; m, rad; m/s, rad/s;
+    0 on a non-finite input) and ``sigma`` [1], so that the tank can be recomputed
+    independently from a log (:mod:`drake_vic.experiment.passivity`); ``tank_violations`` [1]
+    the cumulative number of cycles booked below ``T_min`` by more than
+    :data:`~drake_vic.control.tank_qp_core.TANK_FLOOR` (the booking is exact: nothing clamps
+    the tank, so this is 0 only if the passivity layer held).
 
     The whole semantic state is one discrete-state vector (``core.layout``,
     :data:`drake_vic.control.tank_qp_core.LAYOUT`); the OSQP solver inside the core is a
@@ -79,6 +89,8 @@ class TankQP(LeafSystem):
         self._T, self._K, self._D, self._T_dot, self._failures, self._status, self._K_des = (
             layout[name] for name in
             ("T", "K", "D", "T_dot", "qp_failures", "qp_status", "K_des"))
+        self._x, self._dx, self._sigma, self._violations = (
+            layout[name] for name in ("x", "dx", "sigma", "violations"))
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=time_step, offset_sec=0.0, update=self._update)
         ticket = {self.xd_ticket()}
@@ -96,6 +108,14 @@ class TankQP(LeafSystem):
             "qp_failures", 1, self._calc_qp_failures, prerequisites_of_calc=ticket)
         self._qp_status_output = self.DeclareVectorOutputPort(
             "qp_status", 1, self._calc_qp_status, prerequisites_of_calc=ticket)
+        # what an independent check of the tank needs (drake_vic.experiment.passivity)
+        self.DeclareVectorOutputPort(
+            "pose_error", 6, self._calc_pose_error, prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "twist_error", 6, self._calc_twist_error, prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("sigma", 1, self._calc_sigma, prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "tank_violations", 1, self._calc_tank_violations, prerequisites_of_calc=ticket)
 
     @property
     def core(self) -> TankQPCore:
@@ -143,3 +163,19 @@ class TankQP(LeafSystem):
     def _calc_qp_status(self, context, output) -> None:
         """0 QP solution, 1 fallback."""
         output.SetAtIndex(0, self._state(context)[self._status])
+
+    def _calc_pose_error(self, context, output) -> None:
+        """x_tilde the cycle used (TCP frame)."""
+        output.SetFromVector(self._state(context)[self._x])
+
+    def _calc_twist_error(self, context, output) -> None:
+        """dx_tilde/dt the cycle used (TCP frame)."""
+        output.SetFromVector(self._state(context)[self._dx])
+
+    def _calc_sigma(self, context, output) -> None:
+        """The damping switch sigma of the cycle."""
+        output.SetAtIndex(0, self._state(context)[self._sigma])
+
+    def _calc_tank_violations(self, context, output) -> None:
+        """Cycles booked below T_min by more than TANK_FLOOR, cumulative."""
+        output.SetAtIndex(0, self._state(context)[self._violations])

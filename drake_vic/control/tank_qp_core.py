@@ -49,7 +49,8 @@ differences from the paper". Each control cycle ``t`` (period ``dt``) of
    discretisation the tank row of the QP assumes).
 
 So ``T_t >= T_min``, ``dT_p/dt >= rho_p`` and ``dT_q/dt >= rho_q`` hold exactly (to float
-rounding; ``T_t`` is floored at ``T_min`` against a last-ulp rounding residue) on every
+rounding: a shortfall of at most :data:`TANK_FLOOR` = 1e-12 J is raised to ``T_min`` and
+counted; a larger one is booked as it is and counted in ``tank_violations``) on every
 cycle, whatever OSQP returns. When the QP is infeasible, OSQP fails (``status_val != 1``)
 or returns a non-finite point, the stiffness falls back to the previous ``K`` (or
 ``K_min``, :attr:`TankQPConfig.fallback`) clipped to the bounds (on an infeasible axis:
@@ -214,7 +215,19 @@ LAYOUT = StateLayout(
     qp_failures=(),  # cumulative count of fallback cycles (-)
     qp_status=(),  # 0: QP solution used, 1: fallback this cycle
     K_des=6,  # K_des of eq:Kdes (N/m, N m/rad)
+    x=6,  # x_tilde the cycle used, TCP frame (m, rad); 0 on a non-finite input
+    dx=6,  # dx_tilde/dt the cycle used, TCP frame (m/s, rad/s); 0 on a non-finite input
+    sigma=(),  # the damping switch sigma of the cycle (-)
+    floor_uses=(),  # cumulative count of cycles whose T_t was raised to T_min (<= the floor)
+    violations=(),  # cumulative count of cycles booked below T_min by more than the floor
 )
+
+# The booking is exact, T_t = T_{t-1} + dt dT/dt (eq:tank_dynamics). Only a shortfall below
+# T_min of at most this much (J) -- a last-ulp residue of the exact enforcement's float
+# rounding -- is raised to T_min, and each such cycle is counted (``floor_uses``); a larger
+# one is booked as it is and counted as a violation (``violations``, the ``tank_violations``
+# output): nothing hides it.
+TANK_FLOOR = 1e-12
 
 # Relative margin by which the tank scaling undershoots the largest admissible factor,
 # so that float rounding in the booking cannot push a row below its bound.
@@ -435,6 +448,9 @@ class TankQPCore:
             new[L.qp_failures] = state[L.qp_failures] + 1.0
             new[L.qp_status] = 1.0
             new[L.K_des] = state[L.K_des]
+            new[L.x] = new[L.dx] = 0.0  # no error was used: nothing is exchanged
+            new[L.floor_uses] = state[L.floor_uses]
+            new[L.violations] = state[L.violations]
             return new
 
         x, dx = self.errors(pose_desired, twist_desired, pose_measured, twist_measured)
@@ -477,7 +493,17 @@ class TankQPCore:
         # the QP, integrated by explicit Euler (the tank row's discretisation)
         K_delta = K - K_min
         T_dot = c_p + c_q + float(np.sum(K_delta * a))
-        new[L.T] = max(T_prev + dt * T_dot, c.T_min)  # the floor absorbs a last-ulp residue
+        T = T_prev + dt * T_dot
+        floor_used = violation = 0.0
+        if T < c.T_min:
+            if c.T_min - T <= TANK_FLOOR:  # a last-ulp residue: raised, and counted
+                T, floor_used = c.T_min, 1.0
+            else:  # a real shortfall: booked as it is, and counted
+                violation = 1.0
+        new[L.T] = T
+        new[L.floor_uses] = state[L.floor_uses] + floor_used
+        new[L.violations] = state[L.violations] + violation
+        new[L.x], new[L.dx], new[L.sigma] = x, dx, sigma
         new[L.K] = K
         new[L.T_dot] = T_dot
         new[L.qp_failures] = state[L.qp_failures] + status

@@ -12,7 +12,11 @@ Definitions (the paper's Sec. III-B figures):
   ``band`` of the 5 N target;
 * time to autonomy: from the release to the first gamma >= 0.95; time to teaching mode:
   from the grasp to the first gamma <= 0.05;
-* constraint violations: samples with ``T < T_min`` or ``dT/dt < rho_p + rho_q``.
+* constraint violations: from the independent check of :mod:`drake_vic.experiment.passivity`
+  (the tank recomputed from the logged errors, stiffness, damping and sigma with
+  ``eq:tank_dynamics``: cycles below ``T_min``, and cycles whose translational or rotational
+  tank power is below ``rho_p`` or ``rho_q``), and the cycles TankQP itself booked below
+  ``T_min`` (``tank_violations``).
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import math
 import numpy as np
 
 from drake_vic.control.pose_math import pose_error_tcp
+from drake_vic.experiment.passivity import check_passivity
 
 __all__ = ["AUTONOMOUS_GAMMA", "compute_summary", "contact_force", "tracking_errors"]
 
@@ -104,8 +109,8 @@ def compute_summary(log: dict, scenario, timeline, *, force_target: float = 5.0,
                 entry["force_error_rms_N"] = float(np.sqrt(np.mean((f - force_target) ** 2)))
         entry["tank_min_J"] = float(np.min(log["tank_energy"][sel]))
         phases_out.append(entry)
-    violations_tank = int(np.sum(np.asarray(log["tank_energy"]) < T_min - 1e-9))
-    violations_power = int(np.sum(np.asarray(log["tank_power"]) < rho - 1e-9))
+    passivity = check_passivity(log, tank, dt=float(scenario.station.time_step))
+    booked = np.asarray(log.get("tank_violations", [0.0]))
     summary = {
         "scenario": scenario.name,
         "profile": scenario.profile,
@@ -115,8 +120,10 @@ def compute_summary(log: dict, scenario, timeline, *, force_target: float = 5.0,
         "T_min_J": T_min,
         "tank_power_min_W": float(np.min(log["tank_power"])),
         "rho_W": rho,
-        "constraint_violations": {"tank_below_T_min": violations_tank,
-                                  "power_below_rho": violations_power},
+        "constraint_violations": {"tank_below_T_min": passivity.tank_violations,
+                                  "power_below_rho": passivity.power_violations,
+                                  "booked_below_T_min": int(np.max(booked))},
+        "passivity_check": passivity.as_dict(),
         "qp_failures": int(np.max(log["qp_failures"])) if "qp_failures" in log else None,
         "peak_contact_force_N": float(np.max(np.abs(force))),
         "peak_commanded_force_N": float(np.max(np.linalg.norm(log["wrench_commanded"][:, :3],

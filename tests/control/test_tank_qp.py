@@ -25,7 +25,7 @@ from drake_vic.control.tank_qp_core import LAYOUT, StiffnessQPSolver, TankQPConf
 
 DT = 0.002
 # The state's parts (LAYOUT): T, K(6), D(6), dT/dt, failures, status, K_des(6).
-T_, K_, D_, TDOT_, FAIL_, STATUS_, KDES_ = (LAYOUT[name] for name in LAYOUT.names)
+T_, K_, D_, TDOT_, FAIL_, STATUS_, KDES_ = (LAYOUT[name] for name in LAYOUT.names[:7])
 
 K_MIN = np.array([1, 1, 1, 0.001, 0.001, 0.001])
 K_MAX = np.array([1000, 1000, 1000, 100, 100, 100.0])
@@ -632,11 +632,16 @@ def test_public_and_compiled_osqp_paths_agree():
 
 
 def test_state_layout_is_the_contract():
-    # T, K(6), D(6), dT/dt, failures, status, K_des(6): saved contexts and traces rely on it
-    assert LAYOUT.names == ("T", "K", "D", "T_dot", "qp_failures", "qp_status", "K_des")
+    # T, K(6), D(6), dT/dt, failures, status, K_des(6), then what the independent tank check
+    # needs -- x(6), dx(6), sigma -- and the floor's and the violations' counts: saved
+    # contexts and traces rely on it
+    assert LAYOUT.names == ("T", "K", "D", "T_dot", "qp_failures", "qp_status", "K_des",
+                            "x", "dx", "sigma", "floor_uses", "violations")
     assert (T_, K_, D_, TDOT_, FAIL_, STATUS_, KDES_) == (
         0, slice(1, 7), slice(7, 13), 13, 14, 15, slice(16, 22))
-    assert LAYOUT.size == 22
+    assert (LAYOUT.x, LAYOUT.dx, LAYOUT.sigma, LAYOUT.floor_uses, LAYOUT.violations) == (
+        slice(22, 28), slice(28, 34), 34, 35, 36)
+    assert LAYOUT.size == 37
     assert TankQPCore().layout is LAYOUT and TankQPFastCore().layout is LAYOUT
 
 
@@ -748,12 +753,14 @@ def test_system_ports_and_no_feedthrough():
     sizes_in = {"pose_desired": 7, "twist_desired": 6, "pose_measured": 7,
                 "twist_measured": 6, "autonomy": 1}
     sizes_out = {"stiffness": 6, "damping": 6, "tank_energy": 1, "tank_power": 1,
-                 "stiffness_desired": 6, "qp_failures": 1, "qp_status": 1}
+                 "stiffness_desired": 6, "qp_failures": 1, "qp_status": 1,
+                 "pose_error": 6, "twist_error": 6, "sigma": 1, "tank_violations": 1}
     assert {dut.get_input_port(i).get_name(): dut.get_input_port(i).size()
             for i in range(dut.num_input_ports())} == sizes_in
     assert {dut.get_output_port(i).get_name(): dut.get_output_port(i).size()
             for i in range(dut.num_output_ports())} == sizes_out
-    assert not any(dut.HasDirectFeedthrough(i, o) for i in range(5) for o in range(7))
+    assert not any(dut.HasDirectFeedthrough(i, o) for i in range(5)
+                   for o in range(dut.num_output_ports()))
     context = dut.CreateDefaultContext()
     assert dut.GetOutputPort("tank_energy").Eval(context)[0] == 1.0
     np.testing.assert_array_equal(dut.GetOutputPort("stiffness").Eval(context), K_MIN)
@@ -799,3 +806,65 @@ def test_system_with_nan_input_emits_finite_outputs():
         assert np.all(np.isfinite(dut.get_output_port(i).Eval(context)))
     assert dut.GetOutputPort("qp_failures").Eval(context)[0] == 10
     assert dut.GetOutputPort("tank_energy").Eval(context)[0] == 1.0
+
+
+# --- the booking is exact: no hidden clamp ---------------------------------------------
+
+
+@pytest.mark.parametrize("broken", [False, True], ids=["enforced", "enforcement-removed"])
+def test_booking_is_exact_and_a_shortfall_is_counted_not_clamped(make_core, broken):
+    # A stiff robot closing a 1 cm TCP-x error at 0.2 m/s from 0.5 mJ above T_min, with
+    # OSQP failing every cycle (the fallback keeps the previous K = 1000 N/m): the spring
+    # term x K^delta dx = -2.0 W outweighs the damping credit dx D dx = +1.8 W, so only the
+    # exact enforcement keeps T >= T_min. With it removed on purpose (the scaling of
+    # K^delta returns k as it is), the tank must be booked below T_min as it is, by
+    # eq:tank_dynamics, and counted -- not clamped.
+    core = make_core(TankQPConfig(initial_energy=0.1005, T_max=0.2))
+    core.osqp_solve = lambda *args: (0, None)  # not solved: the fallback
+    if broken:
+        if make_core is TankQPFastCore:
+            core._float_scale_to_tank = lambda k, a, c_rows: list(k)
+        else:
+            core._scale_to_tank = lambda k, a, c_rows: np.asarray(k)
+    state = core.initial_state()
+    state[K_] = [1000.0] * 3 + [50.0] * 3  # already stiff
+    pose_desired, pose_measured = poses_with_tcp_error(np.array([0.01, 0, 0, 0, 0, 0]))
+    twist_measured = np.zeros(6)
+    twist_measured[:3] = rot_z(0.7) @ [0.2, 0.0, 0.0]  # closing the error along TCP x
+    lowest = state[T_]
+    for _ in range(4):
+        prev = state
+        state = core.update(prev, pose_desired, np.zeros(6), pose_measured, twist_measured,
+                            1.0)
+        lowest = min(lowest, state[T_])
+        x, dx = state[LAYOUT.x], state[LAYOUT.dx]
+        assert x[0] == pytest.approx(0.01, abs=1e-12) and dx[0] == pytest.approx(-0.2)
+        D = 2.0 * 0.707 * np.sqrt(prev[K_])  # D_t from K_{t-1}, Lambda = 1
+        np.testing.assert_allclose(state[D_], D, rtol=1e-15)
+        sigma = 1.0 if prev[T_] < 0.2 else 0.0
+        T_dot = sigma * np.sum(dx * D * dx) + np.sum(x * (state[K_] - K_MIN) * dx)
+        # eq:tank_dynamics by hand: T_t = T_{t-1} + dt dT/dt, nothing else
+        assert state[T_] == pytest.approx(prev[T_] + 0.002 * T_dot, rel=0, abs=1e-15)
+    if broken:
+        assert lowest < 0.1 - 1e-4  # booked below T_min (by 0.34 mJ) and shown
+        assert state[LAYOUT.violations] >= 1
+    else:
+        assert lowest >= 0.1 and state[LAYOUT.violations] == 0
+        assert state[K_][0] < 1000.0  # the tank held the stiffness back
+
+
+def test_system_reports_the_violations_and_the_errors_it_used():
+    dut = TankQP()
+    context = dut.CreateDefaultContext()
+    state = context.get_mutable_discrete_state_vector()
+    value = state.CopyToVector()
+    value[LAYOUT.violations] = 3.0
+    value[LAYOUT.x] = [1, 2, 3, 4, 5, 6]
+    value[LAYOUT.dx] = [-1, -2, -3, -4, -5, -6]
+    value[LAYOUT.sigma] = 1.0
+    state.SetFromVector(value)
+    assert dut.GetOutputPort("tank_violations").Eval(context)[0] == 3.0
+    np.testing.assert_array_equal(dut.GetOutputPort("pose_error").Eval(context), [1, 2, 3, 4, 5, 6])
+    np.testing.assert_array_equal(dut.GetOutputPort("twist_error").Eval(context),
+                                  [-1, -2, -3, -4, -5, -6])
+    assert dut.GetOutputPort("sigma").Eval(context)[0] == 1.0

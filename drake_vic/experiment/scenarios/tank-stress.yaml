@@ -1,0 +1,28 @@
+# The passivity layer at work: a tank that starts 2 mJ above T_min and may bank damping only
+# up to 4 mJ above it (T_max), so the stiffening of the robot while the person still guides it
+# (gamma rising during the teaching) and the pulls and releases of the autonomous robot draw
+# it down to T_min, where the tank row of the QP holds the stiffness back. The recomputed tank
+# (drake_vic.experiment.passivity) must never go below T_min (tests/experiment/test_tank_stress.py).
+name: tank-stress
+description: "a nearly empty tank: stiffening while guided, then pulled and released while running alone"
+standstill: 2.0
+demonstrations:
+  - name: edge
+    shape: line
+    surface: table
+    center: [0.47, -0.06]
+    size: [0.12]
+    direction_deg: 90.0
+    period: 4.0
+    cycles: 5
+    press_depth: 0.015
+    autonomous_duration: 8.0
+pushes:  # pulls on the handle of the autonomous robot, released at once (world frame, N)
+  - {after_demonstration: 0, start: 1.5, duration: 0.5, wrench: [15.0, 0.0, 0.0, 0.0, 0.0, 0.0]}
+  - {after_demonstration: 0, start: 3.5, duration: 0.5, wrench: [0.0, 15.0, 0.0, 0.0, 0.0, 0.0]}
+  - {after_demonstration: 0, start: 5.5, duration: 0.5, wrench: [-15.0, -15.0, 0.0, 0.0, 0.0, 0.0]}
+controller:
+  tank:
+    T_min: 0.1
+    T_max: 0.104
+    initial_energy: 0.102

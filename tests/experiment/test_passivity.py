@@ -1,0 +1,67 @@
+"""The independent passivity check on logs worked out by hand: it recomputes the tank from
+eq:tank_dynamics, so a logged (or clamped) tank energy cannot hide a violation."""
+
+import numpy as np
+import pytest
+
+from drake_vic.control.tank_qp_core import TankQPConfig
+from drake_vic.experiment.passivity import check_passivity, recompute_tank
+
+DT = 0.002
+
+
+def _log(n, x_axis0, dx_axis0, K0, D0, sigma, T_logged):
+    x = np.zeros((n, 6))
+    dx = np.zeros((n, 6))
+    x[:, 0], dx[:, 0] = x_axis0, dx_axis0
+    K = np.tile([1.0, 1.0, 1.0, 0.001, 0.001, 0.001], (n, 1))
+    K[:, 0] = K0
+    D = np.zeros((n, 6))
+    D[:, 0] = D0
+    return {"tank_pose_error": x, "tank_twist_error": dx, "stiffness": K, "damping": D,
+            "tank_sigma": np.full(n, sigma), "tank_energy": np.asarray(T_logged, float)}
+
+
+def test_a_shrinking_error_at_high_stiffness_drains_the_tank_by_hand():
+    # one axis: x = 1 cm, dx = -0.1 m/s (shrinking), K^delta = 1000 N/m, D = 10 N s/m:
+    # dT/dt = sigma dx D dx + x K^delta dx = 0.1 - 1.0 = -0.9 W, i.e. -1.8 mJ per cycle;
+    # from 0.105 J: 0.1032, 0.1014, 0.0996 (below T_min = 0.1 on the third cycle)
+    config = TankQPConfig(initial_energy=0.105)
+    n = 5
+    by_hand = 0.105 - 0.0018 * np.arange(1, n + 1)
+    clamped = np.maximum(by_hand, config.T_min)  # what a hidden clamp would log
+    log = _log(n, 0.01, -0.1, 1001.0, 10.0, 1.0, clamped)
+    T = recompute_tank(log["tank_pose_error"], log["tank_twist_error"], log["stiffness"],
+                       log["damping"], log["tank_sigma"], K_min=config.K_min,
+                       initial_energy=config.initial_energy, dt=DT)
+    np.testing.assert_allclose(T, by_hand, rtol=0, atol=1e-15)
+    report = check_passivity(log, config, dt=DT)
+    assert report.tank_violations == 3  # cycles 3, 4, 5: 0.0996, 0.0978, 0.0960 J
+    assert report.tank_recomputed_min == pytest.approx(0.105 - 5 * 0.0018, abs=1e-15)
+    assert report.power_p_min == pytest.approx(-0.9, abs=1e-12)
+    assert report.power_violations == 0  # -0.9 W >= rho_p = -1.1 W
+    assert report.booking_error_max == pytest.approx(0.1 - (0.105 - 5 * 0.0018), abs=1e-15)
+    assert not report.passed
+
+
+def test_power_row_below_rho_is_a_violation():
+    # x K^delta dx = 0.02 * 1000 * (-0.1) = -2.0 W < rho_p = -1.1 W; sigma = 0 (full tank)
+    config = TankQPConfig(initial_energy=1.5)
+    log = _log(4, 0.02, -0.1, 1001.0, 10.0, 0.0, 1.5 - 0.004 * np.arange(1, 5))
+    report = check_passivity(log, config, dt=DT)
+    assert report.power_violations == 4 and report.tank_violations == 0
+    assert report.power_p_min == pytest.approx(-2.0, abs=1e-12)
+    assert report.booking_error_max < 1e-12  # the logged tank was booked as recomputed
+    assert not report.passed
+
+
+def test_growing_error_and_damping_fill_the_tank_and_nan_cycles_exchange_nothing():
+    # x = 1 cm growing at 0.1 m/s, K^delta 1000, D 10: 0.1 + 1.0 = 1.1 W = 2.2 mJ per cycle
+    config = TankQPConfig(initial_energy=0.2)
+    log = _log(4, 0.01, 0.1, 1001.0, 10.0, 1.0, [0.2022, 0.2022, 0.2044, 0.2066])
+    log["tank_pose_error"][1] = np.nan  # a non-finite input: no exchange on cycle 2
+    report = check_passivity(log, config, dt=DT)
+    assert report.non_finite_cycles == 1
+    assert report.tank_violations == 0 and report.power_violations == 0 and report.passed
+    assert report.tank_recomputed_min == pytest.approx(0.2022, abs=1e-15)
+    assert report.booking_error_max < 1e-12
