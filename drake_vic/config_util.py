@@ -9,10 +9,13 @@ the file name to any error.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import dataclasses
 import math
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Sequence, TypeVar
+from typing import Any, NamedTuple, Sequence, TypeVar
 
 T = TypeVar("T")
 
@@ -26,11 +29,47 @@ __all__ = [
     "require_in_range",
     "require_length",
     "require_elementwise_le",
+    "CheckedRange",
+    "recording_ranges",
 ]
 
 
 class ConfigError(ValueError):
     """A configuration value outside what is allowed; the message names the field."""
+
+
+class CheckedRange(NamedTuple):
+    """The interval one ``require_*`` call allowed for the field ``name``."""
+
+    name: str
+    low: float
+    high: float
+    low_open: bool = False
+    high_open: bool = False
+
+
+_recorded: contextvars.ContextVar[list[CheckedRange] | None] = contextvars.ContextVar(
+    "drake_vic_recorded_ranges", default=None)
+
+
+@contextlib.contextmanager
+def recording_ranges() -> Iterator[list[CheckedRange]]:
+    """Collect the interval of every ``require_positive``, ``require_nonnegative`` and
+    ``require_in_range`` call made inside the block (a sweep reads a field's allowed range
+    from its own validation this way, so the two cannot disagree)."""
+    records: list[CheckedRange] = []
+    token = _recorded.set(records)
+    try:
+        yield records
+    finally:
+        _recorded.reset(token)
+
+
+def _record(name: str, low: float, high: float, low_open: bool = False,
+            high_open: bool = False) -> None:
+    records = _recorded.get()
+    if records is not None:
+        records.append(CheckedRange(name, float(low), float(high), low_open, high_open))
 
 
 def _where(name: str, source: str | None) -> str:
@@ -46,6 +85,7 @@ def require_finite(name: str, value: Any) -> None:
 
 def require_positive(name: str, value: Any) -> None:
     """``value`` (a number or a list of numbers) must be > 0."""
+    _record(name, 0.0, math.inf, low_open=True)
     require_finite(name, value)
     values = value if isinstance(value, (list, tuple)) else [value]
     if any(float(v) <= 0.0 for v in values):
@@ -54,6 +94,7 @@ def require_positive(name: str, value: Any) -> None:
 
 def require_nonnegative(name: str, value: Any) -> None:
     """``value`` (a number or a list of numbers) must be >= 0."""
+    _record(name, 0.0, math.inf)
     require_finite(name, value)
     values = value if isinstance(value, (list, tuple)) else [value]
     if any(float(v) < 0.0 for v in values):
@@ -70,6 +111,7 @@ def require_in_range(
     high_open: bool = False,
 ) -> None:
     """``value`` must lie in the interval given; brackets in the message show openness."""
+    _record(name, low, high, low_open, high_open)
     require_finite(name, value)
     values = value if isinstance(value, (list, tuple)) else [value]
     for v in values:
