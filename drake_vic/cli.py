@@ -3,7 +3,9 @@
 ``drake-vic run [SCENARIO_OR_FILE] [--out DIR] [--meshcat] [--duration S] [--profile P]
 [--force]`` runs a scenario closed loop and writes ``log.npz``, ``summary.json``,
 ``figure.png`` (and ``replay.html`` with ``--meshcat``). ``drake-vic scenarios`` lists the
-shipped scenarios. Bad input exits with status 2 and a one-line error, no traceback.
+shipped scenarios. ``drake-vic sweep SPEC [--out DIR] [--workers N] [--scheduler ADDRESS]
+[--resume] [--keep-logs] [--samples N] [--duration S] [--scenario ID]`` runs a sweep on Dask
+(``drake_vic.experiment.sweep``). Bad input exits with status 2 and a one-line error, no traceback.
 """
 
 from __future__ import annotations
@@ -47,6 +49,38 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress bar")
 
     sub.add_parser("scenarios", help="list the shipped scenarios")
+
+    sweep = sub.add_parser(
+        "sweep", help="many randomized runs of a scenario on Dask, one results row per run",
+        description="Draw every run of a sweep spec, run them on a Dask cluster (by default a "
+        "LocalCluster with one single-threaded worker process per core) and write "
+        "results.parquet (one row per run), report.md and report.png into --out.")
+    sweep.add_argument("spec", nargs="?", default=None,
+                       help="a shipped sweep spec (robustness, quick; none: list them) or a "
+                       "spec YAML file")
+    sweep.add_argument("--out", type=Path, default=None,
+                       help="output directory (default: runs/sweep-<spec>-<timestamp>/)")
+    sweep.add_argument("--workers", type=int, default=None,
+                       help="worker processes of the embedded LocalCluster (default: one per "
+                       "core)")
+    sweep.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="run on an existing Dask cluster, e.g. tcp://127.0.0.1:8786 "
+                       "(`dask scheduler` and `dask worker ADDRESS --nthreads 1`)")
+    sweep.add_argument("--resume", action="store_true",
+                       help="go on with the sweep in --out: skip the runs in its table")
+    sweep.add_argument("--keep-logs", action="store_true",
+                       help="also write each run's log.npz (and summary.json, scenario.yaml) "
+                       "under OUT/logs/run-NNNNNN/")
+    sweep.add_argument("--samples", type=int, default=None,
+                       help="override the spec's number of random samples (the first N draws "
+                       "are the same whatever N is)")
+    sweep.add_argument("--duration", type=float, default=None,
+                       help="cut every run to its first S seconds (overrides the spec's)")
+    sweep.add_argument("--scenario", type=int, default=None, metavar="ID",
+                       help="run nothing: write run ID's scenario (rebuilt from the spec) to "
+                       "OUT/scenarios/run-ID.yaml and print the drake-vic run command that "
+                       "reruns it alone")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
 
     bench = sub.add_parser("bench", help="measure real-time factor, per-system update times, "
                            "OSQP time and memory")
@@ -130,6 +164,78 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    from drake_vic.config_util import ConfigError
+    from drake_vic.experiment.sweep_spec import load_sweep, sweep_names
+
+    def fail(msg: str) -> int:
+        print(f"drake-vic sweep: error: {msg}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+    if args.spec is None:
+        for name in sweep_names():
+            sweep = load_sweep(name)
+            print(f"{name:<14s} {sweep.n_runs:5d} runs  {sweep.spec.description}")
+        return 0
+    if args.samples is not None and args.samples < 1:
+        return fail(f"--samples = {args.samples}: expected >= 1")
+    if args.duration is not None and not args.duration > 0:
+        return fail(f"--duration = {args.duration}: expected > 0")
+    if args.workers is not None and args.workers < 1:
+        return fail(f"--workers = {args.workers}: expected >= 1")
+    if args.workers is not None and args.scheduler:
+        return fail("--workers sizes the embedded LocalCluster; with --scheduler the "
+                    "cluster's own workers run the sweep")
+    if args.resume and args.out is None:
+        return fail("--resume needs the --out of the sweep to go on with")
+    try:
+        sweep = load_sweep(args.spec, samples=args.samples, duration=args.duration)
+    except ConfigError as e:
+        return fail(str(e))
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    out = args.out or Path("runs") / f"sweep-{sweep.spec.name}-{stamp}"
+    if args.scenario is not None:
+        from drake_vic.experiment.sweep import rerun_command, write_scenario
+
+        try:
+            path = write_scenario(sweep, args.scenario, out)
+        except ConfigError as e:
+            return fail(str(e))
+        print(f"wrote {path}")
+        print(rerun_command(sweep, args.scenario, out))
+        return 0
+    try:
+        from drake_vic.experiment.sweep import run_sweep
+    except ImportError as e:
+        return fail(f"{e.name or e}: the sweep needs dask[distributed], pandas and pyarrow "
+                    "(pip install -e \".[sweep]\")")
+    print(f"sweep {sweep.spec.name}: {sweep.n_runs} runs ({sweep.spec.samples} samples x "
+          f"{sweep.n_cells} grid cells) -> {out}")
+    try:
+        result = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers,
+                           resume=args.resume, keep_logs=args.keep_logs,
+                           progress=None if args.quiet else sys.stderr, spec_arg=args.spec)
+    except ConfigError as e:
+        return fail(str(e))
+    except OSError as e:  # e.g. no scheduler at the address
+        return fail(f"{type(e).__name__}: {e}")
+    c = result.counts
+    print(f"{len(result.rows)} rows in {out / 'results.parquet'}: {c.get('ok', 0)} ok, "
+          f"{c.get('incomplete', 0)} incomplete, {c.get('rejected', 0)} rejected, "
+          f"{c.get('error', 0)} error ({result.ran} run now)")
+    if (out / "report.md").exists():
+        print(f"report: {out / 'report.md'}, {out / 'report.png'}")
+    if result.rerun_commands:
+        print("rerun the worst runs alone:")
+        for command in result.rerun_commands[:3]:
+            print(f"  {command}")
+    if result.interrupted:
+        print(f"drake-vic sweep: interrupted; the finished rows are kept, go on with "
+              f"`drake-vic sweep {args.spec} --out {out} --resume`", file=sys.stderr)
+        return EXIT_INCOMPLETE
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -140,6 +246,8 @@ def main(argv: list[str] | None = None) -> int:
         return _cmd_scenarios()
     if args.command == "run":
         return _cmd_run(args)
+    if args.command == "sweep":
+        return _cmd_sweep(args)
     if args.command == "bench":
         from drake_vic.perf.bench import main as bench_main
 

@@ -399,15 +399,18 @@ class Parameter:
     type: object
     interval: Interval
 
-    def flat(self, value) -> dict:
-        """Row columns of a drawn value: the path, or one column per entry of a mapping."""
-        if isinstance(value, dict):
-            out = {}
-            for k, v in value.items():
-                out.update(Parameter(f"{self.path}.{k}", [], self.distribution, None,
-                                     self.interval).flat(v))
-            return out
-        return {self.path: value}
+    def columns(self, scenario: Scenario) -> dict:
+        """Row columns: the value the run used at this path, read back from its scenario
+        (after clipping, and after later paths refined it); a mapping for a dataclass path
+        gives one column per entry (``demonstrations[0].shape``, ...)."""
+        if self.path == "profile":
+            return {"profile": scenario.profile}
+        values = self.distribution.values
+        keys = sorted({k for v in values if isinstance(v, dict) for k in v})
+        if not keys:
+            return {self.path: copy.deepcopy(resolve(scenario, self.tokens).value)}
+        return {f"{self.path}.{k}": copy.deepcopy(resolve(scenario, self.tokens + [k]).value)
+                for k in keys}
 
 
 @dataclass
@@ -422,9 +425,10 @@ class Sample:
     rejected: str = ""  # the validation's message when the scenario is invalid
 
     def columns(self, sweep: "Sweep") -> dict:
+        """``{column: value}`` of every swept parameter, as the run used it."""
         out = {}
         for p in sweep.parameters:
-            out.update(p.flat(self.values[p.path]))
+            out.update(p.columns(self.scenario))
         return out
 
 
@@ -539,7 +543,8 @@ def load_sweep(name_or_file: str | Path, *, samples: int | None = None,
         raw = yaml.safe_load(text) or {}
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
         raise ConfigError(f"{source}: cannot read the sweep spec: "
-                          f"{str(e).splitlines()[0]}") from None
+                          f"{' '.join(line.strip() for line in str(e).splitlines())}"
+                          ) from None
     if not isinstance(raw, dict):
         raise ConfigError(f"{source}: expected a mapping of sweep spec fields at the top level")
     spec_fields = [f.name for f in dataclasses.fields(SweepSpec)]

@@ -1,0 +1,327 @@
+"""The report of a sweep: ``report.md`` (pass rates against the README's acceptance figures,
+passivity over all runs, the worst runs with their rerun commands) and ``report.png``
+(distributions of the figures, their scatter against the main swept parameters, the tank
+minimum of every run against ``T_min``).
+
+    python -m drake_vic.experiment.sweep_report runs/robustness   # rewrite both from the table
+
+Per run, a figure measured on several autonomous phases (``auto[0]``, ``auto[1]``, ...)
+counts with its worst phase: the largest tracking error, period error and time to autonomy,
+the force median farthest from the 5 N target.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["ACCEPTANCE", "per_run_figures", "write_report"]
+
+FORCE_TARGET = 5.0  # N, h_des z of both profiles
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """One acceptance figure: the per-phase column it reads and the bound a run must meet
+    on every phase that measured it."""
+
+    label: str
+    column: str  # per-phase key, e.g. "tracking_rms_plane_mm" of auto[i]
+    phase: str  # auto | teach (teach[0] excluded: the robot is not autonomous yet)
+    test: str  # the bound, as printed
+    ok: object  # value -> bool
+
+
+# The README's acceptance figures of the tuned profile ("Results: the paper's experiment")
+ACCEPTANCE = (
+    Criterion("period estimated within 1 %", "period_error_pct", "auto", "≤ 1 %",
+              lambda v: v <= 1.0),
+    Criterion("tracking RMS in the surface plane under 2 mm", "tracking_rms_plane_mm", "auto",
+              "≤ 2 mm", lambda v: v <= 2.0),
+    Criterion("contact force median ~5 N", "force_median_N", "auto", "5 ± 1 N",
+              lambda v: abs(v - FORCE_TARGET) <= 1.0),
+    Criterion("autonomous time in contact and in the 5 ± 5 N band", "force_in_band_fraction",
+              "auto", "≥ 99 %", lambda v: v >= 0.99),
+    Criterion("γ ≤ 0.05 within 2 s of grasping the autonomous robot",
+              "time_grasp_to_teaching_s", "teach", "≤ 2 s", lambda v: v <= 2.0),
+)
+
+
+def _phase_columns(df, phase: str, key: str) -> list[str]:
+    pattern = re.compile(rf"{phase}\[(\d+)\]\.{re.escape(key)}$")
+    cols = [(int(m.group(1)), c) for c in df.columns if (m := pattern.match(c))]
+    # teach[0]: the first grasp meets a robot that is not autonomous (nothing to take away)
+    return [c for i, c in sorted(cols) if not (phase == "teach" and i == 0)]
+
+
+def _numeric(df, column):
+    import pandas as pd
+
+    return pd.to_numeric(df[column], errors="coerce")
+
+
+def per_run_figures(df):
+    """One value per run of each figure of the report (the worst over its phases)."""
+    import pandas as pd
+
+    out = pd.DataFrame(index=df.index)
+
+    def worst(key, how):
+        cols = _phase_columns(df, "auto", key)
+        if not cols:
+            return pd.Series(np.nan, index=df.index)
+        block = pd.concat([_numeric(df, c) for c in cols], axis=1)
+        return how(block)
+
+    out["tracking_rms_plane_mm"] = worst("tracking_rms_plane_mm", lambda b: b.max(axis=1))
+    out["period_error_pct"] = worst("period_error_pct", lambda b: b.max(axis=1))
+    out["time_release_to_autonomy_s"] = worst("time_release_to_autonomy_s",
+                                              lambda b: b.max(axis=1))
+
+    def farthest(b):
+        d = (b - FORCE_TARGET).abs()
+        idx = d.fillna(-1).to_numpy().argmax(axis=1)
+        vals = b.to_numpy()[np.arange(len(b)), idx] if len(b) else np.array([])
+        return pd.Series(vals, index=b.index)
+
+    out["force_median_N"] = worst("force_median_N", farthest)
+    for c in ("tank_min_J", "T_min_J", "tank_power_min_W", "rho_W",
+              "constraint_violations.tank_below_T_min",
+              "constraint_violations.power_below_rho", "qp_failures"):
+        out[c] = _numeric(df, c) if c in df.columns else np.nan
+    return out
+
+
+def _evaluate(df):
+    """Per run and criterion: True (passes on every phase measured), False, None (not
+    measured)."""
+    results = {}
+    for crit in ACCEPTANCE:
+        cols = _phase_columns(df, crit.phase, crit.column)
+        col = []
+        for _, row in df.iterrows():
+            vals = [row[c] for c in cols]
+            vals = [float(v) for v in vals if v is not None and not (
+                isinstance(v, float) and math.isnan(v))]
+            col.append(None if not vals else all(crit.ok(v) for v in vals))
+        results[crit.label] = col
+    return results
+
+
+def _fmt(x, digits=2):
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "—"
+    return f"{x:.{digits}f}"
+
+
+def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
+                 ) -> tuple[Path, Path, list[str]]:
+    """Write ``report.md`` and ``report.png`` in ``out_dir`` from the rows, and the scenario
+    files of the worst runs; returns both paths and the worst runs' rerun commands."""
+    import pandas as pd
+
+    from drake_vic.experiment.sweep import rerun_command, write_scenario
+
+    out = Path(out_dir)
+    df = pd.DataFrame(rows).sort_values("run_id").reset_index(drop=True)
+    figures = per_run_figures(df)
+    ran = df["status"].isin(["ok", "incomplete"])
+    verdicts = _evaluate(df)
+    lines = [f"# Sweep `{sweep.spec.name}`", ""]
+    if sweep.spec.description:
+        lines += [sweep.spec.description, ""]
+    lines += [
+        f"Spec `{spec_arg}` (seed {sweep.spec.seed}): {sweep.spec.samples} samples × "
+        f"{sweep.n_cells} grid cell(s) = {sweep.n_runs} runs"
+        + (f", each cut to {sweep.spec.duration:g} s" if sweep.spec.duration else "")
+        + f"; {len(df)} in the table.", "",
+        "| status | runs |", "| --- | --- |"]
+    for status in ("ok", "incomplete", "rejected", "error"):
+        lines.append(f"| {status} | {int((df['status'] == status).sum())} |")
+    wall = _numeric(df, "task_time_s") if "task_time_s" in df.columns else None
+    if wall is not None and wall.notna().any():
+        lines += ["", f"Run time (one worker, build + simulation): median {wall.median():.1f} s,"
+                  f" total {wall.sum() / 3600:.2f} h of worker time."]
+
+    # passivity: the guarantee counted over every sample of every run
+    tank_v = figures["constraint_violations.tank_below_T_min"][ran]
+    power_v = figures["constraint_violations.power_below_rho"][ran]
+    lines += ["", "## Passivity over all runs", "",
+              "| figure | value |", "| --- | --- |",
+              f"| samples with T < T_min (all runs) | {int(np.nansum(tank_v))} in "
+              f"{int((tank_v > 0).sum())} run(s) |",
+              f"| samples with dT/dt < ρ (all runs) | {int(np.nansum(power_v))} in "
+              f"{int((power_v > 0).sum())} run(s) |",
+              f"| tank minimum over all runs [J] | {_fmt(figures['tank_min_J'][ran].min(), 3)}"
+              f" (T_min {_fmt(figures['T_min_J'][ran].min(), 3)}) |",
+              f"| QP fallbacks | {int(np.nansum(figures['qp_failures'][ran]))} in "
+              f"{int((figures['qp_failures'][ran] > 0).sum())} run(s) |"]
+
+    lines += ["", "## Acceptance figures (README), over the runs that measured them", "",
+              "| figure | bound | pass | measured | rate |", "| --- | --- | --- | --- | --- |"]
+    for crit in ACCEPTANCE:
+        v = [x for x, r in zip(verdicts[crit.label], ran) if r and x is not None]
+        rate = f"{100 * sum(v) / len(v):.0f} %" if v else "—"
+        lines.append(f"| {crit.label} | {crit.test} | {sum(v)} | {len(v)} | {rate} |")
+    failed = []  # per run: the criteria it fails
+    for i in range(len(df)):
+        f = [c.label for c in ACCEPTANCE if verdicts[c.label][i] is False]
+        if (tank_v.get(i, 0) or 0) > 0 or (power_v.get(i, 0) or 0) > 0:
+            f.append("tank/power violation")
+        if df["status"][i] in ("incomplete", "error"):
+            f.append(df["status"][i])
+        failed.append(f)
+    all_pass = [ran[i] and not failed[i] for i in range(len(df))]
+    n_ran = int(ran.sum())
+    lines.append(f"| every figure above and no violation | | {sum(all_pass)} | {n_ran} | "
+                 + (f"{100 * sum(all_pass) / n_ran:.0f} % |" if n_ran else "— |"))
+
+    params = [c for c in (sweep.sample(0).columns(sweep) if sweep.n_runs else {})
+              if c in df.columns]
+    categorical = [c for c in params if df[c].map(lambda v: isinstance(v, str)).all()
+                   and df[c].nunique() > 1]
+    for c in categorical:
+        lines += ["", f"### Pass rate by `{c}`", "", "| value | pass | runs |",
+                  "| --- | --- | --- |"]
+        for value in sorted(df[c].dropna().unique()):
+            sel = [i for i in range(len(df)) if df[c][i] == value and ran[i]]
+            lines.append(f"| {value} | {sum(all_pass[i] for i in sel)} | {len(sel)} |")
+
+    # the worst runs: errors and violations first, then the most failed figures, then
+    # the largest tracking error
+    score = sorted(range(len(df)), key=lambda i: (
+        df["status"][i] == "rejected", -("tank/power violation" in failed[i]),
+        -(df["status"][i] == "error"), -len(failed[i]),
+        -(np.nan_to_num(figures["tracking_rms_plane_mm"][i], nan=-1.0))))
+    worst = [i for i in score if df["status"][i] != "rejected" and (failed[i] or i in score[:5])
+             ][:5]
+    lines += ["", "## Worst runs", "",
+              "| run | status | fails | tracking RMS [mm] | force median [N] | period error "
+              "[%] | tank min [J] |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    commands = []
+    for i in worst:
+        rid = int(df["run_id"][i])
+        reason = df["error"][i] if df["status"][i] == "error" else ""
+        lines.append(
+            f"| {rid} | {df['status'][i]} | {', '.join(failed[i]) or '—'}"
+            f"{' (' + str(reason)[:80] + ')' if reason else ''} | "
+            f"{_fmt(figures['tracking_rms_plane_mm'][i])} | {_fmt(figures['force_median_N'][i])}"
+            f" | {_fmt(figures['period_error_pct'][i])} | {_fmt(figures['tank_min_J'][i], 3)} |")
+        write_scenario(sweep, rid, out)
+        commands.append(rerun_command(sweep, rid, out))
+    if commands:
+        lines += ["", "Rerun one alone (its scenario, rebuilt from the spec and the run id, is "
+                  f"in `{out / 'scenarios'}`; `drake-vic sweep {spec_arg} --scenario ID --out "
+                  f"{out}` writes it for any run):", "", "```"] + commands + ["```"]
+    rejected = df[df["status"] == "rejected"]
+    if len(rejected):
+        lines += ["", f"## Rejected samples ({len(rejected)})", ""]
+        for _, r in rejected.head(10).iterrows():
+            lines.append(f"- run {int(r['run_id'])}: {r['error']}")
+    lines += ["", "![report](report.png)", ""]
+    md = out / "report.md"
+    md.write_text("\n".join(lines))
+    png = out / "report.png"
+    _plot(df[ran.to_numpy()].reset_index(drop=True), figures[ran.to_numpy()].reset_index(
+        drop=True), params, png, sweep.spec.name)
+    return md, png, commands
+
+
+HISTOGRAMS = (
+    ("tracking_rms_plane_mm", "tracking RMS, surface plane [mm]", 2.0),
+    ("force_median_N", "contact force median [N]", FORCE_TARGET),
+    ("period_error_pct", "period error [%]", 1.0),
+    ("time_release_to_autonomy_s", "release → γ ≥ 0.95 [s]", None),
+)
+
+
+def main_parameters(df, figures, params: list[str], k: int = 4) -> list[str]:
+    """The ``k`` numeric swept parameters most rank-correlated with any figure."""
+    import pandas as pd
+
+    scores = {}
+    for c in params:
+        x = pd.to_numeric(df[c], errors="coerce") if c in df.columns else None
+        if x is None or x.notna().sum() < 3 or x.nunique() < 2:
+            continue
+        best = 0.0
+        for key, _, _ in HISTOGRAMS:
+            y = figures[key]
+            ok = x.notna() & y.notna()
+            if ok.sum() >= 3 and y[ok].nunique() > 1:
+                r = x[ok].rank().corr(y[ok].rank())
+                best = max(best, abs(r) if np.isfinite(r) else 0.0)
+        scores[c] = best
+    return sorted(scores, key=lambda c: -scores[c])[:k]
+
+
+def _plot(df, figures, params, path: Path, title: str) -> None:
+    import pandas as pd
+    from matplotlib.figure import Figure
+
+    main = main_parameters(df, figures, params)
+    n_cols = max(5, len(main))
+    fig = Figure(figsize=(3.2 * n_cols, 2.6 * (1 + len(HISTOGRAMS) * bool(main))),
+                 layout="constrained")
+    grid = fig.add_gridspec(1 + len(HISTOGRAMS) * bool(main), n_cols)
+    for j, (key, label, bound) in enumerate(HISTOGRAMS):
+        ax = fig.add_subplot(grid[0, j])
+        v = figures[key].dropna()
+        never = int(figures[key].isna().sum())
+        if len(v):
+            ax.hist(v, bins=min(30, max(5, len(v) // 3)), color="#5b8fd1")
+        if bound is not None:
+            ax.axvline(bound, color="k", ls="--", lw=1)
+        ax.set_xlabel(label)
+        ax.set_ylabel("runs")
+        if never:
+            ax.set_title(f"not measured: {never}", fontsize=8)
+    ax = fig.add_subplot(grid[0, len(HISTOGRAMS)])
+    tank = figures["tank_min_J"]
+    ax.plot(np.arange(len(tank)), tank, ".", color="#2a7a2a", label="tank minimum")
+    t_min = figures["T_min_J"].dropna()
+    if len(t_min):
+        ax.axhline(float(t_min.min()), color="r", lw=1, label="T_min")
+    ax.set_xlabel("run (table order)")
+    ax.set_ylabel("tank minimum [J]")
+    ax.legend(fontsize=7)
+    for i, (key, label, bound) in enumerate(HISTOGRAMS if main else ()):
+        for j, c in enumerate(main):
+            ax = fig.add_subplot(grid[1 + i, j])
+            x = pd.to_numeric(df[c], errors="coerce")
+            ax.plot(x, figures[key], ".", ms=4, color="#5b8fd1")
+            if bound is not None:
+                ax.axhline(bound, color="k", ls="--", lw=1)
+            if i == len(HISTOGRAMS) - 1:
+                ax.set_xlabel(c)
+            if j == 0:
+                ax.set_ylabel(label, fontsize=8)
+    fig.suptitle(f"sweep {title}: {len(df)} runs")
+    fig.savefig(path, dpi=90)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from drake_vic.experiment.sweep import _rows_of
+    from drake_vic.experiment.sweep_spec import load_sweep
+
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 1:
+        print("usage: python -m drake_vic.experiment.sweep_report SWEEP_DIR", file=sys.stderr)
+        return 2
+    out = Path(argv[0])
+    meta = json.loads((out / "sweep.json").read_text())
+    sweep = load_sweep(meta["spec"], samples=meta["samples"], duration=meta["duration"])
+    md, png, _ = write_report(sweep, out, _rows_of(out / "results.parquet"),
+                           spec_arg=meta["spec_arg"])
+    print(f"wrote {md}, {png}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
