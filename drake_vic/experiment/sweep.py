@@ -33,8 +33,10 @@ import hashlib
 import json
 import math
 import os
+import signal
 import socket
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable
@@ -294,10 +296,18 @@ def _start_cluster(scheduler: str | None, workers: int | None, stream):
     # a poisonous run does not take every worker down. Saturation 1.0: a worker holds only
     # the run it executes, the next goes to whichever worker is free first (runs last from
     # seconds to minutes; queued on a busy worker they would wait behind it)
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1,
-                          "distributed.scheduler.worker-saturation": 1.0}):
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+    main = threading.current_thread() is threading.main_thread()
+    # the worker processes inherit an ignored SIGINT: Ctrl-C is the driver's to handle (it
+    # cancels the runs and closes the cluster), not a KeyboardInterrupt in every worker
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        with dask.config.set({"distributed.scheduler.allowed-failures": 1,
+                              "distributed.scheduler.worker-saturation": 1.0}):
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
     if stream is not None:
         stream.write(f"LocalCluster: {n} single-threaded worker process(es)\n")
     return Client(cluster), cluster

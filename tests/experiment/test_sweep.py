@@ -281,7 +281,7 @@ def _clean(row: dict) -> dict:
 def test_rows_equal_the_same_runs_done_one_by_one(tmp_path, client):
     from drake_vic.experiment.run import run_scenario
 
-    sweep = load_sweep("quick", samples=1, duration=0.6)
+    sweep = load_sweep("quick", samples=1, duration=0.4)
     result = run_sweep(sweep, tmp_path / "out", client=client, progress=None)
     assert result.ran == 2 and result.counts["ok"] == 2
     df = read_results(tmp_path / "out")
@@ -289,7 +289,7 @@ def test_rows_equal_the_same_runs_done_one_by_one(tmp_path, client):
     assert df["worker"].str.startswith("tcp://").all()
     for _, row in df.iterrows():
         s = sweep.sample(int(row["run_id"]))
-        alone = run_scenario(s.scenario, duration=0.6)
+        alone = run_scenario(s.scenario, duration=0.4)
         expected = {"run_id": s.run_id, "sample": s.sample, "seed": s.seed, "status": "ok",
                     "error": "", "complete": True, "reason": "", **s.columns(sweep),
                     **flatten_summary(alone.summary)}
@@ -337,7 +337,7 @@ def test_ctrl_c_keeps_the_finished_rows_and_resume_runs_only_the_rest(tmp_path, 
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.Popen(
         [sys.executable, "-m", "drake_vic", "sweep", "quick", "--out", str(out), "--workers",
-         "1", "--duration", "0.3", "--quiet"], cwd=tmp_path, env=env, start_new_session=True,
+         "1", "--duration", "1.0", "--quiet"], cwd=tmp_path, env=env, start_new_session=True,
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 90
@@ -352,12 +352,11 @@ def test_ctrl_c_keeps_the_finished_rows_and_resume_runs_only_the_rest(tmp_path, 
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     kept = read_results(out)
-    if proc.returncode == 3:  # interrupted before the last run
-        assert "--resume" in stderr and 1 <= len(kept) < 4
-    else:  # the machine was quicker than the signal
-        assert proc.returncode == 0 and len(kept) == 4
+    assert proc.returncode == 3, stderr  # interrupted (each run takes seconds)
+    assert "--resume" in stderr and "Traceback" not in stderr
+    assert 1 <= len(kept) < 4
     assert set(kept["status"]) == {"ok"}  # no row of a run cut short
-    sweep = load_sweep("quick", duration=0.3)
+    sweep = load_sweep("quick", duration=1.0)
     with pytest.raises(ConfigError, match="already holds a sweep"):
         run_sweep(sweep, out, client=client, progress=None)
     with pytest.raises(ConfigError, match="another spec"):
@@ -372,7 +371,7 @@ def test_ctrl_c_keeps_the_finished_rows_and_resume_runs_only_the_rest(tmp_path, 
     # and once complete, a resume runs nothing; more samples run only the new ones
     assert run_sweep(sweep, out, client=client, resume=True, progress=None,
                      report=False).ran == 0
-    more = load_sweep("quick", samples=3, duration=0.3)
+    more = load_sweep("quick", samples=3, duration=1.0)
     assert run_sweep(more, out, client=client, resume=True, progress=None,
                      report=False).ran == 2
 
