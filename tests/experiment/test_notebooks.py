@@ -106,3 +106,20 @@ def test_tuning_notebook(tmp_path, monkeypatch):
     # the offline replay with the run's own parameters reproduces the logged gamma
     replay = float(re.search(r"max \|γ_replay − γ_log\| = (\S+)", text).group(1))
     assert replay < 1e-9
+
+
+def test_sweep_analysis_notebook(tmp_path, monkeypatch):
+    # a tiny quick sweep made by the notebook itself: 2 runs of 1 s on one local worker
+    pytest.importorskip("distributed")
+    nb = _execute("sweep_analysis.ipynb", "SWEEP_DIR = None\nSAMPLES = 1\nDURATION = 1.0",
+                  tmp_path, monkeypatch)
+    text = _stdout(nb)
+    assert _images(nb) == 1  # tank minimum against T_min, a figure against a parameter
+    sweeps = list(tmp_path.glob("drake_vic_sweep_*"))
+    assert len(sweeps) == 1 and (sweeps[0] / "results.parquet").is_file()
+    assert "rows: 2," in text and "status: {'ok': 2}" in text
+    # the table shows the swept parameters by their paths
+    header = next(line for line in text.splitlines() if line.split()[:2] == ["run_id", "status"])
+    assert "station.friction" in header and "controller.tank.K_am[2]" in header
+    assert "tank/power violations over 2 runs: 0" in text
+    assert text.count("--scenario") == 2
