@@ -340,6 +340,9 @@ def run_sweep(
     ``run_scenario`` (same signature; it must be importable on the workers). Ctrl-C stops
     the sweep, keeps every finished row and returns with ``interrupted=True``.
     """
+    import pandas  # noqa: F401  (imported here, not at the first row written)
+    import pyarrow  # noqa: F401
+
     out = Path(out_dir)
     table = out / RESULTS
     meta_path = out / "sweep.json"

@@ -182,8 +182,7 @@ def resolve(scenario: Scenario, tokens: list[str | int]) -> _Leaf:
                                   f"{_type_name(tp)}, not a list")
             if not tok < len(obj):
                 raise ConfigError(f"{where}: index {tok} out of range, "
-                                  f"{format_path(tokens[:i])} has {len(obj)} element(s) in "
-                                  "the base scenario")
+                                  f"{format_path(tokens[:i])} has {len(obj)} element(s)")
             parent, key = obj, tok
             args = typing.get_args(_strip_optional(tp))
             tp = args[0] if args else object
@@ -428,7 +427,10 @@ class Sample:
         """``{column: value}`` of every swept parameter, as the run used it."""
         out = {}
         for p in sweep.parameters:
-            out.update(p.columns(self.scenario))
+            try:
+                out.update(p.columns(self.scenario))
+            except ConfigError:  # not in this run's scenario (it is rejected, see above)
+                out[p.path] = None
         return out
 
 
@@ -485,13 +487,14 @@ class Sweep:
         profile = values.get("profile", self.default_profile)
         scenario = copy.deepcopy(self.bases[profile])
         scenario.station.seed = seed
-        for p in self.parameters:
-            if p.path == "profile":
-                continue
-            leaf = resolve(scenario, p.tokens)
-            leaf.set(coerce(values[p.path], leaf.type, p.path, leaf.value))
         rejected = ""
         try:
+            for p in self.parameters:
+                if p.path == "profile":
+                    continue
+                # (a path may be missing after an earlier mapping, e.g. size[1] of a line)
+                leaf = resolve(scenario, p.tokens)
+                leaf.set(coerce(values[p.path], leaf.type, p.path, leaf.value))
             scenario.validate()
         except ConfigError as e:
             rejected = str(e)

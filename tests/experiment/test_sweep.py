@@ -194,6 +194,20 @@ def test_an_invalid_sample_is_rejected_with_the_validation_message(tmp_path):
     assert "demonstrations[0].center" in s.rejected and "off the board" in s.rejected
 
 
+def test_a_path_missing_after_a_mapping_rejects_that_sample_only(tmp_path):
+    # figure8 has size [a, b]; a line drawn by the mapping has one size: no size[1]
+    sweep = load_sweep(_spec(tmp_path, (
+        "base: figure8\nsamples: 12\nparameters:\n"
+        "  - {path: 'demonstrations[0]', distribution: 'choice([{shape: figure8}, "
+        "{shape: line, size: [0.1]}])'}\n"
+        "  - {path: 'demonstrations[0].size[1]', distribution: 'uniform(0.04, 0.06)'}\n")))
+    samples = [sweep.sample(i) for i in sweep.run_ids()]
+    lines = [s for s in samples if s.scenario.demonstrations[0].shape == "line"]
+    assert lines and all("size[1]: index 1 out of range" in s.rejected for s in lines)
+    assert all(not s.rejected for s in samples if s not in lines)
+    assert lines[0].columns(sweep)["demonstrations[0].size[1]"] is None
+
+
 @pytest.mark.parametrize("body, match", [
     ("parameters:\n  - {path: station.frictoin, distribution: 'uniform(0.1, 0.2)'}",
      r"parameters\[0\].path = 'station.frictoin'.*no field 'frictoin'.*did you mean friction"),
