@@ -255,14 +255,20 @@ class _Progress:
         self.t0 = time.perf_counter()
         self.done = self.failed = self.rejected = 0
         self.last = 0.0
+        self.shown = None
+        # a terminal gets one line redrawn twice a second; a log file a line per row (and
+        # one a minute while nothing finishes)
+        self.tty = bool(stream is not None and getattr(stream, "isatty", lambda: False)())
 
     def show(self, running: int, force: bool = False) -> None:
         if self.stream is None:
             return
         now = time.perf_counter()
-        if not force and now - self.last < 0.5:
+        state = (self.done, self.failed, self.rejected)
+        if not force and now - self.last < (0.5 if self.tty else 60.0) and (
+                self.tty or state == self.shown):
             return
-        self.last = now
+        self.last, self.shown = now, state
         finished = self.done + self.failed
         todo = self.total - self.already - finished - self.rejected
         elapsed = now - self.t0
@@ -270,9 +276,10 @@ class _Progress:
         count = self.already + finished + self.rejected
         width = 24
         bar = "#" * int(width * count / max(self.total, 1))
-        self.stream.write(f"\r[{bar:<{width}s}] {count}/{self.total}  done {self.done}  "
-                          f"failed {self.failed}  rejected {self.rejected}  running {running}"
-                          f"  elapsed {_hms(elapsed)}  left {left}  ")
+        line = (f"[{bar:<{width}s}] {count}/{self.total}  done {self.done}  failed "
+                f"{self.failed}  rejected {self.rejected}  running {running}  elapsed "
+                f"{_hms(elapsed)}  left {left}  ")
+        self.stream.write("\r" + line if self.tty else line + "\n")
         self.stream.flush()
 
 
@@ -397,7 +404,7 @@ def run_sweep(
         _execute(sweep, samples, out, result, bar, add, base_row, client=client,
                  scheduler=scheduler, workers=workers, keep_logs=keep_logs, runner=runner)
     bar.show(0, force=True)
-    if progress is not None:
+    if progress is not None and bar.tty:
         progress.write("\n")
     result.counts = {s: sum(r.get("status") == s for r in rows) for s in STATUSES}
     if report and rows:

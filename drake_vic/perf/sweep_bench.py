@@ -75,8 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     for w in args.workers:
         print(f"{args.runs} runs of {args.spec} with {w} worker(s) ...", file=sys.stderr)
         results.append(bench(args.spec, args.runs, w, args.duration))
-    print(f"| workers | runs | wall [s] | sum of run times [s] | overhead per run [s] | "
-          f"overhead [% of a run] | table writes [s] |")
+    print("| workers | runs | wall [s] | sum of run times [s] | overhead per run [s] | "
+          "overhead [% of a run] | table writes [s] |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for r in results:
         print(f"| {r['workers']} | {r['runs']} | {r['wall_s']:.1f} | {r['sum_task_s']:.1f} | "
