@@ -10,6 +10,7 @@ import functools
 import json
 import math
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -438,3 +439,29 @@ def test_quick_spec_on_a_real_scheduler_and_two_workers(tmp_path):
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait()
+
+
+def test_the_command_lists_specs_writes_a_runs_scenario_and_rejects_bad_input(tmp_path,
+                                                                              capsys):
+    from drake_vic.cli import main
+
+    assert main(["sweep"]) == 0
+    listed = capsys.readouterr().out
+    assert "robustness" in listed and "quick" in listed
+    assert main(["sweep", "robustness", "--scenario", "3", "--out", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out
+    path = tmp_path / "scenarios" / "run-000003.yaml"
+    assert f"drake-vic run {path}" in printed
+    assert load_scenario(path) == load_sweep("robustness").sample(3).scenario
+    for argv, match in [
+        (["sweep", "no-such-spec"], "not a file and not a shipped sweep spec"),
+        (["sweep", "quick", "--samples", "0"], "--samples = 0: expected >= 1"),
+        (["sweep", "quick", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
+         "--workers sizes the embedded LocalCluster"),
+        (["sweep", "quick", "--resume"], "--resume needs the --out"),
+        (["sweep", "quick", "--scenario", "99", "--out", str(tmp_path)],
+         r"run id 99: expected in \[0, 3\]"),
+    ]:
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert re.search(match, err) and "Traceback" not in err, err
