@@ -199,8 +199,10 @@ def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
         df["status"][i] == "rejected", -("tank/power violation" in failed[i]),
         -(df["status"][i] == "error"), -len(failed[i]),
         -(np.nan_to_num(figures["tracking_rms_plane_mm"][i], nan=-1.0))))
-    worst = [i for i in score if df["status"][i] != "rejected" and (failed[i] or i in score[:5])
-             ][:5]
+    # every run with a tank/power violation (each one is a bug to find), then up to 5 more
+    violating = [i for i in score if "tank/power violation" in failed[i]]
+    worst = violating + [i for i in score if df["status"][i] != "rejected"
+                         and i not in violating][:5]
     lines += ["", "## Worst runs", "",
               "| run | status | fails | tracking RMS [mm] | force median [N] | period error "
               "[%] | tank min [J] |", "| --- | --- | --- | --- | --- | --- | --- |"]
@@ -242,14 +244,15 @@ HISTOGRAMS = (
 
 
 def main_parameters(df, figures, params: list[str], k: int = 4) -> list[str]:
-    """The ``k`` numeric swept parameters most rank-correlated with any figure."""
+    """The ``k`` numeric swept parameters (with 3 values or more) most rank-correlated
+    (Spearman) with any of the histogrammed figures."""
     import pandas as pd
 
     scores = {}
     for c in params:
         x = pd.to_numeric(df[c], errors="coerce") if c in df.columns else None
-        if x is None or x.notna().sum() < 3 or x.nunique() < 2:
-            continue
+        if x is None or x.notna().sum() < 3 or x.nunique() < 3:
+            continue  # (two values, e.g. a shape's fixed tilt: the md's tables show those)
         best = 0.0
         for key, _, _ in HISTOGRAMS:
             y = figures[key]
@@ -290,6 +293,7 @@ def _plot(df, figures, params, path: Path, title: str) -> None:
         ax.axhline(float(t_min.min()), color="r", lw=1, label="T_min")
     ax.set_xlabel("run (table order)")
     ax.set_ylabel("tank minimum [J]")
+    ax.set_ylim(bottom=0.0)
     ax.legend(fontsize=7)
     for i, (key, label, bound) in enumerate(HISTOGRAMS if main else ()):
         for j, c in enumerate(main):
