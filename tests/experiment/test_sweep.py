@@ -66,6 +66,19 @@ def test_paths_parse_and_resolve_against_the_scenario_dataclasses():
             parse_path(bad)
 
 
+def test_recording_ranges_collects_the_require_checks_inside_the_block_only():
+    from drake_vic.config_util import CheckedRange, recording_ranges, require_in_range
+
+    require_in_range("before", 1.0, 0.0, 2.0)
+    with recording_ranges() as records:
+        require_in_range("x", 1.0, 0.0, 2.0, high_open=True)
+        with pytest.raises(ConfigError):  # recorded even when the check fails
+            require_in_range("y", 5.0, -1.0, 1.0)
+    require_in_range("after", 1.0, 0.0, 2.0)
+    assert records == [CheckedRange("x", 0.0, 2.0, False, True),
+                       CheckedRange("y", -1.0, 1.0, False, False)]
+
+
 def test_allowed_ranges_are_those_of_the_validation():
     s = load_scenario("edge")
     # StationConfig.validate: require_in_range("friction", ..., 0.0, 2.0, low_open=True)
