@@ -425,7 +425,12 @@ def _execute(sweep, samples, out, result, bar, add, base_row, *, client, schedul
     try:
         if client is None:
             client, own = _start_cluster(scheduler, workers, bar.stream)
-        client.run(_warm)
+        try:
+            client.run(_warm)
+        except Exception as e:  # e.g. workers started from another environment
+            raise ConfigError(f"the cluster's workers cannot import the simulation "
+                              f"({type(e).__name__}: {e}): start them from this environment "
+                              "(the same Python and drake_vic)") from None
         result.n_workers = len(client.nthreads())
         result.cluster_s = time.perf_counter() - t0
         t1 = time.perf_counter()

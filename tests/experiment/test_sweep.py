@@ -310,7 +310,7 @@ def test_rows_equal_the_same_runs_done_one_by_one(tmp_path, client):
     from drake_vic.experiment.run import run_scenario
 
     sweep = load_sweep("quick", samples=1, duration=0.4)
-    result = run_sweep(sweep, tmp_path / "out", client=client, progress=None)
+    result = run_sweep(sweep, tmp_path / "out", client=client, progress=None, keep_logs=True)
     assert result.ran == 2 and result.counts["ok"] == 2
     df = read_results(tmp_path / "out")
     assert list(df["run_id"]) == [0, 1] and set(df["status"]) == {"ok"}
@@ -323,6 +323,9 @@ def test_rows_equal_the_same_runs_done_one_by_one(tmp_path, client):
                     **flatten_summary(alone.summary)}
         got = _clean(row.to_dict())
         assert got == _clean(expected)
+        # --keep-logs: the worker wrote the run's log, the same as the run alone
+        log = np.load(tmp_path / "out" / "logs" / f"run-{s.run_id:06d}" / "log.npz")
+        np.testing.assert_array_equal(log["wrench_measured"], alone.log["wrench_measured"])
     assert (tmp_path / "out" / "report.md").is_file()
     assert (tmp_path / "out" / "report.png").stat().st_size > 10_000
     meta = json.loads((tmp_path / "out" / "sweep.json").read_text())
