@@ -46,8 +46,8 @@ from pathlib import Path
 from drake_vic.config_util import ConfigError
 from drake_vic.experiment.sweep_spec import Sample, Sweep
 
-__all__ = ["ROW_COLUMNS", "SweepResult", "flatten_summary", "read_results", "run_sweep",
-           "write_scenario"]
+__all__ = ["ROW_COLUMNS", "SweepResult", "flatten_summary", "read_results", "read_rows",
+           "rerun_command", "run_sweep", "run_task", "warm_worker", "write_scenario"]
 
 RESULTS = "results.parquet"
 # bookkeeping columns, first in every row
@@ -127,7 +127,7 @@ def run_task(scenario, duration: float | None, log_dir: str | None,
     return row
 
 
-def _warm() -> None:
+def warm_worker() -> None:
     """Import the simulation on a worker before its first task (pydrake takes seconds)."""
     import drake_vic.experiment.run  # noqa: F401
 
@@ -169,7 +169,8 @@ def _write_table(rows: list[dict], path: Path) -> None:
     os.replace(tmp, path)
 
 
-def _rows_of(path: Path) -> list[dict]:
+def read_rows(path: Path) -> list[dict]:
+    """The rows of a ``results.parquet`` as dicts (missing values None, lists as lists)."""
     import pandas as pd
 
     df = pd.read_parquet(path)
@@ -363,7 +364,7 @@ def run_sweep(
         if old.get("fingerprint") != fp:
             raise ConfigError(f"{out}: its table was made by another spec (or another base, "
                               f"duration or seed) than {sweep.source}: cannot resume it")
-        rows = _rows_of(table)
+        rows = read_rows(table)
     out.mkdir(parents=True, exist_ok=True)
     meta = {
         "name": sweep.spec.name, "spec": sweep.source, "spec_arg": spec_arg or sweep.source,
@@ -426,7 +427,7 @@ def _execute(sweep, samples, out, result, bar, add, base_row, *, client, schedul
         if client is None:
             client, own = _start_cluster(scheduler, workers, bar.stream)
         try:
-            client.run(_warm)
+            client.run(warm_worker)
         except Exception as e:  # e.g. workers started from another environment
             raise ConfigError(f"the cluster's workers cannot import the simulation "
                               f"({type(e).__name__}: {e}): start them from this environment "

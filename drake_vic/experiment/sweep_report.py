@@ -311,7 +311,7 @@ def _plot(df, figures, params, path: Path, title: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from drake_vic.experiment.sweep import _rows_of
+    from drake_vic.experiment.sweep import read_rows
     from drake_vic.experiment.sweep_spec import load_sweep
 
     argv = sys.argv[1:] if argv is None else argv
@@ -321,7 +321,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(argv[0])
     meta = json.loads((out / "sweep.json").read_text())
     sweep = load_sweep(meta["spec"], samples=meta["samples"], duration=meta["duration"])
-    md, png, _ = write_report(sweep, out, _rows_of(out / "results.parquet"),
+    md, png, _ = write_report(sweep, out, read_rows(out / "results.parquet"),
                            spec_arg=meta["spec_arg"])
     print(f"wrote {md}, {png}")
     return 0

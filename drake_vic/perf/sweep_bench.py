@@ -31,7 +31,7 @@ def bench(spec: str, runs: int, workers: int, duration: float | None) -> dict:
     import dask
     from distributed import Client, LocalCluster
 
-    from drake_vic.experiment.sweep import _warm, run_sweep
+    from drake_vic.experiment.sweep import run_sweep, warm_worker
     from drake_vic.experiment.sweep_spec import load_sweep
 
     probe = load_sweep(spec, duration=duration)
@@ -42,7 +42,7 @@ def bench(spec: str, runs: int, workers: int, duration: float | None) -> dict:
                                dashboard_address=None, silence_logs=logging.ERROR)
     client = Client(cluster)
     try:
-        client.run(_warm)
+        client.run(warm_worker)
         start_s = time.perf_counter() - t0
         with tempfile.TemporaryDirectory(prefix="drake_vic_sweep_bench_") as out:
             result = run_sweep(sweep, out, client=client, progress=None, report=False)
