@@ -42,8 +42,8 @@ parameters:
     distribution: uniform(0.1, 0.5)
   - path: station.sponge_hydroelastic_modulus
     distribution: loguniform(1.5e3, 6.0e3)   # Pa
-  # the wrist F/T sensor (the bias appears after the standstill tare would remove it only
-  # if it were there from the start: it is, so this checks the tare)
+  # the wrist F/T sensor: noise, and a constant bias (there from the start, so the
+  # standstill tare should remove it)
   - path: station.ft_force_noise_std
     distribution: uniform(0.0, 0.5)          # N per axis
   - path: station.ft_torque_noise_std
