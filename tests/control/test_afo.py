@@ -800,3 +800,56 @@ def test_fast_path_is_bitwise_the_readable_core_in_the_loop(loop_trace):
         readable.update(y, poses[k], zetas[k])
         assert np.array_equal(x, y, equal_nan=True), k
         assert np.array_equal(x, x1[k], equal_nan=True), k
+
+
+def _two_channel_motion(duration, channels, seed=0, noise=3e-4):
+    """Poses (n, 7): ``channels`` maps a position index to ``(amplitude m, period s)``,
+    each ``A sin(2 pi t / T)`` about its rest value, white noise of std ``noise`` on all
+    three; a constant orientation with a little noise."""
+    rng = np.random.default_rng(seed)
+    n = round(duration / DT)
+    t = np.arange(n) * DT
+    poses = np.empty((n, 7))
+    poses[:, :3] = (0.5, 0.1, 0.3)
+    for i, (amplitude, period) in channels.items():
+        poses[:, i] += amplitude * np.sin(2 * math.pi * t / period)
+    poses[:, :3] += noise * rng.normal(size=(n, 3))
+    q = np.array([0.0, 1.0, 0.0, 0.0]) + 1e-4 * rng.normal(size=(n, 4))
+    poses[:, 3:] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return poses
+
+
+def _tuned_afo():
+    from drake_vic.control.controller import controller_profile
+
+    return controller_profile("default").afo
+
+
+@pytest.mark.parametrize("core_class", [AFOFastCore, AFOCore], ids=["fast", "readable"])
+@pytest.mark.parametrize("profile", ["paper", "default"])
+def test_selector_takes_the_fundamental_over_a_larger_harmonic_channel(core_class, profile):
+    # A figure-eight-like motion: x runs at the task's 2nd harmonic (T/2 = 3 s) with the
+    # larger amplitude (4 cm), y at the task period T = 6 s with 1.5 cm. Both variances
+    # (A^2 / 2 = 8e-4, 1.1e-4 m^2) saturate the sigmoid (sigma_0^2 = 5e-6), so the weights
+    # are equal and eq:periodselector's argmax of T_i lbar_i picks the longer period: the
+    # task's T from channel y, not the harmonic of the first, larger channel.
+    config = _tuned_afo() if profile == "default" else AFOConfig(normalize_coupling=True)
+    core = core_class(config)
+    poses = _two_channel_motion(40.0, {0: (0.04, 3.0), 1: (0.015, 6.0)})
+    x, t_d, winner = _run(core, poses)
+    last = slice(-100, None)  # the last 10 s
+    assert np.all(np.abs(t_d[last] - 6.0) < 0.03 * 6.0)
+    assert np.all(winner[last] == 1)  # channel y
+    periods = core.periods(x)
+    assert abs(periods[0] - 3.0) < 0.03 * 3.0  # the x oscillator found its own harmonic
+
+
+@pytest.mark.parametrize("core_class", [AFOFastCore, AFOCore], ids=["fast", "readable"])
+def test_selector_with_channels_of_different_amplitudes_and_one_period(core_class):
+    # x 1 cm and y 5 cm, both at T = 3 s (a tilted line): whichever channel wins, the task
+    # period is the one period both share
+    core = core_class(_tuned_afo())
+    poses = _two_channel_motion(40.0, {0: (0.01, 3.0), 1: (0.05, 3.0)}, seed=1)
+    x, t_d, winner = _run(core, poses)
+    assert np.all(np.abs(t_d[-100:] - 3.0) < 0.03 * 3.0)
+    assert set(winner[-100:]) <= {0, 1}

@@ -615,6 +615,30 @@ def test_system_wrench_commanded_is_k_xtilde(arm):
                                [0, 0, 6.0, 0, 0, 0], atol=1e-9)
 
 
+@pytest.mark.parametrize("dz, expected_fz", [(0.10, 40.0), (-0.10, -30.0), (0.02, 20.0)])
+def test_system_wrench_commanded_is_clipped_at_h_max_and_h_min(arm, dz, expected_fz):
+    """Desired 10 cm along the TCP z with K_z = 1000 N/m: K x~ = 100 N, clipped to
+    h_max = 40 N (and to h_min = -30 N the other way); 2 cm gives 20 N, inside the bounds.
+    The torque 2 N m of K_rot = 100 N m/rad on a 0.02 rad half-angle error is inside +-10."""
+    K = np.array([1000.0, 1000.0, 1000.0, 100.0, 100.0, 100.0])
+    config = FDCCConfig(wrench_max=[40.0, 40.0, 40.0, 10.0, 10.0, 10.0],
+                        wrench_min=[-30.0, -30.0, -30.0, -10.0, -10.0, -10.0])
+    dut = FDCC(config=config, time_step=DT)
+    ctx = dut.CreateDefaultContext()
+    arm.set_positions(Q_START)
+    _, R = arm.tcp_pose()
+    inp = _inputs(arm, Q_START, dp=R @ np.array([0.0, 0.0, dz]), K=K)
+    half = 0.02  # rotate the desired pose 0.04 rad about the TCP x: x~_rx = 0.02
+    inp["pose_desired"][3:] = quat_multiply(inp["pose_desired"][3:],
+                                            np.array([math.cos(half), math.sin(half), 0, 0]))
+    names = {"q_measured": "joint_position_measured", "v_measured": "joint_velocity_measured"}
+    for k, v in inp.items():
+        dut.GetInputPort(names.get(k, k)).FixValue(ctx, v)
+    Simulator(dut, ctx).AdvanceTo(0.5 * DT)
+    wrench = dut.GetOutputPort("wrench_commanded").Eval(ctx)
+    np.testing.assert_allclose(wrench, [0, 0, expected_fz, 100.0 * half, 0, 0], atol=1e-6)
+
+
 # ---------------------------------------------------------------- closed loops
 
 HARNESSES = ["bare", "station"]
@@ -681,6 +705,16 @@ def test_k_am_push_on_handle_rotates_by_moment_over_k():
     angle = 2 * math.acos(min(1.0, abs(float(np.dot(pose[-1, 3:], h.start_pose[3:])))))
     tau = 10.0 * (0.16 - 0.0735)
     assert angle == pytest.approx(2 * (tau - 0.05**2 / tau) / 60.0, rel=0.05)
+    # ... and about the axis of that moment: tau = r_TH x f, with the handle r_TH = -8.65 cm
+    # along the TCP z (the tool points down, the handle is above the TCP), base frame. A
+    # flipped torque sign in FDCC turns the tool the other way.
+    from drake_vic.control.pose_math import quat_conjugate, quat_log, quat_to_rotation
+
+    z_T = quat_to_rotation(h.start_pose[3:])[:, 2]
+    tau_B = np.cross(-(0.16 - 0.0735) * z_T, [10.0, 0.0, 0.0])
+    turned = 2 * quat_log(quat_multiply(pose[-1, 3:], quat_conjugate(h.start_pose[3:])))
+    cosine = float(turned @ tau_B) / (np.linalg.norm(turned) * np.linalg.norm(tau_B))
+    assert cosine > 0.98
 
 
 @pytest.mark.parametrize("kind", HARNESSES)

@@ -699,3 +699,32 @@ def test_leaf_system_chooses_its_core():
     assert type(dut.core) is PeriodicDMPCore
     with pytest.raises(AttributeError):
         dut.core = None  # read-only
+
+
+@pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
+                         ids=["fast", "readable"])
+def test_forgetting_relearns_a_demonstration_changed_mid_way(core_class):
+    # Six periods of the 5 cm circle, then six of the same motion at half the size (the
+    # person changes the task mid-way, at a period boundary: the position is continuous).
+    # With lambda = 0.999 the RLS memory dt / (1 - lambda) = 2 s is one period, so the DMP
+    # forgets the first circle and reproduces the second as well as a fresh one (< 2.5 mm,
+    # test_reproduces_periodic_demonstration); without forgetting (lambda = 1) it would
+    # average the two, ~1.2 cm off the second.
+    def half_size(t):
+        d = demo_pose(t)
+        d[:3] = P0 + 0.5 * (d[:3] - P0)
+        return d
+
+    core = core_class(initial_pose=demo_pose(0.0), initial_period=PERIOD)
+    x = core.initial_state()
+    n = round(6 * PERIOD / DT)
+    for k in range(n):
+        x = core.step(x, demo_pose(k * DT), 1.0, PERIOD, out=x)
+    errors = []
+    for k in range(n, 2 * n):
+        t = k * DT
+        errors.append(np.linalg.norm(core.pose_desired(x)[:3] - half_size(t)[:3]))
+        x = core.step(x, half_size(t), 1.0, PERIOD, out=x)
+    last = np.array(errors[-round(PERIOD / DT):])
+    assert last.max() < 2.5e-3  # m: the second demonstration, not a blend with the first
+    assert max(errors[:round(0.25 * PERIOD / DT)]) > 4e-3  # at the change it was the first

@@ -365,15 +365,17 @@ def check_step(c, state, new, x, dx, sigma_expected=None, wrench_bounds=True):
     assert power_p >= c.rho_p - 1e-12
     assert power_q >= c.rho_q - 1e-12
     assert new[T_] >= c.T_min  # exact, no tolerance
-    assert new[T_] == pytest.approx(max(state[T_] + DT * new[TDOT_], c.T_min), abs=1e-12)
+    # booked exactly by eq:tank_dynamics (only a residue up to TANK_FLOOR may be raised)
+    assert new[T_] == pytest.approx(state[T_] + DT * new[TDOT_], rel=0, abs=1e-12)
     if state[T_] <= c.T_min:
         np.testing.assert_array_equal(K, K_min)  # eq:variable_stiffness: empty tank
     assert new[FAIL_] == state[FAIL_] + new[STATUS_]
     wrench = K * x + D * dx
     if wrench_bounds and new[STATUS_] == 0.0 and state[T_] > c.T_min:
         assert np.all(wrench <= H_MAX + 1e-6) and np.all(wrench >= -H_MAX - 1e-6)
-    return (abs(power_p - c.rho_p) < 1e-4, abs(power_q - c.rho_q) < 1e-4,
-            new[T_] - c.T_min < 1e-6)
+    # whether each power row was active (tests assert the rows are reached; the tank row at
+    # T_min is reached by test_drain_to_T_min_and_hold)
+    return abs(power_p - c.rho_p) < 1e-4, abs(power_q - c.rho_q) < 1e-4
 
 
 def random_inputs(rng, n, scale):
@@ -399,7 +401,7 @@ def test_random_sequences_keep_every_constraint(make_core, seed, scale):
     core = make_core(c)
     state = core.initial_state()
     rng = np.random.default_rng(seed)
-    hits = np.zeros(3, int)
+    hits = np.zeros(2, int)
     for inputs in random_inputs(rng, 2500, scale):
         x, dx = core.errors(*inputs[:4])
         new = core.update(state, *inputs)
@@ -705,7 +707,7 @@ def test_fast_path_equals_the_readable_core_whatever_osqp_returns(seed, scale):
 
     readable, fast = stubbed(TankQPCore(c)), stubbed(TankQPFastCore(c))
     state = readable.initial_state()
-    hits = np.zeros(3, int)
+    hits = np.zeros(2, int)
     fallbacks = 0
     for inputs in random_inputs(np.random.default_rng(seed), 1500, scale):
         x, dx = readable.errors(*inputs[:4])
