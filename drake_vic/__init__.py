@@ -32,6 +32,7 @@ _EXPORTS = {
     # the controller as one unit, for any cell that offers a UR5e's ports
     "ControllerConfig": "control.controller",
     "add_controller": "control.controller",
+    "controller_profile": "control.controller",
     # the simulated cell
     "StationConfig": "sim.station",
     "AddWipingStation": "sim.station",

@@ -95,7 +95,7 @@ the handover, and the window readout followed it (1.7 / 2.2 % off at the freeze)
 readout follows the window's value only at the rate ``zeta / tau``
 (``window_period_time_constant`` tau = 0.3 s): at zeta = 1 it is 0.3 s behind, and it
 stops learning as zeta falls like every other adaptation. Replays (tuned profile, the
-largest error of T_d after zeta < 0.1; /tmp/afo_work2/eval.py): synthetic sessions of
+largest error of T_d after zeta < 0.1; a scratch evaluation script, not kept): synthetic sessions of
 the tests at T = 2.5-6.5 s: ``"omega"`` up to 2.95 %, ``"window"`` <= 0.01 %; edge-t4 /
 circle-t4 with their logged zeta: 3.0 / 4.0 % -> 0.96 / 0.57 % (tau = 0.5 s: 1.4 /
 0.4 %, 1.5 s: too slow, 3.3 % on the T = 4 s session). Cost: one FFT autocorrelation of

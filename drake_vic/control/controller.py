@@ -87,7 +87,7 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # ~1.5 cm of error instead of ~4.7 cm (design notes, prototype findings)
     config.autonomy.nu1 = 4500.0
     # a person who grasps the autonomous robot and holds it still must take the autonomy
-    # away: the motion sigmoid gates only the rise of gamma (autonomy.py)
+    # away: the motion sigmoid gates only the rise of gamma (autonomy_regulator_core.py)
     config.autonomy.motion_gate_rise_only = True
     # the simulated hand (400 N/m, 40 N at most) pumps ~0.3-0.5 W into the tank when it
     # grasps the autonomous robot, under the paper's 0.8 W; autonomous wiping stays < 0.05 W

@@ -40,7 +40,7 @@ What is taken from FZI's public reference implementation ``cartesian_controllers
   massless, and only the last segment (here ``tool0``) a generic 1 kg, 1 kg m^2 (their
   motivation: arXiv:1908.06252). We put the end mass at the TCP instead of the tool0
   origin, so the translational inertia the virtual arm renders at the compliance frame
-  is close to the 1 kg ``energy_tank`` uses to pick ``D = 2 d_r sqrt(K Lambda)`` (about
+  is close to the 1 kg TankQP uses to pick ``D = 2 d_r sqrt(K Lambda)`` (about
   1.2-1.4 kg with the links' 0.1 kg);
 * ``q_ddot = H^-1 J^T f_net`` (their class comment) and a global velocity damping
   ``v *= 0.9`` per step "against unwanted null space motion". The design notes measured
@@ -178,7 +178,7 @@ class FDCCConfig:
     # exactly when the robot is still).
     stuck_samples: int = 0
     # Largest plausible change of |f| / |tau| in one cycle; a bigger jump is latched as a
-    # bias step (drake_vic.control.wrench_conditioning). Measured peaks: wrench_conditioning.py / tests/test_robustness.py.
+    # bias step (drake_vic.control.wrench_conditioning). Measured peaks: wrench_conditioning.py / tests/experiment/test_robustness.py.
     max_force_step: float = 30.0  # N per cycle
     max_torque_step: float = 3.0  # N m per cycle
     jump_hold_time: float = 0.05  # s, longest protective hold on a jump (then taken as real)

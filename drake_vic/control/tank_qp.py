@@ -40,6 +40,7 @@ class TankQP(LeafSystem):
         - twist_error
         - sigma
         - tank_violations
+        - tank_floor_uses
 
     Inputs: ``pose_desired`` [7] and ``pose_measured`` [7] ``(p [m], q_wxyz)`` in the base
     frame; ``twist_desired`` [6] and ``twist_measured`` [6] ``(v [m/s], w [rad/s])`` in the
@@ -59,7 +60,9 @@ class TankQP(LeafSystem):
     independently from a log (:mod:`drake_vic.experiment.passivity`); ``tank_violations`` [1]
     the cumulative number of cycles booked below ``T_min`` by more than
     :data:`~drake_vic.control.tank_qp_core.TANK_FLOOR` (the booking is exact: nothing clamps
-    the tank, so this is 0 only if the passivity layer held).
+    the tank, so this is 0 only if the passivity layer held); ``tank_floor_uses`` [1] the
+    cumulative number of cycles whose last-ulp shortfall (at most ``TANK_FLOOR``) was raised
+    to ``T_min``.
 
     The whole semantic state is one discrete-state vector (``core.layout``,
     :data:`drake_vic.control.tank_qp_core.LAYOUT`); the OSQP solver inside the core is a
@@ -89,8 +92,8 @@ class TankQP(LeafSystem):
         self._T, self._K, self._D, self._T_dot, self._failures, self._status, self._K_des = (
             layout[name] for name in
             ("T", "K", "D", "T_dot", "qp_failures", "qp_status", "K_des"))
-        self._x, self._dx, self._sigma, self._violations = (
-            layout[name] for name in ("x", "dx", "sigma", "violations"))
+        self._x, self._dx, self._sigma, self._violations, self._floor_uses = (
+            layout[name] for name in ("x", "dx", "sigma", "violations", "floor_uses"))
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=time_step, offset_sec=0.0, update=self._update)
         ticket = {self.xd_ticket()}
@@ -116,6 +119,8 @@ class TankQP(LeafSystem):
         self.DeclareVectorOutputPort("sigma", 1, self._calc_sigma, prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort(
             "tank_violations", 1, self._calc_tank_violations, prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "tank_floor_uses", 1, self._calc_tank_floor_uses, prerequisites_of_calc=ticket)
 
     @property
     def core(self) -> TankQPCore:
@@ -179,3 +184,7 @@ class TankQP(LeafSystem):
     def _calc_tank_violations(self, context, output) -> None:
         """Cycles booked below T_min by more than TANK_FLOOR, cumulative."""
         output.SetAtIndex(0, self._state(context)[self._violations])
+
+    def _calc_tank_floor_uses(self, context, output) -> None:
+        """Cycles whose shortfall up to TANK_FLOOR was raised to T_min, cumulative."""
+        output.SetAtIndex(0, self._state(context)[self._floor_uses])

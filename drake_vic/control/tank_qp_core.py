@@ -340,7 +340,8 @@ class TankQPCore:
 
     :meth:`update` maps (state, inputs) to the new state, a vector laid out by
     :attr:`layout` (``T``, ``K`` (6), ``D`` (6), ``T_dot``, ``qp_failures``,
-    ``qp_status``, ``K_des`` (6)). It is a pure function of them except for the OSQP
+    ``qp_status``, ``K_des`` (6), then the cycle's ``x`` (6), ``dx`` (6), ``sigma`` and the
+    counts ``floor_uses`` and ``violations``: :data:`LAYOUT`). It is a pure function of them except for the OSQP
     solver object, a cache kept between calls for its warm start only. With the tight
     tolerances a warm and a cold start agree to the tolerance, and every constraint is
     enforced exactly after the solve, so the cache never affects safety; bitwise, results

@@ -97,6 +97,7 @@ LOGGED_SIGNALS = {
     "tank_twist_error": ("tank_qp", "twist_error"),
     "tank_sigma": ("tank_qp", "sigma"),
     "tank_violations": ("tank_qp", "tank_violations"),
+    "tank_floor_uses": ("tank_qp", "tank_floor_uses"),
     "tank_power_filtered": ("autonomy_regulator", "tank_power_filtered"),
     "autonomy": ("autonomy_regulator", "autonomy"),
     "learning_factor": ("autonomy_regulator", "learning_factor"),

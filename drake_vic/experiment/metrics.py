@@ -111,6 +111,7 @@ def compute_summary(log: dict, scenario, timeline, *, force_target: float = 5.0,
         phases_out.append(entry)
     passivity = check_passivity(log, tank, dt=float(scenario.station.time_step))
     booked = np.asarray(log.get("tank_violations", [0.0]))
+    floor_uses = np.asarray(log.get("tank_floor_uses", [0.0]))
     summary = {
         "scenario": scenario.name,
         "profile": scenario.profile,
@@ -122,7 +123,8 @@ def compute_summary(log: dict, scenario, timeline, *, force_target: float = 5.0,
         "rho_W": rho,
         "constraint_violations": {"tank_below_T_min": passivity.tank_violations,
                                   "power_below_rho": passivity.power_violations,
-                                  "booked_below_T_min": int(np.max(booked))},
+                                  "booked_below_T_min": int(np.max(booked)),
+                                  "tank_floor_uses": int(np.max(floor_uses))},
         "passivity_check": passivity.as_dict(),
         "qp_failures": int(np.max(log["qp_failures"])) if "qp_failures" in log else None,
         "peak_contact_force_N": float(np.max(np.abs(force))),

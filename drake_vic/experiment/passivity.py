@@ -15,9 +15,10 @@ passivity: ``T_t >= T_min`` and the translational and rotational tank powers
 
 A run passes only if the *recomputed* tank stays at or above ``T_min`` and both power rows
 hold (to ``tolerance``), whatever the logged tank energy says; the logged energy is compared
-with the recomputed one too (a booking that differs is reported). Cycles whose inputs were
-not finite (logged errors NaN) exchange no energy (TankQP outputs ``K_min`` and leaves the
-tank unchanged on them); they are counted.
+with the recomputed one too (a booking that differs is reported). A cycle whose inputs were
+not finite exchanges no energy: TankQP outputs ``K_min``, leaves the tank unchanged and logs
+zero errors for it, which books nothing here either; a log row with a non-finite error (a log
+from elsewhere) is taken as no exchange too, and counted.
 """
 
 from __future__ import annotations

@@ -151,7 +151,8 @@ class Scenario:
     # F/T sensor faults injected between the sensor and the controller (drake_vic.sim.fault_injection)
     sensor_faults: list[SensorFaultConfig] = field(default_factory=list)
     profile: str = "default"  # default (tuned) | paper (the paper's Sec. III-A values)
-    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    # the controller parameters of ``profile`` (load_scenario: then the file's overrides)
+    controller: ControllerConfig = field(default_factory=lambda: controller_profile("default"))
     operator: OperatorConfig = field(default_factory=OperatorConfig)
     station: StationConfig = field(default_factory=StationConfig)
 

@@ -39,7 +39,7 @@ K_MIN = np.array([1.0, 1.0, 1.0, 0.001, 0.001, 0.001])
 
 
 def damping_for(K, Lambda=(1.0, 1.0, 1.0, 1.0, 1.0, 1.0), ratio=0.707):
-    """``D = 2 d_r sqrt(K Lambda)`` (design notes, as ``energy_tank`` computes it)."""
+    """``D = 2 d_r sqrt(K Lambda)`` (design notes, as ``tank_qp_core`` computes it)."""
     return 2.0 * ratio * np.sqrt(np.asarray(K) * np.asarray(Lambda))
 
 

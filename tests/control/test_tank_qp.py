@@ -756,7 +756,8 @@ def test_system_ports_and_no_feedthrough():
                 "twist_measured": 6, "autonomy": 1}
     sizes_out = {"stiffness": 6, "damping": 6, "tank_energy": 1, "tank_power": 1,
                  "stiffness_desired": 6, "qp_failures": 1, "qp_status": 1,
-                 "pose_error": 6, "twist_error": 6, "sigma": 1, "tank_violations": 1}
+                 "pose_error": 6, "twist_error": 6, "sigma": 1, "tank_violations": 1,
+                 "tank_floor_uses": 1}
     assert {dut.get_input_port(i).get_name(): dut.get_input_port(i).size()
             for i in range(dut.num_input_ports())} == sizes_in
     assert {dut.get_output_port(i).get_name(): dut.get_output_port(i).size()

@@ -115,7 +115,7 @@ def test_each_sensor_fault_detected_held_and_resumed(fault_run, kind):
 
 
 def test_long_bias_step_held_then_taken_as_real(fault_run):
-    # Documented limitation (faults.py): a jump is held at most jump_hold_time (25 cycles),
+    # Documented limitation (control/wrench_conditioning.py): a jump is held at most jump_hold_time (25 cycles),
     # since a real collision jumps as well; a bias that outlasts it acts as a real force.
     s, log = fault_run
     _, t0, d, *_ = LONG_BIAS

@@ -1,4 +1,4 @@
-"""tools/callbacks: exclusive per-callback timing of the closed loop (the attribution, not
+"""perf/callbacks: exclusive per-callback timing of the closed loop (the attribution, not
 the speed: a sleep gives a known lower bound, nothing asserts how fast anything runs)."""
 
 import time

@@ -1,4 +1,4 @@
-"""tools/trace: the replay of recorded closed-loop cycles reproduces the loop bitwise (the
+"""perf/trace: the replay of recorded closed-loop cycles reproduces the loop bitwise (the
 systems are deterministic functions of their inputs and state), and a changed system is
 reported."""
 
