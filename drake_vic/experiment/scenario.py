@@ -1,8 +1,8 @@
 """Scenarios: typed descriptions of a wiping experiment, loaded from YAML.
 
 A scenario says which surfaces stand where (``station``), what the person demonstrates
-(``demonstrations``: shape, surface, centre, size, period, cycles, tilt) and how long the
-robot then runs alone, which disturbances happen (``board_moves``, ``pushes``), the sensor
+(``demonstrations``: shape or recording, surface, centre, size, period, cycles, tilt, and how
+human-like the timing is) and how long the robot then runs alone, which disturbances happen (``board_moves``, ``pushes``), the sensor
 noise and the random seed (in ``station``), and the controller parameters (``profile`` plus
 ``controller`` overrides). Every field has a default; files are loaded with Drake's
 ``yaml_load_typed`` so unknown fields and wrong types are errors naming the file.
@@ -10,14 +10,23 @@ noise and the random seed (in ``station``), and the controller parameters (``pro
 The timeline: ``standstill`` seconds with nobody touching the robot, then for each
 demonstration the operator grasps, approaches the path for ``operator.approach_time``,
 demonstrates ``cycles`` periods and releases; the robot then runs alone for
-``autonomous_duration`` before the next grasp.
+``autonomous_duration`` before the next grasp. With a human-like timing (``human``) the
+demonstration lasts as long as its drawn periods, rests and pause add up to
+(:class:`~drake_vic.sim.human.HandTiming`), and the release comes then.
+
+A recording (``shape: recorded``, ``recording: <file>``) is a path relative to the scenario
+file's folder (or absolute); :func:`load_scenario` makes it absolute. Its frame and its
+placement on the surface are stated in :mod:`drake_vic.sim.recordings`.
 """
 
 # No ``from __future__ import annotations``: yaml_load_typed needs real field types.
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from drake_vic.config_util import (
     ConfigError,
@@ -29,7 +38,14 @@ from drake_vic.config_util import (
 )
 from drake_vic.control.controller import PROFILES, ControllerConfig, controller_profile
 from drake_vic.sim.fault_injection import SensorFaultConfig
+from drake_vic.sim.human import HandTiming, HumanConfig
 from drake_vic.sim.operator import SHAPES, HandSegment, OperatorConfig
+from drake_vic.sim.recordings import (
+    NORMAL_TOLERANCE_M,
+    TILT_LIMIT_DEG,
+    Recording,
+    load_recording,
+)
 from drake_vic.sim.station import StationConfig, surface_top_frame
 from drake_vic.sim.surfaces import SURFACE_HALF_EXTENTS, SURFACE_NAMES
 
@@ -38,6 +54,7 @@ __all__ = [
     "BoardMoveConfig",
     "ControllerConfig",
     "DemonstrationConfig",
+    "HumanConfig",
     "PushConfig",
     "Scenario",
     "Timeline",
@@ -50,13 +67,12 @@ __all__ = [
 
 
 
-def _path_extent(d) -> tuple[float, float, float, float]:
+def _path_extent(d, size: float = 1.0) -> tuple[float, float, float, float]:
     """``(x_min, x_max, y_min, y_max)`` (m) of the hand path of ``d`` in its surface frame
-    (``operator.hand_path_pose``'s shapes, sampled at 1 degree of phase)."""
-    import math
-
-    a = float(d.size[0])
-    b = float(d.size[1]) if len(d.size) > 1 else 0.0
+    (``operator.hand_path_pose``'s formula shapes, sampled at 1 degree of phase), its size
+    times ``size`` (the largest size factor of a human-like timing)."""
+    a = float(d.size[0]) * size
+    b = (float(d.size[1]) if len(d.size) > 1 else 0.0) * size
     ca, sa = math.cos(math.radians(d.direction_deg)), math.sin(math.radians(d.direction_deg))
     xs, ys = [], []
     for i in range(361):
@@ -78,17 +94,42 @@ class DemonstrationConfig:
     """One demonstration by the operator and the autonomous run after it."""
 
     name: str = "edge"  # label of the phase in the log and the summary
-    shape: str = "line"  # line | circle | figure8 | tilt
+    shape: str = "line"  # line | circle | figure8 | tilt | recorded
     surface: str = "table"  # table | board | tslot
     center: list[float] = field(default_factory=lambda: [0.0, 0.0])  # m, on the surface top
     size: list[float] = field(default_factory=lambda: [0.15, 0.0])  # m (line: length; circle: radius; figure8: a, b)
     direction_deg: float = 0.0  # deg, in-plane direction of the path
     yaw_deg: float = 0.0  # deg, tool yaw about the surface normal
-    period: float = 4.0  # s, the demonstrated period (the controller is not told)
+    # s, the demonstrated period (the controller is not told); a recording is replayed at
+    # this period (its time scaled), or at its own with period 0
+    period: float = 4.0
     cycles: float = 5.0  # number of demonstrated periods
     press_depth: float = 0.015  # m, how far below the surface the hand aims (it presses)
     tilt_deg: float = 0.0  # deg, tilt amplitude (shape "tilt")
     autonomous_duration: float = 20.0  # s the robot runs alone after the release
+    # shape "recorded": the file of timed TCP poses (CSV or npz, drake_vic.sim.recordings),
+    # relative to the scenario file's folder or absolute; placed at center, turned by yaw_deg
+    recording: str = ""
+    # how human-like the timing is: period and size variability, drift, dwell, hesitation
+    human: HumanConfig = field(default_factory=HumanConfig)
+
+    def load_recording(self, where: str = "demonstration") -> Recording:
+        """The checked recording of a ``recorded`` demonstration (ConfigError naming
+        ``{where}.recording``)."""
+        return load_recording(self.recording, where, shown=self.recording)
+
+    def nominal_period(self) -> float:
+        """The period the hand runs at [s] (the first cycle's, with a drift): ``period``, or
+        a recording's own when ``period`` is 0."""
+        if self.shape == "recorded" and self.period == 0.0:
+            return self.load_recording().period
+        return self.period
+
+    def timing(self) -> HandTiming | None:
+        """The human-like timing, or ``None`` when the hand repeats exactly."""
+        if not self.human.active:
+            return None
+        return HandTiming(self.nominal_period(), self.cycles, self.human)
 
     def validate(self, where: str) -> None:
         if self.shape not in SHAPES:
@@ -101,20 +142,75 @@ class DemonstrationConfig:
             raise ConfigError(f"{where}.size: expected 1 or 2 elements, got {len(self.size)}")
         require_in_range(f"{where}.size", list(self.size), 0.0, 0.4)
         require_in_range(f"{where}.center", list(self.center), -0.5, 0.5)
-        require_positive(f"{where}.period", self.period)
+        if self.shape == "recorded":
+            require_nonnegative(f"{where}.period", self.period)
+        else:
+            require_positive(f"{where}.period", self.period)
         require_positive(f"{where}.cycles", self.cycles)
         require_in_range(f"{where}.press_depth", self.press_depth, 0.0, 0.05)
         require_in_range(f"{where}.tilt_deg", self.tilt_deg, -45.0, 45.0)
         require_nonnegative(f"{where}.autonomous_duration", self.autonomous_duration)
-        # a demonstrated path must stay on its surface's top face
+        self.human.validate(f"{where}.human", self.cycles)
+        timing = self.timing() if self.shape != "recorded" else None
+        size = float(max(timing.A)) if timing is not None else 1.0
         hx, hy = SURFACE_HALF_EXTENTS[self.surface]
-        x0, x1, y0, y1 = _path_extent(self)
+        if self.shape == "recorded":
+            self._validate_recording(where, hx, hy)
+            return
+        # a demonstrated path must stay on its surface's top face
+        x0, x1, y0, y1 = _path_extent(self, size)
         if x0 < -hx - 1e-9 or x1 > hx + 1e-9 or y0 < -hy - 1e-9 or y1 > hy + 1e-9:
+            scaled = f", up to {size:.3f} x by human.amplitude_jitter" if size != 1.0 else ""
             raise ConfigError(
-                f"{where}.center = {list(self.center)!r} (size {list(self.size)!r}, "
+                f"{where}.center = {list(self.center)!r} (size {list(self.size)!r}{scaled}, "
                 f"direction_deg {self.direction_deg}): the {self.shape} path spans "
                 f"x [{x0:.3f}, {x1:.3f}] m, y [{y0:.3f}, {y1:.3f}] m, off the {self.surface}"
                 f" (expected within x [{-hx}, {hx}] m, y [{-hy}, {hy}] m of its centre)")
+
+    def _validate_recording(self, where: str, hx: float, hy: float) -> None:
+        """A recording: readable and checked, not turned by direction_deg, no dwell (it has
+        its own speed), and placed on its surface's face (drake_vic.sim.recordings)."""
+        if not self.recording:
+            raise ConfigError(f"{where}.recording = '': shape recorded needs a recording "
+                              "file (CSV or npz of t, x, y, z, qw, qx, qy, qz)")
+        rec = self.load_recording(where)
+        if self.direction_deg != 0.0:
+            raise ConfigError(
+                f"{where}.direction_deg = {self.direction_deg}: expected 0 for a recording "
+                "(yaw_deg turns it, path and tool together, about the surface normal)")
+        if self.human.dwell != 0.0:
+            raise ConfigError(f"{where}.human.dwell = {self.human.dwell}: expected 0 for a "
+                              "recording (it carries its own speed profile)")
+        timing = self.timing()
+        size = float(max(timing.A)) if timing is not None else 1.0
+        yaw = math.radians(self.yaw_deg)
+        c, s = math.cos(yaw), math.sin(yaw)
+        off = size * (rec.p - rec.mean_position)
+        x = self.center[0] + c * off[:, 0] - s * off[:, 1]
+        y = self.center[1] + s * off[:, 0] + c * off[:, 1]
+        x0, x1, y0, y1 = float(x.min()), float(x.max()), float(y.min()), float(y.max())
+        if x0 < -hx - 1e-9 or x1 > hx + 1e-9 or y0 < -hy - 1e-9 or y1 > hy + 1e-9:
+            raise ConfigError(
+                f"{where}.recording = {self.recording!r} (center {list(self.center)!r}, "
+                f"yaw_deg {self.yaw_deg}): the path spans x [{x0:.3f}, {x1:.3f}] m, "
+                f"y [{y0:.3f}, {y1:.3f}] m, off the {self.surface} (expected within "
+                f"x [{-hx}, {hx}] m, y [{-hy}, {hy}] m of its centre)")
+        z = off[:, 2]
+        if float(np.max(np.abs(z))) > NORMAL_TOLERANCE_M:
+            raise ConfigError(
+                f"{where}.recording = {self.recording!r}: the path leaves the {self.surface}"
+                f": z from {z.min():.3f} to {z.max():.3f} m about its mean (expected within "
+                f"+-{NORMAL_TOLERANCE_M} m: the recording's z is the surface normal)")
+        # the TCP z axis's angle from the inward normal -R z: acos(-R_RT[2, 2]) per sample
+        qx, qy = rec.q[:, 1], rec.q[:, 2]
+        tilt = float(np.degrees(np.arccos(np.clip(-(1.0 - 2.0 * (qx * qx + qy * qy)),
+                                                  -1.0, 1.0))).max())
+        if tilt > TILT_LIMIT_DEG:
+            raise ConfigError(
+                f"{where}.recording = {self.recording!r}: the TCP z axis turns "
+                f"{tilt:.1f} deg away from the surface (expected within "
+                f"{TILT_LIMIT_DEG} deg of pointing into it: qw, qx, qy, qz = 0, 1, 0, 0 points "
+                "straight in)")
 
 
 @dataclass
@@ -206,6 +302,21 @@ class Timeline:
     segments: list[HandSegment]
     releases: list[float]
     duration: float
+    # per demonstration, the demonstrated period of each complete cycle [s] (the pause of
+    # a hesitation included), as the hand runs them
+    cycle_periods: list[list[float]] = field(default_factory=list)
+
+    def demonstrated_period(self, i: int) -> float | None:
+        """The mean demonstrated period of demonstration ``i``'s last three complete cycles
+        [s] (fewer if it has fewer; the exact ``period`` when the hand repeats exactly;
+        ``None`` without a complete cycle)."""
+        periods = self.cycle_periods[i] if i < len(self.cycle_periods) else []
+        if not periods:
+            return None
+        last = periods[-3:]
+        if all(p == last[0] for p in last):
+            return last[0]
+        return sum(last) / len(last)
 
     @property
     def phase_names(self) -> list[str]:
@@ -225,6 +336,7 @@ def build_timeline(scenario: Scenario) -> Timeline:
     phases = [Phase("standstill", 0.0, t, "standstill", -1)]
     segments: list[HandSegment] = []
     releases: list[float] = []
+    cycle_periods: list[list[float]] = []
     for i, d in enumerate(scenario.demonstrations):
         X_WS = surface_top_frame(scenario.station, d.surface)
         R_WS = X_WS.rotation().matrix()
@@ -232,18 +344,27 @@ def build_timeline(scenario: Scenario) -> Timeline:
         rpy = X_WS.rotation().ToRollPitchYaw().vector()
         grasp = t
         path_start = grasp + approach
-        release = path_start + d.cycles * d.period
+        period = d.nominal_period()
+        timing = d.timing()
+        if timing is None:  # the exact repetition
+            release = path_start + d.cycles * period
+            cycle_periods.append([period] * int(math.floor(d.cycles + 1e-9)))
+        else:  # as long as the drawn periods, the rests and the pause add up to
+            release = path_start + timing.duration
+            cycle_periods.append(timing.cycle_periods())
         segments.append(HandSegment(
             grasp_time=grasp, release_time=release, path_start_time=path_start,
             shape=d.shape, surface_xyz=list(center), surface_rpy=list(rpy),
-            size=list(d.size), direction_deg=d.direction_deg, period=d.period,
-            press_depth=d.press_depth, tilt_deg=d.tilt_deg, yaw_deg=d.yaw_deg))
+            size=list(d.size), direction_deg=d.direction_deg, period=period,
+            press_depth=d.press_depth, tilt_deg=d.tilt_deg, yaw_deg=d.yaw_deg,
+            cycles=d.cycles, human=dataclasses.replace(d.human), recording=d.recording))
         phases.append(Phase(f"teach:{d.name}", grasp, release, "teach", i))
         end = release + d.autonomous_duration
         phases.append(Phase(f"auto:{d.name}", release, end, "autonomous", i))
         releases.append(release)
         t = end
-    return Timeline(phases=phases, segments=segments, releases=releases, duration=t)
+    return Timeline(phases=phases, segments=segments, releases=releases, duration=t,
+                    cycle_periods=cycle_periods)
 
 
 resolve_field_types(Scenario)
@@ -302,6 +423,9 @@ def load_scenario(name_or_file: str | Path, *, profile: str | None = None) -> Sc
         raise ConfigError(f"{source}: {e or 'a field has the wrong type'}") from None
     if profile is not None and scenario.profile != profile:
         scenario = dataclasses.replace(scenario, profile=profile)
+    for d in scenario.demonstrations:  # a recording's path is relative to the file
+        if d.recording and not Path(d.recording).is_absolute():
+            d.recording = str((path.resolve().parent / d.recording).resolve())
     try:
         scenario.validate()
     except ConfigError as e:

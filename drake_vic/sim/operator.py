@@ -7,6 +7,13 @@ operator directly: only through the wrist F/T sensor, as on the real cell.
 
 The hand path is given for the TCP (where the sponge touches the surface) and converted to a
 handle target with the tool's fixed geometry ``X_TH`` (TCP to handle).
+
+A segment's path is one of the formula shapes of :func:`hand_path_pose` or a recording
+(``shape: recorded``, :mod:`drake_vic.sim.recordings`: its frame and how it is placed on the
+surface are stated there). Its timing is an exact repetition at ``period``, or human-like
+(``human``, :mod:`drake_vic.sim.human`: varying and drifting periods, varying size, rests at
+the stroke ends, a hesitation), seeded and deterministic. A segment with neither (today's
+scenarios) runs the original per-step code, bitwise unchanged.
 """
 
 # No ``from __future__ import annotations``: yaml_load_typed needs real field types.
@@ -29,6 +36,8 @@ from drake_vic.control.pose_math import (
     rpy_to_rotation,
 )
 from drake_vic.sim.disturbances import min_jerk
+from drake_vic.sim.human import HandTiming, HumanConfig
+from drake_vic.sim.recordings import Recording, load_recording
 
 __all__ = [
     "SHAPES",
@@ -36,9 +45,11 @@ __all__ = [
     "OperatorConfig",
     "SimulatedOperator",
     "hand_path_pose",
+    "hand_timing",
 ]
 
-SHAPES = ("line", "circle", "figure8", "tilt")
+FORMULA_SHAPES = ("line", "circle", "figure8", "tilt")  # the paths of hand_path_pose
+SHAPES = FORMULA_SHAPES + ("recorded",)
 
 
 @dataclass
@@ -81,10 +92,29 @@ class HandSegment:
     press_depth: float = 0.015  # m, hand target below the surface (the person presses)
     tilt_deg: float = 0.0  # tilt amplitude of the tool about the path direction
     yaw_deg: float = 0.0  # tool yaw about the surface normal (TCP x vs path frame x)
+    # the number of demonstrated periods (for the human-like timing; 0: from the schedule)
+    cycles: float = 0.0
+    human: HumanConfig = field(default_factory=HumanConfig)  # the timing (off: exact)
+    recording: str = ""  # shape "recorded": the recording file (absolute, or from the cwd)
 
 
-def hand_path_pose(seg: HandSegment, tau: float) -> tuple[np.ndarray, np.ndarray]:
+def hand_timing(seg: HandSegment) -> HandTiming | None:
+    """The human-like timing of ``seg``, or ``None`` when it repeats exactly."""
+    if not seg.human.active:
+        return None
+    cycles = seg.cycles or (seg.release_time - seg.path_start_time) / seg.period
+    return HandTiming(seg.period, cycles, seg.human)
+
+
+def hand_path_pose(seg: HandSegment, tau: float, *, timing: HandTiming | None = None,
+                   recording: Recording | None = None) -> tuple[np.ndarray, np.ndarray]:
     """TCP target ``(p_W, R_W)`` at time ``tau`` (s) into the periodic path of ``seg``.
+
+    The path phase: ``w tau`` with ``w = 2 pi / period`` for an exact repetition, else
+    ``2 pi psi(tau)`` and the size factor ``A(tau)`` of the segment's
+    :class:`~drake_vic.sim.human.HandTiming` (``timing``: that of ``hand_timing(seg)``,
+    given to save building it; ``recording`` likewise the loaded ``seg.recording``).
+    Below ``w tau`` stands for the phase, and every size is multiplied by ``A``.
 
     In the path frame P (the surface frame S turned by ``direction_deg`` about its z):
     * ``line``: ``x = (size[0]/2) sin(w tau)`` (back and forth, full length ``size[0]``);
@@ -92,21 +122,34 @@ def hand_path_pose(seg: HandSegment, tau: float) -> tuple[np.ndarray, np.ndarray
     * ``figure8``: ``(a sin(w tau), (b/2) sin(2 w tau))`` with ``a, b = size``;
     * ``tilt``: a line like ``line`` with the tool rocking ``tilt_deg sin(w tau)`` about P x.
     The TCP z points into the surface (``-S z``), pressed ``press_depth`` below it.
+    * ``recorded``: the recording's pose at the fraction ``w tau / 2 pi`` of its period,
+      placed as :mod:`drake_vic.sim.recordings` states: turned by ``yaw_deg`` about the
+      surface normal, path and tool together (``direction_deg`` is not used), its offsets
+      from its mean times ``A``, pressed ``press_depth`` below the surface.
     """
     w = 2.0 * math.pi / seg.period
-    s, c = math.sin(w * tau), math.cos(w * tau)
-    a = float(seg.size[0])
-    b = float(seg.size[1]) if len(seg.size) > 1 else 0.0
+    timing = timing if timing is not None else hand_timing(seg)
+    if timing is None:
+        wt, size = w * tau, 1.0
+    else:
+        psi, size = timing(tau)
+        wt = 2.0 * math.pi * psi
+    if seg.shape == "recorded":
+        rec = recording if recording is not None else load_recording(seg.recording)
+        return _recorded_pose(seg, rec, wt / (2.0 * math.pi), size)
+    s, c = math.sin(wt), math.cos(wt)
+    a = float(seg.size[0]) * size
+    b = (float(seg.size[1]) if len(seg.size) > 1 else 0.0) * size
     tilt = 0.0
     if seg.shape == "line":
         xy = (0.5 * a * s, 0.0)
     elif seg.shape == "circle":
         xy = (a * s, a * (1.0 - c))
     elif seg.shape == "figure8":
-        xy = (a * s, 0.5 * b * math.sin(2.0 * w * tau))
+        xy = (a * s, 0.5 * b * math.sin(2.0 * wt))
     elif seg.shape == "tilt":
         xy = (0.5 * a * s, 0.0)
-        tilt = math.radians(seg.tilt_deg) * s
+        tilt = math.radians(seg.tilt_deg) * size * s
     else:
         raise ValueError(f"shape: expected one of {SHAPES}, got {seg.shape!r}")
     R_WS = rpy_to_rotation(seg.surface_rpy)
@@ -121,6 +164,19 @@ def hand_path_pose(seg: HandSegment, tau: float) -> tuple[np.ndarray, np.ndarray
     return p_W, R_WS @ R_ST
 
 
+def _recorded_pose(seg: HandSegment, rec: Recording, psi: float,
+                   size: float) -> tuple[np.ndarray, np.ndarray]:
+    """The TCP target of a recording at path phase ``psi`` [cycles], its offsets from its
+    mean scaled by ``size``: ``p_W = p_S0 + R_WS (R_z(yaw) size (p_R - mean) - d z)``,
+    ``R_WT = R_WS R_z(yaw) R_RT``."""
+    p_R, R_RT = rec.pose(psi)
+    R_WS = rpy_to_rotation(seg.surface_rpy)
+    R_WR = R_WS @ rpy_to_rotation((0.0, 0.0, math.radians(seg.yaw_deg)))
+    p_W = (np.asarray(seg.surface_xyz, float) + size * (R_WR @ (p_R - rec.mean_position))
+           - seg.press_depth * R_WS[:, 2])
+    return p_W, R_WR @ R_RT
+
+
 class _PathConstants:
     """The constant matrices of :func:`hand_path_pose` for one segment, computed once.
 
@@ -133,8 +189,8 @@ class _PathConstants:
                  "floats")
 
     def __init__(self, seg: HandSegment):
-        if seg.shape not in SHAPES:
-            raise ValueError(f"shape: expected one of {SHAPES}, got {seg.shape!r}")
+        if seg.shape not in FORMULA_SHAPES:
+            raise ValueError(f"shape: expected one of {FORMULA_SHAPES}, got {seg.shape!r}")
         self.shape = seg.shape
         self.w = 2.0 * math.pi / seg.period
         self.a = float(seg.size[0])
@@ -217,9 +273,17 @@ class SimulatedOperator(LeafSystem):
             if not seg.grasp_time <= seg.path_start_time <= seg.release_time:
                 raise ConfigError(f"segment {i}: expected grasp <= path start <= release")
             require_positive(f"segment {i}: period", seg.period)
+            if seg.shape == "recorded" and not seg.recording:
+                raise ConfigError(f"segment {i}: shape recorded needs a recording file")
         self._segments = list(segments)
-        # per segment, the constant matrices of its hand path (the fast hand_path_pose)
-        self._paths = [_PathConstants(seg) for seg in self._segments]
+        # per segment, the constant matrices of its hand path (the fast hand_path_pose) for
+        # an exactly repeated formula shape; None for a human-like timing or a recording,
+        # whose path is hand_path_pose with the timing and the recording built once here
+        self._paths = [None if seg.shape == "recorded" or seg.human.active
+                       else _PathConstants(seg) for seg in self._segments]
+        self._timings = [hand_timing(seg) for seg in self._segments]
+        self._recordings = [load_recording(seg.recording) if seg.shape == "recorded"
+                            else None for seg in self._segments]
         # X_TH: pose of the handle in the TCP frame, 4x4; its inverse, for the grasp pose
         self._X_TH = np.eye(4) if X_TH is None else np.asarray(X_TH, float)
         self._X_HT = np.linalg.inv(self._X_TH)
@@ -227,7 +291,8 @@ class SimulatedOperator(LeafSystem):
         self._p_TH = self._X_TH[:3, 3].copy()
         # on an untilted path the handle target's rotation is constant: its quaternion,
         # and the handle origin's offset from the TCP target, per segment
-        self._handle_fixed = [(tuple((c.R_fixed @ self._p_TH).tolist()),
+        self._handle_fixed = [None if c is None else
+                              (tuple((c.R_fixed @ self._p_TH).tolist()),
                                quat_from_rotation_rows((c.R_fixed @ self._R_TH).tolist()))
                               for c in self._paths]
         self._dt = time_step
@@ -239,7 +304,8 @@ class SimulatedOperator(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=time_step, offset_sec=0.0, update=self._update)
         # the TCP quaternion of each untilted segment's (constant) target rotation
-        self._tcp_fixed = [quat_from_rotation_rows(c.R_fixed.tolist()) for c in self._paths]
+        self._tcp_fixed = [None if c is None else quat_from_rotation_rows(c.R_fixed.tolist())
+                           for c in self._paths]
         # grasp weight and the hand's targets computed once per step (a cache entry of
         # time and the grasp poses; no inputs, so grasping and hand_target need none)
         self._hand = self.DeclareCacheEntry(
@@ -281,8 +347,13 @@ class SimulatedOperator(LeafSystem):
     def _target_tcp(self, context, i: int, t: float) -> tuple[np.ndarray, np.ndarray]:
         """TCP target ``(p, R)`` of the hand (``R`` read only)."""
         seg = self._segments[i]
-        p_path, R_path = _hand_path_pose_fast(
-            self._paths[i], max(t - seg.path_start_time, 0.0))
+        if self._paths[i] is None:
+            p_path, R_path = hand_path_pose(seg, max(t - seg.path_start_time, 0.0),
+                                            timing=self._timings[i],
+                                            recording=self._recordings[i])
+        else:
+            p_path, R_path = _hand_path_pose_fast(
+                self._paths[i], max(t - seg.path_start_time, 0.0))
         if t >= seg.path_start_time:
             return p_path, R_path
         x = context.get_discrete_state(self._grasp_state).value()
@@ -333,7 +404,8 @@ class SimulatedOperator(LeafSystem):
             out[1:15] = np.nan
             return
         seg = self._segments[i]
-        if t >= seg.path_start_time and self._paths[i].shape != "tilt":
+        path = self._paths[i]
+        if t >= seg.path_start_time and path is not None and path.shape != "tilt":
             # on an untilted path: constant rotations; the positions in floats
             p_WT = _hand_path_position(self._paths[i], t - seg.path_start_time)
             q_WT = self._tcp_fixed[i]

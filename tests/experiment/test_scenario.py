@@ -114,3 +114,115 @@ def test_profile_override_on_load():
     s = load_scenario("edge", profile="paper")
     assert s.profile == "paper"
     assert s.controller == controller_profile("paper")
+
+
+# --- human-like and recorded demonstrations -------------------------------------------
+
+def _copy_recording(folder, name="table-slow-loop.csv"):
+    import shutil
+
+    from drake_vic.sim.make_recordings import recordings_dir
+
+    folder.mkdir(parents=True, exist_ok=True)
+    return shutil.copy(recordings_dir() / name, folder / name)
+
+
+def test_recording_path_is_relative_to_the_scenario_file(tmp_path):
+    _copy_recording(tmp_path / "motions")
+    f = tmp_path / "scenarios" / "s.yaml"
+    f.parent.mkdir()
+    f.write_text("""
+standstill: 1.0
+operator: {approach_time: 2.0}
+demonstrations:
+  - {name: r, shape: recorded, recording: ../motions/table-slow-loop.csv, period: 0,
+     cycles: 2, center: [0.2, 0.1], yaw_deg: 45, autonomous_duration: 5.0}
+""")
+    s = load_scenario(f)
+    assert s.demonstrations[0].recording == str(tmp_path / "motions" / "table-slow-loop.csv")
+    tl = build_timeline(s)
+    # period 0: the recording's own 9 s; grasp at 1, path from 3, release 3 + 2 x 9 = 21
+    assert tl.segments[0].period == 9.0
+    assert tl.releases == [21.0]
+    assert tl.cycle_periods == [[9.0, 9.0]] and tl.demonstrated_period(0) == 9.0
+
+
+def test_human_like_demonstration_releases_when_its_cycles_are_done(tmp_path):
+    from drake_vic.sim.human import HandTiming
+
+    f = tmp_path / "s.yaml"
+    f.write_text("""
+standstill: 2.0
+operator: {approach_time: 1.5}
+demonstrations:
+  - name: a
+    period: 4.0
+    cycles: 5
+    autonomous_duration: 10.0
+    human: {period_jitter: 0.05, period_drift: 0.1, dwell: 0.2, hesitation_cycle: 1,
+            hesitation_duration: 0.8, seed: 4}
+""")
+    s = load_scenario(f)
+    tl = build_timeline(s)
+    timing = HandTiming(4.0, 5.0, s.demonstrations[0].human)
+    assert tl.releases == [3.5 + timing.duration]
+    assert tl.segments[0].human == s.demonstrations[0].human
+    periods = tl.cycle_periods[0]
+    assert periods == timing.cycle_periods() and len(periods) == 5
+    assert periods[1] == pytest.approx(timing.T[1] + 0.8)  # the hesitation's cycle
+    assert tl.demonstrated_period(0) == pytest.approx(sum(periods[-3:]) / 3.0)
+    assert tl.phases[-1].end == tl.releases[0] + 10.0
+
+
+def _bad_recording(folder, kind):
+    import numpy as np
+
+    from drake_vic.control.pose_math import rotation_to_quat, rpy_to_rotation
+    from drake_vic.sim.recordings import save_recording
+
+    t = np.linspace(0.0, 4.0, 81)
+    th = 2 * np.pi * t / 4.0
+    z = 0.03 * np.sin(th) if kind == "lifts" else 0 * th
+    p = np.column_stack([0.02 * np.cos(th), 0.02 * np.sin(th), z])
+    tilt = 1.1 if kind == "tilted" else 0.0  # 63 deg
+    q = np.tile(rotation_to_quat(rpy_to_rotation((np.pi + tilt, 0.0, 0.0))), (81, 1))
+    folder.mkdir(parents=True, exist_ok=True)
+    return save_recording(folder / f"{kind}.npz", t, p, q)
+
+
+@pytest.mark.parametrize("demo, field", [
+    ("{human: {period_jitter: 0.5}}", "demonstrations[0].human.period_jitter = 0.5: expected in "
+     "[0.0, 0.1]"),
+    ("{cycles: 3, human: {hesitation_cycle: 3, hesitation_duration: 1.0}}",
+     "demonstrations[0].human.hesitation_cycle = 3: expected -1 (none) or 0 .. 2"),
+    ("{human: {dwell: 0.7}}", "demonstrations[0].human.dwell"),
+    ("{human: {bogus: 1}}", "bogus"),
+    # a line near the table's edge pushed off it by the size variability
+    # (seed 0 draws sizes up to 1.39 x: y up to 0.5 + 0.1 x 1.39 = 0.639 m > 0.6 m)
+    ("{center: [0.0, 0.5], size: [0.2], direction_deg: 90, human: {amplitude_jitter: 0.2, "
+     "seed: 0}}", "up to 1.394 x by human.amplitude_jitter"),
+    ("{shape: recorded}", "demonstrations[0].recording = '': shape recorded needs a recording"),
+    ("{shape: recorded, recording: nothing.csv}", "nothing.csv': no such file"),
+    ("{shape: recorded, recording: rec/table-slow-loop.csv, surface: board, center: [0.15, 0]}",
+     "the path spans x [0.038, 0.262] m, y [-0.074, 0.068] m, off the board"),
+    ("{shape: recorded, recording: rec/table-slow-loop.csv, direction_deg: 30}",
+     "demonstrations[0].direction_deg = 30.0: expected 0 for a recording"),
+    ("{shape: recorded, recording: rec/table-slow-loop.csv, human: {dwell: 0.1}}",
+     "demonstrations[0].human.dwell = 0.1: expected 0 for a recording"),
+    ("{shape: recorded, recording: rec/lifts.npz}", "z from -0.030 to 0.030 m about its mean"),
+    ("{shape: recorded, recording: rec/tilted.npz}", "the TCP z axis turns 63.0 deg away"),
+    ("{shape: recorded, recording: rec/table-slow-loop.csv, period: -1}",
+     "demonstrations[0].period = -1.0: expected >= 0"),
+])
+def test_bad_human_or_recorded_demonstration_names_file_and_field(tmp_path, demo, field):
+    _copy_recording(tmp_path / "rec")
+    _bad_recording(tmp_path / "rec", "lifts")
+    _bad_recording(tmp_path / "rec", "tilted")
+    f = tmp_path / "bad.yaml"
+    f.write_text(f"demonstrations:\n  - {demo}\n")
+    with pytest.raises(ConfigError) as info:
+        load_scenario(f)
+    msg = str(info.value)
+    assert "\n" not in msg
+    assert msg.startswith(f"{f}: ") or str(f) in msg
+    assert field in msg, msg

@@ -193,3 +193,109 @@ def test_wrench_matches_a_pydrake_computation(shape):
         np.testing.assert_allclose(target[:3], X_WT.translation(), rtol=0, atol=1e-14)
         np.testing.assert_allclose(target[3:], X_WT.rotation().ToQuaternion().wxyz(), rtol=0,
                                    atol=1e-14)
+
+
+def test_human_like_line_by_hand():
+    # cycle k's stroke end (phase k + 1/4) is at the time HandTiming gives, at the reach
+    # half the length times the size factor there; between cycles the hand never jumps
+    from drake_vic.sim.human import HumanConfig
+    from drake_vic.sim.operator import hand_timing
+
+    human = HumanConfig(period_jitter=0.08, amplitude_jitter=0.1, period_drift=0.1, seed=9)
+    seg = _segment(direction_deg=90.0, cycles=2.0, human=human)
+    timing = hand_timing(seg)
+    for k in range(2):
+        phi = k + 0.25
+        p, _ = hand_path_pose(seg, timing.time_of_phase(phi))
+        reach = 0.5 * 0.2 * timing.amplitude(phi)
+        np.testing.assert_allclose(p, [0.5, 0.1 + reach, 0.3 - 0.01], atol=1e-12)
+    t_1 = timing.time_of_phase(1.0)  # the cycle boundary
+    p_a, _ = hand_path_pose(seg, t_1 - 1e-9)
+    p_b, _ = hand_path_pose(seg, t_1 + 1e-9)
+    assert np.linalg.norm(p_b - p_a) < 1e-9
+    # the given timing is the one the segment makes
+    np.testing.assert_array_equal(hand_path_pose(seg, 3.3, timing=timing)[0],
+                                  hand_path_pose(seg, 3.3)[0])
+
+
+def _recording(tmp_path):
+    """An ellipse recorded 0.8 m up (a table's height) with the tool straight down."""
+    from drake_vic.control.pose_math import rotation_to_quat
+    from drake_vic.sim.recordings import save_recording
+
+    t = np.linspace(0.0, 6.0, 121)
+    th = 2.0 * math.pi * t / 6.0
+    p = np.column_stack([0.5 + 0.02 * np.cos(th), 0.7 + 0.01 * np.sin(th), 0.8 + 0 * th])
+    q = np.tile(rotation_to_quat(RotationMatrix.MakeXRotation(math.pi).matrix()), (121, 1))
+    return save_recording(tmp_path / "ellipse.npz", t, p, q)
+
+
+def test_recorded_path_placed_by_hand(tmp_path):
+    rec = _recording(tmp_path)
+    seg = _segment(shape="recorded", recording=str(rec), period=6.0, yaw_deg=90.0)
+    # t = 0: 2 cm along the recording's x from its mean; turned 90 deg about the normal
+    # that is world +y; the mean lands on the surface point, the hand aims 1 cm below
+    p, R = hand_path_pose(seg, 0.0)
+    np.testing.assert_allclose(p, [0.5, 0.1 + 0.02, 0.3 - 0.01], atol=1e-12)
+    R_expected = (RotationMatrix.MakeZRotation(math.pi / 2)
+                  @ RotationMatrix.MakeXRotation(math.pi)).matrix()
+    np.testing.assert_allclose(R, R_expected, atol=1e-12)
+    # a quarter period: 1 cm along the recording's y, i.e. world -x
+    p, _ = hand_path_pose(seg, 1.5)
+    np.testing.assert_allclose(p, [0.5 - 0.01, 0.1, 0.29], atol=1e-12)
+    # replayed at another period: the time scaled
+    p_slow, _ = hand_path_pose(_segment(shape="recorded", recording=str(rec), period=12.0,
+                                        yaw_deg=90.0), 3.0)
+    np.testing.assert_allclose(p_slow, p, atol=1e-12)
+    # on a surface tilted 30 deg about world x: the offsets turn with it, the hand aims
+    # along its normal
+    tilt = math.radians(30.0)
+    seg_t = _segment(shape="recorded", recording=str(rec), period=6.0,
+                     surface_rpy=[tilt, 0.0, 0.0])
+    p, R = hand_path_pose(seg_t, 1.5)
+    R_WS = RotationMatrix.MakeXRotation(tilt).matrix()
+    np.testing.assert_allclose(p, [0.5, 0.1, 0.3] + R_WS @ [0.0, 0.01, -0.01], atol=1e-12)
+    np.testing.assert_allclose(R[:, 2], -R_WS[:, 2], atol=1e-12)
+    # periodic: one period later, the same pose
+    np.testing.assert_allclose(hand_path_pose(seg_t, 7.5)[0], p, atol=1e-12)
+
+
+def test_system_follows_the_human_and_recorded_paths(tmp_path):
+    from pydrake.systems.analysis import Simulator
+
+    from drake_vic.sim.human import HumanConfig
+
+    rec = _recording(tmp_path)
+    human = HumanConfig(period_jitter=0.05, dwell=0.2, hesitation_cycle=0,
+                        hesitation_duration=0.7, seed=2)
+    segs = [_segment(cycles=2.0, human=human, release_time=11.0),
+            _segment(shape="recorded", recording=str(rec), period=6.0, grasp_time=12.0,
+                     path_start_time=13.0, release_time=20.0, yaw_deg=20.0)]
+    op = SimulatedOperator(segs, config=OperatorConfig())
+    sim = Simulator(op)
+    ctx = sim.get_mutable_context()
+    op.GetInputPort("handle_pose").FixValue(ctx, _pose([0.4, 0.0, 0.5], np.eye(3)))
+    op.GetInputPort("handle_twist").FixValue(ctx, np.zeros(6))
+    for t, i in ((2.5, 0), (4.1, 0), (9.9, 0), (12.999, None), (13.5, 1), (18.2, 1)):
+        sim.AdvanceTo(t)
+        if i is None:  # in the approach: nearly onto the path's start
+            p0, _ = hand_path_pose(segs[1], 0.0)
+            assert np.linalg.norm(op.GetOutputPort("hand_target").Eval(ctx)[:3] - p0) < 1e-6
+            continue
+        seg = segs[i]
+        p, R = hand_path_pose(seg, t - seg.path_start_time)
+        target = op.GetOutputPort("hand_target").Eval(ctx)
+        np.testing.assert_allclose(target[:3], p, atol=1e-14)
+        np.testing.assert_allclose(RotationMatrix(Quaternion_(target[3:])).matrix(), R,
+                                   atol=1e-12)
+
+
+def Quaternion_(wxyz):
+    from pydrake.common.eigen_geometry import Quaternion
+
+    return Quaternion(np.asarray(wxyz) / np.linalg.norm(wxyz))
+
+
+def test_recorded_segment_needs_its_file():
+    with pytest.raises(ConfigError, match="recording"):
+        SimulatedOperator([_segment(shape="recorded")])

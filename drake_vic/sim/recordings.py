@@ -1,0 +1,261 @@
+"""Recorded hand motions (Drake-free): one period of timed TCP poses, read from a file,
+checked, closed and replayed periodically by the simulated operator (``shape: recorded``).
+
+**The file.** A CSV with a header row naming the columns (any order; extra columns are
+ignored; lines starting with ``#`` are comments) or an ``.npz`` with one 1-D array per
+column: ``t`` [s], ``x, y, z`` [m], ``qw, qx, qy, qz`` (the TCP orientation, scalar first).
+Time must increase strictly; every quaternion must have unit norm within
+:data:`QUATERNION_TOLERANCE` (it is normalised after the check; its sign may flip from row
+to row, it is made continuous). The file holds **one period** of a closed curve: the last
+pose must be within :data:`CLOSURE_TOLERANCE_M` and :data:`CLOSURE_TOLERANCE_DEG` of the
+first; that remaining gap is spread linearly over the period (``p(t) + (t - t_0)/T_rec
+(p_0 - p_last)``, the rotation likewise), so the replay never jumps. The recording's own
+period ``T_rec = t_last - t_0``.
+
+**Its frame (stated exactly, no plane fit).** The poses are given in the recording's frame
+``R``: its x and y span the surface, its z is the surface normal pointing *out of* the
+surface, and the TCP orientation is the TCP frame's in ``R`` (a tool pressed straight into
+the surface is ``R_x(pi)``: ``(qw, qx, qy, qz) = (0, 1, 0, 0)``). Placed on a surface, ``R``
+is the surface frame ``S`` (origin at the centre of the top face, z out of it) turned by
+``yaw_deg`` about its normal, with the recording's **mean position** (the mean of its
+samples, all three coordinates) at ``center`` on the face: ``p_S = (c_x, c_y, 0) +
+R_z(yaw) (p_R - mean p_R)``, ``R_ST = R_z(yaw) R_RT``. (So ``R``'s mean height lands on the
+surface: a recording made on a table at some height needs no offset, only its axes aligned
+with the table's.) The hand then aims ``press_depth`` below each point along the normal, as
+for the other shapes. A path that leaves its surface is refused: its placed samples outside
+the face, more than :data:`NORMAL_TOLERANCE_M` off the mean plane, or the TCP z axis more
+than :data:`TILT_LIMIT_DEG` from pointing into the surface.
+
+Between samples the replay interpolates the position with a periodic cubic spline and the
+rotation along the shortest arc (constant angular velocity from sample to sample).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from drake_vic.config_util import ConfigError
+from drake_vic.control.pose_math import (
+    quat_conjugate,
+    quat_exp,
+    quat_log,
+    quat_multiply,
+    quat_to_rotation,
+)
+
+__all__ = [
+    "CLOSURE_TOLERANCE_DEG",
+    "CLOSURE_TOLERANCE_M",
+    "COLUMNS",
+    "NORMAL_TOLERANCE_M",
+    "QUATERNION_TOLERANCE",
+    "TILT_LIMIT_DEG",
+    "Recording",
+    "load_recording",
+    "save_recording",
+]
+
+COLUMNS = ("t", "x", "y", "z", "qw", "qx", "qy", "qz")
+QUATERNION_TOLERANCE = 1e-3  # | |q| - 1 | allowed: a file written with 4 decimals passes
+CLOSURE_TOLERANCE_M = 0.01  # m, last-to-first gap spread over the period (a person's 1 cm)
+CLOSURE_TOLERANCE_DEG = 5.0  # deg, the same for the rotation
+# m: a point further off the mean plane lifts the sponge off (the hand aims 1.5 cm below
+# the surface by default) or presses with over 15 N (the hand's 400 N/m times 3.5 cm)
+NORMAL_TOLERANCE_M = 0.02
+TILT_LIMIT_DEG = 45.0  # deg, TCP z from the inward normal (the tilt shape's own limit)
+
+
+@dataclass(frozen=True, eq=False)
+class Recording:
+    """One period of TCP poses in the recording frame ``R``, closed and continuous.
+
+    ``t`` shape (n,) [s] from 0 (the first sample) to ``period``; ``p`` shape (n, 3) [m],
+    ``q`` shape (n, 4) (unit, sign-continuous), ``p[-1] == p[0]`` and ``q[-1] == q[0]``
+    after the closure correction; ``source`` the file.
+    """
+
+    t: np.ndarray
+    p: np.ndarray
+    q: np.ndarray
+    source: str
+    _replay: "_Replay" = field(init=False, repr=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "_replay", _Replay(self.t, self.p, self.q))
+
+    @property
+    def period(self) -> float:
+        """The recording's own period [s]."""
+        return float(self.t[-1])
+
+    @property
+    def mean_position(self) -> np.ndarray:
+        """Mean of the samples (the last, equal to the first, not counted twice) [m], R."""
+        return self.p[:-1].mean(axis=0)
+
+    def pose(self, s: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(p_R, R_RT)``: position [m] and TCP rotation in ``R`` at the fraction ``s`` of
+        the period (any real: wraps)."""
+        return self._replay(s)
+
+
+class _Replay:
+    """The interpolants of one recording, built once."""
+
+    def __init__(self, t: np.ndarray, p: np.ndarray, q: np.ndarray):
+        from scipy.interpolate import CubicSpline
+
+        self.t = t
+        self.T = float(t[-1])
+        self.spline = CubicSpline(t, p, bc_type="periodic")
+        # per interval: the half-angle rotation vector (earlier sample's TCP frame) to the next
+        self.q = q
+        self.r = np.array([quat_log(quat_multiply(quat_conjugate(q[i]), q[i + 1]))
+                           for i in range(len(t) - 1)])
+
+    def __call__(self, s: float) -> tuple[np.ndarray, np.ndarray]:
+        tr = (s - math.floor(s)) * self.T
+        i = min(int(np.searchsorted(self.t, tr, side="right")) - 1, len(self.t) - 2)
+        h = (tr - self.t[i]) / (self.t[i + 1] - self.t[i])
+        q = quat_multiply(self.q[i], quat_exp(h * self.r[i]))
+        return np.asarray(self.spline(tr), float), quat_to_rotation(q)
+
+
+def _bad(where: str, path: str, problem: str) -> ConfigError:
+    return ConfigError(f"{where}.recording = {path!r}: {problem}")
+
+
+def _read_columns(path: Path, where: str, shown: str) -> dict[str, np.ndarray]:
+    if not path.is_file():
+        raise _bad(where, shown, "no such file (a path relative to the scenario file, or "
+                   "absolute)")
+    if path.suffix.lower() == ".npz":
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                cols = {k: np.asarray(data[k], float).ravel() for k in data.files}
+        except (OSError, ValueError) as e:
+            raise _bad(where, shown, f"not a readable npz file ({e})") from None
+    elif path.suffix.lower() == ".csv":
+        try:
+            lines = [ln for ln in path.read_text().splitlines()
+                     if ln.strip() and not ln.lstrip().startswith("#")]
+        except (OSError, UnicodeDecodeError) as e:
+            raise _bad(where, shown, f"cannot read the file ({e})") from None
+        if not lines:
+            raise _bad(where, shown, f"empty (expected a header row {', '.join(COLUMNS)} "
+                       "and one row per sample)")
+        rows = list(csv.reader(lines))
+        header = [h.strip() for h in rows[0]]
+        cols = {}
+        for j, name in enumerate(header):
+            values = []
+            for i, row in enumerate(rows[1:], start=2):
+                try:
+                    values.append(float(row[j]))
+                except (IndexError, ValueError):
+                    if name in COLUMNS:
+                        cell = row[j] if j < len(row) else ""
+                        raise _bad(where, shown, f"row {i}, column {name} = {cell!r}: "
+                                   "expected a number") from None
+                    values.append(math.nan)
+            cols[name] = np.array(values, float)
+    else:
+        raise _bad(where, shown, "expected a .csv or .npz file")
+    missing = [c for c in COLUMNS if c not in cols]
+    if missing:
+        raise _bad(where, shown, f"missing columns {missing} (expected {', '.join(COLUMNS)};"
+                   f" found {', '.join(cols) or 'none'})")
+    return {c: cols[c] for c in COLUMNS}
+
+
+def load_recording(path: str | Path, where: str = "recording",
+                   shown: str | None = None) -> Recording:
+    """Read and check a recording (module docstring); errors are one-line
+    :class:`ConfigError` naming ``{where}.recording``, the file and what is allowed."""
+    path = Path(path)
+    shown = str(path) if shown is None else shown
+    try:
+        stat = path.stat()
+        stamp = (stat.st_mtime_ns, stat.st_size)
+    except OSError:
+        stamp = None
+    return _load_cached(str(path.resolve()) if stamp else str(path), stamp, where, shown)
+
+
+@lru_cache(maxsize=32)
+def _load_cached(path: str, stamp, where: str, shown: str) -> Recording:
+    cols = _read_columns(Path(path), where, shown)
+    n = len(cols["t"])
+    if any(len(cols[c]) != n for c in COLUMNS):
+        raise _bad(where, shown, "columns of different lengths")
+    if n < 4:
+        raise _bad(where, shown, f"{n} samples: expected at least 4 (one period)")
+    for c in COLUMNS:
+        bad = np.flatnonzero(~np.isfinite(cols[c]))
+        if bad.size:
+            raise _bad(where, shown, f"sample {bad[0]}: {c} = {cols[c][bad[0]]}: expected a "
+                       "finite number")
+    t = cols["t"]
+    dt = np.diff(t)
+    bad = np.flatnonzero(~(dt > 0.0))
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise _bad(where, shown, f"time not increasing at sample {i} (t = {t[i]} s after "
+                   f"{t[i - 1]} s): expected strictly increasing t")
+    p = np.column_stack([cols["x"], cols["y"], cols["z"]])
+    q = np.column_stack([cols["qw"], cols["qx"], cols["qy"], cols["qz"]])
+    norms = np.linalg.norm(q, axis=1)
+    bad = np.flatnonzero(np.abs(norms - 1.0) > QUATERNION_TOLERANCE)
+    if bad.size:
+        i = int(bad[0])
+        raise _bad(where, shown, f"sample {i}: quaternion {q[i].tolist()} has norm "
+                   f"{norms[i]:.6g}: expected a unit quaternion (norm within "
+                   f"{QUATERNION_TOLERANCE} of 1)")
+    q = q / norms[:, None]
+    for i in range(1, n):  # q and -q are one rotation: keep the sign continuous
+        if float(q[i] @ q[i - 1]) < 0.0:
+            q[i] = -q[i]
+    # the closure: the gap from the last pose to the first, spread over the period
+    gap_p = p[0] - p[-1]
+    q_first = q[0] if float(q[-1] @ q[0]) >= 0.0 else -q[0]  # the shortest arc
+    r_gap = 2.0 * quat_log(quat_multiply(quat_conjugate(q[-1]), q_first))  # last TCP frame
+    gap_mm, gap_deg = 1e3 * float(np.linalg.norm(gap_p)), math.degrees(np.linalg.norm(r_gap))
+    if gap_mm > 1e3 * CLOSURE_TOLERANCE_M or gap_deg > CLOSURE_TOLERANCE_DEG:
+        raise _bad(where, shown, f"not a closed curve: the last pose is {gap_mm:.1f} mm and "
+                   f"{gap_deg:.1f} deg from the first (expected within "
+                   f"{1e3 * CLOSURE_TOLERANCE_M:g} mm and {CLOSURE_TOLERANCE_DEG:g} deg: a "
+                   "recording holds one period)")
+    t = t - t[0]
+    frac = t / t[-1]
+    p = p + frac[:, None] * gap_p
+    p[-1] = p[0]
+    q = np.array([quat_multiply(q[i], quat_exp(0.5 * frac[i] * r_gap)) for i in range(n)])
+    q[-1] = q[0] if float(q[-1] @ q[0]) >= 0.0 else -q[0]
+    for i in range(1, n):
+        if float(q[i] @ q[i - 1]) < 0.0:
+            q[i] = -q[i]
+    return Recording(t=t, p=p, q=q, source=shown)
+
+
+def save_recording(path: str | Path, t, p, q, *, comment: str = "") -> Path:
+    """Write a recording (``t`` (n,), ``p`` (n, 3), ``q`` (n, 4)) as CSV or npz by the
+    suffix of ``path``."""
+    path = Path(path)
+    t, p, q = np.asarray(t, float), np.asarray(p, float), np.asarray(q, float)
+    cols = dict(zip(COLUMNS, [t, *p.T, *q.T]))
+    if path.suffix.lower() == ".npz":
+        np.savez(path, **cols)
+        return path
+    lines = [f"# {ln}" for ln in comment.splitlines()]
+    lines.append(",".join(COLUMNS))
+    for i in range(len(t)):
+        lines.append(",".join(f"{cols[c][i]:.6f}" if c == "t" else f"{cols[c][i]:.7f}"
+                              for c in COLUMNS))
+    path.write_text("\n".join(lines) + "\n")
+    return path

@@ -1,0 +1,180 @@
+"""Recorded motions: the shipped files (what the script makes, closed, slow and large, turning
+about all three axes), the loader's one-line errors, the closure, and the periodic replay."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_vic.config_util import ConfigError
+from drake_vic.control.pose_math import quat_to_rotation, rotation_to_quat, rpy_to_rotation
+from drake_vic.sim.make_recordings import RECORDINGS, make_all, recordings_dir
+from drake_vic.sim.recordings import (
+    CLOSURE_TOLERANCE_M,
+    COLUMNS,
+    QUATERNION_TOLERANCE,
+    load_recording,
+    save_recording,
+)
+
+DOWN = rotation_to_quat(rpy_to_rotation((math.pi, 0.0, 0.0)))
+
+
+def _loop(n=200, period=4.0, gap=(0.0, 0.0, 0.0), flip_signs=False):
+    """A small ellipse with a rocking tool, one period, ``gap`` added to the last point."""
+    t = np.linspace(0.0, period, n + 1)
+    th = 2.0 * math.pi * t / period
+    p = np.column_stack([0.03 * np.cos(th), 0.02 * np.sin(th), 0.001 * np.sin(2 * th)])
+    p[-1] += gap
+    q = np.array([rotation_to_quat(rpy_to_rotation((0.1 * math.sin(a), 0.05 * math.cos(a),
+                                                    0.2 * math.sin(a))) @ quat_to_rotation(DOWN))
+                  for a in th])
+    q[-1] = q[0]
+    if flip_signs:
+        q[1::2] *= -1.0
+    return t, p, q
+
+
+def _write_csv(path, header, rows):
+    path.write_text(",".join(header) + "\n" + "\n".join(",".join(str(v) for v in r)
+                                                        for r in rows) + "\n")
+    return path
+
+
+def test_shipped_recordings_are_what_the_script_makes(tmp_path):
+    make_all(tmp_path)
+    for name in RECORDINGS:
+        shipped = load_recording(recordings_dir() / name)
+        fresh = load_recording(tmp_path / name)
+        np.testing.assert_allclose(shipped.t, fresh.t, atol=1e-9)
+        np.testing.assert_allclose(shipped.p, fresh.p, atol=1e-9)
+        np.testing.assert_allclose(shipped.q, fresh.q, atol=1e-9)
+
+
+def test_shipped_recordings_slow_large_and_turning_about_every_axis():
+    slow = load_recording(recordings_dir() / "table-slow-loop.csv")
+    board = load_recording(recordings_dir() / "board-kidney.npz")
+    assert slow.period >= 8.0
+    extent = slow.p.max(axis=0) - slow.p.min(axis=0)
+    assert max(extent[:2]) >= 0.20
+    for rec in (slow, board):
+        # several harmonics: the x coordinate's spectrum has more than one line
+        spectrum = np.abs(np.fft.rfft(rec.p[:-1, 0] - rec.p[:-1, 0].mean()))
+        assert np.sum(spectrum > 0.05 * spectrum.max()) >= 2
+        # the tool turns about all three axes of the recording frame (> 5 deg each way)
+        R0 = quat_to_rotation(rec.q[0])
+        rv = np.array([_rotvec(R0.T @ quat_to_rotation(q)) for q in rec.q])
+        rv_world = rv @ R0.T
+        assert np.all(np.degrees(rv_world.max(axis=0) - rv_world.min(axis=0)) > 5.0)
+
+
+def _rotvec(R):
+    from drake_vic.control.pose_math import rotation_vector
+
+    return rotation_vector(R)
+
+
+def test_replay_is_periodic_and_passes_through_the_samples(tmp_path):
+    t, p, q = _loop()
+    rec = load_recording(save_recording(tmp_path / "r.npz", t, p, q))
+    assert rec.period == 4.0
+    for i in (0, 17, 100, 199):
+        s = t[i] / 4.0
+        p_i, R_i = rec.pose(s)
+        np.testing.assert_allclose(p_i, p[i], atol=1e-12)
+        np.testing.assert_allclose(R_i, quat_to_rotation(q[i]), atol=1e-12)
+    for s in (0.0, 0.123, 0.5, 0.99):
+        for k in (1, 2, -1):
+            p_a, R_a = rec.pose(s)
+            p_b, R_b = rec.pose(s + k)
+            np.testing.assert_allclose(p_b, p_a, atol=1e-12)
+            np.testing.assert_allclose(R_b, R_a, atol=1e-12)
+    # between samples: close to the curve the samples came from (200 samples per period)
+    th = 2.0 * math.pi * 0.3
+    np.testing.assert_allclose(rec.pose(0.3)[0], [0.03 * math.cos(th), 0.02 * math.sin(th),
+                                                  0.001 * math.sin(2 * th)], atol=1e-6)
+
+
+def test_csv_and_npz_are_the_same_recording_and_quaternion_signs_do_not_matter(tmp_path):
+    t, p, q = _loop()
+    a = load_recording(save_recording(tmp_path / "a.csv", t, p, q))
+    b = load_recording(save_recording(tmp_path / "b.npz", t, p, q))
+    t2, p2, q2 = _loop(flip_signs=True)
+    c = load_recording(save_recording(tmp_path / "c.npz", t2, p2, q2))
+    for s in (0.0, 0.31, 0.77):
+        np.testing.assert_allclose(a.pose(s)[0], b.pose(s)[0], atol=1e-6)  # CSV: 7 decimals
+        np.testing.assert_allclose(a.pose(s)[1], b.pose(s)[1], atol=1e-6)
+        np.testing.assert_allclose(c.pose(s)[1], b.pose(s)[1], atol=1e-12)
+
+
+def test_a_small_gap_is_spread_over_the_period(tmp_path):
+    gap = np.array([0.003, -0.002, 0.0])
+    t, p, q = _loop(gap=gap)
+    rec = load_recording(save_recording(tmp_path / "g.npz", t, p, q))
+    # the replay is continuous at the wrap: just before the end is just after the start
+    np.testing.assert_allclose(rec.pose(1.0 - 1e-9)[0], rec.pose(0.0)[0], atol=1e-9)
+    # halfway through, half of the gap's correction: p(t) - (t / T) gap
+    np.testing.assert_allclose(rec.p[100], p[100] - 0.5 * gap, atol=1e-15)
+
+
+def test_columns_in_any_order_and_extra_columns(tmp_path):
+    t, p, q = _loop(n=20)
+    header = ["qz", "label", "t", "qy", "x", "qx", "y", "qw", "z"]
+    cols = dict(zip(COLUMNS, [t, *p.T, *q.T]))
+    rows = [[cols["qz"][i], "a", t[i], cols["qy"][i], p[i, 0], cols["qx"][i], p[i, 1],
+             cols["qw"][i], p[i, 2]] for i in range(len(t))]
+    rec = load_recording(_write_csv(tmp_path / "o.csv", header, rows))
+    np.testing.assert_allclose(rec.p, p, atol=1e-15)
+
+
+def _one_line(msg):
+    assert "\n" not in msg
+    return msg
+
+
+@pytest.mark.parametrize("case, expected", [
+    ("missing", "missing columns ['qz'] (expected t, x, y, z, qw, qx, qy, qz"),
+    ("time", "time not increasing at sample 5"),
+    ("quaternion", f"norm 0.9: expected a unit quaternion (norm within {QUATERNION_TOLERANCE}"),
+    ("open", "not a closed curve: the last pose is 30.0 mm"),
+    ("cell", "row 4, column y = 'abc': expected a number"),
+    ("short", "2 samples: expected at least 4"),
+    ("suffix", "expected a .csv or .npz file"),
+    ("nofile", "no such file"),
+])
+def test_bad_files_get_one_line_errors(tmp_path, case, expected):
+    t, p, q = _loop(n=20)
+    rows = [[t[i], *p[i], *q[i]] for i in range(len(t))]
+    header = list(COLUMNS)
+    name = "bad.csv"
+    if case == "missing":
+        header = header[:-1]
+        rows = [r[:-1] for r in rows]
+    elif case == "time":
+        rows[5][0] = rows[4][0]
+    elif case == "quaternion":
+        rows[3][4:8] = [0.9 * v for v in rows[3][4:8]]
+    elif case == "open":
+        rows[-1][1] += 0.03
+    elif case == "cell":
+        rows[2][2] = "abc"
+    elif case == "short":
+        rows = rows[:2]
+    elif case == "suffix":
+        name = "bad.txt"
+    path = tmp_path / name
+    if case != "nofile":
+        _write_csv(path, header, rows)
+    with pytest.raises(ConfigError) as info:
+        load_recording(path, "demonstrations[1]", shown="rec/bad.csv")
+    msg = _one_line(str(info.value))
+    assert msg.startswith("demonstrations[1].recording = 'rec/bad.csv': "), msg
+    assert expected in msg, msg
+
+
+def test_closure_tolerance_is_the_stated_one(tmp_path):
+    t, p, q = _loop(gap=(0.9 * CLOSURE_TOLERANCE_M, 0.0, 0.0))
+    load_recording(save_recording(tmp_path / "ok.npz", t, p, q))
+    t, p, q = _loop(gap=(1.1 * CLOSURE_TOLERANCE_M, 0.0, 0.0))
+    with pytest.raises(ConfigError, match="not a closed curve"):
+        load_recording(save_recording(tmp_path / "no.npz", t, p, q))
