@@ -95,9 +95,26 @@ def _progress_printer(stream):
         frac = min(p.sim_time / p.duration, 1.0) if p.duration > 0 else 1.0
         bar = "#" * int(frac * width) + "-" * (width - int(frac * width))
         stream.write(f"\r[{bar}] {p.sim_time:7.1f}/{p.duration:.1f} s  RTF {p.real_time_factor:4.2f}"
-                     f"  {p.phase:<22s} gamma {p.autonomy:4.2f}")
+                     f"  {p.phase:<22s} gamma {p.autonomy:4.2f}  {p.status:<62s}")
         stream.flush()
     return show
+
+
+def _learned_in_words(ph: dict) -> str:
+    """The summary's ``learned`` of a phase as a sentence."""
+    if ph.get("learned") is None:
+        return f"learned: not known ({ph.get('learned_note', 'no release logged')})"
+    if ph["learned"]:
+        when = "by the release" if ph.get("autonomous_at_release") else "after the release"
+        return f"learned: autonomous {when}"
+    text = "NOT LEARNED: " + "; ".join(ph.get("not_learned_reasons", []))
+    after = ph.get("after_release")
+    if after:
+        text += (f". After the release: gamma at most {after['gamma_max']:.2f}, median "
+                 f"stiffness {after['stiffness_median_N_per_m']:.0f} N/m, the TCP at most "
+                 f"{after['tcp_max_distance_from_release_mm']:.1f} mm from where it was let go"
+                 f" ({after['tcp_distance_from_release_at_end_mm']:.1f} mm at the end)")
+    return text
 
 
 def _cmd_scenarios() -> int:
@@ -158,6 +175,7 @@ def _cmd_run(args) -> int:
                   f"to autonomy {ph.get('time_release_to_autonomy_s')}, "
                   f"track rms {ph.get('tracking_rms_plane_mm')} mm, "
                   f"force in band {ph.get('force_in_band_fraction')}")
+            print(f"  {'':<20s} {_learned_in_words(ph)}")
     if not result.complete:
         print(f"drake-vic run: run incomplete: {result.reason}", file=sys.stderr)
         return EXIT_INCOMPLETE

@@ -69,3 +69,23 @@ def test_short_run_writes_everything(short_run):
     assert summary["complete"] is True
     assert summary["scenario"] == "edge"
     assert summary["simulated_time_s"] == pytest.approx(1.0)
+
+
+def test_learned_in_words():
+    from drake_vic.cli import _learned_in_words
+
+    assert _learned_in_words({"learned": True, "autonomous_at_release": True}) == (
+        "learned: autonomous by the release")
+    assert _learned_in_words({"learned": True, "autonomous_at_release": False}) == (
+        "learned: autonomous after the release")
+    assert "not released yet" in _learned_in_words(
+        {"learned": None, "learned_note": "not released yet (the log ends in the teaching)"})
+    text = _learned_in_words({
+        "learned": False, "not_learned_reasons": ["gamma 0.02 below 0.95 at release",
+                                                  "period not settled"],
+        "after_release": {"gamma_max": 0.03, "stiffness_median_N_per_m": 1.2,
+                          "tcp_max_distance_from_release_mm": 4.3,
+                          "tcp_distance_from_release_at_end_mm": 2.0}})
+    assert text == ("NOT LEARNED: gamma 0.02 below 0.95 at release; period not settled. "
+                    "After the release: gamma at most 0.03, median stiffness 1 N/m, the TCP at "
+                    "most 4.3 mm from where it was let go (2.0 mm at the end)")

@@ -12,6 +12,13 @@ Definitions (the paper's Sec. III-B figures):
   ``band`` of the 5 N target;
 * time to autonomy: from the release to the first gamma >= 0.95; time to teaching mode:
   from the grasp to the first gamma <= 0.05;
+* demonstrated period: the mean of the last three complete cycles the hand demonstrated
+  (their durations from the timeline: with a human-like timing they vary; the exact
+  ``period`` otherwise); the period errors are relative to it;
+* learned: whether the robot became autonomous (gamma >= 0.95) by the release or in the
+  autonomous phase after it; when not, the reasons read from the log over the last
+  demonstrated period before the release (:func:`learning_outcome`) and what the robot did
+  after the release;
 * constraint violations: from the independent check of :mod:`drake_vic.experiment.passivity`
   (the tank recomputed from the logged errors, stiffness, damping and sigma with
   ``eq:tank_dynamics``: cycles below ``T_min``, and cycles whose translational or rotational
@@ -25,14 +32,22 @@ import math
 
 import numpy as np
 
+from drake_vic.control.autonomy_regulator_core import AutonomyCore
 from drake_vic.control.pose_math import pose_error_tcp
 from drake_vic.experiment.passivity import check_passivity
 
-__all__ = ["AUTONOMOUS_GAMMA", "compute_summary", "contact_force", "tracking_errors"]
+__all__ = ["AUTONOMOUS_GAMMA", "compute_summary", "contact_force", "learning_outcome",
+           "tracking_errors"]
 
 AUTONOMOUS_GAMMA = 0.95
 TEACHING_GAMMA = 0.05
 CONTACT_THRESHOLD = 0.2  # N: below it the sponge counts as not in contact
+# the period estimate counts as settled when it spans at most 5 % over the last
+# demonstrated period and is within 5 % of that period (the autonomy needs a steady phase)
+PERIOD_SETTLED = 0.05
+# gamma "could not rise" for more than this fraction of the last demonstrated period: the
+# bracket of eq:autonomyrate was <= 0 (or the robot too slow for the motion sigmoid)
+BLOCKED_FRACTION = 0.3
 
 
 def tracking_errors(pose_desired: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -56,6 +71,111 @@ def _stats(x: np.ndarray) -> tuple[float | None, float | None]:
     return float(np.sqrt(np.mean(x**2))), float(np.max(np.abs(x)))
 
 
+def learning_outcome(log: dict, scenario, timeline, i: int) -> dict:
+    """Whether demonstration ``i`` was learned, and if not why and what the robot did.
+
+    ``learned``: gamma >= 0.95 at the release (the last sample before it) or at some time
+    in the autonomous phase after it; ``None`` while the log ends before the release. When
+    not learned, ``not_learned_reasons`` (a list of sentences, read over the last
+    demonstrated period before the release; ``learned_note`` says why ``learned`` is
+    ``None``): gamma at the release; the period estimate not
+    settled or off the demonstrated period; gamma kept from rising by the terms of
+    ``eq:autonomyrate`` (the tracking error, the filtered tank power of a person still
+    pushing, a robot too slow for the motion sigmoid) or else still rising (released too
+    early). ``after_release``: the robot in the autonomous phase: the largest gamma, the
+    median translational stiffness, and how far its TCP went from where it was let go (at
+    most, and at the end of the logged phase).
+    """
+    t = np.asarray(log["t"])
+    gamma = np.asarray(log["autonomy"])
+    teach = next(p for p in timeline.phases if p.kind == "teach" and p.demonstration == i)
+    auto = next(p for p in timeline.phases if p.kind == "autonomous" and p.demonstration == i)
+    release = teach.end
+    before = np.flatnonzero(t < release)
+    out: dict = {"learned": None, "gamma_at_release": None, "autonomous_at_release": None}
+    if t.size == 0 or t[-1] < release or before.size == 0:
+        out["learned_note"] = "not released yet (the log ends in the teaching)"
+        return out
+    k = int(before[-1])
+    g_rel = float(gamma[k])
+    after = (t >= auto.start) & (t < auto.end)
+    autonomous_after = bool(np.any(gamma[after] >= AUTONOMOUS_GAMMA))
+    out["gamma_at_release"] = g_rel
+    out["autonomous_at_release"] = bool(g_rel >= AUTONOMOUS_GAMMA)
+    out["learned"] = bool(g_rel >= AUTONOMOUS_GAMMA or autonomous_after)
+    if out["learned"]:
+        out["not_learned_reasons"] = []
+        return out
+    # the last demonstrated period before the release
+    periods = timeline.cycle_periods[i] if i < len(timeline.cycle_periods) else []
+    d = scenario.demonstrations[i]
+    T_demo = timeline.demonstrated_period(i) or d.nominal_period()
+    T_last = periods[-1] if periods else T_demo
+    win = (t >= max(release - T_last, teach.start)) & (t < release)
+    reasons = [f"gamma {g_rel:.2f} below {AUTONOMOUS_GAMMA} at release"]
+    T_est = np.asarray(log["period"])[win]
+    if T_est.size:
+        lo, hi, T_rel = float(T_est.min()), float(T_est.max()), float(T_est[-1])
+        if hi - lo > PERIOD_SETTLED * float(np.median(T_est)):
+            reasons.append(f"period not settled: the estimate ran from {lo:.2f} to {hi:.2f} s "
+                           "over the last demonstrated period")
+        if abs(T_rel - T_demo) > PERIOD_SETTLED * T_demo:
+            reasons.append(f"period estimate {T_rel:.2f} s at release, "
+                           f"{100.0 * abs(T_rel - T_demo) / T_demo:.0f} % off the "
+                           f"demonstrated {T_demo:.2f} s")
+    reasons.append(_why_gamma_stayed_low(log, scenario, win))
+    out["not_learned_reasons"] = reasons
+    if after.any():
+        p = np.asarray(log["pose"])[after, :3]
+        K = np.asarray(log["stiffness"])[after, :3]
+        moved = np.linalg.norm(p - np.asarray(log["pose"])[k, :3], axis=1)
+        out["after_release"] = {
+            "gamma_max": float(np.max(gamma[after])),
+            "stiffness_median_N_per_m": float(np.median(K)),  # translational
+            "tcp_max_distance_from_release_mm": 1e3 * float(np.max(moved)),
+            "tcp_distance_from_release_at_end_mm": 1e3 * float(moved[-1]),
+        }
+    return out
+
+
+def _why_gamma_stayed_low(log: dict, scenario, win: np.ndarray) -> str:
+    """The term of ``eq:autonomyrate`` that kept gamma from rising over the samples ``win``
+    (recomputed from the log with the controller's AutonomyCore), as a sentence."""
+    core = AutonomyCore(scenario.controller.autonomy)
+    c = core.config
+    pose, desired, twist = log["pose"][win], log["pose_desired"][win], log["twist"][win]
+    xi = np.asarray(log["tank_power_filtered"])[win]
+    g = np.asarray(log["autonomy"])[win]
+    n = len(g)
+    if n == 0:
+        return "released before the demonstration began"
+    track = np.zeros(n)
+    tank = c.nu2 * np.maximum(0.0, xi - c.xi_min)
+    slow = np.zeros(n, dtype=bool)
+    for j in range(n):
+        norms = core.weighted_norms(pose[j], desired[j], twist[j])
+        if norms is None:
+            continue
+        track[j] = c.nu1 * norms[0]
+        slow[j] = norms[1] < c.motion_sigmoid_threshold
+    blocked = (1.0 - track - tank) <= 0.0
+    if blocked.mean() > BLOCKED_FRACTION:
+        share = 100.0 * blocked.mean()
+        if tank[blocked].mean() >= track[blocked].mean():
+            return (f"the person still pushing: the filtered tank power above "
+                    f"{c.xi_min + 1.0 / c.nu2:.2f} W (where gamma falls) {share:.0f} % of the "
+                    "last demonstrated period")
+        e_mm = 1e3 * float(np.sqrt(np.mean(track[blocked] / c.nu1)))
+        return (f"the learned path still off the hand's: {e_mm:.0f} mm (L-weighted) where "
+                f"gamma falls, {share:.0f} % of the last demonstrated period")
+    if slow.mean() > BLOCKED_FRACTION:
+        return (f"the robot too slow for the motion sigmoid (below "
+                f"{1e2 * np.sqrt(c.motion_sigmoid_threshold):.1f} cm/s) "
+                f"{100.0 * slow.mean():.0f} % of the last demonstrated period")
+    return (f"released too early: gamma was still rising ({float(g[0]):.2f} to "
+            f"{float(g[-1]):.2f} over the last demonstrated period)")
+
+
 def compute_summary(log: dict, scenario, timeline, *, force_target: float = 5.0,
                     band: float = 5.0) -> dict:
     """Metrics per phase and overall, as a JSON-ready dict."""
@@ -70,25 +190,32 @@ def compute_summary(log: dict, scenario, timeline, *, force_target: float = 5.0,
         return {"scenario": scenario.name, "profile": scenario.profile, "phases": []}
     auto = (gamma >= AUTONOMOUS_GAMMA) & ~grasp
     force = contact_force(log["contact_wrench"])
+    outcomes: dict[int, dict] = {}  # per demonstration, learning_outcome (teach and auto)
     for p in timeline.phases:
         sel = (t >= p.start) & (t < p.end)
         if not sel.any():
             continue
         entry: dict = {"name": p.name, "kind": p.kind, "start_s": p.start, "end_s": p.end,
                        "simulated_to_s": float(t[sel][-1])}
+        T_demo = None
         if p.demonstration >= 0:
-            d = scenario.demonstrations[p.demonstration]
-            entry["period_demonstrated_s"] = d.period
+            i = p.demonstration
+            d = scenario.demonstrations[i]
+            T_demo = timeline.demonstrated_period(i) or d.nominal_period()
+            entry["period_demonstrated_s"] = T_demo
+            entry.update(outcomes.setdefault(i, learning_outcome(log, scenario, timeline, i)))
         if p.kind == "teach":
             entry["time_grasp_to_teaching_s"] = _first_time(t, gamma <= TEACHING_GAMMA, p.start)
             entry["period_estimated_at_release_s"] = float(log["period"][sel][-1])
+            entry["demonstrated_periods_s"] = list(
+                timeline.cycle_periods[p.demonstration]
+                if p.demonstration < len(timeline.cycle_periods) else [])
         if p.kind == "autonomous":
-            d = scenario.demonstrations[p.demonstration]
             entry["time_release_to_autonomy_s"] = _first_time(
                 t, (gamma >= AUTONOMOUS_GAMMA) & sel, p.start)
             T_est = float(np.median(log["period"][sel]))
             entry["period_estimated_s"] = T_est
-            entry["period_error_pct"] = 100.0 * abs(T_est - d.period) / d.period
+            entry["period_error_pct"] = 100.0 * abs(T_est - T_demo) / T_demo
             a = sel & auto
             entry["autonomous_fraction"] = float(a.sum() / sel.sum())
             if a.any():

@@ -22,10 +22,11 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from drake_vic.experiment.diagram import LOG_MUX, LOGGED_SIGNALS, LOGGER, build_wiping_diagram
-from drake_vic.experiment.metrics import compute_summary
+from drake_vic.experiment.metrics import AUTONOMOUS_GAMMA, compute_summary
 from drake_vic.experiment.scenario import Scenario, Timeline, build_timeline
 
-__all__ = ["Progress", "RunResult", "read_logs", "run_scenario", "write_run"]
+__all__ = ["LearningStatus", "Progress", "RunResult", "read_logs", "run_scenario",
+           "write_run"]
 
 
 @dataclass
@@ -37,6 +38,32 @@ class Progress:
     real_time_factor: float
     phase: str
     autonomy: float
+    status: str = ""  # in words: learning, autonomous, not learned (LearningStatus)
+
+
+class LearningStatus:
+    """What the progress line says about learning, from gamma at the ends of the chunks:
+    "learning" / "learned: autonomous" while taught, "autonomous" after a release at or
+    after which gamma reached 0.95, and "NOT LEARNED ..." when the person let go before
+    (the summary's ``learned`` reads the same from the whole log)."""
+
+    def __init__(self, timeline: Timeline):
+        self._timeline = timeline
+        self._autonomous: dict[int, bool] = {}  # per demonstration, by the release or after
+
+    def __call__(self, t: float, gamma: float) -> str:
+        phase = self._timeline.phases[self._timeline.phase_index(t)]
+        i = phase.demonstration
+        if phase.kind == "teach":
+            self._autonomous[i] = gamma >= AUTONOMOUS_GAMMA  # the latest before the release
+            return "learned: autonomous" if gamma >= AUTONOMOUS_GAMMA else "learning"
+        if phase.kind != "autonomous":
+            return ""
+        if gamma >= AUTONOMOUS_GAMMA:
+            self._autonomous[i] = True
+        if self._autonomous.get(i, False):
+            return "autonomous" if gamma >= AUTONOMOUS_GAMMA else "autonomous, gamma reduced"
+        return "NOT LEARNED: let go before autonomy; the robot stays compliant"
 
 
 @dataclass
@@ -102,6 +129,7 @@ def run_scenario(
     complete, reason = True, ""
     wall0 = time.perf_counter()
     regulator = diagram.GetSubsystemByName("autonomy_regulator")
+    status = LearningStatus(timeline)
     try:
         t = 0.0
         while t < end - 1e-9:
@@ -112,7 +140,8 @@ def run_scenario(
                 gamma = float(regulator.GetOutputPort("autonomy").Eval(
                     regulator.GetMyContextFromRoot(context))[0])
                 phase = timeline.phases[timeline.phase_index(t)].name
-                progress(Progress(t, end, t / wall if wall > 0 else math.inf, phase, gamma))
+                progress(Progress(t, end, t / wall if wall > 0 else math.inf, phase, gamma,
+                                  status(t, gamma)))
     except KeyboardInterrupt:
         complete, reason = False, f"interrupted (SIGINT) at t = {context.get_time():.3f} s"
     except Exception as e:  # a system raised: keep what was computed

@@ -1,0 +1,123 @@
+"""The summary's "learned" per demonstration and its reasons, on logs written by hand (a
+release before autonomy, autonomy by or after the release, a log cut in the teaching), and
+the demonstrated period as the mean of the last three cycles."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_vic.experiment.metrics import learning_outcome
+from drake_vic.experiment.scenario import (
+    DemonstrationConfig,
+    HumanConfig,
+    Scenario,
+    build_timeline,
+    controller_profile,
+)
+
+DT = 0.002
+
+
+def _scenario(cycles=1.0, **demo):
+    d = DemonstrationConfig(name="short", shape="line", surface="table", center=[0.3, 0.0],
+                            size=[0.12], period=4.0, cycles=cycles, autonomous_duration=6.0,
+                            **demo)
+    return Scenario(standstill=1.0, demonstrations=[d], controller=controller_profile("default"))
+
+
+def _log(timeline, gamma, period=4.0, xi=0.0, desired_offset=0.0, speed=0.1, end=None):
+    """A log at 2 ms: the TCP moving along x at ``speed`` [m/s] (still after the release),
+    the DMP ``desired_offset`` [m] ahead of it in x; ``gamma``, ``period`` and ``xi`` are
+    functions of time (or numbers)."""
+    end = timeline.duration if end is None else end
+    t = np.arange(0.0, end, DT)
+    release = timeline.releases[0]
+    def ev(v):
+        return np.array([v(s) for s in t]) if callable(v) else np.full(t.size, float(v))
+
+    moving = t < release
+    x = np.where(moving, 0.3 + 0.05 * np.sin(speed / 0.05 * t), 0.3 + 0.05 * math.sin(
+        speed / 0.05 * release))
+    # after the release the TCP creeps 3 mm along y over the autonomous phase (by hand: the
+    # largest distance from where it was let go is 3.0 mm)
+    y = np.where(moving, 0.0, 0.003 * (t - release) / (timeline.duration - release))
+    q_down = [0.0, 1.0, 0.0, 0.0]
+    pose = np.column_stack([x, y, np.full(t.size, 0.2), np.tile(q_down, (t.size, 1))])
+    desired = pose.copy()
+    desired[:, 0] += desired_offset
+    vx = np.where(moving, speed * np.cos(speed / 0.05 * t), 0.0)
+    twist = np.column_stack([vx, np.zeros((t.size, 5))])
+    return {"t": t, "autonomy": ev(gamma), "period": ev(period), "pose": pose,
+            "pose_desired": desired, "twist": twist, "tank_power_filtered": ev(xi),
+            "stiffness": np.tile([1.0, 1.0, 1.0, 0.001, 0.001, 0.001], (t.size, 1))}
+
+
+def test_released_before_autonomy_says_why():
+    s = _scenario()
+    tl = build_timeline(s)  # grasp 1, path 4, release 8, alone until 14
+    release = tl.releases[0]
+    assert release == 8.0
+    # the period estimate swings between 3.3 and 5.4 s over the last period; the person
+    # pumps 1.5 W into the tank (above xi_min + 1/nu2 where gamma falls)
+    log = _log(tl, gamma=0.0, period=lambda s: 4.35 + 1.05 * math.sin(s), xi=1.5)
+    out = learning_outcome(log, s, tl, 0)
+    assert out["learned"] is False and out["autonomous_at_release"] is False
+    assert out["gamma_at_release"] == 0.0
+    reasons = out["not_learned_reasons"]
+    assert reasons[0] == "gamma 0.00 below 0.95 at release"
+    assert any(r.startswith("period not settled: the estimate ran from 3.30 to 5.40 s")
+               for r in reasons), reasons
+    # at the release (t = 7.998 s): 4.35 + 1.05 sin(7.998) = 5.39 s, 35 % off 4 s
+    assert any(r.startswith("period estimate 5.39 s at release, 35 % off the demonstrated "
+                            "4.00 s") for r in reasons), reasons
+    assert any(r.startswith("the person still pushing") for r in reasons), reasons
+    after = out["after_release"]
+    assert after["gamma_max"] == 0.0
+    assert after["stiffness_median_N_per_m"] == 1.0
+    assert after["tcp_max_distance_from_release_mm"] == pytest.approx(3.0, abs=0.01)
+    assert after["tcp_distance_from_release_at_end_mm"] == pytest.approx(3.0, abs=0.01)
+
+
+def test_a_far_learned_path_or_an_early_release_are_named():
+    s = _scenario()
+    tl = build_timeline(s)
+    # 6 cm from the hand: nu1 |x_tilde|^2 = 450 x 0.0036 = 1.6 > 1, gamma falls
+    out = learning_outcome(_log(tl, gamma=0.0, desired_offset=0.06), s, tl, 0)
+    assert any(r.startswith("the learned path still off the hand's: 60 mm")
+               for r in out["not_learned_reasons"]), out
+    # nothing against it, gamma rising from 0.3 to 0.8 over the last period: too early
+    out = learning_outcome(_log(tl, gamma=lambda t: min(0.3 + 0.125 * max(t - 4.0, 0.0), 0.8)),
+                           s, tl, 0)
+    assert out["not_learned_reasons"][-1] == ("released too early: gamma was still rising "
+                                              "(0.30 to 0.80 over the last demonstrated period)")
+    assert len(out["not_learned_reasons"]) == 2  # gamma, and that (the period was steady)
+
+
+def test_autonomous_by_or_after_the_release_is_learned():
+    s = _scenario()
+    tl = build_timeline(s)
+    out = learning_outcome(_log(tl, gamma=lambda t: 1.0 if t > 7.0 else 0.0), s, tl, 0)
+    assert out["learned"] is True and out["autonomous_at_release"] is True
+    assert out["not_learned_reasons"] == []
+    out = learning_outcome(_log(tl, gamma=lambda t: 0.96 if t > 10.0 else 0.5), s, tl, 0)
+    assert out["learned"] is True and out["autonomous_at_release"] is False
+    assert out["gamma_at_release"] == 0.5
+
+
+def test_a_log_that_ends_in_the_teaching_does_not_say():
+    s = _scenario()
+    tl = build_timeline(s)
+    out = learning_outcome(_log(tl, gamma=1.0, end=6.0), s, tl, 0)
+    assert out["learned"] is None
+    assert out["learned_note"] == "not released yet (the log ends in the teaching)"
+
+
+def test_demonstrated_period_is_the_mean_of_the_last_three_cycles():
+    s = _scenario(cycles=5.0, human=HumanConfig(period_jitter=0.05, period_drift=0.1, seed=1))
+    tl = build_timeline(s)
+    periods = tl.cycle_periods[0]
+    assert len(periods) == 5 and len(set(periods)) == 5
+    assert tl.demonstrated_period(0) == pytest.approx(np.mean(periods[2:]), rel=1e-15)
+    exact = build_timeline(_scenario(cycles=5.0))
+    assert exact.demonstrated_period(0) == 4.0 and exact.cycle_periods == [[4.0] * 5]
