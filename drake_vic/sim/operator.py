@@ -136,7 +136,7 @@ def hand_path_pose(seg: HandSegment, tau: float, *, timing: HandTiming | None = 
         wt = 2.0 * math.pi * psi
     if seg.shape == "recorded":
         rec = recording if recording is not None else load_recording(seg.recording)
-        return _recorded_pose(seg, rec, wt / (2.0 * math.pi), size)
+        return _RecordedPlacement(seg, rec).pose(wt / (2.0 * math.pi), size)
     s, c = math.sin(wt), math.cos(wt)
     a = float(seg.size[0]) * size
     b = (float(seg.size[1]) if len(seg.size) > 1 else 0.0) * size
@@ -164,17 +164,23 @@ def hand_path_pose(seg: HandSegment, tau: float, *, timing: HandTiming | None = 
     return p_W, R_WS @ R_ST
 
 
-def _recorded_pose(seg: HandSegment, rec: Recording, psi: float,
-                   size: float) -> tuple[np.ndarray, np.ndarray]:
-    """The TCP target of a recording at path phase ``psi`` [cycles], its offsets from its
-    mean scaled by ``size``: ``p_W = p_S0 + R_WS (R_z(yaw) size (p_R - mean) - d z)``,
-    ``R_WT = R_WS R_z(yaw) R_RT``."""
-    p_R, R_RT = rec.pose(psi)
-    R_WS = rpy_to_rotation(seg.surface_rpy)
-    R_WR = R_WS @ rpy_to_rotation((0.0, 0.0, math.radians(seg.yaw_deg)))
-    p_W = (np.asarray(seg.surface_xyz, float) + size * (R_WR @ (p_R - rec.mean_position))
-           - seg.press_depth * R_WS[:, 2])
-    return p_W, R_WR @ R_RT
+class _RecordedPlacement:
+    """A recording placed on the segment's surface (:mod:`drake_vic.sim.recordings`):
+    ``p_W = p_S0 - d S_z + size R_WR (p_R - mean)`` and ``R_WT = R_WR R_RT`` with
+    ``R_WR = R_WS R_z(yaw)``, ``p_S0`` the path centre on the surface, ``d`` the press
+    depth."""
+
+    def __init__(self, seg: HandSegment, rec: Recording):
+        self.rec = rec
+        R_WS = rpy_to_rotation(seg.surface_rpy)
+        self.R_WR = R_WS @ rpy_to_rotation((0.0, 0.0, math.radians(seg.yaw_deg)))
+        self.p0 = np.asarray(seg.surface_xyz, float) - seg.press_depth * R_WS[:, 2]
+        self.mean = rec.mean_position
+
+    def pose(self, psi: float, size: float) -> tuple[np.ndarray, np.ndarray]:
+        """The TCP target at path phase ``psi`` [cycles], the offsets times ``size``."""
+        p_R, R_RT = self.rec.pose(psi)
+        return self.p0 + size * (self.R_WR @ (p_R - self.mean)), self.R_WR @ R_RT
 
 
 class _PathConstants:
@@ -215,6 +221,25 @@ def _hand_path_pose_fast(c: _PathConstants, tau: float) -> tuple[np.ndarray, np.
     if c.shape != "tilt":
         return p, c.R_fixed
     return p, c.A @ rpy_to_rotation((c.tilt * math.sin(c.w * tau), 0.0, 0.0)) @ c.M
+
+
+def _hand_path_pose_phase(c: _PathConstants, wt: float,
+                          size: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`hand_path_pose` of a formula shape at the path phase angle ``wt`` [rad] with
+    the size factor ``size`` (a human-like timing's), from the segment's constants (equal
+    to rounding)."""
+    s = math.sin(wt)
+    a = c.a * size
+    if c.shape == "line" or c.shape == "tilt":
+        x, y = 0.5 * a * s, 0.0
+    elif c.shape == "circle":
+        x, y = a * s, a * (1.0 - math.cos(wt))
+    else:  # figure8
+        x, y = a * s, 0.5 * c.b * size * math.sin(2.0 * wt)
+    p = c.p0 + x * c.ax + y * c.ay
+    if c.shape != "tilt":
+        return p, c.R_fixed
+    return p, c.A @ rpy_to_rotation((c.tilt * size * s, 0.0, 0.0)) @ c.M
 
 
 def _hand_path_position(c: _PathConstants, tau: float) -> tuple[float, float, float]:
@@ -282,8 +307,13 @@ class SimulatedOperator(LeafSystem):
         self._paths = [None if seg.shape == "recorded" or seg.human.active
                        else _PathConstants(seg) for seg in self._segments]
         self._timings = [hand_timing(seg) for seg in self._segments]
-        self._recordings = [load_recording(seg.recording) if seg.shape == "recorded"
-                            else None for seg in self._segments]
+        # the others' constants: a formula shape's (timed by the human-like timing) or a
+        # recording's placement
+        self._general = [
+            None if path is not None
+            else _RecordedPlacement(seg, load_recording(seg.recording))
+            if seg.shape == "recorded" else _PathConstants(seg)
+            for seg, path in zip(self._segments, self._paths)]
         # X_TH: pose of the handle in the TCP frame, 4x4; its inverse, for the grasp pose
         self._X_TH = np.eye(4) if X_TH is None else np.asarray(X_TH, float)
         self._X_HT = np.linalg.inv(self._X_TH)
@@ -348,9 +378,7 @@ class SimulatedOperator(LeafSystem):
         """TCP target ``(p, R)`` of the hand (``R`` read only)."""
         seg = self._segments[i]
         if self._paths[i] is None:
-            p_path, R_path = hand_path_pose(seg, max(t - seg.path_start_time, 0.0),
-                                            timing=self._timings[i],
-                                            recording=self._recordings[i])
+            p_path, R_path = self._general_pose(i, max(t - seg.path_start_time, 0.0))
         else:
             p_path, R_path = _hand_path_pose_fast(
                 self._paths[i], max(t - seg.path_start_time, 0.0))
@@ -368,6 +396,18 @@ class SimulatedOperator(LeafSystem):
         # the rotation: the fraction s of the one turn from R0 onto R_path, Exp(s Log)
         rv = rotation_vector(R_path @ R0.T)
         return p, quat_to_rotation(quat_exp(0.5 * s * rv)) @ R0
+
+    def _general_pose(self, i: int, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`hand_path_pose` of a human-timed or recorded segment from its constants
+        (``R`` read only)."""
+        timing, general = self._timings[i], self._general[i]
+        if timing is None:  # a recording repeated exactly
+            psi, size = tau / self._segments[i].period, 1.0
+        else:
+            psi, size = timing(tau)
+        if isinstance(general, _RecordedPlacement):
+            return general.pose(psi, size)
+        return _hand_path_pose_phase(general, 2.0 * math.pi * psi, size)
 
     # --- callbacks -----------------------------------------------------------------
     def _update(self, context, discrete_state):

@@ -46,7 +46,7 @@ from drake_vic.control.pose_math import (
     quat_exp,
     quat_log,
     quat_multiply,
-    quat_to_rotation,
+    quat_to_rotation_rows,
 )
 
 __all__ = [
@@ -113,18 +113,31 @@ class _Replay:
 
         self.t = t
         self.T = float(t[-1])
-        self.spline = CubicSpline(t, p, bc_type="periodic")
+        # the spline's per-interval cubic coefficients, shape (n - 1, 4, 3), highest first
+        self.c = np.ascontiguousarray(
+            np.moveaxis(CubicSpline(t, p, bc_type="periodic").c, 1, 0))
         # per interval: the half-angle rotation vector (earlier sample's TCP frame) to the next
         self.q = q
         self.r = np.array([quat_log(quat_multiply(quat_conjugate(q[i]), q[i + 1]))
                            for i in range(len(t) - 1)])
+        self.q_rows, self.r_rows = q.tolist(), self.r.tolist()  # as floats, for the replay
 
     def __call__(self, s: float) -> tuple[np.ndarray, np.ndarray]:
         tr = (s - math.floor(s)) * self.T
         i = min(int(np.searchsorted(self.t, tr, side="right")) - 1, len(self.t) - 2)
-        h = (tr - self.t[i]) / (self.t[i + 1] - self.t[i])
-        q = quat_multiply(self.q[i], quat_exp(h * self.r[i]))
-        return np.asarray(self.spline(tr), float), quat_to_rotation(q)
+        dt = tr - float(self.t[i])
+        c3, c2, c1, c0 = self.c[i]
+        p = ((c3 * dt + c2) * dt + c1) * dt + c0  # the cubic of interval i (Horner)
+        h = dt / (float(self.t[i + 1]) - float(self.t[i]))
+        # q_i exp(h r_i), the shortest arc at a constant rate, in floats (quat_exp's map)
+        rx, ry, rz = self.r_rows[i]
+        n = math.sqrt(rx * rx + ry * ry + rz * rz) * h
+        k = math.sin(n) / n * h if n > 1e-12 else h
+        bw, bx, by, bz = math.cos(n), k * rx, k * ry, k * rz
+        aw, ax, ay, az = self.q_rows[i]
+        q = (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+             aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+        return p, np.array(quat_to_rotation_rows(*q))
 
 
 def _bad(where: str, path: str, problem: str) -> ConfigError:

@@ -299,3 +299,24 @@ def Quaternion_(wxyz):
 def test_recorded_segment_needs_its_file():
     with pytest.raises(ConfigError, match="recording"):
         SimulatedOperator([_segment(shape="recorded")])
+
+
+def test_fast_human_timed_path_agrees_with_hand_path_pose():
+    # the system's path of a human-timed formula shape (its constants at the timing's phase
+    # and size) is the readable hand_path_pose, for every shape (rounding only)
+    from drake_vic.sim.human import HumanConfig
+    from drake_vic.sim.operator import _hand_path_pose_phase, _PathConstants, hand_timing
+
+    human = HumanConfig(period_jitter=0.05, amplitude_jitter=0.1, period_drift=-0.1,
+                        dwell=0.15, seed=6)
+    for shape in ("line", "circle", "figure8", "tilt"):
+        seg = _segment(shape=shape, surface_rpy=[0.3, -0.4, 1.1], size=[0.12, 0.05],
+                       direction_deg=35.0, yaw_deg=-50.0, tilt_deg=15.0, press_depth=0.02,
+                       cycles=2.0, human=human)
+        consts, timing = _PathConstants(seg), hand_timing(seg)
+        for tau in (0.0, 0.37, 1.0, 2.9, 7.3):
+            psi, size = timing(tau)
+            p, R = hand_path_pose(seg, tau)
+            p_fast, R_fast = _hand_path_pose_phase(consts, 2.0 * math.pi * psi, size)
+            np.testing.assert_allclose(p_fast, p, rtol=0, atol=1e-15)
+            np.testing.assert_allclose(R_fast, R, rtol=0, atol=1e-15)
