@@ -226,3 +226,15 @@ def test_bad_human_or_recorded_demonstration_names_file_and_field(tmp_path, demo
     assert "\n" not in msg
     assert msg.startswith(f"{f}: ") or str(f) in msg
     assert field in msg, msg
+
+
+@pytest.mark.parametrize("name, surface", [("table-slow-loop.csv", "table"),
+                                           ("board-kidney.npz", "board")])
+def test_shipped_recordings_fit_their_surfaces(name, surface):
+    from drake_vic.experiment.scenario import DemonstrationConfig
+    from drake_vic.sim.make_recordings import recordings_dir
+
+    d = DemonstrationConfig(shape="recorded", recording=str(recordings_dir() / name),
+                            surface=surface, center=[0.0, 0.0], period=0.0, yaw_deg=30.0)
+    d.validate("demonstrations[0]")
+    assert d.nominal_period() == {"table": 9.0, "board": 5.0}[surface]
