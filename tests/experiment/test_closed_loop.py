@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from drake_vic.experiment.metrics import tracking_errors
+from drake_vic.experiment.passivity import check_passivity
 from drake_vic.experiment.run import run_scenario
 from drake_vic.experiment.scenario import DemonstrationConfig, build_timeline, load_scenario
 
@@ -96,8 +97,12 @@ def test_passivity_constraints_hold_on_the_log(edge_run):
     log, tank = result.log, scenario.controller.tank
     assert np.min(log["tank_energy"]) >= tank.T_min
     assert np.min(log["tank_power"]) >= tank.rho_p + tank.rho_q - 1e-9
-    assert result.summary["constraint_violations"] == {"tank_below_T_min": 0,
-                                                       "power_below_rho": 0}
+    # the tank recomputed from the log (eq:tank_dynamics), not the booked value
+    report = check_passivity(log, tank, dt=scenario.station.time_step)
+    assert report.passed and report.booking_error_max < 1e-9, report
+    assert result.summary["constraint_violations"] == {
+        "tank_below_T_min": 0, "power_below_rho": 0, "booked_below_T_min": 0,
+        "tank_floor_uses": result.summary["constraint_violations"]["tank_floor_uses"]}
     # the commanded impedance wrench never exceeds h_max
     h_max = np.asarray(tank.h_max)
     assert np.all(np.abs(log["wrench_commanded"]) <= h_max + 1e-6)

@@ -27,8 +27,9 @@ def test_bench_quick(tmp_path):
     for row in f["duration_sweep"]:
         # the logged floats of one step (the sizes of the logged ports, in LOGGED_SIGNALS
         # order) x samples (one at t = 0, then one per 2 ms) x 8 bytes
-        floats = 7 + 6 + 7 + 6 + 6 + 6 + 7 + 7 + 6 + 6 + 6 + 1 + 1 + 6 + 6 + 6 + 1 + 1 + 1 + 1 \
-            + 1 + 1 + 1 + 7 + 6 + 1 + 7
+        floats = 7 + 6 + 7 + 6 + 6 + 6 + 7 + 7 + 6 + 6 + 6 + 1 + 1 + 6 + 6 + 6 + 1 + 1 + 1 \
+            + 6 + 6 + 1 + 1 + 1 \
+            + 1 + 1 + 1 + 1 + 7 + 6 + 1 + 7  # the tank's errors, sigma and two counts: 15
         samples = round(row["simulated_s"] / 0.002) + 1
         assert abs(row["log_mb"] - floats * samples * 8 / 1e6) < 1e-9
         # no Python object kept per sample: far fewer new objects than samples
