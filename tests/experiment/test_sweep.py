@@ -284,13 +284,17 @@ def test_a_run_rebuilt_from_its_id_is_the_scenario_drake_vic_run_loads(tmp_path)
 @pytest.fixture(scope="module")
 def client():
     """Two single-threaded worker processes shared by the tests below; a task whose worker
-    dies is not retried (allowed-failures 0), as in a short test one death is enough."""
+    dies is not retried (allowed-failures 0), as in a short test one death is enough. At most
+    one task is sent to a worker at a time (worker-saturation 1.0, as the sweep itself runs):
+    otherwise a task queued behind one that kills its worker dies with it, and which task
+    was queued where depends on the machine's load."""
     import logging
 
     import dask
     from distributed import Client, LocalCluster
 
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0,
+                          "distributed.scheduler.worker-saturation": 1.0}):
         cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=logging.ERROR)
     c = Client(cluster)
@@ -339,6 +343,10 @@ def _flaky_runner(scenario, *, duration, raise_seed, die_seed):
     if scenario.station.seed == raise_seed and scenario.controller.tank.K_am[2] == 500.0:
         raise RuntimeError("injected failure")
     if scenario.station.seed == die_seed and scenario.controller.tank.K_am[2] == 500.0:
+        # a result (or exception) stays on its worker until the client gathers it: a worker
+        # that ran the raising task and then dies at once can take that exception with it
+        # (seen under load: the raising run recorded as KilledWorker). Die after a while.
+        time.sleep(3.0)
         os._exit(13)
     return run_scenario(scenario, duration=0.3)
 
