@@ -863,6 +863,7 @@ def test_contact_press_k_z_500():
     assert_commands_safe(h.log("q_cmd")[1])
 
 
+@pytest.mark.slow  # 30 s of closed loop: in the slow suite (CI runs it)
 def test_k_min_still_with_noise_and_bias_30s():
     """No operator, 0.2 N / 0.005 N m F/T noise plus a 0.3 N bias (the station's noise
     config), K_min: the TCP stays within 1 cm over 30 s (the prototype's 0.3 N bias

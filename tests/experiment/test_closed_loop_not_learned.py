@@ -85,6 +85,7 @@ def check_run(out) -> None:
     assert 1e3 * np.max(np.linalg.norm(rest - rest[0], axis=1)) < 5.0
 
 
+@pytest.mark.slow  # a 21 s closed loop: in the slow suite (CI runs it)
 def test_release_before_autonomy_is_reported_and_the_robot_stays_compliant(one_cycle_run):
     code, out = one_cycle_run
     assert code == 0

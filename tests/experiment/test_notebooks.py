@@ -84,6 +84,7 @@ def test_wiping_analysis_notebook(tmp_path, monkeypatch):
     assert m and m.group(1) == m.group(2)
 
 
+@pytest.mark.slow  # two 26 s closed loops: in the slow suite (CI runs it)
 def test_tuning_notebook(tmp_path, monkeypatch):
     # QUICK: nu1 in {450, 4500} (the paper's and the tuned default), 2 x 26 s simulated
     nb = _execute("tuning.ipynb", "QUICK = True", tmp_path, monkeypatch)

@@ -5,6 +5,7 @@ against the paper's figures and the issue's acceptance thresholds, on the run's 
 import numpy as np
 import pytest
 
+from drake_vic.experiment.passivity import check_passivity
 from drake_vic.experiment.run import run_scenario
 from drake_vic.experiment.scenario import load_scenario
 
@@ -53,5 +54,9 @@ def test_tank_and_power_bounds_on_the_log(paper_run):
     log, tank = result.log, scenario.controller.tank
     assert np.min(log["tank_energy"]) >= tank.T_min
     assert np.min(log["tank_power"]) >= tank.rho_p + tank.rho_q - 1e-9
-    assert result.summary["constraint_violations"] == {"tank_below_T_min": 0,
-                                                       "power_below_rho": 0}
+    # the tank recomputed from the log (eq:tank_dynamics), not the booked value
+    report = check_passivity(log, tank, dt=scenario.station.time_step)
+    assert report.passed and report.booking_error_max < 1e-9, report
+    violations = result.summary["constraint_violations"]
+    assert (violations["tank_below_T_min"], violations["power_below_rho"],
+            violations["booked_below_T_min"]) == (0, 0, 0)

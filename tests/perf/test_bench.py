@@ -6,7 +6,10 @@ import math
 import subprocess
 import sys
 
+import pytest
 
+
+@pytest.mark.slow  # the whole bench, shortened: in the slow suite (CI runs it)
 def test_bench_quick(tmp_path):
     out = tmp_path / "bench.json"
     r = subprocess.run([sys.executable, "-m", "drake_vic", "bench", "--quick", "--json",
