@@ -1,5 +1,6 @@
 # Robustness of the tuned controller over what a person and a cell may do: one demonstration
-# of a shipped shape at its shipped place, with its period, size and press depth drawn; the
+# of a shipped shape at its shipped place, with its period, size and press depth drawn and a
+# human-like timing (period and size variability, drift, dwell); the
 # surface friction, the sponge, the F/T sensor's noise and bias; a push on the handle and a
 # move of the board at random times while the robot runs alone. Each run: 2 s standstill,
 # 3 s approach, 5 demonstrated periods (15-30 s), 20 s alone: 40-55 s simulated.
@@ -29,8 +30,19 @@ parameters:
         {shape: circle, surface: board, center: [0.0, -0.08], size: [0.05]},
         {shape: figure8, surface: board, center: [0.0, 0.0], size: [0.06, 0.06]},
         {shape: tilt, surface: tslot, center: [0.0, 0.0], size: [0.12], tilt_deg: 15.0}])
-  # Human-like demonstrations (irregular period and amplitude, hand tremor: another issue)
-  # are drawn here once they exist, e.g. a path demonstrations[0].human with its own fields.
+  # how human-like the hand is (drake_vic.sim.human): cycle-to-cycle period and size
+  # variability up to 5 % std, a drift of the period up to +-10 % over the demonstration,
+  # a rest at the stroke ends up to 15 % of each cycle, each run its own draw
+  - path: demonstrations[0].human.period_jitter
+    distribution: uniform(0.0, 0.05)
+  - path: demonstrations[0].human.amplitude_jitter
+    distribution: uniform(0.0, 0.05)
+  - path: demonstrations[0].human.period_drift
+    distribution: uniform(-0.1, 0.1)
+  - path: demonstrations[0].human.dwell
+    distribution: uniform(0.0, 0.15)
+  - path: demonstrations[0].human.seed
+    distribution: uniform(0, 1000000)
   - path: demonstrations[0].period
     distribution: uniform(3.0, 6.0)          # s
   - path: demonstrations[0].size[0]
