@@ -44,6 +44,10 @@ class AFOFastCore(AFOCore):
         self._abc_offsets = np.array([[0], [1], [2]])
         self._arange_window = np.arange(self.window_length)
         self._buf_view_shape = (self.window_length, n)
+        self._weights, self._k, self._phase_offset = L.weights, L.k, L.phase_offset
+        # the fundamental selector, or a variance window shorter than the sample window:
+        # the window sample (every `decimation` cycles) is the readable core's numpy
+        self._readable_window = self.fundamental or self.variance_length != self.window_length
 
     def update(self, x: np.ndarray, pose_measured: np.ndarray, zeta: float) -> None:
         """Advance state ``x`` in place by one period with the sample ``pose_measured`` (7,).
@@ -138,7 +142,13 @@ class AFOFastCore(AFOCore):
         # with zeta = 0 the inputs of the selection (T_i, Var{l_i}, the residuals) are
         # frozen exactly (omega - 0 = omega), so the stored selection stays current;
         # Var{l_i}, hence the weights, changes only with a window sample
-        if pushed:
+        if self._readable_window:
+            if pushed:
+                self._l[:] = l
+                AFOCore._push_window_sample(self, x, self._l, zeta)
+            if not self.fundamental:  # (the fundamental selector selects with a sample)
+                AFOCore._store_selection(self, x)
+        elif pushed:
             self._l[:] = l
             self._push_sample_floats(x, self._l, zeta)
             self._store_selection_floats(
@@ -166,7 +176,7 @@ class AFOFastCore(AFOCore):
             x[s + 2 : s + 2 + N_CHANNELS] = weights
             tail = x[self._readout].tolist()
         else:  # the readout (empty with "omega"), then (T_d, k, weights): one read
-            tail = x[self._readout.start :].tolist()
+            tail = x[self._readout.start : self._weights.stop].tolist()
             weights = tail[-N_CHANNELS:]
         if cfg.period_readout != "omega" and filled != 0.0:
             periods = tail[:N_CHANNELS]
@@ -184,6 +194,10 @@ class AFOFastCore(AFOCore):
         else:
             k = score.index(max(score))  # the first maximum, as argmax
         x[s] = periods[k]
+        j = int(x[s + 1])
+        if k != j:  # AFOCore._store: psi = phi_k + offset stays continuous
+            phi = x[: N_CHANNELS]
+            x[self._phase_offset] = math.fmod(x[self._phase_offset] + phi[j] - phi[k], TWO_PI)
         x[s + 1] = k
 
     def _push_sample_floats(self, x: np.ndarray, l: np.ndarray, zeta: float) -> None:

@@ -111,6 +111,7 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
         learning_factor: float,
         period: float,
         out: np.ndarray | None = None,
+        demonstration_phase: float | None = None,
     ) -> np.ndarray:
         """State after one control period, shape (state_size,).
 
@@ -232,6 +233,10 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
         # + f_i) h, y += h z, q <- Exp(h eta / 2) q.
         m = c.integration_substeps
         h = omega * dt / m
+        if c.phase_coupling == 0.0:
+            h_phi = h  # dphi/dt = Omega
+        else:  # eq:phase_lock
+            h_phi = self.phase_rate(phi, omega, learning_factor, demonstration_phase) * dt / m
         al0, al1, al2, al3, al4, al5 = self._alpha6_f
         b0, b1, b2, b3, b4, b5 = self._alpha_beta6_f
         for i in range(m):
@@ -251,7 +256,7 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
             z5 += (b5 * ez - al5 * z5 + f5 * s) * h
             yx, yy, yz = yx + h * z0, yy + h * z1, yz + h * z2
             qw, qx, qy, qz = _rotate_f(qw, qx, qy, qz, h * z3, h * z4, h * z5)
-            phi += h
+            phi += h_phi
         out[:head] = (math.fmod(phi, _TWO_PI), omega, yx, yy, yz, qw, qx, qy, qz,
                       z0, z1, z2, z3, z4, z5)  # fmt: skip
         return out

@@ -32,6 +32,8 @@ class AFO(LeafSystem):
         - omegas
         - channel_weights
         - selected_channel
+        - demonstration_phase
+        - fundamental_period
 
     Input ``pose_measured`` (7): TCP pose ``(p_xyz [m], q_wxyz)`` in the robot base
     frame. Input ``learning_factor`` (1): ``zeta`` in ``[0, 1]`` (clipped), gating every
@@ -40,7 +42,11 @@ class AFO(LeafSystem):
     order ``(p_x, p_y, p_z, q_w, q_x, q_y, q_z)`` (with ``period_readout`` not
     ``"omega"``, that readout). Output ``omegas`` (7): ``omega_i``
     [rad/s]. Output ``channel_weights`` (7): ``lbar_i / max_j lbar_j`` [1]. Output
-    ``selected_channel`` (1): index of the channel whose period is ``T_d``.
+    ``selected_channel`` (1): index of the channel whose period is ``T_d``. Output
+    ``demonstration_phase`` (1): ``psi`` in ``[0, 2 pi)`` [rad], the selected oscillator's
+    phase, continuous when the selected channel changes (the DMP's phase locks to it with
+    ``DMPConfig.phase_coupling``). Output ``fundamental_period`` (1): ``T_f`` [s] of the
+    fundamental selector (``AFOConfig.selector``; 0 until found, and with the paper's).
 
     The state (oscillators, variance ring buffer, hemisphere reference, and the period
     selection of the last update) is one discrete state vector laid out by
@@ -83,6 +89,12 @@ class AFO(LeafSystem):
         self._selected_output = self.DeclareVectorOutputPort(
             "selected_channel", 1, self._calc_selected, prerequisites_of_calc=ticket
         )
+        self.DeclareVectorOutputPort(
+            "demonstration_phase", 1, self._calc_phase, prerequisites_of_calc=ticket
+        )
+        self.DeclareVectorOutputPort(
+            "fundamental_period", 1, self._calc_fundamental, prerequisites_of_calc=ticket
+        )
 
     @property
     def core(self) -> AFOCore:
@@ -118,3 +130,11 @@ class AFO(LeafSystem):
     def _calc_selected(self, context, output):
         """Winning channel of eq:periodselector (selected in the update)."""
         output.SetAtIndex(0, self._state(context)[self._k_index])
+
+    def _calc_phase(self, context, output):
+        """psi = phi_k + offset (continuous when k changes)."""
+        output.SetAtIndex(0, self._core.demonstration_phase(self._state(context)))
+
+    def _calc_fundamental(self, context, output):
+        """T_f of the fundamental selector (0 until found)."""
+        output.SetAtIndex(0, self._core.fundamental_period(self._state(context)))

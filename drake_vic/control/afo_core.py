@@ -131,10 +131,13 @@ from drake_vic.control.state_layout import StateLayout
 __all__ = [
     "N_CHANNELS",
     "PERIOD_READOUTS",
+    "SELECTORS",
     "AFOConfig",
     "AFOCore",
     "channel_weights",
     "cumulative_mean_normalized_difference",
+    "difference_function",
+    "first_dips",
     "select_period",
     "variance_sigmoid",
 ]
@@ -142,6 +145,7 @@ __all__ = [
 N_CHANNELS = 7  # l_i: (p_x, p_y, p_z, q_w, q_x, q_y, q_z) of the measured TCP pose
 TWO_PI = 2.0 * math.pi
 PERIOD_READOUTS = ("omega", "phase", "window")
+SELECTORS = ("paper", "fundamental")
 
 
 @dataclasses.dataclass
@@ -221,6 +225,26 @@ class AFOConfig:
     # every adaptation gated by zeta: while zeta falls, the autonomous motion (run at the
     # current T_d) feeds back into the measured signal and must not be learnt at full rate
     window_period_time_constant: float = 0.3  # tau, at zeta = 1 [s]
+    # Option ("paper" = eq:periodselector as printed): "fundamental" (with the "window"
+    # readout) takes T_d from one channel that runs at the task's fundamental period and
+    # stays with it (see "The fundamental selector" in the module docstring):
+    # T_f, the first dip of the joint YIN function of the periodic moving channels, is the
+    # task period; the candidates are the channels whose own first dip is within
+    # channel_match_tolerance of T_f and whose oscillator fits them (mean squared AFO
+    # error <= guard_max_residual_ratio x Var{l_i}); the selected channel k is kept while
+    # it runs at T_f, unless it fits worse than twice that and a candidate's unexplained
+    # fraction is lower by channel_switch_margin; T_d follows k's own window period (T_f
+    # while no channel runs at it).
+    selector: str = "paper"
+    aperiodicity_limit: float = 0.5  # a channel is periodic if its best d' dip is below [1]
+    channel_match_tolerance: float = 0.1  # |T_i - T_f| <= this x T_f: a candidate [1]
+    channel_switch_margin: float = 0.1  # fit margin another candidate needs to take over [1]
+    # the periods are read from the newest analysis_periods x T_ref of the sample window
+    # (T_ref the longest period in play, at least variance_window), so that the estimate
+    # follows a drifting period; the window itself is period_window long (0: the
+    # variance window; Var{l_i} is always over the newest variance_window seconds)
+    analysis_periods: float = 3.0  # [1] ("fundamental" only)
+    period_window: float = 0.0  # [s]
 
     def validate(self) -> None:
         """Raise ConfigError naming the first bad field."""
@@ -259,6 +283,24 @@ class AFOConfig:
         require_positive("window_min_overlap", self.window_min_overlap)
         require_positive("window_period_tolerance", self.window_period_tolerance)
         require_nonnegative("window_period_time_constant", self.window_period_time_constant)
+        if self.selector not in SELECTORS:
+            raise ConfigError(f"selector = {self.selector!r}: expected one of {SELECTORS}")
+        if self.selector == "fundamental" and self.period_readout != "window":
+            raise ConfigError(
+                f"selector = 'fundamental' with period_readout = {self.period_readout!r}: "
+                "expected period_readout = 'window' (the fundamental is read from the window)"
+            )
+        require_in_range("aperiodicity_limit", self.aperiodicity_limit, 0.0, 1.0,
+                         low_open=True)  # fmt: skip
+        require_positive("channel_match_tolerance", self.channel_match_tolerance)
+        require_nonnegative("channel_switch_margin", self.channel_switch_margin)
+        require_positive("analysis_periods", self.analysis_periods)
+        require_nonnegative("period_window", self.period_window)
+        if 0.0 < self.period_window < self.variance_window:
+            raise ConfigError(
+                f"period_window = {self.period_window}: expected 0 (the variance window) or "
+                f">= variance_window = {self.variance_window} [s]"
+            )
 
 
 def variance_sigmoid(variance: np.ndarray, steepness: float, threshold: float) -> np.ndarray:
@@ -303,15 +345,13 @@ def select_period(
     return float(periods[k]), k, weights
 
 
-def cumulative_mean_normalized_difference(samples: np.ndarray, nfft: int) -> np.ndarray:
-    """YIN's cumulative mean normalised difference ``d'(tau)`` (de Cheveigne and Kawahara
-    2002) of each column of ``samples``, for the lags ``tau = 1 .. n - 1`` (in samples).
+def difference_function(samples: np.ndarray, nfft: int) -> np.ndarray:
+    """YIN's difference function ``d(tau)`` (de Cheveigne and Kawahara 2002) of each column
+    of ``samples``, for the lags ``tau = 1 .. n - 1`` (in samples).
 
     samples : array, shape (n, channels), oldest first. ``d(tau)`` is the mean of
-    ``(l(t) - l(t - tau))^2`` over the ``n - tau`` overlapping samples and
-    ``d'(tau) = d(tau) tau / sum_{j <= tau} d(j)``; the autocorrelation in ``d`` by an FFT
-    of length ``nfft >= 2 n - 1``. Returns shape (n - 1, channels); NaN where ``d`` is 0
-    up to ``tau`` (a constant signal).
+    ``(l(t) - l(t - tau))^2`` over the ``n - tau`` overlapping samples, with the
+    autocorrelation by an FFT of length ``nfft >= 2 n - 1``. Returns shape (n - 1, channels).
     """
     n = len(samples)
     s = samples - samples.mean(axis=0)  # the mean removed (q_w ~ 1: keep the precision)
@@ -323,9 +363,43 @@ def cumulative_mean_normalized_difference(samples: np.ndarray, nfft: int) -> np.
     lags = np.arange(1, n, dtype=float)[:, None]
     k = np.arange(1, n)
     # sum of s(t)^2 over t < n - tau plus over t >= tau, minus 2 r(tau), per overlap
-    d = (sq[n - k] + sq[n] - sq[k] - 2.0 * r) / (n - lags)
+    return (sq[n - k] + sq[n] - sq[k] - 2.0 * r) / (n - lags)
+
+
+def cumulative_mean_normalized(d: np.ndarray) -> np.ndarray:
+    """``d'(tau) = d(tau) tau / sum_{j <= tau} d(j)`` of a difference function ``d`` of
+    shape (n - 1, channels) (lags 1 .. n - 1); NaN where ``d`` is 0 up to ``tau``."""
+    lags = np.arange(1, len(d) + 1, dtype=float)[:, None]
     with np.errstate(divide="ignore", invalid="ignore"):
         return d * lags / np.cumsum(d, axis=0)
+
+
+def cumulative_mean_normalized_difference(samples: np.ndarray, nfft: int) -> np.ndarray:
+    """YIN's cumulative mean normalised difference ``d'(tau)`` (de Cheveigne and Kawahara
+    2002) of each column of ``samples``, for the lags ``tau = 1 .. n - 1`` (in samples):
+    :func:`cumulative_mean_normalized` of :func:`difference_function`. Returns shape
+    (n - 1, channels); NaN where ``d`` is 0 up to ``tau`` (a constant signal).
+    """
+    return cumulative_mean_normalized(difference_function(samples, nfft))
+
+
+def first_dips(d_prime: np.ndarray, lag_min: int, lag_hi: int, threshold: float):
+    """The first dip of each column of ``d'`` (lags 1 .. n - 1, in samples) below
+    ``threshold`` at a lag in ``[lag_min, lag_hi]`` (a local minimum, ties included),
+    refined by the vertex of the parabola through it and its neighbours (moved by at most
+    half a sample). Returns ``(found, lag)``, shape (channels,) each; ``lag`` in samples
+    (``lag_min`` where nothing is found)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        seg = d_prime[lag_min - 2 : lag_hi + 1]  # lags lag_min - 1 .. lag_hi + 1
+        mid = seg[1:-1]
+        dip = (mid <= seg[:-2]) & (mid <= seg[2:]) & (mid < threshold)
+        found = dip.any(axis=0)
+        i = np.argmax(dip, axis=0)  # the first dip (0 where there is none)
+        ch = np.arange(seg.shape[1])
+        a, b, c = seg[i, ch], seg[i + 1, ch], seg[i + 2, ch]
+        curv = a - 2.0 * b + c
+        shift = np.where(curv > 0.0, 0.5 * (a - c) / curv, 0.0)  # the parabola's vertex
+    return found, lag_min + i + np.clip(shift, -0.5, 0.5)
 
 
 class AFOCore:
@@ -358,8 +432,12 @@ class AFOCore:
         n = N_CHANNELS
         # the variance window: one sample every `decimation` cycles, `window_length` samples
         self.decimation = max(1, round(1.0 / (config.variance_sample_rate * time_step)))
-        self.window_length = max(2, round(config.variance_window / (self.decimation * time_step)))
         self.sample_dt = self.decimation * self.time_step  # dt_w, between window samples [s]
+        # Var{l_i} over the newest variance_length samples of a window of window_length
+        self.variance_length = max(2, round(config.variance_window / self.sample_dt))
+        window = max(config.variance_window, config.period_window)
+        self.window_length = max(self.variance_length, round(window / self.sample_dt))
+        self.fundamental = config.selector == "fundamental"
         # the residual's first-order low-pass, per cycle
         self.residual_gain = 1.0 - math.exp(-time_step / config.guard_time_constant)
         phase = n if config.period_readout == "phase" else 0
@@ -370,6 +448,11 @@ class AFOCore:
             theta=phase, theta_buffer=(self.window_length, phase),
             readout=n if config.period_readout != "omega" else 0,
             T_d=(), k=(), weights=n,
+            # psi = phi_k + phase_offset: the demonstration phase, continuous when k changes
+            phase_offset=(),
+            # "fundamental" only: T_f (0 until found) and each channel's aperiodicity
+            fundamental=1 if self.fundamental else 0,
+            aperiodicity=n if self.fundamental else 0,
         )  # fmt: skip
         if config.period_readout == "window":
             # the lags of the dip search, in window samples: T in [2 pi / omega_max,
@@ -418,7 +501,8 @@ class AFOCore:
         if count % self.decimation == 0:
             self._push_window_sample(x, l, zeta)
         x[L.count] = (count + 1) % self.decimation
-        self._store_selection(x)
+        if not self.fundamental:  # (the fundamental selector selects with a window sample)
+            self._store_selection(x)
 
     def _oscillator_step(self, x: np.ndarray, l: np.ndarray, zeta: float) -> np.ndarray:
         """One explicit Euler step of eq:oscillator (all right-hand sides at the old state),
@@ -472,11 +556,17 @@ class AFOCore:
         x[L.write] = (w + 1) % self.window_length
         x[L.filled] = filled
         # Var{l_i} of eq:sigmoid; before the first wrap-around the samples are rows 0 .. w
-        x[L.variance] = window[:filled].var(axis=0)
+        if self.variance_length == self.window_length:
+            x[L.variance] = window[:filled].var(axis=0)
+        else:  # the newest variance_length samples
+            m = min(filled, self.variance_length)
+            x[L.variance] = window[(w - np.arange(m)) % self.window_length].var(axis=0)
         if cfg.alpha0_period_mean:
             x[L.alpha0] = self._period_mean(window, w, filled, x[L.omega])
         if cfg.period_readout == "phase":
             self._push_phase(x, w, filled)
+        elif self.fundamental:
+            self._select_fundamental(x, window, w, filled, zeta)
         elif cfg.period_readout == "window":
             target = self._window_periods(window, w, filled, x[L.omega])
             self._relax_readout(x, target, filled, zeta)
@@ -503,19 +593,102 @@ class AFOCore:
             return fallback  # too few samples for a dip
         oldest_first = window[(w + 1 - filled + np.arange(filled)) % self.window_length]
         d_prime = cumulative_mean_normalized_difference(oldest_first, self._nfft)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            seg = d_prime[lag_min - 2 : lag_hi + 1]  # lags lag_min - 1 .. lag_hi + 1
-            mid = seg[1:-1]
-            dip = (mid <= seg[:-2]) & (mid <= seg[2:]) & (mid < cfg.window_period_threshold)
-            found = dip.any(axis=0)
-            i = np.argmax(dip, axis=0)  # the first dip (0 where there is none)
-            ch = self._channels
-            a, b, c = seg[i, ch], seg[i + 1, ch], seg[i + 2, ch]
-            curv = a - 2.0 * b + c
-            shift = np.where(curv > 0.0, 0.5 * (a - c) / curv, 0.0)  # the parabola's vertex
-        periods = (lag_min + i + np.clip(shift, -0.5, 0.5)) * self.sample_dt
+        found, lag = first_dips(d_prime, lag_min, lag_hi, cfg.window_period_threshold)
+        periods = lag * self.sample_dt
         found &= np.abs(periods - fallback) <= cfg.window_period_tolerance * fallback
         return np.where(found, periods, fallback)
+
+    def _analysis_length(self, x: np.ndarray, filled: int) -> int:
+        """The number of newest window samples the fundamental selector reads:
+        ``analysis_periods x T_ref`` with ``T_ref`` the longest of ``T_f`` and the moving
+        channels' ``2 pi / omega_i`` (all channels' if none moves), at least the variance
+        window, at most ``filled``."""
+        L = self.layout
+        oscillator_periods = TWO_PI / x[L.omega]
+        moving = x[L.weights] >= 0.5
+        T_ref = max(float(x[L.fundamental][0]),
+                    float(oscillator_periods[moving].max() if moving.any()
+                          else oscillator_periods.max()))  # fmt: skip
+        m = math.ceil(self.config.analysis_periods * T_ref / self.sample_dt)
+        return min(filled, max(self.variance_length, m))
+
+    def _select_fundamental(self, x: np.ndarray, window: np.ndarray, w: int, filled: int,
+                            zeta: float) -> None:  # fmt: skip
+        """The fundamental selector (``selector = "fundamental"``, module docstring): read
+        ``T_i``, each channel's aperiodicity and the task period ``T_f`` from the newest
+        samples of the window, and store the sticky selection ``(T_d, k, weights)``."""
+        cfg, L = self.config, self.layout
+        weights = channel_weights(x[L.variance], cfg)
+        fallback = TWO_PI / x[L.omega]  # eq:period
+        n = self._analysis_length(x, filled)
+        lag_min = self._lag_min
+        lag_hi = min(self._lag_max, n - self._min_overlap)
+        if lag_hi - lag_min < 2:  # too few samples for a dip: the paper's rule meanwhile
+            self._relax_readout(x, fallback, filled, zeta)
+            self._store_selection(x)
+            return
+        oldest_first = window[(w + 1 - n + np.arange(n)) % self.window_length]
+        d = difference_function(oldest_first, self._nfft)
+        d_prime = cumulative_mean_normalized(d)
+        found, lag = first_dips(d_prime, lag_min, lag_hi, cfg.window_period_threshold)
+        periods = lag * self.sample_dt
+        # aperiodicity: the deepest d' at the allowed lags (1: no periodicity, or constant)
+        depth = np.nan_to_num(d_prime[lag_min - 1 : lag_hi], nan=1.0).min(axis=0)
+        x[L.aperiodicity] = depth
+        # re-seeding: a moving channel whose oscillator does not fit it and sits outside
+        # the tolerance of the channel's own period in the window starts again there
+        # (the frequency law adapts at most coupling_limit omega rad/s^2 and from ~4 s
+        # does not reach 1.5 s within a demonstration; the phase then locks in a period)
+        fit = x[L.residual] / np.maximum(x[L.variance], 1e-300)  # unexplained fraction
+        reseed = found & (weights >= 0.5) & (depth <= cfg.aperiodicity_limit)
+        reseed &= fit > cfg.guard_max_residual_ratio
+        reseed &= np.abs(periods - fallback) > cfg.window_period_tolerance * periods
+        if reseed.any():
+            omega = np.clip(TWO_PI / periods, cfg.omega_min, cfg.omega_max)
+            x[L.omega] = np.where(reseed, omega, x[L.omega])
+            fallback = TWO_PI / x[L.omega]
+        # T_i: as the "window" readout, on the analysed samples
+        near = found & (np.abs(periods - fallback) <= cfg.window_period_tolerance * fallback)
+        self._relax_readout(x, np.where(near, periods, fallback), filled, zeta)
+        # T_f: the first dip of the joint d' of the moving, periodic channels, each
+        # channel's d normalised by its variance over the analysed samples
+        joint = (weights >= 0.5) & (depth <= cfg.aperiodicity_limit)
+        if joint.any():
+            power = oldest_first[:, joint].var(axis=0)
+            d_joint = (d[:, joint] / power).sum(axis=1, keepdims=True)
+            ok, lag_f = first_dips(cumulative_mean_normalized(d_joint), lag_min, lag_hi,
+                                   cfg.window_period_threshold)  # fmt: skip
+            if ok[0]:
+                x[L.fundamental] = lag_f[0] * self.sample_dt
+        T_f = float(x[L.fundamental][0])
+        if T_f == 0.0:  # no task period yet: the paper's rule meanwhile
+            self._store_selection(x)
+            return
+        # the candidates run at T_f (their own first dip, harmonics and oscillators aside)
+        # and their oscillator fits them (a channel at a harmonic of T_f, or whose
+        # oscillator sits at a bound, does not); the selected channel is kept while it runs
+        # at T_f, unless it fits worse than twice that and a candidate clearly better
+        own_T_f = found & joint & (np.abs(periods - T_f) <= cfg.channel_match_tolerance * T_f)
+        ratio = cfg.guard_max_residual_ratio
+        candidates = own_T_f & (fit <= ratio)
+        k = int(x[L.k])
+        keep = bool(own_T_f[k])
+        if candidates.any():
+            best = int(np.argmin(np.where(candidates, fit, np.inf)))
+            poor = fit[k] > 2.0 * ratio and fit[best] < fit[k] - cfg.channel_switch_margin
+            if not keep or poor:
+                k = best
+                keep = True
+        # T_d follows the selected channel's own period (T_f while no channel is kept) at
+        # the rate zeta / tau, like the readout
+        target = float(periods[k]) if keep else T_f
+        T_d = float(x[L.T_d])
+        tau = cfg.window_period_time_constant
+        if tau == 0.0 or not T_d > 0.0:
+            T_d = target
+        else:
+            T_d += min(1.0, zeta * self.sample_dt / tau) * (target - T_d)
+        self._store(x, T_d, k, weights)
 
     def _relax_readout(self, x: np.ndarray, target: np.ndarray, filled: int, zeta: float):
         """Move the readout towards ``target`` (7,) by the gain ``zeta dt_w / tau`` (at most
@@ -550,8 +723,19 @@ class AFOCore:
 
     def _store_selection(self, x: np.ndarray) -> None:
         """Store :meth:`select` of ``x`` in its parts ``T_d, k, weights``."""
+        self._store(x, *select_period(self.periods(x), x[self.layout.variance],
+                                      x[self.layout.residual], self.config))  # fmt: skip
+
+    def _store(self, x: np.ndarray, T_d: float, k: int, weights: np.ndarray) -> None:
+        """Store the selection ``(T_d, k, weights)``; when the channel changes from ``j`` to
+        ``k``, the phase offset takes ``phi_j - phi_k`` so that the demonstration phase
+        ``psi = phi_k + offset`` is continuous."""
         L = self.layout
-        x[L.T_d], x[L.k], x[L.weights] = self.select(x)
+        j = int(x[L.k])
+        if k != j:
+            x[L.phase_offset] = math.fmod(x[L.phase_offset] + x[L.phi][j] - x[L.phi][k],
+                                          TWO_PI)  # fmt: skip
+        x[L.T_d], x[L.k], x[L.weights] = T_d, k, weights
 
     # readouts, from the state only
     def periods(self, x: np.ndarray) -> np.ndarray:
@@ -563,9 +747,24 @@ class AFOCore:
         return TWO_PI / x[L.omega]  # eq:period
 
     def select(self, x: np.ndarray) -> tuple[float, int, np.ndarray]:
-        """``(T_d, winning channel, channel weights)`` of ``eq:periodselector``."""
+        """``(T_d, winning channel, channel weights)`` of ``eq:periodselector`` (with the
+        fundamental selector, which depends on the previous selection: the stored one)."""
         L = self.layout
+        if self.fundamental:
+            return self.selected(x)
         return select_period(self.periods(x), x[L.variance], x[L.residual], self.config)
+
+    def demonstration_phase(self, x: np.ndarray) -> float:
+        """``psi = phi_k + offset`` in ``[0, 2 pi)`` [rad]: the phase of the selected
+        oscillator, continuous when the selected channel changes (the DMP's phase locks to
+        it, ``DMPConfig.phase_coupling``)."""
+        L = self.layout
+        return math.fmod(x[L.phi][int(x[L.k])] + x[L.phase_offset] + 2.0 * TWO_PI, TWO_PI)
+
+    def fundamental_period(self, x: np.ndarray) -> float:
+        """``T_f`` of the fundamental selector [s] (0 until found, and with the paper's)."""
+        L = self.layout
+        return float(x[L.fundamental][0]) if self.fundamental else 0.0
 
     def selected(self, x: np.ndarray) -> tuple[float, int, np.ndarray]:
         """``(T_d, winning channel, channel weights)`` stored in ``x`` by :meth:`update`

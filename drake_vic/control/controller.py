@@ -7,7 +7,8 @@ driver). Nothing here knows of the simulation.
 
     pose_measured ──► PeriodicDMP, AFO, AutonomyRegulator, TankQP, FDCC
     PeriodicDMP.pose_desired ─► AutonomyRegulator; (PressOffset) ─► TankQP, FDCC
-    AFO.period ─► PeriodicDMP          AutonomyRegulator.learning_factor ─► PeriodicDMP, AFO
+    AFO.period, AFO.demonstration_phase ─► PeriodicDMP
+    AutonomyRegulator.learning_factor ─► PeriodicDMP, AFO
     AutonomyRegulator.autonomy ─► TankQP     TankQP.tank_power ─► AutonomyRegulator
     TankQP.stiffness, damping ─► FDCC        wrench_measured, joints ─► FDCC
     FDCC.joint_position_command ─► the arm
@@ -214,6 +215,7 @@ def add_controller(
     c(regulator.GetOutputPort("learning_factor"), dmp.GetInputPort("learning_factor"))
     c(regulator.GetOutputPort("learning_factor"), afo.GetInputPort("learning_factor"))
     c(afo.GetOutputPort("period"), dmp.GetInputPort("period"))
+    c(afo.GetOutputPort("demonstration_phase"), dmp.GetInputPort("demonstration_phase"))
     c(dmp.GetOutputPort("pose_desired"), regulator.GetInputPort("pose_desired"))
     pose_desired = dmp.GetOutputPort("pose_desired")
     if press is not None:

@@ -26,6 +26,7 @@ class PeriodicDMP(LeafSystem):
         - pose_measured
         - learning_factor
         - period
+        - demonstration_phase
         output_ports:
         - pose_desired
         - twist_desired
@@ -40,6 +41,9 @@ class PeriodicDMP(LeafSystem):
     - ``learning_factor`` (1): ``zeta`` in [0, 1] weighting the RLS update of
       ``eq:dmpupdate``; 0 freezes the weights.
     - ``period`` (1): task period ``T_d`` [s]; ``Omega = 2 pi / T_d``.
+    - ``demonstration_phase`` (1): ``psi`` [rad], the AFO's demonstration phase; read only
+      with ``DMPConfig.phase_coupling > 0`` (``eq:phase_lock``: the phase locks to it
+      while learning), else it may stay unconnected.
 
     Output ports (all computed from the discrete state only, no direct feedthrough):
 
@@ -85,9 +89,14 @@ class PeriodicDMP(LeafSystem):
         self._pose_input = self.DeclareVectorInputPort("pose_measured", 7)
         self._learning_factor_input = self.DeclareVectorInputPort("learning_factor", 1)
         self._period_input = self.DeclareVectorInputPort("period", 1)
+        # psi of eq:phase_lock; read only with config.phase_coupling > 0 (else it may be
+        # left unconnected)
+        self._demonstration_phase_input = self.DeclareVectorInputPort("demonstration_phase", 1)
+        self._coupled = core.config.phase_coupling > 0.0
         # the ports' bound Eval methods, looked up once (the update runs every cycle)
         self._eval_inputs = tuple(port.Eval for port in (
-            self._pose_input, self._learning_factor_input, self._period_input))  # fmt: skip
+            self._pose_input, self._learning_factor_input, self._period_input,
+            self._demonstration_phase_input))  # fmt: skip
         self._state_index = self.DeclareDiscreteState(BasicVector(core.initial_state()))
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=core.time_step, offset_sec=0.0, update=self._update
@@ -121,9 +130,10 @@ class PeriodicDMP(LeafSystem):
         """Advance the state by one control period with :meth:`PeriodicDMPCore.step`."""
         # Drake hands the update the current state in ``discrete_state``: step it in place.
         x = discrete_state.get_mutable_value(self._state_index)
-        pose, learning_factor, period = self._eval_inputs
+        pose, learning_factor, period, psi = self._eval_inputs
         self._core.step(
-            x, pose(context), learning_factor(context)[0], period(context)[0], out=x
+            x, pose(context), learning_factor(context)[0], period(context)[0], out=x,
+            demonstration_phase=psi(context)[0] if self._coupled else None,
         )
 
     def _make_copy(self, part: slice):

@@ -68,6 +68,21 @@ the manifold, ``q <- Exp(h eta / 2) * q``, and renormalised, so it stays unit no
 ``phi`` integrates ``Omega``, so a change of the period changes the speed only: the
 state, and so the desired pose, is continuous.
 
+**The phase locked to the demonstration** (option ``phase_coupling = k_psi > 0``; the
+paper's first future work, Sec. Conclusion: join the DMP with the AFO). The uncoupled
+phase integrates ``Omega = 2 pi / T_d``, so while ``T_d`` is still moving the samples of a
+demonstration are learned at phases that drift against the motion, and what is learned is
+warped. Coupled, the phase follows the demonstration phase ``psi`` of the AFO's selected
+oscillator (input ``demonstration_phase``, continuous when the selection changes,
+:meth:`~drake_vic.control.afo_core.AFOCore.demonstration_phase`) while learning::
+
+    dphi/dt = Omega + clip(zeta k_psi wrap(psi - phi), -c Omega, c Omega)     (eq:phase_lock)
+
+with ``wrap`` to ``(-pi, pi]`` and ``c = phase_coupling_limit < 1``, so ``phi`` always
+advances and stays continuous; ``zeta = 0`` (autonomy) is the paper's ``dphi/dt = Omega``.
+Only the phase is locked: the transformation system (``h = Omega dt``), ``f_d`` and the
+twist keep ``Omega``.
+
 **Guard rails.** A non-finite ``pose_measured`` (or a zero quaternion) leaves the filter,
 the weights and the covariances unchanged; a non-finite ``learning_factor`` leaves the
 weights and covariances unchanged (``zeta`` is clipped to [0, 1] otherwise); a
@@ -145,6 +160,12 @@ class DMPConfig:
     min_period: float = 0.5  # smallest accepted T_d; shorter inputs are clipped [s]
     max_period: float = 60.0  # largest accepted T_d; longer inputs are clipped [s]
     integration_substeps: int = 1  # Euler sub-steps of the DMP per control period [-]
+    # Option (0 = the paper's uncoupled phase, dphi/dt = Omega): while learning, lock the
+    # phase to the demonstration phase psi of the AFO's selected oscillator (the paper's
+    # first future work; eq:phase_lock in the module docstring) with this gain [rad/s]
+    phase_coupling: float = 0.0
+    # the lock's correction of dphi/dt is at most this fraction of Omega [1]
+    phase_coupling_limit: float = 0.5
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the field when a value is out of range."""
@@ -174,6 +195,12 @@ class DMPConfig:
             raise ConfigError(
                 f"integration_substeps = {self.integration_substeps!r}: expected an integer >= 1"
             )
+        if not (isinstance(self.phase_coupling, (int, float))
+                and math.isfinite(self.phase_coupling) and self.phase_coupling >= 0.0):
+            raise ConfigError(f"phase_coupling = {self.phase_coupling!r}: expected a number "
+                              ">= 0 [rad/s] (0: the paper's uncoupled phase)")
+        require_in_range("phase_coupling_limit", self.phase_coupling_limit, 0.0, 1.0,
+                         low_open=True, high_open=True)  # fmt: skip
 
 
 
@@ -446,6 +473,7 @@ class PeriodicDMPCore:
         """Raise if semi-implicit Euler of the DMP or the filter is unstable at ``time_step``."""
         c = self.config
         h = (_TWO_PI / c.min_period) * self.time_step / c.integration_substeps
+        # (the lock changes dphi/dt only; the transformation system keeps h = Omega dt)
         for a, b, names in (
             (c.alpha, c.beta, "alpha, beta"),
             (c.alpha_z, c.beta_z, "alpha_z, beta_z"),
@@ -520,6 +548,7 @@ class PeriodicDMPCore:
         learning_factor: float,
         period: float,
         out: np.ndarray | None = None,
+        demonstration_phase: float | None = None,
     ) -> np.ndarray:
         """State after one control period, shape (layout.size,).
 
@@ -528,6 +557,8 @@ class PeriodicDMPCore:
         (``eq:singledmp``, ``eq:quaterniondmp``) with the new weights from ``phi``.
         ``out`` (shape (layout.size,), may be ``x`` itself) is written and returned if
         given; otherwise ``x`` is left unchanged and a new array is returned.
+        ``demonstration_phase`` (``psi`` [rad]) is read with ``phase_coupling > 0`` only
+        (``eq:phase_lock``); ``None`` or non-finite: no lock this cycle.
         """
         L, c = self.layout, self.config
         if out is None:
@@ -545,13 +576,31 @@ class PeriodicDMPCore:
         y, q, w = L.view(out, "y"), L.view(out, "q"), L.view(out, "weights")
         z_eta = out[self._scaled_twist]
         h = omega * self.time_step / c.integration_substeps
+        rate = self.phase_rate(phi, omega, learning_factor, demonstration_phase)
+        h_phi = rate * self.time_step / c.integration_substeps
         for _ in range(c.integration_substeps):
             f = forcing_term(w, periodic_kernels(phi, self.centers, self.widths))
             dmp_integrate(y, q, z_eta, f, self.goal_position, self.goal_quaternion, h,
                           self.alpha, self.alpha_beta)  # fmt: skip
-            phi += h  # dphi/dt = Omega
+            phi += h_phi  # dphi/dt = Omega, or eq:phase_lock
         out[L.phase] = math.fmod(phi, _TWO_PI)
         return out
+
+    def phase_rate(self, phi: float, omega: float, learning_factor: float,
+                   demonstration_phase: float | None) -> float:  # fmt: skip
+        """``dphi/dt``: ``Omega``, or with ``phase_coupling = k_psi > 0`` and a finite
+        ``psi`` (``demonstration_phase``) ``eq:phase_lock``:
+        ``Omega + clip(zeta k_psi wrap(psi - phi), -c Omega, c Omega)``."""
+        c = self.config
+        if c.phase_coupling == 0.0 or demonstration_phase is None:
+            return omega
+        zeta, psi = float(learning_factor), float(demonstration_phase)
+        if not (math.isfinite(zeta) and math.isfinite(psi)) or zeta <= 0.0:
+            return omega
+        zeta = min(zeta, 1.0)
+        error = math.remainder(psi - phi, _TWO_PI)  # wrap(psi - phi) in [-pi, pi]
+        bound = c.phase_coupling_limit * omega
+        return omega + min(max(zeta * c.phase_coupling * error, -bound), bound)
 
     def _learn(self, x: np.ndarray, pose: np.ndarray, learning_factor: float,
                omega: float, phi: float) -> None:  # fmt: skip

@@ -103,6 +103,8 @@ LOGGED_SIGNALS = {
     "learning_factor": ("autonomy_regulator", "learning_factor"),
     "period": ("afo", "period"),
     "periods": ("afo", "periods"),
+    "selected_channel": ("afo", "selected_channel"),
+    "fundamental_period": ("afo", "fundamental_period"),
     "operator_wrench": ("operator_wrench_sum", None),
     "operator_grasping": ("operator", "grasping"),
     "hand_target": ("operator", "hand_target"),

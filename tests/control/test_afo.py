@@ -557,13 +557,18 @@ def test_stored_selection_is_the_fresh_one_with_every_option():
 
 
 @pytest.mark.parametrize("options, offsets", [
-    # the discrete state's order and sizes (a contract: a saved state must stay readable)
+    # the discrete state's order and sizes (a contract: a saved state must stay readable;
+    # the phase offset, and the fundamental selector's parts, came after the weights)
     ({}, dict(phi=0, omega=7, alpha0=14, alpha=21, beta=28, residual=35, variance=42,
               q_ref=49, started=53, count=54, write=55, filled=56, buffer=57, readout=1807,
-              T_d=1807, k=1808, weights=1809, size=1816)),
-    ({"period_readout": "window"}, dict(buffer=57, readout=1807, T_d=1814, size=1823)),
+              T_d=1807, k=1808, weights=1809, phase_offset=1816, size=1817)),
+    ({"period_readout": "window"}, dict(buffer=57, readout=1807, T_d=1814, size=1824)),
     ({"period_readout": "phase", "variance_window": 4.0},
-     dict(buffer=57, theta=757, theta_buffer=764, readout=1464, T_d=1471, size=1480)),
+     dict(buffer=57, theta=757, theta_buffer=764, readout=1464, T_d=1471, size=1481)),
+    # 25 Hz x 30 s = 750 window samples
+    ({"period_readout": "window", "selector": "fundamental", "period_window": 30.0},
+     dict(buffer=57, readout=5307, T_d=5314, phase_offset=5323, fundamental=5324,
+          aperiodicity=5325, size=5332)),
 ])
 def test_state_layout_is_the_flat_vector_of_today(options, offsets):
     core = AFOCore(AFOConfig(**options), DT)

@@ -32,7 +32,8 @@ def test_bench_quick(tmp_path):
         # order) x samples (one at t = 0, then one per 2 ms) x 8 bytes
         floats = 7 + 6 + 7 + 6 + 6 + 6 + 7 + 7 + 6 + 6 + 6 + 1 + 1 + 6 + 6 + 6 + 1 + 1 + 1 \
             + 6 + 6 + 1 + 1 + 1 \
-            + 1 + 1 + 1 + 1 + 7 + 6 + 1 + 7  # the tank's errors, sigma and two counts: 15
+            + 1 + 1 + 1 + 1 + 7 + 6 + 1 + 7 \
+            + 1 + 1  # the AFO's selected channel and fundamental period
         samples = round(row["simulated_s"] / 0.002) + 1
         assert abs(row["log_mb"] - floats * samples * 8 / 1e6) < 1e-9
         # no Python object kept per sample: far fewer new objects than samples

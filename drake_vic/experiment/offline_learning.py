@@ -1,0 +1,232 @@
+"""Learning outside the loop: ``PeriodicDMP`` + ``AFO`` fed a demonstration's hand path.
+
+The closed loop hides where an error comes from (the hand, the robot, the contact, the
+estimate). Here the two learning systems' cores are fed the operator's hand path itself
+(``drake_vic.sim.operator.hand_path_pose``, the same path the simulated hand follows, human
+timing and recordings included) at the control period, with the learning factor 1 for the
+taught cycles and 0 after, as the autonomy regulator would hand over, and no robot::
+
+    python -m drake_vic.experiment.offline_learning people-slow-loop --cycles 10
+
+What is measured, per demonstration (:class:`OfflineResult`):
+
+* the period estimate ``T_d`` at the release against the mean demonstrated period of the
+  last three cycles, and how often the selected channel changes after the first two periods;
+* the **learned shape error**: after the release the DMP runs alone for ``alone_cycles`` of
+  its periods; its last period is compared with one demonstrated period (the exact,
+  non-human path: what was meant) at the best time shift, after both are mapped to a phase
+  fraction of their own period, so a phase offset or a period error alone is not counted;
+  RMS position [m] and orientation [rad] error;
+* the same with the DMP fed the true period (``period_source = "true"``): what the DMP
+  itself can learn, the reference of issue 14's figure (within 1.3 x of it).
+
+``period_source``: ``"afo"`` (the system as built: the AFO's ``T_d`` and, with
+``DMPConfig.phase_coupling > 0``, its demonstration phase) or ``"true"`` (the nominal period,
+no phase lock).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_vic.control._afo_fast import AFOFastCore
+from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
+from drake_vic.control.afo_core import AFOCore
+from drake_vic.control.controller import ControllerConfig, controller_profile
+from drake_vic.control.fast_paths import use_fast_path
+from drake_vic.control.periodic_dmp_core import PeriodicDMPCore
+from drake_vic.control.pose_math import quat_error_rotation_vector, rotation_to_quat
+from drake_vic.sim.operator import HandSegment, hand_path_pose, hand_timing, segment_replace
+
+__all__ = ["OfflineResult", "teach_offline", "shape_error"]
+
+PERIOD_SOURCES = ("afo", "true")
+
+
+@dataclass
+class OfflineResult:
+    """What :func:`teach_offline` measured (times from the hand's first stroke)."""
+
+    period_source: str
+    release_time: float  # s
+    demonstrated_period: float  # mean of the last three cycles [s]
+    period_at_release: float  # T_d [s]
+    period_error: float  # relative, at the release [1]
+    channel_changes: int  # changes of the selected channel after the first two periods
+    channel: int  # the selected channel at the release
+    shape_error_position: float  # RMS [m], at the best time shift
+    shape_error_orientation: float  # RMS [rad], at that shift
+    t: np.ndarray  # s, every cycle
+    period: np.ndarray  # T_d [s], every cycle
+    selected_channel: np.ndarray  # every cycle
+
+    def summary(self) -> dict:
+        return {k: v for k, v in dataclasses.asdict(self).items()
+                if not isinstance(v, np.ndarray)}  # fmt: skip
+
+
+def _pose7(seg: HandSegment, tau: float, timing, recording) -> np.ndarray:
+    p, R = hand_path_pose(seg, tau, timing=timing, recording=recording)
+    return np.r_[p, rotation_to_quat(R)]
+
+
+def shape_error(dmp_t: np.ndarray, dmp_pose: np.ndarray, dmp_period: float,
+                seg: HandSegment, *, samples: int = 400) -> tuple[float, float]:
+    """RMS position and orientation error of one DMP period against one period of the
+    exact demonstrated path, at the best time shift: the DMP's samples ``dmp_pose`` (n, 7)
+    at the times ``dmp_t`` (spanning one period ``dmp_period``) are mapped to the phase
+    fraction ``u = (t - t_0) / dmp_period``, the demonstration to ``tau = u T + s``; the
+    shift ``s`` minimising the position error wins (searched on ``samples`` shifts per
+    period, then refined to 1/10 of that step)."""
+    exact = segment_replace(seg, human=dataclasses.replace(seg.human, period_jitter=0.0,
+                            amplitude_jitter=0.0, period_drift=0.0, dwell=0.0,
+                            hesitation_cycle=-1, hesitation_duration=0.0))  # fmt: skip
+    recording = _recording(exact)
+    T = seg.period
+    u = (dmp_t - dmp_t[0]) / dmp_period
+    # the demonstration on a fine grid of one period, interpolated (periodic)
+    grid = np.arange(4 * samples) * (T / (4 * samples))
+    demo = np.array([_pose7(exact, tau, None, recording) for tau in grid])
+
+    def demo_at(taus):
+        f = (taus % T) / T * len(grid)
+        i = np.floor(f).astype(int) % len(grid)
+        j = (i + 1) % len(grid)
+        w = (f - np.floor(f))[:, None]
+        return demo[i] * (1 - w) + demo[j] * w
+
+    def pos_rms(s):
+        d = demo_at(u * T + s)[:, :3] - dmp_pose[:, :3]
+        return float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
+
+    shifts = np.arange(samples) * (T / samples)
+    errors = [pos_rms(s) for s in shifts]
+    best = shifts[int(np.argmin(errors))]
+    fine = best + np.linspace(-1, 1, 21) * (T / samples)
+    errors = [pos_rms(s) for s in fine]
+    best = fine[int(np.argmin(errors))]
+    demo_best = demo_at(u * T + best)
+    angles = [np.linalg.norm(quat_error_rotation_vector(a[3:], b[3:]))
+              for a, b in zip(demo_best, dmp_pose)]  # fmt: skip
+    return min(errors), float(np.sqrt(np.mean(np.square(angles))))
+
+
+def _recording(seg: HandSegment):
+    if seg.shape != "recorded":
+        return None
+    from drake_vic.sim.recordings import load_recording
+
+    return load_recording(seg.recording)
+
+
+def teach_offline(seg: HandSegment, controller: ControllerConfig | None = None, *,
+                  cycles: float | None = None, alone_cycles: float = 3.0,
+                  period_source: str = "afo", time_step: float = 0.002) -> OfflineResult:
+    """Feed the hand path of ``seg`` (from its first stroke, ``tau = 0``) for ``cycles``
+    demonstrated periods (default ``seg.cycles``) with the learning factor 1, then run the
+    DMP alone (learning factor 0) for ``alone_cycles`` of its periods; see the module."""
+    if period_source not in PERIOD_SOURCES:
+        raise ValueError(f"period_source = {period_source!r}: expected one of {PERIOD_SOURCES}")
+    controller = controller_profile("default") if controller is None else controller
+    cycles = seg.cycles if cycles is None else cycles
+    if not cycles > 0:
+        raise ValueError(f"cycles = {cycles!r}: expected > 0")
+    seg = segment_replace(seg, cycles=float(cycles))
+    timing = hand_timing(seg)
+    recording = _recording(seg)
+    if timing is None:
+        cycle_periods = [seg.period] * int(math.floor(cycles + 1e-9))
+        release = cycles * seg.period
+    else:
+        cycle_periods = timing.cycle_periods()
+        release = timing.duration
+    dmp_config = controller.dmp
+    if period_source == "true":
+        dmp_config = dataclasses.replace(dmp_config, phase_coupling=0.0)
+    first = _pose7(seg, 0.0, timing, recording)
+    dmp_class = PeriodicDMPFastCore if use_fast_path("PeriodicDMP") else PeriodicDMPCore
+    afo_class = AFOFastCore if use_fast_path("AFO") else AFOCore
+    dmp = dmp_class(initial_pose=first, config=dmp_config, time_step=time_step,
+                    initial_period=seg.period if period_source == "true" else 4.0)  # fmt: skip
+    afo = afo_class(controller.afo, time_step)
+    xd, xa = dmp.initial_state(), afo.initial_state()
+    n_teach = int(round(release / time_step))
+    ts, periods, channels = [], [], []
+    pose = first
+    for k in range(n_teach):
+        tau = k * time_step
+        pose = _pose7(seg, tau, timing, recording)
+        afo.update(xa, pose, 1.0)
+        T_d, channel, _ = afo.selected(xa)
+        period = seg.period if period_source == "true" else T_d
+        dmp.step(xd, pose, 1.0, period, out=xd,
+                 demonstration_phase=afo.demonstration_phase(xa))  # fmt: skip
+        ts.append(tau)
+        periods.append(T_d)
+        channels.append(channel)
+    T_final = seg.period if period_source == "true" else float(afo.selected(xa)[0])
+    # alone: learning factor 0, the period frozen; the last DMP period is compared
+    n_alone = int(round(alone_cycles * T_final / time_step))
+    n_last = int(round(T_final / time_step))
+    last_t, last_pose = [], []
+    for k in range(n_alone):
+        dmp.step(xd, pose, 0.0, T_final, out=xd)
+        if k >= n_alone - n_last:
+            last_t.append((n_teach + k) * time_step)
+            last_pose.append(dmp.pose_desired(xd))
+    pos, rot = shape_error(np.array(last_t), np.array(last_pose), T_final, seg)
+    t = np.array(ts)
+    channels_a = np.array(channels)
+    after = channels_a[t >= 2.0 * seg.period]
+    changes = int(np.count_nonzero(np.diff(after))) if len(after) > 1 else 0
+    demonstrated = float(np.mean(cycle_periods[-3:]))
+    T_rel = float(periods[-1]) if period_source == "afo" else seg.period
+    return OfflineResult(
+        period_source=period_source, release_time=release, demonstrated_period=demonstrated,
+        period_at_release=T_rel, period_error=T_rel / demonstrated - 1.0,
+        channel_changes=changes, channel=int(channels_a[-1]),
+        shape_error_position=pos, shape_error_orientation=rot,
+        t=t, period=np.array(periods), selected_channel=channels_a)
+
+
+def _segment_of(name_or_file: str, demonstration: int) -> HandSegment:
+    from drake_vic.experiment.scenario import build_timeline, load_scenario
+
+    timeline = build_timeline(load_scenario(name_or_file))
+    return timeline.segments[demonstration]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("scenario", help="a shipped scenario name or a scenario file")
+    parser.add_argument("--demonstration", type=int, default=0)
+    parser.add_argument("--cycles", type=float, default=None,
+                        help="taught periods (default: the demonstration's)")
+    parser.add_argument("--profile", default="default")
+    parser.add_argument("--uncoupled", action="store_true",
+                        help="the paper's uncoupled DMP phase (phase_coupling 0)")
+    args = parser.parse_args(argv)
+    seg = _segment_of(args.scenario, args.demonstration)
+    controller = controller_profile(args.profile)
+    if args.uncoupled:
+        controller.dmp.phase_coupling = 0.0
+    rows = {}
+    for source in PERIOD_SOURCES:
+        r = teach_offline(seg, controller, cycles=args.cycles, period_source=source)
+        rows[source] = r.summary()
+    rows["ratio"] = (rows["afo"]["shape_error_position"]
+                     / rows["true"]["shape_error_position"])  # fmt: skip
+    json.dump(rows, sys.stdout, indent=2)
+    print()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,179 @@
+"""The AFO's fundamental selector (``AFOConfig.selector = "fundamental"``) and the
+demonstration phase, on signals whose period is known by construction: a figure-eight's
+harmonic channel, channels of the same period, human-like timing (drawn period per cycle,
+drift), periods at both ends of 1.5-12 s, and a forced change of the selected channel."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_vic.config_util import ConfigError
+from drake_vic.control._afo_fast import AFOFastCore
+from drake_vic.control.afo_core import AFOConfig, AFOCore
+from drake_vic.sim.human import HandTiming, HumanConfig
+
+DT = 0.002
+TWO_PI = 2.0 * math.pi
+
+
+def _config(**changes) -> AFOConfig:
+    """The tuned profile's AFO with the fundamental selector and the 1.5-12 s range."""
+    from drake_vic.control.controller import controller_profile
+
+    cfg = controller_profile("default").afo
+    cfg.selector = "fundamental"
+    cfg.period_readout = "window"
+    cfg.period_window = 36.0
+    cfg.omega_min, cfg.omega_max = TWO_PI / 12.0, TWO_PI / 1.5
+    cfg.initial_omega = math.sqrt(cfg.omega_min * cfg.omega_max)
+    for k, v in changes.items():
+        setattr(cfg, k, v)
+    return cfg
+
+
+def _poses(psi, channels, seed=0, noise=3e-4):
+    """Poses (n, 7) from the path phase ``psi`` (n,) in cycles: ``channels`` maps a
+    position index to ``(amplitude m, harmonic)``, ``A sin(2 pi h psi)``; white noise of std
+    ``noise`` on x, y, z; a constant orientation with a little noise."""
+    rng = np.random.default_rng(seed)
+    n = len(psi)
+    poses = np.empty((n, 7))
+    poses[:, :3] = (0.5, 0.1, 0.3)
+    for i, (amplitude, harmonic) in channels.items():
+        poses[:, i] += amplitude * np.sin(TWO_PI * harmonic * psi)
+    poses[:, :3] += noise * rng.normal(size=(n, 3))
+    q = np.array([0.0, 1.0, 0.0, 0.0]) + 1e-4 * rng.normal(size=(n, 4))
+    poses[:, 3:] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return poses
+
+
+def _run(core, poses, every=50):
+    x = core.initial_state()
+    t_d, k_sel, psi = [], [], []
+    for k in range(len(poses)):
+        core.update(x, poses[k], 1.0)
+        psi.append(core.demonstration_phase(x))
+        if k % every == every - 1:
+            td, i, _ = core.selected(x)
+            t_d.append(td)
+            k_sel.append(i)
+    return x, np.array(t_d), np.array(k_sel), np.array(psi)
+
+
+def _changes(k_sel):
+    return int(np.count_nonzero(np.diff(k_sel)))
+
+
+@pytest.mark.parametrize("core_class", [AFOFastCore, AFOCore], ids=["fast", "readable"])
+@pytest.mark.parametrize("period", [1.6, 2.6, 5.0])
+def test_figure_eight_is_read_at_its_fundamental_from_the_fundamental_channel(core_class,
+                                                                             period):
+    # x at the task period T (3 cm), y at T/2 with the larger amplitude (4 cm): the task
+    # period is T, and it comes from channel x (y's oscillator runs at T/2)
+    n = round(12 * period / DT)
+    psi = np.arange(n) * DT / period
+    core = core_class(_config())
+    x, t_d, k_sel, _ = _run(core, _poses(psi, {0: (0.03, 1), 1: (0.04, 2)}))
+    t = (np.arange(len(t_d)) + 1) * 50 * DT
+    late = t > 5 * period
+    assert np.all(np.abs(t_d[late] / period - 1.0) < 0.02)
+    assert np.all(k_sel[late] == 0)
+    assert abs(core.fundamental_period(x) / period - 1.0) < 0.02
+
+
+@pytest.mark.parametrize("period", [1.5, 11.0])
+def test_periods_at_both_ends_of_the_range(period):
+    # a circle (x and y at T): within 2 % after 4 periods, at most one change of channel
+    n = round(9 * period / DT)
+    psi = np.arange(n) * DT / period
+    core = AFOFastCore(_config())
+    x, t_d, k_sel, _ = _run(core, _poses(psi, {0: (0.05, 1), 1: (0.05, 1)}))
+    t = (np.arange(len(t_d)) + 1) * 50 * DT
+    late = t > 5 * period
+    assert np.all(np.abs(t_d[late] / period - 1.0) < 0.02)
+    assert _changes(k_sel[t > 2 * period]) <= 1
+
+
+@pytest.mark.parametrize("jitter, drift, seed", [(0.05, 0.0, 1), (0.0, 0.1, 2),
+                                                  (0.0, -0.1, 3), (0.05, 0.1, 4)])
+def test_follows_a_drifting_jittered_period(jitter, drift, seed):
+    # a human-like timing (drake_vic.sim.human): cycle periods T_k drawn with relative std
+    # `jitter`, drifting by `drift` over 12 cycles of T = 3 s; at the end of the cycles the
+    # estimate is within 2 % of the mean of the last three drawn periods
+    timing = HandTiming(3.0, 12, HumanConfig(period_jitter=jitter, period_drift=drift,
+                                             seed=seed))  # fmt: skip
+    n = round(timing.duration / DT)
+    psi = np.array([timing(k * DT)[0] for k in range(n)])
+    core = AFOFastCore(_config())
+    x, t_d, k_sel, _ = _run(core, _poses(psi, {0: (0.06, 1), 2: (0.01, 2)}, seed=seed))
+    target = float(np.mean(timing.cycle_periods()[-3:]))
+    assert abs(t_d[-1] / target - 1.0) < 0.02, (t_d[-1], target)
+    t = (np.arange(len(t_d)) + 1) * 50 * DT
+    assert _changes(k_sel[t > 2 * 3.0]) <= 1
+
+
+def test_stays_with_its_channel_and_the_phase_is_continuous_when_it_must_change():
+    # x and y at T = 3 s; after 30 s the selected channel stops moving: the selection moves
+    # to the other channel once, and psi = phi_k + offset has no jump there (it advances by
+    # omega dt ~ 4 mrad per cycle; a jump would be up to pi)
+    period, n = 3.0, round(60.0 / DT)
+    psi_path = np.arange(n) * DT / period
+    poses = _poses(psi_path, {0: (0.04, 1), 1: (0.04, 1)})
+    core = AFOFastCore(_config())
+    x = core.initial_state()
+    k_sel, psi = [], []
+    stopped = None
+    for k in range(n):
+        if k * DT >= 30.0 and stopped is None:
+            stopped = int(x[core.layout.k])
+        if stopped is not None:
+            poses[k, stopped] = 0.5 if stopped == 0 else 0.1  # its rest value
+        core.update(x, poses[k], 1.0)
+        k_sel.append(int(x[core.layout.k]))
+        psi.append(core.demonstration_phase(x))
+    k_sel, psi = np.array(k_sel), np.array(psi)
+    t = np.arange(n) * DT
+    assert _changes(k_sel[(t > 6.0) & (t < 30.0)]) == 0  # steady: no flip
+    assert k_sel[-1] != stopped and _changes(k_sel[t >= 30.0]) == 1
+    step = np.abs(np.angle(np.exp(1j * np.diff(psi))))
+    assert step[t[1:] > 6.0].max() < 3.0 * TWO_PI / period * DT
+
+
+def test_fast_path_is_bitwise_the_readable_core_with_the_fundamental_selector():
+    cfg = _config()
+    fast, readable = AFOFastCore(cfg, DT), AFOCore(cfg, DT)
+    n = round(30.0 / DT)
+    psi = np.arange(n) * DT / 2.6
+    poses = _poses(psi, {0: (0.03, 1), 1: (0.04, 2)}, seed=5)
+    zeta = np.clip(1.5 - np.arange(n) * DT / 20.0, 0.0, 1.0)
+    x, y = fast.initial_state(), readable.initial_state()
+    for k in range(n):
+        fast.update(x, poses[k], zeta[k])
+        readable.update(y, poses[k], zeta[k])
+        assert np.array_equal(x, y), k
+    assert fast.demonstration_phase(x) == readable.demonstration_phase(y)
+
+
+def test_the_paper_selector_keeps_the_phase_continuous_too():
+    # the paper's rule flips freely between two equal channels; psi stays continuous
+    core = AFOFastCore(AFOConfig(normalize_coupling=True))
+    n = round(30.0 / DT)
+    poses = _poses(np.arange(n) * DT / 3.0, {0: (0.04, 1), 1: (0.04, 1)})
+    _, _, k_sel, psi = _run(core, poses, every=1)
+    step = np.abs(np.angle(np.exp(1j * np.diff(psi))))
+    t = np.arange(1, n) * DT
+    # the oscillators' own phase steps (coupling included) stay under 0.1 rad per cycle
+    assert step[t > 5.0].max() < 0.1
+
+
+@pytest.mark.parametrize("changes, match", [
+    ({"selector": "longest"}, "selector"),
+    ({"period_readout": "omega"}, "period_readout"),
+    ({"period_window": 5.0}, "period_window"),
+    ({"channel_match_tolerance": 0.0}, "channel_match_tolerance"),
+    ({"aperiodicity_limit": 0.0}, "aperiodicity_limit"),
+])
+def test_config_errors_name_the_field(changes, match):
+    with pytest.raises(ConfigError, match=match):
+        _config(**changes).validate()
