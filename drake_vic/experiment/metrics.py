@@ -176,6 +176,75 @@ def _why_gamma_stayed_low(log: dict, scenario, win: np.ndarray) -> str:
             f"{float(g[-1]):.2f} over the last demonstrated period)")
 
 
+def teaching_figures(log: dict, timeline, i: int) -> dict:
+    """Issue 14's teaching figures of demonstration ``i``, from the hand's first stroke on
+    the surface (the end of the approach, ``path_start``): when gamma first reached 0.95
+    (s, and in nominal periods); the period estimate at the release against the mean of the
+    last three demonstrated cycles; how often the AFO's selected channel changed after the
+    first two periods (``None`` without a logged channel)."""
+    t = np.asarray(log["t"])
+    seg = timeline.segments[i]
+    stroke, release, T = seg.path_start_time, seg.release_time, seg.period
+    gamma = np.asarray(log["autonomy"])
+    out: dict = {}
+    after = t >= stroke
+    reached = np.flatnonzero(after & (gamma >= AUTONOMOUS_GAMMA))
+    out["time_stroke_to_autonomy_s"] = float(t[reached[0]] - stroke) if reached.size else None
+    out["periods_stroke_to_autonomy"] = (out["time_stroke_to_autonomy_s"] / T
+                                         if reached.size else None)  # fmt: skip
+    cycles = timeline.cycle_periods[i] if i < len(timeline.cycle_periods) else []
+    before = np.flatnonzero(t < release)
+    if cycles and before.size:
+        last_three = float(np.mean(cycles[-3:]))
+        T_rel = float(np.asarray(log["period"])[before[-1]])
+        out["period_last_three_cycles_s"] = last_three
+        out["period_error_at_release_pct"] = 100.0 * (T_rel - last_three) / last_three
+    if "selected_channel" in log:
+        k = np.asarray(log["selected_channel"]).reshape(-1)
+        w = (t >= stroke + 2.0 * T) & (t < release)
+        out["channel_changes_after_two_periods"] = (
+            int(np.count_nonzero(np.diff(k[w]))) if w.sum() > 1 else 0)
+        if before.size:
+            out["channel_at_release"] = int(k[before[-1]])
+    return out
+
+
+def path_distance_rms(log: dict, timeline, i: int, executed: np.ndarray) -> float | None:
+    """RMS distance [m], in the surface plane, from each executed TCP point (``executed``
+    a mask of the log's samples) to the path the hand moved the tool along over the last
+    three taught cycles of demonstration ``i`` (the polyline through the measured TCP
+    positions then, every 10 ms). The surface plane is that normal to the mean TCP z axis over the taught
+    samples (the tool points into the surface)."""
+    t = np.asarray(log["t"])
+    seg = timeline.segments[i]
+    cycles = timeline.cycle_periods[i] if i < len(timeline.cycle_periods) else []
+    span = float(np.sum(cycles[-3:])) if cycles else 3.0 * seg.period
+    taught = (t >= max(seg.release_time - span, seg.path_start_time)) & (t < seg.release_time)
+    if not taught.any() or not executed.any():
+        return None
+    pose = np.asarray(log["pose"])
+    path = pose[taught, :3][:: max(1, round(0.01 / float(np.median(np.diff(t)))))]
+    q = pose[taught, 3:7]
+    w, x, y, z = q.T  # TCP z axis (third column of R(q)), averaged
+    normal = np.array([np.mean(2 * (x * z + w * y)), np.mean(2 * (y * z - w * x)),
+                       np.mean(1 - 2 * (x * x + y * y))])  # fmt: skip
+    normal /= np.linalg.norm(normal)
+    flat = np.eye(3) - np.outer(normal, normal)
+    path = path @ flat
+    points = pose[executed, :3] @ flat
+    # the distance to the polyline through the path samples: to each segment a -> b
+    a, ab = path[:-1], np.diff(path, axis=0)
+    length2 = np.maximum((ab * ab).sum(axis=1), 1e-300)
+    best = np.empty(len(points))
+    for start in range(0, len(points), 500):
+        chunk = points[start : start + 500]
+        ap = chunk[:, None, :] - a[None, :, :]
+        u = np.clip((ap * ab[None]).sum(axis=2) / length2[None], 0.0, 1.0)
+        d = ap - u[:, :, None] * ab[None]
+        best[start : start + 500] = (d * d).sum(axis=2).min(axis=1)
+    return float(np.sqrt(best.mean()))
+
+
 def compute_summary(log: dict, scenario, timeline, *, force_target: float = 5.0,
                     band: float = 5.0) -> dict:
     """Metrics per phase and overall, as a JSON-ready dict."""
@@ -210,6 +279,7 @@ def compute_summary(log: dict, scenario, timeline, *, force_target: float = 5.0,
             entry["demonstrated_periods_s"] = list(
                 timeline.cycle_periods[p.demonstration]
                 if p.demonstration < len(timeline.cycle_periods) else [])
+            entry.update(teaching_figures(log, timeline, p.demonstration))
         if p.kind == "autonomous":
             entry["time_release_to_autonomy_s"] = _first_time(
                 t, (gamma >= AUTONOMOUS_GAMMA) & sel, p.start)
@@ -227,6 +297,8 @@ def compute_summary(log: dict, scenario, timeline, *, force_target: float = 5.0,
                 entry["tracking_rms_normal_mm"] = 1e3 * _stats(e[:, 2])[0]
                 entry["orientation_rms_deg"] = _stats(rot)[0]
                 entry["orientation_max_deg"] = _stats(rot)[1]
+                dist = path_distance_rms(log, timeline, p.demonstration, a)
+                entry["path_distance_rms_mm"] = None if dist is None else 1e3 * dist
                 f = force[a]
                 in_contact = f > CONTACT_THRESHOLD
                 in_band = in_contact & (np.abs(f - force_target) <= band)

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from drake_vic.experiment import metrics
 from drake_vic.experiment.metrics import learning_outcome
 from drake_vic.experiment.scenario import (
     DemonstrationConfig,
@@ -121,3 +122,46 @@ def test_demonstrated_period_is_the_mean_of_the_last_three_cycles():
     assert tl.demonstrated_period(0) == pytest.approx(np.mean(periods[2:]), rel=1e-15)
     exact = build_timeline(_scenario(cycles=5.0))
     assert exact.demonstrated_period(0) == 4.0 and exact.cycle_periods == [[4.0] * 5]
+
+
+# --- issue 14's figures: from the first stroke, at the release, the executed path -------
+
+
+def test_teaching_figures_from_the_first_stroke_by_hand():
+    s = _scenario(cycles=5.0)
+    tl = build_timeline(s)
+    seg = tl.segments[0]
+    t = np.arange(0.0, tl.duration, DT)
+    stroke, release = seg.path_start_time, seg.release_time  # 4 s, 24 s
+    gamma = np.where(t >= stroke + 9.0, 1.0, 0.0)  # autonomous 9 s = 2.25 periods in
+    period = np.where(t < release - 1.0, 4.0, 4.1)  # 4.1 s at the release: +2.5 %
+    channel = np.zeros(len(t))
+    channel[(t > stroke + 1.0) & (t < stroke + 2.0)] = 1  # in the first two periods: free
+    channel[(t > stroke + 12.0)] = 2  # one change after them
+    log = {"t": t, "autonomy": gamma, "period": period, "selected_channel": channel}
+    out = metrics.teaching_figures(log, tl, 0)
+    assert out["time_stroke_to_autonomy_s"] == pytest.approx(9.0, abs=DT)
+    assert out["periods_stroke_to_autonomy"] == pytest.approx(9.0 / 4.0, abs=DT)
+    assert out["period_last_three_cycles_s"] == 4.0
+    assert out["period_error_at_release_pct"] == pytest.approx(2.5)
+    assert out["channel_changes_after_two_periods"] == 1
+    assert out["channel_at_release"] == 2
+
+
+def test_path_distance_in_the_surface_plane_by_hand():
+    # taught: a 5 cm circle in the xy plane at 4 s per turn, tool pointing down (TCP z =
+    # -world z); executed: a circle 2 mm larger and 5 mm higher (out of the plane: not
+    # counted) -> 2 mm RMS, up to the sagitta of the 10 ms polyline (1.5e-3 mm here)
+    s = _scenario(cycles=5.0)
+    tl = build_timeline(s)
+    seg = tl.segments[0]
+    t = np.arange(0.0, tl.duration, DT)
+    w = 2.0 * math.pi / 4.0
+    r = np.where(t < seg.release_time, 0.05, 0.052)
+    z = np.where(t < seg.release_time, 0.2, 0.205)
+    pose = np.zeros((len(t), 7))
+    pose[:, 0], pose[:, 1], pose[:, 2] = r * np.cos(w * t), r * np.sin(w * t), z
+    pose[:, 4] = 1.0  # q = (0, 1, 0, 0): half a turn about x
+    log = {"t": t, "pose": pose}
+    executed = t >= seg.release_time
+    assert metrics.path_distance_rms(log, tl, 0, executed) == pytest.approx(0.002, abs=1e-5)

@@ -1,0 +1,143 @@
+"""The DMP's phase locked to the demonstration phase (``DMPConfig.phase_coupling``,
+``eq:phase_lock`` in periodic_dmp_core.py), against values worked out by hand and against
+the DMP fed the true period."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_vic.config_util import ConfigError
+from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
+from drake_vic.control.periodic_dmp_core import DMPConfig, PeriodicDMPCore
+
+DT = 0.002
+TWO_PI = 2.0 * math.pi
+CENTER = np.array([0.4, 0.0, 0.2])
+Q_DOWN = np.array([0.0, 1.0, 0.0, 0.0])
+
+
+def _circle(psi, radius=0.05):
+    """Pose (7,) on a circle at the path phase ``psi`` [rad], tool pointing down."""
+    return np.r_[CENTER + radius * np.array([math.sin(psi), 1.0 - math.cos(psi), 0.0]), Q_DOWN]
+
+
+def test_phase_rate_by_hand():
+    core = PeriodicDMPCore(initial_pose=_circle(0.0),
+                           config=DMPConfig(phase_coupling=2.0, phase_coupling_limit=0.5))
+    omega = 2.0
+    # Omega + zeta k wrap(psi - phi): 2 + 0.5 * 2 * 0.3 = 2.3
+    assert core.phase_rate(1.0, omega, 0.5, 1.3) == pytest.approx(2.3, abs=1e-15)
+    # wrap: psi - phi = 2 pi - 0.2 is -0.2 -> 2 - 2 * 0.2 = 1.6
+    assert core.phase_rate(0.1, omega, 1.0, 0.1 + TWO_PI - 0.2) == pytest.approx(1.6, abs=1e-12)
+    # clipped at c Omega = 1: 2 + min(2 * 3, 1) = 3
+    assert core.phase_rate(0.0, omega, 1.0, 3.0) == pytest.approx(3.0, abs=1e-15)
+    # no lock: zeta 0, a non-finite psi, None, or the option off
+    assert core.phase_rate(0.0, omega, 0.0, 1.0) == omega
+    assert core.phase_rate(0.0, omega, 1.0, math.nan) == omega
+    assert core.phase_rate(0.0, omega, 1.0, None) == omega
+    off = PeriodicDMPCore(initial_pose=_circle(0.0))
+    assert off.phase_rate(0.0, omega, 1.0, 1.0) == omega
+
+
+@pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
+                         ids=["fast", "readable"])
+def test_locked_phase_lags_by_the_frequency_error_over_the_gain(core_class):
+    # psi turns at omega = 2 pi / 3 s while T_d is 10 % long (Omega = omega / 1.1): the
+    # first-order lock settles where Omega + k e = omega, e = (omega - Omega) / k
+    k, T = 2.0, 3.0
+    core = core_class(initial_pose=_circle(0.0), config=DMPConfig(phase_coupling=k),
+                      time_step=DT, initial_period=T)  # fmt: skip
+    x = core.initial_state()
+    omega = TWO_PI / T
+    for n in range(round(20.0 / DT)):  # 40 lock time constants
+        psi = math.fmod(omega * n * DT, TWO_PI)
+        core.step(x, _circle(psi), 1.0, 1.1 * T, out=x, demonstration_phase=psi)
+    psi = math.fmod(omega * round(20.0 / DT) * DT, TWO_PI)
+    error = math.remainder(psi - core.phase(x), TWO_PI)
+    expected = (omega - omega / 1.1) / k  # 0.0952 rad
+    # (the last step's psi was one step earlier than the phase read: omega dt = 4 mrad)
+    assert error == pytest.approx(expected, abs=omega * DT + 1e-3)
+
+
+def test_zeta_zero_is_the_uncoupled_phase():
+    core = PeriodicDMPCore(initial_pose=_circle(0.0), config=DMPConfig(phase_coupling=2.0),
+                           initial_period=4.0)  # fmt: skip
+    free = PeriodicDMPCore(initial_pose=_circle(0.0), initial_period=4.0)
+    x, y = core.initial_state(), free.initial_state()
+    for n in range(500):
+        core.step(x, _circle(0.3), 0.0, 4.0, out=x, demonstration_phase=2.0)
+        free.step(y, _circle(0.3), 0.0, 4.0, out=y)
+    np.testing.assert_array_equal(x, y)
+
+
+def _learn(core, period_of_t, T=3.0, cycles=8, coupled=True):
+    """Teach a 5 cm circle of period T for `cycles` with the period input
+    ``period_of_t(t)`` and psi the true phase; then run alone at T_d = the last period
+    input for two periods; return the RMS position error of the last period against the
+    circle at the best time shift (the period fraction mapped to the circle's)."""
+    x = core.initial_state()
+    omega = TWO_PI / T
+    n_teach = round(cycles * T / DT)
+    for n in range(n_teach):
+        psi = math.fmod(omega * n * DT, TWO_PI)
+        core.step(x, _circle(psi), 1.0, period_of_t(n * DT), out=x,
+                  demonstration_phase=psi if coupled else None)  # fmt: skip
+    T_d = period_of_t(n_teach * DT)
+    n_last = round(T_d / DT)
+    poses = []
+    for n in range(2 * n_last):
+        core.step(x, _circle(0.0), 0.0, T_d, out=x)
+        poses.append(core.pose_desired(x)[:3])
+    last = np.array(poses[-n_last:])
+    u = np.arange(n_last) / n_last  # the fraction of the DMP's period
+    best = math.inf
+    for shift in np.linspace(0.0, TWO_PI, 720, endpoint=False):
+        ref = np.array([_circle(TWO_PI * ui + shift)[:3] for ui in u[::10]])
+        best = min(best, float(np.sqrt(np.mean(np.sum((ref - last[::10]) ** 2, axis=1)))))
+    return best
+
+
+def test_a_moving_period_estimate_does_not_warp_what_the_locked_dmp_learns():
+    # the period input swings +-8 % around the true T = 3 s with a 7 s period (an estimate
+    # still converging): uncoupled, the phase runs ahead and behind the motion and the
+    # learned circle is warped; locked to the true phase it is learned as with the true
+    # period (within 1.3 x; the true-period error is the kernels' smoothing and the RLS lag)
+    T = 3.0
+
+    def moving(t):
+        return T * (1.0 + 0.08 * math.sin(TWO_PI * t / 7.0))
+
+    def make(coupling):
+        return PeriodicDMPFastCore(initial_pose=_circle(0.0), time_step=DT, initial_period=T,
+                                   config=DMPConfig(phase_coupling=coupling))  # fmt: skip
+
+    true_error = _learn(make(0.0), lambda t: T, coupled=False)
+    locked = _learn(make(5.0), moving)
+    uncoupled = _learn(make(0.0), moving, coupled=False)
+    assert true_error < 0.003  # a few mm (module docstring: 1.8-5.2 mm at 1-8 s)
+    assert locked <= 1.3 * true_error, (locked, true_error)
+    assert uncoupled > 2.0 * locked, (uncoupled, locked)
+
+
+def test_fast_path_agrees_with_the_readable_core_when_locked():
+    cfg = DMPConfig(phase_coupling=2.0)
+    fast = PeriodicDMPFastCore(initial_pose=_circle(0.0), config=cfg, initial_period=3.0)
+    readable = PeriodicDMPCore(initial_pose=_circle(0.0), config=cfg, initial_period=3.0)
+    x, y = fast.initial_state(), readable.initial_state()
+    omega = TWO_PI / 2.7
+    for n in range(3000):
+        psi = math.fmod(omega * n * DT + 1.0, TWO_PI)
+        zeta = min(1.0, n / 1000.0)
+        fast.step(x, _circle(psi), zeta, 3.0, out=x, demonstration_phase=psi)
+        readable.step(y, _circle(psi), zeta, 3.0, out=y, demonstration_phase=psi)
+    np.testing.assert_allclose(x, y, rtol=0, atol=1e-10)
+    assert fast.phase(x) == pytest.approx(readable.phase(y), abs=1e-12)
+
+
+@pytest.mark.parametrize("changes, match", [({"phase_coupling": -1.0}, "phase_coupling"),
+                                            ({"phase_coupling_limit": 1.0},
+                                             "phase_coupling_limit")])
+def test_config_errors_name_the_field(changes, match):
+    with pytest.raises(ConfigError, match=match):
+        DMPConfig(**changes).validate()
