@@ -106,6 +106,50 @@ Measured on this machine (the paper's law, ``a = 50``): a 5 cm, T = 4 s demonstr
 settles within 2 % in about 9 s; at 1-2 cm and T = 2.5 s it does not settle in 60 s. The
 option ``normalize_coupling`` settles every case of 1-5 cm x 2.5-7 s tried within 6-24 s.
 
+The fundamental selector (option ``selector = "fundamental"``, with the ``"window"``
+readout). ``eq:periodselector`` takes the longest weighted period ``T_i lbar_i``: any
+channel that reads a multiple of the task period (a sub-harmonic dip in its window, an
+oscillator on ``omega_min``) wins, and channels of equal weight take turns. Seen: a 6 x 3 cm
+figure-eight at 2.3-2.6 s whose period read 5.2-5.9 s, never autonomous; the slow recording
+(9 s) read 4.65 s at the release with 44 changes of channel, so the DMP learned a shape
+54 mm off. The task period is the smallest lag at which *every* moving channel repeats, so:
+
+1. every window sample, the newest ``m = analysis_periods x T_ref`` samples are analysed
+   (``T_ref`` the longest of ``T_f`` and the fitted moving channels' ``2 pi / omega_i``,
+   so that the estimate is that of the last ~3 periods and follows a drift; before ``T_f``
+   is found, at least the variance window; the window is ``period_window`` long): YIN's
+   ``d_i(tau)`` and
+   ``d'_i(tau)`` per channel, each channel's own period (its first dip below
+   ``window_period_threshold``) and its aperiodicity (its deepest ``d'``);
+2. ``T_f``, the task period: the first dip of ``d'`` of the joint difference function
+   ``sum_i d_i(tau) / Var_i`` over the moving (``lbar_i / max lbar >= 0.5``), periodic
+   (aperiodicity ``<= aperiodicity_limit``) channels, below the deepest ``d'`` plus
+   ``window_period_threshold``. A figure-eight's ``x`` does not repeat at ``T/2``, so the
+   joint function has no dip there; the first dip is ``T``, not ``2T`` (with a jittered
+   period the dip at ``T`` is shallow and the normalised one at ``2T`` deeper: hence the
+   threshold relative to the deepest);
+3. a moving, periodic channel whose oscillator does not fit it (mean squared AFO error above
+   ``guard_max_residual_ratio x Var{l_i}``) and sits more than ``window_period_tolerance``
+   from the channel's own period is re-seeded there (``omega_i = 2 pi / own period``): the
+   frequency law, clipped by ``coupling_limit``, does not get from ~4 s to 1.5 s or 11 s
+   within a demonstration (measured: still at ~4 s after 20 s of a 1.6 s motion);
+4. the candidates are the channels whose own period is within ``channel_match_tolerance``
+   of ``T_f`` and whose oscillator fits them; the selected channel ``k`` stays while its own
+   period is ``T_f``, and gives way only when its fit is worse than twice the guard's and a
+   candidate's unexplained fraction is lower by ``channel_switch_margin``;
+5. ``T_d`` follows ``k``'s own window period (``T_f`` while no channel runs at it) at the
+   rate ``zeta / window_period_time_constant``, like the readout.
+
+The selection changes only with a window sample, and when ``k`` changes the phase offset
+takes ``phi_j - phi_k``, so the demonstration phase ``psi = phi_k + offset``
+(:meth:`AFOCore.demonstration_phase`, the ``demonstration_phase`` output that the DMP's
+phase can lock to) is continuous. Measured outside the loop
+(:mod:`drake_vic.experiment.offline_learning`; tests in
+``tests/control/test_afo_fundamental.py``): figure-eights at 1.6-5 s read within 2 % from
+the fundamental channel; circles at 1.5 and 11 s within 2 %; 12 cycles with 5 % jitter and
++-10 % drift within 2 % of the last three cycles' mean; the slow recording at 9 s with 0
+changes of channel. The paper's selector remains the default of :class:`AFOConfig`.
+
 The readable core :class:`AFOCore` is numpy on the 7 channels, one paper equation per step
 (grep the labels); the AFO system runs the private fast path ``_afo_fast.AFOFastCore`` by
 default (the same numbers bit for bit, in Python floats: ``drake_vic.control.fast_paths``).
@@ -236,7 +280,7 @@ class AFOConfig:
     # fraction is lower by channel_switch_margin; T_d follows k's own window period (T_f
     # while no channel runs at it).
     selector: str = "paper"
-    aperiodicity_limit: float = 0.5  # a channel is periodic if its best d' dip is below [1]
+    aperiodicity_limit: float = 0.3  # a channel is periodic if its best d' dip is below [1]
     channel_match_tolerance: float = 0.1  # |T_i - T_f| <= this x T_f: a candidate [1]
     channel_switch_margin: float = 0.1  # fit margin another candidate needs to take over [1]
     # the periods are read from the newest analysis_periods x T_ref of the sample window
@@ -600,16 +644,23 @@ class AFOCore:
 
     def _analysis_length(self, x: np.ndarray, filled: int) -> int:
         """The number of newest window samples the fundamental selector reads:
-        ``analysis_periods x T_ref`` with ``T_ref`` the longest of ``T_f`` and the moving
-        channels' ``2 pi / omega_i`` (all channels' if none moves), at least the variance
-        window, at most ``filled``."""
-        L = self.layout
+        ``analysis_periods x T_ref``, at most ``filled``. Once ``T_f`` is found, ``T_ref``
+        is the longest of ``T_f`` and the periods ``2 pi / omega_i`` of the moving channels
+        whose oscillator fits them (a longer period can still appear: up to ~2 T_f is
+        seen); before, the longest period of any moving channel's oscillator (of all
+        channels' if none moves), and at least the variance window."""
+        cfg, L = self.config, self.layout
         oscillator_periods = TWO_PI / x[L.omega]
         moving = x[L.weights] >= 0.5
-        T_ref = max(float(x[L.fundamental][0]),
-                    float(oscillator_periods[moving].max() if moving.any()
-                          else oscillator_periods.max()))  # fmt: skip
-        m = math.ceil(self.config.analysis_periods * T_ref / self.sample_dt)
+        T_f = float(x[L.fundamental][0])
+        if T_f > 0.0:
+            fits = moving & (x[L.residual] <= cfg.guard_max_residual_ratio * x[L.variance])
+            T_ref = max(T_f, float(oscillator_periods[fits].max()) if fits.any() else 0.0)
+            m = math.ceil(cfg.analysis_periods * T_ref / self.sample_dt)
+            return min(filled, m)
+        T_ref = float(oscillator_periods[moving].max() if moving.any()
+                      else oscillator_periods.max())  # fmt: skip
+        m = math.ceil(cfg.analysis_periods * T_ref / self.sample_dt)
         return min(filled, max(self.variance_length, m))
 
     def _select_fundamental(self, x: np.ndarray, window: np.ndarray, w: int, filled: int,
@@ -633,7 +684,9 @@ class AFOCore:
         found, lag = first_dips(d_prime, lag_min, lag_hi, cfg.window_period_threshold)
         periods = lag * self.sample_dt
         # aperiodicity: the deepest d' at the allowed lags (1: no periodicity, or constant)
-        depth = np.nan_to_num(d_prime[lag_min - 1 : lag_hi], nan=1.0).min(axis=0)
+        # (a still channel's d' is rounding noise, even negative: it is not moving)
+        depth = np.clip(np.nan_to_num(d_prime[lag_min - 1 : lag_hi], nan=1.0), 0.0, 1.0)
+        depth = depth.min(axis=0)
         x[L.aperiodicity] = depth
         # re-seeding: a moving channel whose oscillator does not fit it and sits outside
         # the tolerance of the channel's own period in the window starts again there
@@ -656,8 +709,13 @@ class AFOCore:
         if joint.any():
             power = oldest_first[:, joint].var(axis=0)
             d_joint = (d[:, joint] / power).sum(axis=1, keepdims=True)
-            ok, lag_f = first_dips(cumulative_mean_normalized(d_joint), lag_min, lag_hi,
-                                   cfg.window_period_threshold)  # fmt: skip
+            dp_joint = cumulative_mean_normalized(d_joint)
+            # the first dip within the threshold of the deepest: with a jittered period the
+            # dip at T is shallower than YIN's threshold while that at 2 T (the normalised
+            # d' falls with the lag) may not be, and 2 T must not win
+            deepest = float(np.nanmin(dp_joint[lag_min - 1 : lag_hi], initial=np.inf))
+            ok, lag_f = first_dips(dp_joint, lag_min, lag_hi,
+                                   max(deepest, 0.0) + cfg.window_period_threshold)
             if ok[0]:
                 x[L.fundamental] = lag_f[0] * self.sample_dt
         T_f = float(x[L.fundamental][0])

@@ -230,9 +230,13 @@ def path_distance_rms(log: dict, timeline, i: int, executed: np.ndarray) -> floa
                        np.mean(1 - 2 * (x * x + y * y))])  # fmt: skip
     normal /= np.linalg.norm(normal)
     flat = np.eye(3) - np.outer(normal, normal)
-    path = path @ flat
-    points = pose[executed, :3] @ flat
-    # the distance to the polyline through the path samples: to each segment a -> b
+    d = distance_to_polyline(pose[executed, :3] @ flat, path @ flat)
+    return float(np.sqrt(np.mean(d * d)))
+
+
+def distance_to_polyline(points: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """The distance [m] of each of ``points`` (n, 3) to the polyline through ``path``
+    (m, 3): the nearest point of its segments."""
     a, ab = path[:-1], np.diff(path, axis=0)
     length2 = np.maximum((ab * ab).sum(axis=1), 1e-300)
     best = np.empty(len(points))
@@ -242,7 +246,7 @@ def path_distance_rms(log: dict, timeline, i: int, executed: np.ndarray) -> floa
         u = np.clip((ap * ab[None]).sum(axis=2) / length2[None], 0.0, 1.0)
         d = ap - u[:, :, None] * ab[None]
         best[start : start + 500] = (d * d).sum(axis=2).min(axis=1)
-    return float(np.sqrt(best.mean()))
+    return np.sqrt(best)
 
 
 def compute_summary(log: dict, scenario, timeline, *, force_target: float = 5.0,

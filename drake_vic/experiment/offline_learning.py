@@ -7,6 +7,7 @@ timing and recordings included) at the control period, with the learning factor 
 taught cycles and 0 after, as the autonomy regulator would hand over, and no robot::
 
     python -m drake_vic.experiment.offline_learning people-slow-loop --cycles 10
+    python -m drake_vic.experiment.offline_learning --markdown people-circle people-figure8
 
 What is measured, per demonstration (:class:`OfflineResult`):
 
@@ -17,8 +18,10 @@ What is measured, per demonstration (:class:`OfflineResult`):
   non-human path: what was meant) at the best time shift, after both are mapped to a phase
   fraction of their own period, so a phase offset or a period error alone is not counted;
   RMS position [m] and orientation [rad] error;
-* the same with the DMP fed the true period (``period_source = "true"``): what the DMP
-  itself can learn, the reference of issue 14's figure (within 1.3 x of it).
+* the same with the DMP fed the true period (``period_source = "true"``: the nominal
+  period, or with a human-like timing the hand's instantaneous period ``1 / (dpsi/dtau)``,
+  so that the uncoupled phase is the hand's path phase): what the DMP itself can learn,
+  the reference of issue 14's figure (within 1.3 x of it).
 
 ``period_source``: ``"afo"`` (the system as built: the AFO's ``T_d`` and, with
 ``DMPConfig.phase_coupling > 0``, its demonstration phase) or ``"true"`` (the nominal period,
@@ -43,6 +46,7 @@ from drake_vic.control.controller import ControllerConfig, controller_profile
 from drake_vic.control.fast_paths import use_fast_path
 from drake_vic.control.periodic_dmp_core import PeriodicDMPCore
 from drake_vic.control.pose_math import quat_error_rotation_vector, rotation_to_quat
+from drake_vic.sim.human import HumanConfig
 from drake_vic.sim.operator import HandSegment, hand_path_pose, hand_timing, segment_replace
 
 __all__ = ["OfflineResult", "teach_offline", "shape_error"]
@@ -63,6 +67,7 @@ class OfflineResult:
     channel: int  # the selected channel at the release
     shape_error_position: float  # RMS [m], at the best time shift
     shape_error_orientation: float  # RMS [rad], at that shift
+    path_error_position: float  # RMS distance to the demonstrated path, time-free [m]
     t: np.ndarray  # s, every cycle
     period: np.ndarray  # T_d [s], every cycle
     selected_channel: np.ndarray  # every cycle
@@ -85,9 +90,7 @@ def shape_error(dmp_t: np.ndarray, dmp_pose: np.ndarray, dmp_period: float,
     fraction ``u = (t - t_0) / dmp_period``, the demonstration to ``tau = u T + s``; the
     shift ``s`` minimising the position error wins (searched on ``samples`` shifts per
     period, then refined to 1/10 of that step)."""
-    exact = segment_replace(seg, human=dataclasses.replace(seg.human, period_jitter=0.0,
-                            amplitude_jitter=0.0, period_drift=0.0, dwell=0.0,
-                            hesitation_cycle=-1, hesitation_duration=0.0))  # fmt: skip
+    exact = segment_replace(seg, human=HumanConfig())  # the path meant, repeated exactly
     recording = _recording(exact)
     T = seg.period
     u = (dmp_t - dmp_t[0]) / dmp_period
@@ -116,6 +119,20 @@ def shape_error(dmp_t: np.ndarray, dmp_pose: np.ndarray, dmp_period: float,
     angles = [np.linalg.norm(quat_error_rotation_vector(a[3:], b[3:]))
               for a, b in zip(demo_best, dmp_pose)]  # fmt: skip
     return min(errors), float(np.sqrt(np.mean(np.square(angles))))
+
+
+def path_error_position(dmp_pose: np.ndarray, seg: HandSegment, samples: int = 2000) -> float:
+    """RMS distance [m] of the DMP's positions ``dmp_pose`` (n, 7) to the exact
+    demonstrated path (one period on ``samples`` points, a closed polyline): the shape in
+    space alone, whatever the timing along it (a rest at a stroke end, say)."""
+    from drake_vic.experiment.metrics import distance_to_polyline
+
+    exact = segment_replace(seg, human=HumanConfig())
+    recording = _recording(exact)
+    taus = np.arange(samples + 1) * (seg.period / samples)
+    path = np.array([_pose7(exact, tau, None, recording)[:3] for tau in taus])
+    d = distance_to_polyline(np.asarray(dmp_pose)[:, :3], path)
+    return float(np.sqrt(np.mean(d * d)))
 
 
 def _recording(seg: HandSegment):
@@ -165,7 +182,13 @@ def teach_offline(seg: HandSegment, controller: ControllerConfig | None = None, 
         pose = _pose7(seg, tau, timing, recording)
         afo.update(xa, pose, 1.0)
         T_d, channel, _ = afo.selected(xa)
-        period = seg.period if period_source == "true" else T_d
+        if period_source == "afo":
+            period = T_d
+        elif timing is None:
+            period = seg.period
+        else:  # the hand's instantaneous period 1 / (dpsi/dtau) (a rest: max_period)
+            rate = (timing(tau + time_step)[0] - timing(tau)[0]) / time_step
+            period = 1.0 / rate if rate > 0.0 else dmp_config.max_period
         dmp.step(xd, pose, 1.0, period, out=xd,
                  demonstration_phase=afo.demonstration_phase(xa))  # fmt: skip
         ts.append(tau)
@@ -182,6 +205,7 @@ def teach_offline(seg: HandSegment, controller: ControllerConfig | None = None, 
             last_t.append((n_teach + k) * time_step)
             last_pose.append(dmp.pose_desired(xd))
     pos, rot = shape_error(np.array(last_t), np.array(last_pose), T_final, seg)
+    path_error = path_error_position(np.array(last_pose), seg)
     t = np.array(ts)
     channels_a = np.array(channels)
     after = channels_a[t >= 2.0 * seg.period]
@@ -193,6 +217,7 @@ def teach_offline(seg: HandSegment, controller: ControllerConfig | None = None, 
         period_at_release=T_rel, period_error=T_rel / demonstrated - 1.0,
         channel_changes=changes, channel=int(channels_a[-1]),
         shape_error_position=pos, shape_error_orientation=rot,
+        path_error_position=path_error,
         t=t, period=np.array(periods), selected_channel=channels_a)
 
 
@@ -203,27 +228,81 @@ def _segment_of(name_or_file: str, demonstration: int) -> HandSegment:
     return timeline.segments[demonstration]
 
 
+def _fundamental_config(controller: ControllerConfig) -> ControllerConfig:
+    """``controller`` with the fundamental selector over 1.5-12 s (AFOConfig)."""
+    c = dataclasses.replace(controller, afo=dataclasses.replace(controller.afo),
+                            dmp=dataclasses.replace(controller.dmp))  # fmt: skip
+    c.afo.selector, c.afo.period_readout, c.afo.period_window = "fundamental", "window", 36.0
+    c.afo.omega_min, c.afo.omega_max = 2.0 * math.pi / 12.0, 2.0 * math.pi / 1.5
+    return c
+
+
+VARIANTS = {
+    # name: (description, controller from the profile's)
+    "profile": ("the profile as shipped", lambda c: c),
+    "fundamental": ("fundamental selector, uncoupled phase", lambda c: _fundamental_config(c)),
+    "coupled": ("fundamental selector, phase locked (k 5 rad/s)",
+                lambda c: _with_coupling(_fundamental_config(c), 5.0)),
+}
+
+
+def _with_coupling(c: ControllerConfig, k: float) -> ControllerConfig:
+    c.dmp.phase_coupling = k
+    return c
+
+
+def table(scenarios: list[str], profile: str = "default", cycles: float | None = None) -> str:
+    """A markdown table: per scenario and variant (:data:`VARIANTS`), the period error at
+    the release, the channel changes after two periods and the learned shape error, with
+    the true-period DMP as the reference (measured here, nothing cached)."""
+    lines = ["| scenario | variant | period error at release | channel changes | shape error "
+             "(mm / deg) | true period (mm / deg) | ratio | path error (mm; true) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name in scenarios:
+        seg = _segment_of(name, 0)
+        reference = teach_offline(seg, controller_profile(profile), cycles=cycles,
+                                  period_source="true")  # fmt: skip
+        for variant, (_, make) in VARIANTS.items():
+            r = teach_offline(seg, make(controller_profile(profile)), cycles=cycles)
+            lines.append(
+                f"| {name} | {variant} | {100 * r.period_error:+.2f} % | {r.channel_changes} | "
+                f"{1e3 * r.shape_error_position:.1f} / "
+                f"{math.degrees(r.shape_error_orientation):.2f} | "
+                f"{1e3 * reference.shape_error_position:.1f} / "
+                f"{math.degrees(reference.shape_error_orientation):.2f} | "
+                f"{r.shape_error_position / reference.shape_error_position:.2f} | "
+                f"{1e3 * r.path_error_position:.1f}; {1e3 * reference.path_error_position:.1f} |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("scenario", help="a shipped scenario name or a scenario file")
+    parser.add_argument("scenario", nargs="+", help="shipped scenario names or scenario files")
     parser.add_argument("--demonstration", type=int, default=0)
     parser.add_argument("--cycles", type=float, default=None,
                         help="taught periods (default: the demonstration's)")
     parser.add_argument("--profile", default="default")
     parser.add_argument("--uncoupled", action="store_true",
                         help="the paper's uncoupled DMP phase (phase_coupling 0)")
+    parser.add_argument("--markdown", action="store_true",
+                        help="a table of every variant (VARIANTS) for every scenario")
     args = parser.parse_args(argv)
-    seg = _segment_of(args.scenario, args.demonstration)
+    if args.markdown:
+        print(table(args.scenario, args.profile, args.cycles))
+        return 0
     controller = controller_profile(args.profile)
     if args.uncoupled:
         controller.dmp.phase_coupling = 0.0
-    rows = {}
-    for source in PERIOD_SOURCES:
-        r = teach_offline(seg, controller, cycles=args.cycles, period_source=source)
-        rows[source] = r.summary()
-    rows["ratio"] = (rows["afo"]["shape_error_position"]
-                     / rows["true"]["shape_error_position"])  # fmt: skip
-    json.dump(rows, sys.stdout, indent=2)
+    out = {}
+    for name in args.scenario:
+        seg = _segment_of(name, args.demonstration)
+        rows = {source: teach_offline(seg, controller, cycles=args.cycles,
+                                      period_source=source).summary()
+                for source in PERIOD_SOURCES}  # fmt: skip
+        rows["ratio"] = (rows["afo"]["shape_error_position"]
+                         / rows["true"]["shape_error_position"])  # fmt: skip
+        out[name] = rows
+    json.dump(out, sys.stdout, indent=2)
     print()
     return 0
 

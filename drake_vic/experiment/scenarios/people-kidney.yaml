@@ -1,7 +1,7 @@
 # People-like demonstrations (issue 14): the shipped board recording (a kidney-shaped
 # curve, 10 x 8 cm) at its own 5 s period, with a jittering, drifting period.
 name: people-kidney
-description: "the board-kidney recording at ~5 s on the board, human-like timing (5 % jitter, +10 % drift)"
+description: "the board-kidney recording at ~5 s on the board, human-like timing (3 % jitter std, +10 % drift)"
 standstill: 2.0
 demonstrations:
   - name: kidney
@@ -11,5 +11,5 @@ demonstrations:
     center: [0.0, 0.0]
     period: 0.0
     cycles: 8
-    human: {period_jitter: 0.05, amplitude_jitter: 0.03, period_drift: 0.1, seed: 6}
+    human: {period_jitter: 0.03, amplitude_jitter: 0.03, period_drift: 0.1, seed: 6}
     autonomous_duration: 15.0

@@ -1,7 +1,7 @@
 # People-like demonstrations (issue 14): a long slow line on the table, taught by a hand
 # whose stroke period varies from cycle to cycle, drifts, and that rests at the ends.
 name: people-line
-description: "a 25 cm line at ~8 s on the table, human-like timing (3 % jitter, +5 % drift, dwell)"
+description: "a 25 cm line at ~8 s on the table, human-like timing (3 % jitter std, +5 % drift, dwell)"
 standstill: 2.0
 demonstrations:
   - name: line

@@ -1,7 +1,7 @@
 # People-like demonstrations (issue 14): the shipped slow recording (a 22 x 14 cm loop with
 # harmonics and orientation changes about all axes), replayed at 10 s per loop.
 name: people-slow-loop
-description: "the table-slow-loop recording at ~10 s on the table, human-like timing (3 % jitter, -5 % drift)"
+description: "the table-slow-loop recording at ~10 s on the table, human-like timing (3 % jitter std, -5 % drift)"
 standstill: 2.0
 demonstrations:
   - name: loop

@@ -1,0 +1,59 @@
+"""Learning outside the loop (drake_vic.experiment.offline_learning): the shape error
+measure by hand, and issue 14's figure on the slow recording (slow)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_vic.experiment.offline_learning import _fundamental_config, _segment_of, shape_error
+from drake_vic.experiment.offline_learning import teach_offline
+from drake_vic.sim.human import HumanConfig
+from drake_vic.sim.operator import hand_path_pose, segment_replace
+from drake_vic.control.controller import controller_profile
+from drake_vic.control.pose_math import rotation_to_quat
+
+
+def _circle_segment():
+    seg = _segment_of("circle", 0)
+    return segment_replace(seg, human=HumanConfig())
+
+
+@pytest.mark.parametrize("period_ratio", [1.0, 1.07])
+def test_shape_error_ignores_phase_and_period_but_not_shape(period_ratio):
+    # one "DMP" period: the demonstrated circle itself, started a third of a turn in and
+    # run at another period: zero error at the best shift; pushed 2 mm along the world
+    # z (off the path's every point by 2 mm): 2 mm
+    seg = _circle_segment()
+    T = seg.period
+    T_dmp = period_ratio * T
+    t = np.arange(0.0, T_dmp, 0.01)
+    poses = []
+    for ti in t:
+        p, R = hand_path_pose(seg, ti / T_dmp * T + T / 3.0)
+        poses.append(np.r_[p, rotation_to_quat(R)])
+    poses = np.array(poses)
+    pos, rot = shape_error(t, poses, T_dmp, seg)
+    assert pos < 2e-4 and rot < 1e-3  # the shift grid (T / 4000) and the interpolation
+    poses[:, 2] += 0.002
+    pos, _ = shape_error(t, poses, T_dmp, seg)
+    assert pos == pytest.approx(0.002, abs=2e-4)
+
+
+@pytest.mark.slow
+def test_slow_recording_learned_within_1_3_of_the_true_period():
+    # issue 14: PeriodicDMP + AFO fed the slow recording (9 s, 22 x 14 cm, 3-D
+    # orientation) for 10 periods then alone; the learned shape's error at the best time
+    # shift within 1.3 x the error with the true period. Measured: 7.6 mm against 8.0 mm
+    # with the fundamental selector and the phase lock (the profile's paper selector:
+    # 54 mm, its AFO reads 4.65 s at the release)
+    seg = segment_replace(_segment_of("people-slow-loop", 0), human=HumanConfig(), period=9.0)
+    controller = _fundamental_config(controller_profile("default"))
+    controller.dmp.phase_coupling = 5.0
+    learned = teach_offline(seg, controller, cycles=10)
+    true = teach_offline(seg, controller, cycles=10, period_source="true")
+    assert abs(learned.period_error) < 0.02
+    assert learned.channel_changes <= 1
+    assert learned.shape_error_position <= 1.3 * true.shape_error_position
+    assert true.shape_error_position < 0.015  # the DMP's own accuracy at 9 s, 25 kernels
+    assert math.degrees(learned.shape_error_orientation) < 3.0
