@@ -115,15 +115,19 @@ figure-eight at 2.3-2.6 s whose period read 5.2-5.9 s, never autonomous; the slo
 54 mm off. The task period is the smallest lag at which *every* moving channel repeats, so:
 
 1. every window sample, the newest ``m = analysis_periods x T_ref`` samples are analysed
-   (``T_ref`` the longest of ``T_f`` and the fitted moving channels' ``2 pi / omega_i``,
-   so that the estimate is that of the last ~3 periods and follows a drift; before ``T_f``
-   is found, at least the variance window; the window is ``period_window`` long): YIN's
+   (``T_ref = T_f``, so that the estimate is that of the last ~3 periods and follows a
+   drift; before ``T_f`` is found, the longest moving channel's ``2 pi / omega_i`` and at
+   least the variance window; the window is ``period_window`` long): YIN's
    ``d_i(tau)`` and
    ``d'_i(tau)`` per channel, each channel's own period (its first dip below
    ``window_period_threshold``) and its aperiodicity (its deepest ``d'``);
-2. ``T_f``, the task period: the first dip of ``d'`` of the joint difference function
-   ``sum_i d_i(tau) / Var_i`` over the moving (``lbar_i / max lbar >= 0.5``), periodic
-   (aperiodicity ``<= aperiodicity_limit``) channels, below the deepest ``d'`` plus
+2. ``T_f``, the task period: the first dip of ``d'`` of the pose's difference function
+   ``sum_i c_i d_i(tau)`` over the moving channels (``lbar_i / max lbar >= 0.5``), with
+   ``c_i = 1`` for the positions [m^2] and ``(2 orientation_length)^2`` for the quaternion
+   components (a change ``dq`` is a rotation of ~``2 dq`` rad, counted at that lever arm),
+   so each channel counts by how far it moves, and a small wobble of the tool at another
+   period does not decide the task's (the candidates below need a channel's own
+   aperiodicity ``<= aperiodicity_limit``); the dip is the first below the deepest plus
    ``window_period_threshold``. A figure-eight's ``x`` does not repeat at ``T/2``, so the
    joint function has no dip there; the first dip is ``T``, not ``2T`` (with a jittered
    period the dip at ``T`` is shallow and the normalised one at ``2T`` deeper: hence the
@@ -281,6 +285,8 @@ class AFOConfig:
     # while no channel runs at it).
     selector: str = "paper"
     aperiodicity_limit: float = 0.3  # a channel is periodic if its best d' dip is below [1]
+    # the pose's difference function counts a rotation at this lever arm [m]
+    orientation_length: float = 0.1
     channel_match_tolerance: float = 0.1  # |T_i - T_f| <= this x T_f: a candidate [1]
     channel_switch_margin: float = 0.1  # fit margin another candidate needs to take over [1]
     # the periods are read from the newest analysis_periods x T_ref of the sample window
@@ -339,6 +345,7 @@ class AFOConfig:
         require_positive("channel_match_tolerance", self.channel_match_tolerance)
         require_nonnegative("channel_switch_margin", self.channel_switch_margin)
         require_positive("analysis_periods", self.analysis_periods)
+        require_positive("orientation_length", self.orientation_length)
         require_nonnegative("period_window", self.period_window)
         if 0.0 < self.period_window < self.variance_window:
             raise ConfigError(
@@ -645,19 +652,14 @@ class AFOCore:
     def _analysis_length(self, x: np.ndarray, filled: int) -> int:
         """The number of newest window samples the fundamental selector reads:
         ``analysis_periods x T_ref``, at most ``filled``. Once ``T_f`` is found, ``T_ref``
-        is the longest of ``T_f`` and the periods ``2 pi / omega_i`` of the moving channels
-        whose oscillator fits them (a longer period can still appear: up to ~2 T_f is
-        seen); before, the longest period of any moving channel's oscillator (of all
+        is ``T_f``; before, the longest period of any moving channel's oscillator (of all
         channels' if none moves), and at least the variance window."""
         cfg, L = self.config, self.layout
         oscillator_periods = TWO_PI / x[L.omega]
         moving = x[L.weights] >= 0.5
         T_f = float(x[L.fundamental][0])
-        if T_f > 0.0:
-            fits = moving & (x[L.residual] <= cfg.guard_max_residual_ratio * x[L.variance])
-            T_ref = max(T_f, float(oscillator_periods[fits].max()) if fits.any() else 0.0)
-            m = math.ceil(cfg.analysis_periods * T_ref / self.sample_dt)
-            return min(filled, m)
+        if T_f > 0.0:  # (a longer period, up to ~2 T_f, can still be seen)
+            return min(filled, math.ceil(cfg.analysis_periods * T_f / self.sample_dt))
         T_ref = float(oscillator_periods[moving].max() if moving.any()
                       else oscillator_periods.max())  # fmt: skip
         m = math.ceil(cfg.analysis_periods * T_ref / self.sample_dt)
@@ -703,12 +705,14 @@ class AFOCore:
         # T_i: as the "window" readout, on the analysed samples
         near = found & (np.abs(periods - fallback) <= cfg.window_period_tolerance * fallback)
         self._relax_readout(x, np.where(near, periods, fallback), filled, zeta)
-        # T_f: the first dip of the joint d' of the moving, periodic channels, each
-        # channel's d normalised by its variance over the analysed samples
-        joint = (weights >= 0.5) & (depth <= cfg.aperiodicity_limit)
-        if joint.any():
-            power = oldest_first[:, joint].var(axis=0)
-            d_joint = (d[:, joint] / power).sum(axis=1, keepdims=True)
+        # T_f: the first dip of d' of the pose's difference function (the moving channels)
+        periodic = (weights >= 0.5) & (depth <= cfg.aperiodicity_limit)
+        joint = weights >= 0.5
+        if periodic.any():
+            # the pose's own difference function: metres, and the quaternion components
+            # (a change dq is a rotation of ~2 dq rad) at the lever arm orientation_length
+            scale = np.r_[1.0, 1.0, 1.0, np.full(4, (2.0 * cfg.orientation_length) ** 2)]
+            d_joint = (d[:, joint] * scale[joint]).sum(axis=1, keepdims=True)
             dp_joint = cumulative_mean_normalized(d_joint)
             # the first dip within the threshold of the deepest: with a jittered period the
             # dip at T is shallower than YIN's threshold while that at 2 T (the normalised
@@ -726,7 +730,7 @@ class AFOCore:
         # and their oscillator fits them (a channel at a harmonic of T_f, or whose
         # oscillator sits at a bound, does not); the selected channel is kept while it runs
         # at T_f, unless it fits worse than twice that and a candidate clearly better
-        own_T_f = found & joint & (np.abs(periods - T_f) <= cfg.channel_match_tolerance * T_f)
+        own_T_f = found & periodic & (np.abs(periods - T_f) <= cfg.channel_match_tolerance * T_f)
         ratio = cfg.guard_max_residual_ratio
         candidates = own_T_f & (fit <= ratio)
         k = int(x[L.k])

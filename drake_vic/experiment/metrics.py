@@ -180,7 +180,9 @@ def teaching_figures(log: dict, timeline, i: int) -> dict:
     """Issue 14's teaching figures of demonstration ``i``, from the hand's first stroke on
     the surface (the end of the approach, ``path_start``): when gamma first reached 0.95
     (s, and in nominal periods); the period estimate at the release against the mean of the
-    last three demonstrated cycles; how often the AFO's selected channel changed after the
+    last three demonstrated cycles, and at that first autonomy against the three cycles
+    completed before it (the estimate freezes there when the robot takes over before the
+    hand lets go); how often the AFO's selected channel changed after the
     first two periods (``None`` without a logged channel)."""
     t = np.asarray(log["t"])
     seg = timeline.segments[i]
@@ -199,6 +201,17 @@ def teaching_figures(log: dict, timeline, i: int) -> dict:
         T_rel = float(np.asarray(log["period"])[before[-1]])
         out["period_last_three_cycles_s"] = last_three
         out["period_error_at_release_pct"] = 100.0 * (T_rel - last_three) / last_three
+    if cycles and reached.size:
+        # the robot may take over before the hand lets go: the estimate then froze at
+        # autonomy, so it is also compared with the three cycles completed before it
+        ends = stroke + np.cumsum(cycles)
+        t_auto = float(t[reached[0]])
+        done = [T_k for T_k, end in zip(cycles, ends) if end <= t_auto]
+        if done:
+            ref = float(np.mean(done[-3:]))
+            T_auto = float(np.asarray(log["period"])[reached[0]])
+            out["period_last_three_before_autonomy_s"] = ref
+            out["period_error_at_autonomy_pct"] = 100.0 * (T_auto - ref) / ref
     if "selected_channel" in log:
         k = np.asarray(log["selected_channel"]).reshape(-1)
         w = (t >= stroke + 2.0 * T) & (t < release)

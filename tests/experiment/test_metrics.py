@@ -165,3 +165,19 @@ def test_path_distance_in_the_surface_plane_by_hand():
     log = {"t": t, "pose": pose}
     executed = t >= seg.release_time
     assert metrics.path_distance_rms(log, tl, 0, executed) == pytest.approx(0.002, abs=1e-5)
+
+
+def test_period_error_at_autonomy_against_the_cycles_before_it():
+    # cycles of 4.0, 4.2, 4.4, 4.6, 4.8 s from the stroke at 4 s (a drift): gamma reaches
+    # 0.95 at 4 + 4.0 + 4.2 + 4.4 + 1 = 17.6 s, after three complete cycles (mean 4.2 s);
+    # the estimate then reads 4.284 s: +2 %
+    s = _scenario(cycles=5.0)
+    tl = build_timeline(s)
+    tl.cycle_periods[0] = [4.0, 4.2, 4.4, 4.6, 4.8]
+    stroke = tl.segments[0].path_start_time
+    t = np.arange(0.0, tl.duration, DT)
+    gamma = np.where(t >= stroke + 13.6, 1.0, 0.0)
+    log = {"t": t, "autonomy": gamma, "period": np.full(len(t), 4.284)}
+    out = metrics.teaching_figures(log, tl, 0)
+    assert out["period_last_three_before_autonomy_s"] == pytest.approx(4.2)
+    assert out["period_error_at_autonomy_pct"] == pytest.approx(2.0)
