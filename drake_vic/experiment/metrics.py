@@ -226,8 +226,8 @@ def path_distance_rms(log: dict, timeline, i: int, executed: np.ndarray) -> floa
     """RMS distance [m], in the surface plane, from each executed TCP point (``executed``
     a mask of the log's samples) to the path the hand moved the tool along over the last
     three taught cycles of demonstration ``i`` (the polyline through the measured TCP
-    positions then, every 10 ms). The surface plane is that normal to the mean TCP z axis over the taught
-    samples (the tool points into the surface)."""
+    positions then, every 10 ms). The surface plane is that normal to the mean TCP z axis
+    over the taught samples (the tool points into the surface)."""
     t = np.asarray(log["t"])
     seg = timeline.segments[i]
     cycles = timeline.cycle_periods[i] if i < len(timeline.cycle_periods) else []

@@ -65,7 +65,10 @@ def _changes(k_sel):
     return int(np.count_nonzero(np.diff(k_sel)))
 
 
-@pytest.mark.parametrize("core_class", [AFOFastCore, AFOCore], ids=["fast", "readable"])
+# (the readable core, 3x slower, and the 11 s circle run in the slow suite: the default
+# suite stays under 10 min)
+@pytest.mark.parametrize("core_class", [AFOFastCore, pytest.param(AFOCore, marks=pytest.mark.slow)],
+                         ids=["fast", "readable"])
 @pytest.mark.parametrize("period", [1.6, 2.6, 5.0])
 def test_figure_eight_is_read_at_its_fundamental_from_the_fundamental_channel(core_class,
                                                                              period):
@@ -82,7 +85,7 @@ def test_figure_eight_is_read_at_its_fundamental_from_the_fundamental_channel(co
     assert abs(core.fundamental_period(x) / period - 1.0) < 0.02
 
 
-@pytest.mark.parametrize("period", [1.5, 11.0])
+@pytest.mark.parametrize("period", [1.5, pytest.param(11.0, marks=pytest.mark.slow)])
 def test_periods_at_both_ends_of_the_range(period):
     # a circle (x and y at T): within 2 % after 4 periods, at most one change of channel
     n = round(9 * period / DT)

@@ -98,6 +98,7 @@ def _learn(core, period_of_t, T=3.0, cycles=8, coupled=True):
     return best
 
 
+@pytest.mark.slow
 def test_a_moving_period_estimate_does_not_warp_what_the_locked_dmp_learns():
     # the period input swings +-8 % around the true T = 3 s with a 7 s period (an estimate
     # still converging): uncoupled, the phase runs ahead and behind the motion and the
