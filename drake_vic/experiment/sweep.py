@@ -29,6 +29,7 @@ Output directory:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -46,13 +47,13 @@ from pathlib import Path
 from drake_vic.config_util import ConfigError
 from drake_vic.experiment.sweep_spec import Sample, Sweep
 
-__all__ = ["ROW_COLUMNS", "SweepResult", "flatten_summary", "read_results", "read_rows",
+__all__ = ["ROW_COLUMNS", "SweepResult", "code_version", "flatten_summary", "read_results", "read_rows",
            "rerun_command", "run_sweep", "run_task", "warm_worker", "write_scenario"]
 
 RESULTS = "results.parquet"
 # bookkeeping columns, first in every row
 ROW_COLUMNS = ("run_id", "sample", "seed", "status", "error", "complete", "reason",
-               "wall_time_s", "task_time_s", "worker")
+               "wall_time_s", "task_time_s", "worker", "code_version")
 # status: ok (complete), incomplete (the simulation stopped early: `reason`), rejected (the
 # sampled scenario failed validation: `error`), error (the run raised or its worker died)
 STATUSES = ("ok", "incomplete", "rejected", "error")
@@ -100,12 +101,36 @@ def _worker_name() -> str:
         return f"{socket.gethostname()}:{os.getpid()}"
 
 
+@functools.cache
+def code_version(package_dir: str | None = None) -> str:
+    """Which code ran: the git commit of the checkout holding the ``drake_vic`` package
+    (``git describe --always --dirty``: a short hash, with ``-dirty`` when the checkout
+    has uncommitted changes), or the installed package's version outside a git checkout.
+
+    A row carries its worker's value, so a table resumed after the code changed (or filled
+    by workers of different installs) says which rows ran on what."""
+    import subprocess
+
+    import drake_vic
+
+    root = Path(package_dir or Path(drake_vic.__file__).parent)
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(root), "describe", "--always", "--dirty", "--abbrev=12",
+             "--exclude", "*"], capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        out = None
+    if out is not None and out.returncode == 0 and out.stdout.strip():
+        return out.stdout.strip()
+    return f"drake_vic {drake_vic.__version__}"
+
+
 def run_task(scenario, duration: float | None, log_dir: str | None,
              runner: Callable | None = None) -> dict:
     """Run one scenario (on a worker) and return its row's result columns. Never raises
     for a failure of the run itself: the row says what went wrong."""
     t0 = time.perf_counter()
-    row = {"worker": _worker_name()}
+    row = {"worker": _worker_name(), "code_version": code_version()}
     try:
         if runner is None:
             from drake_vic.experiment.run import run_scenario as runner
@@ -323,7 +348,7 @@ def _start_cluster(scheduler: str | None, workers: int | None, stream):
 
 def _row_for_failure(run_id: int, future_error: BaseException) -> dict:
     return {"status": "error", "error": f"{type(future_error).__name__}: {future_error}",
-            "complete": False, "reason": "", "worker": ""}
+            "complete": False, "reason": "", "worker": "", "code_version": ""}
 
 
 def run_sweep(
@@ -397,7 +422,7 @@ def run_sweep(
         s = sweep.sample(i)
         if s.rejected:
             add({**base_row(s), "status": "rejected", "error": s.rejected, "complete": False,
-                 "reason": "", "worker": ""})
+                 "reason": "", "worker": "", "code_version": ""})
             bar.rejected += 1
         else:
             samples[i] = s

@@ -148,6 +148,12 @@ def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
     if wall is not None and wall.notna().any():
         lines += ["", f"Run time (one worker, build + simulation): median {wall.median():.1f} s,"
                   f" total {wall.sum() / 3600:.2f} h of worker time."]
+    if "code_version" in df.columns:  # which code ran the rows (older tables: unknown)
+        versions = df.loc[ran, "code_version"].fillna("").replace("", "not recorded")
+        if len(versions):
+            counts = versions.value_counts()
+            lines += ["", "Code: " + ", ".join(f"`{v}` ({n} runs)" for v, n in counts.items())
+                      + "."]
 
     # passivity: the guarantee counted over every sample of every run
     tank_v = figures["constraint_violations.tank_below_T_min"][ran]

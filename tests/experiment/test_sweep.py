@@ -37,6 +37,7 @@ pytest.importorskip("pandas")
 pytest.importorskip("pyarrow")
 
 from drake_vic.experiment.sweep import (  # noqa: E402
+    code_version,
     flatten_summary,
     read_results,
     run_sweep,
@@ -44,7 +45,7 @@ from drake_vic.experiment.sweep import (  # noqa: E402
 )
 
 ROOT = Path(__file__).resolve().parents[2]
-TIMING = {"wall_time_s", "task_time_s", "real_time_factor", "worker"}
+TIMING = {"wall_time_s", "task_time_s", "real_time_factor", "worker", "code_version"}
 
 
 def _spec(tmp_path, text: str, name="s.yaml") -> Path:
@@ -310,6 +311,30 @@ def _clean(row: dict) -> dict:
         isinstance(v, float) and math.isnan(v)) and v is not None}
 
 
+def test_code_version_is_the_checkouts_commit_dirty_when_changed_else_the_version(tmp_path):
+    import importlib.metadata
+
+    def git(*args):
+        return subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@example.org",
+                               *args], check=True, capture_output=True, text=True).stdout.strip()
+
+    inside_a_checkout = subprocess.run(["git", "-C", str(tmp_path), "rev-parse"],
+                                       capture_output=True).returncode == 0
+    if not inside_a_checkout:  # outside git: the installed package's version
+        version = importlib.metadata.version("drake_vic")
+        assert code_version(str(tmp_path)) == f"drake_vic {version}"
+    repo = tmp_path / "repo"
+    (repo / "pkg").mkdir(parents=True)
+    (repo / "pkg" / "a.py").write_text("x = 1\n")
+    git("init", "-q", str(repo))
+    git("-C", str(repo), "add", ".")
+    git("-C", str(repo), "commit", "-q", "-m", "one")
+    head = git("-C", str(repo), "rev-parse", "--short=12", "HEAD")
+    assert code_version(str(repo / "pkg")) == head
+    (repo / "pkg" / "a.py").write_text("x = 2\n")
+    assert code_version.__wrapped__(str(repo / "pkg")) == head + "-dirty"
+
+
 def test_rows_equal_the_same_runs_done_one_by_one(tmp_path, client):
     from drake_vic.experiment.run import run_scenario
 
@@ -319,6 +344,8 @@ def test_rows_equal_the_same_runs_done_one_by_one(tmp_path, client):
     df = read_results(tmp_path / "out")
     assert list(df["run_id"]) == [0, 1] and set(df["status"]) == {"ok"}
     assert df["worker"].str.startswith("tcp://").all()
+    # the workers run this very checkout: they report what the driver sees
+    assert set(df["code_version"]) == {code_version()}
     for _, row in df.iterrows():
         s = sweep.sample(int(row["run_id"]))
         alone = run_scenario(s.scenario, duration=0.4)
