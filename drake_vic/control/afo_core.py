@@ -144,6 +144,23 @@ figure-eight at 2.3-2.6 s whose period read 5.2-5.9 s, never autonomous; the slo
 5. ``T_d`` follows ``k``'s own window period (``T_f`` while no channel runs at it) at the
    rate ``zeta / window_period_time_constant``, like the readout.
 
+Two further options of this selector (off by default):
+
+6. ``detection_periods``: before ``T_f`` is found, the analysis is the shortest
+   ``detection_periods x T_j`` (trial periods ``T_j`` from ``2 pi / omega_max`` up by 10 %)
+   in which the pose repeats (a dip of the joint ``d'`` below ``window_period_threshold``
+   at a lag up to ``T_j``), so what came before the strokes (a standstill, the hand's
+   approach) does not decide: with 2, ``T_f`` is found ~2 periods into the demonstration
+   (measured 1.7 periods at 1.6-9 s after a 3 s approach, against 2.1-6 without);
+7. ``fundamental_hysteresis``: a ``T_f`` found is followed while the pose still repeats
+   near it (a dip within ``channel_match_tolerance``, periodic by the aperiodicity
+   limit); when it no longer does (a hesitation, the hand against the autonomous robot,
+   the release), it is lost: ``T_d`` is held and ``T_f`` found again as at the start. A
+   ``T_f`` is taken only with two of its periods in the analysed samples and the pose's
+   deepest dip periodic. Without it, the first dip of a disturbed analysis becomes the
+   task period, and the analysis (3 ``T_f``) grows with it, letting longer lags in:
+   seen in the loop, 2 s -> 3.7 s -> 10.9 s after a release.
+
 The selection changes only with a window sample, and when ``k`` changes the phase offset
 takes ``phi_j - phi_k``, so the demonstration phase ``psi = phi_k + offset``
 (:meth:`AFOCore.demonstration_phase`, the ``demonstration_phase`` output that the DMP's
@@ -294,6 +311,11 @@ class AFOConfig:
     # follows a drifting period; the window itself is period_window long (0: the
     # variance window; Var{l_i} is always over the newest variance_window seconds)
     analysis_periods: float = 3.0  # [1] ("fundamental" only)
+    # before T_f is found, the shortest analysis of detection_periods x a trial period in
+    # which the pose repeats (0: the analysis above from the start; "fundamental" only)
+    detection_periods: float = 0.0  # [1]
+    # follow T_f once found while the pose repeats near it (False: the first dip each time)
+    fundamental_hysteresis: bool = False
     period_window: float = 0.0  # [s]
 
     def validate(self) -> None:
@@ -345,6 +367,8 @@ class AFOConfig:
         require_positive("channel_match_tolerance", self.channel_match_tolerance)
         require_nonnegative("channel_switch_margin", self.channel_switch_margin)
         require_positive("analysis_periods", self.analysis_periods)
+        if self.detection_periods != 0.0:
+            require_in_range("detection_periods", self.detection_periods, 1.5, 10.0)
         require_positive("orientation_length", self.orientation_length)
         require_nonnegative("period_window", self.period_window)
         if 0.0 < self.period_window < self.variance_window:
@@ -504,6 +528,8 @@ class AFOCore:
             # "fundamental" only: T_f (0 until found) and each channel's aperiodicity
             fundamental=1 if self.fundamental else 0,
             aperiodicity=n if self.fundamental else 0,
+            # ... and 1 once a T_f found was lost (fundamental_hysteresis: T_d is held)
+            fundamental_lost=1 if self.fundamental else 0,
         )  # fmt: skip
         if config.period_readout == "window":
             # the lags of the dip search, in window samples: T in [2 pi / omega_max,
@@ -512,6 +538,9 @@ class AFOCore:
             self._lag_min = max(2, math.floor(TWO_PI / config.omega_max / self.sample_dt))
             self._lag_max = math.ceil(TWO_PI / config.omega_min / self.sample_dt)
             self._min_overlap = max(2, math.ceil(config.window_min_overlap / self.sample_dt))
+            # the trial periods of the fundamental selector's detection, in window samples
+            self._trial_lags = self._lag_min * 1.1 ** np.arange(
+                math.ceil(math.log(self._lag_max / self._lag_min) / math.log(1.1)) + 1)
         self._channels = np.arange(n)
 
     def initial_state(self) -> np.ndarray:
@@ -665,6 +694,71 @@ class AFOCore:
         m = math.ceil(cfg.analysis_periods * T_ref / self.sample_dt)
         return min(filled, max(self.variance_length, m))
 
+    def _detection_length(self, weights: np.ndarray, window: np.ndarray, w: int,
+                          filled: int, default: int) -> int:
+        """Before ``T_f`` is found: the shortest analysis in which the pose repeats. For
+        trial periods ``T_j`` from ``2 pi / omega_max`` up by 10 %, the newest
+        ``detection_periods x T_j`` samples (while the window holds them): the first whose
+        pose difference function (the moving channels, weighted as for ``T_f``) has a dip
+        of ``d'`` below ``window_period_threshold`` at a lag up to ``T_j``. So the start of
+        a demonstration is found after ~``detection_periods`` of its periods, whatever came
+        before it in the window (a standstill, the hand's approach); ``default`` (the
+        longer analysis) when there is none."""
+        cfg = self.config
+        moving = weights >= 0.5
+        if not moving.any():
+            return default
+        scale = np.r_[1.0, 1.0, 1.0, np.full(4, (2.0 * cfg.orientation_length) ** 2)]
+        for lag_j in self._trial_lags:
+            n = math.ceil(cfg.detection_periods * lag_j)
+            if n > filled:
+                break
+            lag_hi = min(int(lag_j), n - self._min_overlap)
+            if lag_hi - self._lag_min < 2:
+                continue
+            oldest_first = window[(w + 1 - n + np.arange(n)) % self.window_length]
+            d = difference_function(oldest_first[:, moving], 1 << (2 * n - 1).bit_length())
+            d_joint = (d * scale[moving]).sum(axis=1, keepdims=True)
+            found, _ = first_dips(cumulative_mean_normalized(d_joint), self._lag_min, lag_hi,
+                                  cfg.window_period_threshold)
+            if found[0]:
+                return n
+        return default
+
+    def _follow_fundamental(self, x: np.ndarray, dp_joint: np.ndarray, T_old: float,
+                            ok: np.ndarray, lag_f: np.ndarray, n: int, deepest: float):
+        """``fundamental_hysteresis``: whether the first dip ``lag_f`` (or the one near the
+        period already found, written into ``lag_f``) is the task period.
+
+        A period found is followed while the pose still repeats near it: a dip of ``d'``
+        within ``channel_match_tolerance`` of ``T_old``, periodic by the aperiodicity limit
+        (or within the threshold of the deepest), so a disturbed stretch (the hand against
+        the robot, the release) does not make a dip at another lag the task period. When it
+        no longer repeats there, the period is lost: ``T_f = 0``, ``T_d`` is held, and it
+        is found again as at the start. A new period needs two of its periods in the
+        analysed samples (``lag <= n / 2``) and the pose's deepest dip periodic by the
+        aperiodicity limit."""
+        cfg, L = self.config, self.layout
+        if T_old > 0.0:
+            tol = cfg.channel_match_tolerance
+            lo = max(self._lag_min, math.floor(T_old * (1.0 - tol) / self.sample_dt))
+            hi = min(self._lag_max, n - self._min_overlap,
+                     math.ceil(T_old * (1.0 + tol) / self.sample_dt))
+            if hi - lo >= 2:
+                near, lag_near = first_dips(dp_joint, lo, hi, max(
+                    max(deepest, 0.0) + cfg.window_period_threshold, cfg.aperiodicity_limit))
+                if near[0]:
+                    lag_f[0] = lag_near[0]
+                    return near
+            x[L.fundamental] = 0.0
+            x[L.fundamental_lost] = 1.0
+            return np.zeros(1, dtype=bool)
+        # (and the pose must repeat: its deepest dip periodic by the aperiodicity limit)
+        ok = ok & (lag_f <= 0.5 * n) & (deepest <= cfg.aperiodicity_limit)
+        if ok[0]:
+            x[L.fundamental_lost] = 0.0
+        return ok
+
     def _select_fundamental(self, x: np.ndarray, window: np.ndarray, w: int, filled: int,
                             zeta: float) -> None:  # fmt: skip
         """The fundamental selector (``selector = "fundamental"``, module docstring): read
@@ -674,6 +768,8 @@ class AFOCore:
         weights = channel_weights(x[L.variance], cfg)
         fallback = TWO_PI / x[L.omega]  # eq:period
         n = self._analysis_length(x, filled)
+        if float(x[L.fundamental][0]) == 0.0 and cfg.detection_periods > 0.0:
+            n = self._detection_length(weights, window, w, filled, n)
         lag_min = self._lag_min
         lag_hi = min(self._lag_max, n - self._min_overlap)
         if lag_hi - lag_min < 2:  # too few samples for a dip: the paper's rule meanwhile
@@ -720,11 +816,17 @@ class AFOCore:
             deepest = float(np.nanmin(dp_joint[lag_min - 1 : lag_hi], initial=np.inf))
             ok, lag_f = first_dips(dp_joint, lag_min, lag_hi,
                                    max(deepest, 0.0) + cfg.window_period_threshold)
+            T_old = float(x[L.fundamental][0])
+            if cfg.fundamental_hysteresis:
+                ok = self._follow_fundamental(x, dp_joint, T_old, ok, lag_f, n, deepest)
             if ok[0]:
                 x[L.fundamental] = lag_f[0] * self.sample_dt
         T_f = float(x[L.fundamental][0])
-        if T_f == 0.0:  # no task period yet: the paper's rule meanwhile
-            self._store_selection(x)
+        if T_f == 0.0:
+            if cfg.fundamental_hysteresis and x[L.fundamental_lost][0] > 0.0:
+                self._store(x, float(x[L.T_d]), int(x[L.k]), weights)  # lost: hold T_d
+            else:  # no task period yet: the paper's rule meanwhile
+                self._store_selection(x)
             return
         # the candidates run at T_f (their own first dip, harmonics and oscillators aside)
         # and their oscillator fits them (a channel at a harmonic of T_f, or whose

@@ -143,8 +143,11 @@ def test_stays_with_its_channel_and_the_phase_is_continuous_when_it_must_change(
     assert step[t[1:] > 6.0].max() < 3.0 * TWO_PI / period * DT
 
 
-def test_fast_path_is_bitwise_the_readable_core_with_the_fundamental_selector():
-    cfg = _config()
+@pytest.mark.parametrize("options", [{}, {"detection_periods": 2.0,
+                                           "fundamental_hysteresis": True}],
+                         ids=["plain", "detection+hysteresis"])
+def test_fast_path_is_bitwise_the_readable_core_with_the_fundamental_selector(options):
+    cfg = _config(**options)
     fast, readable = AFOFastCore(cfg, DT), AFOCore(cfg, DT)
     n = round(30.0 / DT)
     psi = np.arange(n) * DT / 2.6
@@ -180,3 +183,93 @@ def test_the_paper_selector_keeps_the_phase_continuous_too():
 def test_config_errors_name_the_field(changes, match):
     with pytest.raises(ConfigError, match=match):
         _config(**changes).validate()
+
+
+# --- detection_periods and fundamental_hysteresis -----------------------------------------
+
+
+def _approach_then_figure_eight(period, cycles, pre=3.0, approach=3.0):
+    """A standstill, a 3 s min-jerk approach (10 cm in x, 5 cm in z) onto the start of a
+    figure-eight (x at T, 3 cm; y at T/2, 4 cm), as the hand brings the tool to the surface;
+    returns the poses and the time of the first stroke."""
+    n0, n1, n2 = round(pre / DT), round(approach / DT), round(cycles * period / DT)
+    psi = np.r_[np.zeros(n0 + n1), np.arange(n2) * DT / period]
+    poses = _poses(psi, {0: (0.03, 1), 1: (0.04, 2)})
+    s = np.clip(np.arange(n0 + n1) - n0, 0, n1) / n1
+    rest = 1.0 - (10 * s**3 - 15 * s**4 + 6 * s**5)
+    poses[: n0 + n1, 0] -= 0.10 * rest
+    poses[: n0 + n1, 2] += 0.05 * rest
+    return poses, (n0 + n1) * DT
+
+
+@pytest.mark.parametrize("period", [1.6, 2.6, 5.0, pytest.param(9.0, marks=pytest.mark.slow)])
+def test_detection_finds_the_task_period_two_periods_into_the_strokes(period):
+    # the trial analyses are 2 T_j long for T_j up by 10 %: the first that holds two of the
+    # periods after the approach is at most 2 x 1.1 T in, so T_f is found by ~2.2 periods
+    # (a window sample of 40 ms later at most), within 3 % of T, at once the right one
+    poses, t0 = _approach_then_figure_eight(period, 4)
+    core = AFOFastCore(_config(detection_periods=2.0, fundamental_hysteresis=True))
+    x = core.initial_state()
+    first = None
+    for k in range(len(poses)):
+        core.update(x, poses[k], 1.0)
+        if first is None and core.fundamental_period(x) > 0.0:
+            first = (k * DT - t0, core.fundamental_period(x))
+    assert first is not None
+    assert first[0] <= 2.25 * period, first
+    assert abs(first[1] / period - 1.0) < 0.03, first
+    assert abs(core.fundamental_period(x) / period - 1.0) < 0.02
+
+
+def _figure_eight_with_rate(rate, seed=0):
+    """Poses of the figure-eight (x at T, y at T/2) whose path phase advances at
+    ``rate`` (cycles per second, per sample)."""
+    psi = np.cumsum(rate) * DT
+    return _poses(psi, {0: (0.03, 1), 1: (0.04, 2)}, seed=seed)
+
+
+def _trace(core, poses, every=50):
+    x = core.initial_state()
+    t_f, t_d = [], []
+    for k in range(len(poses)):
+        core.update(x, poses[k], 1.0)
+        if k % every == 0:
+            t_f.append(core.fundamental_period(x))
+            t_d.append(core.selected(x)[0])
+    return np.arange(0, len(poses), every) * DT, np.array(t_f), np.array(t_d)
+
+
+def test_hysteresis_holds_the_period_through_a_hesitation_and_finds_it_again():
+    # T = 2 s; from 16 to 20 s the hand goes at half speed (a hesitation): with the
+    # hysteresis T_d stays within 5 % of 2 s (the period is lost, held, found again:
+    # within 2 % at the end); without it, the first dip of the disturbed analysis becomes
+    # the task period and T_d leaves by more than 50 % (measured: to 4.4 s)
+    t = np.arange(round(30.0 / DT)) * DT
+    rate = np.where((t > 16.0) & (t < 20.0), 0.25, 0.5)
+    poses = _figure_eight_with_rate(rate)
+    tt, t_f, t_d = _trace(AFOFastCore(_config(detection_periods=2.0,
+                                              fundamental_hysteresis=True)), poses)
+    late = tt > 10.0
+    assert np.all(np.abs(t_d[late] / 2.0 - 1.0) < 0.05), (t_d[late].min(), t_d[late].max())
+    assert abs(t_f[-1] / 2.0 - 1.0) < 0.02 and abs(t_d[-1] / 2.0 - 1.0) < 0.02
+    _, _, t_d_plain = _trace(AFOFastCore(_config()), poses)
+    assert np.max(t_d_plain[late]) > 3.0
+
+
+def test_hysteresis_finds_a_new_period_that_stays():
+    # T = 2 s for 16 s, then 3.5 s for good: the old period is lost and the new one found,
+    # within 2 %, within 4 of the new periods (two to be seen, plus the loss and the
+    # window's old samples)
+    t = np.arange(round(40.0 / DT)) * DT
+    rate = np.where(t < 16.0, 0.5, 1.0 / 3.5)
+    poses = _figure_eight_with_rate(rate)
+    tt, t_f, t_d = _trace(AFOFastCore(_config(detection_periods=2.0,
+                                              fundamental_hysteresis=True)), poses)
+    after = tt > 16.0 + 4 * 3.5
+    assert np.all(np.abs(t_f[after] / 3.5 - 1.0) < 0.02), t_f[after].min()
+    assert np.all(np.abs(t_d[after] / 3.5 - 1.0) < 0.02)
+
+
+def test_detection_and_hysteresis_config_errors():
+    with pytest.raises(ConfigError, match="detection_periods"):
+        AFOCore(_config(detection_periods=1.0))
