@@ -326,7 +326,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = Path(argv[0])
     meta = json.loads((out / "sweep.json").read_text())
-    sweep = load_sweep(meta["spec"], samples=meta["samples"], duration=meta["duration"])
+    # the spec file it ran from, or (another checkout) the shipped spec of that name
+    spec = meta["spec"] if Path(meta["spec"]).is_file() else meta["spec_arg"]
+    sweep = load_sweep(spec, samples=meta["samples"], duration=meta["duration"])
     md, png, _ = write_report(sweep, out, read_rows(out / "results.parquet"),
                            spec_arg=meta["spec_arg"])
     print(f"wrote {md}, {png}")
