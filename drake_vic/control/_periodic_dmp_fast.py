@@ -186,7 +186,7 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
             out[tail:] = (hx, hy, hz, hw, hqx, hqy, hqz, vx, vy, vz, wx, wy, wz,
                           mw, mx, my, mz, initialized)  # fmt: skip
             zeta = float(learning_factor)
-            if math.isfinite(zeta):
+            if math.isfinite(zeta) and not self.holds_learning(demonstration_phase):
                 learn = True
                 zeta = min(max(zeta, 0.0), 1.0)
                 # both kernel vectors of this cycle at once (rows as periodic_kernels)

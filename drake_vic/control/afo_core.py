@@ -921,8 +921,12 @@ class AFOCore:
     def demonstration_phase(self, x: np.ndarray) -> float:
         """``psi = phi_k + offset`` in ``[0, 2 pi)`` [rad]: the phase of the selected
         oscillator, continuous when the selected channel changes (the DMP's phase locks to
-        it, ``DMPConfig.phase_coupling``)."""
+        it, ``DMPConfig.phase_coupling``). NaN with the fundamental selector while it has
+        no task period (``T_f = 0``: not found yet, or lost): the demonstration has no
+        phase then, and a DMP locked to it does not learn."""
         L = self.layout
+        if self.fundamental and x[L.fundamental][0] == 0.0:
+            return math.nan
         return math.fmod(x[L.phi][int(x[L.k])] + x[L.phase_offset] + 2.0 * TWO_PI, TWO_PI)
 
     def fundamental_period(self, x: np.ndarray) -> float:

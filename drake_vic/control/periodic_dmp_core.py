@@ -82,6 +82,11 @@ with ``wrap`` to ``(-pi, pi]`` and ``c = phase_coupling_limit < 1``, so ``phi`` 
 advances and stays continuous; ``zeta = 0`` (autonomy) is the paper's ``dphi/dt = Omega``.
 Only the phase is locked: the transformation system (``h = Omega dt``), ``f_d`` and the
 twist keep ``Omega``.
+While the demonstration has no phase (a non-finite ``psi``: the AFO's fundamental
+selector has no task period yet, or lost it), nothing is learned: the weights and
+covariances are held, so the DMP does not learn the hand's path against a phase that is not
+the demonstration's and starts learning, with its initial covariance, when the period is
+known.
 
 **Guard rails.** A non-finite ``pose_measured`` (or a zero quaternion) leaves the filter,
 the weights and the covariances unchanged; a non-finite ``learning_factor`` leaves the
@@ -571,7 +576,8 @@ class PeriodicDMPCore:
             out[L.omega] = _TWO_PI / min(max(period, c.min_period), c.max_period)
         omega = float(out[L.omega])
         phi = float(out[L.phase])
-        self._learn(out, np.asarray(pose_measured, dtype=float), learning_factor, omega, phi)
+        self._learn(out, np.asarray(pose_measured, dtype=float), learning_factor, omega, phi,
+                    hold=self.holds_learning(demonstration_phase))
         # eq:singledmp + eq:quaterniondmp with the new weights, from phi, h = Omega dt
         y, q, w = L.view(out, "y"), L.view(out, "q"), L.view(out, "weights")
         z_eta = out[self._scaled_twist]
@@ -602,9 +608,18 @@ class PeriodicDMPCore:
         bound = c.phase_coupling_limit * omega
         return omega + min(max(zeta * c.phase_coupling * error, -bound), bound)
 
+    def holds_learning(self, demonstration_phase: float | None) -> bool:
+        """With ``phase_coupling > 0``, a demonstration phase given but not finite (the
+        AFO's fundamental selector has no task period yet, or lost it) holds the weights
+        and covariances: nothing is learned against a phase that is not the
+        demonstration's. The filter still runs."""
+        return (self.config.phase_coupling > 0.0 and demonstration_phase is not None
+                and not math.isfinite(float(demonstration_phase)))
+
     def _learn(self, x: np.ndarray, pose: np.ndarray, learning_factor: float,
-               omega: float, phi: float) -> None:  # fmt: skip
-        """Filter the demonstration ``pose`` (7,) and take one RLS step, in place on ``x``."""
+               omega: float, phi: float, hold: bool = False) -> None:  # fmt: skip
+        """Filter the demonstration ``pose`` (7,) and take one RLS step (none with
+        ``hold``), in place on ``x``."""
         L = self.layout
         p_m, q_m = pose[:3], pose[3:]
         # guard rail: a non-finite pose or a zero quaternion leaves filter and weights alone
@@ -624,7 +639,7 @@ class PeriodicDMPCore:
             x[L.filter_initialized] = 1.0
         a_hat = filter_step(p_hat, q_hat, v_hat, p_m, q_m, self.omega_filter, self.time_step)
         zeta = float(learning_factor)
-        if not math.isfinite(zeta):  # guard rail: weights and covariances held
+        if hold or not math.isfinite(zeta):  # guard rail: weights and covariances held
             return
         zeta = min(max(zeta, 0.0), 1.0)
         # f_d of the filtered demonstration, learned at the phase it was demonstrated at

@@ -136,6 +136,54 @@ def test_fast_path_agrees_with_the_readable_core_when_locked():
     assert fast.phase(x) == pytest.approx(readable.phase(y), abs=1e-12)
 
 
+@pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
+                         ids=["fast", "readable"])
+def test_no_demonstration_phase_holds_what_the_locked_dmp_learned(core_class):
+    # 1 s of a circle with psi given (learning), then 1 s with psi NaN (the AFO has no
+    # task period): the weights and covariances are those of the end of the first second,
+    # bitwise; the filter went on. Uncoupled, a NaN psi is not read: it learns on.
+    layout_of = {}
+    for k_psi in (2.0, 0.0):
+        core = core_class(initial_pose=_circle(0.0), config=DMPConfig(phase_coupling=k_psi),
+                          time_step=DT, initial_period=3.0)  # fmt: skip
+        L = core.layout
+        x = core.initial_state()
+        omega = TWO_PI / 3.0
+        for n in range(1000):
+            psi = omega * n * DT
+            given = math.fmod(psi, TWO_PI) if n < 500 else math.nan
+            if n == 500:
+                held = (x[L.weights].copy(), x[L.covariance].copy(),
+                        x[L.filter_position].copy())
+            core.step(x, _circle(psi), 1.0, 3.0, out=x, demonstration_phase=given)
+        layout_of[k_psi] = (held, x[L.weights], x[L.covariance], x[L.filter_position])
+    (w0, p0, f0), w, p_cov, f = layout_of[2.0]
+    assert np.array_equal(w, w0) and np.array_equal(p_cov, p0)
+    assert not np.array_equal(f, f0)
+    (w0, p0, _), w, p_cov, _ = layout_of[0.0]
+    assert not np.array_equal(w, w0) and not np.array_equal(p_cov, p0)
+
+
+def test_the_demonstration_phase_is_nan_until_the_fundamental_selector_has_a_period():
+    from drake_vic.control._afo_fast import AFOFastCore
+    from drake_vic.control.afo_core import AFOConfig, AFOCore
+
+    fundamental = AFOConfig(period_readout="window", selector="fundamental",
+                            period_window=20.0, detection_periods=2.0,
+                            fundamental_hysteresis=True)
+    for core, nan_first in ((AFOFastCore(fundamental, DT), True),
+                            (AFOCore(AFOConfig(), DT), False)):
+        x = core.initial_state()
+        seen = []
+        for n in range(round(15.0 / DT)):  # a 3 s circle: T_f is found within it
+            core.update(x, _circle(TWO_PI * n * DT / 3.0), 1.0)
+            seen.append((core.fundamental_period(x), core.demonstration_phase(x)))
+        t_f, psi = np.array(seen).T
+        assert np.all(np.isnan(psi) == (nan_first & (t_f == 0.0)))
+        assert np.all(np.isfinite(psi[-100:]))
+        assert (t_f[-1] > 0.0) == nan_first
+
+
 @pytest.mark.parametrize("changes, match", [({"phase_coupling": -1.0}, "phase_coupling"),
                                             ({"phase_coupling_limit": 1.0},
                                              "phase_coupling_limit")])
