@@ -157,9 +157,12 @@ Two further options of this selector (off by default):
    limit); when it no longer does (a hesitation, the hand against the autonomous robot,
    the release), it is lost: ``T_d`` is held and ``T_f`` found again as at the start. A
    ``T_f`` is taken only with two of its periods in the analysed samples and the pose's
-   deepest dip periodic. Without it, the first dip of a disturbed analysis becomes the
-   task period, and the analysis (3 ``T_f``) grows with it, letting longer lags in:
-   seen in the loop, 2 s -> 3.7 s -> 10.9 s after a release.
+   deepest dip periodic, and ``T_d`` takes a period just found at once (not at the rate
+   ``zeta / tau``: there was no estimate before it). Without it, the first dip of a
+   disturbed analysis becomes the task period, and the analysis (3 ``T_f``) grows with
+   it, letting longer lags in: seen in the loop, 2 s -> 3.7 s -> 10.9 s after a release.
+In this selector the demonstration phase has a value only while there is a task period (a DMP
+locked to it learns only then: ``DMPConfig.phase_coupling``).
 
 The selection changes only with a window sample, and when ``k`` changes the phase offset
 takes ``phi_j - phi_k``, so the demonstration phase ``psi = phi_k + offset``
@@ -767,6 +770,7 @@ class AFOCore:
         cfg, L = self.config, self.layout
         weights = channel_weights(x[L.variance], cfg)
         fallback = TWO_PI / x[L.omega]  # eq:period
+        T_before = float(x[L.fundamental][0])
         n = self._analysis_length(x, filled)
         if float(x[L.fundamental][0]) == 0.0 and cfg.detection_periods > 0.0:
             n = self._detection_length(weights, window, w, filled, n)
@@ -848,7 +852,10 @@ class AFOCore:
         target = float(periods[k]) if keep else T_f
         T_d = float(x[L.T_d])
         tau = cfg.window_period_time_constant
-        if tau == 0.0 or not T_d > 0.0:
+        # (with the hysteresis, a task period just found replaces what came before it at
+        # once: the paper's rule's reading meanwhile, or the value held while it was lost)
+        found_now = cfg.fundamental_hysteresis and T_before == 0.0
+        if tau == 0.0 or not T_d > 0.0 or found_now:
             T_d = target
         else:
             T_d += min(1.0, zeta * self.sample_dt / tau) * (target - T_d)

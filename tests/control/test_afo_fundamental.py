@@ -214,10 +214,12 @@ def test_detection_finds_the_task_period_two_periods_into_the_strokes(period):
     for k in range(len(poses)):
         core.update(x, poses[k], 1.0)
         if first is None and core.fundamental_period(x) > 0.0:
-            first = (k * DT - t0, core.fundamental_period(x))
+            first = (k * DT - t0, core.fundamental_period(x), core.selected(x)[0])
     assert first is not None
     assert first[0] <= 2.25 * period, first
     assert abs(first[1] / period - 1.0) < 0.03, first
+    # T_d takes it at once (the selected channel's own period: within 3 % too)
+    assert abs(first[2] / period - 1.0) < 0.03, first
     assert abs(core.fundamental_period(x) / period - 1.0) < 0.02
 
 
