@@ -87,6 +87,8 @@ selector has no task period yet, or lost it), nothing is learned: the weights an
 covariances are held, so the DMP does not learn the hand's path against a phase that is not
 the demonstration's and starts learning, with its initial covariance, when the period is
 known.
+Before the first learning step the phase takes ``psi`` at once (nothing is learned yet,
+so the output does not depend on the phase), not over up to a period of locking.
 
 **Guard rails.** A non-finite ``pose_measured`` (or a zero quaternion) leaves the filter,
 the weights and the covariances unchanged; a non-finite ``learning_factor`` leaves the
@@ -575,6 +577,8 @@ class PeriodicDMPCore:
         if math.isfinite(period) and period > 0.0:
             out[L.omega] = _TWO_PI / min(max(period, c.min_period), c.max_period)
         omega = float(out[L.omega])
+        if self.starts_at_demonstration_phase(out, learning_factor, demonstration_phase):
+            out[L.phase] = float(demonstration_phase)
         phi = float(out[L.phase])
         self._learn(out, np.asarray(pose_measured, dtype=float), learning_factor, omega, phi,
                     hold=self.holds_learning(demonstration_phase))
@@ -615,6 +619,18 @@ class PeriodicDMPCore:
         demonstration's. The filter still runs."""
         return (self.config.phase_coupling > 0.0 and demonstration_phase is not None
                 and not math.isfinite(float(demonstration_phase)))
+
+    def starts_at_demonstration_phase(self, x: np.ndarray, learning_factor: float,
+                                      demonstration_phase: float | None) -> bool:
+        """With ``phase_coupling > 0`` and ``zeta > 0`` (the lock acts), before the first
+        RLS step (the covariances still at ``initial_covariance``: nothing learned, so the
+        phase does not matter to the output yet) the phase takes a finite demonstration
+        phase at once instead of locking to it over up to a period (``eq:phase_lock``
+        corrects at most ``phase_coupling_limit x Omega``)."""
+        return (self.config.phase_coupling > 0.0 and demonstration_phase is not None
+                and math.isfinite(float(demonstration_phase))
+                and float(learning_factor) > 0.0  # (False for NaN)
+                and x[self.layout.covariance.start] == self.config.initial_covariance)
 
     def _learn(self, x: np.ndarray, pose: np.ndarray, learning_factor: float,
                omega: float, phi: float, hold: bool = False) -> None:  # fmt: skip

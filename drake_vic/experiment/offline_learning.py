@@ -229,11 +229,13 @@ def _segment_of(name_or_file: str, demonstration: int) -> HandSegment:
 
 
 def _fundamental_config(controller: ControllerConfig) -> ControllerConfig:
-    """``controller`` with the fundamental selector over 1.5-12 s (AFOConfig)."""
+    """``controller`` with the fundamental selector over 1.5-12 s, its detection in two
+    periods and its hysteresis (AFOConfig; the README's YAML block)."""
     c = dataclasses.replace(controller, afo=dataclasses.replace(controller.afo),
                             dmp=dataclasses.replace(controller.dmp))  # fmt: skip
     c.afo.selector, c.afo.period_readout, c.afo.period_window = "fundamental", "window", 36.0
     c.afo.omega_min, c.afo.omega_max = 2.0 * math.pi / 12.0, 2.0 * math.pi / 1.5
+    c.afo.detection_periods, c.afo.fundamental_hysteresis = 2.0, True
     return c
 
 

@@ -164,6 +164,30 @@ def test_no_demonstration_phase_holds_what_the_locked_dmp_learned(core_class):
     assert not np.array_equal(w, w0) and not np.array_equal(p_cov, p0)
 
 
+@pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
+                         ids=["fast", "readable"])
+def test_the_phase_starts_at_the_first_demonstration_phase_then_only_locks(core_class):
+    # psi NaN for 0.2 s (nothing learned), then psi = 2.0 rad: the phase is 2.0 + Omega dt
+    # after that step (no lock error left to correct). Later, once learned, psi 1 rad
+    # ahead is not jumped to: the phase moves by at most (1 + c) Omega dt per step.
+    core = core_class(initial_pose=_circle(0.0), config=DMPConfig(phase_coupling=5.0),
+                      time_step=DT, initial_period=3.0)  # fmt: skip
+    x = core.initial_state()
+    omega = TWO_PI / 3.0
+    for _ in range(100):
+        core.step(x, _circle(0.0), 1.0, 3.0, out=x, demonstration_phase=math.nan)
+    core.step(x, _circle(0.0), 1.0, 3.0, out=x, demonstration_phase=2.0)
+    assert core.phase(x) == pytest.approx(2.0 + omega * DT, abs=1e-12)
+    for n in range(1, 500):
+        psi = 2.0 + omega * n * DT
+        core.step(x, _circle(psi), 1.0, 3.0, out=x, demonstration_phase=math.fmod(psi, TWO_PI))
+    before = core.phase(x)
+    core.step(x, _circle(psi), 1.0, 3.0, out=x,
+              demonstration_phase=math.fmod(before + 1.0, TWO_PI))
+    advance = math.remainder(core.phase(x) - before, TWO_PI)
+    assert 0.0 < advance <= 1.5 * omega * DT + 1e-12
+
+
 def test_the_demonstration_phase_is_nan_until_the_fundamental_selector_has_a_period():
     from drake_vic.control._afo_fast import AFOFastCore
     from drake_vic.control.afo_core import AFOConfig, AFOCore
