@@ -138,7 +138,7 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
         head, tail = self._head, self._tail
         if c.phase_coupling != 0.0 and self.starts_at_demonstration_phase(
                 out, learning_factor, demonstration_phase):
-            out[0] = float(demonstration_phase)  # the phase (layout: first)
+            out[self.layout.phase] = float(demonstration_phase)
         w = out[self._w_slice].reshape(6, n)
         p_cov = out[self._p_slice].reshape(6, n)
         dt = self.time_step

@@ -151,11 +151,13 @@ Two further options of this selector (off by default):
    in which the pose repeats (a dip of the joint ``d'`` below ``window_period_threshold``
    at a lag up to ``T_j``), so what came before the strokes (a standstill, the hand's
    approach) does not decide: with 2, ``T_f`` is found ~2 periods into the demonstration
-   (measured 1.7 periods at 1.6-9 s after a 3 s approach, against 2.1-6 without);
+   (measured 1.7 periods at 1.6-9 s after a 3 s approach, against 2.1-6 periods
+   without);
 7. ``fundamental_hysteresis``: a ``T_f`` found is followed while the pose still repeats
    near it (a dip within ``channel_match_tolerance``, periodic by the aperiodicity
-   limit); when it no longer does (a hesitation, the hand against the autonomous robot,
-   the release), it is lost: ``T_d`` is held and ``T_f`` found again as at the start. A
+   limit); when it no longer does, or nothing moves periodically (a hesitation, the hand
+   against the autonomous robot, the release, a standstill), it is lost: ``T_d`` is held
+   and ``T_f`` found again as at the start. A
    ``T_f`` is taken only with two of its periods in the analysed samples and the pose's
    deepest dip periodic, and ``T_d`` takes a period just found at once (not at the rate
    ``zeta / tau``: there was no estimate before it). Without it, the first dip of a
@@ -343,7 +345,8 @@ class AFOConfig:
                 f"variance_window * variance_sample_rate = "
                 f"{self.variance_window * self.variance_sample_rate}: expected >= 2 samples"
             )
-        for name in ("normalize_coupling", "selector_guard", "alpha0_period_mean"):
+        for name in ("normalize_coupling", "selector_guard", "alpha0_period_mean",
+                     "fundamental_hysteresis"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: expected true or false")
         require_positive("normalize_min_amplitude", self.normalize_min_amplitude)
@@ -531,7 +534,7 @@ class AFOCore:
             # "fundamental" only: T_f (0 until found) and each channel's aperiodicity
             fundamental=1 if self.fundamental else 0,
             aperiodicity=n if self.fundamental else 0,
-            # ... and 1 once a T_f found was lost (fundamental_hysteresis: T_d is held)
+            # ... and 1 while a T_f found is lost (fundamental_hysteresis: T_d is held)
             fundamental_lost=1 if self.fundamental else 0,
         )  # fmt: skip
         if config.period_readout == "window":
@@ -825,6 +828,11 @@ class AFOCore:
                 ok = self._follow_fundamental(x, dp_joint, T_old, ok, lag_f, n, deepest)
             if ok[0]:
                 x[L.fundamental] = lag_f[0] * self.sample_dt
+        elif cfg.fundamental_hysteresis and x[L.fundamental][0] > 0.0:
+            # nothing moves periodically any more (a standstill after the release): the
+            # task period is lost, T_d held
+            x[L.fundamental] = 0.0
+            x[L.fundamental_lost] = 1.0
         T_f = float(x[L.fundamental][0])
         if T_f == 0.0:
             if cfg.fundamental_hysteresis and x[L.fundamental_lost][0] > 0.0:
@@ -937,7 +945,8 @@ class AFOCore:
         return math.fmod(x[L.phi][int(x[L.k])] + x[L.phase_offset] + 2.0 * TWO_PI, TWO_PI)
 
     def fundamental_period(self, x: np.ndarray) -> float:
-        """``T_f`` of the fundamental selector [s] (0 until found, and with the paper's)."""
+        """``T_f`` of the fundamental selector [s] (0 until found or while lost, and with
+        the paper's selector)."""
         L = self.layout
         return float(x[L.fundamental][0]) if self.fundamental else 0.0
 

@@ -87,8 +87,8 @@ selector has no task period yet, or lost it), nothing is learned: the weights an
 covariances are held, so the DMP does not learn the hand's path against a phase that is not
 the demonstration's and starts learning, with its initial covariance, when the period is
 known.
-Before the first learning step the phase takes ``psi`` at once (nothing is learned yet,
-so the output does not depend on the phase), not over up to a period of locking.
+While nothing is learned (the weights still zero) the phase takes ``psi`` at once (the
+output does not depend on the phase yet), not over up to a period of locking.
 
 **Guard rails.** A non-finite ``pose_measured`` (or a zero quaternion) leaves the filter,
 the weights and the covariances unchanged; a non-finite ``learning_factor`` leaves the
@@ -565,7 +565,9 @@ class PeriodicDMPCore:
         ``out`` (shape (layout.size,), may be ``x`` itself) is written and returned if
         given; otherwise ``x`` is left unchanged and a new array is returned.
         ``demonstration_phase`` (``psi`` [rad]) is read with ``phase_coupling > 0`` only
-        (``eq:phase_lock``); ``None`` or non-finite: no lock this cycle.
+        (``eq:phase_lock``; while nothing is learned the phase first takes it at once);
+        ``None``: no lock this cycle; non-finite: no lock, and no learning (weights and
+        covariances held: :meth:`holds_learning`).
         """
         L, c = self.layout, self.config
         if out is None:
@@ -622,15 +624,15 @@ class PeriodicDMPCore:
 
     def starts_at_demonstration_phase(self, x: np.ndarray, learning_factor: float,
                                       demonstration_phase: float | None) -> bool:
-        """With ``phase_coupling > 0`` and ``zeta > 0`` (the lock acts), before the first
-        RLS step (the covariances still at ``initial_covariance``: nothing learned, so the
-        phase does not matter to the output yet) the phase takes a finite demonstration
-        phase at once instead of locking to it over up to a period (``eq:phase_lock``
-        corrects at most ``phase_coupling_limit x Omega``)."""
+        """With ``phase_coupling > 0`` and ``zeta > 0`` (the lock acts), while nothing is
+        learned (the weights all still zero, as initialised, so the phase does not matter
+        to the output yet) the phase takes a finite demonstration phase at once instead of
+        locking to it over up to a period (``eq:phase_lock`` corrects at most
+        ``phase_coupling_limit x Omega``)."""
         return (self.config.phase_coupling > 0.0 and demonstration_phase is not None
                 and math.isfinite(float(demonstration_phase))
                 and float(learning_factor) > 0.0  # (False for NaN)
-                and x[self.layout.covariance.start] == self.config.initial_covariance)
+                and not x[self.layout.weights].any())
 
     def _learn(self, x: np.ndarray, pose: np.ndarray, learning_factor: float,
                omega: float, phi: float, hold: bool = False) -> None:  # fmt: skip

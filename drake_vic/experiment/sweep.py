@@ -104,8 +104,9 @@ def _worker_name() -> str:
 @functools.cache
 def code_version(package_dir: str | None = None) -> str:
     """Which code ran: the git commit of the checkout holding the ``drake_vic`` package
-    (``git describe --always --dirty``: a short hash, with ``-dirty`` when the checkout
-    has uncommitted changes), or the installed package's version outside a git checkout.
+    (a 12-digit hash, with ``-dirty`` when the package's own files differ from it: changed,
+    added or untracked; the rest of the checkout, e.g. a results table being written, does
+    not count), or the installed package's version outside a git checkout.
 
     A row carries its worker's value, so a table resumed after the code changed (or filled
     by workers of different installs) says which rows ran on what."""
@@ -113,16 +114,21 @@ def code_version(package_dir: str | None = None) -> str:
 
     import drake_vic
 
-    root = Path(package_dir or Path(drake_vic.__file__).parent)
-    try:
-        out = subprocess.run(
-            ["git", "-C", str(root), "describe", "--always", "--dirty", "--abbrev=12",
-             "--exclude", "*"], capture_output=True, text=True, timeout=10)
-    except (OSError, subprocess.SubprocessError):
-        out = None
-    if out is not None and out.returncode == 0 and out.stdout.strip():
-        return out.stdout.strip()
-    return f"drake_vic {drake_vic.__version__}"
+    root = str(package_dir or Path(drake_vic.__file__).parent)
+
+    def git(*args):
+        try:
+            out = subprocess.run(["git", "-C", root, *args], capture_output=True, text=True,
+                                 timeout=10)
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return out.stdout.strip() if out.returncode == 0 else None
+
+    head = git("rev-parse", "--short=12", "HEAD")
+    if not head:
+        return f"drake_vic {drake_vic.__version__}"
+    changed = git("status", "--porcelain", "--untracked-files=normal", "--", ".")
+    return head + ("-dirty" if changed else "")
 
 
 def run_task(scenario, duration: float | None, log_dir: str | None,

@@ -326,9 +326,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = Path(argv[0])
     meta = json.loads((out / "sweep.json").read_text())
-    # the spec file it ran from, or (another checkout) the shipped spec of that name
+    # the spec file it ran from, or (another checkout) the shipped spec of that name, if
+    # it still describes the same runs
+    from drake_vic.experiment.sweep import fingerprint
+
     spec = meta["spec"] if Path(meta["spec"]).is_file() else meta["spec_arg"]
     sweep = load_sweep(spec, samples=meta["samples"], duration=meta["duration"])
+    if fingerprint(sweep) != meta.get("fingerprint"):
+        print(f"warning: spec {spec!r} no longer describes the runs of {out} (another "
+              "fingerprint: the spec or a scenario field changed since); the table is "
+              "reported as it is, the rerun commands may not rebuild its runs",
+              file=sys.stderr)
     md, png, _ = write_report(sweep, out, read_rows(out / "results.parquet"),
                            spec_arg=meta["spec_arg"])
     print(f"wrote {md}, {png}")

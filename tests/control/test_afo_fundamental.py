@@ -216,7 +216,8 @@ def test_detection_finds_the_task_period_two_periods_into_the_strokes(period):
         if first is None and core.fundamental_period(x) > 0.0:
             first = (k * DT - t0, core.fundamental_period(x), core.selected(x)[0])
     assert first is not None
-    assert first[0] <= 2.25 * period, first
+    # not before a repeat can have been seen (one period of strokes), and by ~2.2 periods
+    assert period <= first[0] <= 2.25 * period, first
     assert abs(first[1] / period - 1.0) < 0.03, first
     # T_d takes it at once (the selected channel's own period: within 3 % too)
     assert abs(first[2] / period - 1.0) < 0.03, first
@@ -254,6 +255,7 @@ def test_hysteresis_holds_the_period_through_a_hesitation_and_finds_it_again():
     late = tt > 10.0
     assert np.all(np.abs(t_d[late] / 2.0 - 1.0) < 0.05), (t_d[late].min(), t_d[late].max())
     assert abs(t_f[-1] / 2.0 - 1.0) < 0.02 and abs(t_d[-1] / 2.0 - 1.0) < 0.02
+    assert np.any(t_f[(tt > 16.0) & (tt < 26.0)] == 0.0)  # it was lost, then found again
     _, _, t_d_plain = _trace(AFOFastCore(_config()), poses)
     assert np.max(t_d_plain[late]) > 3.0
 
@@ -272,6 +274,23 @@ def test_hysteresis_finds_a_new_period_that_stays():
     assert np.all(np.abs(t_d[after] / 3.5 - 1.0) < 0.02)
 
 
+def test_hysteresis_loses_the_period_in_a_standstill_and_holds_t_d():
+    # 16 s of the figure-eight at T = 2 s, then the tool at rest: nothing moves
+    # periodically, so T_f is lost (0) and the demonstration phase NaN, T_d held at 2 s
+    t = np.arange(round(30.0 / DT)) * DT
+    poses = _figure_eight_with_rate(np.where(t < 16.0, 0.5, 0.0))
+    core = AFOFastCore(_config(detection_periods=2.0, fundamental_hysteresis=True))
+    x = core.initial_state()
+    for k in range(len(poses)):
+        core.update(x, poses[k], 1.0)
+        if k * DT == pytest.approx(15.0):
+            assert abs(core.fundamental_period(x) / 2.0 - 1.0) < 0.02
+    assert core.fundamental_period(x) == 0.0 and math.isnan(core.demonstration_phase(x))
+    assert abs(core.selected(x)[0] / 2.0 - 1.0) < 0.02
+
+
 def test_detection_and_hysteresis_config_errors():
     with pytest.raises(ConfigError, match="detection_periods"):
         AFOCore(_config(detection_periods=1.0))
+    with pytest.raises(ConfigError, match="fundamental_hysteresis"):
+        AFOCore(_config(fundamental_hysteresis="yes"))

@@ -166,11 +166,15 @@ def test_no_demonstration_phase_holds_what_the_locked_dmp_learned(core_class):
 
 @pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
                          ids=["fast", "readable"])
-def test_the_phase_starts_at_the_first_demonstration_phase_then_only_locks(core_class):
+@pytest.mark.parametrize("forgetting", [0.999, 1.0])
+def test_the_phase_starts_at_the_first_demonstration_phase_then_only_locks(core_class,
+                                                                           forgetting):
     # psi NaN for 0.2 s (nothing learned), then psi = 2.0 rad: the phase is 2.0 + Omega dt
     # after that step (no lock error left to correct). Later, once learned, psi 1 rad
-    # ahead is not jumped to: the phase moves by at most (1 + c) Omega dt per step.
-    core = core_class(initial_pose=_circle(0.0), config=DMPConfig(phase_coupling=5.0),
+    # ahead is not jumped to: the phase moves by at most (1 + c) Omega dt per step (also
+    # without forgetting, where a far kernel's covariance stays at its initial value)
+    core = core_class(initial_pose=_circle(0.0),
+                      config=DMPConfig(phase_coupling=5.0, forgetting_factor=forgetting),
                       time_step=DT, initial_period=3.0)  # fmt: skip
     x = core.initial_state()
     omega = TWO_PI / 3.0

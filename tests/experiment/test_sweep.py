@@ -326,13 +326,20 @@ def test_code_version_is_the_checkouts_commit_dirty_when_changed_else_the_versio
     repo = tmp_path / "repo"
     (repo / "pkg").mkdir(parents=True)
     (repo / "pkg" / "a.py").write_text("x = 1\n")
+    (repo / "table.txt").write_text("rows\n")
     git("init", "-q", str(repo))
     git("-C", str(repo), "add", ".")
-    git("-C", str(repo), "commit", "-q", "-m", "one")
+    git("-C", str(repo), "-c", "commit.gpgsign=false", "commit", "-q", "-m", "one")
     head = git("-C", str(repo), "rev-parse", "--short=12", "HEAD")
-    assert code_version(str(repo / "pkg")) == head
-    (repo / "pkg" / "a.py").write_text("x = 2\n")
-    assert code_version.__wrapped__(str(repo / "pkg")) == head + "-dirty"
+    version = code_version.__wrapped__
+    assert version(str(repo / "pkg")) == head
+    (repo / "table.txt").write_text("more rows\n")  # outside the package: still clean
+    assert version(str(repo / "pkg")) == head
+    (repo / "pkg" / "b.py").write_text("y = 1\n")  # an untracked module: dirty
+    assert version(str(repo / "pkg")) == head + "-dirty"
+    (repo / "pkg" / "b.py").unlink()
+    (repo / "pkg" / "a.py").write_text("x = 2\n")  # a changed one: dirty
+    assert version(str(repo / "pkg")) == head + "-dirty"
 
 
 def test_rows_equal_the_same_runs_done_one_by_one(tmp_path, client):
