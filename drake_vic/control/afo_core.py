@@ -544,6 +544,11 @@ class AFOCore:
             self._lag_min = max(2, math.floor(TWO_PI / config.omega_max / self.sample_dt))
             self._lag_max = math.ceil(TWO_PI / config.omega_min / self.sample_dt)
             self._min_overlap = max(2, math.ceil(config.window_min_overlap / self.sample_dt))
+            # the weights c_i of the pose's difference function sum_i c_i d_i: metres, and
+            # the quaternion components (a change dq is a rotation of ~2 dq rad) at the
+            # lever arm orientation_length
+            self._pose_scale = np.r_[1.0, 1.0, 1.0,
+                                     np.full(4, (2.0 * config.orientation_length) ** 2)]
             # the trial periods of the fundamental selector's detection, in window samples
             self._trial_lags = self._lag_min * 1.1 ** np.arange(
                 math.ceil(math.log(self._lag_max / self._lag_min) / math.log(1.1)) + 1)
@@ -714,7 +719,6 @@ class AFOCore:
         moving = weights >= 0.5
         if not moving.any():
             return default
-        scale = np.r_[1.0, 1.0, 1.0, np.full(4, (2.0 * cfg.orientation_length) ** 2)]
         for lag_j in self._trial_lags:
             n = math.ceil(cfg.detection_periods * lag_j)
             if n > filled:
@@ -724,7 +728,7 @@ class AFOCore:
                 continue
             oldest_first = window[(w + 1 - n + np.arange(n)) % self.window_length]
             d = difference_function(oldest_first[:, moving], 1 << (2 * n - 1).bit_length())
-            d_joint = (d * scale[moving]).sum(axis=1, keepdims=True)
+            d_joint = (d * self._pose_scale[moving]).sum(axis=1, keepdims=True)
             found, _ = first_dips(cumulative_mean_normalized(d_joint), self._lag_min, lag_hi,
                                   cfg.window_period_threshold)
             if found[0]:
@@ -814,8 +818,7 @@ class AFOCore:
         if periodic.any():
             # the pose's own difference function: metres, and the quaternion components
             # (a change dq is a rotation of ~2 dq rad) at the lever arm orientation_length
-            scale = np.r_[1.0, 1.0, 1.0, np.full(4, (2.0 * cfg.orientation_length) ** 2)]
-            d_joint = (d[:, joint] * scale[joint]).sum(axis=1, keepdims=True)
+            d_joint = (d[:, joint] * self._pose_scale[joint]).sum(axis=1, keepdims=True)
             dp_joint = cumulative_mean_normalized(d_joint)
             # the first dip within the threshold of the deepest: with a jittered period the
             # dip at T is shallower than YIN's threshold while that at 2 T (the normalised
