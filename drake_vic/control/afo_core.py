@@ -138,11 +138,21 @@ figure-eight at 2.3-2.6 s whose period read 5.2-5.9 s, never autonomous; the slo
    frequency law, clipped by ``coupling_limit``, does not get from ~4 s to 1.5 s or 11 s
    within a demonstration (measured: still at ~4 s after 20 s of a 1.6 s motion);
 4. the candidates are the channels whose own period is within ``channel_match_tolerance``
-   of ``T_f`` and whose oscillator fits them; the selected channel ``k`` stays while its own
-   period is ``T_f``, and gives way only when its fit is worse than twice the guard's and a
-   candidate's unexplained fraction is lower by ``channel_switch_margin``;
-5. ``T_d`` follows ``k``'s own window period (``T_f`` while no channel runs at it) at the
-   rate ``zeta / window_period_time_constant``, like the readout.
+   of ``T_f``, whose oscillator fits them, and that carry at least
+   ``candidate_motion_share`` of the largest channel's motion (its variance weighted by
+   ``c_i``): on the figure-eight and the circle in the loop the tool's wobble in contact
+   (``q_x``, ``q_y``: a fraction of a degree, 1-3e-3 of the path's share) fitted its
+   oscillator best and was selected, and the DMP locked to its phase; the selected channel
+   ``k`` stays while its own period is ``T_f`` (and it carries that share), and gives way
+   only when its fit is worse than twice the guard's and a candidate's unexplained
+   fraction is lower by ``channel_switch_margin``; a ``k`` that does not run at ``T_f``
+   while no oscillator fits yet gives way to the best-fitting channel that does;
+5. ``T_d`` follows ``T_f`` at the rate ``zeta / window_period_time_constant``, like the
+   readout (``k`` gives the demonstration phase, not the period: one channel's own period
+   is a noisier reading of the same motion than the pose's: in the loop, with 3 % jitter
+   and 10 % drift, the period at the release against the last three cycles went from
+   +2.1 to +1.2 % (``people-circle``) and +1.3 to +0.5 % (``people-figure8``) when ``T_d``
+   followed ``T_f`` instead of ``k``'s own period; ``people-kidney`` -2.0 % both).
 
 Two further options of this selector (off by default):
 
@@ -160,9 +170,15 @@ Two further options of this selector (off by default):
    and ``T_f`` found again as at the start. A
    ``T_f`` is taken only with two of its periods in the analysed samples and the pose's
    deepest dip periodic, and ``T_d`` takes a period just found at once (not at the rate
-   ``zeta / tau``: there was no estimate before it). Without it, the first dip of a
-   disturbed analysis becomes the task period, and the analysis (3 ``T_f``) grows with
-   it, letting longer lags in: seen in the loop, 2 s -> 3.7 s -> 10.9 s after a release.
+   ``zeta / tau``: there was no estimate before it). Once found, the analysis reads back
+   no further than the samples it was found in, one more per window sample, up to the
+   ``analysis_periods x T_f`` above (state ``fundamental_span``): reading 3 ``T_f`` at once
+   let the approach before the strokes into the analysis right after the detection, and
+   ``T_f`` was lost and found again at every window sample for seconds (seen in the loop:
+   105 times on an 8 s line, 13 on a 2 s figure-eight). Without the hysteresis, the first
+   dip of a disturbed analysis becomes the task period, and the analysis (3 ``T_f``) grows
+   with it, letting longer lags in: seen in the loop, 2 s -> 3.7 s -> 10.9 s after a
+   release.
 In this selector the demonstration phase has a value only while there is a task period (a DMP
 locked to it learns only then: ``DMPConfig.phase_coupling``).
 
@@ -303,14 +319,16 @@ class AFOConfig:
     # channel_match_tolerance of T_f and whose oscillator fits them (mean squared AFO
     # error <= guard_max_residual_ratio x Var{l_i}); the selected channel k is kept while
     # it runs at T_f, unless it fits worse than twice that and a candidate's unexplained
-    # fraction is lower by channel_switch_margin; T_d follows k's own window period (T_f
-    # while no channel runs at it).
+    # fraction is lower by channel_switch_margin; T_d follows T_f (k gives the phase).
     selector: str = "paper"
     aperiodicity_limit: float = 0.3  # a channel is periodic if its best d' dip is below [1]
     # the pose's difference function counts a rotation at this lever arm [m]
     orientation_length: float = 0.1
     channel_match_tolerance: float = 0.1  # |T_i - T_f| <= this x T_f: a candidate [1]
     channel_switch_margin: float = 0.1  # fit margin another candidate needs to take over [1]
+    # a candidate carries at least this share of the largest channel's motion (variance,
+    # weighted as in the pose's difference function) [1]
+    candidate_motion_share: float = 0.1
     # the periods are read from the newest analysis_periods x T_ref of the sample window
     # (T_ref the longest period in play, at least variance_window), so that the estimate
     # follows a drifting period; the window itself is period_window long (0: the
@@ -372,6 +390,7 @@ class AFOConfig:
                          low_open=True)  # fmt: skip
         require_positive("channel_match_tolerance", self.channel_match_tolerance)
         require_nonnegative("channel_switch_margin", self.channel_switch_margin)
+        require_in_range("candidate_motion_share", self.candidate_motion_share, 0.0, 1.0)
         require_positive("analysis_periods", self.analysis_periods)
         if self.detection_periods != 0.0:
             require_in_range("detection_periods", self.detection_periods, 1.5, 10.0)
@@ -536,6 +555,9 @@ class AFOCore:
             aperiodicity=n if self.fundamental else 0,
             # ... and 1 while a T_f found is lost (fundamental_hysteresis: T_d is held)
             fundamental_lost=1 if self.fundamental else 0,
+            # ... and how many window samples the motion at T_f has been in view since it
+            # was found (fundamental_hysteresis: the analysis reads no further back)
+            fundamental_span=1 if self.fundamental else 0,
         )  # fmt: skip
         if config.period_readout == "window":
             # the lags of the dip search, in window samples: T in [2 pi / omega_max,
@@ -699,7 +721,10 @@ class AFOCore:
         moving = x[L.weights] >= 0.5
         T_f = float(x[L.fundamental][0])
         if T_f > 0.0:  # (a longer period, up to ~2 T_f, can still be seen)
-            return min(filled, math.ceil(cfg.analysis_periods * T_f / self.sample_dt))
+            n = min(filled, math.ceil(cfg.analysis_periods * T_f / self.sample_dt))
+            if cfg.fundamental_hysteresis:  # not back past where the motion was found
+                n = min(n, int(x[L.fundamental_span][0]))
+            return n
         T_ref = float(oscillator_periods[moving].max() if moving.any()
                       else oscillator_periods.max())  # fmt: skip
         m = math.ceil(cfg.analysis_periods * T_ref / self.sample_dt)
@@ -762,11 +787,13 @@ class AFOCore:
                     return near
             x[L.fundamental] = 0.0
             x[L.fundamental_lost] = 1.0
+            x[L.fundamental_span] = 0.0
             return np.zeros(1, dtype=bool)
         # (and the pose must repeat: its deepest dip periodic by the aperiodicity limit)
         ok = ok & (lag_f <= 0.5 * n) & (deepest <= cfg.aperiodicity_limit)
         if ok[0]:
             x[L.fundamental_lost] = 0.0
+            x[L.fundamental_span] = float(n)  # the samples it was found in
         return ok
 
     def _select_fundamental(self, x: np.ndarray, window: np.ndarray, w: int, filled: int,
@@ -778,6 +805,8 @@ class AFOCore:
         weights = channel_weights(x[L.variance], cfg)
         fallback = TWO_PI / x[L.omega]  # eq:period
         T_before = float(x[L.fundamental][0])
+        if cfg.fundamental_hysteresis and T_before > 0.0:
+            x[L.fundamental_span] += 1.0  # one more sample of the motion in view
         n = self._analysis_length(x, filled)
         if float(x[L.fundamental][0]) == 0.0 and cfg.detection_periods > 0.0:
             n = self._detection_length(weights, window, w, filled, n)
@@ -836,6 +865,7 @@ class AFOCore:
             # task period is lost, T_d held
             x[L.fundamental] = 0.0
             x[L.fundamental_lost] = 1.0
+            x[L.fundamental_span] = 0.0
         T_f = float(x[L.fundamental][0])
         if T_f == 0.0:
             if cfg.fundamental_hysteresis and x[L.fundamental_lost][0] > 0.0:
@@ -848,6 +878,11 @@ class AFOCore:
         # oscillator sits at a bound, does not); the selected channel is kept while it runs
         # at T_f, unless it fits worse than twice that and a candidate clearly better
         own_T_f = found & periodic & (np.abs(periods - T_f) <= cfg.channel_match_tolerance * T_f)
+        # ... and carry a share of the motion: the tool's wobble in contact (a rotation of a
+        # fraction of a degree on a planar path) can fit its oscillator best, but its phase
+        # is not the hand's
+        motion = self._pose_scale * x[L.variance]
+        own_T_f &= motion >= cfg.candidate_motion_share * float(motion[joint].max())
         ratio = cfg.guard_max_residual_ratio
         candidates = own_T_f & (fit <= ratio)
         k = int(x[L.k])
@@ -858,9 +893,12 @@ class AFOCore:
             if not keep or poor:
                 k = best
                 keep = True
-        # T_d follows the selected channel's own period (T_f while no channel is kept) at
-        # the rate zeta / tau, like the readout
-        target = float(periods[k]) if keep else T_f
+        elif not keep and own_T_f.any():
+            # no oscillator fits yet: the best fitting channel that runs at T_f, rather
+            # than one that does not (the paper's rule's choice before T_f, a wobble)
+            k = int(np.argmin(np.where(own_T_f, fit, np.inf)))
+        # T_d follows T_f at the rate zeta / tau, like the readout
+        target = T_f
         T_d = float(x[L.T_d])
         tau = cfg.window_period_time_constant
         # (with the hysteresis, a task period just found replaces what came before it at

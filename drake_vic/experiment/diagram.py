@@ -154,8 +154,11 @@ def build_wiping_diagram(
                                       X_TH=X_TH, time_step=dt))
     builder.Connect(station.GetOutputPort("handle_pose"), operator.GetInputPort("handle_pose"))
     builder.Connect(station.GetOutputPort("handle_twist"), operator.GetInputPort("handle_twist"))
+    # what the person feels of the robot taking over (read by a hand that lets go then)
+    builder.Connect(ctrl.regulator.GetOutputPort("autonomy"),
+                    operator.GetInputPort("perceived_autonomy"))
 
-    releases = timeline.releases
+    releases = timeline.releases  # the scheduled ones: a hand may let go earlier
     moves = []
     for m in scenario.board_moves:
         start = releases[m.after_demonstration] + m.start

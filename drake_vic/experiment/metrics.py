@@ -293,6 +293,12 @@ def compute_summary(log: dict, scenario, timeline, *, force_target: float = 5.0,
         if p.kind == "teach":
             entry["time_grasp_to_teaching_s"] = _first_time(t, gamma <= TEACHING_GAMMA, p.start)
             entry["period_estimated_at_release_s"] = float(log["period"][sel][-1])
+            i = p.demonstration
+            scheduled = (timeline.scheduled_releases[i]
+                         if i < len(timeline.scheduled_releases) else p.end)
+            # the hand let go when it felt the robot take over (human.release_when_autonomous)
+            entry["released_on_takeover"] = bool(p.end < scheduled - 1e-9)
+            entry["release_scheduled_s"] = float(scheduled)
             entry["demonstrated_periods_s"] = list(
                 timeline.cycle_periods[p.demonstration]
                 if p.demonstration < len(timeline.cycle_periods) else [])

@@ -48,11 +48,11 @@ class LearningStatus:
     (the summary's ``learned`` reads the same from the whole log)."""
 
     def __init__(self, timeline: Timeline):
-        self._timeline = timeline
+        self.timeline = timeline  # the run's (set anew when a hand let go early)
         self._autonomous: dict[int, bool] = {}  # per demonstration, by the release or after
 
     def __call__(self, t: float, gamma: float) -> str:
-        phase = self._timeline.phases[self._timeline.phase_index(t)]
+        phase = self.timeline.phases[self.timeline.phase_index(t)]
         i = phase.demonstration
         if phase.kind == "teach":
             self._autonomous[i] = gamma >= AUTONOMOUS_GAMMA  # the latest before the release
@@ -129,6 +129,13 @@ def run_scenario(
     complete, reason = True, ""
     wall0 = time.perf_counter()
     regulator = diagram.GetSubsystemByName("autonomy_regulator")
+    operator = diagram.GetSubsystemByName("operator")
+    scheduled = timeline
+
+    def as_run() -> Timeline:  # the releases as they happened (a hand may let go early)
+        return scheduled.with_releases(
+            operator.release_times(operator.GetMyContextFromRoot(context)))
+
     status = LearningStatus(timeline)
     try:
         t = 0.0
@@ -139,7 +146,8 @@ def run_scenario(
                 wall = time.perf_counter() - wall0
                 gamma = float(regulator.GetOutputPort("autonomy").Eval(
                     regulator.GetMyContextFromRoot(context))[0])
-                phase = timeline.phases[timeline.phase_index(t)].name
+                status.timeline = as_run()
+                phase = status.timeline.phases[status.timeline.phase_index(t)].name
                 progress(Progress(t, end, t / wall if wall > 0 else math.inf, phase, gamma,
                                   status(t, gamma)))
     except KeyboardInterrupt:
@@ -152,6 +160,7 @@ def run_scenario(
         meshcat.StopRecording()
         meshcat.PublishRecording()
         replay = meshcat.StaticHtml()
+    timeline = as_run()
     log = read_logs(diagram, context, timeline)
     summary = compute_summary(log, scenario, timeline)
     sim_time = float(log["t"][-1]) if len(log["t"]) else 0.0

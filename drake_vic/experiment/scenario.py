@@ -306,6 +306,9 @@ class Timeline:
     # per demonstration, the demonstrated period of each complete cycle [s] (the pause of
     # a hesitation included), as the hand runs them
     cycle_periods: list[list[float]] = field(default_factory=list)
+    # per demonstration, the release as scheduled (when the drawn cycles are done) [s]; the
+    # same as ``releases`` unless a hand let go earlier (:meth:`with_releases`)
+    scheduled_releases: list[float] = field(default_factory=list)
 
     def demonstrated_period(self, i: int) -> float | None:
         """The mean demonstrated period of demonstration ``i``'s last three complete cycles
@@ -318,6 +321,41 @@ class Timeline:
         if all(p == last[0] for p in last):
             return last[0]
         return sum(last) / len(last)
+
+    def with_releases(self, releases: list[float]) -> "Timeline":
+        """The timeline as run, given each demonstration's release as it happened (a hand
+        that lets go when the robot takes over, ``human.release_when_autonomous``, does so
+        before the scheduled release): its teach phase ends and its autonomous phase starts
+        there (ending as scheduled), its segment's ``release_time`` is that time, and its
+        ``cycle_periods`` are the cycles complete by then. Releases at the schedule (or
+        after it) change nothing."""
+        from drake_vic.sim.operator import hand_timing
+
+        phases = [dataclasses.replace(p) for p in self.phases]
+        segments, cycle_periods, actual = [], [], []
+        for i, seg in enumerate(self.segments):
+            scheduled = seg.release_time
+            release = min(float(releases[i]), scheduled) if i < len(releases) else scheduled
+            periods = list(self.cycle_periods[i]) if i < len(self.cycle_periods) else []
+            if release < scheduled:
+                tau = release - seg.path_start_time
+                timing = hand_timing(seg)
+                done = sum(1 for k in range(len(periods))
+                           if (timing.time_of_phase(k + 1.0) if timing is not None
+                               else (k + 1.0) * seg.period) <= tau + 1e-9)
+                periods = periods[:done]
+                seg = dataclasses.replace(seg, release_time=release)
+                for p in phases:
+                    if p.demonstration == i and p.kind == "teach":
+                        p.end = release
+                    elif p.demonstration == i and p.kind == "autonomous":
+                        p.start = release
+            segments.append(seg)
+            cycle_periods.append(periods)
+            actual.append(release)
+        return Timeline(phases=phases, segments=segments, releases=actual,
+                        duration=self.duration, cycle_periods=cycle_periods,
+                        scheduled_releases=[seg.release_time for seg in self.segments])
 
     @property
     def phase_names(self) -> list[str]:
@@ -365,7 +403,7 @@ def build_timeline(scenario: Scenario) -> Timeline:
         releases.append(release)
         t = end
     return Timeline(phases=phases, segments=segments, releases=releases, duration=t,
-                    cycle_periods=cycle_periods)
+                    cycle_periods=cycle_periods, scheduled_releases=list(releases))
 
 
 resolve_field_types(Scenario)

@@ -62,10 +62,19 @@ class HumanConfig:
     hesitation_cycle: int = -1  # the cycle (0 = first) with a pause at its first stroke end; -1: none
     hesitation_duration: float = 0.0  # s, length of that pause
     seed: int = 0  # seed of the period and amplitude draws
+    # When the person lets go (off: when the drawn cycles are done). A person who feels the
+    # robot take over (the paper: "the stiffness is perceived back by the human") lets go
+    # a moment later instead of going on against it: on, the hand releases
+    # ``release_delay`` seconds after the robot's autonomy first reached AUTONOMY_FELT, at
+    # the latest when the drawn cycles are done (the operator's ``perceived_autonomy``
+    # input, :class:`~drake_vic.sim.operator.SimulatedOperator`).
+    release_when_autonomous: bool = False
+    release_delay: float = 1.0  # [s] (a reaction, and a moment to make sure)
 
     @property
     def active(self) -> bool:
-        """Whether anything differs from an exact sinusoidal repetition."""
+        """Whether the timing differs from an exact sinusoidal repetition (the release
+        option is not timing)."""
         return (self.period_jitter > 0.0 or self.amplitude_jitter > 0.0
                 or self.period_drift != 0.0 or self.dwell > 0.0
                 or (self.hesitation_cycle >= 0 and self.hesitation_duration > 0.0))
@@ -79,6 +88,7 @@ class HumanConfig:
         require_in_range(f"{where}.dwell", self.dwell, 0.0, 0.5)
         require_in_range(f"{where}.hesitation_duration", self.hesitation_duration, 0.0, 30.0)
         require_nonnegative(f"{where}.seed", self.seed)
+        require_in_range(f"{where}.release_delay", self.release_delay, 0.0, 30.0)
         n = None if cycles is None else max(1, math.ceil(cycles))
         if self.hesitation_cycle != -1 and not (
                 self.hesitation_cycle >= 0 and (n is None or self.hesitation_cycle < n)):

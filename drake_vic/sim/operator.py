@@ -40,6 +40,8 @@ from drake_vic.sim.human import HandTiming, HumanConfig
 from drake_vic.sim.recordings import Recording, load_recording
 
 __all__ = [
+    "AUTONOMY_FELT",
+    "AUTONOMY_LOST",
     "SHAPES",
     "HandSegment",
     "OperatorConfig",
@@ -50,6 +52,13 @@ __all__ = [
 
 FORMULA_SHAPES = ("line", "circle", "figure8", "tilt")  # the paths of hand_path_pose
 SHAPES = FORMULA_SHAPES + ("recorded",)
+
+# A hand that lets go when the robot has taken over (``human.release_when_autonomous``):
+# it feels the takeover when the robot's autonomy gamma reaches AUTONOMY_FELT (the metrics'
+# "autonomous", 0.95), and keeps holding on if gamma falls below AUTONOMY_LOST before it
+# has let go (the robot gave the task back; the person goes on teaching).
+AUTONOMY_FELT = 0.95
+AUTONOMY_LOST = 0.8
 
 
 @dataclass
@@ -270,6 +279,7 @@ class SimulatedOperator(LeafSystem):
         input_ports:
         - handle_pose
         - handle_twist
+        - perceived_autonomy
         output_ports:
         - operator_wrench
         - grasping
@@ -277,14 +287,23 @@ class SimulatedOperator(LeafSystem):
         - segment
 
     Inputs: ``handle_pose`` [7] (world frame, p in m, q_wxyz) and ``handle_twist`` [6]
-    (world frame, (v, w)) of the tool's handle, ground truth from the simulated world.
+    (world frame, (v, w)) of the tool's handle, ground truth from the simulated world;
+    ``perceived_autonomy`` [1], the robot's autonomy gamma as the person feels it, read only
+    by segments whose hand lets go when the robot takes over
+    (``human.release_when_autonomous``; it may stay unconnected otherwise).
     Outputs: ``operator_wrench`` [6] ((f, tau) in N, N m, world frame, applied at the handle
     origin), ``grasping`` [1] (the grasp weight in [0, 1]: 0 free, 1 full grasp, ramps
     between), ``hand_target`` [7] (the TCP target of the hand, world frame), ``segment``
     [1] (index of the active grasp segment, -1 when none).
 
-    State: the handle pose at the moment of each grasp (the approach starts from it),
-    discrete state updated at ``time_step``.
+    State: the handle pose at the moment of each grasp (the approach starts from it) and,
+    per segment, the time the hand lets go when it does so before ``release_time`` (+inf
+    until then; :meth:`release_times`), discrete state updated at ``time_step``.
+
+    A hand that lets go when the robot takes over: at the first update at or after the path
+    start at which ``perceived_autonomy`` >= AUTONOMY_FELT, the release is set
+    ``human.release_delay`` seconds later, capped at ``release_time``; if gamma falls below
+    AUTONOMY_LOST before that, the person holds on and waits for the next takeover.
     """
 
     def __init__(self, segments: list[HandSegment], *, config: OperatorConfig | None = None,
@@ -328,9 +347,15 @@ class SimulatedOperator(LeafSystem):
         self._dt = time_step
         self._pose_in = self.DeclareVectorInputPort("handle_pose", 7)
         self._twist_in = self.DeclareVectorInputPort("handle_twist", 6)
-        # per segment: grasp-time TCP position (3) and rotation (9)
+        self._autonomy_in = self.DeclareVectorInputPort("perceived_autonomy", 1)
+        # the segments whose hand lets go when the robot takes over
+        self._release_early = [seg.human.release_when_autonomous for seg in self._segments]
+        # per segment: grasp-time TCP position (3) and rotation (9), grasped (1), and the
+        # early release time (1; +inf: none)
         n = max(len(self._segments), 1)
-        self._grasp_state = self.DeclareDiscreteState(12 * n + n)
+        self._n_state = n
+        self._grasp_state = self.DeclareDiscreteState(
+            np.concatenate([np.zeros(13 * n), np.full(n, np.inf)]))
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=time_step, offset_sec=0.0, update=self._update)
         # the TCP quaternion of each untilted segment's (constant) target rotation
@@ -344,32 +369,56 @@ class SimulatedOperator(LeafSystem):
                           calc=self._calc_hand),
             prerequisites_of_calc={self.time_ticket(), self.xd_ticket()})
         ticket = {self._hand.ticket()}
-        self.DeclareVectorOutputPort("operator_wrench", 6, self._calc_wrench)
+        # not perceived_autonomy: it is read only in the update (no feedthrough)
+        self.DeclareVectorOutputPort(
+            "operator_wrench", 6, self._calc_wrench,
+            prerequisites_of_calc={self._hand.ticket(), self._pose_in.ticket(),
+                                   self._twist_in.ticket()})
         self.DeclareVectorOutputPort("grasping", 1, self._copy(0, 1),
                                      prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("hand_target", 7, self._copy(1, 8),
                                      prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("segment", 1, self._calc_segment,
-                                     prerequisites_of_calc={self.time_ticket()})
+                                     prerequisites_of_calc={self.time_ticket(),
+                                                            self.xd_ticket()})
+        self._scheduled = [seg.release_time for seg in self._segments]
 
     # --- schedule -------------------------------------------------------------------
-    def _active(self, t: float) -> int:
+    def release_times(self, context) -> list[float]:
+        """Each segment's release [s]: its ``release_time``, or earlier where the hand let
+        go (or has decided to) when the robot took over. ``context``: the operator's."""
+        if not any(self._release_early):
+            return list(self._scheduled)
+        x = context.get_discrete_state(self._grasp_state).value()
+        return self._releases(x)
+
+    def _releases(self, x: np.ndarray) -> list[float]:
+        early = x[13 * self._n_state:]
+        return [min(r, float(early[i])) for i, r in enumerate(self._scheduled)]
+
+    def _releases_of(self, context) -> list[float]:
+        if not any(self._release_early):
+            return self._scheduled
+        return self._releases(context.get_discrete_state(self._grasp_state).value())
+
+    def _active(self, t: float, releases: list[float]) -> int:
         r = self._config.ramp_time
         for i, seg in enumerate(self._segments):
-            if seg.grasp_time <= t < seg.release_time + r:
+            if seg.grasp_time <= t < releases[i] + r:
                 return i
         return -1
 
-    def _weight(self, i: int, t: float) -> float:
+    def _weight(self, i: int, t: float, release: float) -> float:
         """Grasp weight: smooth 0 -> 1 after the grasp, 1 -> 0 after the release."""
         if i < 0:
             return 0.0
         seg, r = self._segments[i], self._config.ramp_time
         if r <= 0.0:
-            return 1.0 if seg.grasp_time <= t < seg.release_time else 0.0
+            return 1.0 if seg.grasp_time <= t < release else 0.0
         w_on = min_jerk((t - seg.grasp_time) / r)
-        w_off = 1.0 - min_jerk((t - seg.release_time) / r)
+        w_off = 1.0 - min_jerk((t - release) / r)
         return min(w_on, w_off)
+
 
     def _tcp_from_handle(self, X_WH: np.ndarray) -> np.ndarray:
         return X_WH @ self._X_HT
@@ -416,6 +465,8 @@ class SimulatedOperator(LeafSystem):
         x = discrete_state.get_mutable_vector(self._grasp_state).get_mutable_value()
         n = len(self._segments)
         for i, seg in enumerate(self._segments):
+            if self._release_early[i]:
+                self._update_release(context, x, i, t)
             if x[12 * n + i] < 0.5 and t >= seg.grasp_time - 1e-9:
                 pose = self._pose_in.Eval(context)
                 X_WH = np.eye(4)
@@ -425,6 +476,22 @@ class SimulatedOperator(LeafSystem):
                 x[12 * i: 12 * i + 3] = X_WT[:3, 3]
                 x[12 * i + 3: 12 * i + 12] = X_WT[:3, :3].ravel()
                 x[12 * n + i] = 1.0
+
+    def _update_release(self, context, x: np.ndarray, i: int, t: float) -> None:
+        """The hand that lets go when the robot takes over (class docstring)."""
+        seg = self._segments[i]
+        j = 13 * self._n_state + i
+        if not seg.path_start_time <= t < min(seg.release_time, x[j]):
+            return  # not on the path yet, or let go already
+        if not self._autonomy_in.HasValue(context):
+            raise ConfigError(
+                f"segment {i}: human.release_when_autonomous needs the operator's "
+                "perceived_autonomy input connected (the robot's autonomy gamma)")
+        gamma = float(self._autonomy_in.Eval(context)[0])
+        if math.isinf(x[j]) and gamma >= AUTONOMY_FELT:
+            x[j] = min(t + seg.human.release_delay, seg.release_time)
+        elif not math.isinf(x[j]) and gamma < AUTONOMY_LOST:
+            x[j] = math.inf  # the robot gave it back before the hand let go
 
     def _copy(self, start: int, stop: int):
         entry = self._hand
@@ -438,7 +505,8 @@ class SimulatedOperator(LeafSystem):
         """Grasp weight, TCP target of the hand and its handle target (world)."""
         out = value.get_mutable_value()
         t = context.get_time()
-        i = self._active(t)
+        releases = self._releases_of(context)
+        i = self._active(t, releases)
         if i < 0:
             out[0] = 0.0
             out[1:15] = np.nan
@@ -456,7 +524,7 @@ class SimulatedOperator(LeafSystem):
             q_WT = quat_from_rotation_rows(R_WT.tolist())
             p_WHt = p_WT + R_WT @ self._p_TH
             q_WHt = quat_from_rotation_rows((R_WT @ self._R_TH).tolist())
-        out[:] = ((self._weight(i, t),) + tuple(p_WT) + tuple(q_WT) + tuple(p_WHt)
+        out[:] = ((self._weight(i, t, releases[i]),) + tuple(p_WT) + tuple(q_WT) + tuple(p_WHt)
                   + tuple(q_WHt))
 
     def _calc_wrench(self, context, output):
@@ -489,7 +557,8 @@ class SimulatedOperator(LeafSystem):
                                          w * tau[0], w * tau[1], w * tau[2])
 
     def _calc_segment(self, context, output):
-        output.SetAtIndex(0, float(self._active(context.get_time())))
+        output.SetAtIndex(0, float(self._active(context.get_time(),
+                                                self._releases_of(context))))
 
 
 def segment_replace(seg: HandSegment, **changes) -> HandSegment:

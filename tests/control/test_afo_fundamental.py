@@ -210,16 +210,20 @@ def test_detection_finds_the_task_period_two_periods_into_the_strokes(period):
     poses, t0 = _approach_then_figure_eight(period, 4)
     core = AFOFastCore(_config(detection_periods=2.0, fundamental_hysteresis=True))
     x = core.initial_state()
-    first = None
+    first, lost = None, []
     for k in range(len(poses)):
         core.update(x, poses[k], 1.0)
         if first is None and core.fundamental_period(x) > 0.0:
             first = (k * DT - t0, core.fundamental_period(x), core.selected(x)[0])
+        elif first is not None and core.fundamental_period(x) == 0.0:
+            lost.append(k * DT - t0)
     assert first is not None
+    # and kept while the strokes go on (the analysis does not reach back into the approach)
+    assert not lost, lost[:5]
     # not before a repeat can have been seen (one period of strokes), and by ~2.2 periods
     assert period <= first[0] <= 2.25 * period, first
     assert abs(first[1] / period - 1.0) < 0.03, first
-    # T_d takes it at once (the selected channel's own period: within 3 % too)
+    # T_d takes it at once (T_f: within 3 % too)
     assert abs(first[2] / period - 1.0) < 0.03, first
     assert abs(core.fundamental_period(x) / period - 1.0) < 0.02
 

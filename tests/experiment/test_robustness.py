@@ -256,10 +256,10 @@ def test_exception_in_a_system_keeps_the_log(tmp_path, monkeypatch):
 
     real = SimulatedOperator._active  # the operator's schedule, read every step
 
-    def broken(self, t):
+    def broken(self, t, releases):
         if t > 0.3:
             raise RuntimeError("push sensor exploded")
-        return real(self, t)
+        return real(self, t, releases)
 
     monkeypatch.setattr(SimulatedOperator, "_active", broken)
     result = run_scenario(load_scenario("edge"), duration=1.0)

@@ -174,6 +174,31 @@ demonstrations:
     assert tl.phases[-1].end == tl.releases[0] + 10.0
 
 
+def test_timeline_as_run_when_the_hand_let_go_early(tmp_path):
+    f = tmp_path / "s.yaml"
+    f.write_text("""
+standstill: 2.0
+operator: {approach_time: 1.5}
+demonstrations:
+  - {name: a, period: 4.0, cycles: 5, autonomous_duration: 10.0,
+     human: {release_when_autonomous: true}}
+""")
+    tl = build_timeline(load_scenario(f))
+    # scheduled: path from 3.5, release 3.5 + 20 = 23.5, alone until 33.5
+    assert tl.releases == [23.5] and tl.scheduled_releases == [23.5]
+    run = tl.with_releases([14.0])  # let go 10.5 s into the path: 2 whole cycles done
+    assert [(p.name, p.start, p.end) for p in run.phases] == [
+        ("standstill", 0.0, 2.0), ("teach:a", 2.0, 14.0), ("auto:a", 14.0, 33.5)]
+    assert run.releases == [14.0] and run.scheduled_releases == [23.5]
+    assert run.segments[0].release_time == 14.0 and tl.segments[0].release_time == 23.5
+    assert run.cycle_periods == [[4.0, 4.0]] and run.demonstrated_period(0) == 4.0
+    assert run.duration == tl.duration == 33.5
+    # a release at the schedule (or later) changes nothing
+    same = tl.with_releases([23.5])
+    assert [(p.start, p.end) for p in same.phases] == [(p.start, p.end) for p in tl.phases]
+    assert same.cycle_periods == tl.cycle_periods
+
+
 def _bad_recording(folder, kind):
     import numpy as np
 
@@ -196,6 +221,8 @@ def _bad_recording(folder, kind):
     ("{cycles: 3, human: {hesitation_cycle: 3, hesitation_duration: 1.0}}",
      "demonstrations[0].human.hesitation_cycle = 3: expected -1 (none) or 0 .. 2"),
     ("{human: {dwell: 0.7}}", "demonstrations[0].human.dwell"),
+    ("{human: {release_when_autonomous: true, release_delay: -1}}",
+     "demonstrations[0].human.release_delay = -1.0: expected in [0.0, 30.0]"),
     ("{human: {bogus: 1}}", "bogus"),
     # a line near the table's edge pushed off it by the size variability
     # (seed 0 draws sizes up to 1.39 x: y up to 0.5 + 0.1 x 1.39 = 0.639 m > 0.6 m)

@@ -320,3 +320,90 @@ def test_fast_human_timed_path_agrees_with_hand_path_pose():
             p_fast, R_fast = _hand_path_pose_phase(consts, 2.0 * math.pi * psi, size)
             np.testing.assert_allclose(p_fast, p, rtol=0, atol=1e-15)
             np.testing.assert_allclose(R_fast, R, rtol=0, atol=1e-15)
+
+
+# --- a hand that lets go when the robot takes over (human.release_when_autonomous) ------
+def _released_hand(seg, gamma_breaks, gamma_values, until):
+    """Simulate the operator alone with ``perceived_autonomy`` a step function of time
+    (``gamma_values[k]`` from ``gamma_breaks[k]`` on) to ``until``; its release times."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    builder = DiagramBuilder()
+    op = builder.AddSystem(SimulatedOperator([seg], config=OperatorConfig()))
+    breaks = list(gamma_breaks) + [1e3]
+    gamma = PiecewisePolynomial.ZeroOrderHold(breaks, np.array([list(gamma_values)
+                                                                + [gamma_values[-1]]]))
+    source = builder.AddSystem(TrajectorySource(gamma))
+    builder.Connect(source.get_output_port(), op.GetInputPort("perceived_autonomy"))
+    pose = builder.AddSystem(ConstantVectorSource(_pose([0.5, 0.1, 0.3], np.eye(3))))
+    builder.Connect(pose.get_output_port(), op.GetInputPort("handle_pose"))
+    twist = builder.AddSystem(ConstantVectorSource(np.zeros(6)))
+    builder.Connect(twist.get_output_port(), op.GetInputPort("handle_twist"))
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    sim.AdvanceTo(until)
+    root = sim.get_mutable_context()
+    return op, op.GetMyContextFromRoot(root), root
+
+
+def test_hand_lets_go_a_moment_after_it_feels_the_takeover():
+    from drake_vic.sim.human import HumanConfig
+
+    # gamma 0.96 from 7.3 s: the hand lets go release_delay = 1 s later, at 8.3 s
+    seg = _segment(release_time=30.0, human=HumanConfig(release_when_autonomous=True))
+    op, ctx, root = _released_hand(seg, [0.0, 7.3], [0.0, 0.96], until=9.0)
+    (release,) = op.release_times(ctx)
+    assert release == pytest.approx(8.3, abs=0.005)  # the 2 ms update grid
+    grasp = op.GetOutputPort("grasping")
+    root.SetTime(release + 0.25)  # half-way through the 0.5 s min-jerk ramp-out
+    assert grasp.Eval(ctx)[0] == pytest.approx(0.5, abs=0.02)
+    root.SetTime(release + 0.6)
+    assert grasp.Eval(ctx)[0] == 0.0
+    assert op.GetOutputPort("segment").Eval(ctx)[0] == -1.0
+    # below the felt level the hand holds on as scheduled
+    op, ctx, _ = _released_hand(seg, [0.0, 7.3], [0.0, 0.94], until=9.0)
+    assert op.release_times(ctx) == [30.0]
+    # and before the strokes (the approach) nothing is felt: autonomy at 1.5 s, path at 2 s
+    # -> the first update on the path feels it, 2.0 + 1 s
+    op, ctx, _ = _released_hand(seg, [0.0, 1.5], [0.0, 0.99], until=4.0)
+    assert op.release_times(ctx)[0] == pytest.approx(3.0, abs=0.005)
+
+
+def test_hand_holds_on_when_the_robot_gives_the_task_back():
+    from drake_vic.sim.human import HumanConfig
+
+    # felt at 5 s (release planned at 7.5 s with a 2.5 s delay); gamma falls to 0.5 at 6 s,
+    # so the hand holds on; felt again at 12 s: release at 14.5 s
+    seg = _segment(release_time=30.0, human=HumanConfig(release_when_autonomous=True,
+                                                        release_delay=2.5))
+    op, ctx, _ = _released_hand(seg, [0.0, 5.0, 6.0, 12.0], [0.0, 0.97, 0.5, 0.97], until=11.5)
+    assert op.release_times(ctx) == [30.0]
+    op, ctx, _ = _released_hand(seg, [0.0, 5.0, 6.0, 12.0], [0.0, 0.97, 0.5, 0.97], until=15.0)
+    assert op.release_times(ctx)[0] == pytest.approx(14.5, abs=0.005)
+
+
+def test_hand_never_lets_go_after_the_schedule():
+    from drake_vic.sim.human import HumanConfig
+
+    # felt 0.4 s before the drawn cycles end: the scheduled release stays
+    seg = _segment(release_time=10.0, human=HumanConfig(release_when_autonomous=True))
+    op, ctx, _ = _released_hand(seg, [0.0, 9.6], [0.0, 0.99], until=11.0)
+    assert op.release_times(ctx) == [10.0]
+
+
+def test_hand_that_lets_go_needs_the_perceived_autonomy():
+    from pydrake.systems.analysis import Simulator
+
+    from drake_vic.sim.human import HumanConfig
+
+    seg = _segment(human=HumanConfig(release_when_autonomous=True))
+    op = SimulatedOperator([seg], config=OperatorConfig())
+    sim = Simulator(op)
+    ctx = sim.get_mutable_context()
+    op.GetInputPort("handle_pose").FixValue(ctx, _pose([0.5, 0.1, 0.3], np.eye(3)))
+    op.GetInputPort("handle_twist").FixValue(ctx, np.zeros(6))
+    with pytest.raises(Exception, match="perceived_autonomy"):
+        sim.AdvanceTo(3.0)

@@ -11,5 +11,6 @@ demonstrations:
     size: [0.03]
     period: 3.0
     cycles: 9
-    human: {period_jitter: 0.03, amplitude_jitter: 0.03, period_drift: -0.1, seed: 2}
+    human: {period_jitter: 0.03, amplitude_jitter: 0.03, period_drift: -0.1, seed: 2,
+            release_when_autonomous: true}
     autonomous_duration: 15.0

@@ -11,5 +11,6 @@ demonstrations:
     size: [0.06, 0.03]
     period: 2.0
     cycles: 12
-    human: {period_jitter: 0.03, amplitude_jitter: 0.02, period_drift: 0.1, seed: 3}
+    human: {period_jitter: 0.03, amplitude_jitter: 0.02, period_drift: 0.1, seed: 3,
+            release_when_autonomous: true}
     autonomous_duration: 15.0

@@ -11,5 +11,6 @@ demonstrations:
     center: [0.0, 0.0]
     period: 0.0
     cycles: 8
-    human: {period_jitter: 0.03, amplitude_jitter: 0.03, period_drift: 0.1, seed: 6}
+    human: {period_jitter: 0.03, amplitude_jitter: 0.03, period_drift: 0.1, seed: 6,
+            release_when_autonomous: true}
     autonomous_duration: 15.0

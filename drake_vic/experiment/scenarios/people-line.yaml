@@ -12,5 +12,6 @@ demonstrations:
     direction_deg: 90.0
     period: 8.0
     cycles: 7
-    human: {period_jitter: 0.03, amplitude_jitter: 0.03, period_drift: 0.05, dwell: 0.1, seed: 1}
+    human: {period_jitter: 0.03, amplitude_jitter: 0.03, period_drift: 0.05, dwell: 0.1, seed: 1,
+            release_when_autonomous: true}
     autonomous_duration: 15.0

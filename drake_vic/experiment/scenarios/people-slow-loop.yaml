@@ -11,5 +11,6 @@ demonstrations:
     center: [0.25, 0.0]
     period: 10.0
     cycles: 7
-    human: {period_jitter: 0.03, amplitude_jitter: 0.02, period_drift: -0.05, seed: 5}
+    human: {period_jitter: 0.03, amplitude_jitter: 0.02, period_drift: -0.05, seed: 5,
+            release_when_autonomous: true}
     autonomous_duration: 15.0

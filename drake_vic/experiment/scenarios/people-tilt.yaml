@@ -12,5 +12,6 @@ demonstrations:
     tilt_deg: 15.0
     period: 5.0
     cycles: 8
-    human: {period_jitter: 0.03, amplitude_jitter: 0.03, period_drift: 0.05, dwell: 0.15, seed: 4}
+    human: {period_jitter: 0.03, amplitude_jitter: 0.03, period_drift: 0.05, dwell: 0.15, seed: 4,
+            release_when_autonomous: true}
     autonomous_duration: 15.0
