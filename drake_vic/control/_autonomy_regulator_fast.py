@@ -43,6 +43,7 @@ class AutonomyCoreFast(AutonomyCore):
         # The configuration is read here, once (a cycle then works on plain floats).
         self._L_list = [float(v) for v in config.L]
         self._G_list = [float(v) for v in config.G]
+        self._v0 = float(config.timing_tolerance_speed)
         self._rate_constants = (
             float(config.nu1), float(config.nu2), float(config.xi_min),
             bool(config.motion_gate_rise_only), float(config.motion_sigmoid_steepness),
@@ -77,6 +78,10 @@ class AutonomyCoreFast(AutonomyCore):
         x_tilde, dx_tilde = tcp_errors(desired, _ZERO_TWIST, pose, twist_measured)
         e0, e1, e2, e3, e4, e5 = x_tilde.tolist()
         v0, v1, v2, v3, v4, v5 = dx_tilde.tolist()
+        if self._v0 > 0.0:  # error_across_motion (dx_tilde's translation is -v: the same)
+            c = (e0 * v0 + e1 * v1 + e2 * v2) / (v0 * v0 + v1 * v1 + v2 * v2
+                                                 + self._v0 * self._v0)
+            e0, e1, e2 = e0 - c * v0, e1 - c * v1, e2 - c * v2
         L0, L1, L2, L3, L4, L5 = self._L_list
         G0, G1, G2, G3, G4, G5 = self._G_list
         error_sq = (L0 * e0 * e0 + L1 * e1 * e1 + L2 * e2 * e2

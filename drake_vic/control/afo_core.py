@@ -175,7 +175,10 @@ Two further options of this selector (off by default):
    ``analysis_periods x T_f`` above (state ``fundamental_span``): reading 3 ``T_f`` at once
    let the approach before the strokes into the analysis right after the detection, and
    ``T_f`` was lost and found again at every window sample for seconds (seen in the loop:
-   105 times on an 8 s line, 13 on a 2 s figure-eight). Without the hysteresis, the first
+   105 times on an 8 s line, 13 on a 2 s figure-eight). A period followed is doubled
+   where the pose repeats much better at twice it (:meth:`AFOCore._octave_up`: the
+   detection, seeing two trial periods, can take half the period of a tall figure-eight
+   whose larger channel runs at the 2nd harmonic). Without the hysteresis, the first
    dip of a disturbed analysis becomes the task period, and the analysis (3 ``T_f``) grows
    with it, letting longer lags in: seen in the loop, 2 s -> 3.7 s -> 10.9 s after a
    release.
@@ -783,7 +786,7 @@ class AFOCore:
                 near, lag_near = first_dips(dp_joint, lo, hi, max(
                     max(deepest, 0.0) + cfg.window_period_threshold, cfg.aperiodicity_limit))
                 if near[0]:
-                    lag_f[0] = lag_near[0]
+                    lag_f[0] = self._octave_up(dp_joint, float(lag_near[0]), n)
                     return near
             x[L.fundamental] = 0.0
             x[L.fundamental_lost] = 1.0
@@ -795,6 +798,28 @@ class AFOCore:
             x[L.fundamental_lost] = 0.0
             x[L.fundamental_span] = float(n)  # the samples it was found in
         return ok
+
+    def _octave_up(self, dp_joint: np.ndarray, lag: float, n: int) -> float:
+        """``fundamental_hysteresis``: the period ``lag`` (in samples) followed, or its
+        double where the pose repeats much better (a dip of ``d'`` below a quarter of
+        ``d'(lag)``, itself above half of ``window_period_threshold``, within half of
+        ``channel_match_tolerance`` of ``2 lag``, once the analysis shows it). A larger
+        channel running at the task's 2nd harmonic and a smaller one at the task period (a
+        tall, narrow figure-eight) make a shallow dip at ``T / 2``, 0.23 for 4 cm at 3 s and
+        1.5 cm at 6 s, which the detection, seeing only two trial periods, can take; at
+        ``T`` the pose repeats (0.003). A jittered period's dip at ``2 T`` is not deeper
+        than at ``T``, so the task period is not doubled."""
+        cfg = self.config
+        here = float(dp_joint[int(round(lag)) - 1, 0])
+        if not here > 0.5 * cfg.window_period_threshold:
+            return lag
+        tol = 0.5 * cfg.channel_match_tolerance
+        lo = max(self._lag_min, math.floor(2.0 * lag * (1.0 - tol)))
+        hi = min(self._lag_max, n - self._min_overlap, math.ceil(2.0 * lag * (1.0 + tol)))
+        if hi - lo < 2:
+            return lag
+        found, lag2 = first_dips(dp_joint, lo, hi, 0.25 * here)
+        return float(lag2[0]) if found[0] else lag
 
     def _select_fundamental(self, x: np.ndarray, window: np.ndarray, w: int, filled: int,
                             zeta: float) -> None:  # fmt: skip

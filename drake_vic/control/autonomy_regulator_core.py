@@ -86,6 +86,12 @@ class AutonomyConfig:
     # person who grasps an autonomous robot and holds it still (speed below the threshold)
     # freezes gamma where it is instead of taking the autonomy away.
     motion_gate_rise_only: bool = False
+    # Option (0 = the paper's x_tilde): v0 [m/s] > 0 counts the translational error less
+    # along the direction of the measured motion, by |v|^2 / (|v|^2 + v0^2)
+    # (error_across_motion): a person's timing varies from stroke to stroke, and on a long
+    # stroke the hand is centimetres ahead of or behind a DMP that has learned the path
+    # (3 % of an 8 s, 25 cm stroke: 2-3 cm), while what it has not learned is off the path
+    timing_tolerance_speed: float = 0.0
     initial_gamma: float = 0.0  # gamma(0) [1]
     initial_xi: float = 0.0  # xi(0) [W]
 
@@ -103,8 +109,17 @@ class AutonomyConfig:
             require_nonnegative(name, value)
         require_positive("motion_sigmoid_steepness", self.motion_sigmoid_steepness)
         require_nonnegative("motion_sigmoid_threshold", self.motion_sigmoid_threshold)
+        require_nonnegative("timing_tolerance_speed", self.timing_tolerance_speed)
         require_in_range("initial_gamma", self.initial_gamma, 0.0, 1.0)
         require_finite("initial_xi", self.initial_xi)
+
+
+def error_across_motion(e: np.ndarray, v: np.ndarray, v0: float) -> np.ndarray:
+    """The translational error ``e`` [m] (3,) without the fraction
+    ``|v|^2 / (|v|^2 + v0^2)`` of its component along the velocity ``v`` [m/s] (3,):
+    ``e - (e . v) / (|v|^2 + v0^2) v`` (``v0 > 0`` [m/s]; at rest, ``e`` itself; fast, its
+    component across the motion). Option ``timing_tolerance_speed``."""
+    return e - float(e @ v) / (float(v @ v) + v0 * v0) * v
 
 
 def motion_sigmoid(speed_squared: float, steepness: float, threshold: float) -> float:
@@ -179,6 +194,9 @@ class AutonomyCore:
         x_tilde = pose_error_tcp(X_BD, X_BT)  # (p_des - p, Log(q_des conj(q))) in T
         R_BT = quat_to_rotation(X_BT[3:])
         xdot = np.concatenate((R_BT.T @ twist_measured[:3], R_BT.T @ twist_measured[3:6]))
+        v0 = self.config.timing_tolerance_speed
+        if v0 > 0.0:  # option: the error along the motion counted less (a person's timing)
+            x_tilde[:3] = error_across_motion(x_tilde[:3], xdot[:3], v0)
         error_sq = float(np.sum(self.L * x_tilde * x_tilde))  # ||x_tilde||_L^2
         speed_sq = float(np.sum(self.G * xdot * xdot))  # ||xdot||_G^2
         return error_sq, speed_sq

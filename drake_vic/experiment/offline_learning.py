@@ -41,7 +41,7 @@ import numpy as np
 
 from drake_vic.control._afo_fast import AFOFastCore
 from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
-from drake_vic.control.afo_core import AFOCore
+from drake_vic.control.afo_core import AFOConfig, AFOCore
 from drake_vic.control.controller import ControllerConfig, controller_profile
 from drake_vic.control.fast_paths import use_fast_path
 from drake_vic.control.periodic_dmp_core import PeriodicDMPCore
@@ -228,23 +228,42 @@ def _segment_of(name_or_file: str, demonstration: int) -> HandSegment:
     return timeline.segments[demonstration]
 
 
+def _copy(controller: ControllerConfig) -> ControllerConfig:
+    return dataclasses.replace(controller, afo=dataclasses.replace(controller.afo),
+                               dmp=dataclasses.replace(controller.dmp))  # fmt: skip
+
+
 def _fundamental_config(controller: ControllerConfig) -> ControllerConfig:
     """``controller`` with the fundamental selector over 1.5-12 s, its detection in two
-    periods and its hysteresis (AFOConfig; the README's YAML block)."""
-    c = dataclasses.replace(controller, afo=dataclasses.replace(controller.afo),
-                            dmp=dataclasses.replace(controller.dmp))  # fmt: skip
+    periods and its hysteresis (AFOConfig; what the default profile has)."""
+    c = _copy(controller)
     c.afo.selector, c.afo.period_readout, c.afo.period_window = "fundamental", "window", 36.0
     c.afo.omega_min, c.afo.omega_max = 2.0 * math.pi / 12.0, 2.0 * math.pi / 1.5
     c.afo.detection_periods, c.afo.fundamental_hysteresis = 2.0, True
     return c
 
 
+def _paper_selector_config(controller: ControllerConfig) -> ControllerConfig:
+    """``controller`` with the paper's selector ``eq:periodselector`` over the paper's
+    range and the paper's uncoupled phase (the default profile before issue 14)."""
+    c = _copy(controller)
+    paper = AFOConfig()
+    c.afo.selector, c.afo.period_window = paper.selector, paper.period_window
+    c.afo.omega_min, c.afo.omega_max = paper.omega_min, paper.omega_max
+    c.afo.detection_periods = paper.detection_periods
+    c.afo.fundamental_hysteresis = paper.fundamental_hysteresis
+    c.dmp.phase_coupling = 0.0
+    return c
+
+
 VARIANTS = {
     # name: (description, controller from the profile's)
-    "profile": ("the profile as shipped", lambda c: c),
-    "fundamental": ("fundamental selector, uncoupled phase", lambda c: _fundamental_config(c)),
-    "coupled": ("fundamental selector, phase locked (k 5 rad/s)",
-                lambda c: _with_coupling(_fundamental_config(c), 5.0)),
+    "paper selector": ("eq:periodselector, uncoupled phase (the profile before issue 14)",
+                       _paper_selector_config),
+    "uncoupled": ("fundamental selector, uncoupled phase",
+                  lambda c: _with_coupling(_fundamental_config(c), 0.0)),
+    "profile": ("the profile as shipped: fundamental selector, phase locked (k 5 rad/s)",
+                lambda c: _copy(c)),
 }
 
 

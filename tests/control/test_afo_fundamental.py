@@ -18,7 +18,9 @@ TWO_PI = 2.0 * math.pi
 
 
 def _config(**changes) -> AFOConfig:
-    """The tuned profile's AFO with the fundamental selector and the 1.5-12 s range."""
+    """The tuned profile's AFO with the fundamental selector and the 1.5-12 s range, and
+    without its detection and hysteresis unless ``changes`` turn them on (the selector
+    alone)."""
     from drake_vic.control.controller import controller_profile
 
     cfg = controller_profile("default").afo
@@ -26,6 +28,7 @@ def _config(**changes) -> AFOConfig:
     cfg.period_readout = "window"
     cfg.period_window = 36.0
     cfg.omega_min, cfg.omega_max = TWO_PI / 12.0, TWO_PI / 1.5
+    cfg.detection_periods, cfg.fundamental_hysteresis = 0.0, False
     cfg.initial_omega = math.sqrt(cfg.omega_min * cfg.omega_max)
     for k, v in changes.items():
         setattr(cfg, k, v)
@@ -226,6 +229,26 @@ def test_detection_finds_the_task_period_two_periods_into_the_strokes(period):
     # T_d takes it at once (T_f: within 3 % too)
     assert abs(first[2] / period - 1.0) < 0.03, first
     assert abs(core.fundamental_period(x) / period - 1.0) < 0.02
+
+
+def test_a_tall_figure_eight_is_read_at_its_task_period_not_half():
+    # x at T = 6 s with 1.5 cm, y at T/2 with 4 cm (a tall, narrow figure-eight), after a
+    # standstill and an approach: the pose nearly repeats at T/2 (d' ~0.23: only the
+    # smaller x differs) and repeats at T; the detection, seeing two trial periods, takes
+    # T/2 here (2.97 s, measured without the octave check), and the followed analysis must
+    # then find T
+    period, pre = 6.0, round(6.0 / DT)
+    psi = np.r_[np.zeros(pre), np.arange(round(8 * period / DT)) * DT / period]
+    poses = _poses(psi, {0: (0.015, 1), 1: (0.04, 2)})
+    s_ = np.clip(np.arange(pre) - pre // 2, 0, pre // 2) / (pre // 2)
+    poses[:pre, 0] -= 0.10 * (1.0 - (10 * s_**3 - 15 * s_**4 + 6 * s_**5))  # the approach
+    core = AFOFastCore(_config(detection_periods=2.0, fundamental_hysteresis=True))
+    x = core.initial_state()
+    for k in range(len(poses)):
+        core.update(x, poses[k], 1.0)
+    assert abs(core.fundamental_period(x) / period - 1.0) < 0.02, core.fundamental_period(x)
+    T_d, channel, _ = core.selected(x)
+    assert abs(T_d / period - 1.0) < 0.03 and channel == 0  # x runs at T (y at T/2)
 
 
 def _figure_eight_with_rate(rate, seed=0):

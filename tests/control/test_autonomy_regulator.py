@@ -347,6 +347,41 @@ def _assert_close(fast, readable):
     np.testing.assert_allclose(fast, readable, rtol=1e-12, atol=1e-15)
 
 
+def test_timing_tolerant_error_by_hand(Core):
+    # the TCP frame of POSE: desired 1 cm along base y = TCP -z, and 2 cm along base x =
+    # TCP x; moving at 0.1 m/s along base x (TCP x). With v0 = 0.01 m/s the error along the
+    # motion counts by 1 - 0.1^2 / (0.1^2 + 0.01^2) = 1/101 of itself: TCP x 0.02 / 101
+    L = [1.0, 1.0, 1.0, 0.1, 0.1, 0.1]
+    paper = Core(AutonomyConfig(L=L), DT)
+    tolerant = Core(AutonomyConfig(L=L, timing_tolerance_speed=0.01), DT)
+    desired = np.r_[POSE[:3] + [0.02, 0.01, 0.0], Q_TCP]
+    moving = np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.0])
+    assert paper.weighted_norms(POSE, desired, moving)[0] == pytest.approx(
+        0.02**2 + 0.01**2, rel=1e-12)
+    assert tolerant.weighted_norms(POSE, desired, moving)[0] == pytest.approx(
+        (0.02 / 101) ** 2 + 0.01**2, rel=1e-9)
+    # at rest the whole error counts; across the motion (moving along TCP z) too
+    still = np.zeros(6)
+    assert tolerant.weighted_norms(POSE, desired, still)[0] == pytest.approx(
+        0.02**2 + 0.01**2, rel=1e-12)
+    across = np.array([0.0, 0.0, 0.1, 0.0, 0.0, 0.0])  # base z = TCP y: no error there
+    assert tolerant.weighted_norms(POSE, desired, across)[0] == pytest.approx(
+        0.02**2 + 0.01**2, rel=1e-12)
+
+
+def test_fast_path_equals_readable_core_with_the_timing_tolerance():
+    config = AutonomyConfig(nu1=4500.0, timing_tolerance_speed=0.01)
+    readable, fast = AutonomyCore(config, DT), AutonomyCoreFast(config, DT)
+    rng = np.random.default_rng(5)
+    for _ in range(500):
+        q = rng.normal(size=4)
+        pose = np.r_[rng.uniform(-1, 1, size=3), q / np.linalg.norm(q)]
+        desired = np.r_[pose[:3] + rng.normal(scale=0.02, size=3), pose[3:]]
+        twist = rng.normal(scale=0.05, size=6)
+        _assert_close(fast.weighted_norms(pose, desired, twist),
+                      readable.weighted_norms(pose, desired, twist))
+
+
 def test_fast_path_equals_readable_core_on_random_inputs():
     config = AutonomyConfig(L=[1.0, 2.0, 0.2, 0.1, 0.3, 0.5], G=[1.0, 0.5, 2.0, 0.1, 0.2, 0.4],
                             nu1=4500.0, xi_min=0.2, initial_gamma=0.5)

@@ -664,11 +664,13 @@ def test_fast_path_equals_readable_core_in_the_loop(loop_trace):
     pose = loop_trace["PeriodicDMP/in/pose_measured"]
     zeta = loop_trace["PeriodicDMP/in/learning_factor"][:, 0]
     period = loop_trace["PeriodicDMP/in/period"][:, 0]
+    psi = loop_trace["PeriodicDMP/in/demonstration_phase"][:, 0]  # NaN until T_f is found
     assert np.array_equal(x0[0], readable.initial_state())  # the loop's DMP, its goal
     assert zeta.max() > 0.0  # the loop learned
     for k in range(len(x0)):
-        assert np.array_equal(fast.step(x0[k], pose[k], zeta[k], period[k]), x1[k]), k
-        assert_same_state(readable.step(x0[k], pose[k], zeta[k], period[k]), x1[k], k)
+        args = (x0[k], pose[k], zeta[k], period[k])
+        assert np.array_equal(fast.step(*args, demonstration_phase=psi[k]), x1[k]), k
+        assert_same_state(readable.step(*args, demonstration_phase=psi[k]), x1[k], k)
 
 
 def test_fast_quaternion_helpers_equal_pose_math():
