@@ -173,6 +173,9 @@ class DMPConfig:
     phase_coupling: float = 0.0
     # the lock's correction of dphi/dt is at most this fraction of Omega [1]
     phase_coupling_limit: float = 0.5
+    # Option (off: a locked DMP learns nothing while there is no demonstration phase): learn
+    # uncoupled, at the DMP's own phase, until there is one (then locked)
+    learn_without_phase: bool = False
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the field when a value is out of range."""
@@ -202,6 +205,9 @@ class DMPConfig:
             raise ConfigError(
                 f"integration_substeps = {self.integration_substeps!r}: expected an integer >= 1"
             )
+        if not isinstance(self.learn_without_phase, bool):
+            raise ConfigError(
+                f"learn_without_phase = {self.learn_without_phase!r}: expected a bool")
         if not (isinstance(self.phase_coupling, (int, float))
                 and math.isfinite(self.phase_coupling) and self.phase_coupling >= 0.0):
             raise ConfigError(f"phase_coupling = {self.phase_coupling!r}: expected a number "
@@ -618,8 +624,10 @@ class PeriodicDMPCore:
         """With ``phase_coupling > 0``, a demonstration phase given but not finite (the
         AFO's fundamental selector has no task period yet, or lost it) holds the weights
         and covariances: nothing is learned against a phase that is not the
-        demonstration's. The filter still runs."""
-        return (self.config.phase_coupling > 0.0 and demonstration_phase is not None
+        demonstration's. The filter still runs. (Option ``learn_without_phase``: it learns
+        uncoupled then, as the paper's DMP.)"""
+        return (self.config.phase_coupling > 0.0 and not self.config.learn_without_phase
+                and demonstration_phase is not None
                 and not math.isfinite(float(demonstration_phase)))
 
     def starts_at_demonstration_phase(self, x: np.ndarray, learning_factor: float,

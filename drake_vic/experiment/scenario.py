@@ -355,7 +355,8 @@ class Timeline:
             actual.append(release)
         return Timeline(phases=phases, segments=segments, releases=actual,
                         duration=self.duration, cycle_periods=cycle_periods,
-                        scheduled_releases=[seg.release_time for seg in self.segments])
+                        scheduled_releases=list(self.scheduled_releases)
+                        or [seg.release_time for seg in self.segments])
 
     @property
     def phase_names(self) -> list[str]:

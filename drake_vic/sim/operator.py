@@ -300,8 +300,10 @@ class SimulatedOperator(LeafSystem):
     per segment, the time the hand lets go when it does so before ``release_time`` (+inf
     until then; :meth:`release_times`), discrete state updated at ``time_step``.
 
-    A hand that lets go when the robot takes over: at the first update at or after the path
-    start at which ``perceived_autonomy`` >= AUTONOMY_FELT, the release is set
+    A hand that lets go when the robot takes over: once it has felt the robot compliant in
+    this grasp (``perceived_autonomy`` < AUTONOMY_LOST, from the grasp on: a robot still
+    autonomous when grasped is not a takeover), at the first update at or after the path
+    start at which ``perceived_autonomy`` >= AUTONOMY_FELT the release is set
     ``human.release_delay`` seconds later, capped at ``release_time``; if gamma falls below
     AUTONOMY_LOST before that, the person holds on and waits for the next takeover.
     """
@@ -351,11 +353,12 @@ class SimulatedOperator(LeafSystem):
         # the segments whose hand lets go when the robot takes over
         self._release_early = [seg.human.release_when_autonomous for seg in self._segments]
         # per segment: grasp-time TCP position (3) and rotation (9), grasped (1), and the
-        # early release time (1; +inf: none)
+        # early release (1): NaN until the person has felt the robot compliant in this
+        # grasp (gamma < AUTONOMY_LOST), then +inf, then the time it lets go
         n = max(len(self._segments), 1)
         self._n_state = n
         self._grasp_state = self.DeclareDiscreteState(
-            np.concatenate([np.zeros(13 * n), np.full(n, np.inf)]))
+            np.concatenate([np.zeros(13 * n), np.full(n, np.nan)]))
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=time_step, offset_sec=0.0, update=self._update)
         # the TCP quaternion of each untilted segment's (constant) target rotation
@@ -385,16 +388,19 @@ class SimulatedOperator(LeafSystem):
 
     # --- schedule -------------------------------------------------------------------
     def release_times(self, context) -> list[float]:
-        """Each segment's release [s]: its ``release_time``, or earlier where the hand let
-        go (or has decided to) when the robot took over. ``context``: the operator's."""
+        """Each segment's release [s]: its ``release_time``, or earlier where the hand has
+        let go (by the context's time) when the robot took over. ``context``: the
+        operator's."""
         if not any(self._release_early):
             return list(self._scheduled)
         x = context.get_discrete_state(self._grasp_state).value()
-        return self._releases(x)
+        now = context.get_time()
+        return [r if r <= now else s for r, s in zip(self._releases(x), self._scheduled)]
 
     def _releases(self, x: np.ndarray) -> list[float]:
         early = x[13 * self._n_state:]
-        return [min(r, float(early[i])) for i, r in enumerate(self._scheduled)]
+        return [min(r, float(early[i])) if math.isfinite(early[i]) else r
+                for i, r in enumerate(self._scheduled)]
 
     def _releases_of(self, context) -> list[float]:
         if not any(self._release_early):
@@ -481,17 +487,17 @@ class SimulatedOperator(LeafSystem):
         """The hand that lets go when the robot takes over (class docstring)."""
         seg = self._segments[i]
         j = 13 * self._n_state + i
-        if not seg.path_start_time <= t < min(seg.release_time, x[j]):
-            return  # not on the path yet, or let go already
+        if not seg.grasp_time - 1e-9 <= t < seg.release_time or x[j] <= t:
+            return  # not grasped, or let go already
         if not self._autonomy_in.HasValue(context):
             raise ConfigError(
                 f"segment {i}: human.release_when_autonomous needs the operator's "
                 "perceived_autonomy input connected (the robot's autonomy gamma)")
         gamma = float(self._autonomy_in.Eval(context)[0])
-        if math.isinf(x[j]) and gamma >= AUTONOMY_FELT:
+        if gamma < AUTONOMY_LOST:
+            x[j] = math.inf  # compliant: armed (or the robot gave it back before the release)
+        elif x[j] == math.inf and gamma >= AUTONOMY_FELT and t >= seg.path_start_time:
             x[j] = min(t + seg.human.release_delay, seg.release_time)
-        elif not math.isinf(x[j]) and gamma < AUTONOMY_LOST:
-            x[j] = math.inf  # the robot gave it back before the hand let go
 
     def _copy(self, start: int, stop: int):
         entry = self._hand

@@ -166,6 +166,26 @@ def test_no_demonstration_phase_holds_what_the_locked_dmp_learned(core_class):
 
 @pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
                          ids=["fast", "readable"])
+def test_option_learn_without_phase_is_the_uncoupled_dmp_until_there_is_a_phase(core_class):
+    # psi NaN for 1 s: a locked DMP with learn_without_phase is the paper's uncoupled DMP,
+    # bitwise (it learns at its own phase); then, with a phase, it locks (they differ)
+    def run(config, psi_from):
+        core = core_class(initial_pose=_circle(0.0), config=config, time_step=DT,
+                          initial_period=3.0)  # fmt: skip
+        x = core.initial_state()
+        omega = TWO_PI / 3.0
+        for n in range(1000):
+            psi = math.fmod(omega * n * DT + 2.0, TWO_PI) if n >= psi_from else math.nan
+            core.step(x, _circle(omega * n * DT), 1.0, 3.0, out=x, demonstration_phase=psi)
+        return x
+    option = DMPConfig(phase_coupling=5.0, learn_without_phase=True)
+    assert np.array_equal(run(option, 1000), run(DMPConfig(), 1000))
+    assert run(option, 1000)[core_class(initial_pose=_circle(0.0)).layout.weights].any()
+    assert not np.array_equal(run(option, 500), run(DMPConfig(), 500))
+
+
+@pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
+                         ids=["fast", "readable"])
 @pytest.mark.parametrize("forgetting", [0.999, 1.0])
 def test_the_phase_starts_at_the_first_demonstration_phase_then_only_locks(core_class,
                                                                            forgetting):

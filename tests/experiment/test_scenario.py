@@ -197,6 +197,28 @@ demonstrations:
     same = tl.with_releases([23.5])
     assert [(p.start, p.end) for p in same.phases] == [(p.start, p.end) for p in tl.phases]
     assert same.cycle_periods == tl.cycle_periods
+    # as run twice: the schedule stays the first one's
+    assert run.with_releases([12.0]).scheduled_releases == [23.5]
+
+
+def test_timeline_as_run_counts_the_human_cycles_done_by_the_release(tmp_path):
+    import itertools
+
+    f = tmp_path / "s.yaml"
+    f.write_text("""
+standstill: 2.0
+operator: {approach_time: 1.5}
+demonstrations:
+  - {name: a, period: 4.0, cycles: 6, autonomous_duration: 10.0,
+     human: {period_jitter: 0.05, period_drift: 0.1, seed: 3, release_when_autonomous: true}}
+""")
+    tl = build_timeline(load_scenario(f))
+    periods = tl.cycle_periods[0]
+    ends = [3.5 + e for e in itertools.accumulate(periods)]  # each cycle's end, path at 3.5
+    # let go 0.1 s after the third cycle ends: three cycles done
+    run = tl.with_releases([ends[2] + 0.1])
+    assert run.cycle_periods[0] == periods[:3]
+    assert run.demonstrated_period(0) == pytest.approx(sum(periods[:3]) / 3.0)
 
 
 def _bad_recording(folder, kind):

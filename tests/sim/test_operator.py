@@ -385,6 +385,30 @@ def test_hand_holds_on_when_the_robot_gives_the_task_back():
     assert op.release_times(ctx)[0] == pytest.approx(14.5, abs=0.005)
 
 
+def test_hand_feels_a_takeover_only_after_a_compliant_robot():
+    from drake_vic.sim.human import HumanConfig
+
+    seg = _segment(release_time=30.0, human=HumanConfig(release_when_autonomous=True))
+    # grasped while the robot is autonomous (gamma 0.99 throughout): no takeover felt
+    op, ctx, _ = _released_hand(seg, [0.0], [0.99], until=10.0)
+    assert op.release_times(ctx) == [30.0]
+    # compliant from 3 s (gamma 0.3), autonomous again from 6 s: felt then, let go at 7 s;
+    # a dip into 0.85 (above AUTONOMY_LOST) in between does not cancel it
+    op, ctx, _ = _released_hand(seg, [0.0, 3.0, 6.0, 6.5], [0.99, 0.3, 0.99, 0.85],
+                                until=10.0)
+    assert op.release_times(ctx)[0] == pytest.approx(7.0, abs=0.005)
+
+
+def test_a_release_not_yet_made_is_not_reported():
+    from drake_vic.sim.human import HumanConfig
+
+    # felt at 5 s, letting go at 6 s: at 5.5 s the hand still holds, and says so
+    seg = _segment(release_time=30.0, human=HumanConfig(release_when_autonomous=True))
+    op, ctx, _ = _released_hand(seg, [0.0, 5.0], [0.0, 0.99], until=5.5)
+    assert op.release_times(ctx) == [30.0]
+    assert op.GetOutputPort("grasping").Eval(ctx)[0] == 1.0
+
+
 def test_hand_never_lets_go_after_the_schedule():
     from drake_vic.sim.human import HumanConfig
 
@@ -405,5 +429,5 @@ def test_hand_that_lets_go_needs_the_perceived_autonomy():
     ctx = sim.get_mutable_context()
     op.GetInputPort("handle_pose").FixValue(ctx, _pose([0.5, 0.1, 0.3], np.eye(3)))
     op.GetInputPort("handle_twist").FixValue(ctx, np.zeros(6))
-    with pytest.raises(Exception, match="perceived_autonomy"):
+    with pytest.raises(Exception, match="release_when_autonomous needs"):
         sim.AdvanceTo(3.0)
