@@ -41,7 +41,7 @@ import numpy as np
 
 from drake_vic.control._afo_fast import AFOFastCore
 from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
-from drake_vic.control.afo_core import AFOConfig, AFOCore
+from drake_vic.control.afo_core import AFOCore
 from drake_vic.control.controller import ControllerConfig, controller_profile
 from drake_vic.control.fast_paths import use_fast_path
 from drake_vic.control.periodic_dmp_core import PeriodicDMPCore
@@ -235,7 +235,7 @@ def _copy(controller: ControllerConfig) -> ControllerConfig:
 
 def _fundamental_config(controller: ControllerConfig) -> ControllerConfig:
     """``controller`` with the fundamental selector over 1.5-12 s, its detection in two
-    periods and its hysteresis (AFOConfig; what the default profile has)."""
+    periods and its hysteresis (AFOConfig; as in the people-* scenarios' controller)."""
     c = _copy(controller)
     c.afo.selector, c.afo.period_readout, c.afo.period_window = "fundamental", "window", 36.0
     c.afo.omega_min, c.afo.omega_max = 2.0 * math.pi / 12.0, 2.0 * math.pi / 1.5
@@ -243,27 +243,13 @@ def _fundamental_config(controller: ControllerConfig) -> ControllerConfig:
     return c
 
 
-def _paper_selector_config(controller: ControllerConfig) -> ControllerConfig:
-    """``controller`` with the paper's selector ``eq:periodselector`` over the paper's
-    range and the paper's uncoupled phase (the default profile before issue 14)."""
-    c = _copy(controller)
-    paper = AFOConfig()
-    c.afo.selector, c.afo.period_window = paper.selector, paper.period_window
-    c.afo.omega_min, c.afo.omega_max = paper.omega_min, paper.omega_max
-    c.afo.detection_periods = paper.detection_periods
-    c.afo.fundamental_hysteresis = paper.fundamental_hysteresis
-    c.dmp.phase_coupling = 0.0
-    return c
-
-
 VARIANTS = {
     # name: (description, controller from the profile's)
-    "paper selector": ("eq:periodselector, uncoupled phase (the profile before issue 14)",
-                       _paper_selector_config),
-    "uncoupled": ("fundamental selector, uncoupled phase",
-                  lambda c: _with_coupling(_fundamental_config(c), 0.0)),
-    "profile": ("the profile as shipped: fundamental selector, phase locked (k 5 rad/s)",
-                lambda c: _copy(c)),
+    "profile": ("the profile as shipped", lambda c: _copy(c)),
+    "fundamental": ("fundamental selector, uncoupled phase",
+                    lambda c: _with_coupling(_fundamental_config(c), 0.0)),
+    "coupled": ("fundamental selector, phase locked (k 5 rad/s): the people-* scenarios' "
+                "controller", lambda c: _with_coupling(_fundamental_config(c), 5.0)),
 }
 
 

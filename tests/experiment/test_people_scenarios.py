@@ -1,4 +1,5 @@
-"""The ``people-*`` scenarios (issue 14) in the default profile, closed loop (slow: ~2 min
+"""The ``people-*`` scenarios (issue 14) as shipped (the default profile with their
+controller block: issue 14's controller), closed loop (slow: ~2 min
 each): demonstrations as people give them (jittered, drifting, resting hands; two recorded
 motions), taught by a person who lets go a moment after feeling the robot take over.
 
