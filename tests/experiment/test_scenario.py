@@ -174,16 +174,19 @@ demonstrations:
     assert tl.phases[-1].end == tl.releases[0] + 10.0
 
 
-def test_timeline_as_run_when_the_hand_let_go_early(tmp_path):
+def _one_demonstration_timeline(tmp_path, demonstration: str):
+    """The timeline of a scenario with a 2 s standstill, a 1.5 s approach and the one
+    ``demonstration`` (a YAML flow mapping)."""
     f = tmp_path / "s.yaml"
-    f.write_text("""
-standstill: 2.0
-operator: {approach_time: 1.5}
-demonstrations:
-  - {name: a, period: 4.0, cycles: 5, autonomous_duration: 10.0,
-     human: {release_when_autonomous: true}}
-""")
-    tl = build_timeline(load_scenario(f))
+    f.write_text("standstill: 2.0\noperator: {approach_time: 1.5}\n"
+                 f"demonstrations:\n  - {demonstration}\n")
+    return build_timeline(load_scenario(f))
+
+
+def test_timeline_as_run_when_the_hand_let_go_early(tmp_path):
+    tl = _one_demonstration_timeline(
+        tmp_path, "{name: a, period: 4.0, cycles: 5, autonomous_duration: 10.0, "
+                  "human: {release_when_autonomous: true}}")
     # scheduled: path from 3.5, release 3.5 + 20 = 23.5, alone until 33.5
     assert tl.releases == [23.5] and tl.scheduled_releases == [23.5]
     run = tl.with_releases([14.0])  # let go 10.5 s into the path: 2 whole cycles done
@@ -204,15 +207,10 @@ demonstrations:
 def test_timeline_as_run_counts_the_human_cycles_done_by_the_release(tmp_path):
     import itertools
 
-    f = tmp_path / "s.yaml"
-    f.write_text("""
-standstill: 2.0
-operator: {approach_time: 1.5}
-demonstrations:
-  - {name: a, period: 4.0, cycles: 6, autonomous_duration: 10.0,
-     human: {period_jitter: 0.05, period_drift: 0.1, seed: 3, release_when_autonomous: true}}
-""")
-    tl = build_timeline(load_scenario(f))
+    tl = _one_demonstration_timeline(
+        tmp_path, "{name: a, period: 4.0, cycles: 6, autonomous_duration: 10.0, human: "
+                  "{period_jitter: 0.05, period_drift: 0.1, seed: 3, "
+                  "release_when_autonomous: true}}")
     periods = tl.cycle_periods[0]
     ends = [3.5 + e for e in itertools.accumulate(periods)]  # each cycle's end, path at 3.5
     # let go 0.1 s after the third cycle ends: three cycles done
