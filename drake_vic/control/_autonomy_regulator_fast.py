@@ -98,6 +98,7 @@ class AutonomyCoreFast(AutonomyCore):
         pose_desired: np.ndarray,
         twist_measured: np.ndarray,
         tank_power: float,
+        task_period_known: bool = True,
     ) -> None:
         """Advance ``x = (gamma, xi)`` in place by one control period."""
         tank_power = float(tank_power)
@@ -109,6 +110,9 @@ class AutonomyCoreFast(AutonomyCore):
                 and math.isfinite(tank_power)):
             return
         gamma, xi = x.tolist()  # the layout (gamma, xi)
-        gamma_next = gamma + self.time_step * self.rate(gamma, xi, error_sq, speed_sq)
+        gamma_r = self.rate(gamma, xi, error_sq, speed_sq)
+        if not task_period_known:
+            gamma_r = min(gamma_r, 0.0)
+        gamma_next = gamma + self.time_step * gamma_r
         x[0] = min(max(gamma_next, 0.0), 1.0)
         x[1] = xi + self.xi_gain * (tank_power - xi)

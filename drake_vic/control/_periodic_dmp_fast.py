@@ -79,12 +79,15 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
         # are read and written as float lists, the weights and covariances as (6, N) views.
         # Constants as floats or as arrays of the operands' shape (numpy's scalar and
         # broadcast operands cost more than equal shapes); like the gains they are taken
-        # from the config and the goal at construction.
+        # from the config at construction (the goal is read from the state).
         assert L.names[0] == "phase" and L.eta.stop == L.weights.start and (
             L.filter_position.start == L.covariance.stop) and (
-            L.filter_initialized == L.size - 1)  # fmt: skip
+            L.goal_position.start == L.filter_initialized + 1
+            and L.goal_quaternion.stop == L.size)  # fmt: skip
         self._head = L.weights.start
         self._tail = L.filter_position.start
+        self._tail_stop = L.goal_position.start
+        self._goal = L.span("goal_position", "goal_quaternion")
         self._w_slice = L.weights
         self._p_slice = L.covariance
         self._psi = np.empty(n)
@@ -98,7 +101,6 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
         self._gain6 = np.empty((6, n))
         self._err6 = np.empty((6, n))
         self._err6_columns = self._err6.T  # (N, 6) view: a 6-tuple fills every column
-        self._goal7 = (*self.goal_position.tolist(), *self.goal_quaternion.tolist())
         self._alpha6_f = self.alpha.tolist()
         self._beta6_f = self.beta.tolist()
         self._alpha_beta6_f = self.alpha_beta.tolist()
@@ -135,7 +137,7 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
         elif out is not x:
             out[:] = x
         n = self.num_kernels
-        head, tail = self._head, self._tail
+        head, tail, tail_stop = self._head, self._tail, self._tail_stop
         if c.phase_coupling != 0.0 and self.starts_at_demonstration_phase(
                 out, learning_factor, demonstration_phase):
             out[self.layout.phase] = float(demonstration_phase)
@@ -158,13 +160,13 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
         # false if any element is NaN or inf, or the quaternion is (near) zero
         pose_ok = math.isfinite(px + py + pz + mw + mx + my + mz) and qn > 1e-6
         learn = False
-        gx, gy, gz, gw, gqx, gqy, gqz = self._goal7
+        gx, gy, gz, gw, gqx, gqy, gqz = out[self._goal].tolist()
         if pose_ok:
             inv = 1.0 / qn
             mw, mx, my, mz = mw * inv, mx * inv, my * inv, mz * inv
             # filter position, quaternion, velocity, angular velocity; previous quaternion
             (hx, hy, hz, hw, hqx, hqy, hqz, vx, vy, vz, wx, wy, wz,
-             rw, rx, ry, rz, initialized) = out[tail:].tolist()  # fmt: skip
+             rw, rx, ry, rz, initialized) = out[tail:tail_stop].tolist()  # fmt: skip
             # Sign continuity of the measured quaternion (q_w ~ 0 with the tool down);
             # the first sample is taken in the hemisphere of the goal (initial_state).
             if mw * rw + mx * rx + my * ry + mz * rz < 0.0:
@@ -186,7 +188,7 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
             wx, wy, wz = wx + dt * a3, wy + dt * a4, wz + dt * a5
             hx, hy, hz = hx + dt * vx, hy + dt * vy, hz + dt * vz
             hw, hqx, hqy, hqz = _rotate_f(hw, hqx, hqy, hqz, dt * wx, dt * wy, dt * wz)
-            out[tail:] = (hx, hy, hz, hw, hqx, hqy, hqz, vx, vy, vz, wx, wy, wz,
+            out[tail:tail_stop] = (hx, hy, hz, hw, hqx, hqy, hqz, vx, vy, vz, wx, wy, wz,
                           mw, mx, my, mz, initialized)  # fmt: skip
             zeta = float(learning_factor)
             if math.isfinite(zeta) and not self.holds_learning(demonstration_phase):
@@ -262,4 +264,6 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
             phi += h_phi
         out[:head] = (math.fmod(phi, _TWO_PI), omega, yx, yy, yz, qw, qx, qy, qz,
                       z0, z1, z2, z3, z4, z5)  # fmt: skip
+        if c.phase_coupling != 0.0 and self.waits_at_demonstration(out, demonstration_phase):
+            self.follow_demonstration(out)
         return out

@@ -182,6 +182,28 @@ Two further options of this selector (off by default):
    dip of a disturbed analysis becomes the task period, and the analysis (3 ``T_f``) grows
    with it, letting longer lags in: seen in the loop, 2 s -> 3.7 s -> 10.9 s after a
    release.
+8. ``phase_time_constant`` (0: off): the demonstration phase is corrected at each window
+   sample towards the phase ``theta_r`` of a channel's fundamental at ``T_f`` over the
+   newest ``T_f`` of the window (:func:`fundamental_phases`, a one-period DFT), by the
+   gain ``dt_w / phase_time_constant``, and set to it when ``T_f`` is found.
+   Without it ``psi`` is the selected oscillator's phase, which runs at the oscillator's
+   own frequency until that has converged: seen outside the loop on ``people-figure8``,
+   the oscillator of ``x`` sat at 2.15-2.36 s against the channel's 1.97 s for seconds
+   after ``T_f`` was found (its fit too poor for a candidate, too close for a re-seed),
+   so ``psi`` drifted 2.5 rad against the hand's phase over two periods, and a DMP
+   locked to it learned a shape that moved with it (41 mm off the hand). Between window
+   samples ``psi`` still advances with the oscillator, and takes each correction
+   linearly over the cycles to the next window sample (state ``phase_pending``), so it
+   has no step (at once only when ``T_f`` is found, when there was no ``psi``). The
+   target's channel ``r`` is the one whose fundamental at ``T_f`` moves most (not ``k``:
+   on a 1.6 s figure-eight ``k`` was at first the channel that runs at ``T_f / 2``, whose
+   fundamental is noise), kept until another's squared amplitude is twice its; when ``r``
+   changes the target's offset ``c`` takes ``theta_old - theta_new`` (states
+   ``phase_channel``, ``phase_reference``). Measured in the loop (README): 0.2 s got the
+   2 s figure-eight autonomous in 4.8 periods (6.6 without) but the kidney recording in
+   5.7 (3.6 without), 1 s the other way round (8.1, 4.3); the default profile takes
+   0.5 s (5.1, 4.7).
+
 In this selector the demonstration phase has a value only while there is a task period (a DMP
 locked to it learns only then: ``DMPConfig.phase_coupling``).
 
@@ -343,6 +365,12 @@ class AFOConfig:
     # follow T_f once found while the pose repeats near it (False: the first dip each time)
     fundamental_hysteresis: bool = False
     period_window: float = 0.0  # [s]
+    # the demonstration phase psi corrected towards the phase of the fundamental at T_f of
+    # the channel that moves most at it, in the window (a DFT over the newest T_f), with
+    # this time constant
+    # (0: psi is the selected oscillator's phase alone; "fundamental" only; module
+    # docstring, 8.)
+    phase_time_constant: float = 0.0  # [s]
 
     def validate(self) -> None:
         """Raise ConfigError naming the first bad field."""
@@ -399,11 +427,29 @@ class AFOConfig:
             require_in_range("detection_periods", self.detection_periods, 1.5, 10.0)
         require_positive("orientation_length", self.orientation_length)
         require_nonnegative("period_window", self.period_window)
+        require_nonnegative("phase_time_constant", self.phase_time_constant)
         if 0.0 < self.period_window < self.variance_window:
             raise ConfigError(
                 f"period_window = {self.period_window}: expected 0 (the variance window) or "
                 f">= variance_window = {self.variance_window} [s]"
             )
+
+
+def fundamental_phases(newest_first: np.ndarray, omega_dt: float, with_power: bool = False):
+    """The phase [rad] at the newest sample of each column's fundamental: ``arg C`` with
+    ``C = sum_j (s_j - mean) exp(i omega dt_w j)`` over the samples ``s_j`` newest first
+    (shape (m, 7), ``m dt_w`` one period ``2 pi / omega``; ``omega_dt = omega dt_w``),
+    shape (7,). For ``s(t) = A cos(omega t + theta)`` sampled over one period it is
+    ``omega t_0 + theta`` at the newest sample's time ``t_0`` (the cross term
+    ``exp(-i (omega t_0 + theta)) sum_j exp(2 i omega dt_w j)`` vanishes over a whole
+    period), and ``|C| = m A / 2``. With ``with_power``, also ``(2 |C| / m)^2``, the
+    fundamental's squared amplitude ``A^2``, shape (7,)."""
+    s = newest_first - newest_first.mean(axis=0)
+    m = s.shape[0]
+    c = np.exp(1j * omega_dt * np.arange(m)) @ s
+    if not with_power:
+        return np.angle(c)
+    return np.angle(c), np.abs(2.0 * c / m) ** 2
 
 
 def variance_sigmoid(variance: np.ndarray, steepness: float, threshold: float) -> np.ndarray:
@@ -561,6 +607,12 @@ class AFOCore:
             # ... and how many window samples the motion at T_f has been in view since it
             # was found (fundamental_hysteresis: the analysis reads no further back)
             fundamental_span=1 if self.fundamental else 0,
+            # ... and the phase target theta_r + c (phase_time_constant): its offset c,
+            # which keeps the target continuous when r changes, and its channel r
+            phase_reference=1 if self.fundamental else 0,
+            phase_channel=1 if self.fundamental else 0,
+            # ... and the last correction of psi, phased in over the window sample's cycles
+            phase_pending=1 if self.fundamental else 0,
         )  # fmt: skip
         if config.period_readout == "window":
             # the lags of the dip search, in window samples: T in [2 pi / omega_max,
@@ -827,6 +879,7 @@ class AFOCore:
         ``T_i``, each channel's aperiodicity and the task period ``T_f`` from the newest
         samples of the window, and store the sticky selection ``(T_d, k, weights)``."""
         cfg, L = self.config, self.layout
+        x[L.phase_pending] = 0.0  # the last correction of psi is phased in by now
         weights = channel_weights(x[L.variance], cfg)
         fallback = TWO_PI / x[L.omega]  # eq:period
         T_before = float(x[L.fundamental][0])
@@ -934,6 +987,38 @@ class AFOCore:
         else:
             T_d += min(1.0, zeta * self.sample_dt / tau) * (target - T_d)
         self._store(x, T_d, k, weights)
+        if cfg.phase_time_constant > 0.0:
+            self._correct_phase(x, window, w, T_f, k, found_now)
+
+    def _correct_phase(self, x: np.ndarray, window: np.ndarray, w: int, T_f: float,
+                       k: int, found_now: bool) -> None:  # fmt: skip
+        """Move the demonstration phase ``psi = phi_k + offset`` towards the target
+        ``theta_r + c`` by the gain ``dt_w / phase_time_constant`` (at most 1; at once when
+        ``T_f`` was just found, when there was no ``psi``), in place on ``x``.
+        ``theta_i`` (:func:`fundamental_phases`) is the phase of channel ``i``'s fundamental
+        at ``T_f`` over the newest ``T_f`` of the window; ``r`` (state ``phase_channel``)
+        the channel whose fundamental moves most (its squared amplitude weighted as in the
+        pose's difference function), kept until another's is twice it; when ``r`` changes,
+        ``c`` (state ``phase_reference``) takes ``theta_old - theta_new`` so the target is
+        continuous (module docstring, 8.)."""
+        L = self.layout
+        m = max(2, round(T_f / self.sample_dt))
+        newest_first = window[(w - np.arange(m)) % self.window_length]
+        theta, power = fundamental_phases(newest_first, TWO_PI / T_f * self.sample_dt,
+                                          with_power=True)  # fmt: skip
+        power = power * self._pose_scale
+        r, best = int(x[L.phase_channel][0]), int(np.argmax(power))
+        if best != r and power[best] > 2.0 * power[r]:
+            x[L.phase_reference] = math.fmod(x[L.phase_reference][0] + theta[r] - theta[best],
+                                             TWO_PI)  # fmt: skip
+            x[L.phase_channel] = r = best
+        psi = x[L.phi][k] + x[L.phase_offset]
+        error = math.remainder(theta[r] + x[L.phase_reference][0] - psi, TWO_PI)
+        gain = 1.0 if found_now else min(1.0, self.sample_dt / self.config.phase_time_constant)
+        x[L.phase_offset] = math.fmod(x[L.phase_offset] + gain * error, TWO_PI)
+        # psi takes the correction over the cycles to the next window sample (continuous;
+        # at once when there was no psi)
+        x[L.phase_pending] = 0.0 if found_now else gain * error
 
     def _relax_readout(self, x: np.ndarray, target: np.ndarray, filled: int, zeta: float):
         """Move the readout towards ``target`` (7,) by the gain ``zeta dt_w / tau`` (at most
@@ -1008,7 +1093,14 @@ class AFOCore:
         L = self.layout
         if self.fundamental and x[L.fundamental][0] == 0.0:
             return math.nan
-        return math.fmod(x[L.phi][int(x[L.k])] + x[L.phase_offset] + 2.0 * TWO_PI, TWO_PI)
+        psi = x[L.phi][int(x[L.k])] + x[L.phase_offset]
+        if self.fundamental and x[L.phase_pending][0] != 0.0:
+            # (phase_time_constant) the last correction, phased in over the cycles to the
+            # next window sample: count is 1 after the sample's cycle, 0 before the next's
+            count = int(x[L.count])
+            done = count / self.decimation if count > 0 else 1.0
+            psi -= (1.0 - done) * x[L.phase_pending][0]
+        return math.fmod(psi + 2.0 * TWO_PI, TWO_PI)
 
     def fundamental_period(self, x: np.ndarray) -> float:
         """``T_f`` of the fundamental selector [s] (0 until found or while lost, and with

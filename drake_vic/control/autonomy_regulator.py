@@ -10,6 +10,8 @@ calls the core and writes the state. The core is the readable one or its fast pa
 
 from __future__ import annotations
 
+import math
+
 from pydrake.systems.framework import LeafSystem
 
 from drake_vic.control._autonomy_regulator_fast import AutonomyCoreFast
@@ -30,6 +32,7 @@ class AutonomyRegulator(LeafSystem):
         - pose_desired
         - twist_measured
         - tank_power
+        - demonstration_phase
         output_ports:
         - autonomy
         - learning_factor
@@ -38,7 +41,10 @@ class AutonomyRegulator(LeafSystem):
     Input ``pose_measured`` (7) and ``pose_desired`` (7): TCP poses ``(p_xyz [m], q_wxyz)``
     in the robot base frame. Input ``twist_measured`` (6): TCP twist ``(v [m/s],
     omega [rad/s])`` in the base frame. Input ``tank_power`` (1): ``dT/dt`` of the energy
-    tank [W]. Output ``autonomy`` (1): gamma in ``[0, 1]``. Output ``learning_factor`` (1):
+    tank [W]. Input ``demonstration_phase`` (1, optional): the AFO's ``psi`` [rad]; while it
+    is not finite (the fundamental selector has no task period yet) gamma does not rise
+    (``autonomy_regulator_core``: no autonomy without a task period); left unconnected, no
+    such gate (the paper's). Output ``autonomy`` (1): gamma in ``[0, 1]``. Output ``learning_factor`` (1):
     ``zeta = (1 - gamma)^2``. Output ``tank_power_filtered`` (1): xi [W] (``eq:lowpass``).
 
     The discrete state is ``(gamma, xi)`` (``core.layout``), updated every ``time_step``; the
@@ -55,6 +61,7 @@ class AutonomyRegulator(LeafSystem):
         self._pose_desired_input = self.DeclareVectorInputPort("pose_desired", 7)
         self._twist_input = self.DeclareVectorInputPort("twist_measured", 6)
         self._tank_power_input = self.DeclareVectorInputPort("tank_power", 1)
+        self._phase_input = self.DeclareVectorInputPort("demonstration_phase", 1)
         # the ports' bound Eval methods, looked up once (the update runs every cycle)
         self._eval_inputs = tuple(port.Eval for port in (
             self._pose_measured_input, self._pose_desired_input, self._twist_input,
@@ -85,10 +92,13 @@ class AutonomyRegulator(LeafSystem):
     def _update(self, context, discrete_state):
         """Advance gamma and xi by one period."""
         pose_measured, pose_desired, twist, tank_power = self._eval_inputs
+        task_period_known = True
+        if self._phase_input.HasValue(context):
+            task_period_known = math.isfinite(self._phase_input.Eval(context).tolist()[0])
         # the only state group, so no index (cheaper); Drake initialises it to the state
         self._core.update(
             discrete_state.get_mutable_value(), pose_measured(context), pose_desired(context),
-            twist(context), tank_power(context).tolist()[0])
+            twist(context), tank_power(context).tolist()[0], task_period_known)
 
     def _calc_autonomy(self, context, output):
         """gamma."""

@@ -117,6 +117,27 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # the UR5e has no null space, so FDCC's global velocity damping (FZI: against null-space
     # drift) only adds lag: 0.99 per cycle is ~6.5 N s/m on the virtual arm, ~0.4 mm at 6 cm/s
     config.fdcc.velocity_damping = 0.997
+    # demonstrations as people give them (issue 14; README "Demonstrations as people give
+    # them"): the task period is the fundamental of the whole pose, not the longest
+    # channel's reading (eq:periodselector took sub-harmonics and wobbles: a 2 s figure-eight
+    # read 4.5 s, the 10 s loop 5 s), over 1.5-12 s, found two periods into the strokes and
+    # held through a disturbed stretch; the DMP's phase is locked to the demonstration's
+    # (the paper's first future work), so a moving period estimate does not warp what it
+    # learns (until there is a phase it waits, at rest, at the hand, and gamma does not
+    # rise); and gamma rises from 0 to 0.95 in 3.1 s instead of 4.9 s (the paper's rate
+    # floor 0.1 / s), so the robot takes over a 2-3 s motion within a few of its periods
+    config.afo.selector = "fundamental"
+    config.afo.period_window = 36.0
+    config.afo.omega_min = 2.0 * math.pi / 12.0
+    config.afo.omega_max = 2.0 * math.pi / 1.5
+    config.afo.detection_periods = 2.0
+    config.afo.fundamental_hysteresis = True
+    # the demonstration phase from the selected channel's fundamental in the window, not
+    # from an oscillator still converging (afo_core.py, 8.: a figure-eight's phase drifted
+    # 2.5 rad over two periods after T_f was found, and the locked DMP learned it)
+    config.afo.phase_time_constant = 0.5
+    config.dmp.phase_coupling = 5.0
+    config.autonomy.gamma_r_min = 0.2
     return config
 
 
@@ -216,6 +237,7 @@ def add_controller(
     c(regulator.GetOutputPort("learning_factor"), afo.GetInputPort("learning_factor"))
     c(afo.GetOutputPort("period"), dmp.GetInputPort("period"))
     c(afo.GetOutputPort("demonstration_phase"), dmp.GetInputPort("demonstration_phase"))
+    c(afo.GetOutputPort("demonstration_phase"), regulator.GetInputPort("demonstration_phase"))
     c(dmp.GetOutputPort("pose_desired"), regulator.GetInputPort("pose_desired"))
     pose_desired = dmp.GetOutputPort("pose_desired")
     if press is not None:

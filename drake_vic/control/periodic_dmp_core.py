@@ -17,7 +17,9 @@ recursive least squares of ``eq:dmpupdate`` with forgetting factor ``lambda`` an
 learning factor ``zeta``.
 
 The goal ``g`` is the initial pose (paper Sec. III-A): with no weights learned the DMP sits
-at rest at ``g``, so the robot does not move.
+at rest at ``g``, so the robot does not move. (With the phase locked, a DMP that waits for
+the demonstration's phase waits at the hand, and ``g`` with it: below.) ``g`` is part of the
+state.
 
 Quaternion DMP, with the design-note correction of the spring term::
 
@@ -88,7 +90,12 @@ covariances are held, so the DMP does not learn the hand's path against a phase 
 the demonstration's and starts learning, with its initial covariance, when the period is
 known.
 While nothing is learned (the weights still zero) the phase takes ``psi`` at once (the
-output does not depend on the phase yet), not over up to a period of locking.
+output does not depend on the phase yet), not over up to a period of locking. And while
+nothing is learned and learning is held, the DMP waits at the demonstration: at rest at the
+filtered demonstration pose, and its goal ``g`` with it (the goal is the
+pose the DMP starts from; locked, it starts when it starts to learn), so a robot the person
+lets go of before the period is known stays, compliant, where it was let go instead of
+creeping back to where it started, and learning starts from the hand's pose and velocity.
 
 **Guard rails.** A non-finite ``pose_measured`` (or a zero quaternion) leaves the filter,
 the weights and the covariances unchanged; a non-finite ``learning_factor`` leaves the
@@ -408,6 +415,8 @@ class PeriodicDMPCore:
     ``filter_angular_velocity``  3      SVF angular velocity, base frame [rad/s]
     ``previous_quaternion``      4      last measured quaternion, sign-continuous from g
     ``filter_initialized``       1      1.0 once the first valid sample has been seen
+    ``goal_position``            3      ``g``'s position, base frame [m]
+    ``goal_quaternion``          4      ``g``'s orientation (w, x, y, z), base frame
     ===========================  =====  ================================================
 
     ``phase``, ``omega`` and ``filter_initialized`` are scalars (``x[layout.omega]`` is a
@@ -477,6 +486,7 @@ class PeriodicDMPCore:
             phase=(), omega=(), y=3, q=4, z=3, eta=3, weights=(6, n), covariance=(6, n),
             filter_position=3, filter_quaternion=4, filter_velocity=3,
             filter_angular_velocity=3, previous_quaternion=4, filter_initialized=(),
+            goal_position=3, goal_quaternion=4,
         )  # fmt: skip
         self._pose = self.layout.span("y", "q")
         self._scaled_twist = self.layout.span("z", "eta")
@@ -520,6 +530,8 @@ class PeriodicDMPCore:
         x[L.filter_position] = self.goal_position
         x[L.filter_quaternion] = self.goal_quaternion
         x[L.previous_quaternion] = self.goal_quaternion
+        x[L.goal_position] = self.goal_position
+        x[L.goal_quaternion] = self.goal_quaternion
         return x
 
     def pose_desired(self, x: np.ndarray) -> np.ndarray:
@@ -592,16 +604,19 @@ class PeriodicDMPCore:
                     hold=self.holds_learning(demonstration_phase))
         # eq:singledmp + eq:quaterniondmp with the new weights, from phi, h = Omega dt
         y, q, w = L.view(out, "y"), L.view(out, "q"), L.view(out, "weights")
+        g_p, g_q = out[L.goal_position], out[L.goal_quaternion]
         z_eta = out[self._scaled_twist]
         h = omega * self.time_step / c.integration_substeps
         rate = self.phase_rate(phi, omega, learning_factor, demonstration_phase)
         h_phi = rate * self.time_step / c.integration_substeps
         for _ in range(c.integration_substeps):
             f = forcing_term(w, periodic_kernels(phi, self.centers, self.widths))
-            dmp_integrate(y, q, z_eta, f, self.goal_position, self.goal_quaternion, h,
+            dmp_integrate(y, q, z_eta, f, g_p, g_q, h,
                           self.alpha, self.alpha_beta)  # fmt: skip
             phi += h_phi  # dphi/dt = Omega, or eq:phase_lock
         out[L.phase] = math.fmod(phi, _TWO_PI)
+        if self.waits_at_demonstration(out, demonstration_phase):
+            self.follow_demonstration(out)
         return out
 
     def phase_rate(self, phi: float, omega: float, learning_factor: float,
@@ -629,6 +644,30 @@ class PeriodicDMPCore:
         return (self.config.phase_coupling > 0.0 and not self.config.learn_without_phase
                 and demonstration_phase is not None
                 and not math.isfinite(float(demonstration_phase)))
+
+    def waits_at_demonstration(self, x: np.ndarray,
+                               demonstration_phase: float | None) -> bool:
+        """True while learning is held (:meth:`holds_learning`) and nothing is learned yet
+        (the weights all still zero): the DMP then waits at the demonstration
+        (:meth:`follow_demonstration`) instead of sitting at its goal."""
+        return self.holds_learning(demonstration_phase) and not x[self.layout.weights].any()
+
+    def follow_demonstration(self, x: np.ndarray) -> None:
+        """Set the DMP's pose and its goal ``g`` to the filtered demonstration pose, at
+        rest (``(z, eta) = 0``), in place on ``x``. Used while
+        :meth:`waits_at_demonstration`: its output is where the hand holds the robot, so a
+        robot let go before the period was known stays where it was let go (compliant; the
+        zero desired twist damps its glide), and learning starts from the hand's pose with
+        the goal there (``g`` is the pose the DMP starts from, paper Sec. III-A: here where
+        it starts to learn). With ``g`` left at the initial pose, 30 cm away, the spring
+        ``alpha beta e_g`` pulled the output 6 cm off the hand in the first period of
+        learning; with ``g`` moved, 1.2 cm, as from rest (tested). Following the hand's
+        velocity as well made no difference to that (measured)."""
+        L = self.layout
+        pose = x[L.span("filter_position", "filter_quaternion")]
+        x[self._pose] = pose
+        x[L.span("goal_position", "goal_quaternion")] = pose
+        x[self._scaled_twist] = 0.0
 
     def starts_at_demonstration_phase(self, x: np.ndarray, learning_factor: float,
                                       demonstration_phase: float | None) -> bool:
@@ -669,7 +708,7 @@ class PeriodicDMPCore:
             return
         zeta = min(max(zeta, 0.0), 1.0)
         # f_d of the filtered demonstration, learned at the phase it was demonstrated at
-        e_g = goal_error(self.goal_position, self.goal_quaternion, p_hat, q_hat)
+        e_g = goal_error(x[L.goal_position], x[L.goal_quaternion], p_hat, q_hat)
         f_d = forcing_target(e_g, v_hat, a_hat, omega, self.alpha, self.beta)
         psi = periodic_kernels(phi - omega * self.filter_delay, self.centers, self.widths)
         w, P = L.view(x, "weights"), L.view(x, "covariance")

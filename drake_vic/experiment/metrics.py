@@ -81,8 +81,9 @@ def learning_outcome(log: dict, scenario, timeline, i: int) -> dict:
     ``None``): gamma at the release; the period estimate not
     settled or off the demonstrated period; gamma kept from rising by the terms of
     ``eq:autonomyrate`` (the tracking error, the filtered tank power of a person still
-    pushing, a robot too slow for the motion sigmoid) or else still rising (released too
-    early). ``after_release``: the robot in the autonomous phase: the largest gamma, the
+    pushing, a robot too slow for the motion sigmoid), no task period found yet (the
+    fundamental selector; gamma does not rise without one) or else still rising (released
+    too early). ``after_release``: the robot in the autonomous phase: the largest gamma, the
     median translational stiffness, and how far its TCP went from where it was let go (at
     most, and at the end of the logged phase).
     """
@@ -149,6 +150,14 @@ def _why_gamma_stayed_low(log: dict, scenario, win: np.ndarray) -> str:
     n = len(g)
     if n == 0:
         return "released before the demonstration began"
+    afo = scenario.controller.afo
+    if afo.selector == "fundamental" and "fundamental_period" in log:
+        no_period = np.asarray(log["fundamental_period"])[win] == 0.0
+        if no_period.mean() > BLOCKED_FRACTION:  # gamma does not rise without a task period
+            return (f"no task period: the AFO had not found the demonstration's period "
+                    f"{100.0 * no_period.mean():.0f} % of the last demonstrated period (it "
+                    f"needs {afo.detection_periods:g} periods of strokes), and without one "
+                    "gamma does not rise")
     track = np.zeros(n)
     tank = c.nu2 * np.maximum(0.0, xi - c.xi_min)
     slow = np.zeros(n, dtype=bool)

@@ -41,7 +41,7 @@ import numpy as np
 
 from drake_vic.control._afo_fast import AFOFastCore
 from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
-from drake_vic.control.afo_core import AFOCore
+from drake_vic.control.afo_core import AFOConfig, AFOCore
 from drake_vic.control.controller import ControllerConfig, controller_profile
 from drake_vic.control.fast_paths import use_fast_path
 from drake_vic.control.periodic_dmp_core import PeriodicDMPCore
@@ -233,29 +233,36 @@ def _copy(controller: ControllerConfig) -> ControllerConfig:
                                dmp=dataclasses.replace(controller.dmp))  # fmt: skip
 
 
-def _fundamental_config(controller: ControllerConfig) -> ControllerConfig:
-    """``controller`` with the fundamental selector over 1.5-12 s, its detection in two
-    periods and its hysteresis (AFOConfig; as in the people-* scenarios' controller)."""
+def _paper_selector_config(controller: ControllerConfig) -> ControllerConfig:
+    """``controller`` with the paper's period selector ``eq:periodselector`` over the
+    paper's omega range and the uncoupled DMP (the default profile before issue 14)."""
     c = _copy(controller)
-    c.afo.selector, c.afo.period_readout, c.afo.period_window = "fundamental", "window", 36.0
-    c.afo.omega_min, c.afo.omega_max = 2.0 * math.pi / 12.0, 2.0 * math.pi / 1.5
-    c.afo.detection_periods, c.afo.fundamental_hysteresis = 2.0, True
+    paper = AFOConfig()
+    for name in ("selector", "period_window", "omega_min", "omega_max", "detection_periods",
+                 "fundamental_hysteresis", "phase_time_constant"):
+        setattr(c.afo, name, getattr(paper, name))
+    c.dmp.phase_coupling = 0.0
+    return c
+
+
+def _changed(controller: ControllerConfig, section: str, **values) -> ControllerConfig:
+    c = _copy(controller)
+    for name, value in values.items():
+        setattr(getattr(c, section), name, value)
     return c
 
 
 VARIANTS = {
     # name: (description, controller from the profile's)
     "profile": ("the profile as shipped", lambda c: _copy(c)),
-    "fundamental": ("fundamental selector, uncoupled phase",
-                    lambda c: _with_coupling(_fundamental_config(c), 0.0)),
-    "coupled": ("fundamental selector, phase locked (k 5 rad/s): the people-* scenarios' "
-                "controller", lambda c: _with_coupling(_fundamental_config(c), 5.0)),
+    "paper selector": ("eq:periodselector over the paper's omega range, uncoupled (the "
+                       "default profile before issue 14)", _paper_selector_config),
+    "uncoupled": ("the profile with the paper's uncoupled DMP phase (phase_coupling 0)",
+                  lambda c: _changed(c, "dmp", phase_coupling=0.0)),
+    "oscillator phase": ("the profile with the demonstration phase of the selected "
+                         "oscillator alone (afo.phase_time_constant 0)",
+                         lambda c: _changed(c, "afo", phase_time_constant=0.0)),
 }
-
-
-def _with_coupling(c: ControllerConfig, k: float) -> ControllerConfig:
-    c.dmp.phase_coupling = k
-    return c
 
 
 def table(scenarios: list[str], profile: str = "default", cycles: float | None = None) -> str:

@@ -568,7 +568,8 @@ def test_stored_selection_is_the_fresh_one_with_every_option():
     # 25 Hz x 30 s = 750 window samples
     ({"period_readout": "window", "selector": "fundamental", "period_window": 30.0},
      dict(buffer=57, readout=5307, T_d=5314, phase_offset=5323, fundamental=5324,
-          aperiodicity=5325, fundamental_lost=5332, fundamental_span=5333, size=5334)),
+          aperiodicity=5325, fundamental_lost=5332, fundamental_span=5333,
+          phase_reference=5334, phase_channel=5335, phase_pending=5336, size=5337)),
 ])
 def test_state_layout_is_the_flat_vector_of_today(options, offsets):
     core = AFOCore(AFOConfig(**options), DT)

@@ -10,7 +10,7 @@ import pytest
 
 from drake_vic.config_util import ConfigError
 from drake_vic.control._afo_fast import AFOFastCore
-from drake_vic.control.afo_core import AFOConfig, AFOCore
+from drake_vic.control.afo_core import AFOConfig, AFOCore, fundamental_phases
 from drake_vic.sim.human import HandTiming, HumanConfig
 
 DT = 0.002
@@ -182,6 +182,8 @@ def test_the_paper_selector_keeps_the_phase_continuous_too():
     ({"period_window": 5.0}, "period_window"),
     ({"channel_match_tolerance": 0.0}, "channel_match_tolerance"),
     ({"aperiodicity_limit": 0.0}, "aperiodicity_limit"),
+    ({"phase_time_constant": -0.1}, "phase_time_constant"),
+    ({"phase_time_constant": math.nan}, "phase_time_constant"),
 ])
 def test_config_errors_name_the_field(changes, match):
     with pytest.raises(ConfigError, match=match):
@@ -321,3 +323,46 @@ def test_detection_and_hysteresis_config_errors():
         AFOCore(_config(detection_periods=1.0))
     with pytest.raises(ConfigError, match="fundamental_hysteresis"):
         AFOCore(_config(fundamental_hysteresis="yes"))
+
+
+def test_fundamental_phases_by_hand():
+    # one period of A cos(omega t + theta) + a 2nd harmonic + a constant, sampled newest
+    # first at dt_w = 40 ms: the phase at the newest sample t_0 is omega t_0 + theta, the
+    # power A^2; the harmonic and the constant do not count (orthogonal over a period)
+    dt_w, T, t0 = 0.04, 2.4, 7.3
+    omega = TWO_PI / T
+    t = t0 - dt_w * np.arange(round(T / dt_w))
+    s = np.zeros((t.size, 7))
+    s[:, 0] = 0.03 * np.cos(omega * t + 0.4) + 0.05 * np.sin(2 * omega * t) + 0.5
+    s[:, 1] = 0.01 * np.sin(omega * t)  # = 0.01 cos(omega t - pi / 2)
+    theta, power = fundamental_phases(s, omega * dt_w, with_power=True)
+    expected = np.angle(np.exp(1j * (omega * t0 + np.array([0.4, -math.pi / 2]))))
+    np.testing.assert_allclose(np.angle(np.exp(1j * (theta[:2] - expected))), 0.0, atol=1e-9)
+    np.testing.assert_allclose(power[:2], [0.03**2, 0.01**2], rtol=1e-9)
+    assert np.all(power[2:] < 1e-20)
+
+
+@pytest.mark.parametrize("period", [2.6, 5.0])
+def test_the_phase_from_the_window_follows_the_hand_from_when_the_period_is_found(period):
+    # a figure-eight (x at T, y at T/2) from oscillators far from T: from T_f found on, the
+    # demonstration phase moves against the path's own phase 2 pi psi_path (known by
+    # construction) by less than 0.2 rad over the next three periods (measured 0.10 and
+    # 0.02 rad); the oscillator's phase alone (phase_time_constant 0) moved 0.35 and 0.075
+    spreads = {}
+    for tau in (0.2, 0.0):
+        core = AFOFastCore(_config(detection_periods=2.0, fundamental_hysteresis=True,
+                                   phase_time_constant=tau))
+        n = round(12 * period / DT)
+        path = np.arange(n) * DT / period
+        poses = _poses(path, {0: (0.03, 1), 1: (0.04, 2)})
+        x = core.initial_state()
+        lag = np.full(n, np.nan)
+        for k in range(n):
+            core.update(x, poses[k], 1.0)
+            lag[k] = core.demonstration_phase(x) - TWO_PI * path[k]
+        found = int(np.argmax(np.isfinite(lag)))
+        assert np.isfinite(lag[found]) and found * DT < 5 * period
+        window = np.unwrap(np.angle(np.exp(1j * lag[found: found + round(3 * period / DT)])))
+        spreads[tau] = float(np.ptp(window))
+    assert spreads[0.2] < 0.2, spreads
+    assert spreads[0.2] < 0.5 * spreads[0.0], spreads

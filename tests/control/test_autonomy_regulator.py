@@ -96,6 +96,48 @@ def test_tank_power_burst_drives_gamma_down(Core):
     assert np.all(gammas[t >= first_zero] == 0.0)
 
 
+def test_no_task_period_lets_gamma_fall_but_not_rise(Core):
+    # the same rising inputs as the closed-form test: without a task period gamma stays
+    # at 0 (from 0) or at 0.6 (from 0.6); a tank power burst still takes it down, at the
+    # rate it has with a task period (gamma_r < 0 is not gated)
+    for start in (0.0, 0.6):
+        core = Core(AutonomyConfig(initial_gamma=start), DT)
+        x = core.initial_state()
+        for _ in range(1000):
+            core.update(x, POSE, POSE, TWIST_MOVING, 0.5, task_period_known=False)
+        assert x[core.layout.gamma] == start
+    falls = {}
+    for known in (True, False):
+        core = Core(AutonomyConfig(initial_gamma=0.6), DT)
+        x = core.initial_state()
+        for _ in range(1000):
+            core.update(x, POSE, POSE, TWIST_MOVING, 3.0, task_period_known=known)
+        falls[known] = float(x[core.layout.gamma])
+    assert falls[False] < 0.6 and falls[False] == falls[True]
+
+
+def test_leaf_system_gamma_waits_for_a_finite_demonstration_phase():
+    from pydrake.systems.analysis import Simulator
+
+    # the port left unconnected (the paper's: no gate), a finite psi, a NaN psi
+    gamma_after = {}
+    for psi in (None, 1.0, math.nan):
+        dut = AutonomyRegulator(time_step=DT)
+        context = dut.CreateDefaultContext()
+        for name, value in (("pose_measured", POSE), ("pose_desired", POSE),
+                            ("twist_measured", TWIST_MOVING), ("tank_power", [0.0])):
+            dut.GetInputPort(name).FixValue(context, value)
+        if psi is not None:
+            dut.GetInputPort("demonstration_phase").FixValue(context, [psi])
+        simulator = Simulator(dut, context)
+        simulator.AdvanceTo(1.0)
+        known = psi is None or math.isfinite(psi)
+        gamma_after.setdefault(known, []).append(dut.GetOutputPort("autonomy").Eval(context)[0])
+    # gamma' = g_min + k_r gamma from 0: (g_min / k_r)(e^{k_r t} - 1) = 0.1136 at 1 s
+    np.testing.assert_allclose(gamma_after[True], 0.4 * math.expm1(0.25), rtol=2e-3)
+    assert gamma_after[False] == [0.0]
+
+
 def test_still_robot_does_not_gain_autonomy(Core):
     # Jitter of a K_min arm under F/T noise: |v| <= 1 cm/s, |omega| <= 0.02 rad/s per axis.
     cfg = AutonomyConfig()
@@ -423,13 +465,16 @@ def test_fast_path_equals_readable_core_on_loop_inputs(loop_trace):
     config, dt = scenario.controller.autonomy, scenario.station.time_step
     readable, fast = AutonomyCore(config, dt), AutonomyCoreFast(config, dt)
     inputs = [loop_trace[f"AutonomyRegulator/in/{port}"] for port in
-              ("pose_measured", "pose_desired", "twist_measured", "tank_power")]
+              ("pose_measured", "pose_desired", "twist_measured", "tank_power",
+               "demonstration_phase")]
     x0, x1 = loop_trace["AutonomyRegulator/x0/0"], loop_trace["AutonomyRegulator/x1/0"]
     assert len(x0) > 4000 and x1[:, 0].max() > 0.01  # the loop taught: gamma rose
+    assert not np.isfinite(inputs[4][0, 0]) and np.isfinite(inputs[4][-1, 0])  # (a period)
     for k in range(len(x0)):
-        pose, desired, twist, power = (u[k] for u in inputs)
+        pose, desired, twist, power, psi = (u[k] for u in inputs)
+        known = bool(np.isfinite(psi[0]))
         x_fast, x_readable = x0[k].copy(), x0[k].copy()
-        fast.update(x_fast, pose, desired, twist, power[0])
-        readable.update(x_readable, pose, desired, twist, power[0])
+        fast.update(x_fast, pose, desired, twist, power[0], known)
+        readable.update(x_readable, pose, desired, twist, power[0], known)
         np.testing.assert_array_equal(x_fast, x1[k])  # the fast path is the loop's code
         _assert_close(x_fast, x_readable)

@@ -166,6 +166,82 @@ def test_no_demonstration_phase_holds_what_the_locked_dmp_learned(core_class):
 
 @pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
                          ids=["fast", "readable"])
+def test_a_locked_dmp_that_learned_nothing_waits_where_the_hand_is(core_class):
+    # the hand moves the robot 30 cm from the DMP's goal (its initial pose) along a circle
+    # for 2 s with no demonstration phase, then lets go and the robot stands still there
+    # for 4 s: the DMP's output is the hand's pose (to the filter's lag) and then the pose
+    # where it was let go, not the goal (a spring at alpha beta = 576 would bring it back
+    # within a period); uncoupled (phase_coupling 0) it learns and integrates as before
+    goal = _circle(0.0)
+    far = CENTER + np.array([0.0, 0.3, 0.0])
+    core = core_class(initial_pose=goal, config=DMPConfig(phase_coupling=5.0),
+                      time_step=DT, initial_period=3.0)  # fmt: skip
+    x = core.initial_state()
+    omega = TWO_PI / 3.0
+
+    def hand(t):
+        return np.r_[far + 0.05 * np.array([math.sin(omega * t), math.cos(omega * t), 0.0]),
+                     Q_DOWN]
+
+    worst = 0.0
+    for n in range(1000):
+        core.step(x, hand(n * DT), 1.0, 3.0, out=x, demonstration_phase=math.nan)
+        if n >= 250:  # after the filter's start (10 Hz critically damped: 0.5 s)
+            # the filter lags a 10 cm/s motion by ~30 ms: 3 mm
+            worst = max(worst, np.linalg.norm(core.pose_desired(x)[:3] - hand(n * DT)[:3]))
+    assert worst < 5e-3, worst
+    # at rest there (the hand moves at 2 pi 0.05 / 3 = 10.5 cm/s): a zero desired twist
+    assert not core.twist_desired(x).any()
+    released = hand(999 * DT)
+    for _ in range(2000):
+        core.step(x, released, 1.0, 3.0, out=x, demonstration_phase=math.nan)
+    np.testing.assert_allclose(core.pose_desired(x)[:3], released[:3], atol=1e-4)
+    assert np.linalg.norm(core.twist_desired(x)) < 1e-4
+    assert not x[core.layout.weights].any()
+    # uncoupled, the same inputs: it learns (weights), and its own state is not the hand's
+    free = core_class(initial_pose=goal, time_step=DT, initial_period=3.0)
+    y = free.initial_state()
+    for n in range(1000):
+        free.step(y, hand(n * DT), 1.0, 3.0, out=y, demonstration_phase=math.nan)
+    assert y[free.layout.weights].any()
+
+
+@pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
+                         ids=["fast", "readable"])
+def test_the_wait_at_the_hand_ends_when_learning_starts(core_class):
+    # once there is a phase, learning starts from the hand's pose and the DMP integrates
+    # again: its output moves on continuously (no jump back to the goal); a jump would be
+    # >= 30 cm, the step of a 10 cm/s hand in 2 ms is 0.2 mm
+    goal = _circle(0.0)
+    far = CENTER + np.array([0.0, 0.3, 0.0])
+    core = core_class(initial_pose=goal, config=DMPConfig(phase_coupling=5.0),
+                      time_step=DT, initial_period=3.0)  # fmt: skip
+    x = core.initial_state()
+    omega = TWO_PI / 3.0
+    previous, largest_step, worst_first_period = None, 0.0, 0.0
+    for n in range(2250):
+        t = n * DT
+        pose = np.r_[far + 0.05 * np.array([math.sin(omega * t), 1.0 - math.cos(omega * t),
+                                            0.0]), Q_DOWN]
+        psi = math.fmod(omega * t, TWO_PI) if n >= 750 else math.nan
+        core.step(x, pose, 1.0, 3.0, out=x, demonstration_phase=psi)
+        p = core.pose_desired(x)[:3]
+        if 750 <= n < 2250:
+            worst_first_period = max(worst_first_period, float(np.linalg.norm(p - pose[:3])))
+        if previous is not None and n > 250:
+            largest_step = max(largest_step, float(np.linalg.norm(p - previous)))
+        previous = p
+    assert x[core.layout.weights].any()
+    assert largest_step < 5e-3, largest_step
+    assert np.linalg.norm(previous - far) < 0.12  # on the hand's circle, not at the goal
+    # and it learns the circle from there as a DMP starting from rest would: within the
+    # hand's radius (5 cm) of it over the first period of learning (measured 1.2 cm; with
+    # the goal left at the initial pose 30 cm away, 6 cm)
+    assert worst_first_period < 0.03, worst_first_period
+
+
+@pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
+                         ids=["fast", "readable"])
 def test_option_learn_without_phase_is_the_uncoupled_dmp_until_there_is_a_phase(core_class):
     # psi NaN for 1 s: a locked DMP with learn_without_phase is the paper's uncoupled DMP,
     # bitwise (it learns at its own phase); then, with a phase, it locks (they differ)

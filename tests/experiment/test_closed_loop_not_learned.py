@@ -64,6 +64,8 @@ def check_run(out) -> None:
         assert p["not_learned_reasons"][0].startswith("gamma 0.0"), p["not_learned_reasons"]
         assert p["not_learned_reasons"][0].endswith("below 0.95 at release")
         assert len(p["not_learned_reasons"]) >= 2  # and at least one cause
+        # one period of strokes: the fundamental selector (default profile) needs two
+        assert p["not_learned_reasons"][-1].startswith("no task period"), p
     assert teach["demonstrated_periods_s"] == [4.0]
     assert auto["time_release_to_autonomy_s"] is None
     # in words: the progress line while alone, and the printed summary
@@ -78,7 +80,9 @@ def check_run(out) -> None:
     assert np.all(gamma[t >= 9.0] < 0.95)
     # let go mid-stroke at ~9 cm/s, the compliant robot glides on with its momentum (the
     # hand's ramp-out, then the virtual arm's velocity damping alone: ~0.7 s at 0.997 per
-    # cycle) to about the stroke's end, 6 cm on: measured 77 mm at most, 60 mm at the end
+    # cycle) to about the stroke's end, 6 cm on: measured 59 mm (the DMP, locked and with
+    # nothing learned, waits at rest where the hand is); with the paper's uncoupled DMP
+    # 77 mm at most, 60 mm at the end. Not back towards the start pose, 35 cm away
     assert after["tcp_max_distance_from_release_mm"] < 100.0
     # and then stands still, waiting: over the last 6 s within 5 mm of where it stopped
     rest = p[t >= t[-1] - 6.0]

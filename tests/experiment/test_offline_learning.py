@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from drake_vic.experiment.offline_learning import _fundamental_config, _segment_of, shape_error
+from drake_vic.experiment.offline_learning import _segment_of, shape_error
 from drake_vic.experiment.offline_learning import teach_offline
 from drake_vic.sim.human import HumanConfig
 from drake_vic.sim.operator import hand_path_pose, segment_replace
@@ -44,12 +44,13 @@ def test_shape_error_ignores_phase_and_period_but_not_shape(period_ratio):
 def test_slow_recording_learned_within_1_3_of_the_true_period():
     # issue 14: PeriodicDMP + AFO fed the slow recording (9 s, 22 x 14 cm, 3-D
     # orientation) for 10 periods then alone; the learned shape's error at the best time
-    # shift within 1.3 x the error with the true period. Measured: 7.6 mm against 8.0 mm
-    # with the fundamental selector and the phase lock (the profile's paper selector:
-    # 54 mm, its AFO reads 4.65 s at the release)
+    # shift within 1.3 x the error with the true period, in the default profile (the
+    # fundamental selector, the phase lock). Measured: 7.6 mm against 8.0 mm before the
+    # detection, hysteresis and window phase (the paper's selector: 54 mm, its AFO reads
+    # 4.65 s at the release)
     seg = segment_replace(_segment_of("people-slow-loop", 0), human=HumanConfig(), period=9.0)
-    controller = _fundamental_config(controller_profile("default"))
-    controller.dmp.phase_coupling = 5.0
+    controller = controller_profile("default")
+    assert controller.afo.selector == "fundamental" and controller.dmp.phase_coupling > 0
     learned = teach_offline(seg, controller, cycles=10)
     true = teach_offline(seg, controller, cycles=10, period_source="true")
     assert abs(learned.period_error) < 0.02

@@ -193,6 +193,12 @@ def _forced_qp_failure_run(monkeypatch):
 
     monkeypatch.setattr(TankQPCore, "osqp_solve", failing)
     s = load_scenario("edge")
+    # the paper's period selector and uncoupled DMP, with which gamma rises a little and
+    # the DMP stays at its goal while the hand drags the robot away, so the QP varies K (in
+    # the default profile gamma waits for the task period, two periods into the strokes,
+    # and the locked DMP waits at the hand: K stays at K_min for these 4 s)
+    s.controller.afo.selector = "paper"
+    s.controller.dmp.phase_coupling = 0.0
     result = run_scenario(s, duration=4.0)
     return s, result, calls
 

@@ -14,12 +14,3 @@ demonstrations:
     human: {period_jitter: 0.03, amplitude_jitter: 0.03, period_drift: -0.1, seed: 2,
             release_when_autonomous: true}
     autonomous_duration: 15.0
-# issue 14's controller for demonstrations as people give them (README "Demonstrations as
-# people give them"): the fundamental selector over 1.5-12 s with its detection and
-# hysteresis, the DMP's phase locked to the demonstration's, gamma's faster rise; not the
-# default profile yet (README: what it still does wrong elsewhere)
-controller:
-  afo: {selector: fundamental, period_window: 36.0, omega_min: 0.5235987755982988,
-        omega_max: 4.1887902047863905, detection_periods: 2.0, fundamental_hysteresis: true}
-  dmp: {phase_coupling: 5.0}
-  autonomy: {gamma_r_min: 0.2}
