@@ -83,11 +83,12 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
         assert L.names[0] == "phase" and L.eta.stop == L.weights.start and (
             L.filter_position.start == L.covariance.stop) and (
             L.goal_position.start == L.filter_initialized + 1
-            and L.goal_quaternion.stop == L.size)  # fmt: skip
+            and L.learned_phase == L.size - 1)  # fmt: skip
         self._head = L.weights.start
         self._tail = L.filter_position.start
         self._tail_stop = L.goal_position.start
         self._goal = L.span("goal_position", "goal_quaternion")
+        self._learned_phase = L.learned_phase
         self._w_slice = L.weights
         self._p_slice = L.covariance
         self._psi = np.empty(n)
@@ -193,6 +194,7 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
             zeta = float(learning_factor)
             if math.isfinite(zeta) and not self.holds_learning(demonstration_phase):
                 learn = True
+                out[self._learned_phase] += omega * dt  # how far the DMP has learned
                 zeta = min(max(zeta, 0.0), 1.0)
                 # both kernel vectors of this cycle at once (rows as periodic_kernels)
                 k = self._kernels2

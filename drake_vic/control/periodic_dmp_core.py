@@ -91,8 +91,9 @@ the demonstration's and starts learning, with its initial covariance, when the p
 known.
 While nothing is learned (the weights still zero) the phase takes ``psi`` at once (the
 output does not depend on the phase yet), not over up to a period of locking. And while
-nothing is learned and learning is held, the DMP waits at the demonstration: at rest at the
-filtered demonstration pose, and its goal ``g`` with it (the goal is the
+learning is held before a whole period has been learned (state ``learned_phase`` < 2 pi),
+the DMP waits at the demonstration, having forgotten what part of a period it learned: at
+rest at the filtered demonstration pose, and its goal ``g`` with it (the goal is the
 pose the DMP starts from; locked, it starts when it starts to learn), so a robot the person
 lets go of before the period is known stays, compliant, where it was let go instead of
 creeping back to where it started, and learning starts from the hand's pose and velocity.
@@ -417,6 +418,7 @@ class PeriodicDMPCore:
     ``filter_initialized``       1      1.0 once the first valid sample has been seen
     ``goal_position``            3      ``g``'s position, base frame [m]
     ``goal_quaternion``          4      ``g``'s orientation (w, x, y, z), base frame
+    ``learned_phase``            1      the phase advanced while learning [rad]
     ===========================  =====  ================================================
 
     ``phase``, ``omega`` and ``filter_initialized`` are scalars (``x[layout.omega]`` is a
@@ -486,7 +488,7 @@ class PeriodicDMPCore:
             phase=(), omega=(), y=3, q=4, z=3, eta=3, weights=(6, n), covariance=(6, n),
             filter_position=3, filter_quaternion=4, filter_velocity=3,
             filter_angular_velocity=3, previous_quaternion=4, filter_initialized=(),
-            goal_position=3, goal_quaternion=4,
+            goal_position=3, goal_quaternion=4, learned_phase=(),
         )  # fmt: skip
         self._pose = self.layout.span("y", "q")
         self._scaled_twist = self.layout.span("z", "eta")
@@ -647,10 +649,13 @@ class PeriodicDMPCore:
 
     def waits_at_demonstration(self, x: np.ndarray,
                                demonstration_phase: float | None) -> bool:
-        """True while learning is held (:meth:`holds_learning`) and nothing is learned yet
-        (the weights all still zero): the DMP then waits at the demonstration
-        (:meth:`follow_demonstration`) instead of sitting at its goal."""
-        return self.holds_learning(demonstration_phase) and not x[self.layout.weights].any()
+        """True while learning is held (:meth:`holds_learning`) and less than one period
+        has been learned (the phase advanced less than 2 pi while learning): the DMP then
+        waits at the demonstration (:meth:`follow_demonstration`) instead of sitting at its
+        goal or running a motion learned over part of a period (a task period found for a
+        moment and lost: seen on the hand's approach to the edge of the table)."""
+        return (self.holds_learning(demonstration_phase)
+                and x[self.layout.learned_phase] < _TWO_PI)
 
     def follow_demonstration(self, x: np.ndarray) -> None:
         """Set the DMP's pose and its goal ``g`` to the filtered demonstration pose, at
@@ -668,6 +673,10 @@ class PeriodicDMPCore:
         x[self._pose] = pose
         x[L.span("goal_position", "goal_quaternion")] = pose
         x[self._scaled_twist] = 0.0
+        if x[L.learned_phase] > 0.0:  # part of a period learned: forgotten, from scratch
+            x[L.weights] = 0.0
+            x[L.covariance] = self.config.initial_covariance
+            x[L.learned_phase] = 0.0
 
     def starts_at_demonstration_phase(self, x: np.ndarray, learning_factor: float,
                                       demonstration_phase: float | None) -> bool:
@@ -713,3 +722,4 @@ class PeriodicDMPCore:
         psi = periodic_kernels(phi - omega * self.filter_delay, self.centers, self.widths)
         w, P = L.view(x, "weights"), L.view(x, "covariance")
         rls_update(w, P, psi, f_d, zeta, self.config.forgetting_factor)  # eq:dmpupdate
+        x[L.learned_phase] += omega * self.time_step  # how far the DMP has learned

@@ -139,9 +139,10 @@ def test_fast_path_agrees_with_the_readable_core_when_locked():
 @pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
                          ids=["fast", "readable"])
 def test_no_demonstration_phase_holds_what_the_locked_dmp_learned(core_class):
-    # 1 s of a circle with psi given (learning), then 1 s with psi NaN (the AFO has no
-    # task period): the weights and covariances are those of the end of the first second,
-    # bitwise; the filter went on. Uncoupled, a NaN psi is not read: it learns on.
+    # 1.5 periods of a circle with psi given (learning), then 1 s with psi NaN (the AFO
+    # has no task period): the weights and covariances are those of the end of the
+    # learning, bitwise; the filter went on. Uncoupled, a NaN psi is not read: it learns on.
+    # (Less than a period learned is forgotten instead: the test above.)
     layout_of = {}
     for k_psi in (2.0, 0.0):
         core = core_class(initial_pose=_circle(0.0), config=DMPConfig(phase_coupling=k_psi),
@@ -149,10 +150,10 @@ def test_no_demonstration_phase_holds_what_the_locked_dmp_learned(core_class):
         L = core.layout
         x = core.initial_state()
         omega = TWO_PI / 3.0
-        for n in range(1000):
+        for n in range(2750):
             psi = omega * n * DT
-            given = math.fmod(psi, TWO_PI) if n < 500 else math.nan
-            if n == 500:
+            given = math.fmod(psi, TWO_PI) if n < 2250 else math.nan
+            if n == 2250:
                 held = (x[L.weights].copy(), x[L.covariance].copy(),
                         x[L.filter_position].copy())
             core.step(x, _circle(psi), 1.0, 3.0, out=x, demonstration_phase=given)
@@ -204,6 +205,34 @@ def test_a_locked_dmp_that_learned_nothing_waits_where_the_hand_is(core_class):
     for n in range(1000):
         free.step(y, hand(n * DT), 1.0, 3.0, out=y, demonstration_phase=math.nan)
     assert y[free.layout.weights].any()
+
+
+@pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
+                         ids=["fast", "readable"])
+def test_part_of_a_period_learned_is_forgotten_and_a_whole_one_is_held(core_class):
+    # a phase for 0.3 of a period (a task period found for a moment), then none: the DMP
+    # forgets it and waits at the hand (weights 0, covariance P(0)); a phase for 1.5
+    # periods, then none: it holds what it learned and runs it (not at the hand)
+    T = 3.0
+    omega = TWO_PI / T
+    ends = {}
+    for learned in (0.3, 1.5):
+        core = core_class(initial_pose=_circle(0.0), config=DMPConfig(phase_coupling=5.0),
+                          time_step=DT, initial_period=T)  # fmt: skip
+        L = core.layout
+        x = core.initial_state()
+        n_phase = round(learned * T / DT)
+        for n in range(n_phase + 500):
+            psi = math.fmod(omega * n * DT, TWO_PI) if n < n_phase else math.nan
+            core.step(x, _circle(omega * n * DT), 1.0, T, out=x, demonstration_phase=psi)
+        ends[learned] = (core, x.copy(), _circle(omega * (n_phase + 499) * DT), L)
+    _, x, hand, L = ends[0.3]
+    assert not x[L.weights].any() and np.all(x[L.covariance] == DMPConfig().initial_covariance)
+    assert np.linalg.norm(x[L.y] - hand[:3]) < 5e-3  # at the hand, to the filter's lag
+    core, x, hand, L = ends[1.5]
+    assert x[L.weights].any() and x[L.learned_phase] >= TWO_PI
+    # it runs the circle it learned (10 cm/s), not waiting at rest at the hand
+    assert np.linalg.norm(core.twist_desired(x)[:3]) > 0.05
 
 
 @pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],

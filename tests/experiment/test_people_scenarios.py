@@ -1,7 +1,7 @@
-"""The ``people-*`` scenarios (issue 14) as shipped (the default profile with their
-controller block: issue 14's controller), closed loop (slow: ~2 min
-each): demonstrations as people give them (jittered, drifting, resting hands; two recorded
-motions), taught by a person who lets go a moment after feeling the robot take over.
+"""The ``people-*`` scenarios (issue 14) as shipped (the default profile, which carries
+issue 14's controller), closed loop (slow: ~3 min each): demonstrations as people give
+them (jittered, drifting, resting hands; two recorded motions), taught by a person who lets
+go a moment after feeling the robot take over.
 
 The issue's figures, each with the margin it is asserted with here (the README's table
 has the measured values; a figure asserted looser than the issue's is one the README
@@ -9,24 +9,25 @@ says is not always met):
 
 * taught: gamma >= 0.95 by the release or after it, and the period estimated at the
   release within 3 % of the mean of the last three demonstrated cycles (issue: 2 %; one
-  cycle of a 3 % std jitter after the takeover moves that mean by ~1 %);
+  cycle of a 3 % std jitter after the takeover moves that mean by ~1 %; measured -2.7 % on
+  the kidney recording, +2.3 % on the circle with another hand seed);
 * the selected channel changes at most once after the first two periods (issue: once);
 * while autonomous: tracking under 2.5 mm RMS in the surface plane (issue: 2 mm), the
   executed path within 3 mm RMS of the hand's last three taught cycles, the contact force
   median 5 +- 1 N and in the 5 +- 5 N band 90 % of the time (issue: the same), no tank or
   power violation (recomputed from the log, :mod:`drake_vic.experiment.passivity`).
 
-The tracking bound is 2.5 mm, not the issue's 2 mm: the slow loop tracks 1.98 mm (README),
+The tracking bound is 2.5 mm, not the issue's 2 mm: the slow loop tracks 2.00 mm (README),
 too close to 2 mm for a figure that other machines' rounding may move. The periods to
 autonomy (issue: within 5 from the first stroke) are asserted within 5 where the shipped
-seeds measured 3.2-3.6 (README); not on the 2 s figure-eight (6.7 measured, 7.1 with
-another hand seed: the task period needs two periods to be seen, the DMP about one more,
-and gamma 1.6 more). The 8 s line with 3 % jitter is taught or not depending on details
-(measured: taught in 3.4 periods by an earlier state of the same session's code, not by
-the profile in two runs, taught in 3.8 with another seed of the hand): the hand's timing
-puts it 2-3 cm off the learned stroke, beyond the ~1.5 cm of error at which nu1 stops
-gamma. There either outcome passes, and when it is not taught the summary must say so and
-why, and the hand must have held on to the end of its drawn cycles.
+seeds measured 3.1-4.7 (README); within 6.5 on the 2 s figure-eight (5.1 measured, 5.4
+with another hand seed: the task period needs two periods to be seen, the DMP about one
+more, and gamma 1.6 more). The 8 s line with 3 % jitter was taught or not depending on
+details in earlier states of the code (its hand 2-3 cm ahead of or behind the learned
+stroke, beyond the ~1.5 cm of error at which nu1 stops gamma; taught in 3.2 periods since
+the DMP waits at the hand until it learns): either outcome passes there, and when it is
+not taught the summary must say so and why, and the hand must have held on to the end of
+its drawn cycles.
 """
 
 import pytest
@@ -44,7 +45,7 @@ PEOPLE = {
     "people-tilt": 5.0,
     "people-line": 5.0,
     "people-slow-loop": 5.0,
-    "people-figure8": 8.0,
+    "people-figure8": 6.5,
 }
 
 
