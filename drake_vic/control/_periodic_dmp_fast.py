@@ -60,7 +60,7 @@ def _rotate_f(bw, bx, by, bz, rx, ry, rz) -> tuple[float, float, float, float]:
 
 class PeriodicDMPFastCore(PeriodicDMPCore):
     """:class:`PeriodicDMPCore` with the per-cycle :meth:`step` in floats (same interface,
-    same state layout, bitwise the numbers of the code before the restructure)."""
+    same state layout; equal to the readable core to rounding, tested)."""
 
     def __init__(
         self,

@@ -154,7 +154,7 @@ figure-eight at 2.3-2.6 s whose period read 5.2-5.9 s, never autonomous; the slo
    +2.1 to +1.2 % (``people-circle``) and +1.3 to +0.5 % (``people-figure8``) when ``T_d``
    followed ``T_f`` instead of ``k``'s own period; ``people-kidney`` -2.0 % both).
 
-Two further options of this selector (off by default):
+Three further options of this selector (off by default):
 
 6. ``detection_periods``: before ``T_f`` is found, the analysis is the shortest
    ``detection_periods x T_j`` (trial periods ``T_j`` from ``2 pi / omega_max`` up by 10 %)
@@ -443,7 +443,9 @@ def fundamental_phases(newest_first: np.ndarray, omega_dt: float, with_power: bo
     ``omega t_0 + theta`` at the newest sample's time ``t_0`` (the cross term
     ``exp(-i (omega t_0 + theta)) sum_j exp(2 i omega dt_w j)`` vanishes over a whole
     period), and ``|C| = m A / 2``. With ``with_power``, also ``(2 |C| / m)^2``, the
-    fundamental's squared amplitude ``A^2``, shape (7,)."""
+    fundamental's squared amplitude ``A^2``, shape (7,). ``m`` is ``T / dt_w`` rounded, so
+    the cross term leaks by up to ~``0.5 / m`` of the amplitude (at 1.5 s and 25 Hz, 0.013
+    rad of phase at most)."""
     s = newest_first - newest_first.mean(axis=0)
     m = s.shape[0]
     c = np.exp(1j * omega_dt * np.arange(m)) @ s
@@ -988,7 +990,8 @@ class AFOCore:
             T_d += min(1.0, zeta * self.sample_dt / tau) * (target - T_d)
         self._store(x, T_d, k, weights)
         if cfg.phase_time_constant > 0.0:
-            self._correct_phase(x, window, w, T_f, k, found_now)
+            # (psi had no value before a first T_f, with or without the hysteresis)
+            self._correct_phase(x, window, w, T_f, k, T_before == 0.0)
 
     def _correct_phase(self, x: np.ndarray, window: np.ndarray, w: int, T_f: float,
                        k: int, found_now: bool) -> None:  # fmt: skip

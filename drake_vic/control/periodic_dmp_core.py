@@ -91,12 +91,15 @@ the demonstration's and starts learning, with its initial covariance, when the p
 known.
 While nothing is learned (the weights still zero) the phase takes ``psi`` at once (the
 output does not depend on the phase yet), not over up to a period of locking. And while
-learning is held before a whole period has been learned (state ``learned_phase`` < 2 pi),
+learning is held before a whole period has been learned (state ``learned_phase``, ``Omega``
+x the time spent learning, below 2 pi),
 the DMP waits at the demonstration, having forgotten what part of a period it learned: at
 rest at the filtered demonstration pose, and its goal ``g`` with it (the goal is the
 pose the DMP starts from; locked, it starts when it starts to learn), so a robot the person
 lets go of before the period is known stays, compliant, where it was let go instead of
-creeping back to where it started, and learning starts from the hand's pose and velocity.
+creeping back to where it started, and learning starts from the hand's pose (at rest: the
+output steps there by what the forgotten part of a period had learned, while the robot is
+compliant in the hand).
 
 **Guard rails.** A non-finite ``pose_measured`` (or a zero quaternion) leaves the filter,
 the weights and the covariances unchanged; a non-finite ``learning_factor`` leaves the
@@ -418,10 +421,10 @@ class PeriodicDMPCore:
     ``filter_initialized``       1      1.0 once the first valid sample has been seen
     ``goal_position``            3      ``g``'s position, base frame [m]
     ``goal_quaternion``          4      ``g``'s orientation (w, x, y, z), base frame
-    ``learned_phase``            1      the phase advanced while learning [rad]
+    ``learned_phase``            1      ``Omega`` x the time spent learning [rad]
     ===========================  =====  ================================================
 
-    ``phase``, ``omega`` and ``filter_initialized`` are scalars (``x[layout.omega]`` is a
+    ``phase``, ``omega``, ``filter_initialized`` and ``learned_phase`` are scalars (``x[layout.omega]`` is a
     number), ``weights`` and ``covariance`` (6, N) arrays (``layout.view(x, "weights")``).
     Adjacent parts: the pose ``layout.span("y", "q")``, the scaled twist ``(z, eta)``
     ``layout.span("z", "eta")``, the filter's twist ``layout.span("filter_velocity",
@@ -650,7 +653,8 @@ class PeriodicDMPCore:
     def waits_at_demonstration(self, x: np.ndarray,
                                demonstration_phase: float | None) -> bool:
         """True while learning is held (:meth:`holds_learning`) and less than one period
-        has been learned (the phase advanced less than 2 pi while learning): the DMP then
+        has been learned (``learned_phase``, ``Omega`` x the time spent learning, below
+        2 pi): the DMP then
         waits at the demonstration (:meth:`follow_demonstration`) instead of sitting at its
         goal or running a motion learned over part of a period (a task period found for a
         moment and lost: seen on the hand's approach to the edge of the table)."""

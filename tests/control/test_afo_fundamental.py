@@ -328,7 +328,8 @@ def test_detection_and_hysteresis_config_errors():
 def test_fundamental_phases_by_hand():
     # one period of A cos(omega t + theta) + a 2nd harmonic + a constant, sampled newest
     # first at dt_w = 40 ms: the phase at the newest sample t_0 is omega t_0 + theta, the
-    # power A^2; the harmonic and the constant do not count (orthogonal over a period)
+    # power A^2; the harmonic and the constant do not count (orthogonal over a period).
+    # (A period that is not a whole number of samples: fundamental_phases_leak below.)
     dt_w, T, t0 = 0.04, 2.4, 7.3
     omega = TWO_PI / T
     t = t0 - dt_w * np.arange(round(T / dt_w))
@@ -366,3 +367,46 @@ def test_the_phase_from_the_window_follows_the_hand_from_when_the_period_is_foun
         spreads[tau] = float(np.ptp(window))
     assert spreads[0.2] < 0.2, spreads
     assert spreads[0.2] < 0.5 * spreads[0.0], spreads
+
+
+def test_fundamental_phases_leak_with_a_fractional_period():
+    # T / dt_w = 37.6 samples, rounded to 38: the phase is still within 0.5 / m rad (the
+    # docstring's bound: the cross term's share) at any phase of the signal
+    dt_w, T = 0.04, 1.504
+    omega = TWO_PI / T
+    m = round(T / dt_w)
+    worst = 0.0
+    for t0 in np.linspace(0.0, T, 17):
+        t = t0 - dt_w * np.arange(m)
+        s = np.zeros((m, 7))
+        s[:, 0] = np.cos(omega * t + 0.4)
+        theta = fundamental_phases(s, omega * dt_w)[0]
+        worst = max(worst, abs(math.remainder(theta - (omega * t0 + 0.4), TWO_PI)))
+    assert worst < 0.5 / m, worst
+
+
+def test_the_window_phase_correction_has_no_step():
+    # the default profile's correction (0.5 s) on a figure-eight: from T_f found on, psi
+    # advances each cycle by its oscillator's omega_k dt plus at most its share of a
+    # correction (|gain error| / decimation, with |error| <= pi): no step of a window sample
+    core = AFOFastCore(_config(detection_periods=2.0, fundamental_hysteresis=True,
+                               phase_time_constant=0.5))
+    period = 2.6
+    n = round(10 * period / DT)
+    poses = _poses(np.arange(n) * DT / period, {0: (0.03, 1), 1: (0.04, 2)})
+    L = core.layout
+    x = core.initial_state()
+    bound = (core.sample_dt / 0.5) * math.pi / core.decimation
+    psi_before = math.nan
+    checked = 0
+    for k in range(n):
+        k_before, omega_before = int(x[L.k]), x[L.omega].copy()
+        core.update(x, poses[k], 1.0)
+        psi = core.demonstration_phase(x)
+        if math.isfinite(psi_before) and int(x[L.k]) == k_before:
+            excess = math.remainder(psi - psi_before - omega_before[k_before] * DT, TWO_PI)
+            # (the oscillator's own coupling term moves phi_k by at most 0.3 omega dt)
+            assert abs(excess) <= bound + 0.3 * omega_before[k_before] * DT + 1e-12, k
+            checked += 1
+        psi_before = psi
+    assert checked > n // 2

@@ -106,14 +106,20 @@ def test_no_task_period_lets_gamma_fall_but_not_rise(Core):
         for _ in range(1000):
             core.update(x, POSE, POSE, TWIST_MOVING, 0.5, task_period_known=False)
         assert x[core.layout.gamma] == start
-    falls = {}
+    # with xi = 3 W held (above xi_min + 1 / nu2 = 0.867 W from the start), 50 steps of
+    # gamma' = (g_min + k_r gamma)(1 - nu2 (xi - xi_min)) by hand, gated or not
+    cfg = AutonomyConfig(initial_gamma=0.6, initial_xi=3.0)
+    g = 0.6
+    for _ in range(50):
+        xi = 3.0  # dT/dt = 3 W = xi: eq:lowpass keeps it
+        g += DT * (cfg.gamma_r_min + cfg.k_r * g) * (1.0 - cfg.nu2 * (xi - cfg.xi_min))
     for known in (True, False):
-        core = Core(AutonomyConfig(initial_gamma=0.6), DT)
+        core = Core(cfg, DT)
         x = core.initial_state()
-        for _ in range(1000):
+        for _ in range(50):
             core.update(x, POSE, POSE, TWIST_MOVING, 3.0, task_period_known=known)
-        falls[known] = float(x[core.layout.gamma])
-    assert falls[False] < 0.6 and falls[False] == falls[True]
+        assert float(x[core.layout.gamma]) == pytest.approx(g, rel=1e-12)
+    assert g < 0.6 - 0.05  # it fell (by 0.066)
 
 
 def test_leaf_system_gamma_waits_for_a_finite_demonstration_phase():

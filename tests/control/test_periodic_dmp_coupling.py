@@ -136,6 +136,29 @@ def test_fast_path_agrees_with_the_readable_core_when_locked():
     assert fast.phase(x) == pytest.approx(readable.phase(y), abs=1e-12)
 
 
+def test_fast_path_agrees_with_the_readable_core_through_waits_and_resets():
+    # no phase (waiting at the hand), 0.5 period learned, none again (forgotten: a reset),
+    # 1.5 periods learned, none (held), then a phase again: the same states to rounding
+    cfg = DMPConfig(phase_coupling=5.0)
+    fast = PeriodicDMPFastCore(initial_pose=_circle(0.0), config=cfg, initial_period=3.0)
+    readable = PeriodicDMPCore(initial_pose=_circle(0.0), config=cfg, initial_period=3.0)
+    x, y = fast.initial_state(), readable.initial_state()
+    omega = TWO_PI / 3.0
+    given = np.zeros(6000, bool)
+    given[500:1250] = given[1750:4000] = given[4500:] = True
+    for n in range(6000):
+        t = n * DT
+        pose = _circle(omega * t) + np.r_[0.3, 0.0, 0.0, 0, 0, 0, 0]
+        psi = math.fmod(omega * t + 0.5, TWO_PI) if given[n] else math.nan
+        fast.step(x, pose, 1.0, 3.0, out=x, demonstration_phase=psi)
+        readable.step(y, pose, 1.0, 3.0, out=y, demonstration_phase=psi)
+        if n == 1300:  # 0.5 period learned, then no phase: forgotten
+            assert not x[fast.layout.weights].any()
+        if n == 4100:  # 1.5 periods learned, then no phase: held
+            assert x[fast.layout.weights].any()
+    np.testing.assert_allclose(x, y, rtol=0, atol=1e-10)
+
+
 @pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
                          ids=["fast", "readable"])
 def test_no_demonstration_phase_holds_what_the_locked_dmp_learned(core_class):
@@ -210,13 +233,13 @@ def test_a_locked_dmp_that_learned_nothing_waits_where_the_hand_is(core_class):
 @pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
                          ids=["fast", "readable"])
 def test_part_of_a_period_learned_is_forgotten_and_a_whole_one_is_held(core_class):
-    # a phase for 0.3 of a period (a task period found for a moment), then none: the DMP
-    # forgets it and waits at the hand (weights 0, covariance P(0)); a phase for 1.5
+    # a phase for 0.9 of a period (a task period found for a moment), then none: the DMP
+    # forgets it and waits at the hand (weights 0, covariance P(0)); a phase for 1.1
     # periods, then none: it holds what it learned and runs it (not at the hand)
     T = 3.0
     omega = TWO_PI / T
     ends = {}
-    for learned in (0.3, 1.5):
+    for learned in (0.9, 1.1):
         core = core_class(initial_pose=_circle(0.0), config=DMPConfig(phase_coupling=5.0),
                           time_step=DT, initial_period=T)  # fmt: skip
         L = core.layout
@@ -226,11 +249,11 @@ def test_part_of_a_period_learned_is_forgotten_and_a_whole_one_is_held(core_clas
             psi = math.fmod(omega * n * DT, TWO_PI) if n < n_phase else math.nan
             core.step(x, _circle(omega * n * DT), 1.0, T, out=x, demonstration_phase=psi)
         ends[learned] = (core, x.copy(), _circle(omega * (n_phase + 499) * DT), L)
-    _, x, hand, L = ends[0.3]
+    _, x, hand, L = ends[0.9]
     assert not x[L.weights].any() and np.all(x[L.covariance] == DMPConfig().initial_covariance)
     assert np.linalg.norm(x[L.y] - hand[:3]) < 5e-3  # at the hand, to the filter's lag
-    core, x, hand, L = ends[1.5]
-    assert x[L.weights].any() and x[L.learned_phase] >= TWO_PI
+    core, x, hand, L = ends[1.1]
+    assert x[L.weights].any()
     # it runs the circle it learned (10 cm/s), not waiting at rest at the hand
     assert np.linalg.norm(core.twist_desired(x)[:3]) > 0.05
 
