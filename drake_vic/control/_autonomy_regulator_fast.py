@@ -98,7 +98,7 @@ class AutonomyCoreFast(AutonomyCore):
         pose_desired: np.ndarray,
         twist_measured: np.ndarray,
         tank_power: float,
-        task_period_known: bool = True,
+        rise_allowed: bool = True,
     ) -> None:
         """Advance ``x = (gamma, xi)`` in place by one control period."""
         tank_power = float(tank_power)
@@ -111,7 +111,7 @@ class AutonomyCoreFast(AutonomyCore):
             return
         gamma, xi = x.tolist()  # the layout (gamma, xi)
         gamma_r = self.rate(gamma, xi, error_sq, speed_sq)
-        if not task_period_known:
+        if not rise_allowed:
             gamma_r = min(gamma_r, 0.0)
         gamma_next = gamma + self.time_step * gamma_r
         x[0] = min(max(gamma_next, 0.0), 1.0)

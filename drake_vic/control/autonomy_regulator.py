@@ -33,6 +33,7 @@ class AutonomyRegulator(LeafSystem):
         - twist_measured
         - tank_power
         - demonstration_phase
+        - learned_periods
         output_ports:
         - autonomy
         - learning_factor
@@ -44,7 +45,9 @@ class AutonomyRegulator(LeafSystem):
     tank [W]. Input ``demonstration_phase`` (1, optional): the AFO's ``psi`` [rad]; while it
     is not finite (the fundamental selector has no task period yet) gamma does not rise
     (``autonomy_regulator_core``: no autonomy without a task period); left unconnected, no
-    such gate (the paper's). Output ``autonomy`` (1): gamma in ``[0, 1]``. Output ``learning_factor`` (1):
+    such gate (the paper's). Input ``learned_periods`` (1, optional): the DMP's; below 1
+    gamma does not rise either (wired for a phase-locked DMP, which waits at the hand, so
+    its error is small, until it has learned a period). Output ``autonomy`` (1): gamma in ``[0, 1]``. Output ``learning_factor`` (1):
     ``zeta = (1 - gamma)^2``. Output ``tank_power_filtered`` (1): xi [W] (``eq:lowpass``).
 
     The discrete state is ``(gamma, xi)`` (``core.layout``), updated every ``time_step``; the
@@ -62,6 +65,7 @@ class AutonomyRegulator(LeafSystem):
         self._twist_input = self.DeclareVectorInputPort("twist_measured", 6)
         self._tank_power_input = self.DeclareVectorInputPort("tank_power", 1)
         self._phase_input = self.DeclareVectorInputPort("demonstration_phase", 1)
+        self._learned_input = self.DeclareVectorInputPort("learned_periods", 1)
         # the ports' bound Eval methods, looked up once (the update runs every cycle)
         self._eval_inputs = tuple(port.Eval for port in (
             self._pose_measured_input, self._pose_desired_input, self._twist_input,
@@ -92,13 +96,15 @@ class AutonomyRegulator(LeafSystem):
     def _update(self, context, discrete_state):
         """Advance gamma and xi by one period."""
         pose_measured, pose_desired, twist, tank_power = self._eval_inputs
-        task_period_known = True
-        if self._phase_input.HasValue(context):
-            task_period_known = math.isfinite(self._phase_input.Eval(context).tolist()[0])
+        rise_allowed = True
+        if self._phase_input.HasValue(context):  # a task period
+            rise_allowed = math.isfinite(self._phase_input.Eval(context).tolist()[0])
+        if rise_allowed and self._learned_input.HasValue(context):  # learned a period of it
+            rise_allowed = self._learned_input.Eval(context).tolist()[0] >= 1.0
         # the only state group, so no index (cheaper); Drake initialises it to the state
         self._core.update(
             discrete_state.get_mutable_value(), pose_measured(context), pose_desired(context),
-            twist(context), tank_power(context).tolist()[0], task_period_known)
+            twist(context), tank_power(context).tolist()[0], rise_allowed)
 
     def _calc_autonomy(self, context, output):
         """gamma."""

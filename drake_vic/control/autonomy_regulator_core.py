@@ -14,13 +14,17 @@ Paper Sec. II-D: the gamma dynamics (the cases before ``eq:autonomyrate``)::
 and ``zeta = (1 - gamma)^2`` (Sec. III-A); the paper adapts the progressive-automation
 dynamics of Dimeas et al. 2020 (its reference ``Dimes2020Progressive``).
 
-**No autonomy without a task period** (not in the paper, whose period selector always has a
-period): while the AFO's fundamental selector has not found the task period (its
-``demonstration_phase`` is not finite; input ``task_period_known`` of :meth:`update`),
-gamma may fall but not rise, ``dgamma/dt = min(gamma_r, 0)``. What the DMP holds then is
-not a learned periodic motion (with the DMP's phase locked, nothing; uncoupled, at most a
-stroke or two learned against a phase that is not the demonstration's), so the robot must
-not take over on it: a person who lets go early leaves a compliant robot.
+**No autonomy without a task period, learned** (not in the paper, whose period selector
+always has a period): while the AFO's fundamental selector has not found the task period
+(its ``demonstration_phase`` is not finite), and, with the DMP's phase locked, while the DMP
+has learned less than one period of it (its ``learned_periods``), gamma may fall but not
+rise, ``dgamma/dt = min(gamma_r, 0)`` (input ``rise_allowed`` of :meth:`update`). What the
+DMP holds then is not a learned periodic motion (locked, it waits at the hand, so the
+error is small by construction; uncoupled, at most a stroke or two learned against a phase
+that is not the demonstration's), so the robot must not take over on it: a person who lets
+go early leaves a compliant robot. (Measured on ``paper-wiping`` without the second
+condition: the robot took over the edge 1.2 periods after its period was found, while the
+estimate was still settling, 1.3 % off.)
 
 Choices where the paper is silent (the README, "Known differences from the paper"):
 
@@ -216,12 +220,12 @@ class AutonomyCore:
         pose_desired: np.ndarray,
         twist_measured: np.ndarray,
         tank_power: float,
-        task_period_known: bool = True,
+        rise_allowed: bool = True,
     ) -> None:
         """Advance ``x = (gamma, xi)`` in place by one control period ``dt``.
 
         The inputs are those of :meth:`weighted_norms` and the tank power ``dT/dt`` [W];
-        with ``task_period_known`` false gamma does not rise (``min(gamma_r, 0)``).
+        with ``rise_allowed`` false gamma does not rise (``min(gamma_r, 0)``).
         """
         T_dot = float(tank_power)
         inputs = (pose_measured, pose_desired, twist_measured)
@@ -235,7 +239,7 @@ class AutonomyCore:
             return  # hold: the norms overflowed
         gamma, xi = float(x[self.layout.gamma]), float(x[self.layout.xi])
         gamma_r = self.rate(gamma, xi, error_sq, speed_sq)  # eq:autonomyrate, old state
-        if not task_period_known:  # no autonomy without a task period
+        if not rise_allowed:  # no autonomy without a task period, learned
             gamma_r = min(gamma_r, 0.0)
         # the cases of dgamma/dt: explicit Euler, then the saturations at 0 and 1
         x[self.layout.gamma] = min(max(gamma + self.time_step * gamma_r, 0.0), 1.0)

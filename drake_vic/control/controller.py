@@ -238,6 +238,8 @@ def add_controller(
     c(afo.GetOutputPort("period"), dmp.GetInputPort("period"))
     c(afo.GetOutputPort("demonstration_phase"), dmp.GetInputPort("demonstration_phase"))
     c(afo.GetOutputPort("demonstration_phase"), regulator.GetInputPort("demonstration_phase"))
+    if config.dmp.phase_coupling > 0.0:  # a locked DMP waits at the hand until it learns
+        c(dmp.GetOutputPort("learned_periods"), regulator.GetInputPort("learned_periods"))
     c(dmp.GetOutputPort("pose_desired"), regulator.GetInputPort("pose_desired"))
     pose_desired = dmp.GetOutputPort("pose_desired")
     if press is not None:

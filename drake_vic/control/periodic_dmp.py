@@ -7,6 +7,8 @@ state layout and the measured accuracy are documented).
 
 from __future__ import annotations
 
+import math
+
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
@@ -33,6 +35,7 @@ class PeriodicDMP(LeafSystem):
         - phase
         - forcing_weights
         - demonstration_twist
+        - learned_periods
 
     Input ports:
 
@@ -54,6 +57,9 @@ class PeriodicDMP(LeafSystem):
       row-major (for analysis).
     - ``demonstration_twist`` (6): the filtered demonstration twist ``(v, omega)``, base
       frame [m/s, rad/s] (for analysis).
+    - ``learned_periods`` (1): how many periods the DMP has learned, ``learned_phase /
+      2 pi`` (``Omega`` x the time spent learning); below 1 a locked DMP waits at the hand,
+      and the autonomy regulator does not let gamma rise.
 
     The state is one discrete state vector laid out as :attr:`PeriodicDMPCore.layout`
     documents, updated every ``time_step`` by :meth:`PeriodicDMPCore.step`. The core
@@ -120,6 +126,12 @@ class PeriodicDMP(LeafSystem):
         self._demo_twist_output = self.DeclareVectorOutputPort(
             "demonstration_twist", 6, self._calc_demo_twist, prerequisites_of_calc=ticket
         )
+        learned = layout.learned_phase
+        self.DeclareVectorOutputPort(
+            "learned_periods", 1,
+            lambda context, output: output.SetAtIndex(0, context.get_discrete_state(
+                self._state_index).get_value()[learned] / (2.0 * math.pi)),
+            prerequisites_of_calc=ticket)  # fmt: skip
 
     @property
     def core(self) -> PeriodicDMPCore:

@@ -105,6 +105,7 @@ LOGGED_SIGNALS = {
     "periods": ("afo", "periods"),
     "selected_channel": ("afo", "selected_channel"),
     "fundamental_period": ("afo", "fundamental_period"),
+    "learned_periods": ("periodic_dmp", "learned_periods"),
     "operator_wrench": ("operator_wrench_sum", None),
     "operator_grasping": ("operator", "grasping"),
     "hand_target": ("operator", "hand_target"),

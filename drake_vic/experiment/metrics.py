@@ -158,6 +158,11 @@ def _why_gamma_stayed_low(log: dict, scenario, win: np.ndarray) -> str:
                     f"{100.0 * no_period.mean():.0f} % of the last demonstrated period (it "
                     f"needs {afo.detection_periods:g} periods of strokes), and without one "
                     "gamma does not rise")
+    if scenario.controller.dmp.phase_coupling > 0.0 and "learned_periods" in log:
+        unlearned = np.asarray(log["learned_periods"])[win] < 1.0
+        if unlearned.mean() > BLOCKED_FRACTION:  # nor before the DMP has learned a period
+            return (f"the DMP had learned less than one period {100.0 * unlearned.mean():.0f} % "
+                    "of the last demonstrated period, and until it has gamma does not rise")
     track = np.zeros(n)
     tank = c.nu2 * np.maximum(0.0, xi - c.xi_min)
     slow = np.zeros(n, dtype=bool)

@@ -8,9 +8,9 @@ import pytest
 def loop_trace(tmp_path_factory):
     """Inputs and states of the five systems recorded in a closed loop, cycle by cycle.
 
-    16 s of the bench scenario (2 s still, 3 s approach, then teaching a 4 s line; the
-    default profile finds the task period two periods into the strokes, at ~13 s, and only
-    then does the locked DMP learn and gamma rise):
+    20 s of the bench scenario (2 s still, 3 s approach, then teaching a 4 s line; the
+    default profile finds the task period two periods into the strokes, at ~13 s, then the
+    locked DMP learns, and gamma rises once it has learned a period, at ~17 s):
     ``trace[f"{system}/in/{port}"]`` (cycles, size), ``trace[f"{system}/x0/0"]`` the state
     before each update and ``x1/0`` after it (:mod:`drake_vic.perf.trace`). For checking a
     fast path against the readable core on inputs the loop really produces.
@@ -18,6 +18,6 @@ def loop_trace(tmp_path_factory):
     from drake_vic.perf import trace
 
     path = tmp_path_factory.mktemp("trace") / "loop.npz"
-    trace.record(str(path), duration=16.0)
+    trace.record(str(path), duration=20.0)
     data = np.load(path)
     return {k: data[k] for k in data.files}

@@ -104,7 +104,7 @@ def test_no_task_period_lets_gamma_fall_but_not_rise(Core):
         core = Core(AutonomyConfig(initial_gamma=start), DT)
         x = core.initial_state()
         for _ in range(1000):
-            core.update(x, POSE, POSE, TWIST_MOVING, 0.5, task_period_known=False)
+            core.update(x, POSE, POSE, TWIST_MOVING, 0.5, rise_allowed=False)
         assert x[core.layout.gamma] == start
     # with xi = 3 W held (above xi_min + 1 / nu2 = 0.867 W from the start), 50 steps of
     # gamma' = (g_min + k_r gamma)(1 - nu2 (xi - xi_min)) by hand, gated or not
@@ -117,12 +117,12 @@ def test_no_task_period_lets_gamma_fall_but_not_rise(Core):
         core = Core(cfg, DT)
         x = core.initial_state()
         for _ in range(50):
-            core.update(x, POSE, POSE, TWIST_MOVING, 3.0, task_period_known=known)
+            core.update(x, POSE, POSE, TWIST_MOVING, 3.0, rise_allowed=known)
         assert float(x[core.layout.gamma]) == pytest.approx(g, rel=1e-12)
     assert g < 0.6 - 0.05  # it fell (by 0.066)
 
 
-def test_leaf_system_gamma_waits_for_a_finite_demonstration_phase():
+def test_leaf_system_gamma_waits_for_a_task_period_and_a_learned_period():
     from pydrake.systems.analysis import Simulator
 
     # the port left unconnected (the paper's: no gate), a finite psi, a NaN psi
@@ -142,6 +142,17 @@ def test_leaf_system_gamma_waits_for_a_finite_demonstration_phase():
     # gamma' = g_min + k_r gamma from 0: (g_min / k_r)(e^{k_r t} - 1) = 0.1136 at 1 s
     np.testing.assert_allclose(gamma_after[True], 0.4 * math.expm1(0.25), rtol=2e-3)
     assert gamma_after[False] == [0.0]
+    # a finite psi, and the DMP's learned periods 0.99 (held) or 1.0 (rises as above)
+    for learned, rises in ((0.99, False), (1.0, True)):
+        dut = AutonomyRegulator(time_step=DT)
+        context = dut.CreateDefaultContext()
+        for name, value in (("pose_measured", POSE), ("pose_desired", POSE),
+                            ("twist_measured", TWIST_MOVING), ("tank_power", [0.0]),
+                            ("demonstration_phase", [1.0]), ("learned_periods", [learned])):
+            dut.GetInputPort(name).FixValue(context, value)
+        Simulator(dut, context).AdvanceTo(1.0)
+        gamma = dut.GetOutputPort("autonomy").Eval(context)[0]
+        assert gamma == (pytest.approx(0.4 * math.expm1(0.25), rel=2e-3) if rises else 0.0)
 
 
 def test_still_robot_does_not_gain_autonomy(Core):
@@ -472,13 +483,13 @@ def test_fast_path_equals_readable_core_on_loop_inputs(loop_trace):
     readable, fast = AutonomyCore(config, dt), AutonomyCoreFast(config, dt)
     inputs = [loop_trace[f"AutonomyRegulator/in/{port}"] for port in
               ("pose_measured", "pose_desired", "twist_measured", "tank_power",
-               "demonstration_phase")]
+               "demonstration_phase", "learned_periods")]
     x0, x1 = loop_trace["AutonomyRegulator/x0/0"], loop_trace["AutonomyRegulator/x1/0"]
     assert len(x0) > 4000 and x1[:, 0].max() > 0.01  # the loop taught: gamma rose
     assert not np.isfinite(inputs[4][0, 0]) and np.isfinite(inputs[4][-1, 0])  # (a period)
     for k in range(len(x0)):
-        pose, desired, twist, power, psi = (u[k] for u in inputs)
-        known = bool(np.isfinite(psi[0]))
+        pose, desired, twist, power, psi, learned = (u[k] for u in inputs)
+        known = bool(np.isfinite(psi[0])) and learned[0] >= 1.0
         x_fast, x_readable = x0[k].copy(), x0[k].copy()
         fast.update(x_fast, pose, desired, twist, power[0], known)
         readable.update(x_readable, pose, desired, twist, power[0], known)

@@ -464,7 +464,7 @@ def test_leaf_system_matches_core():
     dut = drake_vic.PeriodicDMP(initial_pose=demo_pose(0.0), time_step=DT, initial_period=3.0)
     inputs = {"pose_measured": 7, "learning_factor": 1, "period": 1, "demonstration_phase": 1}
     outputs = {"pose_desired": 7, "twist_desired": 6, "phase": 1, "forcing_weights": 150,
-               "demonstration_twist": 6}  # fmt: skip
+               "demonstration_twist": 6, "learned_periods": 1}  # fmt: skip
     assert dut.num_input_ports() == len(inputs)
     for name, size in inputs.items():
         assert dut.GetInputPort(name).size() == size
@@ -497,6 +497,9 @@ def test_leaf_system_matches_core():
     np.testing.assert_array_equal(dut.GetOutputPort("forcing_weights").Eval(context),
                                   core.weights(x).ravel())  # fmt: skip
     assert np.abs(core.weights(x)).max() > 0.0  # it learned something
+    # learned_periods: Omega x the time spent learning over 2 pi, n steps at T_d = PERIOD
+    learned = dut.GetOutputPort("learned_periods").Eval(context)[0]
+    assert learned == pytest.approx(n * DT / PERIOD, rel=1e-9)
     # Saving and resuming: a fresh context given this state continues identically.
     context2 = dut.CreateDefaultContext()
     context2.SetDiscreteState(0, state.copy())
