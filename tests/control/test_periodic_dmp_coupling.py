@@ -188,6 +188,14 @@ def test_no_demonstration_phase_holds_what_the_locked_dmp_learned(core_class):
     assert not np.array_equal(w, w0) and not np.array_equal(p_cov, p0)
 
 
+def _locked_far_from_its_goal(core_class):
+    """A locked DMP (phase_coupling 5) with its goal at ``_circle(0)``, its initial state,
+    the centre of a hand 30 cm from that goal, and the hand's omega (T = 3 s)."""
+    core = core_class(initial_pose=_circle(0.0), config=DMPConfig(phase_coupling=5.0),
+                      time_step=DT, initial_period=3.0)  # fmt: skip
+    return core, core.initial_state(), CENTER + np.array([0.0, 0.3, 0.0]), TWO_PI / 3.0
+
+
 @pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
                          ids=["fast", "readable"])
 def test_a_locked_dmp_that_learned_nothing_waits_where_the_hand_is(core_class):
@@ -195,13 +203,8 @@ def test_a_locked_dmp_that_learned_nothing_waits_where_the_hand_is(core_class):
     # for 2 s with no demonstration phase, then lets go and the robot stands still there
     # for 4 s: the DMP's output is the hand's pose (to the filter's lag) and then the pose
     # where it was let go, not the goal (a spring at alpha beta = 576 would bring it back
-    # within a period); uncoupled (phase_coupling 0) it learns and integrates as before
-    goal = _circle(0.0)
-    far = CENTER + np.array([0.0, 0.3, 0.0])
-    core = core_class(initial_pose=goal, config=DMPConfig(phase_coupling=5.0),
-                      time_step=DT, initial_period=3.0)  # fmt: skip
-    x = core.initial_state()
-    omega = TWO_PI / 3.0
+    # within a period); uncoupled (phase_coupling 0) it learns as before
+    core, x, far, omega = _locked_far_from_its_goal(core_class)
 
     def hand(t):
         return np.r_[far + 0.05 * np.array([math.sin(omega * t), math.cos(omega * t), 0.0]),
@@ -222,8 +225,8 @@ def test_a_locked_dmp_that_learned_nothing_waits_where_the_hand_is(core_class):
     np.testing.assert_allclose(core.pose_desired(x)[:3], released[:3], atol=1e-4)
     assert np.linalg.norm(core.twist_desired(x)) < 1e-4
     assert not x[core.layout.weights].any()
-    # uncoupled, the same inputs: it learns (weights), and its own state is not the hand's
-    free = core_class(initial_pose=goal, time_step=DT, initial_period=3.0)
+    # uncoupled, the same inputs: it learns from the first sample (the paper's DMP)
+    free = core_class(initial_pose=_circle(0.0), time_step=DT, initial_period=3.0)
     y = free.initial_state()
     for n in range(1000):
         free.step(y, hand(n * DT), 1.0, 3.0, out=y, demonstration_phase=math.nan)
@@ -264,12 +267,7 @@ def test_the_wait_at_the_hand_ends_when_learning_starts(core_class):
     # once there is a phase, learning starts from the hand's pose and the DMP integrates
     # again: its output moves on continuously (no jump back to the goal); a jump would be
     # >= 30 cm, the step of a 10 cm/s hand in 2 ms is 0.2 mm
-    goal = _circle(0.0)
-    far = CENTER + np.array([0.0, 0.3, 0.0])
-    core = core_class(initial_pose=goal, config=DMPConfig(phase_coupling=5.0),
-                      time_step=DT, initial_period=3.0)  # fmt: skip
-    x = core.initial_state()
-    omega = TWO_PI / 3.0
+    core, x, far, omega = _locked_far_from_its_goal(core_class)
     previous, largest_step, worst_first_period = None, 0.0, 0.0
     for n in range(2250):
         t = n * DT
