@@ -200,9 +200,9 @@ Three further options of this selector (off by default):
    fundamental is noise), kept until another's squared amplitude is twice its; when ``r``
    changes the target's offset ``c`` takes ``theta_old - theta_new`` (states
    ``phase_channel``, ``phase_reference``). Measured in the loop (README): 0.2 s got the
-   2 s figure-eight autonomous in 4.8 periods (6.6 without) but the kidney recording in
-   5.7 (3.6 without), 1 s the other way round (8.1, 4.3); the default profile takes
-   0.5 s (5.1, 4.7).
+   2 s figure-eight autonomous in 4.8 periods (6.5 without) but the kidney recording in
+   5.7 (3.7 without), 1 s the other way round (8.0, 4.3); the default profile takes
+   0.5 s (5.1, 4.6).
 
 In this selector the demonstration phase has a value only while there is a task period (a DMP
 locked to it learns only then: ``DMPConfig.phase_coupling``).
