@@ -47,7 +47,8 @@ class AutonomyRegulator(LeafSystem):
     (``autonomy_regulator_core``: no autonomy without a task period); left unconnected, no
     such gate (the paper's). Input ``learned_periods`` (1, optional): the DMP's; below 1
     gamma does not rise either (wired for a phase-locked DMP, which waits at the hand, so
-    its error is small, until it has learned a period). Output ``autonomy`` (1): gamma in ``[0, 1]``. Output ``learning_factor`` (1):
+    its error is small, until it has learned a period). Output ``autonomy`` (1): gamma in
+    ``[0, 1]``. Output ``learning_factor`` (1):
     ``zeta = (1 - gamma)^2``. Output ``tank_power_filtered`` (1): xi [W] (``eq:lowpass``).
 
     The discrete state is ``(gamma, xi)`` (``core.layout``), updated every ``time_step``; the

@@ -7,8 +7,6 @@ state layout and the measured accuracy are documented).
 
 from __future__ import annotations
 
-import math
-
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
@@ -126,12 +124,9 @@ class PeriodicDMP(LeafSystem):
         self._demo_twist_output = self.DeclareVectorOutputPort(
             "demonstration_twist", 6, self._calc_demo_twist, prerequisites_of_calc=ticket
         )
-        learned = layout.learned_phase
         self.DeclareVectorOutputPort(
-            "learned_periods", 1,
-            lambda context, output: output.SetAtIndex(0, context.get_discrete_state(
-                self._state_index).get_value()[learned] / (2.0 * math.pi)),
-            prerequisites_of_calc=ticket)  # fmt: skip
+            "learned_periods", 1, self._calc_learned_periods, prerequisites_of_calc=ticket
+        )
 
     @property
     def core(self) -> PeriodicDMPCore:
@@ -162,6 +157,11 @@ class PeriodicDMP(LeafSystem):
         """``twist_desired`` from the state."""
         x = context.get_discrete_state(self._state_index).get_value()
         output.SetFromVector(self._core.twist_desired(x))
+
+    def _calc_learned_periods(self, context, output) -> None:
+        """``learned_periods`` from the state."""
+        x = context.get_discrete_state(self._state_index).get_value()
+        output.SetAtIndex(0, self._core.learned_periods(x))
 
     def _calc_demo_twist(self, context, output) -> None:
         """``demonstration_twist`` from the state."""

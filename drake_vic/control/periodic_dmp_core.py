@@ -559,6 +559,11 @@ class PeriodicDMPCore:
         """RLS covariances of state ``x``, shape (6, N) (a copy)."""
         return self.layout.view(x, "covariance").copy()
 
+    def learned_periods(self, x: np.ndarray) -> float:
+        """How many periods state ``x`` has learned: ``learned_phase / 2 pi`` (``Omega`` x
+        the time spent learning, over 2 pi)."""
+        return float(x[self.layout.learned_phase]) / _TWO_PI
+
     def demonstration_twist(self, x: np.ndarray) -> np.ndarray:
         """Filtered demonstration twist ``(v_hat, omega_hat)``, shape (6,), base frame."""
         return x[self._filter_twist].copy()

@@ -121,11 +121,16 @@ def test_a_moving_period_estimate_does_not_warp_what_the_locked_dmp_learns():
     assert uncoupled > 2.0 * locked, (uncoupled, locked)
 
 
-def test_fast_path_agrees_with_the_readable_core_when_locked():
-    cfg = DMPConfig(phase_coupling=2.0)
+def _both_cores(cfg):
+    """The fast path and the readable core with ``cfg`` at ``_circle(0)``, T = 3 s, and
+    their initial states."""
     fast = PeriodicDMPFastCore(initial_pose=_circle(0.0), config=cfg, initial_period=3.0)
     readable = PeriodicDMPCore(initial_pose=_circle(0.0), config=cfg, initial_period=3.0)
-    x, y = fast.initial_state(), readable.initial_state()
+    return fast, readable, fast.initial_state(), readable.initial_state()
+
+
+def test_fast_path_agrees_with_the_readable_core_when_locked():
+    fast, readable, x, y = _both_cores(DMPConfig(phase_coupling=2.0))
     omega = TWO_PI / 2.7
     for n in range(3000):
         psi = math.fmod(omega * n * DT + 1.0, TWO_PI)
@@ -139,10 +144,7 @@ def test_fast_path_agrees_with_the_readable_core_when_locked():
 def test_fast_path_agrees_with_the_readable_core_through_waits_and_resets():
     # no phase (waiting at the hand), 0.5 period learned, none again (forgotten: a reset),
     # 1.5 periods learned, none (held), then a phase again: the same states to rounding
-    cfg = DMPConfig(phase_coupling=5.0)
-    fast = PeriodicDMPFastCore(initial_pose=_circle(0.0), config=cfg, initial_period=3.0)
-    readable = PeriodicDMPCore(initial_pose=_circle(0.0), config=cfg, initial_period=3.0)
-    x, y = fast.initial_state(), readable.initial_state()
+    fast, readable, x, y = _both_cores(DMPConfig(phase_coupling=5.0))
     omega = TWO_PI / 3.0
     given = np.zeros(6000, bool)
     given[500:1250] = given[1750:4000] = given[4500:] = True
