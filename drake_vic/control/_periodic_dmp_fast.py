@@ -83,7 +83,7 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
         assert L.names[0] == "phase" and L.eta.stop == L.weights.start and (
             L.filter_position.start == L.covariance.stop) and (
             L.goal_position.start == L.filter_initialized + 1
-            and L.learned_phase == L.size - 1)  # fmt: skip
+            and L.learned_phase == L.goal_quaternion.stop)  # fmt: skip
         self._head = L.weights.start
         self._tail = L.filter_position.start
         self._tail_stop = L.goal_position.start
@@ -139,7 +139,11 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
             out[:] = x
         n = self.num_kernels
         head, tail, tail_stop = self._head, self._tail, self._tail_stop
-        if c.phase_coupling != 0.0 and self.starts_at_demonstration_phase(
+        if self.catches_up and self.catches_up_now(out, learning_factor,
+                                                   demonstration_phase):  # fmt: skip
+            self._take_period(out, period)  # (as the readable core: Omega first)
+            self.catch_up(out, learning_factor, demonstration_phase)  # (the phase: psi)
+        elif c.phase_coupling != 0.0 and self.starts_at_demonstration_phase(
                 out, learning_factor, demonstration_phase):
             out[self.layout.phase] = float(demonstration_phase)
         w = out[self._w_slice].reshape(6, n)

@@ -137,6 +137,9 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # 2.5 rad over two periods after T_f was found, and the locked DMP learned it)
     config.afo.phase_time_constant = 0.5
     config.dmp.phase_coupling = 5.0
+    # the strokes the period was found in are learned when it is found (the DMP kept them
+    # while it waited), not thrown away: the robot may take over a period sooner
+    config.dmp.catch_up_periods = 2.0
     config.autonomy.gamma_r_min = 0.2
     return config
 

@@ -101,6 +101,24 @@ creeping back to where it started, and learning starts from the hand's pose (at 
 output steps there by what the forgotten part of a period had learned, while the robot is
 compliant in the hand).
 
+**Catching up** (option ``catch_up_periods > 0``, with the phase locked). The demonstration
+phase is found some periods into the strokes (the AFO's fundamental selector needs two), and
+the waiting DMP has seen them: thrown away, they cost a period of learning before the robot
+may take over. So while it waits the DMP keeps the filtered demonstration ``(p_hat, q_hat,
+v_hat, omega_hat)`` of the last ``catch_up_window`` seconds, one sample every
+``catch_up_sample_time`` (state ``demonstration_buffer``, a ring), and on the cycle the
+phase is found it learns the last ``catch_up_periods`` periods of it at once: every control
+cycle of them again, the filter's samples interpolated linearly between the kept ones (the
+acceleration that of the interpolated twist), each at the phase ``psi`` gives it back in
+time, ``psi - Omega (age + tau)`` (the current ``Omega``; ``tau`` the filter delay, as for
+every sample), by the RLS of ``eq:dmpupdate``, with the goal ``g`` where the DMP waits
+(the filtered pose now). Then it runs on from the demonstration as it is: phase ``psi``,
+pose and twist the filter's. ``learned_phase`` counts the replay (so the autonomy
+regulator's learned-period gate opens with it); ``replayed_phase`` keeps its part, which
+the wait does not count: a phase found for a moment, caught up and lost before a whole
+period has been learned live is forgotten like a part of a period (the hand's approach can
+look periodic for a moment). Learning the buffer of a 2 s period takes ~0.1 s once.
+
 **Guard rails.** A non-finite ``pose_measured`` (or a zero quaternion) leaves the filter,
 the weights and the covariances unchanged; a non-finite ``learning_factor`` leaves the
 weights and covariances unchanged (``zeta`` is clipped to [0, 1] otherwise); a
@@ -138,6 +156,7 @@ import numpy as np
 from drake_vic.config_util import (
     ConfigError,
     require_in_range,
+    require_nonnegative,
     require_positive,
 )
 from drake_vic.control import pose_math as pm
@@ -187,6 +206,14 @@ class DMPConfig:
     # Option (off: a locked DMP learns nothing while there is no demonstration phase): learn
     # uncoupled, at the DMP's own phase, until there is one (then locked)
     learn_without_phase: bool = False
+    # Option (0 = off; needs phase_coupling > 0): while it waits at the hand the locked DMP
+    # keeps the filtered demonstration of the last catch_up_window seconds, sampled every
+    # catch_up_sample_time; when the demonstration phase is found it learns at once the
+    # last catch_up_periods periods of it, at the phases psi gives them back in time
+    # ("Catching up" in the module docstring), instead of starting from nothing then
+    catch_up_periods: float = 0.0  # [periods]
+    catch_up_window: float = 24.0  # the buffer's length [s]
+    catch_up_sample_time: float = 0.04  # [s]
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the field when a value is out of range."""
@@ -225,6 +252,18 @@ class DMPConfig:
                               ">= 0 [rad/s] (0: the paper's uncoupled phase)")
         require_in_range("phase_coupling_limit", self.phase_coupling_limit, 0.0, 1.0,
                          low_open=True, high_open=True)  # fmt: skip
+        require_nonnegative("catch_up_periods", self.catch_up_periods)
+        if self.catch_up_periods > 0.0:
+            if self.phase_coupling == 0.0:
+                raise ConfigError(
+                    f"catch_up_periods = {self.catch_up_periods!r}: expected 0 with "
+                    "phase_coupling = 0 (only a locked DMP waits at the hand and catches up)")
+            require_positive("catch_up_window", self.catch_up_window)
+            require_positive("catch_up_sample_time", self.catch_up_sample_time)
+            if self.catch_up_sample_time > self.catch_up_window:
+                raise ConfigError(
+                    f"catch_up_sample_time = {self.catch_up_sample_time!r}: expected at most "
+                    f"catch_up_window = {self.catch_up_window!r} [s]")
 
 
 
@@ -424,6 +463,17 @@ class PeriodicDMPCore:
     ``learned_phase``            1      ``Omega`` x the time spent learning [rad]
     ===========================  =====  ================================================
 
+    With ``catch_up_periods > 0`` (catching up, module docstring) four parts follow:
+
+    ===========================  =====  ================================================
+    ``replayed_phase``           1      the part of ``learned_phase`` caught up [rad]
+    ``buffer_count``             1      samples kept since the buffer was last emptied
+    ``buffer_clock``             1      cycles since the last sample kept, modulo the
+                                        decimation
+    ``demonstration_buffer``     R x 13 ring buffer of ``(p_hat, q_hat, v_hat, omega_hat)``
+                                        of the filter, one row per kept sample
+    ===========================  =====  ================================================
+
     ``phase``, ``omega``, ``filter_initialized`` and ``learned_phase`` are scalars (``x[layout.omega]`` is a
     number), ``weights`` and ``covariance`` (6, N) arrays (``layout.view(x, "weights")``).
     Adjacent parts: the pose ``layout.span("y", "q")``, the scaled twist ``(z, eta)``
@@ -487,12 +537,23 @@ class PeriodicDMPCore:
         self.beta = np.array([config.beta] * 3 + [config.beta_z] * 3)
         self.alpha_beta = self.alpha * self.beta
         self._check_stability()
-        self.layout = StateLayout(
+        parts = dict(
             phase=(), omega=(), y=3, q=4, z=3, eta=3, weights=(6, n), covariance=(6, n),
             filter_position=3, filter_quaternion=4, filter_velocity=3,
             filter_angular_velocity=3, previous_quaternion=4, filter_initialized=(),
             goal_position=3, goal_quaternion=4, learned_phase=(),
         )  # fmt: skip
+        # catching up (option catch_up_periods > 0): the buffer of the filtered
+        # demonstration kept while waiting, one sample every `catch_up_decimation` cycles
+        self.catches_up = config.catch_up_periods > 0.0
+        self.catch_up_decimation = max(1, round(config.catch_up_sample_time / self.time_step))
+        self.catch_up_rows = (
+            math.ceil(config.catch_up_window / (self.catch_up_decimation * self.time_step)) + 1
+            if self.catches_up else 0)  # fmt: skip
+        if self.catches_up:
+            parts.update(replayed_phase=(), buffer_count=(), buffer_clock=(),
+                         demonstration_buffer=(self.catch_up_rows, 13))  # fmt: skip
+        self.layout = StateLayout(**parts)
         self._pose = self.layout.span("y", "q")
         self._scaled_twist = self.layout.span("z", "eta")
         self._filter_twist = self.layout.span("filter_velocity", "filter_angular_velocity")
@@ -602,12 +663,11 @@ class PeriodicDMPCore:
             out = x.copy()
         elif out is not x:
             out[:] = x
-        # Omega = 2 pi / T_d (eq:singledmp); the last valid one is kept (guard rail)
-        period = float(period)
-        if math.isfinite(period) and period > 0.0:
-            out[L.omega] = _TWO_PI / min(max(period, c.min_period), c.max_period)
+        self._take_period(out, period)
         omega = float(out[L.omega])
-        if self.starts_at_demonstration_phase(out, learning_factor, demonstration_phase):
+        if self.catches_up_now(out, learning_factor, demonstration_phase):
+            self.catch_up(out, learning_factor, demonstration_phase)  # (the phase: psi)
+        elif self.starts_at_demonstration_phase(out, learning_factor, demonstration_phase):
             out[L.phase] = float(demonstration_phase)
         phi = float(out[L.phase])
         self._learn(out, np.asarray(pose_measured, dtype=float), learning_factor, omega, phi,
@@ -628,6 +688,14 @@ class PeriodicDMPCore:
         if self.waits_at_demonstration(out, demonstration_phase):
             self.follow_demonstration(out)
         return out
+
+    def _take_period(self, x: np.ndarray, period: float) -> None:
+        """``Omega = 2 pi / T_d`` (``eq:singledmp``) into ``x``, ``T_d`` clipped to
+        ``[min_period, max_period]``; the last valid one is kept (guard rail)."""
+        period = float(period)
+        if math.isfinite(period) and period > 0.0:
+            c = self.config
+            x[self.layout.omega] = _TWO_PI / min(max(period, c.min_period), c.max_period)
 
     def phase_rate(self, phi: float, omega: float, learning_factor: float,
                    demonstration_phase: float | None) -> float:  # fmt: skip
@@ -659,12 +727,14 @@ class PeriodicDMPCore:
                                demonstration_phase: float | None) -> bool:
         """True while learning is held (:meth:`holds_learning`) and less than one period
         has been learned (``learned_phase``, ``Omega`` x the time spent learning, below
-        2 pi): the DMP then
+        2 pi; what was caught up not counted, so a phase found for a moment, caught up and
+        lost is forgotten like a part of a period learned): the DMP then
         waits at the demonstration (:meth:`follow_demonstration`) instead of sitting at its
         goal or running a motion learned over part of a period (a task period found for a
         moment and lost: seen on the hand's approach to the edge of the table)."""
-        return (self.holds_learning(demonstration_phase)
-                and x[self.layout.learned_phase] < _TWO_PI)
+        L = self.layout
+        live = x[L.learned_phase] - (x[L.replayed_phase] if self.catches_up else 0.0)
+        return self.holds_learning(demonstration_phase) and live < _TWO_PI
 
     def follow_demonstration(self, x: np.ndarray) -> None:
         """Set the DMP's pose and its goal ``g`` to the filtered demonstration pose, at
@@ -686,6 +756,97 @@ class PeriodicDMPCore:
             x[L.weights] = 0.0
             x[L.covariance] = self.config.initial_covariance
             x[L.learned_phase] = 0.0
+            if self.catches_up:
+                x[L.replayed_phase] = 0.0
+        if self.catches_up:
+            self.record_demonstration(x)
+
+    # -- catching up -------------------------------------------------------------------
+
+    def record_demonstration(self, x: np.ndarray) -> None:
+        """Keep the filter's ``(p_hat, q_hat, v_hat, omega_hat)`` of state ``x`` in the
+        ring buffer every ``catch_up_decimation`` cycles, in place (called each cycle the
+        DMP waits at the hand)."""
+        L = self.layout
+        if x[L.buffer_clock] == 0.0:
+            row = int(x[L.buffer_count]) % self.catch_up_rows
+            L.view(x, "demonstration_buffer")[row] = x[L.span("filter_position",
+                                                                "filter_angular_velocity")]
+            x[L.buffer_count] += 1.0
+        x[L.buffer_clock] = (x[L.buffer_clock] + 1.0) % self.catch_up_decimation
+
+    def buffered_demonstration(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The buffer of state ``x``, oldest first: the samples (n, 13) and their ages
+        [s] (n,) at the end of the next cycle (the sample that cycle filters: age 0)."""
+        L = self.layout
+        count, rows = int(x[L.buffer_count]), self.catch_up_rows
+        n = min(count, rows)
+        rows_in_order = (count - n + np.arange(n)) % rows
+        samples = L.view(x, "demonstration_buffer")[rows_in_order]
+        # the newest row was kept `clock` cycles ago, counting the cycle that kept it as 1
+        # (clock 0: the decimation); the next cycle's sample is one later
+        d = self.catch_up_decimation
+        newest = ((int(x[L.buffer_clock]) - 1) % d + 1) * self.time_step
+        ages = newest + (n - 1 - np.arange(n)) * (d * self.time_step)
+        return samples, ages
+
+    def catches_up_now(self, x: np.ndarray, learning_factor: float,
+                       demonstration_phase: float | None) -> bool:
+        """True on the cycle a waiting DMP with something buffered starts to learn: the
+        first demonstration phase found (:meth:`starts_at_demonstration_phase`)."""
+        return (self.catches_up and x[self.layout.buffer_count] > 1.0
+                and self.starts_at_demonstration_phase(x, learning_factor,
+                                                       demonstration_phase))  # fmt: skip
+
+    def catch_up(self, x: np.ndarray, learning_factor: float,
+                 demonstration_phase: float) -> None:
+        """Learn the buffered demonstration, in place on ``x`` ("Catching up" in the module
+        docstring): the last ``catch_up_periods`` periods of it (``Omega`` of ``x``), each
+        cycle of it again, by linear interpolation between the kept samples, at the phase
+        ``psi - Omega (age + tau)`` (``tau`` the filter's delay, as every sample is learned),
+        by the RLS of ``eq:dmpupdate`` with ``zeta = learning_factor``. Then the DMP runs on
+        from the demonstration as it is: its phase ``psi``, its pose the filtered pose, its
+        twist the filtered twist; the buffer is emptied. ``learned_phase`` and
+        ``replayed_phase`` count what was replayed."""
+        L, c = self.layout, self.config
+        omega, psi = float(x[L.omega]), float(demonstration_phase)
+        zeta = min(max(float(learning_factor), 0.0), 1.0)
+        d, dt = self.catch_up_decimation, self.time_step
+        samples, ages = self.buffered_demonstration(x)
+        # (the sample before the span too, so that the span is replayed whole)
+        keep = ages < c.catch_up_periods * _TWO_PI / omega + d * dt
+        # ... and the filter as it is, the sample of the cycle before the next (age dt)
+        now = x[L.span("filter_position", "filter_angular_velocity")]
+        samples = np.vstack((samples[keep], now))
+        ages = np.append(ages[keep], dt)
+        g_p, g_q = x[L.goal_position], x[L.goal_quaternion]
+        w, P = L.view(x, "weights"), L.view(x, "covariance")
+        replayed = 0.0
+        for j in range(len(samples) - 1):
+            a, b = samples[j], samples[j + 1]
+            cycles = round((ages[j] - ages[j + 1]) / dt)
+            if cycles < 1:
+                continue
+            acceleration = (b[7:] - a[7:]) / (cycles * dt)  # of the piecewise-linear twist
+            q_b = pm.quat_same_hemisphere(b[3:7], a[3:7])
+            for i in range(cycles):
+                s = i / cycles
+                p = a[:3] + s * (b[:3] - a[:3])
+                q = pm.quat_normalize(a[3:7] + s * (q_b - a[3:7]))
+                v = a[7:] + s * (b[7:] - a[7:])
+                phi = psi - omega * (ages[j] - i * dt + self.filter_delay)
+                e_g = goal_error(g_p, g_q, p, q)
+                f_d = forcing_target(e_g, v, acceleration, omega, self.alpha, self.beta)
+                psi_k = periodic_kernels(phi, self.centers, self.widths)
+                rls_update(w, P, psi_k, f_d, zeta, c.forgetting_factor)  # eq:dmpupdate
+                replayed += omega * dt
+        x[L.learned_phase] += replayed
+        x[L.replayed_phase] += replayed
+        x[L.buffer_count] = 0.0
+        x[L.buffer_clock] = 0.0
+        x[L.phase] = psi % _TWO_PI
+        x[self._pose] = x[L.span("filter_position", "filter_quaternion")]
+        x[self._scaled_twist] = x[self._filter_twist] / omega
 
     def starts_at_demonstration_phase(self, x: np.ndarray, learning_factor: float,
                                       demonstration_phase: float | None) -> bool:

@@ -1,0 +1,201 @@
+"""The locked DMP catching up (``DMPConfig.catch_up_periods``, "Catching up" in
+periodic_dmp_core.py): it keeps the demonstration while it waits at the hand and learns the
+last periods of it when the demonstration phase is found. Checked against the DMP that
+learned the same periods live (a second method) and against ages and rows worked out by
+hand."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_vic.config_util import ConfigError
+from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
+from drake_vic.control.periodic_dmp_core import DMPConfig, PeriodicDMPCore
+
+DT = 0.002
+TWO_PI = 2.0 * math.pi
+CENTER = np.array([0.4, 0.0, 0.2])
+Q_DOWN = np.array([0.0, 1.0, 0.0, 0.0])
+CORES = pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
+                                ids=["fast", "readable"])
+
+
+def _hand(phi):
+    """A 5 cm loop with a second harmonic in z and a 10 degree rocking about x, tool down."""
+    p = CENTER + np.array([0.05 * math.sin(phi), 0.05 * (1.0 - math.cos(phi)),
+                           0.01 * math.sin(2.0 * phi)])
+    a = math.radians(10.0) * math.sin(phi) / 2.0  # half angle of the rocking about x
+    q = np.array([math.cos(a), math.sin(a), 0.0, 0.0])
+    # Q_DOWN rotated about the base x axis: (cos a, sin a, 0, 0) * (0, 1, 0, 0)
+    w0, x0, y0, z0 = q
+    return np.r_[p, -x0, w0, z0, -y0]
+
+
+def _run(core_class, config, psi_from, steps, T=3.0):
+    """Step a DMP through ``steps`` cycles of the hand (period T) with the demonstration
+    phase given (the true one) from cycle ``psi_from`` on; returns the core, its state and
+    the RMS position error [m] of its output against the hand over the last period."""
+    core = core_class(initial_pose=_hand(0.0), config=config, time_step=DT, initial_period=T)
+    x = core.initial_state()
+    omega = TWO_PI / T
+    errors = []
+    for n in range(steps):
+        phi = omega * n * DT
+        psi = math.fmod(phi, TWO_PI) if n >= psi_from else math.nan
+        core.step(x, _hand(phi), 1.0, T, out=x, demonstration_phase=psi)
+        errors.append(np.linalg.norm(core.pose_desired(x)[:3] - _hand(phi + omega * DT)[:3]))
+    last = np.array(errors[-round(T / DT):])
+    return core, x, float(np.sqrt(np.mean(last ** 2)))
+
+
+@CORES
+def test_catching_up_learns_what_learning_live_would_have(core_class):
+    # Phase found 3 periods into the hand's loop. Caught up (2 periods replayed at once),
+    # against a DMP given the phase 2 periods earlier, which learned those periods live with
+    # its goal at the same pose (the loop is periodic, so the pose there is the same): the
+    # forcing terms agree to what the 25 Hz interpolation and the replay's straight phase
+    # leave, and over the period after, both follow the hand alike.
+    T, found = 3.0, round(3 * 3.0 / DT)
+    caught = DMPConfig(phase_coupling=5.0, catch_up_periods=2.0)
+    live = DMPConfig(phase_coupling=5.0)
+    a_core, a, a_err = _run(core_class, caught, found, found + round(T / DT))
+    b_core, b, b_err = _run(core_class, live, found - round(2 * T / DT), found + round(T / DT))
+    phis = np.linspace(0.0, TWO_PI, 200, endpoint=False)
+    fa = np.array([a_core.forcing(a, p) for p in phis])
+    fb = np.array([b_core.forcing(b, p) for p in phis])
+    # f is ~ alpha beta x the pose (576 x 5 cm = 29 on position): 0.2 % of its range
+    # (measured 0.008 %)
+    scale = np.ptp(fb, axis=0)
+    assert np.all(np.abs(fa - fb).max(axis=0) < 0.002 * scale + 1e-3), (
+        np.abs(fa - fb).max(axis=0), scale)
+    # measured: both 2.9 mm (the kernels' smoothing and the forgetting's lag)
+    assert a_err == pytest.approx(b_err, abs=0.5e-3), (a_err, b_err)
+    assert a_err < 5e-3
+
+
+@CORES
+def test_without_catching_up_the_first_period_after_the_phase_is_not_yet_learned(core_class):
+    # the same demonstration, the phase found 3 periods in: over the first period after it
+    # the DMP that caught up follows the hand as it will later (measured 2.9 mm RMS), the
+    # one that did not is still learning its first period (9.2 mm: it starts from the hand
+    # at rest and learns the loop as it goes)
+    T, found = 3.0, round(3 * 3.0 / DT)
+    _, x, caught = _run(core_class, DMPConfig(phase_coupling=5.0, catch_up_periods=2.0),
+                        found, found + round(T / DT))  # fmt: skip
+    _, y, fresh = _run(core_class, DMPConfig(phase_coupling=5.0), found, found + round(T / DT))
+    assert caught < 0.5 * fresh, (caught, fresh)
+
+
+@CORES
+def test_after_catching_up_the_dmp_runs_on_from_the_demonstration(core_class):
+    # on the cycle the phase is found: the phase is psi (advanced by that cycle), the pose
+    # the filter's, the twist the filter's; learned_periods counts the replay (two periods,
+    # to one control cycle), replayed_phase holds it, and the buffer is emptied
+    T, found = 3.0, round(3 * 3.0 / DT)
+    core, x, _ = _run(core_class, DMPConfig(phase_coupling=5.0, catch_up_periods=2.0),
+                      found, found + 1)  # fmt: skip
+    L = core.layout
+    omega = TWO_PI / T
+    psi = math.fmod(omega * found * DT, TWO_PI)
+    # after the cycle the phase has advanced by dphi/dt dt from psi (lock error 0)
+    assert core.phase(x) == pytest.approx(psi + omega * DT, abs=1e-9)
+    assert x[L.buffer_count] == 0.0
+    # two periods replayed, one control cycle short (the cycle that found the phase learns
+    # its own sample live), and that one cycle learned live
+    assert x[L.replayed_phase] == pytest.approx(2.0 * TWO_PI - omega * DT, abs=1e-9)
+    assert core.learned_periods(x) == pytest.approx(2.0, abs=1e-9)
+    # the output moves with the hand (10.5 cm/s), within the filter's lag (~30 ms: 3 mm)
+    hand_now = _hand(omega * (found + 1) * DT)
+    assert np.linalg.norm(core.pose_desired(x)[:3] - hand_now[:3]) < 5e-3
+    v_hand = 0.05 * omega  # the loop's speed at phase 0 is its radius x omega (z: 2 x 1 cm)
+    assert np.linalg.norm(core.twist_desired(x)[:3]) == pytest.approx(
+        math.hypot(v_hand, 0.02 * omega), rel=0.1)
+
+
+def test_the_buffer_rows_and_ages_by_hand():
+    # dt 2 ms, one sample every 0.04 s (20 cycles), a 0.2 s window: ceil(0.2 / 0.04) + 1 = 6
+    # rows. The waiting DMP keeps a sample on its cycles 0, 20, 40, ...; after 130 cycles it
+    # kept 7 (0 .. 120), the ring holds the last 6 (20 .. 120), the newest 10 cycles ago
+    cfg = DMPConfig(phase_coupling=5.0, catch_up_periods=1.0, catch_up_window=0.2,
+                    catch_up_sample_time=0.04)  # fmt: skip
+    core = PeriodicDMPCore(initial_pose=_hand(0.0), config=cfg, time_step=DT, initial_period=3.0)
+    assert core.catch_up_decimation == 20 and core.catch_up_rows == 6
+    x = core.initial_state()
+    L = core.layout
+    kept = {}
+    for n in range(130):
+        core.step(x, _hand(0.01 * n), 1.0, 3.0, out=x, demonstration_phase=math.nan)
+        if n % 20 == 0:
+            kept[n] = x[L.span("filter_position", "filter_angular_velocity")].copy()
+    assert x[L.buffer_count] == 7.0
+    samples, ages = core.buffered_demonstration(x)
+    np.testing.assert_array_equal(samples, np.array([kept[n] for n in range(20, 121, 20)]))
+    # ages at the end of the next cycle (cycle 130): 130 - 120 = 10 cycles, then + 20 each
+    np.testing.assert_allclose(ages, DT * np.array([110, 90, 70, 50, 30, 10]), atol=1e-15)
+
+
+@CORES
+def test_a_phase_caught_up_and_lost_before_a_period_learned_live_is_forgotten(core_class):
+    # the phase found 3 periods in for 0.5 s (the approach looked periodic for a moment),
+    # then lost: the catch-up is forgotten like a part of a period (weights 0, P(0),
+    # learned 0) and the DMP waits at the hand again, keeping a new buffer; a phase then
+    # kept is caught up again
+    T, found = 3.0, round(3 * 3.0 / DT)
+    core = core_class(initial_pose=_hand(0.0),
+                      config=DMPConfig(phase_coupling=5.0, catch_up_periods=2.0),
+                      time_step=DT, initial_period=T)  # fmt: skip
+    L = core.layout
+    x = core.initial_state()
+    omega = TWO_PI / T
+    for n in range(found + 250 + 1000):
+        phi = omega * n * DT
+        given = found <= n < found + 250
+        core.step(x, _hand(phi), 1.0, T, out=x,
+                  demonstration_phase=math.fmod(phi, TWO_PI) if given else math.nan)
+        if n == found:
+            assert core.learned_periods(x) > 1.9
+    assert not x[L.weights].any() and core.learned_periods(x) == 0.0
+    assert x[L.replayed_phase] == 0.0
+    assert np.all(x[L.covariance] == DMPConfig().initial_covariance)
+    assert x[L.buffer_count] == pytest.approx(1000 / 20, abs=1)  # buffering again
+    hand = _hand(omega * (found + 1249) * DT)
+    assert np.linalg.norm(core.pose_desired(x)[:3] - hand[:3]) < 5e-3
+
+
+def test_fast_path_agrees_with_the_readable_core_through_a_catch_up_and_a_loss():
+    cfg = DMPConfig(phase_coupling=5.0, catch_up_periods=1.5)
+    fast = PeriodicDMPFastCore(initial_pose=_hand(0.0), config=cfg, initial_period=3.0)
+    readable = PeriodicDMPCore(initial_pose=_hand(0.0), config=cfg, initial_period=3.0)
+    x, y = fast.initial_state(), readable.initial_state()
+    omega = TWO_PI / 2.8
+    given = np.zeros(9000, bool)
+    given[4000:4200] = given[6500:] = True  # found and lost (forgotten), found again
+    for n in range(9000):
+        psi = math.fmod(omega * n * DT + 0.4, TWO_PI) if given[n] else math.nan
+        pose = _hand(omega * n * DT)
+        fast.step(x, pose, 1.0, 2.9, out=x, demonstration_phase=psi)
+        readable.step(y, pose, 1.0, 2.9, out=y, demonstration_phase=psi)
+    assert fast.learned_periods(x) > 1.5
+    np.testing.assert_allclose(x, y, rtol=0, atol=1e-10)
+
+
+def test_catching_up_off_leaves_the_state_as_it_was():
+    # the option off (the default, and the paper's DMP): no buffer in the state
+    core = PeriodicDMPCore(initial_pose=_hand(0.0), config=DMPConfig(phase_coupling=5.0))
+    assert "demonstration_buffer" not in core.layout
+    assert core.layout.names[-1] == "learned_phase"
+
+
+@pytest.mark.parametrize("changes, match", [
+    (dict(catch_up_periods=-1.0, phase_coupling=5.0), "catch_up_periods"),
+    (dict(catch_up_periods=1.0), "catch_up_periods = 1.0: expected 0 with phase_coupling"),
+    (dict(catch_up_periods=1.0, phase_coupling=5.0, catch_up_window=0.0), "catch_up_window"),
+    (dict(catch_up_periods=1.0, phase_coupling=5.0, catch_up_sample_time=-0.1),
+     "catch_up_sample_time"),
+    (dict(catch_up_periods=1.0, phase_coupling=5.0, catch_up_window=1.0,
+          catch_up_sample_time=2.0), "catch_up_sample_time = 2.0: expected at most"),
+])
+def test_config_errors_name_the_field(changes, match):
+    with pytest.raises(ConfigError, match=match):
+        DMPConfig(**changes).validate()
