@@ -181,7 +181,15 @@ Three further options of this selector (off by default):
    whose larger channel runs at the 2nd harmonic). Without the hysteresis, the first
    dip of a disturbed analysis becomes the task period, and the analysis (3 ``T_f``) grows
    with it, letting longer lags in: seen in the loop, 2 s -> 3.7 s -> 10.9 s after a
-   release.
+   release. ``fundamental_span_growth`` (1: as just said) below 1 lets the analysis grow
+   by that many samples per window sample, so its start moves forward at
+   ``1 - growth``: the detection's two trial periods (the trial periods step by 10 %)
+   reach up to a fifth of a period back before the strokes, and with the start held
+   there the approach stayed in the analysis until it was ``analysis_periods x T_f``
+   long: on ``paper-wiping``'s edge (T = 4 s exactly) ``T_f`` read 4.06-4.07 s for the
+   4 s after the detection, while the robot took over, and 4.01 s once the approach had
+   left (in the loop; outside the loop, with a standstill and an approach before the
+   strokes, at most 1.9 % off after the detection, 0.0 % with 0.5).
 8. ``phase_time_constant`` (0: off): the demonstration phase is corrected at each window
    sample towards the phase ``theta_r`` of a channel's fundamental at ``T_f`` over the
    newest ``T_f`` of the window (:func:`fundamental_phases`, a one-period DFT), by the
@@ -364,6 +372,10 @@ class AFOConfig:
     detection_periods: float = 0.0  # [1]
     # follow T_f once found while the pose repeats near it (False: the first dip each time)
     fundamental_hysteresis: bool = False
+    # with the hysteresis, once T_f is found the analysis grows by this many samples per
+    # window sample (1: its start stays where the period was found; less: the start moves
+    # forward at 1 - this, so what the detection saw before the strokes leaves it)
+    fundamental_span_growth: float = 1.0  # [1]
     period_window: float = 0.0  # [s]
     # the demonstration phase psi corrected towards the phase of the fundamental at T_f of
     # the channel that moves most at it, in the window (a DFT over the newest T_f), with
@@ -425,6 +437,8 @@ class AFOConfig:
         require_positive("analysis_periods", self.analysis_periods)
         if self.detection_periods != 0.0:
             require_in_range("detection_periods", self.detection_periods, 1.5, 10.0)
+        require_in_range("fundamental_span_growth", self.fundamental_span_growth, 0.0, 1.0,
+                         low_open=True)  # fmt: skip
         require_positive("orientation_length", self.orientation_length)
         require_nonnegative("period_window", self.period_window)
         require_nonnegative("phase_time_constant", self.phase_time_constant)
@@ -886,7 +900,9 @@ class AFOCore:
         fallback = TWO_PI / x[L.omega]  # eq:period
         T_before = float(x[L.fundamental][0])
         if cfg.fundamental_hysteresis and T_before > 0.0:
-            x[L.fundamental_span] += 1.0  # one more sample of the motion in view
+            # one more sample of the motion in view; with a growth < 1 the oldest samples
+            # (the detection's, maybe from before the strokes) leave at 1 - growth
+            x[L.fundamental_span] += cfg.fundamental_span_growth
         n = self._analysis_length(x, filled)
         if float(x[L.fundamental][0]) == 0.0 and cfg.detection_periods > 0.0:
             n = self._detection_length(weights, window, w, filled, n)

@@ -132,6 +132,9 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     config.afo.omega_max = 2.0 * math.pi / 1.5
     config.afo.detection_periods = 2.0
     config.afo.fundamental_hysteresis = True
+    # ... and what the detection saw before the strokes (the approach) leaves the analysis
+    # (afo_core.py, 7.: paper-wiping's edge read 1.6 % long while the robot took over)
+    config.afo.fundamental_span_growth = 0.5
     # the demonstration phase from the selected channel's fundamental in the window, not
     # from an oscillator still converging (afo_core.py, 8.: a figure-eight's phase drifted
     # 2.5 rad over two periods after T_f was found, and the locked DMP learned it)

@@ -109,10 +109,15 @@ v_hat, omega_hat)`` of the last ``catch_up_window`` seconds, one sample every
 ``catch_up_sample_time`` (state ``demonstration_buffer``, a ring), and on the cycle the
 phase is found it learns the last ``catch_up_periods`` periods of it at once: every control
 cycle of them again, the filter's samples interpolated linearly between the kept ones (the
-acceleration that of the interpolated twist), each at the phase ``psi`` gives it back in
-time, ``psi - Omega (age + tau)`` (the current ``Omega``; ``tau`` the filter delay, as for
-every sample), by the RLS of ``eq:dmpupdate``, with the goal ``g`` where the DMP waits
-(the filtered pose now). Then it runs on from the demonstration as it is: phase ``psi``,
+acceleration that of the interpolated twist), by the RLS of ``eq:dmpupdate``, with the goal
+``g`` where the DMP waits (the filtered pose now). The phases: the newest sample's is
+``psi - Omega (age + tau)`` (``tau`` the filter delay, as for every sample), and back from
+it each past cycle is as long as the hand made it, read from the buffer where the pose
+repeats (:func:`past_cycle_lengths`), the phase linear in time within it. (At one period
+``2 pi / Omega`` for all, a person's cycles, several % apart, warped what was learned: on
+``people-figure8`` outside the loop, 11.5 mm RMS off the hand over the period after the
+catch-up, against 9.4 mm learning from nothing; with the cycles read, 3.4 mm, and 3.6 mm
+at the hand's true phase.) Then it runs on from the demonstration as it is: phase ``psi``,
 pose and twist the filter's. ``learned_phase`` counts the replay (so the autonomy
 regulator's learned-period gate opens with it); ``replayed_phase`` keeps its part, which
 the wait does not count: a phase found for a moment, caught up and lost before a whole
@@ -170,6 +175,7 @@ __all__ = [
     "forcing_target",
     "forcing_term",
     "goal_error",
+    "past_cycle_lengths",
     "periodic_kernels",
     "rls_update",
 ]
@@ -206,7 +212,8 @@ class DMPConfig:
     # Option (off: a locked DMP learns nothing while there is no demonstration phase): learn
     # uncoupled, at the DMP's own phase, until there is one (then locked)
     learn_without_phase: bool = False
-    # Option (0 = off; needs phase_coupling > 0): while it waits at the hand the locked DMP
+    # Option (0 = off; read only with phase_coupling > 0, as only a locked DMP waits at the
+    # hand: uncoupled it learns from the first stroke): while it waits at the hand the DMP
     # keeps the filtered demonstration of the last catch_up_window seconds, sampled every
     # catch_up_sample_time; when the demonstration phase is found it learns at once the
     # last catch_up_periods periods of it, at the phases psi gives them back in time
@@ -254,10 +261,6 @@ class DMPConfig:
                          low_open=True, high_open=True)  # fmt: skip
         require_nonnegative("catch_up_periods", self.catch_up_periods)
         if self.catch_up_periods > 0.0:
-            if self.phase_coupling == 0.0:
-                raise ConfigError(
-                    f"catch_up_periods = {self.catch_up_periods!r}: expected 0 with "
-                    "phase_coupling = 0 (only a locked DMP waits at the hand and catches up)")
             require_positive("catch_up_window", self.catch_up_window)
             require_positive("catch_up_sample_time", self.catch_up_sample_time)
             if self.catch_up_sample_time > self.catch_up_window:
@@ -362,6 +365,44 @@ def goal_error(
         return error
     out[:] = error
     return out
+
+
+def past_cycle_lengths(features: np.ndarray, spacing: float, period: float, cycles: int,
+                       segment: float = 0.25, search: float = 0.25) -> list[float]:
+    """The lengths [s] of the last ``cycles`` cycles of a periodic motion, newest first.
+
+    ``features`` (n, m) are its samples, oldest first, every ``spacing`` s; the newest one
+    ends the newest cycle. From there back, each cycle's length is the lag, within
+    ``search x period`` of ``period``, at which the ``segment x period`` of samples up to the
+    cycle's end best repeats (least squares over the samples, the minimum refined by a
+    parabola through its neighbours); the next cycle ends there. The list is shorter where
+    the samples run out, and a cycle whose best lag is not clearly better than the others
+    (its least cost above half their median: the segment did not move, a rest) is
+    ``period`` long."""
+    n = len(features)
+    m = max(2, round(segment * period / spacing))
+    lo = max(1, math.floor((1.0 - search) * period / spacing))
+    hi = math.ceil((1.0 + search) * period / spacing)
+    lengths: list[float] = []
+    end = n - 1  # the index of the newest cycle's end
+    for _ in range(cycles):
+        first = end - m + 1
+        if first - hi < 0:
+            break
+        block = features[first:end + 1]
+        costs = np.array([np.mean(np.sum((block - features[first - lag:end + 1 - lag]) ** 2,
+                                         axis=1)) for lag in range(lo, hi + 1)])  # fmt: skip
+        k = int(np.argmin(costs))
+        lag = float(lo + k)
+        if costs[k] >= 0.5 * float(np.median(costs)):
+            lag = period / spacing  # no clear repetition: the period
+        elif 0 < k < len(costs) - 1:
+            curvature = costs[k - 1] - 2.0 * costs[k] + costs[k + 1]
+            if curvature > 0.0:
+                lag += 0.5 * (costs[k - 1] - costs[k + 1]) / curvature
+        lengths.append(lag * spacing)
+        end -= int(round(lag))
+    return lengths
 
 
 def _rotate(quaternion: np.ndarray, rotation: np.ndarray) -> None:
@@ -545,7 +586,7 @@ class PeriodicDMPCore:
         )  # fmt: skip
         # catching up (option catch_up_periods > 0): the buffer of the filtered
         # demonstration kept while waiting, one sample every `catch_up_decimation` cycles
-        self.catches_up = config.catch_up_periods > 0.0
+        self.catches_up = config.catch_up_periods > 0.0 and config.phase_coupling > 0.0
         self.catch_up_decimation = max(1, round(config.catch_up_sample_time / self.time_step))
         self.catch_up_rows = (
             math.ceil(config.catch_up_window / (self.catch_up_decimation * self.time_step)) + 1
@@ -801,27 +842,28 @@ class PeriodicDMPCore:
     def catch_up(self, x: np.ndarray, learning_factor: float,
                  demonstration_phase: float) -> None:
         """Learn the buffered demonstration, in place on ``x`` ("Catching up" in the module
-        docstring): the last ``catch_up_periods`` periods of it (``Omega`` of ``x``), each
-        cycle of it again, by linear interpolation between the kept samples, at the phase
-        ``psi - Omega (age + tau)`` (``tau`` the filter's delay, as every sample is learned),
-        by the RLS of ``eq:dmpupdate`` with ``zeta = learning_factor``. Then the DMP runs on
-        from the demonstration as it is: its phase ``psi``, its pose the filtered pose, its
-        twist the filtered twist; the buffer is emptied. ``learned_phase`` and
-        ``replayed_phase`` count what was replayed."""
+        docstring): the last ``catch_up_periods`` periods of it, each control cycle of it
+        again, by linear interpolation between the kept samples, at the phases
+        :meth:`replay_phases` gives them (``psi`` now, back in time over the past cycles as
+        long as the hand made them), by the RLS of ``eq:dmpupdate`` with
+        ``zeta = learning_factor``. Then the DMP runs on from the demonstration as it is: its
+        phase ``psi``, its pose the filtered pose, its twist the filtered twist; the buffer
+        is emptied. ``learned_phase`` and ``replayed_phase`` count the phase replayed."""
         L, c = self.layout, self.config
         omega, psi = float(x[L.omega]), float(demonstration_phase)
         zeta = min(max(float(learning_factor), 0.0), 1.0)
-        d, dt = self.catch_up_decimation, self.time_step
+        dt = self.time_step
         samples, ages = self.buffered_demonstration(x)
-        # (the sample before the span too, so that the span is replayed whole)
-        keep = ages < c.catch_up_periods * _TWO_PI / omega + d * dt
         # ... and the filter as it is, the sample of the cycle before the next (age dt)
         now = x[L.span("filter_position", "filter_angular_velocity")]
-        samples = np.vstack((samples[keep], now))
-        ages = np.append(ages[keep], dt)
+        samples, ages = np.vstack((samples, now)), np.append(ages, dt)
+        phases = self.replay_phases(samples, ages, omega, psi)
+        # the span: the last catch_up_periods periods (from the sample at or before it)
+        start = phases[-1] - c.catch_up_periods * _TWO_PI
+        first = max(0, int(np.searchsorted(phases, start, side="right")) - 1)
+        samples, ages, phases = samples[first:], ages[first:], phases[first:]
         g_p, g_q = x[L.goal_position], x[L.goal_quaternion]
         w, P = L.view(x, "weights"), L.view(x, "covariance")
-        replayed = 0.0
         for j in range(len(samples) - 1):
             a, b = samples[j], samples[j + 1]
             cycles = round((ages[j] - ages[j + 1]) / dt)
@@ -834,12 +876,12 @@ class PeriodicDMPCore:
                 p = a[:3] + s * (b[:3] - a[:3])
                 q = pm.quat_normalize(a[3:7] + s * (q_b - a[3:7]))
                 v = a[7:] + s * (b[7:] - a[7:])
-                phi = psi - omega * (ages[j] - i * dt + self.filter_delay)
+                phi = phases[j] + s * (phases[j + 1] - phases[j])
                 e_g = goal_error(g_p, g_q, p, q)
                 f_d = forcing_target(e_g, v, acceleration, omega, self.alpha, self.beta)
                 psi_k = periodic_kernels(phi, self.centers, self.widths)
                 rls_update(w, P, psi_k, f_d, zeta, c.forgetting_factor)  # eq:dmpupdate
-                replayed += omega * dt
+        replayed = float(phases[-1] - phases[0]) if len(phases) > 1 else 0.0
         x[L.learned_phase] += replayed
         x[L.replayed_phase] += replayed
         x[L.buffer_count] = 0.0
@@ -847,6 +889,37 @@ class PeriodicDMPCore:
         x[L.phase] = psi % _TWO_PI
         x[self._pose] = x[L.span("filter_position", "filter_quaternion")]
         x[self._scaled_twist] = x[self._filter_twist] / omega
+
+    def replay_phases(self, samples: np.ndarray, ages: np.ndarray, omega: float,
+                      psi: float) -> np.ndarray:
+        """The phase at which each buffered sample (``samples`` (n, 13) oldest first, their
+        ``ages`` [s] at the end of the next cycle, the last one the filter now) is learned.
+
+        The newest kept sample is at ``psi - Omega (age + tau)`` (``tau`` the filter delay,
+        as every sample is learned); from it back, each past cycle is as long as the hand
+        made it (:func:`past_cycle_lengths` on the kept samples, the pose at a 0.1 m lever
+        arm for the rotation, the period ``2 pi / Omega`` as the guess), and within a cycle
+        the phase is linear in time: a person's cycles differ by several % (the phase of a
+        2 s figure-eight replayed at one period drifted by 0.5 rad over a 7 % short cycle,
+        and the DMP learned the drift: 11.5 mm RMS in the period after, 3.6 mm at the true
+        phase, outside the loop). Where the samples run out (or the last sample, after the
+        newest kept one) the phase is ``Omega`` x time."""
+        period = _TWO_PI / omega
+        kept = samples[:-1]
+        newest = float(ages[-2]) if len(ages) > 1 else float(ages[-1])
+        features = np.hstack((kept[:, :3], 0.2 * kept[:, 3:7]))  # a change dq: ~2 dq rad
+        spacing = self.catch_up_decimation * self.time_step
+        cycles = math.ceil(self.config.catch_up_periods)
+        lengths = past_cycle_lengths(features, spacing, period, cycles)
+        anchor_ages = newest + np.concatenate(([0.0], np.cumsum(lengths)))
+        phase0 = psi - omega * (newest + self.filter_delay)
+        anchor_phases = phase0 - _TWO_PI * np.arange(len(anchor_ages))
+        phases = np.interp(ages, anchor_ages, anchor_phases)  # (np.interp: ascending ages)
+        older = ages > anchor_ages[-1]
+        phases[older] = anchor_phases[-1] - omega * (ages[older] - anchor_ages[-1])
+        younger = ages < newest
+        phases[younger] = phase0 + omega * (newest - ages[younger])
+        return phases
 
     def starts_at_demonstration_phase(self, x: np.ndarray, learning_factor: float,
                                       demonstration_phase: float | None) -> bool:

@@ -233,6 +233,40 @@ def test_detection_finds_the_task_period_two_periods_into_the_strokes(period):
     assert abs(core.fundamental_period(x) / period - 1.0) < 0.02
 
 
+def _fundamental_after_detection(poses, period, growth):
+    """``T_f / period - 1`` every window sample from the detection on, and the time since
+    it [s], with the detection, the hysteresis and the span growth ``growth``."""
+    core = AFOFastCore(_config(detection_periods=2.0, fundamental_hysteresis=True,
+                               fundamental_span_growth=growth))  # fmt: skip
+    x = core.initial_state()
+    found, out = None, []
+    for k in range(len(poses)):
+        core.update(x, poses[k], 1.0)
+        if found is None and core.fundamental_period(x) > 0.0:
+            found = k
+        if found is not None and k % 20 == 0:
+            out.append(((k - found) * DT, core.fundamental_period(x) / period - 1.0))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("period", [2.6, 6.0])
+def test_the_approach_the_detection_saw_leaves_the_analysis_with_a_span_growth(period):
+    # the detection's two trial periods reach back into the approach (a fifth of a period
+    # at most); with the analysis's start held where the period was found (growth 1) the
+    # approach stays in it until it is 3 T_f long, and T_f reads long by a third of a % a
+    # period after the detection (measured 0.33 %, 2.6 s and 6 s); with the start moving
+    # forward at half a sample per window sample (growth 0.5) it has left by then (0.03 %)
+    poses, _ = _approach_then_figure_eight(period, 5)
+    held = _fundamental_after_detection(poses, period, 1.0)
+    moving = _fundamental_after_detection(poses, period, 0.5)
+    for err in (held, moving):  # the same detection, within 1 %
+        assert abs(err[0, 1]) < 0.01
+    second = (held[:, 0] >= period) & (held[:, 0] < 2.0 * period)
+    assert np.abs(held[second, 1]).max() > 0.002
+    second = (moving[:, 0] >= period) & (moving[:, 0] < 2.0 * period)
+    assert np.abs(moving[second, 1]).max() < 0.001
+
+
 def test_a_tall_figure_eight_is_read_at_its_task_period_not_half():
     # x at T = 6 s with 1.5 cm, y at T/2 with 4 cm (a tall, narrow figure-eight), after a
     # standstill and an approach: the pose nearly repeats at T/2 (d' ~0.23: only the
@@ -323,6 +357,9 @@ def test_detection_and_hysteresis_config_errors():
         AFOCore(_config(detection_periods=1.0))
     with pytest.raises(ConfigError, match="fundamental_hysteresis"):
         AFOCore(_config(fundamental_hysteresis="yes"))
+    for growth in (0.0, 1.5):
+        with pytest.raises(ConfigError, match="fundamental_span_growth"):
+            AFOCore(_config(fundamental_span_growth=growth))
 
 
 def test_fundamental_phases_by_hand():

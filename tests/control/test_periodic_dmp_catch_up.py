@@ -11,7 +11,7 @@ import pytest
 
 from drake_vic.config_util import ConfigError
 from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
-from drake_vic.control.periodic_dmp_core import DMPConfig, PeriodicDMPCore
+from drake_vic.control.periodic_dmp_core import DMPConfig, PeriodicDMPCore, past_cycle_lengths
 
 DT = 0.002
 TWO_PI = 2.0 * math.pi
@@ -101,10 +101,13 @@ def test_after_catching_up_the_dmp_runs_on_from_the_demonstration(core_class):
     # after the cycle the phase has advanced by dphi/dt dt from psi (lock error 0)
     assert core.phase(x) == pytest.approx(psi + omega * DT, abs=1e-9)
     assert x[L.buffer_count] == 0.0
-    # two periods replayed, one control cycle short (the cycle that found the phase learns
-    # its own sample live), and that one cycle learned live
-    assert x[L.replayed_phase] == pytest.approx(2.0 * TWO_PI - omega * DT, abs=1e-9)
-    assert core.learned_periods(x) == pytest.approx(2.0, abs=1e-9)
+    # two periods replayed from the kept sample at or before their start (so up to one
+    # sample spacing, 0.04 s, more), less the control cycle that found the phase (it learns
+    # its own sample live); the past cycles' lengths are read from the buffer (to a fraction
+    # of the spacing: 0.01 s of 3 s is 0.02 rad)
+    replayed = x[L.replayed_phase]
+    assert 2.0 * TWO_PI - omega * DT - 0.02 <= replayed <= 2.0 * TWO_PI + omega * 0.04 + 0.02
+    assert core.learned_periods(x) == pytest.approx((replayed + omega * DT) / TWO_PI, abs=1e-12)
     # the output moves with the hand (10.5 cm/s), within the filter's lag (~30 ms: 3 mm)
     hand_now = _hand(omega * (found + 1) * DT)
     assert np.linalg.norm(core.pose_desired(x)[:3] - hand_now[:3]) < 5e-3
@@ -181,15 +184,17 @@ def test_fast_path_agrees_with_the_readable_core_through_a_catch_up_and_a_loss()
 
 
 def test_catching_up_off_leaves_the_state_as_it_was():
-    # the option off (the default, and the paper's DMP): no buffer in the state
-    core = PeriodicDMPCore(initial_pose=_hand(0.0), config=DMPConfig(phase_coupling=5.0))
-    assert "demonstration_buffer" not in core.layout
-    assert core.layout.names[-1] == "learned_phase"
+    # the option off (the default, and the paper's DMP), or the phase not locked (the DMP
+    # does not wait, so it has nothing to catch up: the option is not read): no buffer
+    for cfg in (DMPConfig(phase_coupling=5.0), DMPConfig(catch_up_periods=2.0)):
+        core = PeriodicDMPCore(initial_pose=_hand(0.0), config=cfg)
+        assert not core.catches_up
+        assert "demonstration_buffer" not in core.layout
+        assert core.layout.names[-1] == "learned_phase"
 
 
 @pytest.mark.parametrize("changes, match", [
     (dict(catch_up_periods=-1.0, phase_coupling=5.0), "catch_up_periods"),
-    (dict(catch_up_periods=1.0), "catch_up_periods = 1.0: expected 0 with phase_coupling"),
     (dict(catch_up_periods=1.0, phase_coupling=5.0, catch_up_window=0.0), "catch_up_window"),
     (dict(catch_up_periods=1.0, phase_coupling=5.0, catch_up_sample_time=-0.1),
      "catch_up_sample_time"),
@@ -199,3 +204,40 @@ def test_catching_up_off_leaves_the_state_as_it_was():
 def test_config_errors_name_the_field(changes, match):
     with pytest.raises(ConfigError, match=match):
         DMPConfig(**changes).validate()
+
+
+def _cycles(lengths, spacing, harmonic=0.3):
+    """Samples (oldest first, every ``spacing`` s) of a 2-D loop whose cycles last
+    ``lengths`` s (oldest first), the phase linear in time within each, ending at a cycle's
+    end; a second harmonic makes the loop unlike a circle."""
+    ends = np.cumsum(lengths)
+    # back from the last cycle's end, so that the newest sample is that end exactly
+    t = np.sort(ends[-1] - np.arange(0.0, ends[-1] + 1e-9, spacing))
+    starts = np.concatenate(([0.0], ends[:-1]))
+    k = np.clip(np.searchsorted(ends, t, side="left"), 0, len(lengths) - 1)
+    phi = TWO_PI * (k + (t - starts[k]) / np.asarray(lengths)[k])
+    return np.column_stack((np.sin(phi) + harmonic * np.sin(2.0 * phi), np.cos(phi)))
+
+
+def test_past_cycle_lengths_read_each_cycle_as_it_was_made():
+    # cycles of 2.1, 1.86, 2.06 s (a person's: -11 % and +11 % from one to the next),
+    # sampled at 25 Hz, newest first. The segment before a cycle's end is compared with the
+    # cycle before, played at another speed, so the least-squares lag leans towards the
+    # segment's middle: by ~ segment / 2 x the relative difference of the two cycles'
+    # lengths (0.25 s x 11 % = 0.014 s; measured 0.016 and 0.020 s, and 0.008 s for the 5 %
+    # step): within 0.025 s, where the guess (2.0 s) is 0.06-0.14 s off
+    lengths = [2.0, 2.1, 1.86, 2.06]
+    features = _cycles(lengths, 0.04)
+    read = past_cycle_lengths(features, 0.04, 2.0, 3)
+    assert len(read) == 3
+    np.testing.assert_allclose(read, [2.06, 1.86, 2.1], atol=0.025)
+
+
+def test_past_cycle_lengths_stop_where_the_samples_run_out_and_fall_back_at_a_rest():
+    features = _cycles([2.0, 2.0], 0.04)
+    # two cycles of samples: the second one's search (back to 1.25 periods before its
+    # segment) needs more: one length
+    assert len(past_cycle_lengths(features, 0.04, 2.0, 2)) == 1
+    # a motion at rest: no lag is better than another, so each cycle is the period
+    still = np.zeros((400, 2))
+    assert past_cycle_lengths(still, 0.04, 2.0, 2) == [2.0, 2.0]
