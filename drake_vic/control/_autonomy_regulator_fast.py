@@ -62,7 +62,8 @@ class AutonomyCoreFast(AutonomyCore):
         return s * (gamma_r_min + k_r * gamma) * bracket
 
     def weighted_norms(
-        self, pose_measured: np.ndarray, pose_desired: np.ndarray, twist_measured: np.ndarray
+        self, pose_measured: np.ndarray, pose_desired: np.ndarray, twist_measured: np.ndarray,
+        timing_tolerance: bool = True,
     ) -> tuple[float, float] | None:
         """``(||x_tilde||_L^2, ||xdot||_G^2)``, both in the measured TCP frame."""
         # (the quaternion norms with numpy's dot, whose rounding the results depend on)
@@ -78,7 +79,7 @@ class AutonomyCoreFast(AutonomyCore):
         x_tilde, dx_tilde = tcp_errors(desired, _ZERO_TWIST, pose, twist_measured)
         e0, e1, e2, e3, e4, e5 = x_tilde.tolist()
         v0, v1, v2, v3, v4, v5 = dx_tilde.tolist()
-        if self._v0 > 0.0:  # error_across_motion (dx_tilde's translation is -v: the same)
+        if self._v0 > 0.0 and timing_tolerance:  # error_across_motion (dx_tilde's translation is -v: the same)
             c = (e0 * v0 + e1 * v1 + e2 * v2) / (v0 * v0 + v1 * v1 + v2 * v2
                                                  + self._v0 * self._v0)
             e0, e1, e2 = e0 - c * v0, e1 - c * v1, e2 - c * v2
@@ -102,17 +103,20 @@ class AutonomyCoreFast(AutonomyCore):
     ) -> None:
         """Advance ``x = (gamma, xi)`` in place by one control period."""
         tank_power = float(tank_power)
-        norms = self.weighted_norms(pose_measured, pose_desired, twist_measured)
+        teaching = self.tolerates_timing and x[self.layout.taken_over] == 0.0
+        norms = self.weighted_norms(pose_measured, pose_desired, twist_measured, teaching)
         if norms is None:
             return
         error_sq, speed_sq = norms
         if not (math.isfinite(error_sq) and math.isfinite(speed_sq)
                 and math.isfinite(tank_power)):
             return
-        gamma, xi = x.tolist()  # the layout (gamma, xi)
+        gamma, xi = float(x[0]), float(x[1])  # the layout (gamma, xi[, taken_over])
         gamma_r = self.rate(gamma, xi, error_sq, speed_sq)
         if not rise_allowed:
             gamma_r = min(gamma_r, 0.0)
         gamma_next = gamma + self.time_step * gamma_r
         x[0] = min(max(gamma_next, 0.0), 1.0)
         x[1] = xi + self.xi_gain * (tank_power - xi)
+        if self.tolerates_timing:
+            self._mark_takeover(x)

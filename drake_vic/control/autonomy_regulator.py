@@ -51,7 +51,8 @@ class AutonomyRegulator(LeafSystem):
     ``[0, 1]``. Output ``learning_factor`` (1):
     ``zeta = (1 - gamma)^2``. Output ``tank_power_filtered`` (1): xi [W] (``eq:lowpass``).
 
-    The discrete state is ``(gamma, xi)`` (``core.layout``), updated every ``time_step``; the
+    The discrete state is ``(gamma, xi)`` (with the timing tolerance ``(gamma, xi,
+    taken_over)``; ``core.layout``), updated every ``time_step``; the
     outputs are computed from it only. The core holds no state of its own.
     """
 

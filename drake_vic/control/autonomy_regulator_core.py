@@ -64,7 +64,7 @@ from drake_vic.config_util import (
 from drake_vic.control.pose_math import pose_error_tcp, quat_to_rotation
 from drake_vic.control.state_layout import StateLayout
 
-__all__ = ["AutonomyConfig", "AutonomyCore", "motion_sigmoid"]
+__all__ = ["AutonomyConfig", "AutonomyCore", "motion_sigmoid", "taken_over_flags"]
 
 
 @dataclasses.dataclass
@@ -102,8 +102,12 @@ class AutonomyConfig:
     # along the direction of the measured motion, by |v|^2 / (|v|^2 + v0^2)
     # (error_across_motion): a person's timing varies from stroke to stroke, and on a long
     # stroke the hand is centimetres ahead of or behind a DMP that has learned the path
-    # (3 % of an 8 s, 25 cm stroke: 2-3 cm), while what it has not learned is off the path
+    # (3 % of an 8 s, 25 cm stroke: 2-3 cm), while what it has not learned is off the path.
+    # Only while the person teaches: from gamma = 0 until gamma first reaches takeover_gamma
+    # (state taken_over); once the robot has taken over, the paper's error, so that a person
+    # who grasps the running robot takes the autonomy away as fast as without the option
     timing_tolerance_speed: float = 0.0
+    takeover_gamma: float = 0.95  # [1] (timing_tolerance_speed > 0 only)
     initial_gamma: float = 0.0  # gamma(0) [1]
     initial_xi: float = 0.0  # xi(0) [W]
 
@@ -122,6 +126,7 @@ class AutonomyConfig:
         require_positive("motion_sigmoid_steepness", self.motion_sigmoid_steepness)
         require_nonnegative("motion_sigmoid_threshold", self.motion_sigmoid_threshold)
         require_nonnegative("timing_tolerance_speed", self.timing_tolerance_speed)
+        require_in_range("takeover_gamma", self.takeover_gamma, 0.0, 1.0, low_open=True)
         require_in_range("initial_gamma", self.initial_gamma, 0.0, 1.0)
         require_finite("initial_xi", self.initial_xi)
 
@@ -134,6 +139,21 @@ def error_across_motion(e: np.ndarray, v: np.ndarray, v0: float) -> np.ndarray:
     return e - float(e @ v) / (float(v @ v) + v0 * v0) * v
 
 
+def taken_over_flags(gammas, takeover_gamma: float) -> np.ndarray:
+    """The state ``taken_over`` after each of the ``gammas`` in order, as
+    :class:`AutonomyCore` sets it: 1 from a gamma >= ``takeover_gamma`` until a gamma <= 0,
+    then 0 (to replay the regulator from a logged gamma)."""
+    flags = np.zeros(len(gammas))
+    taken = 0.0
+    for k, gamma in enumerate(np.asarray(gammas, dtype=float)):
+        if gamma >= takeover_gamma:
+            taken = 1.0
+        elif gamma <= 0.0:
+            taken = 0.0
+        flags[k] = taken
+    return flags
+
+
 def motion_sigmoid(speed_squared: float, steepness: float, threshold: float) -> float:
     """``S_m(x) = 1 / (1 + exp(-a_m (x - x_0)))``, the sigmoid of ``eq:autonomyrate``
     (the form of ``eq:sigmoid``)."""
@@ -144,13 +164,16 @@ def motion_sigmoid(speed_squared: float, steepness: float, threshold: float) -> 
 
 
 class AutonomyCore:
-    """The gamma / xi dynamics over the state vector ``x = (gamma, xi)``, shape (2,).
+    """The gamma / xi dynamics over the state vector ``x = (gamma, xi)``, shape (2,) (with
+    the timing tolerance ``(gamma, xi, taken_over)``, shape (3,)).
 
     Args:
         config: the parameters (validated here); the paper's defaults if ``None``.
         time_step: the control period ``dt`` [s].
 
-    ``layout`` names the state's parts (``gamma``, ``xi``). The core holds no state of its
+    ``layout`` names the state's parts (``gamma``, ``xi``; with ``timing_tolerance_speed >
+    0`` a third, ``taken_over``: 1 from when gamma reaches ``takeover_gamma`` until it is
+    back at 0, while the timing tolerance does not apply). The core holds no state of its
     own: :meth:`update` advances a state vector in place.
     """
 
@@ -161,17 +184,31 @@ class AutonomyCore:
             raise ConfigError(f"time_step = {time_step!r}: expected > 0")
         self.config = config
         self.time_step = float(time_step)
-        self.layout = StateLayout(gamma=(), xi=())
+        # the timing tolerance (option) applies while the person teaches: state taken_over
+        self.tolerates_timing = config.timing_tolerance_speed > 0.0
+        parts = dict(gamma=(), xi=(), taken_over=()) if self.tolerates_timing else dict(
+            gamma=(), xi=())
+        self.layout = StateLayout(**parts)
         self.L = np.array(config.L, dtype=float)  # diagonal of L, TCP frame
         self.G = np.array(config.G, dtype=float)  # diagonal of G, TCP frame
         # eq:lowpass discretised exactly for dT/dt held over one period
         self.xi_gain = 1.0 - math.exp(-self.time_step / config.tau_xi)
 
     def initial_state(self) -> np.ndarray:
-        """``(gamma(0), xi(0))``, shape (2,)."""
+        """``(gamma(0), xi(0))`` (and ``taken_over``, 1 if ``gamma(0)`` is at
+        ``takeover_gamma`` already), shape (``layout.size``,)."""
+        c = self.config
+        return self.state(c.initial_gamma, c.initial_xi,
+                          taken_over=float(c.initial_gamma >= c.takeover_gamma))
+
+    def state(self, gamma: float, xi: float, taken_over: float = 0.0) -> np.ndarray:
+        """The state vector of ``gamma``, ``xi`` (and ``taken_over``, with the timing
+        tolerance; see :func:`taken_over_flags` to rebuild it from a logged gamma)."""
         x = self.layout.zeros()
-        x[self.layout.gamma] = self.config.initial_gamma
-        x[self.layout.xi] = self.config.initial_xi
+        x[self.layout.gamma] = gamma
+        x[self.layout.xi] = xi
+        if self.tolerates_timing:
+            x[self.layout.taken_over] = taken_over
         return x
 
     def rate(self, gamma: float, xi: float, error_sq: float, speed_sq: float) -> float:
@@ -187,10 +224,12 @@ class AutonomyCore:
         return S_m * (c.gamma_r_min + c.k_r * gamma) * bracket  # eq:autonomyrate
 
     def weighted_norms(
-        self, pose_measured: np.ndarray, pose_desired: np.ndarray, twist_measured: np.ndarray
+        self, pose_measured: np.ndarray, pose_desired: np.ndarray, twist_measured: np.ndarray,
+        timing_tolerance: bool = True,
     ) -> tuple[float, float] | None:
         """``(||x_tilde||_L^2, ||xdot||_G^2)`` of ``eq:autonomyrate``, both in the measured
-        TCP frame T.
+        TCP frame T (with ``timing_tolerance`` and the option ``timing_tolerance_speed`` the
+        translational error along the motion counted less, :func:`error_across_motion`).
 
         ``pose_measured`` ``X_BT`` and ``pose_desired`` ``X_BD``, shape (7,): base-frame
         poses ``(p, q_wxyz)``; ``twist_measured`` ``V_BT``, shape (6,): ``(v, omega)`` in
@@ -207,7 +246,7 @@ class AutonomyCore:
         R_BT = quat_to_rotation(X_BT[3:])
         xdot = np.concatenate((R_BT.T @ twist_measured[:3], R_BT.T @ twist_measured[3:6]))
         v0 = self.config.timing_tolerance_speed
-        if v0 > 0.0:  # option: the error along the motion counted less (a person's timing)
+        if v0 > 0.0 and timing_tolerance:  # option: a person's timing counted less
             x_tilde[:3] = error_across_motion(x_tilde[:3], xdot[:3], v0)
         error_sq = float(np.sum(self.L * x_tilde * x_tilde))  # ||x_tilde||_L^2
         speed_sq = float(np.sum(self.G * xdot * xdot))  # ||xdot||_G^2
@@ -231,7 +270,9 @@ class AutonomyCore:
         inputs = (pose_measured, pose_desired, twist_measured)
         if not (math.isfinite(T_dot) and all(np.isfinite(u).all() for u in inputs)):
             return  # hold: a non-finite input
-        norms = self.weighted_norms(pose_measured, pose_desired, twist_measured)
+        teaching = self.tolerates_timing and x[self.layout.taken_over] == 0.0
+        norms = self.weighted_norms(pose_measured, pose_desired, twist_measured,
+                                    timing_tolerance=teaching)  # fmt: skip
         if norms is None:
             return  # hold: no orientation
         error_sq, speed_sq = norms
@@ -244,6 +285,16 @@ class AutonomyCore:
         # the cases of dgamma/dt: explicit Euler, then the saturations at 0 and 1
         x[self.layout.gamma] = min(max(gamma + self.time_step * gamma_r, 0.0), 1.0)
         x[self.layout.xi] = xi + self.xi_gain * (T_dot - xi)  # eq:lowpass
+        if self.tolerates_timing:  # taken over at takeover_gamma, until back at 0
+            self._mark_takeover(x)
+
+    def _mark_takeover(self, x: np.ndarray) -> None:
+        """``taken_over``: 1 once gamma reaches ``takeover_gamma``, 0 again at gamma 0."""
+        gamma = float(x[self.layout.gamma])
+        if gamma >= self.config.takeover_gamma:
+            x[self.layout.taken_over] = 1.0
+        elif gamma <= 0.0:
+            x[self.layout.taken_over] = 0.0
 
     def learning_factor(self, x: np.ndarray) -> float:
         """``zeta = (1 - gamma)^2`` (Sec. III-A) of the state ``x``."""

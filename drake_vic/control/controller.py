@@ -144,6 +144,11 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # while it waited), not thrown away: the robot may take over a period sooner
     config.dmp.catch_up_periods = 2.0
     config.autonomy.gamma_r_min = 0.2
+    # while the person teaches, their timing from stroke to stroke is not held against the
+    # learned motion: the error along the measured motion counts less until the robot has
+    # taken over (autonomy_regulator_core.py; a 2 s figure-eight whose cycles ran 7 % apart
+    # was 2-3 cm ahead of or behind it, and gamma fell back for two periods)
+    config.autonomy.timing_tolerance_speed = 0.01
     return config
 
 

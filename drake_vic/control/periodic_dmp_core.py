@@ -122,7 +122,12 @@ pose and twist the filter's. ``learned_phase`` counts the replay (so the autonom
 regulator's learned-period gate opens with it); ``replayed_phase`` keeps its part, which
 the wait does not count: a phase found for a moment, caught up and lost before a whole
 period has been learned live is forgotten like a part of a period (the hand's approach can
-look periodic for a moment). Learning the buffer of a 2 s period takes ~0.1 s once.
+look periodic for a moment). With ``zeta = 1`` (as while the DMP waits) the replay is done
+in one weighted sum (the RLS is linear in ``1 / P`` and ``w / P``; private ``_replay_batch``,
+tested against the cycle-by-cycle ``_replay``): 20-40 ms for 6-20 s of demonstration here,
+where cycle by cycle it took 0.1-0.4 s. Either is many 2 ms control cycles: in the
+simulation the cycle just takes longer; a driver for a real arm must run it beside the
+control loop (the DMP's output may wait at the hand for those cycles).
 
 **Guard rails.** A non-finite ``pose_measured`` (or a zero quaternion) leaves the filter,
 the weights and the covariances unchanged; a non-finite ``learning_factor`` leaves the
@@ -219,7 +224,9 @@ class DMPConfig:
     # last catch_up_periods periods of it, at the phases psi gives them back in time
     # ("Catching up" in the module docstring), instead of starting from nothing then
     catch_up_periods: float = 0.0  # [periods]
-    catch_up_window: float = 24.0  # the buffer's length [s]
+    # the buffer's length [s]: reading each past cycle's length needs catch_up_periods + 0.5
+    # periods in it (2.5 x 12 s, the default profile's longest period; beyond, Omega)
+    catch_up_window: float = 30.0
     catch_up_sample_time: float = 0.04  # [s]
 
     def validate(self) -> None:
@@ -401,7 +408,7 @@ def past_cycle_lengths(features: np.ndarray, spacing: float, period: float, cycl
             if curvature > 0.0:
                 lag += 0.5 * (costs[k - 1] - costs[k + 1]) / curvature
         lengths.append(lag * spacing)
-        end -= int(round(lag))
+        end -= int(round(lag))  # (the next cycle ends at the whole sample nearest)
     return lengths
 
 
@@ -710,6 +717,7 @@ class PeriodicDMPCore:
             self.catch_up(out, learning_factor, demonstration_phase)  # (the phase: psi)
         elif self.starts_at_demonstration_phase(out, learning_factor, demonstration_phase):
             out[L.phase] = float(demonstration_phase)
+            self.empty_buffer(out)  # (the wait is over: a later one starts a new buffer)
         phi = float(out[L.phase])
         self._learn(out, np.asarray(pose_measured, dtype=float), learning_factor, omega, phi,
                     hold=self.holds_learning(demonstration_phase))
@@ -816,6 +824,13 @@ class PeriodicDMPCore:
             x[L.buffer_count] += 1.0
         x[L.buffer_clock] = (x[L.buffer_clock] + 1.0) % self.catch_up_decimation
 
+    def empty_buffer(self, x: np.ndarray) -> None:
+        """Empty the demonstration buffer of ``x`` in place (when a wait ends), so that the
+        samples of one wait are never read as continuous with those of a later one."""
+        if self.catches_up:
+            x[self.layout.buffer_count] = 0.0
+            x[self.layout.buffer_clock] = 0.0
+
     def buffered_demonstration(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The buffer of state ``x``, oldest first: the samples (n, 13) and their ages
         [s] (n,) at the end of the next cycle (the sample that cycle filters: age 0)."""
@@ -864,6 +879,24 @@ class PeriodicDMPCore:
         samples, ages, phases = samples[first:], ages[first:], phases[first:]
         g_p, g_q = x[L.goal_position], x[L.goal_quaternion]
         w, P = L.view(x, "weights"), L.view(x, "covariance")
+        if zeta == 1.0:  # (the usual case: gamma is 0 while the DMP waits) the batch form
+            _replay_batch(self, w, P, samples, ages, phases, omega, g_p, g_q)
+        else:
+            self._replay(w, P, samples, ages, phases, omega, g_p, g_q, zeta)
+        replayed = float(phases[-1] - phases[0]) if len(phases) > 1 else 0.0
+        x[L.learned_phase] += replayed
+        x[L.replayed_phase] += replayed
+        self.empty_buffer(x)
+        x[L.phase] = psi % _TWO_PI
+        x[self._pose] = x[L.span("filter_position", "filter_quaternion")]
+        x[self._scaled_twist] = x[self._filter_twist] / omega
+
+    def _replay(self, w, P, samples, ages, phases, omega, g_p, g_q, zeta) -> None:
+        """The replay of :meth:`catch_up`, cycle by cycle (the readable form): between
+        consecutive kept samples ``a``, ``b`` (``cycles`` control cycles apart), each cycle's
+        pose, twist and phase interpolated linearly, the acceleration that of the
+        interpolated twist, and one RLS step (``eq:dmpupdate``) on ``w``, ``P`` in place."""
+        c, dt = self.config, self.time_step
         for j in range(len(samples) - 1):
             a, b = samples[j], samples[j + 1]
             cycles = round((ages[j] - ages[j + 1]) / dt)
@@ -881,14 +914,6 @@ class PeriodicDMPCore:
                 f_d = forcing_target(e_g, v, acceleration, omega, self.alpha, self.beta)
                 psi_k = periodic_kernels(phi, self.centers, self.widths)
                 rls_update(w, P, psi_k, f_d, zeta, c.forgetting_factor)  # eq:dmpupdate
-        replayed = float(phases[-1] - phases[0]) if len(phases) > 1 else 0.0
-        x[L.learned_phase] += replayed
-        x[L.replayed_phase] += replayed
-        x[L.buffer_count] = 0.0
-        x[L.buffer_clock] = 0.0
-        x[L.phase] = psi % _TWO_PI
-        x[self._pose] = x[L.span("filter_position", "filter_quaternion")]
-        x[self._scaled_twist] = x[self._filter_twist] / omega
 
     def replay_phases(self, samples: np.ndarray, ages: np.ndarray, omega: float,
                       psi: float) -> np.ndarray:
@@ -966,3 +991,64 @@ class PeriodicDMPCore:
         w, P = L.view(x, "weights"), L.view(x, "covariance")
         rls_update(w, P, psi, f_d, zeta, self.config.forgetting_factor)  # eq:dmpupdate
         x[L.learned_phase] += omega * self.time_step  # how far the DMP has learned
+
+
+def _replay_batch(core: PeriodicDMPCore, w, P, samples, ages, phases, omega, g_p, g_q) -> None:
+    """:meth:`PeriodicDMPCore._replay` with ``zeta = 1``, all cycles at once (private; the
+    same to rounding, tested). With ``zeta = 1`` the RLS of ``eq:dmpupdate`` is linear in
+    ``Q = 1 / P`` and ``S = w Q``: ``P <- P / (lambda + Psi P)`` is ``Q <- lambda Q + Psi``,
+    and ``w <- w + Psi P_new (f_d - w)`` is ``S <- lambda S + Psi f_d``. So after the
+    cycles ``t = 0 .. n - 1``, ``Q_n = lambda^n Q_0 + sum_t lambda^(n-1-t) Psi_t`` and
+    likewise ``S_n``, and ``w = S_n / Q_n``: one weighted sum instead of ``n`` updates (the
+    replay of 20 s took ~0.4 s cycle by cycle, a control cycle's budget many times over)."""
+    dt, lam = core.time_step, core.config.forgetting_factor
+    rows = []
+    for j in range(len(samples) - 1):
+        cycles = round((ages[j] - ages[j + 1]) / dt)
+        if cycles >= 1:
+            rows.append((j, cycles))
+    if not rows:
+        return
+    j_of = np.concatenate([np.full(m, j) for j, m in rows])
+    s = np.concatenate([np.arange(m) / m for _, m in rows])
+    m_of = np.concatenate([np.full(m, float(m)) for _, m in rows])
+    a, b = samples[j_of], samples[j_of + 1]
+    q_b = np.where((np.sum(a[:, 3:7] * b[:, 3:7], axis=1) < 0.0)[:, None], -b[:, 3:7],
+                   b[:, 3:7])  # quat_same_hemisphere, row by row
+    p = a[:, :3] + s[:, None] * (b[:, :3] - a[:, :3])
+    q = a[:, 3:7] + s[:, None] * (q_b - a[:, 3:7])
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    v = a[:, 7:] + s[:, None] * (b[:, 7:] - a[:, 7:])
+    acceleration = (b[:, 7:] - a[:, 7:]) / (m_of[:, None] * dt)
+    phi = phases[j_of] + s * (phases[j_of + 1] - phases[j_of])
+    e_g = np.empty((len(s), 6))
+    e_g[:, :3] = g_p - p
+    e_g[:, 3:] = _rotation_vectors(g_q, q)  # 2 Log(g_q * conj(q)), shortest
+    f_d = forcing_target(e_g, v, acceleration, omega, core.alpha, core.beta)  # (n, 6)
+    psi = np.exp(core.widths * (np.cos(phi[:, None] - core.centers) - 1.0))  # (n, N)
+    n = len(s)
+    decay = lam ** (n - 1 - np.arange(n))  # lambda^(n-1-t)
+    Q0 = 1.0 / P
+    Q = lam ** n * Q0 + (decay @ psi)[None, :]  # (6, N): the same Psi on every row
+    S = lam ** n * (w * Q0) + ((decay[:, None] * f_d).T @ psi)  # (6, N)
+    P[:] = 1.0 / Q
+    w[:] = S / Q
+
+
+def _rotation_vectors(g_q: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``2 Log(g_q * conj(q_t))`` for the rows ``q_t`` of ``q`` (n, 4): the shortest rotation
+    (the product taken with ``w >= 0``), base frame, (n, 3) (``goal_error``'s rotation)."""
+    gw, gx, gy, gz = g_q
+    qw, qx, qy, qz = q[:, 0], -q[:, 1], -q[:, 2], -q[:, 3]  # conj(q)
+    w = gw * qw - gx * qx - gy * qy - gz * qz
+    r = np.column_stack((gw * qx + gx * qw + gy * qz - gz * qy,
+                         gw * qy - gx * qz + gy * qw + gz * qx,
+                         gw * qz + gx * qy - gy * qx + gz * qw))  # fmt: skip
+    flip = w < 0.0
+    w = np.where(flip, -w, w)
+    r[flip] = -r[flip]
+    nv = np.linalg.norm(r, axis=1)
+    safe = nv > 1e-12
+    scale = np.where(safe, 2.0 * np.arctan2(nv, w) / np.where(safe, nv, 1.0),
+                     2.0 / np.maximum(w, 1e-12))
+    return r * scale[:, None]

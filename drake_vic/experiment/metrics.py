@@ -167,7 +167,8 @@ def _why_gamma_stayed_low(log: dict, scenario, win: np.ndarray) -> str:
     tank = c.nu2 * np.maximum(0.0, xi - c.xi_min)
     slow = np.zeros(n, dtype=bool)
     for j in range(n):
-        norms = core.weighted_norms(pose[j], desired[j], twist[j])
+        # (not learned: the robot had not taken over, so the timing tolerance applied)
+        norms = core.weighted_norms(pose[j], desired[j], twist[j], timing_tolerance=True)
         if norms is None:
             continue
         track[j] = c.nu1 * norms[0]

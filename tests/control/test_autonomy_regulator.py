@@ -495,3 +495,47 @@ def test_fast_path_equals_readable_core_on_loop_inputs(loop_trace):
         readable.update(x_readable, pose, desired, twist, power[0], known)
         np.testing.assert_array_equal(x_fast, x1[k])  # the fast path is the loop's code
         _assert_close(x_fast, x_readable)
+
+
+def test_the_timing_tolerance_holds_while_teaching_and_not_once_taken_over(Core):
+    # desired 2 cm ahead along the motion (TCP x, moving at 10 cm/s): teaching (gamma from
+    # 0), the error counts 1/101 of itself and gamma rises; once gamma has reached
+    # takeover_gamma (0.95) the whole 2 cm counts (nu1 4500: 1 - 4500 x 0.02^2 = -0.8) and
+    # gamma falls at the paper's rate, as in the core without the option, until it is back
+    # at 0, when teaching starts again
+    config = AutonomyConfig(nu1=4500.0, timing_tolerance_speed=0.01, gamma_r_min=0.2)
+    tolerant, paper = Core(config, DT), Core(AutonomyConfig(nu1=4500.0, gamma_r_min=0.2), DT)
+    assert tolerant.layout.names == ("gamma", "xi", "taken_over")
+    desired = np.r_[POSE[:3] + [0.02, 0.0, 0.0], Q_TCP]
+    x = tolerant.initial_state()
+    for _ in range(round(5.0 / DT)):  # (0 to 0.95 in 3.1 s at zero error)
+        tolerant.update(x, POSE, desired, TWIST_MOVING, 0.0)
+        if x[tolerant.layout.gamma] >= 0.95:
+            break
+    assert x[tolerant.layout.gamma] >= 0.95 and x[tolerant.layout.taken_over] == 1.0
+    # taken over: one cycle as the paper's core from the same (gamma, xi)
+    y = np.array([x[0], x[1]])
+    before = float(x[0])
+    tolerant.update(x, POSE, desired, TWIST_MOVING, 0.0)
+    paper.update(y, POSE, desired, TWIST_MOVING, 0.0)
+    assert x[0] == pytest.approx(y[0], abs=1e-15) and x[0] < before
+    # ... down to 0, where taken_over is cleared
+    for _ in range(round(20.0 / DT)):
+        tolerant.update(x, POSE, desired, TWIST_MOVING, 0.0)
+        if x[0] == 0.0:
+            break
+    assert x[0] == 0.0 and x[tolerant.layout.taken_over] == 0.0
+    tolerant.update(x, POSE, desired, TWIST_MOVING, 0.0)
+    assert x[0] > 0.0  # teaching again: it rises
+
+
+def test_fast_path_equals_readable_core_through_a_takeover_with_the_timing_tolerance():
+    config = AutonomyConfig(nu1=4500.0, timing_tolerance_speed=0.01, gamma_r_min=0.2)
+    readable, fast = AutonomyCore(config, DT), AutonomyCoreFast(config, DT)
+    x, y = readable.initial_state(), fast.initial_state()
+    ahead = np.r_[POSE[:3] + [0.02, 0.0, 0.0], Q_TCP]
+    for k in range(round(12.0 / DT)):
+        desired = ahead if k < round(6.0 / DT) else np.r_[POSE[:3] + [0.0, 0.02, 0.0], Q_TCP]
+        readable.update(x, POSE, desired, TWIST_MOVING, 0.0)
+        fast.update(y, POSE, desired, TWIST_MOVING, 0.0)
+    _assert_close(y, x)

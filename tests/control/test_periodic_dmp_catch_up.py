@@ -241,3 +241,90 @@ def test_past_cycle_lengths_stop_where_the_samples_run_out_and_fall_back_at_a_re
     # a motion at rest: no lag is better than another, so each cycle is the period
     still = np.zeros((400, 2))
     assert past_cycle_lengths(still, 0.04, 2.0, 2) == [2.0, 2.0]
+
+
+def test_the_batch_replay_is_the_cycle_by_cycle_replay():
+    # the replay with zeta = 1 is done at once (the RLS is linear in 1 / P and w / P); the
+    # readable cycle-by-cycle replay on the same buffer gives the same weights and
+    # covariances (to rounding: 1e-9 relative)
+    T, found = 2.7, round(3 * 2.7 / DT)
+    core = PeriodicDMPCore(initial_pose=_hand(0.0),
+                           config=DMPConfig(phase_coupling=5.0, catch_up_periods=2.0),
+                           time_step=DT, initial_period=T)  # fmt: skip
+    L = core.layout
+    x = core.initial_state()
+    omega = TWO_PI / T
+    for n in range(found):
+        core.step(x, _hand(omega * n * DT + 0.1 * math.sin(0.7 * n * DT)), 1.0, T, out=x,
+                  demonstration_phase=math.nan)
+    # a DMP that learned something already (weights and covariances not at their start)
+    rng = np.random.default_rng(1)
+    x[L.weights] = rng.normal(size=x[L.weights].shape)
+    x[L.covariance] = rng.uniform(0.2, 1.0, size=x[L.covariance].shape)
+    # every third buffered quaternion in the other hemisphere (q and -q are one rotation):
+    # the interpolation and the goal error take the sign of the pair as they must
+    buffer = L.view(x, "demonstration_buffer")
+    buffer[::3, 3:7] *= -1.0
+    batch, loop = x.copy(), x.copy()
+    psi = 1.3
+    core.catch_up(batch, 1.0, psi)
+    samples, ages = core.buffered_demonstration(loop)
+    now = loop[L.span("filter_position", "filter_angular_velocity")]
+    samples, ages = np.vstack((samples, now)), np.append(ages, DT)
+    phases = core.replay_phases(samples, ages, omega, psi)
+    first = max(0, int(np.searchsorted(phases, phases[-1] - 2.0 * TWO_PI, side="right")) - 1)
+    w, P = L.view(loop, "weights"), L.view(loop, "covariance")
+    core._replay(w, P, samples[first:], ages[first:], phases[first:], omega,
+                 loop[L.goal_position], loop[L.goal_quaternion], 1.0)
+    np.testing.assert_allclose(batch[L.weights], loop[L.weights], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(batch[L.covariance], loop[L.covariance], rtol=1e-9, atol=1e-15)
+
+
+def _jittered_phase(lengths):
+    """The hand's phase [rad] as a function of time for cycles of ``lengths`` s, linear in
+    time within each cycle (a person's cycles of different lengths)."""
+    ends = np.cumsum(lengths)
+    starts = ends - np.asarray(lengths)
+
+    def phase(t):
+        k = min(int(np.searchsorted(ends, t, side="right")), len(lengths) - 1)
+        return TWO_PI * (k + (t - starts[k]) / lengths[k])
+    return phase
+
+
+def _run_jittered(core_class, config, phase, psi_from, steps, T):
+    core = core_class(initial_pose=_hand(0.0), config=config, time_step=DT, initial_period=T)
+    x = core.initial_state()
+    errors = []
+    for n in range(steps):
+        phi = phase(n * DT)
+        psi = math.fmod(phi, TWO_PI) if n >= psi_from else math.nan
+        core.step(x, _hand(phi), 1.0, T, out=x, demonstration_phase=psi)
+        errors.append(np.linalg.norm(core.pose_desired(x)[:3] - _hand(phase((n + 1) * DT))[:3]))
+    last = np.array(errors[-round(T / DT):])
+    return float(np.sqrt(np.mean(last ** 2)))
+
+
+@CORES
+def test_catching_up_a_persons_uneven_cycles_learns_them_at_their_own_phase(core_class,
+                                                                           monkeypatch):
+    # cycles of 3.0, 2.6, 3.3, 2.9 s (13 % apart from one to the next), the phase found at
+    # the end of the third, then the fourth. The DMP that caught up the two cycles before
+    # (each read at its own length) follows the hand over the fourth at least as well as
+    # the one that learned from the first cycle's end live at the hand's phase (measured
+    # 1.7 mm against 3.7 mm); replayed at one period for both (the period input, 2.95 s:
+    # past_cycle_lengths finding nothing), twice as far off (7.5 mm)
+    lengths = [3.0, 2.6, 3.3, 2.9, 3.0]
+    phase = _jittered_phase(lengths)
+    found = round(sum(lengths[:3]) / DT)
+    steps = round(sum(lengths[:4]) / DT)
+    config = DMPConfig(phase_coupling=5.0, catch_up_periods=2.0)
+    caught = _run_jittered(core_class, config, phase, found, steps, 2.95)
+    live = _run_jittered(core_class, DMPConfig(phase_coupling=5.0), phase,
+                         round(lengths[0] / DT), steps, 2.95)  # fmt: skip
+    assert caught <= live + 0.5e-3 and caught < 5e-3, (caught, live)
+    import drake_vic.control.periodic_dmp_core as dmp_core
+
+    monkeypatch.setattr(dmp_core, "past_cycle_lengths", lambda *args, **kwargs: [])
+    one_period = _run_jittered(core_class, config, phase, found, steps, 2.95)
+    assert one_period > 2.0 * caught, (one_period, caught)

@@ -45,9 +45,9 @@ def test_slow_recording_learned_within_1_3_of_the_true_period():
     # issue 14: PeriodicDMP + AFO fed the slow recording (9 s, 22 x 14 cm, 3-D
     # orientation) for 10 periods then alone; the learned shape's error at the best time
     # shift within 1.3 x the error with the true period, in the default profile (the
-    # fundamental selector, the phase lock). Measured: 7.6 mm against 8.0 mm before the
-    # detection, hysteresis and window phase (the paper's selector: 54 mm, its AFO reads
-    # 4.65 s at the release)
+    # fundamental selector, the phase lock). Measured: 9.1 mm against 8.0 mm (1.14; 7.6 mm
+    # before the detection, hysteresis and window phase; the paper's selector: 54 mm, its
+    # AFO reads 4.65 s at the release)
     seg = segment_replace(_segment_of("people-slow-loop", 0), human=HumanConfig(), period=9.0)
     controller = controller_profile("default")
     assert controller.afo.selector == "fundamental" and controller.dmp.phase_coupling > 0

@@ -8,26 +8,23 @@ has the measured values; a figure asserted looser than the issue's is one the RE
 says is not always met):
 
 * taught: gamma >= 0.95 by the release or after it, and the period estimated at the
-  release within 3 % of the mean of the last three demonstrated cycles (issue: 2 %; one
-  cycle of a 3 % std jitter after the takeover moves that mean by ~1 %; measured -2.7 % on
-  the kidney recording, +2.3 % on the circle with another hand seed);
+  release within 2 % of the mean of the last three demonstrated cycles (issue: the same;
+  measured -0.5 to +1.1 % on the shipped seeds, up to +1.3 % with other hand seeds);
 * the selected channel changes at most once after the first two periods (issue: once);
 * while autonomous: tracking under 2.5 mm RMS in the surface plane (issue: 2 mm), the
   executed path within 3 mm RMS of the hand's last three taught cycles, the contact force
   median 5 +- 1 N and in the 5 +- 5 N band 90 % of the time (issue: the same), no tank or
   power violation (recomputed from the log, :mod:`drake_vic.experiment.passivity`).
 
-The tracking bound is 2.5 mm, not the issue's 2 mm: the slow loop tracks 1.99 mm (README),
+The tracking bound is 2.5 mm, not the issue's 2 mm: the slow loop tracks 1.98 mm (README),
 too close to 2 mm for a figure that other machines' rounding may move. The periods to
 autonomy (issue: within 5 from the first stroke) are asserted within 5 where the shipped
-seeds measured 3.4-4.6 (README); within 6.5 on the 2 s figure-eight (5.1 measured, the task
-period needs two periods to be seen, the DMP about one more, and gamma 1.6 more) and on the
-8 s line (5.4: gamma waits for the DMP to have learned a whole period after the task period
-is found two periods into the strokes; 3.2 without that wait). The line with 3 % jitter was
-taught or not depending on details in earlier states of the code (its hand 2-3 cm ahead of
-or behind the learned stroke, beyond the ~1.5 cm of error at which nu1 stops gamma): either
-outcome passes there, and when it is not taught the summary must say so and why, and the
-hand must have held on to the end of its drawn cycles.
+seeds measured 2.4-2.9 (README: the task period is found two periods into the strokes, the
+DMP catches up the two periods it was found in, and gamma rises in 3.1 s); within 7.5 on
+the 2 s figure-eight (measured 6.1: gamma rises from the catch-up on, then falls back while
+the hand's cycles, 7 % apart, run 2-3 cm ahead of or behind the learned motion, before it
+rises again; 4.6 and 6.0 with other hand seeds), whose gamma falls back a whole period more
+or less for small differences.
 """
 
 import pytest
@@ -35,17 +32,14 @@ import pytest
 from drake_vic.experiment.run import run_scenario
 from drake_vic.experiment.scenario import load_scenario
 
-# taught or not depending on the last digits (module docstring)
-MAY_NOT_BE_TAUGHT = {"people-line"}
-
 # scenario: the most periods from the first stroke to gamma >= 0.95 asserted
 PEOPLE = {
     "people-circle": 5.0,
     "people-kidney": 5.0,
     "people-tilt": 5.0,
-    "people-line": 6.5,
+    "people-line": 5.0,
     "people-slow-loop": 5.0,
-    "people-figure8": 6.5,
+    "people-figure8": 7.5,
 }
 
 
@@ -60,14 +54,10 @@ def test_people_scenario_is_taught_and_run_alone(name):
     assert s["constraint_violations"]["tank_below_T_min"] == 0  # recomputed from the log
     assert s["constraint_violations"]["power_below_rho"] == 0
     assert teach["channel_changes_after_two_periods"] <= 1
-    if name in MAY_NOT_BE_TAUGHT and not teach["learned"]:
-        # said so, and why, and the person held on to the end of the drawn cycles
-        assert teach["not_learned_reasons"] and not teach["released_on_takeover"]
-        return
     assert teach["learned"] is True, teach.get("not_learned_reasons")
     assert teach["released_on_takeover"] is True  # the person felt it and let go
     assert teach["periods_stroke_to_autonomy"] <= PEOPLE[name]
-    assert abs(teach["period_error_at_release_pct"]) < 3.0
+    assert abs(teach["period_error_at_release_pct"]) < 2.0
     assert auto["tracking_rms_plane_mm"] < 2.5
     assert auto["path_distance_rms_mm"] < 3.0
     assert 4.0 <= auto["force_median_N"] <= 6.0
