@@ -127,7 +127,10 @@ in one weighted sum (the RLS is linear in ``1 / P`` and ``w / P``; private ``_re
 tested against the cycle-by-cycle ``_replay``): 20-40 ms for 6-20 s of demonstration here,
 where cycle by cycle it took 0.1-0.4 s. Either is many 2 ms control cycles: in the
 simulation the cycle just takes longer; a driver for a real arm must run it beside the
-control loop (the DMP's output may wait at the hand for those cycles).
+control loop (the DMP's output may wait at the hand for those cycles). The buffer (30 s at
+25 Hz, 13 floats a row: 9,763 floats of state, which Drake copies each update) made the
+DMP system's update 53 -> 68 us (median of 5 runs of 2000 cycles, both in one run,
+``PeriodicDMP`` alone, waiting).
 
 **Guard rails.** A non-finite ``pose_measured`` (or a zero quaternion) leaves the filter,
 the weights and the covariances unchanged; a non-finite ``learning_factor`` leaves the

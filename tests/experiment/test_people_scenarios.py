@@ -9,22 +9,21 @@ says is not always met):
 
 * taught: gamma >= 0.95 by the release or after it, and the period estimated at the
   release within 2 % of the mean of the last three demonstrated cycles (issue: the same;
-  measured -0.5 to +1.1 % on the shipped seeds, up to +1.3 % with other hand seeds);
+  measured -1.4 to +1.2 % on the shipped seeds; -2.9 % on the figure-eight with another
+  hand seed, README);
 * the selected channel changes at most once after the first two periods (issue: once);
 * while autonomous: tracking under 2.5 mm RMS in the surface plane (issue: 2 mm), the
   executed path within 3 mm RMS of the hand's last three taught cycles, the contact force
   median 5 +- 1 N and in the 5 +- 5 N band 90 % of the time (issue: the same), no tank or
   power violation (recomputed from the log, :mod:`drake_vic.experiment.passivity`).
 
-The tracking bound is 2.5 mm, not the issue's 2 mm: the slow loop tracks 1.98 mm (README),
-too close to 2 mm for a figure that other machines' rounding may move. The periods to
-autonomy (issue: within 5 from the first stroke) are asserted within 5 where the shipped
-seeds measured 2.4-2.9 (README: the task period is found two periods into the strokes, the
-DMP catches up the two periods it was found in, and gamma rises in 3.1 s); within 7.5 on
-the 2 s figure-eight (measured 6.1: gamma rises from the catch-up on, then falls back while
-the hand's cycles, 7 % apart, run 2-3 cm ahead of or behind the learned motion, before it
-rises again; 4.6 and 6.0 with other hand seeds), whose gamma falls back a whole period more
-or less for small differences.
+The tracking bound is 2.5 mm, not the issue's 2 mm: the slow loop tracks 2.01 mm (README:
+1.94-2.06 mm in every variant measured, the arm's lag behind the sliding sponge's friction,
+not what was learned), which the README reports as not met. The periods to autonomy are
+asserted within the issue's 5 from the first stroke: measured 2.2-3.6 (README: the task
+period is found two periods into the strokes, the DMP catches up the two periods it was
+found in, gamma rises in 3.1 s, and while the person teaches their timing is not held
+against the learned motion).
 """
 
 import pytest
@@ -39,7 +38,7 @@ PEOPLE = {
     "people-tilt": 5.0,
     "people-line": 5.0,
     "people-slow-loop": 5.0,
-    "people-figure8": 7.5,
+    "people-figure8": 5.0,
 }
 
 
