@@ -29,8 +29,9 @@ def _scenario(cycles=1.0, **demo):
 
 def _log(timeline, gamma, period=4.0, xi=0.0, desired_offset=0.0, speed=0.1, end=None):
     """A log at 2 ms: the TCP moving along x at ``speed`` [m/s] (still after the release),
-    the DMP ``desired_offset`` [m] ahead of it in x; ``gamma``, ``period`` and ``xi`` are
-    functions of time (or numbers)."""
+    the DMP ``desired_offset`` [m] beside it in y (across the motion: off the path, which the
+    default profile's timing tolerance does not count less); ``gamma``, ``period`` and
+    ``xi`` are functions of time (or numbers)."""
     end = timeline.duration if end is None else end
     t = np.arange(0.0, end, DT)
     release = timeline.releases[0]
@@ -46,7 +47,7 @@ def _log(timeline, gamma, period=4.0, xi=0.0, desired_offset=0.0, speed=0.1, end
     q_down = [0.0, 1.0, 0.0, 0.0]
     pose = np.column_stack([x, y, np.full(t.size, 0.2), np.tile(q_down, (t.size, 1))])
     desired = pose.copy()
-    desired[:, 0] += desired_offset
+    desired[:, 1] += desired_offset
     vx = np.where(moving, speed * np.cos(speed / 0.05 * t), 0.0)
     twist = np.column_stack([vx, np.zeros((t.size, 5))])
     return {"t": t, "autonomy": ev(gamma), "period": ev(period), "pose": pose,
@@ -83,7 +84,8 @@ def test_released_before_autonomy_says_why():
 def test_a_far_learned_path_or_an_early_release_are_named():
     s = _scenario()
     tl = build_timeline(s)
-    # 6 cm from the hand: nu1 |x_tilde|^2 = 450 x 0.0036 = 1.6 > 1, gamma falls
+    # 6 cm from the hand, across its motion: nu1 |x_tilde|^2 = 4500 x 0.0036 = 16 > 1, gamma
+    # falls
     out = learning_outcome(_log(tl, gamma=0.0, desired_offset=0.06), s, tl, 0)
     assert any(r.startswith("the learned path still off the hand's: 60 mm")
                for r in out["not_learned_reasons"]), out

@@ -26,3 +26,8 @@ controller:
     T_min: 0.1
     T_max: 0.104
     initial_energy: 0.102
+  # (its stiffening while guided was set up with gamma rising against the hand's timing, as
+  # before the default profile's timing tolerance: with the tolerance gamma rises another
+  # way and the rotational power row is not reached, -0.83 W against rho_q -1.4 W)
+  autonomy:
+    timing_tolerance_speed: 0.0
