@@ -138,6 +138,15 @@ def test_the_buffer_rows_and_ages_by_hand():
     np.testing.assert_allclose(ages, DT * np.array([110, 90, 70, 50, 30, 10]), atol=1e-15)
 
 
+def _catching_up(core_class, T):
+    """A locked DMP that catches up two periods (period T), its layout, initial state and
+    ``Omega``."""
+    core = core_class(initial_pose=_hand(0.0),
+                      config=DMPConfig(phase_coupling=5.0, catch_up_periods=2.0),
+                      time_step=DT, initial_period=T)  # fmt: skip
+    return core, core.layout, core.initial_state(), TWO_PI / T
+
+
 @CORES
 def test_a_phase_caught_up_and_lost_before_a_period_learned_live_is_forgotten(core_class):
     # the phase found 3 periods in for 0.5 s (the approach looked periodic for a moment),
@@ -145,12 +154,7 @@ def test_a_phase_caught_up_and_lost_before_a_period_learned_live_is_forgotten(co
     # learned 0) and the DMP waits at the hand again, keeping a new buffer; a phase then
     # kept is caught up again
     T, found = 3.0, round(3 * 3.0 / DT)
-    core = core_class(initial_pose=_hand(0.0),
-                      config=DMPConfig(phase_coupling=5.0, catch_up_periods=2.0),
-                      time_step=DT, initial_period=T)  # fmt: skip
-    L = core.layout
-    x = core.initial_state()
-    omega = TWO_PI / T
+    core, L, x, omega = _catching_up(core_class, T)
     for n in range(found + 250 + 1000):
         phi = omega * n * DT
         given = found <= n < found + 250
@@ -248,12 +252,7 @@ def test_the_batch_replay_is_the_cycle_by_cycle_replay():
     # readable cycle-by-cycle replay on the same buffer gives the same weights and
     # covariances (to rounding: 1e-9 relative)
     T, found = 2.7, round(3 * 2.7 / DT)
-    core = PeriodicDMPCore(initial_pose=_hand(0.0),
-                           config=DMPConfig(phase_coupling=5.0, catch_up_periods=2.0),
-                           time_step=DT, initial_period=T)  # fmt: skip
-    L = core.layout
-    x = core.initial_state()
-    omega = TWO_PI / T
+    core, L, x, omega = _catching_up(PeriodicDMPCore, T)
     for n in range(found):
         core.step(x, _hand(omega * n * DT + 0.1 * math.sin(0.7 * n * DT)), 1.0, T, out=x,
                   demonstration_phase=math.nan)
