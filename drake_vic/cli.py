@@ -168,13 +168,16 @@ def _cmd_run(args) -> int:
           + (", replay.html" if result.replay_html else ""))
     print(f"real-time factor {s.get('real_time_factor') or 0:.2f}, tank min {s['tank_min_J']:.3f} J, "
           f"violations {json.dumps(s['constraint_violations'])}")
+    def num(value, fmt: str) -> str:  # a figure of the summary, or a dash where it has none
+        return "-" if value is None else format(value, fmt)
+
     for ph in s["phases"]:
         if ph["kind"] == "autonomous":
-            print(f"  {ph['name']:<20s} T_est {ph.get('period_estimated_s', float('nan')):.2f} s "
-                  f"(demo {ph.get('period_demonstrated_s', float('nan')):.2f}), "
-                  f"to autonomy {ph.get('time_release_to_autonomy_s')}, "
-                  f"track rms {ph.get('tracking_rms_plane_mm')} mm, "
-                  f"force in band {ph.get('force_in_band_fraction')}")
+            print(f"  {ph['name']:<20s} T_est {num(ph.get('period_estimated_s'), '.2f')} s "
+                  f"(demo {num(ph.get('period_demonstrated_s'), '.2f')}), "
+                  f"to autonomy {num(ph.get('time_release_to_autonomy_s'), '.1f')} s, "
+                  f"track rms {num(ph.get('tracking_rms_plane_mm'), '.2f')} mm, "
+                  f"force in band {num(ph.get('force_in_band_fraction'), '.0%')}")
             print(f"  {'':<20s} {_learned_in_words(ph)}")
     if not result.complete:
         print(f"drake-vic run: run incomplete: {result.reason}", file=sys.stderr)
