@@ -55,6 +55,15 @@ def _state_groups(context) -> list[np.ndarray]:
 
 def record(path: str, duration: float = 20.0) -> dict[str, int]:
     """Run the bench scenario for ``duration`` s, store every cycle of the five systems."""
+    arrays = record_arrays(duration)
+    np.savez_compressed(path, **arrays)
+    return {key: len(arrays.get(f"{key}/x0/0", [])) for key in SYSTEM_NAMES}
+
+
+def record_arrays(duration: float = 20.0) -> dict[str, np.ndarray]:
+    """What :func:`record` stores, in memory (``"{system}/in/{port}"``, ``"{system}/x0/{i}"``,
+    ``"{system}/x1/{i}"``, ``"duration"``). Compressing the file takes as long as the run:
+    the DMP's state holds its catch-up buffer, ~10k floats per cycle."""
     from pydrake.systems.analysis import Simulator
 
     from drake_vic.perf.bench import SYSTEMS, _class
@@ -94,8 +103,7 @@ def record(path: str, duration: float = 20.0) -> dict[str, int]:
     arrays = {f"{key}/{name}": np.array(values) for key, store in rows.items()
               for name, values in store.items()}
     arrays["duration"] = np.array(duration)
-    np.savez_compressed(path, **arrays)
-    return {key: len(store.get("x0/0", [])) for key, store in rows.items()}
+    return arrays
 
 
 def _physics_stepper(scenario):

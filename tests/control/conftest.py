@@ -1,11 +1,10 @@
 """Shared fixtures of the controller's tests."""
 
-import numpy as np
 import pytest
 
 
 @pytest.fixture(scope="session")
-def loop_trace(tmp_path_factory):
+def loop_trace():
     """Inputs and states of the five systems recorded in a closed loop, cycle by cycle.
 
     20 s of the bench scenario (2 s still, 3 s approach, then teaching a 4 s line; the
@@ -17,7 +16,4 @@ def loop_trace(tmp_path_factory):
     """
     from drake_vic.perf import trace
 
-    path = tmp_path_factory.mktemp("trace") / "loop.npz"
-    trace.record(str(path), duration=20.0)
-    data = np.load(path)
-    return {k: data[k] for k in data.files}
+    return trace.record_arrays(duration=20.0)
