@@ -245,6 +245,7 @@ from drake_vic.config_util import (
     require_nonnegative,
     require_positive,
 )
+from drake_vic.control import pose_math as pm
 from drake_vic.control.state_layout import StateLayout
 
 __all__ = [
@@ -356,7 +357,7 @@ class AFOConfig:
     selector: str = "paper"
     aperiodicity_limit: float = 0.3  # a channel is periodic if its best d' dip is below [1]
     # the pose's difference function counts a rotation at this lever arm [m]
-    orientation_length: float = 0.1
+    orientation_length: float = pm.ORIENTATION_LENGTH
     channel_match_tolerance: float = 0.1  # |T_i - T_f| <= this x T_f: a candidate [1]
     channel_switch_margin: float = 0.1  # fit margin another candidate needs to take over [1]
     # a candidate carries at least this share of the largest channel's motion (variance,
@@ -640,8 +641,7 @@ class AFOCore:
             # the weights c_i of the pose's difference function sum_i c_i d_i: metres, and
             # the quaternion components (a change dq is a rotation of ~2 dq rad) at the
             # lever arm orientation_length
-            self._pose_scale = np.r_[1.0, 1.0, 1.0,
-                                     np.full(4, (2.0 * config.orientation_length) ** 2)]
+            self._pose_scale = pm.pose_feature_scale(config.orientation_length) ** 2
             # the trial periods of the fundamental selector's detection, in window samples
             self._trial_lags = self._lag_min * 1.1 ** np.arange(
                 math.ceil(math.log(self._lag_max / self._lag_min) / math.log(1.1)) + 1)

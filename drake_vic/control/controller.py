@@ -108,9 +108,10 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # and let the QP track the 5 N target more than it holds K_des on z
     config.press_offset = 0.01
     # the paper: "to reduce tracking error, it is sufficient to increase K_am"; sliding
-    # friction (mu 0.25 at 5 N) alone lags a 600 N/m spring by ~2 mm
-    config.tank.K_am = [1200.0, 1200.0, 600.0, 60.0, 60.0, 70.0]
-    config.tank.K_max = [1200.0, 1200.0, 1000.0, 100.0, 100.0, 100.0]
+    # friction (mu 0.25 at 5 N) alone lags a 600 N/m spring by ~2 mm; mu 0.35 (the slow
+    # loop on the table: 1.8 N along the motion) lagged 1200 N/m by 1.5 mm of its 1.76
+    config.tank.K_am = [1400.0, 1400.0, 600.0, 60.0, 60.0, 70.0]
+    config.tank.K_max = [1400.0, 1400.0, 1000.0, 100.0, 100.0, 100.0]
     # FDCC renders 0.05 kg m^2 at the TCP; with the half-angle error, Lambda = 2 I gives the
     # intended damping ratio d_r on rotation (Lambda = 1 over-damps it ~3x)
     config.tank.Lambda = [1.0, 1.0, 1.0, 0.1, 0.1, 0.1]

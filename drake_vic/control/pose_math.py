@@ -42,7 +42,23 @@ __all__ = [
     "rotation_vector",
     "quat_error_rotation_vector",
     "rpy_to_rotation",
+    "ORIENTATION_LENGTH",
+    "pose_feature_scale",
 ]
+
+# The lever arm [m] at which a rotation counts as a distance where a pose's change is
+# measured as one number (whether a motion repeats: the AFO's period analysis, the DMP's
+# past cycles): a rotation of 1 rad weighs as 10 cm.
+ORIENTATION_LENGTH = 0.1
+
+
+def pose_feature_scale(orientation_length: float = ORIENTATION_LENGTH) -> np.ndarray:
+    """The scale (7,) that makes a pose ``(p, q)`` a feature vector whose squared distance
+    is a squared distance in metres: 1 for the position, ``2 L`` for each quaternion
+    component (a change ``dq`` is a rotation of ~``2 |dq|`` rad, at the lever arm ``L``).
+    Squared, it weighs the channels' squared differences (the AFO's pose difference
+    function)."""
+    return np.r_[1.0, 1.0, 1.0, np.full(4, 2.0 * orientation_length)]
 
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:

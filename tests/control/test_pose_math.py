@@ -169,3 +169,18 @@ def test_rpy_to_rotation_matches_drake():
     np.testing.assert_allclose(pm.rpy_to_rotation((math.pi / 2, 0.0, 0.0)) @ [0, 1, 0],
                                [0, 0, 1], atol=1e-16)
 
+
+
+def test_pose_features_make_a_small_rotation_a_distance_at_the_lever_arm():
+    # a pose turned by a small angle a about z, its position unchanged: the feature
+    # distance is a x L (the arc at the lever arm), to second order in a
+    a, length = 1e-3, 0.25
+    q0 = np.array([1.0, 0.0, 0.0, 0.0])
+    q1 = np.array([math.cos(a / 2), 0.0, 0.0, math.sin(a / 2)])
+    p = np.array([0.3, -0.1, 0.2])
+    scale = pm.pose_feature_scale(length)
+    distance = np.linalg.norm((np.r_[p, q1] - np.r_[p, q0]) * scale)
+    assert distance == pytest.approx(a * length, rel=1e-6)
+    # and a translation counts in metres
+    moved = np.r_[p + [0.0, 0.004, 0.003], q0]
+    assert np.linalg.norm((moved - np.r_[p, q0]) * scale) == pytest.approx(0.005, rel=1e-12)

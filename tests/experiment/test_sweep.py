@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from drake_vic.config_util import ConfigError
+from drake_vic.control.controller import controller_profile
 from drake_vic.experiment.scenario import load_scenario
 from drake_vic.experiment.sweep_spec import (
     Interval,
@@ -176,7 +177,8 @@ def test_grid_is_crossed_with_the_samples(tmp_path):
     paper = next(c for c in cells if c.scenario.profile == "paper")
     assert paper.scenario.controller.tank.K_am[0] == 600.0
     default = next(c for c in cells if c.scenario.profile == "default")
-    assert default.scenario.controller.tank.K_am[0] == 1200.0
+    assert default.scenario.controller.tank.K_am[0] == controller_profile("default").tank.K_am[0]
+    assert default.scenario.controller.tank.K_am[0] != 600.0
 
 
 def test_a_mapping_overrides_a_dataclass_and_later_paths_refine_it(tmp_path):
