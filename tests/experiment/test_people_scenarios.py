@@ -9,21 +9,20 @@ says is not always met):
 
 * taught: gamma >= 0.95 by the release or after it, and the period estimated at the
   release within 2 % of the mean of the last three demonstrated cycles (issue: the same;
-  measured -1.4 to +1.2 % on the shipped seeds; -2.9 % on the figure-eight with another
+  measured -1.4 to +1.2 % on the shipped seeds; -3.0 % on the figure-eight with another
   hand seed, README);
 * the selected channel changes at most once after the first two periods (issue: once);
-* while autonomous: tracking under 2.5 mm RMS in the surface plane (issue: 2 mm), the
-  executed path within 3 mm RMS of the hand's last three taught cycles, the contact force
-  median 5 +- 1 N and in the 5 +- 5 N band 90 % of the time (issue: the same), no tank or
-  power violation (recomputed from the log, :mod:`drake_vic.experiment.passivity`).
+* while autonomous: tracking under 2 mm RMS in the surface plane, the executed path within
+  3 mm RMS of the hand's last three taught cycles, the contact force median 5 +- 1 N and in
+  the 5 +- 5 N band 90 % of the time (issue: the same), no tank or power violation
+  (recomputed from the log, :mod:`drake_vic.experiment.passivity`).
 
-The tracking bound is 2.5 mm, not the issue's 2 mm: the slow loop tracks 2.01 mm (README:
-1.94-2.06 mm in every variant measured, the arm's lag behind the sliding sponge's friction,
-not what was learned), which the README reports as not met. The periods to autonomy are
-asserted within the issue's 5 from the first stroke: measured 2.2-3.6 (README: the task
-period is found two periods into the strokes, the DMP catches up the two periods it was
-found in, gamma rises in 3.1 s, and while the person teaches their timing is not held
-against the learned motion).
+The tracking was measured 1.17-1.75 mm (the slow loop the most: the arm's lag behind the
+sliding sponge's friction, 1.8 N over the autonomous stiffness; README). The periods to
+autonomy are asserted within the issue's 5 from the first stroke: measured 2.2-3.6
+(README: the task period is found two periods into the strokes, the DMP catches up the two
+periods it was found in, gamma rises in 3.1 s, and while the person teaches their timing is
+not held against the learned motion).
 """
 
 import pytest
@@ -57,7 +56,7 @@ def test_people_scenario_is_taught_and_run_alone(name):
     assert teach["released_on_takeover"] is True  # the person felt it and let go
     assert teach["periods_stroke_to_autonomy"] <= PEOPLE[name]
     assert abs(teach["period_error_at_release_pct"]) < 2.0
-    assert auto["tracking_rms_plane_mm"] < 2.5
+    assert auto["tracking_rms_plane_mm"] < 2.0
     assert auto["path_distance_rms_mm"] < 3.0
     assert 4.0 <= auto["force_median_N"] <= 6.0
     assert auto["force_in_band_fraction"] >= 0.9

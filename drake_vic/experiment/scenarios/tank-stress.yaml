@@ -16,18 +16,17 @@ demonstrations:
     period: 4.0
     cycles: 5
     press_depth: 0.015
-    autonomous_duration: 8.0
-pushes:  # pulls on the handle of the autonomous robot, released at once (world frame, N)
+    autonomous_duration: 9.5
+pushes:  # pulls on the handle of the autonomous robot, released at once (world frame, N, N m)
   - {after_demonstration: 0, start: 1.5, duration: 0.5, wrench: [15.0, 0.0, 0.0, 0.0, 0.0, 0.0]}
   - {after_demonstration: 0, start: 3.5, duration: 0.5, wrench: [0.0, 15.0, 0.0, 0.0, 0.0, 0.0]}
   - {after_demonstration: 0, start: 5.5, duration: 0.5, wrench: [-15.0, -15.0, 0.0, 0.0, 0.0, 0.0]}
+  # a twist of the handle about the vertical, so that the rotational power row is reached by
+  # design: with the pulls alone it was reached or not as what was learned changed (-1.40 W;
+  # -0.83 W with the default profile's timing tolerance; -0.78 W with its R_am,z 0.1)
+  - {after_demonstration: 0, start: 7.5, duration: 0.5, wrench: [0.0, 0.0, 0.0, 0.0, 0.0, 5.0]}
 controller:
   tank:
     T_min: 0.1
     T_max: 0.104
     initial_energy: 0.102
-  # (its stiffening while guided was set up with gamma rising against the hand's timing, as
-  # before the default profile's timing tolerance: with the tolerance gamma rises another
-  # way and the rotational power row is not reached, -0.83 W against rho_q -1.4 W)
-  autonomy:
-    timing_tolerance_speed: 0.0
