@@ -108,14 +108,16 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # and let the QP track the 5 N target more than it holds K_des on z
     config.press_offset = 0.01
     # the paper: "to reduce tracking error, it is sufficient to increase K_am"; sliding
-    # friction (mu 0.25 at 5 N) alone lags a 600 N/m spring by ~2 mm; mu 0.35 (the slow
-    # loop on the table: 1.8 N along the motion) lagged 1200 N/m by 1.5 mm of its 1.76
+    # friction (mu 0.25 at 5 N) alone lags a 600 N/m spring by ~2 mm; at mu 0.35 (the slow
+    # loop on the table: 1.8 N along the motion) 1.5 mm of a 1.76 mm mean lag at 1200 N/m
+    # (2.01 mm RMS tracking; 1.74 mm at 1400)
     config.tank.K_am = [1400.0, 1400.0, 600.0, 60.0, 60.0, 70.0]
     config.tank.K_max = [1400.0, 1400.0, 1000.0, 100.0, 100.0, 100.0]
     # the paper: "if one seeks better force regulation, R^am can be accordingly adjusted":
-    # at the ~1 cm of z error the press offset makes, R_am,z = 1 left ~3/4 of the force
-    # error K_des,z e_z - 5 N (Q e_z^2 ~ 0.3 against R 1), so the force median followed how
-    # deep the DMP had learned the surface (5.0-5.7 N on paper-wiping); 0.1 (R_min's) ~1/4
+    # the QP on z leaves R / (R + Q_z e_z^2) of the force error K_des,z e_z - 5 N; at the
+    # ~1 cm of z error the press offset makes (Q_z e_z^2 ~ 0.32) R_am,z = 1 left ~3/4 of it,
+    # so the force median followed how deep the DMP had learned the surface (5.0-5.7 N on
+    # paper-wiping); 0.1 (R_min's) leaves ~1/4
     config.tank.R_am = [10.0, 10.0, 0.1, 10.0, 10.0, 10.0]
     # FDCC renders 0.05 kg m^2 at the TCP; with the half-angle error, Lambda = 2 I gives the
     # intended damping ratio d_r on rotation (Lambda = 1 over-damps it ~3x)

@@ -925,8 +925,9 @@ class PeriodicDMPCore:
 
         The newest kept sample is at ``psi - Omega (age + tau)`` (``tau`` the filter delay,
         as every sample is learned); from it back, each past cycle is as long as the hand
-        made it (:func:`past_cycle_lengths` on the kept samples, the pose at
-        ``pose_math.ORIENTATION_LENGTH``, 0.1 m, for the rotation, as the AFO weighs it, the period ``2 pi / Omega`` as the guess), and within a cycle
+        made it (:func:`past_cycle_lengths` on the kept samples, the rotation at the lever
+        arm ``pose_math.ORIENTATION_LENGTH``, 0.1 m, the AFO's default, the period
+        ``2 pi / Omega`` as the guess), and within a cycle
         the phase is linear in time: a person's cycles differ by several % (the phase of a
         2 s figure-eight replayed at one period drifted by 0.5 rad over a 7 % short cycle,
         and the DMP learned the drift: 11.5 mm RMS in the period after, 3.6 mm at the true
@@ -935,7 +936,7 @@ class PeriodicDMPCore:
         period = _TWO_PI / omega
         kept = samples[:-1]
         newest = float(ages[-2]) if len(ages) > 1 else float(ages[-1])
-        features = kept[:, :7] * pm.pose_feature_scale()  # the rotation at a 0.1 m lever
+        features = kept[:, :7] * pm.pose_feature_scale()  # (the default lever arm)
         spacing = self.catch_up_decimation * self.time_step
         cycles = math.ceil(self.config.catch_up_periods)
         lengths = past_cycle_lengths(features, spacing, period, cycles)

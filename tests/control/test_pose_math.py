@@ -170,7 +170,6 @@ def test_rpy_to_rotation_matches_drake():
                                [0, 0, 1], atol=1e-16)
 
 
-
 def test_pose_features_make_a_small_rotation_a_distance_at_the_lever_arm():
     # a pose turned by a small angle a about z, its position unchanged: the feature
     # distance is a x L (the arc at the lever arm), to second order in a

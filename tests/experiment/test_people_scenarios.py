@@ -3,9 +3,8 @@ issue 14's controller), closed loop (slow: ~3 min each): demonstrations as peopl
 them (jittered, drifting, resting hands; two recorded motions), taught by a person who lets
 go a moment after feeling the robot take over.
 
-The issue's figures, each with the margin it is asserted with here (the README's table
-has the measured values; a figure asserted looser than the issue's is one the README
-says is not always met):
+The issue's figures, each asserted with the issue's own bound (the README's table has the
+measured values):
 
 * taught: gamma >= 0.95 by the release or after it, and the period estimated at the
   release within 2 % of the mean of the last three demonstrated cycles (issue: the same;

@@ -1,6 +1,6 @@
 """The passivity layer at work in the closed loop (scenario ``tank-stress``): a tank started
 2 mJ above T_min that may bank damping only 4 mJ above it, drawn down by the stiffening of the
-guided robot and by pulls released at high stiffness. The tank is recomputed from the log
+guided robot and by pulls and a twist of the handle released at high stiffness. The tank is recomputed from the log
 with eq:tank_dynamics (drake_vic.experiment.passivity), independently of TankQP's booking:
 it must reach T_min (so the tank row is active and holds the stiffness back), the power rows
 must reach rho_p and rho_q, and the recomputed tank must never go below T_min."""
