@@ -227,6 +227,9 @@ def fingerprint(sweep: Sweep) -> str:
     spec.pop("samples")
     spec.pop("name")
     spec.pop("description")
+    for p in spec["parameters"]:  # (no condition: as before conditions existed)
+        if not p["when"]:
+            p.pop("when")
     text = json.dumps(spec, sort_keys=True, default=str) + sweep.overrides_yaml + "".join(
         yaml_dump_typed(b) for b in sweep.bases.values())
     return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ACCEPTANCE", "per_run_figures", "write_report"]
+__all__ = ["ACCEPTANCE", "DEMONSTRATION", "per_run_figures", "write_report"]
 
 FORCE_TARGET = 5.0  # N, h_des z of both profiles
 
@@ -33,9 +33,14 @@ class Criterion:
 
     label: str
     column: str  # per-phase key, e.g. "tracking_rms_plane_mm" of auto[i]
-    phase: str  # auto | teach (teach[0] excluded: the robot is not autonomous yet)
+    # auto | teach (teach[0] excluded: the robot is not autonomous yet) | demonstration
+    # (teach[0] only: the person's first demonstration)
+    phase: str
     test: str  # the bound, as printed
     ok: object  # value -> bool
+    # a phase simulated to its end without the figure fails (the robot never became
+    # autonomous), instead of not being measured
+    missing_fails: bool = False
 
 
 # The README's acceptance figures of the tuned profile ("Results: the paper's experiment")
@@ -52,12 +57,46 @@ ACCEPTANCE = (
               "time_grasp_to_teaching_s", "teach", "≤ 2 s", lambda v: v <= 2.0),
 )
 
+# Issue 14's figures ("Done when", default profile) of a people-like demonstration: the
+# first demonstration (teach[0]) and the robot alone after it
+DEMONSTRATION = (
+    Criterion("γ ≥ 0.95 within 5 demonstrated periods of the first stroke",
+              "periods_stroke_to_autonomy", "demonstration", "≤ 5", lambda v: v <= 5.0,
+              missing_fails=True),
+    Criterion("period at release within 2 % of the last three cycles' mean",
+              "period_error_at_release_pct", "demonstration", "≤ 2 %",
+              lambda v: abs(v) <= 2.0, missing_fails=True),
+    Criterion("selected channel changes after the first two periods",
+              "channel_changes_after_two_periods", "demonstration", "≤ 1",
+              lambda v: v <= 1.0),
+    Criterion("tracking RMS in the surface plane", "tracking_rms_plane_mm", "auto",
+              "< 2 mm", lambda v: v < 2.0),
+    Criterion("executed path from the demonstrated one (RMS)", "path_distance_rms_mm",
+              "auto", "≤ 3 mm", lambda v: v <= 3.0),
+    Criterion("contact force median", "force_median_N", "auto", "5 ± 1 N",
+              lambda v: abs(v - FORCE_TARGET) <= 1.0),
+    Criterion("in the 5 ± 5 N band while autonomous", "force_in_band_fraction", "auto",
+              "≥ 90 %", lambda v: v >= 0.90),
+)
+
 
 def _phase_columns(df, phase: str, key: str) -> list[str]:
+    if phase == "demonstration":  # the first demonstration only
+        return [c for c in (f"teach[0].{key}",) if c in df.columns]
     pattern = re.compile(rf"{phase}\[(\d+)\]\.{re.escape(key)}$")
     cols = [(int(m.group(1)), c) for c in df.columns if (m := pattern.match(c))]
     # teach[0]: the first grasp meets a robot that is not autonomous (nothing to take away)
     return [c for i, c in sorted(cols) if not (phase == "teach" and i == 0)]
+
+
+def _simulated_to_end(row, column: str) -> bool:
+    """Whether the phase of a per-phase ``column`` (``teach[0].…``) ran to its end."""
+    prefix = column.rsplit(".", 1)[0]
+    end, to = row.get(f"{prefix}.end_s"), row.get(f"{prefix}.simulated_to_s")
+    try:
+        return float(to) >= float(end) - 1e-6
+    except (TypeError, ValueError):
+        return False
 
 
 def _numeric(df, column):
@@ -98,20 +137,26 @@ def per_run_figures(df):
     return out
 
 
-def _evaluate(df):
+def _evaluate(df, criteria=ACCEPTANCE):
     """Per run and criterion: True (passes on every phase measured), False, None (not
     measured)."""
     results = {}
-    for crit in ACCEPTANCE:
+    for crit in criteria:
         cols = _phase_columns(df, crit.phase, crit.column)
         col = []
         for _, row in df.iterrows():
             vals = [row[c] for c in cols]
-            vals = [float(v) for v in vals if v is not None and not (
-                isinstance(v, float) and math.isnan(v))]
-            col.append(None if not vals else all(crit.ok(v) for v in vals))
+            missing = crit.missing_fails and any(
+                _missing(v) and _simulated_to_end(row, c) for v, c in zip(vals, cols))
+            vals = [float(v) for v in vals if not _missing(v)]
+            col.append(False if missing else None if not vals else all(
+                crit.ok(v) for v in vals))
         results[crit.label] = col
     return results
+
+
+def _missing(v) -> bool:
+    return v is None or (isinstance(v, float) and math.isnan(v))
 
 
 def _fmt(x, digits=2):
@@ -188,16 +233,37 @@ def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
     lines.append(f"| every figure above and no violation | | {sum(all_pass)} | {n_ran} | "
                  + (f"{100 * sum(all_pass) / n_ran:.0f} % |" if n_ran else "— |"))
 
+    demo = _evaluate(df, DEMONSTRATION)
+    demo_pass = None
+    if any(x is not None for col in demo.values() for x in col):
+        lines += ["", "## A person's demonstration (issue 14's figures), over the runs that "
+                  "measured them", "",
+                  "Never autonomous, or no period estimate at the release, fails the first "
+                  "two rows.", "",
+                  "| figure | bound | pass | measured | rate |",
+                  "| --- | --- | --- | --- | --- |"]
+        for crit in DEMONSTRATION:
+            v = [x for x, r in zip(demo[crit.label], ran) if r and x is not None]
+            rate = f"{100 * sum(v) / len(v):.0f} %" if v else "—"
+            lines.append(f"| {crit.label} | {crit.test} | {sum(v)} | {len(v)} | {rate} |")
+        demo_pass = [ran[i] and not any(demo[c.label][i] is False for c in DEMONSTRATION)
+                     and not (tank_v.get(i, 0) or 0) > 0 and not (power_v.get(i, 0) or 0) > 0
+                     and df["status"][i] == "ok" for i in range(len(df))]
+        lines.append(f"| every figure above and no violation | | {sum(demo_pass)} | {n_ran} | "
+                     + (f"{100 * sum(demo_pass) / n_ran:.0f} % |" if n_ran else "— |"))
+
     params = [c for c in (sweep.sample(0).columns(sweep) if sweep.n_runs else {})
               if c in df.columns]
     categorical = [c for c in params if df[c].map(lambda v: isinstance(v, str)).all()
                    and df[c].nunique() > 1]
     for c in categorical:
-        lines += ["", f"### Pass rate by `{c}`", "", "| value | pass | runs |",
-                  "| --- | --- | --- |"]
+        extra = (" issue 14's figures |", " --- |") if demo_pass is not None else ("", "")
+        lines += ["", f"### Pass rate by `{c}`", "", "| value | pass | runs |" + extra[0],
+                  "| --- | --- | --- |" + extra[1]]
         for value in sorted(df[c].dropna().unique()):
             sel = [i for i in range(len(df)) if df[c][i] == value and ran[i]]
-            lines.append(f"| {value} | {sum(all_pass[i] for i in sel)} | {len(sel)} |")
+            lines.append(f"| {value} | {sum(all_pass[i] for i in sel)} | {len(sel)} |"
+                         + (f" {sum(demo_pass[i] for i in sel)} |" if extra[0] else ""))
 
     # the worst runs: errors and violations first, then the most failed figures, then
     # the largest tracking error

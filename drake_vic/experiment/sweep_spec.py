@@ -17,7 +17,22 @@ A spec is YAML, loaded with Drake's ``yaml_load_typed`` into :class:`SweepSpec`:
 Paths name a field of :class:`~drake_vic.experiment.scenario.Scenario` with dots and list
 indices (``demonstrations[0].period``, ``station.friction``, ``controller.tank.K_am[2]``).
 A path to a dataclass (``demonstrations[0]``) takes a mapping whose entries override its
-fields. The path ``profile`` reloads the base with that controller profile.
+fields. The path ``profile`` reloads the base with that controller profile. A recording
+named in a ``choice``/``grid`` is relative to the spec file's folder (as in a scenario file).
+
+A parameter with ``when: "PATH == VALUE"`` (or ``!=``) applies only to the samples whose scenario holds
+VALUE at PATH when its turn comes (after the parameters before it), so a range can depend on
+a drawn shape::
+
+      - {path: "demonstrations[0]", distribution: "choice([{shape: line}, {shape: circle}])"}
+      - {path: "demonstrations[0].size[0]", when: "demonstrations[0].shape == line",
+         distribution: "uniform(0.03, 0.25)"}      # a line's length
+      - {path: "demonstrations[0].size[0]", when: "demonstrations[0].shape == circle",
+         distribution: "uniform(0.015, 0.06)"}     # a circle's radius
+
+(random distributions only; a path may then be given once per condition; the draw is
+seeded by the path and the condition, and is made for every sample, so adding a condition
+does not change the other parameters' draws).
 
 Distributions: ``uniform(a, b)``, ``loguniform(a, b)``, ``normal(mu, sigma)`` (clipped to
 the field's allowed range), ``choice([...])`` and ``grid([...])``. A field's allowed range is
@@ -30,7 +45,8 @@ as rejected with the validation's message.
 Runs: ``samples x (product of the grid sizes)`` runs, numbered ``run_id = sample *
 n_cells + cell`` with the last grid varying fastest, so every grid cell sees the same random
 draws (a paired comparison). A random parameter's draw depends only on the spec seed, the
-sample index and its path (``numpy.random.SeedSequence([seed, sample, crc32(path)])``); the
+sample index and its path (``numpy.random.SeedSequence([seed, sample, crc32(path)])``, with
+a condition ``crc32("PATH when CONDITION")``); the
 run's ``seed`` (also its ``station.seed``, the F/T noise seed) on the spec seed and the
 sample. So :meth:`Sweep.sample` rebuilds any run from the spec and its id alone.
 """
@@ -55,6 +71,7 @@ from drake_vic.config_util import ConfigError, recording_ranges
 from drake_vic.experiment.scenario import PROFILES, Scenario, load_scenario
 
 __all__ = [
+    "Condition",
     "Distribution",
     "Interval",
     "ParameterSpec",
@@ -63,6 +80,7 @@ __all__ = [
     "SweepSpec",
     "allowed_range",
     "load_sweep",
+    "parse_condition",
     "parse_distribution",
     "parse_path",
     "sweep_names",
@@ -79,6 +97,11 @@ class ParameterSpec:
 
     path: str = ""  # dotted path into the scenario, e.g. demonstrations[0].period
     distribution: str = ""  # one of DISTRIBUTIONS, e.g. "uniform(3.0, 6.0)"
+    # optional condition "PATH == VALUE" or "PATH != VALUE" (VALUE a YAML scalar), e.g.
+    # "demonstrations[0].shape == circle": drawn for every sample, applied only to those
+    # whose scenario has that value there when this parameter's turn comes (random
+    # distributions only)
+    when: str = ""
 
 
 @dataclass
@@ -397,6 +420,12 @@ class Parameter:
     distribution: Distribution
     type: object
     interval: Interval
+    when: "Condition | None" = None  # applied only where it holds (ParameterSpec.when)
+
+    @property
+    def key(self) -> str:
+        """What the draw is seeded by: the path (and the condition, if any)."""
+        return self.path if self.when is None else f"{self.path} when {self.when.text}"
 
     def columns(self, scenario: Scenario) -> dict:
         """Row columns: the value the run used at this path, read back from its scenario
@@ -410,6 +439,42 @@ class Parameter:
             return {self.path: copy.deepcopy(resolve(scenario, self.tokens).value)}
         return {f"{self.path}.{k}": copy.deepcopy(resolve(scenario, self.tokens + [k]).value)
                 for k in keys}
+
+
+@dataclass(frozen=True)
+class Condition:
+    """``PATH == VALUE`` (or ``!=``) of :attr:`ParameterSpec.when`."""
+
+    text: str
+    tokens: tuple
+    value: object
+    equal: bool = True  # "==" (or "!=")
+
+    def holds(self, scenario: Scenario) -> bool:
+        try:
+            value = resolve(scenario, list(self.tokens)).value
+        except ConfigError:  # (the path missing after an earlier mapping)
+            return False
+        return (value == self.value) == self.equal
+
+
+def parse_condition(text: str) -> Condition:
+    """``"demonstrations[0].shape == circle"`` (or ``!=``) -> a :class:`Condition` (VALUE as
+    YAML reads it: ``0.5`` a number, ``circle`` a string)."""
+    import yaml
+
+    m = re.fullmatch(r"\s*([^\s=!]+)\s*(==|!=)\s*(.*?)\s*", text)
+    if not m or not m.group(3):
+        raise ConfigError(f"{text!r}: expected PATH == VALUE or PATH != VALUE, e.g. "
+                          "demonstrations[0].shape == circle")
+    tokens = parse_path(m.group(1))
+    try:
+        value = yaml.safe_load(m.group(3))
+    except yaml.YAMLError:
+        value = None
+    if isinstance(value, (dict, list)) or value is None:
+        raise ConfigError(f"{text!r}: the value {m.group(3)!r} is not a YAML scalar")
+    return Condition(text.strip(), tuple(tokens), value, m.group(2) == "==")
 
 
 @dataclass
@@ -473,28 +538,33 @@ class Sweep:
             cell, k = divmod(cell, len(p.distribution.values))
             grid_values[p.path] = p.distribution.values[k]
         seed = int(np.random.SeedSequence([self.spec.seed, sample]).generate_state(1)[0] >> 1)
-        values = {}
+        drawn = []  # every parameter's value, in order (a conditioned one's too)
         for p in self.parameters:
             if p.distribution.random:
                 rng = np.random.default_rng(np.random.SeedSequence(
-                    [self.spec.seed, sample, zlib.crc32(p.path.encode())]))
+                    [self.spec.seed, sample, zlib.crc32(p.key.encode())]))
                 v = p.distribution.draw(rng, p.interval)
                 if p.type is int and isinstance(v, float):
                     v = int(round(v))
-                values[p.path] = v
+                drawn.append(v)
             else:
-                values[p.path] = copy.deepcopy(grid_values[p.path])
+                drawn.append(copy.deepcopy(grid_values[p.path]))
+        values = {p.path: v for p, v in zip(self.parameters, drawn) if p.when is None}
         profile = values.get("profile", self.default_profile)
         scenario = copy.deepcopy(self.bases[profile])
         scenario.station.seed = seed
         rejected = ""
         try:
-            for p in self.parameters:
+            for p, v in zip(self.parameters, drawn):
                 if p.path == "profile":
                     continue
+                if p.when is not None:
+                    if not p.when.holds(scenario):
+                        continue
+                    values[p.path] = v
                 # (a path may be missing after an earlier mapping, e.g. size[1] of a line)
                 leaf = resolve(scenario, p.tokens)
-                leaf.set(coerce(values[p.path], leaf.type, p.path, leaf.value))
+                leaf.set(coerce(v, leaf.type, p.path, leaf.value))
             scenario.validate()
         except ConfigError as e:
             rejected = str(e)
@@ -519,6 +589,20 @@ def _spec_path(name_or_file) -> Path:
     if not path.is_file():
         raise ConfigError(f"{path}: no such sweep spec file")
     return path
+
+
+def _resolve_recordings(dist: Distribution, tokens: list, folder: Path) -> None:
+    """A recording named in a ``choice``/``grid`` (a mapping's ``recording``, or the values of
+    a path ending in ``recording``) is relative to the spec file's folder, as in a
+    scenario file: made absolute here, in place."""
+    def absolute(v):
+        return v if not v or Path(v).is_absolute() else str((folder / v).resolve())
+
+    for i, v in enumerate(dist.values):
+        if isinstance(v, dict) and isinstance(v.get("recording"), str):
+            v["recording"] = absolute(v["recording"])
+        elif tokens and tokens[-1] == "recording" and isinstance(v, str):
+            dist.values[i] = absolute(v)
 
 
 def _check_keys(raw: dict, allowed, where: str) -> None:
@@ -557,7 +641,7 @@ def load_sweep(name_or_file: str | Path, *, samples: int | None = None,
             if not isinstance(p, dict):
                 raise ConfigError(f"parameters[{i}] = {p!r}: expected a mapping with path and "
                                   "distribution")
-            _check_keys(p, ["path", "distribution"], f"parameters[{i}].")
+            _check_keys(p, ["path", "distribution", "when"], f"parameters[{i}].")
     except ConfigError as e:
         raise ConfigError(f"{source}: {e}") from None
     try:
@@ -613,9 +697,17 @@ def load_sweep(name_or_file: str | Path, *, samples: int | None = None,
     seen = set()
     for i, p in enumerate(spec.parameters):
         where = f"parameters[{i}]"
-        if p.path in seen:
-            fail(f"{where}.path = {p.path!r}: given twice")
-        seen.add(p.path)
+        when = None
+        if p.when:
+            try:
+                when = parse_condition(p.when)
+                resolve(first, list(when.tokens))
+            except ConfigError as e:
+                fail(f"{where}.when = {e}")
+        if (p.path, p.when) in seen:
+            fail(f"{where}.path = {p.path!r}: given twice"
+                 + (f" with when {p.when!r}" if p.when else ""))
+        seen.add((p.path, p.when))
         try:
             tokens = parse_path(p.path)
         except ConfigError as e:
@@ -624,6 +716,12 @@ def load_sweep(name_or_file: str | Path, *, samples: int | None = None,
             dist = parse_distribution(p.distribution)
         except ConfigError as e:
             fail(f"{where}.distribution = {e}")
+        if when is not None and not dist.random:
+            fail(f"{where}.when = {p.when!r}: only with a random distribution (a grid's "
+                 "cells would be skipped)")
+        if when is not None and p.path == "profile":
+            fail(f"{where}.when = {p.when!r}: the profile is not conditioned")
+        _resolve_recordings(dist, tokens, path.parent)
         if p.path == "profile":
             if dist.kind not in ("choice", "grid") or any(v not in PROFILES
                                                           for v in dist.values):
@@ -660,7 +758,7 @@ def load_sweep(name_or_file: str | Path, *, samples: int | None = None,
                     fail(f"{where}.distribution = {p.distribution!r}: {v!r} is outside what "
                          f"{p.path} allows, {interval}")
         parameters.append(Parameter(p.path, tokens, dist, _strip_optional(leaf.type),
-                                    interval))
+                                    interval, when))
     # the profile from the parameters comes first in the sampled scenario: put it first
     parameters.sort(key=lambda q: q.path != "profile")
     return Sweep(spec, source, bases, parameters, overrides_yaml)

@@ -225,6 +225,84 @@ def test_a_path_missing_after_a_mapping_rejects_that_sample_only(tmp_path):
     assert lines[0].columns(sweep)["demonstrations[0].size[1]"] is None
 
 
+def test_a_conditioned_parameter_applies_where_its_condition_holds_only(tmp_path):
+    text = (
+        "base: edge\nsamples: 40\nparameters:\n"
+        "  - path: demonstrations[0]\n"
+        "    distribution: >-\n"
+        "      choice([{shape: circle, surface: board, center: [0.0, -0.08], size: [0.05]},\n"
+        "              {shape: line, surface: table, center: [0.47, -0.06]}])\n"
+        "  - {path: 'demonstrations[0].size[0]', when: 'demonstrations[0].shape == line',\n"
+        "     distribution: 'uniform(0.20, 0.25)'}\n"
+        "  - {path: 'demonstrations[0].size[0]', when: 'demonstrations[0].shape == circle',\n"
+        "     distribution: 'uniform(0.02, 0.03)'}\n"
+        "  - {path: 'demonstrations[0].period', when: 'demonstrations[0].shape != line',\n"
+        "     distribution: 'uniform(6.0, 7.0)'}\n"
+        "  - {path: station.friction, distribution: 'uniform(0.2, 0.3)'}\n")
+    sweep = load_sweep(_spec(tmp_path, text))
+    base_period = load_scenario("edge").demonstrations[0].period
+    shapes = set()
+    for i in sweep.run_ids():
+        s = sweep.sample(i)
+        d = s.scenario.demonstrations[0]
+        shapes.add(d.shape)
+        assert not s.rejected, s.rejected
+        if d.shape == "line":
+            assert 0.20 <= d.size[0] <= 0.25 and d.period == base_period
+        else:
+            assert 0.02 <= d.size[0] <= 0.03 and 6.0 <= d.period <= 7.0
+        assert s.values["demonstrations[0].size[0]"] == d.size[0]  # the one applied
+    assert shapes == {"circle", "line"}
+    # the other parameters draw as without the conditioned ones
+    plain = load_sweep(_spec(tmp_path, (
+        "base: edge\nsamples: 40\nparameters:\n"
+        "  - {path: station.friction, distribution: 'uniform(0.2, 0.3)'}\n"), "plain.yaml"))
+    for i in (0, 7, 39):
+        assert sweep.sample(i).scenario.station.friction == plain.sample(i).scenario.station.friction
+
+
+def test_a_recording_in_a_spec_is_relative_to_the_spec_file(tmp_path):
+    import shutil
+
+    folder = tmp_path / "specs"
+    folder.mkdir()
+    shutil.copy(ROOT / "drake_vic/experiment/recordings/board-kidney.npz",
+                tmp_path / "kidney.npz")
+    sweep = load_sweep(_spec(folder, (
+        "base: edge\nsamples: 1\nparameters:\n"
+        "  - path: demonstrations[0]\n"
+        "    distribution: >-\n"
+        "      choice([{shape: recorded, surface: board, center: [0.0, 0.0],\n"
+        "               recording: ../kidney.npz, period: 0.0, direction_deg: 0.0}])\n")))
+    s = sweep.sample(0)
+    assert not s.rejected, s.rejected
+    assert Path(s.scenario.demonstrations[0].recording) == (tmp_path / "kidney.npz").resolve()
+    assert s.scenario.demonstrations[0].nominal_period() == 5.0  # the recording's own
+
+
+@pytest.mark.parametrize("body, match", [
+    ("parameters:\n  - {path: station.friction, when: 'station.friction = 0.2', "
+     "distribution: 'uniform(0.1, 0.2)'}",
+     r"parameters\[0\].when = 'station.friction = 0.2': expected PATH == VALUE"),
+    ("parameters:\n  - {path: station.friction, when: 'station.frictoin == 0.2', "
+     "distribution: 'uniform(0.1, 0.2)'}",
+     r"parameters\[0\].when = .*no field 'frictoin'"),
+    ("parameters:\n  - {path: station.friction, when: 'station.seed == 1', "
+     "distribution: 'grid([0.1, 0.2])'}",
+     r"parameters\[0\].when = 'station.seed == 1': only with a random distribution"),
+    ("parameters:\n  - {path: station.friction, when: 'station.seed == 1', "
+     "distribution: 'uniform(0.1, 0.2)'}\n"
+     "  - {path: station.friction, when: 'station.seed == 1', "
+     "distribution: 'uniform(0.1, 0.2)'}",
+     r"parameters\[1\].path = 'station.friction': given twice with when 'station.seed == 1'"),
+])
+def test_bad_conditions_are_one_line_errors(tmp_path, body, match):
+    path = _spec(tmp_path, body + "\n")
+    with pytest.raises(ConfigError, match=match) as e:
+        load_sweep(path)
+    assert str(e.value).startswith(str(path)) and "\n" not in str(e.value)
+
+
 @pytest.mark.parametrize("body, match", [
     ("parameters:\n  - {path: station.frictoin, distribution: 'uniform(0.1, 0.2)'}",
      r"parameters\[0\].path = 'station.frictoin'.*no field 'frictoin'.*did you mean friction"),
@@ -270,6 +348,21 @@ def test_shipped_specs_load_and_every_robustness_draw_is_valid():
         assert not s.rejected, s.rejected
         shapes.add(s.scenario.demonstrations[0].shape)
     assert shapes == {"line", "circle", "figure8", "tilt"}
+    # issue 14's family: the six people-* kinds, paired, each in its own ranges
+    people = load_sweep("people", samples=8)
+    kinds = {}
+    for i in people.run_ids():
+        s = people.sample(i)
+        assert not s.rejected, s.rejected
+        d = s.scenario.demonstrations[0]
+        assert d.human.release_when_autonomous and d.human.period_jitter <= 0.03
+        kinds.setdefault(d.name, []).append(d)
+    assert set(kinds) == {"line", "circle", "figure8", "tilt", "kidney", "loop"}
+    assert all(2.0 <= d.period <= 10.0 for ds in kinds.values() for d in ds)
+    assert all(d.human.dwell == 0.0 and d.shape == "recorded"
+               for d in kinds["kidney"] + kinds["loop"])
+    assert all(0.10 <= d.size[0] <= 0.25 for d in kinds["line"])
+    assert all(7.0 <= d.period for d in kinds["loop"])
 
 
 def test_a_run_rebuilt_from_its_id_is_the_scenario_drake_vic_run_loads(tmp_path):
@@ -525,3 +618,32 @@ def test_the_command_lists_specs_writes_a_runs_scenario_and_rejects_bad_input(tm
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert re.search(match, err) and "Traceback" not in err, err
+
+
+def test_issue_14_figures_fail_a_run_never_autonomous_and_skip_one_cut_short():
+    import pandas as pd
+
+    from drake_vic.experiment.sweep_report import DEMONSTRATION, _evaluate
+
+    nan = float("nan")
+    df = pd.DataFrame([
+        # autonomous after 3.2 periods, -1.5 % at the release, 1 channel change: passes
+        {"teach[0].end_s": 20.0, "teach[0].simulated_to_s": 20.0,
+         "teach[0].periods_stroke_to_autonomy": 3.2, "teach[0].period_error_at_release_pct":
+         -1.5, "teach[0].channel_changes_after_two_periods": 1, "auto[0].force_median_N": 5.4},
+        # simulated to the release, never autonomous: fails the first two
+        {"teach[0].end_s": 30.0, "teach[0].simulated_to_s": 30.0,
+         "teach[0].periods_stroke_to_autonomy": nan, "teach[0].period_error_at_release_pct":
+         nan, "teach[0].channel_changes_after_two_periods": 3, "auto[0].force_median_N": nan},
+        # cut before the release (a sweep's duration): not measured
+        {"teach[0].end_s": 30.0, "teach[0].simulated_to_s": 2.0,
+         "teach[0].periods_stroke_to_autonomy": nan, "teach[0].period_error_at_release_pct":
+         nan, "teach[0].channel_changes_after_two_periods": 0, "auto[0].force_median_N": nan},
+    ])
+    v = _evaluate(df, DEMONSTRATION)
+    labels = [c.label for c in DEMONSTRATION]
+    assert [v[labels[0]][i] for i in range(3)] == [True, False, None]
+    assert [v[labels[1]][i] for i in range(3)] == [True, False, None]
+    assert [v[labels[2]][i] for i in range(3)] == [True, False, True]  # 3 > 1 changes
+    force = next(c.label for c in DEMONSTRATION if c.column == "force_median_N")
+    assert [v[force][i] for i in range(3)] == [True, None, None]
