@@ -6,7 +6,7 @@ driver). Nothing here knows of the simulation.
 ::
 
     pose_measured ──► PeriodicDMP, AFO, AutonomyRegulator, TankQP, FDCC
-    PeriodicDMP.pose_desired ─► AutonomyRegulator; (PressOffset) ─► TankQP, FDCC
+    PeriodicDMP.pose_desired ─► AutonomyRegulator; (PressOffset, FrictionLead) ─► TankQP, FDCC
     AFO.period, AFO.demonstration_phase ─► PeriodicDMP
     AutonomyRegulator.learning_factor ─► PeriodicDMP, AFO
     AutonomyRegulator.autonomy ─► TankQP     TankQP.tank_power ─► AutonomyRegulator
@@ -31,6 +31,7 @@ from drake_vic.control.autonomy_regulator import AutonomyRegulator
 from drake_vic.control.autonomy_regulator_core import AutonomyConfig
 from drake_vic.control.fdcc import FDCC
 from drake_vic.control.fdcc_core import FDCCConfig
+from drake_vic.control.friction_lead import FrictionLead, FrictionLeadConfig
 from drake_vic.control.periodic_dmp import PeriodicDMP
 from drake_vic.control.periodic_dmp_core import DMPConfig
 from drake_vic.control.tank_qp import TankQP
@@ -61,9 +62,13 @@ class ControllerConfig:
     # the desired pose handed to TankQP and FDCC by gamma * press_offset along the desired
     # TCP z (into the surface). 0 = the paper's method.
     press_offset: float = 0.0  # m
+    # Remedy for the lag behind sliding friction (friction_lead.py): the desired pose handed
+    # to TankQP and FDCC moved ahead along the desired motion by gamma f_hat / K_am, f_hat
+    # the friction measured while the robot slides alone. Off = the paper's method.
+    friction_lead: FrictionLeadConfig = field(default_factory=FrictionLeadConfig)
 
     def validate(self) -> None:
-        for name in ("dmp", "afo", "autonomy", "tank", "fdcc"):
+        for name in ("dmp", "afo", "autonomy", "tank", "fdcc", "friction_lead"):
             try:
                 getattr(self, name).validate()
             except ConfigError as e:  # name the section: controller.tank.K_min ...
@@ -112,6 +117,9 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # loop on the table: 1.8 N along the motion) 1.5 mm of a 1.76 mm mean lag at 1200 N/m
     # (2.01 mm RMS tracking; 1.74 mm at 1400)
     config.tank.K_am = [1400.0, 1400.0, 600.0, 60.0, 60.0, 70.0]
+    # ... and the part of that lag that is friction is led away, whatever the surface's
+    # friction (friction_lead.py: a 14 cm line at mu 0.39 lagged 1.80 mm, 1.70 of it f_t / K)
+    config.friction_lead.enabled = True
     config.tank.K_max = [1400.0, 1400.0, 1000.0, 100.0, 100.0, 100.0]
     # the paper: "if one seeks better force regulation, R^am can be accordingly adjusted":
     # the QP on z leaves R / (R + Q_z e_z^2) of the force error K_des,z e_z - 5 N; at the
@@ -209,6 +217,7 @@ class ControllerSystems:
     tank: TankQP
     fdcc: FDCC
     press: PressOffset | None  # None when config.press_offset == 0 (the identity)
+    friction_lead: FrictionLead | None  # None when config.friction_lead.enabled is false
     joint_position_command: OutputPort
 
 
@@ -265,10 +274,21 @@ def add_controller(
         c(pose_desired, press.GetInputPort("pose_desired"))
         c(regulator.GetOutputPort("autonomy"), press.GetInputPort("autonomy"))
         pose_desired = press.GetOutputPort("pose_desired_pressed")
+    twist_desired = dmp.GetOutputPort("twist_desired")
+    lead = None
+    if config.friction_lead.enabled:
+        lead = builder.AddNamedSystem("friction_lead", FrictionLead(
+            K_am_xy=config.tank.K_am[:2], config=config.friction_lead, time_step=time_step))
+        c(pose_desired, lead.GetInputPort("pose_desired"))
+        c(dmp.GetOutputPort("twist_desired"), lead.GetInputPort("twist_desired"))
+        c(regulator.GetOutputPort("autonomy"), lead.GetInputPort("autonomy"))
+        c(fdcc.GetOutputPort("wrench_conditioned"), lead.GetInputPort("wrench_conditioned"))
+        pose_desired = lead.GetOutputPort("pose_desired_led")
+        twist_desired = lead.GetOutputPort("twist_desired_led")
     c(pose_desired, tank.GetInputPort("pose_desired"))
     c(pose_desired, fdcc.GetInputPort("pose_desired"))
-    c(dmp.GetOutputPort("twist_desired"), tank.GetInputPort("twist_desired"))
-    c(dmp.GetOutputPort("twist_desired"), fdcc.GetInputPort("twist_desired"))
+    c(twist_desired, tank.GetInputPort("twist_desired"))
+    c(twist_desired, fdcc.GetInputPort("twist_desired"))
     c(regulator.GetOutputPort("autonomy"), tank.GetInputPort("autonomy"))
     c(tank.GetOutputPort("tank_power"), regulator.GetInputPort("tank_power"))
     c(tank.GetOutputPort("stiffness"), fdcc.GetInputPort("stiffness"))
@@ -279,5 +299,5 @@ def add_controller(
     # the cell's TCP measurement: FDCC then skips its own FK at the measured joints
     c(pose_measured, fdcc.GetInputPort("pose_measured"))
     c(twist_measured, fdcc.GetInputPort("twist_measured"))
-    return ControllerSystems(dmp, afo, regulator, tank, fdcc, press,
+    return ControllerSystems(dmp, afo, regulator, tank, fdcc, press, lead,
                              fdcc.GetOutputPort("joint_position_command"))

@@ -109,6 +109,7 @@ LOGGED_SIGNALS = {
     "operator_wrench": ("operator_wrench_sum", None),
     "operator_grasping": ("operator", "grasping"),
     "hand_target": ("operator", "hand_target"),
+    "friction_estimate": ("friction_lead", "friction_estimate"),  # zeros without the lead
 }
 
 
@@ -183,10 +184,13 @@ def build_wiping_diagram(
 
     systems = {"wiping_station": station, "operator": operator,
                "operator_wrench_sum": adder, "periodic_dmp": ctrl.dmp, "afo": ctrl.afo,
-               "autonomy_regulator": ctrl.regulator, "tank_qp": ctrl.tank, "fdcc": ctrl.fdcc}
+               "autonomy_regulator": ctrl.regulator, "tank_qp": ctrl.tank, "fdcc": ctrl.fdcc,
+               "friction_lead": ctrl.friction_lead}
     ports = []
     for system_name, port_name in LOGGED_SIGNALS.values():
         system = systems[system_name]
+        if system is None:  # a remedy this profile leaves out (its signals are scalars): 0
+            system, port_name = builder.AddNamedSystem(f"no_{system_name}", ZeroSource(1)), None
         ports.append(system.get_output_port() if port_name is None
                      else system.GetOutputPort(port_name))
     # One logger for all the signals: a Multiplexer stacks them in LOGGED_SIGNALS order

@@ -93,8 +93,8 @@ def _simulated_to_end(row, column: str) -> bool:
     """Whether the phase of a per-phase ``column`` (``teach[0].…``) ran to its end."""
     prefix = column.rsplit(".", 1)[0]
     end, to = row.get(f"{prefix}.end_s"), row.get(f"{prefix}.simulated_to_s")
-    try:
-        return float(to) >= float(end) - 1e-6
+    try:  # (simulated_to_s: the phase's last logged sample, a log period before end_s)
+        return float(to) >= float(end) - 0.01
     except (TypeError, ValueError):
         return False
 
@@ -238,15 +238,17 @@ def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
     if any(x is not None for col in demo.values() for x in col):
         lines += ["", "## A person's demonstration (issue 14's figures), over the runs that "
                   "measured them", "",
-                  "Never autonomous, or no period estimate at the release, fails the first "
-                  "two rows.", "",
+                  "A demonstration simulated to its release without the robot becoming "
+                  "autonomous fails the first row, and the second without a period "
+                  "estimate at the release.", "",
                   "| figure | bound | pass | measured | rate |",
                   "| --- | --- | --- | --- | --- |"]
         for crit in DEMONSTRATION:
             v = [x for x, r in zip(demo[crit.label], ran) if r and x is not None]
             rate = f"{100 * sum(v) / len(v):.0f} %" if v else "—"
             lines.append(f"| {crit.label} | {crit.test} | {sum(v)} | {len(v)} | {rate} |")
-        demo_pass = [ran[i] and not any(demo[c.label][i] is False for c in DEMONSTRATION)
+        demo_pass = [ran[i] and demo[DEMONSTRATION[0].label][i] is True  # autonomous
+                     and not any(demo[c.label][i] is False for c in DEMONSTRATION)
                      and not (tank_v.get(i, 0) or 0) > 0 and not (power_v.get(i, 0) or 0) > 0
                      and df["status"][i] == "ok" for i in range(len(df))]
         lines.append(f"| every figure above and no violation | | {sum(demo_pass)} | {n_ran} | "

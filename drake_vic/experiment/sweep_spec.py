@@ -591,6 +591,24 @@ def _spec_path(name_or_file) -> Path:
     return path
 
 
+def _values_before(base: Scenario, parameters: list, tokens: list):
+    """The values the field at ``tokens`` can have when a parameter after ``parameters``
+    comes: the base's and those the earlier ``choice``/``grid`` parameters set there (their
+    values, or an entry of their mappings); ``None`` when a number drawn sets it (any
+    value)."""
+    values = [resolve(base, tokens).value]
+    for q in parameters:
+        n = len(q.tokens)
+        if q.tokens == tokens:
+            if q.distribution.kind not in ("choice", "grid"):
+                return None
+            values += list(q.distribution.values)
+        elif q.tokens == tokens[:n] and len(tokens) == n + 1 and isinstance(tokens[n], str):
+            values += [v[tokens[n]] for v in q.distribution.values
+                       if isinstance(v, dict) and tokens[n] in v]
+    return values
+
+
 def _resolve_recordings(dist: Distribution, tokens: list, folder: Path) -> None:
     """A recording named in a ``choice``/``grid`` (a mapping's ``recording``, or the values of
     a path ending in ``recording``) is relative to the spec file's folder, as in a
@@ -704,6 +722,10 @@ def load_sweep(name_or_file: str | Path, *, samples: int | None = None,
                 resolve(first, list(when.tokens))
             except ConfigError as e:
                 fail(f"{where}.when = {e}")
+            known = _values_before(first, parameters, list(when.tokens))
+            if known is not None and when.value not in known:
+                fail(f"{where}.when = {p.when!r}: {when.value!r} is never there (the base "
+                     f"and the parameters before it give {', '.join(sorted(set(map(repr, known))))})")
         if (p.path, p.when) in seen:
             fail(f"{where}.path = {p.path!r}: given twice"
                  + (f" with when {p.when!r}" if p.when else ""))

@@ -287,14 +287,20 @@ def test_a_recording_in_a_spec_is_relative_to_the_spec_file(tmp_path):
     ("parameters:\n  - {path: station.friction, when: 'station.frictoin == 0.2', "
      "distribution: 'uniform(0.1, 0.2)'}",
      r"parameters\[0\].when = .*no field 'frictoin'"),
-    ("parameters:\n  - {path: station.friction, when: 'station.seed == 1', "
+    ("parameters:\n  - {path: station.friction, when: 'demonstrations[0].shape == line', "
      "distribution: 'grid([0.1, 0.2])'}",
-     r"parameters\[0\].when = 'station.seed == 1': only with a random distribution"),
-    ("parameters:\n  - {path: station.friction, when: 'station.seed == 1', "
+     r"parameters\[0\].when = 'demonstrations\[0\].shape == line': only with a random"),
+    ("parameters:\n  - {path: station.friction, when: 'demonstrations[0].shape == line', "
      "distribution: 'uniform(0.1, 0.2)'}\n"
-     "  - {path: station.friction, when: 'station.seed == 1', "
+     "  - {path: station.friction, when: 'demonstrations[0].shape == line', "
      "distribution: 'uniform(0.1, 0.2)'}",
-     r"parameters\[1\].path = 'station.friction': given twice with when 'station.seed == 1'"),
+     r"parameters\[1\].path = 'station.friction': given twice with when 'demonstrations"),
+    ("parameters:\n  - {path: 'demonstrations[0]', distribution: 'choice([{shape: circle}, "
+     "{shape: line}])'}\n"
+     "  - {path: station.friction, when: 'demonstrations[0].shape == cirlce', "
+     "distribution: 'uniform(0.1, 0.2)'}",
+     r"parameters\[1\].when = .*'cirlce' is never there \(the base and the parameters "
+     r"before it give 'circle', 'line'\)"),
 ])
 def test_bad_conditions_are_one_line_errors(tmp_path, body, match):
     path = _spec(tmp_path, body + "\n")
@@ -628,11 +634,12 @@ def test_issue_14_figures_fail_a_run_never_autonomous_and_skip_one_cut_short():
     nan = float("nan")
     df = pd.DataFrame([
         # autonomous after 3.2 periods, -1.5 % at the release, 1 channel change: passes
-        {"teach[0].end_s": 20.0, "teach[0].simulated_to_s": 20.0,
+        # (simulated_to_s is a phase's last logged sample, a log period before end_s)
+        {"teach[0].end_s": 20.0, "teach[0].simulated_to_s": 19.998,
          "teach[0].periods_stroke_to_autonomy": 3.2, "teach[0].period_error_at_release_pct":
          -1.5, "teach[0].channel_changes_after_two_periods": 1, "auto[0].force_median_N": 5.4},
         # simulated to the release, never autonomous: fails the first two
-        {"teach[0].end_s": 30.0, "teach[0].simulated_to_s": 30.0,
+        {"teach[0].end_s": 30.0, "teach[0].simulated_to_s": 29.998,
          "teach[0].periods_stroke_to_autonomy": nan, "teach[0].period_error_at_release_pct":
          nan, "teach[0].channel_changes_after_two_periods": 3, "auto[0].force_median_N": nan},
         # cut before the release (a sweep's duration): not measured

@@ -4,8 +4,8 @@
 # the robot is autonomous (release_when_autonomous), as in the `people-*` scenarios. The
 # six kinds are a grid, so each sample's timing draw is run on all six (paired). Periods
 # 2-10 s and sizes 2-25 cm, each kind's ranges chosen so that the hand's mean speed stays
-# 2.5-25 cm/s (a person wiping; a 3 cm line at 10 s would move below the regulator's
-# motion threshold, 2.5 cm/s, where the paper's gamma does not rise by design).
+# within ~2.3-25 cm/s (a person wiping; a 3 cm line at 10 s would move below the
+# regulator's motion threshold, 2.5 cm/s, where the paper's gamma does not rise by design).
 #   drake-vic sweep people --out runs/people
 name: people
 description: "people-like demonstrations of the six people-* kinds: period, size, timing, friction drawn"
@@ -16,8 +16,10 @@ samples: 4
 scenario:
   standstill: 2.0
 parameters:
-  # the kind of demonstration, as placed in the people-* scenarios (a grid: every sample
-  # runs all six); cycles enough that the takeover, not the end of the strokes, ends it
+  # the kind of demonstration, placed as in the people-* scenarios but for the circle (3 cm
+  # lower) and the figure-eight (10 cm nearer), so that their larger sizes stay on their
+  # surfaces (a grid: every sample runs all six); cycles enough that the takeover, not the
+  # end of the strokes, ends the demonstration
   - path: demonstrations[0]
     distribution: >-
       grid([
