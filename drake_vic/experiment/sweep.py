@@ -241,17 +241,25 @@ def scenario_path(out_dir: str | Path, run_id: int) -> Path:
 
 def write_scenario(sweep: Sweep, run_id: int, out_dir: str | Path) -> Path:
     """Write run ``run_id``'s scenario (rebuilt from the spec) where ``drake-vic run`` can
-    take it: ``OUT/scenarios/run-NNNNNN.yaml``."""
+    take it: ``OUT/scenarios/run-NNNNNN.yaml``. A recording is named relative to that file
+    (as a scenario file names it), so OUT can be moved or shipped whole."""
+    import copy
+    import os
+
     from pydrake.common.yaml import yaml_dump_typed
 
     sample = sweep.sample(run_id)
     path = scenario_path(out_dir, run_id)
     path.parent.mkdir(parents=True, exist_ok=True)
+    scenario = copy.deepcopy(sample.scenario)
+    for d in scenario.demonstrations:
+        if d.recording and Path(d.recording).is_absolute():
+            d.recording = os.path.relpath(d.recording, path.parent.resolve())
     head = (f"# run {run_id} of sweep {sweep.spec.name} ({sweep.source}), sample "
             f"{sample.sample}, seed {sample.seed}\n")
     if sample.rejected:
         head += f"# rejected: {sample.rejected}\n"
-    path.write_text(head + yaml_dump_typed(sample.scenario))
+    path.write_text(head + yaml_dump_typed(scenario))
     return path
 
 

@@ -264,7 +264,8 @@ def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
                   "| --- | --- | --- |" + extra[1]]
         for value in sorted(df[c].dropna().unique()):
             sel = [i for i in range(len(df)) if df[c][i] == value and ran[i]]
-            lines.append(f"| {value} | {sum(all_pass[i] for i in sel)} | {len(sel)} |"
+            shown = Path(value).name if c.endswith("recording") and value else value
+            lines.append(f"| {shown} | {sum(all_pass[i] for i in sel)} | {len(sel)} |"
                          + (f" {sum(demo_pass[i] for i in sel)} |" if extra[0] else ""))
 
     # the worst runs: errors and violations first, then the most failed figures, then

@@ -280,6 +280,19 @@ def test_a_recording_in_a_spec_is_relative_to_the_spec_file(tmp_path):
     assert s.scenario.demonstrations[0].nominal_period() == 5.0  # the recording's own
 
 
+def test_a_written_scenario_names_its_recording_relative_to_itself(tmp_path):
+    sweep = load_sweep("people", samples=1)
+    kidney = next(i for i in sweep.run_ids()
+                  if sweep.sample(i).scenario.demonstrations[0].name == "kidney")
+    path = write_scenario(sweep, kidney, tmp_path / "out")
+    line = next(x for x in path.read_text().splitlines() if "recording:" in x)
+    assert not Path(line.split("recording:")[1].strip().strip("'\"")).is_absolute(), line
+    # and drake-vic run finds it (a scenario file's recording is relative to the file)
+    recording = load_scenario(str(path)).demonstrations[0].recording
+    assert Path(recording) == (ROOT / "drake_vic/experiment/recordings/board-kidney.npz"
+                               ).resolve()
+
+
 @pytest.mark.parametrize("body, match", [
     ("parameters:\n  - {path: station.friction, when: 'station.friction = 0.2', "
      "distribution: 'uniform(0.1, 0.2)'}",
