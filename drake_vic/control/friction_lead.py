@@ -37,7 +37,9 @@ while the stiffness is lower (``K_des`` grows like ``gamma^2``) the force it add
 delta``, is smaller still; a robot handed back to a person (``gamma -> 0``) has none.
 Passivity: TankQP books ``K x~`` and ``D dx~`` against this pose and twist, as for the press
 offset. The estimate starts at 0: the first second or two alone lag as without it. A
-non-finite input holds the state and passes the pose and twist through.
+non-finite pose, twist or gamma holds the state and passes the pose and twist through (FDCC
+holds its command on them anyway; the next finite cycle's rate is taken against the last
+finite cycle's lead); a non-finite F/T reading holds ``f_hat`` only.
 """
 
 from __future__ import annotations
@@ -110,7 +112,8 @@ def lead_offset(pose_desired, twist_desired, gamma: float, f_hat: float,
 
 
 class FrictionLead(LeafSystem):
-    """Moves the desired pose ahead along the desired motion by ``gamma f_hat / K_am``.
+    """Moves the desired pose ahead along the desired motion by up to ``gamma f_hat / K_am``
+    (fading as the motion stops at a stroke's end).
 
     .. pydrake_system::
 
@@ -125,8 +128,8 @@ class FrictionLead(LeafSystem):
         - twist_desired_led
         - friction_estimate
 
-    ``pose_desired`` [7] and ``twist_desired`` [6]: the DMP's (or the press offset's) TCP
-    pose ``(p m, q_wxyz)`` and twist ``(v m/s, w rad/s)``, base frame. ``autonomy`` [1]:
+    ``pose_desired`` [7]: the desired TCP pose ``(p m, q_wxyz)`` (the DMP's, or the press
+    offset's), and ``twist_desired`` [6]: the DMP's twist ``(v m/s, w rad/s)``, base frame. ``autonomy`` [1]:
     gamma. ``wrench_conditioned`` [6]: the F/T wrench at the TCP in the TCP frame
     ``(f N, tau N m)``, what the environment applies to the tool, tared and filtered (FDCC's
     output of that name). Outputs ``pose_desired_led`` [7] and ``twist_desired_led`` [6],

@@ -1,30 +1,30 @@
-# run 8 of sweep people (/work/main/drake_vic/experiment/sweeps/people.yaml), sample 1, seed 109349206
+# run 40 of sweep people (/work/main/drake_vic/experiment/sweeps/people.yaml), sample 6, seed 1550909457
 name: people-figure8
 description: a 6 x 3 cm figure-eight at ~2 s on the table, human-like timing (3 %
   jitter std, +10 % drift)
 standstill: 2.0
 demonstrations:
-- name: figure8
-  shape: figure8
-  surface: table
-  center: [0.3, -0.06]
-  size: [0.10300544925919972, 0.033909004904666015]
+- name: kidney
+  shape: recorded
+  surface: board
+  center: [0.0, 0.0]
+  size: [0.06, 0.03]
   direction_deg: 0.0
   yaw_deg: 0.0
-  period: 3.423920643925653
+  period: 6.789200823850639
   cycles: 12.0
-  press_depth: 0.017444528875957405
+  press_depth: 0.016836604801592995
   tilt_deg: 0.0
   autonomous_duration: 15.0
-  recording: ''
+  recording: ../../../../drake_vic/experiment/recordings/board-kidney.npz
   human:
-    period_jitter: 0.013518132082262133
-    amplitude_jitter: 0.009183945889704902
-    period_drift: -0.005360184855873779
-    dwell: 0.04880454106884489
+    period_jitter: 0.01486239146899166
+    amplitude_jitter: 0.0029611434929230373
+    period_drift: 0.04152331562369199
+    dwell: 0.0
     hesitation_cycle: -1
     hesitation_duration: 0.0
-    seed: 232932
+    seed: 282253
     release_when_autonomous: true
     release_delay: 1.0
 board_moves: []
@@ -181,7 +181,7 @@ station:
   sponge_hydroelastic_modulus: 3000.0
   sponge_hunt_crossley_dissipation: 10.0
   sponge_relaxation_time: 0.01
-  friction: 0.3924600273988012
+  friction: 0.36761424186609454
   table_top_position: [0.15, 0.0, 0.75]
   table_rpy: [0.0, 0.0, 0.0]
   board_top_position: [0.38, 0.18, 0.768]
@@ -193,4 +193,4 @@ station:
   ft_force_noise_std: 0.0
   ft_torque_noise_std: 0.0
   ft_bias: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-  seed: 109349206
+  seed: 1550909457
