@@ -10,7 +10,10 @@ to row, it is made continuous). The file holds **one period** of a closed curve:
 pose must be within :data:`CLOSURE_TOLERANCE_M` and :data:`CLOSURE_TOLERANCE_DEG` of the
 first; that remaining gap is spread linearly over the period (``p(t) + (t - t_0)/T_rec
 (p_0 - p_last)``, the rotation likewise), so the replay never jumps. The recording's own
-period ``T_rec = t_last - t_0``.
+period ``T_rec = t_last - t_0``. A file that holds several periods (a person recorded
+wiping for a while: its poses repeat, :func:`repetition`) is refused with their number and
+length; ``python -m drake_vic.sim.recordings cut FILE OUT.csv [--cycle K]`` writes one
+period of it (:func:`cut_period`: the start and end, about a period apart, that close best).
 
 **Its frame (stated exactly, no plane fit).** The poses are given in the recording's frame
 ``R``: its x and y span the surface, its z is the surface normal pointing *out of* the
@@ -56,8 +59,11 @@ __all__ = [
     "NORMAL_TOLERANCE_M",
     "QUATERNION_TOLERANCE",
     "TILT_LIMIT_DEG",
+    "REPEAT_THRESHOLD",
     "Recording",
+    "cut_period",
     "load_recording",
+    "repetition",
     "save_recording",
 ]
 
@@ -69,6 +75,13 @@ CLOSURE_TOLERANCE_DEG = 5.0  # deg, the same for the rotation
 # the surface by default) or presses with over 15 N (the hand's 400 N/m times 3.5 cm)
 NORMAL_TOLERANCE_M = 0.02
 TILT_LIMIT_DEG = 45.0  # deg, TCP z from the inward normal (the tilt shape's own limit)
+# a file whose poses repeat (YIN's d' of the whole pose below this) at a lag of at most
+# REPEAT_MAX_FRACTION of its span holds several periods (repetition); measured: one period
+# of each shipped curve or of a figure-eight, d' >= 1.4 at every lag; four periods of the
+# slow loop whose lengths differ by up to 10 %, 0.1
+REPEAT_THRESHOLD = 0.3
+REPEAT_MAX_FRACTION = 0.55
+REPEAT_SAMPLES = 1000  # the uniform resampling of a file for that test
 
 
 @dataclass(frozen=True, eq=False)
@@ -234,6 +247,12 @@ def _load_cached(path: str, stamp, where: str, shown: str) -> Recording:
     for i in range(1, n):  # q and -q are one rotation: keep the sign continuous
         if float(q[i] @ q[i - 1]) < 0.0:
             q[i] = -q[i]
+    repeats = repetition(t, p, q)
+    if repeats is not None:
+        count, period = repeats
+        raise _bad(where, shown, f"holds ~{count:.1f} periods of ~{period:.2f} s (its poses "
+                   "repeat after that time): a recording is one period; cut one out with "
+                   f"python -m drake_vic.sim.recordings cut {shown} ONE_PERIOD.csv")
     # the closure: the gap from the last pose to the first, spread over the period
     gap_p = p[0] - p[-1]
     q_first = q[0] if float(q[-1] @ q[0]) >= 0.0 else -q[0]  # the shortest arc
@@ -272,3 +291,133 @@ def save_recording(path: str | Path, t, p, q, *, comment: str = "") -> Path:
                               for c in COLUMNS))
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def _sign_continuous(q) -> np.ndarray:
+    """A copy of the quaternions ``q`` (n, 4), each sign flipped to the hemisphere of the
+    one before it (q and -q are one rotation)."""
+    q = np.array(q, float)
+    for i in range(1, len(q)):
+        if float(q[i] @ q[i - 1]) < 0.0:
+            q[i] = -q[i]
+    return q
+
+
+def _uniform_features(t: np.ndarray, p: np.ndarray, q: np.ndarray, m: int):
+    """The pose features (metres; the quaternion at the lever arm, ``pose_feature_scale``)
+    linearly resampled at ``m`` uniform times over ``[t_0, t_last]``; returns ``(dt, F)``."""
+    from drake_vic.control.pose_math import pose_feature_scale
+
+    tu = np.linspace(t[0], t[-1], m)
+    F = np.column_stack([np.interp(tu, t, c) for c in np.column_stack([p, q]).T])
+    return float(tu[1] - tu[0]), F * pose_feature_scale()
+
+
+def repetition(t, p, q) -> tuple[float, float] | None:
+    """``(count, period)`` when the timed poses (``t`` (n,) increasing, ``p`` (n, 3), ``q``
+    (n, 4)) hold several periods of one motion, else ``None``: the first dip
+    of YIN's cumulative mean normalised difference ``d'`` of the whole pose (de Cheveigne
+    and Kawahara 2002; positions in metres, the quaternion at the lever arm of
+    ``pose_math.pose_feature_scale``), resampled uniformly, below :data:`REPEAT_THRESHOLD`
+    at a lag of at most :data:`REPEAT_MAX_FRACTION` of the span (so the lagged copy
+    overlaps at least 45 % of it). ``period`` [s] is that lag, ``count`` the span over it.
+    One period of a closed curve does not repeat within itself (a figure-eight's ``y``
+    does, its pose does not), a file of two or more periods does."""
+    from drake_vic.control.afo_core import cumulative_mean_normalized, difference_function
+    from drake_vic.control.afo_core import first_dips
+
+    t, p, q = np.asarray(t, float), np.asarray(p, float), _sign_continuous(q)
+    dt, F = _uniform_features(t, p, q, REPEAT_SAMPLES)
+    m = len(F)
+    d = difference_function(F, 1 << (2 * m - 1).bit_length()).sum(axis=1, keepdims=True)
+    if not float(d.max()) > 0.0:
+        return None  # a standstill
+    lag_hi = int(REPEAT_MAX_FRACTION * (m - 1))
+    found, lag = first_dips(cumulative_mean_normalized(d), 2, lag_hi, REPEAT_THRESHOLD)
+    if not found[0]:
+        return None
+    period = float(lag[0]) * dt
+    return (float(t[-1] - t[0]) / period, period)
+
+
+def cut_period(t, p, q, cycle: int | None = None) -> tuple[int, int]:
+    """The sample rows ``(a, b)`` of one period of a recording that holds several
+    (:func:`repetition`): ``a`` in the period ``cycle`` (0-based, from the start; default
+    the middle one), ``b`` the sample about one period later that returns closest to pose
+    ``a``, the pair chosen so that the gap from ``b`` back to ``a`` (position [m], and the
+    rotation at the lever arm, as in :func:`repetition`) is least. Raises ``ValueError``
+    when the poses hold no repetition or ``cycle`` is not one of the complete periods."""
+    t, p, q = np.asarray(t, float), np.asarray(p, float), _sign_continuous(q)
+    repeats = repetition(t, p, q)
+    if repeats is None:
+        raise ValueError("the poses do not repeat: nothing to cut (one period already?)")
+    count, period = repeats
+    whole = int(math.floor(count + 1e-9)) - 1  # periods whose next period is in the file too
+    if whole < 1:
+        raise ValueError(f"~{count:.2f} periods of {period:.2f} s: too few to cut one with "
+                         "room to find its end")
+    cycle = whole // 2 if cycle is None else int(cycle)
+    if not 0 <= cycle < whole:
+        raise ValueError(f"cycle = {cycle}: expected 0 .. {whole - 1} (the file holds ~"
+                         f"{count:.2f} periods of {period:.2f} s)")
+    from drake_vic.control.pose_math import pose_feature_scale
+
+    F = np.column_stack([p, q]) * pose_feature_scale()
+    t0 = t[0] + cycle * period
+    starts = np.flatnonzero((t >= t0) & (t < t0 + period))
+    best = (math.inf, 0, 0)
+    for a in starts:
+        ends = np.flatnonzero((t >= t[a] + 0.8 * period) & (t <= t[a] + 1.2 * period))
+        if ends.size == 0:
+            continue
+        gaps = np.linalg.norm(F[ends] - F[a], axis=1)
+        j = int(np.argmin(gaps))
+        if gaps[j] < best[0]:
+            best = (float(gaps[j]), int(a), int(ends[j]))
+    if best[0] == math.inf:
+        raise ValueError("no period found with its end in the file")
+    return best[1], best[2]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m drake_vic.sim.recordings cut IN OUT [--cycle K]``: write one period of a
+    recording that holds several (:func:`cut_period`) as a recording this module loads."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m drake_vic.sim.recordings",
+                                     description=__doc__.split("\n\n")[0])  # fmt: skip
+    sub = parser.add_subparsers(dest="command", required=True)
+    cut = sub.add_parser("cut", help="write one period of a recording of several")
+    cut.add_argument("source", help="the recording (CSV or npz, the columns of this module)")
+    cut.add_argument("out", help="the file to write (.csv or .npz)")
+    cut.add_argument("--cycle", type=int, default=None,
+                     help="which period (0-based; default the middle one)")
+    args = parser.parse_args(argv)
+    path = Path(args.source)
+    try:
+        cols = _read_columns(path, "recording", str(path))
+    except ConfigError as e:
+        parser.exit(2, f"error: {e}\n")
+    t = cols["t"]
+    p = np.column_stack([cols["x"], cols["y"], cols["z"]])
+    q = np.column_stack([cols["qw"], cols["qx"], cols["qy"], cols["qz"]])
+    if not (np.diff(t) > 0.0).all():
+        parser.exit(2, f"error: {path}: time not strictly increasing\n")
+    try:
+        a, b = cut_period(t, p, q, args.cycle)
+    except ValueError as e:
+        parser.exit(2, f"error: {path}: {e}\n")
+    count, period = repetition(t, p, q)
+    out = save_recording(args.out, t[a:b + 1] - t[a], p[a:b + 1], q[a:b + 1],
+                         comment=f"one period cut from {path.name} (rows {a}-{b} of its "
+                                 f"samples, t {t[a]:.3f}-{t[b]:.3f} s; it held ~{count:.1f} "
+                                 f"periods of ~{period:.2f} s)\n"
+                                 "by python -m drake_vic.sim.recordings cut")  # fmt: skip
+    rec = load_recording(out)  # checked as a scenario would load it
+    print(f"wrote {out}: one period of {rec.period:.3f} s, rows {a}-{b} of {path.name} "
+          f"(~{count:.1f} periods of ~{period:.2f} s in it)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,5 +1,6 @@
 """Recorded motions: the shipped files (what the script makes, closed, slow and large, turning
-about all three axes), the loader's one-line errors, the closure, and the periodic replay."""
+about all three axes), the loader's one-line errors, the closure, the periodic replay, and a
+file of several periods refused and cut to one."""
 
 import math
 
@@ -7,7 +8,12 @@ import numpy as np
 import pytest
 
 from drake_vic.config_util import ConfigError
-from drake_vic.control.pose_math import quat_to_rotation, rotation_to_quat, rpy_to_rotation
+from drake_vic.control.pose_math import (
+    quat_error_rotation_vector,
+    quat_to_rotation,
+    rotation_to_quat,
+    rpy_to_rotation,
+)
 from drake_vic.sim.make_recordings import RECORDINGS, make_all, recordings_dir
 from drake_vic.sim.recordings import (
     CLOSURE_TOLERANCE_M,
@@ -20,15 +26,20 @@ from drake_vic.sim.recordings import (
 DOWN = rotation_to_quat(rpy_to_rotation((math.pi, 0.0, 0.0)))
 
 
-def _loop(n=200, period=4.0, gap=(0.0, 0.0, 0.0), flip_signs=False):
-    """A small ellipse with a rocking tool, one period, ``gap`` added to the last point."""
-    t = np.linspace(0.0, period, n + 1)
-    th = 2.0 * math.pi * t / period
+def _curve(th):
+    """The ellipse and rocking tool at the phases ``th`` [rad]."""
     p = np.column_stack([0.03 * np.cos(th), 0.02 * np.sin(th), 0.001 * np.sin(2 * th)])
-    p[-1] += gap
     q = np.array([rotation_to_quat(rpy_to_rotation((0.1 * math.sin(a), 0.05 * math.cos(a),
                                                     0.2 * math.sin(a))) @ quat_to_rotation(DOWN))
                   for a in th])
+    return p, q
+
+
+def _loop(n=200, period=4.0, gap=(0.0, 0.0, 0.0), flip_signs=False):
+    """A small ellipse with a rocking tool, one period, ``gap`` added to the last point."""
+    t = np.linspace(0.0, period, n + 1)
+    p, q = _curve(2.0 * math.pi * t / period)
+    p[-1] += gap
     q[-1] = q[0]
     if flip_signs:
         q[1::2] *= -1.0
@@ -178,3 +189,86 @@ def test_closure_tolerance_is_the_stated_one(tmp_path):
     t, p, q = _loop(gap=(1.1 * CLOSURE_TOLERANCE_M, 0.0, 0.0))
     with pytest.raises(ConfigError, match="not a closed curve"):
         load_recording(save_recording(tmp_path / "no.npz", t, p, q))
+
+
+# a person's cycles of that curve, recorded at 50 Hz: 20 s, the lengths +-8 % around 4 s
+CYCLES = (4.0, 3.7, 4.3, 3.9, 4.1)
+
+
+def _person(cycles=CYCLES, rate=50.0, noise=2e-4):
+    """Several recorded periods of :func:`_curve`, each at its own length, with 0.2 mm of
+    seeded position noise (the last sample closes the last cycle)."""
+    starts = np.r_[0.0, np.cumsum(cycles)]
+    t = np.arange(0.0, starts[-1] + 1e-9, 1.0 / rate)
+    k = np.minimum(np.searchsorted(starts, t, side="right") - 1, len(cycles) - 1)
+    th = 2.0 * math.pi * (t - starts[k]) / np.asarray(cycles)[k]
+    p, q = _curve(th)
+    p += np.random.default_rng(3).normal(0.0, noise, p.shape)
+    return t, p, q
+
+
+def test_a_file_of_several_periods_is_refused_with_their_number_and_length(tmp_path):
+    from drake_vic.sim.recordings import repetition
+
+    t, p, q = _person()
+    count, period = repetition(t, p, q)
+    # by hand: 20 s of five cycles of 3.7-4.3 s, 4 s on average
+    assert 3.7 <= period <= 4.3 and 4.6 <= count <= 5.4
+    path = save_recording(tmp_path / "person.csv", t, p, q)
+    with pytest.raises(ConfigError) as info:
+        load_recording(path, "demonstrations[0]", shown="person.csv")
+    msg = _one_line(str(info.value))
+    assert msg.startswith("demonstrations[0].recording = 'person.csv': holds ~"), msg
+    assert "periods of ~" in msg and "recordings cut person.csv" in msg, msg
+    # an open end (the person stopped mid-stroke) says the same, not "not a closed curve"
+    cut = t <= 18.0
+    with pytest.raises(ConfigError, match="holds ~4.5 periods"):
+        load_recording(save_recording(tmp_path / "open.npz", t[cut], p[cut], q[cut]))
+
+
+def test_one_period_does_not_repeat_within_itself():
+    from drake_vic.sim.recordings import repetition
+
+    assert repetition(*_loop()) is None
+    # a figure-eight: its y runs at twice the frequency, its pose does not repeat at T / 2
+    t = np.linspace(0.0, 2.0, 201)
+    w = math.pi
+    p = np.column_stack([0.03 * np.sin(w * t), 0.015 * np.sin(2 * w * t), 0.0 * t])
+    assert repetition(t, p, np.tile(DOWN, (len(t), 1))) is None
+    for name in RECORDINGS:
+        r = load_recording(recordings_dir() / name)
+        assert repetition(r.t, r.p, r.q) is None
+
+
+def test_cut_writes_one_period_that_loads_and_lies_on_the_curve(tmp_path, capsys):
+    from drake_vic.sim.recordings import main
+
+    t, p, q = _person()
+    src = save_recording(tmp_path / "person.csv", t, p, q)
+    out = tmp_path / "one.csv"
+    assert main(["cut", str(src), str(out)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    rec = load_recording(out)
+    assert min(CYCLES) - 0.1 <= rec.period <= max(CYCLES) + 0.1
+    # every cut pose is a pose of the curve: within the noise (and the spread closure gap)
+    # of the nearest of 20000 points of it
+    dense_p, dense_q = _curve(np.linspace(0.0, 2.0 * math.pi, 20000, endpoint=False))
+    for s in np.linspace(0.0, 1.0, 40, endpoint=False):
+        p_s, R_s = rec.pose(s)
+        j = int(np.argmin(np.linalg.norm(dense_p - p_s, axis=1)))
+        assert np.linalg.norm(dense_p[j] - p_s) < 2e-3
+        angle = np.linalg.norm(quat_error_rotation_vector(dense_q[j], rotation_to_quat(R_s)))
+        assert angle < math.radians(2.0)
+
+
+def test_cut_errors(tmp_path):
+    from drake_vic.sim.recordings import cut_period, main
+
+    with pytest.raises(ValueError, match="do not repeat"):
+        cut_period(*_loop())
+    with pytest.raises(ValueError, match=r"cycle = 7: expected 0 \.\. 3"):
+        cut_period(*_person(), cycle=7)
+    src = save_recording(tmp_path / "one.csv", *_loop())
+    with pytest.raises(SystemExit) as info:
+        main(["cut", str(src), str(tmp_path / "out.csv")])
+    assert info.value.code == 2
