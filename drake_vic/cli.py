@@ -22,6 +22,12 @@ EXIT_BAD_INPUT = 2
 EXIT_INCOMPLETE = 3
 
 
+def _sweep_names() -> list[str]:
+    """The shipped sweep specs (``experiment/sweeps/*.yaml``; read without importing the
+    sweep modules, so ``--help`` stays quick)."""
+    return sorted(p.stem for p in (Path(__file__).parent / "experiment" / "sweeps").glob("*.yaml"))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="drake-vic",
@@ -56,8 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
         "LocalCluster with one single-threaded worker process per core) and write "
         "results.parquet (one row per run), report.md and report.png into --out.")
     sweep.add_argument("spec", nargs="?", default=None,
-                       help="a shipped sweep spec (robustness, quick; none: list them) or a "
-                       "spec YAML file")
+                       help=f"a shipped sweep spec ({', '.join(_sweep_names())}; none: list "
+                       "them) or a spec YAML file")
     sweep.add_argument("--out", type=Path, default=None,
                        help="output directory (default: runs/sweep-<spec>-<timestamp>/)")
     sweep.add_argument("--workers", type=int, default=None,
