@@ -12,7 +12,7 @@ first; that remaining gap is spread linearly over the period (``p(t) + (t - t_0)
 (p_0 - p_last)``, the rotation likewise), so the replay never jumps. The recording's own
 period ``T_rec = t_last - t_0``. A file that holds several periods (a person recorded
 wiping for a while: its poses repeat, :func:`repetition`) is refused with their number and
-length; ``python -m drake_vic.sim.recordings cut FILE OUT.csv [--cycle K]`` writes one
+length; ``python -m drake_vic.sim.recordings cut FILE ONE_PERIOD.csv [--cycle K]`` writes one
 period of it (:func:`cut_period`: the start and end, about a period apart, that close best).
 
 **Its frame (stated exactly, no plane fit).** The poses are given in the recording's frame
@@ -76,11 +76,10 @@ CLOSURE_TOLERANCE_DEG = 5.0  # deg, the same for the rotation
 NORMAL_TOLERANCE_M = 0.02
 TILT_LIMIT_DEG = 45.0  # deg, TCP z from the inward normal (the tilt shape's own limit)
 # a file whose poses repeat (YIN's d' of the whole pose below this) at a lag of at most
-# REPEAT_MAX_FRACTION of its span holds several periods (repetition); measured: one period
-# of each shipped curve or of a figure-eight, d' >= 1.4 at every lag; four periods of the
-# slow loop whose lengths differ by up to 10 %, 0.1
+# REPEAT_MAX_FRACTION of its motion's span holds several periods (repetition)
 REPEAT_THRESHOLD = 0.3
-REPEAT_MAX_FRACTION = 0.55
+REPEAT_MAX_FRACTION = 0.7
+REST_DISTANCE_M = 0.002  # a pose within this of the first (last) one: a rest before (after)
 REPEAT_SAMPLES = 1000  # the uniform resampling of a file for that test
 
 
@@ -303,35 +302,62 @@ def _sign_continuous(q) -> np.ndarray:
     return q
 
 
-def _uniform_features(t: np.ndarray, p: np.ndarray, q: np.ndarray, m: int):
-    """The pose features (metres; the quaternion at the lever arm, ``pose_feature_scale``)
-    linearly resampled at ``m`` uniform times over ``[t_0, t_last]``; returns ``(dt, F)``."""
+def _features(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """The pose features (n, 7): metres, and the quaternion at the lever arm
+    (``pose_math.pose_feature_scale``)."""
     from drake_vic.control.pose_math import pose_feature_scale
 
+    return np.column_stack([p, q]) * pose_feature_scale()
+
+
+def _uniform_features(t: np.ndarray, p: np.ndarray, q: np.ndarray, m: int):
+    """The pose features (:func:`_features`) linearly resampled at ``m`` uniform times over
+    ``[t_0, t_last]``; returns ``(dt, F)``."""
     tu = np.linspace(t[0], t[-1], m)
-    F = np.column_stack([np.interp(tu, t, c) for c in np.column_stack([p, q]).T])
-    return float(tu[1] - tu[0]), F * pose_feature_scale()
+    F = _features(p, q)
+    return float(tu[1] - tu[0]), np.column_stack([np.interp(tu, t, c) for c in F.T])
+
+
+def _motion_span(t: np.ndarray, F: np.ndarray) -> tuple[int, int] | None:
+    """The rows ``(i0, i1)`` between which the pose features ``F`` move: ``i0`` the last
+    row of a rest at the start (the last before the pose is first more than
+    :data:`REST_DISTANCE_M` from the first row), ``i1`` likewise at the end; ``None`` for a
+    standstill."""
+    away = np.linalg.norm(F - F[0], axis=1) > REST_DISTANCE_M
+    back = np.linalg.norm(F - F[-1], axis=1) > REST_DISTANCE_M
+    if not away.any():
+        return None
+    i0 = max(0, int(np.argmax(away)) - 1)
+    i1 = min(len(F) - 1, len(F) - int(np.argmax(back[::-1])))
+    return (i0, i1) if i1 - i0 >= 3 else None
 
 
 def repetition(t, p, q) -> tuple[float, float] | None:
     """``(count, period)`` when the timed poses (``t`` (n,) increasing, ``p`` (n, 3), ``q``
-    (n, 4)) hold several periods of one motion, else ``None``: the first dip
-    of YIN's cumulative mean normalised difference ``d'`` of the whole pose (de Cheveigne
-    and Kawahara 2002; positions in metres, the quaternion at the lever arm of
-    ``pose_math.pose_feature_scale``), resampled uniformly, below :data:`REPEAT_THRESHOLD`
-    at a lag of at most :data:`REPEAT_MAX_FRACTION` of the span (so the lagged copy
-    overlaps at least 45 % of it). ``period`` [s] is that lag, ``count`` the span over it.
-    One period of a closed curve does not repeat within itself (a figure-eight's ``y``
-    does, its pose does not), a file of two or more periods does."""
-    from drake_vic.control.afo_core import cumulative_mean_normalized, difference_function
-    from drake_vic.control.afo_core import first_dips
+    (n, 4)) hold several periods of one motion, else ``None``: the first dip of YIN's
+    cumulative mean normalised difference ``d'`` of the whole pose (de Cheveigne and
+    Kawahara 2002; positions in metres, the quaternion at the lever arm of
+    ``pose_math.pose_feature_scale``), resampled uniformly over the motion (a rest at the
+    start or the end left out, :func:`_motion_span`), below :data:`REPEAT_THRESHOLD` at a
+    lag of at most :data:`REPEAT_MAX_FRACTION` of the motion's span (so the lagged copy
+    overlaps at least 30 % of it). ``period`` [s] is that lag, ``count`` the motion's span
+    over it. One period of a closed curve does not repeat within itself (a figure-eight's
+    ``y`` does, its pose does not), a file of two or more periods does."""
+    from drake_vic.control.afo_core import (
+        cumulative_mean_normalized,
+        difference_function,
+        first_dips,
+    )
 
     t, p, q = np.asarray(t, float), np.asarray(p, float), _sign_continuous(q)
+    span = _motion_span(t, _features(p, q))
+    if span is None:
+        return None  # a standstill
+    i0, i1 = span
+    t, p, q = t[i0:i1 + 1], p[i0:i1 + 1], q[i0:i1 + 1]
     dt, F = _uniform_features(t, p, q, REPEAT_SAMPLES)
     m = len(F)
     d = difference_function(F, 1 << (2 * m - 1).bit_length()).sum(axis=1, keepdims=True)
-    if not float(d.max()) > 0.0:
-        return None  # a standstill
     lag_hi = int(REPEAT_MAX_FRACTION * (m - 1))
     found, lag = first_dips(cumulative_mean_normalized(d), 2, lag_hi, REPEAT_THRESHOLD)
     if not found[0]:
@@ -342,32 +368,31 @@ def repetition(t, p, q) -> tuple[float, float] | None:
 
 def cut_period(t, p, q, cycle: int | None = None) -> tuple[int, int]:
     """The sample rows ``(a, b)`` of one period of a recording that holds several
-    (:func:`repetition`): ``a`` in the period ``cycle`` (0-based, from the start; default
-    the middle one), ``b`` the sample about one period later that returns closest to pose
-    ``a``, the pair chosen so that the gap from ``b`` back to ``a`` (position [m], and the
-    rotation at the lever arm, as in :func:`repetition`) is least. Raises ``ValueError``
-    when the poses hold no repetition or ``cycle`` is not one of the complete periods."""
+    (:func:`repetition`): ``a`` in the period ``cycle`` (0-based, counted from where the
+    motion starts, a rest before it left out; default the middle one), ``b`` the sample
+    0.8-1.2 periods later that returns closest to pose ``a``, the pair chosen so that the
+    gap from ``b`` back to ``a`` (position [m], and the rotation at the lever arm, as in
+    :func:`repetition`) is least. ``cycle`` may be any period that starts at least 0.8 of
+    a period before the motion ends. Raises ``ValueError`` when the poses hold no
+    repetition or ``cycle`` is not one of those periods."""
     t, p, q = np.asarray(t, float), np.asarray(p, float), _sign_continuous(q)
     repeats = repetition(t, p, q)
     if repeats is None:
         raise ValueError("the poses do not repeat: nothing to cut (one period already?)")
     count, period = repeats
-    whole = int(math.floor(count + 1e-9)) - 1  # periods whose next period is in the file too
-    if whole < 1:
-        raise ValueError(f"~{count:.2f} periods of {period:.2f} s: too few to cut one with "
-                         "room to find its end")
-    cycle = whole // 2 if cycle is None else int(cycle)
-    if not 0 <= cycle < whole:
-        raise ValueError(f"cycle = {cycle}: expected 0 .. {whole - 1} (the file holds ~"
-                         f"{count:.2f} periods of {period:.2f} s)")
-    from drake_vic.control.pose_math import pose_feature_scale
-
-    F = np.column_stack([p, q]) * pose_feature_scale()
-    t0 = t[0] + cycle * period
-    starts = np.flatnonzero((t >= t0) & (t < t0 + period))
+    F = _features(p, q)
+    i0, i1 = _motion_span(t, F)
+    cycles = int(math.floor(count - 0.8 + 1e-9)) + 1  # those with room for their end
+    cycle = cycles // 2 if cycle is None else int(cycle)
+    if not 0 <= cycle < cycles:
+        raise ValueError(f"cycle = {cycle}: expected 0 .. {cycles - 1} (the motion holds "
+                         f"~{count:.2f} periods of ~{period:.2f} s)")
+    t0 = t[i0] + cycle * period
+    rows = np.arange(i0, i1 + 1)
+    starts = rows[(t[rows] >= t0) & (t[rows] < t0 + period)]
     best = (math.inf, 0, 0)
     for a in starts:
-        ends = np.flatnonzero((t >= t[a] + 0.8 * period) & (t <= t[a] + 1.2 * period))
+        ends = rows[(t[rows] >= t[a] + 0.8 * period) & (t[rows] <= t[a] + 1.2 * period)]
         if ends.size == 0:
             continue
         gaps = np.linalg.norm(F[ends] - F[a], axis=1)
@@ -375,7 +400,7 @@ def cut_period(t, p, q, cycle: int | None = None) -> tuple[int, int]:
         if gaps[j] < best[0]:
             best = (float(gaps[j]), int(a), int(ends[j]))
     if best[0] == math.inf:
-        raise ValueError("no period found with its end in the file")
+        raise ValueError(f"cycle = {cycle}: no end of it in the file")
     return best[1], best[2]
 
 
@@ -384,25 +409,38 @@ def main(argv: list[str] | None = None) -> int:
     recording that holds several (:func:`cut_period`) as a recording this module loads."""
     import argparse
 
-    parser = argparse.ArgumentParser(prog="python -m drake_vic.sim.recordings",
-                                     description=__doc__.split("\n\n")[0])  # fmt: skip
+    parser = argparse.ArgumentParser(
+        prog="python -m drake_vic.sim.recordings",
+        description="Recorded hand motions: cut one period out of a recording of several.")
     sub = parser.add_subparsers(dest="command", required=True)
-    cut = sub.add_parser("cut", help="write one period of a recording of several")
-    cut.add_argument("source", help="the recording (CSV or npz, the columns of this module)")
+    cut = sub.add_parser(
+        "cut", help="write one period of a recording of several",
+        description="Find the period at which the whole pose repeats (a rest at the start "
+        "or end left out) and write the samples of one period, from a start in period "
+        "--cycle to the sample 0.8-1.2 periods later that returns closest to it (the pair "
+        "that closes best), as a recording (t, x, y, z, qw, qx, qy, qz).")
+    cut.add_argument("source", help=f"the recording: CSV or npz with the columns "
+                     f"{', '.join(COLUMNS)}")  # fmt: skip
     cut.add_argument("out", help="the file to write (.csv or .npz)")
     cut.add_argument("--cycle", type=int, default=None,
-                     help="which period (0-based; default the middle one)")
+                     help="which period, 0-based from where the motion starts (default the "
+                     "middle one)")
     args = parser.parse_args(argv)
     path = Path(args.source)
+    if not path.is_file():
+        parser.exit(2, f"error: {path}: no such file\n")
     try:
-        cols = _read_columns(path, "recording", str(path))
+        cols = _read_columns(path, "source", str(path))
     except ConfigError as e:
         parser.exit(2, f"error: {e}\n")
     t = cols["t"]
     p = np.column_stack([cols["x"], cols["y"], cols["z"]])
     q = np.column_stack([cols["qw"], cols["qx"], cols["qy"], cols["qz"]])
-    if not (np.diff(t) > 0.0).all():
-        parser.exit(2, f"error: {path}: time not strictly increasing\n")
+    bad = np.flatnonzero(~(np.diff(t) > 0.0))
+    if bad.size:
+        i = int(bad[0]) + 1
+        parser.exit(2, f"error: {path}: time not increasing at sample {i} (t = {t[i]} s after "
+                    f"{t[i - 1]} s): expected strictly increasing t\n")
     try:
         a, b = cut_period(t, p, q, args.cycle)
     except ValueError as e:
@@ -413,9 +451,15 @@ def main(argv: list[str] | None = None) -> int:
                                  f"samples, t {t[a]:.3f}-{t[b]:.3f} s; it held ~{count:.1f} "
                                  f"periods of ~{period:.2f} s)\n"
                                  "by python -m drake_vic.sim.recordings cut")  # fmt: skip
-    rec = load_recording(out)  # checked as a scenario would load it
+    try:
+        rec = load_recording(out, "cut")  # checked as a recording (not yet on a surface)
+    except ConfigError as e:
+        Path(out).unlink()
+        parser.exit(2, f"error: {path}: the period cut (rows {a}-{b}) is not a recording "
+                    f"this module loads, nothing written: {e}\n")
     print(f"wrote {out}: one period of {rec.period:.3f} s, rows {a}-{b} of {path.name} "
-          f"(~{count:.1f} periods of ~{period:.2f} s in it)")
+          f"(~{count:.1f} periods averaging ~{period:.2f} s in it; a scenario with period: 0 "
+          f"replays it at {rec.period:.3f} s)")
     return 0
 
 

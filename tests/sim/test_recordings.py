@@ -266,9 +266,76 @@ def test_cut_errors(tmp_path):
 
     with pytest.raises(ValueError, match="do not repeat"):
         cut_period(*_loop())
-    with pytest.raises(ValueError, match=r"cycle = 7: expected 0 \.\. 3"):
+    # five periods: each has room for its end (the last starts 20 - 16 s before the end)
+    with pytest.raises(ValueError, match=r"cycle = 7: expected 0 \.\. 4"):
         cut_period(*_person(), cycle=7)
     src = save_recording(tmp_path / "one.csv", *_loop())
     with pytest.raises(SystemExit) as info:
         main(["cut", str(src), str(tmp_path / "out.csv")])
     assert info.value.code == 2
+
+
+def _period_of_cut(t, a, b):
+    return float(t[b] - t[a])
+
+
+def test_cut_two_periods_a_rest_before_and_the_last_period(tmp_path):
+    from drake_vic.sim.recordings import cut_period, repetition
+
+    # exactly two periods of unequal length: both can be cut, each about its own length
+    t, p, q = _person(cycles=(4.4, 3.6))
+    count, _ = repetition(t, p, q)
+    assert count == pytest.approx(2.0, abs=0.1)
+    for cycle in (0, 1):
+        a, b = cut_period(t, p, q, cycle)
+        assert 3.6 - 0.3 <= _period_of_cut(t, a, b) <= 4.4 + 0.3
+    # a 3 s rest at the first pose before four periods (a person who waits, then wipes):
+    # still several periods, and the cut starts in the motion, not in the rest
+    t4, p4, q4 = _person(cycles=(4.0, 3.8, 4.2, 4.0))
+    rest = np.arange(0.0, 3.0, 0.02)
+    t = np.r_[rest, t4 + 3.0]
+    p = np.r_[np.tile(p4[0], (len(rest), 1)), p4]
+    q = np.r_[np.tile(q4[0], (len(rest), 1)), q4]
+    count, period = repetition(t, p, q)
+    assert count == pytest.approx(4.0, abs=0.25) and 3.8 <= period <= 4.2
+    for cycle in (0, 3):  # the first and the last period
+        a, b = cut_period(t, p, q, cycle)
+        assert t[a] >= 3.0 - 0.02 and 3.5 <= _period_of_cut(t, a, b) <= 4.5
+    path = save_recording(tmp_path / "waits.csv", t, p, q)
+    with pytest.raises(ConfigError, match="holds ~4"):
+        load_recording(path)
+
+
+def test_one_period_of_the_formula_shapes_does_not_repeat():
+    from drake_vic.sim.recordings import repetition
+
+    t = np.linspace(0.0, 4.0, 401)
+    w = 2.0 * math.pi / 4.0
+    down = np.tile(DOWN, (len(t), 1))
+    zero = 0.0 * t
+    for p in (np.column_stack([0.1 * np.sin(w * t), zero, zero]),  # a line from its middle
+              np.column_stack([0.1 * np.cos(w * t), zero, zero]),  # ... from its end
+              np.column_stack([0.03 * np.cos(w * t), 0.03 * np.sin(w * t), zero])):  # circle
+        assert repetition(t, p, down) is None
+    tilt = np.array([rotation_to_quat(rpy_to_rotation((math.pi + 0.26 * math.sin(w * s), 0, 0)))
+                     for s in t])  # fmt: skip
+    assert repetition(t, np.column_stack([0.06 * np.sin(w * t), zero, zero]), tilt) is None
+
+
+def test_cut_of_a_file_that_is_no_recording_writes_nothing(tmp_path, capsys):
+    from drake_vic.sim.recordings import main
+
+    t, p, q = _person()
+    q = q.copy()
+    q[len(t) // 2] *= 0.9  # a quaternion of norm 0.9 in the middle period
+    src = save_recording(tmp_path / "badq.csv", t, p, q)
+    out = tmp_path / "one.csv"
+    with pytest.raises(SystemExit) as info:
+        main(["cut", str(src), str(out)])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert "nothing written" in err and "expected a unit quaternion" in err
+    assert not out.exists()
+    with pytest.raises(SystemExit):
+        main(["cut", str(tmp_path / "nope.csv"), str(out)])
+    assert "nope.csv: no such file" in capsys.readouterr().err
