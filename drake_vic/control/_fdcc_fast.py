@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from drake_vic.control.fdcc_core import STATE_LAYOUT, FDCCConfig, FDCCCore
+from drake_vic.control.fdcc_core import STATE_LAYOUT, FDCCConfig, FDCCCore, tcp_speed_scale
 from drake_vic.control.pose_math import quat_from_rotation_rows, quat_to_rotation_rows
 from drake_vic.control.wrench_conditioning import HOLD_CODES
 
@@ -102,6 +102,8 @@ class FDCCFastCore(FDCCCore):
         self._lower_l = self.q_lower.tolist()
         self._upper_l = self.q_upper.tolist()
         self._vmax_l = self.v_max.tolist()
+        self._speed_limit = float(config.tcp_speed_limit)
+        self._angular_limit = float(config.tcp_angular_speed_limit)
         self._w_min_l = self.wrench_min.tolist()
         self._w_max_l = self.wrench_max.tolist()
 
@@ -231,12 +233,28 @@ class FDCCFastCore(FDCCCore):
                 J = jacobian()
                 H = mass_matrix()
             qdd = _solve(H, J.T @ f_B).tolist()  # q_ddot = H_v^-1 J^T f_net
+            if self._tcp_limited:
+                # the joint velocities first, then the TCP's speed and turn rate by one
+                # factor (the readable core's order), then the positions below
+                vs = []
+                for i in range(6):
+                    vi = damp * (v[i] + h_sub * qdd[i])
+                    vm = vmax[i]
+                    vi = -vm if -vm > vi else vi
+                    vs.append(vm if vm < vi else vi)
+                va = np.array(vs)
+                scale = tcp_speed_scale((J @ va).tolist(), self._speed_limit,
+                                        self._angular_limit)  # fmt: skip
+                vs = (va * scale).tolist()
             for i in range(6):
-                # v = min(max(damp (v + h q_ddot), -v_max), v_max) (builtins written out)
-                vi = damp * (v[i] + h_sub * qdd[i])
-                vm = vmax[i]
-                vi = -vm if -vm > vi else vi
-                vi = vm if vm < vi else vi
+                if self._tcp_limited:
+                    vi = vs[i]
+                else:
+                    # v = min(max(damp (v + h q_ddot), -v_max), v_max) (builtins written out)
+                    vi = damp * (v[i] + h_sub * qdd[i])
+                    vm = vmax[i]
+                    vi = -vm if -vm > vi else vi
+                    vi = vm if vm < vi else vi
                 qi = q[i] + h_sub * vi
                 # Position limits (FZI applyJointLimits): stop the joint at its limit.
                 if qi < lower[i]:

@@ -23,7 +23,8 @@ One control cycle (:meth:`FDCCCore.step`) has three parts, each a function of it
    the virtual arm renders): ``h_imp = clip(K x_tilde + D dx_tilde/dt, h_min, h_max)``
    (:meth:`FDCCCore.impedance_wrench`; the bounds of ``eq:general_QP_formulation``);
 3. integrate the virtual arm under ``f_net = s (h_imp + h)``: forward dynamics, velocity
-   damping, velocity and position limits, then the bounds of the command
+   damping, velocity limits (the joints', and optionally the TCP's speed and turn rate,
+   :func:`tcp_speed_scale`) and position limits, then the bounds of the command
    (:meth:`FDCCCore.integrate_virtual_arm`).
 
 This module is Drake-free: the virtual arm (:class:`drake_vic.control.virtual_arm.VirtualArm`,
@@ -133,7 +134,7 @@ from drake_vic.control.wrench_conditioning import (
     WrenchConditioner,
 )
 
-__all__ = ["STATE_LAYOUT", "FDCCConfig", "FDCCCore"]
+__all__ = ["STATE_LAYOUT", "FDCCConfig", "FDCCCore", "tcp_speed_scale"]
 
 _TWO_PI = 2.0 * math.pi
 
@@ -160,6 +161,12 @@ class FDCCConfig:
     joint_velocity_limit: list[float] = field(default_factory=lambda: [math.pi] * 6)  # rad/s
     max_command_step: float = 0.01  # rad, largest change of any joint command per cycle
     max_tracking_error: float = 0.1  # rad, how far the virtual arm may lead the measured
+    # The virtual arm's TCP speed: each sub-step's joint velocity is scaled down so that
+    # the TCP moves at most tcp_speed_limit [m/s] and turns at most tcp_angular_speed_limit
+    # [rad/s] (0: not limited, FZI's solver). A compliant robot (K_min) shoved by a hand
+    # otherwise runs up to the joint velocity limits: 2.5 m/s after a 15.7 N, 0.5 s push.
+    tcp_speed_limit: float = 0.0  # m/s
+    tcp_angular_speed_limit: float = 0.0  # rad/s
     # TCP T relative to tool0 (station contract: 0.16 m along the flange z, no rotation).
     tcp_offset_xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.16])  # m
     tcp_offset_rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # rad
@@ -212,6 +219,8 @@ class FDCCConfig:
                 )
         require_positive("max_command_step", self.max_command_step)
         require_positive("max_tracking_error", self.max_tracking_error)
+        require_nonnegative("tcp_speed_limit", self.tcp_speed_limit)
+        require_nonnegative("tcp_angular_speed_limit", self.tcp_angular_speed_limit)
         require_length("tcp_offset_xyz", self.tcp_offset_xyz, 3)
         require_finite("tcp_offset_xyz", list(self.tcp_offset_xyz))
         require_length("tcp_offset_rpy", self.tcp_offset_rpy, 3)
@@ -265,6 +274,23 @@ def _finite(u: np.ndarray) -> bool:
     return math.isfinite(np.sum(u))
 
 
+def tcp_speed_scale(V: list, speed_limit: float, angular_limit: float) -> float:
+    """The factor in ``(0, 1]`` that brings the TCP twist ``V`` (6 floats: linear [m/s],
+    then angular [rad/s]) within ``|v| <= speed_limit`` and ``|omega| <= angular_limit``
+    (a limit 0: that part not limited); scaling the whole joint velocity by it keeps the
+    direction of the motion."""
+    scale = 1.0
+    if speed_limit > 0.0:
+        speed = math.sqrt(V[0] * V[0] + V[1] * V[1] + V[2] * V[2])
+        if speed > speed_limit:
+            scale = speed_limit / speed
+    if angular_limit > 0.0:
+        rate = math.sqrt(V[3] * V[3] + V[4] * V[4] + V[5] * V[5])
+        if rate > angular_limit:
+            scale = min(scale, angular_limit / rate)
+    return scale
+
+
 class FDCCCore:
     """The FDCC control law over an explicit state vector (:data:`STATE_LAYOUT`), numpy.
 
@@ -301,6 +327,7 @@ class FDCCCore:
         self.q_lower = np.array(config.joint_position_lower, dtype=float)
         self.q_upper = np.array(config.joint_position_upper, dtype=float)
         self.v_max = np.array(config.joint_velocity_limit, dtype=float)
+        self._tcp_limited = config.tcp_speed_limit > 0.0 or config.tcp_angular_speed_limit > 0.0
 
     def initial_state(self, q_measured: np.ndarray | None = None) -> np.ndarray:
         """A state vector; initialised at ``q_measured`` (virtual arm there, still)."""
@@ -440,6 +467,9 @@ class FDCCCore:
             # semi-implicit Euler: the velocity first (damped, within the velocity limits),
             # then the position with the new velocity
             v = np.clip(damp * (v + dt_sub * q_ddot), -self.v_max, self.v_max)
+            if self._tcp_limited:  # the TCP's speed and turn rate, by one factor
+                v = v * tcp_speed_scale((J @ v).tolist(), cfg.tcp_speed_limit,
+                                        cfg.tcp_angular_speed_limit)  # fmt: skip
             q = q + dt_sub * v
             # position limits (FZI applyJointLimits): stop the joint at its limit
             v = np.where(q < self.q_lower, np.maximum(v, 0.0),

@@ -87,6 +87,8 @@ def test_default_config_is_valid_and_fzi_like():
         ("max_command_step", -1.0),
         ("tcp_offset_xyz", [0.0, float("nan"), 0.0]),
         ("deadband_force", -0.1),
+        ("tcp_speed_limit", -0.5),
+        ("tcp_angular_speed_limit", float("nan")),
     ],
 )
 def test_config_rejects_out_of_range(field, value):
@@ -484,6 +486,51 @@ def test_core_limits(arm):
     assert np.abs(x[L.q_command] - Q_START).max() == pytest.approx(cfg.max_tracking_error)
 
 
+def test_tcp_speed_scale_by_hand():
+    from drake_vic.control.fdcc_core import tcp_speed_scale
+
+    # |v| = 0.5 m/s (3-4-5), |omega| = 2 rad/s
+    V = [0.3, 0.0, -0.4, 0.0, 2.0, 0.0]
+    assert tcp_speed_scale(V, 0.0, 0.0) == 1.0  # not limited
+    assert tcp_speed_scale(V, 0.25, 0.0) == pytest.approx(0.5)
+    assert tcp_speed_scale(V, 0.0, 0.5) == pytest.approx(0.25)
+    assert tcp_speed_scale(V, 0.25, 0.5) == pytest.approx(0.25)  # the tighter of the two
+    assert tcp_speed_scale(V, 1.0, 3.0) == 1.0  # within both
+
+
+def test_core_tcp_speed_limit_scales_the_joint_velocity(arm):
+    # one cycle from rest under 200 N along the TCP x: unlimited, the virtual TCP runs at
+    # 200 N dt / m (m the mass it renders along that axis: 0.18 m/s); with a 0.1 m/s limit
+    # the joint velocity is the same vector scaled so that J(q) v is 0.1 m/s, at the
+    # joints it started from
+    wrench = [200.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    base = dict(tare_duration=0.0, max_command_step=1.0)
+    out = {}
+    for limit in (0.0, 0.1):
+        core = FDCCCore(arm, FDCCConfig(tcp_speed_limit=limit, **base), DT)
+        inp = _inputs(arm, Q_START, K=np.zeros(6), D=np.zeros(6), wrench=wrench)
+        out[limit] = core.step(core.initial_state(Q_START), **inp)[L.v_virtual]
+    arm.set_positions(Q_START)
+    J = arm.jacobian()
+    free, limited = J @ out[0.0], J @ out[0.1]
+    assert np.linalg.norm(free[:3]) > 0.15
+    assert np.linalg.norm(limited[:3]) == pytest.approx(0.1, rel=1e-9)
+    ratio = out[0.1] / out[0.0]
+    np.testing.assert_allclose(ratio, ratio[0], rtol=1e-9)  # one factor for all joints
+    # the turn rate likewise: a 3 N m twist about the TCP z, limited to 0.5 rad/s
+    twist = [0.0, 0.0, 0.0, 0.0, 0.0, 3.0]
+    core = FDCCCore(arm, FDCCConfig(tcp_angular_speed_limit=0.5, **base), DT)
+    inp = _inputs(arm, Q_START, K=np.zeros(6), D=np.zeros(6), wrench=twist)
+    x = core.initial_state(Q_START)
+    for _ in range(20):
+        v_before = x[L.q_virtual].copy()
+        x = core.step(x, **inp)
+        arm.set_positions(v_before)
+        assert np.linalg.norm((arm.jacobian() @ x[L.v_virtual])[3:]) <= 0.5 * (1 + 1e-9)
+    arm.set_positions(v_before)
+    assert np.linalg.norm((arm.jacobian() @ x[L.v_virtual])[3:]) == pytest.approx(0.5)
+
+
 # ---------------------------------------------------------------- LeafSystem
 
 
@@ -741,6 +788,36 @@ def test_k_min_yields_and_moves_with_push(kind):
 
 
 @pytest.mark.parametrize("kind", HARNESSES)
+def test_k_min_pushed_moves_no_faster_than_the_tcp_speed_limit(arm, kind):
+    """K_min, a 10 N push for 0.6 s: unlimited the TCP runs ~0.3 m/s within 0.3 s
+    (test_k_min_yields_and_moves_with_push: > 5 cm); with a 0.1 m/s limit the command's
+    TCP moves at 0.1 m/s once there, never faster, so no more than 0.1 m/s x 0.6 s = 6 cm
+    while pushed; the measured TCP follows it with the servo's lag."""
+    h = make_harness(kind, config=FDCCConfig(tcp_speed_limit=0.1))
+    h.set(stiffness=K_MIN, damping=damping_for(K_MIN))
+    h.advance(0.3)
+    h.push([0.0, 10.0, 0.0])
+    h.advance(0.9)
+    h.push([0.0, 0.0, 0.0])
+    h.advance(1.2)
+    t_cmd, q_cmd = h.log("q_cmd")
+    p_cmd = []
+    for q in q_cmd:  # the command's TCP, by the virtual arm's kinematics
+        arm.set_positions(q)
+        p_cmd.append(arm.tcp_pose()[0])
+    p_cmd = np.array(p_cmd)
+    speed = np.linalg.norm(np.diff(p_cmd, axis=0), axis=1) / np.diff(t_cmd)
+    assert speed.max() < 0.1 * 1.01
+    pushed = (t_cmd[1:] >= 0.6) & (t_cmd[1:] <= 0.9)
+    assert speed[pushed].min() > 0.1 * 0.95  # at the limit while pushed
+    t, p = h.tcp_positions()
+    moved = p - h.start_pose[:3]
+    assert 0.02 < moved[np.searchsorted(t, 0.9), 1] < 0.1 * 0.6 + 0.005
+    assert np.linalg.norm(moved[-1]) < 0.1 * 0.6 + 0.03  # (the coast after the push)
+    assert_commands_safe(q_cmd)
+
+
+@pytest.mark.parametrize("kind", HARNESSES)
 def test_orientation_step_converges(kind):
     """K_am, a 10 deg rotation step about the TCP x axis converges (within 0.5 deg)."""
     h = make_harness(kind)
@@ -962,7 +1039,8 @@ def _assert_same_state(fast, readable):
      "wrench_min": [-30.0, -20.0, -40.0, -5.0, -5.0, -2.0]},
     {"max_tracking_error": 1.5e-4, "max_command_step": 2e-4, "wrench_lowpass_cutoff": 0.0},
     {"max_command_step": 1e-4},
-], ids=["defaults", "substeps_scale_min", "tracking_bound", "step_bound"])
+    {"tcp_speed_limit": 0.05, "tcp_angular_speed_limit": 0.3, "substeps": 2},
+], ids=["defaults", "substeps_scale_min", "tracking_bound", "step_bound", "tcp_speed"])
 def test_fast_path_equals_readable_core_on_random_inputs(arm, config, with_pose):
     # each cycle from the same state (the fast path's), so that rounding does not add up;
     # the tare window short so that most cycles integrate; the readable core is the
