@@ -242,10 +242,10 @@ class FDCCFastCore(FDCCCore):
                     vm = vmax[i]
                     vi = -vm if -vm > vi else vi
                     vs.append(vm if vm < vi else vi)
-                va = np.array(vs)
-                scale = tcp_speed_scale((J @ va).tolist(), self._speed_limit,
+                scale = tcp_speed_scale(J.tolist(), vs, self._speed_limit,
                                         self._angular_limit)  # fmt: skip
-                vs = (va * scale).tolist()
+                if scale < 1.0:
+                    vs = [vi * scale for vi in vs]
             for i in range(6):
                 if self._tcp_limited:
                     vi = vs[i]

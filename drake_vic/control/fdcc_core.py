@@ -274,11 +274,14 @@ def _finite(u: np.ndarray) -> bool:
     return math.isfinite(np.sum(u))
 
 
-def tcp_speed_scale(V: list, speed_limit: float, angular_limit: float) -> float:
-    """The factor in ``(0, 1]`` that brings the TCP twist ``V`` (6 floats: linear [m/s],
-    then angular [rad/s]) within ``|v| <= speed_limit`` and ``|omega| <= angular_limit``
-    (a limit 0: that part not limited); scaling the whole joint velocity by it keeps the
-    direction of the motion."""
+def tcp_speed_scale(J: list, v: list, speed_limit: float, angular_limit: float) -> float:
+    """The factor in ``(0, 1]`` that brings the TCP twist ``V = J v`` (``J`` the Jacobian as
+    6 rows of 6 floats, linear rows first; ``v`` 6 joint velocities) within
+    ``|V_lin| <= speed_limit`` [m/s] and ``|V_ang| <= angular_limit`` [rad/s] (a limit 0:
+    that part not limited); scaling the whole joint velocity by it keeps the direction of
+    the motion. In Python floats (both of FDCC's cores call it: the same numbers)."""
+    V = [r[0] * v[0] + r[1] * v[1] + r[2] * v[2] + r[3] * v[3] + r[4] * v[4] + r[5] * v[5]
+         for r in J]  # fmt: skip
     scale = 1.0
     if speed_limit > 0.0:
         speed = math.sqrt(V[0] * V[0] + V[1] * V[1] + V[2] * V[2])
@@ -468,8 +471,10 @@ class FDCCCore:
             # then the position with the new velocity
             v = np.clip(damp * (v + dt_sub * q_ddot), -self.v_max, self.v_max)
             if self._tcp_limited:  # the TCP's speed and turn rate, by one factor
-                v = v * tcp_speed_scale((J @ v).tolist(), cfg.tcp_speed_limit,
+                scale = tcp_speed_scale(J.tolist(), v.tolist(), cfg.tcp_speed_limit,
                                         cfg.tcp_angular_speed_limit)  # fmt: skip
+                if scale < 1.0:
+                    v = v * scale
             q = q + dt_sub * v
             # position limits (FZI applyJointLimits): stop the joint at its limit
             v = np.where(q < self.q_lower, np.maximum(v, 0.0),

@@ -489,13 +489,15 @@ def test_core_limits(arm):
 def test_tcp_speed_scale_by_hand():
     from drake_vic.control.fdcc_core import tcp_speed_scale
 
-    # |v| = 0.5 m/s (3-4-5), |omega| = 2 rad/s
-    V = [0.3, 0.0, -0.4, 0.0, 2.0, 0.0]
-    assert tcp_speed_scale(V, 0.0, 0.0) == 1.0  # not limited
-    assert tcp_speed_scale(V, 0.25, 0.0) == pytest.approx(0.5)
-    assert tcp_speed_scale(V, 0.0, 0.5) == pytest.approx(0.25)
-    assert tcp_speed_scale(V, 0.25, 0.5) == pytest.approx(0.25)  # the tighter of the two
-    assert tcp_speed_scale(V, 1.0, 3.0) == 1.0  # within both
+    # J v = (0.3, 0, -0.4, 0, 2, 0): |v| = 0.5 m/s (3-4-5), |omega| = 2 rad/s (J a
+    # diagonal of 1, 2, 4, 1, 0.5, 1 and v chosen for it)
+    J = np.diag([1.0, 2.0, 4.0, 1.0, 0.5, 1.0]).tolist()
+    v = [0.3, 0.0, -0.1, 0.0, 4.0, 0.0]
+    assert tcp_speed_scale(J, v, 0.0, 0.0) == 1.0  # not limited
+    assert tcp_speed_scale(J, v, 0.25, 0.0) == pytest.approx(0.5)
+    assert tcp_speed_scale(J, v, 0.0, 0.5) == pytest.approx(0.25)
+    assert tcp_speed_scale(J, v, 0.25, 0.5) == pytest.approx(0.25)  # the tighter of the two
+    assert tcp_speed_scale(J, v, 1.0, 3.0) == 1.0  # within both
 
 
 def test_core_tcp_speed_limit_scales_the_joint_velocity(arm):
