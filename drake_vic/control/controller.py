@@ -133,12 +133,6 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # the UR5e has no null space, so FDCC's global velocity damping (FZI: against null-space
     # drift) only adds lag: 0.99 per cycle is ~6.5 N s/m on the virtual arm, ~0.4 mm at 6 cm/s
     config.fdcc.velocity_damping = 0.997
-    # a compliant robot (K_min, after a release) shoved by a hand ran up to its joint
-    # velocity limits: 2.5 m/s and 1.03 m after a 15.7 N push of 0.5 s (the robustness
-    # sweep); the virtual arm's TCP now moves at most 1 m/s and turns at most 2 rad/s,
-    # twice and five times what the shipped runs reach (paper-wiping: 0.51 m/s, 0.38 rad/s)
-    config.fdcc.tcp_speed_limit = 1.0
-    config.fdcc.tcp_angular_speed_limit = 2.0
     # demonstrations as people give them (issue 14; README "Demonstrations as people give
     # them"): the task period is the fundamental of the whole pose, not the longest
     # channel's reading (eq:periodselector took sub-harmonics and wobbles: a 2 s figure-eight

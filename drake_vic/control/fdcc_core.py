@@ -161,10 +161,11 @@ class FDCCConfig:
     joint_velocity_limit: list[float] = field(default_factory=lambda: [math.pi] * 6)  # rad/s
     max_command_step: float = 0.01  # rad, largest change of any joint command per cycle
     max_tracking_error: float = 0.1  # rad, how far the virtual arm may lead the measured
-    # The virtual arm's TCP speed: each sub-step's joint velocity is scaled down so that
-    # the TCP moves at most tcp_speed_limit [m/s] and turns at most tcp_angular_speed_limit
-    # [rad/s] (0: not limited, FZI's solver). A compliant robot (K_min) shoved by a hand
-    # otherwise runs up to the joint velocity limits: 2.5 m/s after a 15.7 N, 0.5 s push.
+    # The virtual arm's TCP speed (an option, off in both profiles: README, Parameters):
+    # each sub-step's joint velocity is scaled down so that the TCP moves at most
+    # tcp_speed_limit [m/s] and turns at most tcp_angular_speed_limit [rad/s] (0: not
+    # limited, FZI's solver). A compliant robot (K_min) shoved by a hand otherwise runs up
+    # to the joint velocity limits: 2.47 m/s after a 15.7 N, 0.5 s push.
     tcp_speed_limit: float = 0.0  # m/s
     tcp_angular_speed_limit: float = 0.0  # rad/s
     # TCP T relative to tool0 (station contract: 0.16 m along the flange z, no rotation).
@@ -279,7 +280,7 @@ def tcp_speed_scale(J: list, v: list, speed_limit: float, angular_limit: float) 
     6 rows of 6 floats, linear rows first; ``v`` 6 joint velocities) within
     ``|V_lin| <= speed_limit`` [m/s] and ``|V_ang| <= angular_limit`` [rad/s] (a limit 0:
     that part not limited); scaling the whole joint velocity by it keeps the direction of
-    the motion. In Python floats (both of FDCC's cores call it: the same numbers)."""
+    the motion. In Python floats (both of FDCC's cores call it with the same J and v)."""
     V = [r[0] * v[0] + r[1] * v[1] + r[2] * v[2] + r[3] * v[3] + r[4] * v[4] + r[5] * v[5]
          for r in J]  # fmt: skip
     scale = 1.0

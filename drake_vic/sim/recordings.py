@@ -213,9 +213,11 @@ def load_recording(path: str | Path, where: str = "recording",
     return _load_cached(str(path.resolve()) if stamp else str(path), stamp, where, shown)
 
 
-@lru_cache(maxsize=32)
-def _load_cached(path: str, stamp, where: str, shown: str) -> Recording:
-    cols = _read_columns(Path(path), where, shown)
+def _checked_samples(path: Path, where: str, shown: str):
+    """The file's samples ``(t, p, q)`` after the checks of every sample (the columns, their
+    lengths, finite values, strictly increasing time, unit quaternions; :class:`ConfigError`
+    naming ``{where}.recording``), ``q`` normalised and sign-continuous."""
+    cols = _read_columns(path, where, shown)
     n = len(cols["t"])
     if any(len(cols[c]) != n for c in COLUMNS):
         raise _bad(where, shown, "columns of different lengths")
@@ -242,16 +244,19 @@ def _load_cached(path: str, stamp, where: str, shown: str) -> Recording:
         raise _bad(where, shown, f"sample {i}: quaternion {q[i].tolist()} has norm "
                    f"{norms[i]:.6g}: expected a unit quaternion (norm within "
                    f"{QUATERNION_TOLERANCE} of 1)")
-    q = q / norms[:, None]
-    for i in range(1, n):  # q and -q are one rotation: keep the sign continuous
-        if float(q[i] @ q[i - 1]) < 0.0:
-            q[i] = -q[i]
+    return t, p, _sign_continuous(q / norms[:, None])
+
+
+@lru_cache(maxsize=32)
+def _load_cached(path: str, stamp, where: str, shown: str) -> Recording:
+    t, p, q = _checked_samples(Path(path), where, shown)
+    n = len(t)
     repeats = repetition(t, p, q)
     if repeats is not None:
         count, period = repeats
         raise _bad(where, shown, f"holds ~{count:.1f} periods of ~{period:.2f} s (its poses "
                    "repeat after that time): a recording is one period; cut one out with "
-                   f"python -m drake_vic.sim.recordings cut {shown} ONE_PERIOD.csv")
+                   f"python -m drake_vic.sim.recordings cut {path} ONE_PERIOD.csv")
     # the closure: the gap from the last pose to the first, spread over the period
     gap_p = p[0] - p[-1]
     q_first = q[0] if float(q[-1] @ q[0]) >= 0.0 else -q[0]  # the shortest arc
@@ -303,11 +308,14 @@ def _sign_continuous(q) -> np.ndarray:
 
 
 def _features(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """The pose features (n, 7): metres, and the quaternion at the lever arm
-    (``pose_math.pose_feature_scale``)."""
-    from drake_vic.control.pose_math import pose_feature_scale
+    """The pose features (n, 12): the position [m], and the rotation matrix's entries at the
+    lever arm ``pose_math.ORIENTATION_LENGTH`` (a turn by a small angle ``a`` moves them by
+    ~``sqrt(2) a`` in all, ``a`` for a turn about one axis in each of two columns; unlike the
+    quaternion's, they do not change sign after a whole turn of the tool)."""
+    from drake_vic.control.pose_math import ORIENTATION_LENGTH, quat_to_rotation_rows
 
-    return np.column_stack([p, q]) * pose_feature_scale()
+    R = np.array([np.ravel(quat_to_rotation_rows(*qi)) for qi in np.asarray(q, float)])
+    return np.column_stack([p, ORIENTATION_LENGTH * R])
 
 
 def _uniform_features(t: np.ndarray, p: np.ndarray, q: np.ndarray, m: int):
@@ -426,37 +434,37 @@ def main(argv: list[str] | None = None) -> int:
                      help="which period, 0-based from where the motion starts (default the "
                      "middle one)")
     args = parser.parse_args(argv)
-    path = Path(args.source)
+    path, out = Path(args.source), Path(args.out)
     if not path.is_file():
         parser.exit(2, f"error: {path}: no such file\n")
+    if out.suffix.lower() not in (".csv", ".npz"):
+        parser.exit(2, f"error: {out}: expected a .csv or .npz file to write\n")
+    if not out.parent.is_dir():
+        parser.exit(2, f"error: {out}: no such folder {out.parent}\n")
+    if out.exists() and out.resolve() == path.resolve():
+        parser.exit(2, f"error: {out}: the file to write is the recording to cut\n")
     try:
-        cols = _read_columns(path, "source", str(path))
+        t, p, q = _checked_samples(path, "source", str(path))
     except ConfigError as e:
         parser.exit(2, f"error: {e}\n")
-    t = cols["t"]
-    p = np.column_stack([cols["x"], cols["y"], cols["z"]])
-    q = np.column_stack([cols["qw"], cols["qx"], cols["qy"], cols["qz"]])
-    bad = np.flatnonzero(~(np.diff(t) > 0.0))
-    if bad.size:
-        i = int(bad[0]) + 1
-        parser.exit(2, f"error: {path}: time not increasing at sample {i} (t = {t[i]} s after "
-                    f"{t[i - 1]} s): expected strictly increasing t\n")
     try:
         a, b = cut_period(t, p, q, args.cycle)
     except ValueError as e:
         parser.exit(2, f"error: {path}: {e}\n")
     count, period = repetition(t, p, q)
-    out = save_recording(args.out, t[a:b + 1] - t[a], p[a:b + 1], q[a:b + 1],
-                         comment=f"one period cut from {path.name} (rows {a}-{b} of its "
-                                 f"samples, t {t[a]:.3f}-{t[b]:.3f} s; it held ~{count:.1f} "
-                                 f"periods of ~{period:.2f} s)\n"
-                                 "by python -m drake_vic.sim.recordings cut")  # fmt: skip
+    # written beside OUT first, checked as a recording (not yet on a surface), then moved
+    tmp = out.with_name(f".{out.stem}.cutting{out.suffix}")
+    save_recording(tmp, t[a:b + 1] - t[a], p[a:b + 1], q[a:b + 1],
+                   comment=f"one period cut from {path.name} (rows {a}-{b} of its samples, "
+                           f"t {t[a]:.3f}-{t[b]:.3f} s; it held ~{count:.1f} periods of "
+                           f"~{period:.2f} s)\nby python -m drake_vic.sim.recordings cut")  # fmt: skip
     try:
-        rec = load_recording(out, "cut")  # checked as a recording (not yet on a surface)
+        rec = load_recording(tmp, "cut")
     except ConfigError as e:
-        Path(out).unlink()
+        tmp.unlink()
         parser.exit(2, f"error: {path}: the period cut (rows {a}-{b}) is not a recording "
                     f"this module loads, nothing written: {e}\n")
+    tmp.replace(out)
     print(f"wrote {out}: one period of {rec.period:.3f} s, rows {a}-{b} of {path.name} "
           f"(~{count:.1f} periods averaging ~{period:.2f} s in it; a scenario with period: 0 "
           f"replays it at {rec.period:.3f} s)")

@@ -498,6 +498,11 @@ def test_tcp_speed_scale_by_hand():
     assert tcp_speed_scale(J, v, 0.0, 0.5) == pytest.approx(0.25)
     assert tcp_speed_scale(J, v, 0.25, 0.5) == pytest.approx(0.25)  # the tighter of the two
     assert tcp_speed_scale(J, v, 1.0, 3.0) == 1.0  # within both
+    assert tcp_speed_scale(J, v, 0.1, 1.0) == pytest.approx(0.2)  # the linear one tighter
+    # a full row: v_x = v0 + 2 v1 (a transposed J would give v_x = v0, v_y = 2 v0)
+    J = [[1.0, 2.0, 0.0, 0.0, 0.0, 0.0]] + [[0.0] * 6] * 5
+    # v = (0.1, 0.2, 0, ...): |v_lin| = 0.5 m/s (transposed: 0.22 m/s, not limited at 0.25)
+    assert tcp_speed_scale(J, [0.1, 0.2, 0.0, 0.0, 0.0, 0.0], 0.25, 0.0) == pytest.approx(0.5)
 
 
 def test_core_tcp_speed_limit_scales_the_joint_velocity(arm):
@@ -525,11 +530,11 @@ def test_core_tcp_speed_limit_scales_the_joint_velocity(arm):
     inp = _inputs(arm, Q_START, K=np.zeros(6), D=np.zeros(6), wrench=twist)
     x = core.initial_state(Q_START)
     for _ in range(20):
-        v_before = x[L.q_virtual].copy()
+        q_before = x[L.q_virtual].copy()
         x = core.step(x, **inp)
-        arm.set_positions(v_before)
+        arm.set_positions(q_before)
         assert np.linalg.norm((arm.jacobian() @ x[L.v_virtual])[3:]) <= 0.5 * (1 + 1e-9)
-    arm.set_positions(v_before)
+    arm.set_positions(q_before)
     assert np.linalg.norm((arm.jacobian() @ x[L.v_virtual])[3:]) == pytest.approx(0.5)
 
 

@@ -219,7 +219,8 @@ def test_a_file_of_several_periods_is_refused_with_their_number_and_length(tmp_p
         load_recording(path, "demonstrations[0]", shown="person.csv")
     msg = _one_line(str(info.value))
     assert msg.startswith("demonstrations[0].recording = 'person.csv': holds ~"), msg
-    assert "periods of ~" in msg and "recordings cut person.csv" in msg, msg
+    # the cut command names the file by its full path (the scenario's is relative to it)
+    assert "periods of ~" in msg and f"recordings cut {path} ONE_PERIOD.csv" in msg, msg
     # an open end (the person stopped mid-stroke) says the same, not "not a closed curve"
     cut = t <= 18.0
     with pytest.raises(ConfigError, match="holds ~4.5 periods"):
@@ -322,20 +323,42 @@ def test_one_period_of_the_formula_shapes_does_not_repeat():
     assert repetition(t, np.column_stack([0.06 * np.sin(w * t), zero, zero]), tilt) is None
 
 
-def test_cut_of_a_file_that_is_no_recording_writes_nothing(tmp_path, capsys):
+def test_cut_refuses_bad_input_in_one_line_and_writes_nothing(tmp_path, capsys):
     from drake_vic.sim.recordings import main
 
     t, p, q = _person()
     q = q.copy()
-    q[len(t) // 2] *= 0.9  # a quaternion of norm 0.9 in the middle period
+    middle = len(t) // 2
+    q[middle] *= 0.9  # a quaternion of norm 0.9 in the middle period
     src = save_recording(tmp_path / "badq.csv", t, p, q)
+    good = save_recording(tmp_path / "good.npz", *_person())
     out = tmp_path / "one.csv"
-    with pytest.raises(SystemExit) as info:
-        main(["cut", str(src), str(out)])
-    assert info.value.code == 2
-    err = capsys.readouterr().err
-    assert "nothing written" in err and "expected a unit quaternion" in err
-    assert not out.exists()
-    with pytest.raises(SystemExit):
-        main(["cut", str(tmp_path / "nope.csv"), str(out)])
-    assert "nope.csv: no such file" in capsys.readouterr().err
+    cases = [
+        ([str(src), str(out)], f"sample {middle}: quaternion"),  # the source's own row
+        ([str(tmp_path / "nope.csv"), str(out)], "nope.csv: no such file"),
+        ([str(good), str(tmp_path / "one.txt")], "expected a .csv or .npz file to write"),
+        ([str(good), str(tmp_path / "no" / "one.csv")], "no such folder"),
+        ([str(good), str(good)], "the file to write is the recording to cut"),
+    ]
+    for args, expected in cases:
+        with pytest.raises(SystemExit) as info:
+            main(["cut", *args])
+        assert info.value.code == 2
+        err = capsys.readouterr().err
+        assert expected in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists() and good.exists()
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["badq.csv", "good.npz"]
+
+
+def test_a_tool_turning_a_whole_turn_per_period_repeats_every_period():
+    from drake_vic.sim.recordings import repetition
+
+    # three 4 s periods, the tool turning 360 deg about its axis in each: the quaternion
+    # reads -q after one period, the pose (and the rotation matrix) repeats every period
+    t = np.arange(0.0, 12.0 + 1e-9, 0.02)
+    th = 2.0 * math.pi * t / 4.0
+    p = np.column_stack([0.03 * np.cos(th), 0.02 * np.sin(th), 0.0 * t])
+    q = np.array([rotation_to_quat(quat_to_rotation(DOWN) @ rpy_to_rotation((0.0, 0.0, a)))
+                  for a in th])  # fmt: skip
+    count, period = repetition(t, p, q)
+    assert period == pytest.approx(4.0, abs=0.05) and count == pytest.approx(3.0, abs=0.1)
