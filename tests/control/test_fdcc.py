@@ -771,18 +771,25 @@ def test_k_am_push_on_handle_rotates_by_moment_over_k():
     assert cosine > 0.98
 
 
+def _pushed_at_k_min(kind: str, release_at: float, config: FDCCConfig | None = None):
+    """A harness at K_min (and its damping) from rest, run to 1.2 s: still until 0.3 s, a
+    10 N push along base y from 0.3 s to ``release_at`` [s], then released."""
+    h = make_harness(kind) if config is None else make_harness(kind, config=config)
+    h.set(stiffness=K_MIN, damping=damping_for(K_MIN))
+    h.advance(0.3)
+    h.push([0.0, 10.0, 0.0])
+    h.advance(release_at)
+    h.push([0.0, 0.0, 0.0])
+    h.advance(1.2)
+    return h
+
+
 @pytest.mark.parametrize("kind", HARNESSES)
 def test_k_min_yields_and_moves_with_push(kind):
     """K_min: a 10 N push moves the TCP with it (teaching mode), about
     1/2 (f / Lambda) t^2 ~ 0.1 m in 0.3 s; released, it stays (1 N/m pulls back
     only ~0.1 N over 10 cm)."""
-    h = make_harness(kind)
-    h.set(stiffness=K_MIN, damping=damping_for(K_MIN))
-    h.advance(0.3)
-    h.push([0.0, 10.0, 0.0])
-    h.advance(0.6)
-    h.push([0.0, 0.0, 0.0])
-    h.advance(1.2)
+    h = _pushed_at_k_min(kind, 0.6)
     t, p = h.tcp_positions()
     d = p - h.start_pose[:3]
     moved = d[np.searchsorted(t, 0.6)]
@@ -796,17 +803,11 @@ def test_k_min_yields_and_moves_with_push(kind):
 
 @pytest.mark.parametrize("kind", HARNESSES)
 def test_k_min_pushed_moves_no_faster_than_the_tcp_speed_limit(arm, kind):
-    """K_min, a 10 N push for 0.6 s: unlimited the TCP runs ~0.3 m/s within 0.3 s
-    (test_k_min_yields_and_moves_with_push: > 5 cm); with a 0.1 m/s limit the command's
-    TCP moves at 0.1 m/s once there, never faster, so no more than 0.1 m/s x 0.6 s = 6 cm
-    while pushed; the measured TCP follows it with the servo's lag."""
-    h = make_harness(kind, config=FDCCConfig(tcp_speed_limit=0.1))
-    h.set(stiffness=K_MIN, damping=damping_for(K_MIN))
-    h.advance(0.3)
-    h.push([0.0, 10.0, 0.0])
-    h.advance(0.9)
-    h.push([0.0, 0.0, 0.0])
-    h.advance(1.2)
+    """K_min, a 10 N push from 0.3 to 0.9 s: unlimited the TCP moves > 5 cm in its first
+    0.3 s (test_k_min_yields_and_moves_with_push); with a 0.1 m/s limit the command's TCP
+    moves at 0.1 m/s once there, never faster, so by 0.9 s no more than 0.1 m/s x 0.6 s =
+    6 cm; the measured TCP follows it with the servo's lag."""
+    h = _pushed_at_k_min(kind, 0.9, FDCCConfig(tcp_speed_limit=0.1))
     t_cmd, q_cmd = h.log("q_cmd")
     p_cmd = []
     for q in q_cmd:  # the command's TCP, by the virtual arm's kinematics
