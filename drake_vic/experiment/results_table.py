@@ -17,6 +17,7 @@ ROWS = [
      f" / {_f(p.get('tracking_max_plane_mm'), 1)}"),
     ("orientation RMS [deg]", lambda p: _f(p.get("orientation_rms_deg"))),
     ("contact force median [N]", lambda p: _f(p.get("force_median_N"))),
+    ("contact force error RMS (against 5 N) [N]", lambda p: _f(p.get("force_error_rms_N"))),
     ("time in the 5 ± 5 N band, in contact", lambda p: _pct(p.get("force_in_band_fraction"))),
     ("time autonomous", lambda p: _pct(p.get("autonomous_fraction"))),
 ]
