@@ -233,28 +233,22 @@ class FDCCFastCore(FDCCCore):
                 J = jacobian()
                 H = mass_matrix()
             qdd = _solve(H, J.T @ f_B).tolist()  # q_ddot = H_v^-1 J^T f_net
+            # the joint velocities v = min(max(damp (v + h q_ddot), -v_max), v_max) (builtins
+            # written out), then (an option) the TCP's speed and turn rate by one factor,
+            # then the positions: the readable core's order
+            vs = []
+            for i in range(6):
+                vi = damp * (v[i] + h_sub * qdd[i])
+                vm = vmax[i]
+                vi = -vm if -vm > vi else vi
+                vs.append(vm if vm < vi else vi)
             if self._tcp_limited:
-                # the joint velocities first, then the TCP's speed and turn rate by one
-                # factor (the readable core's order), then the positions below
-                vs = []
-                for i in range(6):
-                    vi = damp * (v[i] + h_sub * qdd[i])
-                    vm = vmax[i]
-                    vi = -vm if -vm > vi else vi
-                    vs.append(vm if vm < vi else vi)
                 scale = tcp_speed_scale(J.tolist(), vs, self._speed_limit,
                                         self._angular_limit)  # fmt: skip
                 if scale < 1.0:
                     vs = [vi * scale for vi in vs]
             for i in range(6):
-                if self._tcp_limited:
-                    vi = vs[i]
-                else:
-                    # v = min(max(damp (v + h q_ddot), -v_max), v_max) (builtins written out)
-                    vi = damp * (v[i] + h_sub * qdd[i])
-                    vm = vmax[i]
-                    vi = -vm if -vm > vi else vi
-                    vi = vm if vm < vi else vi
+                vi = vs[i]
                 qi = q[i] + h_sub * vi
                 # Position limits (FZI applyJointLimits): stop the joint at its limit.
                 if qi < lower[i]:

@@ -273,10 +273,7 @@ def _load_cached(path: str, stamp, where: str, shown: str) -> Recording:
     p[-1] = p[0]
     q = np.array([quat_multiply(q[i], quat_exp(0.5 * frac[i] * r_gap)) for i in range(n)])
     q[-1] = q[0] if float(q[-1] @ q[0]) >= 0.0 else -q[0]
-    for i in range(1, n):
-        if float(q[i] @ q[i - 1]) < 0.0:
-            q[i] = -q[i]
-    return Recording(t=t, p=p, q=q, source=shown)
+    return Recording(t=t, p=p, q=_sign_continuous(q), source=shown)
 
 
 def save_recording(path: str | Path, t, p, q, *, comment: str = "") -> Path:
