@@ -26,7 +26,7 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem, OutputPort
 
 from drake_vic.config_util import ConfigError, require_in_range
 from drake_vic.control.afo import AFO
-from drake_vic.control.afo_core import AFOConfig
+from drake_vic.control.afo_core import AFOConfig, FundamentalSelector
 from drake_vic.control.autonomy_regulator import AutonomyRegulator
 from drake_vic.control.autonomy_regulator_core import AutonomyConfig
 from drake_vic.control.fdcc import FDCC
@@ -99,16 +99,13 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # grasps the autonomous robot, under the paper's 0.8 W; autonomous wiping stays < 0.05 W
     config.autonomy.xi_min = 0.2
     # an unconverged oscillator with a large variance must not win the period selection,
-    # and small motions must converge in a few periods (afo_core.py measures)
+    # and small motions must converge in a few periods (docs/design/afo.md)
     config.afo.selector_guard = True
     config.afo.normalize_coupling = True
     # the approach to the surface must not stall the oscillators' phase onto omega_min, and
-    # the DC term must not swing with the motion (afo_core.py: failure modes)
+    # the DC term must not swing with the motion (docs/design/afo.md)
     config.afo.coupling_limit = 0.3
     config.afo.alpha0_period_mean = True
-    # read each channel's period from its window of samples (YIN difference function)
-    # rather than 2 pi / omega, which ripples by several % on stick-slip teaching signals
-    config.afo.period_readout = "window"
     # contact force at a shallow learned depth: press gamma * 1 cm deeper along the TCP z,
     # and let the QP track the 5 N target more than it holds K_des on z
     config.press_offset = 0.01
@@ -142,19 +139,16 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # learns (until there is a phase it waits, at rest, at the hand, and gamma does not
     # rise); and gamma rises from 0 to 0.95 in 3.1 s instead of 4.9 s (the paper's rate
     # floor 0.1 / s), so the robot takes over a 2-3 s motion within a few of its periods
-    config.afo.selector = "fundamental"
-    config.afo.period_window = 36.0
+    # ... each channel's period read from its window of samples (YIN difference function)
+    # rather than 2 pi / omega, which ripples by several % on stick-slip teaching signals;
+    # the detection (2 periods), the hysteresis, the analysis' start moving forward at half
+    # a sample per sample (paper-wiping's edge read 1.6 % long while the robot took over)
+    # and the demonstration phase from the window (a figure-eight's oscillator phase drifted
+    # 2.5 rad over two periods after T_f was found): FundamentalSelector's defaults
+    # (docs/design/afo.md)
+    config.afo.selector = FundamentalSelector(period_window=36.0)
     config.afo.omega_min = 2.0 * math.pi / 12.0
     config.afo.omega_max = 2.0 * math.pi / 1.5
-    config.afo.detection_periods = 2.0
-    config.afo.fundamental_hysteresis = True
-    # ... and what the detection saw before the strokes (the approach) leaves the analysis
-    # (afo_core.py, 7.: paper-wiping's edge read 1.6 % long while the robot took over)
-    config.afo.fundamental_span_growth = 0.5
-    # the demonstration phase from the selected channel's fundamental in the window, not
-    # from an oscillator still converging (afo_core.py, 8.: a figure-eight's phase drifted
-    # 2.5 rad over two periods after T_f was found, and the locked DMP learned it)
-    config.afo.phase_time_constant = 0.5
     config.dmp.phase_coupling = 5.0
     # the strokes the period was found in are learned when it is found (the DMP kept them
     # while it waited), not thrown away: the robot may take over a period sooner

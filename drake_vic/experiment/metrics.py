@@ -33,6 +33,7 @@ import math
 import numpy as np
 
 from drake_vic.control.autonomy_regulator_core import AutonomyCore
+from drake_vic.control.fundamental_period import FundamentalSelector
 from drake_vic.control.pose_math import pose_error_tcp
 from drake_vic.experiment.passivity import check_passivity
 
@@ -151,12 +152,12 @@ def _why_gamma_stayed_low(log: dict, scenario, win: np.ndarray) -> str:
     if n == 0:
         return "released before the demonstration began"
     afo = scenario.controller.afo
-    if afo.selector == "fundamental" and "fundamental_period" in log:
+    if isinstance(afo.selector, FundamentalSelector) and "fundamental_period" in log:
         no_period = np.asarray(log["fundamental_period"])[win] == 0.0
         if no_period.mean() > BLOCKED_FRACTION:  # gamma does not rise without a task period
             return (f"no task period: the AFO had not found the demonstration's period "
                     f"{100.0 * no_period.mean():.0f} % of the last demonstrated period (it "
-                    f"needs {afo.detection_periods:g} periods of strokes), and without one "
+                    f"needs {afo.selector.detection_periods:g} periods of strokes), and without one "
                     "gamma does not rise")
     if scenario.controller.dmp.phase_coupling > 0.0 and "learned_periods" in log:
         unlearned = np.asarray(log["learned_periods"])[win] < 1.0

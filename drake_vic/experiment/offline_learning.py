@@ -41,7 +41,7 @@ import numpy as np
 
 from drake_vic.control._afo_fast import AFOFastCore
 from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
-from drake_vic.control.afo_core import AFOConfig, AFOCore
+from drake_vic.control.afo_core import AFOConfig, AFOCore, PaperSelector, WindowReadout
 from drake_vic.control.controller import ControllerConfig, controller_profile
 from drake_vic.control.fast_paths import use_fast_path
 from drake_vic.control.periodic_dmp_core import PeriodicDMPCore
@@ -238,10 +238,15 @@ def _paper_selector_config(controller: ControllerConfig) -> ControllerConfig:
     paper's omega range and the uncoupled DMP (the default profile before issue 14)."""
     c = _copy(controller)
     paper = AFOConfig()
-    for name in ("selector", "period_window", "omega_min", "omega_max", "detection_periods",
-                 "fundamental_hysteresis", "phase_time_constant"):
-        setattr(c.afo, name, getattr(paper, name))
+    c.afo.selector = PaperSelector(readout=WindowReadout())  # the profile's window readout
+    c.afo.omega_min, c.afo.omega_max = paper.omega_min, paper.omega_max
     c.dmp.phase_coupling = 0.0
+    return c
+
+
+def _oscillator_phase(controller: ControllerConfig) -> ControllerConfig:
+    c = _copy(controller)
+    c.afo.selector = dataclasses.replace(c.afo.selector, phase_time_constant=0.0)
     return c
 
 
@@ -260,8 +265,8 @@ VARIANTS = {
     "uncoupled": ("the profile with the paper's uncoupled DMP phase (phase_coupling 0)",
                   lambda c: _changed(c, "dmp", phase_coupling=0.0)),
     "oscillator phase": ("the profile with the demonstration phase of the selected "
-                         "oscillator alone (afo.phase_time_constant 0)",
-                         lambda c: _changed(c, "afo", phase_time_constant=0.0)),
+                         "oscillator alone (afo.selector.phase_time_constant 0)",
+                         lambda c: _oscillator_phase(c)),
 }
 
 

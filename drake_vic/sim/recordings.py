@@ -348,7 +348,7 @@ def repetition(t, p, q) -> tuple[float, float] | None:
     overlaps at least 30 % of it). ``period`` [s] is that lag, ``count`` the motion's span
     over it. One period of a closed curve does not repeat within itself (a figure-eight's
     ``y`` does, its pose does not), a file of two or more periods does."""
-    from drake_vic.control.afo_core import (
+    from drake_vic.control.fundamental_period import (
         cumulative_mean_normalized,
         difference_function,
         first_dips,

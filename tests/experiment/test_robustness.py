@@ -12,6 +12,7 @@ import time
 import numpy as np
 import pytest
 
+from drake_vic.control.afo_core import PaperSelector, WindowReadout
 from drake_vic.control.wrench_conditioning import HOLD_CODES
 from drake_vic.experiment.run import run_scenario, write_run
 from drake_vic.experiment.scenario import (
@@ -197,7 +198,7 @@ def _forced_qp_failure_run(monkeypatch):
     # the DMP stays at its goal while the hand drags the robot away, so the QP varies K (in
     # the default profile gamma waits for the task period, two periods into the strokes,
     # and the locked DMP waits at the hand: K stays at K_min for these 4 s)
-    s.controller.afo.selector = "paper"
+    s.controller.afo.selector = PaperSelector(readout=WindowReadout())
     s.controller.dmp.phase_coupling = 0.0
     result = run_scenario(s, duration=4.0)
     return s, result, calls
