@@ -2,6 +2,7 @@
 eq:periodselector, eq:sigmoid), each checked against a value worked out by hand."""
 
 import dataclasses
+import itertools
 import math
 
 import numpy as np
@@ -13,14 +14,23 @@ from drake_vic.control.afo import AFO
 from drake_vic.control.afo_core import (
     AFOConfig,
     AFOCore,
+    FundamentalSelector,
+    OmegaReadout,
+    PaperSelector,
+    WindowReadout,
     channel_weights,
-    cumulative_mean_normalized_difference,
     select_period,
     variance_sigmoid,
 )
 from drake_vic.control.fast_paths import fast_paths
+from drake_vic.control.fundamental_period import window_periods
 
 DT = 0.002
+
+
+def _readout(name, **fields):
+    """The paper's selector on the readout ``name`` ("omega": eq:period, or "window")."""
+    return PaperSelector(readout=OmegaReadout() if name == "omega" else WindowReadout(**fields))
 
 
 def _demonstration(duration, period, amplitude, offset=0.4, noise=5e-4, seed=0,
@@ -345,16 +355,26 @@ def test_sigmoid_defaults_separate_motion_from_noise():
         ("normalize_min_amplitude", 0.0),
         ("guard_max_residual_ratio", -1.0),
         ("coupling_limit", -0.1),
-        ("period_readout", "fast"),
-        ("window_period_threshold", 1.5),
-        ("window_min_overlap", 0.0),
-        ("window_period_tolerance", 0.0),
-        ("window_period_time_constant", -0.3),
+        ("selector", "fundamental"),
+        ("selector", PaperSelector(readout="window")),
+        ("threshold", 1.5),
+        ("min_overlap", 0.0),
+        ("tolerance", 0.0),
+        ("time_constant", -0.3),
+        ("time_constant", 0.0),
+        ("detection_periods", 1.0),
+        ("period_window", 5.0),
     ],
 )
 def test_config_errors_name_the_field(field, value):
-    cfg = AFOConfig()
-    setattr(cfg, field, value)
+    cfg = AFOConfig(selector=FundamentalSelector())
+    if hasattr(cfg.selector.readout, field):
+        setattr(cfg.selector.readout, field, value)
+    elif hasattr(cfg.selector, field) and field != "readout":
+        setattr(cfg.selector, field, value)
+    else:
+        setattr(cfg, field, value)
+    field = "readout" if isinstance(value, PaperSelector) else field
     with pytest.raises(ConfigError, match=rf"\b{field}\b"):
         cfg.validate()
     with pytest.raises(ValueError, match=rf"\b{field}\b"):
@@ -363,10 +383,16 @@ def test_config_errors_name_the_field(field, value):
 
 def test_config_loads_from_yaml():
     cfg = load_config(AFOConfig, data="a: 20.0\nnormalize_coupling: true\n"
-                      "period_readout: phase\n"
+                      "selector: !PaperSelector {readout: !WindowReadout {threshold: 0.1}}\n"
                       "coupling_limit: 0.3\nalpha0_period_mean: true\n")
     assert cfg.a == 20.0 and cfg.normalize_coupling and cfg.eta == 1.0
-    assert cfg.coupling_limit == 0.3 and cfg.alpha0_period_mean and cfg.period_readout == "phase"
+    assert cfg.coupling_limit == 0.3 and cfg.alpha0_period_mean
+    assert cfg.selector == PaperSelector(readout=WindowReadout(threshold=0.1))
+    assert load_config(AFOConfig, data="a: 20.0\n").selector == PaperSelector()  # untagged
+    cfg = load_config(AFOConfig, data="selector: !FundamentalSelector {span_growth: 1.0}\n")
+    assert cfg.selector == FundamentalSelector(span_growth=1.0)
+    with pytest.raises(ConfigError, match="span_growth"):
+        load_config(AFOConfig, data="selector: !FundamentalSelector {span_growth: 2.0}\n")
     with pytest.raises(ConfigError, match=r"\beta\b"):
         load_config(AFOConfig, data="eta: -2.0\n")
 
@@ -418,34 +444,9 @@ def test_leaf_system_matches_core_stepped_by_hand():
     np.testing.assert_array_equal(dut.GetOutputPort("omegas").Eval(context), x[core.layout.omega])
 
 
-def test_phase_readout_removes_the_omega_ripple_of_a_locked_oscillator():
-    # The teaching signal (stick-slip turnarounds, 2nd harmonic) learnt with zeta = 1 for
-    # 32 s, long after the lock: a locked phase advances exactly 2 pi per period, so the
-    # phase readout gives T within 1.5 %, while omega itself ripples with the unfitted
-    # harmonics (the tuned profile's 2 pi / omega swings by more than 3 %, measured
-    # 3.81-4.21 s at T = 4 s): that swing is what zeta freezes at a random point.
-    period = 4.0
-    t, poses, _ = _teaching(duration=32.0, period=period)
-    tuned = dict(selector_guard=True, normalize_coupling=True, **ROBUST)
-    errors = {}
-    for readout in ("omega", "phase"):
-        core = AFOCore(AFOConfig(period_readout=readout, **tuned), DT)
-        x = core.initial_state()
-        t_d = []
-        for k in range(len(t)):
-            core.update(x, poses[k], 1.0)
-            if k % 50 == 49 and t[k] >= 22.0:
-                t_d.append(core.select(x)[0])
-        errors[readout] = np.max(np.abs(np.array(t_d) - period)) / period
-    assert errors["phase"] <= 0.015, errors
-    assert errors["omega"] > 0.03, errors
-
-
-@pytest.mark.parametrize("readout", ["phase", "window"])
-def test_period_readout_is_held_by_zeta_zero(readout):
-    # with zeta = 0 the phase keeps turning but does not count and the window is frozen:
-    # T_i stays constant
-    cfg = AFOConfig(period_readout=readout)
+def test_window_readout_is_held_by_zeta_zero():
+    # with zeta = 0 the phase keeps turning but the window is frozen: T_i stays constant
+    cfg = AFOConfig(selector=_readout("window"))
     core = AFOCore(cfg, DT)
     _, poses = _demonstration(12.0, 4.0, 0.05)
     x = core.initial_state()
@@ -453,7 +454,7 @@ def test_period_readout_is_held_by_zeta_zero(readout):
         core.update(x, poses[k], 1.0)
     before = core.periods(x)
     assert np.all(np.isfinite(before))
-    # it is the phase readout, not 2 pi / omega (the transient makes them differ)
+    # it is the window readout, not 2 pi / omega (the transient makes them differ)
     assert abs(before[0] - 2 * math.pi / x[core.layout.omega][0]) > 0.01
     for k in range(4000, len(poses)):
         core.update(x, poses[k], 0.0)
@@ -470,7 +471,7 @@ def test_window_readout_measures_the_teaching_period(period, seed):
     tuned = dict(selector_guard=True, normalize_coupling=True, **ROBUST)
     for readout in ("omega", "window"):
         times, t_d, winner, _ = _run_teaching(
-            AFOConfig(period_readout=readout, **tuned), period=period, seed=seed
+            AFOConfig(selector=_readout(readout), **tuned), period=period, seed=seed
         )
         frozen = times >= 19.5
         error = np.max(np.abs(t_d[frozen] - period)) / period
@@ -494,7 +495,7 @@ def test_window_readout_of_a_clean_periodic_signal():
     poses = np.tile([0.5, 0.1, 0.3, 1.0, 0.0, 0.0, 0.0], (n, 1))
     poses[:, 0] += 0.04 * (np.sin(ph) - 0.5 * np.sin(2 * ph) + 0.33 * np.sin(3 * ph))
     poses[:, :3] += 1e-4 * rng.normal(size=(n, 3))
-    core = AFOCore(AFOConfig(period_readout="window"), DT)
+    core = AFOCore(AFOConfig(selector=_readout("window")), DT)
     x = core.initial_state()
     for k in range(n):
         core.update(x, poses[k], 1.0)
@@ -505,27 +506,30 @@ def test_window_readout_of_a_clean_periodic_signal():
 
 
 def test_window_readout_follows_the_window_at_the_rate_zeta_over_tau():
-    # The readout does not act on the oscillators, so a core with tau = 0 (readout = the
-    # window's value) run alongside gives the target of each window sample: with tau the
-    # readout must be the first-order recursion T += (zeta dt_w / tau) (target - T).
+    # The target of each window sample is window_periods of the window and 2 pi / omega
+    # right after the sample (tested on its own in test_afo_fundamental.py); the readout
+    # must be the first-order recursion T += (zeta dt_w / tau) (target - T).
     zeta, tau = 0.5, 0.3
-    cores = [AFOCore(AFOConfig(period_readout="window", window_period_time_constant=c), DT)
-             for c in (0.0, tau)]
-    states = [c.initial_state() for c in cores]
+    core = AFOCore(AFOConfig(selector=_readout("window", time_constant=tau)), DT)
+    L = core.layout
+    x = core.initial_state()
     _, poses = _demonstration(12.0, 3.0, 0.05)
     gain = zeta * 20 * DT / tau  # 20 cycles per window sample
     expected = None
     moved = 0.0
     for k in range(len(poses)):
-        for core, x in zip(cores, states):
-            core.update(x, poses[k], zeta)
+        core.update(x, poses[k], zeta)
         if k % 20 == 0:  # a window sample was pushed
-            target = states[0][cores[0].layout.readout]
+            filled, w = int(x[L.filled]), (int(x[L.write]) - 1) % core.window_length
+            window = L.view(x, "buffer")
+            oldest = window[(w + 1 - filled + np.arange(filled)) % core.window_length]
+            target = window_periods(oldest, 2 * math.pi / x[L.omega], core.lags,
+                                    core.readout, core.sample_dt)  # fmt: skip
             expected = target.copy() if expected is None else expected + gain * (
                 target - expected)
-            np.testing.assert_allclose(states[1][cores[1].layout.readout], expected, rtol=1e-12)
+            np.testing.assert_allclose(x[L.readout], expected, rtol=1e-12)
             moved = max(moved, np.abs(target - expected).max())
-    assert moved > 0.01  # the two readouts did differ: the recursion was exercised
+    assert moved > 0.01  # the two differed: the recursion was exercised
 
 
 def test_stored_selection_is_the_fresh_one_with_every_option():
@@ -533,7 +537,7 @@ def test_stored_selection_is_the_fresh_one_with_every_option():
     # limited coupling): the selection stored by each update equals select() of the new
     # state, bit for bit, while learning, on a held sample and once zeta is 0
     cfg = AFOConfig(selector_guard=True, normalize_coupling=True, coupling_limit=0.3,
-                    alpha0_period_mean=True, period_readout="window")
+                    alpha0_period_mean=True, selector=_readout("window"))
     core = AFOCore(cfg, DT)
     x = core.initial_state()
     _, poses = _demonstration(6.0, 2.0, 0.05)
@@ -562,13 +566,12 @@ def test_stored_selection_is_the_fresh_one_with_every_option():
     ({}, dict(phi=0, omega=7, alpha0=14, alpha=21, beta=28, residual=35, variance=42,
               q_ref=49, started=53, count=54, write=55, filled=56, buffer=57, readout=1807,
               T_d=1807, k=1808, weights=1809, phase_offset=1816, size=1817)),
-    ({"period_readout": "window"}, dict(buffer=57, readout=1807, T_d=1814, size=1824)),
-    ({"period_readout": "phase", "variance_window": 4.0},
-     dict(buffer=57, theta=757, theta_buffer=764, readout=1464, T_d=1471, size=1481)),
+    ({"selector": _readout("window")},
+     dict(buffer=57, readout=1807, T_d=1814, size=1824)),
     # 25 Hz x 30 s = 750 window samples
-    ({"period_readout": "window", "selector": "fundamental", "period_window": 30.0},
-     dict(buffer=57, readout=5307, T_d=5314, phase_offset=5323, fundamental=5324,
-          aperiodicity=5325, fundamental_lost=5332, fundamental_span=5333,
+    ({"selector": FundamentalSelector(period_window=30.0)},
+     dict(buffer=57, readout=5307, T_d=5314, phase_offset=5323, T_f=5324,
+          aperiodicity=5325, T_f_lost=5332, T_f_span=5333,
           phase_reference=5334, phase_channel=5335, phase_pending=5336, size=5337)),
 ])
 def test_state_layout_is_the_flat_vector_of_today(options, offsets):
@@ -668,25 +671,6 @@ def test_variance_is_that_of_the_last_window_samples():
     assert x[L.variance][2] > 1e-3 > x[L.variance][0]  # the moving channel
 
 
-def test_cumulative_mean_normalized_difference_is_yins_definition():
-    # d(tau) = mean over the overlap of (l(t) - l(t - tau))^2, d'(tau) = d tau / sum d,
-    # computed directly (O(n^2)) on random samples
-    rng = np.random.default_rng(3)
-    n = 60
-    samples = rng.normal(size=(n, 3)) + np.array([0.0, 1.0, 100.0])
-    got = cumulative_mean_normalized_difference(samples, nfft=128)
-    assert got.shape == (n - 1, 3)
-    d = np.array([np.mean((samples[tau:] - samples[:-tau]) ** 2, axis=0)
-                  for tau in range(1, n)])
-    expected = d * np.arange(1, n)[:, None] / np.cumsum(d, axis=0)
-    np.testing.assert_allclose(got, expected, rtol=1e-9)
-    # a signal of period 10 samples: d'(10) = 0, and d' of a smaller lag is not
-    t = np.arange(n)
-    periodic = np.c_[np.sin(2 * math.pi * t / 10) + 0.3 * np.cos(4 * math.pi * t / 10)]
-    dp = cumulative_mean_normalized_difference(periodic, nfft=128)
-    assert abs(dp[9, 0]) < 1e-12 and dp[:8, 0].min() > 0.1
-
-
 def test_channel_weights_by_hand():
     # lbar_i = S(Var) with a_l = 1e6, sigma0^2 = 5e-6: S(5e-6) = 1/2, S(0) = 1/(1 + e^5)
     cfg = AFOConfig()
@@ -727,28 +711,73 @@ def _reference_inputs(n, seed):
     return poses, zeta
 
 
-@pytest.mark.parametrize("options", [
-    {},
-    {"selector_guard": True, "normalize_coupling": True, "coupling_limit": 0.3,
-     "alpha0_period_mean": True, "period_readout": "window"},
-    {"coupling_limit": 0.2, "period_readout": "phase", "variance_window": 4.0},
-    {"normalize_coupling": True, "alpha0_period_mean": True, "period_readout": "window",
-     "variance_window": 4.0, "window_period_time_constant": 0.0},
-])
-def test_fast_path_is_bitwise_the_readable_core(options):
-    """The per-cycle floats, the shortened YIN search and the float selection give bitwise
-    the states of the readable core, through the window's filling and wrap-around."""
-    cfg = AFOConfig(**options)
+# every selector and readout that remains, on the profile whose omega range it runs with
+SELECTORS = {
+    "paper": ("paper", PaperSelector()),
+    "paper+window readout": ("paper", PaperSelector(readout=WindowReadout())),
+    "fundamental": ("default", FundamentalSelector()),
+    "fundamental+oscillator phase": ("default", FundamentalSelector(phase_time_constant=0.0)),
+}
+FLAGS = [dict(selector_guard=g, normalize_coupling=nc, alpha0_period_mean=m, coupling_limit=c)
+         for g, nc, m, c in itertools.product((False, True), (False, True), (False, True),
+                                              (0.0, 0.3))]  # fmt: skip
+
+
+def _closed_loop_like(duration, seed):
+    """Poses as the loop measures them (a figure-eight with a tilt, noise, random quaternion
+    signs, a dropped sample), its period 2 s, then a 1.5 s pause at rest, then 1.6 s; zeta 1
+    with a stretch of 0, NaNs and a fall to 0 at the end."""
+    rng = np.random.default_rng(seed)
+    n = round(duration / DT)
+    t = np.arange(n) * DT
+    rate = np.where(t < 6.0, 0.5, np.where(t < 7.5, 0.0, 1.0 / 1.6))  # cycles per second
+    psi = 2 * math.pi * np.cumsum(rate) * DT
+    poses = np.empty((n, 7))
+    poses[:, 0] = 0.4 + 0.03 * np.sin(psi)
+    poses[:, 1] = 0.1 + 0.04 * np.sin(2 * psi)
+    poses[:, 2] = 0.3 + 2e-4 * rng.normal(size=n)
+    poses[:, :2] += 3e-4 * rng.normal(size=(n, 2))
+    half = 0.5 * math.radians(3.0) * np.sin(psi)
+    poses[:, 3:] = np.c_[np.sin(half), np.cos(half), np.zeros(n), np.zeros(n)]
+    poses[:, 3:] += 1e-4 * rng.normal(size=(n, 4))
+    poses[:, 3:] /= np.linalg.norm(poses[:, 3:], axis=1, keepdims=True)
+    poses[rng.random(n) < 0.3, 3:] *= -1.0
+    poses[rng.integers(n, size=3), rng.integers(7, size=3)] = math.nan
+    zeta = np.clip((duration - t) / 1.0, 0.0, 1.0)
+    zeta[rng.integers(n, size=5)] = math.nan
+    zeta[1000:1100] = 0.0
+    return poses, zeta
+
+
+@pytest.mark.parametrize("flags", FLAGS, ids=lambda f: "-".join(
+    k for k, v in f.items() if v) or "none")  # fmt: skip
+@pytest.mark.parametrize("selector", SELECTORS)
+def test_fast_path_is_bitwise_the_readable_core(selector, flags):
+    """Every combination of the remaining flags and selectors (both profiles' AFOs among
+    them): the fast path's arithmetic steps give bitwise the states of the readable core,
+    cycle by cycle, through the window's filling, the period's detection, its loss in the
+    pause and its change. (The window and YIN code the fast path shares with the readable
+    core when the fundamental selector runs is tested on its own, against values worked
+    out by hand, in test_afo_fundamental.py: this test cannot check it.)"""
+    from drake_vic.control.controller import controller_profile
+
+    profile, chosen = SELECTORS[selector]
+    cfg = dataclasses.replace(controller_profile(profile).afo, selector=chosen, **flags)
     fast, readable = AFOFastCore(cfg, DT), AFOCore(cfg, DT)
-    n = round(max(12.0, cfg.variance_window * 1.5) / DT)
-    poses, zeta = _reference_inputs(n, seed=len(options))
+    poses, zeta = _closed_loop_like(12.0, seed=FLAGS.index(flags))
     x, y = fast.initial_state(), readable.initial_state()
     assert np.array_equal(x, y)
-    for k in range(n):
+    found = 0
+    for k in range(len(poses)):
         fast.update(x, poses[k], zeta[k])
         readable.update(y, poses[k], zeta[k])
         assert np.array_equal(x, y), k
+        found += fast.fundamental_period(x) > 0.0
     assert fast.selected(x)[0] == readable.select(y)[0]
+    psi = fast.demonstration_phase(x), readable.demonstration_phase(y)
+    assert psi[0] == psi[1] or (math.isnan(psi[0]) and math.isnan(psi[1]))
+    if profile == "default":
+        assert found > 0  # the task period was found: the selector's branches ran
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
@@ -756,9 +785,9 @@ def test_fast_path_is_bitwise_the_readable_core_on_overflowing_inputs():
     """Finite but overflowing samples (inf and NaN inside the update) give the readable
     core's states too: the float clips and the selection keep numpy's NaN rules."""
     cfg = AFOConfig(selector_guard=True, normalize_coupling=True, coupling_limit=0.3,
-                    alpha0_period_mean=True, period_readout="window", variance_window=2.0)
-    for options in ({}, dataclasses.asdict(cfg)):
-        c = AFOConfig(**options)
+                    alpha0_period_mean=True, selector=_readout("window"), variance_window=2.0)
+    for options in ({}, {"tuned": cfg}):
+        c = options.get("tuned", AFOConfig())
         fast, readable = AFOFastCore(c, DT), AFOCore(c, DT)
         poses, zeta = _reference_inputs(3000, seed=1)
         poses[1500:1600, 1] = 1e300
@@ -793,7 +822,7 @@ def test_fast_path_is_bitwise_the_readable_core_in_the_loop(loop_trace):
     from drake_vic.perf.bench import bench_scenario
 
     cfg = bench_scenario().controller.afo
-    assert cfg.period_readout == "window" and cfg.alpha0_period_mean
+    assert isinstance(cfg.selector, FundamentalSelector) and cfg.alpha0_period_mean
     fast, readable = AFOFastCore(cfg, DT), AFOCore(cfg, DT)
     x0, x1 = loop_trace["AFO/x0/0"], loop_trace["AFO/x1/0"]
     poses = loop_trace["AFO/in/pose_measured"]

@@ -1,4 +1,4 @@
-"""The AFO's fundamental selector (``AFOConfig.selector = "fundamental"``) and the
+"""The AFO's fundamental selector (``AFOConfig.selector = FundamentalSelector()``) and the
 demonstration phase, on signals whose period is known by construction: a figure-eight's
 harmonic channel, channels of the same period, human-like timing (drawn period per cycle,
 drift), periods at both ends of 1.5-12 s, and a forced change of the selected channel."""
@@ -10,7 +10,18 @@ import pytest
 
 from drake_vic.config_util import ConfigError
 from drake_vic.control._afo_fast import AFOFastCore
-from drake_vic.control.afo_core import AFOConfig, AFOCore, fundamental_phases
+from drake_vic.control.afo_core import AFOConfig, AFOCore
+from drake_vic.control.fundamental_period import (
+    FundamentalSelector,
+    WindowLags,
+    WindowReadout,
+    cumulative_mean_normalized,
+    cumulative_mean_normalized_difference,
+    difference_function,
+    first_dips,
+    fundamental_phases,
+    window_periods,
+)
 from drake_vic.sim.human import HandTiming, HumanConfig
 
 DT = 0.002
@@ -18,20 +29,15 @@ TWO_PI = 2.0 * math.pi
 
 
 def _config(**changes) -> AFOConfig:
-    """The tuned profile's AFO with the fundamental selector and the 1.5-12 s range, and
-    without its detection and hysteresis unless ``changes`` turn them on (the selector
-    alone)."""
+    """The default profile's AFO (the fundamental selector over 1.5-12 s), with ``changes``
+    to its selector's fields (or, for the AFO's own fields, to those)."""
     from drake_vic.control.controller import controller_profile
 
     cfg = controller_profile("default").afo
-    cfg.selector = "fundamental"
-    cfg.period_readout = "window"
-    cfg.period_window = 36.0
-    cfg.omega_min, cfg.omega_max = TWO_PI / 12.0, TWO_PI / 1.5
-    cfg.detection_periods, cfg.fundamental_hysteresis = 0.0, False
+    assert isinstance(cfg.selector, FundamentalSelector)
     cfg.initial_omega = math.sqrt(cfg.omega_min * cfg.omega_max)
     for k, v in changes.items():
-        setattr(cfg, k, v)
+        setattr(cfg.selector if hasattr(cfg.selector, k) else cfg, k, v)
     return cfg
 
 
@@ -146,9 +152,8 @@ def test_stays_with_its_channel_and_the_phase_is_continuous_when_it_must_change(
     assert step[t[1:] > 6.0].max() < 3.0 * TWO_PI / period * DT
 
 
-@pytest.mark.parametrize("options", [{}, {"detection_periods": 2.0,
-                                           "fundamental_hysteresis": True}],
-                         ids=["plain", "detection+hysteresis"])
+@pytest.mark.parametrize("options", [{}, {"phase_time_constant": 0.0}],
+                         ids=["profile", "oscillator phase"])
 def test_fast_path_is_bitwise_the_readable_core_with_the_fundamental_selector(options):
     cfg = _config(**options)
     fast, readable = AFOFastCore(cfg, DT), AFOCore(cfg, DT)
@@ -178,7 +183,7 @@ def test_the_paper_selector_keeps_the_phase_continuous_too():
 
 @pytest.mark.parametrize("changes, match", [
     ({"selector": "longest"}, "selector"),
-    ({"period_readout": "omega"}, "period_readout"),
+    ({"readout": WindowReadout(threshold=1.5)}, "threshold"),
     ({"period_window": 5.0}, "period_window"),
     ({"channel_match_tolerance": 0.0}, "channel_match_tolerance"),
     ({"aperiodicity_limit": 0.0}, "aperiodicity_limit"),
@@ -213,7 +218,7 @@ def test_detection_finds_the_task_period_two_periods_into_the_strokes(period):
     # periods after the approach is at most 2 x 1.1 T in, so T_f is found by ~2.2 periods
     # (a window sample of 40 ms later at most), within 3 % of T, at once the right one
     poses, t0 = _approach_then_figure_eight(period, 4)
-    core = AFOFastCore(_config(detection_periods=2.0, fundamental_hysteresis=True))
+    core = AFOFastCore(_config())
     x = core.initial_state()
     first, lost = None, []
     for k in range(len(poses)):
@@ -236,8 +241,7 @@ def test_detection_finds_the_task_period_two_periods_into_the_strokes(period):
 def _fundamental_after_detection(poses, period, growth):
     """``T_f / period - 1`` every window sample from the detection on, and the time since
     it [s], with the detection, the hysteresis and the span growth ``growth``."""
-    core = AFOFastCore(_config(detection_periods=2.0, fundamental_hysteresis=True,
-                               fundamental_span_growth=growth))  # fmt: skip
+    core = AFOFastCore(_config(span_growth=growth))  # fmt: skip
     x = core.initial_state()
     found, out = None, []
     for k in range(len(poses)):
@@ -278,7 +282,7 @@ def test_a_tall_figure_eight_is_read_at_its_task_period_not_half():
     poses = _poses(psi, {0: (0.015, 1), 1: (0.04, 2)})
     s_ = np.clip(np.arange(pre) - pre // 2, 0, pre // 2) / (pre // 2)
     poses[:pre, 0] -= 0.10 * (1.0 - (10 * s_**3 - 15 * s_**4 + 6 * s_**5))  # the approach
-    core = AFOFastCore(_config(detection_periods=2.0, fundamental_hysteresis=True))
+    core = AFOFastCore(_config())
     x = core.initial_state()
     for k in range(len(poses)):
         core.update(x, poses[k], 1.0)
@@ -308,19 +312,16 @@ def _trace(core, poses, every=50):
 def test_hysteresis_holds_the_period_through_a_hesitation_and_finds_it_again():
     # T = 2 s; from 16 to 20 s the hand goes at half speed (a hesitation): with the
     # hysteresis T_d stays within 5 % of 2 s (the period is lost, held, found again:
-    # within 2 % at the end); without it, the first dip of the disturbed analysis becomes
-    # the task period and T_d leaves by more than 50 % (measured: to 4.4 s)
+    # within 2 % at the end; without it, which no profile uses any more, T_d left by more
+    # than 50 %, to 4.4 s: docs/design/afo.md)
     t = np.arange(round(30.0 / DT)) * DT
     rate = np.where((t > 16.0) & (t < 20.0), 0.25, 0.5)
     poses = _figure_eight_with_rate(rate)
-    tt, t_f, t_d = _trace(AFOFastCore(_config(detection_periods=2.0,
-                                              fundamental_hysteresis=True)), poses)
+    tt, t_f, t_d = _trace(AFOFastCore(_config()), poses)
     late = tt > 10.0
     assert np.all(np.abs(t_d[late] / 2.0 - 1.0) < 0.05), (t_d[late].min(), t_d[late].max())
     assert abs(t_f[-1] / 2.0 - 1.0) < 0.02 and abs(t_d[-1] / 2.0 - 1.0) < 0.02
     assert np.any(t_f[(tt > 16.0) & (tt < 26.0)] == 0.0)  # it was lost, then found again
-    _, _, t_d_plain = _trace(AFOFastCore(_config()), poses)
-    assert np.max(t_d_plain[late]) > 3.0
 
 
 def test_hysteresis_finds_a_new_period_that_stays():
@@ -330,8 +331,7 @@ def test_hysteresis_finds_a_new_period_that_stays():
     t = np.arange(round(40.0 / DT)) * DT
     rate = np.where(t < 16.0, 0.5, 1.0 / 3.5)
     poses = _figure_eight_with_rate(rate)
-    tt, t_f, t_d = _trace(AFOFastCore(_config(detection_periods=2.0,
-                                              fundamental_hysteresis=True)), poses)
+    tt, t_f, t_d = _trace(AFOFastCore(_config()), poses)
     after = tt > 16.0 + 4 * 3.5
     assert np.all(np.abs(t_f[after] / 3.5 - 1.0) < 0.02), t_f[after].min()
     assert np.all(np.abs(t_d[after] / 3.5 - 1.0) < 0.02)
@@ -342,7 +342,7 @@ def test_hysteresis_loses_the_period_in_a_standstill_and_holds_t_d():
     # periodically, so T_f is lost (0) and the demonstration phase NaN, T_d held at 2 s
     t = np.arange(round(30.0 / DT)) * DT
     poses = _figure_eight_with_rate(np.where(t < 16.0, 0.5, 0.0))
-    core = AFOFastCore(_config(detection_periods=2.0, fundamental_hysteresis=True))
+    core = AFOFastCore(_config())
     x = core.initial_state()
     for k in range(len(poses)):
         core.update(x, poses[k], 1.0)
@@ -355,11 +355,9 @@ def test_hysteresis_loses_the_period_in_a_standstill_and_holds_t_d():
 def test_detection_and_hysteresis_config_errors():
     with pytest.raises(ConfigError, match="detection_periods"):
         AFOCore(_config(detection_periods=1.0))
-    with pytest.raises(ConfigError, match="fundamental_hysteresis"):
-        AFOCore(_config(fundamental_hysteresis="yes"))
     for growth in (0.0, 1.5):
-        with pytest.raises(ConfigError, match="fundamental_span_growth"):
-            AFOCore(_config(fundamental_span_growth=growth))
+        with pytest.raises(ConfigError, match="span_growth"):
+            AFOCore(_config(span_growth=growth))
 
 
 def test_fundamental_phases_by_hand():
@@ -388,8 +386,7 @@ def test_the_phase_from_the_window_follows_the_hand_from_when_the_period_is_foun
     # 0.02 rad); the oscillator's phase alone (phase_time_constant 0) moved 0.35 and 0.075
     spreads = {}
     for tau in (0.2, 0.0):
-        core = AFOFastCore(_config(detection_periods=2.0, fundamental_hysteresis=True,
-                                   phase_time_constant=tau))
+        core = AFOFastCore(_config(phase_time_constant=tau))
         n = round(12 * period / DT)
         path = np.arange(n) * DT / period
         poses = _poses(path, {0: (0.03, 1), 1: (0.04, 2)})
@@ -426,8 +423,7 @@ def test_the_window_phase_correction_has_no_step():
     # the default profile's correction (0.5 s) on a figure-eight: from T_f found on, psi
     # advances each cycle by its oscillator's omega_k dt plus at most its share of a
     # correction (|gain error| / decimation, with |error| <= pi): no step of a window sample
-    core = AFOFastCore(_config(detection_periods=2.0, fundamental_hysteresis=True,
-                               phase_time_constant=0.5))
+    core = AFOFastCore(_config(phase_time_constant=0.5))
     period = 2.6
     n = round(10 * period / DT)
     poses = _poses(np.arange(n) * DT / period, {0: (0.03, 1), 1: (0.04, 2)})
@@ -447,3 +443,68 @@ def test_the_window_phase_correction_has_no_step():
             checked += 1
         psi_before = psi
     assert checked > n // 2
+
+
+# --- the window and YIN code, which the fast path shares with the readable core -------------
+# (the fast-vs-readable tests compare that code with itself: these check it against values
+# worked out independently)
+
+
+def test_cumulative_mean_normalized_difference_is_yins_definition():
+    """Against the definition computed directly (shared code: see the section comment)."""
+    # d(tau) = mean over the overlap of (l(t) - l(t - tau))^2, d'(tau) = d tau / sum d,
+    # computed directly (O(n^2)) on random samples
+    rng = np.random.default_rng(3)
+    n = 60
+    samples = rng.normal(size=(n, 3)) + np.array([0.0, 1.0, 100.0])
+    got = cumulative_mean_normalized_difference(samples, nfft=128)
+    assert got.shape == (n - 1, 3)
+    d = np.array([np.mean((samples[tau:] - samples[:-tau]) ** 2, axis=0)
+                  for tau in range(1, n)])
+    expected = d * np.arange(1, n)[:, None] / np.cumsum(d, axis=0)
+    np.testing.assert_allclose(got, expected, rtol=1e-9)
+    # a signal of period 10 samples: d'(10) = 0, and d' of a smaller lag is not
+    t = np.arange(n)
+    periodic = np.c_[np.sin(2 * math.pi * t / 10) + 0.3 * np.cos(4 * math.pi * t / 10)]
+    dp = cumulative_mean_normalized_difference(periodic, nfft=128)
+    assert abs(dp[9, 0]) < 1e-12 and dp[:8, 0].min() > 0.1
+
+
+def test_difference_function_of_a_sinusoid_by_hand():
+    """d(tau) of A sin(2 pi t / P) over whole periods is A^2 (1 - cos(2 pi tau / P)): the
+    mean of (2 A cos(2 pi (t + tau / 2) / P) sin(pi tau / P))^2 over the overlap, exact
+    where the overlap n - tau is a whole number of half periods; and d'(P) = 0. (Shared
+    code of both cores: see the section comment.)"""
+    P, A = 20, 0.03
+    n = 4 * P
+    s = A * np.sin(2 * math.pi * np.arange(n) / P)[:, None]
+    d = difference_function(s, 1 << (2 * n - 1).bit_length())[:, 0]
+    for tau in (P // 4, P // 2, P, 2 * P):  # the overlap n - tau: whole half-periods
+        if (n - tau) % (P // 2) == 0:
+            assert d[tau - 1] == pytest.approx(A**2 * (1 - math.cos(2 * math.pi * tau / P)),
+                                               rel=1e-9, abs=1e-15)
+    # d'(tau) = d(tau) tau / sum_{j <= tau} d(j); at tau = P the numerator vanishes
+    dp = cumulative_mean_normalized(d[:, None])[:, 0]
+    assert abs(dp[P - 1]) < 1e-12
+    expected = d[P // 2 - 1] * (P // 2) / d[: P // 2].sum()
+    assert dp[P // 2 - 1] == pytest.approx(expected, rel=1e-12)
+
+
+def test_first_dips_find_a_period_known_by_construction():
+    """Shared code (section comment): two channels of periods 17.25 and 31 samples (the
+    fractional one between samples), a third constant: first_dips of d' below 0.2 gives
+    17.25 within a quarter sample (the parabola's vertex) and 31 exactly, not their
+    multiples; the constant channel has no dip. window_periods keeps a dip only within
+    the tolerance of the fallback."""
+    n = 200
+    t = np.arange(n)
+    s = np.c_[np.sin(2 * math.pi * t / 17.25), np.cos(2 * math.pi * t / 31.0), np.ones(n)]
+    dp = cumulative_mean_normalized_difference(s, 1 << (2 * n - 1).bit_length())
+    found, lag = first_dips(dp, 5, 120, 0.2)
+    assert list(found) == [True, True, False]
+    assert abs(lag[0] - 17.25) < 0.25 and abs(lag[1] - 31.0) < 1e-6
+    lags = WindowLags(WindowReadout(min_overlap=1.0), 0.04, n, TWO_PI / 12.0, TWO_PI / 0.2)
+    periods = window_periods(s, np.array([17.25, 50.0, 5.0]) * 0.04, lags, WindowReadout(),
+                             0.04)  # fmt: skip
+    assert abs(periods[0] / 0.04 - 17.25) < 0.25  # within 25 % of its fallback: kept
+    assert periods[1] == pytest.approx(50.0 * 0.04) and periods[2] == pytest.approx(0.2)
