@@ -30,8 +30,8 @@ class AFOFastCore(AFOCore):
         # the oscillators' parts, read and written as one span; offsets within it by name
         self._oscillators = L.span("phi", "variance")
         base = L.phi.start
-        self._at = {name: L[name].start - base for name in
-                    ("phi", "omega", "alpha0", "alpha", "beta", "residual", "variance")}  # fmt: skip
+        names = ("phi", "omega", "alpha0", "alpha", "beta", "residual", "variance")
+        self._at = {name: L[name].start - base for name in names}
         # the readout (empty with OmegaReadout) up to the selection's weights: one span
         self._selection = L.span("readout", "weights")
         s = self._selection.start

@@ -2,8 +2,9 @@
 
 A thin Drake LeafSystem over the Drake-free core of :mod:`drake_vic.control.afo_core`
 (paper Sec. II-C, ``eq:oscillator``, ``eq:period``, ``eq:periodselector``, ``eq:sigmoid``;
-the equations, the options of :class:`~drake_vic.control.afo_core.AFOConfig` and the
-measurements behind them are there). The system reads its ports and its state, calls the
+the equations and the options of :class:`~drake_vic.control.afo_core.AFOConfig` are there,
+the fundamental selector in :mod:`drake_vic.control.fundamental_period`, the measurements
+behind them in ``docs/design/afo.md``). The system reads its ports and its state, calls the
 core, and writes the state; it runs the core's private fast path unless
 ``drake_vic.control.fast_paths`` chooses the readable core.
 """
@@ -39,14 +40,15 @@ class AFO(LeafSystem):
     frame. Input ``learning_factor`` (1): ``zeta`` in ``[0, 1]`` (clipped), gating every
     adaptation. Output ``period`` (1): ``T_d`` [s] of ``eq:periodselector``. Output
     ``periods`` (7): each channel's ``T_i = 2 pi / omega_i`` [s] (``eq:period``), channel
-    order ``(p_x, p_y, p_z, q_w, q_x, q_y, q_z)`` (with ``period_readout`` not
-    ``"omega"``, that readout). Output ``omegas`` (7): ``omega_i``
+    order ``(p_x, p_y, p_z, q_w, q_x, q_y, q_z)`` (with a ``WindowReadout``, that
+    readout). Output ``omegas`` (7): ``omega_i``
     [rad/s]. Output ``channel_weights`` (7): ``lbar_i / max_j lbar_j`` [1]. Output
     ``selected_channel`` (1): index of the channel whose period is ``T_d``. Output
     ``demonstration_phase`` (1): ``psi`` in ``[0, 2 pi)`` [rad], the selected oscillator's
     phase, continuous when the selected channel changes (the DMP's phase locks to it with
     ``DMPConfig.phase_coupling``). Output ``fundamental_period`` (1): ``T_f`` [s] of the
-    fundamental selector (``AFOConfig.selector``; 0 until found, and with the paper's).
+    fundamental selector (``AFOConfig.selector = FundamentalSelector()``; 0 until found,
+    and with the paper's).
 
     The state (oscillators, variance ring buffer, hemisphere reference, and the period
     selection of the last update) is one discrete state vector laid out by

@@ -78,7 +78,7 @@ class OmegaReadout:
     """``T_i = 2 pi / omega_i``, the paper's ``eq:period``."""
 
     def validate(self) -> None:
-        """Nothing to check."""
+        """Nothing to check."""  # (so that every readout validates alike)
 
 
 @dataclasses.dataclass
@@ -104,10 +104,8 @@ class AFOConfig:
     ``sqrt(0.7 pi) = 1.483 rad/s`` (``T = 4.24 s``): whatever the true period in the
     allowed range, the start is off by at most the same ratio (x2.1) either way.
 
-    The sigmoid defaults (``a_l = 1e6 1/m^2``, ``sigma0^2 = 5e-6 m^2``) sit between a
-    1 cm amplitude sinusoid (variance ``5e-5 m^2``, ``S = 1``) and 0.5 mm sensor noise
-    (variance ``2.5e-7 m^2``, ``S = 0.0086``); a +-10 deg tilt moves a quaternion
-    component by ~0.09 (counts), 0.1 deg of noise by ~1e-3 (does not).
+    The sigmoid defaults (``a_l = 1e6 1/m^2``, ``sigma0^2 = 5e-6 m^2``) sit between a 1 cm
+    sinusoid (variance ``5e-5 m^2``, ``S = 1``) and 0.5 mm noise (``S = 0.0086``).
 
     ``selector`` is a type, chosen in YAML by its tag (``selector: !FundamentalSelector
     {}``); the first, untagged, is the paper's.
@@ -500,9 +498,8 @@ class AFOCore:
             return math.nan
         psi = x[L.phi][int(x[L.k])] + x[L.phase_offset]
         if self.estimator is not None and x[L.phase_pending][0] != 0.0:
-            # the last correction, phased in over the cycles to the next window sample:
-            # count is 1 after the sample's cycle, 0 before the next's
-            count = int(x[L.count])
+            # the last correction, phased in over the cycles to the next window sample
+            count = int(x[L.count])  # 1 after the sample's cycle, 0 before the next's
             done = count / self.decimation if count > 0 else 1.0
             psi -= (1.0 - done) * x[L.phase_pending][0]
         return math.fmod(psi + 2.0 * TWO_PI, TWO_PI)

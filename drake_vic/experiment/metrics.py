@@ -157,8 +157,8 @@ def _why_gamma_stayed_low(log: dict, scenario, win: np.ndarray) -> str:
         if no_period.mean() > BLOCKED_FRACTION:  # gamma does not rise without a task period
             return (f"no task period: the AFO had not found the demonstration's period "
                     f"{100.0 * no_period.mean():.0f} % of the last demonstrated period (it "
-                    f"needs {afo.selector.detection_periods:g} periods of strokes), and without one "
-                    "gamma does not rise")
+                    f"needs {afo.selector.detection_periods:g} periods of strokes), and without "
+                    "one gamma does not rise")
     if scenario.controller.dmp.phase_coupling > 0.0 and "learned_periods" in log:
         unlearned = np.asarray(log["learned_periods"])[win] < 1.0
         if unlearned.mean() > BLOCKED_FRACTION:  # nor before the DMP has learned a period

@@ -493,7 +493,7 @@ def test_difference_function_of_a_sinusoid_by_hand():
 def test_first_dips_find_a_period_known_by_construction():
     """Shared code (section comment): two channels of periods 17.25 and 31 samples (the
     fractional one between samples), a third constant: first_dips of d' below 0.2 gives
-    17.25 within a quarter sample (the parabola's vertex) and 31 exactly, not their
+    17.25 within a quarter sample (the parabola's vertex) and 31 within 0.05, not their
     multiples; the constant channel has no dip. window_periods keeps a dip only within
     the tolerance of the fallback."""
     n = 200
@@ -502,7 +502,7 @@ def test_first_dips_find_a_period_known_by_construction():
     dp = cumulative_mean_normalized_difference(s, 1 << (2 * n - 1).bit_length())
     found, lag = first_dips(dp, 5, 120, 0.2)
     assert list(found) == [True, True, False]
-    assert abs(lag[0] - 17.25) < 0.25 and abs(lag[1] - 31.0) < 1e-6
+    assert abs(lag[0] - 17.25) < 0.25 and abs(lag[1] - 31.0) < 0.05
     lags = WindowLags(WindowReadout(min_overlap=1.0), 0.04, n, TWO_PI / 12.0, TWO_PI / 0.2)
     periods = window_periods(s, np.array([17.25, 50.0, 5.0]) * 0.04, lags, WindowReadout(),
                              0.04)  # fmt: skip

@@ -342,11 +342,10 @@ def test_the_phase_starts_at_the_first_demonstration_phase_then_only_locks(core_
 
 def test_the_demonstration_phase_is_nan_until_the_fundamental_selector_has_a_period():
     from drake_vic.control._afo_fast import AFOFastCore
-    from drake_vic.control.afo_core import AFOConfig, AFOCore
+    from drake_vic.control.afo_core import AFOConfig, AFOCore, FundamentalSelector
 
-    fundamental = AFOConfig(period_readout="window", selector="fundamental",
-                            period_window=20.0, detection_periods=2.0,
-                            fundamental_hysteresis=True)
+    fundamental = AFOConfig(selector=FundamentalSelector(period_window=20.0,
+                                                         phase_time_constant=0.0))
     for core, nan_first in ((AFOFastCore(fundamental, DT), True),
                             (AFOCore(AFOConfig(), DT), False)):
         x = core.initial_state()

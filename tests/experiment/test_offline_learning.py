@@ -50,7 +50,8 @@ def test_slow_recording_learned_within_1_3_of_the_true_period():
     # AFO reads 4.65 s at the release)
     seg = segment_replace(_segment_of("people-slow-loop", 0), human=HumanConfig(), period=9.0)
     controller = controller_profile("default")
-    assert controller.afo.selector == "fundamental" and controller.dmp.phase_coupling > 0
+    assert type(controller.afo.selector).__name__ == "FundamentalSelector"
+    assert controller.dmp.phase_coupling > 0
     learned = teach_offline(seg, controller, cycles=10)
     true = teach_offline(seg, controller, cycles=10, period_source="true")
     assert abs(learned.period_error) < 0.02
