@@ -871,3 +871,61 @@ def test_system_reports_the_violations_and_the_errors_it_used():
     np.testing.assert_array_equal(dut.GetOutputPort("twist_error").Eval(context),
                                   [-1, -2, -3, -4, -5, -6])
     assert dut.GetOutputPort("sigma").Eval(context)[0] == 1.0
+
+
+# --- the floor: a last-ulp shortfall raised to T_min, and counted -------------------------
+
+
+@pytest.mark.parametrize("below, floored", [(5e-13, True), (9e-13, True), (2e-12, False),
+                                            (1e-9, False)])
+def test_a_shortfall_within_the_floor_is_raised_to_T_min_and_counted(make_core, below,
+                                                                     floored):
+    # A tank crafted just below T_min, with a pose error but no velocity error: the empty-
+    # tank branch (T_{t-1} <= T_min) gives K = K_min and dT/dt = sigma dx.D dx + x.K^delta dx
+    # = 0 exactly, so the booking T_{t-1} + dt 0 is T_{t-1}, below T_min by `below`. Within
+    # TANK_FLOOR = 1e-12 J (9e-13 stays inside whatever the rounding of T_min - below) it
+    # must be raised to T_min exactly and floor_uses rise by 1; beyond it, booked as it is
+    # and counted as a violation.
+    c = TankQPConfig()
+    core = make_core(c)
+    state = core.initial_state()
+    state[T_] = c.T_min - below
+    state[LAYOUT.floor_uses] = 3.0
+    state[LAYOUT.violations] = 2.0
+    pose_desired, pose_measured = poses_with_tcp_error(np.array([0.02, 0, 0.01, 0.1, 0, 0]))
+    new = core.update(state, pose_desired, np.zeros(6), pose_measured, np.zeros(6), 1.0)
+    assert new[TDOT_] == 0.0
+    np.testing.assert_array_equal(new[K_], K_MIN)
+    if floored:
+        assert new[T_] == c.T_min  # exactly, not T_min minus a residue
+        assert (new[LAYOUT.floor_uses], new[LAYOUT.violations]) == (4.0, 2.0)
+    else:
+        assert new[T_] == c.T_min - below
+        assert (new[LAYOUT.floor_uses], new[LAYOUT.violations]) == (3.0, 3.0)
+    # at T_min exactly nothing is short: the next cycle raises nothing and counts nothing
+    again = core.update(new, pose_desired, np.zeros(6), pose_measured, np.zeros(6), 1.0)
+    assert again[T_] == new[T_]
+    assert again[LAYOUT.floor_uses] == new[LAYOUT.floor_uses]
+
+
+@pytest.mark.parametrize("fast", [False, True], ids=["readable", "fast"])
+def test_system_counts_each_floor_use_on_its_output(fast):
+    # The system stepped 5 cycles from a tank 5e-13 J below T_min with no velocity error:
+    # the first cycle is raised to T_min (one use), the next four book T_min itself (none).
+    with fast_paths(TankQP=fast):
+        dut = TankQP()
+    context = dut.CreateDefaultContext()
+    state = context.get_mutable_discrete_state_vector()
+    value = state.CopyToVector()
+    T_min = TankQPConfig().T_min
+    value[LAYOUT.T] = T_min - 5e-13
+    state.SetFromVector(value)
+    pose_desired, pose_measured = poses_with_tcp_error(np.array([0.02, 0, 0, 0, 0.1, 0]))
+    for name, v in (("pose_desired", pose_desired), ("twist_desired", np.zeros(6)),
+                    ("pose_measured", pose_measured), ("twist_measured", np.zeros(6)),
+                    ("autonomy", 1.0)):
+        dut.GetInputPort(name).FixValue(context, np.atleast_1d(v))
+    Simulator(dut, context).AdvanceTo(5 * DT)
+    assert dut.GetOutputPort("tank_floor_uses").Eval(context)[0] == 1.0
+    assert dut.GetOutputPort("tank_violations").Eval(context)[0] == 0.0
+    assert dut.GetOutputPort("tank_energy").Eval(context)[0] == T_min

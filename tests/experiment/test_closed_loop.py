@@ -92,6 +92,16 @@ def test_grasp_returns_teaching_mode(edge_run):
     assert _phase(result.summary, "teach:regrasp")["time_grasp_to_teaching_s"] <= 2.0
 
 
+def _floor_uses_from_log(log, tank, dt):
+    """The cycles whose booking T_{t-1} + dt dT/dt fell short of T_min by at most 1e-12 J
+    (TankQP's floor), counted from the logged energies and powers (one row per cycle)."""
+    T = np.asarray(log["tank_energy"], dtype=float).reshape(-1)
+    T_prev = np.concatenate([[tank.initial_energy], T[:-1]])
+    booked = T_prev + dt * np.asarray(log["tank_power"], dtype=float).reshape(-1)
+    raised = (booked < tank.T_min) & (tank.T_min - booked <= 1e-12) & (T == tank.T_min)
+    return int(np.sum(raised))
+
+
 def test_passivity_constraints_hold_on_the_log(edge_run):
     scenario, timeline, result = edge_run
     log, tank = result.log, scenario.controller.tank
@@ -102,7 +112,7 @@ def test_passivity_constraints_hold_on_the_log(edge_run):
     assert report.passed and report.booking_error_max < 1e-9, report
     assert result.summary["constraint_violations"] == {
         "tank_below_T_min": 0, "power_below_rho": 0, "booked_below_T_min": 0,
-        "tank_floor_uses": result.summary["constraint_violations"]["tank_floor_uses"]}
+        "tank_floor_uses": _floor_uses_from_log(log, tank, scenario.station.time_step)}
     # the commanded impedance wrench never exceeds h_max
     h_max = np.asarray(tank.h_max)
     assert np.all(np.abs(log["wrench_commanded"]) <= h_max + 1e-6)

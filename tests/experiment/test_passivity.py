@@ -65,3 +65,30 @@ def test_growing_error_and_damping_fill_the_tank_and_nan_cycles_exchange_nothing
     assert report.tank_violations == 0 and report.power_violations == 0 and report.passed
     assert report.tank_recomputed_min == pytest.approx(0.2022, abs=1e-15)
     assert report.booking_error_max < 1e-12
+
+
+def _rotational_log(n, x_rx, dx_rx, K_delta_rx, T0):
+    """A log whose only exchange is on the rotation about TCP x: no damping (sigma = 0)."""
+    log = _log(n, 0.0, 0.0, 1.0, 0.0, 0.0, np.zeros(n))
+    log["tank_pose_error"][:, 3], log["tank_twist_error"][:, 3] = x_rx, dx_rx
+    log["stiffness"][:, 3] = 0.001 + K_delta_rx
+    power = x_rx * K_delta_rx * dx_rx
+    log["tank_energy"] = T0 + DT * power * np.arange(1, n + 1)
+    return log
+
+
+@pytest.mark.parametrize("x_rx, power, violated", [(0.2, -2.0, True), (0.13, -1.3, False)])
+def test_rotational_power_row_is_checked_against_rho_q(x_rx, power, violated):
+    # x K^delta dx about TCP x: 0.2 rad * 100 N m/rad * (-0.1 rad/s) = -2.0 W, below
+    # rho_q = -1.4 W (a violation); 0.13 rad gives -1.3 W, above rho_q (but below rho_p =
+    # -1.1 W, so a check of the wrong bound would fail it). The translational row is 0 W and
+    # the tank, from 1.5 J, loses at most 16 mJ: only the rotational row can fail.
+    config = TankQPConfig(initial_energy=1.5)
+    assert (config.rho_p, config.rho_q) == (-1.1, -1.4)
+    log = _rotational_log(4, x_rx, -0.1, 100.0, 1.5)
+    report = check_passivity(log, config, dt=DT)
+    assert report.power_q_min == pytest.approx(power, abs=1e-12)
+    assert report.power_p_min == 0.0
+    assert report.tank_violations == 0 and report.booking_error_max < 1e-12
+    assert report.power_violations == (4 if violated else 0)
+    assert report.passed is not violated

@@ -337,6 +337,10 @@ def test_bad_conditions_are_one_line_errors(tmp_path, body, match):
      r"demonstrations\[3\]: index 3 out of range"),
     ("parameters:\n  - {path: station.friction, distribution: 'grid([0.2, 3.0])'}",
      r"3.0 is outside what station.friction allows"),
+    # the open end of (0, 2]: 0.0 would pass a closed interval and then fail every run
+    ("parameters:\n  - {path: station.friction, distribution: 'grid([0.0, 0.2])'}",
+     r"distribution = 'grid\(\[0.0, 0.2\]\)': 0.0 is outside what station.friction "
+     r"allows, \(0, 2\]$"),
     ("parameters:\n  - {path: profile, distribution: 'choice([fast])'}",
      r"profile takes choice or grid of \['default', 'paper'\]"),
     ("parameters:\n  - {path: station.friction, distributoin: 'uniform(0.1, 0.2)'}",

@@ -61,6 +61,22 @@ def test_jitter_is_seeded_and_has_the_relative_std_asked_for():
     assert np.std(d.A - 1.0) == pytest.approx(0.1, rel=0.05)
 
 
+def test_period_and_amplitude_draws_are_uncorrelated():
+    # The periods and the sizes come from separate streams: over 10 seeds of 1000 cycles the
+    # correlation of each cycle's relative period deviation with its size deviation is
+    # ~N(0, 1/sqrt(n)), std 0.01 pooled over 10000 draws (0.032 per seed); one stream for
+    # both gives 1.0. Margins: 0.08 pooled, 0.2 per seed (over 6 std).
+    rel_T, rel_A = [], []
+    for seed in range(10):
+        timing = HandTiming(5.0, 1000.0, HumanConfig(period_jitter=0.05, amplitude_jitter=0.1,
+                                                     seed=seed))
+        dT, dA = timing.T / 5.0 - 1.0, timing.A[:-1] - 1.0
+        assert abs(np.corrcoef(dT, dA)[0, 1]) < 0.2
+        rel_T.append(dT)
+        rel_A.append(dA)
+    assert abs(np.corrcoef(np.concatenate(rel_T), np.concatenate(rel_A))[0, 1]) < 0.08
+
+
 def test_phase_is_the_inverse_of_the_time_of_phase():
     timing = HandTiming(3.0, 6.0, HumanConfig(period_jitter=0.08, period_drift=-0.2, seed=3))
     for phi in np.linspace(0.0, 7.5, 301):

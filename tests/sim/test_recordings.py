@@ -307,6 +307,28 @@ def test_cut_two_periods_a_rest_before_and_the_last_period(tmp_path):
         load_recording(path)
 
 
+def test_cut_cycle_counts_from_the_motion_not_the_file(tmp_path, capsys):
+    from drake_vic.sim.recordings import cut_period, main
+
+    # a 6 s rest (1.5 periods) at the first pose, then five periods of 4 s each: period K of
+    # the motion (0-based) spans t = 6 + 4K .. 6 + 4K + 4 s, by construction. Counted from
+    # the file's start instead, cycle K would start 6 s (1.5 periods) earlier.
+    t5, p5, q5 = _person(cycles=(4.0,) * 5)
+    rest = np.arange(0.0, 6.0, 0.02)
+    t = np.r_[rest, t5 + 6.0]
+    p = np.r_[np.tile(p5[0], (len(rest), 1)), p5]
+    q = np.r_[np.tile(q5[0], (len(rest), 1)), q5]
+    for cycle in range(5):
+        a, b = cut_period(t, p, q, cycle)
+        start = 6.0 + 4.0 * cycle
+        assert start - 0.3 <= t[a] < start + 4.0 + 0.3, (cycle, t[a])
+        assert 3.7 <= _period_of_cut(t, a, b) <= 4.3
+    a, b = cut_period(t, p, q, 3)
+    src = save_recording(tmp_path / "waits.csv", t, p, q)
+    assert main(["cut", str(src), str(tmp_path / "one.csv"), "--cycle", "3"]) == 0
+    assert f"rows {a}-{b} of waits.csv" in capsys.readouterr().out
+
+
 def test_one_period_of_the_formula_shapes_does_not_repeat():
     from drake_vic.sim.recordings import repetition
 
