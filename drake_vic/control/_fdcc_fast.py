@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from drake_vic.control.fdcc_core import STATE_LAYOUT, FDCCConfig, FDCCCore, tcp_speed_scale
-from drake_vic.control.pose_math import quat_from_rotation_rows, quat_to_rotation_rows
+from drake_vic.control.quaternion_floats import from_rotation_rows, log_error, to_rotation_rows
 from drake_vic.control.wrench_conditioning import HOLD_CODES
 
 __all__ = ["FDCCFastCore"]
@@ -49,25 +49,16 @@ def _tcp_errors_floats(pd: list, p: list, rows: list, td: list,
     two lists of six floats.
 
     ``pose_math.tcp_errors`` from the measured ``R_BT`` instead of a quaternion (its
-    quaternion by ``quat_from_rotation_rows``, the rotations by ``R_BT`` itself).
+    quaternion by ``from_rotation_rows``, the rotations by ``R_BT`` itself).
     """
-    qw, qx, qy, qz = quat_from_rotation_rows(rows)
+    qw, qx, qy, qz = from_rotation_rows(rows)
     dx, dy, dz, aw, ax, ay, az = pd
     px, py, pz = p
-    # q_err = q_des * conj(q)
-    w = aw * qw + ax * qx + ay * qy + az * qz
-    x = -aw * qx + ax * qw - ay * qz + az * qy
-    y = -aw * qy + ax * qz + ay * qw - az * qx
-    z = -aw * qz - ax * qy + ay * qx + az * qw
-    if w < 0.0:
-        w, x, y, z = -w, -x, -y, -z
-    n = math.sqrt(x * x + y * y + z * z)
-    s = math.atan2(n, w) / n if n > 1e-12 else (1.0 / w if w > 1e-12 else 0.0)
+    rx, ry, rz = log_error(aw, ax, ay, az, qw, qx, qy, qz)  # Log(q_des * conj(q))
     # Row vectors times R_BT (each row r becomes R_BT^T r), in floats: the sums are those
     # of a matrix product, equal to it to rounding (BLAS may fuse multiply-adds).
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rows
     ex, ey, ez = dx - px, dy - py, dz - pz
-    rx, ry, rz = s * x, s * y, s * z
     vx, vy, vz = td[0] - tw[0], td[1] - tw[1], td[2] - tw[2]
     wx, wy, wz = 0.5 * (td[3] - tw[3]), 0.5 * (td[4] - tw[4]), 0.5 * (td[5] - tw[5])
     return ([ex * r00 + ey * r10 + ez * r20, ex * r01 + ey * r11 + ez * r21,
@@ -187,7 +178,7 @@ class FDCCFastCore(FDCCCore):
         else:  # the cell's measurement of the same (saves four Drake calls per cycle)
             px, py, pz, w, x, y, z = pm
             p_BT = [px, py, pz]
-            R_BT = quat_to_rotation_rows(w, x, y, z)
+            R_BT = to_rotation_rows(w, x, y, z)
             twist = tm
         if not taring:
             # J and H_v of the virtual arm for the first sub-step, right after the measured

@@ -23,6 +23,10 @@ import math
 
 import numpy as np
 
+from drake_vic.control.quaternion_floats import from_rotation_rows as quat_from_rotation_rows
+from drake_vic.control.quaternion_floats import log_error, product
+from drake_vic.control.quaternion_floats import to_rotation_rows as quat_to_rotation_rows
+
 __all__ = [
     "quat_multiply",
     "quat_conjugate",
@@ -63,16 +67,7 @@ def pose_feature_scale(orientation_length: float = ORIENTATION_LENGTH) -> np.nda
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a * b`` of two quaternions, shape (4,), scalar first."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ]
-    )
+    return np.array(product(*a, *b))
 
 
 def quat_conjugate(q: np.ndarray) -> np.ndarray:
@@ -115,52 +110,9 @@ def quat_exp(r: np.ndarray) -> np.ndarray:
     return np.array([math.cos(n), s * rx, s * ry, s * rz])
 
 
-def quat_to_rotation_rows(w: float, x: float, y: float, z: float) -> tuple:
-    """The rotation matrix of the unit quaternion ``(w, x, y, z)`` as three rows of three
-    floats (the per-cycle form: no array)."""
-    return (
-        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
-    )
-
-
 def quat_to_rotation(q: np.ndarray) -> np.ndarray:
     """Rotation matrix, shape (3, 3), of the unit quaternion ``q = (w, x, y, z)``."""
     return np.array(quat_to_rotation_rows(*np.asarray(q, dtype=float).tolist()))
-
-
-def quat_from_rotation_rows(rows, reference=None) -> tuple[float, float, float, float]:
-    """Unit quaternion ``(w, x, y, z)`` as four floats of a rotation matrix given as three
-    rows of three floats (the per-cycle form: no array).
-
-    Shepperd's method (from the largest of the trace and the diagonal), accurate at every
-    angle, also near ``w = 0`` (the tool pointing down). The sign: the hemisphere of
-    ``reference`` (four floats, ``q . reference >= 0``) if given, else ``w >= 0``.
-    """
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = rows
-    tr = m00 + m11 + m22
-    if tr >= m00 and tr >= m11 and tr >= m22:
-        s = 2.0 * math.sqrt(max(1.0 + tr, 0.0))
-        w, x, y, z = 0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s
-    elif m00 >= m11 and m00 >= m22:
-        s = 2.0 * math.sqrt(max(1.0 + m00 - m11 - m22, 0.0))
-        w, x, y, z = (m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s
-    elif m11 >= m22:
-        s = 2.0 * math.sqrt(max(1.0 + m11 - m00 - m22, 0.0))
-        w, x, y, z = (m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s
-    else:
-        s = 2.0 * math.sqrt(max(1.0 + m22 - m00 - m11, 0.0))
-        w, x, y, z = (m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s
-    if reference is None:
-        flip = w < 0.0
-    else:
-        rw, rx, ry, rz = reference
-        flip = w * rw + x * rx + y * ry + z * rz < 0.0
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    if flip:
-        n = -n
-    return w / n, x / n, y / n, z / n
 
 
 def rotation_to_quat(R: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
@@ -239,19 +191,8 @@ def tcp_errors(
     vx, vy, vz, ox, oy, oz = twist.tolist()
     # R_BT of the measured quaternion
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = quat_to_rotation_rows(w, x, y, z)
-    # q_err = q_des * conj(q), shortest rotation (w >= 0), then the half-angle Log
-    ew = dw * w + ddx * x + ddy * y + ddz * z
-    ex = -dw * x + ddx * w - ddy * z + ddz * y
-    ey = -dw * y + ddx * z + ddy * w - ddz * x
-    ez = -dw * z - ddx * y + ddy * x + ddz * w
-    if ew < 0.0:
-        ew, ex, ey, ez = -ew, -ex, -ey, -ez
-    nv = math.sqrt(ex * ex + ey * ey + ez * ez)
-    if nv < 1e-12:
-        k = 1.0 / ew if abs(ew) > 1e-12 else 0.0
-    else:
-        k = math.atan2(nv, ew) / nv
-    ex, ey, ez = k * ex, k * ey, k * ez
+    # Log(q_des * conj(q)), the shortest rotation (w >= 0)
+    ex, ey, ez = log_error(dw, ddx, ddy, ddz, w, x, y, z)
     tx, ty, tz = dx - px, dy - py, dz - pz
     ux, uy, uz = vdx - vx, vdy - vy, vdz - vz
     wx, wy, wz = 0.5 * (odx - ox), 0.5 * (ody - oy), 0.5 * (odz - oz)

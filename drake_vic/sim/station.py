@@ -54,7 +54,8 @@ from drake_vic.config_util import (
     require_nonnegative,
     require_positive,
 )
-from drake_vic.control.pose_math import quat_to_rotation, quat_to_rotation_rows, rotation_to_quat
+from drake_vic.control.pose_math import quat_to_rotation, rotation_to_quat
+from drake_vic.control.quaternion_floats import product, to_rotation_rows
 from drake_vic.paths import add_models_package, model_path
 from drake_vic.sim.surfaces import SURFACES, surface_by_name
 from drake_vic.sim.ur5e_kinematics import UR5E_JOINT_NAMES, solve_tcp_ik, ur5e_tcp_pose_twist
@@ -574,12 +575,7 @@ def _systems():
         @staticmethod
         def _quat_product(a, b, reference):
             """``a b`` (w, x, y, z), the sign of ``reference``'s hemisphere."""
-            aw, ax, ay, az = a
-            bw, bx, by, bz = b
-            w = aw * bw - ax * bx - ay * by - az * bz
-            x = aw * bx + ax * bw + ay * bz - az * by
-            y = aw * by - ax * bz + ay * bw + az * bx
-            z = aw * bz + ax * by - ay * bx + az * bw
+            w, x, y, z = product(*a, *b)
             rw, rx, ry, rz = reference
             if w * rw + x * rx + y * ry + z * rz < 0.0:
                 return -w, -x, -y, -z
@@ -591,7 +587,7 @@ def _systems():
             V_WT = R_WB V_BT, v_WH = v_WT + w x (R_WT p_TH)."""
             (px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz) = (
                 self._tcp_input.Eval(context).tolist())
-            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = quat_to_rotation_rows(
+            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = to_rotation_rows(
                 qw, qx, qy, qz)  # R_BT
             (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = self._R_WB
             bx, by, bz = self._p_WB
