@@ -47,14 +47,26 @@ integrating with the last conditioned wrench (a 2 ms zero-order hold).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from drake_vic.control.state_layout import StateLayout
 
-if TYPE_CHECKING:  # the fields read from it; no import at run time (fdcc_core imports this)
-    from drake_vic.control.fdcc_core import FDCCConfig
+
+class ConditioningConfig(Protocol):
+    """The fields the conditioner reads (``fdcc_core.FDCCConfig`` has them; this module
+    does not import it, fdcc_core imports this one)."""
+
+    tare_duration: float
+    wrench_lowpass_cutoff: float
+    deadband_force: float
+    deadband_torque: float
+    ft_range: object
+    stuck_samples: int
+    max_force_step: float
+    max_torque_step: float
+    jump_hold_time: float
 
 __all__ = [
     "CONDITIONER_LAYOUT",
@@ -273,15 +285,13 @@ class WrenchConditioner:
     conditioner's own, or a larger layout with these parts (FDCC's).
 
     Args:
-        config: an :class:`~drake_vic.control.fdcc_core.FDCCConfig` (its fields
-            ``tare_duration``, ``wrench_lowpass_cutoff``, ``deadband_force``,
-            ``deadband_torque``, ``ft_range``, ``stuck_samples``, ``max_force_step``,
-            ``max_torque_step``, ``jump_hold_time``).
+        config: a :class:`ConditioningConfig`, e.g. an
+            :class:`~drake_vic.control.fdcc_core.FDCCConfig`.
         time_step: the control period, s.
         layout: the state vector's layout (default :data:`CONDITIONER_LAYOUT`).
     """
 
-    def __init__(self, config: FDCCConfig, time_step: float,
+    def __init__(self, config: ConditioningConfig, time_step: float,
                  layout: StateLayout | None = None):
         self.tare_samples = round(config.tare_duration / time_step)
         fc = config.wrench_lowpass_cutoff

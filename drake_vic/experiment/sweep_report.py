@@ -171,7 +171,7 @@ def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
     files of the worst runs; returns both paths and the worst runs' rerun commands."""
     import pandas as pd
 
-    from drake_vic.experiment.sweep import rerun_command, write_scenario
+    from drake_vic.experiment.sweep_files import rerun_command, write_scenario
 
     out = Path(out_dir)
     df = pd.DataFrame(rows).sort_values("run_id").reset_index(drop=True)
@@ -386,7 +386,7 @@ def _plot(df, figures, params, path: Path, title: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from drake_vic.experiment.sweep import read_rows
+    from drake_vic.experiment.sweep_files import read_rows
     from drake_vic.experiment.sweep_spec import load_sweep
 
     argv = sys.argv[1:] if argv is None else argv
@@ -397,7 +397,7 @@ def main(argv: list[str] | None = None) -> int:
     meta = json.loads((out / "sweep.json").read_text())
     # the spec file it ran from, or (another checkout) the shipped spec of that name, if
     # it still describes the same runs
-    from drake_vic.experiment.sweep import fingerprint
+    from drake_vic.experiment.sweep_files import fingerprint
 
     spec = meta["spec"] if Path(meta["spec"]).is_file() else meta["spec_arg"]
     sweep = load_sweep(spec, samples=meta["samples"], duration=meta["duration"])
