@@ -40,6 +40,7 @@ from drake_vic.control.controller import PROFILES, ControllerConfig, controller_
 from drake_vic.sim.fault_injection import SensorFaultConfig
 from drake_vic.sim.human import HandTiming, HumanConfig
 from drake_vic.sim.operator import SHAPES, HandSegment, OperatorConfig
+from drake_vic.sim.path_shapes import shape_offset
 from drake_vic.sim.recordings import (
     NORMAL_TOLERANCE_M,
     TILT_LIMIT_DEG,
@@ -76,14 +77,7 @@ def _path_extent(d, size: float = 1.0) -> tuple[float, float, float, float]:
     ca, sa = math.cos(math.radians(d.direction_deg)), math.sin(math.radians(d.direction_deg))
     xs, ys = [], []
     for i in range(361):
-        ph = math.radians(i)
-        s, c = math.sin(ph), math.cos(ph)
-        if d.shape == "circle":
-            u, v = a * s, a * (1.0 - c)
-        elif d.shape == "figure8":
-            u, v = a * s, 0.5 * b * math.sin(2.0 * ph)
-        else:  # line, tilt
-            u, v = 0.5 * a * s, 0.0
+        u, v = shape_offset(d.shape, a, b, math.radians(i))
         xs.append(d.center[0] + ca * u - sa * v)
         ys.append(d.center[1] + sa * u + ca * v)
     return min(xs), max(xs), min(ys), max(ys)

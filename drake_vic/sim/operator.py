@@ -37,6 +37,7 @@ from drake_vic.control.pose_math import (
 )
 from drake_vic.sim.disturbances import min_jerk
 from drake_vic.sim.human import HandTiming, HumanConfig
+from drake_vic.sim.path_shapes import FORMULA_SHAPES, shape_offset
 from drake_vic.sim.recordings import Recording, load_recording
 
 __all__ = [
@@ -50,7 +51,6 @@ __all__ = [
     "hand_timing",
 ]
 
-FORMULA_SHAPES = ("line", "circle", "figure8", "tilt")  # the paths of hand_path_pose
 SHAPES = FORMULA_SHAPES + ("recorded",)
 
 # A hand that lets go when the robot has taken over (``human.release_when_autonomous``):
@@ -146,21 +146,13 @@ def hand_path_pose(seg: HandSegment, tau: float, *, timing: HandTiming | None = 
     if seg.shape == "recorded":
         rec = recording if recording is not None else load_recording(seg.recording)
         return _RecordedPlacement(seg, rec).pose(wt / (2.0 * math.pi), size)
-    s, c = math.sin(wt), math.cos(wt)
+    s = math.sin(wt)
     a = float(seg.size[0]) * size
     b = (float(seg.size[1]) if len(seg.size) > 1 else 0.0) * size
-    tilt = 0.0
-    if seg.shape == "line":
-        xy = (0.5 * a * s, 0.0)
-    elif seg.shape == "circle":
-        xy = (a * s, a * (1.0 - c))
-    elif seg.shape == "figure8":
-        xy = (a * s, 0.5 * b * math.sin(2.0 * wt))
-    elif seg.shape == "tilt":
-        xy = (0.5 * a * s, 0.0)
-        tilt = math.radians(seg.tilt_deg) * size * s
-    else:
+    if seg.shape not in FORMULA_SHAPES:
         raise ValueError(f"shape: expected one of {SHAPES}, got {seg.shape!r}")
+    xy = shape_offset(seg.shape, a, b, wt)
+    tilt = math.radians(seg.tilt_deg) * size * s if seg.shape == "tilt" else 0.0
     R_WS = rpy_to_rotation(seg.surface_rpy)
     R_SP = rpy_to_rotation((0.0, 0.0, math.radians(seg.direction_deg)))  # about S z
     R_WP = R_WS @ R_SP
@@ -238,13 +230,8 @@ def _hand_path_pose_phase(c: _PathConstants, wt: float,
     the size factor ``size`` (a human-like timing's), from the segment's constants (equal
     to rounding)."""
     s = math.sin(wt)
-    a = c.a * size
-    if c.shape == "line" or c.shape == "tilt":
-        x, y = 0.5 * a * s, 0.0
-    elif c.shape == "circle":
-        x, y = a * s, a * (1.0 - math.cos(wt))
-    else:  # figure8
-        x, y = a * s, 0.5 * c.b * size * math.sin(2.0 * wt)
+    # (0.5 c.b) size = 0.5 (c.b size) exactly: the halving is exact
+    x, y = shape_offset(c.shape, c.a * size, c.b * size, wt)
     p = c.p0 + x * c.ax + y * c.ay
     if c.shape != "tilt":
         return p, c.R_fixed
@@ -254,15 +241,7 @@ def _hand_path_pose_phase(c: _PathConstants, wt: float,
 def _hand_path_position(c: _PathConstants, tau: float) -> tuple[float, float, float]:
     """The position of :func:`_hand_path_pose_fast`, ``p0 + x ax (+ y ay)``, as three
     floats."""
-    wt = c.w * tau
-    s = math.sin(wt)
-    shape = c.shape
-    if shape == "line" or shape == "tilt":
-        x, y = 0.5 * c.a * s, 0.0
-    elif shape == "circle":
-        x, y = c.a * s, c.a * (1.0 - math.cos(wt))
-    else:  # figure8
-        x, y = c.a * s, 0.5 * c.b * math.sin(2.0 * wt)
+    x, y = shape_offset(c.shape, c.a, c.b, c.w * tau)
     p0x, p0y, p0z, axx, axy, axz, ayx, ayy, ayz = c.floats
     px, py, pz = p0x + x * axx, p0y + x * axy, p0z + x * axz
     if y != 0.0:
