@@ -146,6 +146,7 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
         elif c.phase_coupling != 0.0 and self.starts_at_demonstration_phase(
                 out, learning_factor, demonstration_phase):
             out[self.layout.phase] = float(demonstration_phase)
+            self.empty_buffer(out)  # (as the readable core: the wait is over)
         w = out[self._w_slice].reshape(6, n)
         p_cov = out[self._p_slice].reshape(6, n)
         dt = self.time_step

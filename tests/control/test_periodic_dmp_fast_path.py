@@ -1,0 +1,73 @@
+"""The DMP's fast path (``_periodic_dmp_fast``) against its readable core
+(``periodic_dmp_core``): the same state, cycle by cycle, to rounding (rtol 1e-12), on the
+branches of the cycle the loop takes (the phase locked and waiting, caught up, lost, found
+again; several Euler sub-steps). The readable core is the second method."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
+from drake_vic.control.periodic_dmp_core import DMPConfig, PeriodicDMPCore
+
+DT = 0.002
+TWO_PI = 2.0 * math.pi
+CENTER = np.array([0.4, 0.0, 0.2])
+
+
+def _hand(phi):
+    """A 5 cm loop with a second harmonic in z and a 10 degree rocking about x, tool down."""
+    p = CENTER + np.array([0.05 * math.sin(phi), 0.05 * (1.0 - math.cos(phi)),
+                           0.01 * math.sin(2.0 * phi)])
+    a = math.radians(10.0) * math.sin(phi) / 2.0
+    return np.r_[p, -math.sin(a), math.cos(a), 0.0, 0.0]
+
+
+def _both(config, T=2.0):
+    kwargs = dict(initial_pose=_hand(0.0), config=config, time_step=DT, initial_period=T)
+    return PeriodicDMPCore(**kwargs), PeriodicDMPFastCore(**kwargs)
+
+
+def _assert_same(got, want, n):
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12, err_msg=f"cycle {n}")
+
+
+def test_a_phase_seen_for_a_moment_lost_and_found_again():
+    # The wait starts at cycle 0 and keeps its first buffered sample until cycle 20 (one
+    # sample every 0.04 s): the phase found at cycle 5 starts the DMP with a buffer of one
+    # sample, too short to catch up, which the start must empty. Then it learns 0.3 s, loses
+    # the phase for 5.7 s (part of a period learned: forgotten, it waits and buffers again)
+    # and finds it again (a catch-up from the new buffer).
+    readable, fast = _both(DMPConfig(phase_coupling=5.0, catch_up_periods=2.0))
+    x, y = readable.initial_state(), fast.initial_state()
+    L = readable.layout
+    omega = TWO_PI / 2.0
+    given = np.zeros(6000, bool)
+    given[5:150] = given[3000:] = True
+    for n in range(len(given)):
+        if n == 5:
+            assert x[L.buffer_count] == 1.0  # the branch this test is for
+        psi = math.fmod(omega * n * DT + 0.4, TWO_PI) if given[n] else math.nan
+        pose = _hand(omega * n * DT)
+        readable.step(x, pose, 1.0, 2.0, out=x, demonstration_phase=psi)
+        fast.step(y, pose, 1.0, 2.0, out=y, demonstration_phase=psi)
+        _assert_same(y, x, n)
+    assert readable.learned_periods(x) > 2.0  # caught up, then learned live
+
+
+def test_locked_phase_with_two_substeps():
+    # The lock acts (psi 0.6 rad ahead, zeta below and at 1), and each cycle's phase step is
+    # split over the two Euler sub-steps.
+    config = DMPConfig(phase_coupling=5.0, integration_substeps=2)
+    readable, fast = _both(config)
+    x, y = readable.initial_state(), fast.initial_state()
+    omega = TWO_PI / 2.0
+    for n in range(3000):
+        psi = math.fmod(omega * n * DT + 0.6, TWO_PI)
+        zeta = (0.3, 1.0, 0.8)[n % 3]
+        pose = _hand(omega * n * DT)
+        readable.step(x, pose, zeta, 2.0, out=x, demonstration_phase=psi)
+        fast.step(y, pose, zeta, 2.0, out=y, demonstration_phase=psi)
+        _assert_same(y, x, n)
+    assert readable.learned_periods(x) > 2.0
