@@ -1,8 +1,8 @@
 """The Drake system :class:`PeriodicDMP`: the periodic DMP of paper Sec. II-B (``ssec:pDMP``).
 
 A thin ``LeafSystem``: it declares the ports and the discrete state, reads them, and steps
-the Drake-free core (:mod:`drake_vic.control.periodic_dmp_core`, where the maths, the
-state layout and the measured accuracy are documented).
+the Drake-free core (:mod:`drake_vic.control.periodic_dmp_core`: the cycle and the state
+layout; the maths in the modules it names).
 """
 
 from __future__ import annotations

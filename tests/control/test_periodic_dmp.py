@@ -17,15 +17,14 @@ import pytest
 from drake_vic.config_util import ConfigError, load_config
 from drake_vic.control import pose_math as pm
 from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
-from drake_vic.control.periodic_dmp_core import (
-    DMPConfig,
-    PeriodicDMPCore,
+from drake_vic.control.periodic_dmp_core import DMPConfig, PeriodicDMPCore
+from drake_vic.control.periodic_dmp_equations import (
     dmp_integrate,
-    filter_step,
     forcing_target,
     goal_error,
     rls_update,
 )
+from drake_vic.control.periodic_dmp_filter import filter_step
 
 DT = 0.002
 PERIOD = 2.0  # s
@@ -112,14 +111,19 @@ def test_reproduces_periodic_demonstration(learned):
 def test_lag_compensation_removes_filter_delay():
     # With almost no forgetting (lambda -> 1, so the RLS is a plain kernel-weighted mean
     # and adds no lag), the learned x(t) = A sin(W t) is late by the filter's delay
-    # 2/omega_f - dt (= 29.8 ms at 10 Hz) without compensation, and on time with it.
+    # 2/omega_f - dt (= 29.8 ms at 10 Hz) when each sample is learned at phi (the core's
+    # delay set to 0), and on time when learned at phi - Omega tau (the core).
     period, amp = 2.0, 0.05
     w = 2 * math.pi / period
+    filter_delay = 2.0 / (2 * math.pi * DMPConfig().filter_cutoff_hz) - DT
     delays = {}
     for compensate in (False, True):
-        cfg = DMPConfig(forgetting_factor=0.99999, compensate_filter_lag=compensate)
+        cfg = DMPConfig(forgetting_factor=0.99999)
         core = PeriodicDMPCore(initial_pose=np.r_[P0, 1.0, 0, 0, 0], config=cfg,
                                initial_period=period)  # fmt: skip
+        assert core.filter_delay == pytest.approx(filter_delay, rel=1e-12)
+        if not compensate:
+            core.filter_delay = 0.0
         x = core.initial_state()
         n = round(8 * period / DT)
         ts, ys = np.arange(n) * DT, np.empty(n)
@@ -131,7 +135,6 @@ def test_lag_compensation_removes_filter_delay():
         basis = np.stack([np.sin(w * ts[m]), np.cos(w * ts[m])], 1)
         a, b = np.linalg.lstsq(basis, ys[m], rcond=None)[0]
         delays[compensate] = math.atan2(-b, a) / w  # y ~ G sin(w (t - delay))
-    filter_delay = 2.0 / (2 * math.pi * DMPConfig().filter_cutoff_hz) - DT
     assert abs(delays[False] - filter_delay) < 2e-3  # measured 31.3 ms vs 29.8 ms
     # The compensation shifts the learned motion by exactly the filter delay ...
     assert abs((delays[False] - delays[True]) - filter_delay) < 0.5e-3
@@ -634,9 +637,9 @@ def _random_inputs(rng, k):
     return d, zeta, period
 
 
-@pytest.mark.parametrize("substeps, compensate", [(1, True), (3, True), (1, False)])
-def test_fast_path_equals_readable_core(substeps, compensate):
-    config = DMPConfig(integration_substeps=substeps, compensate_filter_lag=compensate)
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_fast_path_equals_readable_core(substeps):
+    config = DMPConfig(integration_substeps=substeps)
     kwargs = dict(initial_pose=demo_pose(0.0), initial_period=PERIOD, config=config)
     readable, fast = PeriodicDMPCore(**kwargs), PeriodicDMPFastCore(**kwargs)
     assert fast.layout.names == readable.layout.names

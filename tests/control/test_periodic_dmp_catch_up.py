@@ -1,5 +1,5 @@
 """The locked DMP catching up (``DMPConfig.catch_up_periods``, "Catching up" in
-periodic_dmp_core.py): it keeps the demonstration while it waits at the hand and learns the
+periodic_dmp_catch_up.py): it keeps the demonstration while it waits at the hand and learns the
 last periods of it when the demonstration phase is found. Checked against the DMP that
 learned the same periods live (a second method) and against ages and rows worked out by
 hand."""
@@ -11,7 +11,8 @@ import pytest
 
 from drake_vic.config_util import ConfigError
 from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
-from drake_vic.control.periodic_dmp_core import DMPConfig, PeriodicDMPCore, past_cycle_lengths
+from drake_vic.control.periodic_dmp_catch_up import past_cycle_lengths
+from drake_vic.control.periodic_dmp_core import DMPConfig, PeriodicDMPCore
 
 DT = 0.002
 TWO_PI = 2.0 * math.pi
@@ -322,8 +323,8 @@ def test_catching_up_a_persons_uneven_cycles_learns_them_at_their_own_phase(core
     live = _run_jittered(core_class, DMPConfig(phase_coupling=5.0), phase,
                          round(lengths[0] / DT), steps, 2.95)  # fmt: skip
     assert caught <= live + 0.5e-3 and caught < 5e-3, (caught, live)
-    import drake_vic.control.periodic_dmp_core as dmp_core
+    import drake_vic.control.periodic_dmp_catch_up as dmp_catch_up
 
-    monkeypatch.setattr(dmp_core, "past_cycle_lengths", lambda *args, **kwargs: [])
+    monkeypatch.setattr(dmp_catch_up, "past_cycle_lengths", lambda *args, **kwargs: [])
     one_period = _run_jittered(core_class, config, phase, found, steps, 2.95)
     assert one_period > 2.0 * caught, (one_period, caught)

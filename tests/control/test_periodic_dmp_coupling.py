@@ -1,5 +1,5 @@
 """The DMP's phase locked to the demonstration phase (``DMPConfig.phase_coupling``,
-``eq:phase_lock`` in periodic_dmp_core.py), against values worked out by hand and against
+``eq:phase_lock`` in periodic_dmp_phase_lock.py), against values worked out by hand and against
 the DMP fed the true period."""
 
 import math
@@ -38,6 +38,26 @@ def test_phase_rate_by_hand():
     assert core.phase_rate(0.0, omega, 1.0, None) == omega
     off = PeriodicDMPCore(initial_pose=_circle(0.0))
     assert off.phase_rate(0.0, omega, 1.0, 1.0) == omega
+
+
+@pytest.mark.parametrize("substeps", [1, 2])
+@pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
+                         ids=["fast", "readable"])
+def test_a_cycle_advances_the_locked_phase_by_its_rate_times_dt(core_class, substeps):
+    # Whatever the Euler sub-steps, a control cycle advances phi by dphi/dt x dt. First
+    # cycle: nothing learned, the phase takes psi = 1.0 and advances at Omega (no lock
+    # error). Second: psi 0.3 rad ahead of phi, zeta 0.5, k 2: the rate is
+    # Omega + 0.5 * 2 * 0.3 (eq:phase_lock, under the limit 0.5 Omega = 1.05 rad/s).
+    T = 3.0
+    omega = TWO_PI / T
+    core = core_class(initial_pose=_circle(0.0), time_step=DT, initial_period=T,
+                      config=DMPConfig(phase_coupling=2.0, integration_substeps=substeps))
+    x = core.step(core.initial_state(), _circle(1.0), 1.0, T, demonstration_phase=1.0)
+    assert core.phase(x) == pytest.approx(1.0 + omega * DT, abs=1e-12)
+    assert x[core.layout.weights].any()  # (learned: the second cycle does not jump)
+    phi = core.phase(x)
+    x = core.step(x, _circle(1.0), 0.5, T, demonstration_phase=phi + 0.3)
+    assert core.phase(x) == pytest.approx(phi + (omega + 0.3) * DT, abs=1e-12)
 
 
 @pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
@@ -290,26 +310,6 @@ def test_the_wait_at_the_hand_ends_when_learning_starts(core_class):
     # hand's radius (5 cm) of it over the first period of learning (measured 1.2 cm; with
     # the goal left at the initial pose 30 cm away, 6 cm)
     assert worst_first_period < 0.03, worst_first_period
-
-
-@pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],
-                         ids=["fast", "readable"])
-def test_option_learn_without_phase_is_the_uncoupled_dmp_until_there_is_a_phase(core_class):
-    # psi NaN for 1 s: a locked DMP with learn_without_phase is the paper's uncoupled DMP,
-    # bitwise (it learns at its own phase); then, with a phase, it locks (they differ)
-    def run(config, psi_from):
-        core = core_class(initial_pose=_circle(0.0), config=config, time_step=DT,
-                          initial_period=3.0)  # fmt: skip
-        x = core.initial_state()
-        omega = TWO_PI / 3.0
-        for n in range(1000):
-            psi = math.fmod(omega * n * DT + 2.0, TWO_PI) if n >= psi_from else math.nan
-            core.step(x, _circle(omega * n * DT), 1.0, 3.0, out=x, demonstration_phase=psi)
-        return x
-    option = DMPConfig(phase_coupling=5.0, learn_without_phase=True)
-    assert np.array_equal(run(option, 1000), run(DMPConfig(), 1000))
-    assert run(option, 1000)[core_class(initial_pose=_circle(0.0)).layout.weights].any()
-    assert not np.array_equal(run(option, 500), run(DMPConfig(), 500))
 
 
 @pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPCore],

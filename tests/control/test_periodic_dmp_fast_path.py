@@ -3,10 +3,14 @@
 branches of the cycle the loop takes (the phase locked and waiting, caught up, lost, found
 again; several Euler sub-steps). The readable core is the second method."""
 
+import dataclasses
+import itertools
 import math
 
 import numpy as np
 import pytest
+
+from drake_vic.control.controller import controller_profile
 
 from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
 from drake_vic.control.periodic_dmp_core import DMPConfig, PeriodicDMPCore
@@ -71,3 +75,54 @@ def test_locked_phase_with_two_substeps():
         fast.step(y, pose, zeta, 2.0, out=y, demonstration_phase=psi)
         _assert_same(y, x, n)
     assert readable.learned_periods(x) > 2.0
+
+
+# The phase the AFO gives while a DMP runs: (name, cycles with psi finite).
+_PHASE_SEEN = {
+    # seen for a moment at the start of a wait (a buffer of one row), lost for 5.7 s, found
+    "brief": lambda n: 5 <= n < 150 or n >= 3000,
+    # none for 7 s (the wait at the hand, the buffer full of strokes), then found for good
+    "long_wait": lambda n: n >= 3500,
+    # given from the first cycle (the uncoupled DMP reads none of it)
+    "always": lambda n: True,
+}
+
+
+def _run_both(config, seen, cycles=5000, T=2.0):
+    """Step both cores through ``cycles`` of the hand (period T, the AFO's period estimate
+    a little off, zeta 1 but 0.4 for a stretch and NaN once), psi 0.4 rad ahead where
+    ``seen``; assert the states equal after every cycle; return the readable core's."""
+    readable, fast = _both(config, T)
+    x, y = readable.initial_state(), fast.initial_state()
+    omega = TWO_PI / T
+    for n in range(cycles):
+        psi = math.fmod(omega * n * DT + 0.4, TWO_PI) if seen(n) else math.nan
+        zeta = 0.4 if 3800 <= n < 4000 else (math.nan if n == 4100 else 1.0)
+        period = T * (1.0 + 0.02 * math.sin(0.5 * n * DT))
+        pose = _hand(omega * n * DT)
+        readable.step(x, pose, zeta, period, out=x, demonstration_phase=psi)
+        fast.step(y, pose, zeta, period, out=y, demonstration_phase=psi)
+        _assert_same(y, x, n)
+    return readable, x
+
+
+@pytest.mark.parametrize(
+    "phase_coupling, catch_up_periods, substeps, seen",
+    list(itertools.product([0.0, 5.0], [0.0, 2.0], [1, 2], sorted(_PHASE_SEEN))))
+def test_fast_path_equals_readable_core_on_every_flag(phase_coupling, catch_up_periods,
+                                                       substeps, seen):
+    config = DMPConfig(phase_coupling=phase_coupling, catch_up_periods=catch_up_periods,
+                       integration_substeps=substeps)
+    readable, x = _run_both(config, _PHASE_SEEN[seen])
+    assert readable.learned_periods(x) > 0.5  # the cycles learned something
+    if readable.catches_up and seen != "always":  # ... and caught up once or twice
+        assert x[readable.layout.replayed_phase] > 0.0
+
+
+@pytest.mark.parametrize("substeps", [1, 2])
+@pytest.mark.parametrize("profile", ["paper", "default"])
+def test_fast_path_equals_readable_core_in_both_profiles(profile, substeps):
+    config = dataclasses.replace(controller_profile(profile).dmp,
+                                 integration_substeps=substeps)
+    readable, x = _run_both(config, _PHASE_SEEN["brief"])
+    assert readable.learned_periods(x) > 0.5

@@ -42,13 +42,11 @@ controller:
     forgetting_factor: 0.999
     initial_covariance: 1.0
     filter_cutoff_hz: 10.0
-    compensate_filter_lag: true
     min_period: 0.5
     max_period: 60.0
     integration_substeps: 1
     phase_coupling: 5.0
     phase_coupling_limit: 0.5
-    learn_without_phase: false
     catch_up_periods: 2.0
     catch_up_window: 30.0
     catch_up_sample_time: 0.04

@@ -48,7 +48,6 @@ controller:
     forgetting_factor: 0.999
     initial_covariance: 1.0
     filter_cutoff_hz: 10.0
-    compensate_filter_lag: true
     min_period: 0.5
     max_period: 60.0
     integration_substeps: 1
