@@ -328,3 +328,25 @@ def test_catching_up_a_persons_uneven_cycles_learns_them_at_their_own_phase(core
     monkeypatch.setattr(dmp_catch_up, "past_cycle_lengths", lambda *args, **kwargs: [])
     one_period = _run_jittered(core_class, config, phase, found, steps, 2.95)
     assert one_period > 2.0 * caught, (one_period, caught)
+
+
+@CORES
+def test_a_wait_after_a_start_keeps_only_its_own_samples(core_class):
+    # The phase found at cycle 5, when the wait's buffer holds one row (kept at cycle 0,
+    # the next due at cycle 20), learned for 0.3 s, then lost: the new wait's buffer starts
+    # empty, so after its first cycle it holds one row, the filter as it is then (a row of
+    # the old wait, 0.3 s before, would be read as continuous with the new ones).
+    T = 2.0
+    core = core_class(initial_pose=_hand(0.0), initial_period=T, time_step=DT,
+                      config=DMPConfig(phase_coupling=5.0, catch_up_periods=2.0))
+    L, x, omega = core.layout, core.initial_state(), TWO_PI / T
+    for n in range(151):
+        psi = math.fmod(omega * n * DT, TWO_PI) if 5 <= n < 150 else math.nan
+        core.step(x, _hand(omega * n * DT), 1.0, T, out=x, demonstration_phase=psi)
+        if n == 4:
+            assert x[L.buffer_count] == 1.0
+    assert x[L.buffer_count] == 1.0
+    samples, ages = core.buffered_demonstration(x)
+    np.testing.assert_array_equal(samples[0], x[L.span("filter_position",
+                                                       "filter_angular_velocity")])
+    assert ages.tolist() == [pytest.approx(DT, rel=1e-12)]
