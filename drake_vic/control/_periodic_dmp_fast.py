@@ -78,6 +78,8 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
         self._filter_state = L.span("filter_position", "filter_initialized")
         self._goal = L.span("goal_position", "goal_quaternion")
         self._filter_pose = L.span("filter_position", "filter_angular_velocity")
+        self._weights, self._covariance = L.weights, L.covariance  # (6, N) row-major
+        self._shape6 = (6, n)
         # Constants as floats or as arrays of the operands' shape (numpy's scalar and
         # broadcast operands cost more than equal shapes), taken from the config here.
         self._psi = np.empty(n)
@@ -138,8 +140,8 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
                       phi: float) -> None:
         """:meth:`PeriodicDMPCore._learn_sample` on (6, N) buffers, with ``Psi(phi)`` kept
         for the first Euler step of :meth:`_integrate`."""
-        L = self.layout
-        w, p_cov = L.view(x, "weights"), L.view(x, "covariance")
+        w = x[self._weights].reshape(self._shape6)
+        p_cov = x[self._covariance].reshape(self._shape6)
         # both kernel vectors of this cycle at once (rows as periodic_kernels)
         k = self._kernels2
         self._psi_learn.fill(phi - omega * self.filter_delay)
@@ -188,7 +190,7 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
                    substeps: int) -> float:
         """:meth:`PeriodicDMPCore._integrate` in floats: (z, eta)_i += ((alpha beta)_i
         e_g,i - alpha_i (z, eta)_i + f_i) h, y += h z, q <- Exp(h eta / 2) q."""
-        w = self.layout.view(x, "weights")
+        w = x[self._weights].reshape(self._shape6)
         yx, yy, yz, qw, qx, qy, qz, z0, z1, z2, z3, z4, z5 = x[self._dmp_state].tolist()
         gx, gy, gz, gw, gqx, gqy, gqz = x[self._goal].tolist()
         al0, al1, al2, al3, al4, al5 = self._alpha6_f

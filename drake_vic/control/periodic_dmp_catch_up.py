@@ -240,8 +240,7 @@ def _replay_batch(core: CatchUp, w, P, samples, ages, phases, omega, g_p, g_q) -
     ``Q = 1 / P`` and ``S = w Q``: ``P <- P / (lambda + Psi P)`` is ``Q <- lambda Q + Psi``,
     and ``w <- w + Psi P_new (f_d - w)`` is ``S <- lambda S + Psi f_d``. So after the
     cycles ``t = 0 .. n - 1``, ``Q_n = lambda^n Q_0 + sum_t lambda^(n-1-t) Psi_t`` and
-    likewise ``S_n``, and ``w = S_n / Q_n``: one weighted sum instead of ``n`` updates (the
-    replay of 20 s took ~0.4 s cycle by cycle, a control cycle's budget many times over)."""
+    likewise ``S_n``, and ``w = S_n / Q_n``: one weighted sum instead of ``n`` updates."""
     dt, lam = core.time_step, core.config.forgetting_factor
     rows = []
     for j in range(len(samples) - 1):

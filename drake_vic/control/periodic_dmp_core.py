@@ -222,6 +222,7 @@ class PeriodicDMPCore(PhaseLock, CatchUp):
         self.num_kernels = n
         self.centers = _TWO_PI * np.arange(n) / n  # c_i evenly on [0, 2 pi)
         self.widths = np.full(n, config.kernel_width_factor * n)  # h_i
+        self.locked = config.phase_coupling > 0.0  # eq:phase_lock (periodic_dmp_phase_lock)
         self.omega_filter = _TWO_PI * config.filter_cutoff_hz
         # each sample is learned at phi - Omega tau (periodic_dmp_filter)
         self.filter_delay = filter_delay(self.omega_filter, self.time_step)
@@ -350,24 +351,26 @@ class PeriodicDMPCore(PhaseLock, CatchUp):
             out[:] = x
         self._take_period(out, period)
         omega = float(out[L.omega])
-        if self.catches_up_now(out, learning_factor, psi):
+        locked = self.locked  # (uncoupled, the lock's rules are all off: not asked)
+        if locked and self.catches_up_now(out, learning_factor, psi):
             self.catch_up(out, learning_factor, psi)  # (the phase: psi)
-        elif self.starts_at_demonstration_phase(out, learning_factor, psi):
+        elif locked and self.starts_at_demonstration_phase(out, learning_factor, psi):
             out[L.phase] = float(psi)
             self.empty_buffer(out)  # (the wait is over: a later one starts a new buffer)
         phi = float(out[L.phase])
         acceleration = self._filter_demonstration(out, pose_measured)
         zeta = float(learning_factor)
         # guard rails: an invalid pose, a non-finite zeta or no phase hold the weights
-        if acceleration is not None and math.isfinite(zeta) and not self.holds_learning(psi):
+        if (acceleration is not None and math.isfinite(zeta)
+                and not (locked and self.holds_learning(psi))):
             self._learn_sample(out, acceleration, min(max(zeta, 0.0), 1.0), omega, phi)
             out[L.learned_phase] += omega * self.time_step  # how far the DMP has learned
         m = c.integration_substeps
         h = omega * self.time_step / m  # h = Omega dt of eq:singledmp, eq:quaterniondmp
-        h_phi = self.phase_rate(phi, omega, learning_factor, psi) * self.time_step / m
-        phi = self._integrate(out, phi, h, h_phi, m)
+        rate = self.phase_rate(phi, omega, learning_factor, psi) if locked else omega
+        phi = self._integrate(out, phi, h, rate * self.time_step / m, m)
         out[L.phase] = math.fmod(phi, _TWO_PI)
-        if self.waits_at_demonstration(out, psi):
+        if locked and self.waits_at_demonstration(out, psi):
             self.follow_demonstration(out)
             self.record_demonstration(out)  # (the catch-up's buffer; nothing if off)
         return out
