@@ -14,6 +14,7 @@ import argparse
 import datetime
 import json
 import sys
+import tempfile
 from pathlib import Path
 
 from drake_vic import __version__
@@ -95,6 +96,38 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+SWEEP_PACKAGES = ("dask", "distributed", "pandas", "pyarrow")
+
+
+def _missing_sweep_packages() -> list[str]:
+    """The packages of the ``sweep`` extra that do not import."""
+    import importlib
+
+    missing = []
+    for name in SWEEP_PACKAGES:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            missing.append(name)
+    return missing
+
+
+def _writable_out(out: Path, *, refuse_nonempty: bool) -> str | None:
+    """Why the directory ``out`` cannot take the results (one line), or None; it is created
+    (before a long run, so that writing at its end cannot fail for want of a directory)."""
+    if out.exists() and not out.is_dir():
+        return f"--out {out}: is a file; expected a directory (a new one, or an empty one)"
+    if refuse_nonempty and out.is_dir() and any(out.iterdir()):
+        return f"--out {out}: output directory is not empty (give --force to overwrite)"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as e:
+        return f"--out {out}: cannot write there ({e.strerror or type(e).__name__})"
+    return None
+
+
 def _progress_printer(stream):
     def show(p):
         width = 30
@@ -147,9 +180,9 @@ def _cmd_run(args) -> int:
         return EXIT_BAD_INPUT
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     out = args.out or Path("runs") / f"{scenario.name}-{stamp}"
-    if out.exists() and any(out.iterdir()) and not args.force:
-        print(f"drake-vic run: error: output directory {out} is not empty "
-              "(give --force to overwrite)", file=sys.stderr)
+    problem = _writable_out(out, refuse_nonempty=not args.force)
+    if problem:
+        print(f"drake-vic run: error: {problem}", file=sys.stderr)
         return EXIT_BAD_INPUT
     meshcat = None
     if args.meshcat:
@@ -221,6 +254,9 @@ def _cmd_sweep(args) -> int:
         return fail(str(e))
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     out = args.out or Path("runs") / f"sweep-{sweep.spec.name}-{stamp}"
+    problem = _writable_out(out, refuse_nonempty=False)
+    if problem:
+        return fail(problem)
     if args.scenario is not None:
         from drake_vic.experiment.sweep import rerun_command, write_scenario
 
@@ -231,11 +267,11 @@ def _cmd_sweep(args) -> int:
         print(f"wrote {path}")
         print(rerun_command(sweep, args.scenario, out))
         return 0
-    try:
-        from drake_vic.experiment.sweep import run_sweep
-    except ImportError as e:
-        return fail(f"{e.name or e}: the sweep needs dask[distributed], pandas and pyarrow "
-                    "(pip install -e \".[sweep]\")")
+    missing = _missing_sweep_packages()
+    if missing:
+        return fail(f"{', '.join(missing)} not installed: the sweep needs the `sweep` extra "
+                    "(dask[distributed], pandas, pyarrow): pip install -e \".[sweep]\"")
+    from drake_vic.experiment.sweep import run_sweep
     print(f"sweep {sweep.spec.name}: {sweep.n_runs} runs ({sweep.spec.samples} samples x "
           f"{sweep.n_cells} grid cells) -> {out}")
     try:

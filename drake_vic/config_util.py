@@ -13,6 +13,8 @@ import contextlib
 import contextvars
 import dataclasses
 import math
+import types
+import typing
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, NamedTuple, Sequence, TypeVar
@@ -31,6 +33,8 @@ __all__ = [
     "require_elementwise_le",
     "CheckedRange",
     "recording_ranges",
+    "check_yaml",
+    "one_line",
 ]
 
 
@@ -171,12 +175,12 @@ def load_config(schema: type[T], filename: str | Path | None = None, *, data: st
         data = path.read_text()
     if data is None:
         raise ConfigError("load_config: give a filename or data")
-    resolve_field_types(schema)
+    data = check_yaml(schema, data, source, child_name=child_name)
     try:
         kwargs = {"child_name": child_name} if child_name else {}
         config = yaml_load_typed(schema=schema, data=data, **kwargs)
     except (RuntimeError, ValueError, TypeError, AssertionError) as e:
-        raise ConfigError(f"{source}: {e or 'a field has the wrong type'}") from None
+        raise ConfigError(f"{source}: {one_line(e)}") from None
     validate_config(config, source)
     return config
 
@@ -184,8 +188,6 @@ def load_config(schema: type[T], filename: str | Path | None = None, *, data: st
 def resolve_field_types(cls: type) -> type:
     """Replace string annotations (``from __future__ import annotations``) of a dataclass
     and of the dataclasses it nests by the real types, which ``yaml_load_typed`` needs."""
-    import typing
-
     if not dataclasses.is_dataclass(cls) or getattr(cls, "_drake_vic_types_resolved", False):
         return cls
     hints = typing.get_type_hints(cls)
@@ -196,3 +198,170 @@ def resolve_field_types(cls: type) -> type:
                 resolve_field_types(sub)
     cls._drake_vic_types_resolved = True
     return cls
+
+
+# --- Checking a YAML text against a schema before ``yaml_load_typed`` --------------------
+#
+# Drake's loader reports a wrong type as "could not convert string to float: 'fast'" and a
+# misspelt field as "The fields ['perod'] were unknown to the schema", without saying where.
+# :func:`check_yaml` walks the YAML's node tree beside the dataclass schema first and raises
+# one line naming the file and line, the field's full path (``demonstrations[0].period``),
+# the value and what is allowed. What it does not understand (a union without a matching
+# tag, a dict, an array) it leaves to Drake's loader.
+
+_BOOL_WORDS = {"true", "false", "yes", "no", "on", "off", "y", "n"}
+_FLOAT_WORDS = {".inf", "+.inf", "-.inf", ".nan"}
+
+
+def _scalar_kind(tp: Any) -> str | None:
+    return {float: "a number", int: "an integer", bool: "true or false", str: "a string"}.get(tp)
+
+
+def _parses_as(tp: Any, text: str) -> bool:
+    if tp is str:
+        return True
+    if tp is bool:
+        return text.lower() in _BOOL_WORDS
+    if tp is int:
+        try:
+            int(text, 0)
+            return True
+        except ValueError:
+            return False
+    try:  # float
+        float(text)
+        return True
+    except ValueError:
+        return text.lower() in _FLOAT_WORDS
+
+
+def _field_default(f: dataclasses.Field) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:  # type: ignore[misc]
+        return f.default_factory()  # type: ignore[misc]
+    return None
+
+
+def _shown(node: Any, text: str) -> str:
+    """A node's value as the user wrote it, on one line (at most 40 characters)."""
+    written = " ".join(text[node.start_mark.index:node.end_mark.index].split())
+    return written if len(written) <= 40 else written[:37] + "..."
+
+
+class _YamlChecker:
+    """One walk of a YAML node tree beside a schema; collects the edits that make a bare
+    number a one-element list (fields whose metadata says ``scalar_as_list``)."""
+
+    def __init__(self, source: str, text: str):
+        self.source = source
+        self.text = text
+        self.edits: list[tuple[int, int, str]] = []  # (start, end, replacement) in the text
+
+    def fail(self, node: Any, message: str) -> None:
+        line = node.start_mark.line + 1
+        raise ConfigError(f"{self.source}:{line}: {message}")
+
+    def check(self, node: Any, tp: Any, path: str, f: dataclasses.Field | None = None) -> None:
+        import yaml
+
+        origin, args = typing.get_origin(tp), typing.get_args(tp)
+        if origin in (typing.Union, types.UnionType):
+            members = [a for a in args if a is not type(None)]
+            if isinstance(node, yaml.ScalarNode) and node.tag.endswith(":null") \
+                    and len(members) < len(args):
+                return  # an Optional given null
+            if len(members) == 1:
+                return self.check(node, members[0], path, f)
+            tagged = [m for m in members if isinstance(m, type)
+                      and node.tag == f"!{m.__name__}"]
+            if tagged:
+                self.check(node, tagged[0], path, f)
+            return  # other unions: Drake's loader decides
+        if dataclasses.is_dataclass(tp):
+            return self.check_mapping(node, tp, path)
+        if origin is list:
+            (item,) = args or (Any,)
+            if isinstance(node, yaml.SequenceNode):
+                for i, sub in enumerate(node.value):
+                    self.check(sub, item, f"{path}[{i}]")
+                return
+            default = _field_default(f) if f is not None else None
+            if isinstance(node, yaml.ScalarNode) and _scalar_kind(item) \
+                    and _parses_as(item, node.value) and not node.tag.endswith(":null"):
+                if f is not None and f.metadata.get("scalar_as_list"):
+                    self.edits.append((node.start_mark.index, node.end_mark.index,
+                                       f"[{node.value}]"))
+                    return
+                self.fail(node, f"{path} = {_shown(node, self.text)}: expected a list of "
+                          f"{_scalar_kind(item)[2:]}s in brackets"
+                          + (f" (default {default!r})" if default is not None else ""))
+            self.fail(node, f"{path} = {_shown(node, self.text)}: expected a list"
+                      + (f" (default {default!r})" if default is not None else ""))
+        kind = _scalar_kind(tp)
+        if kind is None:
+            return  # dict, numpy array, Any: Drake's loader decides
+        if not isinstance(node, yaml.ScalarNode) or node.tag.endswith(":null") \
+                or not _parses_as(tp, node.value):
+            default = _field_default(f) if f is not None else None
+            self.fail(node, f"{path} = {_shown(node, self.text)}: expected {kind}"
+                      + (f" (default {default!r})" if default is not None else ""))
+
+    def check_mapping(self, node: Any, schema: type, path: str) -> None:
+        import difflib
+
+        import yaml
+
+        fields = {f.name: f for f in dataclasses.fields(schema)}
+        where = path or "the top level"
+        if not isinstance(node, yaml.MappingNode):
+            self.fail(node, f"{where} = {_shown(node, self.text)}: expected a mapping of "
+                      f"{schema.__name__} fields ({', '.join(fields)})")
+        for key, value in node.value:
+            name = key.value if isinstance(key, yaml.ScalarNode) else str(key)
+            full = f"{path}.{name}" if path else name
+            if name not in fields:
+                near = difflib.get_close_matches(name, list(fields), n=1, cutoff=0.6)
+                hint = f"did you mean {near[0]!r}? " if near else ""
+                self.fail(key, f"{full}: unknown field; {hint}allowed: {', '.join(fields)}")
+            self.check(value, fields[name].type, full, fields[name])
+
+
+def check_yaml(schema: type, text: str, source: str, *, child_name: str | None = None,
+               path: str = "") -> str:
+    """Check the YAML ``text`` against the dataclass ``schema`` and return it ready for
+    ``yaml_load_typed``: every unknown field, wrong type or wrong shape raises one-line
+    :class:`ConfigError` ``"<source>:<line>: <field path> = <value>: expected ..."``
+    (an unknown field with the allowed names and the closest one). A bare number given to
+    a list field marked ``metadata={"scalar_as_list": True}`` is read as a one-element
+    list (the returned text has it in brackets). ``path`` prefixes the field paths."""
+    import yaml
+
+    resolve_field_types(schema)
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{source}: not valid YAML: "
+                          f"{' '.join(line.strip() for line in str(e).splitlines())}") from None
+    if root is None:
+        return text
+    checker = _YamlChecker(source, text)
+    if child_name is not None:
+        if not isinstance(root, yaml.MappingNode):
+            checker.fail(root, f"expected a mapping with the key {child_name!r}")
+        found = [v for k, v in root.value if getattr(k, "value", None) == child_name]
+        if not found:
+            return text
+        root = found[0]
+    if isinstance(root, yaml.ScalarNode) and root.tag.endswith(":null"):
+        return text
+    checker.check_mapping(root, schema, path)
+    for start, end, new in sorted(checker.edits, reverse=True):
+        text = text[:start] + new + text[end:]
+    return text
+
+
+def one_line(error: BaseException) -> str:
+    """An exception's message on one line (Drake's loader errors may span several)."""
+    text = " ".join(line.strip() for line in str(error).splitlines() if line.strip())
+    return text or type(error).__name__

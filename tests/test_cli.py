@@ -2,6 +2,7 @@
 no silent overwrite, and a short run that writes every promised file."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -32,6 +33,67 @@ def test_bad_scenario_exits_nonzero_without_traceback(tmp_path):
     assert str(bad) in r.stderr and "demonstrations[0].period" in r.stderr
     r = _cli("run", "no-such-scenario")
     assert r.returncode == 2 and "Traceback" not in r.stderr
+
+
+def _one_line_error(r, command="run"):
+    """A bad input's answer: status 2 and exactly one line on stderr, no traceback."""
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"drake-vic {command}: error: "), r.stderr
+    return lines[0]
+
+
+# Each row: what a user wrote in a scenario, and what the one line must say
+@pytest.mark.parametrize("demo, says", [
+    ("{period: fast}", "bad.yaml:2: demonstrations[0].period = fast: expected a number"),
+    ("{perod: 3}", "demonstrations[0].perod: unknown field; did you mean 'period'? allowed: "
+     "name, shape,"),
+    ("{shape: circle, size: zero}", "demonstrations[0].size = zero: expected a list"),
+])
+def test_bad_field_is_one_line(tmp_path, demo, says):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(f"demonstrations:\n  - {demo}\n")
+    line = _one_line_error(_cli("run", str(bad), "--out", str(tmp_path / "out")))
+    assert says in line and str(bad) in line
+
+
+def test_out_on_a_file_or_under_one_is_one_line(tmp_path):
+    a_file = tmp_path / "a_file"
+    a_file.write_text("mine")
+    line = _one_line_error(_cli("run", "edge", "--duration", "0.1", "--out", str(a_file)))
+    assert line.endswith(f"--out {a_file}: is a file; expected a directory (a new one, or "
+                         "an empty one)")
+    line = _one_line_error(_cli("run", "edge", "--duration", "0.1",
+                                "--out", str(a_file / "sub")))
+    assert line.endswith(f"--out {a_file / 'sub'}: cannot write there (Not a directory)")
+    line = _one_line_error(_cli("sweep", "quick", "--out", str(a_file)), "sweep")
+    assert f"--out {a_file}: is a file" in line
+    assert a_file.read_text() == "mine"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into a read-only directory")
+def test_out_in_a_read_only_directory_is_one_line(tmp_path):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        line = _one_line_error(_cli("run", "edge", "--duration", "0.1",
+                                    "--out", str(locked / "out")))
+    finally:
+        locked.chmod(0o700)
+    assert "cannot write there (Permission denied)" in line
+
+
+def test_sweep_without_its_extra_says_what_to_install(tmp_path):
+    # pandas made unimportable (None in sys.modules), as where the extra is not installed
+    code = ("import sys; sys.modules['pandas'] = None; from drake_vic.cli import main; "
+            f"sys.exit(main(['sweep', 'quick', '--out', {str(tmp_path / 'sweep')!r}]))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=600)
+    line = _one_line_error(r, "sweep")
+    assert line.startswith("drake-vic sweep: error: pandas not installed")
+    assert line.endswith('pip install -e ".[sweep]"')
+    assert not (tmp_path / "sweep" / "results.parquet").exists()
 
 
 def test_existing_output_is_not_overwritten(tmp_path):

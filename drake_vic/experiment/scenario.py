@@ -30,6 +30,8 @@ import numpy as np
 
 from drake_vic.config_util import (
     ConfigError,
+    check_yaml,
+    one_line,
     require_in_range,
     require_length,
     require_nonnegative,
@@ -97,7 +99,9 @@ class DemonstrationConfig:
     shape: str = "line"  # line | circle | figure8 | tilt | recorded
     surface: str = "table"  # table | board | tslot
     center: list[float] = field(default_factory=lambda: [0.0, 0.0])  # m, on the surface top
-    size: list[float] = field(default_factory=lambda: [0.15, 0.0])  # m (line: length; circle: radius; figure8: a, b)
+    # m (line: length; circle: radius; figure8: a, b); a bare number is read as [number]
+    size: list[float] = field(default_factory=lambda: [0.15, 0.0],
+                              metadata={"scalar_as_list": True})
     direction_deg: float = 0.0  # deg, in-plane direction of the path
     yaw_deg: float = 0.0  # deg, tool yaw about the surface normal
     # s, the demonstrated period (the controller is not told); a recording is replayed at
@@ -455,12 +459,13 @@ def load_scenario(name_or_file: str | Path, *, profile: str | None = None) -> Sc
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as e:
         raise ConfigError(f"{source}: cannot read the scenario file: {e}") from None
+    text = check_yaml(Scenario, text, source)
     chosen = profile or _profile_of(text, source)
     defaults = Scenario(profile=chosen, controller=controller_profile(chosen))
     try:
         scenario = yaml_load_typed(schema=Scenario, data=text, defaults=defaults)
     except (RuntimeError, ValueError, TypeError, AssertionError) as e:
-        raise ConfigError(f"{source}: {e or 'a field has the wrong type'}") from None
+        raise ConfigError(f"{source}: {one_line(e)}") from None
     if profile is not None and scenario.profile != profile:
         scenario = dataclasses.replace(scenario, profile=profile)
     for d in scenario.demonstrations:  # a recording's path is relative to the file

@@ -67,7 +67,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_vic.config_util import ConfigError, recording_ranges
+from drake_vic.config_util import ConfigError, check_yaml, recording_ranges
 from drake_vic.experiment.scenario import PROFILES, Scenario, load_scenario
 
 __all__ = [
@@ -645,6 +645,8 @@ def load_sweep(name_or_file: str | Path, *, samples: int | None = None,
     source = str(path)
     try:
         text = path.read_text()
+        # the scenario overrides' fields, types and shapes, by line (a bare size read as [size])
+        text = check_yaml(Scenario, text, source, child_name="scenario", path="scenario")
         raw = yaml.safe_load(text) or {}
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
         raise ConfigError(f"{source}: cannot read the sweep spec: "

@@ -61,7 +61,7 @@ demonstrations:
 
 @pytest.mark.parametrize("text, field", [
     ("bogus_field: 1\n", "bogus_field"),
-    ("standstill: fast\n", "could not convert"),
+    ("standstill: fast\n", "bad.yaml:1: standstill = fast: expected a number"),
     ("demonstrations:\n  - {period: -1.0}\n", "demonstrations[0].period"),
     ("demonstrations:\n  - {surface: floor}\n", "demonstrations[0].surface"),
     ("demonstrations:\n  - {center: [0.1]}\n", "demonstrations[0].center"),
@@ -80,6 +80,53 @@ def test_bad_scenario_names_file_and_field(tmp_path, text, field):
     msg = str(info.value)
     assert str(f) in msg
     assert field in msg
+
+
+# Each row: a bad input a user wrote, and the one line it must give (worked out from the
+# schema by hand: the file and line, the field's full path, the value, what is allowed).
+@pytest.mark.parametrize("text, expected", [
+    ("demonstrations:\n  - name: c\n    period: fast\n",
+     "bad.yaml:3: demonstrations[0].period = fast: expected a number (default 4.0)"),
+    ("demonstrations:\n  - name: c\n    perod: 3\n",
+     "bad.yaml:3: demonstrations[0].perod: unknown field; did you mean 'period'? allowed: "
+     "name, shape, surface, center, size, direction_deg, yaw_deg, period, cycles, "
+     "press_depth, tilt_deg, autonomous_duration, recording, human"),
+    ("demonstrations:\n  - {center: 0.1}\n",
+     "bad.yaml:2: demonstrations[0].center = 0.1: expected a list of numbers in brackets "
+     "(default [0.0, 0.0])"),
+    ("demonstrations:\n  - {human: {perid_jitter: 0.1}}\n",
+     "bad.yaml:2: demonstrations[0].human.perid_jitter: unknown field; did you mean "
+     "'period_jitter'?"),
+    ("controller:\n  tank:\n    T_mni: 0.2\n",
+     "bad.yaml:3: controller.tank.T_mni: unknown field; did you mean 'T_min'?"),
+    ("controller:\n  fdcc: {substeps: [2]}\n",
+     "bad.yaml:2: controller.fdcc.substeps = [2]: expected an integer (default 1)"),
+    ("demonstrations: {name: c}\n",
+     "bad.yaml:1: demonstrations = {name: c}: expected a list"),
+    ("pushes:\n  - after_demonstration: 0\n    wrench: [1, 2, x, 0, 0, 0]\n",
+     "bad.yaml:3: pushes[0].wrench[2] = x: expected a number"),
+    ("standstill: [1, 2]\n", "bad.yaml:1: standstill = [1, 2]: expected a number"),
+    ("xyzzy: 1\n", "bad.yaml:1: xyzzy: unknown field; allowed: name, description,"),
+])
+def test_bad_field_is_one_line_naming_the_line_path_value_and_allowed(tmp_path, text,
+                                                                      expected):
+    f = tmp_path / "bad.yaml"
+    f.write_text(text)
+    with pytest.raises(ConfigError) as info:
+        load_scenario(f)
+    msg = str(info.value)
+    assert "\n" not in msg
+    assert msg.startswith(f"{tmp_path}/{expected}"), msg
+
+
+@pytest.mark.parametrize("demo", ["name: c\n    shape: circle\n    size: 0.04",
+                                  "name: c\n    shape: circle\n    size: [0.04]",
+                                  "{shape: circle, size: 0.04}"])
+def test_bare_size_reads_as_a_one_element_list(tmp_path, demo):
+    f = tmp_path / "circle.yaml"
+    f.write_text(f"demonstrations:\n  - {demo}\n")
+    d = load_scenario(f).demonstrations[0]
+    assert (d.shape, d.size) == ("circle", [0.04])
 
 
 def test_missing_scenario_is_a_clear_error():

@@ -347,6 +347,10 @@ def test_bad_conditions_are_one_line_errors(tmp_path, body, match):
     ("sample: 3", r"sample: unknown field \(did you mean samples\?\)"),
     ("base: nowhere", r"base = 'nowhere': scenario 'nowhere': not a file"),
     ("scenario:\n  standstill: -1.0", r"scenario \(the base 'edge'.*standstill = -1.0"),
+    ("scenario:\n  standstil: 1.0",
+     r"yaml:\d+: scenario.standstil: unknown field; did you mean 'standstill'\?"),
+    ("scenario:\n  demonstrations:\n    - {period: fast}",
+     r"yaml:\d+: scenario.demonstrations\[0\].period = fast: expected a number"),
 ])
 def test_bad_specs_are_one_line_errors_naming_file_field_and_value(tmp_path, body, match):
     path = _spec(tmp_path, body + "\n")
