@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
+import math
 import sys
 import tempfile
 from pathlib import Path
@@ -128,15 +128,59 @@ def _writable_out(out: Path, *, refuse_nonempty: bool) -> str | None:
     return None
 
 
+def _clock(seconds: float) -> str:
+    """``m:ss`` (or ``h:mm:ss``) of a wall-clock duration."""
+    seconds = max(0, int(round(seconds)))
+    h, rest = divmod(seconds, 3600)
+    return f"{h}:{rest // 60:02d}:{rest % 60:02d}" if h else f"{rest // 60}:{rest % 60:02d}"
+
+
 def _progress_printer(stream):
     def show(p):
         width = 30
         frac = min(p.sim_time / p.duration, 1.0) if p.duration > 0 else 1.0
         bar = "#" * int(frac * width) + "-" * (width - int(frac * width))
-        stream.write(f"\r[{bar}] {p.sim_time:7.1f}/{p.duration:.1f} s  RTF {p.real_time_factor:4.2f}"
-                     f"  {p.phase:<22s} gamma {p.autonomy:4.2f}  {p.status:<62s}")
+        rtf = p.real_time_factor
+        left = (f"{_clock((p.duration - p.sim_time) / rtf)} left"
+                if rtf and math.isfinite(rtf) and rtf > 0 else "")
+        stream.write(f"\r[{bar}] {p.sim_time:7.1f}/{p.duration:.1f} s  RTF {rtf:4.2f} "
+                     f"{left:>10s}  {p.phase:<22s} gamma {p.autonomy:4.2f}  {p.status:<62s}")
         stream.flush()
     return show
+
+
+def summary_lines(s: dict) -> list[str]:
+    """The printed summary of a run: per phase each acceptance figure with its bound and a
+    pass/FAIL mark (drake_vic.experiment.acceptance), then the violations in words."""
+    from drake_vic.experiment.acceptance import ACCEPTANCE, judge, shown, violations_in_words
+
+    lines = []
+    first_teach = next((ph["name"] for ph in s["phases"] if ph["kind"] == "teach"), None)
+    for ph in s["phases"]:
+        if ph["kind"] == "standstill" or ph["name"] == first_teach:
+            continue  # (the first grasp meets a robot not yet autonomous: nothing to judge)
+        kind = "auto" if ph["kind"] == "autonomous" else "teach"
+        head = f"  {ph['name']}"
+        if kind == "auto":
+            head += (f": period estimated {_num(ph.get('period_estimated_s'), '.2f')} s, "
+                     f"demonstrated {_num(ph.get('period_demonstrated_s'), '.2f')} s; "
+                     f"release to autonomy {_num(ph.get('time_release_to_autonomy_s'), '.1f')}"
+                     " s")
+        lines.append(head)
+        for c in (c for c in ACCEPTANCE if c.phase == kind):
+            value = ph.get(c.column)
+            mark = {True: "pass", False: "FAIL", None: "not measured"}[judge(c, value)]
+            lines.append(f"    {c.short:<22s} {shown(c, value):>10s}   {c.test:<9s} {mark}")
+        if kind == "auto":
+            lines.append(f"    {_learned_in_words(ph)}")
+    text, clean = violations_in_words(s)
+    lines.append(f"  violations: {text}   {'pass' if clean else 'FAIL'}")
+    return lines
+
+
+def _num(value, fmt: str) -> str:
+    """A figure of the summary, or a dash where it has none."""
+    return "-" if value is None else format(value, fmt)
 
 
 def _learned_in_words(ph: dict) -> str:
@@ -201,23 +245,16 @@ def _cmd_run(args) -> int:
         return EXIT_INCOMPLETE
     if progress is not None:
         sys.stderr.write("\n")
+    files = ["log.npz", "summary.json", "scenario.yaml"] + ([] if args.no_figure else
+                                                             ["figure.png"])
+    files += ["replay.html"] if result.replay_html else []
+    print(f"writing {', '.join(files)} into {out} ...", flush=True)
     write_run(result, out, figure=not args.no_figure)
     s = result.summary
-    print(f"wrote {out}/log.npz, summary.json" + ("" if args.no_figure else ", figure.png")
-          + (", replay.html" if result.replay_html else ""))
-    print(f"real-time factor {s.get('real_time_factor') or 0:.2f}, tank min {s['tank_min_J']:.3f} J, "
-          f"violations {json.dumps(s['constraint_violations'])}")
-    def num(value, fmt: str) -> str:  # a figure of the summary, or a dash where it has none
-        return "-" if value is None else format(value, fmt)
-
-    for ph in s["phases"]:
-        if ph["kind"] == "autonomous":
-            print(f"  {ph['name']:<20s} T_est {num(ph.get('period_estimated_s'), '.2f')} s "
-                  f"(demo {num(ph.get('period_demonstrated_s'), '.2f')}), "
-                  f"to autonomy {num(ph.get('time_release_to_autonomy_s'), '.1f')} s, "
-                  f"track rms {num(ph.get('tracking_rms_plane_mm'), '.2f')} mm, "
-                  f"force in band {num(ph.get('force_in_band_fraction'), '.0%')}")
-            print(f"  {'':<20s} {_learned_in_words(ph)}")
+    print(f"wrote {out}: real-time factor {_num(s.get('real_time_factor'), '.2f')}, "
+          f"tank minimum {s['tank_min_J']:.3f} J")
+    for line in summary_lines(s):
+        print(line)
     if not result.complete:
         print(f"drake-vic run: run incomplete: {result.reason}", file=sys.stderr)
         return EXIT_INCOMPLETE

@@ -151,3 +151,38 @@ def test_learned_in_words():
     assert text == ("NOT LEARNED: gamma 0.02 below 0.95 at release; period not settled. "
                     "After the release: gamma at most 0.03, median stiffness 1 N/m, the TCP at "
                     "most 4.3 mm from where it was let go (2.0 mm at the end)")
+
+
+def test_printed_summary_judges_each_figure_against_the_acceptance_bounds():
+    from drake_vic.cli import summary_lines
+
+    # a user's own 4 cm circle: tracked well, in the band, but pressing 3.42 N (5 +- 1 N
+    # is allowed); the second grasp took 2.5 s to give the robot back (<= 2 s allowed)
+    auto = {"name": "auto:circle", "kind": "autonomous", "period_estimated_s": 3.52,
+            "period_demonstrated_s": 3.5, "time_release_to_autonomy_s": 0.4,
+            "period_error_pct": 0.57, "tracking_rms_plane_mm": 0.46,
+            "force_median_N": 3.42, "force_in_band_fraction": 1.0, "learned": True,
+            "autonomous_at_release": True}
+    summary = {"phases": [
+        {"name": "standstill", "kind": "standstill"},
+        {"name": "teach:circle", "kind": "teach", "time_grasp_to_teaching_s": 0.1},
+        auto,
+        {"name": "teach:again", "kind": "teach", "time_grasp_to_teaching_s": 2.5},
+        {"name": "auto:again", "kind": "autonomous", "period_error_pct": 1.5},
+    ], "constraint_violations": {"tank_below_T_min": 3, "power_below_rho": 0},
+        "T_min_J": 0.1, "rho_W": -2.5}
+    lines = [" ".join(line.split()) for line in summary_lines(summary)]
+    assert lines[:6] == [
+        "auto:circle: period estimated 3.52 s, demonstrated 3.50 s; release to autonomy 0.4 s",
+        "period error 0.6 % ≤ 1 % pass",
+        "tracking RMS 0.46 mm ≤ 2 mm pass",
+        "force median 3.42 N 5 ± 1 N FAIL",
+        "in the 5 ± 5 N band 100 % ≥ 99 % pass",
+        "learned: autonomous by the release",
+    ]
+    assert "grasp → γ ≤ 0.05 2.50 s ≤ 2 s FAIL" in lines  # the second grasp only
+    assert not any("0.10 s" in line for line in lines)  # the first grasp is not judged
+    assert "period error 1.5 % ≤ 1 % FAIL" in lines
+    assert "tracking RMS - ≤ 2 mm not measured" in lines
+    assert lines[-1] == ("violations: 3 cycles with the tank below T_min = 0.1 J, no cycle "
+                         "with its power below rho = -2.5 W (recomputed from the log) FAIL")

@@ -182,13 +182,47 @@ def _json_default(o):
     raise TypeError(type(o))
 
 
-def _clean(o):
+# Decimals a summary figure carries, by its key's unit suffix: a control step is 2 ms, a
+# tracking error is known to the micrometre, a force to the millinewton.
+_DECIMALS = (("_N_per_m", 1), ("_pct", 2), ("_fraction", 4), ("_s", 3), ("_mm", 3),
+             ("_deg", 3), ("_N", 3), ("_J", 4), ("_W", 4), ("gamma_at_release", 3), ("gamma_max", 3),
+             ("real_time_factor", 3), ("periods_stroke_to_autonomy", 3))
+_SIGNIFICANT = 4  # a float whose key names no unit: four significant digits
+
+
+def round_figure(x: float, decimals: int) -> float:
+    """``x`` rounded to ``decimals``, with more where fewer would change how ``x`` (or
+    ``100 x``, a fraction in percent) prints at any coarser number of decimals: a table that
+    prints the rounded value shows the digits the unrounded one gives."""
+    for d in range(decimals, decimals + 8):
+        r = round(x, d)
+        if all(f"{r:.{j}f}" == f"{x:.{j}f}" for j in range(d + 1)) and all(
+                f"{100 * r:.{j}f}" == f"{100 * x:.{j}f}" for j in range(d - 1)):
+            return r
+    return x
+
+
+def _decimals_of(key: str, x: float) -> int:
+    for suffix, decimals in _DECIMALS:
+        if key.endswith(suffix):
+            return decimals
+    if x == 0.0:
+        return 0
+    return max(0, _SIGNIFICANT - 1 - math.floor(math.log10(abs(x))))
+
+
+def rounded_summary(o, key: str = ""):
+    """The summary with every float rounded to the digits its measurement carries
+    (:func:`round_figure`, by the key's unit), non-finite floats as None."""
     if isinstance(o, dict):
-        return {k: _clean(v) for k, v in o.items()}
+        return {k: rounded_summary(v, k) for k, v in o.items()}
     if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    if isinstance(o, (float, np.floating)) and not math.isfinite(float(o)):
-        return None
+        return [rounded_summary(v, key) for v in o]
+    if isinstance(o, (np.integer, np.bool_)):
+        return o.item()
+    if isinstance(o, (float, np.floating)):
+        x = float(o)
+        return round_figure(x, _decimals_of(key, x)) if math.isfinite(x) else None
     return o
 
 
@@ -199,7 +233,7 @@ def write_run(result: RunResult, out_dir: str | Path, *, figure: bool = True) ->
     out.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(out / "log.npz", **result.log)
     (out / "summary.json").write_text(
-        json.dumps(_clean(result.summary), indent=2, default=_json_default) + "\n")
+        json.dumps(rounded_summary(result.summary), indent=2, default=_json_default) + "\n")
     try:
         from pydrake.common.yaml import yaml_dump_typed
 

@@ -16,68 +16,13 @@ import json
 import math
 import re
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from drake_vic.experiment.acceptance import ACCEPTANCE, DEMONSTRATION, FORCE_TARGET
+
 __all__ = ["ACCEPTANCE", "DEMONSTRATION", "per_run_figures", "write_report"]
-
-FORCE_TARGET = 5.0  # N, h_des z of both profiles
-
-
-@dataclass(frozen=True)
-class Criterion:
-    """One acceptance figure: the per-phase column it reads and the bound a run must meet
-    on every phase that measured it."""
-
-    label: str
-    column: str  # per-phase key, e.g. "tracking_rms_plane_mm" of auto[i]
-    # auto | teach (teach[0] excluded: the robot is not autonomous yet) | demonstration
-    # (teach[0] only: the person's first demonstration)
-    phase: str
-    test: str  # the bound, as printed
-    ok: object  # value -> bool
-    # a phase simulated to its end without the figure fails (the robot never became
-    # autonomous), instead of not being measured
-    missing_fails: bool = False
-
-
-# The README's acceptance figures of the tuned profile ("Results: the paper's experiment")
-ACCEPTANCE = (
-    Criterion("period estimated within 1 %", "period_error_pct", "auto", "≤ 1 %",
-              lambda v: v <= 1.0),
-    Criterion("tracking RMS in the surface plane under 2 mm", "tracking_rms_plane_mm", "auto",
-              "≤ 2 mm", lambda v: v <= 2.0),
-    Criterion("contact force median ~5 N", "force_median_N", "auto", "5 ± 1 N",
-              lambda v: abs(v - FORCE_TARGET) <= 1.0),
-    Criterion("autonomous time in contact and in the 5 ± 5 N band", "force_in_band_fraction",
-              "auto", "≥ 99 %", lambda v: v >= 0.99),
-    Criterion("γ ≤ 0.05 within 2 s of grasping the autonomous robot",
-              "time_grasp_to_teaching_s", "teach", "≤ 2 s", lambda v: v <= 2.0),
-)
-
-# Issue 14's figures ("Done when", default profile) of a people-like demonstration: the
-# first demonstration (teach[0]) and the robot alone after it
-DEMONSTRATION = (
-    Criterion("γ ≥ 0.95 within 5 demonstrated periods of the first stroke",
-              "periods_stroke_to_autonomy", "demonstration", "≤ 5", lambda v: v <= 5.0,
-              missing_fails=True),
-    Criterion("period at release within 2 % of the last three cycles' mean",
-              "period_error_at_release_pct", "demonstration", "≤ 2 %",
-              lambda v: abs(v) <= 2.0, missing_fails=True),
-    Criterion("selected channel changes after the first two periods",
-              "channel_changes_after_two_periods", "demonstration", "≤ 1",
-              lambda v: v <= 1.0),
-    Criterion("tracking RMS in the surface plane", "tracking_rms_plane_mm", "auto",
-              "< 2 mm", lambda v: v < 2.0),
-    Criterion("executed path from the demonstrated one (RMS)", "path_distance_rms_mm",
-              "auto", "≤ 3 mm", lambda v: v <= 3.0),
-    Criterion("contact force median", "force_median_N", "auto", "5 ± 1 N",
-              lambda v: abs(v - FORCE_TARGET) <= 1.0),
-    Criterion("in the 5 ± 5 N band while autonomous", "force_in_band_fraction", "auto",
-              "≥ 90 %", lambda v: v >= 0.90),
-)
 
 
 def _phase_columns(df, phase: str, key: str) -> list[str]:

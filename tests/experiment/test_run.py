@@ -1,6 +1,8 @@
 """The run's progress line in words: learning, autonomous, and not learned when the person
 let go before gamma reached 0.95 (no simulation: the timeline and gammas by hand)."""
 
+import numpy as np
+
 from drake_vic.experiment.run import LearningStatus
 from drake_vic.experiment.scenario import DemonstrationConfig, Scenario, build_timeline
 
@@ -23,3 +25,43 @@ def test_status_words_follow_gamma_and_the_release():
     # the second demonstration: autonomous before the release
     assert status(20.5, 0.97) == "learned: autonomous"
     assert status(22.0, 0.97) == "autonomous"
+
+
+def test_a_figure_is_rounded_to_its_decimals_unless_a_coarser_print_would_move():
+    from drake_vic.experiment.run import round_figure
+
+    # by hand: the issue's unrounded example, and a tracking RMS in mm to the micrometre
+    assert round_figure(11.548000000000002, 3) == 11.548
+    assert round_figure(0.5707940060673516, 3) == 0.571
+    # 0.4565 is 0.45649999... in binary: it prints "0.456" at 3 decimals where 0.456521...
+    # prints "0.457", so one more decimal is kept
+    assert round_figure(0.456521739, 4) == 0.45652
+    rng = np.random.default_rng(7)
+    plain = 0
+    for x in rng.uniform(-1.0, 1.0, 2000) * 10.0 ** rng.integers(-3, 4, 2000):
+        for d in (1, 2, 3, 4):
+            r = round_figure(float(x), d)
+            assert abs(r - x) <= 0.5 * 10.0 ** -d * (1 + 1e-9)
+            plain += r == round(float(x), d)
+            for j in range(d + 1):  # every coarser print of the value and its percentage
+                assert f"{r:.{j}f}" == f"{x:.{j}f}"
+                if j <= d - 2:
+                    assert f"{100 * r:.{j}f}" == f"{100 * x:.{j}f}"
+    assert plain >= 0.8 * 8000  # most figures carry just their decimals
+
+
+def test_summary_rounding_follows_the_unit_of_each_key():
+    from drake_vic.experiment.run import rounded_summary
+
+    got = rounded_summary({
+        "tracking_rms_plane_mm": 0.5707940060673516,  # 3 decimals: micrometres
+        "phases": [{"period_estimated_s": 2.9750017963446953,  # 3: milliseconds
+                    "force_median_N": 5.4740798020565755,  # 3: millinewtons
+                    "demonstrated_periods_s": [3.017014804361418, 2.916040732263399]}],
+        "booking_error_max": 3.1086244689504383e-15,  # no unit: four significant digits
+        "cycles": 7501, "passed": True, "reason": "", "bad": float("nan")})
+    assert got == {"tracking_rms_plane_mm": 0.571,
+                   "phases": [{"period_estimated_s": 2.975, "force_median_N": 5.474,
+                               "demonstrated_periods_s": [3.017, 2.916]}],
+                   "booking_error_max": 3.109e-15, "cycles": 7501, "passed": True,
+                   "reason": "", "bad": None}
