@@ -1,5 +1,7 @@
 """The panels of paper Fig. 3 from a run's log, with autonomous windows shaded green and
-human-interaction windows shaded orange, as in the paper."""
+human-interaction windows shaded orange, as in the paper; the scenario's phases are named
+along the top and their boundaries drawn as grey lines, and a legend on the figure
+explains the shading and the force band."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ import numpy as np
 
 from drake_vic.experiment.metrics import AUTONOMOUS_GAMMA, contact_force
 
-__all__ = ["plot_run", "shade_windows", "windows"]
+__all__ = ["phase_spans", "plot_run", "shade_windows", "windows"]
 
 GREEN = "#8fd18f"
 ORANGE = "#f6b26b"
@@ -38,6 +40,46 @@ def shade_windows(ax, log: dict) -> None:
         ax.axvspan(a, b, color=GREEN, alpha=0.35, lw=0)
     for a, b in windows(t, grasp):
         ax.axvspan(a, b, color=ORANGE, alpha=0.35, lw=0)
+
+
+def phase_spans(log: dict) -> list[tuple[str, float, float]]:
+    """``(name, start, end)`` of each phase the log reaches (its ``phase`` index per sample
+    and ``phase_names``), in order."""
+    t = np.asarray(log["t"])
+    if "phase" not in log or "phase_names" not in log or t.size == 0:
+        return []
+    phase = np.asarray(log["phase"])
+    names = [str(n) for n in np.asarray(log["phase_names"])]
+    starts = np.flatnonzero(np.r_[True, np.diff(phase) != 0])
+    ends = list(starts[1:]) + [len(t) - 1]  # a phase runs to where the next begins
+    return [(names[int(phase[a])], float(t[a]), float(t[b])) for a, b in zip(starts, ends)]
+
+
+def _name_phases(axes, log: dict) -> None:
+    """The phase names above the top panel, the boundaries as grey lines in every panel."""
+    from matplotlib.transforms import blended_transform_factory
+
+    spans = phase_spans(log)
+    top = axes[0]
+    where = blended_transform_factory(top.transData, top.transAxes)
+    for k, (name, a, b) in enumerate(spans):
+        if k:
+            for ax in axes:
+                ax.axvline(a, color="0.4", lw=0.6, ls="-", alpha=0.6)
+        shown = name.replace("teach:", "teaching ").replace("auto:", "robot alone ")
+        top.text(0.5 * (a + b), 1.02, shown, transform=where, ha="center",
+                 va="bottom", fontsize=8, clip_on=False)
+
+
+def _figure_legend(fig) -> None:
+    """What the shading and the band mean, once for every panel."""
+    from matplotlib.patches import Patch
+
+    fig.legend(handles=[
+        Patch(color=GREEN, alpha=0.35, label="autonomous: γ ≥ 0.95, nobody holding the handle"),
+        Patch(color=ORANGE, alpha=0.35, label="a person holds the handle (teaching)"),
+        Patch(color="tab:blue", alpha=0.15, label="force band 5 ± 5 N (in contact)"),
+    ], loc="upper center", ncol=3, fontsize=8, frameon=False, bbox_to_anchor=(0.5, 0.975))
 
 
 def plot_run(log: dict, summary: dict | None, path: str | Path | None = None, *,
@@ -69,9 +111,10 @@ def plot_run(log: dict, summary: dict | None, path: str | Path | None = None, *,
     ax = axes[1]
     for i, c in enumerate("wxyz"):
         ax.plot(t, log["pose"][:, 3 + i], color=colors[i], lw=1.0, label=f"$q_{c}$")
-        ax.plot(t, log["pose_desired"][:, 3 + i], color=colors[i], lw=1.0, ls="--")
+        ax.plot(t, log["pose_desired"][:, 3 + i], color=colors[i], lw=1.0, ls="--",
+                label="desired (dashed)" if i == 0 else None)
     ax.set_ylabel("orientation\n(quaternion)")
-    ax.legend(ncol=4, fontsize=7, loc="upper right")
+    ax.legend(ncol=5, fontsize=7, loc="upper right")
 
     ax = axes[2]
     ax.plot(t, contact_force(log["contact_wrench"]), color="k", lw=0.8,
@@ -79,7 +122,7 @@ def plot_run(log: dict, summary: dict | None, path: str | Path | None = None, *,
     ax.plot(t, -np.asarray(log["wrench_measured"])[:, 2], color="tab:gray", lw=0.5, alpha=0.7,
             label="F/T $-f_z$")
     ax.axhline(5.0, color="tab:blue", ls=":", lw=1.0, label="target 5 N")
-    ax.axhspan(0.0, 10.0, color="tab:blue", alpha=0.05)
+    ax.axhspan(0.0, 10.0, color="tab:blue", alpha=0.07, label="band 5 ± 5 N")
     ax.set_ylabel("normal force [N]")
     ax.legend(ncol=3, fontsize=7, loc="upper right")
 
@@ -115,24 +158,32 @@ def plot_run(log: dict, summary: dict | None, path: str | Path | None = None, *,
     ax.legend(fontsize=7, loc="upper right")
 
     ax = axes[6]
-    ax.plot(t, log["period"], color="k", lw=1.2, label="$T_d$")
+    ax.plot(t, log["period"], color="k", lw=1.2, label="$T_d$ (the period used)")
     if "periods" in log:
-        for i in range(np.asarray(log["periods"]).shape[1]):
-            ax.plot(t, log["periods"][:, i], lw=0.5, alpha=0.5)
+        from matplotlib.lines import Line2D
+
+        periods = np.asarray(log["periods"]).reshape(len(t), -1)
+        for i in range(periods.shape[1]):
+            ax.plot(t, periods[:, i], lw=0.5, alpha=0.5)
+        ax.add_artist(ax.legend(handles=[Line2D([], [], color="tab:gray", lw=0.5)], labels=[
+            f"the {periods.shape[1]} AFO channels' periods (thin, a colour each)"],
+            fontsize=7, loc="upper left"))
     ax.set_ylabel("period [s]")
     ax.set_xlabel("time [s]")
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(fontsize=7, loc="upper right", ncol=4)
 
     for ax in axes:
         shade_windows(ax, log)
         ax.grid(alpha=0.3)
+    _name_phases(axes, log)
+    _figure_legend(fig)
     if t_range is not None:
         axes[-1].set_xlim(*t_range)
     title = "drake_vic wiping run"
     if summary:
         title += f" — {summary.get('scenario', '')} ({summary.get('profile', '')} profile)"
-    fig.suptitle(title + "   green: autonomous, orange: human interaction")
-    fig.tight_layout()
+    fig.suptitle(title, y=0.995)
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
     if path is not None:
         fig.savefig(path, dpi=110)
     return fig

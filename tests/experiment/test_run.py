@@ -65,3 +65,12 @@ def test_summary_rounding_follows_the_unit_of_each_key():
                                "demonstrated_periods_s": [3.017, 2.916]}],
                    "booking_error_max": 3.109e-15, "cycles": 7501, "passed": True,
                    "reason": "", "bad": None}
+
+
+def test_the_figure_names_the_phases_the_log_reaches():
+    from drake_vic.experiment.figures import phase_spans
+
+    log = {"t": np.arange(6) * 0.5, "phase": np.array([0, 0, 1, 1, 1, 2]),
+           "phase_names": np.array(["standstill", "teach:edge", "auto:edge", "teach:more"])}
+    assert phase_spans(log) == [("standstill", 0.0, 1.0), ("teach:edge", 1.0, 2.5),
+                                ("auto:edge", 2.5, 2.5)]
