@@ -198,7 +198,7 @@ def teaching_figures(log: dict, timeline, i: int) -> dict:
     last three demonstrated cycles, and at that first autonomy against the three cycles
     completed before it (the estimate freezes there when the robot takes over before the
     hand lets go); how often the AFO's selected channel changed after the
-    first two periods (``None`` without a logged channel)."""
+    first two periods. The release's figures are left out where the log ends before it."""
     t = np.asarray(log["t"])
     seg = timeline.segments[i]
     stroke, release, T = seg.path_start_time, seg.release_time, seg.period
@@ -211,7 +211,9 @@ def teaching_figures(log: dict, timeline, i: int) -> dict:
                                          if reached.size else None)  # fmt: skip
     cycles = timeline.cycle_periods[i] if i < len(timeline.cycle_periods) else []
     before = np.flatnonzero(t < release)
-    if cycles and before.size:
+    # the figures "at the release" only where the log reaches it (a run cut short does not)
+    released = bool(t.size) and float(t[-1]) >= release - 0.01
+    if cycles and before.size and released:
         last_three = float(np.mean(cycles[-3:]))
         T_rel = float(np.asarray(log["period"])[before[-1]])
         out["period_last_three_cycles_s"] = last_three
@@ -227,7 +229,7 @@ def teaching_figures(log: dict, timeline, i: int) -> dict:
             T_auto = float(np.asarray(log["period"])[reached[0]])
             out["period_last_three_before_autonomy_s"] = ref
             out["period_error_at_autonomy_pct"] = 100.0 * (T_auto - ref) / ref
-    if "selected_channel" in log:
+    if "selected_channel" in log and released:
         k = np.asarray(log["selected_channel"]).reshape(-1)
         w = (t >= stroke + 2.0 * T) & (t < release)
         out["channel_changes_after_two_periods"] = (

@@ -1,4 +1,5 @@
-"""The report of a sweep: ``report.md`` (pass rates against the README's acceptance figures,
+"""The report of a sweep: ``report.md`` (pass rates against the acceptance bounds of
+:mod:`drake_vic.experiment.acceptance`, counted over the runs that measured each figure;
 passivity over all runs, the worst runs with their rerun commands) and ``report.png``
 (distributions of the figures, their scatter against the main swept parameters, the tank
 minimum of every run against ``T_min``).
@@ -100,6 +101,27 @@ def _evaluate(df, criteria=ACCEPTANCE):
     return results
 
 
+def _rate_row(label: str, bound: str, verdicts: list, ran, n_ran: int) -> str:
+    """A table row: the runs that pass, "n of m" that measured it, the pass rate."""
+    v = [x for x, r in zip(verdicts, ran) if r and x is not None]
+    rate = f"{100 * sum(v) / len(v):.0f} %" if v else "—"
+    return f"| {label} | {bound} | {sum(v)} | {len(v)} of {n_ran} | {rate} |"
+
+
+def why_unmeasured(df) -> str:
+    """Why no run measured the robot alone, in a sentence ("" where some run did): every
+    run ends before its first release, or none became autonomous."""
+    if not len(df) or any(c.startswith("auto[") and c.endswith(".autonomous_fraction")
+                          and (_numeric(df, c) > 0).any() for c in df.columns):
+        return ""
+    end = _numeric(df, "simulated_time_s") if "simulated_time_s" in df.columns else None
+    release = _numeric(df, "teach[0].end_s") if "teach[0].end_s" in df.columns else None
+    if end is not None and release is not None and (end < release - 0.01).all():
+        return (f"No run measured the robot alone: every run ends (at {end.max():.3g} s) "
+                f"before its first release (from {release.min():.3g} s).")
+    return "No run measured the robot alone: no run became autonomous (γ ≥ 0.95)."
+
+
 def _missing(v) -> bool:
     return v is None or (isinstance(v, float) and math.isnan(v))
 
@@ -159,12 +181,15 @@ def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
               f"| QP fallbacks | {int(np.nansum(figures['qp_failures'][ran]))} in "
               f"{int((figures['qp_failures'][ran] > 0).sum())} run(s) |"]
 
-    lines += ["", "## Acceptance figures (README), over the runs that measured them", "",
+    n_ran = int(ran.sum())
+    unmeasured = why_unmeasured(df[ran.to_numpy()])
+    lines += ["", "## Acceptance figures, over the runs that measured them", "",
+              "A figure passes only where a run measured it; a run passes where it measured "
+              "at least one figure, every figure it measured passed, and nothing was "
+              "violated." + (f" {unmeasured}" if unmeasured else ""), "",
               "| figure | bound | pass | measured | rate |", "| --- | --- | --- | --- | --- |"]
     for crit in ACCEPTANCE:
-        v = [x for x, r in zip(verdicts[crit.label], ran) if r and x is not None]
-        rate = f"{100 * sum(v) / len(v):.0f} %" if v else "—"
-        lines.append(f"| {crit.label} | {crit.test} | {sum(v)} | {len(v)} | {rate} |")
+        lines.append(_rate_row(crit.label, crit.test, verdicts[crit.label], ran, n_ran))
     failed = []  # per run: the criteria it fails
     for i in range(len(df)):
         f = [c.label for c in ACCEPTANCE if verdicts[c.label][i] is False]
@@ -173,31 +198,31 @@ def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
         if df["status"][i] in ("incomplete", "error"):
             f.append(df["status"][i])
         failed.append(f)
-    all_pass = [ran[i] and not failed[i] for i in range(len(df))]
-    n_ran = int(ran.sum())
-    lines.append(f"| every figure above and no violation | | {sum(all_pass)} | {n_ran} | "
-                 + (f"{100 * sum(all_pass) / n_ran:.0f} % |" if n_ran else "— |"))
+    measured_any = [any(verdicts[c.label][i] is not None for c in ACCEPTANCE)
+                    for i in range(len(df))]
+    all_pass = [bool(ran[i] and measured_any[i] and not failed[i]) for i in range(len(df))]
+    lines.append(_rate_row("every figure it measured, and no violation", "",
+                           [all_pass[i] if measured_any[i] else None for i in range(len(df))],
+                           ran, n_ran))
 
     demo = _evaluate(df, DEMONSTRATION)
     demo_pass = None
     if any(x is not None for col in demo.values() for x in col):
-        lines += ["", "## A person's demonstration (issue 14's figures), over the runs that "
-                  "measured them", "",
+        lines += ["", "## A person's demonstration, over the runs that measured them", "",
                   "A demonstration simulated to its release without the robot becoming "
                   "autonomous fails the first row, and the second without a period "
                   "estimate at the release.", "",
                   "| figure | bound | pass | measured | rate |",
                   "| --- | --- | --- | --- | --- |"]
         for crit in DEMONSTRATION:
-            v = [x for x, r in zip(demo[crit.label], ran) if r and x is not None]
-            rate = f"{100 * sum(v) / len(v):.0f} %" if v else "—"
-            lines.append(f"| {crit.label} | {crit.test} | {sum(v)} | {len(v)} | {rate} |")
+            lines.append(_rate_row(crit.label, crit.test, demo[crit.label], ran, n_ran))
         demo_pass = [ran[i] and demo[DEMONSTRATION[0].label][i] is True  # autonomous
                      and not any(demo[c.label][i] is False for c in DEMONSTRATION)
                      and not (tank_v.get(i, 0) or 0) > 0 and not (power_v.get(i, 0) or 0) > 0
                      and df["status"][i] == "ok" for i in range(len(df))]
-        lines.append(f"| every figure above and no violation | | {sum(demo_pass)} | {n_ran} | "
-                     + (f"{100 * sum(demo_pass) / n_ran:.0f} % |" if n_ran else "— |"))
+        lines.append(_rate_row("every figure above and no violation", "",
+                               [demo_pass[i] if demo[DEMONSTRATION[0].label][i] is not None
+                                else None for i in range(len(df))], ran, n_ran))
 
     params = [c for c in (sweep.sample(0).columns(sweep) if sweep.n_runs else {})
               if c in df.columns]
@@ -222,10 +247,13 @@ def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
     # every run with a tank/power violation (each one is a bug to find), then up to 5 more
     violating = [i for i in score if "tank/power violation" in failed[i]]
     worst = violating + [i for i in score if df["status"][i] != "rejected"
-                         and i not in violating][:5]
-    lines += ["", "## Worst runs", "",
-              "| run | status | fails | tracking RMS [mm] | force median [N] | period error "
-              "[%] | tank min [J] |", "| --- | --- | --- | --- | --- | --- | --- |"]
+                         and failed[i] and i not in violating][:5]
+    lines += ["", "## Worst runs", ""]
+    if worst:
+        lines += ["| run | status | fails | tracking RMS [mm] | force median [N] | period "
+                  "error [%] | tank min [J] |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    else:
+        lines += ["No run failed a figure it measured, errored or violated a constraint."]
     commands = []
     for i in worst:
         rid = int(df["run_id"][i])
@@ -251,7 +279,7 @@ def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
     md.write_text("\n".join(lines))
     png = out / "report.png"
     _plot(df[ran.to_numpy()].reset_index(drop=True), figures[ran.to_numpy()].reset_index(
-        drop=True), params, png, sweep.spec.name)
+        drop=True), params, png, sweep.spec.name, unmeasured)
     return md, png, commands
 
 
@@ -284,7 +312,7 @@ def main_parameters(df, figures, params: list[str], k: int = 4) -> list[str]:
     return sorted(scores, key=lambda c: -scores[c])[:k]
 
 
-def _plot(df, figures, params, path: Path, title: str) -> None:
+def _plot(df, figures, params, path: Path, title: str, why: str = "") -> None:
     import pandas as pd
     from matplotlib.figure import Figure
 
@@ -300,11 +328,18 @@ def _plot(df, figures, params, path: Path, title: str) -> None:
         if len(v):
             ax.hist(v, bins=min(30, max(5, len(v) // 3)), color="#5b8fd1")
         if bound is not None:
-            ax.axvline(bound, color="k", ls="--", lw=1)
+            ax.axvline(bound, color="k", ls="--", lw=1,
+                       label="target (bound ± 1 N)" if key == "force_median_N" else "bound")
+            ax.legend(fontsize=7, loc="upper right")
         ax.set_xlabel(label)
         ax.set_ylabel("runs")
         if never:
-            ax.set_title(f"not measured: {never}", fontsize=8)
+            ax.set_title(f"not measured in {never} of {len(v) + never} runs", fontsize=8)
+        if not len(v):
+            import textwrap
+
+            ax.text(0.5, 0.5, textwrap.fill(why or "no run measured it", 34),
+                    transform=ax.transAxes, ha="center", va="center", fontsize=8)
     ax = fig.add_subplot(grid[0, len(HISTOGRAMS)])
     tank = figures["tank_min_J"]
     ax.plot(np.arange(len(tank)), tank, ".", color="#2a7a2a", label="tank minimum")

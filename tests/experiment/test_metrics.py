@@ -150,6 +150,21 @@ def test_teaching_figures_from_the_first_stroke_by_hand():
     assert out["channel_at_release"] == 2
 
 
+def test_release_figures_are_not_measured_where_the_log_ends_before_the_release():
+    s = _scenario(cycles=5.0)
+    tl = build_timeline(s)  # stroke at 4 s, release at 24 s
+    for end, measured in ((10.0, False), (24.0, True)):
+        t = np.arange(0.0, end + DT / 2, DT)
+        log = {"t": t, "autonomy": np.zeros(len(t)), "period": np.full(len(t), 4.1),
+               "selected_channel": np.zeros(len(t))}
+        out = metrics.teaching_figures(log, tl, 0)
+        assert ("period_error_at_release_pct" in out) is measured
+        assert ("channel_changes_after_two_periods" in out) is measured
+        if measured:  # by hand: 4.1 against the cycles' 4 s
+            assert out["period_error_at_release_pct"] == pytest.approx(2.5)
+            assert out["channel_changes_after_two_periods"] == 0
+
+
 def test_path_distance_in_the_surface_plane_by_hand():
     # taught: a 5 cm circle in the xy plane at 4 s per turn, tool pointing down (TCP z =
     # -world z); executed: a circle 2 mm larger and 5 mm higher (out of the plane: not

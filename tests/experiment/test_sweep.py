@@ -671,3 +671,43 @@ def test_issue_14_figures_fail_a_run_never_autonomous_and_skip_one_cut_short():
     assert [v[labels[2]][i] for i in range(3)] == [True, False, True]  # 3 > 1 changes
     force = next(c.label for c in DEMONSTRATION if c.column == "force_median_N")
     assert [v[force][i] for i in range(3)] == [True, None, None]
+
+
+def _report_rows(measured: list[bool]) -> list[dict]:
+    """Rows like the quick sweep's: runs of 2 s ending before the release at 25 s, or (where
+    ``measured``) run past it with passing autonomous figures."""
+    rows = []
+    for i, m in enumerate(measured):
+        row = {"run_id": i, "status": "ok", "error": "", "simulated_time_s": 30.0 if m else 2.0,
+               "teach[0].end_s": 25.0, "teach[0].simulated_to_s": 25.0 if m else 2.0,
+               "tank_min_J": 1.0, "T_min_J": 0.1, "tank_power_min_W": 0.0, "rho_W": -2.5,
+               "constraint_violations.tank_below_T_min": 0,
+               "constraint_violations.power_below_rho": 0, "qp_failures": 0}
+        if m:
+            row.update({"auto[0].autonomous_fraction": 0.8, "auto[0].period_error_pct": 0.3,
+                        "auto[0].tracking_rms_plane_mm": 0.5, "auto[0].force_median_N": 5.2,
+                        "auto[0].force_in_band_fraction": 1.0,
+                        "auto[0].time_release_to_autonomy_s": 0.0})
+        rows.append(row)
+    return rows
+
+
+def test_the_report_counts_a_figure_passed_only_where_it_was_measured(tmp_path):
+    from drake_vic.experiment.sweep_report import write_report
+
+    sweep = load_sweep("quick")
+    md, png, commands = write_report(sweep, tmp_path, _report_rows([False] * 4),
+                                     spec_arg="quick")
+    text = md.read_text()
+    assert "| period estimated within 1 % | ≤ 1 % | 0 | 0 of 4 | — |" in text
+    assert "| every figure it measured, and no violation |  | 0 | 0 of 4 | — |" in text
+    assert ("No run measured the robot alone: every run ends (at 2 s) before its first "
+            "release (from 25 s).") in text
+    assert "No run failed a figure it measured" in text and commands == []
+    assert png.is_file()
+    # one run measured (and passes), one did not: 1 of 2 measured, 100 %; no reason given
+    md, _, _ = write_report(sweep, tmp_path, _report_rows([True, False]), spec_arg="quick")
+    text = md.read_text()
+    assert "| tracking RMS in the surface plane under 2 mm | ≤ 2 mm | 1 | 1 of 2 | 100 % |" in text
+    assert "| every figure it measured, and no violation |  | 1 | 1 of 2 | 100 % |" in text
+    assert "No run measured the robot alone" not in text
