@@ -2,7 +2,7 @@
 
 ``drake-vic run [SCENARIO_OR_FILE] [--out DIR] [--meshcat] [--duration S] [--profile P]
 [--force]`` runs a scenario closed loop and writes ``log.npz``, ``summary.json``,
-``figure.png`` (and ``replay.html`` with ``--meshcat``). ``drake-vic scenarios`` lists the
+``figure.png`` (and ``replay.html`` with ``--replay`` or ``--meshcat``). ``drake-vic scenarios`` lists the
 shipped scenarios. ``drake-vic sweep SPEC [--out DIR] [--workers N] [--scheduler ADDRESS]
 [--resume] [--keep-logs] [--samples N] [--duration S] [--scenario ID]`` runs a sweep on Dask
 (``drake_vic.experiment.sweep``). Bad input exits with status 2 and a one-line error, no traceback.
@@ -45,7 +45,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, default=None,
                      help="output directory (default: runs/<scenario>-<timestamp>/)")
     run.add_argument("--meshcat", action="store_true",
-                     help="live Meshcat view and a standalone replay.html")
+                     help="a live Meshcat view (its address printed) and replay.html")
+    run.add_argument("--replay", action="store_true",
+                     help="write replay.html, a standalone 3-D replay of the run for a browser "
+                     "(no live view needed; the run takes longer)")
     run.add_argument("--duration", type=float, default=None,
                      help="simulate only the first S seconds")
     run.add_argument("--profile", choices=["default", "paper"], default=None,
@@ -229,11 +232,12 @@ def _cmd_run(args) -> int:
         print(f"drake-vic run: error: {problem}", file=sys.stderr)
         return EXIT_BAD_INPUT
     meshcat = None
-    if args.meshcat:
+    if args.meshcat or args.replay:  # (a Meshcat records without a browser connected)
         from pydrake.geometry import Meshcat
 
         meshcat = Meshcat()
-        print(f"Meshcat: {meshcat.web_url()}")
+        if args.meshcat:
+            print(f"Meshcat: {meshcat.web_url()}")
     print(f"scenario {scenario.name} ({scenario.profile} profile) -> {out}")
     progress = None if args.quiet else _progress_printer(sys.stderr)
     try:

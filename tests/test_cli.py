@@ -3,6 +3,8 @@ no silent overwrite, and a short run that writes every promised file."""
 
 import json
 import os
+import re
+import shutil
 import subprocess
 import sys
 
@@ -186,3 +188,50 @@ def test_printed_summary_judges_each_figure_against_the_acceptance_bounds():
     assert "tracking RMS - ≤ 2 mm not measured" in lines
     assert lines[-1] == ("violations: 3 cycles with the tank below T_min = 0.1 J, no cycle "
                          "with its power below rho = -2.5 W (recomputed from the log) FAIL")
+
+
+def _replay_messages(html: str) -> list[dict]:
+    """The Meshcat commands a replay.html embeds (base64 msgpack, one per fetch)."""
+    import base64
+
+    msgpack = pytest.importorskip("msgpack")
+    blobs = re.findall(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)',
+                       html)
+    return [msgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+@pytest.fixture(scope="module")
+def replay_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("replay") / "edge"
+    r = _cli("run", "edge", "--duration", "1.0", "--replay", "--quiet", "--no-figure",
+             "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "Meshcat:" not in r.stdout  # no live view was asked for
+    return out / "replay.html"
+
+
+def test_replay_is_written_without_a_live_view_and_animates_the_robot(replay_run):
+    messages = _replay_messages(replay_run.read_text())
+    objects = {m["path"] for m in messages if m["type"] == "set_object"}
+    links = ["base_link", "shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link",
+             "wrist_2_link", "wrist_3_link"]  # the UR5e's seven links
+    for link in links:
+        assert any(f"/illustration/ur5e/{link}/" in p for p in objects), link
+    (animation,) = [m for m in messages if m["type"] == "set_animation"]
+    wrist = next(a["clip"] for a in animation["animations"]
+                 if a["path"].endswith("/illustration/ur5e/wrist_3_link"))
+    last = max(k["time"] for track in wrist["tracks"] for k in track["keys"])
+    assert last / wrist["fps"] == pytest.approx(1.0, abs=1.0 / wrist["fps"])  # the 1 s run
+
+
+def test_replay_opens_in_a_headless_browser_with_the_robot(replay_run, tmp_path):
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("no chromium on PATH to open replay.html headless")
+    r = subprocess.run([browser, "--headless=new", "--no-sandbox", "--disable-gpu",
+                        "--disable-background-networking", f"--user-data-dir={tmp_path}",
+                        "--virtual-time-budget=15000", "--dump-dom",
+                        replay_run.as_uri()], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    # Meshcat's controls list the scene tree: the robot's folder is there once loaded
+    assert "ur5e" in r.stdout and "wrist_3_link" in r.stdout

@@ -124,3 +124,16 @@ def test_sweep_analysis_notebook(tmp_path, monkeypatch):
     assert "station.friction" in header and "controller.tank.K_am[2]" in header
     assert "tank/power violations over 2 runs: 0" in text
     assert text.count("--scenario") == 2
+
+
+def test_notebooks_need_nothing_outside_the_repository():
+    # every path a notebook names that climbs out of notebooks/ must land in the repository
+    # (a clone has no ../shared/...); the paper is cited by its title instead
+    root = NOTEBOOKS.parent
+    for path in sorted(NOTEBOOKS.glob("*.ipynb")):
+        nb = json.loads(path.read_text())
+        text = "".join("".join(c["source"]) for c in nb["cells"])
+        assert "/work/" not in text, path.name
+        for ref in re.findall(r"\.\./[\w./-]+", text):
+            assert (NOTEBOOKS / ref).resolve().is_relative_to(root), (path.name, ref)
+            assert (NOTEBOOKS / ref).exists(), (path.name, ref)
