@@ -4,7 +4,8 @@
 [--profile P] [--force]`` runs a scenario closed loop and writes ``log.npz``,
 ``summary.json``, ``figure.png`` (and ``replay.html`` with ``--replay`` or ``--meshcat``),
 and prints each phase's acceptance figures judged against
-:mod:`drake_vic.experiment.acceptance`. ``drake-vic scenarios`` lists the shipped scenarios. ``drake-vic sweep SPEC [--out DIR] [--workers N] [--scheduler ADDRESS]
+:mod:`drake_vic.experiment.acceptance`. ``drake-vic scenarios`` lists the shipped scenarios.
+``drake-vic sweep SPEC [--out DIR] [--workers N] [--scheduler ADDRESS]
 [--resume] [--keep-logs] [--samples N] [--duration S] [--scenario ID]`` runs a sweep on Dask
 (``drake_vic.experiment.sweep``). Bad input exits with status 2 and a one-line error, no traceback.
 """

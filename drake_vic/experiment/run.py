@@ -185,7 +185,8 @@ def _json_default(o):
 # Decimals a summary figure carries, by its key's unit suffix: a control step is 2 ms, a
 # tracking error is known to the micrometre, a force to the millinewton.
 _DECIMALS = (("_N_per_m", 1), ("_pct", 2), ("_fraction", 4), ("_s", 3), ("_mm", 3),
-             ("_deg", 3), ("_N", 3), ("_J", 4), ("_W", 4), ("gamma_at_release", 3), ("gamma_max", 3),
+             ("_deg", 3), ("_N", 3), ("_J", 4), ("_W", 4), ("gamma_at_release", 3),
+             ("gamma_max", 3),
              ("real_time_factor", 3), ("periods_stroke_to_autonomy", 3))
 _SIGNIFICANT = 4  # a float whose key names no unit: four significant digits
 

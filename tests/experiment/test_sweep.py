@@ -708,6 +708,7 @@ def test_the_report_counts_a_figure_passed_only_where_it_was_measured(tmp_path):
     # one run measured (and passes), one did not: 1 of 2 measured, 100 %; no reason given
     md, _, _ = write_report(sweep, tmp_path, _report_rows([True, False]), spec_arg="quick")
     text = md.read_text()
-    assert "| tracking RMS in the surface plane under 2 mm | ≤ 2 mm | 1 | 1 of 2 | 100 % |" in text
+    assert ("| tracking RMS in the surface plane under 2 mm | ≤ 2 mm | 1 | 1 of 2 | 100 % |"
+            in text)
     assert "| every figure it measured, and no violation |  | 1 | 1 of 2 | 100 % |" in text
     assert "No run measured the robot alone" not in text
