@@ -1,9 +1,11 @@
 """The ``drake-vic`` command.
 
-``drake-vic run [SCENARIO_OR_FILE] [--out DIR] [--meshcat] [--duration S] [--profile P]
-[--force]`` runs a scenario closed loop and writes ``log.npz``, ``summary.json``,
-``figure.png`` (and ``replay.html`` with ``--meshcat``). ``drake-vic scenarios`` lists the
-shipped scenarios. ``drake-vic sweep SPEC [--out DIR] [--workers N] [--scheduler ADDRESS]
+``drake-vic run [SCENARIO_OR_FILE] [--out DIR] [--replay] [--meshcat] [--duration S]
+[--profile P] [--force]`` runs a scenario closed loop and writes ``log.npz``,
+``summary.json``, ``figure.png`` (and ``replay.html`` with ``--replay`` or ``--meshcat``),
+and prints each phase's acceptance figures judged against
+:mod:`drake_vic.experiment.acceptance`. ``drake-vic scenarios`` lists the shipped scenarios.
+``drake-vic sweep SPEC [--out DIR] [--workers N] [--scheduler ADDRESS]
 [--resume] [--keep-logs] [--samples N] [--duration S] [--scenario ID]`` runs a sweep on Dask
 (``drake_vic.experiment.sweep``). Bad input exits with status 2 and a one-line error, no traceback.
 """
@@ -12,8 +14,9 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
+import math
 import sys
+import tempfile
 from pathlib import Path
 
 from drake_vic import __version__
@@ -44,7 +47,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, default=None,
                      help="output directory (default: runs/<scenario>-<timestamp>/)")
     run.add_argument("--meshcat", action="store_true",
-                     help="live Meshcat view and a standalone replay.html")
+                     help="a live Meshcat view (its address printed) and replay.html")
+    run.add_argument("--replay", action="store_true",
+                     help="write replay.html, a standalone 3-D replay of the run for a browser "
+                     "(no live view needed; the run takes longer)")
     run.add_argument("--duration", type=float, default=None,
                      help="simulate only the first S seconds")
     run.add_argument("--profile", choices=["default", "paper"], default=None,
@@ -95,15 +101,91 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+SWEEP_PACKAGES = ("dask", "distributed", "pandas", "pyarrow")
+
+
+def _missing_sweep_packages() -> list[str]:
+    """The packages of the ``sweep`` extra that do not import."""
+    import importlib
+
+    missing = []
+    for name in SWEEP_PACKAGES:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            missing.append(name)
+    return missing
+
+
+def _writable_out(out: Path, *, refuse_nonempty: bool) -> str | None:
+    """Why the directory ``out`` cannot take the results (one line), or None; it is created
+    (before a long run, so that writing at its end cannot fail for want of a directory)."""
+    if out.exists() and not out.is_dir():
+        return f"--out {out}: is a file; expected a directory (a new one, or an empty one)"
+    if refuse_nonempty and out.is_dir() and any(out.iterdir()):
+        return f"--out {out}: output directory is not empty (give --force to overwrite)"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as e:
+        return f"--out {out}: cannot write there ({e.strerror or type(e).__name__})"
+    return None
+
+
+def _clock(seconds: float) -> str:
+    """``m:ss`` (or ``h:mm:ss``) of a wall-clock duration."""
+    seconds = max(0, int(round(seconds)))
+    h, rest = divmod(seconds, 3600)
+    return f"{h}:{rest // 60:02d}:{rest % 60:02d}" if h else f"{rest // 60}:{rest % 60:02d}"
+
+
 def _progress_printer(stream):
     def show(p):
         width = 30
         frac = min(p.sim_time / p.duration, 1.0) if p.duration > 0 else 1.0
         bar = "#" * int(frac * width) + "-" * (width - int(frac * width))
-        stream.write(f"\r[{bar}] {p.sim_time:7.1f}/{p.duration:.1f} s  RTF {p.real_time_factor:4.2f}"
-                     f"  {p.phase:<22s} gamma {p.autonomy:4.2f}  {p.status:<62s}")
+        rtf = p.real_time_factor
+        left = (f"{_clock((p.duration - p.sim_time) / rtf)} left"
+                if rtf and math.isfinite(rtf) and rtf > 0 else "")
+        stream.write(f"\r[{bar}] {p.sim_time:7.1f}/{p.duration:.1f} s  RTF {rtf:4.2f} "
+                     f"{left:>10s}  {p.phase:<22s} gamma {p.autonomy:4.2f}  {p.status:<62s}")
         stream.flush()
     return show
+
+
+def summary_lines(s: dict) -> list[str]:
+    """The printed summary of a run: per phase each acceptance figure with its bound and a
+    pass/FAIL mark (drake_vic.experiment.acceptance), then the violations in words."""
+    from drake_vic.experiment.acceptance import ACCEPTANCE, judge, shown, violations_in_words
+
+    lines = []
+    first_teach = next((ph["name"] for ph in s["phases"] if ph["kind"] == "teach"), None)
+    for ph in s["phases"]:
+        if ph["kind"] == "standstill" or ph["name"] == first_teach:
+            continue  # (the first grasp meets a robot not yet autonomous: nothing to judge)
+        kind = "auto" if ph["kind"] == "autonomous" else "teach"
+        head = f"  {ph['name']}"
+        if kind == "auto":
+            head += (f": period estimated {_num(ph.get('period_estimated_s'), '.2f')} s, "
+                     f"demonstrated {_num(ph.get('period_demonstrated_s'), '.2f')} s; "
+                     f"release to autonomy {_num(ph.get('time_release_to_autonomy_s'), '.1f')}"
+                     " s")
+        lines.append(head)
+        for c in (c for c in ACCEPTANCE if c.phase == kind):
+            value = ph.get(c.column)
+            mark = {True: "pass", False: "FAIL", None: "not measured"}[judge(c, value)]
+            lines.append(f"    {c.short:<22s} {shown(c, value):>10s}   {c.test:<9s} {mark}")
+        if kind == "auto":
+            lines.append(f"    {_learned_in_words(ph)}")
+    text, clean = violations_in_words(s)
+    lines.append(f"  violations: {text}   {'pass' if clean else 'FAIL'}")
+    return lines
+
+
+def _num(value, fmt: str) -> str:
+    """A figure of the summary, or a dash where it has none."""
+    return "-" if value is None else format(value, fmt)
 
 
 def _learned_in_words(ph: dict) -> str:
@@ -147,16 +229,17 @@ def _cmd_run(args) -> int:
         return EXIT_BAD_INPUT
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     out = args.out or Path("runs") / f"{scenario.name}-{stamp}"
-    if out.exists() and any(out.iterdir()) and not args.force:
-        print(f"drake-vic run: error: output directory {out} is not empty "
-              "(give --force to overwrite)", file=sys.stderr)
+    problem = _writable_out(out, refuse_nonempty=not args.force)
+    if problem:
+        print(f"drake-vic run: error: {problem}", file=sys.stderr)
         return EXIT_BAD_INPUT
     meshcat = None
-    if args.meshcat:
+    if args.meshcat or args.replay:  # (a Meshcat records without a browser connected)
         from pydrake.geometry import Meshcat
 
         meshcat = Meshcat()
-        print(f"Meshcat: {meshcat.web_url()}")
+        if args.meshcat:
+            print(f"Meshcat: {meshcat.web_url()}")
     print(f"scenario {scenario.name} ({scenario.profile} profile) -> {out}")
     progress = None if args.quiet else _progress_printer(sys.stderr)
     try:
@@ -168,23 +251,16 @@ def _cmd_run(args) -> int:
         return EXIT_INCOMPLETE
     if progress is not None:
         sys.stderr.write("\n")
+    files = ["log.npz", "summary.json", "scenario.yaml"] + ([] if args.no_figure else
+                                                             ["figure.png"])
+    files += ["replay.html"] if result.replay_html else []
+    print(f"writing {', '.join(files)} into {out} ...", flush=True)
     write_run(result, out, figure=not args.no_figure)
     s = result.summary
-    print(f"wrote {out}/log.npz, summary.json" + ("" if args.no_figure else ", figure.png")
-          + (", replay.html" if result.replay_html else ""))
-    print(f"real-time factor {s.get('real_time_factor') or 0:.2f}, tank min {s['tank_min_J']:.3f} J, "
-          f"violations {json.dumps(s['constraint_violations'])}")
-    def num(value, fmt: str) -> str:  # a figure of the summary, or a dash where it has none
-        return "-" if value is None else format(value, fmt)
-
-    for ph in s["phases"]:
-        if ph["kind"] == "autonomous":
-            print(f"  {ph['name']:<20s} T_est {num(ph.get('period_estimated_s'), '.2f')} s "
-                  f"(demo {num(ph.get('period_demonstrated_s'), '.2f')}), "
-                  f"to autonomy {num(ph.get('time_release_to_autonomy_s'), '.1f')} s, "
-                  f"track rms {num(ph.get('tracking_rms_plane_mm'), '.2f')} mm, "
-                  f"force in band {num(ph.get('force_in_band_fraction'), '.0%')}")
-            print(f"  {'':<20s} {_learned_in_words(ph)}")
+    print(f"wrote {out}: real-time factor {_num(s.get('real_time_factor'), '.2f')}, "
+          f"tank minimum {s['tank_min_J']:.3f} J")
+    for line in summary_lines(s):
+        print(line)
     if not result.complete:
         print(f"drake-vic run: run incomplete: {result.reason}", file=sys.stderr)
         return EXIT_INCOMPLETE
@@ -221,6 +297,9 @@ def _cmd_sweep(args) -> int:
         return fail(str(e))
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     out = args.out or Path("runs") / f"sweep-{sweep.spec.name}-{stamp}"
+    problem = _writable_out(out, refuse_nonempty=False)
+    if problem:
+        return fail(problem)
     if args.scenario is not None:
         from drake_vic.experiment.sweep import rerun_command, write_scenario
 
@@ -231,11 +310,11 @@ def _cmd_sweep(args) -> int:
         print(f"wrote {path}")
         print(rerun_command(sweep, args.scenario, out))
         return 0
-    try:
-        from drake_vic.experiment.sweep import run_sweep
-    except ImportError as e:
-        return fail(f"{e.name or e}: the sweep needs dask[distributed], pandas and pyarrow "
-                    "(pip install -e \".[sweep]\")")
+    missing = _missing_sweep_packages()
+    if missing:
+        return fail(f"{', '.join(missing)} not installed: the sweep needs the `sweep` extra "
+                    "(dask[distributed], pandas, pyarrow): pip install -e \".[sweep]\"")
+    from drake_vic.experiment.sweep import run_sweep
     print(f"sweep {sweep.spec.name}: {sweep.n_runs} runs ({sweep.spec.samples} samples x "
           f"{sweep.n_cells} grid cells) -> {out}")
     try:
