@@ -276,7 +276,13 @@ class _YamlChecker:
             tagged = [m for m in members if isinstance(m, type)
                       and node.tag == f"!{m.__name__}"]
             if tagged:
-                self.check(node, tagged[0], path, f)
+                return self.check(node, tagged[0], path, f)
+            classes = [m.__name__ for m in members if dataclasses.is_dataclass(m)]
+            if classes and node.tag.startswith("!") and not node.tag.startswith("!!"):
+                self.fail(node, f"{path}: unknown tag {node.tag}; allowed: "
+                          + ", ".join(f"!{c}" for c in classes))
+            if classes and len(classes) == len(members) and isinstance(node, yaml.MappingNode):
+                return self.check_mapping(node, members[0], path)  # untagged: the first
             return  # other unions: Drake's loader decides
         if dataclasses.is_dataclass(tp):
             return self.check_mapping(node, tp, path)

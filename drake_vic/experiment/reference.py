@@ -13,7 +13,6 @@ import dataclasses
 import inspect
 import io
 import math
-import re
 import sys
 import tokenize
 from pathlib import Path
@@ -202,18 +201,43 @@ def controller_tables() -> str:
             lines += [f"`controller.{f.name}`: default {_shown(sub_d)}, paper {_shown(sub_p)}.",
                       ""]
             continue
-        comments = comments_of(type(sub_d))
-        ranges = _ranges(sub_d.validate) if hasattr(sub_d, "validate") else {}
-        lines += [f"## `controller.{f.name}` ({type(sub_d).__name__})", "",
-                  "| field | paper | default | allowed | unit, meaning |",
-                  "| --- | --- | --- | --- | --- |"]
-        for g in dataclasses.fields(sub_d):
-            note = _brief(comments.get(g.name, ""), 200)
-            lines.append(f"| `{g.name}` | {_shown(getattr(sub_p, g.name))} | "
-                         f"{_shown(getattr(sub_d, g.name))} | {ranges.get(g.name, '')} | "
-                         f"{note} |")
-        lines.append("")
+        lines += _section_table(f"controller.{f.name}", sub_p, sub_d)
     return "\n".join(lines)
+
+
+def _tag(value) -> str:
+    return f"`!{type(value).__name__}`"
+
+
+def _section_table(path: str, paper, default, columns=("paper", "default")) -> list[str]:
+    """One config's table; a field holding a config of its own (a strategy, picked in a
+    scenario file by its YAML tag) shows the tag and gets a table of its own after it, one
+    per type the two profiles use."""
+    comments = comments_of(type(default))
+    ranges = _ranges(default.validate) if hasattr(default, "validate") else {}
+    lines = [f"## `{path}` ({type(default).__name__})", "",
+             f"| field | {columns[0]} | {columns[1]} | allowed | unit, meaning |",
+             "| --- | --- | --- | --- | --- |"]
+    nested = []
+    for g in dataclasses.fields(default):
+        p, d = getattr(paper, g.name), getattr(default, g.name)
+        note = _brief(comments.get(g.name, ""), 200)
+        if dataclasses.is_dataclass(d):
+            lines.append(f"| `{g.name}` | {_tag(p)} | {_tag(d)} | | {note} |")
+            nested.append((f"{path}.{g.name}", p, d))
+            continue
+        lines.append(f"| `{g.name}` | {_shown(p)} | {_shown(d)} | {ranges.get(g.name, '')} | "
+                     f"{note} |")
+    if not dataclasses.fields(default):
+        lines = lines[:2] + ["(no fields)"]
+    lines.append("")
+    for sub, p, d in nested:
+        if type(p) is type(d):
+            lines += _section_table(sub, p, d, columns)
+        else:  # each profile's own type, with its own values
+            lines += _section_table(sub, p, p, ("paper", "paper"))
+            lines += _section_table(sub, type(d)(), d, ("its own default", "default"))
+    return lines
 
 
 def draw_cell(path: Path) -> None:

@@ -417,15 +417,20 @@ def scenario_names() -> list[str]:
 
 
 def _profile_of(text: str, source: str) -> str:
+    """The file's ``profile`` (``default`` if it names none), read from the YAML node tree:
+    composing needs no constructors, so a tagged section (``!FundamentalSelector``) is fine."""
     import yaml  # PyYAML ships with drake's dependencies
 
     try:
-        raw = yaml.safe_load(text) or {}
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.YAMLError as e:
-        raise ConfigError(f"{source}: not valid YAML: {e}") from None
-    if not isinstance(raw, dict):
+        raise ConfigError(f"{source}: not valid YAML: {one_line(e)}") from None
+    if root is None:
+        return "default"
+    if not isinstance(root, yaml.MappingNode):
         raise ConfigError(f"{source}: expected a mapping of scenario fields at the top level")
-    profile = raw.get("profile", "default")
+    found = [v for k, v in root.value if getattr(k, "value", None) == "profile"]
+    profile = found[0].value if found and isinstance(found[0], yaml.ScalarNode) else "default"
     if profile not in PROFILES:
         raise ConfigError(f"{source}: profile = {profile!r}: expected one of {PROFILES}")
     return profile

@@ -107,6 +107,12 @@ def test_bad_scenario_names_file_and_field(tmp_path, text, field):
      "bad.yaml:3: pushes[0].wrench[2] = x: expected a number"),
     ("standstill: [1, 2]\n", "bad.yaml:1: standstill = [1, 2]: expected a number"),
     ("xyzzy: 1\n", "bad.yaml:1: xyzzy: unknown field; allowed: name, description,"),
+    ("controller:\n  afo:\n    selector: !Fundamental {}\n",
+     "bad.yaml:3: controller.afo.selector: unknown tag !Fundamental; allowed: "
+     "!PaperSelector, !FundamentalSelector"),
+    ("controller:\n  afo:\n    selector: !FundamentalSelector {period_windw: 30}\n",
+     "bad.yaml:3: controller.afo.selector.period_windw: unknown field; did you mean "
+     "'period_window'?"),
 ])
 def test_bad_field_is_one_line_naming_the_line_path_value_and_allowed(tmp_path, text,
                                                                       expected):
@@ -155,6 +161,17 @@ def test_default_profile_changes_only_what_the_readme_lists():
     readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
     for name in changed:
         assert f"`{name}`" in readme, f"tuned parameter {name} is not listed in the README"
+
+
+def test_a_tagged_selector_loads_onto_the_profile(tmp_path):
+    # a file written by a run (its sections tagged) loads back: the tag picks the type,
+    # the field given replaces the profile's, the profile's others stay
+    f = tmp_path / "tagged.yaml"
+    f.write_text("controller:\n  afo:\n    selector: !FundamentalSelector\n"
+                 "      period_window: 30.0\n")
+    selector = load_scenario(f).controller.afo.selector
+    assert type(selector).__name__ == "FundamentalSelector"
+    assert selector.period_window == 30.0
 
 
 def test_profile_override_on_load():

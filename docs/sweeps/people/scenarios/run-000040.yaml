@@ -50,42 +50,6 @@ controller:
     catch_up_periods: 2.0
     catch_up_window: 30.0
     catch_up_sample_time: 0.04
-  afo:
-    a: 50.0
-    eta: 1.0
-    omega_min: 0.5235987755982988
-    omega_max: 4.1887902047863905
-    amplitude_bound: 0.3
-    initial_omega: 1.4829412859290334
-    sigmoid_steepness: 1000000.0
-    sigmoid_threshold: 5.0e-06
-    variance_window: 10.0
-    variance_sample_rate: 25.0
-    normalize_coupling: true
-    normalize_reference_amplitude: 0.05
-    normalize_min_amplitude: 0.005
-    selector_guard: true
-    guard_max_residual_ratio: 0.25
-    guard_time_constant: 2.0
-    coupling_limit: 0.3
-    alpha0_period_mean: true
-    period_readout: window
-    window_period_threshold: 0.2
-    window_min_overlap: 1.0
-    window_period_tolerance: 0.25
-    window_period_time_constant: 0.3
-    selector: fundamental
-    aperiodicity_limit: 0.3
-    orientation_length: 0.1
-    channel_match_tolerance: 0.1
-    channel_switch_margin: 0.1
-    candidate_motion_share: 0.1
-    analysis_periods: 3.0
-    detection_periods: 2.0
-    fundamental_hysteresis: true
-    fundamental_span_growth: 0.5
-    period_window: 36.0
-    phase_time_constant: 0.5
   autonomy:
     gamma_r_min: 0.2
     k_r: 0.25
