@@ -8,7 +8,7 @@ evaluated as one (2, N) array and the RLS written into preallocated (6, N) buffe
 cycle itself (events, waits, catch-up, buffers, bookkeeping) is the readable core's. The
 same state to rounding (1e-12, tested: e.g. here a quaternion is renormalised by a
 multiplication with the inverse norm, there by ``pose_math.quat_normalize``'s division).
-The float quaternion helpers are :func:`_rotvec_f` and :func:`_rotate_f`. Drake-free.
+The float quaternion helpers are :mod:`drake_vic.control.quaternion_floats`. Drake-free.
 """
 
 from __future__ import annotations
@@ -19,43 +19,9 @@ import numpy as np
 
 from drake_vic.control.periodic_dmp_core import DMPConfig, PeriodicDMPCore
 from drake_vic.control.periodic_dmp_equations import periodic_kernels
+from drake_vic.control.quaternion_floats import rotate_half, rotation_error
 
 __all__ = ["PeriodicDMPFastCore"]
-
-
-def _rotvec_f(aw, ax, ay, az, bw, bx, by, bz) -> tuple[float, float, float]:
-    """``2 Log(a * conj(b))`` of the quaternions ``a = (aw, ax, ay, az)``, ``b`` given as
-    floats, as three floats: the shortest rotation from ``b`` to ``a``."""
-    # conj(b) = (bw, -bx, -by, -bz), signs folded in below
-    w = aw * bw + ax * bx + ay * by + az * bz
-    x = -aw * bx + ax * bw - ay * bz + az * by
-    y = -aw * by + ax * bz + ay * bw - az * bx
-    z = -aw * bz - ax * by + ay * bx + az * bw
-    if w < 0.0:
-        w, x, y, z = -w, -x, -y, -z
-    nv = math.sqrt(x * x + y * y + z * z)
-    # atan2(nv, w) / nv -> 1 / w as nv -> 0 (w ~ 1 there)
-    s = 2.0 * math.atan2(nv, w) / nv if nv > 1e-12 else 2.0 / max(w, 1e-12)
-    return s * x, s * y, s * z
-
-
-def _rotate_f(bw, bx, by, bz, rx, ry, rz) -> tuple[float, float, float, float]:
-    """``Exp(r / 2) * b`` for ``b = (bw, bx, by, bz)`` and ``r`` as floats, renormalised."""
-    rx, ry, rz = 0.5 * rx, 0.5 * ry, 0.5 * rz
-    n = math.sqrt(rx * rx + ry * ry + rz * rz)
-    if n > 1e-8:
-        aw = math.cos(n)
-        s = math.sin(n) / n
-    else:  # Taylor series, exact to rounding for n < 1e-8
-        aw = 1.0 - 0.5 * n * n
-        s = 1.0
-    ax, ay, az = s * rx, s * ry, s * rz
-    w = aw * bw - ax * bx - ay * by - az * bz
-    x = aw * bx + ax * bw + ay * bz - az * by
-    y = aw * by - ax * bz + ay * bw + az * bx
-    z = aw * bz + ax * by - ay * bx + az * bw
-    inv = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-    return w * inv, x * inv, y * inv, z * inv
 
 
 class PeriodicDMPFastCore(PeriodicDMPCore):
@@ -123,7 +89,7 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
         # filter_step: a = omega_f^2 e - 2 omega_f v, twist += dt a, pose += dt twist
         k2, k1 = self._filter_gains
         dt = self.time_step
-        ex, ey, ez = _rotvec_f(mw, mx, my, mz, hw, hqx, hqy, hqz)  # 2 Log(q_m conj(q))
+        ex, ey, ez = rotation_error(mw, mx, my, mz, hw, hqx, hqy, hqz)  # 2 Log(q_m conj(q))
         a0 = k2 * (px - hx) - k1 * vx
         a1 = k2 * (py - hy) - k1 * vy
         a2 = k2 * (pz - hz) - k1 * vz
@@ -131,7 +97,7 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
         vx, vy, vz = vx + dt * a0, vy + dt * a1, vz + dt * a2
         wx, wy, wz = wx + dt * a3, wy + dt * a4, wz + dt * a5
         hx, hy, hz = hx + dt * vx, hy + dt * vy, hz + dt * vz
-        hw, hqx, hqy, hqz = _rotate_f(hw, hqx, hqy, hqz, dt * wx, dt * wy, dt * wz)
+        hw, hqx, hqy, hqz = rotate_half(hw, hqx, hqy, hqz, dt * wx, dt * wy, dt * wz)
         x[self._filter_state] = (hx, hy, hz, hw, hqx, hqy, hqz, vx, vy, vz, wx, wy, wz,
                                  mw, mx, my, mz, initialized)  # fmt: skip
         return a0, a1, a2, a3, a4, a5
@@ -166,7 +132,7 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
         a0, a1, a2, a3, a4, a5 = acceleration
         hx, hy, hz, hw, hqx, hqy, hqz, vx, vy, vz, wx, wy, wz = x[self._filter_pose].tolist()
         gx, gy, gz, gw, gqx, gqy, gqz = x[self._goal].tolist()
-        e3, e4, e5 = _rotvec_f(gw, gqx, gqy, gqz, hw, hqx, hqy, hqz)
+        e3, e4, e5 = rotation_error(gw, gqx, gqy, gqz, hw, hqx, hqy, hqz)
         al0, al1, al2, al3, al4, al5 = self._alpha6_f
         be0, be1, be2, be3, be4, be5 = self._beta6_f
         inv = 1.0 / omega
@@ -204,7 +170,7 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
             # forcing_term: f = W Psi / sum(Psi)
             f0, f1, f2, f3, f4, f5 = (w @ psi).tolist()
             s = 1.0 / float(psi.sum())
-            ex, ey, ez = _rotvec_f(gw, gqx, gqy, gqz, qw, qx, qy, qz)  # 2 Log(g * conj(q))
+            ex, ey, ez = rotation_error(gw, gqx, gqy, gqz, qw, qx, qy, qz)  # 2 Log(g * conj(q))
             z0 += (b0 * (gx - yx) - al0 * z0 + f0 * s) * h
             z1 += (b1 * (gy - yy) - al1 * z1 + f1 * s) * h
             z2 += (b2 * (gz - yz) - al2 * z2 + f2 * s) * h
@@ -212,7 +178,7 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
             z4 += (b4 * ey - al4 * z4 + f4 * s) * h
             z5 += (b5 * ez - al5 * z5 + f5 * s) * h
             yx, yy, yz = yx + h * z0, yy + h * z1, yz + h * z2
-            qw, qx, qy, qz = _rotate_f(qw, qx, qy, qz, h * z3, h * z4, h * z5)
+            qw, qx, qy, qz = rotate_half(qw, qx, qy, qz, h * z3, h * z4, h * z5)
             phi += h_phi
         x[self._dmp_state] = (yx, yy, yz, qw, qx, qy, qz, z0, z1, z2, z3, z4, z5)
         return phi

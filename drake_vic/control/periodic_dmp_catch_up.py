@@ -34,6 +34,7 @@ from drake_vic.control.periodic_dmp_equations import (
     periodic_kernels,
     rls_update,
 )
+from drake_vic.control.quaternion_floats import product
 
 __all__ = ["CatchUp", "past_cycle_lengths"]
 
@@ -278,12 +279,9 @@ def _replay_batch(core: CatchUp, w, P, samples, ages, phases, omega, g_p, g_q) -
 def _rotation_vectors(g_q: np.ndarray, q: np.ndarray) -> np.ndarray:
     """``2 Log(g_q * conj(q_t))`` for the rows ``q_t`` of ``q`` (n, 4): the shortest rotation
     (the product taken with ``w >= 0``), base frame, (n, 3) (``goal_error``'s rotation)."""
-    gw, gx, gy, gz = g_q
-    qw, qx, qy, qz = q[:, 0], -q[:, 1], -q[:, 2], -q[:, 3]  # conj(q)
-    w = gw * qw - gx * qx - gy * qy - gz * qz
-    r = np.column_stack((gw * qx + gx * qw + gy * qz - gz * qy,
-                         gw * qy - gx * qz + gy * qw + gz * qx,
-                         gw * qz + gx * qy - gy * qx + gz * qw))  # fmt: skip
+    # the float product of quaternion_floats on columns: numpy arrays in, arrays out
+    w, x, y, z = product(*g_q, q[:, 0], -q[:, 1], -q[:, 2], -q[:, 3])  # g_q * conj(q)
+    r = np.column_stack((x, y, z))
     flip = w < 0.0
     w = np.where(flip, -w, w)
     r[flip] = -r[flip]
