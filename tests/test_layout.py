@@ -70,6 +70,7 @@ DRAKE_FREE = [
     "drake_vic.control.state_layout",
     "drake_vic.control.tank_qp_core",
     "drake_vic.control.wrench_conditioning",
+    "drake_vic.sim.ft_reading",
     "drake_vic.sim.human",
     "drake_vic.sim.make_recordings",
     "drake_vic.sim.recordings",

@@ -55,8 +55,8 @@ from drake_vic.config_util import (
     require_positive,
 )
 from drake_vic.control.pose_math import quat_to_rotation, rotation_to_quat
-from drake_vic.control.quaternion_floats import product, to_rotation_rows
 from drake_vic.paths import add_models_package, model_path
+from drake_vic.sim.ft_reading import ft_reading_at_tcp, shift_wrench
 from drake_vic.sim.surfaces import SURFACES, surface_by_name
 from drake_vic.sim.ur5e_kinematics import UR5E_JOINT_NAMES, solve_tcp_ik, ur5e_tcp_pose_twist
 
@@ -73,9 +73,6 @@ __all__ = [
     "station_directives",
     "surface_top_frame",
 ]
-
-_GRAVITY = 9.81  # [m/s^2]
-
 
 # --------------------------------------------------------------------------------------
 # Configuration
@@ -171,471 +168,6 @@ class StationConfig:
             raise ConfigError(f"seed = {self.seed!r}: expected an integer >= 0")
 
 
-# --------------------------------------------------------------------------------------
-# Drake-free cores
-# --------------------------------------------------------------------------------------
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
-
-
-def shift_wrench(f: np.ndarray, tau_P: np.ndarray, p_QP: np.ndarray) -> np.ndarray:
-    """Moment about Q of a wrench (f, tau_P) given about P: ``tau_Q = tau_P + p_QP x f``.
-
-    All three vectors in the same frame; returns ``tau_Q``.
-    """
-    return tau_P + _cross(p_QP, f)
-
-
-def ft_reading_at_tcp(
-    F_CJc_Jc: np.ndarray,
-    R_WJc: np.ndarray,
-    tool_mass: float,
-    p_JcScm_Jc: np.ndarray,
-    p_JcT_Jc: np.ndarray,
-    R_JcT: np.ndarray,
-    gravity_W: np.ndarray,
-) -> np.ndarray:
-    """F/T reading (f, tau) at the TCP in the TCP frame from the sensor weld's reaction.
-
-    ``F_CJc_Jc`` (Drake order: torque, force) is what the sensor body applies on the tool
-    body C at the weld frame Jc. For a tool at rest ``F_joint + F_gravity + F_ext = 0``, so
-    what the environment and operator apply is ``-F_joint - F_gravity``: the reading minus
-    the reaction, minus the tool's weight (gravity compensation); the tool's inertial forces
-    remain, as with a real sensor. Then the moment is shifted from Jc to T and both vectors
-    are expressed in T.
-    """
-    tau_J = F_CJc_Jc[:3]
-    f_J = F_CJc_Jc[3:]
-    weight_Jc = R_WJc.T @ (tool_mass * gravity_W)
-    f = -f_J - weight_Jc
-    tau_Jc = -tau_J - _cross(p_JcScm_Jc, weight_Jc)
-    tau_T = shift_wrench(f, tau_Jc, -p_JcT_Jc)
-    out = np.empty(6)
-    out[:3] = R_JcT.T @ f
-    out[3:] = R_JcT.T @ tau_T
-    return out
-
-
-def _ft_reading_matrix(tool_mass, p_JcScm_Jc, p_JcT_Jc, R_JcT, R_CJc) -> np.ndarray:
-    """The 6 x 9 matrix ``M`` with ``ft_reading_at_tcp(F, R_WJc, ...) = M (F, R_WC^T g)``.
-
-    :func:`ft_reading_at_tcp` is linear in ``F`` and in the gravity in Jc,
-    ``R_WJc^T g = R_CJc^T (R_WC^T g)``; its columns are the reference function evaluated
-    on unit inputs (so the two agree to rounding by construction)."""
-    M = np.empty((6, 9))
-    zero = np.zeros(3)
-    eye = np.eye(3)
-    for j in range(6):
-        M[:, j] = ft_reading_at_tcp(np.eye(6)[j], eye, tool_mass, p_JcScm_Jc, p_JcT_Jc,
-                                    R_JcT, zero)
-    for j in range(3):
-        M[:, 6 + j] = ft_reading_at_tcp(np.zeros(6), eye, tool_mass, p_JcScm_Jc, p_JcT_Jc,
-                                        R_JcT, eye[j])
-    M[:, 6:] = M[:, 6:] @ np.asarray(R_CJc).T
-    return M
-
-
-def _noise_block(seed: int, block: int, size: int) -> np.ndarray:
-    """Standard normal noise, rows of 6, a pure function of (seed, block)."""
-    return np.random.default_rng([seed, block]).standard_normal((size, 6))
-
-
-# --------------------------------------------------------------------------------------
-# LeafSystems (imported lazily so the cores stay Drake-free)
-# --------------------------------------------------------------------------------------
-
-
-def _systems():
-    """Defines the station's LeafSystems (needs pydrake)."""
-    from pydrake.common.value import AbstractValue
-    from pydrake.math import RigidTransform
-    from pydrake.multibody.math import SpatialForce
-    from pydrake.multibody.plant import ContactResults, ExternallyAppliedSpatialForce
-    from pydrake.systems.framework import LeafSystem
-
-    class ArmMeasurements(LeafSystem):
-        """What a UR controller reports: the TCP pose and twist by FK of the joints.
-
-        .. pydrake_system::
-
-            name: ArmMeasurements
-            input_ports:
-            - arm_state
-            output_ports:
-            - tcp_measured
-
-        ``arm_state`` [12] (q [rad], v [rad/s]) of the six arm joints. ``tcp_measured`` [13]:
-        the TCP pose in base_link (p [m], q_wxyz) then its twist in base_link (v [m/s],
-        w [rad/s]); the station splits it into ``pose_measured`` and ``twist_measured``
-        (one FK, one Python callback per step). The quaternion sign is the hemisphere of
-        the TCP orientation at the initial joints, so it is continuous for any orientation
-        within 180 deg of it (a ``w >= 0`` rule flips it wherever w crosses 0). Direct
-        feedthrough of the plant's (discrete) state: no lag, as the robot reports its joints
-        at the same tick.
-        """
-
-        def __init__(self, quat_reference):
-            super().__init__()
-            self._quat_reference = np.asarray(quat_reference, dtype=float)
-            self._state_input = self.DeclareVectorInputPort("arm_state", 12)
-            self.DeclareVectorOutputPort(  # a function of the joints only
-                "tcp_measured", 13, self._calc,
-                prerequisites_of_calc={self._state_input.ticket()})
-
-        def _calc(self, context, output):
-            """TCP pose and twist in base_link."""
-            x = self._state_input.Eval(context)
-            pose, twist = ur5e_tcp_pose_twist(x[:6], x[6:], self._quat_reference)
-            out = output.get_mutable_value()
-            out[:7] = pose
-            out[7:] = twist
-
-    class FTSensor(LeafSystem):
-        """Wrist F/T sensor sampled at ``time_step``: the weld reaction, gravity-compensated,
-        at the TCP in the TCP frame, plus Gaussian noise and a bias.
-
-        .. pydrake_system::
-
-            name: FTSensor
-            input_ports:
-            - reaction_forces
-            - body_poses
-            output_ports:
-            - wrench_measured
-
-        ``reaction_forces``: the plant's joint reaction forces (list of SpatialForce by
-        JointIndex); ``body_poses``: the plant's body poses in world. ``wrench_measured``
-        [6] (f [N], tau [N m]) at the TCP in the TCP frame: what the environment and
-        operator apply to the tool. Discrete state: two groups, the wrench (6) and the sample
-        count (1), updated every ``time_step``; the output is the wrench group (one-step lag,
-        no algebraic loop).
-        Noise is a pure function of (seed, sample count); the current noise block is a
-        non-semantic cache.
-        """
-
-        _BLOCK = 1024
-
-        def __init__(self, *, time_step, weld_index, tool_body_index, X_CJc, tool_mass,
-                     p_CScm, p_CT, R_CT, force_std, torque_std, bias, seed):
-            super().__init__()
-            self._reaction_input = self.DeclareAbstractInputPort(
-                "reaction_forces", AbstractValue.Make([SpatialForce()]))
-            self._poses_input = self.DeclareAbstractInputPort(
-                "body_poses", AbstractValue.Make([RigidTransform()]))
-            # two groups, so that the output is the wrench group itself (no Python callback)
-            self._wrench_index = self.DeclareDiscreteState(6)
-            self._count_index = self.DeclareDiscreteState(1)
-            self.DeclarePeriodicDiscreteUpdateEvent(period_sec=time_step, offset_sec=0.0,
-                                                    update=self._update)
-            self.DeclareStateOutputPort("wrench_measured", self._wrench_index)
-            self._weld = int(weld_index)
-            self._tool = int(tool_body_index)
-            R_CJc = X_CJc.rotation().matrix()
-            p_CJc = X_CJc.translation()
-            self._mass = float(tool_mass)
-            self._p_JcScm = R_CJc.T @ (np.asarray(p_CScm) - p_CJc)
-            self._p_JcT = R_CJc.T @ (np.asarray(p_CT) - p_CJc)
-            self._R_JcT = R_CJc.T @ np.asarray(R_CT)
-            self._std = np.array([force_std] * 3 + [torque_std] * 3, dtype=float)
-            self._bias = np.asarray(bias, dtype=float)
-            self._seed = int(seed)
-            self._noisy = bool(np.any(self._std > 0.0))
-            self._gravity = np.array([0.0, 0.0, -_GRAVITY])
-            self._block_id = -1
-            self._block = None
-            # ft_reading_at_tcp is linear in (F_CJc_Jc, R_WJc^T g): its 6 x 9 matrix, with
-            # R_CJc^T folded in so that the cycle needs only R_WC^T g (one mat-vec per cycle)
-            self._reading_matrix = _ft_reading_matrix(
-                self._mass, self._p_JcScm, self._p_JcT, self._R_JcT, R_CJc)
-            # the cycle's form in floats: g = (0, 0, -g0), so R_WC^T g = -g0 (row 2 of R_WC);
-            # rows (M_F (6 floats), -g0 M_g (3 floats), bias)
-            M = self._reading_matrix
-            self._rows = tuple(
-                (tuple(M[i, :6].tolist()), tuple((-_GRAVITY * M[i, 6:]).tolist()),
-                 float(self._bias[i])) for i in range(6))
-            self._noise_rows = None
-
-        def _noise_list(self, k: int) -> list:
-            """Noise of sample k (deterministic in seed and k), 6 floats."""
-            b = k // self._BLOCK
-            if b != self._block_id:
-                self._block = _noise_block(self._seed, b, self._BLOCK)
-                self._noise_rows = (self._block * self._std).tolist()
-                self._block_id = b
-            return self._noise_rows[k % self._BLOCK]
-
-        def _update(self, context, discrete_state):
-            """Samples the sensor: :func:`ft_reading_at_tcp` as the 6 x 9 matrix
-            ``M (F, R_WC^T g)``, in floats (numpy's per-call cost dominates on 6-vectors)."""
-            F = self._reaction_input.Eval(context)[self._weld]
-            u0, u1, u2 = F.rotational().tolist()
-            u3, u4, u5 = F.translational().tolist()
-            g0, g1, g2 = self._poses_input.Eval(context)[self._tool].rotation().row(2).tolist()
-            w = [m0 * u0 + m1 * u1 + m2 * u2 + m3 * u3 + m4 * u4 + m5 * u5
-                 + (n0 * g0 + n1 * g1 + n2 * g2) + bias
-                 for (m0, m1, m2, m3, m4, m5), (n0, n1, n2), bias in self._rows]
-            count = discrete_state.get_mutable_value(self._count_index)
-            k = int(count[0])
-            if self._noisy:
-                w = [a + b for a, b in zip(w, self._noise_list(k))]
-            discrete_state.get_mutable_value(self._wrench_index)[:] = w
-            count[0] = k + 1
-
-    class ContactWrench(LeafSystem):
-        """Ground truth: the sponge-surface contact wrench on the tool at the TCP, TCP frame.
-
-        .. pydrake_system::
-
-            name: ContactWrench
-            input_ports:
-            - contact_results
-            - tcp_transform_world
-            output_ports:
-            - contact_wrench
-
-        Sums the plant's hydroelastic and point contact results involving the tool body;
-        ``contact_wrench`` [6] (f [N], tau [N m]) applied on the tool, moment about the TCP,
-        both in the TCP frame. Direct feedthrough (the plant's outputs are sampled state).
-        """
-
-        def __init__(self, *, tool_body_index, tool_geometry_ids):
-            super().__init__()
-            self._contact_input = self.DeclareAbstractInputPort(
-                "contact_results", AbstractValue.Make(ContactResults()))
-            self._tcp_input = self.DeclareVectorInputPort("tcp_transform_world", 12)
-            self.DeclareVectorOutputPort(
-                "contact_wrench", 6, self._calc,
-                prerequisites_of_calc={self._contact_input.ticket(), self._tcp_input.ticket()})
-            self._tool = int(tool_body_index)
-            self._geometries = set(tool_geometry_ids)
-
-        def _calc(self, context, output):
-            """Sum of contact wrenches on the tool, at T in T (scalars: one per cycle)."""
-            results = self._contact_input.Eval(context)
-            tx, ty, tz, r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
-                self._tcp_input.Eval(context).tolist())  # p_WT, R_WT row-major
-            fx = fy = fz = mx = my = mz = 0.0
-            for i in range(results.num_hydroelastic_contacts()):
-                info = results.hydroelastic_contact_info(i)
-                surface = info.contact_surface()
-                if surface.id_M() in self._geometries:
-                    sign = 1.0  # F_Ac_W is on body A, the body of geometry M
-                elif surface.id_N() in self._geometries:
-                    sign = -1.0
-                else:
-                    continue
-                ux, uy, uz, gx, gy, gz = info.F_Ac_W().get_coeffs().tolist()  # (tau, f)
-                if sign < 0.0:
-                    ux, uy, uz, gx, gy, gz = -ux, -uy, -uz, -gx, -gy, -gz
-                cx, cy, cz = surface.centroid().tolist()
-                rx, ry, rz = cx - tx, cy - ty, cz - tz
-                fx, fy, fz = fx + gx, fy + gy, fz + gz
-                # tau += tau_centroid + (centroid - p_WT) x f
-                mx += ux + ry * gz - rz * gy
-                my += uy + rz * gx - rx * gz
-                mz += uz + rx * gy - ry * gx
-            for i in range(results.num_point_pair_contacts()):
-                info = results.point_pair_contact_info(i)
-                if int(info.bodyB_index()) == self._tool:
-                    sign = 1.0  # contact_force() is on B
-                elif int(info.bodyA_index()) == self._tool:
-                    sign = -1.0
-                else:
-                    continue
-                gx, gy, gz = info.contact_force().tolist()
-                if sign < 0.0:
-                    gx, gy, gz = -gx, -gy, -gz
-                cx, cy, cz = info.contact_point().tolist()
-                rx, ry, rz = cx - tx, cy - ty, cz - tz
-                fx, fy, fz = fx + gx, fy + gy, fz + gz
-                mx += ry * gz - rz * gy
-                my += rz * gx - rx * gz
-                mz += rx * gy - ry * gx
-            # R_TW = R_WT^T: component i is column i of R_WT dotted with the vector
-            output.SetFromVector(np.array((
-                r00 * fx + r10 * fy + r20 * fz, r01 * fx + r11 * fy + r21 * fz,
-                r02 * fx + r12 * fy + r22 * fz, r00 * mx + r10 * my + r20 * mz,
-                r01 * mx + r11 * my + r21 * mz, r02 * mx + r12 * my + r22 * mz)))
-
-    class OperatorWrench(LeafSystem):
-        """The simulated operator's wrench as an externally applied force on the handle.
-
-        .. pydrake_system::
-
-            name: OperatorWrench
-            input_ports:
-            - operator_wrench
-            output_ports:
-            - spatial_forces
-
-        ``operator_wrench`` [6] (f [N], tau [N m]) in world, applied on the tool body at
-        the handle origin (zero when the port is not connected); ``spatial_forces``: for
-        the plant's applied_spatial_force input.
-        """
-
-        def __init__(self, *, tool_body_index, p_CH):
-            super().__init__()
-            self._wrench_input = self.DeclareVectorInputPort("operator_wrench", 6)
-            self.DeclareAbstractOutputPort(
-                "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-                self._calc, prerequisites_of_calc={self._wrench_input.ticket()})
-            self._force = ExternallyAppliedSpatialForce()
-            self._force.body_index = tool_body_index
-            self._force.p_BoBq_B = np.asarray(p_CH, dtype=float)
-
-        def _calc(self, context, output):
-            """Wrench (f, tau) -> SpatialForce (tau, f) at the handle."""
-            if self._wrench_input.HasValue(context):
-                w = self._wrench_input.Eval(context)
-            else:
-                w = np.zeros(6)
-            self._force.F_Bq_W = SpatialForce(w[3:], w[:3])
-            output.set_value([self._force])
-
-    class BoardReference(LeafSystem):
-        """Desired state of the board's prismatic joints from the world displacement.
-
-        .. pydrake_system::
-
-            name: BoardReference
-            input_ports:
-            - board_displacement
-            output_ports:
-            - desired_state
-
-        ``board_displacement`` [3] m, world frame (zero when not connected);
-        ``desired_state`` [6] (joint positions [m] in the board base frame, zero velocity).
-        """
-
-        def __init__(self, R_W_base):
-            super().__init__()
-            self._input = self.DeclareVectorInputPort("board_displacement", 3)
-            # recomputed only when the displacement changes (constant without board moves)
-            self.DeclareVectorOutputPort("desired_state", 6, self._calc,
-                                         prerequisites_of_calc={self._input.ticket()})
-            self._R_base_W = np.asarray(R_W_base).T
-
-        def _calc(self, context, output):
-            """q_d = R_base_W d, v_d = 0."""
-            x = np.zeros(6)
-            if self._input.HasValue(context):
-                x[:3] = self._R_base_W @ self._input.Eval(context)
-            output.SetFromVector(x)
-
-    class GroundTruthPoses(LeafSystem):
-        """World-frame ground truth of the handle, the TCP and the board.
-
-        .. pydrake_system::
-
-            name: GroundTruthPoses
-            input_ports:
-            - tcp_measured
-            - board_state
-            output_ports:
-            - ground_truth
-
-        ``tcp_measured`` [13]: :class:`ArmMeasurements`' TCP pose and twist in base_link,
-        the forward kinematics of the plant's own joint state (the arm's links are the
-        DH chain of ``models/ur5e.urdf``, so this is the plant's TCP to rounding; the
-        controller's measurements are the same numbers, faults are injected downstream).
-        ``board_state`` [6]: the board's prismatic joints (x, y, z in the board base
-        frame, then their rates). ``ground_truth`` [39], in world, stacked: the handle
-        pose [7] (p [m], q_wxyz), the handle twist [6] (v [m/s] of the handle origin,
-        w [rad/s]), the TCP pose [7], the board's top-face pose [7], and the TCP transform
-        [12] (``p_WT``, then ``R_WT`` row-major, for the contact wrench). Poses'
-        quaternion signs are the hemisphere of the pose at the initial joints (board:
-        w >= 0). Scalar maths on the two small vectors: the plant's body lists (each
-        converts ~20 bodies to Python) cost ~4x more per step; the station splits the
-        output with a C++ Demultiplexer.
-        """
-
-        SIZES = (7, 6, 7, 7, 12)  # handle pose, handle twist, tcp pose, board pose, X_WT
-
-        def __init__(self, *, X_WB, X_TH, X_W_boardbase, board_indices, quat_reference):
-            super().__init__()
-            self._tcp_input = self.DeclareVectorInputPort("tcp_measured", 13)
-            self._board_input = self.DeclareVectorInputPort("board_state", 6)
-            self.DeclareVectorOutputPort(
-                "ground_truth", sum(self.SIZES), self._calc_truth,
-                prerequisites_of_calc={self._tcp_input.ticket(), self._board_input.ticket()})
-            self._p_WB = X_WB.translation().tolist()
-            self._R_WB = X_WB.rotation().matrix().tolist()
-            self._q_WB = rotation_to_quat(X_WB.rotation().matrix()).tolist()
-            self._p_TH = X_TH.translation().tolist()
-            self._q_TH = rotation_to_quat(X_TH.rotation().matrix()).tolist()
-            self._p_Wb = X_W_boardbase.translation().tolist()
-            self._R_Wb = X_W_boardbase.rotation().matrix().tolist()
-            self._q_Wb = tuple(rotation_to_quat(X_W_boardbase.rotation().matrix()).tolist())
-            self._board_indices = tuple(int(i) for i in board_indices)  # x, y, z in state
-            self._reference = np.asarray(quat_reference, dtype=float).tolist()
-
-        @staticmethod
-        def _quat_product(a, b, reference):
-            """``a b`` (w, x, y, z), the sign of ``reference``'s hemisphere."""
-            w, x, y, z = product(*a, *b)
-            rw, rx, ry, rz = reference
-            if w * rw + x * rx + y * ry + z * rz < 0.0:
-                return -w, -x, -y, -z
-            return w, x, y, z
-
-        def _calc_truth(self, context, output):
-            """Handle pose, handle twist (v of the handle origin, w), TCP pose, board
-            top-face pose, TCP transform, all in world: X_WT = X_WB X_BT, X_WH = X_WT X_TH,
-            V_WT = R_WB V_BT, v_WH = v_WT + w x (R_WT p_TH)."""
-            (px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz) = (
-                self._tcp_input.Eval(context).tolist())
-            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = to_rotation_rows(
-                qw, qx, qy, qz)  # R_BT
-            (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = self._R_WB
-            bx, by, bz = self._p_WB
-            # R_WT = R_WB R_BT, p_WT = p_WB + R_WB p_BT
-            t00 = b00 * r00 + b01 * r10 + b02 * r20
-            t01 = b00 * r01 + b01 * r11 + b02 * r21
-            t02 = b00 * r02 + b01 * r12 + b02 * r22
-            t10 = b10 * r00 + b11 * r10 + b12 * r20
-            t11 = b10 * r01 + b11 * r11 + b12 * r21
-            t12 = b10 * r02 + b11 * r12 + b12 * r22
-            t20 = b20 * r00 + b21 * r10 + b22 * r20
-            t21 = b20 * r01 + b21 * r11 + b22 * r21
-            t22 = b20 * r02 + b21 * r12 + b22 * r22
-            tx = bx + b00 * px + b01 * py + b02 * pz
-            ty = by + b10 * px + b11 * py + b12 * pz
-            tz = bz + b20 * px + b21 * py + b22 * pz
-            q_WT = self._quat_product(self._q_WB, (qw, qx, qy, qz), self._reference)
-            # the handle: p_TH in W, the twist at the handle origin
-            hx, hy, hz = self._p_TH
-            rx = t00 * hx + t01 * hy + t02 * hz
-            ry = t10 * hx + t11 * hy + t12 * hz
-            rz = t20 * hx + t21 * hy + t22 * hz
-            q_WH = self._quat_product(q_WT, self._q_TH, self._reference)
-            Vx = b00 * vx + b01 * vy + b02 * vz
-            Vy = b10 * vx + b11 * vy + b12 * vz
-            Vz = b20 * vx + b21 * vy + b22 * vz
-            Wx = b00 * wx + b01 * wy + b02 * wz
-            Wy = b10 * wx + b11 * wy + b12 * wz
-            Wz = b20 * wx + b21 * wy + b22 * wz
-            # the board: p = p_Wb + R_Wb (x, y, z) (three prismatic joints along the
-            # board base's axes), its orientation the base's
-            board = self._board_input.Eval(context).tolist()
-            ix, iy, iz = self._board_indices
-            dx, dy, dz = board[ix], board[iy], board[iz]
-            (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = self._R_Wb
-            cx, cy, cz = self._p_Wb
-            output.get_mutable_value()[:] = (
-                (tx + rx, ty + ry, tz + rz) + q_WH
-                + (Vx + Wy * rz - Wz * ry, Vy + Wz * rx - Wx * rz, Vz + Wx * ry - Wy * rx,
-                   Wx, Wy, Wz)
-                + (tx, ty, tz) + q_WT
-                + (cx + c00 * dx + c01 * dy + c02 * dz, cy + c10 * dx + c11 * dy + c12 * dz,
-                   cz + c20 * dx + c21 * dy + c22 * dz) + self._q_Wb
-                + (tx, ty, tz, t00, t01, t02, t10, t11, t12, t20, t21, t22))
-
-    return {"ArmMeasurements": ArmMeasurements, "FTSensor": FTSensor,
-                "ContactWrench": ContactWrench, "OperatorWrench": OperatorWrench,
-                "BoardReference": BoardReference, "GroundTruthPoses": GroundTruthPoses}
 
 
 # --------------------------------------------------------------------------------------
@@ -765,36 +297,32 @@ def _override_proximity(scene_graph, plant, geometry_ids, *, modulus=None, hc=No
         scene_graph.AssignRole(plant.get_source_id(), gid, props, RoleAssign.kReplace)
 
 
-def AddWipingStation(builder, config: StationConfig | None = None, *,
-                     meshcat=None) -> WipingStationHandles:
-    """Adds the simulated cell to ``builder`` and returns its handles (nothing exported).
+def _actuator_of(plant, joint):
+    """The actuator of ``joint`` (the plant not finalized yet: GetJointActuatorIndices
+    needs Finalize)."""
+    from pydrake.multibody.tree import JointActuatorIndex
 
-    The plant's models and welds are :func:`station_directives` of ``config``; the
-    servos' and board drives' gains, the contact materials, collision filters, sensors and
-    ground truth are added here."""
+    for i in range(plant.num_actuators()):
+        actuator = plant.get_joint_actuator(JointActuatorIndex(i))
+        if actuator.joint().index() == joint.index():
+            return actuator
+    raise RuntimeError(f"joint {joint.name()} has no actuator in its model file")
+
+
+def _add_plant(builder, config: StationConfig):
+    """The plant with the directives' models and welds, the servos' and board drives' PD
+    gains, the contact materials and the collision filters; returns ``(plant, scene_graph,
+    sponge_ids)``."""
     from pydrake.geometry import CollisionFilterDeclaration
     from pydrake.multibody.parsing import Parser, ProcessModelDirectives
     from pydrake.multibody.plant import (
         AddMultibodyPlant,
         MultibodyPlantConfig,
     )
-    from pydrake.multibody.tree import JointActuatorIndex, PdControllerGains
-    from pydrake.systems.controllers import InverseDynamics
-    from pydrake.systems.primitives import (
-        ConstantVectorSource,
-        Demultiplexer,
-        MatrixGain,
-        Multiplexer,
-        StateInterpolatorWithDiscreteDerivative,
-    )
-
-    config = config or StationConfig()
-    config.validate()
-    dt = config.time_step
-    systems = _systems()
+    from pydrake.multibody.tree import PdControllerGains
 
     plant, scene_graph = AddMultibodyPlant(
-        MultibodyPlantConfig(time_step=dt,
+        MultibodyPlantConfig(time_step=config.time_step,
                              discrete_contact_approximation=config.discrete_contact_approximation,
                              contact_model="hydroelastic_with_fallback"),
         builder,
@@ -808,25 +336,15 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     tool = plant.GetModelInstanceByName(TOOL_MODEL)
     table, board, tslot = (plant.GetModelInstanceByName(surface_by_name(name).model)
                            for name in ("table", "board", "tslot"))
-    base_frame = plant.GetFrameByName("base_link", arm)
-    tool0 = plant.GetFrameByName("tool0", arm)
-    X_W_boardbase = surface_top_frame(config, "board")
 
     # PD gains on the actuators (before Finalize): the arm's joint position servos (the
     # URDF's transmissions give one actuator per joint with UR's effort limits) and the
     # board drives (the SDF's effort limits give one actuator per prismatic joint)
-    def actuator_of(joint):
-        for i in range(plant.num_actuators()):  # (GetJointActuatorIndices needs Finalize)
-            actuator = plant.get_joint_actuator(JointActuatorIndex(i))
-            if actuator.joint().index() == joint.index():
-                return actuator
-        raise RuntimeError(f"joint {joint.name()} has no actuator in its model file")
-
     for i, name in enumerate(UR5E_JOINT_NAMES):
-        actuator_of(plant.GetJointByName(name, arm)).set_controller_gains(
+        _actuator_of(plant, plant.GetJointByName(name, arm)).set_controller_gains(
             PdControllerGains(p=config.servo_kp[i], d=config.servo_kd[i]))
     for name in ("board_x", "board_y", "board_z"):
-        actuator_of(plant.GetJointByName(name, board)).set_controller_gains(
+        _actuator_of(plant, plant.GetJointByName(name, board)).set_controller_gains(
             PdControllerGains(p=config.board_kp, d=config.board_kd))
 
     # contact materials from the config
@@ -854,12 +372,27 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     filters.Apply(CollisionFilterDeclaration().ExcludeBetween(body_set(board),
                                                               body_set(table, tslot)))
     filters.Apply(CollisionFilterDeclaration().ExcludeBetween(body_set(table), body_set(tslot)))
+    return plant, scene_graph, sponge_ids
+
+
+def _add_servo_inputs(builder, plant, arm, config: StationConfig):
+    """The joint position servos' desired state ``[q_cmd, v_cmd]`` from the command and the
+    gravity feed-forward of every actuated joint; returns ``(command_input, interpolator,
+    gravity)`` (``interpolator`` None when ``v_cmd = 0``)."""
+    from pydrake.systems.controllers import InverseDynamics
+    from pydrake.systems.primitives import (
+        ConstantVectorSource,
+        MatrixGain,
+        Multiplexer,
+        StateInterpolatorWithDiscreteDerivative,
+    )
 
     # joint position servos: command -> desired state [q_cmd, v_cmd]
     if config.servo_velocity_from_command:
         interpolator = builder.AddNamedSystem(
             "joint_command_interpolator",
-            StateInterpolatorWithDiscreteDerivative(6, dt, suppress_initial_transient=True))
+            StateInterpolatorWithDiscreteDerivative(6, config.time_step,
+                                                    suppress_initial_transient=True))
         command_input = interpolator.get_input_port()
         builder.Connect(interpolator.get_output_port(), plant.get_desired_state_input_port(arm))
     else:
@@ -879,36 +412,45 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     select = builder.AddNamedSystem("gravity_to_actuators", MatrixGain(B.T))
     builder.Connect(gravity.get_output_port_generalized_force(), select.get_input_port())
     builder.Connect(select.get_output_port(), plant.get_actuation_input_port())
+    return command_input, interpolator, gravity
 
-    # board drives
-    board_reference = builder.AddNamedSystem(
-        "board_reference", systems["BoardReference"](X_W_boardbase.rotation().matrix()))
-    builder.Connect(board_reference.get_output_port(), plant.get_desired_state_input_port(board))
 
-    # measurements
+def _add_arm_measurements(builder, plant, arm, config: StationConfig):
+    """The TCP pose and twist by forward kinematics, split, and the joints, split; returns
+    ``(measurements, tcp_parts, joints, quat_reference_W)``."""
+    from pydrake.systems.primitives import Demultiplexer
+
+    from drake_vic.sim import station_systems
+
     q_initial = np.asarray(config.initial_joint_positions, dtype=float)
     quat_reference_B = ur5e_tcp_pose_twist(q_initial, np.zeros(6))[0][3:]
     # tcp and handle share the tool's orientation: one world reference serves both
     quat_reference_W = rotation_to_quat(
         X_WB(config).rotation().matrix() @ quat_to_rotation(quat_reference_B))
     measurements = builder.AddNamedSystem("arm_measurements",
-                                          systems["ArmMeasurements"](quat_reference_B))
+                                          station_systems.ArmMeasurements(quat_reference_B))
     builder.Connect(plant.get_state_output_port(arm), measurements.get_input_port())
     tcp_parts = builder.AddNamedSystem("tcp_measured_parts", Demultiplexer([7, 6]))
     builder.Connect(measurements.get_output_port(), tcp_parts.get_input_port())
     # the joints themselves split in C++ (no Python callback per step)
     joints = builder.AddNamedSystem("arm_joints", Demultiplexer([6, 6]))
     builder.Connect(plant.get_state_output_port(arm), joints.get_input_port())
+    return measurements, tcp_parts, joints, quat_reference_W
 
+
+def _add_tool_wrenches(builder, plant, tool, sponge_ids, config: StationConfig):
+    """The wrist F/T sensor, the contact wrench (ground truth) and the operator's applied
+    wrench; returns ``(weld, ft, contact, operator, X_CT, X_CH)``."""
+    from drake_vic.sim import station_systems
+
+    tool_body = plant.GetBodyByName("tool", tool)
     weld = plant.GetJointByName("ft_sensor_weld", tool)
     if weld.child_body().index() != tool_body.index():
         raise RuntimeError("ft_sensor_weld: expected the tool body as the child")
-    tcp_frame = plant.GetFrameByName("tcp", tool)
-    handle_frame = plant.GetFrameByName("handle", tool)
-    X_CT = tcp_frame.GetFixedPoseInBodyFrame()
-    X_CH = handle_frame.GetFixedPoseInBodyFrame()
-    ft = builder.AddNamedSystem("ft_sensor", systems["FTSensor"](
-        time_step=dt, weld_index=weld.index(), tool_body_index=tool_body.index(),
+    X_CT = plant.GetFrameByName("tcp", tool).GetFixedPoseInBodyFrame()
+    X_CH = plant.GetFrameByName("handle", tool).GetFixedPoseInBodyFrame()
+    ft = builder.AddNamedSystem("ft_sensor", station_systems.FTSensor(
+        time_step=config.time_step, weld_index=weld.index(), tool_body_index=tool_body.index(),
         X_CJc=weld.frame_on_child().GetFixedPoseInBodyFrame(),
         tool_mass=tool_body.default_mass(),
         p_CScm=tool_body.default_com(), p_CT=X_CT.translation(),
@@ -919,22 +461,32 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     # pays nothing for GroundTruthPoses
     builder.Connect(plant.get_body_poses_output_port(), ft.GetInputPort("body_poses"))
 
-    contact = builder.AddNamedSystem("contact_wrench", systems["ContactWrench"](
+    contact = builder.AddNamedSystem("contact_wrench", station_systems.ContactWrench(
         tool_body_index=tool_body.index(), tool_geometry_ids=sponge_ids))
     builder.Connect(plant.get_contact_results_output_port(),
                     contact.GetInputPort("contact_results"))
 
-    operator = builder.AddNamedSystem("operator_wrench", systems["OperatorWrench"](
+    operator = builder.AddNamedSystem("operator_wrench", station_systems.OperatorWrench(
         tool_body_index=tool_body.index(), p_CH=X_CH.translation()))
     builder.Connect(operator.get_output_port(), plant.get_applied_spatial_force_input_port())
+    return weld, ft, contact, operator, X_CT, X_CH
+
+
+def _add_ground_truth(builder, plant, board, measurements, contact, *, X_TH, X_W_boardbase,
+                      quat_reference_W, config: StationConfig):
+    """The world poses of the handle, the TCP and the board, split; the TCP's transform feeds
+    the contact wrench. Returns ``(truth, truth_parts)``."""
+    from pydrake.systems.primitives import Demultiplexer
+
+    from drake_vic.sim import station_systems
 
     # the board's joints within its model instance's state (positions first, in the
     # plant's position order)
     board_joints = [plant.GetJointByName(name, board) for name in ("board_x", "board_y",
                                                                    "board_z")]
     starts = sorted(j.position_start() for j in board_joints)
-    truth = builder.AddNamedSystem("ground_truth", systems["GroundTruthPoses"](
-        X_WB=X_WB(config), X_TH=X_CT.inverse() @ X_CH, X_W_boardbase=X_W_boardbase,
+    truth = builder.AddNamedSystem("ground_truth", station_systems.GroundTruthPoses(
+        X_WB=X_WB(config), X_TH=X_TH, X_W_boardbase=X_W_boardbase,
         board_indices=[starts.index(j.position_start()) for j in board_joints],
         quat_reference=quat_reference_W))
     builder.Connect(measurements.get_output_port(), truth.GetInputPort("tcp_measured"))
@@ -945,6 +497,40 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     builder.Connect(truth.GetOutputPort("ground_truth"), truth_parts.get_input_port())
     builder.Connect(truth_parts.get_output_port(4),
                     contact.GetInputPort("tcp_transform_world"))
+    return truth, truth_parts
+
+
+def AddWipingStation(builder, config: StationConfig | None = None, *,
+                     meshcat=None) -> WipingStationHandles:
+    """Adds the simulated cell to ``builder`` and returns its handles (nothing exported).
+
+    The plant's models and welds are :func:`station_directives` of ``config``; the
+    servos' and board drives' gains, the contact materials, collision filters, sensors and
+    ground truth are added here."""
+    from drake_vic.sim import station_systems
+
+    config = config or StationConfig()
+    config.validate()
+    plant, scene_graph, sponge_ids = _add_plant(builder, config)
+    arm = plant.GetModelInstanceByName(ARM_MODEL)
+    tool = plant.GetModelInstanceByName(TOOL_MODEL)
+    table, board, tslot = (plant.GetModelInstanceByName(surface_by_name(name).model)
+                           for name in ("table", "board", "tslot"))
+    X_W_boardbase = surface_top_frame(config, "board")
+    command_input, interpolator, gravity = _add_servo_inputs(builder, plant, arm, config)
+
+    # board drives
+    board_reference = builder.AddNamedSystem(
+        "board_reference", station_systems.BoardReference(X_W_boardbase.rotation().matrix()))
+    builder.Connect(board_reference.get_output_port(), plant.get_desired_state_input_port(board))
+
+    measurements, tcp_parts, joints, quat_reference_W = _add_arm_measurements(
+        builder, plant, arm, config)
+    weld, ft, contact, operator, X_CT, X_CH = _add_tool_wrenches(
+        builder, plant, tool, sponge_ids, config)
+    truth, truth_parts = _add_ground_truth(
+        builder, plant, board, measurements, contact, X_TH=X_CT.inverse() @ X_CH,
+        X_W_boardbase=X_W_boardbase, quat_reference_W=quat_reference_W, config=config)
 
     if meshcat is not None:
         from pydrake.visualization import AddDefaultVisualization
@@ -972,8 +558,11 @@ def AddWipingStation(builder, config: StationConfig | None = None, *,
     }
     handles = WipingStationHandles(
         plant=plant, scene_graph=scene_graph, arm=arm, tool=tool, table=table, board=board,
-        tslot=tslot, base_frame=base_frame, tool0_frame=tool0, tcp_frame=tcp_frame,
-        handle_frame=handle_frame, ft_sensor_weld=weld, tool_body=tool_body, inputs=inputs,
+        tslot=tslot, base_frame=plant.GetFrameByName("base_link", arm),
+        tool0_frame=plant.GetFrameByName("tool0", arm),
+        tcp_frame=plant.GetFrameByName("tcp", tool),
+        handle_frame=plant.GetFrameByName("handle", tool), ft_sensor_weld=weld,
+        tool_body=plant.GetBodyByName("tool", tool), inputs=inputs,
         outputs=outputs,
         systems={"interpolator": interpolator, "gravity": gravity, "measurements": measurements,
                      "ft_sensor": ft, "contact_wrench": contact, "operator": operator,

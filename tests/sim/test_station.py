@@ -11,6 +11,7 @@ import pytest
 
 from drake_vic.config_util import ConfigError
 from drake_vic.sim import station as st
+from drake_vic.sim.ft_reading import ft_reading_matrix, noise_block
 from drake_vic.sim import ur5e_kinematics as kin
 from drake_vic.sim.station import StationConfig
 
@@ -317,10 +318,10 @@ def test_sensor_equals_contact_wrench_within_noise(pressed):
 
 
 def test_noise_is_deterministic_in_the_seed():
-    a = st._noise_block(7, 3, 16)
-    np.testing.assert_array_equal(a, st._noise_block(7, 3, 16))
-    assert not np.allclose(a, st._noise_block(8, 3, 16))
-    assert not np.allclose(a, st._noise_block(7, 4, 16))
+    a = noise_block(7, 3, 16)
+    np.testing.assert_array_equal(a, noise_block(7, 3, 16))
+    assert not np.allclose(a, noise_block(8, 3, 16))
+    assert not np.allclose(a, noise_block(7, 4, 16))
 
 
 def test_sensor_update_is_the_reference_reading_plus_bias_and_noise():
@@ -348,7 +349,7 @@ def test_sensor_update_is_the_reference_reading_plus_bias_and_noise():
     p_JcT = R_CJc.T @ (X_CT.translation() - X_CJc.translation())
     R_JcT = R_CJc.T @ X_CT.rotation().matrix()
     std = np.array([0.3] * 3 + [0.02] * 3)
-    noise = st._noise_block(11, 0, 1024) * std
+    noise = noise_block(11, 0, 1024) * std
     rng = np.random.default_rng(2)
     q0 = np.asarray(cfg.initial_joint_positions)
     push = ExternallyAppliedSpatialForce()
@@ -398,7 +399,7 @@ def test_ft_reading_matrix_matches_the_reference_function():
         return RotationMatrix(Quaternion(q / np.linalg.norm(q))).matrix()
 
     m, p_S, p_T, R_JcT, R_CJc = 0.3, rng.normal(size=3), rng.normal(size=3), rotation(), rotation()
-    M = st._ft_reading_matrix(m, p_S, p_T, R_JcT, R_CJc)
+    M = ft_reading_matrix(m, p_S, p_T, R_JcT, R_CJc)
     g = np.array([0.0, 0.0, -9.81])
     for _ in range(20):
         F, R_WC = rng.normal(size=6) * 10.0, rotation()
