@@ -1,13 +1,13 @@
-"""The autonomy regulator's fast path: :class:`AutonomyCoreFast`, the per-cycle float form of
-:class:`drake_vic.control.autonomy_regulator_core.AutonomyCore` (Drake-free).
+"""The autonomy regulator's fast path: :class:`AutonomyCoreFast`, the arithmetic of
+:class:`drake_vic.control.autonomy_regulator_core.AutonomyCore`'s cycle in floats (Drake-free).
 
-The same maths as the readable core, written in scalars: one rotation for the pose error and
-the twist (:func:`drake_vic.control.pose_math.tcp_errors`, with a zero desired twist, whose
-``d(x_tilde)/dt`` is ``-(R^T v, R^T w / 2)``), the weighted norms unrolled over the six
-axes, no copy of a unit quaternion, the configuration read once into floats. Bitwise the code
-the loop ran before the restructure; equal to the readable core to rounding (tested:
-``tests/control/test_autonomy_regulator.py``). Chosen by
-:func:`drake_vic.control.fast_paths.use_fast_path`.
+The cycle (holds, ``eq:autonomyrate``'s Euler step and saturation, ``eq:lowpass``, the
+takeover mark) is the readable core's :meth:`~AutonomyCore.update`; this class overrides
+only :meth:`rate`, :meth:`weighted_norms` (one rotation for the pose error and the twist,
+:func:`drake_vic.control.pose_math.tcp_errors` with a zero desired twist, whose
+``d(x_tilde)/dt`` is ``-(R^T v, R^T w / 2)``; the norms unrolled over the six axes) and the
+input check. Tested against the readable core in ``tests/control/test_autonomy_regulator.py``;
+chosen by :func:`drake_vic.control.fast_paths.use_fast_path`.
 """
 
 from __future__ import annotations
@@ -92,31 +92,8 @@ class AutonomyCoreFast(AutonomyCore):
                     + 4.0 * (G3 * v3 * v3 + G4 * v4 * v4 + G5 * v5 * v5))
         return error_sq, speed_sq
 
-    def update(
-        self,
-        x: np.ndarray,
-        pose_measured: np.ndarray,
-        pose_desired: np.ndarray,
-        twist_measured: np.ndarray,
-        tank_power: float,
-        rise_allowed: bool = True,
-    ) -> None:
-        """Advance ``x = (gamma, xi)`` in place by one control period."""
-        tank_power = float(tank_power)
-        teaching = self.tolerates_timing and x[self.layout.taken_over] == 0.0
-        norms = self.weighted_norms(pose_measured, pose_desired, twist_measured, teaching)
-        if norms is None:
-            return
-        error_sq, speed_sq = norms
-        if not (math.isfinite(error_sq) and math.isfinite(speed_sq)
-                and math.isfinite(tank_power)):
-            return
-        gamma, xi = float(x[0]), float(x[1])  # the layout (gamma, xi[, taken_over])
-        gamma_r = self.rate(gamma, xi, error_sq, speed_sq)
-        if not rise_allowed:
-            gamma_r = min(gamma_r, 0.0)
-        gamma_next = gamma + self.time_step * gamma_r
-        x[0] = min(max(gamma_next, 0.0), 1.0)
-        x[1] = xi + self.xi_gain * (tank_power - xi)
-        if self.tolerates_timing:
-            self._mark_takeover(x)
+    def _inputs_finite(self, tank_power: float, *vectors: np.ndarray) -> bool:
+        """Only the tank power is checked here: a non-finite pose or twist makes the
+        weighted norms non-finite (or None, a NaN quaternion norm), and the cycle holds
+        there, as the readable core holds on the inputs (no per-entry check per cycle)."""
+        return math.isfinite(tank_power)

@@ -79,6 +79,13 @@ def _wrench_to_base_floats(rows: list, f_T: list) -> np.ndarray:
                      r10 * tx + r11 * ty + r12 * tz, r20 * tx + r21 * ty + r22 * tz))
 
 
+def _sums_finite(*vectors: list | None) -> bool:
+    """Whether each list's Python float sum is finite (``None`` skipped): ~0.2 us each
+    instead of ~1 us for ndarray.sum, the same verdicts unless entries near the float
+    maximum overflow in one summation order and not in the other."""
+    return all(u is None or math.isfinite(sum(u)) for u in vectors)
+
+
 class FDCCFastCore(FDCCCore):
     """:class:`FDCCCore` with its cycle in Python floats (:meth:`step_floats`)."""
 
@@ -122,26 +129,19 @@ class FDCCFastCore(FDCCCore):
         ``np.minimum`` likewise); the rotations' sums may round apart from BLAS's. The
         inputs are arrays, as the ports give them.
         """
-        isfinite = math.isfinite
         pl = pose_desired.tolist()
         td = twist_desired.tolist()
         kl = stiffness.tolist()
         dl = damping.tolist()
         wl = wrench_measured.tolist()
         qm = q_measured.tolist()
+        pm = tm = None
         if pose_measured is not None:
             pm, tm = pose_measured.tolist(), twist_measured.tolist()
-        # finiteness from Python float sums (~0.2 us each instead of ~1 us for
-        # ndarray.sum; the same verdicts unless entries near the float maximum overflow
-        # in one summation order and not in the other)
         qn = pl[3] * pl[3] + pl[4] * pl[4] + pl[5] * pl[5] + pl[6] * pl[6]
-        w_finite = isfinite(sum(wl))
-        if not (
-            isfinite(sum(pl)) and isfinite(sum(td)) and isfinite(sum(kl))
-            and isfinite(sum(dl)) and w_finite and isfinite(sum(qm))
-            and isfinite(sum(v_measured.tolist())) and qn > 1e-12
-            and (pose_measured is None or (isfinite(sum(pm)) and isfinite(sum(tm))))
-        ):
+        w_finite = math.isfinite(sum(wl))
+        if not (w_finite and qn > 1e-12
+                and _sums_finite(pl, td, kl, dl, qm, v_measured.tolist(), pm, tm)):
             # Hold the last command; the virtual arm stops so recovery starts from rest.
             st[I_FAULT] = 1.0
             st[I_FAULTS] += 1.0
@@ -156,25 +156,14 @@ class FDCCFastCore(FDCCCore):
             return
         q_prev = st[Q_CMD]  # the last command (before a first initialisation sets it)
         if st[I_INIT] < 0.5:
-            lower, upper = self._lower_l, self._upper_l
-            if len(qm) == 6 and all(lo < qi < hi for qi, lo, hi in zip(qm, lower, upper)):
-                # initialize() with the clip to the limits the identity
-                st[Q_V] = qm
-                st[V_V] = _ZEROS6
-                st[Q_CMD] = qm
-                st[I_INIT] = 1.0
-            else:
-                xa = np.array(st)
-                self.initialize(xa, q_measured)
-                st[:] = xa.tolist()
+            self._initialize_floats(st, qm, q_measured)
 
         arm = self.arm
-        set_q, jacobian, mass_matrix = arm.set_positions, arm.jacobian, arm.mass_matrix
         if pose_measured is None:
             # Measured TCP pose and twist: forward kinematics at the measured joints.
-            set_q(q_measured)
+            arm.set_positions(q_measured)
             p_BT, R_BT = arm.tcp_pose_floats(finite=True)  # q_measured is finite here
-            twist = (jacobian() @ v_measured).tolist()
+            twist = (arm.jacobian() @ v_measured).tolist()
         else:  # the cell's measurement of the same (saves four Drake calls per cycle)
             px, py, pz, w, x, y, z = pm
             p_BT = [px, py, pz]
@@ -183,21 +172,14 @@ class FDCCFastCore(FDCCCore):
         if not taring:
             # J and H_v of the virtual arm for the first sub-step, right after the measured
             # kinematics (all the Drake calls together; they do not depend on the wrench)
-            set_q(np.array(st[Q_V]))
-            J = jacobian()
-            H = mass_matrix()
+            arm.set_positions(np.array(st[Q_V]))
+            J = arm.jacobian()
+            H = arm.mass_matrix()
         # (2) the impedance wrench
         r = math.sqrt(qn)  # unit quaternion of the desired pose
         pd = [pl[0], pl[1], pl[2], pl[3] / r, pl[4] / r, pl[5] / r, pl[6] / r]
         e, de = _tcp_errors_floats(pd, p_BT, R_BT, td, twist)
-        # w_imp = min(max(max(K, 0) x~ + max(D, 0) dx~, w_min), w_max) (the safety clip),
-        # with the builtins written out: max(a, b) is (b if b > a else a), min(a, b) is
-        # (b if b < a else a), also for NaN and signed zeros
-        w_imp = []
-        for k, ei, d, di, lo, hi in zip(kl, e, dl, de, self._w_min_l, self._w_max_l):
-            w = (0.0 if 0.0 > k else k) * ei + (0.0 if 0.0 > d else d) * di
-            w = lo if lo > w else w
-            w_imp.append(hi if hi < w else w)
+        w_imp = self._impedance_wrench_floats(kl, e, dl, de)
         st[W_CMD] = w_imp
         if taring:
             # Tare window: the robot is held still at the start command.
@@ -211,10 +193,45 @@ class FDCCFastCore(FDCCCore):
             f_T = [a * scale for a in f_T]
         st[W_NET] = f_T
         f_B = _wrench_to_base_floats(R_BT, f_T)
+        q, v = self._integrate_floats(st[Q_V], st[V_V], f_B, J, H)
+        q = self._guard_floats(q, v, qm, q_prev)
+        st[_Q_V_TO_Q_CMD] = q + v + q  # one assignment of the three, 18 floats
 
-        # Virtual forward dynamics, semi-implicit Euler over the sub-steps.
-        q = st[Q_V]
-        v = st[V_V]
+    def _initialize_floats(self, st: list, qm: list, q_measured: np.ndarray) -> None:
+        """:meth:`FDCCCore.initialize` on the list state (the virtual arm and the command
+        at the measured joints)."""
+        lower, upper = self._lower_l, self._upper_l
+        if len(qm) == 6 and all(lo < qi < hi for qi, lo, hi in zip(qm, lower, upper)):
+            # initialize() with the clip to the limits the identity
+            st[Q_V] = qm
+            st[V_V] = _ZEROS6
+            st[Q_CMD] = qm
+            st[I_INIT] = 1.0
+        else:
+            xa = np.array(st)
+            self.initialize(xa, q_measured)
+            st[:] = xa.tolist()
+
+    def _impedance_wrench_floats(self, kl: list, e: list, dl: list, de: list) -> list:
+        """:meth:`FDCCCore.impedance_wrench` in floats, six floats.
+
+        ``min(max(max(K, 0) x~ + max(D, 0) dx~, w_min), w_max)`` (the safety clip), with the
+        builtins written out: max(a, b) is (b if b > a else a), min(a, b) is (b if b < a
+        else a), also for NaN and signed zeros."""
+        w_imp = []
+        for k, ei, d, di, lo, hi in zip(kl, e, dl, de, self._w_min_l, self._w_max_l):
+            w = (0.0 if 0.0 > k else k) * ei + (0.0 if 0.0 > d else d) * di
+            w = lo if lo > w else w
+            w_imp.append(hi if hi < w else w)
+        return w_imp
+
+    def _integrate_floats(self, q: list, v: list, f_B: np.ndarray, J: np.ndarray,
+                          H: np.ndarray) -> tuple[list, list]:
+        """The virtual arm's forward dynamics, semi-implicit Euler over the sub-steps, on
+        ``q`` and ``v`` (lists of six floats, updated in place and returned); ``J`` and
+        ``H`` are the first sub-step's."""
+        set_q, jacobian, mass_matrix = (self.arm.set_positions, self.arm.jacobian,
+                                        self.arm.mass_matrix)
         h_sub = self._h
         damp = self._damp
         lower, upper, vmax = self._lower_l, self._upper_l, self._vmax_l
@@ -250,9 +267,14 @@ class FDCCFastCore(FDCCCore):
                     vi = 0.0 if 0.0 < vi else vi  # min(vi, 0.0)
                 q[i] = qi
                 v[i] = vi
+        return q, v
 
-        # The virtual arm may not run away from the measured one (wind-up guard); then the
-        # command step per cycle is bounded, and the virtual arm follows the bounded command.
+    def _guard_floats(self, q: list, v: list, qm: list, q_prev: list) -> list:
+        """The wind-up guard and the command step bound on ``q`` and ``v`` (``v`` updated
+        in place); returns the positions (a new list when the step bound clipped them).
+
+        The virtual arm may not run away from the measured one; then the command step per
+        cycle is bounded, and the virtual arm follows the bounded command."""
         track = self._track
         step = self._step
         big = False
@@ -268,5 +290,5 @@ class FDCCFastCore(FDCCCore):
                 q[i] = q_prev[i] + (step if dq > 0.0 else -step)
                 v[i] = (q[i] - q_prev[i]) / self.time_step
         if big:
-            q = [min(max(qi, lo), hi) for qi, lo, hi in zip(q, lower, upper)]
-        st[_Q_V_TO_Q_CMD] = q + v + q  # one assignment of the three, 18 floats
+            q = [min(max(qi, lo), hi) for qi, lo, hi in zip(q, self._lower_l, self._upper_l)]
+        return q

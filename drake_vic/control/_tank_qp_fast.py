@@ -18,7 +18,6 @@ import numpy as np
 from drake_vic.control.pose_math import tcp_errors
 from drake_vic.control.tank_qp_core import (
     LAYOUT,
-    TANK_FLOOR,
     OSQP_SOLVED,
     SCALE_MARGIN,
     TankQPConfig,
@@ -27,17 +26,42 @@ from drake_vic.control.tank_qp_core import (
 
 __all__ = ["TankQPFastCore"]
 
-# The state's parts as indices of a list of floats (LAYOUT); _float_step returns the list
-# in this storage order.
-if LAYOUT.names != ("T", "K", "D", "T_dot", "qp_failures", "qp_status", "K_des", "x", "dx",
-                    "sigma", "floor_uses", "violations"):
-    raise ImportError(f"_tank_qp_fast: written for another state layout than {LAYOUT}")
+# The state's parts read by a cycle (LAYOUT's indices and slices, of a list of floats).
 _T, _K, _FAILURES, _KDES = LAYOUT.T, LAYOUT.K, LAYOUT.qp_failures, LAYOUT.K_des
 _FLOOR_USES, _VIOLATIONS = LAYOUT.floor_uses, LAYOUT.violations
-_ZEROS12 = [0.0] * 12  # x, dx of a cycle without a usable error
+_ZEROS6 = [0.0] * 6  # x, dx of a cycle without a usable error
 # Writes a state (a sequence of LAYOUT.size floats) into a float64 buffer, bit for bit:
 # _pack_state(buffer, 0, *values), cheaper than a numpy slice assignment.
 _pack_state = struct.Struct(f"{LAYOUT.size}d").pack_into
+
+if LAYOUT.names != ("T", "K", "D", "T_dot", "qp_failures", "qp_status", "K_des", "x", "dx",
+                    "sigma", "floor_uses", "violations"):
+    raise ImportError(f"_tank_qp_fast: _state_list is written for another layout than {LAYOUT}")
+
+
+def _state_list(*, T, K, D, T_dot, qp_failures, qp_status, K_des, x, dx, sigma, floor_uses,
+                violations) -> list:
+    """A state as a list of floats from its named parts (LAYOUT's storage order, checked
+    at import)."""
+    return [T, *K, *D, T_dot, qp_failures, qp_status, *K_des, *x, *dx, sigma, floor_uses,
+            violations]
+
+
+def _clip(k, lower, upper) -> list:
+    """``np.minimum(np.maximum(k, lower), upper)`` in floats, exactly (NaN-propagating:
+    ``m = max(k, lo)``, then ``min(m, hi)``); 6 floats."""
+    k0, k1, k2, k3, k4, k5 = k
+    l0, l1, l2, l3, l4, l5 = lower
+    k0 = k0 if k0 >= l0 or k0 != k0 else l0
+    k1 = k1 if k1 >= l1 or k1 != k1 else l1
+    k2 = k2 if k2 >= l2 or k2 != k2 else l2
+    k3 = k3 if k3 >= l3 or k3 != k3 else l3
+    k4 = k4 if k4 >= l4 or k4 != k4 else l4
+    k5 = k5 if k5 >= l5 or k5 != k5 else l5
+    u0, u1, u2, u3, u4, u5 = upper
+    return [k0 if k0 <= u0 or k0 != k0 else u0, k1 if k1 <= u1 or k1 != k1 else u1,
+            k2 if k2 <= u2 or k2 != k2 else u2, k3 if k3 <= u3 or k3 != k3 else u3,
+            k4 if k4 <= u4 or k4 != k4 else u4, k5 if k5 <= u5 or k5 != k5 else u5]
 
 
 class TankQPFastCore(TankQPCore):
@@ -57,7 +81,6 @@ class TankQPFastCore(TankQPCore):
         self._dR_am_list = (self._R_am - self._R_min).tolist()
         self._Q_list = self._Q.tolist()
         self._h_des_list = self._h_des.tolist()
-        self._T_min = float(c.T_min)
         self._T_max = float(c.T_max)
         self._rho_p = float(c.rho_p)
         self._rho_q = float(c.rho_q)
@@ -87,23 +110,12 @@ class TankQPFastCore(TankQPCore):
             state.tolist(), pose_desired, twist_desired, pose_measured, twist_measured,
             float(autonomy)))
 
-    def _float_solve_qp(self, P_diag, q, lower, upper, a, row_lower):
-        """The QP of ``eq:general_QP_formulation``; ``k`` (6 floats), or None on failure.
-
-        ``1/2 k.diag(P_diag) k + q.k`` over ``lower <= k <= upper`` and the three tank rows
-        ``a.k >= row_lower`` (all axes, position axes, orientation axes). The arguments
-        are sequences of floats: the per-axis maths is written out in Python floats (the
-        same IEEE operations as numpy element by element, several times cheaper on
-        6-vectors than arrays or list comprehensions).
-        """
+    def _float_variable_scale(self, P_diag, a) -> tuple:
+        """The variable scaling of :meth:`TankQPCore._solve_qp` in floats, 6 floats:
+        ``scale_i = sqrt(P_ii max(|a_i| / max|a|, 0.01))``."""
         sqrt = math.sqrt
         P0, P1, P2, P3, P4, P5 = P_diag
         a0, a1, a2, a3, a4, a5 = a
-        # Variable scaling z = scale * k, scale_i = sqrt(P_ii) * sqrt(max(|a_i| / max|a|,
-        # 0.01)): between the Hessian scaling sqrt(P_ii) (identity Hessian) and equal tank
-        # row coefficients. Measured over the test sequences, this cut OSQP's 99th
-        # percentile iteration count 1.5-4x against the Hessian scaling alone (when the
-        # tank row binds, a free axis with a small row coefficient needs a large multiplier).
         b0, b1, b2, b3, b4, b5 = abs(a0), abs(a1), abs(a2), abs(a3), abs(a4), abs(a5)
         a_top = b0 + b1 + b2 + b3 + b4 + b5  # NaN iff one is: then NaN, as np.max
         if a_top == a_top:
@@ -111,51 +123,67 @@ class TankQPFastCore(TankQPCore):
         if a_top > 0.0:
             b0, b1, b2 = b0 / a_top, b1 / a_top, b2 / a_top
             b3, b4, b5 = b3 / a_top, b4 / a_top, b5 / a_top
-            s0 = sqrt(P0 * (0.01 if b0 < 0.01 else b0))
-            s1 = sqrt(P1 * (0.01 if b1 < 0.01 else b1))
-            s2 = sqrt(P2 * (0.01 if b2 < 0.01 else b2))
-            s3 = sqrt(P3 * (0.01 if b3 < 0.01 else b3))
-            s4 = sqrt(P4 * (0.01 if b4 < 0.01 else b4))
-            s5 = sqrt(P5 * (0.01 if b5 < 0.01 else b5))
-        else:
-            s0, s1, s2 = sqrt(P0 * 0.01), sqrt(P1 * 0.01), sqrt(P2 * 0.01)
-            s3, s4, s5 = sqrt(P3 * 0.01), sqrt(P4 * 0.01), sqrt(P5 * 0.01)
-        lo0, lo1, lo2, lo3, lo4, lo5 = lower
-        up0, up1, up2, up3, up4, up5 = upper
-        u0, u1, u2, u3, u4, u5 = up0 * s0, up1 * s1, up2 * s2, up3 * s3, up4 * s4, up5 * s5
-        a0, a1, a2, a3, a4, a5 = a0 / s0, a1 / s1, a2 / s2, a3 / s3, a4 / s4, a5 / s5
-        # Each tank row divided by its largest coefficient (the rows span many decades).
-        # A zero row reads 0 >= -c with c >= 0: always true. The rows are tightened by a
-        # margin above OSQP's residual (eps_abs + eps_rel |Az| in these units) so that its
-        # solution meets the true rows and the exact scaling after the solve (toward K_min,
-        # which can leave the wrench bounds) is rarely needed; the power forgone is
-        # margin * max|a_i / scale_i| (W), below 1e-4 W.
-        u_top = u0 + u1 + u2 + u3 + u4 + u5  # (all >= 0) NaN iff one is, as np.max
-        if u_top == u_top:
-            u_top = max(u0, u1, u2, u3, u4, u5)
-        margin = self._row_margin * (1.0 + u_top)
+            return (sqrt(P0 * (0.01 if b0 < 0.01 else b0)),
+                    sqrt(P1 * (0.01 if b1 < 0.01 else b1)),
+                    sqrt(P2 * (0.01 if b2 < 0.01 else b2)),
+                    sqrt(P3 * (0.01 if b3 < 0.01 else b3)),
+                    sqrt(P4 * (0.01 if b4 < 0.01 else b4)),
+                    sqrt(P5 * (0.01 if b5 < 0.01 else b5)))
+        return (sqrt(P0 * 0.01), sqrt(P1 * 0.01), sqrt(P2 * 0.01),
+                sqrt(P3 * 0.01), sqrt(P4 * 0.01), sqrt(P5 * 0.01))
+
+    @staticmethod
+    def _float_tank_rows(a_z, row_lower, margin) -> tuple:
+        """The three tank rows in the scaled variable, each divided by its largest
+        coefficient: ``(t0..t5, l_t, p0..p5, l_p, l_q)`` as three tuples ``(t, l_t)``,
+        ``(p, l_p, l_q)`` (a zero row reads 0 >= -1)."""
+        a0, a1, a2, a3, a4, a5 = a_z
         s_p = max(abs(a0), abs(a1), abs(a2))
         s_q = max(abs(a3), abs(a4), abs(a5))
         s_t = max(s_p, s_q)
         if s_t > 0.0:
-            t0, t1, t2, t3, t4, t5 = a0 / s_t, a1 / s_t, a2 / s_t, a3 / s_t, a4 / s_t, a5 / s_t
+            t = (a0 / s_t, a1 / s_t, a2 / s_t, a3 / s_t, a4 / s_t, a5 / s_t)
             l_t = row_lower[0] / s_t + margin
         else:
-            t0 = t1 = t2 = t3 = t4 = t5 = 0.0
+            t = (0.0,) * 6
             l_t = -1.0
         if s_p > 0.0:
-            p0, p1, p2 = a0 / s_p, a1 / s_p, a2 / s_p
+            p = (a0 / s_p, a1 / s_p, a2 / s_p)
             l_p = row_lower[1] / s_p + margin
         else:
-            p0 = p1 = p2 = 0.0
+            p = (0.0,) * 3
             l_p = -1.0
         if s_q > 0.0:
-            p3, p4, p5 = a3 / s_q, a4 / s_q, a5 / s_q
+            p += (a3 / s_q, a4 / s_q, a5 / s_q)
             l_q = row_lower[2] / s_q + margin
         else:
-            p3 = p4 = p5 = 0.0
+            p += (0.0,) * 3
             l_q = -1.0
+        return t, l_t, p, l_p, l_q
+
+    def _float_solve_qp(self, P_diag, q, lower, upper, a, row_lower):
+        """The QP of ``eq:general_QP_formulation``; ``k`` (6 floats), or None on failure.
+
+        ``1/2 k.diag(P_diag) k + q.k`` over ``lower <= k <= upper`` and the three tank rows
+        ``a.k >= row_lower`` (all axes, position axes, orientation axes), in the variable
+        ``z = scale * k`` (:meth:`TankQPCore._solve_qp`). The arguments are sequences of
+        floats.
+        """
+        s0, s1, s2, s3, s4, s5 = self._float_variable_scale(P_diag, a)
+        a0, a1, a2, a3, a4, a5 = a
+        lo0, lo1, lo2, lo3, lo4, lo5 = lower
+        up0, up1, up2, up3, up4, up5 = upper
+        u0, u1, u2, u3, u4, u5 = up0 * s0, up1 * s1, up2 * s2, up3 * s3, up4 * s4, up5 * s5
+        a_z = (a0 / s0, a1 / s1, a2 / s2, a3 / s3, a4 / s4, a5 / s5)
+        # the rows' tightening margin (TankQPCore._solve_qp)
+        u_top = u0 + u1 + u2 + u3 + u4 + u5  # (all >= 0) NaN iff one is, as np.max
+        if u_top == u_top:
+            u_top = max(u0, u1, u2, u3, u4, u5)
+        margin = self._row_margin * (1.0 + u_top)
+        (t0, t1, t2, t3, t4, t5), l_t, (p0, p1, p2, p3, p4, p5), l_p, l_q = (
+            self._float_tank_rows(a_z, row_lower, margin))
         q0, q1, q2, q3, q4, q5 = q
+        P0, P1, P2, P3, P4, P5 = P_diag
         inf = self._infinity
         # One write of the buffer behind q, Ax, l, u, Px (views, see __init__ and StiffnessQPSolver).
         self._pack_osqp_data(
@@ -177,28 +205,13 @@ class TankQPFastCore(TankQPCore):
             return None
         return k
 
-
     def _float_step(self, state, pose_desired, twist_desired, pose_measured, twist_measured,
-              gamma):
-        """:meth:`TankQPCore.update` on the state as a list of floats; returns the new state as a list.
-
-        The per-axis maths is written out in Python floats: for 6-vectors several times
-        cheaper than numpy arrays or list comprehensions, and the same IEEE operations
-        element by element (so the same bits). ``_i`` suffixes ``0..5`` are the axes.
-        """
-        dt = self.time_step
-        sqrt = math.sqrt
+                    gamma):
+        """:meth:`TankQPCore.update` on the state as a list of floats; returns the new state
+        as a list (LAYOUT's order, :func:`_state_list`). ``_i`` suffixes ``0..5`` are the
+        axes."""
         T_prev = state[_T]
-        K_prev = state[_K]
-        k0, k1, k2, k3, k4, k5 = K_prev
-        g0, g1, g2, g3, g4, g5 = self._damping_gain_list
-        # The damping of this cycle, from the previous stiffness (tank_qp_core, step 3).
-        try:
-            D = [g0 * sqrt(k0), g1 * sqrt(k1), g2 * sqrt(k2),
-                 g3 * sqrt(k3), g4 * sqrt(k4), g5 * sqrt(k5)]
-        except ValueError:  # a negative stiffness in the given state: NaN, as numpy
-            D = (self._damping_gain * np.sqrt(np.array(K_prev))).tolist()
-
+        D = self._float_damping(state[_K])  # from the previous stiffness (step 3)
         pd = pose_desired.tolist()
         pm = pose_measured.tolist()
         total = sum(pd) + sum(pm) + sum(twist_desired.tolist()) + sum(twist_measured.tolist())
@@ -207,8 +220,10 @@ class TankQPFastCore(TankQPCore):
         K_min = self._K_min_list
         if not (math.isfinite(total + gamma + nd + nm) and nd > 0.25 and nm > 0.25):
             # Nothing can be booked: K_min exchanges no energy with the tank.
-            return ([T_prev] + K_min + D + [0.0, state[_FAILURES] + 1.0, 1.0]
-                    + state[_KDES] + _ZEROS12 + [0.0, state[_FLOOR_USES], state[_VIOLATIONS]])
+            return _state_list(
+                T=T_prev, K=K_min, D=D, T_dot=0.0, qp_failures=state[_FAILURES] + 1.0,
+                qp_status=1.0, K_des=state[_KDES], x=_ZEROS6, dx=_ZEROS6, sigma=0.0,
+                floor_uses=state[_FLOOR_USES], violations=state[_VIOLATIONS])
         if abs(nd - 1.0) > 1e-12:
             pose_desired = np.array(pose_desired, dtype=float)
             pose_desired[3:7] /= math.sqrt(nd)
@@ -220,9 +235,8 @@ class TankQPFastCore(TankQPCore):
         gamma2 = gamma * gamma
         m0, m1, m2, m3, m4, m5 = K_min
         d0, d1, d2, d3, d4, d5 = self._dK_am_list
-        kd0, kd1, kd2 = m0 + gamma2 * d0, m1 + gamma2 * d1, m2 + gamma2 * d2  # eq:Kdes
-        kd3, kd4, kd5 = m3 + gamma2 * d3, m4 + gamma2 * d4, m5 + gamma2 * d5
-
+        K_des = [m0 + gamma2 * d0, m1 + gamma2 * d1, m2 + gamma2 * d2,  # eq:Kdes
+                 m3 + gamma2 * d3, m4 + gamma2 * d4, m5 + gamma2 * d5]
         # pose_error_tcp and twist_error_tcp, in scalars with one rotation matrix
         x, dx = tcp_errors(pose_desired, twist_desired, pose_measured, twist_measured)
         x = x.tolist()
@@ -239,71 +253,72 @@ class TankQPFastCore(TankQPCore):
         c_p = sigma * h0 * v0 + sigma * h1 * v1 + sigma * h2 * v2
         c_q = sigma * h3 * v3 + sigma * h4 * v4 + sigma * h5 * v5
 
-        status = 0.0
-        T_min = self._T_min
-        if T_prev <= T_min:
+        if T_prev <= self._T_min:
             # eq:variable_stiffness: no extra input with an empty tank, K = K_min.
-            K = K_min
+            K, status = K_min, 0.0
         else:
-            # Each row's value at K = K_min (all >= 0): tank, position power, orientation.
-            c_rows = (c_p + c_q + (T_prev - T_min) / dt, c_p - self._rho_p,
-                      c_q - self._rho_q)
-            lower, upper, feasible = self._float_stiffness_bounds(x, damping_wrench)
-            k = None
-            if feasible:
-                aK_p = a0 * m0 + a1 * m1 + a2 * m2
-                aK_q = a3 * m3 + a4 * m4 + a5 * m5
-                # a.k >= a.K_min - c_row for the three rows.
-                row_lower = (aK_p + aK_q - c_rows[0], aK_p - c_rows[1], aK_q - c_rows[2])
-                Q0, Q1, Q2, Q3, Q4, Q5 = self._Q_list
-                Qx0, Qx1, Qx2, Qx3, Qx4, Qx5 = Q0 * x0, Q1 * x1, Q2 * x2, Q3 * x3, Q4 * x4, Q5 * x5
-                r0, r1, r2, r3, r4, r5 = self._R_min_list
-                e0, e1, e2, e3, e4, e5 = self._dR_am_list
-                R0, R1, R2 = r0 + gamma2 * e0, r1 + gamma2 * e1, r2 + gamma2 * e2
-                R3, R4, R5 = r3 + gamma2 * e3, r4 + gamma2 * e4, r5 + gamma2 * e5
-                P_diag = (Qx0 * x0 + R0, Qx1 * x1 + R1, Qx2 * x2 + R2,
-                          Qx3 * x3 + R3, Qx4 * x4 + R4, Qx5 * x5 + R5)
-                hd0, hd1, hd2, hd3, hd4, hd5 = self._h_des_list
-                q = (Qx0 * (h0 - hd0) - R0 * kd0, Qx1 * (h1 - hd1) - R1 * kd1,
-                     Qx2 * (h2 - hd2) - R2 * kd2, Qx3 * (h3 - hd3) - R3 * kd3,
-                     Qx4 * (h4 - hd4) - R4 * kd4, Qx5 * (h5 - hd5) - R5 * kd5)
-                k = self._float_solve_qp(P_diag, q, lower, upper, a, row_lower)
-            if k is None:
-                status = 1.0
-                k = K_min if self._fallback_to_minimum else K_prev
-            # clip to [lower, upper], exactly np.minimum(np.maximum(k, lower), upper)
-            # (NaN-propagating: m = max(k, lo), then min(m, hi))
-            k0, k1, k2, k3, k4, k5 = k
-            l0, l1, l2, l3, l4, l5 = lower
-            k0 = k0 if k0 >= l0 or k0 != k0 else l0
-            k1 = k1 if k1 >= l1 or k1 != k1 else l1
-            k2 = k2 if k2 >= l2 or k2 != k2 else l2
-            k3 = k3 if k3 >= l3 or k3 != k3 else l3
-            k4 = k4 if k4 >= l4 or k4 != k4 else l4
-            k5 = k5 if k5 >= l5 or k5 != k5 else l5
-            u0, u1, u2, u3, u4, u5 = upper
-            k = [k0 if k0 <= u0 or k0 != k0 else u0, k1 if k1 <= u1 or k1 != k1 else u1,
-                 k2 if k2 <= u2 or k2 != k2 else u2, k3 if k3 <= u3 or k3 != k3 else u3,
-                 k4 if k4 <= u4 or k4 != k4 else u4, k5 if k5 <= u5 or k5 != k5 else u5]
-            K = self._float_scale_to_tank(k, a, c_rows)
+            K, status = self._float_stiffness(T_prev, state[_K], x, a, damping_wrench,
+                                              c_p, c_q, gamma2, K_des)
 
         # eq:tank_dynamics, booked with the D, x, dx of the QP.
         K0, K1, K2, K3, K4, K5 = K
         Tdot = c_p + c_q + sum(((K0 - m0) * a0, (K1 - m1) * a1, (K2 - m2) * a2,
                                 (K3 - m3) * a3, (K4 - m4) * a4, (K5 - m5) * a5))
-        T = T_prev + dt * Tdot  # booked exactly (tank_qp_core.TANK_FLOOR)
-        floor_uses, violations = state[_FLOOR_USES], state[_VIOLATIONS]
-        if T < T_min:
-            if T_min - T <= TANK_FLOOR:
-                T = T_min
-                floor_uses += 1.0
-            else:
-                violations += 1.0
-        return [T, K0, K1, K2, K3, K4, K5, D0, D1, D2, D3, D4, D5,  # LAYOUT: T, K, D,
-                Tdot, state[_FAILURES] + status, status,  # T_dot, qp_failures, qp_status,
-                kd0, kd1, kd2, kd3, kd4, kd5,  # K_des
-                x0, x1, x2, x3, x4, x5, v0, v1, v2, v3, v4, v5,  # x, dx
-                sigma, floor_uses, violations]
+        T, floor_used, violation = self.book_tank(T_prev, Tdot)
+        return _state_list(
+            T=T, K=K, D=D, T_dot=Tdot, qp_failures=state[_FAILURES] + status,
+            qp_status=status, K_des=K_des, x=x, dx=dx, sigma=sigma,
+            floor_uses=state[_FLOOR_USES] + floor_used,
+            violations=state[_VIOLATIONS] + violation)
+
+    def _float_damping(self, K_prev) -> list:
+        """``D = 2 d_r sqrt(K Lambda)`` per axis of the previous stiffness, 6 floats."""
+        sqrt = math.sqrt
+        k0, k1, k2, k3, k4, k5 = K_prev
+        g0, g1, g2, g3, g4, g5 = self._damping_gain_list
+        try:
+            return [g0 * sqrt(k0), g1 * sqrt(k1), g2 * sqrt(k2),
+                    g3 * sqrt(k3), g4 * sqrt(k4), g5 * sqrt(k5)]
+        except ValueError:  # a negative stiffness in the given state: NaN, as numpy
+            return (self._damping_gain * np.sqrt(np.array(K_prev))).tolist()
+
+    def _float_stiffness(self, T_prev, K_prev, x, a, damping_wrench, c_p, c_q, gamma2,
+                         K_des):
+        """The stiffness of a cycle with ``T_{t-1} > T_min``: the QP (or the fallback),
+        clipped to the bounds and scaled to the tank (steps 5 and 6); ``(K, status)``."""
+        # Each row's value at K = K_min (all >= 0): tank, position power, orientation.
+        c_rows = (c_p + c_q + (T_prev - self._T_min) / self.time_step, c_p - self._rho_p,
+                  c_q - self._rho_q)
+        lower, upper, feasible = self._float_stiffness_bounds(x, damping_wrench)
+        k = None
+        if feasible:
+            x0, x1, x2, x3, x4, x5 = x
+            a0, a1, a2, a3, a4, a5 = a
+            m0, m1, m2, m3, m4, m5 = self._K_min_list
+            aK_p = a0 * m0 + a1 * m1 + a2 * m2
+            aK_q = a3 * m3 + a4 * m4 + a5 * m5
+            # a.k >= a.K_min - c_row for the three rows.
+            row_lower = (aK_p + aK_q - c_rows[0], aK_p - c_rows[1], aK_q - c_rows[2])
+            Q0, Q1, Q2, Q3, Q4, Q5 = self._Q_list
+            Qx0, Qx1, Qx2, Qx3, Qx4, Qx5 = Q0 * x0, Q1 * x1, Q2 * x2, Q3 * x3, Q4 * x4, Q5 * x5
+            r0, r1, r2, r3, r4, r5 = self._R_min_list
+            e0, e1, e2, e3, e4, e5 = self._dR_am_list
+            R0, R1, R2 = r0 + gamma2 * e0, r1 + gamma2 * e1, r2 + gamma2 * e2
+            R3, R4, R5 = r3 + gamma2 * e3, r4 + gamma2 * e4, r5 + gamma2 * e5
+            P_diag = (Qx0 * x0 + R0, Qx1 * x1 + R1, Qx2 * x2 + R2,
+                      Qx3 * x3 + R3, Qx4 * x4 + R4, Qx5 * x5 + R5)
+            h0, h1, h2, h3, h4, h5 = damping_wrench
+            hd0, hd1, hd2, hd3, hd4, hd5 = self._h_des_list
+            kd0, kd1, kd2, kd3, kd4, kd5 = K_des
+            q = (Qx0 * (h0 - hd0) - R0 * kd0, Qx1 * (h1 - hd1) - R1 * kd1,
+                 Qx2 * (h2 - hd2) - R2 * kd2, Qx3 * (h3 - hd3) - R3 * kd3,
+                 Qx4 * (h4 - hd4) - R4 * kd4, Qx5 * (h5 - hd5) - R5 * kd5)
+            k = self._float_solve_qp(P_diag, q, lower, upper, a, row_lower)
+        status = 0.0
+        if k is None:
+            status = 1.0
+            k = self._K_min_list if self._fallback_to_minimum else K_prev
+        return self._float_scale_to_tank(_clip(k, lower, upper), a, c_rows), status
 
     def _float_stiffness_bounds(self, x, damping_wrench):
         """Bounds of ``k`` from ``[K_min, K_max]`` and the wrench rows, 6 floats each.

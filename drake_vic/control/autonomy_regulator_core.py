@@ -267,8 +267,7 @@ class AutonomyCore:
         with ``rise_allowed`` false gamma does not rise (``min(gamma_r, 0)``).
         """
         T_dot = float(tank_power)
-        inputs = (pose_measured, pose_desired, twist_measured)
-        if not (math.isfinite(T_dot) and all(np.isfinite(u).all() for u in inputs)):
+        if not self._inputs_finite(T_dot, pose_measured, pose_desired, twist_measured):
             return  # hold: a non-finite input
         teaching = self.tolerates_timing and x[self.layout.taken_over] == 0.0
         norms = self.weighted_norms(pose_measured, pose_desired, twist_measured,
@@ -287,6 +286,10 @@ class AutonomyCore:
         x[self.layout.xi] = xi + self.xi_gain * (T_dot - xi)  # eq:lowpass
         if self.tolerates_timing:  # taken over at takeover_gamma, until back at 0
             self._mark_takeover(x)
+
+    def _inputs_finite(self, tank_power: float, *vectors: np.ndarray) -> bool:
+        """Whether the tank power and every entry of the pose and twist inputs are finite."""
+        return math.isfinite(tank_power) and all(np.isfinite(u).all() for u in vectors)
 
     def _mark_takeover(self, x: np.ndarray) -> None:
         """``taken_over``: 1 once gamma reaches ``takeover_gamma``, 0 again at gamma 0."""

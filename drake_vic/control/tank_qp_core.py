@@ -369,6 +369,7 @@ class TankQPCore:
         self._h_min = c.h_min_vector()
         # D = 2 d_r sqrt(K Lambda) = damping_gain sqrt(K)
         self._damping_gain = 2.0 * c.damping_ratio * np.sqrt(np.array(c.Lambda, dtype=float))
+        self._T_min = float(c.T_min)
         self._fallback_to_minimum = c.fallback == "minimum"
         # OSQP's residual bound in the scaled units, x10: the tightening of the tank rows
         self._row_margin = 10.0 * max(c.osqp_eps_abs, c.osqp_eps_rel)
@@ -430,7 +431,7 @@ class TankQPCore:
         """
         L = LAYOUT
         state = np.asarray(state, dtype=float)
-        dt, c = self.time_step, self.config
+        c = self.config
         T_prev, K_prev = float(state[L.T]), state[L.K]
         K_min = self._K_min
         # D_t from the previous stiffness: the damping the QP and the tank use (step 3)
@@ -464,43 +465,16 @@ class TankQPCore:
         h_D = D * dx  # the damping wrench D_t dx (N, N m)
         c_p, c_q = _block_sums(sigma * h_D * dx)  # sigma dx.D_t dx per block (W)
 
-        status = 0.0
         if T_prev <= c.T_min:
-            K = K_min  # eq:variable_stiffness: no extra input with an empty tank
+            K, status = K_min, 0.0  # eq:variable_stiffness: no extra input with an empty tank
         else:
-            # eq:general_QP_formulation's three tank rows (the tank, the position power, the
-            # orientation power): each row's value at K = K_min, all >= 0
-            c_rows = np.array([c_p + c_q + (T_prev - c.T_min) / dt, c_p - c.rho_p,
-                               c_q - c.rho_q])
-            lower, upper, feasible = self._stiffness_bounds(x, h_D)
-            k = None
-            if feasible:
-                aK_p, aK_q = _block_sums(a * K_min)
-                # the rows as a.k >= a.K_min - c_row
-                row_lower = np.array([aK_p + aK_q, aK_p, aK_q]) - c_rows
-                # the cost as 1/2 k.diag(P) k + q.k (+ const) in the diagonal k of K
-                P_diag = self._Q * x * x + R
-                q = self._Q * x * (h_D - self._h_des) - R * K_des
-                k = self._solve_qp(P_diag, q, lower, upper, a, row_lower)
-            if k is None:  # infeasible, or OSQP failed: the fallback
-                status = 1.0
-                k = K_min if self._fallback_to_minimum else K_prev
-            # exact enforcement (step 6): the bounds by a clip, the tank rows by scaling
-            # K^delta
-            k = np.minimum(np.maximum(k, lower), upper)
-            K = self._scale_to_tank(k, a, c_rows)
+            K, status = self._stiffness(T_prev, K_prev, x, a, h_D, c_p, c_q, R, K_des)
 
         # eq:tank_dynamics: dT/dt = sigma dx.D_t dx + x.K^delta dx, with the D_t, x, dx of
         # the QP, integrated by explicit Euler (the tank row's discretisation)
         K_delta = K - K_min
         T_dot = c_p + c_q + float(np.sum(K_delta * a))
-        T = T_prev + dt * T_dot
-        floor_used = violation = 0.0
-        if T < c.T_min:
-            if c.T_min - T <= TANK_FLOOR:  # a last-ulp residue: raised, and counted
-                T, floor_used = c.T_min, 1.0
-            else:  # a real shortfall: booked as it is, and counted
-                violation = 1.0
+        T, floor_used, violation = self.book_tank(T_prev, T_dot)
         new[L.T] = T
         new[L.floor_uses] = state[L.floor_uses] + floor_used
         new[L.violations] = state[L.violations] + violation
@@ -512,11 +486,51 @@ class TankQPCore:
         new[L.K_des] = K_des
         return new
 
+    def book_tank(self, T_prev: float, T_dot: float) -> tuple[float, float, float]:
+        """``eq:tank_dynamics`` by explicit Euler, ``T_t = T_{t-1} + dt dT/dt``: returns
+        ``(T_t, floor_used, violation)``. A shortfall below ``T_min`` of at most
+        :data:`TANK_FLOOR` (a last-ulp residue) is raised to ``T_min`` (``floor_used`` 1); a
+        larger one is booked as it is (``violation`` 1). Both cores book through here."""
+        T = T_prev + self.time_step * T_dot
+        T_min = self._T_min
+        if T < T_min:
+            if T_min - T <= TANK_FLOOR:
+                return T_min, 1.0, 0.0
+            return T, 0.0, 1.0
+        return T, 0.0, 0.0
+
     def update_in_place(self, state: np.ndarray, pose_desired, twist_desired, pose_measured,
                         twist_measured, autonomy: float) -> None:
         """:meth:`update` writing the new state into ``state`` (float64, ``layout.size``)."""
         state[:] = self.update(state, pose_desired, twist_desired, pose_measured,
                                twist_measured, autonomy)
+
+    def _stiffness(self, T_prev, K_prev, x, a, h_D, c_p, c_q, R, K_des):
+        """The stiffness of a cycle with ``T_{t-1} > T_min``: the QP of
+        ``eq:general_QP_formulation`` (or the fallback), then the exact enforcement (step
+        6); ``(K, status)``, ``status`` 1 for the fallback."""
+        c, K_min = self.config, self._K_min
+        # eq:general_QP_formulation's three tank rows (the tank, the position power, the
+        # orientation power): each row's value at K = K_min, all >= 0
+        c_rows = np.array([c_p + c_q + (T_prev - c.T_min) / self.time_step, c_p - c.rho_p,
+                           c_q - c.rho_q])
+        lower, upper, feasible = self._stiffness_bounds(x, h_D)
+        k = None
+        if feasible:
+            aK_p, aK_q = _block_sums(a * K_min)
+            # the rows as a.k >= a.K_min - c_row
+            row_lower = np.array([aK_p + aK_q, aK_p, aK_q]) - c_rows
+            # the cost as 1/2 k.diag(P) k + q.k (+ const) in the diagonal k of K
+            P_diag = self._Q * x * x + R
+            q = self._Q * x * (h_D - self._h_des) - R * K_des
+            k = self._solve_qp(P_diag, q, lower, upper, a, row_lower)
+        status = 0.0
+        if k is None:  # infeasible, or OSQP failed: the fallback
+            status = 1.0
+            k = K_min if self._fallback_to_minimum else K_prev
+        # exact enforcement (step 6): the bounds by a clip, the tank rows by scaling K^delta
+        k = np.minimum(np.maximum(k, lower), upper)
+        return self._scale_to_tank(k, a, c_rows), status
 
     def _stiffness_bounds(self, x: np.ndarray, h_D: np.ndarray):
         """Bounds of ``k`` from ``[K_min, K_max]`` and the wrench rows; ``(lower, upper,
