@@ -91,10 +91,7 @@ class FDCCFastCore(FDCCCore):
 
     def __init__(self, arm, config: FDCCConfig, time_step: float):
         super().__init__(arm, config, time_step)
-        n = config.substeps
-        self._n = n
-        self._h = self.time_step / n
-        self._damp = config.velocity_damping ** (1.0 / n)  # per sub-step
+        self._damp = float(config.velocity_damping)
         self._step = float(config.max_command_step)
         self._track = float(config.max_tracking_error)
         self._lower_l = self.q_lower.tolist()
@@ -170,7 +167,7 @@ class FDCCFastCore(FDCCCore):
             R_BT = to_rotation_rows(w, x, y, z)
             twist = tm
         if not taring:
-            # J and H_v of the virtual arm for the first sub-step, right after the measured
+            # J and H_v of the virtual arm at its joints, right after the measured
             # kinematics (all the Drake calls together; they do not depend on the wrench)
             arm.set_positions(np.array(st[Q_V]))
             J = arm.jacobian()
@@ -227,46 +224,39 @@ class FDCCFastCore(FDCCCore):
 
     def _integrate_floats(self, q: list, v: list, f_B: np.ndarray, J: np.ndarray,
                           H: np.ndarray) -> tuple[list, list]:
-        """The virtual arm's forward dynamics, semi-implicit Euler over the sub-steps, on
-        ``q`` and ``v`` (lists of six floats, updated in place and returned); ``J`` and
-        ``H`` are the first sub-step's."""
-        set_q, jacobian, mass_matrix = (self.arm.set_positions, self.arm.jacobian,
-                                        self.arm.mass_matrix)
-        h_sub = self._h
+        """The virtual arm's forward dynamics, one semi-implicit Euler step, on ``q`` and
+        ``v`` (lists of six floats, updated in place and returned); ``J`` and ``H`` at
+        ``q``."""
+        h = self.time_step
         damp = self._damp
         lower, upper, vmax = self._lower_l, self._upper_l, self._vmax_l
-        for sub in range(self._n):
-            if sub:
-                set_q(np.array(q))
-                J = jacobian()
-                H = mass_matrix()
-            qdd = _solve(H, J.T @ f_B).tolist()  # q_ddot = H_v^-1 J^T f_net
-            # the joint velocities v = min(max(damp (v + h q_ddot), -v_max), v_max) (builtins
-            # written out), then (an option) the TCP's speed and turn rate by one factor,
-            # then the positions: the readable core's order
-            vs = []
-            for i in range(6):
-                vi = damp * (v[i] + h_sub * qdd[i])
-                vm = vmax[i]
-                vi = -vm if -vm > vi else vi
-                vs.append(vm if vm < vi else vi)
-            if self._tcp_limited:
-                scale = tcp_speed_scale(J.tolist(), vs, self._speed_limit,
-                                        self._angular_limit)  # fmt: skip
-                if scale < 1.0:
-                    vs = [vi * scale for vi in vs]
-            for i in range(6):
-                vi = vs[i]
-                qi = q[i] + h_sub * vi
-                # Position limits (FZI applyJointLimits): stop the joint at its limit.
-                if qi < lower[i]:
-                    qi = lower[i]
-                    vi = 0.0 if 0.0 > vi else vi  # max(vi, 0.0)
-                elif qi > upper[i]:
-                    qi = upper[i]
-                    vi = 0.0 if 0.0 < vi else vi  # min(vi, 0.0)
-                q[i] = qi
-                v[i] = vi
+        qdd = _solve(H, J.T @ f_B).tolist()  # q_ddot = H_v^-1 J^T f_net
+        # the joint velocities v = min(max(damp (v + h q_ddot), -v_max), v_max) (builtins
+        # written out), then (an option) the TCP's speed and turn rate by one factor,
+        # then the positions: the readable core's order
+        vs = []
+        for i in range(6):
+            vi = damp * (v[i] + h * qdd[i])
+            vm = vmax[i]
+            vi = -vm if -vm > vi else vi
+            vs.append(vm if vm < vi else vi)
+        if self._tcp_limited:
+            scale = tcp_speed_scale(J.tolist(), vs, self._speed_limit,
+                                    self._angular_limit)  # fmt: skip
+            if scale < 1.0:
+                vs = [vi * scale for vi in vs]
+        for i in range(6):
+            vi = vs[i]
+            qi = q[i] + h * vi
+            # Position limits (FZI applyJointLimits): stop the joint at its limit.
+            if qi < lower[i]:
+                qi = lower[i]
+                vi = 0.0 if 0.0 > vi else vi  # max(vi, 0.0)
+            elif qi > upper[i]:
+                qi = upper[i]
+                vi = 0.0 if 0.0 < vi else vi  # min(vi, 0.0)
+            q[i] = qi
+            v[i] = vi
         return q, v
 
     def _guard_floats(self, q: list, v: list, qm: list, q_prev: list) -> list:

@@ -317,7 +317,7 @@ class TankQPFastCore(TankQPCore):
         status = 0.0
         if k is None:
             status = 1.0
-            k = self._K_min_list if self._fallback_to_minimum else K_prev
+            k = K_prev
         return self._float_scale_to_tank(_clip(k, lower, upper), a, c_rows), status
 
     def _float_stiffness_bounds(self, x, damping_wrench):

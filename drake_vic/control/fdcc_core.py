@@ -56,8 +56,8 @@ What is taken from FZI's public reference implementation ``cartesian_controllers
 Where we differ, and why:
 
 * FZI integrates with a fixed internal period of 0.02 s "deliberately independent of the
-  outer control cycle". We integrate in real time (``time_step / substeps`` per
-  sub-step), so that ``Lambda``, ``D`` and ``K`` keep their physical units and the
+  outer control cycle". We integrate in real time (one step of ``time_step`` per
+  cycle), so that ``Lambda``, ``D`` and ``K`` keep their physical units and the
   impedance the tank books (``eq:tank_dynamics``) is the one rendered.
 * FZI's ROS 2 compliance controller re-synchronises the virtual joint positions with the
   measured ones every cycle. With a position servo that needs a tracking offset to hold a
@@ -148,7 +148,6 @@ class FDCCConfig:
     link_rotational_inertia: float = 1e-6  # kg m^2, about each axis, at the link frame
     end_mass: float = 1.0  # kg, on tool0, centre of mass at the TCP
     end_rotational_inertia: float = 0.05  # kg m^2, about each axis through the TCP (FZI: 1)
-    substeps: int = 1  # internal integration steps per control cycle (FZI iterations)
     error_scale: float = 1.0  # gain s on the net wrench (FZI solver.error_scale)
     velocity_damping: float = 0.99  # fraction of virtual joint velocity kept per cycle
     # UR5e limits (rad, rad/s); the elbow is +-pi, the others +-2 pi.
@@ -204,8 +203,6 @@ class FDCCConfig:
         require_positive("link_rotational_inertia", self.link_rotational_inertia)
         require_positive("end_mass", self.end_mass)
         require_positive("end_rotational_inertia", self.end_rotational_inertia)
-        if not isinstance(self.substeps, int) or self.substeps < 1:
-            raise ConfigError(f"substeps = {self.substeps!r}: expected an integer >= 1")
         require_positive("error_scale", self.error_scale)
         require_in_range("velocity_damping", self.velocity_damping, 0.0, 1.0, low_open=True)
         for name in ("joint_position_lower", "joint_position_upper", "joint_velocity_limit"):
@@ -453,34 +450,32 @@ class FDCCCore:
         net wrench ``f_net`` (6,) at T in T: the next ``(q, v)``, ``q`` the joint command.
 
         ``R_BT`` (3, 3) the measured TCP orientation, ``q_measured`` (6,) the measured
-        joints, ``q_command`` (6,) the last command. Semi-implicit Euler over
-        ``config.substeps`` sub-steps of ``dt / substeps``.
+        joints, ``q_command`` (6,) the last command. One semi-implicit Euler step of
+        ``dt``.
         """
         cfg = self.config
         arm = self.arm
         # f_net in the base frame B: (R_BT f, R_BT tau)
         f_B = np.concatenate((R_BT @ f_net[:3], R_BT @ f_net[3:]))
-        n = cfg.substeps
-        dt_sub = self.time_step / n
-        damp = cfg.velocity_damping ** (1.0 / n)  # FZI's v *= 0.99 per cycle, per sub-step
-        for _ in range(n):
-            arm.set_positions(q)
-            J = arm.jacobian()
-            H_v = arm.mass_matrix()
-            q_ddot = np.linalg.solve(H_v, J.T @ f_B)  # FDCC: q_ddot = H_v^-1 J^T f_net
-            # semi-implicit Euler: the velocity first (damped, within the velocity limits),
-            # then the position with the new velocity
-            v = np.clip(damp * (v + dt_sub * q_ddot), -self.v_max, self.v_max)
-            if self._tcp_limited:  # the TCP's speed and turn rate, by one factor
-                scale = tcp_speed_scale(J.tolist(), v.tolist(), cfg.tcp_speed_limit,
-                                        cfg.tcp_angular_speed_limit)  # fmt: skip
-                if scale < 1.0:
-                    v = v * scale
-            q = q + dt_sub * v
-            # position limits (FZI applyJointLimits): stop the joint at its limit
-            v = np.where(q < self.q_lower, np.maximum(v, 0.0),
-                         np.where(q > self.q_upper, np.minimum(v, 0.0), v))
-            q = np.clip(q, self.q_lower, self.q_upper)
+        dt = self.time_step
+        damp = cfg.velocity_damping  # FZI's v *= 0.99 per cycle
+        arm.set_positions(q)
+        J = arm.jacobian()
+        H_v = arm.mass_matrix()
+        q_ddot = np.linalg.solve(H_v, J.T @ f_B)  # FDCC: q_ddot = H_v^-1 J^T f_net
+        # semi-implicit Euler: the velocity first (damped, within the velocity limits),
+        # then the position with the new velocity
+        v = np.clip(damp * (v + dt * q_ddot), -self.v_max, self.v_max)
+        if self._tcp_limited:  # the TCP's speed and turn rate, by one factor
+            scale = tcp_speed_scale(J.tolist(), v.tolist(), cfg.tcp_speed_limit,
+                                    cfg.tcp_angular_speed_limit)  # fmt: skip
+            if scale < 1.0:
+                v = v * scale
+        q = q + dt * v
+        # position limits (FZI applyJointLimits): stop the joint at its limit
+        v = np.where(q < self.q_lower, np.maximum(v, 0.0),
+                     np.where(q > self.q_upper, np.minimum(v, 0.0), v))
+        q = np.clip(q, self.q_lower, self.q_upper)
         # The virtual arm may not lead the measured one by more than max_tracking_error
         # (wind-up guard) ...
         lead = q - q_measured

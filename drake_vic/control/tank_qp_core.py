@@ -52,8 +52,8 @@ So ``T_t >= T_min``, ``dT_p/dt >= rho_p`` and ``dT_q/dt >= rho_q`` hold exactly 
 rounding: a shortfall of at most :data:`TANK_FLOOR` = 1e-12 J is raised to ``T_min`` and
 counted; a larger one is booked as it is and counted in ``tank_violations``) on every
 cycle, whatever OSQP returns. When the QP is infeasible, OSQP fails (``status_val != 1``)
-or returns a non-finite point, the stiffness falls back to the previous ``K`` (or
-``K_min``, :attr:`TankQPConfig.fallback`) clipped to the bounds (on an infeasible axis:
+or returns a non-finite point, the stiffness falls back to the previous ``K`` clipped to
+the bounds (on an infeasible axis:
 to the point of ``[K_min, K_max]`` nearest its wrench interval) and then scaled to what
 the tank allows as in step 6; the cycle is counted in ``qp_failures``. A non-finite input
 (NaN/inf anywhere, a zero quaternion) cannot be booked: that cycle outputs ``K_min``
@@ -105,8 +105,6 @@ __all__ = [
     "TankQPCore",
 ]
 
-_FALLBACKS = ("previous", "minimum")
-
 
 @dataclass
 class TankQPConfig:
@@ -146,9 +144,6 @@ class TankQPConfig:
     damping_ratio: float = 0.707  # d_r in D = 2 d_r sqrt(K Lambda) (-)
     # Lambda: apparent inertia (kg, kg m^2)
     Lambda: list[float] = field(default_factory=lambda: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
-    # What an infeasible or failed QP falls back to before the tank scaling: "previous"
-    # (the previous K, design notes) or "minimum" (K_min).
-    fallback: str = "previous"
     # OSQP settings. The default 1e-3 tolerance leaves K outside its bounds and the power
     # below rho (design notes); the exact enforcement after the solve makes the constraints
     # hold regardless, the tight tolerance keeps the solution close to the true optimum.
@@ -158,7 +153,6 @@ class TankQPConfig:
     # 25-75 iterations (~0.15 us each here); a few cycles with the tank row binding need
     # up to ~2500, so 1000 bounds the solve near 0.2 ms at the price of a rare fallback.
     osqp_max_iter: int = 1000
-    osqp_polishing: bool = False  # active-set polish (prints a line per solve when it finds no active set)
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first field outside its allowed range."""
@@ -191,8 +185,6 @@ class TankQPConfig:
         require_in_range("rho_p", self.rho_p, -math.inf, 0.0)
         require_in_range("rho_q", self.rho_q, -math.inf, 0.0)
         require_nonnegative("damping_ratio", self.damping_ratio)
-        if self.fallback not in _FALLBACKS:
-            raise ConfigError(f"fallback = {self.fallback!r}: expected one of {_FALLBACKS}")
         require_positive("osqp_eps_abs", self.osqp_eps_abs)
         require_nonnegative("osqp_eps_rel", self.osqp_eps_rel)
         if not (isinstance(self.osqp_max_iter, int) and self.osqp_max_iter >= 1):
@@ -294,7 +286,7 @@ class StiffnessQPSolver:
         self._solver.setup(
             sp.identity(6, format="csc"), -K_min, A, l, u,
             warm_starting=True,
-            polishing=bool(config.osqp_polishing),
+            polishing=False,  # (an active-set polish prints a line when it finds none)
             verbose=False,
             eps_abs=float(config.osqp_eps_abs),
             eps_rel=float(config.osqp_eps_rel),
@@ -370,7 +362,6 @@ class TankQPCore:
         # D = 2 d_r sqrt(K Lambda) = damping_gain sqrt(K)
         self._damping_gain = 2.0 * c.damping_ratio * np.sqrt(np.array(c.Lambda, dtype=float))
         self._T_min = float(c.T_min)
-        self._fallback_to_minimum = c.fallback == "minimum"
         # OSQP's residual bound in the scaled units, x10: the tightening of the tank rows
         self._row_margin = 10.0 * max(c.osqp_eps_abs, c.osqp_eps_rel)
         self._qp = StiffnessQPSolver(c)
@@ -525,9 +516,9 @@ class TankQPCore:
             q = self._Q * x * (h_D - self._h_des) - R * K_des
             k = self._solve_qp(P_diag, q, lower, upper, a, row_lower)
         status = 0.0
-        if k is None:  # infeasible, or OSQP failed: the fallback
+        if k is None:  # infeasible, or OSQP failed: the previous K (design notes)
             status = 1.0
-            k = K_min if self._fallback_to_minimum else K_prev
+            k = K_prev
         # exact enforcement (step 6): the bounds by a clip, the tank rows by scaling K^delta
         k = np.minimum(np.maximum(k, lower), upper)
         return self._scale_to_tank(k, a, c_rows), status

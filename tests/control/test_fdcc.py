@@ -79,7 +79,6 @@ def test_default_config_is_valid_and_fzi_like():
     "field, value",
     [
         ("link_mass", 0.0),
-        ("substeps", 0),
         ("velocity_damping", 0.0),
         ("velocity_damping", 1.5),
         ("joint_velocity_limit", [1.0] * 5),
@@ -102,9 +101,9 @@ def test_config_rejects_out_of_range(field, value):
 def test_config_loads_from_yaml():
     from drake_vic.config_util import load_config
 
-    cfg = load_config(FDCCConfig, data="end_mass: 2.0\nsubsteps: 2\n"
+    cfg = load_config(FDCCConfig, data="end_mass: 2.0\nerror_scale: 0.5\n"
                       "tcp_offset_xyz: [0.0, 0.0, 0.2]\n")
-    assert cfg.end_mass == 2.0 and cfg.substeps == 2 and cfg.tcp_offset_xyz == [0, 0, 0.2]
+    assert cfg.end_mass == 2.0 and cfg.error_scale == 0.5 and cfg.tcp_offset_xyz == [0, 0, 0.2]
     with pytest.raises(ConfigError, match="velocity_damping"):
         load_config(FDCCConfig, data="velocity_damping: 2.0\n")
 
@@ -396,23 +395,6 @@ def test_core_one_step_by_hand(arm):
     # The TCP starts moving along +x (the direction of the force).
     dp = J[:3] @ (x1[L.q_command] - Q_START)
     assert dp[0] > 0 and abs(dp[1]) < 0.1 * dp[0] and abs(dp[2]) < 0.1 * dp[0]
-
-
-def test_core_substeps_by_hand(arm):
-    """Two sub-steps of h = dt/2 with damping c = 0.99^(1/2) each: v1 = c h a,
-    v2 = c (v1 + h a), q2 = q0 + h (v1 + v2) (a = H^-1 J^T f nearly constant over 2 ms)."""
-    cfg = FDCCConfig(tare_duration=0.0, deadband_force=0.0, deadband_torque=0.0, substeps=2)
-    core = FDCCCore(arm, cfg, DT)
-    inp = _inputs(arm, Q_START, dp=(0.0, 0.01, 0.0), D=np.zeros(6))
-    x1 = core.step(core.initial_state(Q_START), **inp)
-    arm.set_positions(Q_START)
-    J = arm.jacobian()
-    a = np.linalg.solve(arm.mass_matrix(), J.T @ np.array([0.0, 6.0, 0.0, 0.0, 0.0, 0.0]))
-    h, c = DT / 2, math.sqrt(0.99)
-    v1 = c * h * a
-    v2 = c * (v1 + h * a)
-    np.testing.assert_allclose(x1[L.v_virtual], v2, rtol=1e-4)
-    np.testing.assert_allclose(x1[L.q_command] - Q_START, h * (v1 + v2), rtol=1e-4)
 
 
 def test_core_tare_holds_then_removes_bias(arm):
@@ -1043,12 +1025,12 @@ def _assert_same_state(fast, readable):
 @pytest.mark.parametrize("with_pose", [False, True], ids=["own_fk", "pose_ports"])
 @pytest.mark.parametrize("config", [
     {},
-    {"substeps": 3, "error_scale": 0.7, "velocity_damping": 0.9, "stuck_samples": 2,
+    {"error_scale": 0.7, "velocity_damping": 0.9, "stuck_samples": 2,
      "wrench_min": [-30.0, -20.0, -40.0, -5.0, -5.0, -2.0]},
     {"max_tracking_error": 1.5e-4, "max_command_step": 2e-4, "wrench_lowpass_cutoff": 0.0},
     {"max_command_step": 1e-4},
-    {"tcp_speed_limit": 0.05, "tcp_angular_speed_limit": 0.3, "substeps": 2},
-], ids=["defaults", "substeps_scale_min", "tracking_bound", "step_bound", "tcp_speed"])
+    {"tcp_speed_limit": 0.05, "tcp_angular_speed_limit": 0.3},
+], ids=["defaults", "scale_min", "tracking_bound", "step_bound", "tcp_speed"])
 def test_fast_path_equals_readable_core_on_random_inputs(arm, config, with_pose):
     # each cycle from the same state (the fast path's), so that rounding does not add up;
     # the tare window short so that most cycles integrate; the readable core is the

@@ -111,7 +111,6 @@ def test_defaults_are_the_paper_values():
         ("rho_q", 0.1, "rho_q"),
         ("damping_ratio", -0.1, "damping_ratio"),
         ("Lambda", [1, 1, 1, 0, 1, 1], "Lambda"),
-        ("fallback", "hold", "fallback"),
         ("osqp_eps_abs", 0.0, "osqp_eps_abs"),
     ],
 )
@@ -514,9 +513,8 @@ def test_zero_quaternion_is_rejected_safely(make_core):
     np.testing.assert_array_equal(new[K_], K_MIN)
 
 
-@pytest.mark.parametrize("fallback", ["previous", "minimum"])
-def test_mocked_solver_failure_uses_the_fallback(make_core, monkeypatch, fallback):
-    core = make_core(TankQPConfig(fallback=fallback))
+def test_mocked_solver_failure_uses_the_fallback(make_core, monkeypatch):
+    core = make_core(TankQPConfig())
     state = core.initial_state()
     # A still robot with a small error: gamma = 1 stiffens it, no power flows (dx = 0).
     pose_desired, pose_measured = poses_with_tcp_error(np.array([0.01, 0, 0.02, 0.05, 0, 0]))
@@ -535,8 +533,8 @@ def test_mocked_solver_failure_uses_the_fallback(make_core, monkeypatch, fallbac
         assert state[STATUS_] == 1.0 and state[FAIL_] == i + 1
         assert np.all(np.isfinite(state))
         # dx = 0: no tank row binds, the wrench bounds hold at K_before, so the fallback is
-        # K_before itself (or K_min).
-        np.testing.assert_array_equal(state[K_], K_MIN if fallback == "minimum" else K_before)
+        # K_before itself.
+        np.testing.assert_array_equal(state[K_], K_before)
 
 
 def test_failure_fallback_is_scaled_to_the_tank(make_core, monkeypatch):

@@ -68,7 +68,7 @@ demonstrations:
     ("profile: fancy\n", "profile"),
     ("controller:\n  tank:\n    T_min: -1.0\n", "T_min"),
     ("controller:\n  dmp:\n    forgetting_factor: 1.5\n", "forgetting_factor"),
-    ("controller:\n  fdcc:\n    substeps: [2]\n", "substeps"),
+    ("controller:\n  fdcc:\n    stuck_samples: [2]\n", "stuck_samples"),
     ("board_moves:\n  - {after_demonstration: 3}\n", "board_moves[0].after_demonstration"),
     ("demonstrations: []\n", "demonstrations"),
 ])

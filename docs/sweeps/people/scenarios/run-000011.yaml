@@ -120,17 +120,14 @@ controller:
     initial_energy: 1.0
     damping_ratio: 0.707
     Lambda: [1.0, 1.0, 1.0, 0.1, 0.1, 0.1]
-    fallback: previous
     osqp_eps_abs: 1.0e-07
     osqp_eps_rel: 1.0e-07
     osqp_max_iter: 1000
-    osqp_polishing: false
   fdcc:
     link_mass: 0.1
     link_rotational_inertia: 1.0e-06
     end_mass: 1.0
     end_rotational_inertia: 0.05
-    substeps: 1
     error_scale: 1.0
     velocity_damping: 0.997
     joint_position_lower: [-6.283185307179586, -6.283185307179586, -3.141592653589793,
