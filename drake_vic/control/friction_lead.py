@@ -2,13 +2,9 @@
 handed to TankQP and FDCC is moved ahead along the desired motion by the spring stretch
 that the sliding friction needs, so the executed motion is the learned one.
 
-Why. An impedance ``K x~`` sliding the sponge over a surface at a steady speed lags the
-desired pose by the friction force over the stiffness, ``f_t / K``. Measured on a 14 cm line
-at friction coefficient 0.39 (issue 14's family): 2.4 N along the motion, 1.70 mm of the
-1.80 mm mean lag behind the DMP at 1400 N/m, and 2.11 mm RMS of tracking. (The paper: "to
-reduce tracking error, it is sufficient to increase K_am", which stiffens the robot everywhere
-for one friction.) The lead removes the part of the lag that is friction, whatever the
-surface, from the friction measured while the robot slides alone.
+Why: an impedance sliding the sponge at a steady speed lags the desired pose by the friction
+force over the stiffness, ``f_t / K``; the paper's remedy (a larger ``K_am``) stiffens the
+robot everywhere for one friction (the measurement: ``docs/design/friction_lead.md``).
 
 The maths, per control cycle, with the desired TCP frame ``D`` (``R_BD`` from the desired pose;
 the F/T wrench is in the measured TCP frame, within a degree or two of ``D``, taken as ``D``):
@@ -26,7 +22,7 @@ the F/T wrench is in the measured TCP frame, within a degree or two of ``D``, ta
   (``gamma f_hat`` along the motion at speed, fading to 0 as the motion stops at a stroke's
   end), and the lead ``delta_D = (F_D,x / K_am,x, F_D,y / K_am,y, 0)`` (the autonomous
   stiffness; nothing along the tool's z, where the QP tracks the contact force): at most
-  ``max_force / K_am`` (3.6 mm at 5 N, 1400 N/m);
+  ``max_force / K_am``;
 * the output pose ``p + R_BD delta_D`` (the orientation unchanged), and the output twist the
   desired one plus the lead's rate, ``(delta_B(t) - delta_B(t - dt)) / dt``, so that FDCC's
   damping and TankQP's booking see the rate of the pose they are given (state: the lead of

@@ -12,28 +12,18 @@ conditioning. What can be seen in one sample, and what cannot (codes on FDCC's
 * non-finite (code 1): at once (FDCC's own input check);
 * saturated (2): ``|w_i| >= ft_range_i`` on any axis, at once (a reading at the rail);
 * stuck (3) / dropped (4): a real sensor's reading is noisy, so an exactly repeated sample
-  is one that was not refreshed. A repeated whole sample is a drop (detected at once);
-  ``stuck_samples`` consecutive repeats of any axis are a stuck sensor (detected after
-  ``stuck_samples`` cycles, 10 ms at 5). This needs noise: a noiseless simulated sensor
-  repeats exactly whenever the robot is still (measured: 881 of the first 2000 samples of
-  ``edge``), so these checks are off unless ``stuck_samples >= 1``;
-* implausible jump (5, a bias step): a change of the force norm by more than
-  ``max_force_step`` (or of the torque by ``max_torque_step``) between two consecutive
-  good samples is more than a hand or a soft sponge produces in one cycle (largest changes
-  measured, per cycle: 8.6 N / 0.6 N m during a 100 N shove with 50 ms edges, 17.6 N
-  when a 100 N hand yanks the tool at 1.8 m/s, 24.7 N when the board is driven back 6 cm
-  into the sponge in 0.1 s; defaults 30 N / 3 N m). It is latched
-  until the opposite step arrives (the offset went away), the reading is back within half
-  the threshold of the last sample before the jump, or ``hold_cycles`` cycles have passed:
-  a real collision also jumps (measured: 369 N in one cycle when a shove threw the tool
-  against the T-slot profile), and a robot held for longer would fight the person or the
-  obstacle, so after the hold the new level is taken as real. What the sensor alone cannot
-  tell: a persistent bias step (longer than the hold), one smaller than the threshold, or
-  a slow drift is indistinguishable from a real force; it then acts as a phantom force
-  (measured, 40 N on fy for 0.3 s: the autonomous robot was pushed 19 cm off its path
-  and gamma fell to 0; a person holding the handle stopped it at the hand's 40 N). The
-  remedy is a second, independent measurement (e.g. the UR5e's joint-current wrench
-  estimate) to cross-check the F/T reading; with the F/T sensor alone it cannot be done.
+  was not refreshed: a repeated whole sample is a drop (at once), ``stuck_samples``
+  consecutive repeats of any axis a stuck sensor; off unless ``stuck_samples >= 1`` (a
+  noiseless simulated sensor repeats whenever the robot is still);
+* implausible jump (5, a bias step): the force norm changing by more than
+  ``max_force_step`` (torque: ``max_torque_step``) between two consecutive good samples,
+  more than a hand or a soft sponge produces in one cycle. Latched until the opposite step
+  arrives, the reading is back within half the threshold of the last sample before the
+  jump, or ``hold_cycles`` cycles have passed (a real collision also jumps: after the hold
+  the new level is taken as real). A persistent bias step, one below the threshold or a
+  slow drift cannot be told from a real force by the F/T sensor alone.
+
+The measurements behind the thresholds and these limits: ``docs/design/wrench_conditioning.md``.
 
 What FDCC does (:meth:`WrenchConditioner.step` and ``FDCCCore.step``): on codes 1,
 2, 3 and 5 it holds the last joint command with the virtual arm at rest (a protective
@@ -169,7 +159,8 @@ class WrenchFaultDetector:
         """:meth:`check` on lists of floats: the state ``st`` (updated in place), the sample
         ``x`` (six floats).
 
-        Scalar Python arithmetic on lists (~4 us a call; numpy on 6-vectors took ~20 us).
+        Scalar Python arithmetic on lists (cheaper than numpy on 6-vectors, see
+        ``docs/design/wrench_conditioning.md``).
         """
         prev = st[_PREVIOUS]
         rng = self._range
