@@ -52,8 +52,8 @@ So ``T_t >= T_min``, ``dT_p/dt >= rho_p`` and ``dT_q/dt >= rho_q`` hold exactly 
 rounding: a shortfall of at most :data:`TANK_FLOOR` = 1e-12 J is raised to ``T_min`` and
 counted; a larger one is booked as it is and counted in ``tank_violations``) on every
 cycle, whatever OSQP returns. When the QP is infeasible, OSQP fails (``status_val != 1``)
-or returns a non-finite point, the stiffness falls back to the previous ``K`` (or
-``K_min``, :attr:`TankQPConfig.fallback`) clipped to the bounds (on an infeasible axis:
+or returns a non-finite point, the stiffness falls back to the previous ``K`` clipped to
+the bounds (on an infeasible axis:
 to the point of ``[K_min, K_max]`` nearest its wrench interval) and then scaled to what
 the tank allows as in step 6; the cycle is counted in ``qp_failures``. A non-finite input
 (NaN/inf anywhere, a zero quaternion) cannot be booked: that cycle outputs ``K_min``
@@ -105,8 +105,6 @@ __all__ = [
     "TankQPCore",
 ]
 
-_FALLBACKS = ("previous", "minimum")
-
 
 @dataclass
 class TankQPConfig:
@@ -146,9 +144,6 @@ class TankQPConfig:
     damping_ratio: float = 0.707  # d_r in D = 2 d_r sqrt(K Lambda) (-)
     # Lambda: apparent inertia (kg, kg m^2)
     Lambda: list[float] = field(default_factory=lambda: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
-    # What an infeasible or failed QP falls back to before the tank scaling: "previous"
-    # (the previous K, design notes) or "minimum" (K_min).
-    fallback: str = "previous"
     # OSQP settings. The default 1e-3 tolerance leaves K outside its bounds and the power
     # below rho (design notes); the exact enforcement after the solve makes the constraints
     # hold regardless, the tight tolerance keeps the solution close to the true optimum.
@@ -158,7 +153,6 @@ class TankQPConfig:
     # 25-75 iterations (~0.15 us each here); a few cycles with the tank row binding need
     # up to ~2500, so 1000 bounds the solve near 0.2 ms at the price of a rare fallback.
     osqp_max_iter: int = 1000
-    osqp_polishing: bool = False  # active-set polish (prints a line per solve when it finds no active set)
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first field outside its allowed range."""
@@ -191,8 +185,6 @@ class TankQPConfig:
         require_in_range("rho_p", self.rho_p, -math.inf, 0.0)
         require_in_range("rho_q", self.rho_q, -math.inf, 0.0)
         require_nonnegative("damping_ratio", self.damping_ratio)
-        if self.fallback not in _FALLBACKS:
-            raise ConfigError(f"fallback = {self.fallback!r}: expected one of {_FALLBACKS}")
         require_positive("osqp_eps_abs", self.osqp_eps_abs)
         require_nonnegative("osqp_eps_rel", self.osqp_eps_rel)
         if not (isinstance(self.osqp_max_iter, int) and self.osqp_max_iter >= 1):
@@ -294,7 +286,7 @@ class StiffnessQPSolver:
         self._solver.setup(
             sp.identity(6, format="csc"), -K_min, A, l, u,
             warm_starting=True,
-            polishing=bool(config.osqp_polishing),
+            polishing=False,  # (an active-set polish prints a line when it finds none)
             verbose=False,
             eps_abs=float(config.osqp_eps_abs),
             eps_rel=float(config.osqp_eps_rel),
@@ -369,7 +361,7 @@ class TankQPCore:
         self._h_min = c.h_min_vector()
         # D = 2 d_r sqrt(K Lambda) = damping_gain sqrt(K)
         self._damping_gain = 2.0 * c.damping_ratio * np.sqrt(np.array(c.Lambda, dtype=float))
-        self._fallback_to_minimum = c.fallback == "minimum"
+        self._T_min = float(c.T_min)
         # OSQP's residual bound in the scaled units, x10: the tightening of the tank rows
         self._row_margin = 10.0 * max(c.osqp_eps_abs, c.osqp_eps_rel)
         self._qp = StiffnessQPSolver(c)
@@ -430,7 +422,7 @@ class TankQPCore:
         """
         L = LAYOUT
         state = np.asarray(state, dtype=float)
-        dt, c = self.time_step, self.config
+        c = self.config
         T_prev, K_prev = float(state[L.T]), state[L.K]
         K_min = self._K_min
         # D_t from the previous stiffness: the damping the QP and the tank use (step 3)
@@ -464,43 +456,16 @@ class TankQPCore:
         h_D = D * dx  # the damping wrench D_t dx (N, N m)
         c_p, c_q = _block_sums(sigma * h_D * dx)  # sigma dx.D_t dx per block (W)
 
-        status = 0.0
         if T_prev <= c.T_min:
-            K = K_min  # eq:variable_stiffness: no extra input with an empty tank
+            K, status = K_min, 0.0  # eq:variable_stiffness: no extra input with an empty tank
         else:
-            # eq:general_QP_formulation's three tank rows (the tank, the position power, the
-            # orientation power): each row's value at K = K_min, all >= 0
-            c_rows = np.array([c_p + c_q + (T_prev - c.T_min) / dt, c_p - c.rho_p,
-                               c_q - c.rho_q])
-            lower, upper, feasible = self._stiffness_bounds(x, h_D)
-            k = None
-            if feasible:
-                aK_p, aK_q = _block_sums(a * K_min)
-                # the rows as a.k >= a.K_min - c_row
-                row_lower = np.array([aK_p + aK_q, aK_p, aK_q]) - c_rows
-                # the cost as 1/2 k.diag(P) k + q.k (+ const) in the diagonal k of K
-                P_diag = self._Q * x * x + R
-                q = self._Q * x * (h_D - self._h_des) - R * K_des
-                k = self._solve_qp(P_diag, q, lower, upper, a, row_lower)
-            if k is None:  # infeasible, or OSQP failed: the fallback
-                status = 1.0
-                k = K_min if self._fallback_to_minimum else K_prev
-            # exact enforcement (step 6): the bounds by a clip, the tank rows by scaling
-            # K^delta
-            k = np.minimum(np.maximum(k, lower), upper)
-            K = self._scale_to_tank(k, a, c_rows)
+            K, status = self._stiffness(T_prev, K_prev, x, a, h_D, c_p, c_q, R, K_des)
 
         # eq:tank_dynamics: dT/dt = sigma dx.D_t dx + x.K^delta dx, with the D_t, x, dx of
         # the QP, integrated by explicit Euler (the tank row's discretisation)
         K_delta = K - K_min
         T_dot = c_p + c_q + float(np.sum(K_delta * a))
-        T = T_prev + dt * T_dot
-        floor_used = violation = 0.0
-        if T < c.T_min:
-            if c.T_min - T <= TANK_FLOOR:  # a last-ulp residue: raised, and counted
-                T, floor_used = c.T_min, 1.0
-            else:  # a real shortfall: booked as it is, and counted
-                violation = 1.0
+        T, floor_used, violation = self.book_tank(T_prev, T_dot)
         new[L.T] = T
         new[L.floor_uses] = state[L.floor_uses] + floor_used
         new[L.violations] = state[L.violations] + violation
@@ -512,11 +477,51 @@ class TankQPCore:
         new[L.K_des] = K_des
         return new
 
+    def book_tank(self, T_prev: float, T_dot: float) -> tuple[float, float, float]:
+        """``eq:tank_dynamics`` by explicit Euler, ``T_t = T_{t-1} + dt dT/dt``: returns
+        ``(T_t, floor_used, violation)``. A shortfall below ``T_min`` of at most
+        :data:`TANK_FLOOR` (a last-ulp residue) is raised to ``T_min`` (``floor_used`` 1); a
+        larger one is booked as it is (``violation`` 1). Both cores book through here."""
+        T = T_prev + self.time_step * T_dot
+        T_min = self._T_min
+        if T < T_min:
+            if T_min - T <= TANK_FLOOR:
+                return T_min, 1.0, 0.0
+            return T, 0.0, 1.0
+        return T, 0.0, 0.0
+
     def update_in_place(self, state: np.ndarray, pose_desired, twist_desired, pose_measured,
                         twist_measured, autonomy: float) -> None:
         """:meth:`update` writing the new state into ``state`` (float64, ``layout.size``)."""
         state[:] = self.update(state, pose_desired, twist_desired, pose_measured,
                                twist_measured, autonomy)
+
+    def _stiffness(self, T_prev, K_prev, x, a, h_D, c_p, c_q, R, K_des):
+        """The stiffness of a cycle with ``T_{t-1} > T_min``: the QP of
+        ``eq:general_QP_formulation`` (or the fallback), then the exact enforcement (step
+        6); ``(K, status)``, ``status`` 1 for the fallback."""
+        c, K_min = self.config, self._K_min
+        # eq:general_QP_formulation's three tank rows (the tank, the position power, the
+        # orientation power): each row's value at K = K_min, all >= 0
+        c_rows = np.array([c_p + c_q + (T_prev - c.T_min) / self.time_step, c_p - c.rho_p,
+                           c_q - c.rho_q])
+        lower, upper, feasible = self._stiffness_bounds(x, h_D)
+        k = None
+        if feasible:
+            aK_p, aK_q = _block_sums(a * K_min)
+            # the rows as a.k >= a.K_min - c_row
+            row_lower = np.array([aK_p + aK_q, aK_p, aK_q]) - c_rows
+            # the cost as 1/2 k.diag(P) k + q.k (+ const) in the diagonal k of K
+            P_diag = self._Q * x * x + R
+            q = self._Q * x * (h_D - self._h_des) - R * K_des
+            k = self._solve_qp(P_diag, q, lower, upper, a, row_lower)
+        status = 0.0
+        if k is None:  # infeasible, or OSQP failed: the previous K (design notes)
+            status = 1.0
+            k = K_prev
+        # exact enforcement (step 6): the bounds by a clip, the tank rows by scaling K^delta
+        k = np.minimum(np.maximum(k, lower), upper)
+        return self._scale_to_tank(k, a, c_rows), status
 
     def _stiffness_bounds(self, x: np.ndarray, h_D: np.ndarray):
         """Bounds of ``k`` from ``[K_min, K_max]`` and the wrench rows; ``(lower, upper,
