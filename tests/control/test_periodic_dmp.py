@@ -680,24 +680,6 @@ def test_fast_path_equals_readable_core_in_the_loop(loop_trace):
         assert_same_state(readable.step(*args, demonstration_phase=psi[k]), x1[k], k)
 
 
-def test_fast_quaternion_helpers_equal_pose_math():
-    # the fast path's float forms of 2 Log(a conj(b)) (shortest rotation) and Exp(r / 2) q
-    # against pose_math, also in their small-angle branches
-    from drake_vic.control._periodic_dmp_fast import _rotate_f, _rotvec_f
-
-    rng = np.random.default_rng(21)
-    for scale in (1.0, 1e-3, 1e-9, 1e-13, 0.0):
-        for _ in range(50):
-            a = pm.quat_normalize(rng.normal(size=4))
-            b = pm.quat_normalize(a + scale * rng.normal(size=4)) if scale else a.copy()
-            e = pm.quat_multiply(a, pm.quat_conjugate(b))
-            want = 2.0 * pm.quat_log(e if e[0] >= 0.0 else -e)
-            np.testing.assert_allclose(_rotvec_f(*a, *b), want, rtol=1e-12, atol=1e-15)
-            r = scale * rng.normal(size=3)
-            want = pm.quat_normalize(pm.quat_multiply(pm.quat_exp(0.5 * r), b))
-            np.testing.assert_allclose(_rotate_f(*b, *r), want, rtol=1e-15, atol=1e-15)
-
-
 def test_leaf_system_chooses_its_core():
     from drake_vic.control.fast_paths import fast_paths
     from drake_vic.control.periodic_dmp import PeriodicDMP

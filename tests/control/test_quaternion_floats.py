@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from drake_vic.control import pose_math as pm
 from drake_vic.control import quaternion_floats as qf
 
 
@@ -62,3 +63,20 @@ def test_rotate_half_turns_by_the_rotation_vector(angle):
     assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-15)
     # Exp(r/2) b turns b by |r| about r/|r|: R(q) = R(axis, angle) R(b)
     np.testing.assert_allclose(_R(q), _R(_axis_angle(axis, angle)) @ _R(b), atol=1e-14)
+
+
+def test_float_helpers_equal_pose_math_also_at_small_angles():
+    # the float forms of 2 Log(a conj(b)) (shortest rotation) and Exp(r / 2) q the fast
+    # paths use, against pose_math's numpy forms, also in their small-angle branches
+
+    rng = np.random.default_rng(21)
+    for scale in (1.0, 1e-3, 1e-9, 1e-13, 0.0):
+        for _ in range(50):
+            a = pm.quat_normalize(rng.normal(size=4))
+            b = pm.quat_normalize(a + scale * rng.normal(size=4)) if scale else a.copy()
+            e = pm.quat_multiply(a, pm.quat_conjugate(b))
+            want = 2.0 * pm.quat_log(e if e[0] >= 0.0 else -e)
+            np.testing.assert_allclose(qf.rotation_error(*a, *b), want, rtol=1e-12, atol=1e-15)
+            r = scale * rng.normal(size=3)
+            want = pm.quat_normalize(pm.quat_multiply(pm.quat_exp(0.5 * r), b))
+            np.testing.assert_allclose(qf.rotate_half(*b, *r), want, rtol=1e-15, atol=1e-15)
