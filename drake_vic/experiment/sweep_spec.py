@@ -631,17 +631,16 @@ def _check_keys(raw: dict, allowed, where: str) -> None:
             raise ConfigError(f"{where}{k}: unknown field{hint}")
 
 
-def load_sweep(name_or_file: str | Path, *, samples: int | None = None,
-               duration: float | None = None) -> Sweep:
-    """Load a shipped spec by name (``robustness``, ``quick``) or a spec file and check every
-    parameter against the base scenario. ``samples`` and ``duration`` override the spec's
-    (the draws of the first samples do not depend on how many there are). Errors are
-    :class:`ConfigError` with one line naming the file, the field, the value and what is
-    allowed."""
-    import yaml
-    from pydrake.common.yaml import yaml_load_typed
+def _spec_error(source: str, msg: str) -> ConfigError:
+    """A :class:`ConfigError` whose one line starts with the spec file."""
+    return ConfigError(f"{source}: {msg}")
 
-    path = _spec_path(name_or_file)
+
+def _read_spec_yaml(path: Path) -> tuple[str, dict]:
+    """The spec file's text (its scenario overrides checked by line) and its top-level
+    mapping, every key of the spec and of each parameter a known one."""
+    import yaml
+
     source = str(path)
     try:
         text = path.read_text()
@@ -664,6 +663,15 @@ def load_sweep(name_or_file: str | Path, *, samples: int | None = None,
             _check_keys(p, ["path", "distribution", "when"], f"parameters[{i}].")
     except ConfigError as e:
         raise ConfigError(f"{source}: {e}") from None
+    return text, raw
+
+
+def _typed_spec(text: str, source: str, samples: int | None,
+                duration: float | None) -> SweepSpec:
+    """The spec as a :class:`SweepSpec`, ``samples`` and ``duration`` overriding its own, its
+    scalar fields checked."""
+    from pydrake.common.yaml import yaml_load_typed
+
     try:
         spec = yaml_load_typed(schema=SweepSpec, data=text, allow_yaml_with_no_schema=True)
     except (RuntimeError, ValueError, TypeError, AssertionError) as e:
@@ -672,117 +680,169 @@ def load_sweep(name_or_file: str | Path, *, samples: int | None = None,
         spec.samples = samples
     if duration is not None:
         spec.duration = duration
-
-    def fail(msg):
-        raise ConfigError(f"{source}: {msg}")
-
     if not (isinstance(spec.samples, int) and spec.samples >= 1):
-        fail(f"samples = {spec.samples!r}: expected an integer >= 1")
+        raise _spec_error(source, f"samples = {spec.samples!r}: expected an integer >= 1")
     if not (isinstance(spec.seed, int) and spec.seed >= 0):
-        fail(f"seed = {spec.seed!r}: expected an integer >= 0")
+        raise _spec_error(source, f"seed = {spec.seed!r}: expected an integer >= 0")
     if spec.duration is not None and not (math.isfinite(spec.duration) and spec.duration > 0):
-        fail(f"duration = {spec.duration!r}: expected > 0 (s) or null")
+        raise _spec_error(source, f"duration = {spec.duration!r}: expected > 0 (s) or null")
     if spec.profile is not None and spec.profile not in PROFILES:
-        fail(f"profile = {spec.profile!r}: expected one of {PROFILES}")
+        raise _spec_error(source, f"profile = {spec.profile!r}: expected one of {PROFILES}")
+    return spec
+
+
+def _overrides_yaml(raw: dict, source: str) -> str:
+    """The spec's ``scenario:`` overrides as YAML under a ``scenario`` key ("" for none)."""
+    import yaml
+
+    overrides = raw.get("scenario")
+    if overrides is not None and not isinstance(overrides, dict):
+        raise _spec_error(source, f"scenario = {overrides!r}: expected a mapping of Scenario "
+                          "fields")
+    return yaml.safe_dump({"scenario": overrides}) if overrides else ""
+
+
+def _load_base(spec: SweepSpec, base: str, overrides_yaml: str, profile: str | None,
+               source: str) -> Scenario:
+    """The base scenario (a name, or a file's path) in ``profile`` (``None``: its own), with
+    the spec's overrides, validated."""
+    from pydrake.common.yaml import yaml_load_typed
+
+    try:
+        scenario = load_scenario(base, profile=profile)
+    except ConfigError as e:
+        raise _spec_error(source, f"base = {spec.base!r}: {e}")
+    if overrides_yaml:
+        try:
+            scenario = yaml_load_typed(schema=Scenario, data=overrides_yaml,
+                                       child_name="scenario", defaults=scenario)
+        except (RuntimeError, ValueError, TypeError, AssertionError) as e:
+            raise _spec_error(source, f"scenario: {e or 'a field has the wrong type'}")
+    if scenario.profile != (profile or scenario.profile):
+        scenario = dataclasses.replace(scenario, profile=profile)
+    try:
+        scenario.validate()
+    except ConfigError as e:
+        raise _spec_error(source, f"scenario (the base {spec.base!r} with the spec's "
+                          f"overrides): {e}")
+    return scenario
+
+
+def _parse_when(where: str, p: ParameterSpec, first: Scenario, parameters: list,
+                source: str) -> Condition | None:
+    """A parameter's ``when`` as a :class:`Condition` on a path of the base, its value one
+    that the base or an earlier ``choice``/``grid`` can put there (``None``: no condition)."""
+    if not p.when:
+        return None
+    try:
+        when = parse_condition(p.when)
+        resolve(first, list(when.tokens))
+    except ConfigError as e:
+        raise _spec_error(source, f"{where}.when = {e}")
+    known = _values_before(first, parameters, list(when.tokens))
+    if known is not None and when.value not in known:
+        raise _spec_error(source, f"{where}.when = {p.when!r}: {when.value!r} is never there "
+                          "(the base and the parameters before it give "
+                          f"{', '.join(sorted(set(map(repr, known))))})")
+    return when
+
+
+def _check_profile_values(where: str, p: ParameterSpec, dist: Distribution,
+                          source: str) -> None:
+    """The ``profile`` path takes a ``choice``/``grid`` of the shipped profiles only."""
+    if dist.kind not in ("choice", "grid") or any(v not in PROFILES for v in dist.values):
+        raise _spec_error(source, f"{where}.distribution = {p.distribution!r}: profile takes "
+                          f"choice or grid of {list(PROFILES)}")
+
+
+def _check_values_allowed(where: str, p: ParameterSpec, dist: Distribution, leaf: _Leaf,
+                          interval: Interval, source: str) -> None:
+    """A distribution's bounds (or mean), or each of its values, of the field's type and in
+    the range the field allows."""
+    numeric = _strip_optional(leaf.type) in (float, int)
+    if dist.kind in ("uniform", "loguniform", "normal"):
+        if not numeric:
+            raise _spec_error(source, f"{where}.distribution = {p.distribution!r}: {dist.kind} "
+                              f"needs a number, {p.path} is a {_type_name(leaf.type)}")
+        ends = dist.args if dist.kind != "normal" else dist.args[:1]
+        bad = [a for a in ends if a not in interval]
+        if bad:
+            what = "mean" if dist.kind == "normal" else "bounds"
+            raise _spec_error(source, f"{where}.distribution = {p.distribution!r}: {what} "
+                              f"outside what {p.path} allows, {interval}")
+        return
+    for k, v in enumerate(dist.values):
+        try:
+            value = coerce(v, leaf.type, f"{p.path}", leaf.value)
+        except ConfigError as e:
+            raise _spec_error(source, f"{where}.distribution = {dist.kind} value {k}: {e}")
+        if numeric and value not in interval:
+            raise _spec_error(source, f"{where}.distribution = {p.distribution!r}: {v!r} is "
+                              f"outside what {p.path} allows, {interval}")
+
+
+def _check_parameter(i: int, p: ParameterSpec, first: Scenario, parameters: list, seen: set,
+                     folder: Path, source: str) -> Parameter:
+    """The ``i``-th parameter checked against the base ``first`` and the ``parameters``
+    before it (``seen``: their ``(path, when)``, this one's added), as a :class:`Parameter`;
+    a recording it names made absolute from ``folder``."""
+    where = f"parameters[{i}]"
+    when = _parse_when(where, p, first, parameters, source)
+    if (p.path, p.when) in seen:
+        raise _spec_error(source, f"{where}.path = {p.path!r}: given twice"
+                          + (f" with when {p.when!r}" if p.when else ""))
+    seen.add((p.path, p.when))
+    try:
+        tokens = parse_path(p.path)
+    except ConfigError as e:
+        raise _spec_error(source, f"{where}.{e}")
+    try:
+        dist = parse_distribution(p.distribution)
+    except ConfigError as e:
+        raise _spec_error(source, f"{where}.distribution = {e}")
+    if when is not None and not dist.random:
+        raise _spec_error(source, f"{where}.when = {p.when!r}: only with a random distribution "
+                          "(a grid's cells would be skipped)")
+    if when is not None and p.path == "profile":
+        raise _spec_error(source, f"{where}.when = {p.when!r}: the profile is not conditioned")
+    _resolve_recordings(dist, tokens, folder)
+    if p.path == "profile":
+        _check_profile_values(where, p, dist, source)
+        return Parameter(p.path, tokens, dist, str, Interval())
+    try:
+        leaf = resolve(first, tokens)
+    except ConfigError as e:
+        raise _spec_error(source, f"{where}.path = {p.path!r}: {e}")
+    interval = allowed_range(first, tokens)
+    _check_values_allowed(where, p, dist, leaf, interval, source)
+    return Parameter(p.path, tokens, dist, _strip_optional(leaf.type), interval, when)
+
+
+def load_sweep(name_or_file: str | Path, *, samples: int | None = None,
+               duration: float | None = None) -> Sweep:
+    """Load a shipped spec by name (``robustness``, ``quick``) or a spec file and check every
+    parameter against the base scenario. ``samples`` and ``duration`` override the spec's
+    (the draws of the first samples do not depend on how many there are). Errors are
+    :class:`ConfigError` with one line naming the file, the field, the value and what is
+    allowed."""
+    path = _spec_path(name_or_file)
+    source = str(path)
+    text, raw = _read_spec_yaml(path)
+    spec = _typed_spec(text, source, samples, duration)
     base = spec.base
     if Path(base).suffix and not Path(base).is_absolute():
         base = str(path.parent / base)
-    overrides = raw.get("scenario")
-    if overrides is not None and not isinstance(overrides, dict):
-        fail(f"scenario = {overrides!r}: expected a mapping of Scenario fields")
-    overrides_yaml = yaml.safe_dump({"scenario": overrides}) if overrides else ""
-
-    def load_base(profile):
-        try:
-            scenario = load_scenario(base, profile=profile)
-        except ConfigError as e:
-            fail(f"base = {spec.base!r}: {e}")
-        if overrides:
-            try:
-                scenario = yaml_load_typed(schema=Scenario, data=overrides_yaml,
-                                           child_name="scenario", defaults=scenario)
-            except (RuntimeError, ValueError, TypeError, AssertionError) as e:
-                fail(f"scenario: {e or 'a field has the wrong type'}")
-        if scenario.profile != (profile or scenario.profile):
-            scenario = dataclasses.replace(scenario, profile=profile)
-        try:
-            scenario.validate()
-        except ConfigError as e:
-            fail(f"scenario (the base {spec.base!r} with the spec's overrides): {e}")
-        return scenario
-
-    first = load_base(spec.profile)
+    overrides_yaml = _overrides_yaml(raw, source)
+    first = _load_base(spec, base, overrides_yaml, spec.profile, source)
     bases = {first.profile: first}
     parameters: list[Parameter] = []
     seen = set()
     for i, p in enumerate(spec.parameters):
-        where = f"parameters[{i}]"
-        when = None
-        if p.when:
-            try:
-                when = parse_condition(p.when)
-                resolve(first, list(when.tokens))
-            except ConfigError as e:
-                fail(f"{where}.when = {e}")
-            known = _values_before(first, parameters, list(when.tokens))
-            if known is not None and when.value not in known:
-                fail(f"{where}.when = {p.when!r}: {when.value!r} is never there (the base "
-                     f"and the parameters before it give {', '.join(sorted(set(map(repr, known))))})")
-        if (p.path, p.when) in seen:
-            fail(f"{where}.path = {p.path!r}: given twice"
-                 + (f" with when {p.when!r}" if p.when else ""))
-        seen.add((p.path, p.when))
-        try:
-            tokens = parse_path(p.path)
-        except ConfigError as e:
-            fail(f"{where}.{e}")
-        try:
-            dist = parse_distribution(p.distribution)
-        except ConfigError as e:
-            fail(f"{where}.distribution = {e}")
-        if when is not None and not dist.random:
-            fail(f"{where}.when = {p.when!r}: only with a random distribution (a grid's "
-                 "cells would be skipped)")
-        if when is not None and p.path == "profile":
-            fail(f"{where}.when = {p.when!r}: the profile is not conditioned")
-        _resolve_recordings(dist, tokens, path.parent)
-        if p.path == "profile":
-            if dist.kind not in ("choice", "grid") or any(v not in PROFILES
-                                                          for v in dist.values):
-                fail(f"{where}.distribution = {p.distribution!r}: profile takes choice or "
-                     f"grid of {list(PROFILES)}")
-            for v in dist.values:
-                bases.setdefault(v, load_base(v))
-            parameters.append(Parameter(p.path, tokens, dist, str, Interval()))
-            continue
-        try:
-            leaf = resolve(first, tokens)
-        except ConfigError as e:
-            fail(f"{where}.path = {p.path!r}: {e}")
-        interval = allowed_range(first, tokens)
-        numeric = _strip_optional(leaf.type) in (float, int)
-        if dist.kind in ("uniform", "loguniform", "normal"):
-            if not numeric:
-                fail(f"{where}.distribution = {p.distribution!r}: {dist.kind} needs a number, "
-                     f"{p.path} is a {_type_name(leaf.type)}")
-            ends = dist.args if dist.kind != "normal" else dist.args[:1]
-            bad = [a for a in ends if a not in interval]
-            if bad:
-                what = "mean" if dist.kind == "normal" else "bounds"
-                fail(f"{where}.distribution = {p.distribution!r}: {what} outside what "
-                     f"{p.path} allows, {interval}")
-        else:
-            values = []
-            for k, v in enumerate(dist.values):
-                try:
-                    values.append(coerce(v, leaf.type, f"{p.path}", leaf.value))
-                except ConfigError as e:
-                    fail(f"{where}.distribution = {dist.kind} value {k}: {e}")
-                if numeric and values[-1] not in interval:
-                    fail(f"{where}.distribution = {p.distribution!r}: {v!r} is outside what "
-                         f"{p.path} allows, {interval}")
-        parameters.append(Parameter(p.path, tokens, dist, _strip_optional(leaf.type),
-                                    interval, when))
+        parameter = _check_parameter(i, p, first, parameters, seen, path.parent, source)
+        if parameter.path == "profile":
+            for v in parameter.distribution.values:
+                bases.setdefault(v, _load_base(spec, base, overrides_yaml, v, source))
+        parameters.append(parameter)
     # the profile from the parameters comes first in the sampled scenario: put it first
     parameters.sort(key=lambda q: q.path != "profile")
     return Sweep(spec, source, bases, parameters, overrides_yaml)
