@@ -132,19 +132,8 @@ def _fmt(x, digits=2):
     return f"{x:.{digits}f}"
 
 
-def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
-                 ) -> tuple[Path, Path, list[str]]:
-    """Write ``report.md`` and ``report.png`` in ``out_dir`` from the rows, and the scenario
-    files of the worst runs; returns both paths and the worst runs' rerun commands."""
-    import pandas as pd
-
-    from drake_vic.experiment.sweep_files import rerun_command, write_scenario
-
-    out = Path(out_dir)
-    df = pd.DataFrame(rows).sort_values("run_id").reset_index(drop=True)
-    figures = per_run_figures(df)
-    ran = df["status"].isin(["ok", "incomplete"])
-    verdicts = _evaluate(df)
+def _header_lines(sweep, df, ran, spec_arg: str) -> list[str]:
+    """The title, the spec's run counts, the runs per status, worker time and code versions."""
     lines = [f"# Sweep `{sweep.spec.name}`", ""]
     if sweep.spec.description:
         lines += [sweep.spec.description, ""]
@@ -166,31 +155,26 @@ def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
             counts = versions.value_counts()
             lines += ["", "Code: " + ", ".join(f"`{v}` ({n} runs)" for v, n in counts.items())
                       + "."]
+    return lines
 
-    # passivity: the guarantee counted over every sample of every run
-    tank_v = figures["constraint_violations.tank_below_T_min"][ran]
-    power_v = figures["constraint_violations.power_below_rho"][ran]
-    lines += ["", "## Passivity over all runs", "",
-              "| figure | value |", "| --- | --- |",
-              f"| samples with T < T_min (all runs) | {int(np.nansum(tank_v))} in "
-              f"{int((tank_v > 0).sum())} run(s) |",
-              f"| samples with dT/dt < ρ (all runs) | {int(np.nansum(power_v))} in "
-              f"{int((power_v > 0).sum())} run(s) |",
-              f"| tank minimum over all runs [J] | {_fmt(figures['tank_min_J'][ran].min(), 3)}"
-              f" (T_min {_fmt(figures['T_min_J'][ran].min(), 3)}) |",
-              f"| QP fallbacks | {int(np.nansum(figures['qp_failures'][ran]))} in "
-              f"{int((figures['qp_failures'][ran] > 0).sum())} run(s) |"]
 
-    n_ran = int(ran.sum())
-    unmeasured = why_unmeasured(df[ran.to_numpy()])
-    lines += ["", "## Acceptance figures, over the runs that measured them", "",
-              "A figure passes only where a run measured it; a run passes where it measured "
-              "at least one figure, every figure it measured passed, and nothing was "
-              "violated." + (f" {unmeasured}" if unmeasured else ""), "",
-              "| figure | bound | pass | measured | rate |", "| --- | --- | --- | --- | --- |"]
-    for crit in ACCEPTANCE:
-        lines.append(_rate_row(crit.label, crit.test, verdicts[crit.label], ran, n_ran))
-    failed = []  # per run: the criteria it fails
+def _passivity_lines(figures, ran, tank_v, power_v) -> list[str]:
+    """The passivity table: the guarantee counted over every sample of every run."""
+    return ["", "## Passivity over all runs", "",
+            "| figure | value |", "| --- | --- |",
+            f"| samples with T < T_min (all runs) | {int(np.nansum(tank_v))} in "
+            f"{int((tank_v > 0).sum())} run(s) |",
+            f"| samples with dT/dt < ρ (all runs) | {int(np.nansum(power_v))} in "
+            f"{int((power_v > 0).sum())} run(s) |",
+            f"| tank minimum over all runs [J] | {_fmt(figures['tank_min_J'][ran].min(), 3)}"
+            f" (T_min {_fmt(figures['T_min_J'][ran].min(), 3)}) |",
+            f"| QP fallbacks | {int(np.nansum(figures['qp_failures'][ran]))} in "
+            f"{int((figures['qp_failures'][ran] > 0).sum())} run(s) |"]
+
+
+def _failed_criteria(df, verdicts, tank_v, power_v) -> list[list[str]]:
+    """Per run, the figures it fails, a tank/power violation, an incomplete or error status."""
+    failed = []
     for i in range(len(df)):
         f = [c.label for c in ACCEPTANCE if verdicts[c.label][i] is False]
         if (tank_v.get(i, 0) or 0) > 0 or (power_v.get(i, 0) or 0) > 0:
@@ -198,36 +182,58 @@ def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
         if df["status"][i] in ("incomplete", "error"):
             f.append(df["status"][i])
         failed.append(f)
+    return failed
+
+
+def _acceptance_lines(df, verdicts, failed, ran, unmeasured: str
+                      ) -> tuple[list[str], list[bool]]:
+    """The acceptance table, and per run whether it passed every figure it measured."""
+    n_ran = int(ran.sum())
+    lines = ["", "## Acceptance figures, over the runs that measured them", "",
+             "A figure passes only where a run measured it; a run passes where it measured "
+             "at least one figure, every figure it measured passed, and nothing was "
+             "violated." + (f" {unmeasured}" if unmeasured else ""), "",
+             "| figure | bound | pass | measured | rate |", "| --- | --- | --- | --- | --- |"]
+    for crit in ACCEPTANCE:
+        lines.append(_rate_row(crit.label, crit.test, verdicts[crit.label], ran, n_ran))
     measured_any = [any(verdicts[c.label][i] is not None for c in ACCEPTANCE)
                     for i in range(len(df))]
     all_pass = [bool(ran[i] and measured_any[i] and not failed[i]) for i in range(len(df))]
     lines.append(_rate_row("every figure it measured, and no violation", "",
                            [all_pass[i] if measured_any[i] else None for i in range(len(df))],
                            ran, n_ran))
+    return lines, all_pass
 
+
+def _demonstration_lines(df, ran, tank_v, power_v) -> tuple[list[str], list[bool] | None]:
+    """The demonstration table and per-run pass (none, and None, if no run measured one)."""
     demo = _evaluate(df, DEMONSTRATION)
-    demo_pass = None
-    if any(x is not None for col in demo.values() for x in col):
-        lines += ["", "## A person's demonstration, over the runs that measured them", "",
-                  "A demonstration simulated to its release without the robot becoming "
-                  "autonomous fails the first row, and the second without a period "
-                  "estimate at the release.", "",
-                  "| figure | bound | pass | measured | rate |",
-                  "| --- | --- | --- | --- | --- |"]
-        for crit in DEMONSTRATION:
-            lines.append(_rate_row(crit.label, crit.test, demo[crit.label], ran, n_ran))
-        demo_pass = [ran[i] and demo[DEMONSTRATION[0].label][i] is True  # autonomous
-                     and not any(demo[c.label][i] is False for c in DEMONSTRATION)
-                     and not (tank_v.get(i, 0) or 0) > 0 and not (power_v.get(i, 0) or 0) > 0
-                     and df["status"][i] == "ok" for i in range(len(df))]
-        lines.append(_rate_row("every figure above and no violation", "",
-                               [demo_pass[i] if demo[DEMONSTRATION[0].label][i] is not None
-                                else None for i in range(len(df))], ran, n_ran))
+    if not any(x is not None for col in demo.values() for x in col):
+        return [], None
+    n_ran = int(ran.sum())
+    lines = ["", "## A person's demonstration, over the runs that measured them", "",
+             "A demonstration simulated to its release without the robot becoming "
+             "autonomous fails the first row, and the second without a period "
+             "estimate at the release.", "",
+             "| figure | bound | pass | measured | rate |",
+             "| --- | --- | --- | --- | --- |"]
+    for crit in DEMONSTRATION:
+        lines.append(_rate_row(crit.label, crit.test, demo[crit.label], ran, n_ran))
+    demo_pass = [ran[i] and demo[DEMONSTRATION[0].label][i] is True  # autonomous
+                 and not any(demo[c.label][i] is False for c in DEMONSTRATION)
+                 and not (tank_v.get(i, 0) or 0) > 0 and not (power_v.get(i, 0) or 0) > 0
+                 and df["status"][i] == "ok" for i in range(len(df))]
+    lines.append(_rate_row("every figure above and no violation", "",
+                           [demo_pass[i] if demo[DEMONSTRATION[0].label][i] is not None
+                            else None for i in range(len(df))], ran, n_ran))
+    return lines, demo_pass
 
-    params = [c for c in (sweep.sample(0).columns(sweep) if sweep.n_runs else {})
-              if c in df.columns]
+
+def _pass_rate_by_value_lines(df, params: list[str], ran, all_pass, demo_pass) -> list[str]:
+    """A pass-rate table per swept parameter of strings (a shape, a recording) that varies."""
     categorical = [c for c in params if df[c].map(lambda v: isinstance(v, str)).all()
                    and df[c].nunique() > 1]
+    lines = []
     for c in categorical:
         extra = (" issue 14's figures |", " --- |") if demo_pass is not None else ("", "")
         lines += ["", f"### Pass rate by `{c}`", "", "| value | pass | runs |" + extra[0],
@@ -237,18 +243,28 @@ def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
             shown = Path(value).name if c.endswith("recording") and value else value
             lines.append(f"| {shown} | {sum(all_pass[i] for i in sel)} | {len(sel)} |"
                          + (f" {sum(demo_pass[i] for i in sel)} |" if extra[0] else ""))
+    return lines
 
-    # the worst runs: errors and violations first, then the most failed figures, then
-    # the largest tracking error
+
+def _worst_runs(df, figures, failed) -> list[int]:
+    """The worst runs' rows: every tank/power violation (a bug to find), then 5 more failed."""
+    # errors and violations first, then the most failed figures, then the largest tracking
+    # error
     score = sorted(range(len(df)), key=lambda i: (
         df["status"][i] == "rejected", -("tank/power violation" in failed[i]),
         -(df["status"][i] == "error"), -len(failed[i]),
         -(np.nan_to_num(figures["tracking_rms_plane_mm"][i], nan=-1.0))))
-    # every run with a tank/power violation (each one is a bug to find), then up to 5 more
     violating = [i for i in score if "tank/power violation" in failed[i]]
-    worst = violating + [i for i in score if df["status"][i] != "rejected"
-                         and failed[i] and i not in violating][:5]
-    lines += ["", "## Worst runs", ""]
+    return violating + [i for i in score if df["status"][i] != "rejected"
+                        and failed[i] and i not in violating][:5]
+
+
+def _worst_run_lines(sweep, df, figures, failed, worst, out: Path, spec_arg: str
+                     ) -> tuple[list[str], list[str]]:
+    """The worst runs' table and rerun commands; writes each one's scenario file."""
+    from drake_vic.experiment.sweep_files import rerun_command, write_scenario
+
+    lines = ["", "## Worst runs", ""]
     if worst:
         lines += ["| run | status | fails | tracking RMS [mm] | force median [N] | period "
                   "error [%] | tank min [J] |", "| --- | --- | --- | --- | --- | --- | --- |"]
@@ -269,12 +285,47 @@ def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
         lines += ["", "Rerun one alone (its scenario, rebuilt from the spec and the run id, is "
                   f"in `{out / 'scenarios'}`; `drake-vic sweep {spec_arg} --scenario ID --out "
                   f"{out}` writes it for any run):", "", "```"] + commands + ["```"]
+    return lines, commands
+
+
+def _rejected_lines(df) -> list[str]:
+    """The first 10 rejected samples with the validation's message."""
     rejected = df[df["status"] == "rejected"]
-    if len(rejected):
-        lines += ["", f"## Rejected samples ({len(rejected)})", ""]
-        for _, r in rejected.head(10).iterrows():
-            lines.append(f"- run {int(r['run_id'])}: {r['error']}")
-    lines += ["", "![report](report.png)", ""]
+    if not len(rejected):
+        return []
+    lines = ["", f"## Rejected samples ({len(rejected)})", ""]
+    for _, r in rejected.head(10).iterrows():
+        lines.append(f"- run {int(r['run_id'])}: {r['error']}")
+    return lines
+
+
+def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
+                 ) -> tuple[Path, Path, list[str]]:
+    """Write ``report.md`` and ``report.png`` in ``out_dir`` from the rows, and the scenario
+    files of the worst runs; returns both paths and the worst runs' rerun commands."""
+    import pandas as pd
+
+    out = Path(out_dir)
+    df = pd.DataFrame(rows).sort_values("run_id").reset_index(drop=True)
+    figures = per_run_figures(df)
+    ran = df["status"].isin(["ok", "incomplete"])
+    verdicts = _evaluate(df)
+    tank_v = figures["constraint_violations.tank_below_T_min"][ran]
+    power_v = figures["constraint_violations.power_below_rho"][ran]
+    unmeasured = why_unmeasured(df[ran.to_numpy()])
+    failed = _failed_criteria(df, verdicts, tank_v, power_v)
+    acceptance, all_pass = _acceptance_lines(df, verdicts, failed, ran, unmeasured)
+    demonstration, demo_pass = _demonstration_lines(df, ran, tank_v, power_v)
+    params = [c for c in (sweep.sample(0).columns(sweep) if sweep.n_runs else {})
+              if c in df.columns]
+    worst, commands = _worst_run_lines(sweep, df, figures, failed,
+                                       _worst_runs(df, figures, failed), out, spec_arg)
+    lines = (_header_lines(sweep, df, ran, spec_arg)
+             + _passivity_lines(figures, ran, tank_v, power_v)
+             + acceptance + demonstration
+             + _pass_rate_by_value_lines(df, params, ran, all_pass, demo_pass)
+             + worst + _rejected_lines(df)
+             + ["", "![report](report.png)", ""])
     md = out / "report.md"
     md.write_text("\n".join(lines))
     png = out / "report.png"

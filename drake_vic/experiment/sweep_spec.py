@@ -637,8 +637,7 @@ def _spec_error(source: str, msg: str) -> ConfigError:
 
 
 def _read_spec_yaml(path: Path) -> tuple[str, dict]:
-    """The spec file's text (its scenario overrides checked by line) and its top-level
-    mapping, every key of the spec and of each parameter a known one."""
+    """The spec's text (its scenario overrides checked by line) and its mapping of known keys."""
     import yaml
 
     source = str(path)
@@ -668,8 +667,7 @@ def _read_spec_yaml(path: Path) -> tuple[str, dict]:
 
 def _typed_spec(text: str, source: str, samples: int | None,
                 duration: float | None) -> SweepSpec:
-    """The spec as a :class:`SweepSpec`, ``samples`` and ``duration`` overriding its own, its
-    scalar fields checked."""
+    """The spec as a :class:`SweepSpec`, checked, ``samples`` and ``duration`` overriding."""
     from pydrake.common.yaml import yaml_load_typed
 
     try:
@@ -704,8 +702,7 @@ def _overrides_yaml(raw: dict, source: str) -> str:
 
 def _load_base(spec: SweepSpec, base: str, overrides_yaml: str, profile: str | None,
                source: str) -> Scenario:
-    """The base scenario (a name, or a file's path) in ``profile`` (``None``: its own), with
-    the spec's overrides, validated."""
+    """The base in ``profile`` (``None``: its own) with the spec's overrides, validated."""
     from pydrake.common.yaml import yaml_load_typed
 
     try:
@@ -730,8 +727,7 @@ def _load_base(spec: SweepSpec, base: str, overrides_yaml: str, profile: str | N
 
 def _parse_when(where: str, p: ParameterSpec, first: Scenario, parameters: list,
                 source: str) -> Condition | None:
-    """A parameter's ``when`` as a :class:`Condition` on a path of the base, its value one
-    that the base or an earlier ``choice``/``grid`` can put there (``None``: no condition)."""
+    """A parameter's ``when``, its value one the base or an earlier choice/grid puts there."""
     if not p.when:
         return None
     try:
@@ -757,8 +753,7 @@ def _check_profile_values(where: str, p: ParameterSpec, dist: Distribution,
 
 def _check_values_allowed(where: str, p: ParameterSpec, dist: Distribution, leaf: _Leaf,
                           interval: Interval, source: str) -> None:
-    """A distribution's bounds (or mean), or each of its values, of the field's type and in
-    the range the field allows."""
+    """A distribution's bounds, mean or values checked against the field's type and range."""
     numeric = _strip_optional(leaf.type) in (float, int)
     if dist.kind in ("uniform", "loguniform", "normal"):
         if not numeric:
@@ -783,9 +778,9 @@ def _check_values_allowed(where: str, p: ParameterSpec, dist: Distribution, leaf
 
 def _check_parameter(i: int, p: ParameterSpec, first: Scenario, parameters: list, seen: set,
                      folder: Path, source: str) -> Parameter:
-    """The ``i``-th parameter checked against the base ``first`` and the ``parameters``
-    before it (``seen``: their ``(path, when)``, this one's added), as a :class:`Parameter`;
-    a recording it names made absolute from ``folder``."""
+    """The ``i``-th parameter checked against the base and the ``parameters`` before it."""
+    # (``seen``: the ``(path, when)`` before it, this one's added; a recording it names is
+    # made absolute from ``folder``)
     where = f"parameters[{i}]"
     when = _parse_when(where, p, first, parameters, source)
     if (p.path, p.when) in seen:
