@@ -82,9 +82,11 @@ def _figure_legend(fig) -> None:
     ], loc="upper center", ncol=3, fontsize=8, frameon=False, bbox_to_anchor=(0.5, 0.975))
 
 
-def plot_run(log: dict, summary: dict | None, path: str | Path | None = None, *,
-             t_range: tuple[float, float] | None = None):
-    """Draw the Fig. 3 panels; save to ``path`` when given. Returns the matplotlib figure."""
+_COLORS = ["tab:red", "tab:green", "tab:blue", "tab:purple"]
+
+
+def _new_figure(path):
+    """A figure of 7 panels sharing the time axis: off-screen when it is saved to ``path``."""
     if path is not None:
         # draw off-screen without touching the session's backend (a notebook keeps inline)
         from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -92,31 +94,34 @@ def plot_run(log: dict, summary: dict | None, path: str | Path | None = None, *,
 
         fig = Figure(figsize=(12, 15))
         FigureCanvasAgg(fig)
-        axes = fig.subplots(7, 1, sharex=True)
-    else:
-        import matplotlib.pyplot as plt
+        return fig, fig.subplots(7, 1, sharex=True)
+    import matplotlib.pyplot as plt
 
-        fig, axes = plt.subplots(7, 1, figsize=(12, 15), sharex=True)
-    t = np.asarray(log["t"])
-    colors = ["tab:red", "tab:green", "tab:blue", "tab:purple"]
+    return plt.subplots(7, 1, figsize=(12, 15), sharex=True)
 
-    ax = axes[0]
+
+def _plot_position(ax, t, log: dict) -> None:
+    """The TCP position and the desired one, in the base frame."""
     for i, c in enumerate("xyz"):
-        ax.plot(t, log["pose"][:, i], color=colors[i], lw=1.0, label=f"$p_{c}$")
-        ax.plot(t, log["pose_desired"][:, i], color=colors[i], lw=1.0, ls="--",
+        ax.plot(t, log["pose"][:, i], color=_COLORS[i], lw=1.0, label=f"$p_{c}$")
+        ax.plot(t, log["pose_desired"][:, i], color=_COLORS[i], lw=1.0, ls="--",
                 label=f"$p^{{des}}_{c}$")
     ax.set_ylabel("position [m]\n(base frame)")
     ax.legend(ncol=6, fontsize=7, loc="upper right")
 
-    ax = axes[1]
+
+def _plot_orientation(ax, t, log: dict) -> None:
+    """The TCP orientation quaternion and the desired one."""
     for i, c in enumerate("wxyz"):
-        ax.plot(t, log["pose"][:, 3 + i], color=colors[i], lw=1.0, label=f"$q_{c}$")
-        ax.plot(t, log["pose_desired"][:, 3 + i], color=colors[i], lw=1.0, ls="--",
+        ax.plot(t, log["pose"][:, 3 + i], color=_COLORS[i], lw=1.0, label=f"$q_{c}$")
+        ax.plot(t, log["pose_desired"][:, 3 + i], color=_COLORS[i], lw=1.0, ls="--",
                 label="desired (dashed)" if i == 0 else None)
     ax.set_ylabel("orientation\n(quaternion)")
     ax.legend(ncol=5, fontsize=7, loc="upper right")
 
-    ax = axes[2]
+
+def _plot_force(ax, t, log: dict) -> None:
+    """The normal contact force (ground truth and F/T) against the 5 ± 5 N band."""
     ax.plot(t, contact_force(log["contact_wrench"]), color="k", lw=0.8,
             label="contact (ground truth)")
     ax.plot(t, -np.asarray(log["wrench_measured"])[:, 2], color="tab:gray", lw=0.5, alpha=0.7,
@@ -126,7 +131,9 @@ def plot_run(log: dict, summary: dict | None, path: str | Path | None = None, *,
     ax.set_ylabel("normal force [N]")
     ax.legend(ncol=3, fontsize=7, loc="upper right")
 
-    ax = axes[3]
+
+def _plot_stiffness(ax, t, log: dict) -> None:
+    """The translational stiffness (left axis) and the rotational one (right axis)."""
     labels = ["$k_x$", "$k_y$", "$k_z$", "$k_{rx}$", "$k_{ry}$", "$k_{rz}$"]
     for i in range(3):
         ax.plot(t, log["stiffness"][:, i], lw=1.0, label=labels[i])
@@ -138,7 +145,9 @@ def plot_run(log: dict, summary: dict | None, path: str | Path | None = None, *,
     ax.legend(ncol=3, fontsize=7, loc="upper left")
     ax2.legend(ncol=3, fontsize=7, loc="upper right")
 
-    ax = axes[4]
+
+def _plot_tank(ax, t, log: dict, summary: dict | None) -> None:
+    """The tank energy against T_min (left axis), its power and filtered power (right)."""
     ax.plot(t, log["tank_energy"], color="tab:orange", lw=1.0, label="$T(s)$ [J]")
     if summary and "T_min_J" in summary:
         ax.axhline(summary["T_min_J"], color="tab:orange", ls=":", lw=0.8, label="$T_{min}$")
@@ -150,14 +159,18 @@ def plot_run(log: dict, summary: dict | None, path: str | Path | None = None, *,
     ax.legend(fontsize=7, loc="upper left")
     ax2.legend(fontsize=7, loc="upper right")
 
-    ax = axes[5]
+
+def _plot_autonomy(ax, t, log: dict) -> None:
+    """The autonomy γ and the learning factor ζ."""
     ax.plot(t, log["autonomy"], color="tab:green", lw=1.2, label="$\\gamma$")
     ax.plot(t, log["learning_factor"], color="tab:brown", lw=0.8, ls="--", label="$\\zeta$")
     ax.set_ylim(-0.05, 1.05)
     ax.set_ylabel("autonomy")
     ax.legend(fontsize=7, loc="upper right")
 
-    ax = axes[6]
+
+def _plot_period(ax, t, log: dict) -> None:
+    """The period used, T_d, over the AFO channels' periods when the log has them."""
     ax.plot(t, log["period"], color="k", lw=1.2, label="$T_d$ (the period used)")
     if "periods" in log:
         from matplotlib.lines import Line2D
@@ -172,6 +185,19 @@ def plot_run(log: dict, summary: dict | None, path: str | Path | None = None, *,
     ax.set_xlabel("time [s]")
     ax.legend(fontsize=7, loc="upper right", ncol=4)
 
+
+def plot_run(log: dict, summary: dict | None, path: str | Path | None = None, *,
+             t_range: tuple[float, float] | None = None):
+    """Draw the Fig. 3 panels; save to ``path`` when given. Returns the matplotlib figure."""
+    fig, axes = _new_figure(path)
+    t = np.asarray(log["t"])
+    _plot_position(axes[0], t, log)
+    _plot_orientation(axes[1], t, log)
+    _plot_force(axes[2], t, log)
+    _plot_stiffness(axes[3], t, log)
+    _plot_tank(axes[4], t, log, summary)
+    _plot_autonomy(axes[5], t, log)
+    _plot_period(axes[6], t, log)
     for ax in axes:
         shade_windows(ax, log)
         ax.grid(alpha=0.3)
