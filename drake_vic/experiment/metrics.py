@@ -280,20 +280,78 @@ def distance_to_polyline(points: np.ndarray, path: np.ndarray) -> np.ndarray:
     return np.sqrt(best)
 
 
-def compute_summary(log: dict, scenario, timeline, *, force_target: float = 5.0,
-                    band: float = 5.0) -> dict:
-    """Metrics per phase and overall, as a JSON-ready dict."""
+def _teach_phase_figures(log: dict, timeline, p, sel: np.ndarray) -> dict:
+    """A teaching phase's figures: the hand-over times, the period at release, the cycles."""
+    t = np.asarray(log["t"])
+    gamma = np.asarray(log["autonomy"])
+    entry: dict = {}
+    entry["time_grasp_to_teaching_s"] = _first_time(t, gamma <= TEACHING_GAMMA, p.start)
+    entry["period_estimated_at_release_s"] = float(log["period"][sel][-1])
+    i = p.demonstration
+    scheduled = (timeline.scheduled_releases[i]
+                 if i < len(timeline.scheduled_releases) else p.end)
+    # the hand let go when it felt the robot take over (human.release_when_autonomous)
+    entry["released_on_takeover"] = bool(p.end < scheduled - 1e-9)
+    entry["release_scheduled_s"] = float(scheduled)
+    entry["demonstrated_periods_s"] = list(
+        timeline.cycle_periods[p.demonstration]
+        if p.demonstration < len(timeline.cycle_periods) else [])
+    entry.update(teaching_figures(log, timeline, p.demonstration))
+    return entry
+
+
+def _tracking_and_force_figures(log: dict, timeline, p, a: np.ndarray, force: np.ndarray,
+                                force_target: float, band: float) -> dict:
+    """Tracking, orientation, path-distance and contact-force figures over the samples ``a``."""
+    entry: dict = {}
+    e = tracking_errors(log["pose_desired"][a], log["pose"][a])
+    plane = np.linalg.norm(e[:, :2], axis=1)
+    rot = np.degrees(2.0 * np.linalg.norm(e[:, 3:], axis=1))
+    entry["tracking_rms_plane_mm"] = 1e3 * float(np.sqrt(np.mean(plane**2)))
+    entry["tracking_max_plane_mm"] = 1e3 * float(np.max(plane))
+    entry["tracking_rms_normal_mm"] = 1e3 * _stats(e[:, 2])[0]
+    entry["orientation_rms_deg"] = _stats(rot)[0]
+    entry["orientation_max_deg"] = _stats(rot)[1]
+    dist = path_distance_rms(log, timeline, p.demonstration, a)
+    entry["path_distance_rms_mm"] = None if dist is None else 1e3 * dist
+    f = force[a]
+    in_contact = f > CONTACT_THRESHOLD
+    in_band = in_contact & (np.abs(f - force_target) <= band)
+    entry["contact_fraction"] = float(in_contact.mean())
+    entry["force_in_band_fraction"] = float(in_band.mean())
+    entry["force_median_N"] = float(np.median(f))
+    entry["force_error_rms_N"] = float(np.sqrt(np.mean((f - force_target) ** 2)))
+    return entry
+
+
+def _autonomous_phase_figures(log: dict, timeline, p, sel: np.ndarray, auto: np.ndarray,
+                              force: np.ndarray, T_demo: float, force_target: float,
+                              band: float) -> dict:
+    """An autonomous phase's figures: time to autonomy, period error, and its samples' own."""
+    t = np.asarray(log["t"])
+    gamma = np.asarray(log["autonomy"])
+    entry: dict = {}
+    entry["time_release_to_autonomy_s"] = _first_time(
+        t, (gamma >= AUTONOMOUS_GAMMA) & sel, p.start)
+    T_est = float(np.median(log["period"][sel]))
+    entry["period_estimated_s"] = T_est
+    entry["period_error_pct"] = 100.0 * abs(T_est - T_demo) / T_demo
+    a = sel & auto
+    entry["autonomous_fraction"] = float(a.sum() / sel.sum())
+    if a.any():
+        entry.update(_tracking_and_force_figures(log, timeline, p, a, force, force_target,
+                                                 band))
+    return entry
+
+
+def _phase_figures(log: dict, scenario, timeline, force: np.ndarray, force_target: float,
+                   band: float) -> list[dict]:
+    """Per phase the log reaches: its span, learning outcome, teaching or autonomous figures."""
     t = np.asarray(log["t"])
     gamma = np.asarray(log["autonomy"])
     grasp = np.asarray(log["operator_grasping"]).astype(bool)
-    tank = scenario.controller.tank
-    T_min = float(tank.T_min)
-    rho = float(tank.rho_p) + float(tank.rho_q)
-    phases_out = []
-    if t.size == 0:
-        return {"scenario": scenario.name, "profile": scenario.profile, "phases": []}
     auto = (gamma >= AUTONOMOUS_GAMMA) & ~grasp
-    force = contact_force(log["contact_wrench"])
+    phases_out = []
     outcomes: dict[int, dict] = {}  # per demonstration, learning_outcome (teach and auto)
     for p in timeline.phases:
         sel = (t >= p.start) & (t < p.end)
@@ -309,46 +367,26 @@ def compute_summary(log: dict, scenario, timeline, *, force_target: float = 5.0,
             entry["period_demonstrated_s"] = T_demo
             entry.update(outcomes.setdefault(i, learning_outcome(log, scenario, timeline, i)))
         if p.kind == "teach":
-            entry["time_grasp_to_teaching_s"] = _first_time(t, gamma <= TEACHING_GAMMA, p.start)
-            entry["period_estimated_at_release_s"] = float(log["period"][sel][-1])
-            i = p.demonstration
-            scheduled = (timeline.scheduled_releases[i]
-                         if i < len(timeline.scheduled_releases) else p.end)
-            # the hand let go when it felt the robot take over (human.release_when_autonomous)
-            entry["released_on_takeover"] = bool(p.end < scheduled - 1e-9)
-            entry["release_scheduled_s"] = float(scheduled)
-            entry["demonstrated_periods_s"] = list(
-                timeline.cycle_periods[p.demonstration]
-                if p.demonstration < len(timeline.cycle_periods) else [])
-            entry.update(teaching_figures(log, timeline, p.demonstration))
+            entry.update(_teach_phase_figures(log, timeline, p, sel))
         if p.kind == "autonomous":
-            entry["time_release_to_autonomy_s"] = _first_time(
-                t, (gamma >= AUTONOMOUS_GAMMA) & sel, p.start)
-            T_est = float(np.median(log["period"][sel]))
-            entry["period_estimated_s"] = T_est
-            entry["period_error_pct"] = 100.0 * abs(T_est - T_demo) / T_demo
-            a = sel & auto
-            entry["autonomous_fraction"] = float(a.sum() / sel.sum())
-            if a.any():
-                e = tracking_errors(log["pose_desired"][a], log["pose"][a])
-                plane = np.linalg.norm(e[:, :2], axis=1)
-                rot = np.degrees(2.0 * np.linalg.norm(e[:, 3:], axis=1))
-                entry["tracking_rms_plane_mm"] = 1e3 * float(np.sqrt(np.mean(plane**2)))
-                entry["tracking_max_plane_mm"] = 1e3 * float(np.max(plane))
-                entry["tracking_rms_normal_mm"] = 1e3 * _stats(e[:, 2])[0]
-                entry["orientation_rms_deg"] = _stats(rot)[0]
-                entry["orientation_max_deg"] = _stats(rot)[1]
-                dist = path_distance_rms(log, timeline, p.demonstration, a)
-                entry["path_distance_rms_mm"] = None if dist is None else 1e3 * dist
-                f = force[a]
-                in_contact = f > CONTACT_THRESHOLD
-                in_band = in_contact & (np.abs(f - force_target) <= band)
-                entry["contact_fraction"] = float(in_contact.mean())
-                entry["force_in_band_fraction"] = float(in_band.mean())
-                entry["force_median_N"] = float(np.median(f))
-                entry["force_error_rms_N"] = float(np.sqrt(np.mean((f - force_target) ** 2)))
+            entry.update(_autonomous_phase_figures(log, timeline, p, sel, auto, force, T_demo,
+                                                   force_target, band))
         entry["tank_min_J"] = float(np.min(log["tank_energy"][sel]))
         phases_out.append(entry)
+    return phases_out
+
+
+def compute_summary(log: dict, scenario, timeline, *, force_target: float = 5.0,
+                    band: float = 5.0) -> dict:
+    """Metrics per phase and overall, as a JSON-ready dict."""
+    t = np.asarray(log["t"])
+    tank = scenario.controller.tank
+    T_min = float(tank.T_min)
+    rho = float(tank.rho_p) + float(tank.rho_q)
+    if t.size == 0:
+        return {"scenario": scenario.name, "profile": scenario.profile, "phases": []}
+    force = contact_force(log["contact_wrench"])
+    phases_out = _phase_figures(log, scenario, timeline, force, force_target, band)
     passivity = check_passivity(log, tank, dt=float(scenario.station.time_step))
     booked = np.asarray(log.get("tank_violations", [0.0]))
     floor_uses = np.asarray(log.get("tank_floor_uses", [0.0]))
