@@ -113,6 +113,80 @@ LOGGED_SIGNALS = {
 }
 
 
+def _add_sensor_faults(builder: DiagramBuilder, scenario: Scenario, wrench_measured):
+    """The F/T reading corrupted on its way to the controller, when the scenario has faults."""
+    if not scenario.sensor_faults:
+        return wrench_measured
+    injector = builder.AddNamedSystem(
+        "sensor_fault_injector",
+        SensorFaultInjector(scenario.sensor_faults, time_step=scenario.station.time_step))
+    builder.Connect(wrench_measured, injector.GetInputPort("wrench_in"))
+    return injector.GetOutputPort("wrench_out")
+
+
+def _add_operator(builder: DiagramBuilder, scenario: Scenario, timeline: Timeline, station,
+                  ctrl: ControllerSystems) -> SimulatedOperator:
+    """The simulated person holding the handle, who feels the robot's autonomy."""
+    X_TH = RigidTransform(tcp_offset()).inverse().multiply(X_tool0_handle()).GetAsMatrix4()
+    operator = builder.AddNamedSystem(
+        "operator", SimulatedOperator(timeline.segments, config=scenario.operator,
+                                      X_TH=X_TH, time_step=scenario.station.time_step))
+    builder.Connect(station.GetOutputPort("handle_pose"), operator.GetInputPort("handle_pose"))
+    builder.Connect(station.GetOutputPort("handle_twist"), operator.GetInputPort("handle_twist"))
+    # what the person feels of the robot taking over (read by a hand that lets go then)
+    builder.Connect(ctrl.regulator.GetOutputPort("autonomy"),
+                    operator.GetInputPort("perceived_autonomy"))
+    return operator
+
+
+def _add_disturbances(builder: DiagramBuilder, scenario: Scenario, timeline: Timeline):
+    """The board moves and pushes after their releases; returns (displacement, wrench) ports."""
+    releases = timeline.releases  # the scheduled ones: a hand may let go earlier
+    moves = []
+    for m in scenario.board_moves:
+        start = releases[m.after_demonstration] + m.start
+        back = start + m.duration + m.return_after if m.return_after >= 0 else None
+        moves.append(BoardMove(start, m.duration, m.displacement, back))
+    pushes = [Push(releases[p.after_demonstration] + p.start, p.duration, p.wrench)
+              for p in scenario.pushes]
+    if moves or pushes:
+        disturbances = builder.AddNamedSystem("disturbances", DisturbanceSource(moves, pushes))
+        return (disturbances.GetOutputPort("board_displacement"),
+                disturbances.GetOutputPort("push_wrench"))
+    # nothing scheduled: zeros, computed once
+    board_displacement = builder.AddNamedSystem("no_board_move", ZeroSource(3)).get_output_port()
+    push_wrench = builder.AddNamedSystem("no_push", ZeroSource(6)).get_output_port()
+    return board_displacement, push_wrench
+
+
+def _add_operator_wrench_sum(builder: DiagramBuilder, station, operator, push_wrench) -> Adder:
+    """The station's operator wrench: the person's plus a push."""
+    adder = builder.AddNamedSystem("operator_wrench_sum", Adder(2, 6))
+    builder.Connect(operator.GetOutputPort("operator_wrench"), adder.get_input_port(0))
+    builder.Connect(push_wrench, adder.get_input_port(1))
+    builder.Connect(adder.get_output_port(), station.GetInputPort("operator_wrench"))
+    return adder
+
+
+def _add_logger(builder: DiagramBuilder, systems: dict, log_period: float) -> None:
+    """One ``VectorLogSink`` behind a ``Multiplexer`` of every signal of LOGGED_SIGNALS."""
+    ports = []
+    for system_name, port_name in LOGGED_SIGNALS.values():
+        system = systems[system_name]
+        if system is None:  # a remedy this profile leaves out (its signals are scalars): 0
+            system, port_name = builder.AddNamedSystem(f"no_{system_name}", ZeroSource(1)), None
+        ports.append(system.get_output_port() if port_name is None
+                     else system.GetOutputPort(port_name))
+    # One logger for all the signals: a Multiplexer stacks them in LOGGED_SIGNALS order
+    # (C++, one copy) and one VectorLogSink samples the stack; 26 sinks, each with its own
+    # publish event, cost ~150 us per 2 ms step (measured). read_logs splits the columns.
+    mux = builder.AddNamedSystem(LOG_MUX, Multiplexer([p.size() for p in ports]))
+    for i, port in enumerate(ports):
+        builder.Connect(port, mux.get_input_port(i))
+    logger = LogVectorOutput(mux.get_output_port(), builder, log_period)
+    logger.set_name(LOGGER)
+
+
 def build_wiping_diagram(
     *,
     scenario: Scenario,
@@ -131,76 +205,28 @@ def build_wiping_diagram(
     builder = DiagramBuilder()
     station = builder.AddNamedSystem(
         "wiping_station", MakeWipingStation(scenario.station, meshcat=meshcat))
-    wrench_measured = station.GetOutputPort("wrench_measured")
-    if scenario.sensor_faults:  # the F/T reading corrupted on its way to the controller
-        injector = builder.AddNamedSystem(
-            "sensor_fault_injector", SensorFaultInjector(scenario.sensor_faults, time_step=dt))
-        builder.Connect(wrench_measured, injector.GetInputPort("wrench_in"))
-        wrench_measured = injector.GetOutputPort("wrench_out")
     ctrl = add_controller(
         builder,
         config=scenario.controller,
         initial_pose=initial_tcp_pose(scenario.station),
         pose_measured=station.GetOutputPort("pose_measured"),
         twist_measured=station.GetOutputPort("twist_measured"),
-        wrench_measured=wrench_measured,
+        wrench_measured=_add_sensor_faults(builder, scenario,
+                                           station.GetOutputPort("wrench_measured")),
         joint_position_measured=station.GetOutputPort("joint_position_measured"),
         joint_velocity_measured=station.GetOutputPort("joint_velocity_measured"),
         time_step=dt,
     )
     builder.Connect(ctrl.joint_position_command, station.GetInputPort("joint_position_command"))
-
-    X_TH = RigidTransform(tcp_offset()).inverse().multiply(X_tool0_handle()).GetAsMatrix4()
-    operator = builder.AddNamedSystem(
-        "operator", SimulatedOperator(timeline.segments, config=scenario.operator,
-                                      X_TH=X_TH, time_step=dt))
-    builder.Connect(station.GetOutputPort("handle_pose"), operator.GetInputPort("handle_pose"))
-    builder.Connect(station.GetOutputPort("handle_twist"), operator.GetInputPort("handle_twist"))
-    # what the person feels of the robot taking over (read by a hand that lets go then)
-    builder.Connect(ctrl.regulator.GetOutputPort("autonomy"),
-                    operator.GetInputPort("perceived_autonomy"))
-
-    releases = timeline.releases  # the scheduled ones: a hand may let go earlier
-    moves = []
-    for m in scenario.board_moves:
-        start = releases[m.after_demonstration] + m.start
-        back = start + m.duration + m.return_after if m.return_after >= 0 else None
-        moves.append(BoardMove(start, m.duration, m.displacement, back))
-    pushes = [Push(releases[p.after_demonstration] + p.start, p.duration, p.wrench)
-              for p in scenario.pushes]
-    if moves or pushes:
-        disturbances = builder.AddNamedSystem("disturbances", DisturbanceSource(moves, pushes))
-        board_displacement = disturbances.GetOutputPort("board_displacement")
-        push_wrench = disturbances.GetOutputPort("push_wrench")
-    else:  # nothing scheduled: zeros, computed once
-        board_displacement = builder.AddNamedSystem(
-            "no_board_move", ZeroSource(3)).get_output_port()
-        push_wrench = builder.AddNamedSystem("no_push", ZeroSource(6)).get_output_port()
+    operator = _add_operator(builder, scenario, timeline, station, ctrl)
+    board_displacement, push_wrench = _add_disturbances(builder, scenario, timeline)
     builder.Connect(board_displacement, station.GetInputPort("board_displacement"))
-    adder = builder.AddNamedSystem("operator_wrench_sum", Adder(2, 6))
-    builder.Connect(operator.GetOutputPort("operator_wrench"), adder.get_input_port(0))
-    builder.Connect(push_wrench, adder.get_input_port(1))
-    builder.Connect(adder.get_output_port(), station.GetInputPort("operator_wrench"))
-
+    adder = _add_operator_wrench_sum(builder, station, operator, push_wrench)
     systems = {"wiping_station": station, "operator": operator,
                "operator_wrench_sum": adder, "periodic_dmp": ctrl.dmp, "afo": ctrl.afo,
                "autonomy_regulator": ctrl.regulator, "tank_qp": ctrl.tank, "fdcc": ctrl.fdcc,
                "friction_lead": ctrl.friction_lead}
-    ports = []
-    for system_name, port_name in LOGGED_SIGNALS.values():
-        system = systems[system_name]
-        if system is None:  # a remedy this profile leaves out (its signals are scalars): 0
-            system, port_name = builder.AddNamedSystem(f"no_{system_name}", ZeroSource(1)), None
-        ports.append(system.get_output_port() if port_name is None
-                     else system.GetOutputPort(port_name))
-    # One logger for all the signals: a Multiplexer stacks them in LOGGED_SIGNALS order
-    # (C++, one copy) and one VectorLogSink samples the stack; 26 sinks, each with its own
-    # publish event, cost ~150 us per 2 ms step (measured). read_logs splits the columns.
-    mux = builder.AddNamedSystem(LOG_MUX, Multiplexer([p.size() for p in ports]))
-    for i, port in enumerate(ports):
-        builder.Connect(port, mux.get_input_port(i))
-    logger = LogVectorOutput(mux.get_output_port(), builder, log_period)
-    logger.set_name(LOGGER)
+    _add_logger(builder, systems, log_period)
     diagram = builder.Build()
     diagram.set_name("drake_vic_wiping")
     return diagram
