@@ -307,6 +307,52 @@ def _row_for_failure(run_id: int, future_error: BaseException) -> dict:
             "complete": False, "reason": "", "worker": "", "code_version": ""}
 
 
+def _rows_to_resume(sweep: Sweep, out: Path, fp: str, resume: bool) -> list[dict]:
+    """The rows already in ``out``'s table, if ``resume`` and the same spec made them."""
+    table = out / RESULTS
+    if not table.exists():
+        return []
+    if not resume:
+        raise ConfigError(f"{out} already holds a sweep ({RESULTS}): give --resume to "
+                          "go on with it, or another --out")
+    meta_path = out / "sweep.json"
+    old = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+    if old.get("fingerprint") != fp:
+        raise ConfigError(f"{out}: its table was made by another spec (or another base, "
+                          f"duration or seed) than {sweep.source}: cannot resume it")
+    return read_rows(table)
+
+
+def _write_meta(sweep: Sweep, meta_path: Path, fp: str, spec_arg: str | None) -> None:
+    """``sweep.json``: the spec (its text and fingerprint), its run counts and parameters."""
+    meta = {
+        "name": sweep.spec.name, "spec": sweep.source, "spec_arg": spec_arg or sweep.source,
+        "spec_text": Path(sweep.source).read_text(), "fingerprint": fp,
+        "samples": sweep.spec.samples, "n_cells": sweep.n_cells, "n_runs": sweep.n_runs,
+        "duration": sweep.spec.duration, "seed": sweep.spec.seed,
+        "parameters": [p.path for p in sweep.parameters],
+        "parameter_columns": list(sweep.sample(0).columns(sweep)) if sweep.n_runs else [],
+        "rerun": "drake-vic sweep SPEC --scenario ID --out DIR, then the drake-vic run "
+                 "command it prints",
+    }
+    meta_path.write_text(json.dumps(meta, indent=2) + "\n")
+
+
+def _samples_to_run(sweep: Sweep, todo: list[int], add: Callable, base_row: Callable,
+                    bar: _Progress) -> dict[int, Sample]:
+    """The samples of the runs ``todo`` to run; a rejected one's row is written instead."""
+    samples = {}
+    for i in todo:
+        s = sweep.sample(i)
+        if s.rejected:
+            add({**base_row(s), "status": "rejected", "error": s.rejected, "complete": False,
+                 "reason": "", "worker": "", "code_version": ""})
+            bar.rejected += 1
+        else:
+            samples[i] = s
+    return samples
+
+
 def run_sweep(
     sweep: Sweep,
     out_dir: str | Path,
@@ -334,30 +380,10 @@ def run_sweep(
 
     out = Path(out_dir)
     table = out / RESULTS
-    meta_path = out / "sweep.json"
     fp = fingerprint(sweep)
-    rows: list[dict] = []
-    if table.exists():
-        if not resume:
-            raise ConfigError(f"{out} already holds a sweep ({RESULTS}): give --resume to "
-                              "go on with it, or another --out")
-        old = json.loads(meta_path.read_text()) if meta_path.exists() else {}
-        if old.get("fingerprint") != fp:
-            raise ConfigError(f"{out}: its table was made by another spec (or another base, "
-                              f"duration or seed) than {sweep.source}: cannot resume it")
-        rows = read_rows(table)
+    rows = _rows_to_resume(sweep, out, fp, resume)
     out.mkdir(parents=True, exist_ok=True)
-    meta = {
-        "name": sweep.spec.name, "spec": sweep.source, "spec_arg": spec_arg or sweep.source,
-        "spec_text": Path(sweep.source).read_text(), "fingerprint": fp,
-        "samples": sweep.spec.samples, "n_cells": sweep.n_cells, "n_runs": sweep.n_runs,
-        "duration": sweep.spec.duration, "seed": sweep.spec.seed,
-        "parameters": [p.path for p in sweep.parameters],
-        "parameter_columns": list(sweep.sample(0).columns(sweep)) if sweep.n_runs else [],
-        "rerun": "drake-vic sweep SPEC --scenario ID --out DIR, then the drake-vic run "
-                 "command it prints",
-    }
-    meta_path.write_text(json.dumps(meta, indent=2) + "\n")
+    _write_meta(sweep, out / "sweep.json", fp, spec_arg)
 
     done = {int(r["run_id"]) for r in rows}
     todo = [i for i in sweep.run_ids() if i not in done]
@@ -373,15 +399,7 @@ def run_sweep(
     def base_row(s: Sample) -> dict:
         return {"run_id": s.run_id, "sample": s.sample, "seed": s.seed, **s.columns(sweep)}
 
-    samples = {}
-    for i in todo:
-        s = sweep.sample(i)
-        if s.rejected:
-            add({**base_row(s), "status": "rejected", "error": s.rejected, "complete": False,
-                 "reason": "", "worker": "", "code_version": ""})
-            bar.rejected += 1
-        else:
-            samples[i] = s
+    samples = _samples_to_run(sweep, todo, add, base_row, bar)
     if samples:
         _execute(sweep, samples, out, result, bar, add, base_row, client=client,
                  scheduler=scheduler, workers=workers, keep_logs=keep_logs, runner=runner)
