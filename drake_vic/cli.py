@@ -241,6 +241,10 @@ def _cmd_run(args) -> int:
         if args.meshcat:
             print(f"Meshcat: {meshcat.web_url()}")
     print(f"scenario {scenario.name} ({scenario.profile} profile) -> {out}")
+    for d in scenario.demonstrations:  # how a recording in another frame was placed
+        if d.shape == "recorded" and d.frame == "fit":
+            print(f"  {d.name}: {d.recording} placed on the {d.surface} by "
+                  f"{d.load_recording().fit.describe()}")
     progress = None if args.quiet else _progress_printer(sys.stderr)
     try:
         result = run_scenario(scenario, duration=args.duration, meshcat=meshcat,

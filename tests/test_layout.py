@@ -76,6 +76,8 @@ DRAKE_FREE = [
     "drake_vic.control.wrench_conditioning",
     "drake_vic.sim.human",
     "drake_vic.sim.make_recordings",
+    "drake_vic.sim.recording_periods",
+    "drake_vic.sim.recording_files",
     "drake_vic.sim.recordings",
     "drake_vic.sim.surfaces",
     "drake_vic.sim.ur5e_kinematics",

@@ -47,7 +47,13 @@ from drake_vic.control.fast_paths import use_fast_path
 from drake_vic.control.periodic_dmp_core import PeriodicDMPCore
 from drake_vic.control.pose_math import quat_error_rotation_vector, rotation_to_quat
 from drake_vic.sim.human import HumanConfig
-from drake_vic.sim.operator import HandSegment, hand_path_pose, hand_timing, segment_replace
+from drake_vic.sim.operator import (
+    HandSegment,
+    hand_path_pose,
+    hand_timing,
+    segment_recording,
+    segment_replace,
+)
 
 __all__ = ["OfflineResult", "teach_offline", "shape_error"]
 
@@ -138,9 +144,7 @@ def path_error_position(dmp_pose: np.ndarray, seg: HandSegment, samples: int = 2
 def _recording(seg: HandSegment):
     if seg.shape != "recorded":
         return None
-    from drake_vic.sim.recordings import load_recording
-
-    return load_recording(seg.recording)
+    return segment_recording(seg)
 
 
 def teach_offline(seg: HandSegment, controller: ControllerConfig | None = None, *,

@@ -44,10 +44,15 @@ from drake_vic.sim.human import HandTiming, HumanConfig
 from drake_vic.sim.operator import SHAPES, HandSegment, OperatorConfig
 from drake_vic.sim.path_shapes import shape_offset
 from drake_vic.sim.recordings import (
+    FRAMES,
     NORMAL_TOLERANCE_M,
+    QUATERNION_ORDERS,
     TILT_LIMIT_DEG,
     Recording,
+    checked_samples,
+    fit_plane,
     load_recording,
+    tool_angles_deg,
 )
 from drake_vic.sim.station import StationConfig, surface_top_frame
 from drake_vic.sim.surfaces import SURFACE_HALF_EXTENTS, SURFACE_NAMES
@@ -108,13 +113,19 @@ class DemonstrationConfig:
     # shape "recorded": the file of timed TCP poses (CSV or npz, drake_vic.sim.recordings),
     # relative to the scenario file's folder or absolute; placed at center, turned by yaw_deg
     recording: str = ""
+    # shape "recorded": the quaternion order of a header-less file (a header names its own)
+    quaternion: str = "wxyz"  # wxyz | xyzw
+    # shape "recorded": the file's poses are in the surface's frame (surface: x, y in it, z
+    # out of it) or in any frame, placed by the path's mean plane and tool axis (fit)
+    frame: str = "surface"  # surface | fit
     # how human-like the timing is: period and size variability, drift, dwell, hesitation
     human: HumanConfig = field(default_factory=HumanConfig)
 
     def load_recording(self, where: str = "demonstration") -> Recording:
         """The checked recording of a ``recorded`` demonstration (ConfigError naming
         ``{where}.recording``)."""
-        return load_recording(self.recording, where, shown=self.recording)
+        return load_recording(self.recording, where, shown=self.recording,
+                              quaternion=self.quaternion, frame=self.frame)
 
     def nominal_period(self) -> float:
         """The period the hand runs at [s] (the first cycle's, with a drift): ``period``, or
@@ -140,6 +151,15 @@ class DemonstrationConfig:
             raise ConfigError(f"{where}.size: expected 1 or 2 elements, got {len(self.size)}")
         require_in_range(f"{where}.size", list(self.size), 0.0, 0.4)
         require_in_range(f"{where}.center", list(self.center), -0.5, 0.5)
+        if self.quaternion not in QUATERNION_ORDERS:
+            raise ConfigError(f"{where}.quaternion = {self.quaternion!r}: expected one of "
+                              f"{QUATERNION_ORDERS}")
+        if self.frame not in FRAMES:
+            raise ConfigError(f"{where}.frame = {self.frame!r}: expected one of {FRAMES}")
+        if self.shape != "recorded" and (self.quaternion, self.frame) != ("wxyz", "surface"):
+            raise ConfigError(f"{where}.quaternion = {self.quaternion!r}, frame = "
+                              f"{self.frame!r}: expected wxyz and surface (the defaults) for "
+                              f"shape {self.shape} (they are a recording's)")
         if self.shape == "recorded":
             require_nonnegative(f"{where}.period", self.period)
         else:
@@ -198,17 +218,25 @@ class DemonstrationConfig:
             raise ConfigError(
                 f"{where}.recording = {self.recording!r}: the path leaves the {self.surface}"
                 f": z from {z.min():.3f} to {z.max():.3f} m about its mean (expected within "
-                f"+-{NORMAL_TOLERANCE_M} m: the recording's z is the surface normal)")
+                f"+-{NORMAL_TOLERANCE_M} m: the recording's z is the surface normal"
+                f"{self._fit_hint()})")
         # the TCP z axis's angle from the inward normal -R z: acos(-R_RT[2, 2]) per sample
-        qx, qy = rec.q[:, 1], rec.q[:, 2]
-        tilt = float(np.degrees(np.arccos(np.clip(-(1.0 - 2.0 * (qx * qx + qy * qy)),
-                                                  -1.0, 1.0))).max())
+        tilt = float(tool_angles_deg(rec.q).max())
         if tilt > TILT_LIMIT_DEG:
             raise ConfigError(
                 f"{where}.recording = {self.recording!r}: the TCP z axis turns "
                 f"{tilt:.1f} deg away from the surface (expected within "
                 f"{TILT_LIMIT_DEG} deg of pointing into it: qw, qx, qy, qz = 0, 1, 0, 0 points "
-                "straight in)")
+                f"straight in{self._fit_hint()})")
+
+    def _fit_hint(self) -> str:
+        """For a file in the surface frame that does not lie on it: frame fit, and the
+        mean plane it would find."""
+        if self.frame != "surface":
+            return ""
+        t, p, q = checked_samples(self.recording, quaternion=self.quaternion)
+        return (f"; a file in another frame or plane: frame: fit would place it by its mean"
+                f" plane, tilted {fit_plane(t, p, q).tilt_deg:.1f} deg from its x, y")
 
 
 @dataclass
@@ -395,7 +423,8 @@ def build_timeline(scenario: Scenario) -> Timeline:
             shape=d.shape, surface_xyz=list(center), surface_rpy=list(rpy),
             size=list(d.size), direction_deg=d.direction_deg, period=period,
             press_depth=d.press_depth, tilt_deg=d.tilt_deg, yaw_deg=d.yaw_deg,
-            cycles=d.cycles, human=dataclasses.replace(d.human), recording=d.recording))
+            cycles=d.cycles, human=dataclasses.replace(d.human), recording=d.recording,
+            quaternion=d.quaternion, frame=d.frame))
         phases.append(Phase(f"teach:{d.name}", grasp, release, "teach", i))
         end = release + d.autonomous_duration
         phases.append(Phase(f"auto:{d.name}", release, end, "autonomous", i))

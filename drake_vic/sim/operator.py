@@ -49,6 +49,7 @@ __all__ = [
     "SimulatedOperator",
     "hand_path_pose",
     "hand_timing",
+    "segment_recording",
 ]
 
 SHAPES = FORMULA_SHAPES + ("recorded",)
@@ -105,6 +106,13 @@ class HandSegment:
     cycles: float = 0.0
     human: HumanConfig = field(default_factory=HumanConfig)  # the timing (off: exact)
     recording: str = ""  # shape "recorded": the recording file (absolute, or from the cwd)
+    quaternion: str = "wxyz"  # shape "recorded": a header-less file's quaternion order
+    frame: str = "surface"  # shape "recorded": surface | fit (drake_vic.sim.recordings)
+
+
+def segment_recording(seg: HandSegment) -> Recording:
+    """The loaded recording of a ``recorded`` segment, read as its options say."""
+    return load_recording(seg.recording, quaternion=seg.quaternion, frame=seg.frame)
 
 
 def hand_timing(seg: HandSegment) -> HandTiming | None:
@@ -144,7 +152,7 @@ def hand_path_pose(seg: HandSegment, tau: float, *, timing: HandTiming | None = 
         psi, size = timing(tau)
         wt = 2.0 * math.pi * psi
     if seg.shape == "recorded":
-        rec = recording if recording is not None else load_recording(seg.recording)
+        rec = recording if recording is not None else segment_recording(seg)
         return _RecordedPlacement(seg, rec).pose(wt / (2.0 * math.pi), size)
     s = math.sin(wt)
     a = float(seg.size[0]) * size
@@ -311,7 +319,7 @@ class SimulatedOperator(LeafSystem):
         # recording's placement
         self._general = [
             None if path is not None
-            else _RecordedPlacement(seg, load_recording(seg.recording))
+            else _RecordedPlacement(seg, segment_recording(seg))
             if seg.shape == "recorded" else _PathConstants(seg)
             for seg, path in zip(self._segments, self._paths)]
         # X_TH: pose of the handle in the TCP frame, 4x4; its inverse, for the grasp pose

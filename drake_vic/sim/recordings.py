@@ -35,7 +35,7 @@ rotation along the shortest arc (constant angular velocity from sample to sample
 
 from __future__ import annotations
 
-import csv
+import argparse
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -51,23 +51,43 @@ from drake_vic.control.pose_math import (
     quat_multiply,
     quat_to_rotation_rows,
 )
+from drake_vic.sim.recording_files import (
+    COLUMNS,
+    FRAMES,
+    QUATERNION_ORDERS,
+    PlaneFit,
+    fit_plane,
+    read_columns,
+)
+from drake_vic.sim.recording_files import bad as _bad
+from drake_vic.sim.recording_periods import (
+    REPEAT_THRESHOLD,
+    cut_period,
+    repetition,
+    sign_continuous,
+)
 
 __all__ = [
     "CLOSURE_TOLERANCE_DEG",
     "CLOSURE_TOLERANCE_M",
     "COLUMNS",
+    "FRAMES",
     "NORMAL_TOLERANCE_M",
+    "PlaneFit",
+    "QUATERNION_ORDERS",
     "QUATERNION_TOLERANCE",
     "TILT_LIMIT_DEG",
     "REPEAT_THRESHOLD",
     "Recording",
+    "checked_samples",
     "cut_period",
+    "fit_plane",
     "load_recording",
     "repetition",
     "save_recording",
+    "tool_angles_deg",
 ]
 
-COLUMNS = ("t", "x", "y", "z", "qw", "qx", "qy", "qz")
 QUATERNION_TOLERANCE = 1e-3  # | |q| - 1 | allowed: a file written with 4 decimals passes
 CLOSURE_TOLERANCE_M = 0.01  # m, last-to-first gap spread over the period (a person's 1 cm)
 CLOSURE_TOLERANCE_DEG = 5.0  # deg, the same for the rotation
@@ -75,12 +95,6 @@ CLOSURE_TOLERANCE_DEG = 5.0  # deg, the same for the rotation
 # the surface by default) or presses with over 15 N (the hand's 400 N/m times 3.5 cm)
 NORMAL_TOLERANCE_M = 0.02
 TILT_LIMIT_DEG = 45.0  # deg, TCP z from the inward normal (the tilt shape's own limit)
-# a file whose poses repeat (YIN's d' of the whole pose below this) at a lag of at most
-# REPEAT_MAX_FRACTION of its motion's span holds several periods (repetition)
-REPEAT_THRESHOLD = 0.3
-REPEAT_MAX_FRACTION = 0.7
-REST_DISTANCE_M = 0.002  # a pose within this of the first (last) one: a rest before (after)
-REPEAT_SAMPLES = 1000  # the uniform resampling of a file for that test
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,13 +103,16 @@ class Recording:
 
     ``t`` shape (n,) [s] from 0 (the first sample) to ``period``; ``p`` shape (n, 3) [m],
     ``q`` shape (n, 4) (unit, sign-continuous), ``p[-1] == p[0]`` and ``q[-1] == q[0]``
-    after the closure correction; ``source`` the file.
+    after the closure correction; ``source`` the file; ``fit`` how a file in another frame
+    was placed (``frame: fit``, :class:`~drake_vic.sim.recording_files.PlaneFit`), else
+    ``None``.
     """
 
     t: np.ndarray
     p: np.ndarray
     q: np.ndarray
     source: str
+    fit: PlaneFit | None = None  # frame fit: the placement (the file's poses were in B)
     _replay: "_Replay" = field(init=False, repr=False)
 
     def __post_init__(self):
@@ -152,57 +169,18 @@ class _Replay:
         return p, np.array(quat_to_rotation_rows(*q))
 
 
-def _bad(where: str, path: str, problem: str) -> ConfigError:
-    return ConfigError(f"{where}.recording = {path!r}: {problem}")
-
-
-def _read_columns(path: Path, where: str, shown: str) -> dict[str, np.ndarray]:
-    if not path.is_file():
-        raise _bad(where, shown, "no such file (a path relative to the scenario file, or "
-                   "absolute)")
-    if path.suffix.lower() == ".npz":
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                cols = {k: np.asarray(data[k], float).ravel() for k in data.files}
-        except (OSError, ValueError) as e:
-            raise _bad(where, shown, f"not a readable npz file ({e})") from None
-    elif path.suffix.lower() == ".csv":
-        try:
-            lines = [ln for ln in path.read_text().splitlines()
-                     if ln.strip() and not ln.lstrip().startswith("#")]
-        except (OSError, UnicodeDecodeError) as e:
-            raise _bad(where, shown, f"cannot read the file ({e})") from None
-        if not lines:
-            raise _bad(where, shown, f"empty (expected a header row {', '.join(COLUMNS)} "
-                       "and one row per sample)")
-        rows = list(csv.reader(lines))
-        header = [h.strip() for h in rows[0]]
-        cols = {}
-        for j, name in enumerate(header):
-            values = []
-            for i, row in enumerate(rows[1:], start=2):
-                try:
-                    values.append(float(row[j]))
-                except (IndexError, ValueError):
-                    if name in COLUMNS:
-                        cell = row[j] if j < len(row) else ""
-                        raise _bad(where, shown, f"row {i}, column {name} = {cell!r}: "
-                                   "expected a number") from None
-                    values.append(math.nan)
-            cols[name] = np.array(values, float)
-    else:
-        raise _bad(where, shown, "expected a .csv or .npz file")
-    missing = [c for c in COLUMNS if c not in cols]
-    if missing:
-        raise _bad(where, shown, f"missing columns {missing} (expected {', '.join(COLUMNS)};"
-                   f" found {', '.join(cols) or 'none'})")
-    return {c: cols[c] for c in COLUMNS}
-
-
-def load_recording(path: str | Path, where: str = "recording",
-                   shown: str | None = None) -> Recording:
-    """Read and check a recording (module docstring); errors are one-line
-    :class:`ConfigError` naming ``{where}.recording``, the file and what is allowed."""
+def load_recording(path: str | Path, where: str = "recording", shown: str | None = None, *,
+                   quaternion: str = "wxyz", frame: str = "surface") -> Recording:
+    """Read and check a recording (module docstring); ``quaternion`` the order of a
+    header-less file's quaternion (:data:`QUATERNION_ORDERS`), ``frame`` whether its poses are
+    in the surface's frame already (``surface``) or placed by their mean plane (``fit``);
+    errors are one-line :class:`ConfigError` naming ``{where}.recording``, the file and what
+    is allowed."""
+    if quaternion not in QUATERNION_ORDERS:
+        raise ConfigError(f"{where}.quaternion = {quaternion!r}: expected one of "
+                          f"{QUATERNION_ORDERS}")
+    if frame not in FRAMES:
+        raise ConfigError(f"{where}.frame = {frame!r}: expected one of {FRAMES}")
     path = Path(path)
     shown = str(path) if shown is None else shown
     try:
@@ -210,14 +188,18 @@ def load_recording(path: str | Path, where: str = "recording",
         stamp = (stat.st_mtime_ns, stat.st_size)
     except OSError:
         stamp = None
-    return _load_cached(str(path.resolve()) if stamp else str(path), stamp, where, shown)
+    return _load_cached(str(path.resolve()) if stamp else str(path), stamp, where, shown,
+                        quaternion, frame)
 
 
-def _checked_samples(path: Path, where: str, shown: str):
+def checked_samples(path: str | Path, where: str = "recording", shown: str | None = None,
+                    quaternion: str = "wxyz"):
     """The file's samples ``(t, p, q)`` after the checks of every sample (the columns, their
     lengths, finite values, strictly increasing time, unit quaternions; :class:`ConfigError`
     naming ``{where}.recording``), ``q`` normalised and sign-continuous."""
-    cols = _read_columns(path, where, shown)
+    path = Path(path)
+    shown = str(path) if shown is None else shown
+    cols = read_columns(path, where, shown, quaternion)
     n = len(cols["t"])
     if any(len(cols[c]) != n for c in COLUMNS):
         raise _bad(where, shown, "columns of different lengths")
@@ -244,13 +226,18 @@ def _checked_samples(path: Path, where: str, shown: str):
         raise _bad(where, shown, f"sample {i}: quaternion {q[i].tolist()} has norm "
                    f"{norms[i]:.6g}: expected a unit quaternion (norm within "
                    f"{QUATERNION_TOLERANCE} of 1)")
-    return t, p, _sign_continuous(q / norms[:, None])
+    return t, p, sign_continuous(q / norms[:, None])
 
 
 @lru_cache(maxsize=32)
-def _load_cached(path: str, stamp, where: str, shown: str) -> Recording:
-    t, p, q = _checked_samples(Path(path), where, shown)
+def _load_cached(path: str, stamp, where: str, shown: str, quaternion: str,
+                 frame: str) -> Recording:
+    t, p, q = checked_samples(Path(path), where, shown, quaternion)
     n = len(t)
+    fit = None
+    if frame == "fit":
+        fit = fit_plane(t, p, q)
+        p, q = _placed(fit, p, q, where, shown)
     repeats = repetition(t, p, q)
     if repeats is not None:
         count, period = repeats
@@ -273,7 +260,34 @@ def _load_cached(path: str, stamp, where: str, shown: str) -> Recording:
     p[-1] = p[0]
     q = np.array([quat_multiply(q[i], quat_exp(0.5 * frac[i] * r_gap)) for i in range(n)])
     q[-1] = q[0] if float(q[-1] @ q[0]) >= 0.0 else -q[0]
-    return Recording(t=t, p=p, q=_sign_continuous(q), source=shown)
+    return Recording(t=t, p=p, q=sign_continuous(q), source=shown, fit=fit)
+
+
+def tool_angles_deg(q: np.ndarray) -> np.ndarray:
+    """Each TCP z axis's angle [deg] from pointing into the surface (``-z``) for the unit
+    quaternions ``q`` (n, 4), scalar first: ``acos(-R[2, 2])``, ``R[2, 2] = 1 - 2 (qx^2 +
+    qy^2)``."""
+    qx, qy = q[:, 1], q[:, 2]
+    return np.degrees(np.arccos(np.clip(-(1.0 - 2.0 * (qx * qx + qy * qy)), -1.0, 1.0)))
+
+
+def _placed(fit: PlaneFit, p, q, where: str, shown: str):
+    """The poses placed by ``fit``, refused when the path is not planar within
+    :data:`NORMAL_TOLERANCE_M` of the fitted plane or the tool turns more than
+    :data:`TILT_LIMIT_DEG` from its inward normal."""
+    if fit.max_m > NORMAL_TOLERANCE_M:
+        raise _bad(where, shown, f"not planar: sample {fit.max_row} is {1e3 * fit.max_m:.1f}"
+                   f" mm off the path's mean plane ({1e3 * fit.rms_m:.1f} mm RMS; the plane "
+                   f"tilted {fit.tilt_deg:.1f} deg; expected within {1e3 * NORMAL_TOLERANCE_M:g}"
+                   " mm of it)")
+    p, q = fit.place(p, q)
+    tilt = tool_angles_deg(q)
+    if float(tilt.max()) > TILT_LIMIT_DEG:
+        i = int(np.argmax(tilt))
+        raise _bad(where, shown, f"the TCP z axis turns {tilt[i]:.1f} deg (sample {i}) from "
+                   f"the inward normal of the path's mean plane (expected within "
+                   f"{TILT_LIMIT_DEG:g} deg; its mean axis {fit.tool_deg:.1f} deg)")
+    return p, sign_continuous(q)
 
 
 def save_recording(path: str | Path, t, p, q, *, comment: str = "") -> Path:
@@ -294,146 +308,51 @@ def save_recording(path: str | Path, t, p, q, *, comment: str = "") -> Path:
     return path
 
 
-def _sign_continuous(q) -> np.ndarray:
-    """A copy of the quaternions ``q`` (n, 4), each sign flipped to the hemisphere of the
-    one before it (q and -q are one rotation)."""
-    q = np.array(q, float)
-    for i in range(1, len(q)):
-        if float(q[i] @ q[i - 1]) < 0.0:
-            q[i] = -q[i]
-    return q
-
-
-def _features(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """The pose features (n, 12): the position [m], and the rotation matrix's entries at the
-    lever arm ``pose_math.ORIENTATION_LENGTH`` (a turn by a small angle ``a`` moves them by
-    ~``sqrt(2) a`` in all, ``a`` for a turn about one axis in each of two columns; unlike the
-    quaternion's, they do not change sign after a whole turn of the tool)."""
-    from drake_vic.control.pose_math import ORIENTATION_LENGTH, quat_to_rotation_rows
-
-    R = np.array([np.ravel(quat_to_rotation_rows(*qi)) for qi in np.asarray(q, float)])
-    return np.column_stack([p, ORIENTATION_LENGTH * R])
-
-
-def _uniform_features(t: np.ndarray, p: np.ndarray, q: np.ndarray, m: int):
-    """The pose features (:func:`_features`) linearly resampled at ``m`` uniform times over
-    ``[t_0, t_last]``; returns ``(dt, F)``."""
-    tu = np.linspace(t[0], t[-1], m)
-    F = _features(p, q)
-    return float(tu[1] - tu[0]), np.column_stack([np.interp(tu, t, c) for c in F.T])
-
-
-def _motion_span(t: np.ndarray, F: np.ndarray) -> tuple[int, int] | None:
-    """The rows ``(i0, i1)`` between which the pose features ``F`` move: ``i0`` the last
-    row of a rest at the start (the last before the pose is first more than
-    :data:`REST_DISTANCE_M` from the first row), ``i1`` likewise at the end; ``None`` for a
-    standstill."""
-    away = np.linalg.norm(F - F[0], axis=1) > REST_DISTANCE_M
-    back = np.linalg.norm(F - F[-1], axis=1) > REST_DISTANCE_M
-    if not away.any():
-        return None
-    i0 = max(0, int(np.argmax(away)) - 1)
-    i1 = min(len(F) - 1, len(F) - int(np.argmax(back[::-1])))
-    return (i0, i1) if i1 - i0 >= 3 else None
-
-
-def repetition(t, p, q) -> tuple[float, float] | None:
-    """``(count, period)`` when the timed poses (``t`` (n,) increasing, ``p`` (n, 3), ``q``
-    (n, 4)) hold several periods of one motion, else ``None``: the first dip of YIN's
-    cumulative mean normalised difference ``d'`` of the whole pose (de Cheveigne and
-    Kawahara 2002; positions in metres, the quaternion at the lever arm of
-    ``pose_math.pose_feature_scale``), resampled uniformly over the motion (a rest at the
-    start or the end left out, :func:`_motion_span`), below :data:`REPEAT_THRESHOLD` at a
-    lag of at most :data:`REPEAT_MAX_FRACTION` of the motion's span (so the lagged copy
-    overlaps at least 30 % of it). ``period`` [s] is that lag, ``count`` the motion's span
-    over it. One period of a closed curve does not repeat within itself (a figure-eight's
-    ``y`` does, its pose does not), a file of two or more periods does."""
-    from drake_vic.control.fundamental_period import (
-        cumulative_mean_normalized,
-        difference_function,
-        first_dips,
-    )
-
-    t, p, q = np.asarray(t, float), np.asarray(p, float), _sign_continuous(q)
-    span = _motion_span(t, _features(p, q))
-    if span is None:
-        return None  # a standstill
-    i0, i1 = span
-    t, p, q = t[i0:i1 + 1], p[i0:i1 + 1], q[i0:i1 + 1]
-    dt, F = _uniform_features(t, p, q, REPEAT_SAMPLES)
-    m = len(F)
-    d = difference_function(F, 1 << (2 * m - 1).bit_length()).sum(axis=1, keepdims=True)
-    lag_hi = int(REPEAT_MAX_FRACTION * (m - 1))
-    found, lag = first_dips(cumulative_mean_normalized(d), 2, lag_hi, REPEAT_THRESHOLD)
-    if not found[0]:
-        return None
-    period = float(lag[0]) * dt
-    return (float(t[-1] - t[0]) / period, period)
-
-
-def cut_period(t, p, q, cycle: int | None = None) -> tuple[int, int]:
-    """The sample rows ``(a, b)`` of one period of a recording that holds several
-    (:func:`repetition`): ``a`` in the period ``cycle`` (0-based, counted from where the
-    motion starts, a rest before it left out; default the middle one), ``b`` the sample
-    0.8-1.2 periods later that returns closest to pose ``a``, the pair chosen so that the
-    gap from ``b`` back to ``a`` (position [m], and the rotation at the lever arm, as in
-    :func:`repetition`) is least. ``cycle`` may be any period that starts at least 0.8 of
-    a period before the motion ends. Raises ``ValueError`` when the poses hold no
-    repetition or ``cycle`` is not one of those periods."""
-    t, p, q = np.asarray(t, float), np.asarray(p, float), _sign_continuous(q)
-    repeats = repetition(t, p, q)
-    if repeats is None:
-        raise ValueError("the poses do not repeat: nothing to cut (one period already?)")
-    count, period = repeats
-    F = _features(p, q)
-    i0, i1 = _motion_span(t, F)
-    cycles = int(math.floor(count - 0.8 + 1e-9)) + 1  # those with room for their end
-    cycle = cycles // 2 if cycle is None else int(cycle)
-    if not 0 <= cycle < cycles:
-        raise ValueError(f"cycle = {cycle}: expected 0 .. {cycles - 1} (the motion holds "
-                         f"~{count:.2f} periods of ~{period:.2f} s)")
-    t0 = t[i0] + cycle * period
-    rows = np.arange(i0, i1 + 1)
-    starts = rows[(t[rows] >= t0) & (t[rows] < t0 + period)]
-    best = (math.inf, 0, 0)
-    for a in starts:
-        ends = rows[(t[rows] >= t[a] + 0.8 * period) & (t[rows] <= t[a] + 1.2 * period)]
-        if ends.size == 0:
-            continue
-        gaps = np.linalg.norm(F[ends] - F[a], axis=1)
-        j = int(np.argmin(gaps))
-        if gaps[j] < best[0]:
-            best = (float(gaps[j]), int(a), int(ends[j]))
-    if best[0] == math.inf:
-        raise ValueError(f"cycle = {cycle}: no end of it in the file")
-    return best[1], best[2]
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m drake_vic.sim.recordings cut IN OUT [--cycle K]``: write one period of a
-    recording that holds several (:func:`cut_period`) as a recording this module loads."""
-    import argparse
-
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m drake_vic.sim.recordings",
-        description="Recorded hand motions: cut one period out of a recording of several.")
+        description="Recorded hand motions: cut one period out of a recording of several; "
+        "check a recording.")
     sub = parser.add_subparsers(dest="command", required=True)
     cut = sub.add_parser(
         "cut", help="write one period of a recording of several",
         description="Find the period at which the whole pose repeats (a rest at the start "
         "or end left out) and write the samples of one period, from a start in period "
         "--cycle to the sample 0.8-1.2 periods later that returns closest to it (the pair "
-        "that closes best), as a recording (t, x, y, z, qw, qx, qy, qz).")
+        "that closes best), as a recording (t, x, y, z, qw, qx, qy, qz, in the file's "
+        "frame).")
     cut.add_argument("source", help=f"the recording: CSV or npz with the columns "
-                     f"{', '.join(COLUMNS)}")  # fmt: skip
+                     f"{', '.join(COLUMNS)} (a header names them, any order)")  # fmt: skip
     cut.add_argument("out", help="the file to write (.csv or .npz)")
     cut.add_argument("--cycle", type=int, default=None,
                      help="which period, 0-based from where the motion starts (default the "
                      "middle one)")
+    check = sub.add_parser(
+        "check", help="read a recording and report it",
+        description="Read a recording as a scenario would (quaternion, frame) and report "
+        "its samples, period, closure and the mean plane of its path (tilt, residual).")
+    check.add_argument("source", help="the recording (.csv or .npz)")
+    check.add_argument("--frame", choices=FRAMES, default="surface",
+                       help="surface: the file is in the surface's frame; fit: placed by its "
+                       "mean plane (default surface)")
+    for p in (cut, check):
+        p.add_argument("--quaternion", choices=QUATERNION_ORDERS, default="wxyz",
+                       help="a header-less file's quaternion order (default wxyz)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``cut IN OUT [--cycle K] [--quaternion O]``: write one period of a recording that
+    holds several (:func:`~drake_vic.sim.recordings.cut_period`) as a recording the loader
+    reads; ``check IN [--frame F] [--quaternion O]``: report it."""
+    parser = _parser()
     args = parser.parse_args(argv)
-    path, out = Path(args.source), Path(args.out)
+    path = Path(args.source)
     if not path.is_file():
         parser.exit(2, f"error: {path}: no such file\n")
+    if args.command == "check":
+        return _check(parser, path, args.frame, args.quaternion)
+    out = Path(args.out)
     if out.suffix.lower() not in (".csv", ".npz"):
         parser.exit(2, f"error: {out}: expected a .csv or .npz file to write\n")
     if not out.parent.is_dir():
@@ -441,7 +360,7 @@ def main(argv: list[str] | None = None) -> int:
     if out.exists() and out.resolve() == path.resolve():
         parser.exit(2, f"error: {out}: the file to write is the recording to cut\n")
     try:
-        t, p, q = _checked_samples(path, "source", str(path))
+        t, p, q = checked_samples(path, "source", str(path), args.quaternion)
     except ConfigError as e:
         parser.exit(2, f"error: {e}\n")
     try:
@@ -466,6 +385,26 @@ def main(argv: list[str] | None = None) -> int:
           f"(~{count:.1f} periods averaging ~{period:.2f} s in it; a scenario with period: 0 "
           f"replays it at {rec.period:.3f} s)")
     return 0
+
+
+def _check(parser, path: Path, frame: str, quaternion: str) -> int:
+    """Print what the loader reads from ``path`` and how it places it; exit 2 with the
+    loader's one-line error when it refuses the file."""
+    try:
+        t, p, q = checked_samples(path, "source", str(path), quaternion)
+        fit = fit_plane(t, p, q)
+        print(f"{path}: {len(t)} samples over {t[-1] - t[0]:.3f} s")
+        print(f"  {fit.describe()}")
+        rec = load_recording(path, "source", str(path), quaternion=quaternion, frame=frame)
+    except ConfigError as e:
+        parser.exit(2, f"error: {e}\n")
+    span = 1e3 * (rec.p.max(axis=0) - rec.p.min(axis=0))
+    z = "out of the surface" if frame == "fit" else "z"
+    print(f"  frame {frame}: one period of {rec.period:.3f} s, spanning "
+          f"{span[0]:.0f} x {span[1]:.0f} mm in x, y and {span[2]:.1f} mm {z}; the TCP z "
+          f"axis within {float(tool_angles_deg(rec.q).max()):.1f} deg of pointing into the surface")
+    return 0
+
 
 
 if __name__ == "__main__":

@@ -90,7 +90,7 @@ def test_bad_scenario_names_file_and_field(tmp_path, text, field):
     ("demonstrations:\n  - name: c\n    perod: 3\n",
      "bad.yaml:3: demonstrations[0].perod: unknown field; did you mean 'period'? allowed: "
      "name, shape, surface, center, size, direction_deg, yaw_deg, period, cycles, "
-     "press_depth, tilt_deg, autonomous_duration, recording, human"),
+     "press_depth, tilt_deg, autonomous_duration, recording, quaternion, frame, human"),
     ("demonstrations:\n  - {center: 0.1}\n",
      "bad.yaml:2: demonstrations[0].center = 0.1: expected a list of numbers in brackets "
      "(default [0.0, 0.0])"),
