@@ -3,6 +3,7 @@ field, the timeline is the one worked out by hand, and the two parameter profile
 what the README says they are."""
 
 import dataclasses
+import math
 
 import pytest
 
@@ -291,9 +292,10 @@ def _bad_recording(folder, kind):
 
     t = np.linspace(0.0, 4.0, 81)
     th = 2 * np.pi * t / 4.0
-    z = 0.03 * np.sin(th) if kind == "lifts" else 0 * th
+    z = 0.03 * np.sin(th) if kind in ("lifts", "plane") else 0 * th
     p = np.column_stack([0.02 * np.cos(th), 0.02 * np.sin(th), z])
-    tilt = 1.1 if kind == "tilted" else 0.0  # 63 deg
+    # tilted: 63 deg; plane: the tool turned with the lifts path's plane (about x)
+    tilt = {"tilted": 1.1, "plane": math.atan2(0.03, 0.02)}.get(kind, 0.0)
     q = np.tile(rotation_to_quat(rpy_to_rotation((np.pi + tilt, 0.0, 0.0))), (81, 1))
     folder.mkdir(parents=True, exist_ok=True)
     return save_recording(folder / f"{kind}.npz", t, p, q)
@@ -321,7 +323,18 @@ def _bad_recording(folder, kind):
     ("{shape: recorded, recording: rec/table-slow-loop.csv, human: {dwell: 0.1}}",
      "demonstrations[0].human.dwell = 0.1: expected 0 for a recording"),
     ("{shape: recorded, recording: rec/lifts.npz}", "z from -0.030 to 0.030 m about its mean"),
+    # its path is a plane through x and (0, 0.02, 0.03): tilted acos(0.02 / 0.036) = 56.3 deg
+    ("{shape: recorded, recording: rec/lifts.npz}", "frame: fit would place it by its mean "
+     "plane, tilted 56.3 deg"),
     ("{shape: recorded, recording: rec/tilted.npz}", "the TCP z axis turns 63.0 deg away"),
+    ("{shape: recorded, recording: rec/tilted.npz, frame: fit}", "the TCP z axis turns 63.0 "
+     "deg (sample 0) from the inward normal of the path's mean plane"),
+    ("{shape: recorded, recording: rec/table-slow-loop.csv, quaternion: zyxw}",
+     "demonstrations[0].quaternion = 'zyxw': expected one of ('wxyz', 'xyzw')"),
+    ("{shape: recorded, recording: rec/table-slow-loop.csv, frame: base}",
+     "demonstrations[0].frame = 'base': expected one of ('surface', 'fit')"),
+    ("{shape: circle, quaternion: xyzw}", "expected wxyz and surface (the defaults) for shape "
+     "circle"),
     ("{shape: recorded, recording: rec/table-slow-loop.csv, period: -1}",
      "demonstrations[0].period = -1.0: expected >= 0"),
 ])
@@ -349,3 +362,21 @@ def test_shipped_recordings_fit_their_surfaces(name, surface):
                             surface=surface, center=[0.0, 0.0], period=0.0, yaw_deg=30.0)
     d.validate("demonstrations[0]")
     assert d.nominal_period() == {"table": 9.0, "board": 5.0}[surface]
+
+
+def test_a_tilted_recording_with_frame_fit_lies_on_its_surface(tmp_path):
+    # the lifts path with its tool turned with its plane: placed on that plane by the fit
+    import numpy as np
+
+    _bad_recording(tmp_path / "rec", "plane")
+    f = tmp_path / "fit.yaml"
+    f.write_text("demonstrations:\n  - {shape: recorded, recording: rec/plane.npz, frame: fit}\n")
+    d = load_scenario(f).demonstrations[0]
+    rec = d.load_recording()
+    assert rec.fit.tilt_deg == pytest.approx(math.degrees(math.acos(0.02 / math.hypot(0.02,
+                                                                                      0.03))))
+    # by hand: the ellipse's half-axes 0.02 (x) and sqrt(0.02^2 + 0.03^2) in its plane
+    assert np.ptp(rec.p[:, 0]) == pytest.approx(0.04, abs=1e-4)
+    assert np.ptp(rec.p[:, 1]) == pytest.approx(2 * math.hypot(0.02, 0.03), abs=1e-4)
+    assert np.max(np.abs(rec.p[:, 2])) < 1e-12
+    assert rec.fit.tool_deg < 1e-6

@@ -3,6 +3,7 @@ about all three axes), the loader's one-line errors, the closure, the periodic r
 file of several periods refused and cut to one."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -384,3 +385,162 @@ def test_a_tool_turning_a_whole_turn_per_period_repeats_every_period():
                   for a in th])  # fmt: skip
     count, period = repetition(t, p, q)
     assert period == pytest.approx(4.0, abs=0.05) and count == pytest.approx(3.0, abs=0.1)
+
+
+# ---- recordings as robots log them: a header's names or a stated order, any frame -------
+
+TILT_DEG = 54.0
+AXIS = np.array([math.cos(0.7), math.sin(0.7), 0.0])  # the horizontal axis of the tilt
+
+
+def _rodrigues(u, angle):
+    K = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
+
+
+def _surface_motion(n=600, period=8.0, bump=0.0):
+    """A closed 3-D-ish path in its surface's frame S, x and y at harmonics 1-3, the press z
+    at 4 and 5 (orthogonal to them over the period: S's xy is its least-squares plane), the
+    tool turning about all axes; ``bump`` [m] a raised cosine out of the plane at t ~ T/4."""
+    t = np.linspace(0.0, period, n + 1)
+    th = 2.0 * math.pi * t / period
+    p = np.column_stack([
+        0.08 * np.sin(th) + 0.02 * np.sin(2 * th + 0.4) + 0.006 * np.cos(3 * th),
+        0.07 * np.cos(th + 0.3) + 0.015 * np.sin(3 * th),
+        0.003 * np.sin(4 * th + 1.0) + 0.002 * np.cos(5 * th)])
+    p[:, 2] += bump * np.where(np.abs(th - 1.6) < 0.4, 0.5 + 0.5 * np.cos(np.pi * (th - 1.6)
+                                                                             / 0.4), 0.0)
+    R = [rpy_to_rotation((0.2 * math.sin(a), 0.15 * math.sin(2 * a + 0.5),
+                          0.5 * math.sin(a) + 0.1 * math.cos(3 * a))) @ quat_to_rotation(DOWN)
+         for a in th]
+    return t, p, R
+
+
+def _to_base(p, R):
+    """The motion in a robot's base B: the plane tilted TILT_DEG about AXIS, moved."""
+    R_BS = _rodrigues(AXIS, math.radians(TILT_DEG))
+    return R_BS, np.array([0.4, -0.2, 0.3]) + p @ R_BS.T, [R_BS @ Ri for Ri in R]
+
+
+def _log_rows(t, p_B, R_B):
+    """Rows t, x, y, z, qx, qy, qz, qw with qw >= 0 (signs flip from row to row)."""
+    rows = []
+    for ti, pi, Ri in zip(t, p_B, R_B):
+        w, x, y, z = rotation_to_quat(Ri)
+        s = 1.0 if w >= 0 else -1.0
+        rows.append([ti + 100.0, *pi, s * x, s * y, s * z, s * w])
+    return rows
+
+
+def _in_plane_rotation(R_BS):
+    """By hand: the fitted frame keeps the projection of base x onto the plane, which in S
+    is (R_BS^T e_x)'s x, y: the fitted frame is S turned by its angle phi about S z."""
+    v = R_BS.T @ np.array([1.0, 0.0, 0.0])
+    return rpy_to_rotation((0.0, 0.0, math.atan2(v[1], v[0])))
+
+
+def test_a_robot_log_on_a_tilted_plane_is_placed_as_the_formula_says(tmp_path):
+    t, p_S, R_S = _surface_motion()
+    R_BS, p_B, R_B = _to_base(p_S, R_S)
+    path = _write_csv(tmp_path / "log.csv", ["timestamp", "x", "y", "z", "qx", "qy", "qz",
+                                             "qw"], _log_rows(t, p_B, R_B))
+    rec = load_recording(path, frame="fit")
+    assert rec.fit.tilt_deg == pytest.approx(TILT_DEG, abs=0.1)
+    # the formula's poses in the fitted frame: S turned by phi, about the path's mean
+    R_SR = _in_plane_rotation(R_BS)
+    expected_p = (p_S - p_S[:-1].mean(axis=0)) @ R_SR  # R_SR^T (p_S - mean)
+    np.testing.assert_allclose(rec.p, expected_p, atol=1e-4)
+    angles = [np.linalg.norm(quat_error_rotation_vector(rotation_to_quat(R_SR.T @ Ri), qi))
+              for Ri, qi in zip(R_S, rec.q)]
+    assert math.degrees(max(angles)) < 0.05
+    # the residual out of the plane is the press z's: RMS sqrt(0.003^2 + 0.002^2) / sqrt(2)
+    assert rec.fit.rms_m == pytest.approx(math.sqrt((0.003**2 + 0.002**2) / 2), rel=0.01)
+    # without a header, the order stated; its t, x, y, z and quaternion give the same poses
+    rows = _log_rows(t, p_B, R_B)
+    plain = tmp_path / "plain.csv"
+    plain.write_text("\n".join(",".join(repr(float(v)) for v in r) for r in rows) + "\n")
+    same = load_recording(plain, quaternion="xyzw", frame="fit")
+    np.testing.assert_allclose(same.p, rec.p, atol=1e-12)
+    np.testing.assert_allclose(same.q, rec.q, atol=1e-12)
+    # read as wxyz, the same numbers are other rotations: refused or placed elsewhere
+    try:
+        wrong = load_recording(plain, frame="fit")
+    except ConfigError:
+        pass
+    else:
+        assert not np.allclose(wrong.q, rec.q, atol=1e-3)
+
+
+def test_a_path_bumping_out_of_its_plane_is_refused_naming_the_residual(tmp_path):
+    t, p_S, R_S = _surface_motion(bump=0.03)
+    _, p_B, R_B = _to_base(p_S, R_S)
+    path = _write_csv(tmp_path / "bump.csv", ["t", "x", "y", "z", "qx", "qy", "qz", "qw"],
+                      _log_rows(t, p_B, R_B))
+    with pytest.raises(ConfigError) as info:
+        load_recording(path, "demonstrations[0]", shown="bump.csv", frame="fit")
+    msg = _one_line(str(info.value))
+    # by hand: the bump's top is ~3 cm above the mean plane (the plane shifted by its mean,
+    # 3 cm x 0.4 / (2 pi) ~ 2 mm, and the press's few mm): 25-35 mm
+    found = re.search(r"not planar: sample (\d+) is ([\d.]+) mm off the path's mean plane", msg)
+    assert found, msg
+    assert 25.0 < float(found.group(2)) < 35.0, msg
+    assert abs(t[int(found.group(1))] - 1.6 * 8.0 / (2 * math.pi)) < 0.2, msg
+    assert "expected within 20 mm of it" in msg, msg
+
+
+def test_a_tool_far_from_the_fitted_normal_is_refused(tmp_path):
+    t, p_S, R_S = _surface_motion()
+    tipped = [Ri @ rpy_to_rotation((math.radians(50.0), 0.0, 0.0)) for Ri in R_S]
+    _, p_B, R_B = _to_base(p_S, tipped)
+    path = _write_csv(tmp_path / "tip.csv", ["t", "x", "y", "z", "qx", "qy", "qz", "qw"],
+                      _log_rows(t, p_B, R_B))
+    with pytest.raises(ConfigError) as info:
+        load_recording(path, frame="fit")
+    assert "the TCP z axis turns" in str(info.value)
+    assert "from the inward normal of the path's mean plane" in str(info.value)
+
+
+def test_header_names_in_common_spellings_and_wrong_ones_listed(tmp_path):
+    t, p, q = _loop(n=20)
+    rows = [[t[i], *p[i], *q[i, 1:], q[i, 0]] for i in range(len(t))]
+    ros = ["Time [s]", "pose.position.x", "pose.position.y", "pose.position.z",
+           "pose.orientation.x", "pose.orientation.y", "pose.orientation.z",
+           "pose.orientation.w"]
+    rec = load_recording(_write_csv(tmp_path / "ros.csv", ros, rows))
+    np.testing.assert_allclose(rec.p, p, atol=1e-15)
+    np.testing.assert_allclose(rec.q, load_recording(save_recording(
+        tmp_path / "ref.csv", t, p, q)).q, atol=1e-7)
+    wrong = ["time", "x", "y", "z", "a", "b", "c", "d"]
+    with pytest.raises(ConfigError) as info:
+        load_recording(_write_csv(tmp_path / "wrong.csv", wrong, rows))
+    msg = _one_line(str(info.value))
+    assert "missing columns ['qw', 'qx', 'qy', 'qz']" in msg, msg
+    assert "accepted names: t: t|time|timestamp" in msg and "qw: qw|q_w" in msg, msg
+    with pytest.raises(ConfigError) as info:
+        load_recording(_write_csv(tmp_path / "twice.csv", ["t", "time", *wrong[1:4], "qw",
+                                                           "qx", "qy"], rows))
+    assert "columns 't' and 'time' both name t" in str(info.value)
+    plain = tmp_path / "seven.csv"
+    plain.write_text("\n".join(",".join(str(v) for v in r[:7]) for r in rows) + "\n")
+    with pytest.raises(ConfigError) as info:
+        load_recording(plain)
+    assert "no header and 7 columns: expected 8 (t, x, y, z, qw, qx, qy, qz" in str(info.value)
+
+
+def test_a_file_in_the_surface_frame_is_read_as_before():
+    # frame surface (the default) does not move the samples: they are the file's, as read
+    rec = load_recording(recordings_dir() / "board-kidney.npz")
+    with np.load(recordings_dir() / "board-kidney.npz") as data:
+        assert np.array_equal(rec.p[:-1], np.column_stack([data["x"], data["y"],
+                                                          data["z"]])[:-1])
+    assert rec.fit is None
+
+
+def test_the_shipped_robot_log_is_placed_on_its_54_degree_plane():
+    from drake_vic.sim.make_recordings import robot_logged_surface, robot_plane_rotation
+
+    rec = load_recording(recordings_dir() / "robot-logged.csv", frame="fit")
+    assert rec.fit.tilt_deg == pytest.approx(54.0, abs=0.1)
+    t, p_S, q_S = robot_logged_surface()
+    R_SR = _in_plane_rotation(robot_plane_rotation())
+    np.testing.assert_allclose(rec.p, (p_S - p_S[:-1].mean(axis=0)) @ R_SR, atol=1e-4)
