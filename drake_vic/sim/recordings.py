@@ -1,9 +1,10 @@
 """Recorded hand motions (Drake-free): one period of timed TCP poses, read from a file,
 checked, closed and replayed periodically by the simulated operator (``shape: recorded``).
 
-**The file.** A CSV with a header row naming the columns (any order; extra columns are
-ignored; lines starting with ``#`` are comments) or an ``.npz`` with one 1-D array per
-column: ``t`` [s], ``x, y, z`` [m], ``qw, qx, qy, qz`` (the TCP orientation, scalar first).
+**The file.** A CSV (lines starting with ``#`` are comments) or an ``.npz`` of ``t`` [s],
+``x, y, z`` [m] and the TCP orientation's unit quaternion, its columns named by a header in
+any order and the common spellings, or in the order ``t, x, y, z`` and the quaternion as
+``quaternion`` (``wxyz`` | ``xyzw``) states (:mod:`drake_vic.sim.recording_files`).
 Time must increase strictly; every quaternion must have unit norm within
 :data:`QUATERNION_TOLERANCE` (it is normalised after the check; its sign may flip from row
 to row, it is made continuous). The file holds **one period** of a closed curve: the last
@@ -13,9 +14,15 @@ first; that remaining gap is spread linearly over the period (``p(t) + (t - t_0)
 period ``T_rec = t_last - t_0``. A file that holds several periods (a person recorded
 wiping for a while: its poses repeat, :func:`repetition`) is refused with their number and
 length; ``python -m drake_vic.sim.recordings cut FILE ONE_PERIOD.csv [--cycle K]`` writes one
-period of it (:func:`cut_period`: the start and end, about a period apart, that close best).
+period of it (:func:`cut_period`: the start and end, about a period apart, that close best);
+``python -m drake_vic.sim.recordings check FILE [--frame fit]`` reports a file.
 
-**Its frame (stated exactly, no plane fit).** The poses are given in the recording's frame
+**A file in any frame** (``frame: fit``): its poses are first placed in the frame ``R`` of
+their mean plane and tool axis (:func:`~drake_vic.sim.recording_files.fit_plane`; the fit
+kept as ``Recording.fit``), refused when a sample is more than :data:`NORMAL_TOLERANCE_M`
+off that plane or its tool more than :data:`TILT_LIMIT_DEG` from its inward normal.
+
+**Its frame** (``frame: surface``, the default). The poses are given in the recording's frame
 ``R``: its x and y span the surface, its z is the surface normal pointing *out of* the
 surface, and the TCP orientation is the TCP frame's in ``R`` (a tool pressed straight into
 the surface is ``R_x(pi)``: ``(qw, qx, qy, qz) = (0, 1, 0, 0)``). Placed on a surface, ``R``
