@@ -162,9 +162,11 @@ def summary_lines(s: dict) -> list[str]:
     lines = []
     first_teach = next((ph["name"] for ph in s["phases"] if ph["kind"] == "teach"), None)
     for ph in s["phases"]:
-        if ph["kind"] == "standstill" or ph["name"] == first_teach:
-            continue  # (the first grasp meets a robot not yet autonomous: nothing to judge)
+        if ph["kind"] == "standstill":
+            continue
         kind = "auto" if ph["kind"] == "autonomous" else "teach"
+        # the first grasp meets a robot not yet autonomous: no grasp figure to judge there
+        kinds = (kind,) if kind == "auto" or ph["name"] == first_teach else (kind, "grasp")
         head = f"  {ph['name']}"
         if kind == "auto":
             head += (f": period estimated {_num(ph.get('period_estimated_s'), '.2f')} s, "
@@ -172,7 +174,7 @@ def summary_lines(s: dict) -> list[str]:
                      f"release to autonomy {_num(ph.get('time_release_to_autonomy_s'), '.1f')}"
                      " s")
         lines.append(head)
-        for c in (c for c in ACCEPTANCE if c.phase == kind):
+        for c in (c for c in ACCEPTANCE if c.phase in kinds):
             value = ph.get(c.column)
             mark = {True: "pass", False: "FAIL", None: "not measured"}[judge(c, value)]
             lines.append(f"    {c.short:<22s} {shown(c, value):>10s}   {c.test:<9s} {mark}")

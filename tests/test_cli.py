@@ -170,22 +170,27 @@ def test_printed_summary_judges_each_figure_against_the_acceptance_bounds():
         {"name": "teach:circle", "kind": "teach", "time_grasp_to_teaching_s": 0.1},
         auto,
         {"name": "teach:again", "kind": "teach", "time_grasp_to_teaching_s": 2.5},
-        {"name": "auto:again", "kind": "autonomous", "period_error_pct": 1.5},
+        {"name": "auto:again", "kind": "autonomous", "period_error_pct": 2.5},
     ], "constraint_violations": {"tank_below_T_min": 3, "power_below_rho": 0},
         "T_min_J": 0.1, "rho_W": -2.5}
     lines = [" ".join(line.split()) for line in summary_lines(summary)]
-    assert lines[:6] == [
+    assert lines[:11] == [
+        "teach:circle",  # its teaching figures, none in this summary
+        "periods to autonomy - ≤ 5 not measured",
+        "period at release - ≤ 2 % not measured",
+        "channel changes - ≤ 1 not measured",
         "auto:circle: period estimated 3.52 s, demonstrated 3.50 s; release to autonomy 0.4 s",
-        "period error 0.6 % ≤ 1 % pass",
-        "tracking RMS 0.46 mm ≤ 2 mm pass",
+        "period error 0.6 % ≤ 2 % pass",
+        "tracking RMS 0.46 mm < 2 mm pass",
+        "path from taught - ≤ 3 mm not measured",
         "force median 3.42 N 5 ± 1 N FAIL",
-        "in the 5 ± 5 N band 100 % ≥ 99 % pass",
+        "in the 5 ± 5 N band 100 % ≥ 90 % pass",
         "learned: autonomous by the release",
     ]
     assert "grasp → γ ≤ 0.05 2.50 s ≤ 2 s FAIL" in lines  # the second grasp only
     assert not any("0.10 s" in line for line in lines)  # the first grasp is not judged
-    assert "period error 1.5 % ≤ 1 % FAIL" in lines
-    assert "tracking RMS - ≤ 2 mm not measured" in lines
+    assert "period error 2.5 % ≤ 2 % FAIL" in lines
+    assert "tracking RMS - < 2 mm not measured" in lines
     assert lines[-1] == ("violations: 3 cycles with the tank below T_min = 0.1 J, no cycle "
                          "with its power below rho = -2.5 W (recomputed from the log) FAIL")
 

@@ -100,6 +100,18 @@ def test_the_field_tables_are_those_the_dataclasses_generate():
         "run `python -m drake_vic.experiment.reference` to regenerate README.md's tables")
 
 
+def test_the_acceptance_table_is_the_one_the_code_judges_by():
+    from drake_vic.experiment.acceptance import ACCEPTANCE
+    from drake_vic.experiment.reference import ACCEPTANCE_BEGIN, ACCEPTANCE_END
+
+    inside = README[README.index(ACCEPTANCE_BEGIN) + len(ACCEPTANCE_BEGIN):
+                    README.index(ACCEPTANCE_END)]
+    rows = [line for line in inside.splitlines() if line.startswith("| ")][2:]
+    assert len(rows) == len(ACCEPTANCE)
+    for row, c in zip(rows, ACCEPTANCE):  # label, bound and key as the code has them
+        assert row.startswith(f"| {c.label} | {c.test} |") and f"`{c.column}`" in row, row
+
+
 @pytest.mark.parametrize("name", ["Scenario", "DemonstrationConfig", "HumanConfig",
                                   "BoardMoveConfig", "PushConfig"])
 def test_every_scenario_field_is_in_the_reference(name):

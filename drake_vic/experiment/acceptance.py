@@ -2,10 +2,10 @@
 the results table (:mod:`drake_vic.experiment.results_table`) and the sweep report
 (:mod:`drake_vic.experiment.sweep_report`) all judge a phase by these.
 
-:data:`ACCEPTANCE` are the paper experiment's figures (Sec. III-B: the period learned, the
-path tracked, the force held while the robot works alone, the robot given back to the
-person at a grasp) with the bounds the tuned profile meets on ``paper-wiping``;
-:data:`DEMONSTRATION` those of a person's first demonstration (a people-like scenario).
+:data:`ACCEPTANCE` is one set for every scenario: the paper experiment's figures (Sec.
+III-B: the period learned, the path tracked, the force held while the robot works alone,
+the robot given back to the person at a grasp) and those of a person's demonstration (how
+soon the robot takes over, the period it read at the release, the selected channel held).
 A figure a phase did not measure (a run cut short, a robot never autonomous) is neither
 passed nor failed: :func:`judge` returns ``None`` for it.
 """
@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["ACCEPTANCE", "DEMONSTRATION", "FORCE_TARGET", "Criterion", "judge", "shown",
+__all__ = ["ACCEPTANCE", "FORCE_TARGET", "Criterion", "judge", "shown",
            "violations_in_words"]
 
 FORCE_TARGET = 5.0  # N, h_des z of both profiles
@@ -28,8 +28,8 @@ class Criterion:
 
     label: str
     column: str  # per-phase key of summary.json, e.g. "tracking_rms_plane_mm"
-    # auto | teach (teach[0] excluded: the robot is not autonomous yet) | demonstration
-    # (teach[0] only: the person's first demonstration)
+    # teach (every demonstration) | grasp (every demonstration but the first: the first
+    # grasp meets a robot not yet autonomous) | auto (the robot alone after a release)
     phase: str
     test: str  # the bound, as printed
     ok: object  # value -> bool
@@ -41,39 +41,34 @@ class Criterion:
 
 
 ACCEPTANCE = (
-    Criterion("period estimated within 1 %", "period_error_pct", "auto", "≤ 1 %",
-              lambda v: v <= 1.0, short="period error", shown="{:.1f} %"),
+    # while taught (every demonstration): how soon the robot takes over, and what it read
+    Criterion("γ ≥ 0.95 within 5 demonstrated periods of the first stroke",
+              "periods_stroke_to_autonomy", "teach", "≤ 5", lambda v: v <= 5.0,
+              missing_fails=True, short="periods to autonomy", shown="{:.1f}"),
+    Criterion("period at release within 2 % of the last three cycles' mean",
+              "period_error_at_release_pct", "teach", "≤ 2 %", lambda v: abs(v) <= 2.0,
+              missing_fails=True, short="period at release", shown="{:+.1f} %"),
+    Criterion("selected channel changes after the first two periods",
+              "channel_changes_after_two_periods", "teach", "≤ 1", lambda v: v <= 1.0,
+              short="channel changes", shown="{:.0f}"),
+    # a grasp of the autonomous robot (every demonstration but the first) gives it back
+    Criterion("γ ≤ 0.05 within 2 s of grasping the autonomous robot",
+              "time_grasp_to_teaching_s", "grasp", "≤ 2 s", lambda v: v <= 2.0,
+              short="grasp → γ ≤ 0.05", shown="{:.2f} s"),
+    # the robot alone
+    Criterion("period estimated within 2 % of the last three cycles' mean",
+              "period_error_pct", "auto", "≤ 2 %", lambda v: v <= 2.0,
+              short="period error", shown="{:.1f} %"),
     Criterion("tracking RMS in the surface plane under 2 mm", "tracking_rms_plane_mm", "auto",
-              "≤ 2 mm", lambda v: v <= 2.0, short="tracking RMS", shown="{:.2f} mm"),
+              "< 2 mm", lambda v: v < 2.0, short="tracking RMS", shown="{:.2f} mm"),
+    Criterion("executed path from the demonstrated one (RMS)", "path_distance_rms_mm",
+              "auto", "≤ 3 mm", lambda v: v <= 3.0, short="path from taught",
+              shown="{:.2f} mm"),
     Criterion("contact force median ~5 N", "force_median_N", "auto", "5 ± 1 N",
               lambda v: abs(v - FORCE_TARGET) <= 1.0, short="force median", shown="{:.2f} N"),
     Criterion("autonomous time in contact and in the 5 ± 5 N band", "force_in_band_fraction",
-              "auto", "≥ 99 %", lambda v: v >= 0.99, short="in the 5 ± 5 N band",
+              "auto", "≥ 90 %", lambda v: v >= 0.90, short="in the 5 ± 5 N band",
               shown="{pct:.0f} %"),
-    Criterion("γ ≤ 0.05 within 2 s of grasping the autonomous robot",
-              "time_grasp_to_teaching_s", "teach", "≤ 2 s", lambda v: v <= 2.0,
-              short="grasp → γ ≤ 0.05", shown="{:.2f} s"),
-)
-
-# a people-like demonstration: the first demonstration (teach[0]) and the robot alone after it
-DEMONSTRATION = (
-    Criterion("γ ≥ 0.95 within 5 demonstrated periods of the first stroke",
-              "periods_stroke_to_autonomy", "demonstration", "≤ 5", lambda v: v <= 5.0,
-              missing_fails=True),
-    Criterion("period at release within 2 % of the last three cycles' mean",
-              "period_error_at_release_pct", "demonstration", "≤ 2 %",
-              lambda v: abs(v) <= 2.0, missing_fails=True),
-    Criterion("selected channel changes after the first two periods",
-              "channel_changes_after_two_periods", "demonstration", "≤ 1",
-              lambda v: v <= 1.0),
-    Criterion("tracking RMS in the surface plane", "tracking_rms_plane_mm", "auto",
-              "< 2 mm", lambda v: v < 2.0),
-    Criterion("executed path from the demonstrated one (RMS)", "path_distance_rms_mm",
-              "auto", "≤ 3 mm", lambda v: v <= 3.0),
-    Criterion("contact force median", "force_median_N", "auto", "5 ± 1 N",
-              lambda v: abs(v - FORCE_TARGET) <= 1.0),
-    Criterion("in the 5 ± 5 N band while autonomous", "force_in_band_fraction", "auto",
-              "≥ 90 %", lambda v: v >= 0.90),
 )
 
 

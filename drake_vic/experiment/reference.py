@@ -19,11 +19,15 @@ from pathlib import Path
 
 from drake_vic.config_util import recording_ranges
 
-__all__ = ["comments_of", "draw_cell", "field_table", "scenario_tables", "update_readme"]
+__all__ = ["acceptance_table", "comments_of", "draw_cell", "field_table", "scenario_tables",
+           "update_readme"]
 
 ROOT = Path(__file__).resolve().parents[2]
 BEGIN, END = "<!-- fields: begin (python -m drake_vic.experiment.reference) -->", \
     "<!-- fields: end -->"
+ACCEPTANCE_BEGIN, ACCEPTANCE_END = \
+    "<!-- acceptance: begin (python -m drake_vic.experiment.reference) -->", \
+    "<!-- acceptance: end -->"
 
 
 def comments_of(cls: type) -> dict[str, str]:
@@ -289,11 +293,30 @@ def draw_cell(path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
+_WHERE = {"teach": "every demonstration, while taught",
+          "grasp": "every grasp of the autonomous robot (not the first demonstration's)",
+          "auto": "the robot alone after each release (γ ≥ 0.95, nobody holding it)"}
+
+
+def acceptance_table() -> str:
+    """The acceptance bounds (drake_vic.experiment.acceptance.ACCEPTANCE) as a table."""
+    from drake_vic.experiment.acceptance import ACCEPTANCE
+
+    lines = ["| figure | bound | judged on | `summary.json` key |", "| --- | --- | --- | --- |"]
+    for c in ACCEPTANCE:
+        lines.append(f"| {c.label} | {c.test} | {_WHERE[c.phase]} | `{c.column}` |")
+    return "\n".join(lines) + "\n"
+
+
 def update_readme(readme: Path = ROOT / "README.md") -> bool:
-    """Put :func:`scenario_tables` between the README's markers; True if it changed."""
+    """Put :func:`scenario_tables` and :func:`acceptance_table` between the README's
+    markers; True if it changed."""
     text = readme.read_text()
-    start, end = text.index(BEGIN) + len(BEGIN), text.index(END)
-    new = text[:start] + "\n" + scenario_tables() + text[end:]
+    new = text
+    for (begin, end), table in (((BEGIN, END), scenario_tables()),
+                                ((ACCEPTANCE_BEGIN, ACCEPTANCE_END), acceptance_table())):
+        start, stop = new.index(begin) + len(begin), new.index(end)
+        new = new[:start] + "\n" + table + new[stop:]
     if new != text:
         readme.write_text(new)
     return new != text
@@ -305,7 +328,8 @@ def main() -> int:
     ref.mkdir(parents=True, exist_ok=True)
     (ref / "controller.md").write_text(controller_tables())
     draw_cell(ROOT / "docs" / "cell-top-view.png")
-    print(f"wrote README.md's field tables, {ref / 'controller.md'}, docs/cell-top-view.png")
+    print(f"wrote README.md's field and acceptance tables, {ref / 'controller.md'}, "
+          "docs/cell-top-view.png")
     return 0
 
 

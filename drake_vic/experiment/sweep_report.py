@@ -21,18 +21,17 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_vic.experiment.acceptance import ACCEPTANCE, DEMONSTRATION, FORCE_TARGET
+from drake_vic.experiment.acceptance import ACCEPTANCE, FORCE_TARGET
 
-__all__ = ["ACCEPTANCE", "DEMONSTRATION", "per_run_figures", "write_report"]
+__all__ = ["ACCEPTANCE", "per_run_figures", "write_report"]
 
 
 def _phase_columns(df, phase: str, key: str) -> list[str]:
-    if phase == "demonstration":  # the first demonstration only
-        return [c for c in (f"teach[0].{key}",) if c in df.columns]
-    pattern = re.compile(rf"{phase}\[(\d+)\]\.{re.escape(key)}$")
+    kind = "teach" if phase == "grasp" else phase
+    pattern = re.compile(rf"{kind}\[(\d+)\]\.{re.escape(key)}$")
     cols = [(int(m.group(1)), c) for c in df.columns if (m := pattern.match(c))]
     # teach[0]: the first grasp meets a robot that is not autonomous (nothing to take away)
-    return [c for i, c in sorted(cols) if not (phase == "teach" and i == 0)]
+    return [c for i, c in sorted(cols) if not (phase == "grasp" and i == 0)]
 
 
 def _simulated_to_end(row, column: str) -> bool:
@@ -205,44 +204,18 @@ def _acceptance_lines(df, verdicts, failed, ran, unmeasured: str
     return lines, all_pass
 
 
-def _demonstration_lines(df, ran, tank_v, power_v) -> tuple[list[str], list[bool] | None]:
-    """The demonstration table and per-run pass (none, and None, if no run measured one)."""
-    demo = _evaluate(df, DEMONSTRATION)
-    if not any(x is not None for col in demo.values() for x in col):
-        return [], None
-    n_ran = int(ran.sum())
-    lines = ["", "## A person's demonstration, over the runs that measured them", "",
-             "A demonstration simulated to its release without the robot becoming "
-             "autonomous fails the first row, and the second without a period "
-             "estimate at the release.", "",
-             "| figure | bound | pass | measured | rate |",
-             "| --- | --- | --- | --- | --- |"]
-    for crit in DEMONSTRATION:
-        lines.append(_rate_row(crit.label, crit.test, demo[crit.label], ran, n_ran))
-    demo_pass = [ran[i] and demo[DEMONSTRATION[0].label][i] is True  # autonomous
-                 and not any(demo[c.label][i] is False for c in DEMONSTRATION)
-                 and not (tank_v.get(i, 0) or 0) > 0 and not (power_v.get(i, 0) or 0) > 0
-                 and df["status"][i] == "ok" for i in range(len(df))]
-    lines.append(_rate_row("every figure above and no violation", "",
-                           [demo_pass[i] if demo[DEMONSTRATION[0].label][i] is not None
-                            else None for i in range(len(df))], ran, n_ran))
-    return lines, demo_pass
-
-
-def _pass_rate_by_value_lines(df, params: list[str], ran, all_pass, demo_pass) -> list[str]:
+def _pass_rate_by_value_lines(df, params: list[str], ran, all_pass) -> list[str]:
     """A pass-rate table per swept parameter of strings (a shape, a recording) that varies."""
     categorical = [c for c in params if df[c].map(lambda v: isinstance(v, str)).all()
                    and df[c].nunique() > 1]
     lines = []
     for c in categorical:
-        extra = (" issue 14's figures |", " --- |") if demo_pass is not None else ("", "")
-        lines += ["", f"### Pass rate by `{c}`", "", "| value | pass | runs |" + extra[0],
-                  "| --- | --- | --- |" + extra[1]]
+        lines += ["", f"### Pass rate by `{c}`", "", "| value | pass | runs |",
+                  "| --- | --- | --- |"]
         for value in sorted(df[c].dropna().unique()):
             sel = [i for i in range(len(df)) if df[c][i] == value and ran[i]]
             shown = Path(value).name if c.endswith("recording") and value else value
-            lines.append(f"| {shown} | {sum(all_pass[i] for i in sel)} | {len(sel)} |"
-                         + (f" {sum(demo_pass[i] for i in sel)} |" if extra[0] else ""))
+            lines.append(f"| {shown} | {sum(all_pass[i] for i in sel)} | {len(sel)} |")
     return lines
 
 
@@ -315,15 +288,14 @@ def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
     unmeasured = why_unmeasured(df[ran.to_numpy()])
     failed = _failed_criteria(df, verdicts, tank_v, power_v)
     acceptance, all_pass = _acceptance_lines(df, verdicts, failed, ran, unmeasured)
-    demonstration, demo_pass = _demonstration_lines(df, ran, tank_v, power_v)
     params = [c for c in (sweep.sample(0).columns(sweep) if sweep.n_runs else {})
               if c in df.columns]
     worst, commands = _worst_run_lines(sweep, df, figures, failed,
                                        _worst_runs(df, figures, failed), out, spec_arg)
     lines = (_header_lines(sweep, df, ran, spec_arg)
              + _passivity_lines(figures, ran, tank_v, power_v)
-             + acceptance + demonstration
-             + _pass_rate_by_value_lines(df, params, ran, all_pass, demo_pass)
+             + acceptance
+             + _pass_rate_by_value_lines(df, params, ran, all_pass)
              + worst + _rejected_lines(df)
              + ["", "![report](report.png)", ""])
     md = out / "report.md"

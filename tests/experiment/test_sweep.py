@@ -647,10 +647,10 @@ def test_the_command_lists_specs_writes_a_runs_scenario_and_rejects_bad_input(tm
         assert re.search(match, err) and "Traceback" not in err, err
 
 
-def test_issue_14_figures_fail_a_run_never_autonomous_and_skip_one_cut_short():
+def test_teaching_figures_fail_a_run_never_autonomous_and_skip_one_cut_short():
     import pandas as pd
 
-    from drake_vic.experiment.sweep_report import DEMONSTRATION, _evaluate
+    from drake_vic.experiment.sweep_report import ACCEPTANCE, _evaluate
 
     nan = float("nan")
     df = pd.DataFrame([
@@ -668,12 +668,12 @@ def test_issue_14_figures_fail_a_run_never_autonomous_and_skip_one_cut_short():
          "teach[0].periods_stroke_to_autonomy": nan, "teach[0].period_error_at_release_pct":
          nan, "teach[0].channel_changes_after_two_periods": 0, "auto[0].force_median_N": nan},
     ])
-    v = _evaluate(df, DEMONSTRATION)
-    labels = [c.label for c in DEMONSTRATION]
+    v = _evaluate(df, ACCEPTANCE)
+    labels = [c.label for c in ACCEPTANCE if c.phase == "teach"]
     assert [v[labels[0]][i] for i in range(3)] == [True, False, None]
     assert [v[labels[1]][i] for i in range(3)] == [True, False, None]
     assert [v[labels[2]][i] for i in range(3)] == [True, False, True]  # 3 > 1 changes
-    force = next(c.label for c in DEMONSTRATION if c.column == "force_median_N")
+    force = next(c.label for c in ACCEPTANCE if c.column == "force_median_N")
     assert [v[force][i] for i in range(3)] == [True, None, None]
 
 
@@ -703,7 +703,8 @@ def test_the_report_counts_a_figure_passed_only_where_it_was_measured(tmp_path):
     md, png, commands = write_report(sweep, tmp_path, _report_rows([False] * 4),
                                      spec_arg="quick")
     text = md.read_text()
-    assert "| period estimated within 1 % | ≤ 1 % | 0 | 0 of 4 | — |" in text
+    assert ("| period estimated within 2 % of the last three cycles' mean | ≤ 2 % | 0 | 0 of 4 "
+            "| — |") in text
     assert "| every figure it measured, and no violation |  | 0 | 0 of 4 | — |" in text
     assert ("No run measured the robot alone: every run ends (at 2 s) before its first "
             "release (from 25 s).") in text
@@ -712,7 +713,7 @@ def test_the_report_counts_a_figure_passed_only_where_it_was_measured(tmp_path):
     # one run measured (and passes), one did not: 1 of 2 measured, 100 %; no reason given
     md, _, _ = write_report(sweep, tmp_path, _report_rows([True, False]), spec_arg="quick")
     text = md.read_text()
-    assert ("| tracking RMS in the surface plane under 2 mm | ≤ 2 mm | 1 | 1 of 2 | 100 % |"
+    assert ("| tracking RMS in the surface plane under 2 mm | < 2 mm | 1 | 1 of 2 | 100 % |"
             in text)
     assert "| every figure it measured, and no violation |  | 1 | 1 of 2 | 100 % |" in text
     assert "No run measured the robot alone" not in text
