@@ -293,9 +293,8 @@ def draw_cell(path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
-_WHERE = {"teach": "every demonstration, while taught",
-          "grasp": "every grasp of the autonomous robot (not the first demonstration's)",
-          "auto": "the robot alone after each release (γ ≥ 0.95, nobody holding it)"}
+_WHERE = {"teach": "each demonstration", "grasp": "each grasp but the first",
+          "auto": "each phase alone (γ ≥ 0.95)"}
 
 
 def acceptance_table() -> str:
