@@ -302,6 +302,9 @@ class _YamlChecker:
                 self.fail(node, f"{path} = {_shown(node, self.text)}: expected a list of "
                           f"{_scalar_kind(item)[2:]}s in brackets"
                           + (f" (default {default!r})" if default is not None else ""))
+            if dataclasses.is_dataclass(item):  # a list of sections: one "- ..." each
+                self.fail(node, f"{path} = {_shown(node, self.text)}: expected a list of "
+                          f"{item.__name__} mappings, one per '- ' item")
             self.fail(node, f"{path} = {_shown(node, self.text)}: expected a list"
                       + (f" (default {default!r})" if default is not None else ""))
         kind = _scalar_kind(tp)
@@ -347,8 +350,10 @@ def check_yaml(schema: type, text: str, source: str, *, child_name: str | None =
     try:
         root = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.YAMLError as e:
-        raise ConfigError(f"{source}: not valid YAML: "
-                          f"{' '.join(line.strip() for line in str(e).splitlines())}") from None
+        where = getattr(e, "problem_mark", None)
+        at = f":{where.line + 1}" if where is not None else ""
+        problem = getattr(e, "problem", None) or one_line(e)
+        raise ConfigError(f"{source}{at}: not valid YAML: {problem}") from None
     if root is None:
         return text
     checker = _YamlChecker(source, text)
@@ -365,6 +370,37 @@ def check_yaml(schema: type, text: str, source: str, *, child_name: str | None =
     for start, end, new in sorted(checker.edits, reverse=True):
         text = text[:start] + new + text[end:]
     return text
+
+
+def line_of(text: str, message: str) -> int | None:
+    """The line of the YAML ``text`` that holds the field an error ``message`` starts with
+    (``demonstrations[0].period = -1.0: ...`` -> the line of that ``period``), or the line of
+    its nearest written parent; ``None`` if the text does not write it at all."""
+    import re
+
+    import yaml
+
+    m = re.match(r"([A-Za-z_]\w*(?:\[\d+\])?(?:\.[A-Za-z_]\w*(?:\[\d+\])?)*)", message)
+    if not m:
+        return None
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError:
+        return None
+    line = None
+    for part in re.findall(r"([A-Za-z_]\w*)|\[(\d+)\]", m.group(1)):
+        name, index = part
+        if name and isinstance(node, yaml.MappingNode):
+            hit = [(k, v) for k, v in node.value if getattr(k, "value", None) == name]
+            if not hit:
+                break
+            line, node = hit[0][0].start_mark.line + 1, hit[0][1]
+        elif index and isinstance(node, yaml.SequenceNode) and int(index) < len(node.value):
+            node = node.value[int(index)]
+            line = node.start_mark.line + 1
+        else:
+            break
+    return line
 
 
 def one_line(error: BaseException) -> str:

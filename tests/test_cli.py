@@ -172,7 +172,7 @@ def test_printed_summary_judges_each_figure_against_the_acceptance_bounds():
         {"name": "teach:again", "kind": "teach", "time_grasp_to_teaching_s": 2.5},
         {"name": "auto:again", "kind": "autonomous", "period_error_pct": 2.5},
     ], "constraint_violations": {"tank_below_T_min": 3, "power_below_rho": 0},
-        "T_min_J": 0.1, "rho_W": -2.5}
+        "T_min_J": 0.1, "rho_W": -2.5, "rho_p_W": -1.1, "rho_q_W": -1.4}
     lines = [" ".join(line.split()) for line in summary_lines(summary)]
     assert lines[:11] == [
         "teach:circle",  # its teaching figures, none in this summary
@@ -192,7 +192,8 @@ def test_printed_summary_judges_each_figure_against_the_acceptance_bounds():
     assert "period error 2.5 % ≤ 2 % FAIL" in lines
     assert "tracking RMS - < 2 mm not measured" in lines
     assert lines[-1] == ("violations: 3 cycles with the tank below T_min = 0.1 J, no cycle "
-                         "with its power below rho = -2.5 W (recomputed from the log) FAIL")
+                         "with its translational power below rho_p = -1.1 W or its rotational "
+                         "below rho_q = -1.4 W (recomputed from the log) FAIL")
 
 
 def _replay_messages(html: str) -> list[dict]:

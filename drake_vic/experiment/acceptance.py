@@ -95,8 +95,12 @@ def violations_in_words(summary: dict) -> tuple[str, bool]:
     def cycles(n: int) -> str:
         return "no cycle" if n == 0 else f"{n} cycle" + ("s" if n > 1 else "")
 
+    rho_p, rho_q = summary.get("rho_p_W"), summary.get("rho_q_W")
+    bound = (f"its translational power below rho_p = {rho_p:g} W or its rotational below "
+             f"rho_q = {rho_q:g} W" if rho_p is not None and rho_q is not None
+             else f"its power below rho = {rho:g} W")
     text = (f"{cycles(tank)} with the tank below T_min = {t_min:g} J, {cycles(power)} with "
-            f"its power below rho = {rho:g} W (recomputed from the log)")
+            f"{bound} (recomputed from the log)")
     if booked:
         text += f"; TankQP booked {cycles(booked)} below T_min"
     if floor:

@@ -399,6 +399,8 @@ def compute_summary(log: dict, scenario, timeline, *, force_target: float = 5.0,
         "T_min_J": T_min,
         "tank_power_min_W": float(np.min(log["tank_power"])),
         "rho_W": rho,
+        "rho_p_W": float(tank.rho_p),  # the bounds of the two power rows, each checked
+        "rho_q_W": float(tank.rho_q),
         "constraint_violations": {"tank_below_T_min": passivity.tank_violations,
                                   "power_below_rho": passivity.power_violations,
                                   "booked_below_T_min": int(np.max(booked)),

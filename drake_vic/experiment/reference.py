@@ -71,7 +71,7 @@ def _brief(note: str, limit: int = 160) -> str:
     if len(note) <= limit:
         return note
     cut = note.rfind(". ", 0, limit)
-    return note[:cut + 1] if cut > 40 else note[:limit - 1].rstrip() + "…"
+    return note[:cut + 1] if cut > 40 else note  # (never cut inside a sentence)
 
 
 def _default(f: dataclasses.Field):

@@ -31,6 +31,7 @@ import numpy as np
 from drake_vic.config_util import (
     ConfigError,
     check_yaml,
+    line_of,
     one_line,
     require_in_range,
     require_length,
@@ -97,7 +98,9 @@ class DemonstrationConfig:
     name: str = "edge"  # label of the phase in the log and the summary
     shape: str = "line"  # line | circle | figure8 | tilt | recorded
     surface: str = "table"  # table | board | tslot
-    center: list[float] = field(default_factory=lambda: [0.0, 0.0])  # m, on the surface top
+    # m, from the surface's centre in its frame: a line's middle, a figure-eight's crossing,
+    # a circle's start (it lies on the +y side of its direction), a recording's mean
+    center: list[float] = field(default_factory=lambda: [0.0, 0.0])
     # m (line: length; circle: radius; figure8: a, b); a bare number is read as [number]
     size: list[float] = field(default_factory=lambda: [0.15, 0.0],
                               metadata={"scalar_as_list": True})
@@ -110,8 +113,8 @@ class DemonstrationConfig:
     press_depth: float = 0.015  # m, how far below the surface the hand aims (it presses)
     tilt_deg: float = 0.0  # deg, tilt amplitude (shape "tilt")
     autonomous_duration: float = 20.0  # s the robot runs alone after the release
-    # shape "recorded": the file of timed TCP poses (CSV or npz, drake_vic.sim.recordings),
-    # relative to the scenario file's folder or absolute; placed at center, turned by yaw_deg
+    # shape "recorded": a CSV or npz of timed TCP poses, relative to this file or absolute;
+    # its mean placed at center, turned by yaw_deg
     recording: str = ""
     # shape "recorded": the quaternion order of a header-less file (a header names its own)
     quaternion: str = "wxyz"  # wxyz | xyzw
@@ -156,6 +159,9 @@ class DemonstrationConfig:
                               f"{QUATERNION_ORDERS}")
         if self.frame not in FRAMES:
             raise ConfigError(f"{where}.frame = {self.frame!r}: expected one of {FRAMES}")
+        if self.shape != "recorded" and self.recording:
+            raise ConfigError(f"{where}.recording = {self.recording!r}: a recording is replayed "
+                              f"only with shape: recorded (shape is {self.shape!r})")
         if self.shape != "recorded" and (self.quaternion, self.frame) != ("wxyz", "surface"):
             raise ConfigError(f"{where}.quaternion = {self.quaternion!r}, frame = "
                               f"{self.frame!r}: expected wxyz and surface (the defaults) for "
@@ -497,12 +503,13 @@ def load_scenario(name_or_file: str | Path, *, profile: str | None = None) -> Sc
     if profile is not None and scenario.profile != profile:
         scenario = dataclasses.replace(scenario, profile=profile)
     for d in scenario.demonstrations:  # a recording's path is relative to the file
-        if d.recording and not Path(d.recording).is_absolute():
+        if d.shape == "recorded" and d.recording and not Path(d.recording).is_absolute():
             d.recording = str((path.resolve().parent / d.recording).resolve())
     try:
         scenario.validate()
     except ConfigError as e:
-        raise ConfigError(f"{source}: {e}") from None
+        line = line_of(text, str(e))
+        raise ConfigError(f"{source}{f':{line}' if line else ''}: {e}") from None
     return scenario
 
 

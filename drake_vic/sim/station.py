@@ -85,10 +85,9 @@ class StationConfig:
     (rad, fixed axes X-Y-Z). Surface poses are the centre of each surface's top face, z up."""
 
     time_step: float = 0.002  # [s] plant step and 500 Hz command/sensor rate (paper: UR5e)
-    # the plant's discrete contact approximation (all solved by SAP's convex solver):
-    # "lagged" (default) keeps the friction cone at the previous step's normal force, so a
-    # sliding sponge has no "gliding" artefact; "sap"/"similar" raised the normal force of
-    # the sponge sliding at 0.16 m/s from 6.8 N to 9.3 N (mu 0.25), "lagged" to 6.96 N
+    # the plant's discrete contact approximation, lagged | similar | sap. Lagged: the friction
+    # cone at the previous step's normal force (under sap a sliding sponge pressed harder the
+    # faster it slid: docs/design/safety.md)
     discrete_contact_approximation: str = "lagged"
     # ceiling mount: base_link 1.70 m above the floor, z down
     base_position: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.70])  # [m]

@@ -103,7 +103,22 @@ def test_bad_scenario_names_file_and_field(tmp_path, text, field):
     ("controller:\n  fdcc: {stuck_samples: [2]}\n",
      "bad.yaml:2: controller.fdcc.stuck_samples = [2]: expected an integer (default 0)"),
     ("demonstrations: {name: c}\n",
-     "bad.yaml:1: demonstrations = {name: c}: expected a list"),
+     "bad.yaml:1: demonstrations = {name: c}: expected a list of DemonstrationConfig "
+     "mappings, one per '- ' item"),
+    # values out of range or not among the choices: the line of the field, found by its path
+    ("demonstrations:\n  - name: c\n    shape: circle\n    period: -1.0\n",
+     "bad.yaml:4: demonstrations[0].period = -1.0: expected > 0"),
+    ("demonstrations:\n  - name: c\n    shape: circel\n",
+     "bad.yaml:3: demonstrations[0].shape = 'circel': expected one of ('line', 'circle',"),
+    ("demonstrations:\n  - {name: c, human: {period_jitter: 0.5}}\n",
+     "bad.yaml:2: demonstrations[0].human.period_jitter = 0.5: expected in [0.0, 0.1]"),
+    ("controller:\n  tank:\n    K_min: [1, 1, -1, 0.001, 0.001, 0.001]\n",
+     "bad.yaml:3: controller.tank.K_min"),
+    ("demonstrations:\n  - {shape: circle, recording: my.csv}\n",
+     "bad.yaml:2: demonstrations[0].recording = 'my.csv': a recording is replayed only with "
+     "shape: recorded"),
+    ("demonstrations:\n  - name: c\n   shape: circle\n",
+     "bad.yaml:3: not valid YAML: expected <block end>"),
     ("pushes:\n  - after_demonstration: 0\n    wrench: [1, 2, x, 0, 0, 0]\n",
      "bad.yaml:3: pushes[0].wrench[2] = x: expected a number"),
     ("standstill: [1, 2]\n", "bad.yaml:1: standstill = [1, 2]: expected a number"),
