@@ -16,7 +16,6 @@ import numpy as np
 
 from drake_vic.control.fdcc_core import STATE_LAYOUT, FDCCConfig, FDCCCore, tcp_speed_scale
 from drake_vic.control.quaternion_floats import from_rotation_rows, log_error, to_rotation_rows
-from drake_vic.control.wrench_conditioning import HOLD_CODES
 
 __all__ = ["FDCCFastCore"]
 
@@ -32,14 +31,9 @@ try:  # numpy's LAPACK gesv without the wrapper's checks (~2 us instead of ~9 us
 except (ImportError, AttributeError, TypeError):  # pragma: no cover - other numpy
     _solve = np.linalg.solve
 
-# STATE_LAYOUT's parts as plain indices and slices (a StateLayout attribute costs ~0.3 us)
-_L = STATE_LAYOUT
-Q_V, V_V, Q_CMD = _L.q_virtual, _L.v_virtual, _L.q_command
-W_CMD, W_COND, W_NET = _L.wrench_commanded, _L.wrench_conditioned, _L.wrench_net
-I_INIT, I_FAULT, I_FAULTS = _L.initialized, _L.input_fault, _L.input_faults
-# FDCCFastCore.step_floats writes Q_V, V_V, Q_CMD as one contiguous block
-assert Q_V.stop == V_V.start and V_V.stop == Q_CMD.start
-_Q_V_TO_Q_CMD = _L.span("q_virtual", "q_command")
+# the parts the first cycle's initialisation writes
+Q_V, V_V, Q_CMD = STATE_LAYOUT.q_virtual, STATE_LAYOUT.v_virtual, STATE_LAYOUT.q_command
+I_INIT = STATE_LAYOUT.initialized
 
 
 def _tcp_errors_floats(pd: list, p: list, rows: list, td: list,
@@ -118,14 +112,16 @@ class FDCCFastCore(FDCCCore):
     def step_floats(self, st: list, pose_desired, twist_desired, stiffness, damping,
                     wrench_measured, q_measured, v_measured, pose_measured=None,
                     twist_measured=None) -> None:
-        """:meth:`FDCCCore.step` on the state as a list of floats, updated in place.
+        """:meth:`FDCCCore.step` on the state as a list of floats, updated in place: the
+        readable core's cycle (:meth:`FDCCCore._cycle`) on the list, with this class's
+        arithmetic. The inputs are arrays, as the ports give them."""
+        self._cycle(st, pose_desired, twist_desired, stiffness, damping, wrench_measured,
+                    q_measured, v_measured, pose_measured, twist_measured)
 
-        The operations are those of the array form, in the same order, so the results are
-        bitwise the same as far as they are elementwise (``np.maximum(a, b)`` is
-        ``a if a >= b``, as ``max(a, b)``, and both are written out as conditionals;
-        ``np.minimum`` likewise); the rotations' sums may round apart from BLAS's. The
-        inputs are arrays, as the ports give them.
-        """
+    def _usable_inputs(self, pose_desired, twist_desired, stiffness, damping,
+                       wrench_measured, q_measured, v_measured, pose_measured,
+                       twist_measured):
+        """:meth:`FDCCCore._usable_inputs` with the inputs as lists of floats."""
         pl = pose_desired.tolist()
         td = twist_desired.tolist()
         kl = stiffness.tolist()
@@ -136,67 +132,21 @@ class FDCCFastCore(FDCCCore):
         if pose_measured is not None:
             pm, tm = pose_measured.tolist(), twist_measured.tolist()
         qn = pl[3] * pl[3] + pl[4] * pl[4] + pl[5] * pl[5] + pl[6] * pl[6]
-        w_finite = math.isfinite(sum(wl))
-        if not (w_finite and qn > 1e-12
-                and _sums_finite(pl, td, kl, dl, qm, v_measured.tolist(), pm, tm)):
-            # Hold the last command; the virtual arm stops so recovery starts from rest.
-            st[I_FAULT] = 1.0
-            st[I_FAULTS] += 1.0
-            st[V_V] = _ZEROS6
-            self.conditioner.skip(st, w_finite)
-            return
-        st[I_FAULT] = 0.0
-        # (1) the conditioned F/T wrench h: checks, tare, low-pass, deadband
-        code, taring = self.conditioner.step_floats(st, wl)
-        if code in HOLD_CODES:
-            st[V_V] = _ZEROS6
-            return
-        q_prev = st[Q_CMD]  # the last command (before a first initialisation sets it)
-        if st[I_INIT] < 0.5:
-            self._initialize_floats(st, qm, q_measured)
-
-        arm = self.arm
-        if pose_measured is None:
-            # Measured TCP pose and twist: forward kinematics at the measured joints.
-            arm.set_positions(q_measured)
-            p_BT, R_BT = arm.tcp_pose_floats(finite=True)  # q_measured is finite here
-            twist = (arm.jacobian() @ v_measured).tolist()
-        else:  # the cell's measurement of the same (saves four Drake calls per cycle)
-            px, py, pz, w, x, y, z = pm
-            p_BT = [px, py, pz]
-            R_BT = to_rotation_rows(w, x, y, z)
-            twist = tm
-        if not taring:
-            # J and H_v of the virtual arm at its joints, right after the measured
-            # kinematics (all the Drake calls together; they do not depend on the wrench)
-            arm.set_positions(np.array(st[Q_V]))
-            J = arm.jacobian()
-            H = arm.mass_matrix()
-        # (2) the impedance wrench
+        if not (qn > 1e-12
+                and _sums_finite(wl, pl, td, kl, dl, qm, v_measured.tolist(), pm, tm)):
+            return None
         r = math.sqrt(qn)  # unit quaternion of the desired pose
         pd = [pl[0], pl[1], pl[2], pl[3] / r, pl[4] / r, pl[5] / r, pl[6] / r]
-        e, de = _tcp_errors_floats(pd, p_BT, R_BT, td, twist)
-        w_imp = self._impedance_wrench_floats(kl, e, dl, de)
-        st[W_CMD] = w_imp
-        if taring:
-            # Tare window: the robot is held still at the start command.
-            st[W_NET] = _ZEROS6
-            st[V_V] = _ZEROS6
-            return
-        # (3) the virtual arm under f_net = s (w_imp + h)
-        f_T = [a + b for a, b in zip(w_imp, st[W_COND])]
-        if self.error_scale != 1.0:
-            scale = self.error_scale
-            f_T = [a * scale for a in f_T]
-        st[W_NET] = f_T
-        f_B = _wrench_to_base_floats(R_BT, f_T)
-        q, v = self._integrate_floats(st[Q_V], st[V_V], f_B, J, H)
-        q = self._guard_floats(q, v, qm, q_prev)
-        st[_Q_V_TO_Q_CMD] = q + v + q  # one assignment of the three, 18 floats
+        return pd, td, kl, dl, wl, qm, pm, tm
 
-    def _initialize_floats(self, st: list, qm: list, q_measured: np.ndarray) -> None:
+    def _condition(self, st, w) -> tuple[int, bool]:
+        """:meth:`FDCCCore._condition` on the list state and sample."""
+        return self.conditioner.step_floats(st, w)
+
+    def _initialize(self, st: list, q_measured: np.ndarray) -> None:
         """:meth:`FDCCCore.initialize` on the list state (the virtual arm and the command
         at the measured joints)."""
+        qm = q_measured.tolist()
         lower, upper = self._lower_l, self._upper_l
         if len(qm) == 6 and all(lo < qi < hi for qi, lo, hi in zip(qm, lower, upper)):
             # initialize() with the clip to the limits the identity
@@ -209,7 +159,23 @@ class FDCCFastCore(FDCCCore):
             self.initialize(xa, q_measured)
             st[:] = xa.tolist()
 
-    def _impedance_wrench_floats(self, kl: list, e: list, dl: list, de: list) -> list:
+    def _measured_tcp(self, q_measured, v_measured, pm, tm):
+        """:meth:`FDCCCore._measured_tcp` in floats: ``(p_BT, R_BT rows, V_BT)``."""
+        if pm is None:  # forward kinematics at the measured joints
+            arm = self.arm
+            arm.set_positions(q_measured)
+            p_BT, R_BT = arm.tcp_pose_floats(finite=True)  # q_measured is finite here
+            return p_BT, R_BT, (arm.jacobian() @ v_measured).tolist()
+        # the cell's measurement of the same (saves four Drake calls per cycle)
+        px, py, pz, w, x, y, z = pm
+        return [px, py, pz], to_rotation_rows(w, x, y, z), tm
+
+    @staticmethod
+    def _errors(pd, td, p_BT, R_BT, twist):
+        """:meth:`FDCCCore._errors` in floats (:func:`_tcp_errors_floats`)."""
+        return _tcp_errors_floats(pd, p_BT, R_BT, td, twist)
+
+    def _impedance_wrench(self, e: list, de: list, kl: list, dl: list) -> list:
         """:meth:`FDCCCore.impedance_wrench` in floats, six floats.
 
         ``min(max(max(K, 0) x~ + max(D, 0) dx~, w_min), w_max)`` (the safety clip), with the
@@ -221,6 +187,24 @@ class FDCCFastCore(FDCCCore):
             w = lo if lo > w else w
             w_imp.append(hi if hi < w else w)
         return w_imp
+
+    def _net_wrench(self, w_imp: list, h: list) -> list:
+        """``f_net = s (h_imp + h)`` in floats (``s = 1``: the sum alone, the same bits)."""
+        f_T = [a + b for a, b in zip(w_imp, h)]
+        if self.error_scale != 1.0:
+            scale = self.error_scale
+            f_T = [a * scale for a in f_T]
+        return f_T
+
+    def _integrate_virtual_arm(self, q, v, f_net, R_BT, qm, q_command):
+        """:meth:`FDCCCore.integrate_virtual_arm` on lists of floats: ``J`` and ``H_v`` of
+        the virtual arm at ``q`` (Drake), the forward dynamics, the limits and the guards."""
+        arm = self.arm
+        arm.set_positions(np.array(q))
+        J = arm.jacobian()
+        H = arm.mass_matrix()
+        q, v = self._integrate_floats(q, v, _wrench_to_base_floats(R_BT, f_net), J, H)
+        return self._guard_floats(q, v, qm, q_command), v
 
     def _integrate_floats(self, q: list, v: list, f_B: np.ndarray, J: np.ndarray,
                           H: np.ndarray) -> tuple[list, list]:

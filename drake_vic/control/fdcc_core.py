@@ -266,6 +266,9 @@ STATE_LAYOUT = StateLayout(
 )
 
 
+_ZEROS6 = (0.0,) * 6  # a still virtual arm, no net wrench (an array's or a list's part)
+
+
 def _finite(u: np.ndarray) -> bool:
     """Whether ``u`` and the sum of its entries are finite (entries so large that their sum
     overflows count as non-finite)."""
@@ -369,64 +372,121 @@ class FDCCCore:
         holds the last command likewise (virtual arm at rest, the sample not filtered);
         during the tare window the command is held at the start.
         """
-        L = STATE_LAYOUT
         x = np.array(x, dtype=float)
-        q_des = np.asarray(pose_desired[3:7], dtype=float)
-        inputs = [pose_desired, twist_desired, stiffness, damping, wrench_measured,
-                  q_measured, v_measured]
-        if pose_measured is not None:
-            inputs += [pose_measured, twist_measured]
-        if not (all(_finite(u) for u in inputs) and q_des @ q_des > 1e-12):
-            # Hold the last command; the virtual arm stops so that recovery starts from rest.
-            x[L.input_fault] = 1.0
-            x[L.input_faults] += 1.0
-            x[L.v_virtual] = 0.0
-            self.conditioner.skip(x, _finite(wrench_measured))
-            return x
-        x[L.input_fault] = 0.0
-
-        # (1) the conditioned F/T wrench h (at T in T)
-        code, taring = self.conditioner.step(x, wrench_measured)
-        if code in HOLD_CODES:  # a protective hold: the last command, the virtual arm at rest
-            x[L.v_virtual] = 0.0
-            return x
-        q_command = x[L.q_command].copy()  # the last command (before a first initialisation)
-        if x[L.initialized] < 0.5:
-            self.initialize(x, q_measured)
-
-        # (2) the impedance wrench from the measured TCP pose X_BT and twist V_BT (in B)
-        if pose_measured is None:  # forward kinematics at the measured joints
-            self.arm.set_positions(q_measured)
-            p_BT, R_BT = self.arm.tcp_pose()
-            X_BT = np.concatenate((p_BT, rotation_to_quat(R_BT)))
-            V_BT = self.arm.jacobian() @ v_measured
-        else:  # the cell's measurement of the same
-            X_BT, V_BT = pose_measured, twist_measured
-            R_BT = quat_to_rotation(X_BT[3:7])
-        X_des = np.concatenate((pose_desired[:3], q_des / math.sqrt(q_des @ q_des)))
-        # x~ = (p_des - p, Log(q_des * conj(q))) and its rate (eq:impedancemodel), at T in T
-        x_tilde, dx_tilde = tcp_errors(X_des, twist_desired, X_BT, V_BT)
-        h_imp = self.impedance_wrench(x_tilde, dx_tilde, stiffness, damping)
-        x[L.wrench_commanded] = h_imp
-        if taring:  # the tare window: the robot is held still at the start command
-            x[L.wrench_net] = 0.0
-            x[L.v_virtual] = 0.0
-            return x
-
-        # (3) the virtual arm under the net wrench f_net = s (h_imp + h) (at T in T)
-        f_net = self.error_scale * (h_imp + x[L.wrench_conditioned])
-        x[L.wrench_net] = f_net
-        q, v = self.integrate_virtual_arm(x[L.q_virtual], x[L.v_virtual], f_net, R_BT,
-                                          q_measured, q_command)
-        x[L.q_virtual] = q
-        x[L.v_virtual] = v
-        x[L.q_command] = q
+        self._cycle(x, pose_desired, twist_desired, stiffness, damping, wrench_measured,
+                    q_measured, v_measured, pose_measured, twist_measured)
         return x
 
     def step_floats(self, st: list, *inputs) -> None:
         """:meth:`step` on the state as a list of floats, updated in place (the inputs as
         :meth:`step`'s)."""
         st[:] = self.step(np.array(st), *inputs).tolist()
+
+    def _cycle(self, x, pose_desired, twist_desired, stiffness, damping, wrench_measured,
+               q_measured, v_measured, pose_measured, twist_measured) -> None:
+        """The cycle of :meth:`step` on the state ``x`` in place (read and written by
+        part): the holds, the tare, the counts, the three parts of the module docstring;
+        the arithmetic in the methods the fast path overrides (``_usable_inputs``,
+        ``_condition``, ``_initialize``, ``_measured_tcp``, ``_errors``,
+        ``_impedance_wrench``, ``_net_wrench``, ``_integrate_virtual_arm``)."""
+        L = STATE_LAYOUT
+        inputs = self._usable_inputs(pose_desired, twist_desired, stiffness, damping,
+                                     wrench_measured, q_measured, v_measured, pose_measured,
+                                     twist_measured)  # fmt: skip
+        if inputs is None:
+            # Hold the last command; the virtual arm stops so that recovery starts from rest.
+            x[L.input_fault] = 1.0
+            x[L.input_faults] += 1.0
+            x[L.v_virtual] = _ZEROS6
+            self.conditioner.skip(x, _finite(wrench_measured))
+            return
+        # the inputs in the form the arithmetic takes (arrays here, float lists fast)
+        X_des, twist_d, K, D, w, q_m, X_BT, V_BT = inputs
+        x[L.input_fault] = 0.0
+
+        # (1) the conditioned F/T wrench h (at T in T)
+        code, taring = self._condition(x, w)
+        if code in HOLD_CODES:  # a protective hold: the last command, the virtual arm at rest
+            x[L.v_virtual] = _ZEROS6
+            return
+        q_command = x[L.q_command].copy()  # the last command (before a first initialisation)
+        if x[L.initialized] < 0.5:
+            self._initialize(x, q_measured)
+
+        # (2) the impedance wrench from the measured TCP pose X_BT and twist V_BT (in B)
+        X_BT, R_BT, V_BT = self._measured_tcp(q_measured, v_measured, X_BT, V_BT)
+        # x~ = (p_des - p, Log(q_des * conj(q))) and its rate (eq:impedancemodel), at T in T
+        x_tilde, dx_tilde = self._errors(X_des, twist_d, X_BT, R_BT, V_BT)
+        h_imp = self._impedance_wrench(x_tilde, dx_tilde, K, D)
+        x[L.wrench_commanded] = h_imp
+        if taring:  # the tare window: the robot is held still at the start command
+            x[L.wrench_net] = _ZEROS6
+            x[L.v_virtual] = _ZEROS6
+            return
+
+        # (3) the virtual arm under the net wrench f_net = s (h_imp + h) (at T in T)
+        f_net = self._net_wrench(h_imp, x[L.wrench_conditioned])
+        x[L.wrench_net] = f_net
+        q, v = self._integrate_virtual_arm(x[L.q_virtual], x[L.v_virtual], f_net, R_BT,
+                                           q_m, q_command)  # fmt: skip
+        x[L.q_virtual] = q
+        x[L.v_virtual] = v
+        x[L.q_command] = q
+
+    # -- the per-cycle arithmetic (the fast path overrides these) ---------------------
+
+    def _usable_inputs(self, pose_desired, twist_desired, stiffness, damping,
+                       wrench_measured, q_measured, v_measured, pose_measured,
+                       twist_measured) -> tuple | None:
+        """None if an input is not finite or the desired quaternion is zero; else
+        ``(X_des, twist_desired, K, D, w, q_measured, pose_measured, twist_measured)``,
+        ``X_des`` the desired pose with its quaternion normalised."""
+        q_des = np.asarray(pose_desired[3:7], dtype=float)
+        inputs = [pose_desired, twist_desired, stiffness, damping, wrench_measured,
+                  q_measured, v_measured]
+        if pose_measured is not None:
+            inputs += [pose_measured, twist_measured]
+        if not (all(_finite(u) for u in inputs) and q_des @ q_des > 1e-12):
+            return None
+        X_des = np.concatenate((pose_desired[:3], q_des / math.sqrt(q_des @ q_des)))
+        return (X_des, twist_desired, stiffness, damping, wrench_measured, q_measured,
+                pose_measured, twist_measured)
+
+    def _condition(self, x, w) -> tuple[int, bool]:
+        """Part (1): the conditioner's cycle on the raw sample ``w``; ``(code, taring)``."""
+        return self.conditioner.step(x, w)
+
+    def _initialize(self, x, q_measured) -> None:
+        """:meth:`initialize` (the first cycle with finite joints)."""
+        self.initialize(x, q_measured)
+
+    def _measured_tcp(self, q_measured, v_measured, pose_measured, twist_measured):
+        """``(X_BT, R_BT, V_BT)``: the measured TCP pose (7,), its rotation (3, 3) and
+        twist (6,) in B: the cell's, or the arm's forward kinematics at the joints."""
+        if pose_measured is None:
+            self.arm.set_positions(q_measured)
+            p_BT, R_BT = self.arm.tcp_pose()
+            X_BT = np.concatenate((p_BT, rotation_to_quat(R_BT)))
+            return X_BT, R_BT, self.arm.jacobian() @ v_measured
+        return pose_measured, quat_to_rotation(pose_measured[3:7]), twist_measured
+
+    def _errors(self, X_des, twist_desired, X_BT, R_BT, V_BT):
+        """``(x~, dx~/dt)`` at T in T (:func:`~drake_vic.control.pose_math.tcp_errors`)."""
+        return tcp_errors(X_des, twist_desired, X_BT, V_BT)
+
+    def _impedance_wrench(self, x_tilde, dx_tilde, K, D):
+        """:meth:`impedance_wrench`."""
+        return self.impedance_wrench(x_tilde, dx_tilde, K, D)
+
+    def _net_wrench(self, h_imp, h) -> np.ndarray:
+        """``f_net = s (h_imp + h)``."""
+        return self.error_scale * (h_imp + h)
+
+    def _integrate_virtual_arm(self, q, v, f_net, R_BT, q_measured, q_command):
+        """:meth:`integrate_virtual_arm`."""
+        return self.integrate_virtual_arm(q, v, f_net, R_BT, q_measured, q_command)
+
+    # -- the parts of the cycle, public -------------------------------------------------
 
     def impedance_wrench(self, x_tilde: np.ndarray, dx_tilde: np.ndarray,
                          stiffness: np.ndarray, damping: np.ndarray) -> np.ndarray:

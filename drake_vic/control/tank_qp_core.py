@@ -333,12 +333,20 @@ class TankQPCore:
     :meth:`update` maps (state, inputs) to the new state, a vector laid out by
     :attr:`layout` (``T``, ``K`` (6), ``D`` (6), ``T_dot``, ``qp_failures``,
     ``qp_status``, ``K_des`` (6), then the cycle's ``x`` (6), ``dx`` (6), ``sigma`` and the
-    counts ``floor_uses`` and ``violations``: :data:`LAYOUT`). It is a pure function of them except for the OSQP
-    solver object, a cache kept between calls for its warm start only. With the tight
-    tolerances a warm and a cold start agree to the tolerance, and every constraint is
-    enforced exactly after the solve, so the cache never affects safety; bitwise, results
-    depend on the solve history (a core stepped through the same inputs from the same state
-    reproduces them exactly).
+    counts ``floor_uses`` and ``violations``: :data:`LAYOUT`). It is a pure function of them
+    except for the OSQP solver object, a cache kept between calls for its warm start only.
+    With the tight tolerances a warm and a cold start agree to the tolerance, and every
+    constraint is enforced exactly after the solve, so the cache never affects safety;
+    bitwise, results depend on the solve history (a core stepped through the same inputs
+    from the same state reproduces them exactly).
+
+    The cycle (:meth:`_cycle`: the hold on a non-finite input, the empty tank, the QP and
+    its fallback, the exact enforcement, the booking and the counts) is written once, here;
+    it calls per-cycle arithmetic methods (``_damping``, ``_usable_errors``,
+    ``_desired_stiffness``, ``_tank_terms``, ``_stiffness_bounds``, ``_qp_terms``,
+    ``_osqp_data``, ``_unscaled``, ``_clip``, ``_stiffness_change``, ``_towards_K_min``,
+    ``_tank_power``, ``_new_state``) on numpy arrays, which the fast path overrides with the
+    same operations on Python floats.
 
     Vectors are diagonals in the TCP frame T, translation first ``(x, y, z, rx, ry, rz)``.
     """
@@ -362,9 +370,16 @@ class TankQPCore:
         # D = 2 d_r sqrt(K Lambda) = damping_gain sqrt(K)
         self._damping_gain = 2.0 * c.damping_ratio * np.sqrt(np.array(c.Lambda, dtype=float))
         self._T_min = float(c.T_min)
+        self._T_max = float(c.T_max)
+        self._rho_p = float(c.rho_p)
+        self._rho_q = float(c.rho_q)
         # OSQP's residual bound in the scaled units, x10: the tightening of the tank rows
         self._row_margin = 10.0 * max(c.osqp_eps_abs, c.osqp_eps_rel)
         self._qp = StiffnessQPSolver(c)
+        # K_min and a zero error in the form the cycle's arithmetic takes (arrays here,
+        # float lists in the fast path)
+        self._cycle_K_min = self._K_min
+        self._cycle_zeros = np.zeros(6)
 
     @property
     def layout(self) -> StateLayout:
@@ -406,82 +421,67 @@ class TankQPCore:
         """
         return self._qp.solve(q, Ax, l, u, Px)
 
-    def update(
-        self,
-        state: np.ndarray,
-        pose_desired: np.ndarray,
-        twist_desired: np.ndarray,
-        pose_measured: np.ndarray,
-        twist_measured: np.ndarray,
-        autonomy: float,
-    ) -> np.ndarray:
+    def update(self, state: np.ndarray, pose_desired: np.ndarray, twist_desired: np.ndarray,
+               pose_measured: np.ndarray, twist_measured: np.ndarray,
+               autonomy: float) -> np.ndarray:
         """One control cycle; returns the new state, shape (``layout.size``,).
 
         Poses shape (7,) ``(p, q_wxyz)`` and twists shape (6,) ``(v, w)`` in the base frame;
         ``autonomy`` is ``gamma``. ``state`` is not modified.
         """
+        return self._cycle(np.asarray(state, dtype=float), pose_desired, twist_desired,
+                           pose_measured, twist_measured, float(autonomy))
+
+    def update_in_place(self, state: np.ndarray, pose_desired, twist_desired, pose_measured,
+                        twist_measured, autonomy: float) -> None:
+        """:meth:`update` writing the new state into ``state`` (float64, ``layout.size``)."""
+        state[:] = self.update(state, pose_desired, twist_desired, pose_measured,
+                               twist_measured, autonomy)
+
+    def _cycle(self, state, pose_desired, twist_desired, pose_measured, twist_measured,
+               gamma: float):
+        """One control cycle on ``state`` (read by part), returning the new state from
+        :meth:`_new_state`: the steps of the module docstring, the arithmetic in the
+        methods the fast path overrides."""
         L = LAYOUT
-        state = np.asarray(state, dtype=float)
-        c = self.config
-        T_prev, K_prev = float(state[L.T]), state[L.K]
-        K_min = self._K_min
+        T_prev = state[L.T]
         # D_t from the previous stiffness: the damping the QP and the tank use (step 3)
-        D = self.damping_of(K_prev)
-        new = L.zeros()
-        new[L.D] = D
-
-        gamma = float(autonomy)
-        inputs = np.concatenate([pose_desired, twist_desired, pose_measured, twist_measured])
-        if not (np.all(np.isfinite(inputs)) and math.isfinite(gamma)
-                and _quaternion_norm2(pose_desired) > 0.25
-                and _quaternion_norm2(pose_measured) > 0.25):
+        D = self._damping(state[L.K])
+        errors = self._usable_errors(pose_desired, twist_desired, pose_measured,
+                                     twist_measured, gamma)  # fmt: skip
+        if errors is None:
             # Nothing can be booked: K_min exchanges no energy with the tank.
-            new[L.T] = T_prev
-            new[L.K] = K_min
-            new[L.qp_failures] = state[L.qp_failures] + 1.0
-            new[L.qp_status] = 1.0
-            new[L.K_des] = state[L.K_des]
-            new[L.x] = new[L.dx] = 0.0  # no error was used: nothing is exchanged
-            new[L.floor_uses] = state[L.floor_uses]
-            new[L.violations] = state[L.violations]
-            return new
-
-        x, dx = self.errors(pose_desired, twist_desired, pose_measured, twist_measured)
+            return self._new_state(
+                T=T_prev, K=self._cycle_K_min, D=D, T_dot=0.0,
+                qp_failures=state[L.qp_failures] + 1.0, qp_status=1.0, K_des=state[L.K_des],
+                x=self._cycle_zeros, dx=self._cycle_zeros, sigma=0.0,
+                floor_uses=state[L.floor_uses], violations=state[L.violations])
+        x, dx = errors
         gamma = min(max(gamma, 0.0), 1.0)
         gamma2 = gamma * gamma
-        K_des = K_min + gamma2 * (self._K_am - K_min)  # eq:Kdes
-        R = self._R_min + gamma2 * (self._R_am - self._R_min)
-        sigma = 1.0 if T_prev < c.T_max else 0.0
-        a = x * dx  # d(dT/dt)/dk_i: tank power per unit stiffness (m^2/s, rad^2/s)
-        h_D = D * dx  # the damping wrench D_t dx (N, N m)
-        c_p, c_q = _block_sums(sigma * h_D * dx)  # sigma dx.D_t dx per block (W)
-
-        if T_prev <= c.T_min:
-            K, status = K_min, 0.0  # eq:variable_stiffness: no extra input with an empty tank
+        K_des = self._desired_stiffness(gamma2)  # eq:Kdes
+        sigma = 1.0 if T_prev < self._T_max else 0.0
+        a, h_D, c_p, c_q = self._tank_terms(x, dx, D, sigma)
+        if T_prev <= self._T_min:
+            # eq:variable_stiffness: no extra input with an empty tank
+            K, status = self._cycle_K_min, 0.0
         else:
-            K, status = self._stiffness(T_prev, K_prev, x, a, h_D, c_p, c_q, R, K_des)
-
-        # eq:tank_dynamics: dT/dt = sigma dx.D_t dx + x.K^delta dx, with the D_t, x, dx of
-        # the QP, integrated by explicit Euler (the tank row's discretisation)
-        K_delta = K - K_min
-        T_dot = c_p + c_q + float(np.sum(K_delta * a))
+            K, status = self._stiffness(T_prev, state[L.K], x, a, h_D, c_p, c_q, gamma2,
+                                        K_des)  # fmt: skip
+        # eq:tank_dynamics with the D_t, x, dx of the QP, by explicit Euler
+        T_dot = self._tank_power(K, a, c_p, c_q)
         T, floor_used, violation = self.book_tank(T_prev, T_dot)
-        new[L.T] = T
-        new[L.floor_uses] = state[L.floor_uses] + floor_used
-        new[L.violations] = state[L.violations] + violation
-        new[L.x], new[L.dx], new[L.sigma] = x, dx, sigma
-        new[L.K] = K
-        new[L.T_dot] = T_dot
-        new[L.qp_failures] = state[L.qp_failures] + status
-        new[L.qp_status] = status
-        new[L.K_des] = K_des
-        return new
+        return self._new_state(
+            T=T, K=K, D=D, T_dot=T_dot, qp_failures=state[L.qp_failures] + status,
+            qp_status=status, K_des=K_des, x=x, dx=dx, sigma=sigma,
+            floor_uses=state[L.floor_uses] + floor_used,
+            violations=state[L.violations] + violation)
 
     def book_tank(self, T_prev: float, T_dot: float) -> tuple[float, float, float]:
         """``eq:tank_dynamics`` by explicit Euler, ``T_t = T_{t-1} + dt dT/dt``: returns
         ``(T_t, floor_used, violation)``. A shortfall below ``T_min`` of at most
         :data:`TANK_FLOOR` (a last-ulp residue) is raised to ``T_min`` (``floor_used`` 1); a
-        larger one is booked as it is (``violation`` 1). Both cores book through here."""
+        larger one is booked as it is (``violation`` 1)."""
         T = T_prev + self.time_step * T_dot
         T_min = self._T_min
         if T < T_min:
@@ -490,38 +490,85 @@ class TankQPCore:
             return T, 0.0, 1.0
         return T, 0.0, 0.0
 
-    def update_in_place(self, state: np.ndarray, pose_desired, twist_desired, pose_measured,
-                        twist_measured, autonomy: float) -> None:
-        """:meth:`update` writing the new state into ``state`` (float64, ``layout.size``)."""
-        state[:] = self.update(state, pose_desired, twist_desired, pose_measured,
-                               twist_measured, autonomy)
-
-    def _stiffness(self, T_prev, K_prev, x, a, h_D, c_p, c_q, R, K_des):
+    def _stiffness(self, T_prev, K_prev, x, a, h_D, c_p, c_q, gamma2, K_des):
         """The stiffness of a cycle with ``T_{t-1} > T_min``: the QP of
-        ``eq:general_QP_formulation`` (or the fallback), then the exact enforcement (step
-        6); ``(K, status)``, ``status`` 1 for the fallback."""
-        c, K_min = self.config, self._K_min
+        ``eq:general_QP_formulation`` (or the fallback, the previous ``K``), then the exact
+        enforcement (step 6); ``(K, status)``, ``status`` 1 for the fallback."""
         # eq:general_QP_formulation's three tank rows (the tank, the position power, the
         # orientation power): each row's value at K = K_min, all >= 0
-        c_rows = np.array([c_p + c_q + (T_prev - c.T_min) / self.time_step, c_p - c.rho_p,
-                           c_q - c.rho_q])
+        c_rows = (c_p + c_q + (T_prev - self._T_min) / self.time_step, c_p - self._rho_p,
+                  c_q - self._rho_q)
         lower, upper, feasible = self._stiffness_bounds(x, h_D)
         k = None
         if feasible:
-            aK_p, aK_q = _block_sums(a * K_min)
-            # the rows as a.k >= a.K_min - c_row
-            row_lower = np.array([aK_p + aK_q, aK_p, aK_q]) - c_rows
-            # the cost as 1/2 k.diag(P) k + q.k (+ const) in the diagonal k of K
-            P_diag = self._Q * x * x + R
-            q = self._Q * x * (h_D - self._h_des) - R * K_des
-            k = self._solve_qp(P_diag, q, lower, upper, a, row_lower)
+            P_diag, q, row_lower = self._qp_terms(x, a, h_D, gamma2, K_des, c_rows)
+            k = self._solve_qp(P_diag, q, row_lower, lower, upper, a)
         status = 0.0
         if k is None:  # infeasible, or OSQP failed: the previous K (design notes)
             status = 1.0
             k = K_prev
         # exact enforcement (step 6): the bounds by a clip, the tank rows by scaling K^delta
-        k = np.minimum(np.maximum(k, lower), upper)
-        return self._scale_to_tank(k, a, c_rows), status
+        return self._scale_to_tank(self._clip(k, lower, upper), a, c_rows), status
+
+    def _solve_qp(self, P_diag, q, row_lower, lower, upper, a):
+        """The QP of ``eq:general_QP_formulation``, ``1/2 k.diag(P_diag) k + q.k`` over
+        ``lower <= k <= upper`` and the three tank rows ``a.k >= row_lower``, solved in the
+        scaled variable ``z = scale k`` (:func:`scaled_qp_data`); ``k``, or None when OSQP
+        fails or returns a non-finite point."""
+        data, scale = self._osqp_data(P_diag, q, row_lower, lower, upper, a)
+        status, z = self.osqp_solve(*data)
+        if status != OSQP_SOLVED:
+            return None
+        return self._unscaled(z, scale)
+
+    def _scale_to_tank(self, k, a, c_rows):
+        """``K_min + s K^delta`` with the largest ``s`` in [0, 1] keeping the tank rows.
+
+        ``K^delta = k - K_min``; each row ``c_row + s b_row >= 0`` is affine in ``s``
+        (``b_row`` the row's ``x.K^delta dx``), with ``c_row >= 0``.
+        """
+        K_delta, b_p, b_q = self._stiffness_change(k, a)
+        (c_t, c_p, c_q), b_t = c_rows, b_p + b_q
+        s = 1.0
+        if c_t + b_t < 0.0:  # the tank row violated at s = 1 (so b_t < 0)
+            s = min(s, c_t / -b_t)
+        if c_p + b_p < 0.0:  # the position power row
+            s = min(s, c_p / -b_p)
+        if c_q + b_q < 0.0:  # the orientation power row
+            s = min(s, c_q / -b_q)
+        if s >= 1.0:
+            return k
+        return self._towards_K_min(K_delta, max(0.0, s * (1.0 - SCALE_MARGIN)))
+
+    # -- the per-cycle arithmetic (the fast path overrides these) ---------------------
+
+    def _damping(self, K_prev):
+        """:meth:`damping_of` the previous stiffness."""
+        return self.damping_of(K_prev)
+
+    def _usable_errors(self, pose_desired, twist_desired, pose_measured, twist_measured,
+                       gamma: float):
+        """:meth:`errors`, or None when an input is not finite or a quaternion is (near)
+        zero: nothing can be booked."""
+        inputs = np.concatenate([pose_desired, twist_desired, pose_measured, twist_measured])
+        if not (np.all(np.isfinite(inputs)) and math.isfinite(gamma)
+                and _quaternion_norm2(pose_desired) > 0.25
+                and _quaternion_norm2(pose_measured) > 0.25):
+            return None
+        return self.errors(pose_desired, twist_desired, pose_measured, twist_measured)
+
+    def _desired_stiffness(self, gamma2: float) -> np.ndarray:
+        """``K_des = K_min + gamma^2 (K_am - K_min)`` (``eq:Kdes``)."""
+        return self._K_min + gamma2 * (self._K_am - self._K_min)
+
+    def _tank_terms(self, x, dx, D, sigma: float):
+        """``(a, h_D, c_p, c_q)``: ``a = x dx`` per axis (the tank power per unit
+        stiffness, m^2/s, rad^2/s), the damping wrench ``h_D = D_t dx`` (N, N m) and the
+        damping power ``sigma dx.D_t dx`` of the position and the orientation block (W)."""
+        a = x * dx
+        h_D = D * dx
+        c_p, c_q = _block_sums(sigma * h_D * dx)
+        return a, h_D, c_p, c_q
 
     def _stiffness_bounds(self, x: np.ndarray, h_D: np.ndarray):
         """Bounds of ``k`` from ``[K_min, K_max]`` and the wrench rows; ``(lower, upper,
@@ -548,64 +595,97 @@ class TankQPCore:
         feasible = not np.any(missed) and bool(np.all(moving | still))
         return lower, upper, feasible
 
-    def _solve_qp(self, P_diag, q, lower, upper, a, row_lower) -> np.ndarray | None:
-        """The QP of ``eq:general_QP_formulation``; ``k`` (6,), or None when OSQP fails.
+    def _qp_terms(self, x, a, h_D, gamma2: float, K_des, c_rows):
+        """``(P_diag, q, row_lower)``: the cost of ``eq:general_QP_formulation`` as
+        ``1/2 k.diag(P_diag) k + q.k`` (+ const) in the diagonal ``k`` of ``K``, with
+        ``R = R_min + gamma^2 (R_am - R_min)``, and the three tank rows as
+        ``a.k >= row_lower = a.K_min - c_row``."""
+        aK_p, aK_q = _block_sums(a * self._K_min)
+        row_lower = np.array([aK_p + aK_q - c_rows[0], aK_p - c_rows[1], aK_q - c_rows[2]])
+        R = self._R_min + gamma2 * (self._R_am - self._R_min)
+        P_diag = self._Q * x * x + R
+        q = self._Q * x * (h_D - self._h_des) - R * K_des
+        return P_diag, q, row_lower
 
-        ``1/2 k.diag(P_diag) k + q.k`` over ``lower <= k <= upper`` and the three tank rows
-        ``a.k >= row_lower`` (all axes, position axes, orientation axes), solved in the
-        variable ``z = scale * k``.
-        """
-        # scale_i = sqrt(P_ii) sqrt(max(|a_i| / max|a|, 0.01)): between the Hessian
-        # scaling sqrt(P_ii) (identity Hessian) and equal tank row coefficients. Measured
-        # over the test sequences, this cut OSQP's 99th percentile iteration count 1.5-4x
-        # against the Hessian scaling alone (when the tank row binds, a free axis with a
-        # small row coefficient needs a large multiplier).
-        a_abs = np.abs(a)
-        a_top = np.max(a_abs)
-        weight = np.maximum(a_abs / a_top, 0.01) if a_top > 0.0 else 0.01
-        scale = np.sqrt(P_diag * weight)
-        a_z = a / scale  # the tank rows' coefficients in z
-        upper_z = upper * scale
-        # Each tank row divided by its largest coefficient (the rows span many decades).
-        # A zero row reads 0 >= -c with c >= 0: always true. The rows are tightened by a
-        # margin above OSQP's residual (eps_abs + eps_rel |Az| in these units) so that its
-        # solution meets the true rows and the exact scaling after the solve (toward K_min,
-        # which can leave the wrench bounds) is rarely needed; the power forgone is
-        # margin * max|a_i / scale_i| (W), below 1e-4 W.
-        margin = self._row_margin * (1.0 + np.max(upper_z))
-        A = np.zeros((9, 6))
-        A[:6] = np.eye(6)
-        l = np.empty(9)
-        u = np.full(9, self._qp.infinity)
-        l[:6], u[:6] = lower * scale, upper_z
-        for row, (axes, row_lower_i) in enumerate(zip(_ROW_AXES, row_lower), start=6):
-            top = np.max(np.abs(a_z[axes]))
-            if top > 0.0:
-                A[row, axes] = a_z[axes] / top
-                l[row] = row_lower_i / top + margin
-            else:
-                l[row] = -1.0
-        status, z = self.osqp_solve(
-            q / scale, A[StiffnessQPSolver.A_ROWS, StiffnessQPSolver.A_COLUMNS], l, u,
-            P_diag / (scale * scale))
-        if status != OSQP_SOLVED:
-            return None
+    def _osqp_data(self, P_diag, q, row_lower, lower, upper, a):
+        """OSQP's data ``(q, Ax, l, u, Px)`` of the scaled QP and the scale
+        (:func:`scaled_qp_data`)."""
+        return scaled_qp_data(P_diag, q, row_lower, lower, upper, a, self._row_margin,
+                              self._qp.infinity)  # fmt: skip
+
+    @staticmethod
+    def _unscaled(z: np.ndarray, scale: np.ndarray) -> np.ndarray | None:
+        """``k = z / scale``, or None if it is not finite."""
         k = z / scale
         return k if np.all(np.isfinite(k)) else None
 
-    def _scale_to_tank(self, k: np.ndarray, a: np.ndarray, c_rows: np.ndarray) -> np.ndarray:
-        """``K_min + s K^delta`` with the largest ``s`` in [0, 1] keeping the tank rows.
+    @staticmethod
+    def _clip(k, lower, upper) -> np.ndarray:
+        """``k`` clipped to ``[lower, upper]`` (NaN stays)."""
+        return np.minimum(np.maximum(k, lower), upper)
 
-        ``K^delta = k - K_min``; each row ``c_row + s b_row >= 0`` is affine in ``s``
-        (``b_row`` the row's ``x.K^delta dx``), with ``c_row >= 0``.
-        """
+    def _stiffness_change(self, k, a):
+        """``(K^delta, b_p, b_q)``: ``K^delta = k - K_min`` and ``x.K^delta dx`` of the
+        position and the orientation block."""
         K_delta = k - self._K_min
         b_p, b_q = _block_sums(K_delta * a)
-        s = 1.0
-        for c_row, b_row in zip(c_rows, (b_p + b_q, b_p, b_q)):
-            if c_row + b_row < 0.0:  # violated at s = 1 (so b_row < 0)
-                s = min(s, c_row / -b_row)
-        if s >= 1.0:
-            return k
-        s = max(0.0, s * (1.0 - SCALE_MARGIN))
+        return K_delta, b_p, b_q
+
+    def _towards_K_min(self, K_delta, s: float) -> np.ndarray:
+        """``min(K_min + s K^delta, K_max)``."""
         return np.minimum(self._K_min + s * K_delta, self._K_max)
+
+    def _tank_power(self, K, a, c_p: float, c_q: float) -> float:
+        """``dT/dt = sigma dx.D_t dx + x.(K_t - K_min) dx`` (``eq:tank_dynamics``)."""
+        return c_p + c_q + float(np.sum((K - self._K_min) * a))
+
+    @staticmethod
+    def _new_state(*, T, K, D, T_dot, qp_failures, qp_status, K_des, x, dx, sigma,
+                   floor_uses, violations) -> np.ndarray:
+        """The state vector of the named parts (:data:`LAYOUT`)."""
+        L = LAYOUT
+        new = L.zeros()
+        new[L.T], new[L.K], new[L.D], new[L.T_dot] = T, K, D, T_dot
+        new[L.qp_failures], new[L.qp_status], new[L.K_des] = qp_failures, qp_status, K_des
+        new[L.x], new[L.dx], new[L.sigma] = x, dx, sigma
+        new[L.floor_uses], new[L.violations] = floor_uses, violations
+        return new
+
+
+def scaled_qp_data(P_diag, q, row_lower, lower, upper, a, row_margin: float,
+                   infinity: float):
+    """OSQP's data of the QP ``1/2 k.diag(P_diag) k + q.k`` over ``lower <= k <= upper``
+    and the three tank rows ``a.k >= row_lower`` (all axes, position axes, orientation
+    axes), in the variable ``z = scale k``: ``((q_z, Ax, l, u, Px), scale)``, ``Ax`` in
+    :class:`StiffnessQPSolver`'s CSC order.
+
+    ``scale_i = sqrt(P_ii max(|a_i| / max|a|, 0.01))``: between the Hessian scaling
+    ``sqrt(P_ii)`` (identity Hessian) and equal tank row coefficients (when the tank row
+    binds, a free axis with a small row coefficient needs a large multiplier; measured:
+    docs/design/tank_qp.md). Each tank row is divided by its largest coefficient (the rows
+    span many decades; a zero row reads ``0 >= -1``) and tightened by
+    ``row_margin (1 + max u)``, above OSQP's residual ``eps_abs + eps_rel |Az|`` in these
+    units, so that its solution meets the true rows and the exact scaling after the solve
+    (toward ``K_min``, which can leave the wrench bounds) is rarely needed.
+    """
+    a_abs = np.abs(a)
+    a_top = np.max(a_abs)
+    weight = np.maximum(a_abs / a_top, 0.01) if a_top > 0.0 else 0.01
+    scale = np.sqrt(P_diag * weight)
+    a_z = a / scale  # the tank rows' coefficients in z
+    upper_z = upper * scale
+    margin = row_margin * (1.0 + np.max(upper_z))
+    A = np.zeros((9, 6))
+    A[:6] = np.eye(6)
+    l = np.empty(9)
+    u = np.full(9, infinity)
+    l[:6], u[:6] = lower * scale, upper_z
+    for row, (axes, row_lower_i) in enumerate(zip(_ROW_AXES, row_lower), start=6):
+        top = np.max(np.abs(a_z[axes]))
+        if top > 0.0:
+            A[row, axes] = a_z[axes] / top
+            l[row] = row_lower_i / top + margin
+        else:
+            l[row] = -1.0
+    Ax = A[StiffnessQPSolver.A_ROWS, StiffnessQPSolver.A_COLUMNS]
+    return (q / scale, Ax, l, u, P_diag / (scale * scale)), scale

@@ -822,11 +822,8 @@ def test_booking_is_exact_and_a_shortfall_is_counted_not_clamped(make_core, brok
     # eq:tank_dynamics, and counted -- not clamped.
     core = make_core(TankQPConfig(initial_energy=0.1005, T_max=0.2))
     core.osqp_solve = lambda *args: (0, None)  # not solved: the fallback
-    if broken:
-        if make_core is TankQPFastCore:
-            core._float_scale_to_tank = lambda k, a, c_rows: list(k)
-        else:
-            core._scale_to_tank = lambda k, a, c_rows: np.asarray(k)
+    if broken:  # (the cycle, the same for both cores, calls _scale_to_tank)
+        core._scale_to_tank = lambda k, a, c_rows: k
     state = core.initial_state()
     state[K_] = [1000.0] * 3 + [50.0] * 3  # already stiff
     pose_desired, pose_measured = poses_with_tcp_error(np.array([0.01, 0, 0, 0, 0, 0]))
