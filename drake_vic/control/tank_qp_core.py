@@ -1,81 +1,45 @@
 """Energy tank and stiffness QP: the passivity layer of the variable impedance controller.
 
-The maths of :class:`drake_vic.control.tank_qp.TankQP`, Drake-free. Paper Sec. II-A
-(``eq:tank_dynamics``, ``eq:variable_stiffness``, ``eq:general_QP_formulation``) with the
-stiffness modulation of Sec. III-A (``eq:Kdes``) and the choices of the README, "Known
-differences from the paper". Each control cycle ``t`` (period ``dt``) of
-:meth:`TankQPCore.update`:
+The maths of :class:`drake_vic.control.tank_qp.TankQP`, Drake-free: paper Sec. II-A and the
+stiffness modulation of Sec. III-A. Each control cycle (period ``dt``), in the measured TCP
+frame T (errors by :func:`~drake_vic.control.pose_math.tcp_errors`)::
 
-1. errors in the TCP frame T: ``x = pose_error_tcp(x_des, x_meas)``,
-   ``dx = twist_error_tcp(v_des, v_meas, x_meas)`` (:mod:`drake_vic.control.pose_math`);
-2. ``K_des = K_min + gamma^2 (K_am - K_min)``, ``R = R_min + gamma^2 (R_am - R_min)``
-   (``eq:Kdes``), ``gamma`` clipped to ``[0, 1]``;
-3. the damping of this cycle from the *previous* stiffness,
-   ``D_t = 2 d_r sqrt(K_{t-1} Lambda)`` per axis (design notes), held fixed in the QP so
-   that ``h_ext = K x + D_t dx`` is linear in the diagonal ``k`` of ``K``;
-4. ``sigma = 1`` while ``T_{t-1} < T_max``, else ``0`` (Ferraguti 2015, design notes);
-5. if ``T_{t-1} <= T_min`` the extra input of ``eq:variable_stiffness`` is zero, so
-   ``K_t = K_min`` (no stiffness variation may exchange energy with an empty tank);
-   otherwise the QP of ``eq:general_QP_formulation`` over ``k`` (6 variables)::
+    K_des = K_min + gamma^2 (K_am - K_min),  R = R_min + gamma^2 (R_am - R_min)   (eq:Kdes)
+    D_t = 2 d_r sqrt(K_{t-1} Lambda),  sigma = 1 if T_{t-1} < T_max else 0
+    K_t = argmin_k 1/2 (||K x + D_t dx - h_des||^2_Q + ||k - K_des||^2_R)
+          s.t. K_min <= k <= K_max,  h_min <= K x + D_t dx <= h_max,
+               x.(K - K_min)dx + sigma dx.D_t dx + (T_{t-1} - T_min)/dt >= 0      (tank)
+               p.(K_p - K_min,p)dp + sigma dp.D_p dp >= rho_p                    (power p)
+               r.(K_r - K_min,r)dr + sigma dr.D_r dr >= rho_q                    (power q)
+                                                        (eq:general_QP_formulation)
+    dT/dt = sigma dx.D_t dx + x.(K_t - K_min) dx,  T_t = T_{t-1} + dt dT/dt  (eq:tank_dynamics)
 
-       min 1/2 (||K x + D dx - h_des||^2_Q + ||k - k_des||^2_R)
-       s.t. K_min <= k <= K_max,  h_min <= K x + D dx <= h_max,
-            x.(K - K_min)dx + sigma dx.D dx + (T_{t-1} - T_min)/dt >= 0    (tank)
-            p.(K_p - K_min,p)dp + sigma dp.D_p dp - rho_p >= 0               (power p)
-            r.(K_r - K_min,r)dr + sigma dr.D_r dr - rho_q >= 0               (power q)
+with ``T = s^2/2``, and ``K_t = K_min`` when ``T_{t-1} <= T_min`` (``eq:variable_stiffness``:
+no stiffness variation may exchange energy with an empty tank).
 
-   solved with OSQP, warm-started, in a per-cycle scaled variable (see
-   :meth:`TankQPCore._solve_qp`). The wrench rows are diagonal in ``k``
-   (``h_i = x_i k_i + D_i dx_i``), so they are folded into the variable bounds (the same
-   feasible set, 9 rows instead of 15, and bounds that can be enforced exactly by a clip);
-   an axis whose wrench interval misses ``[K_min, K_max]`` (e.g. the damping term alone
-   exceeds ``h_max``) makes the QP infeasible, detected in closed form. Each of the three
-   tank rows is divided by its largest coefficient so the rows are well scaled for OSQP
-   whatever the size of the errors;
-6. exact enforcement (OSQP meets constraints only to its tolerance, design notes): clip
-   ``k`` to the bounds, then, if a tank row is violated, scale ``K^delta = k - K_min`` by
-   the largest factor in ``[0, 1]`` that satisfies all three rows (each row is affine in
-   the factor, so the factor is a closed form), shrunk by a relative ``1e-9`` so that float
-   rounding cannot undo it. (The QP's tank rows are tightened by a margin just above
-   OSQP's residual, so OSQP's own solution usually meets them and the scaling, which
-   moves toward ``K_min`` and can leave the wrench bounds, is seldom needed.) At factor 0
-   (``K = K_min``) the rows read ``sigma dx.D_t dx + (T_{t-1} - T_min)/dt >= 0`` and
-   ``sigma dx.D_t dx >= rho``, true because ``D_t >= 0``, ``rho <= 0`` and
-   ``T_{t-1} >= T_min`` -- which is why the tank must book the same ``D_t`` as the QP
-   (with another ``D`` the rows at ``K_min`` need not hold);
-7. the tank (``eq:tank_dynamics`` with ``T = s^2/2``, ``k = -K^delta x``):
-   ``dT/dt = s ds/dt = sigma dx.D_t dx + x.(K_t - K_min)dx`` with the same ``x``, ``dx``,
-   ``D_t``, ``K_t`` as the QP, ``T_t = T_{t-1} + dt dT/dt`` (explicit Euler, the
-   discretisation the tank row of the QP assumes).
+Departures from the paper, and why (README, "Known differences from the paper";
+measurements in docs/design/tank_qp.md):
 
-So ``T_t >= T_min``, ``dT_p/dt >= rho_p`` and ``dT_q/dt >= rho_q`` hold exactly (to float
-rounding: a shortfall of at most :data:`TANK_FLOOR` = 1e-12 J is raised to ``T_min`` and
-counted; a larger one is booked as it is and counted in ``tank_violations``) on every
-cycle, whatever OSQP returns. When the QP is infeasible, OSQP fails (``status_val != 1``)
-or returns a non-finite point, the stiffness falls back to the previous ``K`` clipped to
-the bounds (on an infeasible axis:
-to the point of ``[K_min, K_max]`` nearest its wrench interval) and then scaled to what
-the tank allows as in step 6; the cycle is counted in ``qp_failures``. A non-finite input
-(NaN/inf anywhere, a zero quaternion) cannot be booked: that cycle outputs ``K_min``
-(no tank exchange, the passive choice), leaves the tank unchanged and is counted too.
+* ``D_t`` comes from the previous stiffness and is held in the QP, so the wrench is linear in
+  ``k``; the tank books the same ``D_t`` (another ``D`` would credit energy that was never
+  dissipated). The state's ``D`` therefore lags its ``K`` by one cycle.
+* ``sigma`` (Ferraguti 2015): above ``T_max`` damping is no longer stored.
+* The wrench rows are diagonal in ``k`` and become bounds of ``k``; an axis whose wrench
+  interval misses ``[K_min, K_max]`` makes the QP infeasible (found in closed form). OSQP
+  solves in a scaled variable (:mod:`drake_vic.control.stiffness_qp`).
+* Exact enforcement, since OSQP meets constraints only to its tolerance: ``k`` is clipped to
+  its bounds, then ``K^delta = k - K_min`` is scaled by the largest factor in ``[0, 1]``
+  (less :data:`SCALE_MARGIN`) that keeps the three tank rows. At factor 0 they hold because
+  ``D_t >= 0``, ``rho <= 0`` and ``T_{t-1} >= T_min``. A shortfall of at most
+  :data:`TANK_FLOOR` (float rounding) is raised to ``T_min`` and counted (``floor_uses``); a
+  larger one is booked as it is and counted (``violations``).
+* Fallback (QP infeasible, OSQP not solved, a non-finite point): the previous ``K``, then
+  the enforcement (``qp_status`` 1, counted in ``qp_failures``). A non-finite input or a zero
+  quaternion gives ``K_min`` and leaves the tank unchanged (counted too).
 
-The state's ``K`` (``K_t``) and ``D`` (``D_t``) are the pair the tank booked in cycle
-``t``, so ``D`` lags ``K`` by one cycle (``D_t`` is computed from ``K_{t-1}``, a 2 ms
-lag). The tank credits ``sigma dx.D_t dx`` as dissipated energy: if the impedance applied
-another damping (that of ``K_t``, smaller whenever the stiffness drops), the tank would
-credit energy that was never dissipated and ``T >= T_min`` would no longer certify
-passivity.
-
-``qp_status``: 0 the QP solution was used (exactly enforced), 1 the fallback was used (QP
-infeasible, OSQP status other than solved, non-finite input).
-
-This module is the readable form, numpy in the paper's symbols; the loop runs by default
-its fast path :mod:`drake_vic.control._tank_qp_fast` (the same cycle in Python floats,
-:mod:`drake_vic.control.fast_paths`). Both build the same OSQP data in the same order:
-element-wise numpy operations are the IEEE operations of the float code, and numpy adds
-fewer than 8 terms (``np.sum`` of the 3- and 6-axis sums here) left to right, as the float
-code does; so both cores give the same bits, and both call OSQP through
-:meth:`TankQPCore.osqp_solve`, the one hook that timers and fault-injection tests wrap.
+The cycle is written once, :meth:`TankQPCore._cycle`; the private fast path
+:mod:`drake_vic.control._tank_qp_fast` overrides only its arithmetic (the same bits), and
+both solve through :meth:`TankQPCore.osqp_solve`.
 """
 
 import dataclasses
@@ -95,6 +59,12 @@ from drake_vic.config_util import (
 )
 from drake_vic.control.pose_math import tcp_errors
 from drake_vic.control.state_layout import StateLayout
+from drake_vic.control.stiffness_qp import (
+    OSQP_SOLVED,
+    StiffnessQPSolver,
+    scaled_qp_data,
+    stiffness_bounds,
+)
 
 __all__ = [
     "LAYOUT",
@@ -132,11 +102,8 @@ class TankQPConfig:
     # h^min (N, N m); None = -h_max, as in the paper.
     h_min: list[float] | None = None
     T_min: float = 0.1  # T_min: minimum tank energy (J)
-    # T_max: tank level above which damping is no longer stored (sigma = 0) (J). Not in the
-    # paper (design notes). 2 J = twice the initial energy, about the spring energy of K^am
-    # at 8 cm of error (1/2 600 0.08^2 = 1.9 J): enough to stiffen a still robot fully, while
-    # a long stretch of damping (teaching) cannot bank energy that a later burst could
-    # release; the rho rows bound the release rate anyway.
+    # T_max: tank level above which damping is no longer stored (sigma = 0) (J); not in the
+    # paper (why 2 J: docs/design/tank_qp.md).
     T_max: float = 2.0
     rho_p: float = -1.1  # rho_p: lower bound of the translational tank power (W)
     rho_q: float = -1.4  # rho_q: rotational power bound (W); the paper prints "-1,4"
@@ -144,14 +111,12 @@ class TankQPConfig:
     damping_ratio: float = 0.707  # d_r in D = 2 d_r sqrt(K Lambda) (-)
     # Lambda: apparent inertia (kg, kg m^2)
     Lambda: list[float] = field(default_factory=lambda: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
-    # OSQP settings. The default 1e-3 tolerance leaves K outside its bounds and the power
-    # below rho (design notes); the exact enforcement after the solve makes the constraints
-    # hold regardless, the tight tolerance keeps the solution close to the true optimum.
+    # OSQP settings: tight, so that the solution is close to the true optimum (the exact
+    # enforcement after the solve makes the constraints hold whatever the tolerance).
     osqp_eps_abs: float = 1e-7  # absolute tolerance (scaled problem units)
     osqp_eps_rel: float = 1e-7  # relative tolerance (-)
-    # Iteration cap; reaching it counts as a failed solve (fallback). Typical solves take
-    # 25-75 iterations (~0.15 us each here); a few cycles with the tank row binding need
-    # up to ~2500, so 1000 bounds the solve near 0.2 ms at the price of a rare fallback.
+    # Iteration cap; reaching it counts as a failed solve (the fallback): it bounds a
+    # solve's time at the price of a rare fallback (docs/design/tank_qp.md).
     osqp_max_iter: int = 1000
 
     def validate(self) -> None:
@@ -214,21 +179,14 @@ LAYOUT = StateLayout(
     violations=(),  # cumulative count of cycles booked below T_min by more than the floor
 )
 
-# The booking is exact, T_t = T_{t-1} + dt dT/dt (eq:tank_dynamics). Only a shortfall below
-# T_min of at most this much (J) -- a last-ulp residue of the exact enforcement's float
-# rounding -- is raised to T_min, and each such cycle is counted (``floor_uses``); a larger
-# one is booked as it is and counted as a violation (``violations``, the ``tank_violations``
-# output): nothing hides it.
+# The booking is exact (eq:tank_dynamics); only a shortfall below T_min of at most this much
+# (J), a last-ulp residue of the enforcement's rounding, is raised to T_min and counted
+# (``floor_uses``); a larger one is booked as it is and counted (``violations``).
 TANK_FLOOR = 1e-12
 
 # Relative margin by which the tank scaling undershoots the largest admissible factor,
 # so that float rounding in the booking cannot push a row below its bound.
 SCALE_MARGIN = 1e-9
-OSQP_SOLVED = 1  # OSQP's status_val of a solved problem
-
-# The three tank rows of eq:general_QP_formulation, by the axes they sum over: the tank
-# (all six), the position power (p) and the orientation power (q).
-_ROW_AXES = (slice(0, 6), slice(0, 3), slice(3, 6))
 
 
 def _block_sums(v: np.ndarray) -> tuple[float, float]:
@@ -251,82 +209,6 @@ def _unit_quaternion(pose: np.ndarray) -> np.ndarray:
     return pose
 
 
-class StiffnessQPSolver:
-    """OSQP, set up once with the fixed sparsity pattern of every cycle's stiffness QP.
-
-    ``min 1/2 z.diag(Px) z + q.z`` over ``l <= A z <= u`` with 6 variables ``z`` (the
-    stiffness in the per-cycle scaled variable of :meth:`TankQPCore._solve_qp`) and 9 rows:
-    rows 0-5 the bounds of ``z`` (identity), row 6 the tank row (all axes), rows 7 and 8
-    the position and orientation power rows (axes 0-2, 3-5). ``A`` is given by its 18
-    non-zeros in CSC order, ``A[A_ROWS, A_COLUMNS]``: column ``j`` holds rows ``j``, 6 and
-    7 (``j < 3``) or 8 (``j >= 3``).
-
-    OSQP equilibrates only at setup, which is why the cores scale the variable themselves.
-    ``adaptive_rho_interval`` is fixed (OSQP's default derives it from a timing, which
-    makes results vary from run to run). ``compiled``: call the compiled solver behind
-    ``osqp.OSQP`` directly (its public ``update()``/``solve()`` wrap the same calls with
-    ~50 us of Python bookkeeping per cycle), when it has the methods needed; else, and with
-    ``compiled=False``, the public API.
-    """
-
-    A_ROWS = np.array([0, 6, 7, 1, 6, 7, 2, 6, 7, 3, 6, 8, 4, 6, 8, 5, 6, 8])
-    A_COLUMNS = np.repeat(np.arange(6), 3)
-
-    def __init__(self, config: "TankQPConfig", *, compiled: bool = True):
-        import osqp
-        import scipy.sparse as sp
-
-        K_min = np.array(config.K_min, dtype=float)
-        A = sp.csc_matrix((np.ones(18), (self.A_ROWS, self.A_COLUMNS)), shape=(9, 6))
-        if not np.array_equal(A.indices, self.A_ROWS):
-            raise RuntimeError("StiffnessQPSolver: unexpected CSC order of the constraint matrix")
-        l = np.concatenate([K_min, [-1.0, -1.0, -1.0]])
-        u = np.concatenate([np.array(config.K_max, dtype=float), [math.inf] * 3])
-        self._solver = osqp.OSQP()
-        self._solver.setup(
-            sp.identity(6, format="csc"), -K_min, A, l, u,
-            warm_starting=True,
-            polishing=False,  # (an active-set polish prints a line when it finds none)
-            verbose=False,
-            eps_abs=float(config.osqp_eps_abs),
-            eps_rel=float(config.osqp_eps_rel),
-            max_iter=int(config.osqp_max_iter),
-            adaptive_rho_interval=25,
-        )
-        # OSQP's infinity: the upper bound of the three tank rows
-        self.infinity = float(self._solver.constant("OSQP_INFTY"))
-        ext = getattr(self._solver, "_solver", None) if compiled else None
-        names = ("update_data_vec", "update_data_mat", "solve", "info", "solution")
-        self._ext = ext if all(hasattr(ext, n) for n in names) else None
-        if self._ext is not None:
-            # live views of the solver's info and solution (read after each solve)
-            self._ext_info = ext.info
-            self._ext_solution = ext.solution
-
-    @property
-    def compiled(self) -> bool:
-        """Whether solves call the compiled solver directly (else ``osqp.OSQP``'s API)."""
-        return self._ext is not None
-
-    def solve(self, q, Ax, l, u, Px) -> tuple[int, np.ndarray]:
-        """Update the problem's data and solve, warm-started; ``(status_val, z)``.
-
-        ``q`` (6,), ``Ax`` (18,) in CSC order, ``l`` and ``u`` (9,), ``Px`` (6,) the
-        diagonal of ``P``. ``z`` (6,) may be the solver's own buffer: read it before the
-        next solve.
-        """
-        ext = self._ext
-        if ext is not None:
-            # positional arguments: (q, l, u) and (P_x, P_i, A_x, A_i)
-            ext.update_data_vec(q, l, u)
-            ext.update_data_mat(Px, None, Ax, None)
-            ext.solve()
-            return self._ext_info.status_val, self._ext_solution.x
-        self._solver.update(q=q, Px=Px, Ax=Ax, l=l, u=u)
-        result = self._solver.solve(raise_error=False)
-        return result.info.status_val, result.x
-
-
 class TankQPCore:
     """The tank and stiffness QP of one control cycle, readable (module docstring).
 
@@ -334,19 +216,14 @@ class TankQPCore:
     :attr:`layout` (``T``, ``K`` (6), ``D`` (6), ``T_dot``, ``qp_failures``,
     ``qp_status``, ``K_des`` (6), then the cycle's ``x`` (6), ``dx`` (6), ``sigma`` and the
     counts ``floor_uses`` and ``violations``: :data:`LAYOUT`). It is a pure function of them
-    except for the OSQP solver object, a cache kept between calls for its warm start only.
-    With the tight tolerances a warm and a cold start agree to the tolerance, and every
-    constraint is enforced exactly after the solve, so the cache never affects safety;
-    bitwise, results depend on the solve history (a core stepped through the same inputs
-    from the same state reproduces them exactly).
+    except for the OSQP solver, a cache kept for its warm start only: every constraint is
+    enforced exactly after the solve, so it never affects safety; bitwise, results depend
+    on the solve history (the same inputs from the same state reproduce them exactly).
 
     The cycle (:meth:`_cycle`: the hold on a non-finite input, the empty tank, the QP and
     its fallback, the exact enforcement, the booking and the counts) is written once, here;
-    it calls per-cycle arithmetic methods (``_damping``, ``_usable_errors``,
-    ``_desired_stiffness``, ``_tank_terms``, ``_stiffness_bounds``, ``_qp_terms``,
-    ``_osqp_data``, ``_unscaled``, ``_clip``, ``_stiffness_change``, ``_towards_K_min``,
-    ``_tank_power``, ``_new_state``) on numpy arrays, which the fast path overrides with the
-    same operations on Python floats.
+    the per-cycle arithmetic it calls (the methods below ``_scale_to_tank``) works on numpy
+    arrays, and the fast path overrides it with the same operations on Python floats.
 
     Vectors are diagonals in the TCP frame T, translation first ``(x, y, z, rx, ry, rz)``.
     """
@@ -400,25 +277,17 @@ class TankQPCore:
         return self._damping_gain * np.sqrt(stiffness)
 
     def errors(self, pose_desired, twist_desired, pose_measured, twist_measured):
-        """``(x_tilde, dx_tilde)`` in the measured TCP frame T as a cycle computes them.
-
-        Poses shape (7,) ``(p, q_wxyz)`` and twists shape (6,) ``(v, w)`` in the base frame;
-        returns two arrays of shape (6,): :func:`~drake_vic.control.pose_math.pose_error_tcp`
-        and :func:`~drake_vic.control.pose_math.twist_error_tcp` (computed together by
-        :func:`~drake_vic.control.pose_math.tcp_errors`), after normalising a quaternion
-        that is not unit.
-        """
+        """``(x_tilde, dx_tilde)`` (6,) in the measured TCP frame T as a cycle computes them
+        (:func:`~drake_vic.control.pose_math.tcp_errors`, a quaternion that is not unit
+        normalised first): poses (7,) ``(p, q_wxyz)``, twists (6,) ``(v, w)`` in the base
+        frame."""
         return tcp_errors(_unit_quaternion(pose_desired), twist_desired,
                           _unit_quaternion(pose_measured), twist_measured)
 
     def osqp_solve(self, q, Ax, l, u, Px) -> tuple[int, np.ndarray]:
-        """The one call into OSQP of a cycle: :meth:`StiffnessQPSolver.solve`.
-
-        Both cores (this one and its fast path) solve through this method, so it is the
-        hook to wrap on the class or the instance: ``drake_vic.perf.bench`` and
-        ``drake_vic.perf.module_benchmarks`` time it, tests replace it to make OSQP fail.
-        Returns ``(status_val, z)``; :data:`OSQP_SOLVED` is success.
-        """
+        """The one call into OSQP of a cycle (:meth:`StiffnessQPSolver.solve`), for both
+        cores: the hook that ``drake_vic.perf`` times and tests replace to make OSQP fail.
+        Returns ``(status_val, z)``; :data:`OSQP_SOLVED` is success."""
         return self._qp.solve(q, Ax, l, u, Px)
 
     def update(self, state: np.ndarray, pose_desired: np.ndarray, twist_desired: np.ndarray,
@@ -571,29 +440,9 @@ class TankQPCore:
         return a, h_D, c_p, c_q
 
     def _stiffness_bounds(self, x: np.ndarray, h_D: np.ndarray):
-        """Bounds of ``k`` from ``[K_min, K_max]`` and the wrench rows; ``(lower, upper,
-        feasible)``, two arrays (6,) and a bool.
-
-        The wrench row of axis i, ``h_min_i <= x_i k_i + D_i dx_i <= h_max_i``, is an
-        interval of ``k_i`` when ``x_i != 0``. Where it misses ``[K_min, K_max]``
-        (infeasible) the bounds collapse to the point of ``[K_min, K_max]`` nearest it (the
-        least wrench violation); where ``x_i = 0`` they stay ``[K_min, K_max]`` (no ``k``
-        changes that wrench, which is feasible or not).
-        """
-        K_min, K_max = self._K_min, self._K_max
-        moving = x != 0.0
-        with np.errstate(divide="ignore", invalid="ignore"):  # x_i = 0: set apart below
-            k_a, k_b = (self._h_min - h_D) / x, (self._h_max - h_D) / x
-        w_lo, w_hi = np.minimum(k_a, k_b), np.maximum(k_a, k_b)
-        lower = np.where(moving, np.maximum(K_min, w_lo), K_min)
-        upper = np.where(moving, np.minimum(K_max, w_hi), K_max)
-        missed = lower > upper  # the wrench interval misses [K_min, K_max]
-        nearest = np.where(w_hi < K_min, K_min, K_max)
-        lower = np.where(missed, nearest, lower)
-        upper = np.where(missed, nearest, upper)
-        still = (self._h_min <= h_D) & (h_D <= self._h_max)
-        feasible = not np.any(missed) and bool(np.all(moving | still))
-        return lower, upper, feasible
+        """``(lower, upper, feasible)``: the bounds of ``k`` from ``[K_min, K_max]`` and the
+        wrench rows (:func:`~drake_vic.control.stiffness_qp.stiffness_bounds`)."""
+        return stiffness_bounds(x, h_D, self._K_min, self._K_max, self._h_min, self._h_max)
 
     def _qp_terms(self, x, a, h_D, gamma2: float, K_des, c_rows):
         """``(P_diag, q, row_lower)``: the cost of ``eq:general_QP_formulation`` as
@@ -650,42 +499,3 @@ class TankQPCore:
         new[L.x], new[L.dx], new[L.sigma] = x, dx, sigma
         new[L.floor_uses], new[L.violations] = floor_uses, violations
         return new
-
-
-def scaled_qp_data(P_diag, q, row_lower, lower, upper, a, row_margin: float,
-                   infinity: float):
-    """OSQP's data of the QP ``1/2 k.diag(P_diag) k + q.k`` over ``lower <= k <= upper``
-    and the three tank rows ``a.k >= row_lower`` (all axes, position axes, orientation
-    axes), in the variable ``z = scale k``: ``((q_z, Ax, l, u, Px), scale)``, ``Ax`` in
-    :class:`StiffnessQPSolver`'s CSC order.
-
-    ``scale_i = sqrt(P_ii max(|a_i| / max|a|, 0.01))``: between the Hessian scaling
-    ``sqrt(P_ii)`` (identity Hessian) and equal tank row coefficients (when the tank row
-    binds, a free axis with a small row coefficient needs a large multiplier; measured:
-    docs/design/tank_qp.md). Each tank row is divided by its largest coefficient (the rows
-    span many decades; a zero row reads ``0 >= -1``) and tightened by
-    ``row_margin (1 + max u)``, above OSQP's residual ``eps_abs + eps_rel |Az|`` in these
-    units, so that its solution meets the true rows and the exact scaling after the solve
-    (toward ``K_min``, which can leave the wrench bounds) is rarely needed.
-    """
-    a_abs = np.abs(a)
-    a_top = np.max(a_abs)
-    weight = np.maximum(a_abs / a_top, 0.01) if a_top > 0.0 else 0.01
-    scale = np.sqrt(P_diag * weight)
-    a_z = a / scale  # the tank rows' coefficients in z
-    upper_z = upper * scale
-    margin = row_margin * (1.0 + np.max(upper_z))
-    A = np.zeros((9, 6))
-    A[:6] = np.eye(6)
-    l = np.empty(9)
-    u = np.full(9, infinity)
-    l[:6], u[:6] = lower * scale, upper_z
-    for row, (axes, row_lower_i) in enumerate(zip(_ROW_AXES, row_lower), start=6):
-        top = np.max(np.abs(a_z[axes]))
-        if top > 0.0:
-            A[row, axes] = a_z[axes] / top
-            l[row] = row_lower_i / top + margin
-        else:
-            l[row] = -1.0
-    Ax = A[StiffnessQPSolver.A_ROWS, StiffnessQPSolver.A_COLUMNS]
-    return (q / scale, Ax, l, u, P_diag / (scale * scale)), scale
