@@ -1,11 +1,12 @@
-"""FDCC's per-cycle fast path: :class:`FDCCFastCore`, the readable core's cycle in floats.
+"""FDCC's fast path (private): :class:`FDCCFastCore`, the readable core's arithmetic in floats.
 
-The same public interface as :class:`~drake_vic.control.fdcc_core.FDCCCore` (a subclass
-overriding the cycle); chosen by ``fast_paths.use_fast_path("FDCC")``. Everything but the
-virtual arm's kinematics and dynamics (Drake) and the products with ``J`` and ``H_v^-1``
-(numpy) is done in Python floats: numpy's per-call cost dominates on 6-vectors. The results
-equal the readable core's to rounding (the float sums of the rotations may round apart from
-BLAS's, which may fuse multiply-adds), tested in ``tests/control/test_fdcc.py``.
+The cycle is the readable core's :meth:`~drake_vic.control.fdcc_core.FDCCCore._cycle`, run on
+the state as a list of floats; this subclass overrides only its arithmetic (the input check,
+the conditioning's float form, the errors, the impedance wrench, the virtual arm's step),
+written in Python floats except for the virtual arm's kinematics and dynamics (Drake) and the
+products with ``J`` and ``H_v^-1`` (numpy). The same state to rounding (the float sums of
+the rotations may round apart from BLAS's), tested in ``tests/control/test_fdcc.py``; chosen
+by ``fast_paths.use_fast_path("FDCC")``. Why floats: docs/design/fdcc.md.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ __all__ = ["FDCCFastCore"]
 
 _ZEROS6 = (0.0,) * 6
 
-try:  # numpy's LAPACK gesv without the wrapper's checks (~2 us instead of ~9 us)
+try:  # numpy's LAPACK gesv without the wrapper's checks (docs/design/fdcc.md)
     from numpy.linalg import _umath_linalg
 
     def _solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -74,9 +75,9 @@ def _wrench_to_base_floats(rows: list, f_T: list) -> np.ndarray:
 
 
 def _sums_finite(*vectors: list | None) -> bool:
-    """Whether each list's Python float sum is finite (``None`` skipped): ~0.2 us each
-    instead of ~1 us for ndarray.sum, the same verdicts unless entries near the float
-    maximum overflow in one summation order and not in the other."""
+    """Whether each list's Python float sum is finite (``None`` skipped): the verdicts of
+    ndarray.sum unless entries near the float maximum overflow in one summation order and
+    not in the other."""
     return all(u is None or math.isfinite(sum(u)) for u in vectors)
 
 

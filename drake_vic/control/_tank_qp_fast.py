@@ -1,13 +1,11 @@
-"""The fast path of :class:`~drake_vic.control.tank_qp_core.TankQPCore`: its cycle in floats.
+"""The fast path of :class:`~drake_vic.control.tank_qp_core.TankQPCore` (private).
 
-:class:`TankQPFastCore` computes what the readable core computes, bitwise (tested against it
-on random inputs and on inputs recorded in the loop, ``tests/control/test_tank_qp.py``), with
-the per-axis maths written out in Python floats: for 6-vectors several times cheaper than
-numpy arrays or list comprehensions, and the same IEEE operations element by element. It
-fills OSQP's data with one ``struct`` write into a preallocated buffer and writes the new
-state into the caller's buffer the same way. The maths, with the paper's equation labels, is
-read in :mod:`drake_vic.control.tank_qp_core`; this module is private (chosen by
-:func:`drake_vic.control.fast_paths.use_fast_path`).
+:class:`TankQPFastCore` overrides only the per-cycle arithmetic of the readable core's cycle
+(:meth:`~drake_vic.control.tank_qp_core.TankQPCore._cycle`, which it runs on the state as a
+list of floats) with the same IEEE operations, element by element, written out in Python
+floats; OSQP's data is one ``struct`` write into a preallocated buffer. The same bits as the
+readable core (tested in ``tests/control/test_tank_qp.py``); chosen by
+:func:`drake_vic.control.fast_paths.use_fast_path`. Why floats: docs/design/tank_qp.md.
 """
 
 import math

@@ -22,9 +22,7 @@ rise, ``dgamma/dt = min(gamma_r, 0)`` (input ``rise_allowed`` of :meth:`update`)
 DMP holds then is not a learned periodic motion (locked, it waits at the hand, so the
 error is small by construction; uncoupled, at most a stroke or two learned against a phase
 that is not the demonstration's), so the robot must not take over on it: a person who lets
-go early leaves a compliant robot. (Measured on ``paper-wiping`` without the second
-condition: the robot took over the edge 1.2 periods after its period was found, while the
-estimate was still settling, 1.3 % off.)
+go early leaves a compliant robot (measured: docs/design/autonomy_regulator.md).
 
 Choices where the paper is silent (the README, "Known differences from the paper"):
 
@@ -72,11 +70,9 @@ class AutonomyConfig:
     """Parameters of the gamma dynamics (defaults: paper Sec. III-A).
 
     The motion sigmoid (not given in the paper) has its threshold at
-    ``||xdot||_G^2 = (2.5 cm/s)^2`` and steepness ``2e4 s^2/m^2``: the rough closed-loop
-    prototype saw 0.2 N of F/T noise jitter a ``K_min`` arm past 1 cm/s, where
-    ``S_m((1 cm/s)^2) = 2.8e-5`` (and ``S_m(0) = 3.7e-6``), so a still robot's gamma grows
-    by less than 3e-4 in 100 s; a hand demonstration (e.g. +-7.5 cm at T = 4 s, peak
-    11.8 cm/s) is far above it: ``S_m((3 cm/s)^2) = 0.996``, ``S_m((5 cm/s)^2) = 1``.
+    ``||xdot||_G^2 = (2.5 cm/s)^2`` and steepness ``2e4 s^2/m^2``: F/T noise that jitters a
+    still ``K_min`` arm stays far below it, a hand demonstration far above it (the numbers:
+    docs/design/autonomy_regulator.md).
     """
 
     gamma_r_min: float = 0.1  # gamma_{r,min} of eq:autonomyrate [1/s]

@@ -1,114 +1,44 @@
 """Forward Dynamics Compliance Control (FDCC) for the position-controlled UR5e: the maths.
 
-The UR5e takes joint position commands, so the paper (Sec. III-A) renders its impedance
-law ``eq:impedancemodel`` through FDCC (Scherzinger, Roennau, Dillmann, "Forward Dynamics
-Compliance Control (FDCC): A new approach to Cartesian compliance for robotic
-manipulators", IROS 2017, doi:10.1109/IROS.2017.8206325): a *virtual* copy of the arm
-with almost massless links is driven by the net wrench at the TCP,
+The UR5e takes joint position commands, so the paper (Sec. III-A) renders its impedance law
+``eq:impedancemodel`` through FDCC (Scherzinger, Roennau, Dillmann, IROS 2017,
+doi:10.1109/IROS.2017.8206325): a *virtual* copy of the arm with almost massless links is
+driven by the net wrench at the TCP, and its integrated joint positions are the command::
 
-    f_net = s (K x_tilde + D dx_tilde/dt + h_measured)          (all in the TCP frame T)
-    q_ddot = H_v(q)^-1 J(q)^T [R_BT f_net]                      (J, R_BT in the base B)
+    f_net = s (h_imp + h),  h_imp = clip(K x_tilde + D dx_tilde/dt, h_min, h_max)   (in T)
+    q_ddot = H_v(q)^-1 J(q)^T [R_BT f_net]                          (J, R_BT in the base B)
 
-and its integrated joint positions are the command. ``x_tilde`` and ``dx_tilde/dt`` are
-the paper's error (position difference and quaternion Log, ``pose_math.tcp_errors``) of
-the measured TCP pose and twist (the cell's, or forward kinematics at the *measured*
-joints); nothing else of the robot is read (no simulator ground truth).
+``x_tilde``, ``dx_tilde/dt``: the paper's error of the measured TCP pose and twist
+(``pose_math.tcp_errors``); ``h``: the conditioned F/T wrench. One cycle
+(:meth:`FDCCCore.step`): (1) condition the wrench, ``h = deadband(lowpass(w - bias))``
+(:class:`~drake_vic.control.wrench_conditioning.WrenchConditioner`: plausibility checks,
+tare, first-order low-pass, deadband ``|u| - d^2/|u|``); (2) the impedance wrench
+(:meth:`FDCCCore.impedance_wrench`, ``eq:impedancemodel`` without its inertia term, which
+the virtual arm renders; the bounds of ``eq:general_QP_formulation``); (3) the virtual arm,
+one semi-implicit Euler step under ``f_net``: velocity damping, velocity limits (optionally
+the TCP's speed, :func:`tcp_speed_scale`), position limits, the bounds of the command
+(:meth:`FDCCCore.integrate_virtual_arm`). Drake-free: the virtual arm
+(:class:`drake_vic.control.virtual_arm.VirtualArm`) is passed in.
 
-One control cycle (:meth:`FDCCCore.step`) has three parts, each a function of its own:
+From FZI's ``cartesian_controllers``: the virtual model (moving links 0.1 kg with a tiny
+inertia, an end mass, here at the TCP), ``v *= velocity_damping`` per cycle, the gain
+``error_scale``, position limits after integration, the start at the measured joints.
+Departures, and why (measurements: docs/design/fdcc.md):
 
-1. condition the wrench: the raw F/T sample's plausibility checks, tare, low-pass and
-   deadband, ``h = deadband(lowpass(w - bias))``
-   (:class:`~drake_vic.control.wrench_conditioning.WrenchConditioner`);
-2. the impedance wrench (``eq:impedancemodel`` at the TCP without its inertia term, which
-   the virtual arm renders): ``h_imp = clip(K x_tilde + D dx_tilde/dt, h_min, h_max)``
-   (:meth:`FDCCCore.impedance_wrench`; the bounds of ``eq:general_QP_formulation``);
-3. integrate the virtual arm under ``f_net = s (h_imp + h)``: forward dynamics, velocity
-   damping, velocity limits (the joints', and optionally the TCP's speed and turn rate,
-   :func:`tcp_speed_scale`) and position limits, then the bounds of the command
-   (:meth:`FDCCCore.integrate_virtual_arm`).
+* one step of ``time_step`` per cycle (FZI: a fixed 0.02 s), so that ``K``, ``D`` and
+  ``Lambda`` keep their units and the impedance the tank books is the one rendered;
+* the virtual arm runs free (FZI re-synchronises it with the measured joints, which makes
+  the contact force depend on the servo gains), bounded by ``max_tracking_error``;
+* semi-implicit Euler, joint velocity limits, a bounded command step, and a hold on a
+  non-finite input or an implausible F/T sample (the safe state of a position-controlled
+  arm without a trustworthy reading is to stop);
+* wrench conditioning (FZI leaves it to the driver): a bias moves a compliant robot;
+* ``h_imp`` clipped to ``[h_min, h_max]``, the last safety layer when the QP was infeasible;
+* the end body's rotational inertia 0.05 kg m^2 (FZI: 1), which makes the rotational
+  natural frequency under ``K_am`` the translational one and ends a stick-slip limit cycle.
 
-This module is Drake-free: the virtual arm (:class:`drake_vic.control.virtual_arm.VirtualArm`,
-a Drake MultibodyPlant) is passed in as an object with ``set_positions``, ``tcp_pose``,
-``jacobian`` and ``mass_matrix``. The LeafSystem is :class:`drake_vic.control.fdcc.FDCC`.
-
-What is taken from FZI's public reference implementation ``cartesian_controllers``
-(``cartesian_controller_base/src/ForwardDynamicsSolver.cpp``,
-``cartesian_controller_base/src/cartesian_controller_base.cpp``,
-``cartesian_compliance_controller/src/cartesian_compliance_controller.cpp``):
-
-* the virtual model: every moving link ``link_mass`` = 0.1 kg with a tiny rotational
-  inertia (``ip_min`` = 1e-6 kg m^2, centre of mass at the link frame), fixed segments
-  massless, and only the last segment (here ``tool0``) a generic 1 kg, 1 kg m^2 (their
-  motivation: arXiv:1908.06252). We put the end mass at the TCP instead of the tool0
-  origin, so the translational inertia the virtual arm renders at the compliance frame
-  is close to the 1 kg TankQP uses to pick ``D = 2 d_r sqrt(K Lambda)`` (about
-  1.2-1.4 kg with the links' 0.1 kg);
-* ``q_ddot = H^-1 J^T f_net`` (their class comment) and a global velocity damping
-  ``v *= 0.9`` per step "against unwanted null space motion". The design notes measured
-  ~10 mm lag at 0.12 m/s with 0.9 per 2 ms cycle (a virtual damper of
-  ``-ln(0.9)/2 ms = 53 N s/m`` on the 1 kg end mass) and small lag with 0.99
-  (5 N s/m): 0.99 per cycle is our default;
-* ``solver.error_scale`` (a scalar gain on the net wrench, default 1) and
-  ``solver.iterations`` (internal steps per control cycle, default 1);
-* position limits clamped after integration (their ``applyJointLimits``); the virtual
-  arm starts at the measured joints with zero velocity (their ``setStartState``).
-
-Where we differ, and why:
-
-* FZI integrates with a fixed internal period of 0.02 s "deliberately independent of the
-  outer control cycle". We integrate in real time (one step of ``time_step`` per
-  cycle), so that ``Lambda``, ``D`` and ``K`` keep their physical units and the
-  impedance the tank books (``eq:tank_dynamics``) is the one rendered.
-* FZI's ROS 2 compliance controller re-synchronises the virtual joint positions with the
-  measured ones every cycle. With a position servo that needs a tracking offset to hold a
-  contact force, that makes the steady contact force depend on the servo gains; we let
-  the virtual arm run free (the measured pose closes the loop through ``x_tilde``) and
-  bound how far it may run ahead of the measured joints (``max_tracking_error``), which
-  stops wind-up when the real arm is blocked by something the F/T sensor does not see.
-* Semi-implicit Euler (velocity first, then position with the new velocity) instead of
-  explicit Euler: it is stable for the undamped spring at any ``K`` this cell uses.
-* Joint velocity limits and a bounded command step per cycle, and non-finite input
-  handling (hold the last command, flag, recover), as FZI's ``test_nans.py`` expects.
-* Wrench conditioning (below), which FZI leaves to the sensor driver, and plausibility
-  checks of the raw F/T sample (:mod:`drake_vic.control.wrench_conditioning`: non-finite, saturated, stuck,
-  dropped, implausible jump), reported on ``sensor_fault``. On a fault the last command
-  is held with the virtual arm at rest (a position-controlled arm yields only through its
-  F/T reading, so without a trustworthy reading the safe state is to stop where it is,
-  not to keep integrating a stale or phantom force); the first good sample resumes, with
-  the filter restarted at it. A dropped sample is bridged with the last conditioned wrench.
-* The impedance wrench ``K x~ + D dx~`` is clipped to ``[wrench_min, wrench_max]`` (the
-  tank's ``[h_min, h_max]``, set by ``controller.add_controller``). The QP keeps it there
-  whenever it is feasible; when it is not (measured: a 100 N shove of the autonomous robot
-  moved the TCP at ~1 m/s, so ``D dx~`` alone exceeded 40 N, and the fallback stiffness
-  commanded 56 N) the clip is the last safety layer. It only lowers the wrench, so the
-  robot resists less (yields more) than the tank booked.
-* The end body's rotational inertia is 0.05 kg m^2, not FZI's 1 kg m^2. With 1 kg m^2
-  the sponge pressed on the board at rest (K_z = 500 N/m, friction 0.25, station
-  defaults) went into a 12 Hz stick-slip limit cycle: contact force 3.34 N +- 0.26 N
-  (peak-to-peak 0.78 N), friction flipping sign at the slip limit. 0.05 kg m^2 makes the
-  rotational natural frequency under ``K_am`` equal the translational one
-  (``(K_rot / 2) / I = 30 / 0.05 = K_trans / m = 600 / 1`` s^-2; the ``/2`` is the
-  half-angle Log of ``x_tilde``) and the contact force steady (std 0.013 N). With the
-  tank's default rotational ``Lambda`` of 1 kg m^2 the rotation is then over-damped
-  (converges without overshoot); set ``end_rotational_inertia = 1`` for FZI's model.
-
-Wrench conditioning (part 1; a real cell needs it; design notes, prototype: a 0.3 N bias
-moved a ``K_min`` = 1 N/m robot 0.66 m in 12 s):
-
-1. *tare*: for the first ``tare_duration`` seconds the command is held at the measured
-   start configuration and the F/T readings are averaged; that mean is the bias
-   subtracted from then on (the robot must be still and untouched at start, as when a
-   real sensor is zeroed);
-2. *low-pass*: first-order filter ``y += alpha (u - y)``, ``alpha = 1 - exp(-2 pi f_c dt)``,
-   cutoff ``wrench_lowpass_cutoff`` = 60 Hz (0.2 N white noise at 500 Hz -> 0.12 N per
-   axis). A lower cutoff adds phase lag inside the contact loop (with FZI's 1 kg m^2 end
-   inertia the sponge contact force ripple was 0.29 N std at 10 Hz, 0.26 N at 30 Hz,
-   0.18 N unfiltered; with 0.05 kg m^2, 0.013 N at 60 Hz); without the filter the
-   deadband alone let a K_min robot drift 3.4 mm in 30 s against 0.1 mm with it
-   (station, 0.2 N noise);
-3. *deadband* on the norms of the force and of the torque, in a continuous form that
-   fades out quickly: ``|out| = 0`` for ``|u| <= d``, else ``|u| - d^2/|u|`` (a 5 N
-   contact reads 4.95 N with ``d`` = 0.5 N, a 10 N push 9.975 N).
+The cycle is written once, :meth:`FDCCCore._cycle`; the private fast path
+:mod:`drake_vic.control._fdcc_fast` overrides only its arithmetic.
 """
 
 from __future__ import annotations
@@ -163,8 +93,8 @@ class FDCCConfig:
     # The virtual arm's TCP speed (an option, off in both profiles: README, Parameters):
     # each sub-step's joint velocity is scaled down so that the TCP moves at most
     # tcp_speed_limit [m/s] and turns at most tcp_angular_speed_limit [rad/s] (0: not
-    # limited, FZI's solver). A compliant robot (K_min) shoved by a hand otherwise runs up
-    # to the joint velocity limits: 2.47 m/s after a 15.7 N, 0.5 s push.
+    # limited, FZI's solver): a compliant robot shoved by a hand otherwise runs up to the
+    # joint velocity limits (docs/design/fdcc.md).
     tcp_speed_limit: float = 0.0  # m/s
     tcp_angular_speed_limit: float = 0.0  # rad/s
     # TCP T relative to tool0 (station contract: 0.16 m along the flange z, no rotation).
@@ -185,7 +115,8 @@ class FDCCConfig:
     # exactly when the robot is still).
     stuck_samples: int = 0
     # Largest plausible change of |f| / |tau| in one cycle; a bigger jump is latched as a
-    # bias step (drake_vic.control.wrench_conditioning). Measured peaks: wrench_conditioning.py / tests/experiment/test_robustness.py.
+    # bias step (drake_vic.control.wrench_conditioning; measured peaks:
+    # docs/design/wrench_conditioning.md).
     max_force_step: float = 30.0  # N per cycle
     max_torque_step: float = 3.0  # N m per cycle
     jump_hold_time: float = 0.05  # s, longest protective hold on a jump (then taken as real)

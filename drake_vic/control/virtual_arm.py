@@ -3,7 +3,7 @@
 Forward kinematics of the TCP at given joints (for the measured TCP pose and twist, when the
 cell does not provide them) and the virtual dynamics ``H_v(q)``, ``J(q)`` that
 :class:`~drake_vic.control.fdcc_core.FDCCCore` integrates (the virtual model's inertias and
-why: the module docstring of :mod:`drake_vic.control.fdcc_core`).
+why: :mod:`drake_vic.control.fdcc_core` and docs/design/fdcc.md).
 """
 
 from __future__ import annotations
@@ -127,14 +127,14 @@ class VirtualArm:
         X = self._calc_X_B0()
         # One conversion instead of rotation().matrix(), translation(); then
         # p_BT = p_B0 + R_B0 p_0T and R_BT = R_B0 R_0T in floats (equal to the matrix
-        # products to rounding; numpy's on 3-vectors cost more than the kinematics).
+        # products to rounding; why floats: docs/design/fdcc.md).
         (a0, a1, a2, px), (b0, b1, b2, py), (c0, c1, c2, pz) = X.GetAsMatrix34().tolist()
         tx, ty, tz = self._p_tool0_tcp_l
         if finite and self._tcp_on_flange_z:
             # R_0T = I and p_0T = (0, 0, tz) (the station's TCP): the products below then
             # add signed zeros (finite entries times 0) to one term, which leaves it
             # unchanged unless that term is itself zero; so when no term is zero they are
-            # R_B0 and p_B0 + tz z_B0 exactly (bitwise), at a third of the cost.
+            # R_B0 and p_B0 + tz z_B0 exactly (bitwise), cheaper.
             ta, tb, tc = a2 * tz, b2 * tz, c2 * tz
             if a0 and a1 and a2 and b0 and b1 and b2 and c0 and c1 and c2 and ta and tb and tc:
                 return [px + ta, py + tb, pz + tc], [[a0, a1, a2], [b0, b1, b2], [c0, c1, c2]]
