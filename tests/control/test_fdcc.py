@@ -1058,6 +1058,48 @@ def test_fast_path_equals_readable_core_on_random_inputs(arm, config, with_pose)
     assert moved > 300 and held > 20  # both branches were taken
 
 
+@pytest.mark.parametrize("with_pose", [False, True], ids=["own_fk", "pose_ports"])
+@pytest.mark.parametrize("wrench_min", [None, [-30.0, -20.0, -40.0, -5.0, -8.0, -2.0]],
+                         ids=["minus_max", "given"])
+@pytest.mark.parametrize("tcp_speed", [False, True], ids=["joint_limits", "tcp_speed"])
+@pytest.mark.parametrize("profile", ["default", "paper"])
+def test_fast_path_equals_readable_core_over_every_flag(arm, profile, tcp_speed, wrench_min,
+                                                        with_pose):
+    # Every combination of what configures FDCC's cycle in the shipped profiles and its
+    # safety options: both profiles, the TCP speed limit on or off, wrench_min None
+    # (-wrench_max) or given, its own forward kinematics or the pose ports; the random
+    # inputs hold non-finite values and saturated F/T samples now and then, the tare window
+    # opens the run
+    import dataclasses
+
+    from drake_vic.control.controller import controller_profile
+
+    cfg = dataclasses.replace(controller_profile(profile).fdcc, tare_duration=0.01,
+                              wrench_min=wrench_min)
+    if tcp_speed:
+        cfg.tcp_speed_limit, cfg.tcp_angular_speed_limit = 0.05, 0.3
+    fast, readable = FDCCFastCore(arm, cfg, DT), FDCCCore(arm, cfg, DT)
+    rng = np.random.default_rng(23)
+    x = fast.initial_state(Q_START)
+    push, q, v = np.zeros(6), Q_START, np.zeros(6)
+    moved = held = 0
+    for _ in range(300):
+        push = np.clip(push + rng.normal(scale=[3.0] * 3 + [0.3] * 3), -60.0, 60.0)
+        push[3:] = np.clip(push[3:], -6.0, 6.0)
+        inp = _random_cycle_inputs(arm, rng, q, v, push, with_pose)
+        x_fast = fast.step(x, **inp)
+        _assert_same_state(x_fast, readable.step(x, **inp))
+        st = x.tolist()
+        fast.step_floats(st, *inp.values())  # as the system calls it
+        assert np.array(st).tobytes() == x_fast.tobytes()
+        moved += not np.array_equal(x_fast[L.q_command], x[L.q_command])
+        held += x_fast[L.input_fault] == 1.0 or x_fast[L.sensor_fault] != 0.0
+        v = 0.5 * (x_fast[L.q_command] - q) / DT + rng.normal(scale=1e-3, size=6)
+        q = q + DT * v
+        x = x_fast
+    assert moved > 200 and held > 10  # both branches were taken
+
+
 def test_fast_path_equals_readable_core_on_an_uninitialised_state(arm):
     cfg = FDCCConfig(tare_duration=0.0)
     fast, readable = FDCCFastCore(arm, cfg, DT), FDCCCore(arm, cfg, DT)

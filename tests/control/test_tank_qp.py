@@ -718,6 +718,76 @@ def test_fast_path_equals_the_readable_core_whatever_osqp_returns(seed, scale):
     assert hits[0] + hits[1] > 20 and fallbacks > 50
 
 
+def flaky_osqp(core):
+    """Wrap ``core``'s OSQP hook so that every 5th solve fails (status 2) and every 7th
+    returns a point with a NaN, the same calls on any core."""
+    solve, calls = core.osqp_solve, [0]
+
+    def hook(*data):
+        calls[0] += 1
+        if calls[0] % 5 == 0:
+            return 2, None
+        status, z = solve(*data)
+        if calls[0] % 7 == 0:
+            z = np.array(z)
+            z[calls[0] % 6] = math.nan
+        return status, z
+
+    core.osqp_solve = hook
+
+
+H_MIN_ASYMMETRIC = [-30.0, -20.0, -40.0, -5.0, -8.0, -2.0]
+
+
+@pytest.mark.parametrize("osqp", ["solver", "flaky"])
+@pytest.mark.parametrize("h_min", ["minus_h_max", "given"])
+@pytest.mark.parametrize("profile", ["default", "paper"])
+def test_fast_path_equals_the_readable_core_over_every_flag(profile, h_min, osqp):
+    # Every combination of what configures a cycle -- both profiles' tanks, h_min None
+    # (-h_max) or given, OSQP as it is or failing now and then -- on random inputs that
+    # also visit an empty tank, sigma = 0 and non-finite inputs (a NaN, gamma inf, a zero
+    # quaternion): both cores step from the same state, bit for bit, in both call forms.
+    from drake_vic.control.controller import controller_profile
+
+    c = controller_profile(profile).tank
+    if h_min == "given":
+        c.h_min = list(H_MIN_ASYMMETRIC)
+    # (three cores, each with its own OSQP warm start, fed the same QPs)
+    readable, fast, fast_in_place = TankQPCore(c), TankQPFastCore(c), TankQPFastCore(c)
+    if osqp == "flaky":
+        for core in (readable, fast, fast_in_place):
+            flaky_osqp(core)
+    state = readable.initial_state()
+    statuses = set()
+    nonfinite = 0
+    for n, inputs in enumerate(random_inputs(np.random.default_rng(7), 600, 3.0)):
+        state = state.copy()
+        if n % 37 == 36:
+            state[T_] = c.T_min
+        if n % 41 == 40:
+            state[T_] = c.T_max + 0.5
+        if n % 29 == 28:
+            inputs = list(inputs)
+            kind = (n // 29) % 3
+            if kind == 0:
+                inputs[3] = np.r_[inputs[3][:5], math.nan]
+            elif kind == 1:
+                inputs[4] = math.inf
+            else:
+                inputs[0] = np.r_[inputs[0][:3], 0.0, 0.0, 0.0, 0.0]
+            nonfinite += 1
+        new_readable = readable.update(state, *inputs)
+        np.testing.assert_array_equal(fast.update(state, *inputs), new_readable)
+        in_place = state.copy()
+        fast_in_place.update_in_place(in_place, *inputs)  # as the system calls it
+        np.testing.assert_array_equal(in_place, new_readable)
+        statuses.add(float(new_readable[STATUS_]))
+        state = new_readable
+    assert statuses == {0.0, 1.0} and nonfinite > 15
+    if osqp == "flaky":  # the fallback of a failed solve, beyond the non-finite inputs
+        assert state[FAIL_] > nonfinite + 50
+
+
 def test_fast_path_and_readable_core_replay_the_loop(loop_trace):
     # The inputs and states of a 10 s closed loop (tests/control/conftest.py): both cores,
     # stepped in order from the recorded states, give the recorded updates bit for bit.
