@@ -293,11 +293,9 @@ class TankQPCore:
     def update(self, state: np.ndarray, pose_desired: np.ndarray, twist_desired: np.ndarray,
                pose_measured: np.ndarray, twist_measured: np.ndarray,
                autonomy: float) -> np.ndarray:
-        """One control cycle; returns the new state, shape (``layout.size``,).
-
-        Poses shape (7,) ``(p, q_wxyz)`` and twists shape (6,) ``(v, w)`` in the base frame;
-        ``autonomy`` is ``gamma``. ``state`` is not modified.
-        """
+        """One control cycle; returns the new state, shape (``layout.size``,), ``state`` left
+        as it is. Poses (7,) ``(p, q_wxyz)`` and twists (6,) ``(v, w)`` in the base frame;
+        ``autonomy`` is ``gamma``."""
         return self._cycle(np.asarray(state, dtype=float), pose_desired, twist_desired,
                            pose_measured, twist_measured, float(autonomy))
 
@@ -313,9 +311,8 @@ class TankQPCore:
         :meth:`_new_state`: the steps of the module docstring, the arithmetic in the
         methods the fast path overrides."""
         L = LAYOUT
-        T_prev = state[L.T]
-        # D_t from the previous stiffness: the damping the QP and the tank use (step 3)
-        D = self._damping(state[L.K])
+        T_prev, K_prev = state[L.T], state[L.K]
+        D = self._damping(K_prev)  # D_t from K_{t-1}: the damping the QP and the tank use
         errors = self._usable_errors(pose_desired, twist_desired, pose_measured,
                                      twist_measured, gamma)  # fmt: skip
         if errors is None:
@@ -335,8 +332,7 @@ class TankQPCore:
             # eq:variable_stiffness: no extra input with an empty tank
             K, status = self._cycle_K_min, 0.0
         else:
-            K, status = self._stiffness(T_prev, state[L.K], x, a, h_D, c_p, c_q, gamma2,
-                                        K_des)  # fmt: skip
+            K, status = self._stiffness(T_prev, K_prev, x, a, h_D, c_p, c_q, gamma2, K_des)
         # eq:tank_dynamics with the D_t, x, dx of the QP, by explicit Euler
         T_dot = self._tank_power(K, a, c_p, c_q)
         T, floor_used, violation = self.book_tank(T_prev, T_dot)
