@@ -16,6 +16,9 @@ import numpy as np
 __all__ = ["OSQP_SOLVED", "StiffnessQPSolver", "scaled_qp_data", "stiffness_bounds"]
 
 OSQP_SOLVED = 1  # OSQP's status_val of a solved problem
+# OSQP's status_val when a SIGINT arrived during the solve: OSQP catches Ctrl-C itself and
+# returns, so the interrupt is raised again here (else a run would not stop on Ctrl-C)
+OSQP_SIGINT = 10
 
 # The three tank rows of eq:general_QP_formulation, by the axes they sum over: the tank
 # (all six), the position power (p) and the orientation power (q).
@@ -85,7 +88,7 @@ class StiffnessQPSolver:
 
         ``q`` (6,), ``Ax`` (18,) in CSC order, ``l`` and ``u`` (9,), ``Px`` (6,) the
         diagonal of ``P``. ``z`` (6,) may be the solver's own buffer: read it before the
-        next solve.
+        next solve. A Ctrl-C that OSQP caught during the solve raises ``KeyboardInterrupt``.
         """
         ext = self._ext
         if ext is not None:
@@ -93,10 +96,14 @@ class StiffnessQPSolver:
             ext.update_data_vec(q, l, u)
             ext.update_data_mat(Px, None, Ax, None)
             ext.solve()
-            return self._ext_info.status_val, self._ext_solution.x
-        self._solver.update(q=q, Px=Px, Ax=Ax, l=l, u=u)
-        result = self._solver.solve(raise_error=False)
-        return result.info.status_val, result.x
+            status, z = self._ext_info.status_val, self._ext_solution.x
+        else:
+            self._solver.update(q=q, Px=Px, Ax=Ax, l=l, u=u)
+            result = self._solver.solve(raise_error=False)
+            status, z = result.info.status_val, result.x
+        if status == OSQP_SIGINT:
+            raise KeyboardInterrupt("SIGINT during the OSQP solve")
+        return status, z
 
 
 def scaled_qp_data(P_diag, q, row_lower, lower, upper, a, row_margin: float,

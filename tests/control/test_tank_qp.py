@@ -994,3 +994,36 @@ def test_system_counts_each_floor_use_on_its_output(fast):
     assert dut.GetOutputPort("tank_floor_uses").Eval(context)[0] == 1.0
     assert dut.GetOutputPort("tank_violations").Eval(context)[0] == 0.0
     assert dut.GetOutputPort("tank_energy").Eval(context)[0] == T_min
+
+
+def test_a_ctrl_c_osqp_caught_is_raised_again():
+    # OSQP catches SIGINT during a solve and returns its status OSQP_SIGINT instead (seen:
+    # a run that went on after Ctrl-C): the solver raises KeyboardInterrupt for it, in
+    # both call forms; the constant is OSQP's own
+    import osqp
+
+    from drake_vic.control.stiffness_qp import OSQP_SIGINT
+
+    assert osqp.OSQP().constant("OSQP_SIGINT") == OSQP_SIGINT
+    args = (np.zeros(6), np.ones(18), np.zeros(9), np.ones(9), np.ones(6))
+    for compiled in (True, False):
+        solver = StiffnessQPSolver(TankQPConfig(), compiled=compiled)
+        status, _ = solver.solve(*args)
+        assert status == 1  # a real solve first
+
+        class Info:
+            status_val = OSQP_SIGINT
+
+        class Result:
+            info, x = Info(), np.zeros(6)
+
+        if solver.compiled:
+            solver._ext = type("Ext", (), {"update_data_vec": lambda *a: None,
+                                           "update_data_mat": lambda *a: None,
+                                           "solve": lambda *a: None})()
+            solver._ext_info = Info()
+        else:
+            solver._solver = type("Public", (), {"update": lambda self, **k: None,
+                                                 "solve": lambda self, **k: Result()})()
+        with pytest.raises(KeyboardInterrupt):
+            solver.solve(*args)
