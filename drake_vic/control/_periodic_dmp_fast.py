@@ -19,7 +19,7 @@ import numpy as np
 
 from drake_vic.control.periodic_dmp_core import DMPConfig, PeriodicDMPCore
 from drake_vic.control.periodic_dmp_equations import periodic_kernels
-from drake_vic.control.quaternion_floats import rotate_half, rotation_error
+from drake_vic.control.quaternion_floats import rotate_half, rotation_error, rotation_error_near
 
 __all__ = ["PeriodicDMPFastCore"]
 
@@ -43,6 +43,9 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
         self._dmp_state = L.span("y", "eta")  # y, q, (z, eta)
         self._filter_state = L.span("filter_position", "filter_initialized")
         self._goal = L.span("goal_position", "goal_quaternion")
+        self._learning_product = L.span("learning_goal_product", "learning_goal_product")
+        self._integration_product = L.span("integration_goal_product",
+                                           "integration_goal_product")
         self._filter_pose = L.span("filter_position", "filter_angular_velocity")
         self._weights, self._covariance = L.weights, L.covariance  # (6, N) row-major
         self._shape6 = (6, n)
@@ -125,14 +128,17 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
         np.multiply(psi6, p_cov, out=gain)
         np.add(self._forget6, gain, out=gain)
         np.divide(p_cov, gain, out=p_cov)
+        # 2 Log(g * conj(q_hat)), continuous with the last sample's (whatever zeta)
+        hx, hy, hz, hw, hqx, hqy, hqz, vx, vy, vz, wx, wy, wz = x[self._filter_pose].tolist()
+        gx, gy, gz, gw, gqx, gqy, gqz = x[self._goal].tolist()
+        e3, e4, e5, *last = rotation_error_near(gw, gqx, gqy, gqz, hw, hqx, hqy, hqz,
+                                                *x[self._learning_product].tolist())
+        x[self._learning_product] = last
         if zeta <= 0.0:
             return
         # f_d = a / Omega^2 - alpha (beta e_g - v / Omega) (forcing_target, goal_error),
         # written into every column of the error buffer
         a0, a1, a2, a3, a4, a5 = acceleration
-        hx, hy, hz, hw, hqx, hqy, hqz, vx, vy, vz, wx, wy, wz = x[self._filter_pose].tolist()
-        gx, gy, gz, gw, gqx, gqy, gqz = x[self._goal].tolist()
-        e3, e4, e5 = rotation_error(gw, gqx, gqy, gqz, hw, hqx, hqy, hqz)
         al0, al1, al2, al3, al4, al5 = self._alpha6_f
         be0, be1, be2, be3, be4, be5 = self._beta6_f
         inv = 1.0 / omega
@@ -162,6 +168,7 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
         al0, al1, al2, al3, al4, al5 = self._alpha6_f
         b0, b1, b2, b3, b4, b5 = self._alpha_beta6_f
         kernels_at_phi, self._kernels_at_phi = self._kernels_at_phi, False
+        pw, px, py, pz = x[self._integration_product].tolist()  # the log kept continuous
         for i in range(substeps):
             if i == 0 and kernels_at_phi:
                 psi = self._psi_phi
@@ -170,7 +177,9 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
             # forcing_term: f = W Psi / sum(Psi)
             f0, f1, f2, f3, f4, f5 = (w @ psi).tolist()
             s = 1.0 / float(psi.sum())
-            ex, ey, ez = rotation_error(gw, gqx, gqy, gqz, qw, qx, qy, qz)  # 2 Log(g * conj(q))
+            # 2 Log(g * conj(q)), continuous with the last step's
+            ex, ey, ez, pw, px, py, pz = rotation_error_near(gw, gqx, gqy, gqz, qw, qx, qy, qz,
+                                                             pw, px, py, pz)  # fmt: skip
             z0 += (b0 * (gx - yx) - al0 * z0 + f0 * s) * h
             z1 += (b1 * (gy - yy) - al1 * z1 + f1 * s) * h
             z2 += (b2 * (gz - yz) - al2 * z2 + f2 * s) * h
@@ -181,4 +190,5 @@ class PeriodicDMPFastCore(PeriodicDMPCore):
             qw, qx, qy, qz = rotate_half(qw, qx, qy, qz, h * z3, h * z4, h * z5)
             phi += h_phi
         x[self._dmp_state] = (yx, yy, yz, qw, qx, qy, qz, z0, z1, z2, z3, z4, z5)
+        x[self._integration_product] = (pw, px, py, pz)
         return phi

@@ -31,6 +31,7 @@ from drake_vic.control import pose_math as pm
 from drake_vic.control.periodic_dmp_equations import (
     forcing_target,
     goal_error,
+    goal_product,
     periodic_kernels,
     rls_update,
 )
@@ -168,10 +169,11 @@ class CatchUp:
         samples, ages, phases = samples[first:], ages[first:], phases[first:]
         g_p, g_q = x[L.goal_position], x[L.goal_quaternion]
         w, P = L.view(x, "weights"), L.view(x, "covariance")
+        last_product = L.view(x, "learning_goal_product")  # f_d's log, continuous
         if zeta == 1.0:  # (the usual case: gamma is 0 while the DMP waits) the batch form
-            _replay_batch(self, w, P, samples, ages, phases, omega, g_p, g_q)
+            _replay_batch(self, w, P, samples, ages, phases, omega, g_p, g_q, last_product)
         else:
-            self._replay(w, P, samples, ages, phases, omega, g_p, g_q, zeta)
+            self._replay(w, P, samples, ages, phases, omega, g_p, g_q, zeta, last_product)
         replayed = float(phases[-1] - phases[0]) if len(phases) > 1 else 0.0
         x[L.learned_phase] += replayed
         x[L.replayed_phase] += replayed
@@ -179,13 +181,24 @@ class CatchUp:
         x[L.phase] = psi % _TWO_PI
         x[self._pose] = x[L.span("filter_position", "filter_quaternion")]
         x[self._scaled_twist] = x[self._filter_twist] / omega
+        x[L.integration_goal_product] = (1.0, 0.0, 0.0, 0.0)  # q = g: the shortest again
 
-    def _replay(self, w, P, samples, ages, phases, omega, g_p, g_q, zeta) -> None:
+    def _replay(self, w, P, samples, ages, phases, omega, g_p, g_q, zeta,
+                last_product) -> None:
         """The replay of :meth:`catch_up`, cycle by cycle (the readable form): between
         consecutive kept samples ``a``, ``b`` (``cycles`` control cycles apart), each cycle's
         pose, twist and phase interpolated linearly, the acceleration that of the
-        interpolated twist, and one RLS step (``eq:dmpupdate``) on ``w``, ``P`` in place."""
+        interpolated twist, and one RLS step (``eq:dmpupdate``) on ``w``, ``P`` in place.
+        ``f_d``'s log is continuous in time order (``last_product`` (4,), read and written: the
+        last product, as the live cycle's). The goal is where the newest sample is, so the
+        chain is anchored there: the kept samples' products, from the newest back, each in
+        the hemisphere of the next (the newest in that of ``last_product``), give the first
+        cycle's hemisphere; from it each cycle's is continuous with the one before."""
         c, dt = self.config, self.time_step
+        anchor = last_product.copy()
+        for row in samples[::-1]:
+            anchor = goal_product(g_q, row[3:7], anchor)
+        first = True
         for j in range(len(samples) - 1):
             a, b = samples[j], samples[j + 1]
             cycles = round((ages[j] - ages[j + 1]) / dt)
@@ -199,7 +212,10 @@ class CatchUp:
                 q = pm.quat_normalize(a[3:7] + s * (q_b - a[3:7]))
                 v = a[7:] + s * (b[7:] - a[7:])
                 phi = phases[j] + s * (phases[j + 1] - phases[j])
-                e_g = goal_error(g_p, g_q, p, q)
+                if first:  # (the chain's hemisphere for the first cycle: the anchor)
+                    last_product[:] = anchor
+                    first = False
+                e_g = goal_error(g_p, g_q, p, q, previous_product=last_product)
                 f_d = forcing_target(e_g, v, acceleration, omega, self.alpha, self.beta)
                 psi_k = periodic_kernels(phi, self.centers, self.widths)
                 rls_update(w, P, psi_k, f_d, zeta, c.forgetting_factor)  # eq:dmpupdate
@@ -235,13 +251,16 @@ class CatchUp:
         return phases
 
 
-def _replay_batch(core: CatchUp, w, P, samples, ages, phases, omega, g_p, g_q) -> None:
+def _replay_batch(core: CatchUp, w, P, samples, ages, phases, omega, g_p, g_q,
+                  last_product) -> None:
     """:meth:`PeriodicDMPCore._replay` with ``zeta = 1``, all cycles at once (private; the
     same to rounding, tested). With ``zeta = 1`` the RLS of ``eq:dmpupdate`` is linear in
     ``Q = 1 / P`` and ``S = w Q``: ``P <- P / (lambda + Psi P)`` is ``Q <- lambda Q + Psi``,
     and ``w <- w + Psi P_new (f_d - w)`` is ``S <- lambda S + Psi f_d``. So after the
     cycles ``t = 0 .. n - 1``, ``Q_n = lambda^n Q_0 + sum_t lambda^(n-1-t) Psi_t`` and
-    likewise ``S_n``, and ``w = S_n / Q_n``: one weighted sum instead of ``n`` updates."""
+    likewise ``S_n``, and ``w = S_n / Q_n``: one weighted sum instead of ``n`` updates.
+    ``f_d``'s log continuous in time order, anchored at the newest cycle
+    (:func:`_rotation_vectors`; ``last_product`` (4,) read and written as :meth:`_replay`)."""
     dt, lam = core.time_step, core.config.forgetting_factor
     rows = []
     for j in range(len(samples) - 1):
@@ -264,7 +283,7 @@ def _replay_batch(core: CatchUp, w, P, samples, ages, phases, omega, g_p, g_q) -
     phi = phases[j_of] + s * (phases[j_of + 1] - phases[j_of])
     e_g = np.empty((len(s), 6))
     e_g[:, :3] = g_p - p
-    e_g[:, 3:] = _rotation_vectors(g_q, q)  # 2 Log(g_q * conj(q)), shortest
+    e_g[:, 3:] = _rotation_vectors(g_q, q, last_product)  # 2 Log(g_q * conj(q)), continuous
     f_d = forcing_target(e_g, v, acceleration, omega, core.alpha, core.beta)  # (n, 6)
     psi = np.exp(core.widths * (np.cos(phi[:, None] - core.centers) - 1.0))  # (n, N)
     n = len(s)
@@ -276,17 +295,25 @@ def _replay_batch(core: CatchUp, w, P, samples, ages, phases, omega, g_p, g_q) -
     w[:] = S / Q
 
 
-def _rotation_vectors(g_q: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """``2 Log(g_q * conj(q_t))`` for the rows ``q_t`` of ``q`` (n, 4): the shortest rotation
-    (the product taken with ``w >= 0``), base frame, (n, 3) (``goal_error``'s rotation)."""
+def _rotation_vectors(g_q: np.ndarray, q: np.ndarray, last_product: np.ndarray) -> np.ndarray:
+    """``2 Log(g_q * conj(q_t))`` for the rows ``q_t`` of ``q`` (n, 4), oldest first, base
+    frame, (n, 3), the log continuous in time (``goal_error``'s with a previous product):
+    the newest product in the hemisphere of ``last_product`` (4,), each older one in that of the
+    next newer; ``last_product`` is then set to the newest (read and written)."""
     # the float product of quaternion_floats on columns: numpy arrays in, arrays out
     w, x, y, z = product(*g_q, q[:, 0], -q[:, 1], -q[:, 2], -q[:, 3])  # g_q * conj(q)
     r = np.column_stack((x, y, z))
-    flip = w < 0.0
+    # sign_t = sign_newest x the flips between neighbours from t up to the newest
+    p = np.column_stack((w, r))
+    flips = np.where(np.sum(p[:-1] * p[1:], axis=1) < 0.0, -1.0, 1.0)
+    newest = -1.0 if float(p[-1] @ last_product) < 0.0 else 1.0
+    sign = newest * np.append(np.cumprod(flips[::-1])[::-1], 1.0)
+    flip = sign < 0.0
     w = np.where(flip, -w, w)
     r[flip] = -r[flip]
+    last_product[:] = (w[-1], *r[-1])
     nv = np.linalg.norm(r, axis=1)
     safe = nv > 1e-12
     scale = np.where(safe, 2.0 * np.arctan2(nv, w) / np.where(safe, nv, 1.0),
-                     2.0 / np.maximum(w, 1e-12))
+                     2.0 / np.where(np.abs(w) > 1e-12, w, np.inf))
     return r * scale[:, None]

@@ -17,9 +17,12 @@ is in the modules it calls, each with its equations:
 - :mod:`~drake_vic.control.periodic_dmp_catch_up`: the buffer and the replay.
 
 The goal ``g`` is the initial pose (paper Sec. III-A), part of the state (a locked DMP moves
-it to where it starts to learn). Integration is semi-implicit Euler at ``time_step /
-integration_substeps`` with ``h = Omega dt``; ``phi`` integrates ``Omega``, so a change of
-the period changes the speed only. Guard rails: a non-finite ``pose_measured`` (or a zero
+it to where it starts to learn). The spring's and ``f_d``'s ``2 Log(g * conj(q))`` is kept
+continuous past 180 deg from ``g`` (a wrist turning +-90 deg from one extreme to the other),
+each with its last product in the state (:mod:`~drake_vic.control.periodic_dmp_equations`).
+Integration is semi-implicit Euler at ``time_step / integration_substeps`` with
+``h = Omega dt``; ``phi`` integrates ``Omega``, so a change of the period changes the speed
+only. Guard rails: a non-finite ``pose_measured`` (or a zero
 quaternion) leaves the filter and the weights alone; a non-finite ``learning_factor`` the
 weights (``zeta`` is clipped to [0, 1] otherwise); a non-finite or non-positive ``period``
 keeps the last ``Omega``, a positive one is clipped to ``[min_period, max_period]``.
@@ -60,6 +63,7 @@ from drake_vic.control.state_layout import StateLayout
 __all__ = ["DMPConfig", "PeriodicDMPCore"]
 
 _TWO_PI = 2.0 * math.pi
+_IDENTITY = (1.0, 0.0, 0.0, 0.0)  # g * conj(q) with q = g; in its hemisphere: the shortest
 
 
 @dataclass
@@ -164,6 +168,9 @@ class PeriodicDMPCore(PhaseLock, CatchUp):
     ``goal_position``            3      ``g``'s position, base frame [m]
     ``goal_quaternion``          4      ``g``'s orientation (w, x, y, z), base frame
     ``learned_phase``            1      ``Omega`` x the time spent learning [rad]
+    ``learning_goal_product``    4      ``g * conj(q_hat)`` of the last sample learned,
+                                        its sign continuous (periodic_dmp_equations)
+    ``integration_goal_product`` 4      ``g * conj(q)`` of the last Euler step, likewise
     ===========================  =====  ================================================
 
     With ``catch_up_periods > 0`` (the catch-up, ``periodic_dmp_catch_up``) four parts follow:
@@ -236,6 +243,7 @@ class PeriodicDMPCore(PhaseLock, CatchUp):
             filter_position=3, filter_quaternion=4, filter_velocity=3,
             filter_angular_velocity=3, previous_quaternion=4, filter_initialized=(),
             goal_position=3, goal_quaternion=4, learned_phase=(),
+            learning_goal_product=4, integration_goal_product=4,
         )  # fmt: skip
         parts.update(self._catch_up_parts(config, self.time_step))
         self.layout = StateLayout(**parts)
@@ -283,6 +291,7 @@ class PeriodicDMPCore(PhaseLock, CatchUp):
         x[L.previous_quaternion] = self.goal_quaternion
         x[L.goal_position] = self.goal_position
         x[L.goal_quaternion] = self.goal_quaternion
+        x[L.learning_goal_product] = x[L.integration_goal_product] = _IDENTITY  # q = g
         return x
 
     def pose_desired(self, x: np.ndarray) -> np.ndarray:
@@ -414,8 +423,10 @@ class PeriodicDMPCore(PhaseLock, CatchUp):
         filtered demonstration (its ``acceleration`` (6,) from the filter), learned at the
         phase it was demonstrated at, ``phi - Omega tau``; in place on ``x``."""
         L = self.layout
-        e_g = goal_error(x[L.goal_position], x[L.goal_quaternion],
-                         x[L.filter_position], x[L.filter_quaternion])  # fmt: skip
+        # e_g = (g - y_d, 2 Log(g * conj(q_d))), the log continuous with the last sample's
+        e_g = goal_error(x[L.goal_position], x[L.goal_quaternion], x[L.filter_position],
+                         x[L.filter_quaternion],
+                         previous_product=L.view(x, "learning_goal_product"))  # fmt: skip
         f_d = forcing_target(e_g, x[self._filter_twist], acceleration, omega, self.alpha,
                              self.beta)  # fmt: skip
         psi = periodic_kernels(phi - omega * self.filter_delay, self.centers, self.widths)
@@ -431,9 +442,11 @@ class PeriodicDMPCore(PhaseLock, CatchUp):
         y, q, w = L.view(x, "y"), L.view(x, "q"), L.view(x, "weights")
         g_p, g_q = x[L.goal_position], x[L.goal_quaternion]
         z_eta = x[self._scaled_twist]
+        product = L.view(x, "integration_goal_product")  # the spring's log kept continuous
         for _ in range(substeps):
             f = forcing_term(w, periodic_kernels(phi, self.centers, self.widths))
-            dmp_integrate(y, q, z_eta, f, g_p, g_q, h, self.alpha, self.alpha_beta)
+            dmp_integrate(y, q, z_eta, f, g_p, g_q, h, self.alpha, self.alpha_beta,
+                          goal_product=product)  # fmt: skip
             phi += h_phi  # dphi/dt = Omega, or eq:phase_lock
         return phi
 

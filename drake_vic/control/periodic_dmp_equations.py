@@ -18,11 +18,26 @@ factor ``zeta``) towards the target ``f_d`` that makes the demonstration a solut
 
 (orientation: ``e_g = 2 Log(g * conj(q_d))``, ``dot y_d -> omega_d``).
 
-Departures from the paper: the spring of the quaternion DMP is ``2 Log(g * conj(q))``, the
-shortest rotation (design-note correction); the covariance update is written
+Departures from the paper: the spring of the quaternion DMP is ``2 Log(g * conj(q))`` with
+the product's sign kept continuous from cycle to cycle (below); the covariance update is written
 ``P <- P / (lambda + Psi P)``, equal to the paper's and free of its division by ``Psi``;
 the integration is semi-implicit Euler with the quaternion advanced on the manifold
 (``q <- Exp(h eta / 2) * q``, renormalised), so ``|q| = 1`` to rounding.
+
+The continuous log. ``g * conj(q)`` and its negative are the same rotation; the shortest
+rotation (the sign with ``w >= 0``, angle in [0, pi]) jumps from ``pi n`` to ``-pi n`` when
+``q`` passes 180 deg from ``g``: a wrist turning +-90 deg about its mean, from one extreme
+(``g``, the start) to the other, makes ``f_d`` and the spring jump by ``2 pi alpha_z beta_z``
+there. So each use (the learning target on the filtered ``q_d``, the integration on the
+DMP's ``q``) keeps its last product (state ``learning_goal_product``,
+``integration_goal_product``) and takes the new one in its hemisphere (``p . p_prev >= 0``):
+the lift of the path in SO(3) to the unit quaternions, continuous, so ``|e_g|`` grows past
+``pi`` (up to ``2 pi``) instead of jumping. Started (and reset, when ``q`` and ``g`` are set
+to the same pose) at the identity, it is the shortest rotation until the rotation from ``g``
+reaches 180 deg, so a motion that stays below that learns the same numbers. Why this and
+not a goal at the demonstration's mean: ``g`` moved while learning would make the weights
+learned so far inconsistent, and an unlocked DMP starts at the hand before any mean is
+known (docs/design/periodic_dmp.md).
 """
 
 from __future__ import annotations
@@ -36,6 +51,7 @@ __all__ = [
     "forcing_target",
     "forcing_term",
     "goal_error",
+    "goal_product",
     "periodic_kernels",
     "rls_update",
     "rotate",
@@ -111,28 +127,46 @@ def forcing_target(
     return acceleration * (inv * inv) - alpha * (beta * goal_error - velocity * inv)
 
 
+def goal_product(goal_quaternion: np.ndarray, quaternion: np.ndarray,
+                 previous: np.ndarray) -> np.ndarray:
+    """``g * conj(q)``, shape (4,), its sign the hemisphere of ``previous`` (shape (4,), the
+    last cycle's product): ``p . previous >= 0`` (the continuous log, module docstring).
+    With ``previous = (1, 0, 0, 0)`` it is the shortest rotation (``w >= 0``)."""
+    product = pm.quat_multiply(goal_quaternion, pm.quat_conjugate(quaternion))
+    return pm.quat_same_hemisphere(product, previous)
+
+
 def goal_error(
     goal_position: np.ndarray,
     goal_quaternion: np.ndarray,
     position: np.ndarray,
     quaternion: np.ndarray,
     out: np.ndarray | None = None,
+    previous_product: np.ndarray | None = None,
 ) -> np.ndarray:
     """``(g_p - p, 2 Log(g_q * conj(q)))``, shape (6,), base frame [m, rad].
 
-    The rotation part is the shortest rotation (the product is taken with ``w >= 0``), as
-    the spring term of the quaternion DMP (design-note correction of ``eq:quaterniondmp``).
-    ``out`` (shape (6,)) is written if given.
+    Without ``previous_product`` the rotation part is the shortest rotation (the product
+    taken with ``w >= 0``, angle in [0, pi]; the demonstration filter's error). With it (shape
+    (4,), read and written in place) the product is :func:`goal_product`, continuous with
+    the last one, and its Log's angle runs on past ``pi`` (the DMP's spring and ``f_d``:
+    the continuous log of the module docstring). ``out`` (shape (6,)) is written if given.
     """
-    # pose_error: (g_p - p, Log(g_q * conj(q))), shortest rotation; the DMP's spring takes 2 Log
-    error = pm.pose_error(np.concatenate((goal_position, goal_quaternion)),
-                          np.concatenate((position, quaternion)))  # fmt: skip
+    if previous_product is None:
+        # pose_error: (g_p - p, Log(g_q * conj(q))), shortest rotation; the DMP takes 2 Log
+        error = pm.pose_error(np.concatenate((goal_position, goal_quaternion)),
+                              np.concatenate((position, quaternion)))  # fmt: skip
+    else:
+        product = goal_product(goal_quaternion, quaternion, previous_product)
+        previous_product[:] = product
+        error = np.empty(6)
+        error[:3] = goal_position - position
+        error[3:] = pm.quat_log(product)
     error[3:] *= 2.0
     if out is None:
         return error
     out[:] = error
     return out
-
 
 
 def rotate(quaternion: np.ndarray, rotation: np.ndarray) -> None:
@@ -152,6 +186,7 @@ def dmp_integrate(
     alpha,
     alpha_beta,
     error: np.ndarray | None = None,
+    goal_product: np.ndarray | None = None,
 ) -> None:
     """One semi-implicit Euler step of ``eq:singledmp`` + ``eq:quaterniondmp``, in place.
 
@@ -161,9 +196,12 @@ def dmp_integrate(
         y += h z,   q <- Exp(h eta / 2) * q   (renormalised, so |q| = 1 to rounding)
 
     ``alpha`` and ``alpha_beta`` (= alpha beta) are scalars or arrays of shape (6,)
-    (``alpha``, ``alpha_z``); ``error`` (6,), if given, is written with ``e_g``.
+    (``alpha``, ``alpha_z``); ``error`` (6,), if given, is written with ``e_g``;
+    ``goal_product`` (4,), if given, is the last step's ``g * conj(q)``, read and written
+    (``e_g``'s log kept continuous, :func:`goal_error`; without it the shortest rotation).
     """
-    e_g = goal_error(goal_position, goal_quaternion, position, quaternion)
+    e_g = goal_error(goal_position, goal_quaternion, position, quaternion,
+                     previous_product=goal_product)  # fmt: skip
     # eq:singledmp (z) and eq:quaterniondmp (eta), alpha (beta e_g - z) as alpha beta e_g - alpha z
     scaled_twist += (alpha_beta * e_g - alpha * scaled_twist + forcing) * h
     position += h * scaled_twist[:3]  # eq:singledmp, dy/dt = Omega z

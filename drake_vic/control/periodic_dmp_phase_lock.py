@@ -77,12 +77,15 @@ class PhaseLock:
         zero desired twist damps its glide), and learning starts from the hand's pose with
         the goal there (``g`` is the pose the DMP starts from, paper Sec. III-A: here where
         it starts to learn; why: docs/design/periodic_dmp.md). Part of a period learned is
-        forgotten: weights zero, covariances ``P(0)``."""
+        forgotten: weights zero, covariances ``P(0)``. The continuous logs' last products are
+        the identity (``q = g``)."""
         L = self.layout
         pose = x[L.span("filter_position", "filter_quaternion")]
         x[self._pose] = pose
         x[L.span("goal_position", "goal_quaternion")] = pose
         x[self._scaled_twist] = 0.0
+        # q = g: both logs start again from the shortest rotation
+        x[L.learning_goal_product] = x[L.integration_goal_product] = (1.0, 0.0, 0.0, 0.0)
         if x[L.learned_phase] > 0.0:  # part of a period learned: forgotten, from scratch
             x[L.weights] = 0.0
             x[L.covariance] = self.config.initial_covariance

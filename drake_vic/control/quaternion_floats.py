@@ -8,6 +8,8 @@ per-call cost dominates on 4-vectors). The array forms, in the paper's symbols, 
 * :func:`log_error`: ``Log(a conj(b))``, the half-angle Log of the paper's orientation
   error, the product taken with ``w >= 0`` (the shortest rotation);
 * :func:`rotation_error`: ``2 Log(a conj(b))``, the same as a rotation vector;
+* :func:`rotation_error_near`: ``2 Log(a conj(b))`` with the product in the hemisphere of a
+  given one (the last, so the log stays continuous past 180 deg; the DMP's spring);
 * :func:`rotate_half`: ``Exp(r / 2) b``, renormalised (the integration of a rotation
   vector ``r``);
 * :func:`to_rotation_rows` / :func:`from_rotation_rows`: a rotation matrix as three rows.
@@ -22,7 +24,7 @@ from __future__ import annotations
 import math
 
 __all__ = ["from_rotation_rows", "log_error", "product", "rotate_half", "rotation_error",
-           "to_rotation_rows"]
+           "rotation_error_near", "to_rotation_rows"]
 
 
 def product(aw, ax, ay, az, bw, bx, by, bz) -> tuple[float, float, float, float]:
@@ -60,6 +62,24 @@ def rotation_error(aw, ax, ay, az, bw, bx, by, bz) -> tuple[float, float, float]
     n = math.sqrt(x * x + y * y + z * z)
     s = 2.0 * math.atan2(n, w) / n if n > 1e-12 else 2.0 / max(w, 1e-12)
     return s * x, s * y, s * z
+
+
+def rotation_error_near(aw, ax, ay, az, bw, bx, by, bz, rw, rx, ry, rz) -> tuple:
+    """``2 Log(p)`` of ``p = a conj(b)`` taken in the hemisphere of ``r`` (``p . r >= 0``),
+    and ``p``: seven floats, the rotation vector (angle in [0, 2 pi)) then ``p``.
+
+    With ``r = (1, 0, 0, 0)`` it is :func:`rotation_error`; with ``r`` the last call's
+    ``p`` the log is continuous as ``b`` turns past 180 deg from ``a``
+    (``periodic_dmp_equations.goal_error`` with a previous product)."""
+    w = aw * bw + ax * bx + ay * by + az * bz
+    x = -aw * bx + ax * bw - ay * bz + az * by
+    y = -aw * by + ax * bz + ay * bw - az * bx
+    z = -aw * bz - ax * by + ay * bx + az * bw
+    if w * rw + x * rx + y * ry + z * rz < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    n = math.sqrt(x * x + y * y + z * z)
+    s = 2.0 * math.atan2(n, w) / n if n > 1e-12 else (2.0 / w if abs(w) > 1e-12 else 0.0)
+    return s * x, s * y, s * z, w, x, y, z
 
 
 def rotate_half(bw, bx, by, bz, rx, ry, rz) -> tuple[float, float, float, float]:

@@ -607,8 +607,9 @@ def test_state_layout_is_the_documented_order():
                        "filter_position", "filter_quaternion", "filter_velocity",
                        "filter_angular_velocity", "previous_quaternion",
                        "filter_initialized", "goal_position", "goal_quaternion",
-                       "learned_phase")  # fmt: skip
-    sizes = [1, 1, 3, 4, 3, 3, 42, 42, 3, 4, 3, 3, 4, 1, 3, 4, 1]
+                       "learned_phase", "learning_goal_product",
+                       "integration_goal_product")  # fmt: skip
+    sizes = [1, 1, 3, 4, 3, 3, 42, 42, 3, 4, 3, 3, 4, 1, 3, 4, 1, 4, 4]
     assert [math.prod(L.shape(name)) for name in L.names] == sizes
     assert L.size == sum(sizes) == core.initial_state().size
     assert L.shape("weights") == (6, 7)

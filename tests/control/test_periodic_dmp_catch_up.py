@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from drake_vic.config_util import ConfigError
+from drake_vic.control import pose_math as pm
 from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
 from drake_vic.control.periodic_dmp_catch_up import past_cycle_lengths
 from drake_vic.control.periodic_dmp_core import DMPConfig, PeriodicDMPCore
@@ -22,11 +23,12 @@ CORES = pytest.mark.parametrize("core_class", [PeriodicDMPFastCore, PeriodicDMPC
                                 ids=["fast", "readable"])
 
 
-def _hand(phi):
-    """A 5 cm loop with a second harmonic in z and a 10 degree rocking about x, tool down."""
+def _hand(phi, rocking_deg=10.0):
+    """A 5 cm loop with a second harmonic in z and a +-rocking_deg rocking about x, tool
+    down."""
     p = CENTER + np.array([0.05 * math.sin(phi), 0.05 * (1.0 - math.cos(phi)),
                            0.01 * math.sin(2.0 * phi)])
-    a = math.radians(10.0) * math.sin(phi) / 2.0  # half angle of the rocking about x
+    a = math.radians(rocking_deg) * math.sin(phi) / 2.0  # half angle of the rocking about x
     q = np.array([math.cos(a), math.sin(a), 0.0, 0.0])
     # Q_DOWN rotated about the base x axis: (cos a, sin a, 0, 0) * (0, 1, 0, 0)
     w0, x0, y0, z0 = q
@@ -195,7 +197,7 @@ def test_catching_up_off_leaves_the_state_as_it_was():
         core = PeriodicDMPCore(initial_pose=_hand(0.0), config=cfg)
         assert not core.catches_up
         assert "demonstration_buffer" not in core.layout
-        assert core.layout.names[-1] == "learned_phase"
+        assert core.layout.names[-1] == "integration_goal_product"
 
 
 @pytest.mark.parametrize("changes, match", [
@@ -248,15 +250,26 @@ def test_past_cycle_lengths_stop_where_the_samples_run_out_and_fall_back_at_a_re
     assert past_cycle_lengths(still, 0.04, 2.0, 2) == [2.0, 2.0]
 
 
-def test_the_batch_replay_is_the_cycle_by_cycle_replay():
+@pytest.mark.parametrize("rocking_deg, found_periods", [(10.0, 3.0), (91.0, 3.25)],
+                         ids=["small", "past_180"])
+def test_the_batch_replay_is_the_cycle_by_cycle_replay(rocking_deg, found_periods):
     # the replay with zeta = 1 is done at once (the RLS is linear in 1 / P and w / P); the
     # readable cycle-by-cycle replay on the same buffer gives the same weights and
-    # covariances (to rounding: 1e-9 relative)
-    T, found = 2.7, round(3 * 2.7 / DT)
+    # covariances (to rounding: 1e-9 relative). past_180: the phase is found with the hand at
+    # one extreme of a +-91 deg rocking (the goal there), so the replayed samples turn
+    # about 181 deg from the goal: both replays keep f_d's log continuous (anchored at the
+    # newest sample, in time order, each their own way) and end at the same last product
+    T, found = 2.7, round(found_periods * 2.7 / DT)
     core, L, x, omega = _catching_up(PeriodicDMPCore, T)
     for n in range(found):
-        core.step(x, _hand(omega * n * DT + 0.1 * math.sin(0.7 * n * DT)), 1.0, T, out=x,
-                  demonstration_phase=math.nan)
+        core.step(x, _hand(omega * n * DT + 0.1 * math.sin(0.7 * n * DT), rocking_deg), 1.0,
+                  T, out=x, demonstration_phase=math.nan)
+    # the branch this case is for: the shortest rotation from the goal jumps (by ~2 pi)
+    g_p, g = x[L.goal_position], x[L.goal_quaternion]
+    shortest = np.array([pm.pose_error(np.r_[g_p, g], row[:7])[3:]
+                         for row in core.buffered_demonstration(x)[0]])
+    jumps = np.linalg.norm(np.diff(shortest, axis=0), axis=1).max() > 1.5
+    assert jumps == (rocking_deg > 90.0)
     # a DMP that learned something already (weights and covariances not at their start)
     rng = np.random.default_rng(1)
     x[L.weights] = rng.normal(size=x[L.weights].shape)
@@ -275,8 +288,11 @@ def test_the_batch_replay_is_the_cycle_by_cycle_replay():
     first = max(0, int(np.searchsorted(phases, phases[-1] - 2.0 * TWO_PI, side="right")) - 1)
     w, P = L.view(loop, "weights"), L.view(loop, "covariance")
     core._replay(w, P, samples[first:], ages[first:], phases[first:], omega,
-                 loop[L.goal_position], loop[L.goal_quaternion], 1.0)
+                 loop[L.goal_position], loop[L.goal_quaternion], 1.0,
+                 L.view(loop, "learning_goal_product"))
     np.testing.assert_allclose(batch[L.weights], loop[L.weights], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(batch[L.learning_goal_product], loop[L.learning_goal_product],
+                               rtol=0, atol=1e-12)
     np.testing.assert_allclose(batch[L.covariance], loop[L.covariance], rtol=1e-9, atol=1e-15)
 
 
