@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 
+from drake_vic.control import pose_math as pm
 from drake_vic.control.controller import controller_profile
 
 from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
@@ -28,13 +29,25 @@ def _hand(phi):
     return np.r_[p, -math.sin(a), math.cos(a), 0.0, 0.0]
 
 
-def _both(config, T=2.0):
-    kwargs = dict(initial_pose=_hand(0.0), config=config, time_step=DT, initial_period=T)
+_TURN_AXIS = np.array([2.0, -1.0, 2.0]) / 3.0
+
+
+def _turning_hand(phi):
+    """The loop of :func:`_hand` with the wrist turning +-92 deg about a fixed axis from one
+    extreme (184 deg from its start, 2 Log(g * conj(q)) continuous past pi)."""
+    q = pm.quat_multiply(pm.quat_exp(0.5 * math.radians(92.0) * math.cos(phi) * _TURN_AXIS),
+                         np.array([0.0, 1.0, 0.0, 0.0]))  # fmt: skip
+    return np.r_[_hand(phi)[:3], q]
+
+
+def _both(config, T=2.0, hand=_hand):
+    kwargs = dict(initial_pose=hand(0.0), config=config, time_step=DT, initial_period=T)
     return PeriodicDMPCore(**kwargs), PeriodicDMPFastCore(**kwargs)
 
 
-def _assert_same(got, want, n):
-    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12, err_msg=f"cycle {n}")
+def _assert_same(got, want, n, scale=1.0):
+    """Equal to rounding: 1e-12 relative, or absolute at the state's ``scale``."""
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * scale, err_msg=f"cycle {n}")
 
 
 def test_a_phase_seen_for_a_moment_lost_and_found_again():
@@ -88,21 +101,28 @@ _PHASE_SEEN = {
 }
 
 
-def _run_both(config, seen, cycles=5000, T=2.0):
+def _run_both(config, seen, cycles=5000, T=2.0, hand=_hand, passes=None, scale=1.0):
     """Step both cores through ``cycles`` of the hand (period T, the AFO's period estimate
     a little off, zeta 1 but 0.4 for a stretch and NaN once), psi 0.4 rad ahead where
-    ``seen``; assert the states equal after every cycle; return the readable core's."""
-    readable, fast = _both(config, T)
+    ``seen``; assert the states equal after every cycle; return the readable core's.
+    ``passes`` (a list), if given, gets the cycles on which a continuous log was past pi
+    (its last product's w < 0: the learning target's, the integration's). ``scale``: of
+    the state, for the absolute tolerance (:func:`_assert_same`)."""
+    readable, fast = _both(config, T, hand)
     x, y = readable.initial_state(), fast.initial_state()
     omega = TWO_PI / T
     for n in range(cycles):
         psi = math.fmod(omega * n * DT + 0.4, TWO_PI) if seen(n) else math.nan
         zeta = 0.4 if 3800 <= n < 4000 else (math.nan if n == 4100 else 1.0)
         period = T * (1.0 + 0.02 * math.sin(0.5 * n * DT))
-        pose = _hand(omega * n * DT)
+        pose = hand(omega * n * DT)
         readable.step(x, pose, zeta, period, out=x, demonstration_phase=psi)
         fast.step(y, pose, zeta, period, out=y, demonstration_phase=psi)
-        _assert_same(y, x, n)
+        _assert_same(y, x, n, scale)
+        if passes is not None:
+            L = readable.layout
+            passes.append((x[L.learning_goal_product][0] < 0.0,
+                           x[L.integration_goal_product][0] < 0.0))
     return readable, x
 
 
@@ -125,4 +145,22 @@ def test_fast_path_equals_readable_core_in_both_profiles(profile, substeps):
     config = dataclasses.replace(controller_profile(profile).dmp,
                                  integration_substeps=substeps)
     readable, x = _run_both(config, _PHASE_SEEN["brief"])
+    assert readable.learned_periods(x) > 0.5
+
+
+@pytest.mark.parametrize("substeps", [1, 2])
+@pytest.mark.parametrize("profile", ["paper", "default"])
+def test_fast_path_equals_readable_core_past_180_deg(profile, substeps):
+    # the wrist turning 184 deg from its start: both logs (f_d's and the spring's) run past
+    # pi, on the branches of the cycle the loop takes (the wait, the catch-up's batch replay).
+    # Its weights reach ~1200 (~50 for the small rocking), and the two forms' rounding is
+    # absolute at that scale (measured: at most 5e-13, 4e-16 of it): 1e-12 of 1e3
+    # (the eta near its zero crossings differ by 1.2e-12 absolute)
+    config = dataclasses.replace(controller_profile(profile).dmp,
+                                 integration_substeps=substeps)
+    passes = []
+    readable, x = _run_both(config, _PHASE_SEEN["long_wait"], hand=_turning_hand,
+                            passes=passes, scale=1e3)
+    learning, integration = np.array(passes).any(axis=0)
+    assert learning and integration  # the branch this test is for
     assert readable.learned_periods(x) > 0.5
