@@ -223,6 +223,12 @@ class WrenchFaultDetector:
         return code
 
 
+def _tare_floats(bias: list, n_tare: float, w: list) -> tuple[list, float]:
+    """:meth:`WrenchConditioner.tare` on lists of floats."""
+    n = n_tare + 1.0
+    return [b + (wi - b) / n for b, wi in zip(bias, w)], n
+
+
 def _deadband_gain(r: float, d: float) -> float:
     """Gain ``|out| / |u|`` of the continuous deadband: 0 below ``d``, ``1 - d^2/r^2`` above."""
     if r <= d:
@@ -313,11 +319,14 @@ class WrenchConditioner:
         n = n_tare + 1.0
         return bias + (w - bias) / n, n
 
-    def condition(self, filtered: np.ndarray, bias: np.ndarray,
+    def condition(self, filtered: np.ndarray | None, bias: np.ndarray,
                   w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One filter step and the deadband: ``(new filter state y, h = deadband(y))``,
-        shapes (6,)."""
-        filtered = filtered + self.alpha * ((w - bias) - filtered)  # y += alpha (u - y)
+        shapes (6,). ``filtered`` None: the filter restarts at ``y = w - bias`` (the first
+        good sample after a hold)."""
+        u = w - bias
+        filtered = u if filtered is None else filtered
+        filtered = filtered + self.alpha * (u - filtered)  # y += alpha (u - y)
         return filtered, deadband_wrench(filtered, self.d_force, self.d_torque)
 
     def step(self, x: np.ndarray, w: np.ndarray) -> tuple[int, bool]:
@@ -325,61 +334,52 @@ class WrenchConditioner:
         the state ``x`` (an array) in place; returns ``(code, taring)``, ``taring`` as it
         was before this cycle's sample (the cycle belongs to the tare window).
         """
-        resumed = x[self._code] in HOLD_CODES  # the previous cycle's code
-        code = self.detector.check(x[self._det], w)  # x[...] is a view: updated in place
-        x[self._code] = code
-        if code != SENSOR_OK:
-            x[self._codes] += 1.0
-        taring = self.taring(x)
-        if code in HOLD_CODES:
-            return code, taring
-        if taring:
-            if code == SENSOR_OK:
-                x[self._bias], x[self._n] = self.tare(x[self._bias], x[self._n], w)
-            x[self._cond] = 0.0
-        elif code != SENSOR_DROPPED:  # a dropped sample: h as it was
-            bias = x[self._bias]
-            filtered = w - bias if resumed else x[self._filt]  # restart after a hold
-            x[self._filt], x[self._cond] = self.condition(filtered, bias, w)
-        return code, taring
+        return self._cycle(x, w, self.detector.check, self.tare, self.condition, 0.0)
 
     def step_floats(self, st: list, w: list) -> tuple[int, bool]:
         """:meth:`step` on lists of floats: the state ``st`` (updated in place) and the
-        sample ``w`` (six floats); the same operations in the same order (bitwise)."""
-        code_i = self._code
-        resumed = st[code_i] in HOLD_CODES
-        det = st[self._det]
-        code = self.detector.check_floats(det, w)
+        sample ``w`` (six floats); the same cycle with the arithmetic on floats, the same
+        operations in the same order (bitwise, tested)."""
+        return self._cycle(st, w, self.detector.check_floats, _tare_floats,
+                           self._condition_floats, _ZEROS6)  # fmt: skip
+
+    def _cycle(self, st, w, check, tare, condition, zeros) -> tuple[int, bool]:
+        """The cycle, written once: ``st`` an array or a list of floats, ``check``,
+        ``tare`` and ``condition`` the arithmetic on that kind of operand."""
+        resumed = st[self._code] in HOLD_CODES  # the previous cycle's code
+        det = st[self._det]  # a view of an array (checked in place), a copy of a list
+        code = check(det, w)
         st[self._det] = det
-        st[code_i] = float(code)
+        st[self._code] = float(code)
         if code != SENSOR_OK:
             st[self._codes] += 1.0
-        n_i = self._n
-        taring = st[n_i] < self.tare_samples
+        taring = bool(st[self._n] < self.tare_samples)
         if code in HOLD_CODES:
             return code, taring
         if taring:
             if code == SENSOR_OK:
-                n = st[n_i] + 1.0
-                st[self._bias] = [b + (wi - b) / n for b, wi in zip(st[self._bias], w)]
-                st[n_i] = n
-            st[self._cond] = _ZEROS6
-        elif code != SENSOR_DROPPED:
-            bias = st[self._bias]
-            filt = [wi - b for wi, b in zip(w, bias)] if resumed else st[self._filt]
-            alpha = self.alpha
-            f = [fi + alpha * ((wi - bi) - fi) for fi, bi, wi in zip(filt, bias, w)]
-            a, b, c, d, e, g = f
-            # deadband_wrench's gains of |f| and |tau|, inlined
-            r = math.sqrt(a * a + b * b + c * c)
-            db = self.d_force
-            gf = 0.0 if r <= db else 1.0 - (db * db) / (r * r)
-            r = math.sqrt(d * d + e * e + g * g)
-            db = self.d_torque
-            gt = 0.0 if r <= db else 1.0 - (db * db) / (r * r)
-            st[self._filt] = f
-            st[self._cond] = [a * gf, b * gf, c * gf, d * gt, e * gt, g * gt]
+                st[self._bias], st[self._n] = tare(st[self._bias], st[self._n], w)
+            st[self._cond] = zeros
+        elif code != SENSOR_DROPPED:  # a dropped sample: h as it was
+            st[self._filt], st[self._cond] = condition(
+                None if resumed else st[self._filt], st[self._bias], w)
         return code, taring
+
+    def _condition_floats(self, filtered: list | None, bias: list,
+                          w: list) -> tuple[list, list]:
+        """:meth:`condition` on lists of six floats (the deadband's gains inlined)."""
+        if filtered is None:
+            filtered = [wi - b for wi, b in zip(w, bias)]
+        alpha = self.alpha
+        f = [fi + alpha * ((wi - bi) - fi) for fi, bi, wi in zip(filtered, bias, w)]
+        a, b, c, d, e, g = f
+        r = math.sqrt(a * a + b * b + c * c)
+        db = self.d_force
+        gf = 0.0 if r <= db else 1.0 - (db * db) / (r * r)
+        r = math.sqrt(d * d + e * e + g * g)
+        db = self.d_torque
+        gt = 0.0 if r <= db else 1.0 - (db * db) / (r * r)
+        return f, [a * gf, b * gf, c * gf, d * gt, e * gt, g * gt]
 
     def skip(self, x, wrench_finite: bool) -> int:
         """A cycle the controller holds for a non-finite input: the sample is neither checked
