@@ -202,8 +202,11 @@ def _learned_in_words(ph: dict) -> str:
     if after:
         text += (f". After the release: gamma at most {after['gamma_max']:.2f}, median "
                  f"stiffness {after['stiffness_median_N_per_m']:.0f} N/m, the TCP at most "
-                 f"{after['tcp_max_distance_from_release_mm']:.1f} mm from where it was let go"
-                 f" ({after['tcp_distance_from_release_at_end_mm']:.1f} mm at the end)")
+                 f"{after['tcp_max_distance_from_release_mm']:.1f} mm from where the release"
+                 f" began ({after['tcp_distance_from_release_at_end_mm']:.1f} mm at the end)")
+        if "tcp_moved_in_2s_after_let_go_mm" in after:
+            text += (f", {after['tcp_moved_in_2s_after_let_go_mm']:.1f} mm in the 2 s after"
+                     " the hand let go")
     return text
 
 

@@ -149,10 +149,12 @@ def test_learned_in_words():
                                                   "period not settled"],
         "after_release": {"gamma_max": 0.03, "stiffness_median_N_per_m": 1.2,
                           "tcp_max_distance_from_release_mm": 4.3,
-                          "tcp_distance_from_release_at_end_mm": 2.0}})
+                          "tcp_distance_from_release_at_end_mm": 2.0,
+                          "tcp_moved_in_2s_after_let_go_mm": 0.44}})
     assert text == ("NOT LEARNED: gamma 0.02 below 0.95 at release; period not settled. "
                     "After the release: gamma at most 0.03, median stiffness 1 N/m, the TCP at "
-                    "most 4.3 mm from where it was let go (2.0 mm at the end)")
+                    "most 4.3 mm from where the release began (2.0 mm at the end), 0.4 mm in "
+                    "the 2 s after the hand let go")
 
 
 def test_printed_summary_judges_each_figure_against_the_acceptance_bounds():

@@ -79,6 +79,10 @@ def test_released_before_autonomy_says_why():
     assert after["stiffness_median_N_per_m"] == 1.0
     assert after["tcp_max_distance_from_release_mm"] == pytest.approx(3.0, abs=0.01)
     assert after["tcp_distance_from_release_at_end_mm"] == pytest.approx(3.0, abs=0.01)
+    # the hand let go at the end of its 0.5 s ramp-out (8.5 s); by 10.5 s the creep of
+    # 3 mm over 6 s moved it 1.0 mm
+    assert s.operator.ramp_time == 0.5
+    assert after["tcp_moved_in_2s_after_let_go_mm"] == pytest.approx(1.0, abs=0.01)
 
 
 def test_a_far_learned_path_or_an_early_release_are_named():
