@@ -68,7 +68,8 @@ def test_the_robot_stays_where_it_was_let_go(run):
 def test_a_push_moves_the_compliant_robot_at_most_25_cm(run):
     t, p = run.log["t"], run.log["pose"][:, :3]
     at_push = p[np.searchsorted(t, RELEASE + PUSH)]
-    moved = p[t >= RELEASE + PUSH] - at_push
+    after = t >= RELEASE + PUSH
+    t, moved = t[after], p[after] - at_push
     travel = np.linalg.norm(moved, axis=1)
     assert travel.max() <= 0.25, (travel.max(), travel[-1])
     assert travel.max() > 0.05  # it was pushed: compliant, not stiff
