@@ -154,6 +154,9 @@ def _progress_printer(stream):
     return show
 
 
+OUT_OF_CONTACT_SAID = 0.5  # s alone without contact before the printed summary says so
+
+
 def summary_lines(s: dict) -> list[str]:
     """The printed summary of a run: per phase each acceptance figure with its bound and a
     pass/FAIL mark (drake_vic.experiment.acceptance), then the violations in words."""
@@ -179,6 +182,9 @@ def summary_lines(s: dict) -> list[str]:
             mark = {True: "pass", False: "FAIL", None: "not measured"}[judge(c, value)]
             lines.append(f"    {c.short:<22s} {shown(c, value):>10s}   {c.test:<9s} {mark}")
         if kind == "auto":
+            out = ph.get("longest_out_of_contact_s") or 0.0
+            if out > OUT_OF_CONTACT_SAID:  # the robot wiped air: say so
+                lines.append(f"    OUT OF CONTACT while alone for {out:.1f} s at most")
             lines.append(f"    {_learned_in_words(ph)}")
     text, clean = violations_in_words(s)
     lines.append(f"  violations: {text}   {'pass' if clean else 'FAIL'}")

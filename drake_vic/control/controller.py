@@ -58,10 +58,13 @@ class ControllerConfig:
     autonomy: AutonomyConfig = field(default_factory=AutonomyConfig)
     tank: TankQPConfig = field(default_factory=TankQPConfig)
     fdcc: FDCCConfig = field(default_factory=FDCCConfig)
-    # Remedy for the low contact force at a shallow learned depth (design notes): shift
-    # the desired pose handed to TankQP and FDCC by gamma * press_offset along the desired
-    # TCP z (into the surface). 0 = the paper's method.
-    press_offset: float = 0.0  # m
+    # Remedy for the contact force while alone (PressOffset): the desired pose handed to
+    # TankQP and FDCC pressed gamma * d along the desired TCP z (into the surface), the
+    # depth d starting at press_offset and following the force error at press_force_gain
+    # (0: fixed), within [0, press_depth_max]. Both 0 = the paper's method.
+    press_offset: float = 0.0  # m, d_0
+    press_force_gain: float = 0.0  # m/(N s), k_f
+    press_depth_max: float = 0.05  # m, d_max
     # Remedy for the lag behind sliding friction (friction_lead.py): the desired pose handed
     # to TankQP and FDCC moved ahead along the desired motion by gamma f_hat / K_am, f_hat
     # the friction measured while the robot slides alone. Off = the paper's method.
@@ -74,6 +77,9 @@ class ControllerConfig:
             except ConfigError as e:  # name the section: controller.tank.K_min ...
                 raise ConfigError(f"controller.{name}.{e}") from None
         require_in_range("controller.press_offset", self.press_offset, 0.0, 0.05)
+        require_in_range("controller.press_force_gain", self.press_force_gain, 0.0, 0.05)
+        require_in_range("controller.press_depth_max", self.press_depth_max,
+                         self.press_offset, 0.1)
 
 
 def controller_profile(name: str) -> ControllerConfig:
@@ -107,8 +113,12 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     config.afo.coupling_limit = 0.3
     config.afo.alpha0_period_mean = True
     # contact force at a shallow learned depth: press gamma * 1 cm deeper along the TCP z,
-    # and let the QP track the 5 N target more than it holds K_des on z
+    # and let the QP track the 5 N target more than it holds K_des on z; the depth follows
+    # the force error while alone (a surface moved away, an edge ridden up: out of contact
+    # the pose goes 5 N x 0.006 = 3 cm/s deeper, so 2 cm of lost contact is pressed again
+    # within a second), at most 5 cm
     config.press_offset = 0.01
+    config.press_force_gain = 0.006
     # the paper: "to reduce tracking error, it is sufficient to increase K_am"; sliding
     # friction (mu 0.25 at 5 N) alone lags a 600 N/m spring by ~2 mm; at mu 0.35 (the slow
     # loop on the table: 1.8 N along the motion) 1.5 mm of a 1.76 mm mean lag at 1200 N/m
@@ -170,42 +180,122 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
 
 
 class PressOffset(LeafSystem):
-    """Optional remedy for the low contact force at shallow learned depth: moves the desired
-    pose ``gamma * offset`` metres along the desired TCP z axis (into the surface).
+    """The contact force while the robot runs alone (a remedy of the ``default`` profile, not
+    in the paper): the desired pose handed to TankQP and FDCC is moved ``gamma d`` along the
+    desired TCP z axis (into the surface), the press depth ``d`` following the force error.
+
+    Why: the QP tracks ``h_des`` only through ``K x~`` (``eq:general_QP_formulation``); where the
+    learned pose lies at or above the surface (taught shallow, the surface moved away, the
+    sponge ridden up an edge) ``x~_z`` is ~0 and no stiffness presses. Per control cycle ``dt``,
+    with the normal force ``f_n = -w_z`` of the conditioned F/T wrench (TCP frame, what the
+    surface applies to the tool) and the target ``f_des = h_des,z``::
+
+        d <- clip(d + dt (gamma k_f (f_des - f_n) + (1 - gamma) (d_0 - d) / tau), 0, d_max)
+
+    an integral of the force error while alone (``k_f`` m/(N s): out of contact the pose goes
+    ``k_f f_des`` m/s deeper until it touches again), relaxing to ``d_0`` while a person
+    teaches (``tau`` = 1 s), so each takeover starts from ``d_0``. With ``k_f = 0`` it is
+    the fixed offset ``gamma d_0``. The output twist is the desired one plus the offset's
+    rate, ``(o(t) - o(t - dt)) / dt`` with ``o = gamma d z_D`` (state: ``d`` and the previous
+    offset), so FDCC's damping and TankQP's booking see the rate of the pose they are given.
+    A non-finite input holds the state and passes the pose and twist through; a non-finite
+    wrench holds ``d``.
 
     .. pydrake_system::
 
         name: PressOffset
         input_ports:
         - pose_desired
+        - twist_desired
         - autonomy
+        - wrench_conditioned
         output_ports:
         - pose_desired_pressed
+        - twist_desired_pressed
+        - press_depth
 
-    ``pose_desired`` [7] base frame (p, q_wxyz); ``autonomy`` [1] (gamma);
-    ``pose_desired_pressed`` [7] base frame. With ``offset = 0`` it is the identity (the
-    paper's method; :func:`add_controller` then leaves it out and wires the DMP's pose
-    directly). Direct feedthrough: both inputs come from state outputs (DMP, regulator),
-    so no algebraic loop.
+    ``pose_desired`` [7] and ``twist_desired`` [6] base frame; ``autonomy`` [1] (gamma);
+    ``wrench_conditioned`` [6] FDCC's, TCP frame. Outputs the pressed pose [7] and twist [6]
+    (direct feedthrough of the pose, twist and gamma, which upstream are state outputs; not of
+    the wrench: no algebraic loop with FDCC) and ``press_depth`` [1] ``d`` [m] (state).
     """
 
-    def __init__(self, offset: float):
-        super().__init__()
-        self._offset = float(offset)
-        self._pose_in = self.DeclareVectorInputPort("pose_desired", 7)
-        self._gamma_in = self.DeclareVectorInputPort("autonomy", 1)
-        self.DeclareVectorOutputPort("pose_desired_pressed", 7, self._calc)
+    RELAX_TIME = 1.0  # s, tau: d back to d_0 while a person teaches
 
-    def _calc(self, context, output):
-        # in floats (numpy's per-call cost dominates on a 7-vector); the same operations
-        px, py, pz, w, x, y, z = pose = self._pose_in.Eval(context).tolist()
-        if self._offset != 0.0 and math.isfinite(sum(pose)):
-            d = self._gamma_in.Eval(context).tolist()[0] * self._offset
-            # the desired TCP z axis: the third column of quat_to_rotation(q)
-            pose[0] = px + d * (2 * (x * z + w * y))
-            pose[1] = py + d * (2 * (y * z - w * x))
-            pose[2] = pz + d * (1 - 2 * (x * x + y * y))
+    def __init__(self, offset: float, *, force_gain: float = 0.0, depth_max: float = 0.05,
+                 force_target: float = 5.0, time_step: float = 0.002):
+        super().__init__()
+        self._d0 = float(offset)
+        self._k_f = float(force_gain)
+        self._d_max = float(depth_max)
+        self._f_des = float(force_target)
+        self._dt = float(time_step)
+        self._pose_in = self.DeclareVectorInputPort("pose_desired", 7)
+        self._twist_in = self.DeclareVectorInputPort("twist_desired", 6)
+        self._gamma_in = self.DeclareVectorInputPort("autonomy", 1)
+        self._wrench_in = self.DeclareVectorInputPort("wrench_conditioned", 6)
+        self._depth = self.DeclareDiscreteState([self._d0])
+        self._before = self.DeclareDiscreteState(3)  # the previous cycle's offset [m], base
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=time_step, offset_sec=0.0, update=self._update)
+        inputs = {self._pose_in.ticket(), self._twist_in.ticket(), self._gamma_in.ticket(),
+                  self.xd_ticket()}
+        self.DeclareVectorOutputPort("pose_desired_pressed", 7, self._calc_pose,
+                                     prerequisites_of_calc=inputs)
+        self.DeclareVectorOutputPort("twist_desired_pressed", 6, self._calc_twist,
+                                     prerequisites_of_calc=inputs)
+        self.DeclareStateOutputPort("press_depth", self._depth)
+
+    def _offset(self, context):
+        """``(pose, twist, gamma, o)``: the inputs and the offset ``o = gamma d z_D`` (base
+        frame); ``o`` is None for a non-finite input (the pose and twist pass through)."""
+        pose = self._pose_in.Eval(context).tolist()
+        twist = self._twist_in.Eval(context).tolist()
+        gamma = self._gamma_in.Eval(context).tolist()[0]
+        if not math.isfinite(sum(pose) + sum(twist) + gamma):
+            return pose, twist, gamma, None
+        gamma = min(max(gamma, 0.0), 1.0)
+        d = gamma * context.get_discrete_state(self._depth).value().tolist()[0]
+        w, x, y, z = pose[3:7]
+        n2 = w * w + x * x + y * y + z * z
+        if not n2 > 1e-18:
+            return pose, twist, gamma, None
+        # the desired TCP z axis: the third column of quat_to_rotation(q / |q|)
+        d /= n2
+        return pose, twist, gamma, (d * (2 * (x * z + w * y)), d * (2 * (y * z - w * x)),
+                                    d * (w * w - x * x - y * y + z * z))
+
+    def _update(self, context, discrete_state):
+        """Keep this cycle's offset; ``d`` follows the force error (module docstring)."""
+        _, _, gamma, o = self._offset(context)
+        if o is None:
+            return  # a non-finite input: held
+        discrete_state.get_mutable_vector(self._before).SetFromVector(o)
+        f_n = -self._wrench_in.Eval(context).tolist()[2]
+        if self._k_f == 0.0 or not math.isfinite(f_n):
+            return  # the fixed offset, or no reading: held
+        d = discrete_state.get_mutable_vector(self._depth)
+        rate = (gamma * self._k_f * (self._f_des - f_n)
+                + (1.0 - gamma) * (self._d0 - d[0]) / self.RELAX_TIME)
+        d[0] = min(max(d[0] + self._dt * rate, 0.0), self._d_max)
+
+    def _calc_pose(self, context, output):
+        """The desired pose moved by the offset."""
+        pose, _, _, o = self._offset(context)
+        if o is not None:
+            pose[0] += o[0]
+            pose[1] += o[1]
+            pose[2] += o[2]
         output.get_mutable_value()[:] = pose
+
+    def _calc_twist(self, context, output):
+        """The desired twist plus the offset's rate since the previous cycle."""
+        _, twist, _, o = self._offset(context)
+        if o is not None:
+            before = context.get_discrete_state(self._before).value().tolist()
+            for i in range(3):
+                twist[i] += (o[i] - before[i]) / self._dt
+        output.get_mutable_value()[:] = twist
 
 
 @dataclass
@@ -253,8 +343,11 @@ def add_controller(
         "fdcc", FDCC(model_file, config=fdcc_config, time_step=time_step))
     # the press offset only when it is used (with 0 it is the identity: skip its callback)
     press = None
-    if config.press_offset != 0.0:
-        press = builder.AddNamedSystem("press_offset", PressOffset(config.press_offset))
+    if config.press_offset != 0.0 or config.press_force_gain != 0.0:
+        press = builder.AddNamedSystem("press_offset", PressOffset(
+            config.press_offset, force_gain=config.press_force_gain,
+            depth_max=config.press_depth_max, force_target=config.tank.h_des[2],
+            time_step=time_step))
 
     c = builder.Connect
     for port in (dmp.GetInputPort("pose_measured"), afo.GetInputPort("pose_measured"),
@@ -271,17 +364,20 @@ def add_controller(
         c(dmp.GetOutputPort("learned_periods"), regulator.GetInputPort("learned_periods"))
     c(dmp.GetOutputPort("pose_desired"), regulator.GetInputPort("pose_desired"))
     pose_desired = dmp.GetOutputPort("pose_desired")
+    twist_desired = dmp.GetOutputPort("twist_desired")
     if press is not None:
         c(pose_desired, press.GetInputPort("pose_desired"))
+        c(twist_desired, press.GetInputPort("twist_desired"))
         c(regulator.GetOutputPort("autonomy"), press.GetInputPort("autonomy"))
+        c(fdcc.GetOutputPort("wrench_conditioned"), press.GetInputPort("wrench_conditioned"))
         pose_desired = press.GetOutputPort("pose_desired_pressed")
-    twist_desired = dmp.GetOutputPort("twist_desired")
+        twist_desired = press.GetOutputPort("twist_desired_pressed")
     lead = None
     if config.friction_lead.enabled:
         lead = builder.AddNamedSystem("friction_lead", FrictionLead(
             K_am_xy=config.tank.K_am[:2], config=config.friction_lead, time_step=time_step))
         c(pose_desired, lead.GetInputPort("pose_desired"))
-        c(dmp.GetOutputPort("twist_desired"), lead.GetInputPort("twist_desired"))
+        c(twist_desired, lead.GetInputPort("twist_desired"))
         c(regulator.GetOutputPort("autonomy"), lead.GetInputPort("autonomy"))
         c(fdcc.GetOutputPort("wrench_conditioned"), lead.GetInputPort("wrench_conditioned"))
         pose_desired = lead.GetOutputPort("pose_desired_led")

@@ -110,6 +110,7 @@ LOGGED_SIGNALS = {
     "operator_grasping": ("operator", "grasping"),
     "hand_target": ("operator", "hand_target"),
     "friction_estimate": ("friction_lead", "friction_estimate"),  # zeros without the lead
+    "press_depth": ("press_offset", "press_depth"),  # zeros without the press
 }
 
 
@@ -225,7 +226,7 @@ def build_wiping_diagram(
     systems = {"wiping_station": station, "operator": operator,
                "operator_wrench_sum": adder, "periodic_dmp": ctrl.dmp, "afo": ctrl.afo,
                "autonomy_regulator": ctrl.regulator, "tank_qp": ctrl.tank, "fdcc": ctrl.fdcc,
-               "friction_lead": ctrl.friction_lead}
+               "friction_lead": ctrl.friction_lead, "press_offset": ctrl.press}
     _add_logger(builder, systems, log_period)
     diagram = builder.Build()
     diagram.set_name("drake_vic_wiping")

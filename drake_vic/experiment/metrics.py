@@ -309,6 +309,19 @@ def _teach_phase_figures(log: dict, timeline, p, sel: np.ndarray) -> dict:
     return entry
 
 
+def _longest_run(t: np.ndarray, a: np.ndarray, flag: np.ndarray) -> float:
+    """The longest stretch of consecutive log samples among ``a`` (a mask of ``t``) where
+    ``flag`` (one value per sample of ``a``) holds, in seconds (samples x the log period)."""
+    idx = np.flatnonzero(a)[flag]
+    if idx.size == 0:
+        return 0.0
+    breaks = np.flatnonzero(np.diff(idx) != 1)
+    starts = np.r_[0, breaks + 1]
+    ends = np.r_[breaks, idx.size - 1]
+    period = float(t[1] - t[0]) if t.size > 1 else 0.0
+    return float(np.max(ends - starts + 1)) * period
+
+
 def _tracking_and_force_figures(log: dict, timeline, p, a: np.ndarray, force: np.ndarray,
                                 force_target: float, band: float) -> dict:
     """Tracking, orientation, path-distance and contact-force figures over the samples ``a``."""
@@ -327,6 +340,7 @@ def _tracking_and_force_figures(log: dict, timeline, p, a: np.ndarray, force: np
     in_contact = f > CONTACT_THRESHOLD
     in_band = in_contact & (np.abs(f - force_target) <= band)
     entry["contact_fraction"] = float(in_contact.mean())
+    entry["longest_out_of_contact_s"] = _longest_run(np.asarray(log["t"]), a, ~in_contact)
     entry["force_in_band_fraction"] = float(in_band.mean())
     entry["force_median_N"] = float(np.median(f))
     entry["force_error_rms_N"] = float(np.sqrt(np.mean((f - force_target) ** 2)))

@@ -85,5 +85,21 @@ def table(run_dirs: list[Path]) -> str:
     return "\n".join(lines)
 
 
+def main(argv: list[str]) -> int:
+    """``python -m drake_vic.experiment.results_table RUN_DIR...``: the table, or one line
+    naming a folder that holds no run."""
+    if not argv:
+        print("usage: python -m drake_vic.experiment.results_table RUN_DIR...", file=sys.stderr)
+        return 2
+    dirs = [Path(a) for a in argv]
+    for d in dirs:
+        if not (d / "summary.json").is_file():
+            print(f"error: {d}: no summary.json (expected a folder written by drake-vic run)",
+                  file=sys.stderr)
+            return 2
+    print(table(dirs))
+    return 0
+
+
 if __name__ == "__main__":
-    print(table([Path(a) for a in sys.argv[1:]]))
+    sys.exit(main(sys.argv[1:]))
