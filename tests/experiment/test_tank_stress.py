@@ -1,10 +1,12 @@
 """The passivity layer at work in the closed loop (scenario ``tank-stress``): a tank started
-2 mJ above T_min that may bank damping only 4 mJ above it, drawn down by the stiffening of the
-guided robot and by pulls and a twist of the handle released at high stiffness. The tank is recomputed from the log
+2 mJ above T_min that may bank damping only 4 mJ above it, drawn down by pulls and a twist of
+the handle released at high stiffness (the stiffening of the guided robot drew it down too
+while the press offset's rate was missing from the twist TankQP booked against). The tank is recomputed from the log
 with eq:tank_dynamics (drake_vic.experiment.passivity), independently of TankQP's booking:
 it must reach T_min (so the tank row is active and holds the stiffness back), the power rows
 must reach rho_p and rho_q, and the recomputed tank must never go below T_min."""
 
+import numpy as np
 import pytest
 
 from drake_vic.experiment.passivity import check_passivity, recompute_tank
@@ -34,15 +36,26 @@ def test_the_tank_runs_down_to_T_min_and_holds_the_stiffness_back(stress):
     scenario, result = stress
     tank = scenario.controller.tank
     log = result.log
+    dt = scenario.station.time_step
     T = recompute_tank(log["tank_pose_error"], log["tank_twist_error"], log["stiffness"],
                        log["damping"], log["tank_sigma"], K_min=tank.K_min,
-                       initial_energy=tank.initial_energy, dt=scenario.station.time_step)
+                       initial_energy=tank.initial_energy, dt=dt)
     # within 0.1 mJ of T_min: the tank row is what limits the stiffness there
     low = T < tank.T_min + 1e-4
     assert low.sum() >= 5
-    K, K_des = log["stiffness"], log["stiffness_desired"]
-    held_back = low & (K[:, :3].sum(axis=1) < K_des[:, :3].sum(axis=1) - 1.0)
-    assert held_back.sum() >= 5  # K below K_des by more than 1 N/m while the tank is empty
+    # the tank row of eq:general_QP_formulation, recomputed from the log: the stiffness
+    # power x.(K - K_min)dx draws from the tank (< 0) and the row's slack, with the damping
+    # power and (T_{t-1} - T_min) / dt, is ~0: the stiffness takes exactly what the tank
+    # holds, no more
+    x, dx = log["tank_pose_error"], log["tank_twist_error"]
+    stiffness_power = np.sum(x * (log["stiffness"] - np.asarray(tank.K_min)) * dx, axis=1)
+    damping_power = log["tank_sigma"] * np.sum(dx * log["damping"] * dx, axis=1)
+    T_prev = np.r_[tank.initial_energy, T[:-1]]
+    slack = stiffness_power + damping_power + (T_prev - tank.T_min) / dt
+    drawing = low & (stiffness_power < -1e-3)
+    binding = drawing & (slack < 1e-3 * np.maximum(1.0, -stiffness_power))
+    assert binding.sum() >= 5
+    assert slack.min() >= -1e-6  # and never beyond it
 
 
 def test_the_power_rows_are_reached(stress):
