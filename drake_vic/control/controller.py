@@ -190,16 +190,22 @@ class PressOffset(LeafSystem):
     with the normal force ``f_n = -w_z`` of the conditioned F/T wrench (TCP frame, what the
     surface applies to the tool) and the target ``f_des = h_des,z``::
 
-        d <- clip(d + dt (gamma k_f (f_des - f_n) + (1 - gamma) (d_0 - d) / tau), 0, d_max)
+        d <- clip(d + dt k_f (f_des - f_n), 0, d_max)   while gamma >= MIN_AUTONOMY (alone)
+        d <- d + dt (d_0 - d) / tau                      else (a person teaches or grasps)
 
-    an integral of the force error while alone (``k_f`` m/(N s): out of contact the pose goes
-    ``k_f f_des`` m/s deeper until it touches again), relaxing to ``d_0`` while a person
-    teaches (``tau`` = 1 s), so each takeover starts from ``d_0``. With ``k_f = 0`` it is
-    the fixed offset ``gamma d_0``. The output twist is the desired one plus the offset's
-    rate, ``(o(t) - o(t - dt)) / dt`` with ``o = gamma d z_D`` (state: ``d`` and the previous
-    offset), so FDCC's damping and TankQP's booking see the rate of the pose they are given.
-    A non-finite input holds the state and passes the pose and twist through; a non-finite
-    wrench holds ``d``.
+    an integral of the force error while the robot runs alone (``k_f`` m/(N s): out of
+    contact the pose goes ``gamma k_f f_des`` m/s deeper until it touches again); below the
+    takeover level the hand presses and pulls on the tool too, so the force is not read and
+    ``d`` relaxes to ``d_0`` (``tau`` = 1 s): each takeover starts from ``d_0``. With
+    ``k_f = 0`` it is the fixed offset ``gamma d_0``. The output twist is the desired one plus
+    the offset's rate, ``(o(t) - o(t - dt)) / dt`` with ``o = gamma d z_D`` (state: ``d`` and
+    the previous cycle's offset, NaN until the first cycle: no rate then), so FDCC's damping
+    and TankQP's booking see the rate of the pose they are given. The tank covers the
+    impedance's port; the depth is a force loop outside it (bounded by ``d_max``, and the
+    QP's wrench and power rows still bound what the impedance does with the pose). A
+    non-finite input holds the state and passes the pose and twist through (the next finite
+    cycle's rate is taken against the last finite cycle's offset); a non-finite wrench
+    holds ``d``.
 
     .. pydrake_system::
 
@@ -221,6 +227,7 @@ class PressOffset(LeafSystem):
     """
 
     RELAX_TIME = 1.0  # s, tau: d back to d_0 while a person teaches
+    MIN_AUTONOMY = 0.95  # gamma at or above which the robot runs alone (the takeover level)
 
     def __init__(self, offset: float, *, force_gain: float = 0.0, depth_max: float = 0.05,
                  force_target: float = 5.0, time_step: float = 0.002):
@@ -235,7 +242,8 @@ class PressOffset(LeafSystem):
         self._gamma_in = self.DeclareVectorInputPort("autonomy", 1)
         self._wrench_in = self.DeclareVectorInputPort("wrench_conditioned", 6)
         self._depth = self.DeclareDiscreteState([self._d0])
-        self._before = self.DeclareDiscreteState(3)  # the previous cycle's offset [m], base
+        # the previous cycle's offset [m], base frame; NaN before the first cycle
+        self._before = self.DeclareDiscreteState(np.full(3, np.nan))
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=time_step, offset_sec=0.0, update=self._update)
         inputs = {self._pose_in.ticket(), self._twist_in.ticket(), self._gamma_in.ticket(),
@@ -271,13 +279,16 @@ class PressOffset(LeafSystem):
         if o is None:
             return  # a non-finite input: held
         discrete_state.get_mutable_vector(self._before).SetFromVector(o)
-        f_n = -self._wrench_in.Eval(context).tolist()[2]
-        if self._k_f == 0.0 or not math.isfinite(f_n):
-            return  # the fixed offset, or no reading: held
+        if self._k_f == 0.0:
+            return  # the fixed offset
         d = discrete_state.get_mutable_vector(self._depth)
-        rate = (gamma * self._k_f * (self._f_des - f_n)
-                + (1.0 - gamma) * (self._d0 - d[0]) / self.RELAX_TIME)
-        d[0] = min(max(d[0] + self._dt * rate, 0.0), self._d_max)
+        if gamma < self.MIN_AUTONOMY:  # a person's hand on the tool: back towards d_0
+            d[0] += self._dt * (self._d0 - d[0]) / self.RELAX_TIME
+            return
+        f_n = -self._wrench_in.Eval(context).tolist()[2]
+        if math.isfinite(f_n):  # else no reading: held
+            d[0] = min(max(d[0] + self._dt * self._k_f * (self._f_des - f_n), 0.0),
+                       self._d_max)
 
     def _calc_pose(self, context, output):
         """The desired pose moved by the offset."""
@@ -293,8 +304,9 @@ class PressOffset(LeafSystem):
         _, twist, _, o = self._offset(context)
         if o is not None:
             before = context.get_discrete_state(self._before).value().tolist()
-            for i in range(3):
-                twist[i] += (o[i] - before[i]) / self._dt
+            if math.isfinite(before[0]):  # NaN before the first cycle: no rate yet
+                for i in range(3):
+                    twist[i] += (o[i] - before[i]) / self._dt
         output.get_mutable_value()[:] = twist
 
 
@@ -307,7 +319,7 @@ class ControllerSystems:
     regulator: AutonomyRegulator
     tank: TankQP
     fdcc: FDCC
-    press: PressOffset | None  # None when config.press_offset == 0 (the identity)
+    press: PressOffset | None  # None when press_offset and press_force_gain are 0
     friction_lead: FrictionLead | None  # None when config.friction_lead.enabled is false
     joint_position_command: OutputPort
 

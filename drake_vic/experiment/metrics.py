@@ -86,8 +86,8 @@ def learning_outcome(log: dict, scenario, timeline, i: int) -> dict:
     fundamental selector; gamma does not rise without one) or else still rising (released
     too early). ``after_release``: the robot in the autonomous phase: the largest gamma, the
     median translational stiffness, how far its TCP went from where it was at the release (at
-    most, and at the end of the logged phase), and how far it moved in the 2 s after the
-    hand let go (the end of its ramp-out).
+    most, and at the end of the logged phase), and how far it went at most in the 2 s after
+    the hand let go (the end of its ramp-out).
     """
     t = np.asarray(log["t"])
     gamma = np.asarray(log["autonomy"])
@@ -138,14 +138,14 @@ def learning_outcome(log: dict, scenario, timeline, i: int) -> dict:
             "tcp_max_distance_from_release_mm": 1e3 * float(np.max(moved)),
             "tcp_distance_from_release_at_end_mm": 1e3 * float(moved[-1]),
         }
-        # the hand no longer touches the robot at the end of its ramp-out: where the robot
-        # is 2 s later, against where it was let go
+        # the hand no longer touches the robot at the end of its ramp-out: how far from
+        # there the robot went (at most) in the next 2 s
         let_go = release + scenario.operator.ramp_time
         j, j2 = np.searchsorted(t, [let_go, let_go + 2.0])
         if j2 < t.size and t[j2] < auto.end:
             p_all = np.asarray(log["pose"])[:, :3]
-            out["after_release"]["tcp_moved_in_2s_after_let_go_mm"] = (
-                1e3 * float(np.linalg.norm(p_all[j2] - p_all[j])))
+            out["after_release"]["tcp_moved_in_2s_after_let_go_mm"] = 1e3 * float(
+                np.max(np.linalg.norm(p_all[j:j2 + 1] - p_all[j], axis=1)))
     return out
 
 

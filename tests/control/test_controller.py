@@ -62,6 +62,15 @@ def test_the_twist_adds_the_offsets_rate():
     np.testing.assert_allclose(twist, [0.1, 0.0, 0.0, 0.0, 0.0, 0.2], atol=1e-12)
 
 
+def test_no_rate_before_the_first_cycle():
+    # alone from the start (gamma 1): the offset is there at once, but no previous cycle's
+    # offset to take a rate against, so the twist is the desired one
+    press, context = press_with(0.01, gamma=1.0)
+    pose, twist, _ = outputs(press, context)
+    np.testing.assert_allclose(pose[:3], [0.4, -0.1, 0.19], atol=1e-15)
+    np.testing.assert_array_equal(twist, [0.1, 0.0, 0.0, 0.0, 0.0, 0.2])
+
+
 def test_out_of_contact_the_depth_grows_at_k_f_f_des_up_to_d_max():
     # alone, no contact: d' = k_f (5 - 0) = 0.006 x 5 = 0.03 m/s; from 1 cm, after 100
     # cycles (0.2 s) 1.6 cm; d_max 2 cm reached after 1/3 s and held
@@ -85,9 +94,11 @@ def test_pressing_harder_than_the_target_takes_the_depth_back():
     assert outputs(press, context)[2] == 0.0
 
 
-def test_while_taught_the_depth_relaxes_to_d0_and_ignores_the_force():
-    # gamma = 0 (the person's hand presses too): d' = (d_0 - d) / 1 s, whatever f_n
-    press, context = press_with(0.01, gamma=0.0, f_n=0.0, force_gain=0.006)
+@pytest.mark.parametrize("gamma", [0.0, 0.9])
+def test_while_taught_the_depth_relaxes_to_d0_and_ignores_the_force(gamma):
+    # below the takeover level 0.95 (the person's hand presses and pulls on the tool too):
+    # d' = (d_0 - d) / 1 s, whatever f_n
+    press, context = press_with(0.01, gamma=gamma, f_n=0.0, force_gain=0.006)
     context.get_mutable_discrete_state(0).SetFromVector([0.03])
     sim = Simulator(press, context)
     sim.AdvanceTo(499.5 * DT)  # 500 updates: 1 s

@@ -12,7 +12,6 @@ import pytest
 
 from drake_vic import load_scenario, run_scenario
 
-RELEASE = 2.0 + 3.0 + 4.0  # standstill, the approach, one 4 s period: the hand lets go
 RAMP = 0.5  # s: the hand's ramp-out; it no longer touches the robot at RELEASE + RAMP
 PUSH = 3.0  # s after the release
 
@@ -52,6 +51,12 @@ def after_release(run) -> dict:
     return next(p for p in run.summary["phases"] if p["name"] == "auto:edge")
 
 
+def release_time(run) -> float:
+    """When the hand starts letting go (the teach phase's end: 2 s still, the approach, one
+    4 s period)."""
+    return next(p for p in run.summary["phases"] if p["name"] == "teach:edge")["end_s"]
+
+
 def test_the_robot_stays_where_it_was_let_go(run):
     phase = after_release(run)
     after = phase["after_release"]
@@ -59,22 +64,20 @@ def test_the_robot_stays_where_it_was_let_go(run):
     assert after["gamma_max"] < 0.1 and after["stiffness_median_N_per_m"] < 5.0
     # at most 1 cm in the 2 s after the hand let go (expected ~4 mm)
     assert after["tcp_moved_in_2s_after_let_go_mm"] < 10.0, after
-    t, p = run.log["t"], run.log["pose"][:, :3]
-    let_go = p[np.searchsorted(t, RELEASE + RAMP)]
-    before_push = (t >= RELEASE + RAMP) & (t < RELEASE + PUSH)
+    t, p, release = run.log["t"], run.log["pose"][:, :3], release_time(run)
+    let_go = p[np.searchsorted(t, release + RAMP)]
+    before_push = (t >= release + RAMP) & (t < release + PUSH)
     assert 1e3 * np.max(np.linalg.norm(p[before_push] - let_go, axis=1)) < 10.0
 
 
 def test_a_push_moves_the_compliant_robot_at_most_25_cm(run):
-    t, p = run.log["t"], run.log["pose"][:, :3]
-    at_push = p[np.searchsorted(t, RELEASE + PUSH)]
-    after = t >= RELEASE + PUSH
-    t, moved = t[after], p[after] - at_push
+    t, p, release = run.log["t"], run.log["tcp_pose_world"][:, :3], release_time(run)
+    after = t >= release + PUSH
+    t, moved = t[after], p[after] - p[after][0]  # world frame, from where the push began
     travel = np.linalg.norm(moved, axis=1)
     assert travel.max() <= 0.25, (travel.max(), travel[-1])
     assert travel.max() > 0.05  # it was pushed: compliant, not stiff
-    # along the push (world -y; the log is in the ceiling-mounted robot's base frame)
-    assert abs(moved[-1, 1]) > 0.9 * travel[-1]
+    assert -moved[-1, 1] > 0.9 * travel[-1]  # along the push: world -y
     # and stopped: the last second moved less than 5 mm
     last = t >= t[-1] - 1.0
     assert np.linalg.norm(moved[last][-1] - moved[last][0]) < 0.005

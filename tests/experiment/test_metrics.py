@@ -83,6 +83,12 @@ def test_released_before_autonomy_says_why():
     # 3 mm over 6 s moved it 1.0 mm
     assert s.operator.ramp_time == 0.5
     assert after["tcp_moved_in_2s_after_let_go_mm"] == pytest.approx(1.0, abs=0.01)
+    # a robot that goes 2 mm out and comes back within those 2 s (peak at 9.5 s) went 2 mm
+    t = log["t"]
+    log["pose"][:, 1] = np.where(t >= release, 0.002 * np.maximum(0.0, 1.0 - np.abs(t - 9.5)),
+                                 0.0)
+    after = learning_outcome(log, s, tl, 0)["after_release"]
+    assert after["tcp_moved_in_2s_after_let_go_mm"] == pytest.approx(2.0, abs=0.01)
 
 
 def test_a_far_learned_path_or_an_early_release_are_named():

@@ -1,10 +1,10 @@
 # The passivity layer at work: a tank that starts 2 mJ above T_min and may bank damping only
-# up to 4 mJ above it (T_max), so the stiffening of the robot while the person still guides it
-# (gamma rising during the teaching) and the pulls, twist and releases of the autonomous robot draw
-# it down to T_min, where the tank row of the QP holds the stiffness back. The recomputed tank
-# (drake_vic.experiment.passivity) must never go below T_min (tests/experiment/test_tank_stress.py).
+# up to 4 mJ above it (T_max), so the pulls, twist and releases of the autonomous robot draw it
+# down to T_min, where the tank row of the QP limits what the stiffness draws, and the power
+# rows reach rho_p and rho_q. The recomputed tank (drake_vic.experiment.passivity) must never
+# go below T_min (tests/experiment/test_tank_stress.py).
 name: tank-stress
-description: "a nearly empty tank: stiffening while guided, then pulled, twisted and released while running alone"
+description: "a nearly empty tank: the robot pulled, twisted and released while running alone"
 standstill: 2.0
 demonstrations:
   - name: edge
