@@ -64,7 +64,6 @@ class TankQPFastCore(TankQPCore):
         self._h_min_list = self._h_min.tolist()
         self._h_max_list = self._h_max.tolist()
         self._damping_gain_list = self._damping_gain.tolist()
-        self._D_floor_list = self._D_floor.tolist()
         self._dK_am_list = (self._K_am - self._K_min).tolist()
         self._R_min_list = self._R_min.tolist()
         self._dR_am_list = (self._R_am - self._R_min).tolist()
@@ -99,18 +98,15 @@ class TankQPFastCore(TankQPCore):
     _clip = staticmethod(_clip)
 
     def _damping(self, K_prev) -> list:
-        """``D = max(2 d_r sqrt(K Lambda), D_floor)`` per axis of the previous stiffness,
-        6 floats."""
+        """``D = 2 d_r sqrt(K Lambda)`` per axis of the previous stiffness, 6 floats."""
         sqrt = math.sqrt
         k0, k1, k2, k3, k4, k5 = K_prev
         g0, g1, g2, g3, g4, g5 = self._damping_gain_list
         try:
-            d = (g0 * sqrt(k0), g1 * sqrt(k1), g2 * sqrt(k2),
-                 g3 * sqrt(k3), g4 * sqrt(k4), g5 * sqrt(k5))
+            return [g0 * sqrt(k0), g1 * sqrt(k1), g2 * sqrt(k2),
+                    g3 * sqrt(k3), g4 * sqrt(k4), g5 * sqrt(k5)]
         except ValueError:  # a negative stiffness in the given state: NaN, as numpy
-            return self.damping_of(np.array(K_prev)).tolist()
-        # np.maximum's choice: d where d > floor or d is NaN, else the floor
-        return [di if di > fi or di != di else fi for di, fi in zip(d, self._D_floor_list)]
+            return (self._damping_gain * np.sqrt(np.array(K_prev))).tolist()
 
     def _usable_errors(self, pose_desired, twist_desired, pose_measured, twist_measured,
                        gamma):

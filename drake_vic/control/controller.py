@@ -137,13 +137,6 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # FDCC renders 0.05 kg m^2 at the TCP; with the half-angle error, Lambda = 2 I gives the
     # intended damping ratio d_r on rotation (Lambda = 1 over-damps it ~3x)
     config.tank.Lambda = [1.0, 1.0, 1.0, 0.1, 0.1, 0.1]
-    # the compliant robot stands where it is let go and a push moves it a bounded distance:
-    # a floor on the damping (K_min's is 1.4 N s/m). An impulse J moves a damped mass J / D,
-    # a force F drives it at F / D: a 15 N, 0.5 s push within 25 cm needs D >= 30 N s/m,
-    # guiding it at 0.3 m/s with 10 N needs D <= 33; FDCC adds ~2.6 (its velocity damping
-    # below), so 29, the middle (measured: tests/control/test_fdcc_damping_floor.py).
-    # On rotation the hand's own 0.3 N m s/rad.
-    config.tank.D_floor = [29.0, 29.0, 29.0, 0.3, 0.3, 0.3]
     # the UR5e has no null space, so FDCC's global velocity damping (FZI: against null-space
     # drift) only adds lag: 0.99 per cycle is ~6.5 N s/m on the virtual arm, ~0.4 mm at 6 cm/s
     config.fdcc.velocity_damping = 0.997

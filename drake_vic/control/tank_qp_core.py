@@ -5,7 +5,7 @@ stiffness modulation of Sec. III-A. Each control cycle (period ``dt``), in the m
 frame T (errors by :func:`~drake_vic.control.pose_math.tcp_errors`)::
 
     K_des = K_min + gamma^2 (K_am - K_min),  R = R_min + gamma^2 (R_am - R_min)   (eq:Kdes)
-    D_t = max(2 d_r sqrt(K_{t-1} Lambda), D_floor),  sigma = 1 if T_{t-1} < T_max else 0
+    D_t = 2 d_r sqrt(K_{t-1} Lambda),  sigma = 1 if T_{t-1} < T_max else 0
     K_t = argmin_k 1/2 (||K x + D_t dx - h_des||^2_Q + ||k - K_des||^2_R)
           s.t. K_min <= k <= K_max,  h_min <= K x + D_t dx <= h_max,
                x.(K - K_min)dx + sigma dx.D_t dx + (T_{t-1} - T_min)/dt >= 0      (tank)
@@ -24,11 +24,6 @@ measurements in docs/design/tank_qp.md):
   ``k``; the tank books the same ``D_t`` (another ``D`` would credit energy that was never
   dissipated). The state's ``D`` therefore lags its ``K`` by one cycle.
 * ``sigma`` (Ferraguti 2015): above ``T_max`` damping is no longer stored.
-* ``D_floor`` (0 in the paper): the compliant robot (``K`` near ``K_min``, ``D`` ~1.4 N s/m)
-  let go while moving glides on, and a push flings it; a floor on ``D`` stops it where it
-  was let go and bounds a push's travel (an impulse ``J`` moves a damped mass ``J / D``),
-  at the price of ``D v`` to guide it at speed ``v``. Damping only dissipates: the tank
-  rows and their proof are unchanged.
 * The wrench rows are diagonal in ``k`` and become bounds of ``k``; an axis whose wrench
   interval misses ``[K_min, K_max]`` makes the QP infeasible (found in closed form). OSQP
   solves in a scaled variable (:mod:`drake_vic.control.stiffness_qp`).
@@ -114,8 +109,6 @@ class TankQPConfig:
     rho_q: float = -1.4  # rho_q: rotational power bound (W); the paper prints "-1,4"
     initial_energy: float = 1.0  # T(s_0): initial tank energy (J), design notes
     damping_ratio: float = 0.707  # d_r in D = 2 d_r sqrt(K Lambda) (-)
-    # D_floor: the least damping, whatever K (N s/m, N m s/rad); not in the paper (0)
-    D_floor: list[float] = field(default_factory=lambda: [0.0] * 6)
     # Lambda: apparent inertia (kg, kg m^2)
     Lambda: list[float] = field(default_factory=lambda: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
     # OSQP settings: tight, so that the solution is close to the true optimum (the exact
@@ -129,11 +122,11 @@ class TankQPConfig:
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first field outside its allowed range."""
         for name in ("h_des", "K_min", "K_am", "K_max", "Q", "R_min", "R_am", "h_max",
-                     "Lambda", "D_floor"):
+                     "Lambda"):
             value = getattr(self, name)
             require_length(name, value, 6)
             require_finite(name, list(value))
-        for name in ("K_min", "Q", "h_max", "D_floor"):
+        for name in ("K_min", "Q", "h_max"):
             require_nonnegative(name, list(getattr(self, name)))
         for name in ("K_am", "K_max", "R_min", "R_am", "Lambda"):
             require_positive(name, list(getattr(self, name)))
@@ -251,9 +244,8 @@ class TankQPCore:
         self._R_am = np.array(c.R_am, dtype=float)
         self._h_max = np.array(c.h_max, dtype=float)
         self._h_min = c.h_min_vector()
-        # D = max(2 d_r sqrt(K Lambda), D_floor) = max(damping_gain sqrt(K), D_floor)
+        # D = 2 d_r sqrt(K Lambda) = damping_gain sqrt(K)
         self._damping_gain = 2.0 * c.damping_ratio * np.sqrt(np.array(c.Lambda, dtype=float))
-        self._D_floor = np.array(c.D_floor, dtype=float)
         self._T_min = float(c.T_min)
         self._T_max = float(c.T_max)
         self._rho_p = float(c.rho_p)
@@ -281,8 +273,8 @@ class TankQPCore:
         return x
 
     def damping_of(self, stiffness: np.ndarray) -> np.ndarray:
-        """``D = max(2 d_r sqrt(K Lambda), D_floor)`` per axis, shape (6,)."""
-        return np.maximum(self._damping_gain * np.sqrt(stiffness), self._D_floor)
+        """``D = 2 d_r sqrt(K Lambda)`` per axis, shape (6,)."""
+        return self._damping_gain * np.sqrt(stiffness)
 
     def errors(self, pose_desired, twist_desired, pose_measured, twist_measured):
         """``(x_tilde, dx_tilde)`` (6,) in the measured TCP frame T as a cycle computes them

@@ -91,7 +91,6 @@ def test_defaults_are_the_paper_values():
     assert np.array_equal(c.h_min_vector(), -np.array(c.h_max))
     assert (c.T_min, c.rho_p, c.rho_q, c.initial_energy) == (0.1, -1.1, -1.4, 1.0)
     assert c.damping_ratio == 0.707 and c.Lambda == [1] * 6
-    assert c.D_floor == [0] * 6  # no floor: D = 2 d_r sqrt(K Lambda) alone
 
 
 @pytest.mark.parametrize(
@@ -112,8 +111,6 @@ def test_defaults_are_the_paper_values():
         ("rho_q", 0.1, "rho_q"),
         ("damping_ratio", -0.1, "damping_ratio"),
         ("Lambda", [1, 1, 1, 0, 1, 1], "Lambda"),
-        ("D_floor", [29, 29, -1, 0.3, 0.3, 0.3], "D_floor"),
-        ("D_floor", [29, 29, 29], "D_floor: expected 6 elements"),
         ("osqp_eps_abs", 0.0, "osqp_eps_abs"),
     ],
 )
@@ -460,32 +457,6 @@ def test_empty_tank_gives_K_min_and_only_fills(make_core):
     expected = float(np.sum(D * dx_tcp**2))
     assert new[TDOT_] == pytest.approx(expected, rel=1e-12)
     assert new[T_] == pytest.approx(c.T_min + DT * expected, rel=1e-12)
-
-
-def test_the_damping_floor_below_and_above_it(make_core):
-    # D = max(2 d_r sqrt(K Lambda), D_floor) per axis: with a floor of 29 N s/m and
-    # 0.3 N m s/rad, K_min (1 N/m: 1.414 N s/m; 0.001 N m/rad: 0.0447) is floored, and
-    # 30 N/m (7.74), but not 1400 N/m (52.9 N s/m) nor 60 N m/rad (10.95); and the tank books the floored D:
-    # an empty tank at K_min, a velocity error alone, dT/dt = sigma dx.D dx
-    c = TankQPConfig(D_floor=[29.0, 29.0, 29.0, 0.3, 0.3, 0.3])
-    core = make_core(c)
-    np.testing.assert_allclose(core.damping_of(np.array(K_MIN)), [29, 29, 29, 0.3, 0.3, 0.3],
-                               rtol=0, atol=0)
-    K_high = np.array([1400.0, 1400.0, 30.0, 60.0, 60.0, 0.01])
-    np.testing.assert_allclose(
-        core.damping_of(K_high),
-        [2 * 0.707 * math.sqrt(1400), 2 * 0.707 * math.sqrt(1400), 29.0,  # 7.74 floored
-         2 * 0.707 * math.sqrt(60), 2 * 0.707 * math.sqrt(60), 0.3], rtol=1e-14)
-    state = core.initial_state()
-    np.testing.assert_array_equal(state[D_], [29, 29, 29, 0.3, 0.3, 0.3])
-    state[T_] = c.T_min
-    dx_tcp = np.array([-0.1, 0.2, -0.05, -0.2, 0.1, 0.0])
-    pose = poses_with_tcp_error(np.zeros(6), yaw=0.0)[1]
-    twist_desired = np.concatenate([dx_tcp[:3], 2 * dx_tcp[3:]])
-    new = core.update(state, pose, twist_desired, pose, np.zeros(6), 0.0)
-    expected = 29.0 * (0.01 + 0.04 + 0.0025) + 0.3 * (0.04 + 0.01)  # 1.5375 W
-    assert new[TDOT_] == pytest.approx(expected, rel=1e-12)
-    np.testing.assert_array_equal(new[D_], [29, 29, 29, 0.3, 0.3, 0.3])
 
 
 def test_sigma_stops_storing_damping_above_T_max(make_core):
