@@ -349,7 +349,7 @@ def test_non_unit_quaternion_is_rejected():
 
 # After the release of the circle on the board (gamma reaches 0.95 ~2 s later), s after it:
 RAISE = 12.0  # the board raised 2 cm in 0.2 s (deeper contact), back 2 s later
-PULL = 17.0  # the board pulled 6 cm down in 0.1 s (contact lost) ...
+PULL = 17.0  # the board pulled 6 cm down in 0.1 s (contact lost, then found again) ...
 PULL_BACK = 20.0  # ... and brought back up over 2 s
 SIDE = 25.0  # the board yanked 8 cm sideways in 0.1 s, back 2 s later
 SHOVE = 31.0  # 100 N on the handle along world +y for 0.5 s
@@ -396,8 +396,12 @@ def test_board_raised_pulled_away_and_yanked_while_executing(board_run):
     assert np.all(g[win(8.0, SHOVE)] >= 0.95)  # autonomous through all the board's moves
     # raised 2 cm: a deeper contact, no spike beyond the limit
     assert f[win(RAISE, RAISE + 1.0)].max() <= h_max_z
-    # pulled away: contact lost within 0.2 s, and no spike
-    assert np.all(f[win(PULL + 0.2, PULL_BACK)] < 0.5)
+    # pulled 6 cm away in 0.1 s: the contact is lost, then the press depth follows the force
+    # error down and presses again (measured: lost from 0.02 to 0.15 s after the pull, then
+    # 4.3-6.6 N from 1 s after it, through the board's return; held at its depth the robot
+    # wiped air until the board came back)
+    assert np.any(f[win(PULL, PULL + 0.5)] < 0.5)
+    assert np.all(np.abs(f[win(PULL + 1.0, PULL_BACK + 3.0)] - 5.0) <= 2.0)
     assert f[win(PULL, PULL_BACK + 3.0)].max() <= h_max_z
     assert f[win(SIDE, SIDE + 4.0)].max() <= h_max_z
     # each time it recovers: the contact force back around the 5 N target
