@@ -317,6 +317,21 @@ class ControllerSystems:
     joint_position_command: OutputPort
 
 
+def _insert_shaper(builder: DiagramBuilder, system, pose_desired: OutputPort,
+                   twist_desired: OutputPort, autonomy: OutputPort, wrench: OutputPort,
+                   suffix: str) -> tuple[OutputPort, OutputPort]:
+    """Wire a system that reshapes the desired pose and twist (the press offset, the friction
+    lead: inputs ``pose_desired``, ``twist_desired``, ``autonomy``, ``wrench_conditioned``) and
+    return its ``pose_desired_<suffix>`` and ``twist_desired_<suffix>`` outputs."""
+    c = builder.Connect
+    c(pose_desired, system.GetInputPort("pose_desired"))
+    c(twist_desired, system.GetInputPort("twist_desired"))
+    c(autonomy, system.GetInputPort("autonomy"))
+    c(wrench, system.GetInputPort("wrench_conditioned"))
+    return (system.GetOutputPort(f"pose_desired_{suffix}"),
+            system.GetOutputPort(f"twist_desired_{suffix}"))
+
+
 def add_controller(
     builder: DiagramBuilder,
     *,
@@ -370,23 +385,17 @@ def add_controller(
     c(dmp.GetOutputPort("pose_desired"), regulator.GetInputPort("pose_desired"))
     pose_desired = dmp.GetOutputPort("pose_desired")
     twist_desired = dmp.GetOutputPort("twist_desired")
+    shaping_inputs = (regulator.GetOutputPort("autonomy"),
+                      fdcc.GetOutputPort("wrench_conditioned"))
     if press is not None:
-        c(pose_desired, press.GetInputPort("pose_desired"))
-        c(twist_desired, press.GetInputPort("twist_desired"))
-        c(regulator.GetOutputPort("autonomy"), press.GetInputPort("autonomy"))
-        c(fdcc.GetOutputPort("wrench_conditioned"), press.GetInputPort("wrench_conditioned"))
-        pose_desired = press.GetOutputPort("pose_desired_pressed")
-        twist_desired = press.GetOutputPort("twist_desired_pressed")
+        pose_desired, twist_desired = _insert_shaper(
+            builder, press, pose_desired, twist_desired, *shaping_inputs, "pressed")
     lead = None
     if config.friction_lead.enabled:
         lead = builder.AddNamedSystem("friction_lead", FrictionLead(
             K_am_xy=config.tank.K_am[:2], config=config.friction_lead, time_step=time_step))
-        c(pose_desired, lead.GetInputPort("pose_desired"))
-        c(twist_desired, lead.GetInputPort("twist_desired"))
-        c(regulator.GetOutputPort("autonomy"), lead.GetInputPort("autonomy"))
-        c(fdcc.GetOutputPort("wrench_conditioned"), lead.GetInputPort("wrench_conditioned"))
-        pose_desired = lead.GetOutputPort("pose_desired_led")
-        twist_desired = lead.GetOutputPort("twist_desired_led")
+        pose_desired, twist_desired = _insert_shaper(
+            builder, lead, pose_desired, twist_desired, *shaping_inputs, "led")
     c(pose_desired, tank.GetInputPort("pose_desired"))
     c(pose_desired, fdcc.GetInputPort("pose_desired"))
     c(twist_desired, tank.GetInputPort("twist_desired"))
