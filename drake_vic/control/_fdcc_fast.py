@@ -96,10 +96,11 @@ class FDCCFastCore(FDCCCore):
         self._angular_limit = float(config.tcp_angular_speed_limit)
         self._w_min_l = self.wrench_min.tolist()
         self._w_max_l = self.wrench_max.tolist()
+        self._D_c_l = self.compliant_damping.tolist()
 
     def step(self, x: np.ndarray, pose_desired, twist_desired, stiffness, damping,
              wrench_measured, q_measured, v_measured, pose_measured=None,
-             twist_measured=None) -> np.ndarray:
+             twist_measured=None, autonomy: float = 1.0) -> np.ndarray:
         """:meth:`FDCCCore.step` by :meth:`step_floats`."""
         st = np.asarray(x, dtype=float).tolist()
         if pose_measured is not None:
@@ -107,17 +108,17 @@ class FDCCFastCore(FDCCCore):
             twist_measured = np.asarray(twist_measured, dtype=float)
         self.step_floats(st, pose_desired, twist_desired, stiffness, damping,
                          wrench_measured, q_measured, v_measured, pose_measured,
-                         twist_measured)
+                         twist_measured, autonomy)
         return np.array(st)
 
     def step_floats(self, st: list, pose_desired, twist_desired, stiffness, damping,
                     wrench_measured, q_measured, v_measured, pose_measured=None,
-                    twist_measured=None) -> None:
+                    twist_measured=None, autonomy: float = 1.0) -> None:
         """:meth:`FDCCCore.step` on the state as a list of floats, updated in place: the
         readable core's cycle (:meth:`FDCCCore._cycle`) on the list, with this class's
         arithmetic. The inputs are arrays, as the ports give them."""
         self._cycle(st, pose_desired, twist_desired, stiffness, damping, wrench_measured,
-                    q_measured, v_measured, pose_measured, twist_measured)
+                    q_measured, v_measured, pose_measured, twist_measured, autonomy)
 
     def _usable_inputs(self, pose_desired, twist_desired, stiffness, damping,
                        wrench_measured, q_measured, v_measured, pose_measured,
@@ -176,15 +177,40 @@ class FDCCFastCore(FDCCCore):
         """:meth:`FDCCCore._errors` in floats (:func:`_tcp_errors_floats`)."""
         return _tcp_errors_floats(pd, p_BT, R_BT, td, twist)
 
-    def _impedance_wrench(self, e: list, de: list, kl: list, dl: list) -> list:
+    def _world_damping(self, gamma: float) -> list | None:
+        """:meth:`FDCCCore.world_damping` in floats, six floats or ``None``."""
+        g = 0.0 if 0.0 > gamma else (1.0 if gamma > 1.0 else float(gamma))
+        if not self.damps_compliant or g == 1.0:
+            return None
+        scale = 1.0 - g * g
+        return [scale * d for d in self._D_c_l]
+
+    @staticmethod
+    def _twist_in_tcp(rows: list, tw: list) -> list:
+        """``(R_BT^T v, R_BT^T omega)`` in floats, ``rows`` R_BT (3 x 3), six floats."""
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rows
+        vx, vy, vz, wx, wy, wz = tw
+        return [vx * r00 + vy * r10 + vz * r20, vx * r01 + vy * r11 + vz * r21,
+                vx * r02 + vy * r12 + vz * r22, wx * r00 + wy * r10 + wz * r20,
+                wx * r01 + wy * r11 + wz * r21, wx * r02 + wy * r12 + wz * r22]
+
+    def _impedance_wrench(self, e: list, de: list, kl: list, dl: list,
+                          D_w: list | None, xdot: list | None) -> list:
         """:meth:`FDCCCore.impedance_wrench` in floats, six floats.
 
-        ``min(max(max(K, 0) x~ + max(D, 0) dx~, w_min), w_max)`` (the safety clip), with the
-        builtins written out: max(a, b) is (b if b > a else a), min(a, b) is (b if b < a
-        else a), also for NaN and signed zeros."""
+        ``min(max(max(K, 0) x~ + max(D, 0) dx~ - D_w xdot, w_min), w_max)`` (the safety
+        clip), with the builtins written out: max(a, b) is (b if b > a else a), min(a, b)
+        is (b if b < a else a), also for NaN and signed zeros."""
         w_imp = []
-        for k, ei, d, di, lo, hi in zip(kl, e, dl, de, self._w_min_l, self._w_max_l):
-            w = (0.0 if 0.0 > k else k) * ei + (0.0 if 0.0 > d else d) * di
+        if D_w is None:
+            for k, ei, d, di, lo, hi in zip(kl, e, dl, de, self._w_min_l, self._w_max_l):
+                w = (0.0 if 0.0 > k else k) * ei + (0.0 if 0.0 > d else d) * di
+                w = lo if lo > w else w
+                w_imp.append(hi if hi < w else w)
+            return w_imp
+        for k, ei, d, di, dw, v, lo, hi in zip(kl, e, dl, de, D_w, xdot, self._w_min_l,
+                                              self._w_max_l):
+            w = (0.0 if 0.0 > k else k) * ei + (0.0 if 0.0 > d else d) * di - dw * v
             w = lo if lo > w else w
             w_imp.append(hi if hi < w else w)
         return w_imp

@@ -9,7 +9,7 @@ driver). Nothing here knows of the simulation.
     PeriodicDMP.pose_desired ─► AutonomyRegulator; (PressOffset, FrictionLead) ─► TankQP, FDCC
     AFO.period, AFO.demonstration_phase ─► PeriodicDMP
     AutonomyRegulator.learning_factor ─► PeriodicDMP, AFO
-    AutonomyRegulator.autonomy ─► TankQP     TankQP.tank_power ─► AutonomyRegulator
+    AutonomyRegulator.autonomy ─► TankQP, FDCC   TankQP.tank_power ─► AutonomyRegulator
     TankQP.stiffness, damping ─► FDCC        wrench_measured, joints ─► FDCC
     FDCC.joint_position_command ─► the arm
 """
@@ -140,6 +140,14 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # the UR5e has no null space, so FDCC's global velocity damping (FZI: against null-space
     # drift) only adds lag: 0.99 per cycle is ~6.5 N s/m on the virtual arm, ~0.4 mm at 6 cm/s
     config.fdcc.velocity_damping = 0.997
+    # the compliant robot stands where it is let go and a push moves it a bounded distance:
+    # damped to the world by (1 - gamma^2) D_c (fdcc_core.py). An impulse J moves a damped
+    # mass J / D, a force F drives it at F / D: a 15 N, 0.5 s push within 25 cm needs
+    # D >= 30 N s/m, guiding it at 0.3 m/s with 10 N D <= 33; the paper's D at K_min (1.4)
+    # and FDCC's velocity damping (~2.6) add ~4, so D_c 27.5, the middle (measured:
+    # tests/control/test_fdcc_compliant_damping.py). On rotation the simulated hand's own
+    # 0.3 N m s/rad
+    config.fdcc.compliant_damping = [27.5, 27.5, 27.5, 0.3, 0.3, 0.3]
     # demonstrations as people give them (issue 14; README "Demonstrations as people give
     # them"): the task period is the fundamental of the whole pose, not the longest
     # channel's reading (eq:periodselector took sub-harmonics and wobbles: a 2 s figure-eight
@@ -404,6 +412,7 @@ def add_controller(
     c(tank.GetOutputPort("tank_power"), regulator.GetInputPort("tank_power"))
     c(tank.GetOutputPort("stiffness"), fdcc.GetInputPort("stiffness"))
     c(tank.GetOutputPort("damping"), fdcc.GetInputPort("damping"))
+    c(regulator.GetOutputPort("autonomy"), fdcc.GetInputPort("autonomy"))
     c(wrench_measured, fdcc.GetInputPort("wrench_measured"))
     c(joint_position_measured, fdcc.GetInputPort("joint_position_measured"))
     c(joint_velocity_measured, fdcc.GetInputPort("joint_velocity_measured"))

@@ -42,6 +42,7 @@ class FDCC(LeafSystem):
         - joint_velocity_measured
         - pose_measured
         - twist_measured
+        - autonomy
         output_ports:
         - joint_position_command
         - wrench_commanded
@@ -61,14 +62,16 @@ class FDCC(LeafSystem):
     twist in base_link (connect both or neither): a cell that already computes them (the
     station, a UR controller's ``actual_TCP_pose``/``actual_TCP_speed``) saves FDCC its own
     forward kinematics at the measured joints, which it uses when they are unconnected.
-    They must be the same TCP as the model's ``tcp`` frame.
+    They must be the same TCP as the model's ``tcp`` frame. ``autonomy`` [1] the autonomy
+    level gamma, for the compliant robot's damping to the world ``(1 - gamma^2) D_c``
+    (``compliant_damping``): required when ``D_c`` is not 0, else unused.
 
     Outputs (all from discrete state, updated every ``time_step``):
     ``joint_position_command`` [6] rad; ``wrench_commanded`` [6] the impedance
-    wrench ``K x~ + D dx~/dt`` at the TCP in the TCP frame; ``input_fault`` [1] 1
+    wrench ``K x~ + D dx~/dt - D_w xdot`` at the TCP in the TCP frame; ``input_fault`` [1] 1
     while holding because of a non-finite input; ``wrench_conditioned`` [6] the
     tared, filtered, deadbanded F/T wrench used (TCP frame); ``wrench_net`` [6]
-    ``s (K x~ + D dx~/dt + h)`` (TCP frame); ``virtual_joint_velocity`` [6] rad/s;
+    ``s (h_imp + h)`` (TCP frame); ``virtual_joint_velocity`` [6] rad/s;
     ``taring`` [1] 1 during the tare window at start (command held);
     ``sensor_fault`` [1] the F/T fault code of this cycle
     (:data:`drake_vic.control.wrench_conditioning.SENSOR_FAULT_CODES`: 0 good, 1 non-finite, 2 saturated,
@@ -104,6 +107,9 @@ class FDCC(LeafSystem):
         # optional: the cell's measured TCP pose and twist (else FK of the joints)
         self._pose_meas = self.DeclareVectorInputPort("pose_measured", 7)
         self._twist_meas = self.DeclareVectorInputPort("twist_measured", 6)
+        # gamma, for the compliant robot's damping to the world (read only when D_c > 0)
+        self._autonomy = self.DeclareVectorInputPort("autonomy", 1)
+        self._damps_compliant = self._core.damps_compliant
 
         self._state = self.DeclareDiscreteState(L.size)
         self._state_group = int(self._state)  # a plain int: the cheaper binding
@@ -175,6 +181,7 @@ class FDCC(LeafSystem):
             self._v_meas.Eval(context),
             pose,
             twist,
+            self._autonomy.Eval(context)[0] if self._damps_compliant else 1.0,
         )
         # struct packs the floats into the vector's buffer at half the cost of
         # ndarray.__setitem__ from a list (the same doubles)

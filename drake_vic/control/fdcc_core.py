@@ -5,11 +5,13 @@ The UR5e takes joint position commands, so the paper (Sec. III-A) renders its im
 doi:10.1109/IROS.2017.8206325): a *virtual* copy of the arm with almost massless links is
 driven by the net wrench at the TCP, and its integrated joint positions are the command::
 
-    f_net = s (h_imp + h),  h_imp = clip(K x_tilde + D dx_tilde/dt, h_min, h_max)   (in T)
+    f_net = s (h_imp + h),  h_imp = clip(K x_tilde + D dx_tilde/dt - D_w xdot, h_min, h_max)
+    D_w = (1 - gamma^2) D_c                                                        (in T)
     q_ddot = H_v(q)^-1 J(q)^T [R_BT f_net]                          (J, R_BT in the base B)
 
 ``x_tilde``, ``dx_tilde/dt``: the paper's error of the measured TCP pose and twist
-(``pose_math.tcp_errors``); ``h``: the conditioned F/T wrench. One cycle
+(``pose_math.tcp_errors``); ``h``: the conditioned F/T wrench; ``xdot`` the measured TCP
+twist (in T) and ``D_w`` the damping to the world of the compliant robot (below). One cycle
 (:meth:`FDCCCore.step`): (1) condition the wrench, ``h = deadband(lowpass(w - bias))``
 (:class:`~drake_vic.control.wrench_conditioning.WrenchConditioner`: plausibility checks,
 tare, first-order low-pass, deadband ``|u| - d^2/|u|``); (2) the impedance wrench
@@ -34,6 +36,17 @@ Departures, and why (measurements: docs/design/fdcc.md):
   arm without a trustworthy reading is to stop);
 * wrench conditioning (FZI leaves it to the driver): a bias moves a compliant robot;
 * ``h_imp`` clipped to ``[h_min, h_max]``, the last safety layer when the QP was infeasible;
+* the compliant robot damped to the world, ``-D_w xdot`` with ``D_w = (1 - gamma^2) D_c``
+  (``compliant_damping``, 0 in the paper; gamma the autonomy level, the complement of
+  ``eq:Kdes``'s blend): at ``K_min`` the paper's ``D = 2 d_r sqrt(K Lambda)`` is ~1.4 N s/m,
+  so a robot let go while moving glides on and a push flings it. A damped mass moves
+  ``J / D`` under an impulse ``J`` and runs at ``F / D`` under a force ``F``: a 15 N, 0.5 s
+  push within 25 cm needs ``D >= 30 N s/m``, guiding at 0.3 m/s with at most 10 N needs
+  ``D <= 33``. To the world, not to the desired motion: ``D dx_tilde`` would drive the
+  person's guidance towards the DMP's not yet learned motion (tried as a floor on ``D``: a
+  figure-eight was learned at twice its period). Damping only dissipates (its power is
+  ``-xdot D_w xdot <= 0``), so the tank, which books the paper's impedance, is unchanged;
+  it fades out as the robot takes over, where ``D`` damps the task motion;
 * the end body's rotational inertia 0.05 kg m^2 (FZI: 1), which makes the rotational
   natural frequency under ``K_am`` the translational one and ends a stick-slip limit cycle.
 
@@ -80,6 +93,9 @@ class FDCCConfig:
     end_rotational_inertia: float = 0.05  # kg m^2, about each axis through the TCP (FZI: 1)
     error_scale: float = 1.0  # gain s on the net wrench (FZI solver.error_scale)
     velocity_damping: float = 0.99  # fraction of virtual joint velocity kept per cycle
+    # D_c: the compliant robot's damping to the world, (1 - gamma^2) D_c (N s/m, N m s/rad);
+    # not in the paper (0); needs the autonomy level gamma (input port autonomy)
+    compliant_damping: list[float] = field(default_factory=lambda: [0.0] * 6)
     # UR5e limits (rad, rad/s); the elbow is +-pi, the others +-2 pi.
     joint_position_lower: list[float] = field(
         default_factory=lambda: [-_TWO_PI, -_TWO_PI, -math.pi, -_TWO_PI, -_TWO_PI, -_TWO_PI]
@@ -136,6 +152,9 @@ class FDCCConfig:
         require_positive("end_rotational_inertia", self.end_rotational_inertia)
         require_positive("error_scale", self.error_scale)
         require_in_range("velocity_damping", self.velocity_damping, 0.0, 1.0, low_open=True)
+        require_length("compliant_damping", self.compliant_damping, 6)
+        require_finite("compliant_damping", list(self.compliant_damping))
+        require_nonnegative("compliant_damping", list(self.compliant_damping))
         for name in ("joint_position_lower", "joint_position_upper", "joint_velocity_limit"):
             require_length(name, getattr(self, name), 6)
             require_finite(name, list(getattr(self, name)))
@@ -182,7 +201,7 @@ STATE_LAYOUT = StateLayout(
     q_virtual=6,  # virtual joint positions q, rad
     v_virtual=6,  # virtual joint velocities dq/dt, rad/s
     q_command=6,  # the last joint position command, rad
-    wrench_commanded=6,  # impedance wrench h_imp = K x~ + D dx~ (clipped) at T in T, (f, tau)
+    wrench_commanded=6,  # impedance wrench h_imp = K x~ + D dx~ - D_w xdot (clipped), T in T
     wrench_conditioned=6,  # conditioned F/T wrench h at T in T
     wrench_filtered=6,  # low-pass state (tared, before the deadband)
     wrench_bias=6,  # tare bias
@@ -263,6 +282,8 @@ class FDCCCore:
         self.q_upper = np.array(config.joint_position_upper, dtype=float)
         self.v_max = np.array(config.joint_velocity_limit, dtype=float)
         self._tcp_limited = config.tcp_speed_limit > 0.0 or config.tcp_angular_speed_limit > 0.0
+        self.compliant_damping = np.array(config.compliant_damping, dtype=float)  # D_c
+        self.damps_compliant = bool(np.any(self.compliant_damping > 0.0))
 
     def initial_state(self, q_measured: np.ndarray | None = None) -> np.ndarray:
         """A state vector; initialised at ``q_measured`` (virtual arm there, still)."""
@@ -287,7 +308,7 @@ class FDCCCore:
 
     def step(self, x: np.ndarray, pose_desired, twist_desired, stiffness, damping,
              wrench_measured, q_measured, v_measured, pose_measured=None,
-             twist_measured=None) -> np.ndarray:
+             twist_measured=None, autonomy: float = 1.0) -> np.ndarray:
         """One control cycle: the next state vector (a new array) from state ``x``.
 
         Inputs as the LeafSystem's ports (arrays): ``pose_desired`` (7,) and
@@ -295,7 +316,8 @@ class FDCCCore:
         ``damping`` D (6,) diagonals in the TCP frame T, ``wrench_measured`` w (6,) the raw
         F/T reading at T in T, ``q_measured``, ``v_measured`` (6,) the joints;
         ``pose_measured`` (7,), ``twist_measured`` (6,): optional, the measured TCP pose and
-        twist in B (else the arm's forward kinematics at the joints).
+        twist in B (else the arm's forward kinematics at the joints); ``autonomy`` gamma
+        (float), for the compliant robot's damping to the world (1: none).
 
         A non-finite input (or a zero quaternion) holds the last command and sets the
         fault flag. The raw F/T sample is then checked
@@ -305,7 +327,7 @@ class FDCCCore:
         """
         x = np.array(x, dtype=float)
         self._cycle(x, pose_desired, twist_desired, stiffness, damping, wrench_measured,
-                    q_measured, v_measured, pose_measured, twist_measured)
+                    q_measured, v_measured, pose_measured, twist_measured, autonomy)
         return x
 
     def step_floats(self, st: list, *inputs) -> None:
@@ -314,16 +336,17 @@ class FDCCCore:
         st[:] = self.step(np.array(st), *inputs).tolist()
 
     def _cycle(self, x, pose_desired, twist_desired, stiffness, damping, wrench_measured,
-               q_measured, v_measured, pose_measured, twist_measured) -> None:
+               q_measured, v_measured, pose_measured, twist_measured, autonomy) -> None:
         """The cycle of :meth:`step` on the state ``x`` in place (read and written by
         part): the holds, the tare, the counts, the three parts of the module docstring;
         the arithmetic in the methods the fast path overrides (``_usable_inputs``,
-        ``_condition``, ``_initialize``, ``_measured_tcp``, ``_errors``,
-        ``_impedance_wrench``, ``_net_wrench``, ``_integrate_virtual_arm``)."""
+        ``_condition``, ``_initialize``, ``_measured_tcp``, ``_errors``, ``_world_damping``,
+        ``_twist_in_tcp``, ``_impedance_wrench``, ``_net_wrench``,
+        ``_integrate_virtual_arm``)."""
         L = STATE_LAYOUT
-        inputs = self._usable_inputs(pose_desired, twist_desired, stiffness, damping,
-                                     wrench_measured, q_measured, v_measured, pose_measured,
-                                     twist_measured)  # fmt: skip
+        inputs = None if autonomy != autonomy else self._usable_inputs(  # gamma NaN: hold
+            pose_desired, twist_desired, stiffness, damping, wrench_measured, q_measured,
+            v_measured, pose_measured, twist_measured)
         if inputs is None:
             # Hold the last command; the virtual arm stops so that recovery starts from rest.
             x[L.input_fault] = 1.0
@@ -348,7 +371,10 @@ class FDCCCore:
         X_BT, R_BT, V_BT = self._measured_tcp(q_measured, v_measured, X_BT, V_BT)
         # x~ = (p_des - p, Log(q_des * conj(q))) and its rate (eq:impedancemodel), at T in T
         x_tilde, dx_tilde = self._errors(X_des, twist_d, X_BT, R_BT, V_BT)
-        h_imp = self._impedance_wrench(x_tilde, dx_tilde, K, D)
+        # the compliant robot damped to the world: D_w = (1 - gamma^2) D_c on xdot (in T)
+        D_w = self._world_damping(autonomy)
+        xdot = None if D_w is None else self._twist_in_tcp(R_BT, V_BT)
+        h_imp = self._impedance_wrench(x_tilde, dx_tilde, K, D, D_w, xdot)
         x[L.wrench_commanded] = h_imp
         if taring:  # the tare window: the robot is held still at the start command
             x[L.wrench_net] = _ZEROS6
@@ -405,9 +431,17 @@ class FDCCCore:
         """``(x~, dx~/dt)`` at T in T (:func:`~drake_vic.control.pose_math.tcp_errors`)."""
         return tcp_errors(X_des, twist_desired, X_BT, V_BT)
 
-    def _impedance_wrench(self, x_tilde, dx_tilde, K, D):
+    def _world_damping(self, gamma):
+        """:meth:`world_damping`."""
+        return self.world_damping(gamma)
+
+    def _twist_in_tcp(self, R_BT, V_BT):
+        """``xdot = (R_BT^T v, R_BT^T omega)``, the measured twist in T, (6,)."""
+        return np.concatenate((R_BT.T @ V_BT[:3], R_BT.T @ V_BT[3:]))
+
+    def _impedance_wrench(self, x_tilde, dx_tilde, K, D, D_w, xdot):
         """:meth:`impedance_wrench`."""
-        return self.impedance_wrench(x_tilde, dx_tilde, K, D)
+        return self.impedance_wrench(x_tilde, dx_tilde, K, D, D_w, xdot)
 
     def _net_wrench(self, h_imp, h) -> np.ndarray:
         """``f_net = s (h_imp + h)``."""
@@ -419,11 +453,24 @@ class FDCCCore:
 
     # -- the parts of the cycle, public -------------------------------------------------
 
+    def world_damping(self, gamma: float) -> np.ndarray | None:
+        """The compliant robot's damping to the world, ``D_w = (1 - gamma^2) D_c`` (6,),
+        gamma clipped to [0, 1]; ``None`` where it is 0 (``D_c`` 0, as in the paper, or
+        gamma 1)."""
+        g = min(max(float(gamma), 0.0), 1.0)
+        if not self.damps_compliant or g == 1.0:
+            return None
+        return (1.0 - g * g) * self.compliant_damping
+
     def impedance_wrench(self, x_tilde: np.ndarray, dx_tilde: np.ndarray,
-                         stiffness: np.ndarray, damping: np.ndarray) -> np.ndarray:
+                         stiffness: np.ndarray, damping: np.ndarray,
+                         world_damping: np.ndarray | None = None,
+                         twist: np.ndarray | None = None) -> np.ndarray:
         """The impedance wrench at T in T, (6,): eq:impedancemodel's spring and damper,
-        ``h_imp = clip(K x~ + D dx~, h_min, h_max)`` with the diagonals ``K``, ``D`` (6,)
-        (negative entries taken as 0) and the errors ``x~``, ``dx~`` (6,) in T.
+        ``h_imp = clip(K x~ + D dx~ - D_w xdot, h_min, h_max)`` with the diagonals ``K``,
+        ``D`` (6,) (negative entries taken as 0), the errors ``x~``, ``dx~`` (6,) in T and,
+        if given, the damping to the world ``D_w`` (:meth:`world_damping`) on the measured
+        twist ``xdot`` in T (6,).
 
         The clip to ``[h_min, h_max]`` (``wrench_min``, ``wrench_max``: the tank's bounds of
         eq:general_QP_formulation) is the last safety layer when the QP could not keep the
@@ -431,8 +478,11 @@ class FDCCCore:
         """
         K = np.maximum(stiffness, 0.0)
         D = np.maximum(damping, 0.0)
-        # eq:impedancemodel's K x~ + D dx~, within eq:general_QP_formulation's bounds
-        return np.clip(K * x_tilde + D * dx_tilde, self.wrench_min, self.wrench_max)
+        h = K * x_tilde + D * dx_tilde  # eq:impedancemodel's K x~ + D dx~
+        if world_damping is not None:
+            h = h - world_damping * twist
+        # within eq:general_QP_formulation's bounds
+        return np.clip(h, self.wrench_min, self.wrench_max)
 
     def integrate_virtual_arm(self, q: np.ndarray, v: np.ndarray, f_net: np.ndarray,
                               R_BT: np.ndarray, q_measured: np.ndarray,

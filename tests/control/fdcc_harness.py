@@ -152,7 +152,7 @@ class BareArmHarness:
         builder.Connect(plant.get_state_output_port(), demux.get_input_port())
         builder.Connect(demux.get_output_port(0), fdcc.GetInputPort("joint_position_measured"))
         builder.Connect(demux.get_output_port(1), fdcc.GetInputPort("joint_velocity_measured"))
-        for name in ("pose_desired", "twist_desired", "stiffness", "damping"):
+        for name in ("pose_desired", "twist_desired", "stiffness", "damping", "autonomy"):
             builder.ExportInput(fdcc.GetInputPort(name), name)
         builder.ExportInput(pusher.GetInputPort("push"), "push")
 
@@ -176,7 +176,7 @@ class BareArmHarness:
         self.q_start = np.asarray(q_start, dtype=float)
         self.start_pose = self.tcp_pose(self.q_start)
         self.set(pose_desired=self.start_pose, twist_desired=np.zeros(6), stiffness=K_AM,
-                 damping=damping_for(K_AM), push=np.zeros(6))
+                 damping=damping_for(K_AM), autonomy=[1.0], push=np.zeros(6))
 
     def tcp_pose(self, q) -> np.ndarray:
         """TCP pose 7-vector in base (= world) at joints ``q`` (forward kinematics)."""
@@ -189,7 +189,7 @@ class BareArmHarness:
 
     def set(self, **values) -> None:
         """Fix exported inputs by name (pose_desired, twist_desired, stiffness, damping,
-        push)."""
+        autonomy, push)."""
         for name, value in values.items():
             self.diagram.GetInputPort(name).FixValue(self.context, np.asarray(value, float))
 
@@ -254,7 +254,7 @@ class StationHarness:
                         st.inputs["joint_position_command"])
         for name in ("joint_position_measured", "joint_velocity_measured", "wrench_measured"):
             builder.Connect(st.outputs[name], fdcc.GetInputPort(name))
-        for name in ("pose_desired", "twist_desired", "stiffness", "damping"):
+        for name in ("pose_desired", "twist_desired", "stiffness", "damping", "autonomy"):
             builder.ExportInput(fdcc.GetInputPort(name), name)
         builder.ExportInput(st.inputs["operator_wrench"], "operator_wrench")
         builder.ExportInput(st.inputs["board_displacement"], "board_displacement")
@@ -283,7 +283,7 @@ class StationHarness:
         self.q_start = q0
         self.start_pose = self.tcp_pose(q0)
         self.set(pose_desired=self.start_pose, twist_desired=np.zeros(6), stiffness=K_AM,
-                 damping=damping_for(K_AM), operator_wrench=np.zeros(6),
+                 damping=damping_for(K_AM), autonomy=[1.0], operator_wrench=np.zeros(6),
                  board_displacement=np.zeros(3))
 
     tcp_pose = BareArmHarness.tcp_pose

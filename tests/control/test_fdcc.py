@@ -540,7 +540,8 @@ def test_ports_exact():
            for i in range(dut.num_input_ports())}
     assert ins == {"pose_desired": 7, "twist_desired": 6, "stiffness": 6, "damping": 6,
                    "wrench_measured": 6, "joint_position_measured": 6,
-                   "joint_velocity_measured": 6, "pose_measured": 7, "twist_measured": 6}
+                   "joint_velocity_measured": 6, "pose_measured": 7, "twist_measured": 6,
+                   "autonomy": 1}
     outs = {dut.get_output_port(i).get_name(): dut.get_output_port(i).size()
             for i in range(dut.num_output_ports())}
     assert outs["joint_position_command"] == 6 and outs["wrench_commanded"] == 6
@@ -1013,13 +1014,19 @@ def _random_cycle_inputs(arm, rng, q, v, push, with_pose):
         inp["stiffness"][rng.integers(6)] = np.inf
     elif u < 0.12:
         inp["wrench_measured"][0] = 600.0  # saturated
-    if with_pose:
-        inp["pose_measured"], inp["twist_measured"] = ur5e_tcp_pose_twist(q, v)
+    inp["pose_measured"], inp["twist_measured"] = (ur5e_tcp_pose_twist(q, v) if with_pose
+                                                   else (None, None))
+    # gamma: compliant, autonomous, between, outside [0, 1] (clipped), now and then NaN
+    u = rng.uniform()
+    inp["autonomy"] = (0.0 if u < 0.2 else 1.0 if u < 0.35 else float("nan") if u < 0.38
+                       else rng.choice([-0.3, 1.4]) if u < 0.45 else rng.uniform())
     return inp
 
 
 def _assert_same_state(fast, readable):
-    np.testing.assert_allclose(fast, readable, rtol=1e-12, atol=1e-14)
+    # to rounding: the wrench's terms reach ~100 N before they cancel (K x~ + D dx~ - D_w
+    # xdot), so a few ulps of theirs are ~1e-14 absolute
+    np.testing.assert_allclose(fast, readable, rtol=1e-12, atol=1e-13)
 
 
 @pytest.mark.parametrize("with_pose", [False, True], ids=["own_fk", "pose_ports"])
@@ -1030,7 +1037,9 @@ def _assert_same_state(fast, readable):
     {"max_tracking_error": 1.5e-4, "max_command_step": 2e-4, "wrench_lowpass_cutoff": 0.0},
     {"max_command_step": 1e-4},
     {"tcp_speed_limit": 0.05, "tcp_angular_speed_limit": 0.3},
-], ids=["defaults", "scale_min", "tracking_bound", "step_bound", "tcp_speed"])
+    {"compliant_damping": [27.5, 20.0, 35.0, 0.3, 0.2, 0.5]},
+], ids=["defaults", "scale_min", "tracking_bound", "step_bound", "tcp_speed",
+        "compliant_damping"])
 def test_fast_path_equals_readable_core_on_random_inputs(arm, config, with_pose):
     # each cycle from the same state (the fast path's), so that rounding does not add up;
     # the tare window short so that most cycles integrate; the readable core is the
@@ -1129,6 +1138,7 @@ def test_fast_path_equals_readable_core_in_the_loop(loop_trace, loop_fdcc):
     names = {"joint_position_measured": "q_measured", "joint_velocity_measured": "v_measured"}
     inputs = {names.get(k[len("FDCC/in/"):], k[len("FDCC/in/"):]): v
               for k, v in loop_trace.items() if k.startswith("FDCC/in/")}
+    inputs["autonomy"] = inputs["autonomy"][:, 0]  # the port's (1,), the core's float
     assert "pose_measured" in inputs  # the loop connects the station's TCP measurement
     x0, x1 = loop_trace["FDCC/x0/0"], loop_trace["FDCC/x1/0"]
     assert len(x0) >= 4000

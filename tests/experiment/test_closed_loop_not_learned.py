@@ -78,12 +78,12 @@ def check_run(out) -> None:
     log = np.load(out / "log.npz")
     t, gamma, p = log["t"], log["autonomy"], log["pose"][:, :3]
     assert np.all(gamma[t >= 9.0] < 0.95)
-    # let go mid-stroke at ~9 cm/s, the compliant robot glides on with its momentum (the
-    # hand's ramp-out, then the virtual arm's velocity damping alone: ~0.7 s at 0.997 per
-    # cycle) to about the stroke's end, 6 cm on: measured 59 mm (the DMP, locked and with
-    # nothing learned, waits at rest where the hand is); with the paper's uncoupled DMP
-    # 77 mm at most, 60 mm at the end. Not back towards the start pose, 35 cm away
+    # let go mid-stroke at ~9 cm/s: the hand's 0.5 s ramp-out still carries it on (28.3 mm
+    # from where the release began, measured), then the damping to the world stops it where
+    # the hand let go: 0.57 mm in the next 2 s, measured (without it the robot glided on to
+    # about the stroke's end, 59 mm). Not back towards the start pose, 35 cm away
     assert after["tcp_max_distance_from_release_mm"] < 100.0
+    assert after["tcp_moved_in_2s_after_let_go_mm"] < 10.0
     # and then stands still, waiting: over the last 6 s within 5 mm of where it stopped
     rest = p[t >= t[-1] - 6.0]
     assert 1e3 * np.max(np.linalg.norm(rest - rest[0], axis=1)) < 5.0
