@@ -31,6 +31,7 @@ from drake_vic.control.autonomy_regulator import AutonomyRegulator
 from drake_vic.control.autonomy_regulator_core import AutonomyConfig
 from drake_vic.control.fdcc import FDCC
 from drake_vic.control.fdcc_core import FDCCConfig
+from drake_vic.control.timing_follower import TimingFollower, TimingFollowerConfig
 from drake_vic.control.friction_lead import FrictionLead, FrictionLeadConfig
 from drake_vic.control.periodic_dmp import PeriodicDMP
 from drake_vic.control.periodic_dmp_core import DMPConfig
@@ -69,9 +70,14 @@ class ControllerConfig:
     # to TankQP and FDCC moved ahead along the desired motion by gamma f_hat / K_am, f_hat
     # the friction measured while the robot slides alone. Off = the paper's method.
     friction_lead: FrictionLeadConfig = field(default_factory=FrictionLeadConfig)
+    # Remedy for a person who keeps guiding after the takeover (timing_follower.py): the
+    # period the DMP runs at follows the person's lead while the robot runs alone. Off = the
+    # paper's method.
+    timing_follower: TimingFollowerConfig = field(default_factory=TimingFollowerConfig)
 
     def validate(self) -> None:
-        for name in ("dmp", "afo", "autonomy", "tank", "fdcc", "friction_lead"):
+        for name in ("dmp", "afo", "autonomy", "tank", "fdcc", "friction_lead",
+                     "timing_follower"):
             try:
                 getattr(self, name).validate()
             except ConfigError as e:  # name the section: controller.tank.K_min ...
@@ -177,6 +183,8 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # taken over (autonomy_regulator_core.py; a 2 s figure-eight whose cycles ran 7 % apart
     # was 2-3 cm ahead of or behind it, and gamma fell back for two periods)
     config.autonomy.timing_tolerance_speed = 0.01
+    # a person who keeps guiding after the takeover: the robot follows their timing alone
+    config.timing_follower.enabled = True
     return config
 
 
@@ -322,6 +330,7 @@ class ControllerSystems:
     fdcc: FDCC
     press: PressOffset | None  # None when press_offset and press_force_gain are 0
     friction_lead: FrictionLead | None  # None when config.friction_lead.enabled is false
+    timing_follower: TimingFollower | None  # None when config.timing_follower.enabled is false
     joint_position_command: OutputPort
 
 
@@ -385,7 +394,18 @@ def add_controller(
     c(twist_measured, tank.GetInputPort("twist_measured"))
     c(regulator.GetOutputPort("learning_factor"), dmp.GetInputPort("learning_factor"))
     c(regulator.GetOutputPort("learning_factor"), afo.GetInputPort("learning_factor"))
-    c(afo.GetOutputPort("period"), dmp.GetInputPort("period"))
+    follower = None
+    if config.timing_follower.enabled:
+        follower = builder.AddNamedSystem("timing_follower", TimingFollower(
+            config.timing_follower, time_step=time_step))
+        c(afo.GetOutputPort("period"), follower.GetInputPort("period"))
+        c(follower.GetOutputPort("period_followed"), dmp.GetInputPort("period"))
+        c(pose_measured, follower.GetInputPort("pose_measured"))
+        c(dmp.GetOutputPort("pose_desired"), follower.GetInputPort("pose_desired"))
+        c(dmp.GetOutputPort("twist_desired"), follower.GetInputPort("twist_desired"))
+        c(regulator.GetOutputPort("autonomy"), follower.GetInputPort("autonomy"))
+    else:
+        c(afo.GetOutputPort("period"), dmp.GetInputPort("period"))
     c(afo.GetOutputPort("demonstration_phase"), dmp.GetInputPort("demonstration_phase"))
     c(afo.GetOutputPort("demonstration_phase"), regulator.GetInputPort("demonstration_phase"))
     if config.dmp.phase_coupling > 0.0:  # a locked DMP waits at the hand until it learns
@@ -419,5 +439,5 @@ def add_controller(
     # the cell's TCP measurement: FDCC then skips its own FK at the measured joints
     c(pose_measured, fdcc.GetInputPort("pose_measured"))
     c(twist_measured, fdcc.GetInputPort("twist_measured"))
-    return ControllerSystems(dmp, afo, regulator, tank, fdcc, press, lead,
+    return ControllerSystems(dmp, afo, regulator, tank, fdcc, press, lead, follower,
                              fdcc.GetOutputPort("joint_position_command"))

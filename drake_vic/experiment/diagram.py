@@ -101,7 +101,8 @@ LOGGED_SIGNALS = {
     "tank_power_filtered": ("autonomy_regulator", "tank_power_filtered"),
     "autonomy": ("autonomy_regulator", "autonomy"),
     "learning_factor": ("autonomy_regulator", "learning_factor"),
-    "period": ("afo", "period"),
+    # the period the DMP runs at: the AFO's, or with the timing follower its output
+    "period": ("period_source", "period"),
     "periods": ("afo", "periods"),
     "selected_channel": ("afo", "selected_channel"),
     "fundamental_period": ("afo", "fundamental_period"),
@@ -111,6 +112,7 @@ LOGGED_SIGNALS = {
     "hand_target": ("operator", "hand_target"),
     "friction_estimate": ("friction_lead", "friction_estimate"),  # zeros without the lead
     "press_depth": ("press_offset", "press_depth"),  # zeros without the press
+    "timing_rate": ("timing_follower", "timing_rate"),  # zeros without the follower
 }
 
 
@@ -169,6 +171,11 @@ def _add_operator_wrench_sum(builder: DiagramBuilder, station, operator, push_wr
     return adder
 
 
+def ctrl_follower(systems: dict):
+    """The timing follower of ``systems`` (None without it)."""
+    return systems.get("timing_follower")
+
+
 def _add_logger(builder: DiagramBuilder, systems: dict, log_period: float) -> None:
     """One ``VectorLogSink`` behind a ``Multiplexer`` of every signal of LOGGED_SIGNALS."""
     ports = []
@@ -176,6 +183,8 @@ def _add_logger(builder: DiagramBuilder, systems: dict, log_period: float) -> No
         system = systems[system_name]
         if system is None:  # a remedy this profile leaves out (its signals are scalars): 0
             system, port_name = builder.AddNamedSystem(f"no_{system_name}", ZeroSource(1)), None
+        if system_name == "period_source" and system is ctrl_follower(systems):
+            port_name = "period_estimate"
         ports.append(system.get_output_port() if port_name is None
                      else system.GetOutputPort(port_name))
     # One logger for all the signals: a Multiplexer stacks them in LOGGED_SIGNALS order
@@ -226,7 +235,9 @@ def build_wiping_diagram(
     systems = {"wiping_station": station, "operator": operator,
                "operator_wrench_sum": adder, "periodic_dmp": ctrl.dmp, "afo": ctrl.afo,
                "autonomy_regulator": ctrl.regulator, "tank_qp": ctrl.tank, "fdcc": ctrl.fdcc,
-               "friction_lead": ctrl.friction_lead, "press_offset": ctrl.press}
+               "friction_lead": ctrl.friction_lead, "press_offset": ctrl.press,
+               "timing_follower": ctrl.timing_follower,
+               "period_source": ctrl.timing_follower or ctrl.afo}
     _add_logger(builder, systems, log_period)
     diagram = builder.Build()
     diagram.set_name("drake_vic_wiping")
