@@ -98,15 +98,16 @@ class AutonomyRegulator(LeafSystem):
     def _update(self, context, discrete_state):
         """Advance gamma and xi by one period."""
         pose_measured, pose_desired, twist, tank_power = self._eval_inputs
-        rise_allowed = True
-        if self._phase_input.HasValue(context):  # a task period
-            rise_allowed = math.isfinite(self._phase_input.Eval(context).tolist()[0])
-        if rise_allowed and self._learned_input.HasValue(context):  # learned a period of it
-            rise_allowed = self._learned_input.Eval(context).tolist()[0] >= 1.0
         # the only state group, so no index (cheaper); Drake initialises it to the state
-        self._core.update(
-            discrete_state.get_mutable_value(), pose_measured(context), pose_desired(context),
-            twist(context), tank_power(context).tolist()[0], rise_allowed)
+        x = discrete_state.get_mutable_value()
+        rise_allowed = True
+        if not self._core.holds_task(x):  # else: its task until handed back (gamma 0)
+            if self._phase_input.HasValue(context):  # a task period
+                rise_allowed = math.isfinite(self._phase_input.Eval(context).tolist()[0])
+            if rise_allowed and self._learned_input.HasValue(context):  # learned a period
+                rise_allowed = self._learned_input.Eval(context).tolist()[0] >= 1.0
+        self._core.update(x, pose_measured(context), pose_desired(context), twist(context),
+                          tank_power(context).tolist()[0], rise_allowed)
 
     def _calc_autonomy(self, context, output):
         """gamma."""

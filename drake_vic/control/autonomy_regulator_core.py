@@ -15,7 +15,9 @@ and ``zeta = (1 - gamma)^2`` (Sec. III-A); the paper adapts the progressive-auto
 dynamics of Dimeas et al. 2020 (its reference ``Dimes2020Progressive``).
 
 **No autonomy without a task period, learned** (not in the paper, whose period selector
-always has a period): while the AFO's fundamental selector has not found the task period
+always has a period): until the robot has taken over (and again after each hand-back to
+gamma = 0, :meth:`AutonomyCore.holds_task`), while the AFO's fundamental selector has not
+found the task period
 (its ``demonstration_phase`` is not finite), and, with the DMP's phase locked, while the DMP
 has learned less than one period of it (its ``learned_periods``), gamma may fall but not
 rise, ``dgamma/dt = min(gamma_r, 0)`` (input ``rise_allowed`` of :meth:`update`). What the
@@ -294,6 +296,13 @@ class AutonomyCore:
             x[self.layout.taken_over] = 1.0
         elif gamma <= 0.0:
             x[self.layout.taken_over] = 0.0
+
+    def holds_task(self, x: np.ndarray) -> bool:
+        """Whether the robot took over (``taken_over``, with the timing tolerance) and has not
+        been handed back since (gamma not yet at 0): the task stays its own, so gamma may
+        rise again whatever the AFO's selector reads meanwhile (a disturbed stretch may lose
+        its period for a while)."""
+        return self.tolerates_timing and x[self.layout.taken_over] == 1.0
 
     def learning_factor(self, x: np.ndarray) -> float:
         """``zeta = (1 - gamma)^2`` (Sec. III-A) of the state ``x``."""

@@ -155,6 +155,30 @@ def test_leaf_system_gamma_waits_for_a_task_period_and_a_learned_period():
         assert gamma == (pytest.approx(0.4 * math.expm1(0.25), rel=2e-3) if rises else 0.0)
 
 
+def test_leaf_system_a_robot_that_took_over_may_rise_again_without_a_task_period():
+    from pydrake.systems.analysis import Simulator
+
+    # with the timing tolerance (the taken_over state): gamma 0.9 after the robot had taken
+    # over, the selector's period lost (psi NaN). Held by the task: gamma rises as
+    # gamma' = g_min + k_r gamma, (0.9 + g_min / k_r) e^{k_r t} - g_min / k_r, up to 1; not
+    # taken over (a person teaching from gamma 0 reached 0.9): held at 0.9
+    cfg = AutonomyConfig(timing_tolerance_speed=0.01)
+    expected = min((0.9 + cfg.gamma_r_min / cfg.k_r) * math.exp(cfg.k_r * 0.2)
+                   - cfg.gamma_r_min / cfg.k_r, 1.0)
+    for taken_over, gamma_end in ((1.0, expected), (0.0, 0.9)):
+        dut = AutonomyRegulator(config=cfg, time_step=DT)
+        context = dut.CreateDefaultContext()
+        for name, value in (("pose_measured", POSE), ("pose_desired", POSE),
+                            ("twist_measured", TWIST_MOVING), ("tank_power", [0.0]),
+                            ("demonstration_phase", [math.nan]), ("learned_periods", [5.0])):
+            dut.GetInputPort(name).FixValue(context, value)
+        context.SetDiscreteState(0, dut.core.state(0.9, 0.0, taken_over=taken_over))
+        Simulator(dut, context).AdvanceTo(0.2)
+        gamma = dut.GetOutputPort("autonomy").Eval(context)[0]
+        assert gamma == pytest.approx(gamma_end, rel=2e-3), taken_over
+    assert expected > 0.95
+
+
 def test_still_robot_does_not_gain_autonomy(Core):
     # Jitter of a K_min arm under F/T noise: |v| <= 1 cm/s, |omega| <= 0.02 rad/s per axis.
     cfg = AutonomyConfig()
