@@ -21,7 +21,10 @@ rotation of 1 rad counts as ``c`` metres) and the task period ``T`` (the AFO's):
   autonomy regulator's form, ``v_0 = min_speed``), and its fraction of a period ``l / T``;
 * while the robot runs alone (``gamma >= min_autonomy``), the low-passed lead
   ``lbar += (1 - exp(-dt / tau)) (l / T - lbar)`` (``tau = lead_time_constant`` periods) and,
-  beyond a deadband ``delta`` (``u = sign(lbar) max(|lbar| - delta, 0)``), a
+  once alone for ``settle_periods`` (the lag the takeover leaves, the timing the person had
+  while teaching, which the regulator tolerated, settles first: a figure-eight taken over
+  70 ms behind read 3 % slow without it), beyond a deadband ``delta``
+  (``u = sign(lbar) max(|lbar| - delta, 0)``), a
   proportional-integral loop on the rate the period runs at:
   ``ds/dt = k_i u / T``, ``rate = 1 + s + k_p u`` within ``1 +- max_rate_change``, and the
   period handed to the DMP ``T / rate``; below ``min_autonomy`` (a person teaches or took
@@ -61,6 +64,7 @@ class TimingFollowerConfig:
     min_speed: float = 0.01  # v_0 [m/s]
     rotation_lever: float = 0.1  # c [m/rad]
     min_autonomy: float = 0.95  # gamma at or above which the robot runs alone
+    settle_periods: float = 1.0  # alone this long before the loop acts [periods]
 
     def validate(self) -> None:
         require_nonnegative("proportional_gain", self.proportional_gain)
@@ -71,6 +75,7 @@ class TimingFollowerConfig:
         require_positive("min_speed", self.min_speed)
         require_nonnegative("rotation_lever", self.rotation_lever)
         require_in_range("min_autonomy", self.min_autonomy, 0.0, 1.0)
+        require_nonnegative("settle_periods", self.settle_periods)
 
 
 def lead_time(pose_measured, pose_desired, twist_desired, min_speed: float,
@@ -110,7 +115,7 @@ class TimingFollower(LeafSystem):
     runs at (direct feedthrough of ``period``; the rate from state), ``period_estimate`` [1]
     ``T / (1 + s)``, the person's period as the loop has it (without the proportional
     term, which corrects the phase), and ``timing_rate`` [1] (state). State: ``s``,
-    ``lbar``, the rate.
+    ``lbar``, the rate, the time alone.
     """
 
     def __init__(self, config: TimingFollowerConfig | None = None, time_step: float = 0.002):
@@ -126,7 +131,7 @@ class TimingFollower(LeafSystem):
         self._pose_desired = self.DeclareVectorInputPort("pose_desired", 7)
         self._twist_desired = self.DeclareVectorInputPort("twist_desired", 6)
         self._gamma = self.DeclareVectorInputPort("autonomy", 1)
-        self._state = self.DeclareDiscreteState([0.0, 0.0, 1.0])  # s, lbar, rate
+        self._state = self.DeclareDiscreteState([0.0, 0.0, 1.0, 0.0])  # s, lbar, rate, t_alone
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=time_step, offset_sec=0.0, update=self._update)
         self.DeclareVectorOutputPort(
@@ -144,21 +149,25 @@ class TimingFollower(LeafSystem):
         gamma = self._gamma.Eval(context)[0]
         T = self._period.Eval(context)[0]
         if not (gamma >= cfg.min_autonomy and math.isfinite(T) and T > 0.0):
-            x.SetFromVector([0.0, 0.0, 1.0])  # a person teaches: their timing is learned
+            x.SetFromVector([0.0, 0.0, 1.0, 0.0])  # a person teaches: their timing is learned
             return
         pm = self._pose_measured.Eval(context).tolist()
         pd = self._pose_desired.Eval(context).tolist()
         td = self._twist_desired.Eval(context).tolist()
         if not math.isfinite(sum(pm) + sum(pd) + sum(td)):
             return  # held
-        s, lbar, _ = x.value().tolist()
+        s, lbar, rate, alone = x.value().tolist()
         lead = lead_time(pm, pd, td, cfg.min_speed, cfg.rotation_lever) / T
         lbar += (1.0 - math.exp(-self._dt / (cfg.lead_time_constant * T))) * (lead - lbar)
+        alone += self._dt
+        if alone < cfg.settle_periods * T:  # the takeover's own lag settles first
+            x.SetFromVector([s, lbar, rate, alone])
+            return
         u = math.copysign(max(abs(lbar) - cfg.deadband, 0.0), lbar)
         m = cfg.max_rate_change
         s = min(max(s + self._dt * cfg.integral_gain * u / T, -m), m)
         rate = min(max(1.0 + s + cfg.proportional_gain * u, 1.0 - m), 1.0 + m)
-        x.SetFromVector([s, lbar, rate])
+        x.SetFromVector([s, lbar, rate, alone])
 
     def _calc_period(self, context, output):
         rate = context.get_discrete_state(self._state).value()[2]

@@ -50,8 +50,8 @@ class Follower:
     def state(self) -> np.ndarray:
         return self.context.get_discrete_state(0).value().copy()
 
-    def set_state(self, s: float, lbar: float, rate: float) -> None:
-        self.context.SetDiscreteState(0, [s, lbar, rate])
+    def set_state(self, s: float, lbar: float, rate: float, alone: float = 100.0) -> None:
+        self.context.SetDiscreteState(0, [s, lbar, rate, alone])
 
     def step(self, n: int = 1) -> None:
         for _ in range(n):
@@ -69,7 +69,7 @@ def test_a_steady_lead_beyond_the_deadband_speeds_the_period_up_by_hand():
     f.set_state(0.0, lam, 1.0)  # the low-pass settled: it stays at lam
     n = 500  # 1 s
     f.step(n)
-    s, lbar, rate = f.state()
+    s, lbar, rate, _ = f.state()
     u = lam - cfg.deadband
     assert lbar == pytest.approx(lam, rel=1e-12)
     # ds/dt = k_i u / T for 1 s; rate = 1 + s + k_p u
@@ -82,7 +82,7 @@ def test_a_lead_behind_slows_it_down_and_the_rate_is_bounded():
     cfg = TimingFollowerConfig()
     f = Follower(-0.05 * T)
     f.step(int(60.0 / DT))  # a minute behind by 5 % of a period
-    s, _, rate = f.state()
+    s, _, rate, _ = f.state()
     assert s == pytest.approx(-cfg.max_rate_change)
     assert rate == pytest.approx(1.0 - cfg.max_rate_change)
     assert f.period() == pytest.approx(T / (1.0 - cfg.max_rate_change))
@@ -91,7 +91,7 @@ def test_a_lead_behind_slows_it_down_and_the_rate_is_bounded():
 def test_within_the_deadband_nothing_changes():
     f = Follower(0.004 * T)  # under the 0.005-period deadband
     f.step(int(5.0 / DT))
-    s, lbar, rate = f.state()
+    s, lbar, rate, _ = f.state()
     assert (s, rate) == (0.0, 1.0)
     assert 0.0 < lbar <= 0.004
     assert f.period() == T  # bitwise the AFO's
@@ -101,7 +101,7 @@ def test_below_the_takeover_level_it_resets_and_passes_the_period_through():
     f = Follower(0.05 * T, gamma=0.9)
     f.set_state(0.1, 0.03, 1.2)
     f.step()
-    assert list(f.state()) == [0.0, 0.0, 1.0]
+    assert list(f.state()) == [0.0, 0.0, 1.0, 0.0]
     assert f.period() == T
     assert f.system.GetOutputPort("period_estimate").Eval(f.context)[0] == T
 
@@ -111,4 +111,16 @@ def test_a_non_finite_pose_holds_the_state():
     f.set_state(0.01, 0.02, 1.1)
     f.system.GetInputPort("pose_measured").FixValue(f.context, [np.nan] * 7)
     f.step()
-    assert list(f.state()) == [0.01, 0.02, 1.1]
+    assert list(f.state()) == [0.01, 0.02, 1.1, 100.0]
+
+
+def test_the_loop_waits_a_period_alone_before_it_acts():
+    cfg = TimingFollowerConfig()
+    f = Follower(0.05 * T)  # well beyond the deadband, from the takeover on
+    n = int(round(cfg.settle_periods * T / DT)) - 1
+    f.step(n)  # just under a period alone: the lead is low-passed, the rate untouched
+    s, lbar, rate, alone = f.state()
+    assert (s, rate) == (0.0, 1.0) and lbar > 0.04
+    assert alone == pytest.approx(n * DT)
+    f.step(2)
+    assert f.state()[2] > 1.0  # then it acts
