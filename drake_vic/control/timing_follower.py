@@ -64,7 +64,7 @@ class TimingFollowerConfig:
     min_speed: float = 0.01  # v_0 [m/s]
     rotation_lever: float = 0.1  # c [m/rad]
     min_autonomy: float = 0.95  # gamma at or above which the robot runs alone
-    settle_periods: float = 1.0  # alone this long before the loop acts [periods]
+    settle_periods: float = 0.5  # alone this long before the loop acts [periods]
 
     def validate(self) -> None:
         require_nonnegative("proportional_gain", self.proportional_gain)
