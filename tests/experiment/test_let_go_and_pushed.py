@@ -13,32 +13,22 @@ import numpy as np
 import pytest
 
 from drake_vic import load_scenario, run_scenario
+from test_closed_loop_not_learned import SCENARIO as ONE_CYCLE
 
 RELEASE = 2.0 + 3.0 + 4.0  # standstill, the approach, one 4 s period: the hand lets go
 RAMP = 0.5  # s: the hand's ramp-out; it no longer touches the robot at RELEASE + RAMP
 PUSH = 3.0  # s after the release
 
-SCENARIO = f"""\
-name: edge-let-go-and-pushed
-description: "one period of the edge line, let go mid-stroke, then pushed"
-standstill: 2.0
-demonstrations:
-  - name: edge
-    shape: line
-    surface: table
-    center: [0.47, -0.06]
-    size: [0.12]
-    direction_deg: 90.0
-    period: 4.0
-    cycles: 1
-    press_depth: 0.015
-    autonomous_duration: 7.0
+# the one-cycle edge of test_closed_loop_not_learned (its first 9 s, bitwise), 7 s alone,
+# and a push
+SCENARIO = (ONE_CYCLE.replace("name: edge-one-cycle", "name: edge-let-go-and-pushed")
+            .replace("autonomous_duration: 12.0", "autonomous_duration: 7.0") + f"""\
 pushes:
   - after_demonstration: 0
     start: {PUSH}
     duration: 0.5
     wrench: [0.0, -15.0, 0.0, 0.0, 0.0, 0.0]
-"""
+""")
 
 
 @pytest.fixture(scope="module")
