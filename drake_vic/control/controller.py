@@ -82,6 +82,13 @@ class ControllerConfig:
                 getattr(self, name).validate()
             except ConfigError as e:  # name the section: controller.tank.K_min ...
                 raise ConfigError(f"controller.{name}.{e}") from None
+        if self.timing_follower.enabled and not self.friction_lead.enabled:
+            # without the lead the sliding lag f_t / K reads as a person's lead behind the
+            # motion, and the follower would slow the robot down (by up to max_rate_change)
+            raise ConfigError(
+                "controller.timing_follower.enabled = true: needs "
+                "controller.friction_lead.enabled = true (the friction lead keeps the "
+                "sliding lag off the lead it follows)")
         require_in_range("controller.press_offset", self.press_offset, 0.0, 0.05)
         require_in_range("controller.press_force_gain", self.press_force_gain, 0.0, 0.05)
         require_in_range("controller.press_depth_max", self.press_depth_max,

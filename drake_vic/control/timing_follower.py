@@ -17,7 +17,7 @@ rotation of 1 rad counts as ``c`` metres) and the task period ``T`` (the AFO's):
 
 * the lead of the measured pose over the desired one, as a time [s] along the motion,
   ``l = (e_p . v_d + c^2 e_r . w_d) / (|v_d|^2 + c^2 |w_d|^2 + v_0^2)``,
-  ``e_p = p - p_d``, ``e_r = Log(q conj(q_d))`` (the ``timing_tolerance_speed`` of the
+  ``e_p = p - p_d``, ``e_r = 2 Log(q conj(q_d))`` (the rotation vector) (the ``timing_tolerance_speed`` of the
   autonomy regulator's form, ``v_0 = min_speed``), and its fraction of a period ``l / T``;
 * while the robot runs alone (``gamma >= min_autonomy``), the low-passed lead
   ``lbar += (1 - exp(-dt / tau)) (l / T - lbar)`` (``tau = lead_time_constant`` periods) and,

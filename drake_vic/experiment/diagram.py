@@ -101,7 +101,8 @@ LOGGED_SIGNALS = {
     "tank_power_filtered": ("autonomy_regulator", "tank_power_filtered"),
     "autonomy": ("autonomy_regulator", "autonomy"),
     "learning_factor": ("autonomy_regulator", "learning_factor"),
-    # the period the DMP runs at: the AFO's, or with the timing follower its output
+    # the task period the robot has: the AFO's, or with the timing follower its estimate of
+    # the person's (T / (1 + s), without the proportional phase correction the DMP also gets)
     "period": ("period_source", "period"),
     "periods": ("afo", "periods"),
     "selected_channel": ("afo", "selected_channel"),

@@ -171,7 +171,7 @@ def _plot_autonomy(ax, t, log: dict) -> None:
 
 def _plot_period(ax, t, log: dict) -> None:
     """The period used, T_d, over the AFO channels' periods when the log has them."""
-    ax.plot(t, log["period"], color="k", lw=1.2, label="$T_d$ (the period used)")
+    ax.plot(t, log["period"], color="k", lw=1.2, label="$T_d$ (the task period)")
     if "periods" in log:
         from matplotlib.lines import Line2D
 

@@ -118,9 +118,20 @@ def test_the_loop_waits_a_period_alone_before_it_acts():
     cfg = TimingFollowerConfig()
     f = Follower(0.05 * T)  # well beyond the deadband, from the takeover on
     n = int(round(cfg.settle_periods * T / DT)) - 1
-    f.step(n)  # just under a period alone: the lead is low-passed, the rate untouched
+    f.step(n)  # just under settle_periods alone: the lead low-passed, the rate untouched
     s, lbar, rate, alone = f.state()
     assert (s, rate) == (0.0, 1.0) and lbar > 0.04
     assert alone == pytest.approx(n * DT)
     f.step(2)
     assert f.state()[2] > 1.0  # then it acts
+
+
+def test_the_follower_needs_the_friction_lead():
+    from drake_vic.config_util import ConfigError
+    from drake_vic.control.controller import controller_profile
+
+    config = controller_profile("default")
+    config.validate()  # both on
+    config.friction_lead.enabled = False
+    with pytest.raises(ConfigError, match="controller.timing_follower.enabled.*friction_lead"):
+        config.validate()
