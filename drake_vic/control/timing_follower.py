@@ -12,8 +12,9 @@ The person's timing shows where the robot is stiff: as the measured pose ahead o
 the desired one along the desired motion.
 
 The maths, per control cycle ``dt``, with the measured pose ``(p, q)``, the DMP's desired
-pose ``(p_d, q_d)`` and twist ``(v_d, w_d)`` (base frame), ``c`` = ``rotation_lever`` (a
-rotation of 1 rad counts as ``c`` metres) and the task period ``T`` (the AFO's):
+pose ``(p_d, q_d)`` and twist ``(v_d, w_d)`` (base frame), ``c`` =
+``pose_math.ORIENTATION_LENGTH`` (a rotation of 1 rad counts as ``c`` metres, as wherever the
+project weighs a pose's change as one number) and the task period ``T`` (the AFO's):
 
 * the lead of the measured pose over the desired one, as a time [s] along the motion,
   ``l = (e_p . v_d + c^2 e_r . w_d) / (|v_d|^2 + c^2 |w_d|^2 + v_0^2)``,
@@ -46,7 +47,7 @@ import math
 from pydrake.systems.framework import LeafSystem
 
 from drake_vic.config_util import ConfigError, require_in_range, require_nonnegative, require_positive
-from drake_vic.control.pose_math import quat_error_rotation_vector
+from drake_vic.control.pose_math import ORIENTATION_LENGTH, quat_error_rotation_vector
 
 __all__ = ["TimingFollower", "TimingFollowerConfig", "lead_time"]
 
@@ -62,7 +63,6 @@ class TimingFollowerConfig:
     lead_time_constant: float = 0.25  # tau, periods
     max_rate_change: float = 0.25  # the rate within 1 +- this [1]
     min_speed: float = 0.01  # v_0 [m/s]
-    rotation_lever: float = 0.1  # c [m/rad]
     min_autonomy: float = 0.95  # gamma at or above which the robot runs alone
     settle_periods: float = 0.5  # alone this long before the loop acts [periods]
 
@@ -73,13 +73,12 @@ class TimingFollowerConfig:
         require_positive("lead_time_constant", self.lead_time_constant)
         require_in_range("max_rate_change", self.max_rate_change, 0.0, 0.5)
         require_positive("min_speed", self.min_speed)
-        require_nonnegative("rotation_lever", self.rotation_lever)
         require_in_range("min_autonomy", self.min_autonomy, 0.0, 1.0)
         require_nonnegative("settle_periods", self.settle_periods)
 
 
 def lead_time(pose_measured, pose_desired, twist_desired, min_speed: float,
-              rotation_lever: float) -> float:
+              rotation_lever: float = ORIENTATION_LENGTH) -> float:
     """``l`` [s]: how far the measured pose is ahead of the desired one along the desired
     motion, ``(e_p . v_d + c^2 e_r . w_d) / (|v_d|^2 + c^2 |w_d|^2 + v_0^2)``."""
     p, pd, v = pose_measured[:3], pose_desired[:3], twist_desired[:3]
@@ -157,7 +156,7 @@ class TimingFollower(LeafSystem):
         if not math.isfinite(sum(pm) + sum(pd) + sum(td)):
             return  # held
         s, lbar, rate, alone = x.value().tolist()
-        lead = lead_time(pm, pd, td, cfg.min_speed, cfg.rotation_lever) / T
+        lead = lead_time(pm, pd, td, cfg.min_speed) / T
         lbar += (1.0 - math.exp(-self._dt / (cfg.lead_time_constant * T))) * (lead - lbar)
         alone += self._dt
         if alone < cfg.settle_periods * T:  # the takeover's own lag settles first

@@ -169,7 +169,6 @@ controller:
     lead_time_constant: 0.25
     max_rate_change: 0.25
     min_speed: 0.01
-    rotation_lever: 0.1
     min_autonomy: 0.95
     settle_periods: 0.5
 operator:
