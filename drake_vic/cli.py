@@ -186,6 +186,7 @@ def summary_lines(s: dict) -> list[str]:
             if out > OUT_OF_CONTACT_SAID:  # the robot wiped air: say so
                 lines.append(f"    OUT OF CONTACT while alone for {out:.1f} s at most")
             lines.append(f"    {_learned_in_words(ph)}")
+    lines.extend(f"  near: {note}" for note in s.get("clearance", []))
     text, clean = violations_in_words(s)
     lines.append(f"  violations: {text}   {'pass' if clean else 'FAIL'}")
     return lines

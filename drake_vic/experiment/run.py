@@ -23,7 +23,7 @@ from pydrake.systems.analysis import Simulator
 
 from drake_vic.experiment.diagram import LOG_MUX, LOGGED_SIGNALS, LOGGER, build_wiping_diagram
 from drake_vic.experiment.metrics import AUTONOMOUS_GAMMA, compute_summary
-from drake_vic.experiment.scenario import Scenario, Timeline, build_timeline
+from drake_vic.experiment.scenario import Scenario, Timeline, build_timeline, clearance_notes
 
 __all__ = ["LearningStatus", "Progress", "RunResult", "read_logs", "run_scenario",
            "write_run"]
@@ -169,6 +169,7 @@ def run_scenario(
     summary["simulated_time_s"] = sim_time
     summary["complete"] = complete
     summary["reason"] = reason
+    summary["clearance"] = clearance_notes(scenario)  # paths that pass near another object
     return RunResult(scenario, log, summary, complete, reason, wall, replay)
 
 

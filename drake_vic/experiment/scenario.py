@@ -39,6 +39,7 @@ from drake_vic.config_util import (
     require_positive,
     resolve_field_types,
 )
+from drake_vic.experiment.clearance import check_clearance
 from drake_vic.control.controller import PROFILES, ControllerConfig, controller_profile
 from drake_vic.sim.fault_injection import SensorFaultConfig
 from drake_vic.sim.human import HandTiming, HumanConfig
@@ -316,6 +317,7 @@ class Scenario:
                 self.station.validate()
             except ConfigError as e:
                 raise ConfigError(f"station.{e}") from None
+        clearance_notes(self)  # the sponge clear of the cell's other objects
 
 
 @dataclass
@@ -438,6 +440,13 @@ def build_timeline(scenario: Scenario) -> Timeline:
         t = end
     return Timeline(phases=phases, segments=segments, releases=releases, duration=t,
                     cycle_periods=cycle_periods, scheduled_releases=list(releases))
+
+
+def clearance_notes(scenario: Scenario) -> list[str]:
+    """The demonstrations whose sponge passes near another object of the cell, in words;
+    raises :class:`ConfigError` for one that runs into it (:mod:`.clearance`)."""
+    return check_clearance(scenario.demonstrations, build_timeline(scenario).segments,
+                           scenario.station)
 
 
 resolve_field_types(Scenario)

@@ -81,6 +81,8 @@ def flatten_summary(summary: dict) -> dict:
         if isinstance(value, dict):
             for k, v in value.items():
                 out[f"{key}.{k}"] = v
+        elif isinstance(value, list) and all(isinstance(v, str) for v in value):
+            out[key] = "; ".join(value)  # notes (the clearance's): one text column
         else:
             out[key] = value
     for phase in summary.get("phases", []):

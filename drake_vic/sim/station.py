@@ -17,7 +17,13 @@ plus gravity feed-forward (of the arm with the tool, and of the board) on the ac
 port. The sponge is a compliant hydroelastic box (9 x 6 x 3 cm, 3e3 Pa, friction 0.25)
 against rigid hydroelastic surfaces: pressed 1 cm into the board it holds 6.8 N with no
 measurable ripple (a single box in point contact chatters; stiffer sponges chattered with
-FDCC in a prototype).
+FDCC in a prototype). Drake's box pressure field is ``E d / h`` (``d`` the distance to the
+box's boundary, ``h`` its smallest half size): it peaks at half the box's thickness, and a
+sponge pressed deeper than that holds less force the deeper it goes, until it passes through
+the surface. The collision box therefore reaches 3 cm up into the holder (9 x 6 x 6 cm, its
+contact face the sponge's, ``h`` = 3 cm) with the modulus times ``SPONGE_MODULUS_SCALE`` = 2:
+the same ``E d / 1.5 cm`` as the 3 cm box up to 1.5 cm, then growing on through the sponge's
+whole thickness (12.4 N at 2.5 cm on a rigid plane, where the 3 cm box held 0.7 N).
 
 The cell as data: which models are loaded and where they are welded is Drake model
 directives, ``models/wiping_station.dmd.yaml`` (``package://drake_vic_models/...``, the
@@ -178,6 +184,9 @@ STATION_DIRECTIVES = "wiping_station.dmd.yaml"
 #: Model instances of the directives besides the surfaces (drake_vic.sim.surfaces).
 ARM_MODEL = "ur5e"
 TOOL_MODEL = "wiping_tool"
+# the sponge's collision box (models/wiping_tool.sdf) is 6 cm thick for the 3 cm sponge: its
+# smallest half size, 3 cm, is twice the sponge's 1.5 cm, so E_drake = 2 E keeps E d / 1.5 cm
+SPONGE_MODULUS_SCALE = 2.0
 
 
 def _weld_pose(position, rpy):
@@ -350,7 +359,7 @@ def _add_plant(builder, config: StationConfig):
     tool_body = plant.GetBodyByName("tool", tool)
     sponge_ids = plant.GetCollisionGeometriesForBody(tool_body)
     _override_proximity(scene_graph, plant, sponge_ids,
-                        modulus=config.sponge_hydroelastic_modulus,
+                        modulus=SPONGE_MODULUS_SCALE * config.sponge_hydroelastic_modulus,
                         hc=config.sponge_hunt_crossley_dissipation,
                         relaxation=config.sponge_relaxation_time, friction=config.friction)
     surface_ids = []

@@ -5,7 +5,8 @@ the world at the surface's configured pose, and the extent of its top face.
 A surface ``name`` has its pose in :class:`drake_vic.sim.station.StationConfig` as
 ``{name}_top_position`` [m] and ``{name}_rpy`` [rad]: the centre of its top face, z out of
 the face, in world. The half-extents are the top faces of the model files' collision boxes
-(tests/experiment/test_scenario_surfaces.py reads them back from the files).
+and the thicknesses the models' boxes (tests/experiment/test_scenario_surfaces.py reads them
+back from the files).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ class Surface:
     model: str  # its model instance in the station's directives
     weld_frame: str  # the model's frame welded to the world at the top-face pose
     half_extents: tuple[float, float]  # [m] (x, y) of the top face in its own frame
+    thickness: float  # [m] from the top face down to the model's bottom (its whole box)
 
     @property
     def position_field(self) -> str:
@@ -42,13 +44,15 @@ class Surface:
 
 SURFACES = (
     # 1.0 x 1.2 m top (models/table.sdf), its straight edge along y at x = +0.5 m
-    Surface("table", model="table", weld_frame="table_link", half_extents=(0.5, 0.6)),
+    Surface("table", model="table", weld_frame="table_link", half_extents=(0.5, 0.6),
+            thickness=0.04),
     # 0.4 x 0.3 m plywood (models/board.sdf); board_base is welded, the board itself rides
     # on three prismatic joints driven by the station's board_displacement input
-    Surface("board", model="board", weld_frame="board_base", half_extents=(0.2, 0.15)),
+    Surface("board", model="board", weld_frame="board_base", half_extents=(0.2, 0.15),
+            thickness=0.018),
     # 0.45 m of 90 mm profile (models/tslot_profile.sdf): its sides reach y = +-0.045 m
     Surface("tslot", model="tslot_profile", weld_frame="tslot_link",
-            half_extents=(0.225, 0.045)),
+            half_extents=(0.225, 0.045), thickness=0.09),
 )
 SURFACE_NAMES = tuple(s.name for s in SURFACES)
 SURFACE_HALF_EXTENTS = {s.name: s.half_extents for s in SURFACES}

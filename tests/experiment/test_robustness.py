@@ -144,7 +144,7 @@ def abuse_run():
     s.operator.force_limit = 100.0
     s.demonstrations = [DemonstrationConfig(
         name="yank", shape="line", surface="table", center=[0.3, -0.06], size=[0.3],
-        direction_deg=90.0, period=0.6, cycles=2, autonomous_duration=2.0)]
+        direction_deg=0.0, period=0.6, cycles=2, autonomous_duration=2.0)]
     s.pushes = [PushConfig(0, 0.5, 0.3, [0.0, 100.0, 0.0, 0.0, 0.0, 0.0])]
     s.validate()
     result = run_scenario(s)

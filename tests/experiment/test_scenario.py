@@ -141,9 +141,9 @@ def test_bad_field_is_one_line_naming_the_line_path_value_and_allowed(tmp_path, 
     assert msg.startswith(f"{tmp_path}/{expected}"), msg
 
 
-@pytest.mark.parametrize("demo", ["name: c\n    shape: circle\n    size: 0.04",
-                                  "name: c\n    shape: circle\n    size: [0.04]",
-                                  "{shape: circle, size: 0.04}"])
+@pytest.mark.parametrize("demo", ["name: c\n    shape: circle\n    size: 0.04\n    surface: board",
+                                  "name: c\n    shape: circle\n    size: [0.04]\n    surface: board",
+                                  "{shape: circle, size: 0.04, surface: board}"])
 def test_bare_size_reads_as_a_one_element_list(tmp_path, demo):
     f = tmp_path / "circle.yaml"
     f.write_text(f"demonstrations:\n  - {demo}\n")
@@ -216,7 +216,7 @@ standstill: 1.0
 operator: {approach_time: 2.0}
 demonstrations:
   - {name: r, shape: recorded, recording: ../motions/table-slow-loop.csv, period: 0,
-     cycles: 2, center: [0.2, 0.1], yaw_deg: 45, autonomous_duration: 5.0}
+     cycles: 2, surface: board, yaw_deg: 10, autonomous_duration: 5.0}
 """)
     s = load_scenario(f)
     assert s.demonstrations[0].recording == str(tmp_path / "motions" / "table-slow-loop.csv")
@@ -385,7 +385,8 @@ def test_a_tilted_recording_with_frame_fit_lies_on_its_surface(tmp_path):
 
     _bad_recording(tmp_path / "rec", "plane")
     f = tmp_path / "fit.yaml"
-    f.write_text("demonstrations:\n  - {shape: recorded, recording: rec/plane.npz, frame: fit}\n")
+    f.write_text("demonstrations:\n  - {shape: recorded, recording: rec/plane.npz, frame: fit, "
+                 "surface: board}\n")
     d = load_scenario(f).demonstrations[0]
     rec = d.load_recording()
     assert rec.fit.tilt_deg == pytest.approx(math.degrees(math.acos(0.02 / math.hypot(0.02,

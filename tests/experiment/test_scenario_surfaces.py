@@ -33,7 +33,7 @@ def _box_top_extent(sdf_name, link_collisions):
     from drake_vic.paths import model_path
 
     text = model_path(sdf_name).read_text()
-    xs, ys = [], []
+    xs, ys, zs = [], [], []
     for name, body in re.findall(r'<collision name="([^"]+)">(.*?)</collision>', text, re.S):
         if name not in link_collisions:
             continue
@@ -41,20 +41,22 @@ def _box_top_extent(sdf_name, link_collisions):
         size = [float(v) for v in re.search(r"<size>(.*?)</size>", body).group(1).split()]
         xs += [pose[0] - size[0] / 2, pose[0] + size[0] / 2]
         ys += [pose[1] - size[1] / 2, pose[1] + size[1] / 2]
-    return max(xs), max(ys)
+        zs += [pose[2] - size[2] / 2]
+    return max(xs), max(ys), -min(zs)  # the last: the depth of its bottom below the top
 
 
 def test_surface_extents_match_the_models():
-    from drake_vic.sim.surfaces import SURFACE_HALF_EXTENTS
+    from drake_vic.sim.surfaces import surface_by_name
 
-    assert SURFACE_HALF_EXTENTS["table"] == pytest.approx(
-        _box_top_extent("table.sdf", {"top_collision"}))
-    assert SURFACE_HALF_EXTENTS["board"] == pytest.approx(
-        _box_top_extent("board.sdf", {"board_collision"}))
-    # T-slot: 0.45 m long; the 90 mm profile's sides reach y = +-(0.039 + 0.006)
-    hx, hy = _box_top_extent("tslot_profile.sdf", {"core_collision", "side_up_p_collision",
-                                                   "side_up_n_collision"})
-    assert SURFACE_HALF_EXTENTS["tslot"] == pytest.approx((hx, hy))
+    for name, sdf, boxes in (
+            ("table", "table.sdf", {"top_collision"}), ("board", "board.sdf", {"board_collision"}),
+            # T-slot: 0.45 m long; the 90 mm profile's sides reach y = +-(0.039 + 0.006)
+            ("tslot", "tslot_profile.sdf", {"core_collision", "side_up_p_collision",
+                                            "side_up_n_collision"})):
+        hx, hy, depth = _box_top_extent(sdf, boxes)
+        s = surface_by_name(name)
+        assert s.half_extents == pytest.approx((hx, hy)), name
+        assert s.thickness == pytest.approx(depth), name
 
 
 @pytest.mark.parametrize("demo, ok", [

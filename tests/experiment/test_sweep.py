@@ -231,7 +231,7 @@ def test_a_conditioned_parameter_applies_where_its_condition_holds_only(tmp_path
         "  - path: demonstrations[0]\n"
         "    distribution: >-\n"
         "      choice([{shape: circle, surface: board, center: [0.0, -0.08], size: [0.05]},\n"
-        "              {shape: line, surface: table, center: [0.47, -0.06]}])\n"
+        "              {shape: line, surface: table, center: [0.2, -0.06], direction_deg: 0.0}])\n"
         "  - {path: 'demonstrations[0].size[0]', when: 'demonstrations[0].shape == line',\n"
         "     distribution: 'uniform(0.20, 0.25)'}\n"
         "  - {path: 'demonstrations[0].size[0]', when: 'demonstrations[0].shape == circle',\n"

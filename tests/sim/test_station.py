@@ -426,6 +426,23 @@ def test_pressing_one_cm_gives_a_steady_contact_force(pressed):
     np.testing.assert_allclose(depth, 0.01, atol=1e-3)
 
 
+def test_the_sponge_holds_more_force_the_deeper_it_is_pressed(config):
+    # a real sponge on its holder pushes back harder the more it is squeezed, through its
+    # whole 3 cm; Drake's box field peaks at half the box's thickness, so a 3 cm collision
+    # box held less force beyond 1.5 cm (7.9 N at 1.5 cm, 3.1 N at 2 cm) and passed through
+    # the surface: the station's 6 cm box must keep growing
+    forces, depths = [], []
+    for command in (0.010, 0.015, 0.020, 0.025):
+        t, logs, _, _ = _run(config, st.press_configuration(config, command), duration=1.6,
+                             ramp=(0.2, 1.2))
+        hold = t >= 1.4
+        forces.append(-logs["contact_wrench"][2, hold].mean())
+        depths.append((logs["board_pose"][2, hold] - logs["tcp_pose_world"][2, hold]).mean())
+    assert np.all(np.diff(depths) > 0.003), depths  # each press deeper than the last
+    assert np.all(np.diff(forces) > 0.5), forces  # N: and pushing back harder
+    assert depths[-1] > 0.02  # past the half thickness, well into the sponge
+
+
 def test_contact_force_equals_the_board_drive_sag(pressed):
     # the board sits on PD drives (gravity fed forward): at rest the force the tool pushes
     # on it balances the drive, board_kp * (target - position): the force on the board is

@@ -7,9 +7,9 @@ demonstrations:
   - name: line
     shape: line
     surface: table
-    center: [0.2, 0.0]
+    center: [0.2, -0.06]                # between the T-slot profile and the board
     size: [0.25]
-    direction_deg: 90.0
+    direction_deg: 0.0
     period: 8.0
     cycles: 7
     human: {period_jitter: 0.03, amplitude_jitter: 0.03, period_drift: 0.05, dwell: 0.1, seed: 1,

@@ -15,8 +15,8 @@ parameters:
   - path: demonstrations[0]
     distribution: >-
       grid([
-        {name: line, shape: line, surface: table, center: [0.2, 0.0], size: [0.15],
-         direction_deg: 90.0, recording: ""},
+        {name: line, shape: line, surface: table, center: [0.2, -0.06], size: [0.15],
+         direction_deg: 0.0, recording: ""},
         {name: circle, shape: circle, surface: board, center: [0.0, -0.08], size: [0.05],
          recording: ""},
         {name: figure8, shape: figure8, surface: table, center: [0.3, -0.06],

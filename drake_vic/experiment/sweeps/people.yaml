@@ -23,8 +23,8 @@ parameters:
   - path: demonstrations[0]
     distribution: >-
       grid([
-        {name: line, shape: line, surface: table, center: [0.2, 0.0], size: [0.15],
-         direction_deg: 90.0, recording: "", cycles: 12.0},
+        {name: line, shape: line, surface: table, center: [0.2, -0.06], size: [0.15],
+         direction_deg: 0.0, recording: "", cycles: 12.0},
         {name: circle, shape: circle, surface: board, center: [0.0, -0.08], size: [0.05],
          recording: "", cycles: 12.0},
         {name: figure8, shape: figure8, surface: table, center: [0.3, -0.06],
@@ -33,7 +33,7 @@ parameters:
          tilt_deg: 15.0, recording: "", cycles: 12.0},
         {name: kidney, shape: recorded, surface: board, center: [0.0, 0.0],
          recording: ../recordings/board-kidney.npz, cycles: 12.0},
-        {name: loop, shape: recorded, surface: table, center: [0.25, 0.0],
+        {name: loop, shape: recorded, surface: board, center: [0.0, 0.0],
          recording: ../recordings/table-slow-loop.csv, cycles: 12.0}])
   # period [s] and size [m] per kind
   - {path: "demonstrations[0].period", when: "demonstrations[0].name == line",
