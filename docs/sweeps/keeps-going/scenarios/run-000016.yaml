@@ -1,4 +1,4 @@
-# run 16 of sweep keeps-going (/work/wt-timing/drake_vic/experiment/sweeps/keeps-going.yaml), sample 4, seed 621946132
+# run 16 of sweep keeps-going (drake_vic/experiment/sweeps/keeps-going.yaml), sample 4, seed 621946132
 name: people-figure8
 description: a 6 x 3 cm figure-eight at ~2 s on the table, human-like timing (3 %
   jitter std, +10 % drift)
@@ -7,9 +7,9 @@ demonstrations:
 - name: line
   shape: line
   surface: table
-  center: [0.2, 0.0]
+  center: [0.2, -0.06]
   size: [0.1298598081965878]
-  direction_deg: 90.0
+  direction_deg: 0.0
   yaw_deg: 0.0
   period: 5.876246009418526
   cycles: 8.0

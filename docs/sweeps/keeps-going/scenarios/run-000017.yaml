@@ -1,32 +1,32 @@
-# run 20 of sweep keeps-going (/work/wt-timing/drake_vic/experiment/sweeps/keeps-going.yaml), sample 5, seed 1211050963
+# run 17 of sweep keeps-going (drake_vic/experiment/sweeps/keeps-going.yaml), sample 4, seed 621946132
 name: people-figure8
 description: a 6 x 3 cm figure-eight at ~2 s on the table, human-like timing (3 %
   jitter std, +10 % drift)
 standstill: 2.0
 demonstrations:
-- name: line
-  shape: line
-  surface: table
-  center: [0.2, 0.0]
-  size: [0.12435622637205755]
-  direction_deg: 90.0
+- name: circle
+  shape: circle
+  surface: board
+  center: [0.0, -0.08]
+  size: [0.04166327468737925]
+  direction_deg: 0.0
   yaw_deg: 0.0
-  period: 5.963259138495356
-  cycles: 12.0
-  press_depth: 0.018192058611655085
+  period: 3.4999496993553816
+  cycles: 8.0
+  press_depth: 0.01721842748684665
   tilt_deg: 0.0
-  autonomous_duration: 13.988744028193402
+  autonomous_duration: 14.996901412280417
   recording: ''
   quaternion: wxyz
   frame: surface
   human:
-    period_jitter: 0.014456788333352903
-    amplitude_jitter: 0.029163335831821024
-    period_drift: 0.044356120269407356
-    dwell: 0.03546294854312145
+    period_jitter: 0.02341110284510488
+    amplitude_jitter: 0.018372493907395933
+    period_drift: -0.06322699385403976
+    dwell: 0.07906122309043538
     hesitation_cycle: -1
     hesitation_duration: 0.0
-    seed: 581181
+    seed: 4307
     release_when_autonomous: false
     release_delay: 1.0
 board_moves: []
@@ -192,7 +192,7 @@ station:
   sponge_hydroelastic_modulus: 3000.0
   sponge_hunt_crossley_dissipation: 10.0
   sponge_relaxation_time: 0.01
-  friction: 0.3896374267469428
+  friction: 0.33502999486932705
   table_top_position: [0.15, 0.0, 0.75]
   table_rpy: [0.0, 0.0, 0.0]
   board_top_position: [0.38, 0.18, 0.768]
@@ -204,4 +204,4 @@ station:
   ft_force_noise_std: 0.0
   ft_torque_noise_std: 0.0
   ft_bias: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-  seed: 1211050963
+  seed: 621946132
