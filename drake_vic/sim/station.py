@@ -20,10 +20,11 @@ measurable ripple (a single box in point contact chatters; stiffer sponges chatt
 FDCC in a prototype). Drake's box pressure field is ``E d / h`` (``d`` the distance to the
 box's boundary, ``h`` its smallest half size): it peaks at half the box's thickness, and a
 sponge pressed deeper than that holds less force the deeper it goes, until it passes through
-the surface. The collision box therefore reaches 3 cm up into the holder (9 x 6 x 6 cm, its
-contact face the sponge's, ``h`` = 3 cm) with the modulus times ``SPONGE_MODULUS_SCALE`` = 2:
-the same ``E d / 1.5 cm`` as the 3 cm box up to 1.5 cm, then growing on through the sponge's
-whole thickness (12.4 N at 2.5 cm on a rigid plane, where the 3 cm box held 0.7 N).
+the surface. The collision box therefore reaches 3 cm up from the sponge's top (9 x 6 x 6
+cm, its contact face the sponge's, ``h`` = 3 cm) with the modulus times
+``SPONGE_MODULUS_SCALE`` = 2: the same ``E d / 1.5 cm`` as the 3 cm box in the sponge's lower
+half, then growing on through its whole thickness (12.4 N at 2.5 cm on a rigid plane, where
+the 3 cm box held 0.7 N); past 3 cm, where a real holder would touch, it falls in its turn.
 
 The cell as data: which models are loaded and where they are welded is Drake model
 directives, ``models/wiping_station.dmd.yaml`` (``package://drake_vic_models/...``, the
@@ -114,7 +115,7 @@ class StationConfig:
     # or zero (False). Measured, TCP following a 5 cm / 2 s sine pressed on the board:
     # max TCP error 0.76 mm (True) vs 4.8 mm (False)
     servo_velocity_from_command: bool = True
-    # sponge (dish sponge): compliant hydroelastic box 9 x 6 x 3 cm
+    # sponge: compliant hydroelastic, 9 x 6 x 3 cm (Drake gets twice this on a 6 cm box, station.py)
     sponge_hydroelastic_modulus: float = 3.0e3  # [Pa]
     sponge_hunt_crossley_dissipation: float = 10.0  # [s/m] used by "lagged" and "similar"
     sponge_relaxation_time: float = 0.01  # [s] linear dissipation, used by "sap" only

@@ -61,12 +61,36 @@ def test_a_table_path_into_the_tslot_is_refused(tmp_path):
         load_scenario(f)
 
 
-def test_the_board_under_the_tool_is_not_in_the_way_of_the_table_and_back(tmp_path):
-    # on the board the table lies below the wiped plane: a circle at the board's centre is
-    # clear of everything; the same sponge near the T-slot is not (checked above)
+def test_what_lies_below_the_wiped_plane_is_not_in_the_way(tmp_path):
+    from drake_vic.experiment.clearance import _object_boxes
+    from drake_vic.sim.station import StationConfig
+
+    station = StationConfig()
+    assert [b[0] for b in _object_boxes(station, "table")] == ["board", "tslot"]
+    assert [b[0] for b in _object_boxes(station, "board")] == ["tslot"]  # the table: below
+    # a tool rocked 40 deg about y on the board: its 9 cm box's ends dip 0.045 sin 40 = 29 mm
+    # below the board's top, 11 mm into where the table's box is (18 mm lower); the board
+    # is in the way there, not the table: accepted, nothing to say
     f = tmp_path / "s.yaml"
-    f.write_text("demonstrations:\n  - {shape: circle, surface: board, size: [0.05]}\n")
+    f.write_text("demonstrations:\n  - {shape: tilt, surface: board, size: [0.1], "
+                 "direction_deg: 90.0, tilt_deg: 40.0}\n")
     assert clearance_notes(load_scenario(f)) == []
+
+
+@pytest.mark.parametrize("y, refused", [(-0.0595, False), (-0.058, True)])
+def test_the_refusal_starts_1_mm_into_an_object(tmp_path, y, refused):
+    # paper-wiping's edge line (12 cm along y, world y = table y) with its sponge's side at
+    # y + 0.06 + 0.03 against the board's side at 0.03: 0.5 mm into it (within the 1 mm
+    # tolerance: said, 0 mm), or 2 mm (refused); along x and z it overlaps more (5, 17 mm)
+    f = tmp_path / "s.yaml"
+    f.write_text(f"demonstrations:\n  - {{shape: line, center: [0.47, {y}], size: [0.12], "
+                 "direction_deg: 90.0}\n")
+    if refused:
+        with pytest.raises(ConfigError, match=r"runs into the board, overlapping it by 2\.0 mm"):
+            load_scenario(f)
+    else:
+        notes = clearance_notes(load_scenario(f))
+        assert any("passes 0 mm from the board" in n for n in notes), notes
 
 
 def test_a_path_grazing_an_object_is_accepted_and_said():
