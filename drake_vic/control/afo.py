@@ -44,9 +44,11 @@ class AFO(LeafSystem):
     readout). Output ``omegas`` (7): ``omega_i``
     [rad/s]. Output ``channel_weights`` (7): ``lbar_i / max_j lbar_j`` [1]. Output
     ``selected_channel`` (1): index of the channel whose period is ``T_d``. Output
-    ``demonstration_phase`` (1): ``psi`` in ``[0, 2 pi)`` [rad], the selected oscillator's
-    phase, continuous when the selected channel changes (the DMP's phase locks to it with
-    ``DMPConfig.phase_coupling``). Output ``fundamental_period`` (1): ``T_f`` [s] of the
+    ``demonstration_phase`` (1): ``psi`` in ``[0, 2 pi)`` [rad], with the fundamental
+    selector the whole pose's phase (``eq:pose_phase``,
+    :mod:`~drake_vic.control.fundamental_period`; NaN while there is no task period), with
+    the paper's the selected oscillator's, continuous when the selected channel changes
+    (the DMP's phase locks to it with ``DMPConfig.phase_coupling``). Output ``fundamental_period`` (1): ``T_f`` [s] of the
     fundamental selector (``AFOConfig.selector = FundamentalSelector()``; 0 until found,
     and with the paper's).
 

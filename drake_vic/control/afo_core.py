@@ -236,10 +236,10 @@ class AFOCore:
     quaternion, for its hemisphere); ``started``, ``count`` (cycles since the last window
     sample), ``write`` (the ring buffer's next row), ``filled`` (its samples); ``buffer``
     the window, shape ``(window_length, 7)``; with a :class:`WindowReadout` its ``readout``
-    ``T_i`` (empty otherwise); the selection ``T_d, k, weights``; ``phase_offset`` (``psi =
-    phi_k + phase_offset``); and with the fundamental selector its parts (``T_f``,
-    ``aperiodicity``, ``T_f_lost``, ``T_f_span``, ``phase_reference``, ``phase_channel``,
-    ``phase_pending``; empty otherwise).
+    ``T_i`` (empty otherwise); the selection ``T_d, k, weights``; ``phase_offset`` (the
+    paper's selector's ``psi = phi_k + phase_offset``); and with the fundamental selector its parts (``T_f``,
+    ``aperiodicity``, ``T_f_lost``, ``T_f_span``, ``psi``, ``psi_correction``,
+    ``phase_template``, ``phase_period``; empty otherwise).
     """
 
     def __init__(self, config: AFOConfig | None = None, time_step: float = 0.002):
@@ -272,9 +272,11 @@ class AFOCore:
             phase_offset=(),
             # T_f (0 until found or while lost), each channel's aperiodicity, 1 while a T_f
             # found is lost (T_d held), the window samples the motion at T_f has been in
-            # view; the phase target's offset c and channel r; psi's last correction
+            # view; eq:pose_phase: psi, the correction being phased in, the template u
+            # (real parts, then imaginary) and the T_f it was taken at
             T_f=own // n, aperiodicity=own, T_f_lost=own // n, T_f_span=own // n,
-            phase_reference=own // n, phase_channel=own // n, phase_pending=own // n,
+            psi=own // n, psi_correction=own // n, phase_template=2 * own,
+            phase_period=own // n,
         )  # fmt: skip
         self.lags = None
         if isinstance(self.readout, WindowReadout):
@@ -315,6 +317,8 @@ class AFOCore:
             x[L.alpha0] = l
             x[L.started] = 1.0
         self._oscillator_step(x, l, zeta)
+        if self.estimator is not None and x[L.T_f][0] > 0.0:
+            self._advance_phase(x)
         if zeta == 0.0:
             # no adaptation: the window, the residuals and (omega being exactly frozen)
             # the inputs of the selection are unchanged, so the stored selection is current
@@ -350,17 +354,17 @@ class AFOCore:
     def _select_fundamental(self, x: np.ndarray, window: np.ndarray, w: int, filled: int,
                             zeta: float) -> None:  # fmt: skip
         """The fundamental selector's window sample: the readout, then the selection (the
-        paper's rule until there is a task period), then the phase correction."""
+        paper's rule until there is a task period), then the whole pose's phase."""
         weights = channel_weights(x[self.layout.variance], self.config)
         target, choice = self.estimator.select(x, window, w, filled, weights, zeta)
         self._relax_readout(x, target, filled, zeta)
         if choice is None:
             self._store_selection(x)
             return
-        T_d, k, correct_phase, found_now = choice
+        T_d, k, has_phase, found_now = choice
         self._store(x, T_d, k, weights)
-        if correct_phase:
-            self.estimator.correct_phase(x, window, w, k, found_now)
+        if has_phase:
+            self.estimator.phase_step(x, window, w, found_now)
 
     # the arithmetic steps (each overridden by the fast path with the same numbers)
     def _finite_sample(self, pose_measured, zeta: float):
@@ -402,6 +406,13 @@ class AFOCore:
         if zeta > 0.0:  # the mean squared AFO error, low-pass filtered (selector_guard)
             r = x[L.residual]
             x[L.residual] = r + self.residual_gain * (e * e - r)
+
+    def _advance_phase(self, x: np.ndarray) -> None:
+        """``psi += 2 pi dt / T_d`` plus this cycle's share of the last window sample's
+        correction (``eq:pose_phase``), wrapped to ``[0, 2 pi)``."""
+        L = self.layout
+        step = TWO_PI * self.time_step / x[L.T_d] + x[L.psi_correction][0] / self.decimation
+        x[L.psi] = math.fmod(x[L.psi][0] + step + TWO_PI, TWO_PI)
 
     def _coupling_rate(self, e: np.ndarray, omega: np.ndarray, variance: np.ndarray):
         """``a e_c`` of eq:oscillator: ``e_c = e`` (the paper), or with
@@ -488,20 +499,16 @@ class AFOCore:
         return select_period(self.periods(x), x[L.variance], x[L.residual], self.config)
 
     def demonstration_phase(self, x: np.ndarray) -> float:
-        """``psi = phi_k + offset`` in ``[0, 2 pi)`` [rad]: the phase of the selected
-        oscillator, continuous when the selected channel changes (the DMP's phase locks to
-        it, ``DMPConfig.phase_coupling``). NaN with the fundamental selector while it has
-        no task period (``T_f = 0``: not found yet, or lost): the demonstration has no
-        phase then, and a DMP locked to it does not learn."""
+        """``psi`` in ``[0, 2 pi)`` [rad], the demonstration phase the DMP's phase locks to
+        (``DMPConfig.phase_coupling``): with the fundamental selector the whole pose's
+        (``eq:pose_phase``), NaN while it has no task period (``T_f = 0``: not found yet, or
+        lost: the demonstration has no phase then, and a DMP locked to it does not learn);
+        with the paper's selector the selected oscillator's ``phi_k + offset``, continuous
+        when the selected channel changes."""
         L = self.layout
-        if self.estimator is not None and x[L.T_f][0] == 0.0:
-            return math.nan
+        if self.estimator is not None:
+            return float(x[L.psi][0]) if x[L.T_f][0] > 0.0 else math.nan
         psi = x[L.phi][int(x[L.k])] + x[L.phase_offset]
-        if self.estimator is not None and x[L.phase_pending][0] != 0.0:
-            # the last correction, phased in over the cycles to the next window sample
-            count = int(x[L.count])  # 1 after the sample's cycle, 0 before the next's
-            done = count / self.decimation if count > 0 else 1.0
-            psi -= (1.0 - done) * x[L.phase_pending][0]
         return math.fmod(psi + 2.0 * TWO_PI, TWO_PI)
 
     def fundamental_period(self, x: np.ndarray) -> float:

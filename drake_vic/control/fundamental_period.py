@@ -12,8 +12,30 @@ pose's difference function ``sum_i c_i d_i`` over the moving channels (``c_i`` t
 of :func:`~drake_vic.control.pose_math.pose_feature_scale`); found two periods into the
 strokes (the detection), followed while the pose repeats near it and lost when it does not
 (the hysteresis); ``T_d`` follows ``T_f`` at the rate ``zeta / tau``, the selected channel
-``k`` gives the demonstration phase, corrected towards the phase of the fundamental at
-``T_f`` in the window. Why each step, and what was measured: ``docs/design/afo.md``.
+``k`` is reported (its oscillator no longer gives the phase). Why each step, and what was
+measured: ``docs/design/afo.md``.
+
+The demonstration phase of the whole pose (``eq:pose_phase``, not in the paper): at each
+window sample with a task period, the fundamental at ``Omega_f = 2 pi / T_f`` of every
+channel over the newest period of the window, weighted by its lever arm (``m = T_f / dt_w``
+samples ``l_i(t - j dt_w)``, newest first, their mean ``lbar_i`` removed)::
+
+    C_i  = sqrt(c_i) (2 / m) sum_j (l_i(t - j dt_w) - lbar_i) exp(i Omega_f j dt_w)
+    psi_w = arg sum_i conj(u_i) C_i                                   (eq:pose_phase)
+    u   <- normalise(u + (dt_w / T_f) (C exp(-i psi_w) / |C| - u))
+
+``u`` the pose's fundamental shape (a unit complex 7-vector; set from the first ``C`` with
+its phase at the demonstration phase, or at ``arg C_r`` of the channel moving most when
+there is none yet; set anew, ``psi`` kept, when ``T_f`` moves by more than
+``channel_match_tolerance``, an octave). For a periodic motion ``C(t) = C_0 exp(i Omega t)``
+exactly (the harmonics are orthogonal over one period), so ``psi_w`` advances at the
+motion's rate whatever its harmonics: every moving channel counts by its share of the
+motion, no channel is selected, and a channel that stops moving leaves it continuous. The
+AFO advances ``psi`` at ``2 pi / T_d`` each control cycle and phases in ``wrap(psi_w -
+psi)`` over the cycles to the next window sample; a task period found (first, or again after
+a loss, ``u`` kept) takes ``psi_w`` at once. Why not the selected oscillator's phase: it
+runs at ``omega_k`` and wobbles within a cycle with the harmonics the oscillator does not
+model, so a DMP locked to it learns a warped motion (``docs/design/afo.md``).
 Drake-free (numpy only).
 """
 
@@ -44,6 +66,7 @@ __all__ = [
     "difference_function",
     "first_dips",
     "fundamental_phases",
+    "fundamental_vector",
     "window_periods",
 ]
 
@@ -93,9 +116,6 @@ class FundamentalSelector:
     # once T_f is found the analysis grows by this many samples per window sample [1]
     span_growth: float = 0.5
     period_window: float = 36.0  # the window of samples, >= the variance window [s]
-    # psi corrected towards the window's phase of the fundamental at T_f with this time
-    # constant (0: psi is the selected oscillator's phase alone) [s]
-    phase_time_constant: float = 0.5
 
     def validate(self) -> None:
         """Raise ConfigError naming the first bad field."""
@@ -110,7 +130,6 @@ class FundamentalSelector:
         require_in_range("detection_periods", self.detection_periods, 1.5, 10.0)
         require_in_range("span_growth", self.span_growth, 0.0, 1.0, low_open=True)
         require_positive("period_window", self.period_window)
-        require_nonnegative("phase_time_constant", self.phase_time_constant)
 
 
 def difference_function(samples: np.ndarray, nfft: int) -> np.ndarray:
@@ -184,6 +203,23 @@ def fundamental_phases(newest_first: np.ndarray, omega_dt: float, with_power: bo
     return np.angle(c), np.abs(2.0 * c / m) ** 2
 
 
+def fundamental_vector(newest_first: np.ndarray, omega_dt: float,
+                       scale: np.ndarray) -> np.ndarray:
+    """``C_i`` of ``eq:pose_phase``, shape (7,) complex: ``sqrt(c_i) (2 / m) sum_j (s_ij -
+    mean_i) exp(i omega dt_w j)`` over the samples ``s_j`` newest first (shape (m, 7), one
+    period; ``omega_dt = omega dt_w``), ``scale = c_i``. For ``s_i(t) = A_i cos(omega t +
+    theta_i)`` over one period it is ``sqrt(c_i) A_i exp(i (omega t_0 + theta_i))`` at the
+    newest sample's time ``t_0``."""
+    s = newest_first - newest_first.mean(axis=0)
+    m = s.shape[0]
+    return (np.exp(1j * omega_dt * np.arange(m)) @ s) * ((2.0 / m) * np.sqrt(scale))
+
+
+def pose_phase(template: np.ndarray, c: np.ndarray) -> float:
+    """``psi_w = arg sum_i conj(u_i) C_i`` (``eq:pose_phase``) [rad]."""
+    return float(np.angle(np.vdot(template, c)))
+
+
 class WindowLags:
     """The lags of the dip search, in window samples: ``T`` in ``[2 pi / omega_max,
     2 pi / omega_min]``, with at least ``min_overlap`` of overlap; ``nfft`` the FFT length
@@ -228,9 +264,9 @@ class Reading(NamedTuple):
 
 class FundamentalPeriodEstimator:
     """The fundamental selector's steps on the AFO's state ``x`` (parts named by
-    ``layout``: ``T_f``, ``T_f_lost``, ``T_f_span``, ``aperiodicity``, ``phase_reference``,
-    ``phase_channel``, ``phase_pending``, and the AFO's ``omega``, ``residual``,
-    ``variance``, ``weights``, ``T_d``, ``k``, ``phi``, ``phase_offset``)."""
+    ``layout``: ``T_f``, ``T_f_lost``, ``T_f_span``, ``aperiodicity``, ``psi``,
+    ``psi_correction``, ``phase_template``, ``phase_period``, and the AFO's ``omega``,
+    ``residual``, ``variance``, ``weights``, ``T_d``, ``k``)."""
 
     def __init__(self, selector: FundamentalSelector, layout: StateLayout, lags: WindowLags,
                  sample_dt: float, window_length: int, variance_length: int,
@@ -256,10 +292,9 @@ class FundamentalPeriodEstimator:
                weights: np.ndarray, zeta: float):  # fmt: skip
         """One window sample of the selector. Returns ``(target, choice)``: the readout's
         target ``T_i`` (7,), and ``None`` (no task period yet: the paper's rule) or
-        ``(T_d, k, correct_phase, found_now)``. Writes ``T_f`` and its bookkeeping, the
+        ``(T_d, k, has_phase, found_now)``. Writes ``T_f`` and its bookkeeping, the
         aperiodicities and a re-seeded ``omega`` into ``x``."""
         L = self.layout
-        x[L.phase_pending] = 0.0  # the last correction of psi is phased in by now
         fallback = TWO_PI / x[L.omega]  # eq:period
         T_before = float(x[L.T_f][0])
         if T_before > 0.0:  # one more sample of the motion in view (span_growth)
@@ -284,7 +319,7 @@ class FundamentalPeriodEstimator:
             return target, None
         k = self._channel(x, reading, weights, fit, T_f)
         T_d = self._follow(float(x[L.T_d]), T_f, T_before == 0.0, zeta)
-        return target, (T_d, k, self.selector.phase_time_constant > 0.0, T_before == 0.0)
+        return target, (T_d, k, True, T_before == 0.0)
 
     def _read(self, oldest_first: np.ndarray) -> Reading | None:
         """YIN of each channel over the analysed samples (``None``: too few for a dip)."""
@@ -470,29 +505,38 @@ class FundamentalPeriodEstimator:
         gain = min(1.0, zeta * self.sample_dt / self.selector.readout.time_constant)
         return T_d + gain * (T_f - T_d)
 
-    def correct_phase(self, x: np.ndarray, window: np.ndarray, w: int, k: int,
-                      found_now: bool) -> None:  # fmt: skip
-        """Move ``psi = phi_k + offset`` towards ``theta_r + c`` by the gain ``dt_w /
-        phase_time_constant`` (at once when ``T_f`` was just found): ``theta_i`` the phase
-        of channel ``i``'s fundamental at ``T_f`` over the newest ``T_f`` of the window, ``r``
-        the channel whose fundamental moves most (kept until another's is twice it; ``c``
-        keeps the target continuous when ``r`` changes). The correction is phased in over
-        the cycles to the next window sample (``phase_pending``)."""
+    def phase_step(self, x: np.ndarray, window: np.ndarray, w: int, found_now: bool) -> None:
+        """``eq:pose_phase`` at a window sample with a task period: ``psi_w`` of the newest
+        ``T_f`` of the window, the template ``u`` moved towards this sample's shape, and
+        ``psi`` set to ``psi_w`` (``found_now``, or a template set anew) or the difference
+        ``wrap(psi_w - psi)`` left in ``psi_correction`` to phase in over the cycles to the
+        next window sample."""
         L = self.layout
         T_f = float(x[L.T_f][0])
         m = max(2, round(T_f / self.sample_dt))
         newest_first = window[(w - np.arange(m)) % self.window_length]
-        theta, power = fundamental_phases(newest_first, TWO_PI / T_f * self.sample_dt,
-                                          with_power=True)  # fmt: skip
-        power = power * self.pose_scale
-        r, best = int(x[L.phase_channel][0]), int(np.argmax(power))
-        if best != r and power[best] > 2.0 * power[r]:
-            x[L.phase_reference] = math.fmod(x[L.phase_reference][0] + theta[r] - theta[best],
-                                             TWO_PI)  # fmt: skip
-            x[L.phase_channel] = r = best
-        psi = x[L.phi][k] + x[L.phase_offset]
-        error = math.remainder(theta[r] + x[L.phase_reference][0] - psi, TWO_PI)
-        gain = 1.0 if found_now else min(1.0, self.sample_dt / self.selector.phase_time_constant)
-        x[L.phase_offset] = math.fmod(x[L.phase_offset] + gain * error, TWO_PI)
-        x[L.phase_pending] = 0.0 if found_now else gain * error
+        c = fundamental_vector(newest_first, TWO_PI / T_f * self.sample_dt, self.pose_scale)
+        norm = float(np.linalg.norm(c))
+        if not norm > 0.0:  # nothing moves at T_f in the window: psi runs on
+            x[L.psi_correction] = 0.0
+            return
+        u = x[L.phase_template].reshape(2, -1)  # rows: real, imaginary parts
+        template = u[0] + 1j * u[1]
+        T_u = float(x[L.phase_period][0])  # the T_f the template was taken at
+        new_template = not (T_u > 0.0 and abs(T_f - T_u) <= self.selector.channel_match_tolerance * T_u)
+        psi = float(x[L.psi][0])
+        if new_template:
+            # continuous where psi runs; else the phase of the channel moving most
+            psi0 = psi if math.isfinite(psi) and not found_now else float(np.angle(c[np.argmax(np.abs(c))]))
+            template = c * np.exp(-1j * psi0) / norm
+        psi_w = pose_phase(template, c)
+        template = template + (self.sample_dt / T_f) * (c * np.exp(-1j * psi_w) / norm - template)
+        template /= np.linalg.norm(template)
+        u[0], u[1] = template.real, template.imag
+        x[L.phase_period] = T_f
+        if found_now or new_template or not math.isfinite(psi):
+            x[L.psi] = psi_w
+            x[L.psi_correction] = 0.0
+        else:
+            x[L.psi_correction] = math.remainder(psi_w - psi, TWO_PI)
 

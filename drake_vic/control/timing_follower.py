@@ -59,7 +59,7 @@ class TimingFollowerConfig:
     enabled: bool = False
     proportional_gain: float = 10.0  # k_p, rate per period of lead [1]
     integral_gain: float = 6.0  # k_i, rate per period of lead per period [1]
-    deadband: float = 0.002  # delta, periods of lead
+    deadband: float = 0.005  # delta, periods of lead
     lead_time_constant: float = 0.25  # tau, periods
     max_rate_change: float = 0.25  # the rate within 1 +- this [1]
     min_speed: float = 0.01  # v_0 [m/s]

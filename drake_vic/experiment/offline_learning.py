@@ -248,12 +248,6 @@ def _paper_selector_config(controller: ControllerConfig) -> ControllerConfig:
     return c
 
 
-def _oscillator_phase(controller: ControllerConfig) -> ControllerConfig:
-    c = _copy(controller)
-    c.afo.selector = dataclasses.replace(c.afo.selector, phase_time_constant=0.0)
-    return c
-
-
 def _changed(controller: ControllerConfig, section: str, **values) -> ControllerConfig:
     c = _copy(controller)
     for name, value in values.items():
@@ -268,9 +262,6 @@ VARIANTS = {
                        "default profile before issue 14)", _paper_selector_config),
     "uncoupled": ("the profile with the paper's uncoupled DMP phase (phase_coupling 0)",
                   lambda c: _changed(c, "dmp", phase_coupling=0.0)),
-    "oscillator phase": ("the profile with the demonstration phase of the selected "
-                         "oscillator alone (afo.selector.phase_time_constant 0)",
-                         lambda c: _oscillator_phase(c)),
 }
 
 
@@ -298,9 +289,46 @@ def table(scenarios: list[str], profile: str = "default", cycles: float | None =
     return "\n".join(lines)
 
 
+def harmonic_family(count: int, seed: int = 0, *, cycles: float = 10.0,
+                    jitter: float = 0.0, profile: str = "default") -> list[dict]:
+    """The demonstration phase on recorded-style motions of its own: ``count`` motions of
+    :func:`~drake_vic.sim.make_recordings.harmonic_motion` (seeds ``seed ...``), periods
+    drawn in [1.5, 12] s log-uniformly and sizes in [4, 20] cm, each taught ``cycles``
+    periods (a human-like timing with ``jitter`` std per cycle if > 0) and learned twice:
+    as built (the AFO's period and phase) and with the true phase; per motion the shape
+    error of both [m, rad] and their ratio."""
+    import tempfile
+    from pathlib import Path
+
+    from drake_vic.sim.make_recordings import harmonic_motion
+    from drake_vic.sim.recordings import save_recording
+
+    rng = np.random.default_rng(seed)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(count):
+            period = float(math.exp(rng.uniform(math.log(1.5), math.log(12.0))))
+            size = float(rng.uniform(0.04, 0.20))
+            path = save_recording(Path(tmp) / f"harmonic-{seed + i}.npz",
+                                  *harmonic_motion(seed + i, period, size))
+            human = HumanConfig(period_jitter=jitter, seed=seed + i) if jitter > 0 else HumanConfig()
+            seg = HandSegment(shape="recorded", recording=str(path), period=period,
+                              cycles=cycles, human=human)
+            built = teach_offline(seg, controller_profile(profile), period_source="afo")
+            true = teach_offline(seg, controller_profile(profile), period_source="true")
+            rows.append(dict(motion=seed + i, period=period, size=size,
+                             period_error=built.period_error,
+                             afo_position=built.shape_error_position,
+                             afo_orientation=built.shape_error_orientation,
+                             true_position=true.shape_error_position,
+                             true_orientation=true.shape_error_orientation,
+                             ratio=built.shape_error_position / true.shape_error_position))
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("scenario", nargs="+", help="shipped scenario names or scenario files")
+    parser.add_argument("scenario", nargs="*", help="shipped scenario names or scenario files")
     parser.add_argument("--demonstration", type=int, default=0)
     parser.add_argument("--cycles", type=float, default=None,
                         help="taught periods (default: the demonstration's)")
@@ -309,7 +337,18 @@ def main(argv: list[str] | None = None) -> int:
                         help="the paper's uncoupled DMP phase (phase_coupling 0)")
     parser.add_argument("--markdown", action="store_true",
                         help="a table of every variant (VARIANTS) for every scenario")
+    parser.add_argument("--family", type=int, default=0, metavar="N",
+                        help="instead of scenarios: N recorded-style motions of its own "
+                             "(harmonic_family), seeds from --seed; one JSON line each")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--jitter", type=float, default=0.0,
+                        help="with --family: the hand's period jitter (std per cycle)")
     args = parser.parse_args(argv)
+    if args.family:
+        for row in harmonic_family(args.family, args.seed, jitter=args.jitter,
+                                   cycles=args.cycles or 10.0, profile=args.profile):
+            print(json.dumps(row), flush=True)
+        return 0
     if args.markdown:
         print(table(args.scenario, args.profile, args.cycles))
         return 0

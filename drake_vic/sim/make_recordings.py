@@ -28,7 +28,8 @@ import numpy as np
 from drake_vic.control.pose_math import quat_multiply, rotation_to_quat, rpy_to_rotation
 from drake_vic.sim.recordings import save_recording
 
-__all__ = ["RECORDINGS", "ROBOT_LOGS", "board_kidney", "make_all", "recordings_dir",
+__all__ = ["RECORDINGS", "ROBOT_LOGS", "board_kidney", "harmonic_motion", "make_all",
+           "recordings_dir",
            "robot_logged", "robot_logged_surface", "robot_plane_rotation", "table_slow_loop"]
 
 RATE = 100.0  # Hz, samples per second of the recordings
@@ -85,6 +86,40 @@ def board_kidney():
                 math.radians(20.0) * math.sin(2.0 * th + 0.2))
 
     return _sample(5.0, position, rpy)
+
+
+def harmonic_motion(seed: int, period: float, size: float = 0.1):
+    """A recorded-style motion of its own (``seed``): a closed loop of three harmonics in
+    each in-plane axis, in-plane extent ~``size`` [m] (the first harmonic's amplitudes
+    ``size/2 x [0.5, 1]`` and ``size/2 x [0.3, 0.8]``, the second and third 15-45 % and
+    5-20 % of it, random phases), the surface pressed 1-3 mm unevenly (second harmonic),
+    the tool rocking 4-12 deg about x and y and turning 5-20 deg about the normal (first
+    and second harmonics); ``period`` [s]. Returns ``t, p, q`` as the shipped ones (for the
+    offline benchmark of the demonstration phase and the wider family's sweep)."""
+    rng = np.random.default_rng(seed)
+    half = 0.5 * size
+    amp = [rng.uniform(0.5, 1.0) * half, rng.uniform(0.3, 0.8) * half]
+    harmonics = []  # per in-plane axis: (amplitude, phase) of harmonics 1, 2, 3
+    for a in amp:
+        harmonics.append([(a, rng.uniform(0, 2 * math.pi)),
+                          (a * rng.uniform(0.15, 0.45), rng.uniform(0, 2 * math.pi)),
+                          (a * rng.uniform(0.05, 0.2), rng.uniform(0, 2 * math.pi))])
+    press, press_phase = rng.uniform(0.001, 0.003), rng.uniform(0, 2 * math.pi)
+    turns = [(math.radians(rng.uniform(4.0, 12.0)), math.radians(rng.uniform(1.0, 5.0))),
+             (math.radians(rng.uniform(4.0, 12.0)), math.radians(rng.uniform(1.0, 5.0))),
+             (math.radians(rng.uniform(5.0, 20.0)), math.radians(rng.uniform(1.0, 6.0)))]
+    turn_phases = rng.uniform(0, 2 * math.pi, size=(3, 2))
+
+    def position(th):
+        xy = [sum(a * math.cos(h * th + ph) for h, (a, ph) in enumerate(axis, start=1))
+              for axis in harmonics]
+        return (xy[0], xy[1], press * math.sin(2.0 * th + press_phase))
+
+    def rpy(th):
+        return tuple(a1 * math.sin(th + f[0]) + a2 * math.sin(2.0 * th + f[1])
+                     for (a1, a2), f in zip(turns, turn_phases))
+
+    return _sample(period, position, rpy)
 
 
 # the robot-logged motion: the base frame B's pose of its plane (S, z out of the surface):

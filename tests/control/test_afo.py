@@ -572,7 +572,7 @@ def test_stored_selection_is_the_fresh_one_with_every_option():
     ({"selector": FundamentalSelector(period_window=30.0)},
      dict(buffer=57, readout=5307, T_d=5314, phase_offset=5323, T_f=5324,
           aperiodicity=5325, T_f_lost=5332, T_f_span=5333,
-          phase_reference=5334, phase_channel=5335, phase_pending=5336, size=5337)),
+          psi=5334, psi_correction=5335, phase_template=5336, phase_period=5350, size=5351)),
 ])
 def test_state_layout_is_the_flat_vector_of_today(options, offsets):
     core = AFOCore(AFOConfig(**options), DT)
@@ -716,7 +716,6 @@ SELECTORS = {
     "paper": ("paper", PaperSelector()),
     "paper+window readout": ("paper", PaperSelector(readout=WindowReadout())),
     "fundamental": ("default", FundamentalSelector()),
-    "fundamental+oscillator phase": ("default", FundamentalSelector(phase_time_constant=0.0)),
 }
 FLAGS = [dict(selector_guard=g, normalize_coupling=nc, alpha0_period_mean=m, coupling_limit=c)
          for g, nc, m, c in itertools.product((False, True), (False, True), (False, True),

@@ -127,8 +127,8 @@ def test_follows_a_drifting_jittered_period(jitter, drift, seed):
 
 def test_stays_with_its_channel_and_the_phase_is_continuous_when_it_must_change():
     # x and y at T = 3 s; after 30 s the selected channel stops moving: the selection moves
-    # to the other channel once, and psi = phi_k + offset has no jump there (it advances by
-    # omega dt ~ 4 mrad per cycle; a jump would be up to pi)
+    # to the other channel once, and the whole pose's psi has no jump there (it advances by
+    # 2 pi dt / T ~ 4 mrad per cycle; a jump would be up to pi)
     period, n = 3.0, round(60.0 / DT)
     psi_path = np.arange(n) * DT / period
     poses = _poses(psi_path, {0: (0.04, 1), 1: (0.04, 1)})
@@ -152,10 +152,8 @@ def test_stays_with_its_channel_and_the_phase_is_continuous_when_it_must_change(
     assert step[t[1:] > 6.0].max() < 3.0 * TWO_PI / period * DT
 
 
-@pytest.mark.parametrize("options", [{}, {"phase_time_constant": 0.0}],
-                         ids=["profile", "oscillator phase"])
-def test_fast_path_is_bitwise_the_readable_core_with_the_fundamental_selector(options):
-    cfg = _config(**options)
+def test_fast_path_is_bitwise_the_readable_core_with_the_fundamental_selector():
+    cfg = _config()
     fast, readable = AFOFastCore(cfg, DT), AFOCore(cfg, DT)
     n = round(30.0 / DT)
     psi = np.arange(n) * DT / 2.6
@@ -187,8 +185,6 @@ def test_the_paper_selector_keeps_the_phase_continuous_too():
     ({"period_window": 5.0}, "period_window"),
     ({"channel_match_tolerance": 0.0}, "channel_match_tolerance"),
     ({"aperiodicity_limit": 0.0}, "aperiodicity_limit"),
-    ({"phase_time_constant": -0.1}, "phase_time_constant"),
-    ({"phase_time_constant": math.nan}, "phase_time_constant"),
 ])
 def test_config_errors_name_the_field(changes, match):
     with pytest.raises(ConfigError, match=match):
@@ -378,29 +374,86 @@ def test_fundamental_phases_by_hand():
     assert np.all(power[2:] < 1e-20)
 
 
+def _multi_harmonic_poses(path, seed=0):
+    """A 3-D loop of three harmonics with the tool turning about two axes (recorded-style),
+    from the path phase ``path`` (n,) in cycles: x at 1 and 2, y at 1 and 3, z at 2 times the
+    path's rate, the tool rocking 8 deg at 1 and 5 deg at 2; a little noise."""
+    rng = np.random.default_rng(seed)
+    a = TWO_PI * np.asarray(path)
+    n = len(a)
+    poses = np.empty((n, 7))
+    poses[:, 0] = 0.5 + 0.06 * np.cos(a) + 0.02 * np.sin(2 * a + 0.5)
+    poses[:, 1] = 0.1 + 0.03 * np.sin(a) + 0.015 * np.cos(3 * a)
+    poses[:, 2] = 0.3 + 0.004 * np.sin(2 * a + 1.0)
+    poses[:, :3] += 2e-4 * rng.normal(size=(n, 3))
+    rx, ry = np.radians(8.0) * np.sin(a), np.radians(5.0) * np.sin(2 * a)
+    # the tool pointing down (R_x(pi)) rocked by small turns about x and y: to first order
+    # q = (0, 1, 0, 0) x (1, rx / 2, ry / 2, 0), normalised
+    q = np.c_[-rx / 2, np.ones(n), np.zeros(n), -ry / 2]  # (w, x, y, z), the product
+    poses[:, 3:] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return poses
+
+
+@pytest.mark.parametrize("shape", ["figure-eight", "multi-harmonic"])
 @pytest.mark.parametrize("period", [2.6, 5.0])
-def test_the_phase_from_the_window_follows_the_hand_from_when_the_period_is_found(period):
-    # a figure-eight (x at T, y at T/2) from oscillators far from T: from T_f found on, the
-    # demonstration phase moves against the path's own phase 2 pi psi_path (known by
-    # construction) by less than 0.2 rad over the next three periods (measured 0.10 and
-    # 0.02 rad); the oscillator's phase alone (phase_time_constant 0) moved 0.35 and 0.075
-    spreads = {}
-    for tau in (0.2, 0.0):
-        core = AFOFastCore(_config(phase_time_constant=tau))
-        n = round(12 * period / DT)
-        path = np.arange(n) * DT / period
-        poses = _poses(path, {0: (0.03, 1), 1: (0.04, 2)})
-        x = core.initial_state()
-        lag = np.full(n, np.nan)
-        for k in range(n):
-            core.update(x, poses[k], 1.0)
-            lag[k] = core.demonstration_phase(x) - TWO_PI * path[k]
-        found = int(np.argmax(np.isfinite(lag)))
-        assert np.isfinite(lag[found]) and found * DT < 5 * period
-        window = np.unwrap(np.angle(np.exp(1j * lag[found: found + round(3 * period / DT)])))
-        spreads[tau] = float(np.ptp(window))
-    assert spreads[0.2] < 0.2, spreads
-    assert spreads[0.2] < 0.5 * spreads[0.0], spreads
+def test_the_whole_pose_phase_runs_with_the_hand_from_when_the_period_is_found(period, shape):
+    # from T_f found on, the demonstration phase against the path's own phase 2 pi path
+    # (known by construction) stays constant within 0.05 rad over the next three periods
+    # (eq:pose_phase: for a periodic motion C(t) = C_0 exp(i Omega t), whatever the
+    # harmonics; the selected oscillator's phase phi_k, which the demonstration phase was
+    # before, wobbles with them: 0.35 and 0.075 rad on the figure-eight); psi advances at the
+    # hand's rate: its mean rate over those periods within 0.5 % of 2 pi / T
+    core = AFOFastCore(_config())
+    n = round(12 * period / DT)
+    path = np.arange(n) * DT / period
+    poses = (_poses(path, {0: (0.03, 1), 1: (0.04, 2)}) if shape == "figure-eight"
+             else _multi_harmonic_poses(path))
+    x = core.initial_state()
+    lag = np.full(n, np.nan)
+    phi_k = np.full(n, np.nan)
+    for k in range(n):
+        core.update(x, poses[k], 1.0)
+        lag[k] = core.demonstration_phase(x) - TWO_PI * path[k]
+        phi_k[k] = x[core.layout.phi][int(x[core.layout.k])] - TWO_PI * path[k]
+    found = int(np.argmax(np.isfinite(lag)))
+    assert np.isfinite(lag[found]) and found * DT < 5 * period
+    span = slice(found, found + round(3 * period / DT))
+    window = np.unwrap(np.angle(np.exp(1j * lag[span])))
+    assert np.ptp(window) < 0.05, np.ptp(window)
+    drift = (window[-1] - window[0]) / (TWO_PI * 3.0)  # cycles of phase per 3 cycles
+    assert abs(drift) < 0.005, drift
+    oscillator = np.unwrap(np.angle(np.exp(1j * phi_k[span])))
+    assert np.ptp(oscillator) > 2.0 * np.ptp(window)  # what it replaced wobbles more
+
+
+def test_the_whole_pose_phase_by_hand():
+    # eq:pose_phase on a window worked by hand: two channels at T with amplitudes 0.03 and
+    # 0.01 m and phases 0.4 and -pi/2, a second harmonic on the first (orthogonal over the
+    # period), unit lever arms: C = (0.03 e^{i(w t0 + 0.4)}, 0.01 e^{i(w t0 - pi/2)}, 0...);
+    # with the template u = C(t0 = 0) e^{-i 0.4} / |C|, psi_w = w t0 + 0.4 at any t0
+    from drake_vic.control.fundamental_period import fundamental_vector, pose_phase
+
+    dt_w, T = 0.04, 2.0
+    omega = TWO_PI / T
+
+    def window(t0):
+        t = t0 - dt_w * np.arange(round(T / dt_w))
+        s = np.zeros((t.size, 7))
+        s[:, 0] = 0.03 * np.cos(omega * t + 0.4) + 0.05 * np.sin(2 * omega * t) + 0.5
+        s[:, 1] = 0.01 * np.sin(omega * t)
+        return s
+
+    scale = np.ones(7)
+    c0 = fundamental_vector(window(0.0), omega * dt_w, scale)
+    np.testing.assert_allclose(c0[:2], [0.03 * np.exp(0.4j), 0.01 * np.exp(-0.5j * math.pi)],
+                               atol=1e-12)
+    template = c0 * np.exp(-0.4j) / np.linalg.norm(c0)
+    for t0 in (0.3, 1.1, 7.7):
+        psi = pose_phase(template, fundamental_vector(window(t0), omega * dt_w, scale))
+        assert math.remainder(psi - (omega * t0 + 0.4), TWO_PI) == pytest.approx(0.0, abs=1e-9)
+    # a lever arm of 4 on the second channel counts it as 2 x its amplitude (sqrt(c))
+    c = fundamental_vector(window(0.0), omega * dt_w, np.r_[1.0, 4.0, np.ones(5)])
+    assert abs(c[1]) == pytest.approx(0.02, rel=1e-9)
 
 
 def test_fundamental_phases_leak_with_a_fractional_period():
@@ -419,30 +472,39 @@ def test_fundamental_phases_leak_with_a_fractional_period():
     assert worst < 0.5 / m, worst
 
 
-def test_the_window_phase_correction_has_no_step():
-    # the default profile's correction (0.5 s) on a figure-eight: from T_f found on, psi
-    # advances each cycle by its oscillator's omega_k dt plus at most its share of a
-    # correction (|gain error| / decimation, with |error| <= pi): no step of a window sample
-    core = AFOFastCore(_config(phase_time_constant=0.5))
-    period = 2.6
-    n = round(10 * period / DT)
-    poses = _poses(np.arange(n) * DT / period, {0: (0.03, 1), 1: (0.04, 2)})
+def test_the_phase_has_no_step_when_the_period_or_its_octave_changes():
+    # a jittered figure-eight whose period drifts by 10 %, then the hand twice as slow (the
+    # task period doubles): from T_f found on, psi advances each cycle by 2 pi dt / T_d plus
+    # its share of one window sample's correction (|wrap| <= pi over decimation cycles): no
+    # step, also where T_f moves to the new period; while the period drifts (before the
+    # change) it only moves forward, at most 3 x the nominal rate (the window phase is
+    # smooth). (Just after the change T_f is still the old one, and psi may step back by
+    # a few mrad a cycle as the window phase, at the hand's new rate, holds it back.)
+    core = AFOFastCore(_config())
+    timing = HandTiming(2.6, 8, HumanConfig(period_jitter=0.03, period_drift=0.1, seed=4))
+    n1 = round(timing.duration / DT)
+    path = [timing(k * DT)[0] for k in range(n1)]
+    path += list(path[-1] + np.arange(1, round(6 * 5.2 / DT)) * DT / 5.2)
+    poses = _poses(np.array(path), {0: (0.03, 1), 1: (0.04, 2)})
     L = core.layout
     x = core.initial_state()
-    bound = (core.sample_dt / 0.5) * math.pi / core.decimation
-    psi_before = math.nan
-    checked = 0
-    for k in range(n):
-        k_before, omega_before = int(x[L.k]), x[L.omega].copy()
+    psi_before, found_before = math.nan, False
+    steady = []
+    for k in range(len(poses)):
+        T_d = float(x[L.T_d])
         core.update(x, poses[k], 1.0)
         psi = core.demonstration_phase(x)
-        if math.isfinite(psi_before) and int(x[L.k]) == k_before:
-            excess = math.remainder(psi - psi_before - omega_before[k_before] * DT, TWO_PI)
-            # (the oscillator's own coupling term moves phi_k by at most 0.3 omega dt)
-            assert abs(excess) <= bound + 0.3 * omega_before[k_before] * DT + 1e-12, k
-            checked += 1
-        psi_before = psi
-    assert checked > n // 2
+        if found_before and math.isfinite(psi):
+            step = math.remainder(psi - psi_before, TWO_PI)
+            assert abs(step - TWO_PI * DT / T_d) <= math.pi / core.decimation + 1e-12, k
+            if k < n1:
+                steady.append(step)
+        psi_before, found_before = psi, math.isfinite(psi)
+    assert core.fundamental_period(x) == pytest.approx(5.2, rel=0.03)  # the new period
+    steady = np.array(steady)
+    assert len(steady) > n1 // 2
+    nominal = TWO_PI * DT / 2.6
+    assert steady.min() > 0.0 and steady.max() < 3.0 * nominal
 
 
 # --- the window and YIN code, which the fast path shares with the readable core -------------

@@ -344,8 +344,7 @@ def test_the_demonstration_phase_is_nan_until_the_fundamental_selector_has_a_per
     from drake_vic.control._afo_fast import AFOFastCore
     from drake_vic.control.afo_core import AFOConfig, AFOCore, FundamentalSelector
 
-    fundamental = AFOConfig(selector=FundamentalSelector(period_window=20.0,
-                                                         phase_time_constant=0.0))
+    fundamental = AFOConfig(selector=FundamentalSelector(period_window=20.0))
     for core, nan_first in ((AFOFastCore(fundamental, DT), True),
                             (AFOCore(AFOConfig(), DT), False)):
         x = core.initial_state()

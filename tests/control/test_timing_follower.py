@@ -89,11 +89,11 @@ def test_a_lead_behind_slows_it_down_and_the_rate_is_bounded():
 
 
 def test_within_the_deadband_nothing_changes():
-    f = Follower(0.0015 * T)  # under the 0.002-period deadband
+    f = Follower(0.004 * T)  # under the 0.005-period deadband
     f.step(int(5.0 / DT))
     s, lbar, rate, _ = f.state()
     assert (s, rate) == (0.0, 1.0)
-    assert 0.0 < lbar <= 0.0015
+    assert 0.0 < lbar <= 0.004
     assert f.period() == T  # bitwise the AFO's
 
 

@@ -59,3 +59,27 @@ def test_slow_recording_learned_within_1_3_of_the_true_period():
     assert learned.shape_error_position <= 1.3 * true.shape_error_position
     assert true.shape_error_position < 0.015  # the DMP's own accuracy at 9 s, 25 kernels
     assert math.degrees(learned.shape_error_orientation) < 3.0
+
+
+@pytest.mark.parametrize("seed, period", [(3, 2.5), (11, 6.0)])
+def test_a_multi_harmonic_3d_motion_is_learned_as_with_the_true_phase(seed, period, tmp_path):
+    # issue 29: a recorded-style motion of three harmonics per axis with the tool turning
+    # about all three (harmonic_motion), repeated exactly, taught 8 periods then alone: the
+    # DMP locked to the AFO's whole-pose phase learns it within 1.2 x the error of the same
+    # DMP given the true period and phase (uncoupled, phi = Omega t: the reference, computed
+    # without the AFO). Measured 1.00 x on both (1.05 / 1.14 mm); the phase it replaced
+    # (the selected oscillator's, corrected towards one channel's fundamental): 1.98 and
+    # 1.35 x (docs/design/afo.md)
+    from drake_vic.sim.make_recordings import harmonic_motion
+    from drake_vic.sim.operator import HandSegment
+    from drake_vic.sim.recordings import save_recording
+
+    path = save_recording(tmp_path / "motion.npz", *harmonic_motion(seed, period, 0.12))
+    seg = HandSegment(shape="recorded", recording=str(path), period=period, cycles=8.0)
+    controller = controller_profile("default")
+    learned = teach_offline(seg, controller)
+    true = teach_offline(seg, controller, period_source="true")
+    assert abs(learned.period_error) < 0.02
+    assert learned.shape_error_position <= 1.2 * true.shape_error_position, (
+        learned.shape_error_position, true.shape_error_position)
+    assert learned.shape_error_orientation <= 1.2 * true.shape_error_orientation + math.radians(0.1)

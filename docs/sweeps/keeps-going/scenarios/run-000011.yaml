@@ -86,7 +86,6 @@ controller:
       detection_periods: 2.0
       span_growth: 0.5
       period_window: 36.0
-      phase_time_constant: 0.5
   autonomy:
     gamma_r_min: 0.2
     k_r: 0.25
