@@ -44,11 +44,11 @@ class AFO(LeafSystem):
     readout). Output ``omegas`` (7): ``omega_i``
     [rad/s]. Output ``channel_weights`` (7): ``lbar_i / max_j lbar_j`` [1]. Output
     ``selected_channel`` (1): index of the channel whose period is ``T_d``. Output
-    ``demonstration_phase`` (1): ``psi`` in ``[0, 2 pi)`` [rad], with the fundamental
-    selector the whole pose's phase (``eq:pose_phase``,
-    :mod:`~drake_vic.control.fundamental_period`; NaN while there is no task period), with
-    the paper's the selected oscillator's, continuous when the selected channel changes
-    (the DMP's phase locks to it with ``DMPConfig.phase_coupling``). Output ``fundamental_period`` (1): ``T_f`` [s] of the
+    ``demonstration_phase`` (1): ``psi`` in ``[0, 2 pi)`` [rad], the phase the DMP's phase
+    locks to (``DMPConfig.phase_coupling``). With the fundamental selector it is the whole
+    pose's phase (``eq:pose_phase``, :mod:`~drake_vic.control.fundamental_period`), NaN
+    while there is no task period. With the paper's selector it is the selected
+    oscillator's phase, kept continuous when the selected channel changes. Output ``fundamental_period`` (1): ``T_f`` [s] of the
     fundamental selector (``AFOConfig.selector = FundamentalSelector()``; 0 until found,
     and with the paper's).
 
@@ -136,7 +136,7 @@ class AFO(LeafSystem):
         output.SetAtIndex(0, self._state(context)[self._k_index])
 
     def _calc_phase(self, context, output):
-        """psi = phi_k + offset (continuous when k changes)."""
+        """psi: the whole pose's (eq:pose_phase) or, with the paper's selector, phi_k + offset."""
         output.SetAtIndex(0, self._core.demonstration_phase(self._state(context)))
 
     def _calc_fundamental(self, context, output):

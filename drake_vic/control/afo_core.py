@@ -273,7 +273,7 @@ class AFOCore:
             # T_f (0 until found or while lost), each channel's aperiodicity, 1 while a T_f
             # found is lost (T_d held), the window samples the motion at T_f has been in
             # view; eq:pose_phase: psi, the correction being phased in, the template u
-            # (real parts, then imaginary) and the T_f it was taken at
+            # (real parts, then imaginary) and T_f at the last phase step
             T_f=own // n, aperiodicity=own, T_f_lost=own // n, T_f_span=own // n,
             psi=own // n, psi_correction=own // n, phase_template=2 * own,
             phase_period=own // n,
@@ -318,7 +318,7 @@ class AFOCore:
             x[L.started] = 1.0
         self._oscillator_step(x, l, zeta)
         if self.estimator is not None and x[L.T_f][0] > 0.0:
-            self._advance_phase(x)
+            self._advance_phase(x, zeta)
         if zeta == 0.0:
             # no adaptation: the window, the residuals and (omega being exactly frozen)
             # the inputs of the selection are unchanged, so the stored selection is current
@@ -407,11 +407,15 @@ class AFOCore:
             r = x[L.residual]
             x[L.residual] = r + self.residual_gain * (e * e - r)
 
-    def _advance_phase(self, x: np.ndarray) -> None:
-        """``psi += 2 pi dt / T_d`` plus this cycle's share of the last window sample's
-        correction (``eq:pose_phase``), wrapped to ``[0, 2 pi)``."""
+    def _advance_phase(self, x: np.ndarray, zeta: float) -> None:
+        """``psi += 2 pi dt / T_d`` plus, with ``zeta > 0``, this cycle's share of the last
+        window sample's correction (``eq:pose_phase``), wrapped to ``[0, 2 pi)``: the share
+        is taken on the cycles that count towards the next window sample, so the whole
+        correction is taken once (``zeta = 0`` holds the count: the correction waits)."""
         L = self.layout
-        step = TWO_PI * self.time_step / x[L.T_d] + x[L.psi_correction][0] / self.decimation
+        step = TWO_PI * self.time_step / x[L.T_d]
+        if zeta > 0.0:
+            step += x[L.psi_correction][0] / self.decimation
         x[L.psi] = math.fmod(x[L.psi][0] + step + TWO_PI, TWO_PI)
 
     def _coupling_rate(self, e: np.ndarray, omega: np.ndarray, variance: np.ndarray):

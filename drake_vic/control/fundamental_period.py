@@ -25,9 +25,10 @@ samples ``l_i(t - j dt_w)``, newest first, their mean ``lbar_i`` removed)::
     u   <- normalise(u + (dt_w / T_f) (C exp(-i psi_w) / |C| - u))
 
 ``u`` the pose's fundamental shape (a unit complex 7-vector; set from the first ``C`` with
-its phase at the demonstration phase, or at ``arg C_r`` of the channel moving most when
-there is none yet; set anew, ``psi`` kept, when ``T_f`` moves by more than
-``channel_match_tolerance``, an octave). For a periodic motion ``C(t) = C_0 exp(i Omega t)``
+its phase at the demonstration phase, or at ``arg C_r``, ``r = argmax_i |C_i|`` the
+channel moving most, when a task period is found; set anew, ``psi`` kept, when ``T_f``
+moves by more than ``channel_match_tolerance`` from one window sample to the next, an
+octave). For a periodic motion ``C(t) = C_0 exp(i Omega t)``
 exactly (the harmonics are orthogonal over one period), so ``psi_w`` advances at the
 motion's rate whatever its harmonics: every moving channel counts by its share of the
 motion, no channel is selected, and a channel that stops moving leaves it continuous. The
@@ -522,19 +523,21 @@ class FundamentalPeriodEstimator:
             return
         u = x[L.phase_template].reshape(2, -1)  # rows: real, imaginary parts
         template = u[0] + 1j * u[1]
-        T_u = float(x[L.phase_period][0])  # the T_f the template was taken at
-        new_template = not (T_u > 0.0 and abs(T_f - T_u) <= self.selector.channel_match_tolerance * T_u)
+        T_u = float(x[L.phase_period][0])  # T_f at the last window sample's phase step
+        tol = self.selector.channel_match_tolerance
+        new_template = not (T_u > 0.0 and abs(T_f - T_u) <= tol * T_u)
         psi = float(x[L.psi][0])
         if new_template:
-            # continuous where psi runs; else the phase of the channel moving most
-            psi0 = psi if math.isfinite(psi) and not found_now else float(np.angle(c[np.argmax(np.abs(c))]))
+            # continuous where psi runs on (an octave); on a period found, the phase of the
+            # channel moving most
+            psi0 = float(np.angle(c[np.argmax(np.abs(c))])) if found_now else psi
             template = c * np.exp(-1j * psi0) / norm
         psi_w = pose_phase(template, c)
         template = template + (self.sample_dt / T_f) * (c * np.exp(-1j * psi_w) / norm - template)
         template /= np.linalg.norm(template)
         u[0], u[1] = template.real, template.imag
         x[L.phase_period] = T_f
-        if found_now or new_template or not math.isfinite(psi):
+        if found_now or new_template:
             x[L.psi] = psi_w
             x[L.psi_correction] = 0.0
         else:

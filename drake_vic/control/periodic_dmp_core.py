@@ -85,8 +85,8 @@ class DMPConfig:
     max_period: float = 60.0  # largest accepted T_d; longer inputs are clipped [s]
     integration_substeps: int = 1  # Euler sub-steps of the DMP per control period [-]
     # Option (0 = the paper's uncoupled phase, dphi/dt = Omega): while learning, lock the
-    # phase to the demonstration phase psi of the AFO's selected oscillator (the paper's
-    # first future work; eq:phase_lock, periodic_dmp_phase_lock.py) with this gain [rad/s]
+    # phase to the AFO's demonstration phase psi (the paper's first future work;
+    # eq:phase_lock, periodic_dmp_phase_lock.py) with this gain [rad/s]
     phase_coupling: float = 0.0
     # the lock's correction of dphi/dt is at most this fraction of Omega [1]
     phase_coupling_limit: float = 0.5

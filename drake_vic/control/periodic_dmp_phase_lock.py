@@ -1,8 +1,8 @@
 """The periodic DMP's phase locked to the demonstration, and its wait at the hand.
 
 Not in the paper: its first future work (Sec. Conclusion, join the DMP with the AFO). With
-``DMPConfig.phase_coupling = k_psi > 0`` the phase follows the demonstration phase ``psi``
-of the AFO's selected oscillator while learning::
+``DMPConfig.phase_coupling = k_psi > 0`` the phase follows the AFO's demonstration phase
+``psi`` (the whole pose's with the fundamental selector, ``eq:pose_phase``) while learning::
 
     dphi/dt = Omega + clip(zeta k_psi wrap(psi - phi), -c Omega, c Omega)    (eq:phase_lock)
 

@@ -55,7 +55,7 @@ from drake_vic.sim.operator import (
     segment_replace,
 )
 
-__all__ = ["OfflineResult", "teach_offline", "shape_error"]
+__all__ = ["OfflineResult", "batch_reference", "harmonic_family", "shape_error", "teach_offline"]
 
 PERIOD_SOURCES = ("afo", "true")
 
@@ -289,6 +289,89 @@ def table(scenarios: list[str], profile: str = "default", cycles: float | None =
     return "\n".join(lines)
 
 
+class _RecordingDMP(PeriodicDMPCore):
+    """The readable DMP core that also keeps each learned sample's kernels ``Psi(phi)`` and
+    its target ``f_d`` (for :func:`batch_reference`)."""
+
+    def initial_state(self) -> np.ndarray:
+        self.rows, self.targets = [], []
+        return super().initial_state()
+
+    def _learn_sample(self, x, acceleration, zeta, omega, phi) -> None:
+        from drake_vic.control.periodic_dmp_equations import (
+            forcing_target, goal_error, periodic_kernels)
+
+        L = self.layout  # f_d and Psi as the core's step computes them (the log's product
+        # on a copy: the core's own step below moves it)
+        e_g = goal_error(x[L.goal_position], x[L.goal_quaternion], x[L.filter_position],
+                         x[L.filter_quaternion],
+                         previous_product=L.view(x, "learning_goal_product").copy())
+        self.targets.append(np.array(forcing_target(
+            e_g, x[self._filter_twist], acceleration, omega, self.alpha, self.beta)))
+        self.rows.append(periodic_kernels(phi - omega * self.filter_delay, self.centers,
+                                          self.widths))  # fmt: skip
+        super()._learn_sample(x, acceleration, zeta, omega, phi)
+
+
+def batch_reference(seg: HandSegment, controller: ControllerConfig | None = None, *,
+                    cycles: float = 2.0, time_step: float = 0.002) -> dict:
+    """The incremental DMP against batch fits on the same data: the DMP (uncoupled, at the
+    true period: the learning rule alone) fed ``cycles`` periods of the demonstration
+    (``zeta = 1``, the RLS of ``eq:dmpupdate``), and the same samples' targets ``f_d`` at the
+    same phases fitted at once with the same kernels and goal:
+
+    * ``lwr``: each kernel's weighted mean ``w_i = sum_t Psi_i,t f_d,t / sum_t Psi_i,t``, the
+      paper's per-kernel least squares over all the samples alike, as batch rhythmic DMPs
+      fit it (e.g. pydmps); the RLS is the same sum with the weights ``lambda^(n-1-t)`` and
+      the prior ``lambda^n / P(0)`` in the denominator (it remembers the last ~``dt / (1 -
+      lambda)`` seconds most);
+    * ``global``: ``W = argmin sum_t |Psi_t W / sum Psi_t - f_d,t|^2`` (the forcing term as
+      a whole, numpy's lstsq: the best these kernels can do on the data).
+
+    Each runs alone from the end of the teaching for 3 periods and its last period's shape
+    error is taken as in :func:`teach_offline`. Returns the errors [m, rad] and the
+    incremental one's ratio to each."""
+    controller = controller_profile("default") if controller is None else controller
+    seg = segment_replace(seg, cycles=float(cycles))
+    timing = hand_timing(seg)
+    recording = _recording(seg)
+    config = dataclasses.replace(controller.dmp, phase_coupling=0.0)
+    first = _pose7(seg, 0.0, timing, recording)
+    dmp = _RecordingDMP(initial_pose=first, config=config, time_step=time_step,
+                        initial_period=seg.period)  # fmt: skip
+    x = dmp.initial_state()
+    n_teach = int(round(cycles * seg.period / time_step))
+    pose = first
+    for k in range(n_teach):
+        pose = _pose7(seg, k * time_step, timing, recording)
+        dmp.step(x, pose, 1.0, seg.period, out=x)
+    psi, f_d = np.array(dmp.rows), np.array(dmp.targets)  # (n, N), (n, 6)
+    fits = {"lwr": (psi.T @ f_d / psi.sum(axis=0)[:, None]).T,
+            "global": np.linalg.lstsq(psi / psi.sum(axis=1, keepdims=True), f_d,
+                                      rcond=None)[0].T}  # fmt: skip
+
+    def alone(state):
+        n_alone = int(round(3.0 * seg.period / time_step))
+        n_last = int(round(seg.period / time_step))
+        t, poses = [], []
+        for k in range(n_alone):
+            dmp.step(state, pose, 0.0, seg.period, out=state)
+            if k >= n_alone - n_last:
+                t.append(k * time_step)
+                poses.append(dmp.pose_desired(state))
+        return shape_error(np.array(t), np.array(poses), seg.period, seg)
+
+    result = {}
+    for name, weights in fits.items():
+        state = x.copy()
+        dmp.layout.view(state, "weights")[:] = weights
+        result[f"{name}_position"], result[f"{name}_orientation"] = alone(state)
+    result["incremental_position"], result["incremental_orientation"] = alone(x)
+    for name in fits:
+        result[f"ratio_to_{name}"] = result["incremental_position"] / result[f"{name}_position"]
+    return result
+
+
 def harmonic_family(count: int, seed: int = 0, *, cycles: float = 10.0,
                     jitter: float = 0.0, profile: str = "default") -> list[dict]:
     """The demonstration phase on recorded-style motions of its own: ``count`` motions of
@@ -296,7 +379,7 @@ def harmonic_family(count: int, seed: int = 0, *, cycles: float = 10.0,
     drawn in [1.5, 12] s log-uniformly and sizes in [4, 20] cm, each taught ``cycles``
     periods (a human-like timing with ``jitter`` std per cycle if > 0) and learned twice:
     as built (the AFO's period and phase) and with the true phase; per motion the shape
-    error of both [m, rad] and their ratio."""
+    error of both [m, rad] and their ratio; and :func:`batch_reference` after two periods."""
     import tempfile
     from pathlib import Path
 
@@ -316,7 +399,11 @@ def harmonic_family(count: int, seed: int = 0, *, cycles: float = 10.0,
                               cycles=cycles, human=human)
             built = teach_offline(seg, controller_profile(profile), period_source="afo")
             true = teach_offline(seg, controller_profile(profile), period_source="true")
+            batch = batch_reference(seg, controller_profile(profile))
             rows.append(dict(motion=seed + i, period=period, size=size,
+                             two_periods_incremental=batch["incremental_position"],
+                             two_periods_lwr=batch["lwr_position"],
+                             two_periods_global=batch["global_position"],
                              period_error=built.period_error,
                              afo_position=built.shape_error_position,
                              afo_orientation=built.shape_error_orientation,

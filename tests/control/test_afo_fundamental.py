@@ -472,13 +472,41 @@ def test_fundamental_phases_leak_with_a_fractional_period():
     assert worst < 0.5 / m, worst
 
 
+def test_with_zeta_zero_the_phase_runs_at_the_task_period_and_the_correction_waits():
+    # once T_f is found, a second of zeta = 0 (the robot alone): no window sample, so psi
+    # advances by exactly 2 pi dt / T_d each cycle (T_d frozen), none of the correction left
+    # from the last sample (it waits for the cycles that count towards the next one);
+    # then zeta = 1: the correction left is taken, within pi / decimation per cycle
+    core = AFOFastCore(_config())
+    period = 2.6
+    n = round(6 * period / DT)
+    poses = _poses(np.arange(n + 600) * DT / period, {0: (0.03, 1), 1: (0.04, 2)})
+    L = core.layout
+    x = core.initial_state()
+    k, found = 0, None
+    while found is None or k < found + 500 or int(x[L.count]) != 7:  # a second after T_f
+        core.update(x, poses[k], 1.0)
+        k += 1
+        if found is None and core.fundamental_period(x) > 0.0:
+            found = k
+        assert k < n, "no task period"
+    assert x[L.psi_correction][0] != 0.0  # a correction being taken
+    T_d, before = float(x[L.T_d]), core.demonstration_phase(x)
+    for j in range(500):  # 1 s alone
+        core.update(x, poses[k + j], 0.0)
+    expected = math.fmod(before + 500 * (TWO_PI * DT / T_d), TWO_PI)
+    assert math.remainder(core.demonstration_phase(x) - expected, TWO_PI) == pytest.approx(
+        0.0, abs=1e-9)
+    assert float(x[L.T_d]) == T_d and int(x[L.count]) == 7
+
+
 def test_the_phase_has_no_step_when_the_period_or_its_octave_changes():
     # a jittered figure-eight whose period drifts by 10 %, then the hand twice as slow (the
     # task period doubles): from T_f found on, psi advances each cycle by 2 pi dt / T_d plus
     # its share of one window sample's correction (|wrap| <= pi over decimation cycles): no
-    # step, also where T_f moves to the new period; while the period drifts (before the
-    # change) it only moves forward, at most 3 x the nominal rate (the window phase is
-    # smooth). (Just after the change T_f is still the old one, and psi may step back by
+    # step (a phase set at once fails this), also where T_f moves to the new period; while
+    # the period drifts (before the change) it only moves forward, at most 3 x the nominal
+    # rate (the window phase does not jump between samples). (Just after the change T_f is still the old one, and psi may step back by
     # a few mrad a cycle as the window phase, at the hand's new rate, holds it back.)
     core = AFOFastCore(_config())
     timing = HandTiming(2.6, 8, HumanConfig(period_jitter=0.03, period_drift=0.1, seed=4))

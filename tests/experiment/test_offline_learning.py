@@ -83,3 +83,22 @@ def test_a_multi_harmonic_3d_motion_is_learned_as_with_the_true_phase(seed, peri
     assert learned.shape_error_position <= 1.2 * true.shape_error_position, (
         learned.shape_error_position, true.shape_error_position)
     assert learned.shape_error_orientation <= 1.2 * true.shape_error_orientation + math.radians(0.1)
+
+
+def test_the_incremental_dmp_after_two_periods_is_the_batch_fit_of_its_kernels(tmp_path):
+    # issue 29: the DMP's per-kernel RLS (eq:dmpupdate, the profile's forgetting factor)
+    # fed two periods of a multi-harmonic motion at its true period, against the same samples' targets fitted
+    # at once (batch_reference): the batch form of the same per-kernel fit (each kernel's
+    # weighted mean of f_d, as batch rhythmic DMPs fit it) within 1.1 x (measured 1.007);
+    # the least-squares fit of the forcing term as a whole, numpy's lstsq, several times
+    # better (measured 11 x): the per-kernel scheme smooths what its kernels overlap
+    from drake_vic.experiment.offline_learning import batch_reference
+    from drake_vic.sim.make_recordings import harmonic_motion
+    from drake_vic.sim.operator import HandSegment
+    from drake_vic.sim.recordings import save_recording
+
+    path = save_recording(tmp_path / "motion.npz", *harmonic_motion(11, 6.0, 0.12))
+    seg = HandSegment(shape="recorded", recording=str(path), period=6.0, cycles=2.0)
+    r = batch_reference(seg)
+    assert r["incremental_position"] <= 1.1 * r["lwr_position"], r
+    assert r["global_position"] < 0.5 * r["incremental_position"], r
