@@ -1,4 +1,4 @@
-# run 11 of sweep keeps-going (drake_vic/experiment/sweeps/keeps-going.yaml), sample 2, seed 1782853501
+# run 11 of sweep keeps-going (/work/wt-fe8/drake_vic/experiment/sweeps/keeps-going.yaml), sample 2, seed 1782853501
 name: people-figure8
 description: a 6 x 3 cm figure-eight at ~2 s on the table, human-like timing (3 %
   jitter std, +10 % drift)
