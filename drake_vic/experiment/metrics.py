@@ -36,6 +36,7 @@ from drake_vic.control.autonomy_regulator_core import AutonomyCore
 from drake_vic.control.fundamental_period import FundamentalSelector
 from drake_vic.control.pose_math import pose_error_tcp
 from drake_vic.experiment.passivity import check_passivity
+from drake_vic.sim.operator import hand_timing
 
 __all__ = ["AUTONOMOUS_GAMMA", "compute_summary", "contact_force", "learning_outcome",
            "tracking_errors"]
@@ -204,8 +205,9 @@ def _why_gamma_stayed_low(log: dict, scenario, win: np.ndarray) -> str:
 def teaching_figures(log: dict, timeline, i: int) -> dict:
     """Issue 14's teaching figures of demonstration ``i``, from the hand's first stroke on
     the surface (the end of the approach, ``path_start``): when gamma first reached 0.95
-    (s, and in nominal periods); the period estimate at the release against the mean of the
-    last three demonstrated cycles, and at that first autonomy against the three cycles
+    (s, and in cycles the hand demonstrated by then: its phase, a pause not counted; nominal
+    periods for an exact repetition); the period estimate at the release against the mean
+    of the last three demonstrated cycles (the hand's own periods, a pause not counted), and at that first autonomy against the three cycles
     completed before it (the estimate freezes there when the robot takes over before the
     hand lets go); how often the AFO's selected channel changed after the
     first two periods. The release's figures are left out where the log ends before it."""
@@ -216,9 +218,12 @@ def teaching_figures(log: dict, timeline, i: int) -> dict:
     out: dict = {}
     after = t >= stroke
     reached = np.flatnonzero(after & (gamma >= AUTONOMOUS_GAMMA))
+    timing = hand_timing(seg)
     out["time_stroke_to_autonomy_s"] = float(t[reached[0]] - stroke) if reached.size else None
-    out["periods_stroke_to_autonomy"] = (out["time_stroke_to_autonomy_s"] / T
-                                         if reached.size else None)  # fmt: skip
+    out["periods_stroke_to_autonomy"] = None
+    if reached.size:
+        tau = out["time_stroke_to_autonomy_s"]
+        out["periods_stroke_to_autonomy"] = timing.phase(tau) if timing is not None else tau / T
     cycles = timeline.cycle_periods[i] if i < len(timeline.cycle_periods) else []
     before = np.flatnonzero(t < release)
     # the figures "at the release" only where the log reaches it (a run cut short does not)
@@ -231,7 +236,8 @@ def teaching_figures(log: dict, timeline, i: int) -> dict:
     if cycles and reached.size:
         # the robot may take over before the hand lets go: the estimate then froze at
         # autonomy, so it is also compared with the three cycles completed before it
-        ends = stroke + np.cumsum(cycles)
+        ends = stroke + (np.array([timing.time_of_phase(k + 1.0) for k in range(len(cycles))])
+                         if timing is not None else np.cumsum(cycles))  # (a pause's time in)
         t_auto = float(t[reached[0]])
         done = [T_k for T_k, end in zip(cycles, ends) if end <= t_auto]
         if done:

@@ -337,8 +337,8 @@ class Timeline:
     segments: list[HandSegment]
     releases: list[float]
     duration: float
-    # per demonstration, the demonstrated period of each complete cycle [s] (the pause of
-    # a hesitation included), as the hand runs them
+    # per demonstration, the demonstrated period of each complete cycle [s], the hand's
+    # own (a hesitation's pause is not part of it: HandTiming.cycle_periods)
     cycle_periods: list[list[float]] = field(default_factory=list)
     # per demonstration, the release as scheduled (when the drawn cycles are done) [s]; the
     # same as ``releases`` unless a hand let go earlier (:meth:`with_releases`)

@@ -27,8 +27,9 @@ and deterministic:
   rest; ``d = 0`` is today's sinusoid. On a line or a tilt the hand's speed is zero where it
   stops, so it stays continuous; on a circle or figure-eight the hand stops from speed;
 * **hesitation**: at the first stroke end of cycle ``hesitation_cycle``
-  (``phi = k + 1/4``) the hand pauses ``hesitation_duration`` seconds, which lengthens that
-  cycle's demonstrated period;
+  (``phi = k + 1/4``) the hand pauses ``hesitation_duration`` seconds. A pause is not a
+  cycle: it is not counted in that cycle's period (:meth:`HandTiming.cycle_periods`), only
+  in its time (:meth:`HandTiming.time_of_phase`);
 * **amplitude** ``A(phi) = A_k + (A_{k+1} - A_k) (3 u^2 - 2 u^3)``, ``A_k = 1 + jitter m_k``
   (``m_k`` standard normal, clipped at 3): a factor on the path's size, ``A_k`` at the start
   of cycle ``k``, smooth in between (each stroke end has its own reach).
@@ -157,9 +158,13 @@ class HandTiming:
         return self.time_of_phase(self.cycles)
 
     def cycle_periods(self) -> list[float]:
-        """The demonstrated period of each complete cycle [s] (the pause included)."""
-        return [self.time_of_phase(k + 1.0) - self.time_of_phase(float(k))
-                for k in range(int(math.floor(self.cycles + 1e-9)))]
+        """The demonstrated period of each complete cycle [s], the hand's own: a pause is
+        not part of it (the cycle's time from start to end less the pause in it)."""
+        out = []
+        for k in range(int(math.floor(self.cycles + 1e-9))):
+            span = self.time_of_phase(k + 1.0) - self.time_of_phase(float(k))
+            out.append(span - self.pause if k < self.pause_phase < k + 1.0 else span)
+        return out
 
     # --- time -> phase ---------------------------------------------------------------
     def phase(self, tau: float) -> float:

@@ -160,6 +160,29 @@ def test_teaching_figures_from_the_first_stroke_by_hand():
     assert out["channel_at_release"] == 2
 
 
+def test_a_pause_is_not_a_cycle_in_the_teaching_figures():
+    # 5 cycles of 4 s with a 1.5 s pause at the first stroke end of cycle 1 (phase 1.25, 5 s
+    # after the first stroke): autonomous 9 s after the first stroke, the hand has shown
+    # (9 - 1.5) / 4 = 1.875 cycles, not 9 / 4; the last three cycles are 4 s each (the
+    # pause not in them); the release 21.5 s after the first stroke; the cycles completed
+    # before the autonomy at 9 s: the first (4 s) only (the second ends at 9.5 s)
+    s = _scenario(cycles=5.0, human=HumanConfig(hesitation_cycle=1, hesitation_duration=1.5))
+    tl = build_timeline(s)
+    seg = tl.segments[0]
+    stroke, release = seg.path_start_time, seg.release_time
+    assert release - stroke == pytest.approx(21.5, abs=1e-9)
+    assert tl.cycle_periods[0] == pytest.approx([4.0] * 5, abs=1e-9)
+    t = np.arange(0.0, tl.duration, DT)
+    gamma = np.where(t >= stroke + 9.0, 1.0, 0.0)
+    log = {"t": t, "autonomy": gamma, "period": np.full(len(t), 4.2),
+           "selected_channel": np.zeros(len(t))}
+    out = metrics.teaching_figures(log, tl, 0)
+    assert out["periods_stroke_to_autonomy"] == pytest.approx(1.875, abs=2 * DT / 4.0)
+    assert out["period_last_three_cycles_s"] == pytest.approx(4.0, abs=1e-9)
+    assert out["period_error_at_release_pct"] == pytest.approx(5.0, abs=1e-6)
+    assert out["period_last_three_before_autonomy_s"] == pytest.approx(4.0, abs=1e-9)
+
+
 def test_release_figures_are_not_measured_where_the_log_ends_before_the_release():
     s = _scenario(cycles=5.0)
     tl = build_timeline(s)  # stroke at 4 s, release at 24 s

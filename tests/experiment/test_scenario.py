@@ -249,7 +249,7 @@ demonstrations:
     assert tl.segments[0].human == s.demonstrations[0].human
     periods = tl.cycle_periods[0]
     assert periods == timing.cycle_periods() and len(periods) == 5
-    assert periods[1] == pytest.approx(timing.T[1] + 0.8)  # the hesitation's cycle
+    assert periods[1] == pytest.approx(timing.T[1])  # the hesitation's cycle, its pause not in
     assert tl.demonstrated_period(0) == pytest.approx(sum(periods[-3:]) / 3.0)
     assert tl.phases[-1].end == tl.releases[0] + 10.0
 

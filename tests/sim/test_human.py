@@ -131,7 +131,9 @@ def test_hesitation_pauses_at_the_first_stroke_end_of_its_cycle():
     for tau in (9.0, 9.7, 10.49):
         assert timing.phase(tau) == pytest.approx(2.25, abs=1e-12)
     assert timing.phase(10.5 + 1.0) == pytest.approx(2.5, abs=1e-12)
-    assert timing.cycle_periods() == pytest.approx([4.0, 4.0, 5.5, 4.0], abs=1e-12)
+    # a pause is not a cycle: the hand's own periods are 4 s each, the cycle's time 5.5 s
+    assert timing.cycle_periods() == pytest.approx([4.0, 4.0, 4.0, 4.0], abs=1e-12)
+    assert timing.time_of_phase(3.0) - timing.time_of_phase(2.0) == pytest.approx(5.5, abs=1e-12)
     assert timing.duration == pytest.approx(17.5, abs=1e-12)
 
 
