@@ -24,12 +24,14 @@ samples ``l_i(t - j dt_w)``, newest first, their mean ``lbar_i`` removed)::
     psi_w = arg sum_i conj(u_i) C_i                                   (eq:pose_phase)
     u   <- normalise(u + (dt_w / T_f) (C exp(-i psi_w) / |C| - u))
 
-``u`` the pose's fundamental shape (a unit complex 7-vector; set from the first ``C`` with
-its phase at the demonstration phase, or at ``arg C_r``, ``r = argmax_i |C_i|`` the
-channel moving most, when a task period is found; set anew, ``psi`` kept, when ``T_f``
-moves by more than ``channel_match_tolerance`` from one window sample to the next, an
-octave). For a periodic motion ``C(t) = C_0 exp(i Omega t)``
-exactly (the harmonics are orthogonal over one period), so ``psi_w`` advances at the
+``u`` is the pose's fundamental shape, a unit complex 7-vector. It is set when there is none
+at this period: when a task period is found, ``u = C exp(-i arg C_r) / |C|`` (``r =
+argmax_i |C_i|``, the channel moving most); when ``T_f`` moves by more than
+``channel_match_tolerance`` between window samples (an octave), ``u = C exp(-i psi) / |C|``,
+so ``psi`` stays continuous. A task period lost and found again at the same period keeps
+its ``u``, and with it the phase the DMP learned against. For a periodic motion
+``C(t) = C_0 exp(i Omega t)`` exactly (the harmonics are orthogonal over one period), so
+``psi_w`` advances at the
 motion's rate whatever its harmonics: every moving channel counts by its share of the
 motion, no channel is selected, and a channel that stops moving leaves it continuous. The
 AFO advances ``psi`` at ``2 pi / T_d`` each control cycle and phases in ``wrap(psi_w -
