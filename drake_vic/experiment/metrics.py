@@ -114,7 +114,7 @@ def learning_outcome(log: dict, scenario, timeline, i: int) -> dict:
     periods = timeline.cycle_periods[i] if i < len(timeline.cycle_periods) else []
     d = scenario.demonstrations[i]
     T_demo = timeline.demonstrated_period(i) or d.nominal_period()
-    T_last = periods[-1] if periods else T_demo
+    T_last = _last_cycles_span(timeline.segments[i], len(periods), 1) if periods else T_demo
     win = (t >= max(release - T_last, teach.start)) & (t < release)
     reasons = [f"gamma {g_rel:.2f} below {AUTONOMOUS_GAMMA} at release"]
     T_est = np.asarray(log["period"])[win]
@@ -202,14 +202,30 @@ def _why_gamma_stayed_low(log: dict, scenario, win: np.ndarray) -> str:
             f"{float(g[-1]):.2f} over the last demonstrated period)")
 
 
+def _cycle_ends(seg, n: int) -> np.ndarray:
+    """The end times of the first ``n`` cycles of segment ``seg`` after its first stroke
+    [s]: the hand's, a pause in the cycle's time (its period without it:
+    ``HandTiming.cycle_periods``)."""
+    timing = hand_timing(seg)
+    if timing is None:
+        return seg.period * np.arange(1.0, n + 1.0)
+    return np.array([timing.time_of_phase(k + 1.0) for k in range(n)])
+
+
+def _last_cycles_span(seg, n_cycles: int, last: int) -> float:
+    """The time [s] the last ``last`` of ``n_cycles`` complete cycles took (a pause in)."""
+    ends = np.concatenate(([0.0], _cycle_ends(seg, n_cycles)))
+    return float(ends[-1] - ends[max(0, n_cycles - last)])
+
+
 def teaching_figures(log: dict, timeline, i: int) -> dict:
     """Issue 14's teaching figures of demonstration ``i``, from the hand's first stroke on
     the surface (the end of the approach, ``path_start``): when gamma first reached 0.95
     (s, and in cycles the hand demonstrated by then: its phase, a pause not counted; nominal
     periods for an exact repetition); the period estimate at the release against the mean
-    of the last three demonstrated cycles (the hand's own periods, a pause not counted), and at that first autonomy against the three cycles
-    completed before it (the estimate freezes there when the robot takes over before the
-    hand lets go); how often the AFO's selected channel changed after the
+    of the last three demonstrated cycles (the hand's own periods, a pause not counted),
+    and at that first autonomy against the three cycles completed before it (the estimate
+    freezes there when the robot takes over before the hand lets go); how often the AFO's selected channel changed after the
     first two periods. The release's figures are left out where the log ends before it."""
     t = np.asarray(log["t"])
     seg = timeline.segments[i]
@@ -236,8 +252,7 @@ def teaching_figures(log: dict, timeline, i: int) -> dict:
     if cycles and reached.size:
         # the robot may take over before the hand lets go: the estimate then froze at
         # autonomy, so it is also compared with the three cycles completed before it
-        ends = stroke + (np.array([timing.time_of_phase(k + 1.0) for k in range(len(cycles))])
-                         if timing is not None else np.cumsum(cycles))  # (a pause's time in)
+        ends = stroke + _cycle_ends(seg, len(cycles))
         t_auto = float(t[reached[0]])
         done = [T_k for T_k, end in zip(cycles, ends) if end <= t_auto]
         if done:
@@ -264,7 +279,7 @@ def path_distance_rms(log: dict, timeline, i: int, executed: np.ndarray) -> floa
     t = np.asarray(log["t"])
     seg = timeline.segments[i]
     cycles = timeline.cycle_periods[i] if i < len(timeline.cycle_periods) else []
-    span = float(np.sum(cycles[-3:])) if cycles else 3.0 * seg.period
+    span = _last_cycles_span(seg, len(cycles), 3) if cycles else 3.0 * seg.period
     taught = (t >= max(seg.release_time - span, seg.path_start_time)) & (t < seg.release_time)
     if not taught.any() or not executed.any():
         return None

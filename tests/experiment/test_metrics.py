@@ -160,27 +160,46 @@ def test_teaching_figures_from_the_first_stroke_by_hand():
     assert out["channel_at_release"] == 2
 
 
-def test_a_pause_is_not_a_cycle_in_the_teaching_figures():
-    # 5 cycles of 4 s with a 1.5 s pause at the first stroke end of cycle 1 (phase 1.25, 5 s
-    # after the first stroke): autonomous 9 s after the first stroke, the hand has shown
-    # (9 - 1.5) / 4 = 1.875 cycles, not 9 / 4; the last three cycles are 4 s each (the
-    # pause not in them); the release 21.5 s after the first stroke; the cycles completed
-    # before the autonomy at 9 s: the first (4 s) only (the second ends at 9.5 s)
-    s = _scenario(cycles=5.0, human=HumanConfig(hesitation_cycle=1, hesitation_duration=1.5))
+@pytest.mark.parametrize("drift", [0.0, 0.2])
+def test_a_pause_is_not_a_cycle_in_the_teaching_figures(drift):
+    # 5 cycles from 4 s, drifting to 4 (1 + drift) (T_k = 4 (1 + drift k / 4)), with a
+    # 1.5 s pause at the first stroke end of cycle 1 (phase 1.25): the hand's own periods
+    # are T_k, the pause not in them; autonomous 9 s after the first stroke, the hand has
+    # shown 1 + (9 - 1.5 - 4) / T_1 cycles (to the drift's smoothing, ~0.01 s), not 9 / 4;
+    # of the cycles completed by then only the first (4 s; the second ends at 4 + T_1 +
+    # 1.5 > 9 s, where the periods alone would end it at 4 + T_1 < 9 s with the drift);
+    # the last three cycles' mean (T_2 + T_3 + T_4) / 3 against the 4.2 s estimate
+    s = _scenario(cycles=5.0, human=HumanConfig(period_drift=drift, hesitation_cycle=1,
+                                                hesitation_duration=1.5))
     tl = build_timeline(s)
     seg = tl.segments[0]
     stroke, release = seg.path_start_time, seg.release_time
-    assert release - stroke == pytest.approx(21.5, abs=1e-9)
-    assert tl.cycle_periods[0] == pytest.approx([4.0] * 5, abs=1e-9)
+    T = [4.0 * (1.0 + drift * k / 4.0) for k in range(5)]
+    assert release - stroke == pytest.approx(sum(T) + 1.5, abs=1e-9)
+    assert tl.cycle_periods[0] == pytest.approx(T, abs=1e-9)
     t = np.arange(0.0, tl.duration, DT)
     gamma = np.where(t >= stroke + 9.0, 1.0, 0.0)
     log = {"t": t, "autonomy": gamma, "period": np.full(len(t), 4.2),
            "selected_channel": np.zeros(len(t))}
     out = metrics.teaching_figures(log, tl, 0)
-    assert out["periods_stroke_to_autonomy"] == pytest.approx(1.875, abs=2 * DT / 4.0)
-    assert out["period_last_three_cycles_s"] == pytest.approx(4.0, abs=1e-9)
-    assert out["period_error_at_release_pct"] == pytest.approx(5.0, abs=1e-6)
+    assert out["periods_stroke_to_autonomy"] == pytest.approx(1.0 + 3.5 / T[1], abs=0.005)
+    last_three = sum(T[2:]) / 3.0
+    assert out["period_last_three_cycles_s"] == pytest.approx(last_three, abs=1e-9)
+    assert out["period_error_at_release_pct"] == pytest.approx(
+        100.0 * (4.2 - last_three) / last_three, abs=1e-6)
     assert out["period_last_three_before_autonomy_s"] == pytest.approx(4.0, abs=1e-9)
+
+
+def test_the_last_cycles_windows_count_a_pause_in_their_time():
+    # the windows of "the last n taught cycles" (the path compared with, the last period
+    # before the release) are their time, a pause in it counted: 5 cycles of 4 s with a
+    # 1.5 s pause in cycle 3 (by hand: the last three 4 + 5.5 + 4 s, the last two 9.5 s)
+    s = _scenario(cycles=5.0, human=HumanConfig(hesitation_cycle=3, hesitation_duration=1.5))
+    tl = build_timeline(s)
+    seg = tl.segments[0]
+    assert metrics._last_cycles_span(seg, 5, 3) == pytest.approx(13.5, abs=1e-9)
+    assert metrics._last_cycles_span(seg, 5, 1) == pytest.approx(4.0, abs=1e-9)
+    assert metrics._last_cycles_span(seg, 5, 2) == pytest.approx(9.5, abs=1e-9)
 
 
 def test_release_figures_are_not_measured_where_the_log_ends_before_the_release():
