@@ -164,7 +164,8 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # demonstrations as people give them (issue 14; README "Demonstrations as people give
     # them"): the task period is the fundamental of the whole pose, not the longest
     # channel's reading (eq:periodselector took sub-harmonics and wobbles: a 2 s figure-eight
-    # read 4.5 s, the 10 s loop 5 s), over 1.5-12 s, found two periods into the strokes and
+    # read 4.5 s, the 10 s loop 5 s), over 1.5-12.5 s (a person aiming at 12 s runs 12.5 s;
+    # the window holds three of those periods), found two periods into the strokes and
     # held through a disturbed stretch; the DMP's phase is locked to the demonstration's
     # (the paper's first future work), so a moving period estimate does not warp what it
     # learns (until there is a phase it waits, at rest, at the hand, and gamma does not
@@ -174,11 +175,10 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # rather than 2 pi / omega, which ripples by several % on stick-slip teaching signals;
     # the detection (2 periods), the hysteresis, the analysis' start moving forward at half
     # a sample per sample (paper-wiping's edge read 1.6 % long while the robot took over)
-    # and the demonstration phase from the window (a figure-eight's oscillator phase drifted
-    # 2.5 rad over two periods after T_f was found): FundamentalSelector's defaults
-    # (docs/design/afo.md)
-    config.afo.selector = FundamentalSelector(period_window=36.0)
-    config.afo.omega_min = 2.0 * math.pi / 12.0
+    # and the demonstration phase of the whole pose (an oscillator's phase wobbles with
+    # the harmonics it does not model): FundamentalSelector's defaults (docs/design/afo.md)
+    config.afo.selector = FundamentalSelector(period_window=38.0)
+    config.afo.omega_min = 2.0 * math.pi / 12.5
     config.afo.omega_max = 2.0 * math.pi / 1.5
     config.dmp.phase_coupling = 5.0
     # the strokes the period was found in are learned when it is found (the DMP kept them

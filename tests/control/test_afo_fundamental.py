@@ -29,7 +29,7 @@ TWO_PI = 2.0 * math.pi
 
 
 def _config(**changes) -> AFOConfig:
-    """The default profile's AFO (the fundamental selector over 1.5-12 s), with ``changes``
+    """The default profile's AFO (the fundamental selector over 1.5-12.5 s), with ``changes``
     to its selector's fields (or, for the AFO's own fields, to those)."""
     from drake_vic.control.controller import controller_profile
 
@@ -123,6 +123,25 @@ def test_follows_a_drifting_jittered_period(jitter, drift, seed):
     assert abs(t_d[-1] / target - 1.0) < 0.02, (t_d[-1], target)
     t = (np.arange(len(t_d)) + 1) * 50 * DT
     assert _changes(k_sel[t > 2 * 3.0]) <= 1
+
+
+@pytest.mark.parametrize("period, seed", [(12.4, 1), (12.2, 2)])
+def test_a_person_aiming_at_12_s_is_read(period, seed):
+    # issue 29: a person aiming at 12 s runs up to 12.5 s; a loop at 12.4 / 12.2 s with 3 %
+    # jitter over 6 cycles: the task period is found and, at the end, within 2 % of the
+    # mean of the hand's last three cycles (HandTiming's draws: the reference). With the
+    # range 1.5-12 s (before) the 12.4 s loop was never found, the 12.2 s one found and lost
+    timing = HandTiming(period, 6, HumanConfig(period_jitter=0.03, seed=seed))
+    n = round(timing.duration / DT)
+    path = np.array([timing(k * DT)[0] for k in range(n)])
+    poses = _poses(path, {0: (0.08, 1)})
+    poses[:, 1] = 0.1 + 0.08 * np.cos(TWO_PI * path)  # a circle of 8 cm
+    core = AFOFastCore(_config())
+    x = core.initial_state()
+    for k in range(n):
+        core.update(x, poses[k], 1.0)
+    target = float(np.mean(timing.cycle_periods()[-3:]))
+    assert core.fundamental_period(x) == pytest.approx(target, rel=0.02)
 
 
 def test_stays_with_its_channel_and_the_phase_is_continuous_when_it_must_change():
