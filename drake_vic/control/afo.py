@@ -48,7 +48,8 @@ class AFO(LeafSystem):
     locks to (``DMPConfig.phase_coupling``). With the fundamental selector it is the whole
     pose's phase (``eq:pose_phase``, :mod:`~drake_vic.control.fundamental_period`), NaN
     while there is no task period. With the paper's selector it is the selected
-    oscillator's phase, kept continuous when the selected channel changes. Output ``fundamental_period`` (1): ``T_f`` [s] of the
+    oscillator's phase, kept continuous when the selected channel changes. Output
+    ``fundamental_period`` (1): ``T_f`` [s] of the
     fundamental selector (``AFOConfig.selector = FundamentalSelector()``; 0 until found,
     and with the paper's).
 

@@ -237,7 +237,8 @@ class AFOCore:
     sample), ``write`` (the ring buffer's next row), ``filled`` (its samples); ``buffer``
     the window, shape ``(window_length, 7)``; with a :class:`WindowReadout` its ``readout``
     ``T_i`` (empty otherwise); the selection ``T_d, k, weights``; ``phase_offset`` (the
-    paper's selector's ``psi = phi_k + phase_offset``); and with the fundamental selector its parts (``T_f``,
+    paper's selector's ``psi = phi_k + phase_offset``); and with the fundamental selector
+    its parts (``T_f``,
     ``aperiodicity``, ``T_f_lost``, ``T_f_span``, ``psi``, ``psi_correction``,
     ``phase_template``, ``phase_period``; empty otherwise).
     """

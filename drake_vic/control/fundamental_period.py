@@ -68,7 +68,6 @@ __all__ = [
     "cumulative_mean_normalized_difference",
     "difference_function",
     "first_dips",
-    "fundamental_phases",
     "fundamental_vector",
     "window_periods",
 ]
@@ -190,29 +189,14 @@ def first_dips(d_prime: np.ndarray, lag_min: int, lag_hi: int, threshold: float)
     return found, lag_min + i + np.clip(shift, -0.5, 0.5)
 
 
-def fundamental_phases(newest_first: np.ndarray, omega_dt: float, with_power: bool = False):
-    """The phase [rad] at the newest sample of each column's fundamental: ``arg C`` with
-    ``C = sum_j (s_j - mean) exp(i omega dt_w j)`` over the samples ``s_j`` newest first
-    (shape (m, 7), ``m dt_w`` one period ``2 pi / omega``; ``omega_dt = omega dt_w``),
-    shape (7,). For ``s(t) = A cos(omega t + theta)`` sampled over one period it is
-    ``omega t_0 + theta`` at the newest sample's time ``t_0``, and ``|C| = m A / 2``. With
-    ``with_power``, also ``(2 |C| / m)^2``, the fundamental's squared amplitude ``A^2``.
-    ``m`` is ``T / dt_w`` rounded, so the phase leaks by up to ~``0.5 / m`` rad."""
-    s = newest_first - newest_first.mean(axis=0)
-    m = s.shape[0]
-    c = np.exp(1j * omega_dt * np.arange(m)) @ s
-    if not with_power:
-        return np.angle(c)
-    return np.angle(c), np.abs(2.0 * c / m) ** 2
-
-
 def fundamental_vector(newest_first: np.ndarray, omega_dt: float,
                        scale: np.ndarray) -> np.ndarray:
     """``C_i`` of ``eq:pose_phase``, shape (7,) complex: ``sqrt(c_i) (2 / m) sum_j (s_ij -
     mean_i) exp(i omega dt_w j)`` over the samples ``s_j`` newest first (shape (m, 7), one
     period; ``omega_dt = omega dt_w``), ``scale = c_i``. For ``s_i(t) = A_i cos(omega t +
     theta_i)`` over one period it is ``sqrt(c_i) A_i exp(i (omega t_0 + theta_i))`` at the
-    newest sample's time ``t_0``."""
+    newest sample's time ``t_0``. ``m`` is ``T / dt_w`` rounded, so the phase leaks by up to
+    ~``0.5 / m`` rad."""
     s = newest_first - newest_first.mean(axis=0)
     m = s.shape[0]
     return (np.exp(1j * omega_dt * np.arange(m)) @ s) * ((2.0 / m) * np.sqrt(scale))

@@ -202,11 +202,11 @@ def _why_gamma_stayed_low(log: dict, scenario, win: np.ndarray) -> str:
             f"{float(g[-1]):.2f} over the last demonstrated period)")
 
 
-def _cycle_ends(seg, n: int) -> np.ndarray:
+def _cycle_ends(seg, n: int, timing=None) -> np.ndarray:
     """The end times of the first ``n`` cycles of segment ``seg`` after its first stroke
     [s]: the hand's, a pause in the cycle's time (its period without it:
-    ``HandTiming.cycle_periods``)."""
-    timing = hand_timing(seg)
+    ``HandTiming.cycle_periods``); ``timing``: ``hand_timing(seg)``, if already built."""
+    timing = hand_timing(seg) if timing is None else timing
     if timing is None:
         return seg.period * np.arange(1.0, n + 1.0)
     return np.array([timing.time_of_phase(k + 1.0) for k in range(n)])
@@ -225,8 +225,8 @@ def teaching_figures(log: dict, timeline, i: int) -> dict:
     periods for an exact repetition); the period estimate at the release against the mean
     of the last three demonstrated cycles (the hand's own periods, a pause not counted),
     and at that first autonomy against the three cycles completed before it (the estimate
-    freezes there when the robot takes over before the hand lets go); how often the AFO's selected channel changed after the
-    first two periods. The release's figures are left out where the log ends before it."""
+    freezes there when the robot takes over before the hand lets go); how often the AFO's
+    selected channel changed after the first two periods. The release's figures are left out where the log ends before it."""
     t = np.asarray(log["t"])
     seg = timeline.segments[i]
     stroke, release, T = seg.path_start_time, seg.release_time, seg.period
@@ -252,7 +252,7 @@ def teaching_figures(log: dict, timeline, i: int) -> dict:
     if cycles and reached.size:
         # the robot may take over before the hand lets go: the estimate then froze at
         # autonomy, so it is also compared with the three cycles completed before it
-        ends = stroke + _cycle_ends(seg, len(cycles))
+        ends = stroke + _cycle_ends(seg, len(cycles), timing)
         t_auto = float(t[reached[0]])
         done = [T_k for T_k, end in zip(cycles, ends) if end <= t_auto]
         if done:

@@ -394,7 +394,8 @@ def harmonic_family(count: int, seed: int = 0, *, cycles: float = 10.0,
             size = float(rng.uniform(0.04, 0.20))
             path = save_recording(Path(tmp) / f"harmonic-{seed + i}.npz",
                                   *harmonic_motion(seed + i, period, size))
-            human = HumanConfig(period_jitter=jitter, seed=seed + i) if jitter > 0 else HumanConfig()
+            human = (HumanConfig(period_jitter=jitter, seed=seed + i) if jitter > 0
+                     else HumanConfig())
             seg = HandSegment(shape="recorded", recording=str(path), period=period,
                               cycles=cycles, human=human)
             built = teach_offline(seg, controller_profile(profile), period_source="afo")

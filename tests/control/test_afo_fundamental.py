@@ -19,7 +19,7 @@ from drake_vic.control.fundamental_period import (
     cumulative_mean_normalized_difference,
     difference_function,
     first_dips,
-    fundamental_phases,
+    fundamental_vector,
     window_periods,
 )
 from drake_vic.sim.human import HandTiming, HumanConfig
@@ -375,18 +375,20 @@ def test_detection_and_hysteresis_config_errors():
             AFOCore(_config(span_growth=growth))
 
 
-def test_fundamental_phases_by_hand():
+def test_fundamental_vector_by_hand():
     # one period of A cos(omega t + theta) + a 2nd harmonic + a constant, sampled newest
-    # first at dt_w = 40 ms: the phase at the newest sample t_0 is omega t_0 + theta, the
-    # power A^2; the harmonic and the constant do not count (orthogonal over a period).
-    # (A period that is not a whole number of samples: fundamental_phases_leak below.)
+    # first at dt_w = 40 ms, unit lever arms: the phase at the newest sample t_0 is
+    # omega t_0 + theta, the modulus A; the harmonic and the constant do not count
+    # (orthogonal over a period). (A period that is not a whole number of samples:
+    # the leak test below.)
     dt_w, T, t0 = 0.04, 2.4, 7.3
     omega = TWO_PI / T
     t = t0 - dt_w * np.arange(round(T / dt_w))
     s = np.zeros((t.size, 7))
     s[:, 0] = 0.03 * np.cos(omega * t + 0.4) + 0.05 * np.sin(2 * omega * t) + 0.5
     s[:, 1] = 0.01 * np.sin(omega * t)  # = 0.01 cos(omega t - pi / 2)
-    theta, power = fundamental_phases(s, omega * dt_w, with_power=True)
+    c = fundamental_vector(s, omega * dt_w, np.ones(7))
+    theta, power = np.angle(c), np.abs(c) ** 2
     expected = np.angle(np.exp(1j * (omega * t0 + np.array([0.4, -math.pi / 2]))))
     np.testing.assert_allclose(np.angle(np.exp(1j * (theta[:2] - expected))), 0.0, atol=1e-9)
     np.testing.assert_allclose(power[:2], [0.03**2, 0.01**2], rtol=1e-9)
@@ -475,7 +477,7 @@ def test_the_whole_pose_phase_by_hand():
     assert abs(c[1]) == pytest.approx(0.02, rel=1e-9)
 
 
-def test_fundamental_phases_leak_with_a_fractional_period():
+def test_fundamental_vector_leaks_with_a_fractional_period():
     # T / dt_w = 37.6 samples, rounded to 38: the phase is still within 0.5 / m rad (the
     # docstring's bound: the cross term's share) at any phase of the signal
     dt_w, T = 0.04, 1.504
@@ -486,7 +488,7 @@ def test_fundamental_phases_leak_with_a_fractional_period():
         t = t0 - dt_w * np.arange(m)
         s = np.zeros((m, 7))
         s[:, 0] = np.cos(omega * t + 0.4)
-        theta = fundamental_phases(s, omega * dt_w)[0]
+        theta = np.angle(fundamental_vector(s, omega * dt_w, np.ones(7))[0])
         worst = max(worst, abs(math.remainder(theta - (omega * t0 + 0.4), TWO_PI)))
     assert worst < 0.5 / m, worst
 
