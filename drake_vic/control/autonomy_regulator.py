@@ -34,10 +34,13 @@ class AutonomyRegulator(LeafSystem):
         - tank_power
         - demonstration_phase
         - learned_periods
+        - back_on_task
         output_ports:
         - autonomy
         - learning_factor
         - tank_power_filtered
+        - resuming
+        - task
 
     Input ``pose_measured`` (7) and ``pose_desired`` (7): TCP poses ``(p_xyz [m], q_wxyz)``
     in the robot base frame. Input ``twist_measured`` (6): TCP twist ``(v [m/s],
@@ -47,12 +50,19 @@ class AutonomyRegulator(LeafSystem):
     (``autonomy_regulator_core``: no autonomy without a task period); left unconnected, no
     such gate (the paper's). Input ``learned_periods`` (1, optional): the DMP's; below 1
     gamma does not rise either (wired for a phase-locked DMP, which waits at the hand, so
-    its error is small, until it has learned a period). Output ``autonomy`` (1): gamma in
+    its error is small, until it has learned a period). Input ``back_on_task`` (1,
+    optional): TaskResume's, 0 while a resumed task walks back onto its motion (gamma held
+    at ``RESUME_RETURN_GAMMA`` meanwhile). Output ``autonomy`` (1): gamma in
     ``[0, 1]``. Output ``learning_factor`` (1):
-    ``zeta = (1 - gamma)^2``. Output ``tank_power_filtered`` (1): xi [W] (``eq:lowpass``).
+    ``zeta = (1 - gamma)^2`` (0 while a held task resumes). Output ``tank_power_filtered``
+    (1): xi [W] (``eq:lowpass``). Output ``resuming`` (1): 1 while a held task resumes (option
+    ``resume_quiet_time``; always 0 without it), for
+    :class:`~drake_vic.control.task_resume.TaskResume`, which holds the desired pose then.
+    Output ``task`` (1): 2 while a held task resumes, 1 while the robot runs alone, 0 else
+    (``AutonomyCore.task_mode``; the DMP keeps the task it runs alone and puts it back).
 
-    The discrete state is ``(gamma, xi)`` (with the timing tolerance ``(gamma, xi,
-    taken_over)``; ``core.layout``), updated every ``time_step``; the
+    The discrete state is ``(gamma, xi)`` (with the timing tolerance or the resume more,
+    ``core.layout``), updated every ``time_step``; the
     outputs are computed from it only. The core holds no state of its own.
     """
 
@@ -68,6 +78,7 @@ class AutonomyRegulator(LeafSystem):
         self._tank_power_input = self.DeclareVectorInputPort("tank_power", 1)
         self._phase_input = self.DeclareVectorInputPort("demonstration_phase", 1)
         self._learned_input = self.DeclareVectorInputPort("learned_periods", 1)
+        self._back_input = self.DeclareVectorInputPort("back_on_task", 1)
         # the ports' bound Eval methods, looked up once (the update runs every cycle)
         self._eval_inputs = tuple(port.Eval for port in (
             self._pose_measured_input, self._pose_desired_input, self._twist_input,
@@ -86,6 +97,10 @@ class AutonomyRegulator(LeafSystem):
         self._xi_output = self.DeclareVectorOutputPort(
             "tank_power_filtered", 1, self._calc_xi, prerequisites_of_calc=ticket
         )
+        self.DeclareVectorOutputPort(
+            "resuming", 1, self._calc_resuming, prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "task", 1, self._calc_task, prerequisites_of_calc=ticket)
 
     @property
     def core(self) -> AutonomyCore:
@@ -100,14 +115,18 @@ class AutonomyRegulator(LeafSystem):
         pose_measured, pose_desired, twist, tank_power = self._eval_inputs
         # the only state group, so no index (cheaper); Drake initialises it to the state
         x = discrete_state.get_mutable_value()
+        learned = (self._learned_input.Eval(context).tolist()[0]
+                   if self._learned_input.HasValue(context) else None)
         rise_allowed = True
         if not self._core.holds_task(x):  # else: its task until handed back (gamma 0)
             if self._phase_input.HasValue(context):  # a task period
                 rise_allowed = math.isfinite(self._phase_input.Eval(context).tolist()[0])
-            if rise_allowed and self._learned_input.HasValue(context):  # learned a period
-                rise_allowed = self._learned_input.Eval(context).tolist()[0] >= 1.0
+            if rise_allowed and learned is not None:  # learned a period
+                rise_allowed = learned >= 1.0
+        back = (not self._back_input.HasValue(context)
+                or self._back_input.Eval(context).tolist()[0] == 1.0)
         self._core.update(x, pose_measured(context), pose_desired(context), twist(context),
-                          tank_power(context).tolist()[0], rise_allowed)
+                          tank_power(context).tolist()[0], rise_allowed, learned, back)
 
     def _calc_autonomy(self, context, output):
         """gamma."""
@@ -120,3 +139,11 @@ class AutonomyRegulator(LeafSystem):
     def _calc_xi(self, context, output):
         """xi of eq:lowpass."""
         output.SetAtIndex(0, self._state(context)[self._core.layout.xi])
+
+    def _calc_task(self, context, output):
+        """The task mode (``AutonomyCore.task_mode``)."""
+        output.SetAtIndex(0, self._core.task_mode(self._state(context)))
+
+    def _calc_resuming(self, context, output):
+        """1 while a held task resumes, else 0."""
+        output.SetAtIndex(0, float(self._core.is_resuming(self._state(context))))

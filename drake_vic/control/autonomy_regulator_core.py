@@ -26,6 +26,27 @@ error is small by construction; uncoupled, at most a stroke or two learned again
 that is not the demonstration's), so the robot must not take over on it: a person who lets
 go early leaves a compliant robot (measured: docs/design/autonomy_regulator.md).
 
+**A held task resumed** (option ``resume_quiet_time > 0``; not in the paper, where any
+power a person puts in hands the autonomy back for good): a push on the running robot
+makes it compliant as a grasp does, but nobody then moves it, and in the paper it would
+stand compliant from then on. The regulator *holds* the task from the takeover on (state
+``held``); after a hand-back (gamma at 0) it *resumes* it once the robot has been still
+(``||xdot||_G^2`` below the motion sigmoid's threshold ``x_0``) with ``xi <= xi_min`` for
+``resume_quiet_time`` (state ``clock``). While it resumes (state ``resuming``, output
+``resuming``) the desired pose is held where the robot stands
+(:class:`~drake_vic.control.task_resume.TaskResume`), nothing is learned (``zeta = 0``: no
+one demonstrates), and gamma rises as ``dgamma/dt = r_res (bracket)`` with the bracket of
+``eq:autonomyrate`` (its error and tank terms, no motion gate: the robot is meant to be
+still). At :data:`RESUME_RETURN_GAMMA` the robot, stiff, walks back onto the learned
+motion (TaskResume; gamma held there until it is back, input ``back_on_task``), then gamma
+reaches ``takeover_gamma`` and the task runs again: what counts as alone is the task.
+Motion while held, or gamma falling (the bracket negative: the robot held against its way
+back), for :data:`RESUME_HELD_TIME` (``clock`` counts it), or ``xi > xi_min`` while it
+resumes (a person took the robot) ends the resume and drops the task: a resume goes one way,
+once. A new demonstration learned after the hand-back (the DMP's ``learned_periods`` up by
+:data:`NEW_DEMONSTRATION_PERIODS`) drops it too: a person who teaches a new task and lets go
+before it is learned leaves a compliant robot, not the old task.
+
 Choices where the paper is silent (the README, "Known differences from the paper"):
 
 * ``x_tilde = pose_error_tcp(pose_desired, pose_measured)`` and the twist are both
@@ -64,7 +85,16 @@ from drake_vic.config_util import (
 from drake_vic.control.pose_math import pose_error_tcp, quat_to_rotation
 from drake_vic.control.state_layout import StateLayout
 
-__all__ = ["AutonomyConfig", "AutonomyCore", "motion_sigmoid", "taken_over_flags"]
+__all__ = ["AutonomyConfig", "AutonomyCore", "NEW_DEMONSTRATION_PERIODS", "RESUME_HELD_TIME",
+           "RESUME_RETURN_GAMMA", "motion_sigmoid", "taken_over_flags"]
+
+# periods learned after a hand-back that make it a new demonstration: the held task is dropped
+NEW_DEMONSTRATION_PERIODS = 0.5
+# motion this long while a held task resumes: a person has taken the robot [s]
+RESUME_HELD_TIME = 0.2
+# gamma at which a resumed task walks back onto its motion (TaskResume); it is alone
+# (takeover_gamma) only once back [1]
+RESUME_RETURN_GAMMA = 0.9
 
 
 @dataclasses.dataclass
@@ -105,7 +135,11 @@ class AutonomyConfig:
     # (state taken_over); once the robot has taken over, the paper's error, so that a person
     # who grasps the running robot takes the autonomy away as fast as without the option
     timing_tolerance_speed: float = 0.0
-    takeover_gamma: float = 0.95  # [1] (timing_tolerance_speed > 0 only)
+    takeover_gamma: float = 0.95  # [1] (timing_tolerance_speed or resume_quiet_time > 0)
+    # Option (0 = the paper: handed back for good): a held task resumed after the robot has
+    # been still, with xi <= xi_min, this long after a hand-back (module docstring) [s]
+    resume_quiet_time: float = 0.0
+    resume_rate: float = 1.0  # r_res, gamma's rate while it resumes, times the bracket [1/s]
     initial_gamma: float = 0.0  # gamma(0) [1]
     initial_xi: float = 0.0  # xi(0) [W]
 
@@ -125,6 +159,8 @@ class AutonomyConfig:
         require_nonnegative("motion_sigmoid_threshold", self.motion_sigmoid_threshold)
         require_nonnegative("timing_tolerance_speed", self.timing_tolerance_speed)
         require_in_range("takeover_gamma", self.takeover_gamma, 0.0, 1.0, low_open=True)
+        require_nonnegative("resume_quiet_time", self.resume_quiet_time)
+        require_positive("resume_rate", self.resume_rate)
         require_in_range("initial_gamma", self.initial_gamma, 0.0, 1.0)
         require_finite("initial_xi", self.initial_xi)
 
@@ -163,15 +199,17 @@ def motion_sigmoid(speed_squared: float, steepness: float, threshold: float) -> 
 
 class AutonomyCore:
     """The gamma / xi dynamics over the state vector ``x = (gamma, xi)``, shape (2,) (with
-    the timing tolerance ``(gamma, xi, taken_over)``, shape (3,)).
+    the timing tolerance ``(gamma, xi, taken_over)``, shape (3,); resuming a held task adds
+    ``held``, ``clock`` [s], ``resuming`` and ``learned_at_hand_back`` [periods]).
 
     Args:
         config: the parameters (validated here); the paper's defaults if ``None``.
         time_step: the control period ``dt`` [s].
 
     ``layout`` names the state's parts (``gamma``, ``xi``; with ``timing_tolerance_speed >
-    0`` a third, ``taken_over``: 1 from when gamma reaches ``takeover_gamma`` until it is
-    back at 0, while the timing tolerance does not apply). The core holds no state of its
+    0`` or ``resume_quiet_time > 0`` a third, ``taken_over``: 1 from when gamma reaches
+    ``takeover_gamma`` until it is back at 0, while the timing tolerance does not apply;
+    and the resume's four, module docstring). The core holds no state of its
     own: :meth:`update` advances a state vector in place.
     """
 
@@ -184,8 +222,13 @@ class AutonomyCore:
         self.time_step = float(time_step)
         # the timing tolerance (option) applies while the person teaches: state taken_over
         self.tolerates_timing = config.timing_tolerance_speed > 0.0
-        parts = dict(gamma=(), xi=(), taken_over=()) if self.tolerates_timing else dict(
-            gamma=(), xi=())
+        self.resumes = config.resume_quiet_time > 0.0  # option: a held task resumed
+        self.marks_takeover = self.tolerates_timing or self.resumes
+        parts = dict(gamma=(), xi=())
+        if self.marks_takeover:
+            parts["taken_over"] = ()
+        if self.resumes:
+            parts.update(held=(), clock=(), resuming=(), learned_at_hand_back=())
         self.layout = StateLayout(**parts)
         self.L = np.array(config.L, dtype=float)  # diagonal of L, TCP frame
         self.G = np.array(config.G, dtype=float)  # diagonal of G, TCP frame
@@ -205,8 +248,10 @@ class AutonomyCore:
         x = self.layout.zeros()
         x[self.layout.gamma] = gamma
         x[self.layout.xi] = xi
-        if self.tolerates_timing:
+        if self.marks_takeover:
             x[self.layout.taken_over] = taken_over
+        if self.resumes:
+            x[self.layout.held] = taken_over
         return x
 
     def rate(self, gamma: float, xi: float, error_sq: float, speed_sq: float) -> float:
@@ -258,11 +303,17 @@ class AutonomyCore:
         twist_measured: np.ndarray,
         tank_power: float,
         rise_allowed: bool = True,
+        learned_periods: float | None = None,
+        back_on_task: bool = True,
     ) -> None:
         """Advance ``x = (gamma, xi)`` in place by one control period ``dt``.
 
         The inputs are those of :meth:`weighted_norms` and the tank power ``dT/dt`` [W];
-        with ``rise_allowed`` false gamma does not rise (``min(gamma_r, 0)``).
+        with ``rise_allowed`` false gamma does not rise (``min(gamma_r, 0)``);
+        ``learned_periods``, the DMP's (None: not known), drops a held task once a new
+        demonstration has been learned after the hand-back; ``back_on_task`` false (the
+        robot still on its way back, TaskResume) keeps a resumed gamma at most
+        :data:`RESUME_RETURN_GAMMA`.
         """
         T_dot = float(tank_power)
         if not self._inputs_finite(T_dot, pose_measured, pose_desired, twist_measured):
@@ -276,34 +327,101 @@ class AutonomyCore:
         if not (math.isfinite(error_sq) and math.isfinite(speed_sq)):
             return  # hold: the norms overflowed
         gamma, xi = float(x[self.layout.gamma]), float(x[self.layout.xi])
-        gamma_r = self.rate(gamma, xi, error_sq, speed_sq)  # eq:autonomyrate, old state
-        if not rise_allowed:  # no autonomy without a task period, learned
-            gamma_r = min(gamma_r, 0.0)
+        if self.resumes and x[self.layout.resuming] == 1.0:  # a held task resumed
+            gamma_r = self.resume_rate(xi, error_sq)
+        else:
+            gamma_r = self.rate(gamma, xi, error_sq, speed_sq)  # eq:autonomyrate, old state
+            if not rise_allowed:  # no autonomy without a task period, learned
+                gamma_r = min(gamma_r, 0.0)
         # the cases of dgamma/dt: explicit Euler, then the saturations at 0 and 1
-        x[self.layout.gamma] = min(max(gamma + self.time_step * gamma_r, 0.0), 1.0)
+        gamma_max = 1.0
+        if not back_on_task and self.is_resuming(x):  # on its way back: not yet alone
+            gamma_max = max(min(gamma, 1.0), RESUME_RETURN_GAMMA)
+        x[self.layout.gamma] = min(max(gamma + self.time_step * gamma_r, 0.0), gamma_max)
         x[self.layout.xi] = xi + self.xi_gain * (T_dot - xi)  # eq:lowpass
-        if self.tolerates_timing:  # taken over at takeover_gamma, until back at 0
-            self._mark_takeover(x)
+        if self.resumes:  # the held task, from the old state's xi and this cycle's motion
+            self._resume(x, xi, speed_sq, learned_periods, gamma_r < 0.0)
+        if self.marks_takeover:  # taken over at takeover_gamma, until back at 0
+            self._mark_takeover(x, learned_periods)
+
+    def resume_rate(self, xi: float, error_sq: float) -> float:
+        """``dgamma/dt`` while a held task resumes: ``r_res (1 - nu1 ||x_tilde||_L^2 - nu2
+        max(0, xi - xi_min))``, the bracket of ``eq:autonomyrate`` without the motion gate."""
+        c = self.config
+        return c.resume_rate * (1.0 - c.nu1 * error_sq - c.nu2 * max(0.0, xi - c.xi_min))
+
+    def _resume(self, x: np.ndarray, xi: float, speed_sq: float,
+                learned_periods: float | None, falling: bool = False) -> None:
+        """The held task's states (module docstring): the quiet time after a hand-back, the
+        resume it starts, and the drops (someone moved the robot, or held it against its
+        way back, while it resumed: ``falling``, a negative bracket; a new demonstration
+        learned since the hand-back)."""
+        L, c = self.layout, self.config
+        if x[L.held] == 0.0 or x[L.taken_over] == 1.0:
+            return  # no task held, or the robot runs it
+        still = speed_sq < c.motion_sigmoid_threshold
+        if x[L.resuming] == 1.0:
+            # moved while held (below RESUME_RETURN_GAMMA; then it walks back), or gamma
+            # falling (the error or xi: held against its way), for RESUME_HELD_TIME on end, or
+            # xi > xi_min: a person took the robot (the time lets pass the sponge's settling
+            # when the pose is first held)
+            agrees = (still or x[L.gamma] >= RESUME_RETURN_GAMMA) and not falling
+            x[L.clock] = 0.0 if agrees else x[L.clock] + self.time_step
+            if xi > c.xi_min or x[L.clock] >= RESUME_HELD_TIME:
+                x[L.resuming] = x[L.held] = x[L.clock] = 0.0
+            return
+        if (learned_periods is not None and math.isfinite(learned_periods)
+                and learned_periods - x[L.learned_at_hand_back] >= NEW_DEMONSTRATION_PERIODS):
+            x[L.held] = x[L.clock] = 0.0  # a new demonstration: the old task is dropped
+            return
+        x[L.clock] = x[L.clock] + self.time_step if still and xi <= c.xi_min else 0.0
+        if x[L.clock] >= c.resume_quiet_time:
+            x[L.resuming], x[L.clock] = 1.0, 0.0
 
     def _inputs_finite(self, tank_power: float, *vectors: np.ndarray) -> bool:
         """Whether the tank power and every entry of the pose and twist inputs are finite."""
         return math.isfinite(tank_power) and all(np.isfinite(u).all() for u in vectors)
 
-    def _mark_takeover(self, x: np.ndarray) -> None:
-        """``taken_over``: 1 once gamma reaches ``takeover_gamma``, 0 again at gamma 0."""
-        gamma = float(x[self.layout.gamma])
+    def _mark_takeover(self, x: np.ndarray, learned_periods: float | None = None) -> None:
+        """``taken_over``: 1 once gamma reaches ``takeover_gamma``, 0 again at gamma 0 (the
+        hand-back); with the resume, the task held from the takeover on, the DMP's
+        ``learned_periods`` kept at the hand-back, and a resume ended at the takeover."""
+        L = self.layout
+        gamma = float(x[L.gamma])
         if gamma >= self.config.takeover_gamma:
-            x[self.layout.taken_over] = 1.0
-        elif gamma <= 0.0:
-            x[self.layout.taken_over] = 0.0
+            x[L.taken_over] = 1.0
+            if self.resumes:
+                x[L.held], x[L.resuming], x[L.clock] = 1.0, 0.0, 0.0
+        elif gamma <= 0.0 and x[L.taken_over] == 1.0:
+            x[L.taken_over] = 0.0
+            if self.resumes:
+                x[L.learned_at_hand_back] = (
+                    learned_periods if learned_periods is not None
+                    and math.isfinite(learned_periods) else 0.0)
 
     def holds_task(self, x: np.ndarray) -> bool:
-        """Whether the robot took over (``taken_over``, with the timing tolerance) and has not
-        been handed back since (gamma not yet at 0): the task stays its own, so gamma may
+        """Whether the robot took over (``taken_over``) and has not been handed back since
+        (gamma not yet at 0), or resumes a held task: the task stays its own, so gamma may
         rise again whatever the AFO's selector reads meanwhile (a disturbed stretch may lose
         its period for a while)."""
-        return self.tolerates_timing and x[self.layout.taken_over] == 1.0
+        return self.marks_takeover and (
+            x[self.layout.taken_over] == 1.0 or self.is_resuming(x))
+
+    def is_resuming(self, x: np.ndarray) -> bool:
+        """Whether a held task is being resumed (state ``resuming``)."""
+        return self.resumes and x[self.layout.resuming] == 1.0
+
+    def task_mode(self, x: np.ndarray) -> float:
+        """2 while a held task resumes, 1 while the robot runs alone (gamma >=
+        ``takeover_gamma``), else 0 (the DMP keeps the task it runs alone, and puts it back
+        when it resumes)."""
+        if self.is_resuming(x):
+            return 2.0
+        return 1.0 if x[self.layout.gamma] >= self.config.takeover_gamma else 0.0
 
     def learning_factor(self, x: np.ndarray) -> float:
-        """``zeta = (1 - gamma)^2`` (Sec. III-A) of the state ``x``."""
+        """``zeta = (1 - gamma)^2`` (Sec. III-A) of the state ``x``; 0 while a held task
+        resumes (nobody demonstrates)."""
+        if self.is_resuming(x):
+            return 0.0
         return (1.0 - float(x[self.layout.gamma])) ** 2

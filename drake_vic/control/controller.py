@@ -28,7 +28,7 @@ from drake_vic.config_util import ConfigError, require_in_range
 from drake_vic.control.afo import AFO
 from drake_vic.control.afo_core import AFOConfig, FundamentalSelector
 from drake_vic.control.autonomy_regulator import AutonomyRegulator
-from drake_vic.control.autonomy_regulator_core import AutonomyConfig
+from drake_vic.control.autonomy_regulator_core import RESUME_RETURN_GAMMA, AutonomyConfig
 from drake_vic.control.fdcc import FDCC
 from drake_vic.control.fdcc_core import FDCCConfig
 from drake_vic.control.timing_follower import TimingFollower, TimingFollowerConfig
@@ -37,6 +37,7 @@ from drake_vic.control.periodic_dmp import PeriodicDMP
 from drake_vic.control.periodic_dmp_core import DMPConfig
 from drake_vic.control.tank_qp import TankQP
 from drake_vic.control.tank_qp_core import TankQPConfig
+from drake_vic.control.task_resume import TaskResume
 
 __all__ = [
     "PROFILES",
@@ -192,6 +193,11 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     config.autonomy.timing_tolerance_speed = 0.01
     # a person who keeps guiding after the takeover: the robot follows their timing alone
     config.timing_follower.enabled = True
+    # a push on the running robot hands it back as a grasp does, but nobody then moves it:
+    # after 1 s still (and xi <= xi_min) it resumes the task it held, stiffening where it
+    # stands within ~1 s, then walking back onto the learned motion (task_resume.py); a
+    # person who moves it meanwhile, or teaches a new task, keeps it
+    config.autonomy.resume_quiet_time = 1.0
     return config
 
 
@@ -338,6 +344,7 @@ class ControllerSystems:
     press: PressOffset | None  # None when press_offset and press_force_gain are 0
     friction_lead: FrictionLead | None  # None when config.friction_lead.enabled is false
     timing_follower: TimingFollower | None  # None when config.timing_follower.enabled is false
+    resume: TaskResume | None  # None when config.autonomy.resume_quiet_time is 0
     joint_position_command: OutputPort
 
 
@@ -401,25 +408,50 @@ def add_controller(
     c(twist_measured, tank.GetInputPort("twist_measured"))
     c(regulator.GetOutputPort("learning_factor"), dmp.GetInputPort("learning_factor"))
     c(regulator.GetOutputPort("learning_factor"), afo.GetInputPort("learning_factor"))
+    # what the DMP wants, or, while a held task resumes, the pose held (TaskResume)
+    dmp_pose, dmp_twist = dmp.GetOutputPort("pose_desired"), dmp.GetOutputPort("twist_desired")
+    resume = None
+    if config.autonomy.resume_quiet_time > 0.0:
+        # pressed at most as deep as halves eq:autonomyrate's bracket (task_resume.py)
+        weight = config.autonomy.nu1 * config.autonomy.L[2]
+        resume = builder.AddNamedSystem("task_resume", TaskResume(
+            takeover_gamma=config.autonomy.takeover_gamma, return_gamma=RESUME_RETURN_GAMMA,
+            max_hold_depth=math.sqrt(0.5 / weight) if weight > 0.0 else 0.05,
+            time_step=time_step))
+        c(dmp_pose, resume.GetInputPort("pose_desired"))
+        c(dmp_twist, resume.GetInputPort("twist_desired"))
+        c(pose_measured, resume.GetInputPort("pose_measured"))
+        c(regulator.GetOutputPort("resuming"), resume.GetInputPort("resuming"))
+        c(regulator.GetOutputPort("autonomy"), resume.GetInputPort("autonomy"))
+        c(resume.GetOutputPort("back_on_task"), regulator.GetInputPort("back_on_task"))
+        c(regulator.GetOutputPort("task"), dmp.GetInputPort("task"))  # the task it holds
+        c(fdcc.GetOutputPort("wrench_conditioned"), resume.GetInputPort("wrench_conditioned"))
+        dmp_pose = resume.GetOutputPort("pose_desired_resumed")
+        dmp_twist = resume.GetOutputPort("twist_desired_resumed")
     follower = None
+    period_followed = period_estimate = afo.GetOutputPort("period")
     if config.timing_follower.enabled:
         follower = builder.AddNamedSystem("timing_follower", TimingFollower(
             config.timing_follower, time_step=time_step))
         c(afo.GetOutputPort("period"), follower.GetInputPort("period"))
-        c(follower.GetOutputPort("period_followed"), dmp.GetInputPort("period"))
         c(pose_measured, follower.GetInputPort("pose_measured"))
-        c(dmp.GetOutputPort("pose_desired"), follower.GetInputPort("pose_desired"))
-        c(dmp.GetOutputPort("twist_desired"), follower.GetInputPort("twist_desired"))
+        c(dmp_pose, follower.GetInputPort("pose_desired"))
+        c(dmp_twist, follower.GetInputPort("twist_desired"))
         c(regulator.GetOutputPort("autonomy"), follower.GetInputPort("autonomy"))
-    else:
-        c(afo.GetOutputPort("period"), dmp.GetInputPort("period"))
+        period_followed = follower.GetOutputPort("period_followed")
+        period_estimate = follower.GetOutputPort("period_estimate")
+    if resume is not None:  # the held task's period, from a resume on
+        c(period_followed, resume.GetInputPort("period"))
+        c(period_estimate, resume.GetInputPort("period_estimate"))
+        period_followed = resume.GetOutputPort("period_resumed")
+    c(period_followed, dmp.GetInputPort("period"))
     c(afo.GetOutputPort("demonstration_phase"), dmp.GetInputPort("demonstration_phase"))
     c(afo.GetOutputPort("demonstration_phase"), regulator.GetInputPort("demonstration_phase"))
     if config.dmp.phase_coupling > 0.0:  # a locked DMP waits at the hand until it learns
+        # (and a new demonstration learned drops a held task)
         c(dmp.GetOutputPort("learned_periods"), regulator.GetInputPort("learned_periods"))
-    c(dmp.GetOutputPort("pose_desired"), regulator.GetInputPort("pose_desired"))
-    pose_desired = dmp.GetOutputPort("pose_desired")
-    twist_desired = dmp.GetOutputPort("twist_desired")
+    c(dmp_pose, regulator.GetInputPort("pose_desired"))
+    pose_desired, twist_desired = dmp_pose, dmp_twist
     shaping_inputs = (regulator.GetOutputPort("autonomy"),
                       fdcc.GetOutputPort("wrench_conditioned"))
     if press is not None:
@@ -446,5 +478,5 @@ def add_controller(
     # the cell's TCP measurement: FDCC then skips its own FK at the measured joints
     c(pose_measured, fdcc.GetInputPort("pose_measured"))
     c(twist_measured, fdcc.GetInputPort("twist_measured"))
-    return ControllerSystems(dmp, afo, regulator, tank, fdcc, press, lead, follower,
+    return ControllerSystems(dmp, afo, regulator, tank, fdcc, press, lead, follower, resume,
                              fdcc.GetOutputPort("joint_position_command"))

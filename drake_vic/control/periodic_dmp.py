@@ -7,6 +7,7 @@ layout; the maths in the modules it names).
 
 from __future__ import annotations
 
+import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_vic.control._periodic_dmp_fast import PeriodicDMPFastCore
@@ -27,6 +28,7 @@ class PeriodicDMP(LeafSystem):
         - learning_factor
         - period
         - demonstration_phase
+        - task
         output_ports:
         - pose_desired
         - twist_desired
@@ -45,6 +47,11 @@ class PeriodicDMP(LeafSystem):
     - ``demonstration_phase`` (1): ``psi`` [rad], the AFO's demonstration phase; read only
       with ``DMPConfig.phase_coupling > 0`` (``eq:phase_lock``: the phase locks to it
       while learning), else it may stay unconnected.
+    - ``task`` (1, optional): the autonomy regulator's (``AutonomyCore.task_mode``): 1 while
+      the robot runs its task alone, 2 while it resumes a held one, 0 else. While 1 the
+      weights and covariances are kept aside (a second state group: the task it holds);
+      on entering 2 they are put back: what the DMP learned while a push had handed the
+      robot back (zeta near 1 for a moment) is not the task. Unconnected: nothing kept.
 
     Output ports (all computed from the discrete state only, no direct feedthrough):
 
@@ -102,6 +109,13 @@ class PeriodicDMP(LeafSystem):
             self._pose_input, self._learning_factor_input, self._period_input,
             self._demonstration_phase_input))  # fmt: skip
         self._state_index = self.DeclareDiscreteState(BasicVector(core.initial_state()))
+        # the task held: weights, covariances (as the core's layout has them) and the last
+        # task input
+        self._task_input = self.DeclareVectorInputPort("task", 1)
+        self._task_parts = (layout.weights, layout.covariance)
+        x0 = core.initial_state()
+        self._held_index = self.DeclareDiscreteState(BasicVector(
+            np.concatenate([x0[part] for part in self._task_parts] + [[0.0]])))
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=core.time_step, offset_sec=0.0, update=self._update
         )
@@ -137,11 +151,33 @@ class PeriodicDMP(LeafSystem):
         """Advance the state by one control period with :meth:`PeriodicDMPCore.step`."""
         # Drake hands the update the current state in ``discrete_state``: step it in place.
         x = discrete_state.get_mutable_value(self._state_index)
+        task = self._task_input.Eval(context)[0] if self._task_input.HasValue(context) else 0.0
+        if task == 2.0:
+            self._held_task(discrete_state, x, restore=True)
         pose, learning_factor, period, psi = self._eval_inputs
         self._core.step(
             x, pose(context), learning_factor(context)[0], period(context)[0], out=x,
             demonstration_phase=psi(context)[0] if self._coupled else None,
         )
+        if task == 1.0:
+            self._held_task(discrete_state, x, restore=False)
+        if self._task_input.HasValue(context):
+            discrete_state.get_mutable_value(self._held_index)[-1] = task
+
+    def _held_task(self, discrete_state, x, *, restore: bool) -> None:
+        """Keep the weights and covariances of ``x`` aside, or (``restore``, on entering a
+        resume only) put them back into ``x``."""
+        held = discrete_state.get_mutable_value(self._held_index)
+        if restore and held[-1] == 2.0:
+            return  # already put back when the resume began
+        start = 0
+        for part in self._task_parts:
+            n = part.stop - part.start
+            if restore:
+                x[part] = held[start:start + n]
+            else:
+                held[start:start + n] = x[part]
+            start += n
 
     def _make_copy(self, part: slice):
         """An output callback copying ``state[part]``."""

@@ -76,8 +76,10 @@ LOGGER = "log"  # the VectorLogSink sampling that stack
 LOGGED_SIGNALS = {
     "pose": ("wiping_station", "pose_measured"),
     "twist": ("wiping_station", "twist_measured"),
-    "pose_desired": ("periodic_dmp", "pose_desired"),
-    "twist_desired": ("periodic_dmp", "twist_desired"),
+    # the desired pose the controller tracks: the DMP's, or while a held task resumes the
+    # pose TaskResume holds and leads back
+    "pose_desired": ("desired_source", "pose_desired"),
+    "twist_desired": ("desired_source", "twist_desired"),
     "wrench_measured": ("wiping_station", "wrench_measured"),
     "contact_wrench": ("wiping_station", "contact_wrench"),
     "tcp_pose_world": ("wiping_station", "tcp_pose_world"),
@@ -101,8 +103,10 @@ LOGGED_SIGNALS = {
     "tank_power_filtered": ("autonomy_regulator", "tank_power_filtered"),
     "autonomy": ("autonomy_regulator", "autonomy"),
     "learning_factor": ("autonomy_regulator", "learning_factor"),
+    "resuming": ("autonomy_regulator", "resuming"),  # 1 while a held task resumes
     # the task period the robot has: the AFO's, or with the timing follower its estimate of
-    # the person's (T / (1 + s), without the proportional phase correction the DMP also gets)
+    # the person's (T / (1 + s), without the proportional phase correction the DMP also gets);
+    # from a resume of a held task on, the task's (TaskResume)
     "period": ("period_source", "period"),
     "periods": ("afo", "periods"),
     "selected_channel": ("afo", "selected_channel"),
@@ -184,8 +188,12 @@ def _add_logger(builder: DiagramBuilder, systems: dict, log_period: float) -> No
         system = systems[system_name]
         if system is None:  # a remedy this profile leaves out (its signals are scalars): 0
             system, port_name = builder.AddNamedSystem(f"no_{system_name}", ZeroSource(1)), None
-        if system_name == "period_source" and system is ctrl_follower(systems):
+        if system_name == "period_source" and system is systems.get("task_resume"):
+            port_name = "period_estimate_resumed"
+        elif system_name == "period_source" and system is ctrl_follower(systems):
             port_name = "period_estimate"
+        if system_name == "desired_source" and system is not systems["periodic_dmp"]:
+            port_name += "_resumed"
         ports.append(system.get_output_port() if port_name is None
                      else system.GetOutputPort(port_name))
     # One logger for all the signals: a Multiplexer stacks them in LOGGED_SIGNALS order
@@ -238,7 +246,9 @@ def build_wiping_diagram(
                "autonomy_regulator": ctrl.regulator, "tank_qp": ctrl.tank, "fdcc": ctrl.fdcc,
                "friction_lead": ctrl.friction_lead, "press_offset": ctrl.press,
                "timing_follower": ctrl.timing_follower,
-               "period_source": ctrl.timing_follower or ctrl.afo}
+               "task_resume": ctrl.resume,
+               "period_source": ctrl.resume or ctrl.timing_follower or ctrl.afo,
+               "desired_source": ctrl.resume or ctrl.dmp}
     _add_logger(builder, systems, log_period)
     diagram = builder.Build()
     diagram.set_name("drake_vic_wiping")

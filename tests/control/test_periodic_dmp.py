@@ -465,7 +465,8 @@ def test_leaf_system_matches_core():
     import drake_vic
 
     dut = drake_vic.PeriodicDMP(initial_pose=demo_pose(0.0), time_step=DT, initial_period=3.0)
-    inputs = {"pose_measured": 7, "learning_factor": 1, "period": 1, "demonstration_phase": 1}
+    inputs = {"pose_measured": 7, "learning_factor": 1, "period": 1, "demonstration_phase": 1,
+              "task": 1}
     outputs = {"pose_desired": 7, "twist_desired": 6, "phase": 1, "forcing_weights": 150,
                "demonstration_twist": 6, "learned_periods": 1}  # fmt: skip
     assert dut.num_input_ports() == len(inputs)
