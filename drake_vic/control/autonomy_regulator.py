@@ -61,8 +61,8 @@ class AutonomyRegulator(LeafSystem):
     Output ``task`` (1): 2 while a held task resumes, 1 while the robot runs alone, 0 else
     (``AutonomyCore.task_mode``; the DMP keeps the task it runs alone and puts it back).
 
-    The discrete state is ``(gamma, xi)`` (with the timing tolerance or the resume more,
-    ``core.layout``), updated every ``time_step``; the
+    The discrete state is ``(gamma, xi)`` (with the timing tolerance or the resume, more
+    parts: ``core.layout``), updated every ``time_step``; the
     outputs are computed from it only. The core holds no state of its own.
     """
 

@@ -43,8 +43,8 @@ reaches ``takeover_gamma`` and the task runs again: what counts as alone is the 
 Motion while held, or gamma falling (the bracket negative: the robot held against its way
 back), for :data:`RESUME_HELD_TIME` (``clock`` counts it), or ``xi > xi_min`` while it
 resumes (a person took the robot) ends the resume and drops the task: a resume goes one way,
-once. A new demonstration learned after the hand-back (the DMP's ``learned_periods`` up by
-:data:`NEW_DEMONSTRATION_PERIODS`) drops it too: a person who teaches a new task and lets go
+once. A new demonstration after the hand-back (:data:`NEW_DEMONSTRATION_PERIODS` learned by the
+DMP while the robot moved, state ``demonstrated``) drops it too: a person who teaches a new task and lets go
 before it is learned leaves a compliant robot, not the old task.
 
 Choices where the paper is silent (the README, "Known differences from the paper"):
@@ -88,8 +88,10 @@ from drake_vic.control.state_layout import StateLayout
 __all__ = ["AutonomyConfig", "AutonomyCore", "NEW_DEMONSTRATION_PERIODS", "RESUME_HELD_TIME",
            "RESUME_RETURN_GAMMA", "motion_sigmoid", "taken_over_flags"]
 
-# periods learned after a hand-back that make it a new demonstration: the held task is dropped
-NEW_DEMONSTRATION_PERIODS = 0.5
+# periods the DMP learned while the robot moved, after a hand-back, that make it a new
+# demonstration: the held task is dropped (a compliant robot dragged about by its DMP after
+# a push moved ~1 period's worth in 5 s: robustness draw 0)
+NEW_DEMONSTRATION_PERIODS = 1.5
 # motion this long while a held task resumes: a person has taken the robot [s]
 RESUME_HELD_TIME = 0.2
 # gamma at which a resumed task walks back onto its motion (TaskResume); it is alone
@@ -160,6 +162,10 @@ class AutonomyConfig:
         require_nonnegative("timing_tolerance_speed", self.timing_tolerance_speed)
         require_in_range("takeover_gamma", self.takeover_gamma, 0.0, 1.0, low_open=True)
         require_nonnegative("resume_quiet_time", self.resume_quiet_time)
+        if self.resume_quiet_time > 0.0 and not self.takeover_gamma > RESUME_RETURN_GAMMA:
+            raise ConfigError(
+                f"takeover_gamma = {self.takeover_gamma!r}: expected > {RESUME_RETURN_GAMMA} "
+                "with resume_quiet_time > 0 (a resumed task walks back at that gamma)")
         require_positive("resume_rate", self.resume_rate)
         require_in_range("initial_gamma", self.initial_gamma, 0.0, 1.0)
         require_finite("initial_xi", self.initial_xi)
@@ -200,7 +206,8 @@ def motion_sigmoid(speed_squared: float, steepness: float, threshold: float) -> 
 class AutonomyCore:
     """The gamma / xi dynamics over the state vector ``x = (gamma, xi)``, shape (2,) (with
     the timing tolerance ``(gamma, xi, taken_over)``, shape (3,); resuming a held task adds
-    ``held``, ``clock`` [s], ``resuming`` and ``learned_at_hand_back`` [periods]).
+    ``held``, ``clock`` [s], ``resuming``, ``demonstrated`` [periods] and ``learned_before``
+    [periods]).
 
     Args:
         config: the parameters (validated here); the paper's defaults if ``None``.
@@ -228,7 +235,7 @@ class AutonomyCore:
         if self.marks_takeover:
             parts["taken_over"] = ()
         if self.resumes:
-            parts.update(held=(), clock=(), resuming=(), learned_at_hand_back=())
+            parts.update(held=(), clock=(), resuming=(), demonstrated=(), learned_before=())
         self.layout = StateLayout(**parts)
         self.L = np.array(config.L, dtype=float)  # diagonal of L, TCP frame
         self.G = np.array(config.G, dtype=float)  # diagonal of G, TCP frame
@@ -318,7 +325,8 @@ class AutonomyCore:
         T_dot = float(tank_power)
         if not self._inputs_finite(T_dot, pose_measured, pose_desired, twist_measured):
             return  # hold: a non-finite input
-        teaching = self.tolerates_timing and x[self.layout.taken_over] == 0.0
+        teaching = (self.tolerates_timing and x[self.layout.taken_over] == 0.0
+                    and not self.is_resuming(x))
         norms = self.weighted_norms(pose_measured, pose_desired, twist_measured,
                                     timing_tolerance=teaching)  # fmt: skip
         if norms is None:
@@ -370,8 +378,13 @@ class AutonomyCore:
             if xi > c.xi_min or x[L.clock] >= RESUME_HELD_TIME:
                 x[L.resuming] = x[L.held] = x[L.clock] = 0.0
             return
-        if (learned_periods is not None and math.isfinite(learned_periods)
-                and learned_periods - x[L.learned_at_hand_back] >= NEW_DEMONSTRATION_PERIODS):
+        # what the DMP learned while someone moved the robot (its learned_periods run
+        # whenever it has a phase, a still robot's too): a new demonstration drops the task
+        learned = learned_periods if learned_periods is not None else math.nan
+        if not still and math.isfinite(learned) and math.isfinite(x[L.learned_before]):
+            x[L.demonstrated] += max(learned - x[L.learned_before], 0.0)
+        x[L.learned_before] = learned
+        if x[L.demonstrated] >= NEW_DEMONSTRATION_PERIODS:
             x[L.held] = x[L.clock] = 0.0  # a new demonstration: the old task is dropped
             return
         x[L.clock] = x[L.clock] + self.time_step if still and xi <= c.xi_min else 0.0
@@ -384,8 +397,8 @@ class AutonomyCore:
 
     def _mark_takeover(self, x: np.ndarray, learned_periods: float | None = None) -> None:
         """``taken_over``: 1 once gamma reaches ``takeover_gamma``, 0 again at gamma 0 (the
-        hand-back); with the resume, the task held from the takeover on, the DMP's
-        ``learned_periods`` kept at the hand-back, and a resume ended at the takeover."""
+        hand-back); with the resume, the task held from the takeover on, what is demonstrated
+        counted from the hand-back, and a resume ended at the takeover."""
         L = self.layout
         gamma = float(x[L.gamma])
         if gamma >= self.config.takeover_gamma:
@@ -394,10 +407,10 @@ class AutonomyCore:
                 x[L.held], x[L.resuming], x[L.clock] = 1.0, 0.0, 0.0
         elif gamma <= 0.0 and x[L.taken_over] == 1.0:
             x[L.taken_over] = 0.0
-            if self.resumes:
-                x[L.learned_at_hand_back] = (
-                    learned_periods if learned_periods is not None
-                    and math.isfinite(learned_periods) else 0.0)
+            if self.resumes:  # counted from here: what is demonstrated after it
+                x[L.demonstrated] = 0.0
+                x[L.learned_before] = (learned_periods if learned_periods is not None
+                                       else math.nan)
 
     def holds_task(self, x: np.ndarray) -> bool:
         """Whether the robot took over (``taken_over``) and has not been handed back since

@@ -28,7 +28,7 @@ from drake_vic.config_util import ConfigError, require_in_range
 from drake_vic.control.afo import AFO
 from drake_vic.control.afo_core import AFOConfig, FundamentalSelector
 from drake_vic.control.autonomy_regulator import AutonomyRegulator
-from drake_vic.control.autonomy_regulator_core import RESUME_RETURN_GAMMA, AutonomyConfig
+from drake_vic.control.autonomy_regulator_core import AutonomyConfig
 from drake_vic.control.fdcc import FDCC
 from drake_vic.control.fdcc_core import FDCCConfig
 from drake_vic.control.timing_follower import TimingFollower, TimingFollowerConfig
@@ -415,8 +415,7 @@ def add_controller(
         # pressed at most as deep as halves eq:autonomyrate's bracket (task_resume.py)
         weight = config.autonomy.nu1 * config.autonomy.L[2]
         resume = builder.AddNamedSystem("task_resume", TaskResume(
-            takeover_gamma=config.autonomy.takeover_gamma, return_gamma=RESUME_RETURN_GAMMA,
-            max_hold_depth=math.sqrt(0.5 / weight) if weight > 0.0 else 0.05,
+            takeover_gamma=config.autonomy.takeover_gamma, max_hold_depth=math.sqrt(0.5 / weight) if weight > 0.0 else 0.05,
             time_step=time_step))
         c(dmp_pose, resume.GetInputPort("pose_desired"))
         c(dmp_twist, resume.GetInputPort("twist_desired"))
@@ -428,23 +427,27 @@ def add_controller(
         c(fdcc.GetOutputPort("wrench_conditioned"), resume.GetInputPort("wrench_conditioned"))
         dmp_pose = resume.GetOutputPort("pose_desired_resumed")
         dmp_twist = resume.GetOutputPort("twist_desired_resumed")
+    # the task period: the AFO's, or from a resume on the held task's (TaskResume), then
+    # followed (TimingFollower)
+    period = afo.GetOutputPort("period")
+    if resume is not None:
+        c(period, resume.GetInputPort("period"))
+        period = resume.GetOutputPort("period_resumed")
     follower = None
-    period_followed = period_estimate = afo.GetOutputPort("period")
+    period_estimate = period
     if config.timing_follower.enabled:
         follower = builder.AddNamedSystem("timing_follower", TimingFollower(
             config.timing_follower, time_step=time_step))
-        c(afo.GetOutputPort("period"), follower.GetInputPort("period"))
+        c(period, follower.GetInputPort("period"))
         c(pose_measured, follower.GetInputPort("pose_measured"))
         c(dmp_pose, follower.GetInputPort("pose_desired"))
         c(dmp_twist, follower.GetInputPort("twist_desired"))
         c(regulator.GetOutputPort("autonomy"), follower.GetInputPort("autonomy"))
-        period_followed = follower.GetOutputPort("period_followed")
+        period = follower.GetOutputPort("period_followed")
         period_estimate = follower.GetOutputPort("period_estimate")
-    if resume is not None:  # the held task's period, from a resume on
-        c(period_followed, resume.GetInputPort("period"))
+    if resume is not None:  # (what the robot runs at alone, read in its update)
         c(period_estimate, resume.GetInputPort("period_estimate"))
-        period_followed = resume.GetOutputPort("period_resumed")
-    c(period_followed, dmp.GetInputPort("period"))
+    c(period, dmp.GetInputPort("period"))
     c(afo.GetOutputPort("demonstration_phase"), dmp.GetInputPort("demonstration_phase"))
     c(afo.GetOutputPort("demonstration_phase"), regulator.GetInputPort("demonstration_phase"))
     if config.dmp.phase_coupling > 0.0:  # a locked DMP waits at the hand until it learns

@@ -13,29 +13,36 @@ the motion ends the resume). ``d_max`` is the depth at which the held error halv
 bracket of ``eq:autonomyrate``, ``sqrt(1 / (2 nu_1 L_z))`` (2.4 cm in the default profile):
 pressed deeper, gamma would not rise.
 
-Once gamma reaches ``return_gamma`` (the regulator's ``RESUME_RETURN_GAMMA``: stiff) the
+Once gamma reaches the regulator's ``RESUME_RETURN_GAMMA`` (0.9: stiff) the
 pose goes back to the DMP's, and output ``back_on_task`` is 0 until it is there (the
 regulator holds gamma below the takeover meanwhile: the way back is not the task), through
 an offset from the DMP's pose, at that instant the held pose minus the DMP's::
 
     p_out = p_DMP + delta_p,   q_out = Exp(delta_r) q_DMP        (delta_r a rotation vector,
                                                                    base frame)
-    |delta_p| <- max(|delta_p| - v_back dt, 0),  |delta_r| <- max(|delta_r| - w_back dt, 0)
+    delta_p = h n + delta_t     (n the DMP's TCP z axis, into the surface, when it starts)
+    |delta_r| <- max(|delta_r| - w_back dt, 0)
 
-each shrinking along its own direction at a bounded speed (:attr:`TaskResume.BACK_SPEED`,
+each part shrinking along its own direction at a bounded speed (:attr:`TaskResume.BACK_SPEED`,
 :attr:`TaskResume.BACK_ANGULAR_SPEED`), so the desired pose is continuous and the robot
-walks back onto the learned motion, already running at its phase. The output twist is the
+walks back onto the learned motion, already running at its phase. The way back keeps clear
+of the surfaces: it goes across (``delta_t``) at the higher of the two heights along ``n``,
+so a robot above the DMP's pose (``h < 0``, pushed off the surface) first goes across and
+then down, and one below it (``h > 0``, beside a raised surface) first up and then across;
+a straight line would run the sponge into an edge between the two. The output twist is the
 DMP's plus the offset's rate, ``v_out = v_DMP + d(delta_p)/dt`` and ``w_out = w_E + R_E
 w_DMP`` (``E = Exp(delta_r)``, ``w_E = d(delta_r)/dt`` as ``delta_r`` keeps its axis), so
-FDCC's damping and TankQP's booking see the rate of the pose they are given. A resume that
-ends while held (a person took the robot) leaves no offset.
+FDCC's damping and TankQP's booking see the rate of the pose they are given (the desired
+twist itself steps from rest to the DMP's when the way back begins: the offset's speed is
+bounded, not the robot's). A resume that ends while held (a person took the robot) goes back
+the same way, compliant.
 
 The task's period is held with it: what disturbed the robot also moved the oscillators (they
 learn at ``zeta = (1 - gamma)^2``, near 1 once a push has handed the robot back). The
 period the robot ran at alone (input ``period_estimate``, while gamma >= ``takeover_gamma``:
-the AFO's, or the timing follower's estimate of it) is handed on, in place of the input
-``period``, from the resume's start until gamma next falls below the takeover level (a
-person took the robot again).
+the timing follower's estimate, or the AFO's) is handed on in place of the AFO's ``period``,
+from the resume's start until gamma next falls below the takeover level (a person took the
+robot again); the timing follower, downstream, follows a person from it as from the AFO's.
 
 The mode switches in this system's own update (its state), so that the held pose and the
 offset change in the same cycle: the pose handed on never steps between two cycles.
@@ -48,6 +55,8 @@ import math
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from drake_vic.config_util import ConfigError
+from drake_vic.control.autonomy_regulator_core import RESUME_RETURN_GAMMA
 from drake_vic.control.pose_math import (
     quat_error_rotation_vector,
     quat_exp,
@@ -58,13 +67,17 @@ from drake_vic.control.state_layout import StateLayout
 
 __all__ = ["TaskResume", "shrink"]
 
-LAYOUT = StateLayout(holding=(), hold=7, offset=6, task_period=(), period_held=())
+_REACHED = 1e-9  # m (rad): a part of the offset this small is done (the rest is rounding)
+
+LAYOUT = StateLayout(holding=(), hold=7, offset=6, normal=3, task_period=(), period_held=(),
+                     resuming_before=())
 
 
 def shrink(v: np.ndarray, step: float) -> np.ndarray:
-    """``v`` shortened by ``step`` along its direction, at least to zero (a new array)."""
+    """``v`` shortened by ``step`` along its direction, at least to zero (a new array; zero
+    within rounding of the step, ``_REACHED``)."""
     n = float(np.linalg.norm(v))
-    if n <= step:
+    if n <= step + _REACHED:
         return np.zeros_like(v)
     return v * ((n - step) / n)
 
@@ -89,34 +102,36 @@ class TaskResume(LeafSystem):
         - pose_desired_resumed
         - twist_desired_resumed
         - period_resumed
-        - period_estimate_resumed
         - back_on_task
 
     ``pose_desired`` [7] and ``twist_desired`` [6], the DMP's, base frame; ``pose_measured``
     [7]; ``resuming`` [1] and ``autonomy`` [1], the regulator's (state outputs); ``period``
-    [1], the period the DMP would get, and ``period_estimate`` [1], the robot's own [s] (the
-    timing follower's ``period_followed`` and ``period_estimate``; without it the AFO's
-    ``period`` in both); ``wrench_conditioned`` [6], FDCC's (TCP frame; read in the update
-    only: no algebraic loop). Outputs the pose [7] and twist [6] handed on: the DMP's (plus the
-    offset), or the held pose at rest; ``period_resumed`` [1] (to the DMP) and
-    ``period_estimate_resumed`` [1] (the period the robot has, logged): the inputs, or the
-    task's period while it is held (direct feedthrough of the inputs); ``back_on_task`` [1]
-    (0 while the pose is held or on its way back; state). State (``LAYOUT``):
-    ``holding`` (1 while the pose is held), ``hold`` (the held pose), ``offset``
-    (``delta_p, delta_r``), ``task_period`` (the period run at alone [s], NaN before),
-    ``period_held`` (1 while it is handed on).
+    [1], the AFO's, and ``period_estimate`` [1], the period the robot has (the timing
+    follower's estimate, or the AFO's; read in the update only) [s]; ``wrench_conditioned``
+    [6], FDCC's (TCP frame; read in the update only: no algebraic loop). Outputs the pose
+    [7] and twist [6] handed on: the DMP's (plus the offset), or the held pose at rest;
+    ``period_resumed`` [1], for the timing follower (or the DMP): the AFO's, or the task's
+    while it is held (direct feedthrough of ``period``); ``back_on_task`` [1] (0 while the
+    pose is held or on its way back; state). State (``LAYOUT``): ``holding`` (1 while the
+    pose is held), ``hold`` (the held pose), ``offset`` (``delta_p, delta_r``), ``normal``
+    (``n``), ``task_period`` (the period run at alone [s], NaN before), ``period_held`` (1
+    while it is handed on), ``resuming_before`` (the last cycle's ``resuming``: a hold
+    begins on its rise only).
     """
 
     BACK_SPEED = 0.05  # m/s, v_back: a few cm of offset in about a second
     BACK_ANGULAR_SPEED = 0.25  # rad/s, w_back
     CONTACT_FORCE = 1.0  # N, the normal force above which the robot presses on a surface
 
-    def __init__(self, *, takeover_gamma: float = 0.95, return_gamma: float = 0.9,
-                 max_hold_depth: float = 0.0236, time_step: float = 0.002):
+    def __init__(self, *, takeover_gamma: float = 0.95, max_hold_depth: float = 0.0236,
+                 time_step: float = 0.002):
         super().__init__()
+        if not takeover_gamma > RESUME_RETURN_GAMMA:
+            raise ConfigError(f"takeover_gamma = {takeover_gamma!r}: expected > "
+                              f"{RESUME_RETURN_GAMMA} (the way back's gamma)")
         self._d_max = float(max_hold_depth)
         self._takeover = float(takeover_gamma)
-        self._return = float(return_gamma)
+        self._return = RESUME_RETURN_GAMMA
         self._dt = float(time_step)
         self._pose_in = self.DeclareVectorInputPort("pose_desired", 7)
         self._twist_in = self.DeclareVectorInputPort("twist_desired", 6)
@@ -137,12 +152,11 @@ class TaskResume(LeafSystem):
                                      prerequisites_of_calc=inputs)
         self.DeclareVectorOutputPort("twist_desired_resumed", 6, self._calc_twist,
                                      prerequisites_of_calc=inputs)
-        for name, port in (("period_resumed", self._period_in),
-                           ("period_estimate_resumed", self._estimate_in)):
-            self.DeclareVectorOutputPort(
-                name, 1, lambda context, output, port=port: self._calc_period(
-                    context, output, port),
-                prerequisites_of_calc={port.ticket(), self.xd_ticket()})
+        # (the estimate is read in the update only: the follower's estimate may depend on
+        # this output without an algebraic loop)
+        self.DeclareVectorOutputPort("period_resumed", 1, self._calc_period,
+                                     prerequisites_of_calc={self._period_in.ticket(),
+                                                            self.xd_ticket()})
         self.DeclareVectorOutputPort("back_on_task", 1, self._calc_back,
                                      prerequisites_of_calc={self.xd_ticket()})
 
@@ -160,8 +174,8 @@ class TaskResume(LeafSystem):
                 if math.isfinite(period) and period > 0.0:
                     new[LAYOUT.task_period] = period
         gamma = self._gamma_in.Eval(context)[0]
-        if (resuming and x[LAYOUT.holding] == 0.0 and gamma < self._return
-                and not x[LAYOUT.offset].any()):  # a resume begins: hold where it stands
+        new[LAYOUT.resuming_before] = float(resuming)
+        if resuming and x[LAYOUT.resuming_before] == 0.0:  # a resume begins: hold it here
             measured = self._measured_in.Eval(context)
             pose = self._pose_in.Eval(context)
             n = float(np.linalg.norm(measured[3:7]))
@@ -181,18 +195,33 @@ class TaskResume(LeafSystem):
             new[LAYOUT.holding] = 0.0  # stiff: back to the DMP's; or a person took it
             pose = self._pose_in.Eval(context)
             offset = np.zeros(6)
-            if resuming and np.isfinite(pose).all():  # the way back
+            n = float(np.linalg.norm(pose[3:7]))
+            if np.isfinite(pose).all() and n > 1e-9:  # the way back (also a person's)
                 hold = x[LAYOUT.hold]
                 offset[:3] = hold[:3] - pose[:3]
                 offset[3:] = quat_error_rotation_vector(hold[3:7], pose[3:7])
+                new[LAYOUT.normal] = quat_to_rotation(pose[3:7] / n)[:, 2]
             new[LAYOUT.offset] = offset
             return
         if x[LAYOUT.holding] == 0.0:
-            new[LAYOUT.offset] = self._shrunk(x[LAYOUT.offset])
+            new[LAYOUT.offset] = self._shrunk(x[LAYOUT.offset], x[LAYOUT.normal])
 
-    def _shrunk(self, offset: np.ndarray) -> np.ndarray:
-        """The offset one cycle on."""
-        return np.concatenate((shrink(offset[:3], self.BACK_SPEED * self._dt),
+    def _shrunk(self, offset: np.ndarray, normal: np.ndarray) -> np.ndarray:
+        """The offset one cycle on: across at the higher height first, or up first."""
+        step = self.BACK_SPEED * self._dt
+        h = float(offset[:3] @ normal)
+        across = offset[:3] - h * normal
+        far = float(np.linalg.norm(across)) > _REACHED
+        if h < -_REACHED and far:  # above the DMP's pose: across first, then down
+            position = h * normal + shrink(across, step)
+        elif h > _REACHED:  # below it: up first, then across
+            up = h - step
+            position = (up if up > _REACHED else 0.0) * normal + across
+        elif far:  # (the height done: its rounding dropped)
+            position = shrink(across, step)
+        else:  # across done: the height
+            position = shrink(offset[:3], step)
+        return np.concatenate((position,
                                shrink(offset[3:], self.BACK_ANGULAR_SPEED * self._dt)))
 
     def _calc_pose(self, context, output):
@@ -208,13 +237,13 @@ class TaskResume(LeafSystem):
             pose[3:7] = quat_multiply(quat_exp(0.5 * offset[3:]), pose[3:7])
         output.SetFromVector(pose)
 
-    def _calc_period(self, context, output, port):
-        """The task's period while it is held, else the input ``port``'s."""
+    def _calc_period(self, context, output):
+        """The task's period while it is held, else the input ``period``."""
         x = context.get_discrete_state(self._state).value()
         if x[LAYOUT.period_held] == 1.0:
             output.SetAtIndex(0, x[LAYOUT.task_period])
         else:
-            output.SetFromVector(port.Eval(context))
+            output.SetFromVector(self._period_in.Eval(context))
 
     def _calc_back(self, context, output):
         """0 while the pose is held or on its way back, else 1."""
@@ -230,7 +259,7 @@ class TaskResume(LeafSystem):
         twist = self._twist_in.Eval(context).copy()
         offset = x[LAYOUT.offset]
         if offset.any():
-            rate = (self._shrunk(offset) - offset) / self._dt
+            rate = (self._shrunk(offset, x[LAYOUT.normal]) - offset) / self._dt
             twist[:3] += rate[:3]
             twist[3:] = rate[3:] + quat_to_rotation(quat_exp(0.5 * offset[3:])) @ twist[3:]
         output.SetFromVector(twist)

@@ -106,7 +106,7 @@ LOGGED_SIGNALS = {
     "resuming": ("autonomy_regulator", "resuming"),  # 1 while a held task resumes
     # the task period the robot has: the AFO's, or with the timing follower its estimate of
     # the person's (T / (1 + s), without the proportional phase correction the DMP also gets);
-    # from a resume of a held task on, the task's (TaskResume)
+    # from a resume of a held task on, T is the task's (TaskResume)
     "period": ("period_source", "period"),
     "periods": ("afo", "periods"),
     "selected_channel": ("afo", "selected_channel"),
@@ -188,10 +188,10 @@ def _add_logger(builder: DiagramBuilder, systems: dict, log_period: float) -> No
         system = systems[system_name]
         if system is None:  # a remedy this profile leaves out (its signals are scalars): 0
             system, port_name = builder.AddNamedSystem(f"no_{system_name}", ZeroSource(1)), None
-        if system_name == "period_source" and system is systems.get("task_resume"):
-            port_name = "period_estimate_resumed"
-        elif system_name == "period_source" and system is ctrl_follower(systems):
+        if system_name == "period_source" and system is ctrl_follower(systems):
             port_name = "period_estimate"
+        elif system_name == "period_source" and system is not systems["afo"]:
+            port_name = "period_resumed"  # (TaskResume, without the follower)
         if system_name == "desired_source" and system is not systems["periodic_dmp"]:
             port_name += "_resumed"
         ports.append(system.get_output_port() if port_name is None
@@ -246,8 +246,7 @@ def build_wiping_diagram(
                "autonomy_regulator": ctrl.regulator, "tank_qp": ctrl.tank, "fdcc": ctrl.fdcc,
                "friction_lead": ctrl.friction_lead, "press_offset": ctrl.press,
                "timing_follower": ctrl.timing_follower,
-               "task_resume": ctrl.resume,
-               "period_source": ctrl.resume or ctrl.timing_follower or ctrl.afo,
+               "period_source": ctrl.timing_follower or ctrl.resume or ctrl.afo,
                "desired_source": ctrl.resume or ctrl.dmp}
     _add_logger(builder, systems, log_period)
     diagram = builder.Build()

@@ -46,7 +46,7 @@ def _handed_back(core):
         if x[L.gamma] == 0.0:
             break
     assert x[L.gamma] == 0.0 and x[L.taken_over] == 0.0 and x[L.held] == 1.0
-    assert x[L.learned_at_hand_back] == 6.0
+    assert x[L.demonstrated] == 0.0 and x[L.learned_before] == 6.0
     return x
 
 
@@ -64,7 +64,7 @@ def test_the_option_off_is_the_state_without_it():
     assert tolerant.layout.names == ("gamma", "xi", "taken_over")
     resumes = AutonomyCore(AutonomyConfig(resume_quiet_time=1.0), DT)
     assert resumes.layout.names == ("gamma", "xi", "taken_over", "held", "clock", "resuming",
-                                    "learned_at_hand_back")
+                                    "demonstrated", "learned_before")
     with pytest.raises(ConfigError, match="resume_quiet_time"):
         AutonomyConfig(resume_quiet_time=-1.0).validate()
     with pytest.raises(ConfigError, match="resume_rate"):
@@ -180,18 +180,35 @@ def test_a_settling_moment_or_a_push_while_it_resumes(Core):
 
 
 def test_a_new_demonstration_drops_the_held_task(Core):
+    # what the DMP learned while the robot moved counts, not while it stood still (its
+    # learned_periods run whenever it has a phase): 1.4 periods learned still, then 1.4
+    # moving keep the task; 0.1 more while moving is NEW_DEMONSTRATION_PERIODS (1.5): dropped
     core = Core(AutonomyConfig(**CONFIG), DT)
     L = core.layout
-    for learned, dropped in ((6.0 + NEW_DEMONSTRATION_PERIODS - 0.01, False),
-                             (6.0 + NEW_DEMONSTRATION_PERIODS, True)):
-        x = _handed_back(core)
-        _settle_xi(core, x)
-        core.update(x, POSE, POSE, MOVING, 0.0, rise_allowed=False, learned_periods=learned)
-        assert x[L.held] == float(not dropped), learned
-        for _ in range(round(1.5 / DT)):  # (resumed after 1 s; the takeover ~0.95 s later)
-            core.update(x, POSE, POSE, STILL, 0.0, rise_allowed=False,
-                        learned_periods=learned)
-        assert x[L.resuming] == float(not dropped), learned
+    x = _handed_back(core)
+    _settle_xi(core, x)  # (moved at 6.0 learned: nothing demonstrated yet)
+    assert x[L.demonstrated] == 0.0
+    core.update(x, POSE, POSE, STILL, 0.0, rise_allowed=False, learned_periods=7.4)
+    assert x[L.demonstrated] == 0.0 and x[L.held] == 1.0
+    core.update(x, POSE, POSE, MOVING, 0.0, rise_allowed=False, learned_periods=8.8)
+    assert x[L.demonstrated] == pytest.approx(1.4) and x[L.held] == 1.0
+    core.update(x, POSE, POSE, MOVING, 0.0, rise_allowed=False, learned_periods=math.nan)
+    assert x[L.demonstrated] == pytest.approx(1.4) and x[L.held] == 1.0  # (no reading)
+    core.update(x, POSE, POSE, MOVING, 0.0, rise_allowed=False, learned_periods=8.9)
+    assert x[L.demonstrated] == pytest.approx(1.4)  # (after a NaN: counted from here on)
+    core.update(x, POSE, POSE, MOVING, 0.0, rise_allowed=False, learned_periods=9.0)
+    assert x[L.held] == 0.0  # 1.5 demonstrated: a new task, the old one dropped
+    for _ in range(round(2.0 / DT)):
+        core.update(x, POSE, POSE, STILL, 0.0, rise_allowed=False, learned_periods=9.0)
+    assert x[L.resuming] == 0.0
+
+
+def test_a_resume_needs_a_takeover_above_the_way_back():
+    with pytest.raises(ConfigError, match="takeover_gamma"):
+        AutonomyConfig(resume_quiet_time=1.0, takeover_gamma=0.9).validate()
+    AutonomyConfig(resume_quiet_time=0.0, takeover_gamma=0.9).validate()  # (off: any)
+    with pytest.raises(ConfigError, match="takeover_gamma"):
+        TaskResume(takeover_gamma=0.85)
 
 
 def test_the_first_demonstration_let_go_holds_no_task(Core):
@@ -303,40 +320,63 @@ def test_task_resume_keeps_the_press_it_had(depth, force, kept):
     np.testing.assert_allclose(pose, np.r_[0.5, 0.1, 0.3 + kept, Q], atol=1e-15)
 
 
-def test_task_resume_ended_by_a_person_leaves_no_offset():
+def test_task_resume_ended_by_a_person_goes_back_without_a_step():
+    # a person took the robot while its pose was held: the pose goes back to the DMP's as
+    # on the way back, at 5 cm/s (no step of the desired pose under their hand), and no
+    # new hold begins while the (ended) resume is not raised again
     dmp_pose = np.r_[0.55, 0.1, 0.3, Q]
     diagram, dut, sources = _resume_system(dmp_pose, np.zeros(6), POSE)
     context = diagram.CreateDefaultContext()
     _step(diagram, dut, context, sources, 1.0, 0.0)
     _step(diagram, dut, context, sources, 1.0, 0.3)
     pose, _, x = _step(diagram, dut, context, sources, 0.0, 0.3)  # ended while held
+    np.testing.assert_allclose(pose, POSE, atol=1e-15)
+    assert x[LAYOUT.holding] == 0.0
+    for n in range(1, 11):
+        pose, _, x = _step(diagram, dut, context, sources, 0.0, 0.2)
+        assert pose[0] == pytest.approx(0.5 + n * DT * TaskResume.BACK_SPEED, abs=1e-12)
+    assert x[LAYOUT.holding] == 0.0
+
+
+def test_task_resume_holds_once_per_resume():
+    # back on the DMP's pose while the regulator still resumes, gamma dipping below 0.9:
+    # no second hold (it begins on the rise of resuming only)
+    dmp_pose = np.r_[0.5001, 0.1, 0.3, Q]
+    diagram, dut, sources = _resume_system(dmp_pose, np.zeros(6), POSE)
+    context = diagram.CreateDefaultContext()
+    _step(diagram, dut, context, sources, 1.0, 0.0)
+    _, _, x = _step(diagram, dut, context, sources, 1.0, 0.9)  # the way back: 0.1 mm
+    _, _, x = _step(diagram, dut, context, sources, 1.0, 0.9)
+    assert not x[LAYOUT.offset].any()
+    pose, _, x = _step(diagram, dut, context, sources, 1.0, 0.85)
     np.testing.assert_array_equal(pose, dmp_pose)
-    assert x[LAYOUT.holding] == 0.0 and not x[LAYOUT.offset].any()
+    assert x[LAYOUT.holding] == 0.0
 
 
 def test_task_resume_holds_the_period_run_at_alone_until_a_person_takes_the_robot():
+    # period: the AFO's (handed on, to the timing follower); estimate: the period the robot
+    # has (the follower's), kept while alone
     diagram, dut, sources = _resume_system(np.r_[0.5, 0.1, 0.3, Q], np.zeros(6), POSE)
     context = diagram.CreateDefaultContext()
     sub = diagram.GetMutableSubsystemContext(dut, context)
-    to_dmp, logged = (dut.GetOutputPort(n) for n in ("period_resumed",
-                                                     "period_estimate_resumed"))
+    out = dut.GetOutputPort("period_resumed")
 
     def step(resuming, gamma, period, estimate):
         _step(diagram, dut, context, sources, resuming, gamma, period, estimate)
-        return to_dmp.Eval(sub)[0], logged.Eval(sub)[0]
+        return out.Eval(sub)[0]
 
-    assert step(0.0, 0.0, 2.8, 2.9) == (2.8, 2.9)  # taught: passed through
-    for _ in range(3):  # alone: passed through; the estimate (3.1 s) kept
-        assert step(0.0, 1.0, 3.12, 3.1) == (3.12, 3.1)
+    assert step(0.0, 0.0, 2.8, 2.9) == 2.8  # taught: the AFO's
+    for _ in range(3):  # alone: the AFO's; the estimate (3.1 s, followed) kept
+        assert step(0.0, 1.0, 3.33, 3.1) == 3.33
     for period in (3.2, 3.25):  # pushed back (gamma 0): the oscillators moved, passed on
-        assert step(0.0, 0.0, period, period) == (period, period)
-    # from the resume on, the task's 3.1 s in both, also once alone again ...
+        assert step(0.0, 0.0, period, period) == period
+    # from the resume on, the task's 3.1 s, also once alone again ...
     for gamma in (0.0, 0.5):
-        assert step(1.0, gamma, 3.3, 3.34) == (3.1, 3.1)
+        assert step(1.0, gamma, 3.3, 3.34) == 3.1
     for _ in range(3):
-        assert step(0.0, 1.0, 3.3, 3.34) == (3.1, 3.1)
-    # ... until a person takes it (gamma below the takeover): the inputs again
-    assert step(0.0, 0.9, 3.3, 3.34) == (3.3, 3.34)
+        assert step(0.0, 1.0, 3.3, 3.1) == 3.1
+    # ... until a person takes it (gamma below the takeover): the AFO's again
+    assert step(0.0, 0.9, 3.3, 3.34) == 3.3
 
 
 def test_shrink_by_hand():
@@ -425,3 +465,27 @@ def test_a_robot_held_against_its_way_back_gives_up_the_task(Core):
         core.update(x, POSE, away, STILL, 0.0, back_on_task=False)
     core.update(x, POSE, POSE, STILL, 0.0, back_on_task=False)
     assert x[L.resuming] == 1.0 and x[L.clock] == 0.0
+
+
+@pytest.mark.parametrize("h", [-0.03, 0.03])
+def test_the_way_back_goes_across_at_the_higher_height(h):
+    # the DMP's TCP z (into the surface) is base z: h < 0, the robot held 3 cm above the
+    # DMP's pose (pushed off the surface): 4 cm across first, at its height, then 3 cm down;
+    # h > 0, held 3 cm below it (beside a raised surface): 3 cm up first, then across. Each
+    # at 5 cm/s: across 0.8 s, the height 0.6 s (by hand)
+    dmp_pose = np.r_[0.54, 0.1, 0.3 - h, Q]
+    diagram, dut, sources = _resume_system(dmp_pose, np.zeros(6), POSE, normal_force=0.0)
+    context = diagram.CreateDefaultContext()
+    _step(diagram, dut, context, sources, 1.0, 0.0)
+    _step(diagram, dut, context, sources, 1.0, 0.9)  # the way back begins
+    first, second = (0.8, 0.6) if h < 0 else (0.6, 0.8)
+    for _ in range(round(first / DT)):
+        pose, _, _ = _step(diagram, dut, context, sources, 1.0, 0.9)
+    if h < 0:  # across done, still at its height
+        np.testing.assert_allclose(pose[:3], [0.54, 0.1, 0.3], atol=1e-9)
+    else:  # up done, not yet across
+        np.testing.assert_allclose(pose[:3], [0.5, 0.1, 0.3 - h], atol=1e-9)
+    for _ in range(round(second / DT)):
+        pose, _, x = _step(diagram, dut, context, sources, 1.0, 0.9)
+    np.testing.assert_allclose(pose[:3], dmp_pose[:3], atol=1e-12)
+    assert not x[LAYOUT.offset].any()
