@@ -43,9 +43,12 @@ reaches ``takeover_gamma`` and the task runs again: what counts as alone is the 
 Motion while held, or gamma falling (the bracket negative: the robot held against its way
 back), for :data:`RESUME_HELD_TIME` (``clock`` counts it), or ``xi > xi_min`` while it
 resumes (a person took the robot) ends the resume and drops the task: a resume goes one way,
-once. A new demonstration after the hand-back (:data:`NEW_DEMONSTRATION_PERIODS` learned by the
-DMP while the robot moved, state ``demonstrated``) drops it too: a person who teaches a new task and lets go
-before it is learned leaves a compliant robot, not the old task.
+once. A new demonstration after the hand-back (:data:`NEW_DEMONSTRATION_PERIODS` learned by
+the DMP while the robot moved, state ``demonstrated``) drops it too: a person who teaches a
+new task and lets go before it is learned leaves a compliant robot, not the old task. With
+the resume the DMP keeps the weights it ran alone with and puts them back when a resume
+begins (its input ``task``, output :meth:`AutonomyCore.task_mode`), and TaskResume holds the
+period it ran at: what a push taught while it had handed the robot back is not the task.
 
 Choices where the paper is silent (the README, "Known differences from the paper"):
 

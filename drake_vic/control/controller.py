@@ -415,7 +415,8 @@ def add_controller(
         # pressed at most as deep as halves eq:autonomyrate's bracket (task_resume.py)
         weight = config.autonomy.nu1 * config.autonomy.L[2]
         resume = builder.AddNamedSystem("task_resume", TaskResume(
-            takeover_gamma=config.autonomy.takeover_gamma, max_hold_depth=math.sqrt(0.5 / weight) if weight > 0.0 else 0.05,
+            takeover_gamma=config.autonomy.takeover_gamma,
+            max_hold_depth=math.sqrt(0.5 / weight) if weight > 0.0 else 0.05,
             time_step=time_step))
         c(dmp_pose, resume.GetInputPort("pose_desired"))
         c(dmp_twist, resume.GetInputPort("twist_desired"))

@@ -58,6 +58,15 @@ def _settle_xi(core, x):
     assert x[L.clock] == 0.0 and x[L.resuming] == 0.0 and x[L.gamma] == 0.0
 
 
+def _resumed(core):
+    """A handed-back state at the cycle its resume begins (still, xi settled)."""
+    x = _handed_back(core)
+    _settle_xi(core, x)
+    while x[core.layout.resuming] == 0.0:
+        core.update(x, POSE, POSE, STILL, 0.0)
+    return x
+
+
 def test_the_option_off_is_the_state_without_it():
     assert AutonomyCore(AutonomyConfig(), DT).layout.names == ("gamma", "xi")
     tolerant = AutonomyCore(AutonomyConfig(timing_tolerance_speed=0.01), DT)
@@ -117,10 +126,7 @@ def test_the_quiet_time_restarts_when_the_robot_moves_or_xi_is_high(Core):
 def test_a_person_who_moves_the_robot_while_it_resumes_keeps_it(Core):
     core = Core(AutonomyConfig(**CONFIG), DT)
     L = core.layout
-    x = _handed_back(core)
-    _settle_xi(core, x)
-    while x[L.resuming] == 0.0:
-        core.update(x, POSE, POSE, STILL, 0.0)
+    x = _resumed(core)
     for _ in range(100):
         core.update(x, POSE, POSE, STILL, 0.0)
     gamma = float(x[L.gamma])
@@ -145,10 +151,7 @@ def test_a_person_who_moves_the_robot_while_it_resumes_keeps_it(Core):
 def test_a_resumed_gamma_waits_at_the_return_level_until_back_on_task(Core):
     core = Core(AutonomyConfig(**CONFIG), DT)
     L = core.layout
-    x = _handed_back(core)
-    _settle_xi(core, x)
-    while x[L.resuming] == 0.0:
-        core.update(x, POSE, POSE, STILL, 0.0)
+    x = _resumed(core)
     for _ in range(round(1.0 / DT)):  # held, still (TaskResume not yet back): up to 0.9
         core.update(x, POSE, POSE, STILL, 0.0, back_on_task=False)
     assert x[L.gamma] == RESUME_RETURN_GAMMA
@@ -166,10 +169,7 @@ def test_a_resumed_gamma_waits_at_the_return_level_until_back_on_task(Core):
 def test_a_settling_moment_or_a_push_while_it_resumes(Core):
     core = Core(AutonomyConfig(**CONFIG), DT)
     L = core.layout
-    x = _handed_back(core)
-    _settle_xi(core, x)
-    while x[L.resuming] == 0.0:
-        core.update(x, POSE, POSE, STILL, 0.0)
+    x = _resumed(core)
     for _ in range(50):  # 0.1 s of motion, then still: it goes on resuming
         core.update(x, POSE, POSE, MOVING, 0.0)
     core.update(x, POSE, POSE, STILL, 0.0)
