@@ -57,6 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="controller parameters: tuned default, or exactly the paper's")
     run.add_argument("--force", action="store_true",
                      help="write into an output directory that already holds a run")
+    run.add_argument("--tasks", type=Path, default=None, metavar="DIR",
+                     help="a task library: read before the run (recognized, recalled), the "
+                     "tasks the robot took over written back at the end (default: the "
+                     "scenario's tasks; none)")
     run.add_argument("--no-figure", action="store_true", help="skip figure.png")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -181,12 +185,23 @@ def summary_lines(s: dict) -> list[str]:
             value = ph.get(c.column)
             mark = {True: "pass", False: "FAIL", None: "not measured"}[judge(c, value)]
             lines.append(f"    {c.short:<22s} {shown(c, value):>10s}   {c.test:<9s} {mark}")
+        if kind == "teach" and ph.get("recalled_task"):
+            lines.append(f"    recalled {ph['recalled_task']} (score "
+                         f"{ph['recall_score']:.2f}) "
+                         f"{_num(ph.get('periods_stroke_to_recall'), '.2f')} periods after "
+                         "the first stroke")
         if kind == "auto":
             out = ph.get("longest_out_of_contact_s") or 0.0
             if out > OUT_OF_CONTACT_SAID:  # the robot wiped air: say so
                 lines.append(f"    OUT OF CONTACT while alone for {out:.1f} s at most")
             lines.append(f"    {_learned_in_words(ph)}")
     lines.extend(f"  near: {note}" for note in s.get("clearance", []))
+    for task in s.get("tasks", {}).get("stored", []):
+        again = task["updates_in_run"] - 1 if task["new"] else task["updates_in_run"]
+        lines.append((f"  new task stored as {task['name']}" if task["new"] else
+                      f"  task {task['name']} updated")
+                     + (f" (updated when taken over again: {again}x)" if again > 0 and
+                        task["new"] else ""))
     text, clean = violations_in_words(s)
     lines.append(f"  violations: {text}   {'pass' if clean else 'FAIL'}")
     return lines
@@ -252,7 +267,21 @@ def _cmd_run(args) -> int:
         meshcat = Meshcat()
         if args.meshcat:
             print(f"Meshcat: {meshcat.web_url()}")
+    library, tasks_dir = None, args.tasks or scenario.tasks or None
+    if tasks_dir is not None:
+        from drake_vic.control.task_library import TaskLibrary
+        from drake_vic.experiment.scenario import TASKS_IN_RUN
+
+        tasks_dir = out / "tasks" if str(tasks_dir) == TASKS_IN_RUN else Path(tasks_dir)
+        try:
+            library = TaskLibrary.load(tasks_dir)
+        except ConfigError as e:
+            print(f"drake-vic run: error: --tasks: {e}", file=sys.stderr)
+            return EXIT_BAD_INPUT
     print(f"scenario {scenario.name} ({scenario.profile} profile) -> {out}")
+    if library is not None:
+        print(f"  task library {tasks_dir}: {len(library)} tasks"
+              + (f" ({', '.join(library.names())})" if len(library) else ""))
     for d in scenario.demonstrations:  # how a recording in another frame was placed
         if d.shape == "recorded" and d.frame == "fit":
             print(f"  {d.name}: {d.recording} placed on the {d.surface} by "
@@ -260,7 +289,7 @@ def _cmd_run(args) -> int:
     progress = None if args.quiet else _progress_printer(sys.stderr)
     try:
         result = run_scenario(scenario, duration=args.duration, meshcat=meshcat,
-                              progress=progress)
+                              progress=progress, tasks=library)
     except KeyboardInterrupt:  # before the simulation started (while building): nothing to keep
         print("\ndrake-vic run: interrupted before the simulation started; nothing written",
               file=sys.stderr)
@@ -272,6 +301,9 @@ def _cmd_run(args) -> int:
     files += ["replay.html"] if result.replay_html else []
     print(f"writing {', '.join(files)} into {out} ...", flush=True)
     write_run(result, out, figure=not args.no_figure)
+    if result.library is not None:
+        result.library.save(tasks_dir)
+        print(f"wrote the task library {tasks_dir}: {len(result.library)} tasks")
     s = result.summary
     print(f"wrote {out}: real-time factor {_num(s.get('real_time_factor'), '.2f')}, "
           f"tank minimum {s['tank_min_J']:.3f} J")

@@ -133,6 +133,7 @@ def test_short_run_writes_everything(short_run):
     assert summary["complete"] is True
     assert summary["scenario"] == "edge"
     assert summary["simulated_time_s"] == pytest.approx(1.0)
+    assert "tasks" not in summary  # no library: nothing read, nothing stored
 
 
 def test_learned_in_words():
@@ -243,3 +244,28 @@ def test_replay_opens_in_a_headless_browser_with_the_robot(replay_run, tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     # Meshcat's controls list the scene tree: the robot's folder is there once loaded
     assert "ur5e" in r.stdout and "wrist_3_link" in r.stdout
+
+
+def test_a_task_library_is_read_and_written_back(tmp_path):
+    # a first run creates the library (1 s: nothing taken over, so no task in it); the
+    # summary records the digest of what it was given
+    tasks = tmp_path / "tasks"
+    r = _cli("run", "edge", "--duration", "1.0", "--out", str(tmp_path / "a"), "--quiet",
+             "--no-figure", "--tasks", str(tasks))
+    assert r.returncode == 0, r.stderr
+    manifest = json.loads((tasks / "library.json").read_text())
+    assert manifest == {"format": 1, "tasks": []}
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    import hashlib
+
+    assert summary["tasks"]["library_digest"] == hashlib.sha256().hexdigest()  # empty
+    assert summary["tasks"]["stored"] == []
+
+
+def test_a_broken_task_library_is_one_line(tmp_path):
+    tasks = tmp_path / "tasks"
+    tasks.mkdir()
+    (tasks / "library.json").write_text("{broken")
+    line = _one_line_error(_cli("run", "edge", "--duration", "0.1", "--out",
+                                str(tmp_path / "a"), "--tasks", str(tasks)))
+    assert "library.json" in line

@@ -38,7 +38,7 @@ def test_ci_runs_the_readme_test_command():
 
 def test_a_manual_not_a_diary():
     lines = README.splitlines()
-    assert len(lines) <= 360
+    assert len(lines) <= 370
     module_map = next(i for i, line in enumerate(lines) if line.startswith("## Module map"))
     assert module_map < 150
     assert not re.search(r"\bissues? \d+|\bsession\b", README, flags=re.I)

@@ -145,6 +145,10 @@ class AutonomyConfig:
     # been still, with xi <= xi_min, this long after a hand-back (module docstring) [s]
     resume_quiet_time: float = 0.0
     resume_rate: float = 1.0  # r_res, gamma's rate while it resumes, times the bracket [1/s]
+    # kappa >= 1: a task recalled from a task library (task_recall.py), not yet taken over,
+    # rises at kappa gamma_r while gamma_r > 0 (the person shows what the robot already
+    # knows); read only with a library [1]
+    recall_rate_gain: float = 1.0
     initial_gamma: float = 0.0  # gamma(0) [1]
     initial_xi: float = 0.0  # xi(0) [W]
 
@@ -170,6 +174,9 @@ class AutonomyConfig:
                 f"takeover_gamma = {self.takeover_gamma!r}: expected > {RESUME_RETURN_GAMMA} "
                 "with resume_quiet_time > 0 (a resumed task walks back at that gamma)")
         require_positive("resume_rate", self.resume_rate)
+        if not (math.isfinite(self.recall_rate_gain) and self.recall_rate_gain >= 1.0):
+            raise ConfigError(f"recall_rate_gain = {self.recall_rate_gain!r}: expected a "
+                              "number >= 1")
         require_in_range("initial_gamma", self.initial_gamma, 0.0, 1.0)
         require_finite("initial_xi", self.initial_xi)
 
@@ -315,6 +322,7 @@ class AutonomyCore:
         rise_allowed: bool = True,
         learned_periods: float | None = None,
         back_on_task: bool = True,
+        recalled: bool = False,
     ) -> None:
         """Advance ``x = (gamma, xi)`` in place by one control period ``dt``.
 
@@ -323,7 +331,8 @@ class AutonomyCore:
         ``learned_periods``, the DMP's (None: not known), drops a held task once a new
         demonstration has been learned after the hand-back; ``back_on_task`` false (the
         robot still on its way back, TaskResume) keeps a resumed gamma at most
-        :data:`RESUME_RETURN_GAMMA`.
+        :data:`RESUME_RETURN_GAMMA`; ``recalled`` (a task recalled from a library, not yet
+        taken over) multiplies a rising gamma's rate by ``recall_rate_gain``.
         """
         T_dot = float(tank_power)
         if not self._inputs_finite(T_dot, pose_measured, pose_desired, twist_measured):
@@ -344,6 +353,9 @@ class AutonomyCore:
             gamma_r = self.rate(gamma, xi, error_sq, speed_sq)  # eq:autonomyrate, old state
             if not rise_allowed:  # no autonomy without a task period, learned
                 gamma_r = min(gamma_r, 0.0)
+            elif recalled and gamma_r > 0.0 and not (self.marks_takeover
+                                                     and x[self.layout.taken_over] == 1.0):
+                gamma_r *= self.config.recall_rate_gain  # a recalled task rises faster
         # the cases of dgamma/dt: explicit Euler, then the saturations at 0 and 1
         gamma_max = 1.0
         if not back_on_task and self.is_resuming(x):  # on its way back: not yet alone

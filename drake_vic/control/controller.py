@@ -37,6 +37,7 @@ from drake_vic.control.periodic_dmp import PeriodicDMP
 from drake_vic.control.periodic_dmp_core import DMPConfig
 from drake_vic.control.tank_qp import TankQP
 from drake_vic.control.tank_qp_core import TankQPConfig
+from drake_vic.control.task_recall import TaskRecall
 from drake_vic.control.task_resume import TaskResume
 
 __all__ = [
@@ -198,6 +199,9 @@ def _tune_default(config: ControllerConfig) -> ControllerConfig:
     # stands within ~1 s, then walking back onto the learned motion (task_resume.py); a
     # person who moves it meanwhile, or teaches a new task, keeps it
     config.autonomy.resume_quiet_time = 1.0
+    # with a task library: a task the robot recognized rises twice as fast (0 to 0.95 in
+    # ~1.6 s), so it runs alone within ~1.5 periods of the first stroke
+    config.autonomy.recall_rate_gain = 2.0
     return config
 
 
@@ -345,6 +349,7 @@ class ControllerSystems:
     friction_lead: FrictionLead | None  # None when config.friction_lead.enabled is false
     timing_follower: TimingFollower | None  # None when config.timing_follower.enabled is false
     resume: TaskResume | None  # None when config.autonomy.resume_quiet_time is 0
+    recall: TaskRecall | None  # None without a task library
     joint_position_command: OutputPort
 
 
@@ -375,10 +380,14 @@ def add_controller(
     joint_velocity_measured: OutputPort,
     time_step: float = 0.002,
     model_file=None,
+    tasks=None,
 ) -> ControllerSystems:
     """Add the five systems of paper Fig. 1 to ``builder``, wired to a cell's ports.
 
     ``initial_pose`` (7, base frame) is the DMP's start and goal (paper Sec. III-A).
+    ``tasks`` (a list of :class:`~drake_vic.control.task_library.Task`, possibly empty):
+    a task library, recognized and recalled, the tasks taken over stored (TaskRecall,
+    between the AFO and the systems that read its period and phase); None: no library.
     """
     dmp = builder.AddNamedSystem(
         "periodic_dmp", PeriodicDMP(initial_pose=initial_pose, config=config.dmp,
@@ -428,9 +437,25 @@ def add_controller(
         c(fdcc.GetOutputPort("wrench_conditioned"), resume.GetInputPort("wrench_conditioned"))
         dmp_pose = resume.GetOutputPort("pose_desired_resumed")
         dmp_twist = resume.GetOutputPort("twist_desired_resumed")
-    # the task period: the AFO's, or from a resume on the held task's (TaskResume), then
-    # followed (TimingFollower)
+    # the AFO's period and phase, or a recalled task's (TaskRecall)
     period = afo.GetOutputPort("period")
+    demonstration_phase = afo.GetOutputPort("demonstration_phase")
+    recall = None
+    if tasks is not None:
+        recall = builder.AddNamedSystem("task_recall", TaskRecall(
+            tasks, dmp_config=config.dmp, takeover_gamma=config.autonomy.takeover_gamma,
+            time_step=time_step))
+        c(pose_measured, recall.GetInputPort("pose_measured"))
+        c(regulator.GetOutputPort("autonomy"), recall.GetInputPort("autonomy"))
+        c(period, recall.GetInputPort("period"))
+        c(demonstration_phase, recall.GetInputPort("demonstration_phase"))
+        c(dmp.GetOutputPort("learned_task"), recall.GetInputPort("learned_task"))
+        c(recall.GetOutputPort("recall"), dmp.GetInputPort("recall"))
+        c(recall.GetOutputPort("recalled_task"), regulator.GetInputPort("recalled_task"))
+        period = recall.GetOutputPort("period_recalled")
+        demonstration_phase = recall.GetOutputPort("demonstration_phase_recalled")
+    # the task period: the AFO's (or the recall's), or from a resume on the held task's
+    # (TaskResume), then followed (TimingFollower)
     if resume is not None:
         c(period, resume.GetInputPort("period"))
         period = resume.GetOutputPort("period_resumed")
@@ -449,8 +474,8 @@ def add_controller(
     if resume is not None:  # (what the robot runs at alone, read in its update)
         c(period_estimate, resume.GetInputPort("period_estimate"))
     c(period, dmp.GetInputPort("period"))
-    c(afo.GetOutputPort("demonstration_phase"), dmp.GetInputPort("demonstration_phase"))
-    c(afo.GetOutputPort("demonstration_phase"), regulator.GetInputPort("demonstration_phase"))
+    c(demonstration_phase, dmp.GetInputPort("demonstration_phase"))
+    c(demonstration_phase, regulator.GetInputPort("demonstration_phase"))
     if config.dmp.phase_coupling > 0.0:  # a locked DMP waits at the hand until it learns
         # (and a new demonstration learned drops a held task)
         c(dmp.GetOutputPort("learned_periods"), regulator.GetInputPort("learned_periods"))
@@ -483,4 +508,4 @@ def add_controller(
     c(pose_measured, fdcc.GetInputPort("pose_measured"))
     c(twist_measured, fdcc.GetInputPort("twist_measured"))
     return ControllerSystems(dmp, afo, regulator, tank, fdcc, press, lead, follower, resume,
-                             fdcc.GetOutputPort("joint_position_command"))
+                             recall, fdcc.GetOutputPort("joint_position_command"))

@@ -29,6 +29,7 @@ class PeriodicDMP(LeafSystem):
         - period
         - demonstration_phase
         - task
+        - recall
         output_ports:
         - pose_desired
         - twist_desired
@@ -36,6 +37,7 @@ class PeriodicDMP(LeafSystem):
         - forcing_weights
         - demonstration_twist
         - learned_periods
+        - learned_task
 
     Input ports:
 
@@ -52,6 +54,11 @@ class PeriodicDMP(LeafSystem):
       weights and covariances are kept aside (a second state group: the task it holds);
       on entering 2 they are put back: what the DMP learned while a push had handed the
       robot back (zeta near 1 for a moment) is not the task. Unconnected: nothing kept.
+    - ``recall`` (2 + 12 N + 7, optional): TaskRecall's ``(serial, mode, w, P, g)``. When
+      ``serial`` changes: mode 1 takes the stored task (:meth:`PeriodicDMPCore.recall`, at
+      the ``demonstration_phase`` given), mode 0 forgets it (:meth:`PeriodicDMPCore.forget`).
+      While mode is 1 (recalled, not yet taken over) the demonstration is still kept for
+      the catch-up, so a recall dropped costs nothing of it. Unconnected: no recall.
 
     Output ports (all computed from the discrete state only, no direct feedthrough):
 
@@ -65,6 +72,8 @@ class PeriodicDMP(LeafSystem):
     - ``learned_periods`` (1): how many periods the DMP has learned, ``learned_phase /
       2 pi`` (``Omega`` x the time spent learning); below 1 a locked DMP waits at the hand,
       and the autonomy regulator does not let gamma rise.
+    - ``learned_task`` (12 N + 8): ``(w, P, g, Omega)`` (:meth:`PeriodicDMPCore.learned_task`),
+      what a task library stores.
 
     The state is one discrete state vector laid out as :attr:`PeriodicDMPCore.layout`
     documents, updated every ``time_step`` by :meth:`PeriodicDMPCore.step`. The core
@@ -114,8 +123,10 @@ class PeriodicDMP(LeafSystem):
         self._task_input = self.DeclareVectorInputPort("task", 1)
         self._task_parts = (layout.weights, layout.covariance)
         x0 = core.initial_state()
+        # ... and the last recall's serial and mode (TaskRecall)
+        self._recall_input = self.DeclareVectorInputPort("recall", 2 + 12 * core.num_kernels + 7)
         self._held_index = self.DeclareDiscreteState(BasicVector(
-            np.concatenate([x0[part] for part in self._task_parts] + [[0.0]])))
+            np.concatenate([x0[part] for part in self._task_parts] + [[0.0, 0.0, 0.0]])))
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=core.time_step, offset_sec=0.0, update=self._update
         )
@@ -141,6 +152,9 @@ class PeriodicDMP(LeafSystem):
         self.DeclareVectorOutputPort(
             "learned_periods", 1, self._calc_learned_periods, prerequisites_of_calc=ticket
         )
+        self.DeclareVectorOutputPort(
+            "learned_task", 12 * core.num_kernels + 8, self._calc_learned_task,
+            prerequisites_of_calc=ticket)
 
     @property
     def core(self) -> PeriodicDMPCore:
@@ -155,14 +169,38 @@ class PeriodicDMP(LeafSystem):
         if task == 2.0:
             self._held_task(discrete_state, x, restore=True)
         pose, learning_factor, period, psi = self._eval_inputs
+        recalled = self._recall_input.HasValue(context) and self._recall(
+            context, discrete_state, x)
         self._core.step(
             x, pose(context), learning_factor(context)[0], period(context)[0], out=x,
             demonstration_phase=psi(context)[0] if self._coupled else None,
         )
+        if recalled:  # (recalled, not yet taken over) the catch-up's buffer kept
+            self._core.record_demonstration(x)
         if task == 1.0:
             self._held_task(discrete_state, x, restore=False)
         if self._task_input.HasValue(context):
             discrete_state.get_mutable_value(self._held_index)[-1] = task
+
+    def _recall(self, context, discrete_state, x) -> bool:
+        """A new recall (or its drop) from TaskRecall into ``x``; whether a recall not yet
+        taken over holds (mode 1)."""
+        recall = self._recall_input.Eval(context)
+        held = discrete_state.get_mutable_value(self._held_index)
+        serial, mode = recall[0], recall[1]
+        if serial != held[-3]:
+            n6 = 6 * self._core.num_kernels
+            if mode == 1.0:
+                self._core.recall(x, recall[2:2 + n6], recall[2 + n6:2 + 2 * n6],
+                                  recall[2 + 2 * n6:],
+                                  self._demonstration_phase_input.Eval(context)[0])
+            else:
+                self._core.forget(x)
+            held[-3] = serial
+        if mode != held[-2] and held[-2] == 1.0 and mode == 2.0:
+            self._core.empty_buffer(x)  # taken over: the wait is over for good
+        held[-2] = mode
+        return mode == 1.0
 
     def _held_task(self, discrete_state, x, *, restore: bool) -> None:
         """Keep the weights and covariances of ``x`` aside, or (``restore``, on entering a
@@ -198,6 +236,11 @@ class PeriodicDMP(LeafSystem):
         """``learned_periods`` from the state."""
         x = context.get_discrete_state(self._state_index).get_value()
         output.SetAtIndex(0, self._core.learned_periods(x))
+
+    def _calc_learned_task(self, context, output) -> None:
+        """``learned_task`` from the state."""
+        x = context.get_discrete_state(self._state_index).get_value()
+        output.SetFromVector(self._core.learned_task(x))
 
     def _calc_demo_twist(self, context, output) -> None:
         """``demonstration_twist`` from the state."""

@@ -53,6 +53,7 @@ from drake_vic.control.periodic_dmp_equations import (
     forcing_target,
     forcing_term,
     goal_error,
+    goal_product,
     periodic_kernels,
     rls_update,
 )
@@ -328,6 +329,42 @@ class PeriodicDMPCore(PhaseLock, CatchUp):
         phi = self.phase(x) if phi is None else phi
         psi = periodic_kernels(phi, self.centers, self.widths)
         return forcing_term(self.layout.view(x, "weights"), psi)
+
+    def learned_task(self, x: np.ndarray) -> np.ndarray:
+        """``(w, P, g, Omega)`` of state ``x``, shape (12 N + 8,): what a task library keeps
+        (:mod:`~drake_vic.control.task_library`)."""
+        L = self.layout
+        return np.concatenate((x[L.weights], x[L.covariance],
+                               x[L.span("goal_position", "goal_quaternion")], [x[L.omega]]))
+
+    def recall(self, x: np.ndarray, weights, covariance, goal, phase: float) -> None:
+        """Take a stored task into ``x`` in place (:mod:`~drake_vic.control.task_recall`):
+        its weights and covariances (6 N each, row-major), its goal ``g`` (7) and the phase
+        ``phi`` the person is at; it counts as one period learned (the DMP no longer waits
+        at the hand). The pose stays where it is, the logs' last products are those of the
+        new ``g``."""
+        L = self.layout
+        x[L.weights] = weights
+        x[L.covariance] = covariance
+        x[L.span("goal_position", "goal_quaternion")] = goal
+        g_q = x[L.goal_quaternion]
+        x[L.learning_goal_product] = goal_product(g_q, x[L.filter_quaternion], _IDENTITY)
+        x[L.integration_goal_product] = goal_product(g_q, x[L.q], _IDENTITY)
+        x[L.learned_phase] = max(float(x[L.learned_phase]), _TWO_PI)
+        if self.catches_up:
+            x[L.replayed_phase] = 0.0
+        x[L.phase] = math.fmod(float(phase), _TWO_PI) % _TWO_PI
+
+    def forget(self, x: np.ndarray) -> None:
+        """A recalled task dropped: ``x`` in place as if nothing had been learned (weights
+        zero, covariances ``P(0)``, at rest at the filtered hand, its goal there)."""
+        L = self.layout
+        x[L.weights] = 0.0
+        x[L.covariance] = self.config.initial_covariance
+        x[L.learned_phase] = 0.0
+        if self.catches_up:
+            x[L.replayed_phase] = 0.0
+        self.follow_demonstration(x)
 
     # -- one control cycle -----------------------------------------------------------
 

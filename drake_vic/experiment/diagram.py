@@ -118,6 +118,9 @@ LOGGED_SIGNALS = {
     "friction_estimate": ("friction_lead", "friction_estimate"),  # zeros without the lead
     "press_depth": ("press_offset", "press_depth"),  # zeros without the press
     "timing_rate": ("timing_follower", "timing_rate"),  # zeros without the follower
+    # the task recalled (its slot; -1 none) and the match's score: zeros without a library
+    "recalled_task": ("task_recall", "recalled_task"),
+    "recall_score": ("task_recall", "recall_score"),
 }
 
 
@@ -187,7 +190,8 @@ def _add_logger(builder: DiagramBuilder, systems: dict, log_period: float) -> No
     for system_name, port_name in LOGGED_SIGNALS.values():
         system = systems[system_name]
         if system is None:  # a remedy this profile leaves out (its signals are scalars): 0
-            system, port_name = builder.AddNamedSystem(f"no_{system_name}", ZeroSource(1)), None
+            system, port_name = builder.AddNamedSystem(
+                f"no_{system_name}_{port_name}", ZeroSource(1)), None
         if system_name == "period_source" and system is ctrl_follower(systems):
             port_name = "period_estimate"
         elif system_name == "period_source" and system is not systems["afo"]:
@@ -212,12 +216,14 @@ def build_wiping_diagram(
     meshcat=None,
     timeline: Timeline | None = None,
     log_period: float | None = None,
+    tasks=None,
 ) -> Diagram:
     """The closed-loop wiping cell of paper Fig. 1 for ``scenario``, as a Diagram named
     ``"drake_vic_wiping"``; every signal of :data:`LOGGED_SIGNALS` is logged at the control
     rate (``log_period``) by one ``VectorLogSink`` named ``"log"`` behind a ``Multiplexer``
     named ``"log_signals"`` that stacks them in :data:`LOGGED_SIGNALS` order
-    (:func:`drake_vic.experiment.run.read_logs` splits them by key)."""
+    (:func:`drake_vic.experiment.run.read_logs` splits them by key). ``tasks``: a task
+    library's tasks for the controller (``add_controller``), None for none."""
     timeline = timeline or build_timeline(scenario)
     dt = scenario.station.time_step
     log_period = log_period or dt
@@ -235,6 +241,7 @@ def build_wiping_diagram(
         joint_position_measured=station.GetOutputPort("joint_position_measured"),
         joint_velocity_measured=station.GetOutputPort("joint_velocity_measured"),
         time_step=dt,
+        tasks=tasks,
     )
     builder.Connect(ctrl.joint_position_command, station.GetInputPort("joint_position_command"))
     operator = _add_operator(builder, scenario, timeline, station, ctrl)
@@ -245,7 +252,7 @@ def build_wiping_diagram(
                "operator_wrench_sum": adder, "periodic_dmp": ctrl.dmp, "afo": ctrl.afo,
                "autonomy_regulator": ctrl.regulator, "tank_qp": ctrl.tank, "fdcc": ctrl.fdcc,
                "friction_lead": ctrl.friction_lead, "press_offset": ctrl.press,
-               "timing_follower": ctrl.timing_follower,
+               "timing_follower": ctrl.timing_follower, "task_recall": ctrl.recall,
                "period_source": ctrl.timing_follower or ctrl.resume or ctrl.afo,
                "desired_source": ctrl.resume or ctrl.dmp}
     _add_logger(builder, systems, log_period)

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
+from drake_vic.control.task_library import TaskLibrary
 from drake_vic.experiment.diagram import LOG_MUX, LOGGED_SIGNALS, LOGGER, build_wiping_diagram
 from drake_vic.experiment.metrics import AUTONOMOUS_GAMMA, compute_summary
 from drake_vic.experiment.scenario import Scenario, Timeline, build_timeline, clearance_notes
@@ -77,6 +78,7 @@ class RunResult:
     reason: str = ""
     wall_time: float = 0.0
     replay_html: str | None = field(default=None, repr=False)
+    library: TaskLibrary | None = field(default=None, repr=False)  # updated; None: none given
 
 
 def read_logs(diagram, context, timeline: Timeline) -> dict[str, np.ndarray]:
@@ -107,11 +109,14 @@ def run_scenario(
     meshcat=None,
     progress: Callable[[Progress], None] | None = None,
     chunk: float = 0.5,
+    tasks: TaskLibrary | None = None,
 ) -> RunResult:
     """Build the closed-loop diagram for ``scenario``, simulate it and return the results.
 
-    ``duration`` (s) cuts the run short (default: the scenario's whole timeline). Nothing
-    is written to disk. A ``KeyboardInterrupt`` or an exception inside the simulation stops
+    ``duration`` (s) cuts the run short (default: the scenario's whole timeline).
+    ``tasks``: a task library the controller recognizes and recalls; the result's
+    ``library`` is it with the tasks the run stored or updated (None: no library, the
+    loop as without one). Nothing is written to disk. A ``KeyboardInterrupt`` or an exception inside the simulation stops
     the run and returns the log up to that moment with ``complete=False`` and the reason.
     """
     scenario.validate()
@@ -119,7 +124,8 @@ def run_scenario(
     end = timeline.duration if duration is None else min(float(duration), timeline.duration)
     if not end > 0.0:
         raise ValueError(f"duration = {duration}: expected > 0")
-    diagram = build_wiping_diagram(scenario=scenario, meshcat=meshcat, timeline=timeline)
+    diagram = build_wiping_diagram(scenario=scenario, meshcat=meshcat, timeline=timeline,
+                                   tasks=None if tasks is None else list(tasks))
     simulator = Simulator(diagram)
     simulator.set_target_realtime_rate(0.0)
     context = simulator.get_mutable_context()
@@ -137,6 +143,8 @@ def run_scenario(
             operator.release_times(operator.GetMyContextFromRoot(context)))
 
     status = LearningStatus(timeline)
+    recall = diagram.GetSubsystemByName("task_recall") if tasks is not None else None
+    said = RecallWords(tasks) if tasks is not None else None
     try:
         t = 0.0
         while t < end - 1e-9:
@@ -148,8 +156,11 @@ def run_scenario(
                     regulator.GetMyContextFromRoot(context))[0])
                 status.timeline = as_run()
                 phase = status.timeline.phases[status.timeline.phase_index(t)].name
+                words = status(t, gamma)
+                if recall is not None:
+                    words = said(recall, recall.GetMyContextFromRoot(context), words)
                 progress(Progress(t, end, t / wall if wall > 0 else math.inf, phase, gamma,
-                                  status(t, gamma)))
+                                  words))
     except KeyboardInterrupt:
         complete, reason = False, f"interrupted (SIGINT) at t = {context.get_time():.3f} s"
     except Exception as e:  # a system raised: keep what was computed
@@ -170,7 +181,82 @@ def run_scenario(
     summary["complete"] = complete
     summary["reason"] = reason
     summary["clearance"] = clearance_notes(scenario)  # paths that pass near another object
-    return RunResult(scenario, log, summary, complete, reason, wall, replay)
+    library = None
+    if tasks is not None:
+        library = _library_after(tasks, recall, recall.GetMyContextFromRoot(context),
+                                 scenario, timeline, summary, log)
+    return RunResult(scenario, log, summary, complete, reason, wall, replay, library)
+
+
+class RecallWords:
+    """What the progress line says of the task library: "recalled NAME (score S)" while a
+    recall holds."""
+
+    def __init__(self, tasks: TaskLibrary):
+        self.names = tasks.names()
+
+    def __call__(self, recall, context, words: str) -> str:
+        slot = int(recall.GetOutputPort("recalled_task").Eval(context)[0])
+        if slot < 0:
+            return words
+        name = self.names[slot] if slot < len(self.names) else f"the task stored at {slot}"
+        score = float(recall.GetOutputPort("recall_score").Eval(context)[0])
+        return f"recalled {name} (score {score:.2f}); {words}"
+
+
+def _library_after(tasks: TaskLibrary, recall, context, scenario: Scenario,
+                   timeline: Timeline, summary: dict, log: dict) -> TaskLibrary:
+    """The library with the tasks the run stored (named after the demonstration they were
+    stored in) or updated; the summary's ``tasks`` and each teaching phase's
+    ``recalled_task``, ``recall_score`` and ``periods_stroke_to_recall``."""
+    core = recall.core
+    x = context.get_discrete_state(0).get_value()
+    library = TaskLibrary(tasks)
+    names = library.names()  # per slot
+    stored = []
+    for slot, created, t_stored, updates in core.stored_slots(x):  # (new ones in order)
+        new = slot >= len(tasks)
+        phase = timeline.phases[timeline.phase_index(created if new else t_stored)]
+        d = scenario.demonstrations[phase.demonstration] if phase.demonstration >= 0 else None
+        name = names[slot] if not new else library.unique_name(d.name if d else "task")
+        metadata = dict(tasks.tasks[slot].metadata) if not new else {}
+        metadata.update({"surface": d.surface if d else None,
+                         "stored_by_run": scenario.name, "stored_at_s": t_stored,
+                         "updates": metadata.get("updates", 0) + updates})
+        task = core.slot_task(x, slot, name, metadata)
+        if new:
+            while len(names) < slot:
+                names.append(None)
+            names.append(name)
+            library.add(task)
+        else:
+            library.replace(slot, task)
+        stored.append({"name": name, "new": new, "time_s": t_stored,
+                       "updates_in_run": updates, "phase": phase.name})
+    summary["tasks"] = {"library_digest": tasks.digest(), "given": tasks.names(),
+                        "stored": stored, "digest_after": library.digest()}
+    t = np.asarray(log["t"])
+    slots = np.asarray(log["recalled_task"])
+    scores = np.asarray(log["recall_score"])
+    for entry, p in zip(summary["phases"], [p for p in timeline.phases
+                                            if ((t >= p.start) & (t < p.end)).any()]):
+        if p.kind != "teach":
+            continue
+        seg = timeline.segments[p.demonstration]
+        # a recall made in this teaching: the recalled slot rising from -1 (one made in the
+        # last teaching lasts until gamma is back at 0 after the grasp)
+        rises = np.r_[False, (slots[1:] >= 0) & (slots[:-1] < 0)]
+        sel = np.flatnonzero((t >= p.start) & (t < p.end) & rises)
+        entry["recalled_task"] = None
+        entry["recall_score"] = None
+        if sel.size:
+            k = sel[0]
+            slot = int(slots[k])
+            entry["recalled_task"] = names[slot] if slot < len(names) else None
+            entry["recall_score"] = float(scores[k])
+            entry["time_stroke_to_recall_s"] = float(t[k] - seg.path_start_time)
+            entry["periods_stroke_to_recall"] = float(t[k] - seg.path_start_time) / seg.period
+    return library
 
 
 def _json_default(o):

@@ -284,6 +284,9 @@ class Scenario:
     controller: ControllerConfig = field(default_factory=lambda: controller_profile("default"))
     operator: OperatorConfig = field(default_factory=OperatorConfig)
     station: StationConfig = field(default_factory=StationConfig)
+    # a task library, read and written back: a folder (relative to this file), "run" (in
+    # the run's folder) or "" (none); drake-vic run --tasks DIR overrides it
+    tasks: str = ""
 
     def validate(self) -> None:
         if self.profile not in PROFILES:
@@ -452,6 +455,9 @@ def clearance_notes(scenario: Scenario) -> list[str]:
 resolve_field_types(Scenario)
 
 
+TASKS_IN_RUN = "run"  # Scenario.tasks: a library in the run's folder
+
+
 def scenarios_dir() -> Path:
     return Path(__file__).resolve().parent / "scenarios"
 
@@ -511,6 +517,8 @@ def load_scenario(name_or_file: str | Path, *, profile: str | None = None) -> Sc
         raise ConfigError(f"{source}: {one_line(e)}") from None
     if profile is not None and scenario.profile != profile:
         scenario = dataclasses.replace(scenario, profile=profile)
+    if scenario.tasks not in ("", TASKS_IN_RUN) and not Path(scenario.tasks).is_absolute():
+        scenario.tasks = str((path.resolve().parent / scenario.tasks).resolve())
     for d in scenario.demonstrations:  # a recording's path is relative to the file
         if d.shape == "recorded" and d.recording and not Path(d.recording).is_absolute():
             d.recording = str((path.resolve().parent / d.recording).resolve())

@@ -80,6 +80,8 @@ def flatten_summary(summary: dict) -> dict:
             continue
         if isinstance(value, dict):
             for k, v in value.items():
+                if isinstance(v, list):  # the task library's names (stored: their entries)
+                    v = "; ".join(e["name"] if isinstance(e, dict) else str(e) for e in v)
                 out[f"{key}.{k}"] = v
         elif isinstance(value, list) and all(isinstance(v, str) for v in value):
             out[key] = "; ".join(value)  # notes (the clearance's): one text column
@@ -146,7 +148,9 @@ def run_task(scenario, duration: float | None, log_dir: str | None,
     try:
         if runner is None:
             from drake_vic.experiment.run import run_scenario as runner
-        result = runner(scenario, duration=duration)
+        tasks = _library_of(scenario)
+        result = (runner(scenario, duration=duration) if tasks is None
+                  else runner(scenario, duration=duration, tasks=tasks))
         if log_dir is not None:
             from drake_vic.experiment.run import write_run
 
@@ -162,6 +166,17 @@ def run_task(scenario, duration: float | None, log_dir: str | None,
                    reason="")
     row["task_time_s"] = time.perf_counter() - t0
     return row
+
+
+def _library_of(scenario):
+    """The task library a sweep's run reads (its scenario's ``tasks``; "run": an empty one in
+    memory), or None. A sweep never writes a library back: no races between workers."""
+    if not scenario.tasks:
+        return None
+    from drake_vic.control.task_library import TaskLibrary
+    from drake_vic.experiment.scenario import TASKS_IN_RUN
+
+    return TaskLibrary() if scenario.tasks == TASKS_IN_RUN else TaskLibrary.load(scenario.tasks)
 
 
 def warm_worker() -> None:

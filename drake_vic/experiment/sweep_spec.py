@@ -68,7 +68,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_vic.config_util import ConfigError, check_yaml, recording_ranges
-from drake_vic.experiment.scenario import PROFILES, Scenario, load_scenario
+from drake_vic.experiment.scenario import PROFILES, TASKS_IN_RUN, Scenario, load_scenario
 
 __all__ = [
     "Condition",
@@ -717,6 +717,9 @@ def _load_base(spec: SweepSpec, base: str, overrides_yaml: str, profile: str | N
             raise _spec_error(source, f"scenario: {e or 'a field has the wrong type'}")
     if scenario.profile != (profile or scenario.profile):
         scenario = dataclasses.replace(scenario, profile=profile)
+    if scenario.tasks not in ("", TASKS_IN_RUN) and not Path(scenario.tasks).is_absolute():
+        # a task library the spec names is relative to the spec's folder (read, never written)
+        scenario.tasks = str((Path(source).resolve().parent / scenario.tasks).resolve())
     try:
         scenario.validate()
     except ConfigError as e:

@@ -79,6 +79,8 @@ def record_arrays(duration: float = 20.0) -> dict[str, np.ndarray]:
         def recording(self, context, discrete_state, _original=original, _store=store):
             for i in range(self.num_input_ports()):
                 port = self.get_input_port(i)
+                if not port.HasValue(context):
+                    continue  # an optional input left unconnected (a task library's)
                 _store.setdefault(f"in/{port.get_name()}", []).append(
                     np.array(port.Eval(context), float))
             for i, x in enumerate(_state_groups(context)):

@@ -466,9 +466,9 @@ def test_leaf_system_matches_core():
 
     dut = drake_vic.PeriodicDMP(initial_pose=demo_pose(0.0), time_step=DT, initial_period=3.0)
     inputs = {"pose_measured": 7, "learning_factor": 1, "period": 1, "demonstration_phase": 1,
-              "task": 1}
+              "task": 1, "recall": 2 + 300 + 7}
     outputs = {"pose_desired": 7, "twist_desired": 6, "phase": 1, "forcing_weights": 150,
-               "demonstration_twist": 6, "learned_periods": 1}  # fmt: skip
+               "demonstration_twist": 6, "learned_periods": 1, "learned_task": 300 + 8}  # fmt: skip
     assert dut.num_input_ports() == len(inputs)
     for name, size in inputs.items():
         assert dut.GetInputPort(name).size() == size

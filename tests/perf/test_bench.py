@@ -38,9 +38,10 @@ def test_bench_quick(tmp_path):
             + 1 \
             + 1 \
             + 1 \
-            + 1  # the AFO's selected channel and fundamental period; the DMP's learned
+            + 1 \
+            + 1 + 1  # the AFO's selected channel and fundamental period; the DMP's learned
         # periods; the friction lead's estimate; the press depth; the timing follower's rate;
-        # the regulator's resuming
+        # the regulator's resuming; the task recalled and its score (zeros: no library)
         samples = round(row["simulated_s"] / 0.002) + 1
         assert abs(row["log_mb"] - floats * samples * 8 / 1e6) < 1e-9
         # no Python object kept per sample: far fewer new objects than samples
