@@ -290,6 +290,9 @@ def _cmd_run(args) -> int:
     try:
         result = run_scenario(scenario, duration=args.duration, meshcat=meshcat,
                               progress=progress, tasks=library)
+    except ConfigError as e:  # (a task library the controller cannot use)
+        print(f"drake-vic run: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:  # before the simulation started (while building): nothing to keep
         print("\ndrake-vic run: interrupted before the simulation started; nothing written",
               file=sys.stderr)
@@ -302,8 +305,14 @@ def _cmd_run(args) -> int:
     print(f"writing {', '.join(files)} into {out} ...", flush=True)
     write_run(result, out, figure=not args.no_figure)
     if result.library is not None:
-        result.library.save(tasks_dir)
-        print(f"wrote the task library {tasks_dir}: {len(result.library)} tasks")
+        try:
+            result.library.save(tasks_dir)
+        except OSError as e:
+            print(f"drake-vic run: error: the task library {tasks_dir} not written: {e}",
+                  file=sys.stderr)
+            return EXIT_INCOMPLETE
+        print(f"wrote the task library {tasks_dir}: {len(result.library)} tasks"
+              + ("" if result.complete else " (from a run cut short)"))
     s = result.summary
     print(f"wrote {out}: real-time factor {_num(s.get('real_time_factor'), '.2f')}, "
           f"tank minimum {s['tank_min_J']:.3f} J")

@@ -37,8 +37,9 @@ def _normalized_pose(pose: np.ndarray, norm: float) -> np.ndarray:
 class AutonomyCoreFast(AutonomyCore):
     """:class:`AutonomyCore` with its per-cycle methods in float form (same interface)."""
 
-    def __init__(self, config: AutonomyConfig | None = None, time_step: float = 0.002):
-        super().__init__(config, time_step)
+    def __init__(self, config: AutonomyConfig | None = None, time_step: float = 0.002,
+                 recall: bool = False):
+        super().__init__(config, time_step, recall=recall)
         config = self.config
         # The configuration is read here, once (a cycle then works on plain floats).
         self._L_list = [float(v) for v in config.L]

@@ -35,7 +35,7 @@ class AutonomyRegulator(LeafSystem):
         - demonstration_phase
         - learned_periods
         - back_on_task
-        - recalled_task
+        - recall_mode
         output_ports:
         - autonomy
         - learning_factor
@@ -53,9 +53,10 @@ class AutonomyRegulator(LeafSystem):
     gamma does not rise either (wired for a phase-locked DMP, which waits at the hand, so
     its error is small, until it has learned a period). Input ``back_on_task`` (1,
     optional): TaskResume's, 0 while a resumed task walks back onto its motion (gamma held
-    at ``RESUME_RETURN_GAMMA`` meanwhile). Input ``recalled_task`` (1, optional):
-    TaskRecall's, >= 0 while a stored task is recalled: until the takeover a rising gamma's
-    rate is ``recall_rate_gain`` times ``gamma_r``. Output ``autonomy`` (1): gamma in
+    at ``RESUME_RETURN_GAMMA`` meanwhile). Input ``recall_mode`` (1, with ``recall``):
+    TaskRecall's, 1 while a stored task is recalled and not yet taken over (a rising gamma's
+    rate is ``recall_rate_gain`` times ``gamma_r``); from 1 to 0 outside a resume, the
+    recall was dropped: gamma = 0. Output ``autonomy`` (1): gamma in
     ``[0, 1]``. Output ``learning_factor`` (1):
     ``zeta = (1 - gamma)^2`` (0 while a held task resumes). Output ``tank_power_filtered``
     (1): xi [W] (``eq:lowpass``). Output ``resuming`` (1): 1 while a held task resumes (option
@@ -69,12 +70,13 @@ class AutonomyRegulator(LeafSystem):
     outputs are computed from it only. The core holds no state of its own.
     """
 
-    def __init__(self, *, config: AutonomyConfig | None = None, time_step: float = 0.002):
+    def __init__(self, *, config: AutonomyConfig | None = None, time_step: float = 0.002,
+                 recall: bool = False):
         super().__init__()
         config = AutonomyConfig() if config is None else config
         config.validate()
         core_class = AutonomyCoreFast if use_fast_path("AutonomyRegulator") else AutonomyCore
-        self._core = core_class(config, time_step)
+        self._core = core_class(config, time_step, recall=recall)
         self._pose_measured_input = self.DeclareVectorInputPort("pose_measured", 7)
         self._pose_desired_input = self.DeclareVectorInputPort("pose_desired", 7)
         self._twist_input = self.DeclareVectorInputPort("twist_measured", 6)
@@ -82,7 +84,7 @@ class AutonomyRegulator(LeafSystem):
         self._phase_input = self.DeclareVectorInputPort("demonstration_phase", 1)
         self._learned_input = self.DeclareVectorInputPort("learned_periods", 1)
         self._back_input = self.DeclareVectorInputPort("back_on_task", 1)
-        self._recalled_input = self.DeclareVectorInputPort("recalled_task", 1)
+        self._recall_input = self.DeclareVectorInputPort("recall_mode", 1)
         # the ports' bound Eval methods, looked up once (the update runs every cycle)
         self._eval_inputs = tuple(port.Eval for port in (
             self._pose_measured_input, self._pose_desired_input, self._twist_input,
@@ -129,11 +131,11 @@ class AutonomyRegulator(LeafSystem):
                 rise_allowed = learned >= 1.0
         back = (not self._back_input.HasValue(context)
                 or self._back_input.Eval(context).tolist()[0] == 1.0)
-        recalled = (self._recalled_input.HasValue(context)
-                    and self._recalled_input.Eval(context).tolist()[0] >= 0.0)
+        recall_mode = (self._recall_input.Eval(context).tolist()[0]
+                       if self._recall_input.HasValue(context) else 0.0)
         self._core.update(x, pose_measured(context), pose_desired(context), twist(context),
                           tank_power(context).tolist()[0], rise_allowed, learned, back,
-                          recalled)
+                          recall_mode)
 
     def _calc_autonomy(self, context, output):
         """gamma."""

@@ -147,7 +147,7 @@ class AutonomyConfig:
     resume_rate: float = 1.0  # r_res, gamma's rate while it resumes, times the bracket [1/s]
     # kappa >= 1: a task recalled from a task library (task_recall.py), not yet taken over,
     # rises at kappa gamma_r while gamma_r > 0 (the person shows what the robot already
-    # knows); read only with a library [1]
+    # knows); read only with a library; a recall dropped hands back (gamma = 0) [1]
     recall_rate_gain: float = 1.0
     initial_gamma: float = 0.0  # gamma(0) [1]
     initial_xi: float = 0.0  # xi(0) [W]
@@ -230,7 +230,8 @@ class AutonomyCore:
     own: :meth:`update` advances a state vector in place.
     """
 
-    def __init__(self, config: AutonomyConfig | None = None, time_step: float = 0.002):
+    def __init__(self, config: AutonomyConfig | None = None, time_step: float = 0.002,
+                 recall: bool = False):
         config = AutonomyConfig() if config is None else config
         config.validate()
         if not (math.isfinite(time_step) and time_step > 0.0):
@@ -246,6 +247,9 @@ class AutonomyCore:
             parts["taken_over"] = ()
         if self.resumes:
             parts.update(held=(), clock=(), resuming=(), demonstrated=(), learned_before=())
+        self.recalls = bool(recall)  # with a task library: the last recall mode (TaskRecall)
+        if self.recalls:
+            parts["recall_mode"] = ()
         self.layout = StateLayout(**parts)
         self.L = np.array(config.L, dtype=float)  # diagonal of L, TCP frame
         self.G = np.array(config.G, dtype=float)  # diagonal of G, TCP frame
@@ -322,7 +326,7 @@ class AutonomyCore:
         rise_allowed: bool = True,
         learned_periods: float | None = None,
         back_on_task: bool = True,
-        recalled: bool = False,
+        recall_mode: float = 0.0,
     ) -> None:
         """Advance ``x = (gamma, xi)`` in place by one control period ``dt``.
 
@@ -331,8 +335,10 @@ class AutonomyCore:
         ``learned_periods``, the DMP's (None: not known), drops a held task once a new
         demonstration has been learned after the hand-back; ``back_on_task`` false (the
         robot still on its way back, TaskResume) keeps a resumed gamma at most
-        :data:`RESUME_RETURN_GAMMA`; ``recalled`` (a task recalled from a library, not yet
-        taken over) multiplies a rising gamma's rate by ``recall_rate_gain``.
+        :data:`RESUME_RETURN_GAMMA`; ``recall_mode`` (TaskRecall's, with ``recall``): 1 (a
+        task recalled from a library, not yet taken over) multiplies a rising gamma's rate
+        by ``recall_rate_gain``; from 1 to 0 outside a resume (the recall dropped: what the
+        robot ran is not the person's task) hands back, gamma = 0.
         """
         T_dot = float(tank_power)
         if not self._inputs_finite(T_dot, pose_measured, pose_desired, twist_measured):
@@ -353,14 +359,18 @@ class AutonomyCore:
             gamma_r = self.rate(gamma, xi, error_sq, speed_sq)  # eq:autonomyrate, old state
             if not rise_allowed:  # no autonomy without a task period, learned
                 gamma_r = min(gamma_r, 0.0)
-            elif recalled and gamma_r > 0.0 and not (self.marks_takeover
-                                                     and x[self.layout.taken_over] == 1.0):
+            elif recall_mode == 1.0 and gamma_r > 0.0:
                 gamma_r *= self.config.recall_rate_gain  # a recalled task rises faster
         # the cases of dgamma/dt: explicit Euler, then the saturations at 0 and 1
         gamma_max = 1.0
         if not back_on_task and self.is_resuming(x):  # on its way back: not yet alone
             gamma_max = max(min(gamma, 1.0), RESUME_RETURN_GAMMA)
         x[self.layout.gamma] = min(max(gamma + self.time_step * gamma_r, 0.0), gamma_max)
+        if self.recalls:
+            if (x[self.layout.recall_mode] == 1.0 and recall_mode == 0.0
+                    and not self.is_resuming(x)):
+                x[self.layout.gamma] = 0.0  # a recall dropped: the person teaches
+            x[self.layout.recall_mode] = recall_mode
         x[self.layout.xi] = xi + self.xi_gain * (T_dot - xi)  # eq:lowpass
         if self.resumes:  # the held task, from the old state's xi and this cycle's motion
             self._resume(x, xi, speed_sq, learned_periods, gamma_r < 0.0)

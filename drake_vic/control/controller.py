@@ -394,7 +394,8 @@ def add_controller(
                                     time_step=time_step))
     afo = builder.AddNamedSystem("afo", AFO(config=config.afo, time_step=time_step))
     regulator = builder.AddNamedSystem(
-        "autonomy_regulator", AutonomyRegulator(config=config.autonomy, time_step=time_step))
+        "autonomy_regulator", AutonomyRegulator(config=config.autonomy, time_step=time_step,
+                                                recall=tasks is not None))
     tank = builder.AddNamedSystem("tank_qp", TankQP(config=config.tank, time_step=time_step))
     # FDCC saturates the impedance wrench at the tank's bounds (fdcc.py, last safety layer)
     fdcc_config = dataclasses.replace(config.fdcc, wrench_max=list(config.tank.h_max),
@@ -451,7 +452,8 @@ def add_controller(
         c(demonstration_phase, recall.GetInputPort("demonstration_phase"))
         c(dmp.GetOutputPort("learned_task"), recall.GetInputPort("learned_task"))
         c(recall.GetOutputPort("recall"), dmp.GetInputPort("recall"))
-        c(recall.GetOutputPort("recalled_task"), regulator.GetInputPort("recalled_task"))
+        c(recall.GetOutputPort("recall_mode"), regulator.GetInputPort("recall_mode"))
+        c(regulator.GetOutputPort("resuming"), recall.GetInputPort("resuming"))
         period = recall.GetOutputPort("period_recalled")
         demonstration_phase = recall.GetOutputPort("demonstration_phase_recalled")
     # the task period: the AFO's (or the recall's), or from a resume on the held task's

@@ -169,8 +169,9 @@ class PeriodicDMP(LeafSystem):
         if task == 2.0:
             self._held_task(discrete_state, x, restore=True)
         pose, learning_factor, period, psi = self._eval_inputs
-        recalled = self._recall_input.HasValue(context) and self._recall(
-            context, discrete_state, x)
+        # (not while the held task is put back and resumed: TaskRecall ends its recall then)
+        recalled = (task != 2.0 and self._recall_input.HasValue(context)
+                    and self._recall(context, discrete_state, x))
         self._core.step(
             x, pose(context), learning_factor(context)[0], period(context)[0], out=x,
             demonstration_phase=psi(context)[0] if self._coupled else None,

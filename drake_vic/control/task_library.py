@@ -15,11 +15,16 @@ controller learned of one demonstration, enough to run it again and to recognize
 - what it was taught on and when (metadata: the surface, the run, the time, how often it
   was updated).
 
-A task is two files, ``<name>.npz`` (the arrays) and ``<name>.json`` (the metadata and
-:data:`TASK_FORMAT`), readable with numpy and json alone. A :class:`TaskLibrary` is a folder
-of tasks and a manifest ``library.json`` listing them with their digests; the manifest is
-written last (each file by ``os.replace``), so a reader sees the old library or the new one,
-never half of one. :meth:`TaskLibrary.digest` is a run's record of what it was given.
+A task is two files, ``<name>.<digest>.npz`` (the arrays) and ``<name>.<digest>.json``
+(the metadata and :data:`TASK_FORMAT`), readable with numpy and json alone, named by the
+first 12 hex digits of the sha256 of their content. A :class:`TaskLibrary` is a folder of
+tasks and a manifest ``library.json`` listing each task's files and digest. Writing a task
+never overwrites another's files; the manifest, replaced last (``os.replace``), is the one
+point where the new library becomes the library, and the files it no longer lists are
+removed after it: a reader sees the old library or the new one, never half of one, and a
+file changed since it was written is refused on load (its digest). Two runs writing the
+same folder at once: the last one's library wins. :meth:`TaskLibrary.digest` is a run's
+record of what it was given.
 """
 
 from __future__ import annotations
@@ -44,13 +49,14 @@ from drake_vic.control.periodic_dmp_equations import (
     periodic_kernels,
 )
 
-__all__ = ["CYCLE_SAMPLES", "TASK_FORMAT", "Task", "TaskLibrary", "check_task_name", "learned_cycle",
-           "tool_axis_of"]
+__all__ = ["CYCLE_SAMPLES", "TASK_FORMAT", "Task", "TaskLibrary", "check_compatible",
+           "check_task_name", "dmp_metadata", "learned_cycle", "tool_axis_of"]
 
 TASK_FORMAT = 1  # the file format's version, in each task's JSON
 CYCLE_SAMPLES = 64  # M, phases of the learned cycle (5.6 deg of phase apart)
 MANIFEST = "library.json"
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+_TASK_FILE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*\.[0-9a-f]{12}\.(npz|json)$")
 _TWO_PI = 2.0 * math.pi
 
 
@@ -83,7 +89,12 @@ class Task:
             if value.shape != shape or n < 1 or not np.all(np.isfinite(value)):
                 raise ConfigError(f"task {self.name!r}: {field} of shape {value.shape}: "
                                   f"expected finite numbers of shape {shape} (N >= 1)")
-        if not (math.isfinite(self.period) and self.period > 0.0):
+        q = self.goal[3:]
+        if abs(float(np.linalg.norm(q)) - 1.0) > 1e-6:
+            raise ConfigError(f"task {self.name!r}: goal quaternion of norm "
+                              f"{float(np.linalg.norm(q)):.6g}: expected a unit quaternion")
+        if not (isinstance(self.period, (int, float)) and math.isfinite(self.period)
+                and self.period > 0.0):
             raise ConfigError(f"task {self.name!r}: period = {self.period!r}: expected > 0 [s]")
         if self.cycle.shape[0] < 8:
             raise ConfigError(f"task {self.name!r}: cycle of {self.cycle.shape[0]} phases: "
@@ -109,23 +120,38 @@ class Task:
         arrays, meta = self.files()
         return hashlib.sha256(arrays + meta).hexdigest()
 
-    def save(self, folder: str | Path) -> str:
-        """Write ``<name>.npz`` and ``<name>.json`` into ``folder`` (each by ``os.replace``);
-        returns :meth:`digest`."""
+    def save(self, folder: str | Path) -> dict:
+        """Write ``<name>.<digest>.npz`` and ``.json`` into ``folder`` (each by
+        ``os.replace``); returns the manifest's entry (name, digest, files)."""
         folder = Path(folder)
         arrays, meta = self.files()
-        _write_atomic(folder / f"{self.name}.npz", arrays)
-        _write_atomic(folder / f"{self.name}.json", meta)
-        return hashlib.sha256(arrays + meta).hexdigest()
+        digest = hashlib.sha256(arrays + meta).hexdigest()
+        files = [f"{self.name}.{digest[:12]}.npz", f"{self.name}.{digest[:12]}.json"]
+        _write_atomic(folder / files[0], arrays)
+        _write_atomic(folder / files[1], meta)
+        return {"name": self.name, "digest": digest, "files": files}
 
     @classmethod
-    def load(cls, folder: str | Path, name: str) -> "Task":
-        """Read task ``name`` from ``folder`` (ConfigError naming the file on a fault)."""
+    def load(cls, folder: str | Path, entry: dict) -> "Task":
+        """Read the task of a manifest ``entry`` from ``folder`` (ConfigError naming the
+        file on a fault, or when its content is not the digest the manifest holds)."""
         folder = Path(folder)
-        meta_file, array_file = folder / f"{name}.json", folder / f"{name}.npz"
         try:
-            meta = json.loads(meta_file.read_text())
-            with np.load(array_file) as data:
+            name, digest = str(entry["name"]), str(entry["digest"])
+            array_file, meta_file = (folder / str(f) for f in entry["files"])
+        except (KeyError, TypeError, ValueError) as e:
+            raise ConfigError(f"{folder / MANIFEST}: a task entry {entry!r}: expected name, "
+                              f"digest and its two files ({type(e).__name__}: {e})") from None
+        try:
+            raw_arrays, raw_meta = array_file.read_bytes(), meta_file.read_bytes()
+        except OSError as e:
+            raise ConfigError(f"task {name!r} in {folder}: {e}") from None
+        if hashlib.sha256(raw_arrays + raw_meta).hexdigest() != digest:
+            raise ConfigError(f"{array_file}: its content is not what {MANIFEST} lists "
+                              "(changed since it was written)")
+        try:
+            meta = json.loads(raw_meta)
+            with np.load(io.BytesIO(raw_arrays)) as data:
                 arrays = {k: data[k] for k in data.files}
         except (OSError, ValueError) as e:
             raise ConfigError(f"task {name!r} in {folder}: {e}") from None
@@ -139,9 +165,14 @@ class Task:
         metadata = {k: v for k, v in meta.items()
                     if k not in ("format", "name", "num_kernels", "period_s",
                                  "cycle_samples")}
-        return cls(name=name, weights=arrays["weights"], covariance=arrays["covariance"],
-                   goal=arrays["goal"], period=float(arrays["period"]), cycle=arrays["cycle"],
-                   tool_axis=arrays["tool_axis"], metadata=metadata)
+        try:
+            task = cls(name=name, weights=arrays["weights"], covariance=arrays["covariance"],
+                       goal=arrays["goal"], period=float(np.asarray(arrays["period"]).item()),
+                       cycle=arrays["cycle"], tool_axis=arrays["tool_axis"],
+                       metadata=metadata)
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"{array_file}: {e}") from None
+        return task
 
 
 def check_task_name(name: str) -> None:
@@ -201,13 +232,18 @@ class TaskLibrary:
         return h.hexdigest()
 
     def save(self, folder: str | Path) -> Path:
-        """Write every task, then the manifest, into ``folder`` (created)."""
+        """Write every task, then the manifest, into ``folder`` (created); then remove the
+        task files the manifest no longer lists (module docstring)."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
-        entries = [{"name": t.name, "digest": t.save(folder)} for t in self.tasks]
+        entries = [t.save(folder) for t in self.tasks]
         manifest = {"format": TASK_FORMAT, "tasks": entries}
         _write_atomic(folder / MANIFEST,
                       (json.dumps(manifest, indent=2) + "\n").encode())
+        kept = {f for e in entries for f in e["files"]}
+        for path in folder.iterdir():
+            if _TASK_FILE.match(path.name) and path.name not in kept:
+                path.unlink()
         return folder
 
     @classmethod
@@ -223,10 +259,39 @@ class TaskLibrary:
             manifest = json.loads(manifest_file.read_text())
         except ValueError as e:
             raise ConfigError(f"{manifest_file}: {e}") from None
-        if manifest.get("format") != TASK_FORMAT:
-            raise ConfigError(f"{manifest_file}: format = {manifest.get('format')!r}: "
-                              f"expected {TASK_FORMAT}")
-        return cls(Task.load(folder, entry["name"]) for entry in manifest.get("tasks", []))
+        if not isinstance(manifest, dict) or manifest.get("format") != TASK_FORMAT:
+            found = manifest.get("format") if isinstance(manifest, dict) else manifest
+            raise ConfigError(f"{manifest_file}: format = {found!r}: expected a mapping with "
+                              f"format {TASK_FORMAT}")
+        entries = manifest.get("tasks", [])
+        if not isinstance(entries, list):
+            raise ConfigError(f"{manifest_file}: tasks = {entries!r}: expected a list")
+        return cls(Task.load(folder, entry) for entry in entries)
+
+
+def check_compatible(library: TaskLibrary, config: DMPConfig, where: str = "tasks") -> None:
+    """Raise :class:`ConfigError` naming the task when a stored task's weights do not mean,
+    to a DMP of ``config``, what they meant to the one that learned them: another number of
+    kernels, or (recorded in its metadata ``dmp``) other gains or kernel widths."""
+    for task in library:
+        if task.num_kernels != config.num_kernels or task.cycle.shape[0] != CYCLE_SAMPLES:
+            raise ConfigError(
+                f"{where}: task {task.name!r} has {task.num_kernels} kernels and a cycle of "
+                f"{task.cycle.shape[0]} phases: expected controller.dmp.num_kernels = "
+                f"{config.num_kernels} and {CYCLE_SAMPLES}")
+        taught = task.metadata.get("dmp") or {}
+        for key, value in taught.items():
+            if hasattr(config, key) and getattr(config, key) != value:
+                raise ConfigError(
+                    f"{where}: task {task.name!r} was learned with dmp.{key} = {value!r}; "
+                    f"the controller has {getattr(config, key)!r} (its weights would be "
+                    "another motion)")
+
+
+def dmp_metadata(config: DMPConfig) -> dict:
+    """What a task records of the DMP that learned it (:func:`check_compatible`)."""
+    return {k: getattr(config, k) for k in ("alpha", "beta", "alpha_z", "beta_z",
+                                            "num_kernels", "kernel_width_factor")}
 
 
 def learned_cycle(weights: np.ndarray, goal: np.ndarray, config: DMPConfig,

@@ -25,11 +25,13 @@ class TaskRecall(LeafSystem):
         - period
         - demonstration_phase
         - learned_task
+        - resuming
         output_ports:
         - period_recalled
         - demonstration_phase_recalled
         - recall
         - recalled_task
+        - recall_mode
         - recall_score
 
     Input ports:
@@ -40,6 +42,8 @@ class TaskRecall(LeafSystem):
       (NaN: no task period yet).
     - ``learned_task`` (12 N + 8): the DMP's ``(w, P, g, Omega)``, read when gamma reaches
       ``takeover_gamma`` (PeriodicDMP's output of that name).
+    - ``resuming`` (1, optional): the regulator's, 1 while it resumes a held task (not a
+      teaching: nothing recognized or stored; a recall not yet taken over ends).
 
     Output ports:
 
@@ -51,6 +55,8 @@ class TaskRecall(LeafSystem):
       ``recall`` (state).
     - ``recalled_task`` (1): the slot recalled (the library's order, then the tasks stored
       in the run), -1 for none (state).
+    - ``recall_mode`` (1): 1 while a recall is not yet taken over, 2 once it is, 0 else
+      (state; for the regulator: a recalled task rises faster, a dropped one hands back).
     - ``recall_score`` (1): the last evaluation's score of ``eq:task_match`` (state; NaN
       before the first).
 
@@ -72,6 +78,7 @@ class TaskRecall(LeafSystem):
         self._period_input = self.DeclareVectorInputPort("period", 1)
         self._phase_input = self.DeclareVectorInputPort("demonstration_phase", 1)
         self._learned_input = self.DeclareVectorInputPort("learned_task", 12 * n + 8)
+        self._resuming_input = self.DeclareVectorInputPort("resuming", 1)
         self._state_index = self.DeclareDiscreteState(BasicVector(core.initial_state(tasks)))
         self.DeclarePeriodicDiscreteUpdateEvent(period_sec=time_step, offset_sec=0.0,
                                                 update=self._update)
@@ -87,6 +94,8 @@ class TaskRecall(LeafSystem):
                                      prerequisites_of_calc=ticket)
         layout = core.layout
         self.DeclareVectorOutputPort("recalled_task", 1, self._copy(layout.active),
+                                     prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("recall_mode", 1, self._copy(layout.mode),
                                      prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("recall_score", 1, self._copy(layout.score),
                                      prerequisites_of_calc=ticket)
@@ -110,7 +119,9 @@ class TaskRecall(LeafSystem):
         self._core.step(x, context.get_time(), self._pose_input.Eval(context),
                         float(self._autonomy_input.Eval(context)[0]),
                         float(self._period_input.Eval(context)[0]),
-                        float(self._phase_input.Eval(context)[0]), learned_task)
+                        float(self._phase_input.Eval(context)[0]), learned_task,
+                        self._resuming_input.HasValue(context)
+                        and self._resuming_input.Eval(context)[0] == 1.0)
 
     def _calc_period(self, context, output) -> None:
         output.SetAtIndex(0, self._core.period_out(
@@ -130,6 +141,6 @@ class TaskRecall(LeafSystem):
         return calc
 
     def stored_tasks(self, context) -> list[tuple[int, float, int]]:
-        """``(slot, stored_time [s], updates)`` of each task stored or updated so far (slots
-        below ``len(tasks)`` are the library's own)."""
+        """``(slot, created_time, stored_time, updates)`` of each task stored or updated so far
+        (slots below ``len(tasks)`` are the library's own; their ``created_time`` NaN)."""
         return self._core.stored_slots(self._state(context))

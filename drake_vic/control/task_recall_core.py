@@ -225,22 +225,26 @@ class TaskRecallCore:
     # -- one control cycle -----------------------------------------------------------
 
     def step(self, x: np.ndarray, t: float, pose_measured: np.ndarray, gamma: float,
-             afo_period: float, afo_phase: float, learned_task) -> None:
+             afo_period: float, afo_phase: float, learned_task,
+             resuming: bool = False) -> None:
         """Advance ``x`` in place by one control cycle at time ``t``. ``learned_task()``
-        returns the DMP's ``(w, P, g, Omega)`` (called only when a task is stored)."""
+        returns the DMP's ``(w, P, g, Omega)`` (called only when a task is stored).
+        ``resuming`` (the regulator resumes the task it held after a push): not a teaching;
+        a recall not yet taken over ends (the DMP keeps the task it puts back), nothing is
+        recognized or stored until the next hand-back."""
         L = self.layout
         if not (np.all(np.isfinite(pose_measured)) and math.isfinite(gamma)):
             return  # hold
-        psi_out = self.phase_out(x, afo_phase)
-        period_out = self.period_out(x, afo_period, afo_phase)
-        # the recall's own phase follows what is handed on; its offset to the AFO's, when
-        # the AFO finds (again) a phase while a recall has set one
+        # the recall's offset to the AFO's phase, taken when the AFO finds (again) a phase
+        # while a recall runs, so that what is handed on stays continuous; dropped when lost
         if x[L.mode] > 0.0 and math.isfinite(afo_phase) and math.isnan(x[L.phase_offset]):
             x[L.phase_offset] = math.remainder(float(x[L.phase]) - afo_phase, _TWO_PI)
         elif x[L.mode] > 0.0 and not math.isfinite(afo_phase) and math.isfinite(
                 x[L.phase_offset]):
-            x[L.phase_offset] = math.nan  # lost: taken again when it is found
-        if math.isfinite(psi_out):
+            x[L.phase_offset] = math.nan
+        psi_out = self.phase_out(x, afo_phase)
+        period_out = self.period_out(x, afo_period, afo_phase)
+        if math.isfinite(psi_out):  # the recall's own phase follows what is handed on
             x[L.phase] = psi_out
         if x[L.mode] > 0.0 and math.isfinite(period_out) and period_out > 0.0:
             x[L.phase] = math.fmod(x[L.phase] + _TWO_PI * self.time_step / period_out,
@@ -249,6 +253,11 @@ class TaskRecallCore:
         if clock % self.sample_every == 0:
             self._keep_sample(x, pose_measured)
         x[L.clock] = (clock + 1) % (self.sample_every * self.evaluate_every)
+        if resuming:
+            if x[L.mode] == 1.0:  # ended without a forget: the held task is put back
+                x[L.mode], x[L.active] = 0.0, -1.0
+            x[L.armed] = 0.0
+            return
         # teaching (from gamma 0 to the takeover) and the takeover
         if gamma <= 0.0 and x[L.armed] == 0.0:
             self._hand_back(x)
@@ -406,8 +415,7 @@ class TaskRecallCore:
         x[L.serial] += 1.0
         x[L.period] = period
         x[L.offset] = offset
-        # the phase now: the window's last sample is up to one buffer sample old
-        x[L.phase] = _TWO_PI * k / CYCLE_SAMPLES
+        x[L.phase] = _TWO_PI * k / CYCLE_SAMPLES  # (an evaluation keeps a sample: now)
         # the AFO's phase, if it has one, shifted onto the task's from here on
         x[L.phase_offset] = (math.remainder(x[L.phase] - afo_phase, _TWO_PI)
                              if math.isfinite(afo_phase) else math.nan)

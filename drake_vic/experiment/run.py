@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from drake_vic.control.task_library import TaskLibrary
+from drake_vic.control.task_library import TaskLibrary, check_compatible, dmp_metadata
 from drake_vic.experiment.diagram import LOG_MUX, LOGGED_SIGNALS, LOGGER, build_wiping_diagram
 from drake_vic.experiment.metrics import AUTONOMOUS_GAMMA, compute_summary
 from drake_vic.experiment.scenario import Scenario, Timeline, build_timeline, clearance_notes
@@ -120,6 +120,8 @@ def run_scenario(
     the run and returns the log up to that moment with ``complete=False`` and the reason.
     """
     scenario.validate()
+    if tasks is not None:  # weights another DMP learned are another motion: refused
+        check_compatible(tasks, scenario.controller.dmp)
     timeline = build_timeline(scenario)
     end = timeline.duration if duration is None else min(float(duration), timeline.duration)
     if not end > 0.0:
@@ -219,9 +221,10 @@ def _library_after(tasks: TaskLibrary, recall, context, scenario: Scenario,
         phase = timeline.phases[timeline.phase_index(created if new else t_stored)]
         d = scenario.demonstrations[phase.demonstration] if phase.demonstration >= 0 else None
         name = names[slot] if not new else library.unique_name(d.name if d else "task")
-        metadata = dict(tasks.tasks[slot].metadata) if not new else {}
-        metadata.update({"surface": d.surface if d else None,
-                         "stored_by_run": scenario.name, "stored_at_s": t_stored,
+        metadata = dict(tasks.tasks[slot].metadata) if not new else {
+            "surface": d.surface if d else None, "taught_by_run": scenario.name,
+            "taught_at_s": created, "dmp": dmp_metadata(scenario.controller.dmp)}
+        metadata.update({"taken_over_by_run": scenario.name, "taken_over_at_s": t_stored,
                          "updates": metadata.get("updates", 0) + updates})
         task = core.slot_task(x, slot, name, metadata)
         if new:
@@ -243,14 +246,18 @@ def _library_after(tasks: TaskLibrary, recall, context, scenario: Scenario,
         if p.kind != "teach":
             continue
         seg = timeline.segments[p.demonstration]
-        # a recall made in this teaching: the recalled slot rising from -1 (one made in the
-        # last teaching lasts until gamma is back at 0 after the grasp)
-        rises = np.r_[False, (slots[1:] >= 0) & (slots[:-1] < 0)]
-        sel = np.flatnonzero((t >= p.start) & (t < p.end) & rises)
+        # the recall this teaching ended with (the slot at its last sample, recalled in it:
+        # one made in the last teaching lasts until gamma is back at 0 after the grasp),
+        # and the recalls dropped in it
+        inside = np.flatnonzero((t >= p.start) & (t < p.end))
+        rises = (inside[(slots[inside] >= 0) & (slots[np.maximum(inside - 1, 0)] < 0)]
+                 if inside.size else inside)
+        kept = inside.size and slots[inside[-1]] >= 0 and rises.size
         entry["recalled_task"] = None
         entry["recall_score"] = None
-        if sel.size:
-            k = sel[0]
+        entry["recalls_dropped"] = int(rises.size - (1 if kept else 0))
+        if kept:
+            k = rises[-1]
             slot = int(slots[k])
             entry["recalled_task"] = names[slot] if slot < len(names) else None
             entry["recall_score"] = float(scores[k])

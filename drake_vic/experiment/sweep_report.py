@@ -296,7 +296,7 @@ def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
              + _passivity_lines(figures, ran, tank_v, power_v)
              + acceptance
              + _pass_rate_by_value_lines(df, params, ran, all_pass)
-             + worst + _rejected_lines(df)
+             + worst + _rejected_lines(df) + recall_lines(df[ran.to_numpy()])
              + ["", "![report](report.png)", ""])
     md = out / "report.md"
     md.write_text("\n".join(lines))
@@ -304,6 +304,44 @@ def write_report(sweep, out_dir, rows: list[dict], *, spec_arg: str
     _plot(df[ran.to_numpy()].reset_index(drop=True), figures[ran.to_numpy()].reset_index(
         drop=True), params, png, sweep.spec.name, unmeasured)
     return md, png, commands
+
+
+def recall_lines(df) -> list[str]:
+    """With a task library (the column ``tasks.given``): what each run's first teaching
+    recalled against what it showed (its demonstration's name; a stored task's name, or
+    another for a task not stored), as a confusion table, and the periods from the first
+    stroke to the recall and to autonomy, recalled or not."""
+    if "tasks.given" not in df.columns or "teach[0].recalled_task" not in df.columns:
+        return []
+    stored = set(str(df["tasks.given"].iloc[0]).split("; ")) if len(df) else set()
+    shown = df["teach[0].name"].str.replace("teach:", "", regex=False)
+    recalled = df["teach[0].recalled_task"].where(df["teach[0].recalled_task"].notna(), "none")
+    kinds, names = sorted(set(shown)), sorted(set(recalled) - {"none"}) + ["none"]
+    lines = ["", "## Recall (first teaching against the task library)", "",
+             "| shown | stored | " + " | ".join(f"recalled {n}" for n in names) + " |",
+             "| --- | --- |" + " --- |" * len(names)]
+    for kind in kinds:
+        sel = shown == kind
+        counts = [int(((recalled == n) & sel).sum()) for n in names]
+        lines.append(f"| {kind} | {'yes' if kind in stored else 'no'} | "
+                     + " | ".join(str(c) for c in counts) + " |")
+    is_stored = shown.isin(stored)
+    correct = int((is_stored & (recalled == shown)).sum())
+    false = int(((recalled != "none") & (recalled != shown)).sum())
+    lines += ["", f"Correct recall: {correct} of {int(is_stored.sum())} runs showing a stored "
+              f"task; false recalls (another task, or one not stored recalled): {false} of "
+              f"{len(df)}.", ""]
+    to_auto = _numeric(df, "teach[0].periods_stroke_to_autonomy")
+    to_recall = (_numeric(df, "teach[0].periods_stroke_to_recall")
+                 if "teach[0].periods_stroke_to_recall" in df.columns else to_auto * float("nan"))
+    for label, sel in (("recalled", recalled != "none"), ("not recalled", recalled == "none")):
+        if sel.any():
+            lines.append(f"- {label} ({int(sel.sum())} runs): periods from the first stroke to "
+                         f"γ ≥ 0.95, median {_fmt(to_auto[sel].median())}, at most "
+                         f"{_fmt(to_auto[sel].max())}" + (
+                             f"; to the recall, median {_fmt(to_recall[sel].median())}, at "
+                             f"most {_fmt(to_recall[sel].max())}" if label == "recalled" else ""))
+    return lines
 
 
 HISTOGRAMS = (

@@ -720,6 +720,10 @@ def _load_base(spec: SweepSpec, base: str, overrides_yaml: str, profile: str | N
     if scenario.tasks not in ("", TASKS_IN_RUN) and not Path(scenario.tasks).is_absolute():
         # a task library the spec names is relative to the spec's folder (read, never written)
         scenario.tasks = str((Path(source).resolve().parent / scenario.tasks).resolve())
+    if scenario.tasks not in ("", TASKS_IN_RUN) and not (Path(scenario.tasks)
+                                                         / "library.json").is_file():
+        raise _spec_error(source, f"tasks = {scenario.tasks!r}: no task library there (a "
+                          "sweep reads one; it never makes one)")
     try:
         scenario.validate()
     except ConfigError as e:

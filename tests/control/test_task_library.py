@@ -58,15 +58,17 @@ def test_learned_cycle_is_the_motion_the_weights_were_made_for():
 
 def test_task_files_round_trip(tmp_path):
     task = a_task()
-    digest = task.save(tmp_path)
-    back = Task.load(tmp_path, "edge")
+    entry = task.save(tmp_path)
+    back = Task.load(tmp_path, entry)
     for field in ("weights", "covariance", "goal", "cycle", "tool_axis"):
         np.testing.assert_array_equal(getattr(back, field), getattr(task, field))
     assert back.period == task.period and back.metadata == task.metadata
-    assert back.digest() == digest
-    meta = json.loads((tmp_path / "edge.json").read_text())  # readable with json alone
+    assert back.digest() == entry["digest"] == task.digest()
+    npz, meta_file = (tmp_path / f for f in entry["files"])
+    assert npz.name == f"edge.{entry['digest'][:12]}.npz"  # named by its content
+    meta = json.loads(meta_file.read_text())  # readable with json alone
     assert meta["format"] == 1 and meta["num_kernels"] == 25 and meta["period_s"] == 4.0
-    with np.load(tmp_path / "edge.npz") as data:  # ... and numpy alone
+    with np.load(npz) as data:  # ... and numpy alone
         np.testing.assert_array_equal(data["weights"], task.weights)
 
 
@@ -82,6 +84,7 @@ def test_library_round_trip_and_digest(tmp_path):
     manifest = json.loads((tmp_path / "lib" / MANIFEST).read_text())
     assert [e["name"] for e in manifest["tasks"]] == ["edge", "circle"]
     assert not list((tmp_path / "lib").glob(".*tmp*"))  # nothing half-written left
+    assert len(list((tmp_path / "lib").glob("*.npz"))) == 2
 
 
 def test_a_missing_folder_is_an_empty_library(tmp_path):
@@ -103,15 +106,45 @@ def test_bad_task_names_are_refused(name):
 
 
 def test_faults_name_the_file(tmp_path):
-    a_task().save(tmp_path)
-    meta = json.loads((tmp_path / "edge.json").read_text())
-    meta["format"] = 99
-    (tmp_path / "edge.json").write_text(json.dumps(meta))
-    with pytest.raises(ConfigError, match=r"edge\.json: format = 99"):
-        Task.load(tmp_path, "edge")
-    (tmp_path / MANIFEST).write_text("{not json")
-    with pytest.raises(ConfigError, match=MANIFEST):
+    TaskLibrary([a_task()]).save(tmp_path)
+    manifest = json.loads((tmp_path / MANIFEST).read_text())
+    meta_file = tmp_path / manifest["tasks"][0]["files"][1]
+    meta_file.write_text(meta_file.read_text().replace('"period_s": 4.0', '"period_s": 4.5'))
+    with pytest.raises(ConfigError, match="changed since it was written"):
         TaskLibrary.load(tmp_path)
+    for broken, says in (("{not json", MANIFEST), ("[1, 2]", "expected a mapping"),
+                         ('{"format": 1, "tasks": [{"nom": "x"}]}', "a task entry"),
+                         ('{"format": 1, "tasks": 3}', "expected a list")):
+        (tmp_path / MANIFEST).write_text(broken)
+        with pytest.raises(ConfigError, match=says):
+            TaskLibrary.load(tmp_path)
+
+
+def test_an_update_replaces_the_files_and_the_manifest_last(tmp_path):
+    library = TaskLibrary([a_task("edge"), a_task("circle", amplitude=0.03)])
+    library.save(tmp_path)
+    before = {p.name for p in tmp_path.iterdir()}
+    library.replace(0, a_task("edge", period=3.8))
+    library.save(tmp_path)
+    after = {p.name for p in tmp_path.iterdir()}
+    # the circle's files untouched, the edge's old ones gone, the new ones listed
+    assert len(after) == len(before) and len(after - before) == 2
+    assert TaskLibrary.load(tmp_path).tasks[0].period == 3.8
+    (tmp_path / "notes.txt").write_text("mine")  # a file of the user's is left alone
+    library.save(tmp_path)
+    assert (tmp_path / "notes.txt").read_text() == "mine"
+
+
+def test_a_library_another_dmp_learned_is_refused():
+    from drake_vic.control.task_library import check_compatible, dmp_metadata
+
+    task = a_task()
+    task.metadata["dmp"] = dmp_metadata(DMPConfig())
+    check_compatible(TaskLibrary([task]), DMPConfig())  # the same: fine
+    with pytest.raises(ConfigError, match="num_kernels = 30"):
+        check_compatible(TaskLibrary([task]), DMPConfig(num_kernels=30))
+    with pytest.raises(ConfigError, match=r"dmp\.alpha = 48"):
+        check_compatible(TaskLibrary([task]), DMPConfig(alpha=40.0))
 
 
 def test_bad_arrays_are_refused():
@@ -122,3 +155,7 @@ def test_bad_arrays_are_refused():
     with pytest.raises(ConfigError, match="period"):
         Task(name="x", weights=task.weights, covariance=task.covariance, goal=GOAL,
              period=math.nan, cycle=task.cycle, tool_axis=task.tool_axis)
+    with pytest.raises(ConfigError, match="unit quaternion"):
+        Task(name="x", weights=task.weights, covariance=task.covariance,
+             goal=np.r_[GOAL[:3], 0.0, 0.0, 0.0, 0.0], period=4.0, cycle=task.cycle,
+             tool_axis=task.tool_axis)

@@ -182,7 +182,7 @@ def test_the_leaf_system_passes_the_afo_through_until_a_recall():
 
     dut = TaskRecall([a_task()], dmp_config=DMPConfig(), takeover_gamma=0.95, time_step=DT)
     sizes = {"pose_measured": 7, "autonomy": 1, "period": 1, "demonstration_phase": 1,
-             "learned_task": 308}
+             "learned_task": 308, "resuming": 1}
     assert {dut.get_input_port(i).get_name(): dut.get_input_port(i).size()
             for i in range(dut.num_input_ports())} == sizes
     assert dut.GetOutputPort("recall").size() == 2 + 300 + 7
@@ -202,3 +202,96 @@ def test_the_leaf_system_passes_the_afo_through_until_a_recall():
     assert not dut.HasDirectFeedthrough(dut.GetInputPort("pose_measured").get_index(),
                                         dut.GetOutputPort("demonstration_phase_recalled")
                                         .get_index())
+
+
+@pytest.mark.parametrize("fast", [False, True], ids=["readable", "fast"])
+def test_the_regulator_rises_faster_on_a_recall_and_hands_back_on_a_drop(fast):
+    from drake_vic.control._autonomy_regulator_fast import AutonomyCoreFast
+    from drake_vic.control.autonomy_regulator_core import AutonomyConfig, AutonomyCore
+
+    Core = AutonomyCoreFast if fast else AutonomyCore
+    config = AutonomyConfig(recall_rate_gain=2.0, motion_gate_rise_only=True)
+    pose, moving = GOAL, np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.0])  # at the DMP, moving
+
+    def rise(mode):
+        core = Core(config, DT, recall=True)
+        x = core.initial_state()
+        x[core.layout.gamma] = 0.2
+        core.update(x, pose, pose, moving, 0.0, recall_mode=mode)
+        return x[core.layout.gamma] - 0.2, core, x
+
+    plain, _, _ = rise(0.0)
+    recalled, core, x = rise(1.0)
+    # eq:autonomyrate at zero error, no tank power, S_m ~ 1: (gamma_r_min + k_r 0.2) dt
+    assert plain == pytest.approx(DT * (0.1 + 0.25 * 0.2), rel=1e-6)
+    assert recalled == pytest.approx(2.0 * plain, rel=1e-9)
+    # the recall dropped (mode 1 -> 0): handed back at once
+    core.update(x, pose, pose, moving, 0.0, recall_mode=0.0)
+    assert x[core.layout.gamma] == 0.0
+    # taken over (mode 2): no gain
+    taken, _, _ = rise(2.0)
+    assert taken == pytest.approx(plain, rel=1e-9)
+
+
+def test_a_resume_ends_a_recall_without_a_forget_and_stores_nothing(core):
+    x = core.initial_state([a_task()])
+    assert run(core, x, 4.0, period=4.0, phase0=0.0, offset=[0, 0, 0]) is not None
+    L = core.layout
+    serial = x[L.serial]
+    core.step(x, 4.0, GOAL, 0.3, 4.0, math.nan, None, resuming=True)
+    assert x[L.mode] == 0.0 and x[L.active] == -1.0 and x[L.serial] == serial  # no forget
+    # its takeover is the held task's, not a teaching: nothing stored
+    core.step(x, 4.1, GOAL, 0.96, 4.0, math.nan, None, resuming=False)
+    assert core.stored_slots(x) == []
+
+
+def test_the_phase_handed_on_stays_continuous_when_the_afo_finds_its_own(core):
+    x = core.initial_state([a_task()])
+    run(core, x, 4.0, period=4.0, phase0=0.0, offset=[0, 0, 0])
+    before = core.phase_out(x, math.nan)
+    # the AFO finds a phase (any zero): the same phase is handed on, then it follows the AFO
+    t, afo = 4.0, 2.5
+    core.step(x, t, hand_pose(t, period=4.0, phase0=0.0, offset=[0, 0, 0]), 0.0, 4.0, afo,
+              None)
+    after = core.phase_out(x, afo)
+    assert abs(math.remainder(after - before, TWO_PI)) < 2.0 * TWO_PI * DT / 4.0
+    assert abs(math.remainder(core.phase_out(x, afo + 0.1) - after - 0.1, TWO_PI)) < 1e-12
+
+
+def test_the_dmp_leaf_takes_a_recall_once_and_not_while_resuming():
+    from drake_vic.control.periodic_dmp import PeriodicDMP
+
+    config = DMPConfig(phase_coupling=5.0, catch_up_periods=2.0)
+    dmp = PeriodicDMP(initial_pose=GOAL, config=config, time_step=DT)
+    context = dmp.CreateDefaultContext()
+    w = sine_weights(0.05, config).ravel()
+    recall = np.r_[1.0, 1.0, w, np.full(150, 0.3), GOAL]
+    for name, value in (("pose_measured", GOAL), ("learning_factor", [1.0]),
+                        ("period", [4.0]), ("demonstration_phase", [1.0]), ("task", [2.0]),
+                        ("recall", recall)):
+        dmp.GetInputPort(name).FixValue(context, value)
+    from pydrake.systems.analysis import Simulator
+
+    simulator = Simulator(dmp, context)
+    simulator.Initialize()  # (the update at t = 0 runs on the first AdvanceTo)
+    clock = [0.0]
+
+    def step():  # one control cycle
+        simulator.AdvanceTo(clock[0] + 0.5 * DT)
+        clock[0] += DT
+
+    step()  # resuming (task 2): the recall waits
+    assert not dmp.core.weights(context.get_discrete_state(0).get_value()).any()
+    dmp.GetInputPort("task").FixValue(context, [0.0])
+    dmp.GetInputPort("learning_factor").FixValue(context, [0.0])
+    step()  # taken (nothing learned this cycle: zeta 0)
+    x = context.get_discrete_state(0).get_value()
+    assert dmp.core.learned_periods(x) >= 1.0
+    np.testing.assert_array_equal(dmp.core.weights(x), w.reshape(6, 25))
+    dmp.GetInputPort("learning_factor").FixValue(context, [1.0])
+    step()  # the same serial: not taken again (learning goes on from it)
+    assert np.any(dmp.core.weights(context.get_discrete_state(0).get_value()) != w.reshape(6, 25))
+    dmp.GetInputPort("recall").FixValue(context, np.r_[2.0, 0.0, recall[2:]])
+    step()  # a new serial, mode 0: forgotten
+    x = context.get_discrete_state(0).get_value()
+    assert dmp.core.learned_periods(x) < 1.0
