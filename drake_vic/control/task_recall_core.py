@@ -9,8 +9,8 @@ period ``T``, the last ``n = WINDOW_PERIODS M T_task / T`` samples of the hand a
 (``h_j``, the last ``j = n - 1``, linear interpolation) are compared with the cycle at every
 phase ``phi_s`` the hand may be at now, up to a translation::
 
-    r(s, T) = min_o sqrt(1/n sum_j |h_j - c_{(s - n + 1 + j) mod M} - o|^2)
-            = RMS_j of (h_j - c_.) minus its mean,   o(s, T) its mean       (eq:task_match)
+    r(s, T) = min_{a, o} sqrt(1/n sum_j |h_j - a c_{(s - n + 1 + j) mod M} - o|^2)
+                                        a in [0.8, 1.25]                    (eq:task_match)
     score   = min_{s, T} r(s, T) / RMS_k |c_k - mean c|
 
 the residual of the best phase and translation as a fraction of the cycle's size (0: the
@@ -18,9 +18,10 @@ same motion). The period is searched over ``T_task (1 + PERIOD_SCALES)``. A matc
 the same surface: the hand's mean TCP z axis within :data:`AXIS_TOLERANCE_DEG` of the task's
 and its translation ``o`` along that axis within :data:`PLANE_TOLERANCE` (the board stands
 18 mm on the table). So a task is recognized up to its phase, its place on the surface
-(any translation in the plane) and a period within +-15 %; not up to a change of size,
-direction of travel or orientation (a circle twice as large, or run the other way, is
-another task).
+(any translation in the plane), its size within -20 / +25 % and a period within +-15 %; not
+up to a larger change of size, direction of travel or orientation (a circle twice as large,
+or run the other way, is another task). A task is recalled at the size it was learned (the
+DMP's learning then follows the person's).
 
 **Recall.** The best task with ``score <= MATCH_SCORE`` on :data:`CONFIRMATIONS`
 successive evaluations (every :data:`EVALUATION_TIME`) is recalled: the DMP takes its
@@ -31,9 +32,9 @@ phase-locked loop: half the phase error, and ``2 pi / T_r`` by :data:`FREQUENCY_
 times it); the recall's first period between the candidates from the parabola through the
 best score and its neighbours'. Once the AFO has one, its phase is used with the offset that keeps the output
 continuous (state ``phase_offset``; kept after the recall, so the learned weights stay
-aligned with it). While the robot has not taken over, a recalled task whose score at the
-phase and period it runs at stays above :data:`DROP_SCORE` for :data:`DROP_PERIODS`
-periods is dropped: the DMP forgets it and learns from the person as without it; it is not
+aligned with it). While the robot has not taken over, a recalled task whose score (at any phase and
+period, as when it was recognized: the hand no longer shows it) stays above
+:data:`DROP_SCORE` for :data:`DROP_PERIODS` periods is dropped: the DMP forgets it and learns from the person as without it; it is not
 recalled again until the next hand-back.
 
 **Storing.** When gamma reaches ``takeover_gamma`` (the robot runs the task alone: the
@@ -73,7 +74,12 @@ EVALUATION_TIME = 0.1  # the match evaluated this often while the person teaches
 # first stroke
 WINDOW_PERIODS = 0.75
 PERIOD_SCALES = np.linspace(-0.15, 0.15, 7)  # T / T_task - 1 searched [1]
-MATCH_SCORE = 0.2  # a match: the residual at most this fraction of the cycle's RMS size [1]
+MATCH_SCORE = 0.15  # a match: the residual at most this fraction of the cycle's RMS size [1]
+# the cycle's size fitted within these factors: a person's stroke is not the size the robot
+# learned, and over part of a period a size error reads as a period error (a circle drawn
+# smaller than learned matched best 13 % slow)
+SIZE_SCALES = (0.8, 1.25)
+RECALL_PERIOD_SCALE = 0.05  # the recall's first period within +-5 % of the stored one [1]
 CONFIRMATIONS = 3  # successive evaluations the same task matches before it is recalled
 DROP_SCORE = 0.4  # a recalled task the hand disagrees with by more than this fraction ...
 DROP_PERIODS = 0.5  # ... for this many periods, before the takeover, is dropped
@@ -89,14 +95,22 @@ _BUFFER_TIME = 16.0  # s of the hand kept: WINDOW_PERIODS x 1.15 x 12.5 s, and a
 _TWO_PI = 2.0 * math.pi
 
 
-def cycle_residuals(window: np.ndarray, cycle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def cycle_residuals(window: np.ndarray, cycle: np.ndarray,
+                    scales: tuple[float, float] = (1.0, 1.0)
+                    ) -> tuple[np.ndarray, np.ndarray]:
     """``eq:task_match`` at every phase: ``window`` (n, 3), its last row at phase ``phi_s``,
-    and ``cycle`` (M, 3). Returns ``r(s)`` (M,) [m] and the translations ``o(s)`` (M, 3)."""
+    and ``cycle`` (M, 3), the cycle scaled about its points' mean by the least-squares
+    factor clipped to ``scales``. Returns ``r(s)`` (M,) [m] and the translations ``o(s)``
+    (M, 3) of the unscaled cycle onto the window."""
     M, n = len(cycle), len(window)
     index = (np.arange(M)[:, None] - (n - 1) + np.arange(n)[None, :]) % M  # (M, n)
-    d = window[None, :, :] - cycle[index]  # (M, n, 3)
-    offsets = d.mean(axis=1)
-    r = d - offsets[:, None, :]
+    c = cycle[index]  # (M, n, 3)
+    offsets = window.mean(axis=0)[None, :] - c.mean(axis=1)
+    h = window - window.mean(axis=0)
+    c = c - c.mean(axis=1)[:, None, :]
+    cc = np.einsum("snk,snk->s", c, c)
+    a = np.clip(np.einsum("nk,snk->s", h, c) / np.maximum(cc, 1e-18), *scales)
+    r = h[None, :, :] - a[:, None, None] * c
     return np.sqrt(np.einsum("snk,snk->s", r, r) / n), offsets
 
 
@@ -334,7 +348,7 @@ class TaskRecallCore:
             window, axis = got
             if _angle_deg(axis, axis_task) > AXIS_TOLERANCE_DEG:
                 return None
-            r, offsets = cycle_residuals(window, cycle)
+            r, offsets = cycle_residuals(window, cycle, SIZE_SCALES)
             if phase_index is not None:
                 near = (phase_index + np.arange(-3, 4)) % CYCLE_SAMPLES
                 k = int(near[np.argmin(r[near])])
@@ -367,15 +381,23 @@ class TaskRecallCore:
                 return
             k_now = int(round(x[L.phase] / _TWO_PI * CYCLE_SAMPLES)) % CYCLE_SAMPLES
             got = self._match(x, active, [period_out], phase_index=k_now)
-            score = got[0] if got is not None else math.inf
+            # the hand still shows the task (at any phase and period, as when it was
+            # recognized): a drop is for another motion, not for the recall's tracking
+            T_task = float(L.view(x, "slots")[active, S.period])
+            shown = self._match(x, active, T_task * (1.0 + PERIOD_SCALES))
+            score = shown[0] if shown is not None else math.inf
             x[L.score] = score
-            if got is not None and score <= DROP_SCORE:
-                x[L.disagree_time] = 0.0
+            if score > DROP_SCORE:
+                x[L.disagree_time] += EVALUATION_TIME
+                if x[L.disagree_time] >= DROP_PERIODS * period_out:
+                    self._drop(x, active)
+                return
+            x[L.disagree_time] = 0.0
+            if got is not None:
                 # the recall's own phase and period follow the hand's (used until the AFO
                 # has a task period): a phase-locked loop on the measured phase
                 # on the phase at the window's centre, D before now (unbiased by an error
                 # of the period the window is resampled at, as the phase at its end is not)
-                T_task = float(L.view(x, "slots")[active, S.period])
                 delay = 0.5 * WINDOW_PERIODS * T_task
                 error = math.remainder(_TWO_PI * got[1] / CYCLE_SAMPLES - x[L.phase], _TWO_PI)
                 omega_old = _TWO_PI / x[L.period]
@@ -385,10 +407,6 @@ class TaskRecallCore:
                 x[L.phase] = math.fmod(x[L.phase] + PHASE_GAIN * error
                                        + (omega - omega_old) * delay + 2.0 * _TWO_PI, _TWO_PI)
                 x[L.period] = _TWO_PI / omega
-            else:
-                x[L.disagree_time] += EVALUATION_TIME
-                if x[L.disagree_time] >= DROP_PERIODS * period_out:
-                    self._drop(x, active)
             return
         best = None
         for i in range(self.capacity):
@@ -413,7 +431,11 @@ class TaskRecallCore:
         L = self.layout
         x[L.active], x[L.mode] = float(i), 1.0
         x[L.serial] += 1.0
-        x[L.period] = period
+        # within RECALL_PERIOD_SCALE of the stored one: over part of a period a shape drawn
+        # unlike the learned one can read far off (a circle 13 % slow); the loop follows on
+        T_task = float(L.view(x, "slots")[i, self.slot.period])
+        x[L.period] = min(max(period, T_task * (1.0 - RECALL_PERIOD_SCALE)),
+                          T_task * (1.0 + RECALL_PERIOD_SCALE))
         x[L.offset] = offset
         x[L.phase] = _TWO_PI * k / CYCLE_SAMPLES  # (an evaluation keeps a sample: now)
         # the AFO's phase, if it has one, shifted onto the task's from here on
@@ -442,7 +464,7 @@ class TaskRecallCore:
             s = slots[i]
             if not s[S.in_use] or _angle_deg(axis, s[S.tool_axis]) > AXIS_TOLERANCE_DEG:
                 continue
-            r, offsets = cycle_residuals(cycle, s[S.cycle].reshape(-1, 3))
+            r, offsets = cycle_residuals(cycle, s[S.cycle].reshape(-1, 3), SIZE_SCALES)
             r = np.where(np.abs(offsets @ s[S.tool_axis]) <= PLANE_TOLERANCE, r, np.inf)
             k = int(np.argmin(r))
             score = float(r[k]) / max(float(s[S.cycle_size]), size, 1e-6)

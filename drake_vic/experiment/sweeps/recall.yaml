@@ -23,21 +23,21 @@ parameters:
         {name: edge, shape: line, surface: table, center: [0.47, -0.06], size: [0.12],
          direction_deg: 90.0, period: 4.0},
         {name: circle, shape: circle, surface: board, center: [0.0, -0.05], size: [0.05],
-         period: 5.0},
+         direction_deg: 0.0, period: 5.0},
         {name: tilted, shape: tilt, surface: tslot, center: [0.0, 0.0], size: [0.12],
          direction_deg: 0.0, tilt_deg: 15.0, period: 6.0},
         {name: figure8, shape: figure8, surface: table, center: [0.3, -0.06],
-         size: [0.06, 0.03], period: 3.5},
+         size: [0.06, 0.03], direction_deg: 0.0, period: 3.5},
         {name: board-line, shape: line, surface: board, center: [0.0, 0.05], size: [0.10],
          direction_deg: 0.0, period: 3.0},
         {name: table-circle, shape: circle, surface: table, center: [0.25, -0.35],
-         size: [0.03], period: 4.0},
+         size: [0.03], direction_deg: 0.0, period: 4.0},
         {name: new-small-circle, shape: circle, surface: board, center: [0.05, 0.0],
-         size: [0.03], period: 4.0},
+         size: [0.03], direction_deg: 0.0, period: 4.0},
         {name: new-cross-line, shape: line, surface: table, center: [-0.15, -0.2], size: [0.14],
          direction_deg: 0.0, period: 4.0},
         {name: new-board-figure8, shape: figure8, surface: board, center: [0.0, 0.0],
-         size: [0.08, 0.04], period: 4.0}])
+         size: [0.08, 0.04], direction_deg: 0.0, period: 4.0}])
   - path: demonstrations[0].cycles
     distribution: "choice([4])"
   - path: demonstrations[0].autonomous_duration
