@@ -320,14 +320,15 @@ class TaskRecallCore:
         span = (n - 1) * spacing / step  # in buffer samples
         if count < span + 2 or span + 2 > self.rows:
             return None
-        kept = min(count, self.rows)
+        # only the newest samples the window spans (and the one before it): interpolation
+        # reads no others
+        kept = min(count, int(math.ceil(span)) + 2)
         order = (count - kept + np.arange(kept)) % self.rows
         samples = L.view(x, "buffer")[order]
-        ages = (kept - 1 - np.arange(kept)) * step  # [s], oldest first
-        times = -ages
+        times = -(kept - 1 - np.arange(kept)) * step  # [s] before now, oldest first
         at = -(n - 1 - np.arange(n)) * spacing
         window = np.column_stack([np.interp(at, times, samples[:, k]) for k in range(3)])
-        axis = samples[kept - 1 - int(math.ceil(span)):, 3:].mean(axis=0)
+        axis = samples[1:, 3:].mean(axis=0)
         return window, axis / max(np.linalg.norm(axis), 1e-12)
 
     def _match(self, x: np.ndarray, i: int, periods, phase_index: int | None = None):

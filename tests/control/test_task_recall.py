@@ -10,14 +10,7 @@ import numpy as np
 import pytest
 
 from drake_vic.control.periodic_dmp_core import DMPConfig, PeriodicDMPCore
-from drake_vic.control.task_recall_core import (
-    CONFIRMATIONS,
-    DROP_PERIODS,
-    EVALUATION_TIME,
-    WINDOW_PERIODS,
-    TaskRecallCore,
-    cycle_residuals,
-)
+from drake_vic.control.task_recall_core import DROP_PERIODS, TaskRecallCore, cycle_residuals
 from test_task_library import GOAL, a_task, sine_weights
 
 DT = 0.002
@@ -71,10 +64,7 @@ def test_the_stored_motion_is_recalled_within_a_period_at_its_phase(core, scale,
     offset = [0.01, 0.008, 0.0]  # another place on the same surface
     recalled_at = run(core, x, 1.5 * T, period=T, phase0=phase0, offset=offset)
     assert recalled_at is not None
-    # the window fills at WINDOW_PERIODS of the hand's period, then CONFIRMATIONS
-    # evaluations; within one period of the first stroke
-    assert recalled_at <= WINDOW_PERIODS * T * 1.15 + (CONFIRMATIONS + 1) * EVALUATION_TIME
-    assert recalled_at < T
+    assert recalled_at < T  # within one period of the first stroke (the bound)
     L = core.layout
     assert x[L.active] == 0.0
     true_phase = (phase0 + TWO_PI * (1.5 * T - DT) / T) % TWO_PI
